@@ -1,0 +1,59 @@
+"""Exception hierarchy of underact. Every error built on a builtin, one concern each."""
+
+from __future__ import annotations
+
+
+class UnderactError(Exception):
+    """Base class of every error underact raises on purpose."""
+
+
+class ModelError(UnderactError, ValueError):
+    """A model description is malformed: names the source, the field, the value and the fix."""
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        field: str = "",
+        value: object = None,
+        hint: str = "",
+        source: str = "",
+    ) -> None:
+        self.field = field
+        self.value = value
+        self.hint = hint
+        self.source = source
+        self.reason = message
+        super().__init__(self._compose())
+
+    def _compose(self) -> str:
+        where = ""
+        if self.source:
+            where += f"{self.source}: "
+        if self.field:
+            where += f"{self.field}"
+            if self.value is not None:
+                where += f" = {self.value!r}"
+            where += ": "
+        text = f"{where}{self.reason}"
+        if self.hint:
+            text += f" (fix: {self.hint})"
+        return text
+
+    def with_source(self, source: str) -> "ModelError":
+        """Return a copy of this error that also names the file it came from."""
+        err = type(self)(self.reason, field=self.field, value=self.value, hint=self.hint, source=source)
+        return err
+
+    def under(self, prefix: str) -> "ModelError":
+        """Return a copy whose field path is prefixed by ``prefix`` (e.g. ``joints[2]``)."""
+        field = f"{prefix}.{self.field}" if self.field else prefix
+        return type(self)(self.reason, field=field, value=self.value, hint=self.hint, source=self.source)
+
+
+class ExpressionError(ModelError):
+    """An expression in a model file uses a token the restricted grammar does not allow."""
+
+
+class DerivationError(UnderactError, ValueError):
+    """A model is well-formed but the Lagrangian derivation cannot proceed (e.g. T not quadratic)."""

@@ -1,0 +1,102 @@
+"""Forward kinematics of a serial chain in exact trigonometric-polynomial form.
+
+Frames follow URDF: frame k is frame k−1 moved by the joint's fixed origin (translation,
+then rotation) and then by the joint motion (rotation about ``axis`` by θ_k for a revolute
+joint, translation along ``axis`` by d_k for a prismatic one).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import sympy as sp
+
+from derive.resolve import Resolved
+from derive.spec import JointType
+from derive.trigpoly import TrigPoly, TrigRing
+
+Vec = list[TrigPoly]  # length 3
+Mat = list[list[TrigPoly]]  # 3 × 3, row-major
+
+
+def matvec(R: Mat, v: Vec) -> Vec:
+    return [R[i][0] * v[0] + R[i][1] * v[1] + R[i][2] * v[2] for i in range(3)]
+
+
+def matmul(A: Mat, B: Mat) -> Mat:
+    return [[A[i][0] * B[0][j] + A[i][1] * B[1][j] + A[i][2] * B[2][j] for j in range(3)] for i in range(3)]
+
+
+def transpose(A: Mat) -> Mat:
+    return [[A[j][i] for j in range(3)] for i in range(3)]
+
+
+def vadd(a: Vec, b: Vec) -> Vec:
+    return [a[i] + b[i] for i in range(3)]
+
+
+def dot(a: Vec, b: Vec) -> TrigPoly:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+@dataclass
+class LinkKinematics:
+    """World-frame kinematics of one link.
+
+    com: COM position r_k [m], shape (3,).
+    rotation: R_k, world <- link frame, shape (3, 3).
+    axis_world: world direction of joint k's axis (pre-joint frame), shape (3,).
+    """
+
+    com: Vec
+    rotation: Mat
+    axis_world: Vec
+
+
+def _const_vec(R: TrigRing, v: sp.Matrix) -> Vec:
+    return [R.from_sympy(v[i]) for i in range(3)]
+
+
+def _const_mat(R: TrigRing, M: sp.Matrix) -> Mat:
+    return [[R.from_sympy(M[i, j]) for j in range(3)] for i in range(3)]
+
+
+def _axis_rotation(R: TrigRing, u: Vec, angle: sp.Symbol) -> Mat:
+    """Rodrigues: cos θ I + sin θ [u]× + (1 − cos θ) u uᵀ (u a unit vector)."""
+    c, s = R.cos(angle), R.sin(angle)
+    one = R.const(1)
+    omc = one - c
+    ux, uy, uz = u
+    cross = [[R.zero(), -uz, uy], [uz, R.zero(), -ux], [-uy, ux, R.zero()]]
+    out: Mat = []
+    for i in range(3):
+        row = []
+        for j in range(3):
+            e = u[i] * u[j] * omc + cross[i][j] * s
+            if i == j:
+                e = e + c
+            row.append(e)
+        out.append(row)
+    return out
+
+
+def chain_kinematics(res: Resolved, R: TrigRing) -> list[LinkKinematics]:
+    """World-frame COM position, rotation and joint axis of every link of ``res``."""
+    one, zero = R.const(1), R.zero()
+    rot: Mat = [[one if i == j else zero for j in range(3)] for i in range(3)]
+    pos: Vec = [zero, zero, zero]
+    out: list[LinkKinematics] = []
+    for k, j in enumerate(res.joints):
+        q = res.coordinates[k]
+        pos = vadd(pos, matvec(rot, _const_vec(R, j.xyz)))
+        rot = matmul(rot, _const_mat(R, j.rotation))
+        u = _const_vec(R, j.axis)
+        axis_world = matvec(rot, u)
+        if j.type is JointType.REVOLUTE:
+            rot = matmul(rot, _axis_rotation(R, u, q))
+        else:
+            dq = R.gen(q)
+            pos = vadd(pos, [a * dq for a in axis_world])
+        com = vadd(pos, matvec(rot, _const_vec(R, j.com)))
+        out.append(LinkKinematics(com, rot, axis_world))
+    return out

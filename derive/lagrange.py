@@ -1,0 +1,286 @@
+"""Lagrangian derivation: H from the kinetic energy, C from Christoffel symbols, G = ∂V/∂q.
+
+For chains (and energy models that are trigonometric polynomials in their revolute
+coordinates) every step runs in the canonical :class:`~derive.trigpoly.TrigPoly` algebra,
+so results are compact and exact without ``trigsimp``/``simplify``:
+
+    H   = Σ_k m_k Jv_kᵀ Jv_k + Jω_kᵀ I_k Jω_k          (Jω in the link frame)
+    c_ijk = ½ (∂H_ij/∂q_k + ∂H_ik/∂q_j − ∂H_jk/∂q_i),   C_ij = Σ_k c_ijk q'_k
+    G   = ∂V/∂q,   V = −Σ_k m_k gᵀ r_k
+
+Energy models outside that class fall back to plain sympy differentiation (``method``
+"generic").
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable, Sequence
+
+import sympy as sp
+from sympy.polys.domains import QQ
+
+from derive.errors import DerivationError
+from derive.kinematics import chain_kinematics, dot, matvec, transpose
+from derive.model import DerivedModel
+from derive.regressor import regressor_from_trigpoly, regressor_generic
+from derive.resolve import Resolved, resolve
+from derive.spec import JointType, ModelSpec
+from derive.trigpoly import NotTrigPolynomial, TrigPoly, TrigRing, find_atoms
+
+Progress = Callable[[str, int, int], None]
+
+
+def _no_progress(stage: str, k: int, total: int) -> None:
+    return None
+
+
+def _ring(res: Resolved, extra_exprs: Sequence[sp.Expr], with_signs: bool) -> tuple[TrigRing, list[int], list[sp.Symbol]]:
+    angles = tuple(q for q, t in zip(res.coordinates, res.joint_types) if t is JointType.REVOLUTE)
+    prismatic = [q for q, t in zip(res.coordinates, res.joint_types) if t is JointType.PRISMATIC]
+    params = list(res.parameters)
+    signs = [sp.Symbol(f"_sgn_{q}") for q in res.coordinates] if with_signs else []
+    gens = tuple(params + prismatic + list(res.velocities) + list(res.accelerations) + signs)
+    atoms = find_atoms(extra_exprs, angles, gens)
+    R = TrigRing(angles, gens, tuple(atoms))
+    pset = set(params)
+    param_pos = list(range(len(params))) + [R.gen_position(a) for a in atoms if a.free_symbols & pset]
+    return R, param_pos, signs
+
+
+def _chain_energy(res: Resolved, R: TrigRing, progress: Progress) -> tuple[list[list[TrigPoly]], TrigPoly]:
+    """H (n×n TrigPoly) and V from the chain's kinematics."""
+    n = res.n
+    kin = chain_kinematics(res, R)
+    H = [[R.zero() for _ in range(n)] for _ in range(n)]
+    V = R.zero()
+    g = [R.from_sympy(res.gravity[i]) for i in range(3)]
+    for k, (j, lk) in enumerate(zip(res.joints, kin)):
+        progress("mass matrix", k + 1, n)
+        m = R.from_sympy(j.mass)
+        I = [[R.from_sympy(j.inertia[a, b]) for b in range(3)] for a in range(3)]
+        Jv = [[lk.com[r].diff(res.coordinates[c]) for c in range(k + 1)] for r in range(3)]
+        Rt = transpose(lk.rotation)
+        Jw: list[list[TrigPoly]] = []  # columns: link-frame angular velocity per joint rate
+        for c in range(k + 1):
+            if res.joint_types[c] is JointType.REVOLUTE:
+                Jw.append(matvec(Rt, kin[c].axis_world))
+            else:
+                Jw.append([R.zero(), R.zero(), R.zero()])
+        IJw = [matvec(I, col) for col in Jw]
+        for a in range(k + 1):
+            for b in range(a, k + 1):
+                e = m * (Jv[0][a] * Jv[0][b] + Jv[1][a] * Jv[1][b] + Jv[2][a] * Jv[2][b]) + dot(Jw[a], IJw[b])
+                H[a][b] = H[a][b] + e
+        V = V - m * dot(g, lk.com)
+    for a in range(n):
+        for b in range(a):
+            H[a][b] = H[b][a]
+    return H, V
+
+
+def _energy_trig(res: Resolved, R: TrigRing) -> tuple[list[list[TrigPoly]], TrigPoly]:
+    assert res.kinetic is not None and res.potential is not None
+    T = R.from_sympy(res.kinetic)
+    V = R.from_sympy(res.potential)
+    n = res.n
+    vpos = [R.gen_position(v) for v in res.velocities]
+    H = [[T.diff_gen(vpos[a]).diff_gen(vpos[b]) for b in range(n)] for a in range(n)]
+    quad = R.zero()
+    for a in range(n):
+        for b in range(n):
+            quad = quad + H[a][b].scale(R.poly.gens[vpos[a]] * R.poly.gens[vpos[b]])
+    half = R.const(sp.Rational(1, 2))
+    if not (T - half * quad).is_zero():
+        raise DerivationError(
+            f"model {res.name}: energy.kinetic is not a quadratic form in the velocities "
+            f"{', '.join(map(str, res.velocities))}; remainder {(T - half * quad).to_sympy()}"
+        )
+    for a in range(n):
+        for b in range(n):
+            if any(not H[a][b].diff_gen(p).is_zero() for p in vpos):
+                raise DerivationError(f"model {res.name}: H[{a},{b}] depends on velocities")
+    return H, V
+
+
+def _christoffel(H: list[list[TrigPoly]], res: Resolved, R: TrigRing, progress: Progress) -> list[list[TrigPoly]]:
+    n = res.n
+    dH = []
+    for k in range(n):
+        progress("Christoffel symbols", k + 1, n)
+        dH.append([[H[i][j].diff(res.coordinates[k]) for j in range(n)] for i in range(n)])
+    vel = [R.poly.gens[R.gen_position(v)] for v in res.velocities]
+    C = [[R.zero() for _ in range(n)] for _ in range(n)]
+    for i in range(n):
+        for j in range(n):
+            acc = R.zero()
+            for k in range(n):
+                gamma = dH[k][i][j] + dH[j][i][k] - dH[i][j][k]
+                if not gamma.is_zero():
+                    acc = acc + gamma.scale(vel[k])
+            C[i][j] = _half(acc, R)
+    return C
+
+
+def _half(t: TrigPoly, R: TrigRing) -> TrigPoly:
+    return TrigPoly(R, {k: v * QQ(1, 2) for k, v in t.items()})
+
+
+def _to_matrix(rows: list[list[TrigPoly]]) -> sp.Matrix:
+    return sp.Matrix([[e.to_sympy() for e in row] for row in rows])
+
+
+def _friction(res: Resolved) -> sp.Matrix:
+    return sp.Matrix(
+        [res.viscous[i] * res.velocities[i] + res.coulomb[i] * sp.sign(res.velocities[i]) for i in range(res.n)]
+    )
+
+
+def _input_matrix(res: Resolved) -> sp.Matrix:
+    B = sp.zeros(res.n, len(res.actuated))
+    for col, i in enumerate(res.actuated):
+        B[i, col] = 1
+    return B
+
+
+def _constants(res: Resolved) -> list[sp.Expr]:
+    exprs: list[sp.Expr] = []
+    for j in res.joints:
+        for M in (j.axis, j.xyz, j.rotation, j.com, j.inertia):
+            exprs += list(M)
+        exprs.append(j.mass)
+    if res.gravity is not None:
+        exprs += list(res.gravity)
+    if res.kinetic is not None and res.potential is not None:
+        exprs += [res.kinetic, res.potential]
+    return exprs + list(res.viscous) + list(res.coulomb)
+
+
+def derive_model(spec: ModelSpec | Resolved, progress: Progress | None = None) -> DerivedModel:
+    """Derive H, C, G, F, B, T, V and the regressor of ``spec``.
+
+    Parameters
+    ----------
+    spec: a ChainModel or EnergyModel (validated here) or an already resolved model.
+    progress: optional callback ``(stage, k, total)`` for long derivations.
+    """
+    t0 = time.perf_counter()
+    progress = progress or _no_progress
+    res = spec if isinstance(spec, Resolved) else resolve(spec)
+    n = res.n
+    with_signs = any(c != 0 for c in res.coulomb)
+    method = "trigpoly"
+    try:
+        R, param_pos, signs = _ring(res, _constants(res), with_signs)
+        if res.kind == "chain":
+            Ht, Vt = _chain_energy(res, R, progress)
+        else:
+            Ht, Vt = _energy_trig(res, R)
+    except NotTrigPolynomial:
+        method = "generic"
+    if method == "generic":
+        return _derive_generic(res, t0)
+
+    Ct = _christoffel(Ht, res, R, progress)
+    Gt = [Vt.diff(q) for q in res.coordinates]
+    progress("regressor", 0, 1)
+    qdd = [R.poly.gens[R.gen_position(a)] for a in res.accelerations]
+    qd = [R.poly.gens[R.gen_position(v)] for v in res.velocities]
+    tau = []
+    for i in range(n):
+        t = Gt[i]
+        for j in range(n):
+            t = t + Ht[i][j].scale(qdd[j]) + Ct[i][j].scale(qd[j])
+        visc = R.from_sympy(res.viscous[i]).scale(qd[i])
+        t = t + visc
+        if with_signs:
+            t = t + R.from_sympy(res.coulomb[i]).scale(R.poly.gens[R.gen_position(signs[i])])
+        tau.append(t)
+    reg = regressor_from_trigpoly(tau, R, param_pos)
+    if with_signs:
+        back = {s: sp.sign(v) for s, v in zip(signs, res.velocities)}
+        reg.Y = reg.Y.xreplace(back)
+        reg.Y_base = reg.Y_base.xreplace(back)
+    progress("regressor", 1, 1)
+
+    H = _to_matrix(Ht)
+    C = _to_matrix(Ct)
+    G = sp.Matrix([g.to_sympy() for g in Gt])
+    T = _kinetic_from_H(H, res.velocities) if res.kind == "chain" else res.kinetic
+    return DerivedModel(
+        name=res.name,
+        description=res.description,
+        kind=res.kind,
+        coordinates=res.coordinates,
+        velocities=res.velocities,
+        accelerations=res.accelerations,
+        joint_types=res.joint_types,
+        parameters=res.parameters,
+        parameter_sets=res.parameter_sets,
+        default_set=res.default_set,
+        actuated=res.actuated,
+        H=H,
+        C=C,
+        G=G,
+        F=_friction(res),
+        B=_input_matrix(res),
+        T=T,
+        V=Vt.to_sympy(),
+        regressor=reg,
+        limits=res.limits,
+        parameter_units={k: p.unit for k, p in res.parameter_info.items()},
+        method=method,
+        seconds=time.perf_counter() - t0,
+    )
+
+
+def _kinetic_from_H(H: sp.Matrix, qd: Sequence[sp.Symbol]) -> sp.Expr:
+    v = sp.Matrix(qd)
+    return sp.expand((v.T * H * v)[0, 0] / 2)
+
+
+def _derive_generic(res: Resolved, t0: float) -> DerivedModel:
+    """Plain sympy differentiation for energy models outside the trigonometric-polynomial class."""
+    assert res.kinetic is not None and res.potential is not None
+    q, qd, qdd = res.coordinates, res.velocities, res.accelerations
+    n = res.n
+    T, V = res.kinetic, res.potential
+    H = sp.Matrix(n, n, lambda i, j: sp.diff(T, qd[i], qd[j]))
+    rem = sp.simplify(T - (sp.Matrix(qd).T * H * sp.Matrix(qd))[0, 0] / 2)
+    if rem != 0 or any(sp.diff(H[i, j], v) != 0 for i in range(n) for j in range(n) for v in qd):
+        raise DerivationError(f"model {res.name}: energy.kinetic is not a quadratic form in the velocities")
+    C = sp.zeros(n, n)
+    for i in range(n):
+        for j in range(n):
+            C[i, j] = sum(
+                (sp.diff(H[i, j], q[k]) + sp.diff(H[i, k], q[j]) - sp.diff(H[j, k], q[i])) * qd[k] / 2 for k in range(n)
+            )
+    G = sp.Matrix([sp.diff(V, qi) for qi in q])
+    F = _friction(res)
+    tau = H * sp.Matrix(qdd) + C * sp.Matrix(qd) + G + F
+    reg = regressor_generic(tau, list(res.parameters), list(q) + list(qd) + list(qdd))
+    return DerivedModel(
+        name=res.name,
+        description=res.description,
+        kind=res.kind,
+        coordinates=q,
+        velocities=qd,
+        accelerations=qdd,
+        joint_types=res.joint_types,
+        parameters=res.parameters,
+        parameter_sets=res.parameter_sets,
+        default_set=res.default_set,
+        actuated=res.actuated,
+        H=H,
+        C=C,
+        G=G,
+        F=F,
+        B=_input_matrix(res),
+        T=T,
+        V=V,
+        regressor=reg,
+        limits=res.limits,
+        parameter_units={k: p.unit for k, p in res.parameter_info.items()},
+        method="generic",
+        seconds=time.perf_counter() - t0,
+    )

@@ -1,0 +1,141 @@
+"""The derived Lagrangian model: what every other part of underact consumes."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Mapping
+
+import sympy as sp
+
+from derive.errors import ModelError
+from derive.spec import JointType
+
+
+@dataclass
+class Regressor:
+    """Linear-in-parameters form H q'' + C q' + G + F(q') = Y θ.
+
+    Y: (n, p) matrix of functions of q, q', q''; theta: p parameter monomials.
+    Y_base: (n, b) columns of Y that are linearly independent; theta_base: b base
+    (minimal identifiable) parameters, each a linear combination of ``theta``, with
+    Y θ = Y_base θ_base identically.
+    method: "exact" (rational row reduction of the canonical coefficients) or "numeric".
+    """
+
+    Y: sp.Matrix
+    theta: list[sp.Expr]
+    Y_base: sp.Matrix
+    theta_base: list[sp.Expr]
+    method: str
+
+
+@dataclass
+class DerivedModel:
+    """H(q) q'' + C(q, q') q' + G(q) + F(q') = B u, with everything symbolic.
+
+    coordinates, velocities, accelerations: n symbols each (velocities ``<q>_dot``).
+    H: (n, n) mass matrix [kg·m² / kg·m / kg], symmetric.
+    C: (n, n) Coriolis matrix from Christoffel symbols of the first kind (H' − 2C skew).
+    G: (n, 1) gravity vector ∂V/∂q.
+    F: (n, 1) friction: viscous·q' + Coulomb·sign(q').
+    B: (n, m) input matrix; column k is the unit vector of the k-th actuated joint.
+    T, V: kinetic and potential energy [J].
+    actuated / passive: coordinate indices; ``permutation`` = actuated + passive, the
+    reordering of the paper's (2.5) (actuated joints first).
+    """
+
+    name: str
+    description: str
+    kind: str
+    coordinates: list[sp.Symbol]
+    velocities: list[sp.Symbol]
+    accelerations: list[sp.Symbol]
+    joint_types: list[JointType]
+    parameters: dict[sp.Symbol, float]
+    parameter_sets: dict[str, dict[str, float]]
+    default_set: str
+    actuated: list[int]
+    H: sp.Matrix
+    C: sp.Matrix
+    G: sp.Matrix
+    F: sp.Matrix
+    B: sp.Matrix
+    T: sp.Expr
+    V: sp.Expr
+    regressor: Regressor
+    limits: list[tuple[float, float] | None]
+    parameter_units: dict[str, str] = field(default_factory=dict)
+    method: str = "trigpoly"
+    seconds: float = 0.0
+
+    @property
+    def n(self) -> int:
+        return len(self.coordinates)
+
+    @property
+    def m(self) -> int:
+        return len(self.actuated)
+
+    @property
+    def passive(self) -> list[int]:
+        return [i for i in range(self.n) if i not in self.actuated]
+
+    @property
+    def permutation(self) -> list[int]:
+        return list(self.actuated) + self.passive
+
+    @property
+    def fully_actuated(self) -> bool:
+        return not self.passive
+
+    def partition(self) -> dict[str, sp.Matrix]:
+        """Blocks of the paper's (2.5) with actuated joints first: h11 (m×m), h12, h21, h22, c1.., g1, g2."""
+        a, p = list(self.actuated), self.passive
+        return {
+            "h11": self.H.extract(a, a),
+            "h12": self.H.extract(a, p),
+            "h21": self.H.extract(p, a),
+            "h22": self.H.extract(p, p),
+            "c11": self.C.extract(a, a),
+            "c12": self.C.extract(a, p),
+            "c21": self.C.extract(p, a),
+            "c22": self.C.extract(p, p),
+            "g1": self.G.extract(a, [0]),
+            "g2": self.G.extract(p, [0]),
+        }
+
+    def parameter_values(self, parameter_set: str | None = None) -> dict[sp.Symbol, float]:
+        """Symbol -> value for a named parameter set (default: the model's default set)."""
+        name = parameter_set or self.default_set
+        if name not in self.parameter_sets:
+            raise ModelError(
+                "unknown parameter set",
+                field="parameter_set",
+                value=name,
+                hint=f"model {self.name} has: {', '.join(self.parameter_sets)}",
+            )
+        by_name = self.parameter_sets[name]
+        return {s: by_name[str(s)] for s in self.parameters}
+
+    def state_symbols(self) -> list[sp.Symbol]:
+        """x = (q, q'), shape (2n,)."""
+        return list(self.coordinates) + list(self.velocities)
+
+    def symbols_by_name(self) -> dict[str, sp.Symbol]:
+        """Every name an expression of this model may use -> its symbol."""
+        out = {str(s): s for s in self.parameters}
+        out.update({str(s): s for s in self.coordinates + self.velocities + self.accelerations})
+        return out
+
+    def summary_row(self) -> dict[str, object]:
+        ops = sum(sp.count_ops(e) for e in list(self.H) + list(self.C) + list(self.G))
+        return {
+            "model": self.name,
+            "n": self.n,
+            "actuated": ",".join(str(self.coordinates[i]) for i in self.actuated),
+            "passive": ",".join(str(self.coordinates[i]) for i in self.passive) or "(fully actuated)",
+            "params": len(self.parameters),
+            "base_params": len(self.regressor.theta_base),
+            "ops(H,C,G)": ops,
+            "seconds": round(self.seconds, 3),
+        }

@@ -1,0 +1,120 @@
+"""Linear-in-parameters regressor and base (minimal identifiable) parameters.
+
+The equations of motion are polynomial in the parameter symbols. Each distinct parameter
+monomial (m2·l1·c2, J1, …) is a column of Y. Columns that are linearly dependent as
+functions of (q, q', q'') are merged into base parameters by an exact rational row
+reduction of their canonical trigonometric-polynomial coefficients.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import sympy as sp
+from sympy.polys.domains import QQ
+from sympy.polys.matrices import DomainMatrix
+
+from derive.model import Regressor
+from derive.trigpoly import COS, TrigPoly, TrigRing
+
+
+def regressor_from_trigpoly(tau: Sequence[TrigPoly], R: TrigRing, param_positions: Sequence[int]) -> Regressor:
+    """Split τ_i (TrigPoly, polynomial in parameters) into Y θ and compute base parameters.
+
+    tau: n expressions H q'' + C q' + G + F, in ring R.
+    param_positions: generator indices of R that are parameters (or atoms made of them).
+    """
+    pset = set(param_positions)
+    ngen = R.poly.ngens
+    columns: dict[tuple[int, ...], list[dict]] = {}
+    n = len(tau)
+    for i, t in enumerate(tau):
+        for key, coeff in t.items():
+            for monom, c in coeff.terms():
+                pm = tuple(e if g in pset else 0 for g, e in enumerate(monom))
+                rest = tuple(0 if g in pset else e for g, e in enumerate(monom))
+                rows = columns.setdefault(pm, [dict() for _ in range(n)])
+                rows[i][(key, rest)] = rows[i].get((key, rest), 0) + c
+
+    def monom_expr(m: tuple[int, ...]) -> sp.Expr:
+        return R.poly_to_sympy(R.poly.from_dict({m: QQ(1)}))
+
+    order = sorted(columns, key=lambda m: (sum(m), str(monom_expr(m))))
+    theta = [monom_expr(m) for m in order]
+
+    basis: dict[tuple, int] = {}
+    entries: dict[tuple[int, int], object] = {}
+    Y_cols: list[list[sp.Expr]] = []
+    for j, m in enumerate(order):
+        col_exprs = []
+        for i, row in enumerate(columns[m]):
+            terms = {}
+            for (key, rest), c in row.items():
+                b = basis.setdefault((i, key, rest), len(basis))
+                entries[(b, j)] = c
+                terms.setdefault(key, R.poly.zero)
+                terms[key] = terms[key] + R.poly.from_dict({rest: c})
+            col_exprs.append(TrigPoly(R, {k: v for k, v in terms.items() if v}).to_sympy())
+        Y_cols.append(col_exprs)
+    p = len(order)
+    Y = sp.Matrix(n, p, lambda i, j: Y_cols[j][i]) if p else sp.zeros(n, 0)
+
+    if p == 0:
+        return Regressor(Y, [], Y, [], "exact")
+    A = DomainMatrix({r: {} for r in range(len(basis))}, (len(basis), p), QQ)
+    sparse: dict[int, dict[int, object]] = {}
+    for (b, j), c in entries.items():
+        sparse.setdefault(b, {})[j] = c
+    A = DomainMatrix(sparse, (len(basis), p), QQ)
+    rref, pivots = A.rref()
+    rref_d = rref.to_sdm()
+    theta_base: list[sp.Expr] = []
+    for r, pc in enumerate(pivots):
+        row = rref_d.get(r, {})
+        combo = theta[pc]
+        for c, v in row.items():
+            if c != pc:
+                combo = combo + sp.Rational(int(v.numerator), int(v.denominator)) * theta[c]
+        theta_base.append(combo)
+    Y_base = Y.extract(list(range(n)), list(pivots))
+    return Regressor(Y, theta, Y_base, theta_base, "exact")
+
+
+def regressor_generic(tau: sp.Matrix, params: Sequence[sp.Symbol], variables: Sequence[sp.Symbol], seed: int = 0) -> Regressor:
+    """Regressor for models outside the trigonometric-polynomial class (numeric base parameters).
+
+    Columns come from sympy Poly in the parameters; dependence between columns is found by
+    a pivoted QR of Y evaluated at seeded random states and confirmed to 1e-9.
+    """
+    import numpy as np
+    import scipy.linalg
+
+    n = tau.shape[0]
+    cols: dict[tuple[int, ...], list[sp.Expr]] = {}
+    for i in range(n):
+        poly = sp.Poly(sp.expand(tau[i]), *params) if params else None
+        if poly is None:
+            continue
+        for monom, coeff in poly.terms():
+            cols.setdefault(monom, [sp.Integer(0)] * n)[i] += coeff
+    order = sorted(cols, key=lambda m: (sum(m), str(m)))
+    theta = [sp.Mul(*[p**e for p, e in zip(params, m)]) for m in order]
+    Y = sp.Matrix(n, len(order), lambda i, j: cols[order[j]][i]) if order else sp.zeros(n, 0)
+    if not order:
+        return Regressor(Y, [], Y, [], "numeric")
+    f = sp.lambdify(list(variables), Y, "numpy")
+    rng = np.random.default_rng(seed)
+    samples = np.vstack([np.asarray(f(*rng.uniform(-2, 2, len(variables))), dtype=float) for _ in range(40)])
+    _, Rq, piv = scipy.linalg.qr(samples, pivoting=True, mode="economic")
+    diag = np.abs(np.diag(Rq))
+    rank = int(np.sum(diag > 1e-9 * diag[0])) if diag.size else 0
+    indep = sorted(piv[:rank].tolist())
+    coef, *_ = np.linalg.lstsq(samples[:, indep], samples, rcond=None)
+    theta_base = []
+    for a, j in enumerate(indep):
+        combo = theta[j]
+        for c in range(len(order)):
+            if c not in indep and abs(coef[a, c]) > 1e-9:
+                combo = combo + sp.nsimplify(coef[a, c], rational=True, tolerance=1e-9) * theta[c]
+        theta_base.append(combo)
+    return Regressor(Y, theta, Y.extract(list(range(n)), indep), theta_base, "numeric")

@@ -1,0 +1,378 @@
+"""Validate a model spec and turn it into exact sympy data (:class:`Resolved`).
+
+All validation lives here, so a model from Python and one from TOML are checked by the
+same code and fail with the same :class:`~derive.errors.ModelError` naming the field path
+(``joints[1].link.inertia``), the value and the fix.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from fractions import Fraction
+from typing import Mapping, Sequence
+
+import numpy as np
+import sympy as sp
+
+from derive.errors import ModelError
+from derive.expr import RESERVED, parse_expression
+from derive.spec import ChainModel, EnergyModel, ExprLike, Friction, JointType, Limits, ModelSpec, Parameter
+
+_IDENT = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+# names sympy's parser would not read back as plain symbols
+_SYMPY_CLASHES = frozenset({"I", "E", "S", "N", "O", "Q", "oo", "zoo", "nan", "beta", "gamma", "zeta", "Lambda", "lambda"})
+
+
+@dataclass
+class ResolvedJoint:
+    name: str
+    type: JointType
+    axis: sp.Matrix  # (3, 1) unit vector, exact
+    xyz: sp.Matrix  # (3, 1) [m]
+    rotation: sp.Matrix  # (3, 3) fixed rotation parent -> joint frame
+    mass: sp.Expr
+    com: sp.Matrix  # (3, 1)
+    inertia: sp.Matrix  # (3, 3) about COM, joint frame
+
+
+@dataclass
+class Resolved:
+    """Exact, validated model data. ``kind`` is "chain" or "energy"."""
+
+    name: str
+    kind: str
+    description: str
+    coordinates: list[sp.Symbol]
+    joint_types: list[JointType]
+    velocities: list[sp.Symbol]
+    accelerations: list[sp.Symbol]
+    parameters: dict[sp.Symbol, float]  # symbol -> nominal value (default set)
+    parameter_info: dict[str, Parameter]
+    parameter_sets: dict[str, dict[str, float]]  # set name -> complete name -> value map
+    default_set: str
+    actuated: list[int]  # indices into coordinates, in declared order
+    viscous: list[sp.Expr]
+    coulomb: list[sp.Expr]
+    limits: list[tuple[float, float] | None]
+    joints: list[ResolvedJoint] = field(default_factory=list)  # chain only
+    gravity: sp.Matrix | None = None  # chain only
+    kinetic: sp.Expr | None = None  # energy only
+    potential: sp.Expr | None = None  # energy only
+
+    @property
+    def n(self) -> int:
+        return len(self.coordinates)
+
+    def fingerprint(self) -> str:
+        """A stable text of everything that determines the derivation (for cache keys)."""
+        parts = [self.name, self.kind, repr([str(c) for c in self.coordinates]), repr([t.value for t in self.joint_types])]
+        parts.append(repr(sorted((str(k), v) for k, v in self.parameters.items())))
+        parts.append(repr(self.actuated))
+        parts += [sp.srepr(e) for e in self.viscous + self.coulomb]
+        for j in self.joints:
+            parts += [j.name, j.type.value] + [sp.srepr(x) for x in (j.axis, j.xyz, j.rotation, j.mass, j.com, j.inertia)]
+        for e in (self.gravity, self.kinetic, self.potential):
+            parts.append(sp.srepr(e) if e is not None else "-")
+        return "\n".join(parts)
+
+
+def _check_name(name: object, fieldpath: str, what: str) -> str:
+    if not isinstance(name, str):
+        raise ModelError(f"{what} name must be a string", field=fieldpath, value=name)
+    if not _IDENT.match(name):
+        raise ModelError(
+            f"{what} name is not an identifier",
+            field=fieldpath,
+            value=name,
+            hint="use letters, digits and _ and start with a letter, e.g. theta1",
+        )
+    if name in RESERVED or name in _SYMPY_CLASHES:
+        raise ModelError(f"{what} name is reserved", field=fieldpath, value=name, hint="choose another name, e.g. add a digit")
+    return name
+
+
+def _number(value: object, fieldpath: str, what: str = "a number") -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, Fraction)):
+        raise ModelError(f"expected {what}, got {type(value).__name__}", field=fieldpath, value=value)
+    v = float(value)
+    if not math.isfinite(v):
+        raise ModelError("value must be finite", field=fieldpath, value=value)
+    return v
+
+
+def exact(value: int | float) -> sp.Rational:
+    """The exact rational a decimal literal denotes (0.1 -> 1/10, not the binary float)."""
+    frac = Fraction(repr(value)) if isinstance(value, float) else Fraction(value)
+    return sp.Rational(frac.numerator, frac.denominator)
+
+
+class _Scope:
+    """Resolves ExprLike values against the declared names."""
+
+    def __init__(self, names: Mapping[str, sp.Symbol]) -> None:
+        self.names = dict(names)
+        self.symbols = set(names.values())
+
+    def expr(self, value: object, fieldpath: str) -> sp.Expr:
+        if isinstance(value, bool):
+            raise ModelError("expected a number or an expression string, got bool", field=fieldpath, value=value)
+        if isinstance(value, (int, float)):
+            if not math.isfinite(float(value)):
+                raise ModelError("value must be finite", field=fieldpath, value=value)
+            return exact(value)
+        if isinstance(value, str):
+            return parse_expression(value, self.names, field=fieldpath)
+        if isinstance(value, sp.Basic) and isinstance(value, sp.Expr):
+            e = sp.sympify(value)
+            unknown = {s for s in e.free_symbols if s not in self.symbols}
+            if unknown:
+                names = ", ".join(sorted(map(str, unknown)))
+                raise ModelError(f"unknown symbol(s) {names}", field=fieldpath, value=str(value), hint="declare them as parameters")
+            # floats inside sympy expressions become the exact decimals they print as
+            return e.xreplace({f: exact(float(f)) for f in e.atoms(sp.Float)})
+        raise ModelError(f"expected a number or an expression string, got {type(value).__name__}", field=fieldpath, value=value)
+
+    def vector(self, value: object, fieldpath: str, n: int = 3) -> sp.Matrix:
+        if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or len(value) != n:
+            raise ModelError(f"expected a list of {n} values", field=fieldpath, value=value)
+        return sp.Matrix([self.expr(v, f"{fieldpath}[{i}]") for i, v in enumerate(value)])
+
+
+def _nominal(e: sp.Expr, values: Mapping[sp.Symbol, float]) -> float:
+    return float(e.xreplace({k: sp.Float(v, 30) for k, v in values.items()}).evalf(30))
+
+
+def _rpy_matrix(rpy: sp.Matrix) -> sp.Matrix:
+    r, p, y = rpy
+    Rx = sp.Matrix([[1, 0, 0], [0, sp.cos(r), -sp.sin(r)], [0, sp.sin(r), sp.cos(r)]])
+    Ry = sp.Matrix([[sp.cos(p), 0, sp.sin(p)], [0, 1, 0], [-sp.sin(p), 0, sp.cos(p)]])
+    Rz = sp.Matrix([[sp.cos(y), -sp.sin(y), 0], [sp.sin(y), sp.cos(y), 0], [0, 0, 1]])
+    return Rz * Ry * Rx
+
+
+def _joint_type(value: object, fieldpath: str) -> JointType:
+    try:
+        return JointType(value.value if isinstance(value, JointType) else value)
+    except ValueError:
+        raise ModelError(
+            "unknown joint type", field=fieldpath, value=value, hint="use 'revolute' or 'prismatic'"
+        ) from None
+
+
+def _limits(value: object, fieldpath: str) -> tuple[float, float] | None:
+    if value is None:
+        return None
+    if not isinstance(value, Limits):
+        raise ModelError("expected Limits(lower, upper)", field=fieldpath, value=value)
+    lo, hi = _number(value.lower, f"{fieldpath}.lower"), _number(value.upper, f"{fieldpath}.upper")
+    if not lo < hi:
+        raise ModelError("lower limit must be below upper limit", field=fieldpath, value=(lo, hi), hint="swap them")
+    return (lo, hi)
+
+
+def _check_inertia(I: sp.Matrix, sets: Mapping[str, Mapping[sp.Symbol, float]], fieldpath: str) -> None:
+    for i in range(3):
+        for j in range(i + 1, 3):
+            if sp.expand(I[i, j] - I[j, i]) != 0:
+                raise ModelError(
+                    f"inertia tensor is not symmetric: entry ({i},{j}) = {I[i, j]} but ({j},{i}) = {I[j, i]}",
+                    field=fieldpath,
+                    hint="give the same product of inertia on both sides of the diagonal",
+                )
+    for set_name, values in sets.items():
+        M = np.array([[_nominal(I[i, j], values) for j in range(3)] for i in range(3)])
+        lam = np.linalg.eigvalsh(M)
+        scale = max(1.0, float(np.max(np.abs(lam))))
+        tol = 1e-12 * scale
+        if lam[0] < -tol:
+            raise ModelError(
+                f"inertia tensor is not physical: eigenvalue {lam[0]:.6g} < 0 with parameter set '{set_name}'",
+                field=fieldpath,
+                value=M.tolist(),
+                hint="principal moments of inertia must be non-negative",
+            )
+        a, b, c = lam
+        if a + b < c - tol:
+            raise ModelError(
+                f"inertia tensor is not physical: principal moments {a:.6g} + {b:.6g} < {c:.6g} "
+                f"(triangle inequality) with parameter set '{set_name}'",
+                field=fieldpath,
+                value=M.tolist(),
+                hint="no rigid body has one principal moment larger than the sum of the other two",
+            )
+
+
+def _parameters(spec: ModelSpec) -> tuple[dict[str, sp.Symbol], dict[str, Parameter], dict[str, dict[str, float]]]:
+    names: dict[str, sp.Symbol] = {}
+    info: dict[str, Parameter] = {}
+    if isinstance(spec.parameters, (str, bytes)) or not isinstance(spec.parameters, Sequence):
+        raise ModelError("expected a list of Parameter", field="parameters", value=spec.parameters)
+    base: dict[str, float] = {}
+    for k, p in enumerate(spec.parameters):
+        fp = f"parameters[{k}]"
+        if not isinstance(p, Parameter):
+            raise ModelError("expected a Parameter", field=fp, value=p)
+        name = _check_name(p.name, f"{fp}.name", "parameter")
+        if name in names:
+            raise ModelError("duplicate parameter name", field=f"{fp}.name", value=name, hint="each parameter needs its own name")
+        names[name] = sp.Symbol(name)
+        info[name] = p
+        base[name] = _number(p.value, f"parameters.{name}.value")
+    sets: dict[str, dict[str, float]] = {}
+    default = spec.default_set
+    if not isinstance(default, str) or not default:
+        raise ModelError("default parameter set name must be a non-empty string", field="default_set", value=default)
+    sets[default] = dict(base)
+    for set_name, overrides in spec.parameter_sets.items():
+        fp = f"parameter_sets.{set_name}"
+        if set_name == default:
+            raise ModelError("parameter set has the name of the default set", field=fp, value=set_name, hint="rename it")
+        if not isinstance(overrides, Mapping):
+            raise ModelError("expected a table name -> value", field=fp, value=overrides)
+        values = dict(base)
+        for pname, v in overrides.items():
+            if pname not in names:
+                raise ModelError(
+                    "parameter set overrides an unknown parameter",
+                    field=f"{fp}.{pname}",
+                    value=v,
+                    hint=f"declared parameters: {', '.join(names) or 'none'}",
+                )
+            values[pname] = _number(v, f"{fp}.{pname}")
+        sets[set_name] = values
+    return names, info, sets
+
+
+def _actuated(spec: ModelSpec, coord_names: list[str]) -> list[int]:
+    if isinstance(spec.actuated, (str, bytes)) or not isinstance(spec.actuated, Sequence):
+        raise ModelError("expected a list of joint names", field="actuated", value=spec.actuated)
+    out: list[int] = []
+    for k, a in enumerate(spec.actuated):
+        if a not in coord_names:
+            raise ModelError(
+                "actuated joint does not exist",
+                field=f"actuated[{k}]",
+                value=a,
+                hint=f"joints are: {', '.join(coord_names)}",
+            )
+        idx = coord_names.index(a)
+        if idx in out:
+            raise ModelError("joint listed twice as actuated", field=f"actuated[{k}]", value=a)
+        out.append(idx)
+    if not out:
+        raise ModelError("no actuated joint", field="actuated", value=list(spec.actuated), hint="name at least one actuated joint")
+    return out
+
+
+def resolve(spec: ModelSpec) -> Resolved:
+    """Validate ``spec`` and return exact sympy data; raise ModelError naming the field."""
+    if not isinstance(spec, (ChainModel, EnergyModel)):
+        raise ModelError("expected a ChainModel or an EnergyModel", field="model", value=type(spec).__name__)
+    _check_name(spec.name.replace("-", "_") if isinstance(spec.name, str) else spec.name, "name", "model")
+    pnames, pinfo, sets = _parameters(spec)
+    sym_sets = {s: {pnames[k]: v for k, v in vals.items()} for s, vals in sets.items()}
+
+    items = spec.joints if isinstance(spec, ChainModel) else spec.coordinates
+    what = "joints" if isinstance(spec, ChainModel) else "coordinates"
+    if isinstance(items, (str, bytes)) or not isinstance(items, Sequence) or not items:
+        raise ModelError(f"a model needs at least one entry in {what}", field=what, value=items)
+    coord_names: list[str] = []
+    for k, j in enumerate(items):
+        name = _check_name(getattr(j, "name", None), f"{what}[{k}].name", "coordinate")
+        if name in coord_names or name in pnames:
+            raise ModelError("duplicate name (already used by a joint or parameter)", field=f"{what}[{k}].name", value=name)
+        coord_names.append(name)
+    for name in coord_names:
+        for suffix in ("_dot", "_ddot"):
+            if name + suffix in pnames or name + suffix in coord_names:
+                raise ModelError(f"name clashes with the velocity/acceleration of {name}", field="parameters", value=name + suffix)
+
+    coords = [sp.Symbol(n) for n in coord_names]
+    vels = [sp.Symbol(f"{n}_dot") for n in coord_names]
+    accs = [sp.Symbol(f"{n}_ddot") for n in coord_names]
+    pscope = _Scope(pnames)
+    types: list[JointType] = []
+    viscous: list[sp.Expr] = []
+    coulomb: list[sp.Expr] = []
+    limits: list[tuple[float, float] | None] = []
+    for k, j in enumerate(items):
+        fp = f"{what}[{k}]"
+        types.append(_joint_type(j.type, f"{fp}.type"))
+        fr = j.friction
+        if not isinstance(fr, Friction):
+            raise ModelError("expected Friction(viscous, coulomb)", field=f"{fp}.friction", value=fr)
+        viscous.append(pscope.expr(fr.viscous, f"{fp}.friction.viscous"))
+        coulomb.append(pscope.expr(fr.coulomb, f"{fp}.friction.coulomb"))
+        for set_name, vals in sym_sets.items():
+            for label, e in (("viscous", viscous[-1]), ("coulomb", coulomb[-1])):
+                if _nominal(e, vals) < 0:
+                    raise ModelError(f"friction coefficient is negative with parameter set '{set_name}'", field=f"{fp}.friction.{label}", value=str(e))
+        limits.append(_limits(j.limits, f"{fp}.limits"))
+
+    res = Resolved(
+        name=spec.name,
+        kind="chain" if isinstance(spec, ChainModel) else "energy",
+        description=spec.description,
+        coordinates=coords,
+        joint_types=types,
+        velocities=vels,
+        accelerations=accs,
+        parameters={pnames[k]: v for k, v in sets[spec.default_set].items()},
+        parameter_info=pinfo,
+        parameter_sets=sets,
+        default_set=spec.default_set,
+        actuated=_actuated(spec, coord_names),
+        viscous=viscous,
+        coulomb=coulomb,
+        limits=limits,
+    )
+
+    if isinstance(spec, ChainModel):
+        res.gravity = pscope.vector(spec.gravity, "gravity")
+        for k, j in enumerate(spec.joints):
+            fp = f"joints[{k}]"
+            axis = pscope.vector(j.axis, f"{fp}.axis")
+            if axis.free_symbols:
+                raise ModelError("axis must be given by numbers", field=f"{fp}.axis", value=[str(a) for a in axis])
+            norm2 = sp.nsimplify(sum(a**2 for a in axis))
+            if norm2 == 0:
+                raise ModelError("axis has zero length", field=f"{fp}.axis", value=list(j.axis), hint="give a non-zero direction, e.g. [0, 0, 1]")
+            axis = axis / sp.sqrt(norm2)
+            origin = j.origin
+            xyz = pscope.vector(origin.xyz, f"{fp}.origin.xyz")
+            rpy = pscope.vector(origin.rpy, f"{fp}.origin.rpy")
+            link = j.link
+            mass = pscope.expr(link.mass, f"{fp}.link.mass")
+            for set_name, vals in sym_sets.items():
+                mv = _nominal(mass, vals)
+                if not mv > 0:
+                    raise ModelError(
+                        f"mass must be positive, is {mv:g} with parameter set '{set_name}'",
+                        field=f"{fp}.link.mass",
+                        value=link.mass if not isinstance(link.mass, sp.Basic) else str(link.mass),
+                        hint="give the link's mass in kg (> 0)",
+                    )
+            com = pscope.vector(link.com, f"{fp}.link.com")
+            inertia_rows = link.inertia
+            if isinstance(inertia_rows, (str, bytes)) or not isinstance(inertia_rows, Sequence) or len(inertia_rows) != 3:
+                raise ModelError("inertia must be a 3×3 matrix", field=f"{fp}.link.inertia", value=inertia_rows)
+            I = sp.Matrix([list(pscope.vector(r, f"{fp}.link.inertia[{i}]")) for i, r in enumerate(inertia_rows)])
+            _check_inertia(I, sym_sets, f"{fp}.link.inertia")
+            res.joints.append(
+                ResolvedJoint(j.name, types[k], axis, xyz, _rpy_matrix(rpy), mass, com, I)
+            )
+    else:
+        escope = _Scope({**pnames, **{str(c): c for c in coords}, **{str(v): v for v in vels}})
+        res.kinetic = escope.expr(spec.kinetic, "energy.kinetic")
+        res.potential = escope.expr(spec.potential, "energy.potential")
+        bad = res.potential.free_symbols & set(vels)
+        if bad:
+            raise ModelError(
+                "potential energy depends on velocities",
+                field="energy.potential",
+                value=str(spec.potential),
+                hint="V must be a function of the coordinates only",
+            )
+    return res

@@ -1,0 +1,157 @@
+"""Describing a manipulator: the public, typed model specification.
+
+Two forms:
+
+- :class:`ChainModel` — a serial chain of rigid links, URDF-like: each :class:`Joint` is
+  revolute or prismatic about an ``axis`` of its own frame, placed relative to the parent
+  frame by an :class:`Origin` (translation ``xyz`` [m], then roll-pitch-yaw ``rpy`` [rad],
+  R = Rz(yaw)·Ry(pitch)·Rx(roll) as in URDF), and carries the :class:`Link` that moves with
+  it (mass [kg], centre of mass [m] and 3×3 inertia tensor about the COM [kg·m²], both in
+  the joint's frame).
+- :class:`EnergyModel` — generalized coordinates with a kinetic energy T(q, q') and a
+  potential energy V(q), for mechanisms the chain form does not fit.
+
+Scalars are numbers, sympy expressions in the declared parameter symbols, or strings in
+the restricted grammar of :mod:`derive.expr`. Every :class:`Parameter` has a nominal
+value; ``parameter_sets`` name alternative values. :func:`derive.resolve.resolve` turns a
+spec into exact sympy data and validates it.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+from typing import Mapping, Sequence, Union
+
+import sympy as sp
+
+ExprLike = Union[int, float, str, sp.Expr]
+Vector3 = Sequence[ExprLike]
+
+
+class JointType(str, enum.Enum):
+    """Kind of a joint (or of a generalized coordinate in an EnergyModel)."""
+
+    REVOLUTE = "revolute"  # coordinate is an angle [rad]; appears through sin/cos
+    PRISMATIC = "prismatic"  # coordinate is a displacement [m]
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """A named physical parameter with its nominal value.
+
+    name: identifier used in expressions (e.g. ``m1``).
+    value: nominal value in SI units.
+    unit: unit string for documentation (``kg``, ``m``, ``kg*m^2``).
+    """
+
+    name: str
+    value: float
+    unit: str = ""
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class Origin:
+    """Pose of a joint frame in its parent frame: translation xyz [m], then rotation rpy [rad]."""
+
+    xyz: Vector3 = (0, 0, 0)
+    rpy: Vector3 = (0, 0, 0)
+
+
+@dataclass(frozen=True)
+class Link:
+    """Rigid body carried by a joint.
+
+    mass: [kg], positive.
+    com: centre of mass in the joint frame [m], shape (3,).
+    inertia: inertia tensor about the COM in the joint frame [kg·m²], shape (3, 3),
+        symmetric positive semi-definite and satisfying the triangle inequality.
+    """
+
+    mass: ExprLike
+    com: Vector3 = (0, 0, 0)
+    inertia: Sequence[Sequence[ExprLike]] = ((0, 0, 0), (0, 0, 0), (0, 0, 0))
+
+
+@dataclass(frozen=True)
+class Friction:
+    """Joint friction: viscous [N·m·s/rad or N·s/m] and Coulomb [N·m or N] coefficients."""
+
+    viscous: ExprLike = 0
+    coulomb: ExprLike = 0
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Joint position limits [rad or m], lower < upper."""
+
+    lower: float
+    upper: float
+
+
+@dataclass(frozen=True)
+class Joint:
+    """One joint of a serial chain and the link that moves with it."""
+
+    name: str
+    type: JointType | str
+    link: Link
+    axis: Vector3 = (0, 0, 1)
+    origin: Origin = Origin()
+    friction: Friction = Friction()
+    limits: Limits | None = None
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class Coordinate:
+    """A generalized coordinate of an EnergyModel; its velocity is named ``<name>_dot``."""
+
+    name: str
+    type: JointType | str = JointType.REVOLUTE
+    friction: Friction = Friction()
+    limits: Limits | None = None
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class ChainModel:
+    """A serial chain of rigid links (see the module docstring).
+
+    joints: from the base outwards.
+    actuated: names of the joints that have an actuator; the others are passive.
+    gravity: gravity acceleration vector in the base frame [m/s²], e.g. (0, "-g", 0).
+    default_set: name of the parameter set formed by the parameters' own values.
+    """
+
+    name: str
+    joints: Sequence[Joint]
+    actuated: Sequence[str]
+    parameters: Sequence[Parameter] = ()
+    gravity: Vector3 = (0, 0, 0)
+    parameter_sets: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+    default_set: str = "nominal"
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class EnergyModel:
+    """A model given by T(q, q') and V(q) in generalized coordinates.
+
+    kinetic: kinetic energy [J], a quadratic form in the velocities ``<coordinate>_dot``.
+    potential: potential energy [J], a function of the coordinates only.
+    """
+
+    name: str
+    coordinates: Sequence[Coordinate]
+    kinetic: ExprLike
+    potential: ExprLike
+    actuated: Sequence[str]
+    parameters: Sequence[Parameter] = ()
+    parameter_sets: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+    default_set: str = "nominal"
+    description: str = ""
+
+
+ModelSpec = Union[ChainModel, EnergyModel]

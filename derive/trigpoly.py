@@ -1,0 +1,399 @@
+"""Exact, canonical trigonometric polynomials: the algebra behind compact derivations.
+
+Every quantity of a serial chain's Lagrangian — positions, rotations, H(q), the Christoffel
+symbols, G(q), the regressor — is a *trigonometric polynomial*: a finite sum
+
+    Σ_f  a_f(x) cos(f·θ) + b_f(x) sin(f·θ)
+
+where θ are the revolute joint angles, f ranges over integer frequency vectors and the
+coefficients a_f, b_f are polynomials in the remaining symbols x (parameters, prismatic
+coordinates, velocities, accelerations). Keeping expressions in this form, with products
+reduced by the product-to-sum identities and each frequency vector normalized so that its
+first non-zero entry is positive, makes the representation *canonical*: two expressions
+are equal iff their term dictionaries are equal. That gives, without ``trigsimp`` or
+``simplify``:
+
+- compact results (cos θ1 cos θ2 − sin θ1 sin θ2 collapses to cos(θ1 + θ2) on the fly),
+- exact zero tests (used for H = Hᵀ, skew-symmetry, the regressor identity),
+- exact coefficient matrices for the base-parameter computation.
+
+Coefficients are ``sympy.polys.rings.PolyElement`` over QQ (dict-based, fast). Angle-free
+sub-expressions that are not polynomials in the generators (sqrt(2), 1/m, cos(alpha) of a
+parameter alpha) become extra generators called *atoms*, substituted back on output.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Iterable, Iterator, Mapping, Sequence
+
+import sympy as sp
+from sympy.polys.rings import PolyElement, PolyRing, ring
+from sympy.polys.domains import QQ
+
+Key = tuple[int, tuple[int, ...]]  # (0 = cos | 1 = sin, frequency vector)
+COS, SIN = 0, 1
+
+
+class NotTrigPolynomial(ValueError):
+    """An expression is not a trigonometric polynomial in the declared angles."""
+
+
+@dataclass
+class TrigRing:
+    """The context of a family of TrigPoly: angle symbols and polynomial generators.
+
+    angles: revolute coordinates θ (appear only inside cos/sin).
+    gens: polynomial generators (parameters, prismatic coordinates, velocities, …).
+    atoms: angle-free non-polynomial sub-expressions treated as extra generators.
+    """
+
+    angles: tuple[sp.Symbol, ...]
+    gens: tuple[sp.Symbol, ...]
+    atoms: tuple[sp.Expr, ...] = ()
+    poly: PolyRing = field(init=False)
+    _gen_index: dict[sp.Expr, int] = field(init=False)
+    _angle_index: dict[sp.Symbol, int] = field(init=False)
+    _atom_symbols: tuple[sp.Symbol, ...] = field(init=False)
+
+    def __post_init__(self) -> None:
+        self._atom_symbols = tuple(sp.Dummy(f"atom{i}") for i in range(len(self.atoms)))
+        symbols = tuple(self.gens) + self._atom_symbols
+        if not symbols:
+            symbols = (sp.Dummy("unit"),)
+        self.poly = ring(symbols, QQ)[0]
+        self._gen_index = {g: i for i, g in enumerate(self.gens)}
+        for i, a in enumerate(self.atoms):
+            self._gen_index[a] = len(self.gens) + i
+        self._angle_index = {a: i for i, a in enumerate(self.angles)}
+
+    @property
+    def n_angles(self) -> int:
+        return len(self.angles)
+
+    @property
+    def zero_freq(self) -> tuple[int, ...]:
+        return (0,) * len(self.angles)
+
+    def const(self, value: object) -> "TrigPoly":
+        """A constant (angle-free) TrigPoly from a number, generator or atom expression."""
+        return self.from_sympy(sp.sympify(value) if not isinstance(value, sp.Basic) else value)
+
+    def gen(self, symbol: sp.Symbol) -> "TrigPoly":
+        return TrigPoly(self, {(COS, self.zero_freq): self.poly.gens[self._gen_index[symbol]]})
+
+    def cos(self, angle: sp.Symbol) -> "TrigPoly":
+        f = [0] * self.n_angles
+        f[self._angle_index[angle]] = 1
+        return TrigPoly(self, {(COS, tuple(f)): self.poly.one})
+
+    def sin(self, angle: sp.Symbol) -> "TrigPoly":
+        f = [0] * self.n_angles
+        f[self._angle_index[angle]] = 1
+        return TrigPoly(self, {(SIN, tuple(f)): self.poly.one})
+
+    def zero(self) -> "TrigPoly":
+        return TrigPoly(self, {})
+
+    def poly_to_sympy(self, p: PolyElement) -> sp.Expr:
+        expr = p.as_expr()
+        if self.atoms:
+            expr = expr.xreplace(dict(zip(self._atom_symbols, self.atoms)))
+        return expr
+
+    def poly_to_sympy_factored(self, p: PolyElement) -> sp.Expr:
+        """Like poly_to_sympy, with the common rational and monomial factor pulled out."""
+        monoms = list(p.keys())
+        monom = tuple(min(col) for col in zip(*monoms))
+        rest = self.poly.from_dict({tuple(a - b for a, b in zip(m, monom)): c for m, c in p.items()}) if any(monom) else p
+        content, prim = rest.primitive()
+        if prim.LC < 0:
+            content, prim = -content, -prim
+        factor = sp.Rational(int(content.numerator), int(content.denominator))
+        mono = sp.Mul(*[g**e for g, e in zip(self.poly.symbols, monom) if e])
+        expr = sp.Mul(factor, mono, prim.as_expr())
+        if self.atoms:
+            expr = expr.xreplace(dict(zip(self._atom_symbols, self.atoms)))
+        return expr
+
+    def gen_position(self, symbol: sp.Expr) -> int:
+        return self._gen_index[symbol]
+
+    # ---- conversion from sympy -------------------------------------------------------
+
+    def from_sympy(self, expr: sp.Expr) -> "TrigPoly":
+        """Convert a sympy expression; raise NotTrigPolynomial if it is not one."""
+        return _convert(sp.sympify(expr), self)
+
+    def _angle_linear(self, arg: sp.Expr) -> tuple[tuple[int, ...], sp.Expr]:
+        """Split ``arg`` into (integer frequency vector, angle-free offset)."""
+        f = [0] * self.n_angles
+        offset = sp.Integer(0)
+        for term in sp.Add.make_args(sp.expand(arg)):
+            hit = [a for a in term.free_symbols if a in self._angle_index]
+            if not hit:
+                offset += term
+                continue
+            if len(hit) > 1:
+                raise NotTrigPolynomial(f"argument {arg} mixes angles non-linearly")
+            a = hit[0]
+            coeff = term / a
+            if not (coeff.is_Integer):
+                raise NotTrigPolynomial(f"argument {arg} has non-integer multiple {coeff} of {a}")
+            f[self._angle_index[a]] += int(coeff)
+        return tuple(f), offset
+
+
+def find_atoms(exprs: Iterable[sp.Expr], angles: Sequence[sp.Symbol], gens: Sequence[sp.Symbol]) -> list[sp.Expr]:
+    """Angle-free, non-polynomial sub-expressions of ``exprs`` that must become atoms."""
+    angle_set, gen_set = set(angles), set(gens)
+    found: dict[sp.Expr, None] = {}
+
+    def visit(e: sp.Expr) -> None:
+        if e.is_Rational or e in gen_set:
+            return
+        if e.is_Add or e.is_Mul:
+            for a in e.args:
+                visit(a)
+            return
+        if e.is_Pow and e.exp.is_Integer and e.exp >= 0:
+            visit(e.base)
+            return
+        if isinstance(e, (sp.cos, sp.sin)) and e.args[0].free_symbols & angle_set:
+            # cos(f·θ + c): the offset c contributes cos(c), sin(c) as coefficients
+            offset = sp.Add(*[t for t in sp.Add.make_args(sp.expand(e.args[0])) if not t.free_symbols & angle_set])
+            for part in (sp.cos(offset), sp.sin(offset)):
+                visit(part)
+            return
+        if e.free_symbols & angle_set:
+            return  # not convertible; _convert raises with a precise message
+        if not e.free_symbols and not e.is_number:
+            return
+        found.setdefault(e, None)
+
+    for e in exprs:
+        visit(sp.sympify(e))
+    return list(found)
+
+
+def _convert(e: sp.Expr, R: TrigRing) -> "TrigPoly":
+    if e.is_Rational:
+        return TrigPoly(R, {(COS, R.zero_freq): R.poly(QQ(int(e.p), int(e.q)))}) if e != 0 else R.zero()
+    if e in R._gen_index:
+        return TrigPoly(R, {(COS, R.zero_freq): R.poly.gens[R._gen_index[e]]})
+    if e.is_Add:
+        out = R.zero()
+        for a in e.args:
+            out = out + _convert(a, R)
+        return out
+    if e.is_Mul:
+        out = TrigPoly(R, {(COS, R.zero_freq): R.poly.one})
+        for a in e.args:
+            out = out * _convert(a, R)
+        return out
+    if e.is_Pow and e.exp.is_Integer and e.exp >= 0:
+        return _convert(e.base, R) ** int(e.exp)
+    if isinstance(e, (sp.cos, sp.sin)) and e.args[0].free_symbols & set(R.angles):
+        f, offset = R._angle_linear(e.args[0])
+        if all(x == 0 for x in f):
+            raise NotTrigPolynomial(f"{e}: angle cancels")
+        base_c = TrigPoly(R, {(COS, f): R.poly.one}).normalized()
+        base_s = TrigPoly(R, {(SIN, f): R.poly.one}).normalized()
+        if offset == 0:
+            return base_c if isinstance(e, sp.cos) else base_s
+        cc, ss = _convert(sp.cos(offset), R), _convert(sp.sin(offset), R)
+        if isinstance(e, sp.cos):  # cos(x + c) = cos x cos c − sin x sin c
+            return base_c * cc - base_s * ss
+        return base_s * cc + base_c * ss  # sin(x + c) = sin x cos c + cos x sin c
+    if e.free_symbols & set(R.angles):
+        raise NotTrigPolynomial(f"{e} is not a polynomial in sin/cos of the angles {list(R.angles)}")
+    unknown = e.free_symbols - set(R.gens)
+    if e in R._gen_index:
+        return TrigPoly(R, {(COS, R.zero_freq): R.poly.gens[R._gen_index[e]]})
+    if unknown:
+        raise NotTrigPolynomial(f"{e} uses symbols {sorted(map(str, unknown))} that are not generators")
+    raise NotTrigPolynomial(f"{e} is not polynomial in the generators and was not registered as an atom")
+
+
+class TrigPoly:
+    """A trigonometric polynomial in canonical form (see the module docstring)."""
+
+    __slots__ = ("ring", "terms")
+
+    def __init__(self, ring_: TrigRing, terms: Mapping[Key, PolyElement]) -> None:
+        self.ring = ring_
+        self.terms: dict[Key, PolyElement] = dict(terms)
+
+    # -- helpers
+    def normalized(self) -> "TrigPoly":
+        out: dict[Key, PolyElement] = {}
+        for (kind, f), c in self.terms.items():
+            _accumulate(out, kind, f, c)
+        return TrigPoly(self.ring, out)
+
+    def is_zero(self) -> bool:
+        return not self.terms
+
+    def is_constant(self) -> bool:
+        return all(not any(f) for (_, f) in self.terms)
+
+    def items(self) -> Iterator[tuple[Key, PolyElement]]:
+        return iter(self.terms.items())
+
+    def __len__(self) -> int:
+        return len(self.terms)
+
+    # -- arithmetic
+    def __add__(self, other: "TrigPoly") -> "TrigPoly":
+        out = dict(self.terms)
+        for k, c in other.terms.items():
+            s = out.get(k)
+            s = c if s is None else s + c
+            if s:
+                out[k] = s
+            else:
+                out.pop(k, None)
+        return TrigPoly(self.ring, out)
+
+    def __neg__(self) -> "TrigPoly":
+        return TrigPoly(self.ring, {k: -c for k, c in self.terms.items()})
+
+    def __sub__(self, other: "TrigPoly") -> "TrigPoly":
+        return self + (-other)
+
+    def scale(self, c: PolyElement) -> "TrigPoly":
+        """Multiply every coefficient by the polynomial ``c`` (no trigonometric part)."""
+        if not c:
+            return TrigPoly(self.ring, {})
+        return TrigPoly(self.ring, {k: v * c for k, v in self.terms.items() if v * c})
+
+    def __mul__(self, other: "TrigPoly") -> "TrigPoly":
+        out: dict[Key, PolyElement] = {}
+        half = QQ(1, 2)
+        for (ka, fa), ca in self.terms.items():
+            a_const = not any(fa)
+            for (kb, fb), cb in other.terms.items():
+                c = ca * cb
+                if not c:
+                    continue
+                if a_const:
+                    _accumulate(out, kb, fb, c)
+                    continue
+                if not any(fb):
+                    _accumulate(out, ka, fa, c)
+                    continue
+                fs = tuple(x + y for x, y in zip(fa, fb))
+                fd = tuple(x - y for x, y in zip(fa, fb))
+                h = c * half
+                if ka == COS and kb == COS:
+                    _accumulate(out, COS, fd, h)
+                    _accumulate(out, COS, fs, h)
+                elif ka == SIN and kb == SIN:
+                    _accumulate(out, COS, fd, h)
+                    _accumulate(out, COS, fs, -h)
+                elif ka == COS:  # cos a sin b = [sin(a+b) − sin(a−b)]/2
+                    _accumulate(out, SIN, fs, h)
+                    _accumulate(out, SIN, fd, -h)
+                else:  # sin a cos b = [sin(a+b) + sin(a−b)]/2
+                    _accumulate(out, SIN, fs, h)
+                    _accumulate(out, SIN, fd, h)
+        return TrigPoly(self.ring, out)
+
+    def __pow__(self, k: int) -> "TrigPoly":
+        result = TrigPoly(self.ring, {(COS, self.ring.zero_freq): self.ring.poly.one})
+        base = self
+        while k:
+            if k & 1:
+                result = result * base
+            k >>= 1
+            if k:
+                base = base * base
+        return result
+
+    # -- calculus
+    def diff_angle(self, j: int) -> "TrigPoly":
+        """∂/∂θ_j (θ_j the j-th angle)."""
+        out: dict[Key, PolyElement] = {}
+        for (kind, f), c in self.terms.items():
+            if f[j] == 0:
+                continue
+            if kind == COS:  # d cos(f·θ) = −f_j sin(f·θ)
+                out[(SIN, f)] = c * (-f[j])
+            else:
+                out[(COS, f)] = c * f[j]
+        return TrigPoly(self.ring, out)
+
+    def diff_gen(self, i: int) -> "TrigPoly":
+        """∂/∂x_i (x_i the i-th polynomial generator)."""
+        x = self.ring.poly.gens[i]
+        out = {}
+        for k, c in self.terms.items():
+            d = c.diff(x)
+            if d:
+                out[k] = d
+        return TrigPoly(self.ring, out)
+
+    def diff(self, symbol: sp.Symbol) -> "TrigPoly":
+        """∂/∂symbol for an angle or a generator."""
+        if symbol in self.ring._angle_index:
+            return self.diff_angle(self.ring._angle_index[symbol])
+        if symbol in self.ring._gen_index:
+            return self.diff_gen(self.ring._gen_index[symbol])
+        return TrigPoly(self.ring, {})
+
+    # -- output
+    def to_sympy(self) -> sp.Expr:
+        """The sympy expression, coefficients collected per harmonic (compact, readable)."""
+        R = self.ring
+        parts = []
+        for (kind, f), c in sorted(self.terms.items(), key=lambda kv: (sum(map(abs, kv[0][1])), kv[0][1], kv[0][0])):
+            coeff = R.poly_to_sympy_factored(c)
+            if not any(f):
+                parts.append(coeff)
+                continue
+            arg = sp.Add(*[fi * a for fi, a in zip(f, R.angles) if fi])
+            parts.append(coeff * (sp.cos(arg) if kind == COS else sp.sin(arg)))
+        return sp.Add(*parts)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, TrigPoly) and self.terms == other.terms
+
+    def __hash__(self) -> int:  # pragma: no cover - mutable-ish, hash by identity
+        return id(self)
+
+    def __repr__(self) -> str:
+        return f"TrigPoly({self.to_sympy()})"
+
+
+def _accumulate(out: dict[Key, PolyElement], kind: int, f: tuple[int, ...], c: PolyElement) -> None:
+    """Add c·cos(f·θ) (kind 0) or c·sin(f·θ) (kind 1) into ``out`` in canonical form."""
+    for x in f:
+        if x != 0:
+            if x < 0:
+                f = tuple(-y for y in f)
+                if kind == SIN:
+                    c = -c
+            break
+    else:
+        if kind == SIN:
+            return  # sin(0) = 0
+    key = (kind, f)
+    s = out.get(key)
+    s = c if s is None else s + c
+    if s:
+        out[key] = s
+    else:
+        out.pop(key, None)
+
+
+def trig_equal(a: sp.Expr, b: sp.Expr, angles: Sequence[sp.Symbol]) -> bool:
+    """Exact equality of two trigonometric polynomials in ``angles`` (any other symbols polynomial).
+
+    Raises NotTrigPolynomial if either side is not of that form.
+    """
+    a, b = sp.sympify(a), sp.sympify(b)
+    angle_set = set(angles)
+    others = sorted(((a.free_symbols | b.free_symbols) - angle_set), key=str)
+    atoms = find_atoms([a, b], angles, others)
+    R = TrigRing(tuple(angles), tuple(others), tuple(atoms))
+    return (R.from_sympy(a) - R.from_sympy(b)).is_zero()
