@@ -206,7 +206,7 @@ def derive_model(spec: ModelSpec | Resolved, progress: Progress | None = None) -
     H = _to_matrix(Ht)
     C = _to_matrix(Ct)
     G = sp.Matrix([g.to_sympy() for g in Gt])
-    T = _kinetic_from_H(H, res.velocities) if res.kind == "chain" else res.kinetic
+    T = _kinetic_trig(Ht, qd, R).to_sympy() if res.kind == "chain" else res.kinetic
     return DerivedModel(
         name=res.name,
         description=res.description,
@@ -234,9 +234,15 @@ def derive_model(spec: ModelSpec | Resolved, progress: Progress | None = None) -
     )
 
 
-def _kinetic_from_H(H: sp.Matrix, qd: Sequence[sp.Symbol]) -> sp.Expr:
-    v = sp.Matrix(qd)
-    return sp.expand((v.T * H * v)[0, 0] / 2)
+def _kinetic_trig(H: list[list[TrigPoly]], qd: Sequence[object], R: TrigRing) -> TrigPoly:
+    """T = ½ q'ᵀ H q' in TrigPoly form (qd: velocity generators of R)."""
+    T = R.zero()
+    n = len(H)
+    for i in range(n):
+        T = T + _half(H[i][i].scale(qd[i] * qd[i]), R)
+        for j in range(i + 1, n):
+            T = T + H[i][j].scale(qd[i] * qd[j])
+    return T
 
 
 def _derive_generic(res: Resolved, t0: float) -> DerivedModel:

@@ -32,6 +32,7 @@ class ResolvedJoint:
     axis: sp.Matrix  # (3, 1) unit vector, exact
     xyz: sp.Matrix  # (3, 1) [m]
     rotation: sp.Matrix  # (3, 3) fixed rotation parent -> joint frame
+    rpy: sp.Matrix  # (3, 1) roll, pitch, yaw [rad] that define ``rotation``
     mass: sp.Expr
     com: sp.Matrix  # (3, 1)
     inertia: sp.Matrix  # (3, 3) about COM, joint frame
@@ -361,7 +362,7 @@ def resolve(spec: ModelSpec) -> Resolved:
             I = sp.Matrix([list(pscope.vector(r, f"{fp}.link.inertia[{i}]")) for i, r in enumerate(inertia_rows)])
             _check_inertia(I, sym_sets, f"{fp}.link.inertia")
             res.joints.append(
-                ResolvedJoint(j.name, types[k], axis, xyz, _rpy_matrix(rpy), mass, com, I)
+                ResolvedJoint(j.name, types[k], axis, xyz, _rpy_matrix(rpy), rpy, mass, com, I)
             )
     else:
         escope = _Scope({**pnames, **{str(c): c for c in coords}, **{str(v): v for v in vels}})

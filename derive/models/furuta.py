@@ -1,0 +1,87 @@
+"""The Furuta (rotary) pendulum of the paper's Section 4."""
+
+from __future__ import annotations
+
+from derive.spec import ChainModel, Coordinate, EnergyModel, Joint, Link, Origin, Parameter
+
+TABLE2 = [
+    Parameter("I0", 0.001569, "kg*m^2", "arm inertia about the vertical axis"),
+    Parameter("L0", 0.16, "m", "arm length (axis to pendulum pivot)"),
+    Parameter("m1", 0.056, "kg", "arm mass (enters only furuta-rigid)"),
+    Parameter("m2", 0.022, "kg", "pendulum mass"),
+    Parameter("l1", 0.08, "m", "pivot to pendulum COM"),
+    Parameter("J1", 0.0001785, "kg*m^2", "pendulum inertia about its COM"),
+    Parameter("g", 9.81, "m/s^2", "gravitational acceleration"),
+]
+
+_SKETCH = """
+    Top view and side view::
+
+        arm (θ1, actuated)           pendulum (θ2, passive)
+            ^ y                          ^ z (up)    θ2 = 0 upright
+            |   / L0                     |  / l1
+            |  /                         | /   θ2 about the arm's axis
+            o------> x                 --o--------> (along the arm)
+         vertical axis z                pivot at the arm's tip
+"""
+
+
+def furuta() -> EnergyModel:
+    """Furuta pendulum as the paper's (4.2): one pendulum mass m2 throughout (erratum 6).
+
+    θ1: arm angle about the vertical axis [rad], actuated; θ2: pendulum angle, 0 = upright.
+
+        M = [[I0 + m2 (L0² + l1² sin²θ2),  m2 L0 l1 cos θ2],
+             [m2 L0 l1 cos θ2,             J1 + m2 l1²    ]],   V = m2 g l1 cos θ2
+
+    This M omits the J1 sin²θ2 term of a rigid pendulum (erratum 8; see ``furuta-rigid``):
+    it is no rigid-body inertia, hence an energy model. m1 is kept for parity with
+    ``furuta-rigid`` and does not enter.
+    """ + _SKETCH
+    kinetic = (
+        "(I0 + m2*(L0^2 + l1^2*sin(theta2)^2))*theta1_dot^2/2"
+        " + m2*L0*l1*cos(theta2)*theta1_dot*theta2_dot"
+        " + (J1 + m2*l1^2)*theta2_dot^2/2"
+    )
+    return EnergyModel(
+        name="furuta",
+        coordinates=[
+            Coordinate("theta1", "revolute", description="arm angle [rad]"),
+            Coordinate("theta2", "revolute", description="pendulum angle, 0 = upright [rad]"),
+        ],
+        kinetic=kinetic,
+        potential="m2*g*l1*cos(theta2)",
+        actuated=["theta1"],
+        parameters=TABLE2,
+        default_set="table2",
+        description=furuta.__doc__ or "",
+    )
+
+
+def furuta_rigid() -> ChainModel:
+    """Furuta pendulum from the full rigid-body Lagrangian (adds J1 sin²θ2 to M11, erratum 8).
+
+    Arm: a rod of mass m1 from the axis to L0, COM at L0/2, inertia about the COM
+    I0 − m1 L0²/4 about the vertical, so that its inertia about the axis is I0 as in (4.2).
+    Pendulum: mass m2, COM at l1 along its length, inertia J1 about both axes
+    perpendicular to its length and 0 along it (a slender rod). Joint 2 turns about the
+    arm's axis with the sign that makes M12 = +m2 L0 l1 cos θ2 as in (4.2).
+    """ + _SKETCH
+    arm_iz = "I0 - m1*L0^2/4"
+    joints = [
+        Joint("theta1", "revolute",
+              Link("m1", ("L0/2", 0, 0), ((0, 0, 0), (0, arm_iz, 0), (0, 0, arm_iz))),
+              axis=(0, 0, 1), description="arm angle [rad]"),
+        Joint("theta2", "revolute",
+              Link("m2", (0, 0, "l1"), (("J1", 0, 0), (0, "J1", 0), (0, 0, 0))),
+              axis=(-1, 0, 0), origin=Origin(xyz=("L0", 0, 0)), description="pendulum angle, 0 = upright [rad]"),
+    ]
+    return ChainModel(
+        name="furuta-rigid",
+        joints=joints,
+        actuated=["theta1"],
+        parameters=TABLE2,
+        gravity=(0, 0, "-g"),
+        default_set="table2",
+        description=furuta_rigid.__doc__ or "",
+    )

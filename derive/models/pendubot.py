@@ -1,0 +1,83 @@
+"""The Pendubot of the paper's Section 3 (horizontal) and its vertical twin."""
+
+from __future__ import annotations
+
+from derive.models._links import planar_link
+from derive.spec import ChainModel, Joint, Origin, Parameter
+
+TABLE1 = [
+    Parameter("m1", 0.056, "kg", "mass of link 1"),
+    Parameter("m2", 0.022, "kg", "mass of link 2"),
+    Parameter("l1", 0.16, "m", "length of link 1"),
+    Parameter("l2", 0.16, "m", "length of link 2"),
+    Parameter("c1", 0.08, "m", "joint 1 to COM of link 1"),
+    Parameter("c2", 0.08, "m", "joint 2 to COM of link 2"),
+    Parameter("J1", 0.001569, "kg*m^2", "inertia of link 1 about its COM"),
+    Parameter("J2", 0.001785, "kg*m^2", "inertia of link 2 about its COM"),
+]
+# EQUATIONS.md erratum 9: Table 1's J2 is probably a factor-10 slip (Table 2 has 0.0001785).
+J2_SMALL = {"J2": 0.0001785}
+
+
+def _joints() -> list[Joint]:
+    return [
+        Joint("theta1", "revolute", planar_link("m1", "c1", "J1"), axis=(0, 0, 1),
+              description="angle of link 1 from the x axis, counter-clockwise [rad]"),
+        Joint("theta2", "revolute", planar_link("m2", "c2", "J2"), axis=(0, 0, 1), origin=Origin(xyz=("l1", 0, 0)),
+              description="angle of link 2 relative to link 1 [rad]"),
+    ]
+
+
+def pendubot() -> ChainModel:
+    """Pendubot in the horizontal plane (paper Sec. 3, Table 1): link 1 actuated, no gravity.
+
+    Seen from above (gravity along −z, perpendicular to the plane of motion)::
+
+            y
+            ^         . link 2 (passive)
+            |       .   θ2 relative to link 1
+            |  l1 o
+            |   /
+            | / θ1   link 1 (actuated, torque τ)
+            o-------------> x
+
+    θ1: link 1 from the x axis, counter-clockwise [rad]; θ2: link 2 relative to link 1.
+    Parameter sets: ``table1`` (default, J2 = 0.001785 kg·m² as printed) and
+    ``table1-j2-small`` (J2 = 0.0001785, the value Table 2 gives for the same link).
+    """
+    return ChainModel(
+        name="pendubot",
+        joints=_joints(),
+        actuated=["theta1"],
+        parameters=TABLE1,
+        gravity=(0, 0, 0),
+        parameter_sets={"table1-j2-small": J2_SMALL},
+        default_set="table1",
+        description=pendubot.__doc__ or "",
+    )
+
+
+def pendubot_vertical() -> ChainModel:
+    """Pendubot in the vertical plane: the same links under gravity g along −y.
+
+    ::
+
+            y (up)    . link 2, θ2 relative to link 1
+            ^       .
+            |  l1 o
+            |   /
+            | / θ1 from the horizontal x axis
+            o-------------> x          g = (0, −g, 0)
+
+    Upright (both links up) is θ = (π/2, 0); hanging is θ = (−π/2, 0).
+    """
+    return ChainModel(
+        name="pendubot-vertical",
+        joints=_joints(),
+        actuated=["theta1"],
+        parameters=TABLE1 + [Parameter("g", 9.81, "m/s^2", "gravitational acceleration")],
+        gravity=(0, "-g", 0),
+        parameter_sets={"table1-j2-small": J2_SMALL},
+        default_set="table1",
+        description=pendubot_vertical.__doc__ or "",
+    )

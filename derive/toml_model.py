@@ -1,0 +1,194 @@
+"""Reading model files (TOML) into specs, with errors that name the file and the field.
+
+Layout of a chain model file (see ``derive/models/pendubot.toml`` for a complete one)::
+
+    name = "pendubot"
+    kind = "chain"                  # or "energy"
+    actuated = ["theta1"]
+    gravity = [0, 0, 0]             # numbers or expression strings
+    default_parameter_set = "table1"
+
+    [parameters]
+    m1 = { value = 0.056, unit = "kg", description = "mass of link 1" }
+    l1 = 0.16                       # a bare number is fine too
+
+    [parameter_sets.table1-j2-small]
+    J2 = 0.0001785
+
+    [[joints]]
+    name = "theta1"
+    type = "revolute"               # or "prismatic"
+    axis = [0, 0, 1]
+    origin = { xyz = [0, 0, 0], rpy = [0, 0, 0] }
+    friction = { viscous = 0, coulomb = 0 }
+    limits = { lower = -3.14, upper = 3.14 }
+    link = { mass = "m1", com = ["c1", 0, 0], inertia = { ixx = 0, iyy = "J1", izz = "J1" } }
+
+An energy model has ``[[coordinates]]`` (name, type, friction, limits) and
+``[energy] kinetic = "…", potential = "…"`` in the coordinates, ``<name>_dot`` and the
+parameters. Expressions are parsed by :mod:`derive.expr`, never evaluated.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Any, Mapping
+
+from derive.errors import ModelError
+from derive.resolve import resolve
+from derive.spec import ChainModel, Coordinate, EnergyModel, Friction, Joint, Limits, Link, ModelSpec, Origin, Parameter
+
+_TOP_CHAIN = {"name", "kind", "description", "actuated", "gravity", "default_parameter_set", "parameters", "parameter_sets", "joints"}
+_TOP_ENERGY = {"name", "kind", "description", "actuated", "default_parameter_set", "parameters", "parameter_sets", "coordinates", "energy"}
+
+
+def _table(value: Any, fieldpath: str) -> Mapping[str, Any]:
+    if not isinstance(value, Mapping):
+        raise ModelError(f"expected a table, got {type(value).__name__}", field=fieldpath, value=value)
+    return value
+
+
+def _keys(table: Mapping[str, Any], allowed: set[str], fieldpath: str, required: tuple[str, ...] = ()) -> None:
+    for key in table:
+        if key not in allowed:
+            where = f"{fieldpath}.{key}" if fieldpath else key
+            raise ModelError("unknown key", field=where, hint=f"allowed keys here: {', '.join(sorted(allowed))}")
+    for key in required:
+        if key not in table:
+            where = f"{fieldpath}.{key}" if fieldpath else key
+            raise ModelError("required key is missing", field=where)
+
+
+def _str(value: Any, fieldpath: str) -> str:
+    if not isinstance(value, str):
+        raise ModelError(f"expected a string, got {type(value).__name__}", field=fieldpath, value=value)
+    return value
+
+
+def _list(value: Any, fieldpath: str) -> list[Any]:
+    if not isinstance(value, list):
+        raise ModelError(f"expected an array, got {type(value).__name__}", field=fieldpath, value=value)
+    return value
+
+
+def _parameters(raw: Any) -> list[Parameter]:
+    out = []
+    for name, spec in _table(raw, "parameters").items():
+        fp = f"parameters.{name}"
+        if isinstance(spec, Mapping):
+            _keys(spec, {"value", "unit", "description"}, fp, required=("value",))
+            out.append(Parameter(name, spec["value"], _str(spec.get("unit", ""), f"{fp}.unit"), _str(spec.get("description", ""), f"{fp}.description")))
+        else:
+            out.append(Parameter(name, spec))
+    return out
+
+
+def _friction(raw: Any, fieldpath: str) -> Friction:
+    t = _table(raw, fieldpath)
+    _keys(t, {"viscous", "coulomb"}, fieldpath)
+    return Friction(t.get("viscous", 0), t.get("coulomb", 0))
+
+
+def _limits(raw: Any, fieldpath: str) -> Limits | None:
+    if raw is None:
+        return None
+    t = _table(raw, fieldpath)
+    _keys(t, {"lower", "upper"}, fieldpath, required=("lower", "upper"))
+    return Limits(t["lower"], t["upper"])
+
+
+def _inertia(raw: Any, fieldpath: str) -> Any:
+    if isinstance(raw, Mapping):
+        _keys(raw, {"ixx", "iyy", "izz", "ixy", "ixz", "iyz"}, fieldpath, required=("ixx", "iyy", "izz"))
+        g = lambda k: raw.get(k, 0)  # noqa: E731
+        return ((g("ixx"), g("ixy"), g("ixz")), (g("ixy"), g("iyy"), g("iyz")), (g("ixz"), g("iyz"), g("izz")))
+    rows = _list(raw, fieldpath)
+    return tuple(tuple(_list(r, f"{fieldpath}[{i}]")) for i, r in enumerate(rows))
+
+
+def _joint(raw: Any, k: int) -> Joint:
+    fp = f"joints[{k}]"
+    t = _table(raw, fp)
+    _keys(t, {"name", "type", "axis", "origin", "friction", "limits", "link", "description"}, fp, required=("name", "type", "link"))
+    link = _table(t["link"], f"{fp}.link")
+    _keys(link, {"mass", "com", "inertia"}, f"{fp}.link", required=("mass",))
+    origin = _table(t.get("origin", {}), f"{fp}.origin")
+    _keys(origin, {"xyz", "rpy"}, f"{fp}.origin")
+    return Joint(
+        name=t["name"],
+        type=t["type"],
+        link=Link(
+            mass=link["mass"],
+            com=tuple(_list(link.get("com", [0, 0, 0]), f"{fp}.link.com")),
+            inertia=_inertia(link.get("inertia", [[0, 0, 0], [0, 0, 0], [0, 0, 0]]), f"{fp}.link.inertia"),
+        ),
+        axis=tuple(_list(t.get("axis", [0, 0, 1]), f"{fp}.axis")),
+        origin=Origin(
+            xyz=tuple(_list(origin.get("xyz", [0, 0, 0]), f"{fp}.origin.xyz")),
+            rpy=tuple(_list(origin.get("rpy", [0, 0, 0]), f"{fp}.origin.rpy")),
+        ),
+        friction=_friction(t.get("friction", {}), f"{fp}.friction"),
+        limits=_limits(t.get("limits"), f"{fp}.limits"),
+        description=_str(t.get("description", ""), f"{fp}.description"),
+    )
+
+
+def _coordinate(raw: Any, k: int) -> Coordinate:
+    fp = f"coordinates[{k}]"
+    t = _table(raw, fp)
+    _keys(t, {"name", "type", "friction", "limits", "description"}, fp, required=("name",))
+    return Coordinate(
+        name=t["name"],
+        type=t.get("type", "revolute"),
+        friction=_friction(t.get("friction", {}), f"{fp}.friction"),
+        limits=_limits(t.get("limits"), f"{fp}.limits"),
+        description=_str(t.get("description", ""), f"{fp}.description"),
+    )
+
+
+def spec_from_dict(data: Mapping[str, Any]) -> ModelSpec:
+    """Build a spec from parsed TOML data; raise ModelError naming the field."""
+    kind = data.get("kind", "chain")
+    if kind not in ("chain", "energy"):
+        raise ModelError("unknown model kind", field="kind", value=kind, hint="use 'chain' or 'energy'")
+    _keys(data, _TOP_CHAIN if kind == "chain" else _TOP_ENERGY, "", required=("name", "actuated", "parameters"))
+    name = _str(data["name"], "name")
+    common: dict[str, Any] = dict(
+        name=name,
+        actuated=list(_list(data["actuated"], "actuated")),
+        parameters=_parameters(data["parameters"]),
+        parameter_sets={k: _table(v, f"parameter_sets.{k}") for k, v in _table(data.get("parameter_sets", {}), "parameter_sets").items()},
+        default_set=_str(data.get("default_parameter_set", "nominal"), "default_parameter_set"),
+        description=_str(data.get("description", ""), "description"),
+    )
+    if kind == "chain":
+        if "joints" not in data:
+            raise ModelError("required key is missing", field="joints", hint="add [[joints]] tables, base first")
+        joints = [_joint(j, k) for k, j in enumerate(_list(data["joints"], "joints"))]
+        return ChainModel(joints=joints, gravity=tuple(_list(data.get("gravity", [0, 0, 0]), "gravity")), **common)
+    if "coordinates" not in data or "energy" not in data:
+        raise ModelError("an energy model needs [[coordinates]] and [energy]", field="coordinates" if "coordinates" not in data else "energy")
+    energy = _table(data["energy"], "energy")
+    _keys(energy, {"kinetic", "potential"}, "energy", required=("kinetic", "potential"))
+    coords = [_coordinate(c, k) for k, c in enumerate(_list(data["coordinates"], "coordinates"))]
+    return EnergyModel(coordinates=coords, kinetic=energy["kinetic"], potential=energy["potential"], **common)
+
+
+def load_model(path: str | Path) -> ModelSpec:
+    """Read and validate a TOML model file; errors name the file, the field and the fix."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as err:
+        raise ModelError(f"cannot read model file: {err.strerror}", source=str(p)) from err
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ModelError(f"not valid TOML: {err}", source=str(p)) from err
+    try:
+        spec = spec_from_dict(data)
+        resolve(spec)  # validate now, so that errors carry the file name
+    except ModelError as err:
+        raise err.with_source(str(p)) from None
+    return spec
