@@ -41,8 +41,8 @@ def _ring(res: Resolved, extra_exprs: Sequence[sp.Expr], with_signs: bool) -> tu
     params = list(res.parameters)
     signs = [sp.Symbol(f"_sgn_{q}") for q in res.coordinates] if with_signs else []
     gens = tuple(params + prismatic + list(res.velocities) + list(res.accelerations) + signs)
-    atoms = find_atoms(extra_exprs, angles, gens)
-    R = TrigRing(angles, gens, tuple(atoms))
+    atoms, const_angles = find_atoms(extra_exprs, angles, gens)
+    R = TrigRing(angles, gens, tuple(atoms), tuple(const_angles))
     pset = set(params)
     param_pos = list(range(len(params))) + [R.gen_position(a) for a in atoms if a.free_symbols & pset]
     return R, param_pos, signs

@@ -61,7 +61,11 @@ def regressor_from_trigpoly(tau: Sequence[TrigPoly], R: TrigRing, param_position
 
     if p == 0:
         return Regressor(Y, [], Y, [], "exact")
-    A = DomainMatrix({r: {} for r in range(len(basis))}, (len(basis), p), QQ)
+    if R.has_irrational_constants:
+        # irrational constants (cos 0.2, √2) hide linear relations from a rational row reduction
+        variables = sorted(Y.free_symbols, key=str)
+        Y_base, theta_base = numeric_base(Y, theta, variables)
+        return Regressor(Y, theta, Y_base, theta_base, "numeric")
     sparse: dict[int, dict[int, object]] = {}
     for (b, j), c in entries.items():
         sparse.setdefault(b, {})[j] = c
@@ -80,15 +84,41 @@ def regressor_from_trigpoly(tau: Sequence[TrigPoly], R: TrigRing, param_position
     return Regressor(Y, theta, Y_base, theta_base, "exact")
 
 
-def regressor_generic(tau: sp.Matrix, params: Sequence[sp.Symbol], variables: Sequence[sp.Symbol], seed: int = 0) -> Regressor:
-    """Regressor for models outside the trigonometric-polynomial class (numeric base parameters).
+def numeric_base(Y: sp.Matrix, theta: Sequence[sp.Expr], variables: Sequence[sp.Symbol], seed: int = 0) -> tuple[sp.Matrix, list[sp.Expr]]:
+    """Base parameters from a pivoted QR of Y at seeded random points (relations rationalized).
 
-    Columns come from sympy Poly in the parameters; dependence between columns is found by
-    a pivoted QR of Y evaluated at seeded random states and confirmed to 1e-9.
+    A relation is kept only if the rationalized coefficients reproduce the dependent column
+    to 1e-9 at every sample; otherwise the column counts as independent.
     """
     import numpy as np
     import scipy.linalg
 
+    n, p = Y.shape
+    f = sp.lambdify(list(variables), Y, "numpy")
+    rng = np.random.default_rng(seed)
+    rows = max(40, 2 * p // max(n, 1) + 10)
+    samples = np.vstack([np.asarray(f(*rng.uniform(-2, 2, len(variables))), dtype=float).reshape(n, p) for _ in range(rows)])
+    _, Rq, piv = scipy.linalg.qr(samples, pivoting=True, mode="economic")
+    diag = np.abs(np.diag(Rq))
+    rank = int(np.sum(diag > 1e-9 * diag[0])) if diag.size and diag[0] > 0 else 0
+    indep = sorted(piv[:rank].tolist())
+    coef, *_ = np.linalg.lstsq(samples[:, indep], samples, rcond=None)
+    theta_base = []
+    for a, j in enumerate(indep):
+        combo = theta[j]
+        for c in range(p):
+            if c not in indep and abs(coef[a, c]) > 1e-9:
+                combo = combo + sp.nsimplify(coef[a, c], rational=True, tolerance=1e-10) * theta[c]
+        theta_base.append(combo)
+    return Y.extract(list(range(n)), indep), theta_base
+
+
+def regressor_generic(tau: sp.Matrix, params: Sequence[sp.Symbol], variables: Sequence[sp.Symbol], seed: int = 0) -> Regressor:
+    """Regressor for models outside the trigonometric-polynomial class (numeric base parameters).
+
+    Columns come from sympy Poly in the parameters; dependence between columns is found by
+    :func:`numeric_base`.
+    """
     n = tau.shape[0]
     cols: dict[tuple[int, ...], list[sp.Expr]] = {}
     for i in range(n):
@@ -102,19 +132,6 @@ def regressor_generic(tau: sp.Matrix, params: Sequence[sp.Symbol], variables: Se
     Y = sp.Matrix(n, len(order), lambda i, j: cols[order[j]][i]) if order else sp.zeros(n, 0)
     if not order:
         return Regressor(Y, [], Y, [], "numeric")
-    f = sp.lambdify(list(variables), Y, "numpy")
-    rng = np.random.default_rng(seed)
-    samples = np.vstack([np.asarray(f(*rng.uniform(-2, 2, len(variables))), dtype=float) for _ in range(40)])
-    _, Rq, piv = scipy.linalg.qr(samples, pivoting=True, mode="economic")
-    diag = np.abs(np.diag(Rq))
-    rank = int(np.sum(diag > 1e-9 * diag[0])) if diag.size else 0
-    indep = sorted(piv[:rank].tolist())
-    coef, *_ = np.linalg.lstsq(samples[:, indep], samples, rcond=None)
-    theta_base = []
-    for a, j in enumerate(indep):
-        combo = theta[j]
-        for c in range(len(order)):
-            if c not in indep and abs(coef[a, c]) > 1e-9:
-                combo = combo + sp.nsimplify(coef[a, c], rational=True, tolerance=1e-9) * theta[c]
-        theta_base.append(combo)
-    return Regressor(Y, theta, Y.extract(list(range(n)), indep), theta_base, "numeric")
+    Y_base, theta_base = numeric_base(Y, theta, variables, seed)
+    return Regressor(Y, theta, Y_base, theta_base, "numeric")
+

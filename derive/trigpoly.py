@@ -18,8 +18,11 @@ are equal iff their term dictionaries are equal. That gives, without ``trigsimp`
 - exact coefficient matrices for the base-parameter computation.
 
 Coefficients are ``sympy.polys.rings.PolyElement`` over QQ (dict-based, fast). Angle-free
-sub-expressions that are not polynomials in the generators (sqrt(2), 1/m, cos(alpha) of a
-parameter alpha) become extra generators called *atoms*, substituted back on output.
+sub-expressions that are not polynomials in the generators (sqrt(2), 1/m) become extra
+generators called *atoms*, substituted back on output; square roots of rationals are
+reduced (√2·√2 = 2) so that they stay canonical. Constant angles (a fixed roll of 0.2 rad,
+a twist parameter α) become *constant angles*: extra frequency dimensions that are never
+differentiated, so that identities such as sin²α + cos²α = 1 still hold exactly.
 """
 
 from __future__ import annotations
@@ -51,10 +54,13 @@ class TrigRing:
     angles: tuple[sp.Symbol, ...]
     gens: tuple[sp.Symbol, ...]
     atoms: tuple[sp.Expr, ...] = ()
+    const_angles: tuple[sp.Expr, ...] = ()
     poly: PolyRing = field(init=False)
     _gen_index: dict[sp.Expr, int] = field(init=False)
     _angle_index: dict[sp.Symbol, int] = field(init=False)
     _atom_symbols: tuple[sp.Symbol, ...] = field(init=False)
+    _const_index: dict[sp.Expr, int] = field(init=False)
+    _sqrt_rules: dict[int, object] = field(init=False)
 
     def __post_init__(self) -> None:
         self._atom_symbols = tuple(sp.Dummy(f"atom{i}") for i in range(len(self.atoms)))
@@ -66,14 +72,48 @@ class TrigRing:
         for i, a in enumerate(self.atoms):
             self._gen_index[a] = len(self.gens) + i
         self._angle_index = {a: i for i, a in enumerate(self.angles)}
+        self._const_index = {c: len(self.angles) + i for i, c in enumerate(self.const_angles)}
+        # atoms sqrt(r), r rational: the generator squared is r
+        self._sqrt_rules = {}
+        for i, a in enumerate(self.atoms):
+            if a.is_Pow and a.exp == sp.S.Half and a.base.is_Rational:
+                self._sqrt_rules[len(self.gens) + i] = QQ(int(a.base.p), int(a.base.q))
 
     @property
     def n_angles(self) -> int:
         return len(self.angles)
 
     @property
+    def n_freq(self) -> int:
+        return len(self.angles) + len(self.const_angles)
+
+    @property
     def zero_freq(self) -> tuple[int, ...]:
-        return (0,) * len(self.angles)
+        return (0,) * self.n_freq
+
+    @property
+    def has_irrational_constants(self) -> bool:
+        """True if coefficients may hide constant factors that are not rational numbers."""
+        return bool(self.const_angles) or any(not (a.free_symbols) for a in self.atoms)
+
+    def reduce(self, p: PolyElement) -> PolyElement:
+        """Apply √r·√r = r to the coefficient ``p`` (identity if no such atom exists)."""
+        if not self._sqrt_rules:
+            return p
+        changed = False
+        out: dict[tuple[int, ...], object] = {}
+        for monom, c in p.items():
+            m = list(monom)
+            for idx, r in self._sqrt_rules.items():
+                if m[idx] >= 2:
+                    c = c * r ** (m[idx] // 2)
+                    m[idx] %= 2
+                    changed = True
+            key = tuple(m)
+            out[key] = out.get(key, 0) + c
+        if not changed:
+            return p
+        return self.poly.from_dict({k: v for k, v in out.items() if v})
 
     def const(self, value: object) -> "TrigPoly":
         """A constant (angle-free) TrigPoly from a number, generator or atom expression."""
@@ -83,12 +123,12 @@ class TrigRing:
         return TrigPoly(self, {(COS, self.zero_freq): self.poly.gens[self._gen_index[symbol]]})
 
     def cos(self, angle: sp.Symbol) -> "TrigPoly":
-        f = [0] * self.n_angles
+        f = [0] * self.n_freq
         f[self._angle_index[angle]] = 1
         return TrigPoly(self, {(COS, tuple(f)): self.poly.one})
 
     def sin(self, angle: sp.Symbol) -> "TrigPoly":
-        f = [0] * self.n_angles
+        f = [0] * self.n_freq
         f[self._angle_index[angle]] = 1
         return TrigPoly(self, {(SIN, tuple(f)): self.poly.one})
 
@@ -126,8 +166,8 @@ class TrigRing:
         return _convert(sp.sympify(expr), self)
 
     def _angle_linear(self, arg: sp.Expr) -> tuple[tuple[int, ...], sp.Expr]:
-        """Split ``arg`` into (integer frequency vector, angle-free offset)."""
-        f = [0] * self.n_angles
+        """Split ``arg`` into (integer frequency vector, angle-free offset not covered by it)."""
+        f = [0] * self.n_freq
         offset = sp.Integer(0)
         for term in sp.Add.make_args(sp.expand(arg)):
             hit = [a for a in term.free_symbols if a in self._angle_index]
@@ -141,13 +181,36 @@ class TrigRing:
             if not (coeff.is_Integer):
                 raise NotTrigPolynomial(f"argument {arg} has non-integer multiple {coeff} of {a}")
             f[self._angle_index[a]] += int(coeff)
+        if offset != 0:
+            if offset in self._const_index:
+                f[self._const_index[offset]] += 1
+                offset = sp.Integer(0)
+            elif -offset in self._const_index:
+                f[self._const_index[-offset]] -= 1
+                offset = sp.Integer(0)
         return tuple(f), offset
 
 
-def find_atoms(exprs: Iterable[sp.Expr], angles: Sequence[sp.Symbol], gens: Sequence[sp.Symbol]) -> list[sp.Expr]:
-    """Angle-free, non-polynomial sub-expressions of ``exprs`` that must become atoms."""
+def find_atoms(
+    exprs: Iterable[sp.Expr], angles: Sequence[sp.Symbol], gens: Sequence[sp.Symbol]
+) -> tuple[list[sp.Expr], list[sp.Expr]]:
+    """(atoms, constant angles) that ``exprs`` need beyond ``angles`` and ``gens``.
+
+    atoms: angle-free, non-polynomial sub-expressions (sqrt(2), 1/m).
+    constant angles: angle-free arguments c of cos(c), sin(c) and of cos(f·θ + c).
+    """
     angle_set, gen_set = set(angles), set(gens)
     found: dict[sp.Expr, None] = {}
+    consts: dict[sp.Expr, None] = {}
+
+    def const_angle(c: sp.Expr) -> None:
+        if c == 0:
+            return
+        if c in consts or -c in consts:
+            return
+        consts[-c if c.could_extract_minus_sign() else c] = None
+        for sym in c.free_symbols:
+            visit(sym)
 
     def visit(e: sp.Expr) -> None:
         if e.is_Rational or e in gen_set:
@@ -162,8 +225,10 @@ def find_atoms(exprs: Iterable[sp.Expr], angles: Sequence[sp.Symbol], gens: Sequ
         if isinstance(e, (sp.cos, sp.sin)) and e.args[0].free_symbols & angle_set:
             # cos(f·θ + c): the offset c contributes cos(c), sin(c) as coefficients
             offset = sp.Add(*[t for t in sp.Add.make_args(sp.expand(e.args[0])) if not t.free_symbols & angle_set])
-            for part in (sp.cos(offset), sp.sin(offset)):
-                visit(part)
+            const_angle(offset)
+            return
+        if isinstance(e, (sp.cos, sp.sin)):
+            const_angle(e.args[0])
             return
         if e.free_symbols & angle_set:
             return  # not convertible; _convert raises with a precise message
@@ -173,7 +238,7 @@ def find_atoms(exprs: Iterable[sp.Expr], angles: Sequence[sp.Symbol], gens: Sequ
 
     for e in exprs:
         visit(sp.sympify(e))
-    return list(found)
+    return list(found), list(consts)
 
 
 def _convert(e: sp.Expr, R: TrigRing) -> "TrigPoly":
@@ -205,6 +270,9 @@ def _convert(e: sp.Expr, R: TrigRing) -> "TrigPoly":
         if isinstance(e, sp.cos):  # cos(x + c) = cos x cos c − sin x sin c
             return base_c * cc - base_s * ss
         return base_s * cc + base_c * ss  # sin(x + c) = sin x cos c + cos x sin c
+    if isinstance(e, (sp.cos, sp.sin)) and (e.args[0] in R._const_index or -e.args[0] in R._const_index):
+        f, _ = R._angle_linear(e.args[0])
+        return TrigPoly(R, {(COS if isinstance(e, sp.cos) else SIN, f): R.poly.one}).normalized()
     if e.free_symbols & set(R.angles):
         raise NotTrigPolynomial(f"{e} is not a polynomial in sin/cos of the angles {list(R.angles)}")
     unknown = e.free_symbols - set(R.gens)
@@ -235,7 +303,9 @@ class TrigPoly:
         return not self.terms
 
     def is_constant(self) -> bool:
-        return all(not any(f) for (_, f) in self.terms)
+        """True if no revolute angle appears (constant angles may)."""
+        n = self.ring.n_angles
+        return all(not any(f[:n]) for (_, f) in self.terms)
 
     def items(self) -> Iterator[tuple[Key, PolyElement]]:
         return iter(self.terms.items())
@@ -265,15 +335,24 @@ class TrigPoly:
         """Multiply every coefficient by the polynomial ``c`` (no trigonometric part)."""
         if not c:
             return TrigPoly(self.ring, {})
-        return TrigPoly(self.ring, {k: v * c for k, v in self.terms.items() if v * c})
+        red = self.ring.reduce
+        out = {}
+        for k, v in self.terms.items():
+            p = red(v * c)
+            if p:
+                out[k] = p
+        return TrigPoly(self.ring, out)
 
     def __mul__(self, other: "TrigPoly") -> "TrigPoly":
         out: dict[Key, PolyElement] = {}
         half = QQ(1, 2)
+        reduce = self.ring.reduce if self.ring._sqrt_rules else None
         for (ka, fa), ca in self.terms.items():
             a_const = not any(fa)
             for (kb, fb), cb in other.terms.items():
                 c = ca * cb
+                if reduce is not None:
+                    c = reduce(c)
                 if not c:
                     continue
                 if a_const:
@@ -351,7 +430,7 @@ class TrigPoly:
             if not any(f):
                 parts.append(coeff)
                 continue
-            arg = sp.Add(*[fi * a for fi, a in zip(f, R.angles) if fi])
+            arg = sp.Add(*[fi * a for fi, a in zip(f, tuple(R.angles) + tuple(R.const_angles)) if fi])
             parts.append(coeff * (sp.cos(arg) if kind == COS else sp.sin(arg)))
         return sp.Add(*parts)
 
@@ -394,6 +473,6 @@ def trig_equal(a: sp.Expr, b: sp.Expr, angles: Sequence[sp.Symbol]) -> bool:
     a, b = sp.sympify(a), sp.sympify(b)
     angle_set = set(angles)
     others = sorted(((a.free_symbols | b.free_symbols) - angle_set), key=str)
-    atoms = find_atoms([a, b], angles, others)
-    R = TrigRing(tuple(angles), tuple(others), tuple(atoms))
+    atoms, consts = find_atoms([a, b], angles, others)
+    R = TrigRing(tuple(angles), tuple(others), tuple(atoms), tuple(consts))
     return (R.from_sympy(a) - R.from_sympy(b)).is_zero()

@@ -37,7 +37,7 @@ def furuta() -> EnergyModel:
     This M omits the J1 sin²θ2 term of a rigid pendulum (erratum 8; see ``furuta-rigid``):
     it is no rigid-body inertia, hence an energy model. m1 is kept for parity with
     ``furuta-rigid`` and does not enter.
-    """ + _SKETCH
+    """
     kinetic = (
         "(I0 + m2*(L0^2 + l1^2*sin(theta2)^2))*theta1_dot^2/2"
         " + m2*L0*l1*cos(theta2)*theta1_dot*theta2_dot"
@@ -66,7 +66,7 @@ def furuta_rigid() -> ChainModel:
     Pendulum: mass m2, COM at l1 along its length, inertia J1 about both axes
     perpendicular to its length and 0 along it (a slender rod). Joint 2 turns about the
     arm's axis with the sign that makes M12 = +m2 L0 l1 cos θ2 as in (4.2).
-    """ + _SKETCH
+    """
     arm_iz = "I0 - m1*L0^2/4"
     joints = [
         Joint("theta1", "revolute",
@@ -85,3 +85,7 @@ def furuta_rigid() -> ChainModel:
         default_set="table2",
         description=furuta_rigid.__doc__ or "",
     )
+
+
+furuta.__doc__ = (furuta.__doc__ or "") + _SKETCH
+furuta_rigid.__doc__ = (furuta_rigid.__doc__ or "") + _SKETCH

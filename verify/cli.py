@@ -1,0 +1,152 @@
+"""underact — symbolic models, property certificates, controllers and C code for underactuated manipulators.
+
+The command line lives in ``verify`` because it runs the whole pipeline (derive → verify
+→ generate → validate); ``derive`` never imports ``verify``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Sequence
+
+from derive import __version__
+from derive.cache import cached_derive
+from derive.errors import UnderactError
+from derive.lagrange import derive_model
+from derive.model import DerivedModel
+from derive.models import BUILTINS, get, summary
+from derive.output import to_json, to_latex, to_text
+from derive.resolve import resolve
+from derive.spec import ModelSpec
+from derive.toml_model import load_model
+from verify.progress import TerminalProgress
+
+
+def _parse_passive(text: str | None) -> list[int] | None:
+    if text is None:
+        return None
+    try:
+        return [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise UnderactError(f"--passive: expected comma-separated joint numbers like 2,3, got {text!r}") from None
+
+
+def model_spec(name: str, links: int | None = None, passive: str | None = None) -> ModelSpec:
+    """A built-in model by name, or a TOML model file by path."""
+    if name.endswith(".toml") or Path(name).is_file():
+        return load_model(name)
+    options: dict[str, object] = {}
+    if name == "nlink":
+        if links is not None:
+            options["links"] = links
+        if passive is not None:
+            options["passive"] = _parse_passive(passive)
+    elif links is not None or passive is not None:
+        raise UnderactError("--links/--passive apply only to the nlink model")
+    return get(name, **options)
+
+
+def derive_spec(spec: ModelSpec, *, use_cache: bool = True) -> DerivedModel:
+    res = resolve(spec)
+    progress = TerminalProgress(f"deriving {res.name}")
+    model, _ = cached_derive(res, lambda r: derive_model(r, progress), use_cache=use_cache)
+    progress.done()
+    return model
+
+
+def _table(rows: list[dict[str, object]]) -> str:
+    if not rows:
+        return "(nothing)"
+    cols = list(rows[0])
+    width = {c: max(len(c), *(len(str(r[c])) for r in rows)) for c in cols}
+    line = "  ".join(c.ljust(width[c]) for c in cols)
+    sep = "  ".join("-" * width[c] for c in cols)
+    body = ["  ".join(str(r[c]).ljust(width[c]) for c in cols) for r in rows]
+    return "\n".join([line, sep, *body])
+
+
+def cmd_models(args: argparse.Namespace) -> int:
+    rows = [{"model": name, "description": summary(name)} for name in BUILTINS]
+    print(_table(rows))
+    return 0
+
+
+def cmd_derive(args: argparse.Namespace) -> int:
+    model = derive_spec(model_spec(args.model, args.links, args.passive), use_cache=not args.no_cache)
+    if args.latex:
+        from derive.cache import write_atomic
+
+        write_atomic(Path(args.latex), to_latex(model).encode())
+    if args.json:
+        print(to_json(model))
+    else:
+        print(to_text(model))
+    return 0
+
+
+def cmd_build(args: argparse.Namespace) -> int:
+    rows = []
+    for name in BUILTINS:
+        model = derive_spec(get(name), use_cache=not args.no_cache)
+        rows.append(model.summary_row())
+    print("derived models")
+    print(_table(rows))
+    return 0
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from verify.bench import bench_derive
+
+    if args.what == "derive":
+        return bench_derive(max_links=args.max_links, cap=args.cap, min_links=args.min_links)
+    raise UnderactError(f"unknown benchmark {args.what!r}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="underact", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"underact {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("models", help="list the built-in models", description="List the built-in models.")
+    p.set_defaults(func=cmd_models)
+
+    p = sub.add_parser("derive", help="derive a model's equations of motion", description="Derive H, C, G, B, friction and the regressor of a built-in model or a TOML model file.")
+    p.add_argument("model", help="built-in model name (see `underact models`) or path to a .toml model file")
+    p.add_argument("--links", type=int, help="nlink: number of links (2…10)")
+    p.add_argument("--passive", help="nlink: comma-separated passive joint numbers, e.g. 2,3 (default: the last)")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    p.add_argument("--latex", metavar="FILE", help="also write the equations in LaTeX to FILE")
+    p.add_argument("--no-cache", action="store_true", help="derive again instead of using the on-disk cache")
+    p.set_defaults(func=cmd_derive)
+
+    p = sub.add_parser("build", help="run the main job over every built-in model", description="Derive every built-in model and print a summary table.")
+    p.add_argument("--no-cache", action="store_true", help="derive again instead of using the on-disk cache")
+    p.set_defaults(func=cmd_build)
+
+    p = sub.add_parser("bench", help="run a benchmark and print its figures", description="Benchmarks printing figures measured side by side.")
+    p.add_argument("what", choices=["derive"], help="derive: planar chains N = 2…10 against sympy.physics.mechanics")
+    p.add_argument("--min-links", type=int, default=2)
+    p.add_argument("--max-links", type=int, default=10)
+    p.add_argument("--cap", type=float, default=120.0, help="time cap per sympy.physics.mechanics run [s]")
+    p.set_defaults(func=cmd_bench)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except UnderactError as err:
+        print(f"underact: error: {err}", file=sys.stderr)
+        return 2
+
+
+def run() -> None:
+    sys.exit(main())
+
+
+if __name__ == "__main__":
+    run()
