@@ -212,9 +212,9 @@ def _parameters(spec: ModelSpec) -> tuple[dict[str, sp.Symbol], dict[str, Parame
         raise ModelError("expected a list of Parameter", field="parameters", value=spec.parameters)
     base: dict[str, float] = {}
     for k, p in enumerate(spec.parameters):
-        fp = f"parameters[{k}]"
         if not isinstance(p, Parameter):
-            raise ModelError("expected a Parameter", field=fp, value=p)
+            raise ModelError("expected a Parameter", field=f"parameters[{k}]", value=p)
+        fp = f"parameters.{p.name}" if isinstance(p.name, str) else f"parameters[{k}]"
         name = _check_name(p.name, f"{fp}.name", "parameter")
         if name in names:
             raise ModelError("duplicate parameter name", field=f"{fp}.name", value=name, hint="each parameter needs its own name")

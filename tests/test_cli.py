@@ -1,0 +1,119 @@
+"""The command line, run as a user runs it: in a subprocess."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import sympy as sp
+from sympy.parsing.sympy_parser import parse_expr
+
+from conftest import derived
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run(*args: str, cache: Path | None = None) -> subprocess.CompletedProcess[str]:
+    env = dict(os.environ)
+    if cache is not None:
+        env["UNDERACT_CACHE_DIR"] = str(cache)
+    return subprocess.run([sys.executable, "-m", "verify.cli", *args], capture_output=True, text=True, cwd=ROOT, env=env, timeout=300)
+
+
+@pytest.mark.parametrize("sub", [[], ["models"], ["derive"], ["build"], ["bench"]])
+def test_help_exits_zero(sub: list[str]) -> None:
+    r = run(*sub, "--help")
+    assert r.returncode == 0, r.stderr
+    assert "usage: underact" in r.stdout
+
+
+def test_version() -> None:
+    r = run("--version")
+    assert r.returncode == 0 and r.stdout.startswith("underact ")
+
+
+def test_models_lists_every_builtin() -> None:
+    from derive.models import BUILTINS
+
+    r = run("models")
+    assert r.returncode == 0
+    for name in BUILTINS:
+        assert name in r.stdout
+
+
+def test_derive_pendubot_json_roundtrips(tmp_path: Path) -> None:
+    r = run("derive", "pendubot", "--json", cache=tmp_path)
+    assert r.returncode == 0, r.stderr
+    data = json.loads(r.stdout)
+    for key in ("coordinates", "velocities", "parameters", "actuated", "H", "C", "G", "B", "regressor", "base_parameters"):
+        assert key in data
+    assert data["coordinates"] == ["theta1", "theta2"]
+    assert data["velocities"] == ["theta1_dot", "theta2_dot"]
+    assert data["actuated"] == ["theta1"]
+    assert data["parameters"]["J2"] == 0.001785
+    model = derived("pendubot")
+    names = model.symbols_by_name()
+    for key, M in (("H", model.H), ("C", model.C)):
+        parsed = sp.Matrix([[parse_expr(e, local_dict=names) for e in row] for row in data[key]])
+        assert sp.expand(parsed - M) == sp.zeros(2, 2)
+    assert [parse_expr(e, local_dict=names) for e in data["base_parameters"]] == model.regressor.theta_base
+
+
+def test_derive_text_and_latex(tmp_path: Path) -> None:
+    tex = tmp_path / "eq.tex"
+    r = run("derive", "furuta", "--latex", str(tex), cache=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "H[1,1] =" in r.stdout and "passive: theta2" in r.stdout
+    body = tex.read_text()
+    assert r"\begin{align}" in body and r"\dot{\theta_{1}}" in body
+
+
+def test_derive_nlink_options(tmp_path: Path) -> None:
+    r = run("derive", "nlink", "--links", "4", "--passive", "2,3", "--json", cache=tmp_path)
+    assert r.returncode == 0, r.stderr
+    data = json.loads(r.stdout)
+    assert data["actuated"] == ["theta1", "theta4"] and data["passive"] == ["theta2", "theta3"]
+
+
+def test_derive_model_file(tmp_path: Path) -> None:
+    r = run("derive", str(ROOT / "derive" / "models" / "pendubot.toml"), "--json", cache=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["H"] == json.loads(run("derive", "pendubot", "--json", cache=tmp_path).stdout)["H"]
+
+
+@pytest.mark.parametrize(
+    "args, fragment",
+    [
+        (["derive", "nosuchmodel"], "unknown built-in model"),
+        (["derive", "nlink", "--links", "11"], "links = 11"),
+        (["derive", "pendubot", "--links", "3"], "only to the nlink model"),
+        (["derive", "nlink", "--passive", "a,b"], "--passive"),
+    ],
+)
+def test_bad_arguments_give_clear_errors(args: list[str], fragment: str, tmp_path: Path) -> None:
+    r = run(*args, cache=tmp_path)
+    assert r.returncode == 2
+    assert fragment in r.stderr and "Traceback" not in r.stderr
+
+
+def test_bad_model_file_error_names_file_and_field(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\nactuated = ["q"]\n[parameters]\n[[joints]]\nname = "q"\ntype = "revolute"\nlink = { mass = "m" }\n')
+    r = run("derive", str(bad), cache=tmp_path)
+    assert r.returncode == 2
+    assert str(bad) in r.stderr and "joints[0].link.mass" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_build_prints_summary_table(tmp_path: Path) -> None:
+    from derive.models import BUILTINS
+
+    r = run("build", cache=tmp_path)
+    assert r.returncode == 0, r.stderr
+    for name in BUILTINS:
+        assert name in r.stdout
+    assert "base_params" in r.stdout
