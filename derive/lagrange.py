@@ -229,6 +229,7 @@ def derive_model(spec: ModelSpec | Resolved, progress: Progress | None = None) -
         regressor=reg,
         limits=res.limits,
         parameter_units={k: p.unit for k, p in res.parameter_info.items()},
+        set_points=res.set_points,
         method=method,
         seconds=time.perf_counter() - t0,
     )
@@ -287,6 +288,7 @@ def _derive_generic(res: Resolved, t0: float) -> DerivedModel:
         regressor=reg,
         limits=res.limits,
         parameter_units={k: p.unit for k, p in res.parameter_info.items()},
+        set_points=res.set_points,
         method="generic",
         seconds=time.perf_counter() - t0,
     )

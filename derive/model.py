@@ -65,6 +65,7 @@ class DerivedModel:
     regressor: Regressor
     limits: list[tuple[float, float] | None]
     parameter_units: dict[str, str] = field(default_factory=dict)
+    set_points: dict[str, dict[str, float]] = field(default_factory=dict)
     method: str = "trigpoly"
     seconds: float = 0.0
 
@@ -116,6 +117,10 @@ class DerivedModel:
             )
         by_name = self.parameter_sets[name]
         return {s: by_name[str(s)] for s in self.parameters}
+
+    def revolute(self) -> list[sp.Symbol]:
+        """The revolute coordinates (angles on the torus)."""
+        return [q for q, t in zip(self.coordinates, self.joint_types) if t is JointType.REVOLUTE]
 
     def state_symbols(self) -> list[sp.Symbol]:
         """x = (q, q'), shape (2n,)."""

@@ -61,6 +61,7 @@ class Resolved:
     gravity: sp.Matrix | None = None  # chain only
     kinetic: sp.Expr | None = None  # energy only
     potential: sp.Expr | None = None  # energy only
+    set_points: dict[str, dict[str, float]] = field(default_factory=dict)
 
     @property
     def n(self) -> int:
@@ -71,6 +72,7 @@ class Resolved:
         parts = [self.name, self.kind, repr([str(c) for c in self.coordinates]), repr([t.value for t in self.joint_types])]
         parts.append(repr(sorted((str(k), v) for k, v in self.parameters.items())))
         parts.append(repr(self.actuated))
+        parts.append(repr(sorted(self.set_points.items())))
         parts += [sp.srepr(e) for e in self.viscous + self.coulomb]
         for j in self.joints:
             parts += [j.name, j.type.value] + [sp.srepr(x) for x in (j.axis, j.xyz, j.rotation, j.mass, j.com, j.inertia)]
@@ -267,6 +269,26 @@ def _actuated(spec: ModelSpec, coord_names: list[str]) -> list[int]:
     return out
 
 
+def _set_points(spec: ModelSpec, coord_names: list[str]) -> dict[str, dict[str, float]]:
+    out: dict[str, dict[str, float]] = {}
+    if not isinstance(spec.set_points, Mapping):
+        raise ModelError("expected a table name -> {coordinate: value}", field="set_points", value=spec.set_points)
+    for name, point in spec.set_points.items():
+        fp = f"set_points.{name}"
+        if not isinstance(point, Mapping):
+            raise ModelError("expected a table coordinate -> value", field=fp, value=point)
+        values: dict[str, float] = {}
+        for coord, v in point.items():
+            if coord not in coord_names:
+                raise ModelError("set point names an unknown coordinate", field=f"{fp}.{coord}", value=v, hint=f"coordinates: {', '.join(coord_names)}")
+            values[coord] = _number(v, f"{fp}.{coord}")
+        missing = [c for c in coord_names if c not in values]
+        if missing:
+            raise ModelError(f"set point misses coordinates {', '.join(missing)}", field=fp, value=dict(point))
+        out[name] = values
+    return out
+
+
 def resolve(spec: ModelSpec) -> Resolved:
     """Validate ``spec`` and return exact sympy data; raise ModelError naming the field."""
     if not isinstance(spec, (ChainModel, EnergyModel)):
@@ -330,6 +352,7 @@ def resolve(spec: ModelSpec) -> Resolved:
         limits=limits,
     )
 
+    res.set_points = _set_points(spec, coord_names)
     if isinstance(spec, ChainModel):
         res.gravity = pscope.vector(spec.gravity, "gravity")
         for k, j in enumerate(spec.joints):

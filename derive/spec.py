@@ -123,6 +123,8 @@ class ChainModel:
     actuated: names of the joints that have an actuator; the others are passive.
     gravity: gravity acceleration vector in the base frame [m/s²], e.g. (0, "-g", 0).
     default_set: name of the parameter set formed by the parameters' own values.
+    set_points: named configurations of interest, name -> {coordinate: value [rad or m]}
+        (e.g. "upright"); verify checks their admissibility and controllability.
     """
 
     name: str
@@ -133,6 +135,7 @@ class ChainModel:
     parameter_sets: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
     default_set: str = "nominal"
     description: str = ""
+    set_points: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -152,6 +155,7 @@ class EnergyModel:
     parameter_sets: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
     default_set: str = "nominal"
     description: str = ""
+    set_points: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
 
 
 ModelSpec = Union[ChainModel, EnergyModel]

@@ -39,8 +39,8 @@ from derive.errors import ModelError
 from derive.resolve import resolve
 from derive.spec import ChainModel, Coordinate, EnergyModel, Friction, Joint, Limits, Link, ModelSpec, Origin, Parameter
 
-_TOP_CHAIN = {"name", "kind", "description", "actuated", "gravity", "default_parameter_set", "parameters", "parameter_sets", "joints"}
-_TOP_ENERGY = {"name", "kind", "description", "actuated", "default_parameter_set", "parameters", "parameter_sets", "coordinates", "energy"}
+_TOP_CHAIN = {"name", "kind", "description", "actuated", "gravity", "default_parameter_set", "parameters", "parameter_sets", "joints", "set_points"}
+_TOP_ENERGY = {"name", "kind", "description", "actuated", "default_parameter_set", "parameters", "parameter_sets", "coordinates", "energy", "set_points"}
 
 
 def _table(value: Any, fieldpath: str) -> Mapping[str, Any]:
@@ -161,6 +161,7 @@ def spec_from_dict(data: Mapping[str, Any]) -> ModelSpec:
         parameter_sets={k: _table(v, f"parameter_sets.{k}") for k, v in _table(data.get("parameter_sets", {}), "parameter_sets").items()},
         default_set=_str(data.get("default_parameter_set", "nominal"), "default_parameter_set"),
         description=_str(data.get("description", ""), "description"),
+        set_points={k: _table(v, f"set_points.{k}") for k, v in _table(data.get("set_points", {}), "set_points").items()},
     )
     if kind == "chain":
         if "joints" not in data:

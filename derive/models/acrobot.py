@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from derive.models._links import planar_link
 from derive.spec import ChainModel, Joint, Origin, Parameter
 
@@ -37,4 +39,5 @@ def acrobot() -> ChainModel:
               description="link 2 relative to link 1 [rad]"),
     ]
     return ChainModel("acrobot", joints, ["theta2"], params, gravity=(0, "-g", 0),
-                      default_set="spong", description=acrobot.__doc__ or "")
+                      default_set="spong", description=acrobot.__doc__ or "",
+                      set_points={"upright": {"theta1": math.pi, "theta2": 0.0}, "hanging": {"theta1": 0.0, "theta2": 0.0}})

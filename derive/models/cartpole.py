@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from derive.spec import ChainModel, Joint, Link, Origin, Parameter
 
 _ZERO = ((0, 0, 0), (0, 0, 0), (0, 0, 0))
@@ -32,4 +34,5 @@ def cartpole() -> ChainModel:
         Joint("theta", "revolute", Link("mp", ("l", 0, 0), _ZERO), origin=Origin(rpy=(0, 0, "-pi/2")),
               description="pole angle from the downward vertical [rad]"),
     ]
-    return ChainModel("cartpole", joints, ["x"], params, gravity=(0, "-g", 0), description=cartpole.__doc__ or "")
+    return ChainModel("cartpole", joints, ["x"], params, gravity=(0, "-g", 0), description=cartpole.__doc__ or "",
+                      set_points={"upright": {"x": 0.0, "theta": math.pi}, "hanging": {"x": 0.0, "theta": 0.0}})

@@ -14,6 +14,8 @@ TABLE2 = [
     Parameter("g", 9.81, "m/s^2", "gravitational acceleration"),
 ]
 
+SET_POINTS = {"paper": {"theta1": 0.4, "theta2": 0.0}, "hanging": {"theta1": 0.0, "theta2": 3.141592653589793}}
+
 _SKETCH = """
     Top view and side view::
 
@@ -55,6 +57,7 @@ def furuta() -> EnergyModel:
         parameters=TABLE2,
         default_set="table2",
         description=furuta.__doc__ or "",
+        set_points=SET_POINTS,
     )
 
 
@@ -84,6 +87,7 @@ def furuta_rigid() -> ChainModel:
         gravity=(0, 0, "-g"),
         default_set="table2",
         description=furuta_rigid.__doc__ or "",
+        set_points=SET_POINTS,
     )
 
 

@@ -50,4 +50,5 @@ def nlink(links: int = 3, passive: Sequence[int] | None = None) -> ChainModel:
         parameters=params,
         gravity=(0, "-g", 0),
         description=(nlink.__doc__ or "").strip().splitlines()[0],
+        set_points={"upright": {f"theta{i}": 0.0 for i in range(1, links + 1)}},
     )

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from derive.models._links import planar_link
 from derive.spec import ChainModel, Joint, Origin, Parameter
 
@@ -54,6 +56,7 @@ def pendubot() -> ChainModel:
         parameter_sets={"table1-j2-small": J2_SMALL},
         default_set="table1",
         description=pendubot.__doc__ or "",
+        set_points={"paper": {"theta1": math.pi / 4, "theta2": 0.0}},
     )
 
 
@@ -80,4 +83,9 @@ def pendubot_vertical() -> ChainModel:
         parameter_sets={"table1-j2-small": J2_SMALL},
         default_set="table1",
         description=pendubot_vertical.__doc__ or "",
+        set_points={
+            "upright": {"theta1": math.pi / 2, "theta2": 0.0},
+            "hanging": {"theta1": -math.pi / 2, "theta2": 0.0},
+            "paper": {"theta1": math.pi / 4, "theta2": 0.0},
+        },
     )
