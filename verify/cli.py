@@ -96,6 +96,38 @@ def cmd_build(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_verify(args: argparse.Namespace) -> int:
+    import json
+
+    from verify.checks import FAIL, Context, run_checks
+    from verify.equilibria import parse_set_point
+    from verify.inputs import load_basis, load_coriolis
+
+    model = derive_spec(model_spec(args.model, args.links, args.passive), use_cache=not args.no_cache)
+    ctx = Context(model, k1=args.k1, k2=args.k2, parameter_box=args.param_box, samples=args.samples, seed=args.seed)
+    if args.set_point:
+        ctx.set_points = {"given": parse_set_point(args.set_point, model)}
+        ctx.explicit_set_point = True
+    if args.coriolis:
+        ctx.coriolis = load_coriolis(args.coriolis, model)
+    if args.bounds:
+        ctx.basis = load_basis(args.bounds, model)
+    progress = TerminalProgress(f"verifying {model.name}")
+    results = run_checks(ctx, only=args.only.split(",") if args.only else None, progress=progress)
+    progress.done()
+    if args.json:
+        print(json.dumps({"model": model.name, "checks": [r.as_dict() for r in results]}, indent=2, default=str))
+    else:
+        print(f"model {model.name}: {model.n} coordinates, actuated {', '.join(str(model.coordinates[i]) for i in model.actuated)}")
+        rows = [{"check": r.name, "status": r.status.upper(), "seconds": f"{r.seconds:.2f}", "method": r.method} for r in results]
+        print(_table(rows))
+        print()
+        for r in results:
+            print(f"[{r.status.upper()}] {r.name}: {r.detail}")
+        print(f"total {sum(r.seconds for r in results):.2f} s")
+    return 1 if any(r.status == FAIL for r in results) else 0
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from verify.bench import bench_derive
 
@@ -120,6 +152,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--latex", metavar="FILE", help="also write the equations in LaTeX to FILE")
     p.add_argument("--no-cache", action="store_true", help="derive again instead of using the on-disk cache")
     p.set_defaults(func=cmd_derive)
+
+    p = sub.add_parser("verify", help="certify the properties control proofs assume", description="Check symmetry and positive definiteness of H (with certified eigenvalue bounds), skew-symmetry of H' − 2C, energy balance, the regressor, underactuation, the AVSC's uncertainty bounds, set points and controllability. Exits 1 if a required property fails.")
+    p.add_argument("model", help="built-in model name or path to a .toml model file")
+    p.add_argument("--links", type=int, help="nlink: number of links (2…10)")
+    p.add_argument("--passive", help="nlink: comma-separated passive joint numbers")
+    p.add_argument("--json", action="store_true", help='print {"model", "checks": [{"name", "status", "method", "detail", "seconds"}]}')
+    p.add_argument("--set-point", metavar="Q=V,…", help="a set point to check, e.g. theta1=0.785398,theta2=0 (default: the model's named set points)")
+    p.add_argument("--k1", type=float, help="sliding-surface gain of the actuated joints (default: the paper's for its models, else 1)")
+    p.add_argument("--k2", type=float, help="sliding-surface gain of the passive joints")
+    p.add_argument("--coriolis", metavar="FILE", help='check a user-supplied C instead: JSON {"C": [["expr", …], …]}')
+    p.add_argument("--bounds", metavar="FILE", help='bounding functions: JSON {"W1": ["expr", …], "W2": [...]} in <q>_dot and e_<q>')
+    p.add_argument("--param-box", type=float, default=0.2, help="relative parameter box for the uncertainty bounds (default 0.2 = ±20 %%)")
+    p.add_argument("--samples", type=int, default=100_000, help="random states used to try to break the bounds")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--only", help="comma-separated check names to run")
+    p.add_argument("--no-cache", action="store_true")
+    p.set_defaults(func=cmd_verify)
 
     p = sub.add_parser("build", help="run the main job over every built-in model", description="Derive every built-in model and print a summary table.")
     p.add_argument("--no-cache", action="store_true", help="derive again instead of using the on-disk cache")

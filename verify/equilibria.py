@@ -1,0 +1,136 @@
+"""Admissible set points (the zero-dynamics condition) and controllability of linearizations.
+
+A constant set point q_d can be held only if the unactuated rows balance at rest:
+g2(q_d) = 0 (EQUATIONS.md §1); the actuated torque then is u = g1(q_d). At such an
+equilibrium the linearization is
+
+    A = [[0, I], [−H⁻¹ ∂G/∂q, −H⁻¹ ∂F/∂q']],   B = [[0], [H⁻¹ B]]
+
+(C q' is quadratic in q' and drops out; Coulomb friction is not differentiable at rest and
+is left out). Controllability is judged with python-control's ``ctrb`` and the PBH test.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from dataclasses import dataclass
+from typing import Mapping
+
+import control
+import numpy as np
+import sympy as sp
+
+from derive.model import DerivedModel
+from derive.resolve import exact
+
+
+@dataclass
+class SetPointResult:
+    name: str
+    point: dict[str, float]
+    admissible: bool
+    g2: list[float]  # unactuated rows of G at the point
+    torque: list[float]  # u = g1(q_d) holding the point (if admissible)
+
+
+@dataclass
+class Linearization:
+    A: np.ndarray  # (2n, 2n)
+    B: np.ndarray  # (2n, m)
+    rank: int
+    sigma_min: float  # smallest singular value of the controllability matrix (scaled)
+    sigma_max: float
+    uncontrollable_eigenvalues: list[complex]
+
+    @property
+    def controllable(self) -> bool:
+        return self.rank == self.A.shape[0]
+
+
+def _numeric(model: DerivedModel, expr: sp.Expr | sp.Matrix, point: Mapping[str, float]) -> np.ndarray:
+    values = {k: exact(v) for k, v in model.parameter_values().items()}
+    values.update({q: sp.Float(point[str(q)], 30) for q in model.coordinates})
+    values.update({v: 0 for v in model.velocities})
+    return np.array(sp.Matrix(expr).xreplace(values).evalf(30).tolist(), dtype=float)
+
+
+def check_set_point(model: DerivedModel, point: Mapping[str, float], name: str = "") -> SetPointResult:
+    G = _numeric(model, model.G, point).ravel()
+    g2 = [float(G[i]) for i in model.passive]
+    # scale: size of the gravity terms over the configuration space (|G| at a few points)
+    scale = max(1.0, float(np.max(np.abs(G))) if G.size else 1.0)
+    admissible = all(abs(x) <= 1e-9 * scale for x in g2)
+    return SetPointResult(name, dict(point), admissible, g2, [float(G[i]) for i in model.actuated])
+
+
+def admissible_set(model: DerivedModel, timeout: float = 5.0) -> str:
+    """A description of {q : g2(q) = 0}."""
+    g2 = [model.G[i] for i in model.passive]
+    if all(sp.expand(g) == 0 for g in g2):
+        return "every configuration (g2 ≡ 0: no gravity on the unactuated joints)"
+    if len(g2) == 1 and len(sp.Add.make_args(sp.expand(g2[0]))) == 1:
+        target = model.coordinates[model.passive[0]]
+        result: list[object] = []
+
+        def work() -> None:
+            try:
+                result.append(sp.solve(sp.Eq(g2[0], 0), target))
+            except (NotImplementedError, ValueError) as err:  # sympy gives up
+                result.append(err)
+
+        t = threading.Thread(target=work, daemon=True)
+        t.start()
+        t.join(timeout)
+        if result and isinstance(result[0], list) and result[0]:
+            sols = ", ".join(f"{target} = {sp.sstr(s)}" for s in result[0])
+            return f"g2 = {sp.sstr(g2[0])} = 0, i.e. {sols} (mod 2π)"
+    return "where " + " = 0 and ".join(sp.sstr(g) for g in g2) + " = 0"
+
+
+def linearize(model: DerivedModel, point: Mapping[str, float]) -> Linearization:
+    n = model.n
+    H = _numeric(model, model.H, point)
+    dG = _numeric(model, model.G.jacobian(model.coordinates), point)
+    viscous = model.F.replace(sp.sign, lambda x: sp.Integer(0))  # Coulomb part left out at rest
+    dF = _numeric(model, viscous.jacobian(model.velocities), point)
+    Bm = np.array(model.B.tolist(), dtype=float)
+    Hinv = np.linalg.inv(H)
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Hinv @ dG, -Hinv @ dF]])
+    B = np.vstack([np.zeros((n, Bm.shape[1])), Hinv @ Bm])
+    Wc = np.asarray(control.ctrb(A, B))
+    s = np.linalg.svd(Wc, compute_uv=False)
+    tol = max(Wc.shape) * np.finfo(float).eps * (s[0] if s.size else 1.0) * 1e3
+    rank = int(np.sum(s > tol))
+    unc = []
+    for lam in np.linalg.eigvals(A):
+        M = np.hstack([A - lam * np.eye(2 * n), B])
+        sv = np.linalg.svd(M, compute_uv=False)
+        if sv[-1] <= 1e-9 * max(1.0, sv[0]):
+            if not any(abs(lam - u) < 1e-9 for u in unc):
+                unc.append(complex(lam))
+    return Linearization(A, B, rank, float(s[-1] / s[0]) if s.size and s[0] > 0 else 0.0, float(s[0]) if s.size else 0.0, unc)
+
+
+def parse_set_point(text: str, model: DerivedModel) -> dict[str, float]:
+    """'theta1=0.785398,theta2=0' -> dict; every coordinate must be given."""
+    from derive.errors import ModelError
+
+    out: dict[str, float] = {}
+    names = [str(q) for q in model.coordinates]
+    for part in text.split(","):
+        if "=" not in part:
+            raise ModelError("expected name=value pairs separated by commas", field="--set-point", value=text, hint=f"e.g. {names[0]}=0.5")
+        k, v = (x.strip() for x in part.split("=", 1))
+        if k not in names:
+            raise ModelError("unknown coordinate", field="--set-point", value=k, hint=f"coordinates: {', '.join(names)}")
+        try:
+            out[k] = float(v)
+        except ValueError:
+            raise ModelError("value is not a number", field=f"--set-point {k}", value=v) from None
+        if not math.isfinite(out[k]):
+            raise ModelError("value must be finite", field=f"--set-point {k}", value=v)
+    missing = [n for n in names if n not in out]
+    if missing:
+        raise ModelError(f"missing coordinates {', '.join(missing)}", field="--set-point", value=text)
+    return out
