@@ -66,3 +66,30 @@ def bench_derive(min_links: int = 2, max_links: int = 10, cap: float = 120.0) ->
         print(f"{links:>3} {ours:>11.2f} {ops:>10} {fmt(lag):>11} {fmt(kane):>9} {str(kops or '-'):>15} {rl:>11} {rk:>8}", flush=True)
     print("ratios: mechanics seconds / underact seconds, measured in this run (Kane gives M and forcing, no C matrix)")
     return 0
+
+
+def bench_verify(samples: int = 100_000) -> int:
+    """All checks on every built-in 2-DOF model and on nlink --links 6, with times per check."""
+    from derive.models import get
+    from verify.checks import Context, run_checks
+
+    cases = [(n, {}) for n in ("pendubot", "pendubot-vertical", "furuta", "furuta-rigid", "acrobot", "cartpole")] + [("nlink", {"links": 6})]
+    names: list[str] = []
+    rows = []
+    total_2dof = 0.0
+    for name, opts in cases:
+        model = derive_model(get(name, **opts))
+        res = run_checks(Context(model, samples=samples))
+        names = [r.name for r in res]
+        seconds = [r.seconds for r in res]
+        if name != "nlink":
+            total_2dof += sum(seconds)
+        rows.append((model.name, seconds, [r.status for r in res]))
+    print(f"verify benchmark: seconds per check ({samples} samples for the uncertainty bounds)")
+    short = [n[:9] for n in names]
+    print(f"{'model':18}" + "".join(f"{s:>10}" for s in short) + f"{'total':>9}")
+    for model_name, secs, st in rows:
+        print(f"{model_name:18}" + "".join(f"{x:>9.2f}{s[0]}" for x, s in zip(secs, st)) + f"{sum(secs):>9.2f}")
+    print(f"all 2-DOF built-ins: {total_2dof:.2f} s (target < 30 s); nlink6: {sum(rows[-1][1]):.2f} s (target < 60 s)")
+    print("status letters: p = pass, w = warn, f = fail")
+    return 0

@@ -39,6 +39,19 @@ def error_symbols(model: DerivedModel) -> list[sp.Symbol]:
     return [sp.Symbol(f"e_{q}") for q in model.coordinates]
 
 
+PAPER_BASIS_MODELS = ("pendubot", "pendubot-vertical", "furuta", "furuta-rigid")
+
+
+def default_basis(model: DerivedModel) -> tuple[list[sp.Expr], list[sp.Expr]]:
+    """The paper's forms (3.9)/(4.5) for its own models; {Σq'², Σe², 1} for both groups otherwise."""
+    if model.name in PAPER_BASIS_MODELS:
+        return paper_basis(model)
+    e = error_symbols(model)
+    v2 = sum((v**2 for v in model.velocities), sp.Integer(0))
+    e2 = sum((x**2 for x in e), sp.Integer(0))
+    return [v2, e2, sp.Integer(1)], [v2, e2, sp.Integer(1)]
+
+
 def paper_basis(model: DerivedModel) -> tuple[list[sp.Expr], list[sp.Expr]]:
     """The forms of the paper's (3.9)/(4.5), generalized: W1: {Σq'², Σe², 1}; W2: {Σq'², Σ e_act², 1}."""
     e = error_symbols(model)
@@ -327,7 +340,7 @@ def uncertainty_report(
     t0 = time.perf_counter()
     values = model.parameter_values()
     W = w_phi(model, k1, k2, set_point)
-    B1, B2 = basis or paper_basis(model)
+    B1, B2 = basis or default_basis(model)
     groups = {"W1phi1": ([W[i] for i in model.actuated], B1), "W2phi2": ([W[i] for i in model.passive], B2)}
     out: dict[str, object] = {"k1": k1, "k2": k2, "set_point": dict(set_point), "box": box}
     for gname, (rows, Q) in groups.items():

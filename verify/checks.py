@@ -51,7 +51,7 @@ class Context:
 
     set_points: name -> point; default: the model's named set points.
     coriolis: a user-supplied C to check instead of the derived one.
-    basis: (W1 basis, W2 basis) for the uncertainty bounds; default: the paper's forms.
+    basis: (W1 basis, W2 basis) for the uncertainty bounds; default: :func:`verify.bounds.default_basis`.
     """
 
     model: DerivedModel
@@ -304,15 +304,15 @@ def check_controllability(ctx: Context) -> CheckResult:
             parts.append(f"{r.name}: not an equilibrium, no linearization")
             continue
         L = linearize(ctx.model, r.point)
-        entry = {"name": r.name, "point": r.point, "rank": L.rank, "n_states": L.A.shape[0], "sigma_min_over_max": L.sigma_min, "uncontrollable_eigenvalues": [str(z) for z in L.uncontrollable_eigenvalues], "A_eigenvalues": [str(z) for z in np.linalg.eigvals(L.A)]}
+        entry = {"name": r.name, "point": r.point, "rank": L.rank, "n_states": L.A.shape[0], "sigma_min_over_max": L.sigma_min, "pbh_margin": L.pbh_margin, "controllable": L.controllable, "uncontrollable_eigenvalues": [str(z) for z in L.uncontrollable_eigenvalues], "A_eigenvalues": [str(z) for z in np.linalg.eigvals(L.A)]}
         points.append(entry)
         if L.controllable:
-            parts.append(f"{_point_label(r.name, r.point)}: controllable (rank {L.rank}/{L.A.shape[0]}, σmin/σmax of the controllability matrix {L.sigma_min:.3g})")
+            parts.append(f"{_point_label(r.name, r.point)}: controllable (PBH margin {L.pbh_margin:.3g}; ctrb(A, B) σmin/σmax {L.sigma_min:.3g}, numerical rank {L.rank}/{L.A.shape[0]})")
         else:
             status = WARN
             eigs = ", ".join(f"{z.real:.3g}{z.imag:+.3g}j" for z in L.uncontrollable_eigenvalues)
             parts.append(
-                f"{_point_label(r.name, r.point)}: UNCONTROLLABLE linearization (rank {L.rank}/{L.A.shape[0]}, uncontrollable modes at λ = {eigs}): "
+                f"{_point_label(r.name, r.point)}: UNCONTROLLABLE linearization (ctrb(A, B) rank {L.rank}/{L.A.shape[0]}, PBH: uncontrollable modes at λ = {eigs}): "
                 "no linear feedback can make this point asymptotically stable")
     if not points:
         status = WARN

@@ -133,6 +133,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
     if args.what == "derive":
         return bench_derive(max_links=args.max_links, cap=args.cap, min_links=args.min_links)
+    if args.what == "verify":
+        from verify.bench import bench_verify
+
+        return bench_verify()
     raise UnderactError(f"unknown benchmark {args.what!r}")
 
 
@@ -175,7 +179,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_build)
 
     p = sub.add_parser("bench", help="run a benchmark and print its figures", description="Benchmarks printing figures measured side by side.")
-    p.add_argument("what", choices=["derive"], help="derive: planar chains N = 2…10 against sympy.physics.mechanics")
+    p.add_argument("what", choices=["derive", "verify"], help="derive: planar chains N = 2…10 against sympy.physics.mechanics; verify: time of every check per model")
     p.add_argument("--min-links", type=int, default=2)
     p.add_argument("--max-links", type=int, default=10)
     p.add_argument("--cap", type=float, default=120.0, help="time cap per sympy.physics.mechanics run [s]")

@@ -38,14 +38,16 @@ class SetPointResult:
 class Linearization:
     A: np.ndarray  # (2n, 2n)
     B: np.ndarray  # (2n, m)
-    rank: int
-    sigma_min: float  # smallest singular value of the controllability matrix (scaled)
+    rank: int  # numerical rank of ctrb(A, B) (unreliable when sigma_min is tiny; the verdict uses PBH)
+    sigma_min: float  # σmin/σmax of the controllability matrix
     sigma_max: float
     uncontrollable_eigenvalues: list[complex]
+    pbh_margin: float  # min over eigenvalues λ of σmin([A − λI, B]) / σmax: distance-to-uncontrollability figure
 
     @property
     def controllable(self) -> bool:
-        return self.rank == self.A.shape[0]
+        """By the PBH test (robust where the controllability matrix is badly scaled)."""
+        return not self.uncontrollable_eigenvalues
 
 
 def _numeric(model: DerivedModel, expr: sp.Expr | sp.Matrix, point: Mapping[str, float]) -> np.ndarray:
@@ -102,14 +104,16 @@ def linearize(model: DerivedModel, point: Mapping[str, float]) -> Linearization:
     s = np.linalg.svd(Wc, compute_uv=False)
     tol = max(Wc.shape) * np.finfo(float).eps * (s[0] if s.size else 1.0) * 1e3
     rank = int(np.sum(s > tol))
-    unc = []
+    unc: list[complex] = []
+    margin = math.inf
     for lam in np.linalg.eigvals(A):
         M = np.hstack([A - lam * np.eye(2 * n), B])
         sv = np.linalg.svd(M, compute_uv=False)
-        if sv[-1] <= 1e-9 * max(1.0, sv[0]):
-            if not any(abs(lam - u) < 1e-9 for u in unc):
-                unc.append(complex(lam))
-    return Linearization(A, B, rank, float(s[-1] / s[0]) if s.size and s[0] > 0 else 0.0, float(s[0]) if s.size else 0.0, unc)
+        rel = float(sv[2 * n - 1] / max(sv[0], 1e-300))
+        margin = min(margin, rel)
+        if rel <= 1e-9 and not any(abs(lam - u) < 1e-9 for u in unc):
+            unc.append(complex(lam))
+    return Linearization(A, B, rank, float(s[-1] / s[0]) if s.size and s[0] > 0 else 0.0, float(s[0]) if s.size else 0.0, unc, margin)
 
 
 def parse_set_point(text: str, model: DerivedModel) -> dict[str, float]:
