@@ -128,6 +128,15 @@ def cmd_verify(args: argparse.Namespace) -> int:
     return 1 if any(r.status == FAIL for r in results) else 0
 
 
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from verify.scenario import run_scenario
+
+    run = run_scenario(args.scenario, Path(args.out) if args.out else None)
+    if run.files:
+        print("wrote " + ", ".join(run.files))
+    return 0 if all(v.converged for v in run.verdicts) else 1
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from verify.bench import bench_derive
 
@@ -173,6 +182,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--only", help="comma-separated check names to run")
     p.add_argument("--no-cache", action="store_true")
     p.set_defaults(func=cmd_verify)
+
+    p = sub.add_parser("simulate", help="run a closed-loop scenario and judge the paper's claims", description="Simulate a scenario (built-in: paper-pendubot, paper-furuta, furuta-swingup-lqr; or a TOML file) to convergence, write trajectory.csv, PNG plots and verdicts.json.")
+    p.add_argument("scenario", help="built-in scenario name or path to a scenario .toml")
+    p.add_argument("--out", metavar="DIR", help="output folder")
+    p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("build", help="run the main job over every built-in model", description="Derive every built-in model and print a summary table.")
     p.add_argument("--no-cache", action="store_true", help="derive again instead of using the on-disk cache")

@@ -22,6 +22,7 @@ import numpy as np
 import sympy as sp
 
 from derive.model import DerivedModel
+from derive.numeric import linearization
 from derive.resolve import exact
 
 
@@ -92,14 +93,7 @@ def admissible_set(model: DerivedModel, timeout: float = 5.0) -> str:
 
 def linearize(model: DerivedModel, point: Mapping[str, float]) -> Linearization:
     n = model.n
-    H = _numeric(model, model.H, point)
-    dG = _numeric(model, model.G.jacobian(model.coordinates), point)
-    viscous = model.F.replace(sp.sign, lambda x: sp.Integer(0))  # Coulomb part left out at rest
-    dF = _numeric(model, viscous.jacobian(model.velocities), point)
-    Bm = np.array(model.B.tolist(), dtype=float)
-    Hinv = np.linalg.inv(H)
-    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Hinv @ dG, -Hinv @ dF]])
-    B = np.vstack([np.zeros((n, Bm.shape[1])), Hinv @ Bm])
+    A, B, _ = linearization(model, [point[str(q)] for q in model.coordinates])
     Wc = np.asarray(control.ctrb(A, B))
     s = np.linalg.svd(Wc, compute_uv=False)
     tol = max(Wc.shape) * np.finfo(float).eps * (s[0] if s.size else 1.0) * 1e3

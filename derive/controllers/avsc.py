@@ -1,0 +1,177 @@
+"""The adaptive variable structure controller of the paper: general form (2.11)–(2.16) and its instances.
+
+With e = q − q_d (constant set point), s1 = e1' + k1 e1 (actuated), s2 = e2' + k2 e2 (passive):
+
+    τ  = −k3 s1 − sgn(s1) Σ δ^i Qi − sgn(s1) ‖s2‖ |ξ| − k5 · (sgn(s1) ‖s2‖  |  s2)      (2.11), (3.11) | (4.6)
+    z' = −(2n/(2n+1)) (k4 ‖s2‖² + ‖s2‖ Σ σ^j Qj),   ξ = z^((2n+1)/(2n)),  z ≥ 0        (2.12) exactly, EQUATIONS.md §5
+    δ^i' = Γai ‖s1‖ Qi,    σ^j' = Γbj ‖s2‖ Qj  (or ‖s1‖ as printed in (2.16))           (2.15)–(2.16)
+
+z = ξ^(2n/(2n+1)) is ξ's exact substitute: ξ' as printed is not Lipschitz at ξ = 0, z' is.
+Options a practitioner needs: a boundary layer (sat or tanh of s/ε) instead of sgn,
+actuator saturation, leakage (−λ·estimate) or projection of the estimates onto [0, max].
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+from typing import Sequence
+
+import sympy as sp
+
+from derive.controllers.law import Clamp, ControllerLaw, Switching, norm, reference_symbols, switch
+from derive.errors import ModelError
+from derive.model import DerivedModel
+
+
+class SigmaLaw(str, enum.Enum):
+    """Which sliding variable drives σ^' (EQUATIONS.md erratum 2)."""
+
+    S2 = "s2"  # ‖s2‖, as the proof and (3.15)–(3.17) use (default)
+    S1 = "s1"  # ‖s1‖, as printed in (2.16)
+
+
+class K5Term(str, enum.Enum):
+    """The last term of the control law."""
+
+    SGN_S1_NORM_S2 = "sgn_s1_norm_s2"  # −k5 sgn(s1) ‖s2‖, (2.11)/(3.11)
+    S2 = "s2"  # −k5 s2, (4.6)
+
+
+@dataclass(frozen=True)
+class AVSCOptions:
+    """Choices of the AVSC; the defaults follow the paper with the errata's corrections.
+
+    n_root: the positive integer n of (2.12).
+    switching / epsilon: sgn or a boundary layer of width ε [same unit as s].
+    u_max: actuator limit [N·m]; None for none.
+    leakage: λ ≥ 0 of the σ-modification −λ·estimate added to every adaptation law.
+    projection_max: estimates kept in [0, projection_max] (None: only ≥ 0 is not enforced).
+    """
+
+    n_root: int = 1
+    sigma_law: SigmaLaw = SigmaLaw.S2
+    k5_term: K5Term = K5Term.SGN_S1_NORM_S2
+    switching: Switching = Switching.SIGN
+    epsilon: float = 0.05
+    u_max: float | None = None
+    leakage: float = 0.0
+    projection_max: float | None = None
+
+
+def avsc(
+    model: DerivedModel,
+    basis_w1: Sequence[sp.Expr],
+    basis_w2: Sequence[sp.Expr],
+    options: AVSCOptions = AVSCOptions(),
+    gains: dict[str, float] | None = None,
+    name: str = "avsc",
+) -> ControllerLaw:
+    """The general AVSC (2.11)–(2.16) for ``model`` with bounding functions Q.
+
+    basis_w1, basis_w2: Qi and Qj as expressions in ``<q>_dot`` and ``e_<q>`` (e = q − q_d).
+    gains: defaults for k1…k5, Gamma_a1…, Gamma_b1… (missing ones default to 1).
+    """
+    if model.fully_actuated:
+        raise ModelError("the AVSC needs at least one passive joint", field="model", value=model.name)
+    if not isinstance(options.n_root, int) or options.n_root < 1:
+        raise ModelError("n must be a positive integer", field="options.n_root", value=options.n_root)
+    if options.switching is not Switching.SIGN and not options.epsilon > 0:
+        raise ModelError("boundary-layer width must be positive", field="options.epsilon", value=options.epsilon)
+    a, p = list(model.actuated), model.passive
+    if options.k5_term is K5Term.S2 and len(a) != len(p):
+        raise ModelError("the −k5 s2 term needs as many actuated as passive joints", field="options.k5_term", value=options.k5_term.value)
+    q, qd = model.coordinates, model.velocities
+    ref = reference_symbols(model)
+    e = [qi - ri for qi, ri in zip(q, ref)]
+    e_names = {sp.Symbol(f"e_{qi}"): ei for qi, ei in zip(q, e)}
+    Q1 = [sp.sympify(Qi).xreplace(e_names) for Qi in basis_w1]
+    Q2 = [sp.sympify(Qj).xreplace(e_names) for Qj in basis_w2]
+    k1, k2, k3, k4, k5 = sp.symbols("k1 k2 k3 k4 k5")
+    Ga = [sp.Symbol(f"Gamma_a{i + 1}") for i in range(len(Q1))]
+    Gb = [sp.Symbol(f"Gamma_b{j + 1}") for j in range(len(Q2))]
+    delta = [sp.Symbol(f"delta{i + 1}_hat") for i in range(len(Q1))]
+    sigma = [sp.Symbol(f"sigma{j + 1}_hat") for j in range(len(Q2))]
+    z = sp.Symbol("z")  # ξ^(2n/(2n+1))
+    n = options.n_root
+    s1 = [qd[i] + k1 * e[i] for i in a]
+    s2 = [qd[i] + k2 * e[i] for i in p]
+    n_s1, n_s2 = norm(s1), norm(s2)
+    eps = sp.Float(options.epsilon) if options.switching is not Switching.SIGN else sp.Integer(1)
+    sg = [switch(s, options.switching, eps) for s in s1]
+    xi = sp.Max(z, 0) ** sp.Rational(2 * n + 1, 2 * n)  # z ≥ 0 is kept by a clamp; Max guards round-off
+    dQ = sum((d * Qi for d, Qi in zip(delta, Q1)), sp.Integer(0))
+    u = []
+    for k, s in enumerate(s1):
+        last = k5 * sg[k] * n_s2 if options.k5_term is K5Term.SGN_S1_NORM_S2 else k5 * s2[k]
+        u.append(-k3 * s - sg[k] * dQ - sg[k] * n_s2 * xi - last)
+    sQ = sum((sj * Qj for sj, Qj in zip(sigma, Q2)), sp.Integer(0))
+    dz = -sp.Rational(2 * n, 2 * n + 1) * (k4 * n_s2**2 + n_s2 * sQ)
+    drive_sigma = n_s2 if options.sigma_law is SigmaLaw.S2 else n_s1
+    lam = sp.Float(options.leakage) if options.leakage else sp.Integer(0)
+    d_delta = [G * n_s1 * Qi - lam * d for G, Qi, d in zip(Ga, Q1, delta)]
+    d_sigma = [G * drive_sigma * Qj - lam * s for G, Qj, s in zip(Gb, Q2, sigma)]
+    c = delta + sigma + [z]
+    clamps = [Clamp(len(c) - 1, 0.0, None, saturating_use=True)]
+    if options.projection_max is not None:
+        clamps += [Clamp(i, 0.0, options.projection_max) for i in range(len(delta) + len(sigma))]
+    g = {"k1": 1.0, "k2": 1.0, "k3": 1.0, "k4": 1.0, "k5": 1.0}
+    g.update({str(s): 1.0 for s in Ga + Gb})
+    for key, v in (gains or {}).items():
+        if key not in g:
+            raise ModelError("unknown gain", field=f"gains.{key}", value=v, hint=f"gains: {', '.join(g)}")
+        g[key] = float(v)
+    outputs = {f"s1_{k + 1}": s for k, s in enumerate(s1)}
+    outputs.update({f"s2_{k + 1}": s for k, s in enumerate(s2)})
+    outputs["xi"] = xi
+    return ControllerLaw(
+        name=name,
+        model=model,
+        x=list(q) + list(qd),
+        r=ref,
+        c=c,
+        k=[k1, k2, k3, k4, k5] + Ga + Gb,
+        u=sp.Matrix(u),
+        dc=sp.Matrix(d_delta + d_sigma + [dz]),
+        gains=g,
+        c0={str(s): 0.0 for s in c},
+        clamps=clamps,
+        u_max=options.u_max,
+        outputs=outputs,
+        description=f"AVSC (2.11)–(2.16), n = {n}, σ-law ‖{options.sigma_law.value}‖, last term {options.k5_term.value}, "
+        f"switching {options.switching.value}" + (f" ε = {options.epsilon:g}" if options.switching is not Switching.SIGN else ""),
+    )
+
+
+def _paper_basis(model: DerivedModel) -> tuple[list[sp.Expr], list[sp.Expr]]:
+    """(3.9) = (4.5): W1: {Σq'², Σe², 1}; W2: {Σq'², e1², 1} with e1 the actuated error."""
+    v2 = sum((v**2 for v in model.velocities), sp.Integer(0))
+    e = [sp.Symbol(f"e_{q}") for q in model.coordinates]
+    e2 = sum((x**2 for x in e), sp.Integer(0))
+    e_act = sum((e[i] ** 2 for i in model.actuated), sp.Integer(0))
+    return [v2, e2, sp.Integer(1)], [v2, e_act, sp.Integer(1)]
+
+
+def _check_two_link(model: DerivedModel, what: str) -> None:
+    if model.n != 2 or model.m != 1:
+        raise ModelError(f"the {what} instance is for a 2-DOF model with one actuated joint", field="model", value=model.name)
+
+
+PENDUBOT_GAINS = {"k1": 0.3, "k2": 20.0, "k3": 1.3, "k4": 70.0, "k5": 1.0,
+                  "Gamma_a1": 0.1, "Gamma_a2": 1.0, "Gamma_a3": 0.01, "Gamma_b1": 1.0, "Gamma_b2": 1.0, "Gamma_b3": 1.0}
+FURUTA_GAINS = {"k1": 1.0, "k2": 0.5, "k3": 10.0, "k4": 1.0, "k5": 1.0,
+                "Gamma_a1": 0.01, "Gamma_a2": 0.01, "Gamma_a3": 0.01, "Gamma_b1": 0.01, "Gamma_b2": 0.01, "Gamma_b3": 0.01}
+
+
+def avsc_pendubot(model: DerivedModel, options: AVSCOptions = AVSCOptions(), gains: dict[str, float] | None = None) -> ControllerLaw:
+    """(3.9)–(3.17): the paper's Sec. 3.1 gains by default (k5 is not given: 1, say so)."""
+    _check_two_link(model, "Pendubot")
+    w1, w2 = _paper_basis(model)
+    return avsc(model, w1, w2, options, {**PENDUBOT_GAINS, **(gains or {})}, name="avsc")
+
+
+def avsc_furuta(model: DerivedModel, options: AVSCOptions = AVSCOptions(k5_term=K5Term.S2), gains: dict[str, float] | None = None) -> ControllerLaw:
+    """(4.5)–(4.7): −k5 s2 last term; the Sec. 4.2 experiment gains by default (the simulation's are not given)."""
+    _check_two_link(model, "Furuta")
+    w1, w2 = _paper_basis(model)
+    return avsc(model, w1, w2, options, {**FURUTA_GAINS, **(gains or {})}, name="avsc")

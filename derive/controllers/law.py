@@ -1,0 +1,109 @@
+"""The symbolic controller-law container and the switching functions."""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import sympy as sp
+
+from derive.model import DerivedModel
+
+
+class Switching(str, enum.Enum):
+    """How sgn(s) is realized: exactly, or in a boundary layer of width ε."""
+
+    SIGN = "sign"  # sgn(s), sgn(0) = 0 (2.13)
+    SAT = "sat"  # sat(s/ε) = clip(s/ε, −1, 1)
+    TANH = "tanh"  # tanh(s/ε)
+
+
+def switch(s: sp.Expr, kind: Switching, eps: sp.Expr) -> sp.Expr:
+    """sgn(s) or its boundary-layer substitute."""
+    if kind is Switching.SIGN:
+        return sp.sign(s)
+    if kind is Switching.SAT:
+        return sp.Max(-1, sp.Min(1, s / eps))
+    return sp.tanh(s / eps)
+
+
+@dataclass(frozen=True)
+class Clamp:
+    """Keep controller state ``index`` within [lo, hi] (None: unbounded side).
+
+    saturating_use: the law itself only reads max(c, lo)/min(c, hi), so a continuous-time
+    integrator may let the raw state run past the bound (smooth), while discrete steps clamp.
+    """
+
+    index: int
+    lo: float | None
+    hi: float | None
+    saturating_use: bool = False
+
+
+@dataclass
+class ControllerLaw:
+    """u = sat(u_raw(x, r, c, k)), c' = dc(x, r, c, k), c kept within ``clamps``.
+
+    x: plant state symbols (q, q'), shape (2n,); r: reference symbols (set point q_d), (n,);
+    c: controller state symbols, (nc,); k: gain symbols, (nk,) with ``gains`` their defaults;
+    u: (m, 1) torque before saturation [N·m or N]; dc: (nc, 1); u_max: symmetric actuator
+    limit (None: none); outputs: named extra expressions for logs (s1, s2, ξ, …).
+    """
+
+    name: str
+    model: DerivedModel
+    x: list[sp.Symbol]
+    r: list[sp.Symbol]
+    c: list[sp.Symbol]
+    k: list[sp.Symbol]
+    u: sp.Matrix
+    dc: sp.Matrix
+    gains: dict[str, float]
+    c0: dict[str, float]
+    clamps: list[Clamp] = field(default_factory=list)
+    u_max: float | None = None
+    outputs: dict[str, sp.Expr] = field(default_factory=dict)
+    description: str = ""
+    surfaces: list[sp.Expr] = field(default_factory=list)  # the law switches where one changes sign
+
+    @property
+    def state_names(self) -> list[str]:
+        return [str(s) for s in self.c]
+
+    @property
+    def gain_names(self) -> list[str]:
+        return [str(s) for s in self.k]
+
+    def gain_vector(self, overrides: dict[str, float] | None = None) -> list[float]:
+        g = dict(self.gains)
+        for key, v in (overrides or {}).items():
+            if key not in g:
+                from derive.errors import ModelError
+
+                raise ModelError("unknown gain", field=f"gains.{key}", value=v, hint=f"gains of {self.name}: {', '.join(g)}")
+            g[key] = float(v)
+        return [g[n] for n in self.gain_names]
+
+    def initial_state(self, overrides: dict[str, float] | None = None) -> list[float]:
+        c = dict(self.c0)
+        for key, v in (overrides or {}).items():
+            if key not in c:
+                from derive.errors import ModelError
+
+                raise ModelError("unknown controller state", field=f"controller_state.{key}", value=v, hint=f"states of {self.name}: {', '.join(c)}")
+            c[key] = float(v)
+        return [c[n] for n in self.state_names]
+
+
+def reference_symbols(model: DerivedModel) -> list[sp.Symbol]:
+    """Set-point symbols ``<q>_d``."""
+    return [sp.Symbol(f"{q}_d") for q in model.coordinates]
+
+
+def norm(v: Sequence[sp.Expr]) -> sp.Expr:
+    """‖v‖₂; |v| for a single entry (simpler code)."""
+    if len(v) == 1:
+        return sp.Abs(v[0])
+    return sp.sqrt(sum((x**2 for x in v), sp.Integer(0)))

@@ -1,0 +1,29 @@
+"""Every derived model as a python-control ``NonlinearIOSystem``.
+
+States x = (q, q') named by the model's coordinates and velocities, inputs the actuated
+joints' torques ``tau_<q>``, outputs the full state. The dynamics follow python-control's
+signature ``f(t, x, u, params)``.
+"""
+
+from __future__ import annotations
+
+import control
+import numpy as np
+
+from derive.model import DerivedModel
+from derive.numeric import PlantFunctions
+
+
+def model_iosys(model: DerivedModel, parameter_set: str | None = None) -> control.NonlinearIOSystem:
+    """``model`` as a NonlinearIOSystem at the named parameter set."""
+    plant = PlantFunctions(model, parameter_set)
+
+    def updfcn(t: float, x: np.ndarray, u: np.ndarray, params: dict) -> np.ndarray:  # noqa: ARG001
+        return plant.xdot(x, np.atleast_1d(u))
+
+    def outfcn(t: float, x: np.ndarray, u: np.ndarray, params: dict) -> np.ndarray:  # noqa: ARG001
+        return np.asarray(x, dtype=float)
+
+    states = [str(s) for s in model.coordinates + model.velocities]
+    inputs = [f"tau_{model.coordinates[i]}" for i in model.actuated]
+    return control.NonlinearIOSystem(updfcn, outfcn, states=states, inputs=inputs, outputs=states, name=model.name.replace("-", "_"))

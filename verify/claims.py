@@ -1,0 +1,101 @@
+"""Measuring the paper's claims on a simulated trajectory: each claim gives a value, pass/fail."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+from verify.simulate import Trajectory
+
+
+@dataclass
+class Verdict:
+    claim: str
+    kind: str
+    measured: dict[str, Any]
+    status: str  # "pass" | "fail"
+    converged: bool
+    why: str = ""
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"claim": self.claim, "kind": self.kind, "measured": self.measured, "status": self.status, "converged": self.converged, "why": self.why}
+
+
+def _signal(tr: Trajectory, names: list[str], claim: Mapping[str, Any]) -> np.ndarray:
+    name = claim.get("coordinate") or claim.get("signal")
+    if name in names:
+        y = tr.x[:, names.index(name)]
+    elif name in tr.outputs:
+        y = tr.outputs[name]
+    else:
+        raise KeyError(f"claim names unknown signal {name!r}")
+    return y
+
+
+def _error(y: np.ndarray, target: float, wrap: bool) -> np.ndarray:
+    d = y - target
+    return np.arctan2(np.sin(d), np.cos(d)) if wrap else d
+
+
+def measure(claim: Mapping[str, Any], tr: Trajectory, state_names: list[str], estimate_names: list[str], converged: bool) -> Verdict:
+    """Evaluate one claim (kinds: settles, converges, estimates_converge, peak)."""
+    kind = claim["kind"]
+    text = claim.get("text", kind)
+    t = tr.t
+    if kind == "settles":
+        e = np.abs(_error(_signal(tr, state_names, claim), float(claim["target"]), bool(claim.get("wrap", False))))
+        band = float(claim["band"])
+        outside = np.nonzero(e > band)[0]
+        settle = 0.0 if outside.size == 0 else (math.inf if outside[-1] == t.size - 1 else float(t[outside[-1] + 1]))
+        ok = settle <= float(claim["within"])
+        m = {"settling_time_s": settle, "final_error": float(e[-1]), "band": band, "within_s": float(claim["within"])}
+        if claim.get("wrap"):
+            m["final_value_unwrapped"] = float(_signal(tr, state_names, claim)[-1])
+        return Verdict(text, kind, m, "pass" if ok else "fail", converged)
+    if kind == "converges":
+        e = np.abs(_error(_signal(tr, state_names, claim), float(claim["target"]), bool(claim.get("wrap", False))))
+        w = t >= t[-1] - float(claim.get("window", 2.0))
+        m = {"final_error": float(e[-1]), "max_error_final_window": float(e[w].max()), "band": float(claim["band"])}
+        ok = m["max_error_final_window"] <= m["band"]
+        return Verdict(text, kind, m, "pass" if ok else "fail", converged)
+    if kind == "estimates_converge":
+        window = float(claim.get("window", 4.0))
+        i0 = int(np.searchsorted(t, t[-1] - window))
+        rel = {}
+        for k, name in enumerate(estimate_names):
+            c = tr.c[:, k]
+            scale = max(abs(c[-1]), 1e-12)
+            rel[name] = float(abs(c[-1] - c[i0]) / scale)
+        worst = max(rel, key=rel.get) if rel else ""
+        ok = all(v <= float(claim["rel_change"]) for v in rel.values())
+        m = {"relative_change_last_window": rel, "window_s": window, "worst": worst, "threshold": float(claim["rel_change"])}
+        return Verdict(text, kind, m, "pass" if ok else "fail", converged)
+    if kind == "peak":
+        y = _signal(tr, state_names, claim)
+        k = int(np.argmax(y))
+        value, rel_tol = float(claim["value"]), float(claim["rel_tol"])
+        ok = abs(y[k] - value) <= rel_tol * abs(value)
+        m = {"max": float(y[k]), "at_s": float(t[k]), "initial": float(y[0]), "final": float(y[-1]), "expected": value, "rel_tol": rel_tol}
+        return Verdict(text, kind, m, "pass" if ok else "fail", converged)
+    raise ValueError(f"unknown claim kind {kind!r}")
+
+
+def agree(a: Verdict, b: Verdict, abs_tol: float = 1e-3, rel_tol: float = 0.02) -> bool:
+    """Did a claim's measurement survive the convergence rerun (same status, numbers within tolerance)?"""
+    if a.status != b.status:
+        return False
+    for k, va in a.measured.items():
+        vb = b.measured.get(k)
+        if isinstance(va, dict) or isinstance(vb, dict):
+            continue
+        if isinstance(va, (int, float)) and isinstance(vb, (int, float)):
+            if math.isinf(va) or math.isinf(vb):
+                if va != vb:
+                    return False
+                continue
+            if abs(va - vb) > max(abs_tol, rel_tol * max(abs(va), abs(vb))):
+                return False
+    return True

@@ -1,0 +1,73 @@
+"""PNG figures laid out like the paper's (angles in degrees, estimates, ξ, input, V)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from verify.simulate import Trajectory  # noqa: E402
+
+
+def _save(fig: "plt.Figure", path: Path) -> Path:
+    fig.tight_layout()
+    tmp = path.with_suffix(".tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)
+    return path
+
+
+def write_plots(tr: Trajectory, out: Path, coordinates: Sequence[str], set_point: Sequence[float], estimates: Sequence[str], V: np.ndarray | None, title: str, figure_labels: dict[str, str] | None = None) -> list[Path]:
+    """One PNG per quantity; returns the paths written."""
+    labels = figure_labels or {}
+    paths = []
+    for i, q in enumerate(coordinates):
+        fig, ax = plt.subplots(figsize=(6, 3.2))
+        ax.plot(tr.t, np.degrees(tr.x[:, i]), label=q)
+        ax.axhline(np.degrees(set_point[i]), ls="--", c="k", lw=0.8, label="set point")
+        ax.set_xlabel("Time (s)")
+        ax.set_ylabel(f"{q} (deg)")
+        ax.set_title(f"{title}: {q} {labels.get(q, '')}".strip())
+        ax.legend(loc="best")
+        paths.append(_save(fig, out / f"angle_{q}.png"))
+    if estimates:
+        fig, ax = plt.subplots(figsize=(6, 3.2))
+        for k, name in enumerate(estimates):
+            ax.plot(tr.t, tr.c[:, k], label=name)
+        ax.set_xlabel("Time (s)")
+        ax.set_ylabel("estimate")
+        ax.set_yscale("symlog", linthresh=1e-4)
+        ax.set_title(f"{title}: adaptive estimates {labels.get('estimates', '')}".strip())
+        ax.legend(loc="best", fontsize=7)
+        paths.append(_save(fig, out / "estimates.png"))
+    if "xi" in tr.outputs:
+        fig, ax = plt.subplots(figsize=(6, 3.2))
+        ax.plot(tr.t, tr.outputs["xi"])
+        ax.set_xlabel("Time (s)")
+        ax.set_ylabel("ξ")
+        ax.set_title(f"{title}: ξ(t) {labels.get('xi', '')}".strip())
+        paths.append(_save(fig, out / "xi.png"))
+    fig, ax = plt.subplots(figsize=(6, 3.2))
+    ax.plot(tr.t, tr.u[:, 0] if tr.u.ndim == 2 else tr.u)
+    if tr.mode.any() and not tr.mode.all():
+        ax.fill_between(tr.t, 0, 1, where=tr.mode == 0, transform=ax.get_xaxis_transform(), alpha=0.12, color="orange", label="swing-up")
+        ax.legend(loc="best")
+    ax.set_xlabel("Time (s)")
+    ax.set_ylabel("u (N·m)")
+    ax.set_title(f"{title}: control input {labels.get('input', '')}".strip())
+    paths.append(_save(fig, out / "input.png"))
+    if V is not None:
+        fig, ax = plt.subplots(figsize=(6, 3.2))
+        ax.plot(tr.t, V)
+        ax.set_xlabel("Time (s)")
+        ax.set_ylabel("V (2.17)")
+        ax.set_yscale("log")
+        ax.set_title(f"{title}: Lyapunov candidate (2.17)")
+        paths.append(_save(fig, out / "lyapunov.png"))
+    return paths

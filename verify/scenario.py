@@ -1,0 +1,347 @@
+"""Scenario files (TOML): model, controllers, initial state, solver, the paper's claims.
+
+A scenario writes down every choice the paper leaves open; :func:`run_scenario` prints
+them, simulates the continuous-time closed loop to convergence (and at the firmware rate
+if asked), measures every claim and, where one fails, says what the toolkit can show
+about why (closed-loop linearization, controllability, the behaviour of V, the laws).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field, replace
+from importlib import resources
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+import numpy as np
+import sympy as sp
+
+from derive.controllers.avsc import AVSCOptions, K5Term, SigmaLaw, avsc_furuta, avsc_pendubot
+from derive.controllers.law import ControllerLaw, Switching
+from derive.controllers.lqr import lqr
+from derive.controllers.supervisor import BALANCE, Supervisor
+from derive.controllers.swingup import bang_bang, energy_swingup, spong_pfl
+from derive.errors import ModelError
+from derive.model import DerivedModel
+from derive.models import get
+from derive.numeric import PlantFunctions
+from verify.claims import Verdict, agree, measure
+from verify.simulate import ClosedLoop, CompiledLaw, Convergence, SolverConfig, Trajectory, convergence_check, simulate, simulate_zoh
+
+
+def builtin_scenarios() -> list[str]:
+    return sorted(p.name[:-5] for p in resources.files("verify.scenarios").iterdir() if p.name.endswith(".toml"))
+
+
+def load_scenario(name: str) -> tuple[dict[str, Any], str]:
+    """A built-in scenario by name or a TOML file by path -> (data, source)."""
+    path = Path(name)
+    if name.endswith(".toml") or path.is_file():
+        source = str(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except OSError as err:
+            raise ModelError(f"cannot read scenario: {err.strerror}", source=source) from err
+    else:
+        if name not in builtin_scenarios():
+            raise ModelError("unknown scenario", field="scenario", value=name, hint=f"built-in scenarios: {', '.join(builtin_scenarios())}")
+        source = f"scenario {name}"
+        text = resources.files("verify.scenarios").joinpath(f"{name}.toml").read_text(encoding="utf-8")
+    try:
+        return tomllib.loads(text), source
+    except tomllib.TOMLDecodeError as err:
+        raise ModelError(f"not valid TOML: {err}", source=source) from err
+
+
+def _options(raw: Mapping[str, Any], default: AVSCOptions) -> AVSCOptions:
+    conv = {"sigma_law": SigmaLaw, "k5_term": K5Term, "switching": Switching}
+    kw = {}
+    for k, v in raw.items():
+        if k not in AVSCOptions.__dataclass_fields__:
+            raise ModelError("unknown AVSC option", field=f"controller.options.{k}", value=v, hint=f"options: {', '.join(AVSCOptions.__dataclass_fields__)}")
+        try:
+            kw[k] = conv[k](v) if k in conv else v
+        except ValueError:
+            raise ModelError("invalid value", field=f"controller.options.{k}", value=v, hint=f"one of {[e.value for e in conv[k]]}") from None
+    return replace(default, **kw)
+
+
+def build_controller(model: DerivedModel, spec: Mapping[str, Any], set_point: list[float], where: str = "controller") -> ControllerLaw:
+    kind = spec.get("type")
+    gains = dict(spec.get("gains", {}))
+    if kind == "avsc-pendubot":
+        return avsc_pendubot(model, _options(spec.get("options", {}), AVSCOptions()), gains)
+    if kind == "avsc-furuta":
+        return avsc_furuta(model, _options(spec.get("options", {}), AVSCOptions(k5_term=K5Term.S2)), gains)
+    if kind == "lqr":
+        n2 = 2 * model.n
+        qw = spec.get("q_weights", [1.0] * n2)
+        Q = np.diag(np.asarray(qw, float)) if len(qw) == n2 else None
+        if Q is None:
+            raise ModelError(f"q_weights needs {n2} entries", field=f"{where}.q_weights", value=qw)
+        R = np.eye(model.m) * float(spec.get("r_weight", 1.0))
+        return lqr(model, set_point, Q, R, spec.get("u_max"))
+    if kind == "bangbang":
+        return bang_bang(model, **{k.replace("_swing", ""): v for k, v in gains.items()})
+    if kind == "energy":
+        up = spec.get("upright") or {str(q): v for q, v in zip(model.coordinates, set_point)}
+        return energy_swingup(model, up, gains.get("k_energy", 1.0), spec.get("u_max", 0.1))
+    if kind == "pfl":
+        return spong_pfl(model, **gains)
+    raise ModelError("unknown controller type", field=f"{where}.type", value=kind, hint="avsc-pendubot, avsc-furuta, lqr, bangbang, energy, pfl")
+
+
+@dataclass
+class ScenarioRun:
+    name: str
+    choices: list[str]
+    model: DerivedModel
+    law: ControllerLaw
+    trajectory: Trajectory
+    fine: Trajectory
+    convergence: Convergence
+    verdicts: list[Verdict]
+    V: np.ndarray | None
+    firmware: dict[str, Any] | None = None
+    files: list[str] = field(default_factory=list)
+
+
+def _vector(model: DerivedModel, raw: Mapping[str, Any], names: list[str], field_: str) -> list[float]:
+    out = []
+    for n in names:
+        if n not in raw:
+            raise ModelError("missing entry", field=f"{field_}.{n}", hint=f"give all of {', '.join(names)}")
+        out.append(float(raw[n]))
+    for k in raw:
+        if k not in names:
+            raise ModelError("unknown entry", field=f"{field_}.{k}", hint=f"entries: {', '.join(names)}")
+    return out
+
+
+def lyapunov(model: DerivedModel, law: ControllerLaw, tr: Trajectory, set_point: list[float]) -> np.ndarray | None:
+    """V of (2.17) along ``tr`` with δ, σ taken as the certified admissible constants δ*, σ*."""
+    from verify.bounds import certify_group, w_phi
+
+    if not law.name.startswith("avsc"):
+        return None
+    g = dict(zip(law.gain_names, law.gain_vector()))
+    k1, k2 = g["k1"], g["k2"]
+    sp_map = {str(q): v for q, v in zip(model.coordinates, set_point)}
+    W = w_phi(model, k1, k2, sp_map)
+    values = model.parameter_values()
+    nd = sum(1 for s in law.state_names if s.startswith("delta"))
+    ns = sum(1 for s in law.state_names if s.startswith("sigma"))
+    e_sub = {sp.Symbol(f"e_{q}"): sp.Symbol(f"e_{q}") for q in model.coordinates}
+    from derive.controllers.avsc import _paper_basis
+
+    B1, B2 = _paper_basis(model)
+    d_star = certify_group("W1", [W[i] for i in model.actuated], B1, model, values).constants
+    s_star = certify_group("W2", [W[i] for i in model.passive], B2, model, values).constants
+    if d_star is None or s_star is None:
+        return None
+    plant = PlantFunctions(model)
+    K = np.array([k1 if i in model.actuated else k2 for i in range(model.n)])
+    Ga = np.array([g[f"Gamma_a{i + 1}"] for i in range(nd)])
+    Gb = np.array([g[f"Gamma_b{j + 1}"] for j in range(ns)])
+    n_root = 1
+    for s in law.description.split(","):
+        if s.strip().startswith("AVSC (2.11)–(2.16), n ="):
+            n_root = int(s.split("=")[1])
+    n = model.n
+    out = np.empty(tr.t.size)
+    for k in range(tr.t.size):
+        x, c = tr.x[k], tr.c[k]
+        S = x[n:] + K * (x[:n] - np.asarray(set_point))
+        H = plant.mass_matrix(x[:n])
+        out[k] = 0.5 * S @ H @ S + 0.5 * np.sum((np.array(d_star) - c[:nd]) ** 2 / Ga) + 0.5 * np.sum((np.array(s_star) - c[nd:nd + ns]) ** 2 / Gb) + (2 * n_root + 1) / (2 * n_root) * max(c[-1], 0.0)
+    del e_sub
+    return out
+
+
+def _explain(run: ScenarioRun, v: Verdict, set_point: list[float], loop: ClosedLoop) -> str:
+    model, tr = run.model, run.trajectory
+    parts = []
+    if v.kind in ("settles", "converges") and v.status == "fail":
+        from verify.equilibria import linearize
+
+        L = linearize(model, {str(q): s for q, s in zip(model.coordinates, set_point)}) if _admissible(model, set_point) else None
+        if L is not None and not L.controllable:
+            parts.append("the plant's linearization at the set point is uncontrollable (PBH: modes at λ = " + ", ".join(f"{z.real:.3g}" for z in L.uncontrollable_eigenvalues) + "): no restoring action reaches those modes near the target")
+        lam = _closed_loop_eigenvalues(loop, tr, set_point)
+        slow = [z for z in lam if z.real > -1e-6]
+        parts.append("closed-loop linearization at the target (controller states frozen at their final values) has eigenvalues " + ", ".join(f"{z.real:.3g}{z.imag:+.3g}j" for z in sorted(lam, key=lambda z: -z.real)[:4]) + (f"; {len(slow)} of them with Re ≥ 0: the error does not decay there" if slow else ""))
+    if v.kind == "estimates_converge" and v.status == "fail":
+        worst = v.measured.get("worst", "")
+        k = run.law.state_names.index(worst) if worst in run.law.state_names else 0
+        rate = (tr.c[-1, k] - tr.c[int(0.8 * tr.t.size), k]) / max(tr.t[-1] - tr.t[int(0.8 * tr.t.size)], 1e-12)
+        s2 = [float(tr.outputs[o][-1]) for o in tr.outputs if o.startswith("s2")]
+        parts.append(f"{worst} still grows at {rate:.3g}/s at the end: its law integrates Γ‖s‖Q ≥ 0, and s2 does not vanish (final s2 = {', '.join(f'{x:.3g}' for x in s2)})")
+    if v.kind == "peak" and v.status == "fail" and v.measured.get("max", 0) <= v.measured.get("initial", 0) + 1e-12:
+        parts.append("by (2.12) ξ' = ξ^(1/(2n+1))·[−k4‖s2‖² − ‖s2‖Σσ^Q] ≤ 0 for ξ ≥ 0 (and ≥ 0 for ξ ≤ 0): ξ can only move toward 0, never rise above |ξ(0)| = " + f"{abs(v.measured['initial']):.3g}")
+    if tr.switches and v.status == "fail":
+        last = tr.switches[-1]
+        parts.append(f"the supervisor switched {len(tr.switches)} times (at t = " + ", ".join(f"{t:.3g}" for t in tr.switches[:8]) + (" …" if len(tr.switches) > 8 else "") + f" s); the last switch, into {'balance' if tr.mode[-1] == BALANCE else 'swing-up'}, at t = {last:.3g} s")
+    if run.V is not None and v.status == "fail":
+        dV = np.diff(run.V)
+        if dV.size and dV.max() > 1e-12 * max(1.0, float(run.V.max())):
+            i = int(np.argmax(dV))
+            parts.append(f"V (2.17) is not non-increasing: it rises by {dV.max():.3g} near t = {tr.t[i]:.3g} s (the proof needs V' ≤ 0)")
+    return "; ".join(parts)
+
+
+def _admissible(model: DerivedModel, set_point: list[float]) -> bool:
+    from verify.equilibria import check_set_point
+
+    return check_set_point(model, {str(q): v for q, v in zip(model.coordinates, set_point)}).admissible
+
+
+def _closed_loop_eigenvalues(loop: ClosedLoop, tr: Trajectory, set_point: list[float]) -> list[complex]:
+    n = loop.plant.n
+    x0 = np.concatenate([np.asarray(set_point, float), np.zeros(n)])
+    c = tr.c[-1]
+    f = lambda x: loop.plant.xdot(x, loop.torque(x, c, BALANCE))  # noqa: E731
+    J = np.zeros((2 * n, 2 * n))
+    for j in range(2 * n):
+        h = 1e-6 * max(1.0, abs(x0[j]))
+        d = np.zeros(2 * n)
+        d[j] = h
+        J[:, j] = (f(x0 + d) - f(x0 - d)) / (2 * h)
+    return [complex(z) for z in np.linalg.eigvals(J)]
+
+
+def run_scenario(name: str, out: Path | None = None, say: Callable[[str], None] = print) -> ScenarioRun:
+    data, source = load_scenario(name)
+    try:
+        model = _derive(data)
+        coords = [str(q) for q in model.coordinates]
+        state_names = coords + [str(v) for v in model.velocities]
+        x0 = _vector(model, data.get("initial_state", {}), state_names, "initial_state")
+        set_point = _vector(model, data.get("set_point", {}), coords, "set_point")
+        cspec = data.get("controller", {})
+        law = build_controller(model, cspec, set_point)
+        c0 = law.initial_state(cspec.get("initial_state", {}))
+        swing = sup = None
+        if "swing_up" in data:
+            swing = build_controller(model, data["swing_up"], set_point, "swing_up")
+            sv = data.get("supervisor", {})
+            watch = sv.get("watch", str(model.coordinates[model.passive[0]]))
+            if watch not in coords:
+                raise ModelError("unknown coordinate", field="supervisor.watch", value=watch)
+            sup = Supervisor(coords.index(watch), float(sv.get("upright", 0.0)), float(sv.get("threshold", 0.8)), float(sv.get("hysteresis", 0.0)))
+        solver = SolverConfig(**data.get("solver", {}))
+    except (KeyError, TypeError) as err:
+        raise ModelError(f"malformed scenario: {err}", source=source) from err
+    except ModelError as err:
+        raise err.with_source(source) from None
+    t_final = float(data.get("t_final", 10.0))
+    plant = PlantFunctions(model, data.get("parameter_set"))
+    loop = ClosedLoop(plant, CompiledLaw(law, set_point), CompiledLaw(swing, set_point) if swing else None, sup)
+
+    choices = [
+        f"scenario {data.get('name', name)} ({source}): {data.get('description', '')}",
+        f"model {model.name}, parameter set {data.get('parameter_set') or model.default_set}",
+        f"initial state {dict(zip(state_names, x0))}; set point {dict(zip(coords, set_point))}",
+        f"controller: {law.description}",
+        "gains: " + ", ".join(f"{k} = {v:g}" for k, v in zip(law.gain_names, law.gain_vector())),
+        "initial controller state: " + (", ".join(f"{k} = {v:g}" for k, v in zip(law.state_names, c0)) or "none"),
+    ]
+    if swing is not None and sup is not None:
+        choices.append(f"swing-up: {swing.description}; gains " + ", ".join(f"{k} = {v:g}" for k, v in zip(swing.gain_names, swing.gain_vector())))
+        choices.append(f"supervisor: balance while |{coords[sup.passive_index]} − {sup.upright:g}| ≤ {sup.threshold:g} rad, hysteresis {sup.hysteresis:g} rad")
+    choices.append(f"solver: {solver.method}, rtol {solver.rtol:g}, atol {solver.atol:g}, max step {solver.max_step:g} s, t_final {t_final:g} s; convergence rerun with tolerances / {solver.convergence_factor:g}")
+    for c in choices:
+        say(c)
+
+    tr = simulate(loop, x0, c0, t_final, solver)
+    fine_cfg = replace(solver, rtol=solver.rtol / solver.convergence_factor, atol=solver.atol / solver.convergence_factor)
+    fine = simulate(loop, x0, c0, t_final, fine_cfg)
+    conv = convergence_check(tr, fine, model.n)
+    say(f"simulated {t_final:g} s in {tr.seconds:.2f} s ({tr.steps} steps); rerun at tighter tolerance moved angles by {conv.max_angle_change:.2e} rad, controller states by {conv.max_state_change:.2e} (relative): "
+        + ("trajectory converged" if conv.converged else "trajectory NOT converged to 1e-3 rad (each claim says whether its measurement is)"))
+    estimates = [s for s in law.state_names if s.endswith("_hat")]
+    run = ScenarioRun(data.get("name", name), choices, model, law, fine, fine, conv, [], None)
+    run.V = lyapunov(model, law, fine, set_point)
+    for claim in data.get("claims", []):
+        coarse_v = measure(claim, tr, state_names, estimates, True)
+        v = measure(claim, fine, state_names, estimates, True)
+        v.converged = agree(coarse_v, v)
+        v.why = _explain(run, v, set_point, loop) if v.status == "fail" else ""
+        run.verdicts.append(v)
+        say(f"[{v.status.upper()}] {v.claim}: {json.dumps(v.measured, default=float)}" + ("" if v.converged else " (measurement NOT converged: it moved in the tighter rerun)") + (f" — why: {v.why}" if v.why else ""))
+    if "firmware" in data:
+        fw = data["firmware"]
+        Ts = float(fw.get("Ts", 1e-3))
+        fw_law = law
+        if fw.get("switching") and law.name.startswith("avsc"):
+            fw_law = build_controller(model, {**cspec, "options": {**cspec.get("options", {}), "switching": fw["switching"]}}, set_point)
+        fw_loop = ClosedLoop(plant, CompiledLaw(fw_law, set_point), loop.swing, sup)
+        ztr = simulate_zoh(fw_loop, x0, c0, t_final, Ts)
+        run.firmware = {"Ts": Ts, "switching": fw.get("switching", "as controller"), "diverged_at_s": ztr.diverged_at,
+                        "final_state": dict(zip(state_names, map(float, ztr.x[-1])))}
+        if ztr.diverged_at is not None:
+            run.firmware["verdicts"] = [{"claim": c.get("text", c["kind"]), "status": "fail", "why": f"the sampled loop diverged at t = {ztr.diverged_at:.4g} s"} for c in data.get("claims", [])]
+            say(f"firmware-rate run (ZOH, Ts = {Ts:g} s, {run.firmware['switching']}): DIVERGED at t = {ztr.diverged_at:.4g} s (last state {run.firmware['final_state']})")
+        else:
+            fw_verdicts = [measure(c, ztr, state_names, estimates, True) for c in data.get("claims", [])]
+            run.firmware["verdicts"] = [v.as_dict() for v in fw_verdicts]
+            say(f"firmware-rate run (ZOH, Ts = {Ts:g} s, {run.firmware['switching']}): " + "; ".join(f"{v.claim}: {v.status}" for v in fw_verdicts))
+    if out is not None:
+        run.files = write_outputs(run, out, state_names, set_point, data)
+    return run
+
+
+def _derive(data: Mapping[str, Any]) -> DerivedModel:
+    from derive.cache import cached_derive
+    from derive.lagrange import derive_model
+
+    name = data.get("model")
+    if not isinstance(name, str):
+        raise ModelError("scenario needs a model name or model file", field="model", value=name)
+    from verify.cli import model_spec
+
+    spec = model_spec(name)
+    model, _ = cached_derive(spec, derive_model)
+    ps = data.get("parameter_set")
+    if ps is not None:
+        model.parameter_values(ps)  # validates the name
+        model = replace(model, parameters=model.parameter_values(ps))
+    return model
+
+
+def write_outputs(run: ScenarioRun, out: Path, state_names: list[str], set_point: list[float], data: Mapping[str, Any]) -> list[str]:
+    from derive.cache import write_atomic
+    from verify.plots import write_plots
+
+    out.mkdir(parents=True, exist_ok=True)
+    tr = run.trajectory
+    header = ["t"] + state_names + (["u"] if tr.u.shape[1] == 1 else [f"u{i + 1}" for i in range(tr.u.shape[1])]) + run.law.state_names + list(tr.outputs) + (["mode"] if "swing_up" in data else []) + (["V"] if run.V is not None else [])
+    rows = [header]
+    for k in range(tr.t.size):
+        row = [tr.t[k], *tr.x[k], *tr.u[k], *tr.c[k], *[tr.outputs[o][k] for o in tr.outputs]]
+        if "swing_up" in data:
+            row.append(int(tr.mode[k]))
+        if run.V is not None:
+            row.append(run.V[k])
+        rows.append([f"{v:.10g}" if isinstance(v, float) else str(v) for v in row])
+    import io
+
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerows(rows)
+    write_atomic(out / "trajectory.csv", buf.getvalue().encode())
+    coords = [str(q) for q in run.model.coordinates]
+    estimates = [s for s in run.law.state_names if s.endswith("_hat")]
+    plots = write_plots(tr, out, coords, set_point, estimates, run.V, run.name)
+    verdicts = {
+        "scenario": run.name,
+        "choices": run.choices,
+        "converged": run.convergence.converged,
+        "convergence": run.convergence.__dict__,
+        "claims": [v.as_dict() for v in run.verdicts],
+        "firmware_rate": run.firmware,
+    }
+    write_atomic(out / "verdicts.json", json.dumps(verdicts, indent=2, default=float).encode())
+    return [str(out / "trajectory.csv"), str(out / "verdicts.json")] + [str(p) for p in plots]
