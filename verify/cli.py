@@ -87,12 +87,45 @@ def cmd_derive(args: argparse.Namespace) -> int:
 
 
 def cmd_build(args: argparse.Namespace) -> int:
+    """derive → verify → simulate for the built-ins; non-zero exit if a step fails."""
+    from verify.checks import FAIL, Context, run_checks
+    from verify.scenario import builtin_scenarios, run_scenario
+
+    failed: list[str] = []
     rows = []
+    models = {}
     for name in BUILTINS:
         model = derive_spec(get(name), use_cache=not args.no_cache)
+        models[name] = model
         rows.append(model.summary_row())
-    print("derived models")
+    print("== derive")
     print(_table(rows))
+    if not args.skip_verify:
+        vrows = []
+        for name, model in models.items():
+            results = run_checks(Context(model, samples=args.samples))
+            row: dict[str, object] = {"model": model.name}
+            row.update({r.name: r.status for r in results})
+            row["seconds"] = f"{sum(r.seconds for r in results):.1f}"
+            vrows.append(row)
+            failed += [f"verify {model.name}: {r.name}" for r in results if r.status == FAIL]
+        print("\n== verify (pass/warn/fail; details: underact verify MODEL)")
+        print(_table(vrows))
+    if not args.skip_simulate:
+        srows = []
+        for scn in builtin_scenarios():
+            out = Path(args.out) / scn if args.out else None
+            run = run_scenario(scn, out, say=lambda s: None)
+            for v in run.verdicts:
+                srows.append({"scenario": scn, "claim": v.claim, "verdict": v.status, "converged": "yes" if v.converged else "NO"})
+                if not v.converged:
+                    failed.append(f"simulate {scn}: '{v.claim}' not converged")
+        print("\n== simulate: the paper's claims, measured (details: underact simulate SCENARIO --out DIR)")
+        print(_table(srows))
+    if failed:
+        print("\nFAILED: " + "; ".join(failed))
+        return 1
+    print("\nbuild OK (a claim that fails is a finding about the paper, not a build failure)")
     return 0
 
 
@@ -188,8 +221,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", help="output folder")
     p.set_defaults(func=cmd_simulate)
 
-    p = sub.add_parser("build", help="run the main job over every built-in model", description="Derive every built-in model and print a summary table.")
+    p = sub.add_parser("build", help="run the main job over every built-in model", description="Derive every built-in model, verify it, and run the built-in scenarios; print summary tables. Exits 1 if a required check fails or a simulation does not converge.")
     p.add_argument("--no-cache", action="store_true", help="derive again instead of using the on-disk cache")
+    p.add_argument("--out", metavar="DIR", help="write each scenario's outputs to DIR/<scenario>")
+    p.add_argument("--samples", type=int, default=100_000, help="random states for the uncertainty-bound checks")
+    p.add_argument("--skip-verify", action="store_true")
+    p.add_argument("--skip-simulate", action="store_true")
     p.set_defaults(func=cmd_build)
 
     p = sub.add_parser("bench", help="run a benchmark and print its figures", description="Benchmarks printing figures measured side by side.")

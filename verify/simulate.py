@@ -165,7 +165,7 @@ def simulate(loop: ClosedLoop, x0: Sequence[float], c0: Sequence[float], t_final
         for j in range(len(law_now.law.surfaces)):
             # the law switches on this surface: stop there and restart, so that no step straddles it
             def sv(_t: float, yy: np.ndarray, j: int = j, law_now: CompiledLaw = law_now) -> float:
-                return law_now.surfaces(yy[:n2], yy[n2:])[j]
+                return law_now.surfaces(yy[:n2], yy[n2:] if law_now.nc else [])[j]
 
             sv.terminal = True  # type: ignore[attr-defined]
             events.append(sv)

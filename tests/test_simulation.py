@@ -1,0 +1,122 @@
+"""Closed-loop simulation: energy pumping, the boundary layer, the convergence check, reproducibility."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from conftest import derived
+from derive.controllers import AVSCOptions, Switching, avsc_pendubot
+from derive.controllers.swingup import energy_swingup, passive_energy
+from derive.iosys import model_iosys
+from derive.numeric import PlantFunctions, linearization
+from verify.simulate import ClosedLoop, CompiledLaw, SolverConfig, convergence_check, simulate, simulate_zoh
+
+
+def _pendubot_loop(eps: float = 0.01):  # type: ignore[no-untyped-def]
+    model = derived("pendubot")
+    law = avsc_pendubot(model, AVSCOptions(switching=Switching.SAT, epsilon=eps))
+    return model, law, ClosedLoop(PlantFunctions(model), CompiledLaw(law, [math.pi / 4, 0.0]))
+
+
+def test_energy_swingup_raises_pendulum_energy_toward_upright() -> None:
+    model = derived("furuta")
+    up = {"theta1": 0.0, "theta2": 0.0}
+    law = energy_swingup(model, up, k_energy=5.0, u_max=0.03)
+    loop = ClosedLoop(PlantFunctions(model), CompiledLaw(law, [0.0, 0.0]))
+    tr = simulate(loop, [0.0, math.pi - 0.05, 0.0, 0.0], [], 8.0, SolverConfig(rtol=1e-8, atol=1e-10, max_step=0.005))
+    import sympy as sp
+
+    E = sp.lambdify(list(model.coordinates) + list(model.velocities), passive_energy(model, up).xreplace(model.parameter_values()))
+    e = np.array([E(*x) for x in tr.x])
+    assert e[0] < -0.03  # hanging: 2 m g l below upright
+    assert e[-1] > 0.1 * e[0]  # at least 90 % of the deficit removed
+    assert np.max(e) < 0.2 * abs(e[0])  # and no large overshoot above the upright energy
+
+
+def test_boundary_layer_s1_enters_and_stays() -> None:
+    eps = 0.01
+    model, law, loop = _pendubot_loop(eps)
+    tr = simulate(loop, [0, 0, 0, 0], law.initial_state({"z": 1.0}), 10.0, SolverConfig(rtol=1e-8, atol=1e-10))
+    s1 = np.abs(tr.outputs["s1_1"])
+    inside = s1 <= eps
+    first = int(np.argmax(inside))
+    assert inside.any() and tr.t[first] < 5.0
+    assert np.all(s1[first:] <= eps * (1 + 1e-6))
+
+
+def test_convergence_check_detects_coarse_run() -> None:
+    model, law, loop = _pendubot_loop()
+    c0 = law.initial_state({"z": 1.0})
+    coarse = simulate(loop, [0, 0, 0, 0], c0, 5.0, SolverConfig(method="RK23", rtol=1e-1, atol=1e-1, max_step=1.0))
+    fine = simulate(loop, [0, 0, 0, 0], c0, 5.0, SolverConfig(rtol=1e-9, atol=1e-11))
+    finer = simulate(loop, [0, 0, 0, 0], c0, 5.0, SolverConfig(rtol=1e-11, atol=1e-13))
+    assert not convergence_check(coarse, fine, model.n).converged
+    good = convergence_check(fine, finer, model.n)
+    assert good.converged and good.max_angle_change < 1e-6
+
+
+def test_zoh_approaches_continuous_time_as_ts_shrinks() -> None:
+    """A smooth loop (LQR on the upright vertical Pendubot): the sampled loop's error is O(Ts).
+
+    (The AVSC's boundary layer is far stiffer — its gain inside the layer is ~(k5‖s2‖ + …)/ε
+    on an inertia of 1e-3 kg·m² — so its sampled loop is a different system even at 10 kHz.)
+    """
+    from derive.controllers.lqr import lqr
+
+    model = derived("pendubot-vertical")
+    law = lqr(model, [math.pi / 2, 0.0])
+    loop = ClosedLoop(PlantFunctions(model), CompiledLaw(law, [math.pi / 2, 0.0]))
+    x0 = [math.pi / 2 + 0.05, -0.05, 0.0, 0.0]
+    ref = simulate(loop, x0, [], 1.0, SolverConfig(rtol=1e-11, atol=1e-13))
+    errs = []
+    for Ts in (2e-3, 1e-3, 5e-4):
+        z = simulate_zoh(loop, x0, [], 1.0, Ts=Ts)
+        assert z.diverged_at is None
+        errs.append(float(np.max(np.abs(z.x[-1] - ref.x[-1]))))
+    assert 1.6 < errs[0] / errs[1] < 2.5 and 1.6 < errs[1] / errs[2] < 2.5, errs  # first order in Ts (ZOH)
+
+
+def test_scenario_rerun_reproduces_trajectory(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from verify.scenario import run_scenario
+
+    a = run_scenario("paper-pendubot", tmp_path / "a", say=lambda s: None)
+    b = run_scenario("paper-pendubot", tmp_path / "b", say=lambda s: None)
+    assert np.array_equal(a.trajectory.x, b.trajectory.x)
+    assert (tmp_path / "a" / "trajectory.csv").read_bytes() == (tmp_path / "b" / "trajectory.csv").read_bytes()
+
+
+def test_iosys_works_with_python_control_tools() -> None:
+    import control
+
+    model = derived("pendubot-vertical")
+    sys = model_iosys(model)
+    assert sys.nstates == 4 and sys.ninputs == 1
+    xeq, ueq = control.find_eqpt(sys, [1.5, 0.1, 0, 0], [0.0])
+    # with u = 0 both rows must balance: θ1 + θ2 = π/2 (g2 = 0) and cos θ1 = 0 (g1 = 0)
+    assert abs(xeq[0] - math.pi / 2) < 1e-6 and abs(xeq[1]) < 1e-6
+    A, B, _ = linearization(model, [math.pi / 2, 0.0])
+    lin = control.linearize(sys, [math.pi / 2, 0, 0, 0], [0.0])
+    assert np.allclose(lin.A, A, atol=1e-6) and np.allclose(lin.B, B, atol=1e-8)
+    resp = control.input_output_response(sys, np.linspace(0, 0.5, 51), 0.0, [math.pi / 2 - 0.01, 0, 0, 0])
+    assert resp.states.shape == (4, 51) and resp.states[0, -1] < math.pi / 2 - 0.01  # falls
+
+
+def test_cli_simulate_writes_outputs(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from test_cli import run
+
+    r = run("simulate", "paper-pendubot", "--out", str(tmp_path / "out"), cache=tmp_path)
+    assert r.returncode == 0, r.stderr
+    out = tmp_path / "out"
+    header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
+    assert header[:6] == ["t", "theta1", "theta2", "theta1_dot", "theta2_dot", "u"]
+    for name in ("delta1_hat", "sigma3_hat", "z", "xi", "V"):
+        assert name in header
+    verdicts = json.loads((out / "verdicts.json").read_text())
+    assert len(verdicts["claims"]) == 4 and all(c["status"] in ("pass", "fail") for c in verdicts["claims"])
+    for png in ("angle_theta1.png", "angle_theta2.png", "estimates.png", "xi.png", "input.png", "lyapunov.png"):
+        assert (out / png).stat().st_size > 1000
+    assert "k5 = 1" in r.stdout and "z = 1" in r.stdout  # the open choices are printed
