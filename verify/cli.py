@@ -170,6 +170,23 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return 0 if all(v.converged for v in run.verdicts) else 1
 
 
+def cmd_generate(args: argparse.Namespace) -> int:
+    from derive.codegen.functions import c_name
+    from derive.codegen.generate import generate
+
+    names = list(BUILTINS) if args.all else [args.model]
+    if not names or names == [None]:
+        raise UnderactError("give a MODEL or --all")
+    for name in names:
+        model = derive_spec(model_spec(name, args.links, args.passive), use_cache=not args.no_cache)
+        base = Path(args.out) if args.out else Path("generated")
+        out = base / c_name(model.name) if (args.all or not args.out) else base
+        src = f"underact generate {'--all' if args.all else name} --out {args.out or 'generated'}"
+        g = generate(model, out, args.precision, args.symbolic_parameters, source=src if args.all else f"underact generate {name}" + (f" --out {args.out}" if args.out else ""))
+        print(f"{model.name}: wrote {len(g.files)} files to {g.out} (inputs hash {g.manifest['inputs_hash'][:16]})")
+    return 0
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from verify.bench import bench_derive
 
@@ -220,6 +237,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenario", help="built-in scenario name or path to a scenario .toml")
     p.add_argument("--out", metavar="DIR", help="output folder")
     p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("generate", help="generate C (CasADi kernels + firmware API) for a model", description="Generate C for a model's dynamics and controllers: CasADi kernels, a firmware API (state struct, init, step with saturation and a NaN guard), parameter header, CMakeLists.txt, Makefile and manifest. Written atomically.")
+    p.add_argument("model", nargs="?", help="built-in model name or .toml model file")
+    p.add_argument("--all", action="store_true", help="every built-in model, each into OUT/<model>")
+    p.add_argument("--out", metavar="DIR", help="output folder (default generated/<model>)")
+    p.add_argument("--precision", choices=["double", "float"], default="double", help="casadi_real of the generated files (either builds both ways; see the Makefile)")
+    p.add_argument("--symbolic-parameters", action="store_true", help="keep parameters as an input vector p instead of folding nominal values in")
+    p.add_argument("--links", type=int)
+    p.add_argument("--passive")
+    p.add_argument("--no-cache", action="store_true")
+    p.set_defaults(func=cmd_generate)
 
     p = sub.add_parser("build", help="run the main job over every built-in model", description="Derive every built-in model, verify it, and run the built-in scenarios; print summary tables. Exits 1 if a required check fails or a simulation does not converge.")
     p.add_argument("--no-cache", action="store_true", help="derive again instead of using the on-disk cache")

@@ -22,7 +22,11 @@ def lqr_gain(model: DerivedModel, q_eq: Sequence[float], Q: np.ndarray | None = 
     Q = np.eye(n2) if Q is None else np.asarray(Q, float)
     R = np.eye(B.shape[1]) if R is None else np.asarray(R, float)
     K, _, _ = control.lqr(A, B, Q, R)
-    return np.asarray(K, float), u_eq
+    K = np.asarray(K, float)
+    poles = np.linalg.eigvals(A - B @ K)
+    if np.max(poles.real) >= -1e-9:
+        raise ValueError(f"(A, B) is not stabilizable: closed-loop eigenvalue {poles[np.argmax(poles.real)]:.3g} not in the open left half-plane")
+    return K, u_eq
 
 
 def lqr(model: DerivedModel, q_eq: Sequence[float], Q: np.ndarray | None = None, R: np.ndarray | None = None, u_max: float | None = None) -> ControllerLaw:

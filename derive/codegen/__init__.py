@@ -1,0 +1,1 @@
+"""From symbolic model and controllers to CasADi Functions and firmware-ready C."""

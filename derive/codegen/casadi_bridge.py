@@ -1,0 +1,131 @@
+"""sympy -> CasADi SX, keeping the expression graph shared.
+
+The translation walks the sympy DAG once with a memo keyed by node, so a sub-expression
+used many times becomes one SX node (CasADi's generated code then computes it once). No
+string round-trip: structure, exact constants (as doubles) and sharing are preserved.
+"""
+
+from __future__ import annotations
+
+from typing import Mapping, Sequence
+
+import casadi as ca
+import sympy as sp
+
+
+class NotTranslatable(ValueError):
+    """A sympy construct without a CasADi counterpart here."""
+
+
+_UNARY = {
+    sp.sin: ca.sin, sp.cos: ca.cos, sp.tan: ca.tan, sp.exp: ca.exp, sp.log: ca.log,
+    sp.tanh: ca.tanh, sp.atan: ca.atan, sp.asin: ca.asin, sp.acos: ca.acos, sp.Abs: ca.fabs, sp.sign: ca.sign,
+}
+
+
+def to_casadi(exprs: Sequence[sp.Expr], symbols: Mapping[sp.Symbol, ca.SX]) -> list[ca.SX]:
+    """Translate ``exprs``; every free symbol must be in ``symbols``."""
+    memo: dict[sp.Basic, ca.SX] = {}
+
+    def tr(e: sp.Basic) -> ca.SX:
+        hit = memo.get(e)
+        if hit is not None:
+            return hit
+        out = _node(e, tr, symbols)
+        memo[e] = out
+        return out
+
+    return [tr(sp.sympify(e)) for e in exprs]
+
+
+def _pow(base: ca.SX, exp: sp.Expr) -> ca.SX:
+    if exp.is_Integer:
+        k = int(exp)
+        if k == 0:
+            return ca.SX(1.0)
+        if k == 1:
+            return base
+        if k == 2:
+            return base * base  # CasADi prints casadi_sq(x)
+        if k == -1:
+            return 1.0 / base
+        if 2 < k <= 4:
+            r = base
+            for _ in range(k - 1):
+                r = r * base
+            return r
+        return ca.constpow(base, float(k))
+    if exp == sp.S.Half:
+        return ca.sqrt(base)
+    if exp == -sp.S.Half:
+        return 1.0 / ca.sqrt(base)
+    if exp.is_Rational and exp.q == 2 and exp.p > 0:  # x^(k/2) = x^floor * sqrt(x)
+        return _pow(base, sp.Integer(exp.p // 2)) * ca.sqrt(base)
+    if exp.is_number:
+        return ca.constpow(base, float(exp))
+    raise NotTranslatable(f"power with symbolic exponent {exp}")
+
+
+def _node(e: sp.Basic, tr, symbols: Mapping[sp.Symbol, ca.SX]) -> ca.SX:  # type: ignore[no-untyped-def]
+    if e.is_Symbol:
+        if e not in symbols:
+            raise NotTranslatable(f"symbol {e} has no CasADi counterpart")
+        return symbols[e]  # type: ignore[index]
+    if e.is_Number or e is sp.pi or e is sp.E or (e.is_number and not e.free_symbols and not isinstance(e, sp.Piecewise)):
+        return ca.SX(float(e))
+    if e.is_Add:
+        acc = tr(e.args[0])
+        for a in e.args[1:]:
+            acc = acc + tr(a)
+        return acc
+    if e.is_Mul:
+        # keep a leading −1 as negation, and divisions as divisions
+        num, den = [], []
+        for a in e.args:
+            if a.is_Pow and a.exp.is_Integer and a.exp < 0:
+                den.append(_pow(tr(a.base), -a.exp))
+            else:
+                num.append(tr(a))
+        acc = num[0] if num else ca.SX(1.0)
+        for a in num[1:]:
+            acc = acc * a
+        for d in den:
+            acc = acc / d
+        return acc
+    if e.is_Pow:
+        return _pow(tr(e.base), e.exp)
+    for f, g in _UNARY.items():
+        if isinstance(e, f):
+            return g(tr(e.args[0]))
+    if isinstance(e, sp.atan2):
+        return ca.atan2(tr(e.args[0]), tr(e.args[1]))
+    if isinstance(e, sp.Max):
+        acc = tr(e.args[0])
+        for a in e.args[1:]:
+            acc = ca.fmax(acc, tr(a))
+        return acc
+    if isinstance(e, sp.Min):
+        acc = tr(e.args[0])
+        for a in e.args[1:]:
+            acc = ca.fmin(acc, tr(a))
+        return acc
+    if isinstance(e, sp.Piecewise):
+        out = None
+        for expr, cond in reversed(e.args):
+            val = tr(expr)
+            out = val if (cond is sp.true or out is None) else ca.if_else(tr(cond), val, out)
+        return out
+    if isinstance(e, sp.core.relational.Relational):
+        a, b = tr(e.lhs), tr(e.rhs)
+        ops = {"<": a < b, "<=": a <= b, ">": a > b, ">=": a >= b}
+        if e.rel_op in ops:
+            return ops[e.rel_op]
+    if isinstance(e, (sp.And, sp.Or, sp.Not)):
+        args = [tr(a) for a in e.args]
+        if isinstance(e, sp.Not):
+            return ca.logic_not(args[0])
+        acc = args[0]
+        for a in args[1:]:
+            acc = ca.logic_and(acc, a) if isinstance(e, sp.And) else ca.logic_or(acc, a)
+        return acc
+    raise NotTranslatable(f"no CasADi rule for {type(e).__name__}: {e}")

@@ -1,0 +1,144 @@
+"""CasADi Functions with named inputs and outputs for a model and its controllers.
+
+Names are prefixed with the model's C name (``pendubot_vertical_mass_matrix``) so several
+models link into one firmware. Nominal parameters are folded in unless
+``symbolic_parameters``; then every function takes a parameter vector ``p`` last.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import sympy as sp
+
+from derive.codegen.casadi_bridge import to_casadi
+from derive.controllers.law import ControllerLaw
+from derive.model import DerivedModel
+from derive.resolve import exact
+
+
+def c_name(name: str) -> str:
+    return name.replace("-", "_")
+
+
+@dataclass
+class FunctionSet:
+    """The CasADi Functions of one model (dynamics) or one controller."""
+
+    prefix: str
+    functions: list[ca.Function]
+
+
+def _sym(names: list[str], label: str) -> tuple[ca.SX, dict[sp.Symbol, ca.SX]]:
+    v = ca.SX.sym(label, len(names))
+    return v, {sp.Symbol(n): v[i] for i, n in enumerate(names)}
+
+
+def _matrix(M: sp.Matrix, sub: dict[sp.Symbol, ca.SX]) -> ca.SX:
+    flat = to_casadi(list(M), sub)
+    rows, cols = M.shape
+    # sympy is row-major, CasADi column-major: build from columns
+    out = ca.SX(rows, cols)
+    for i in range(rows):
+        for j in range(cols):
+            out[i, j] = flat[i * cols + j]
+    return out
+
+
+def _dense(f: ca.Function) -> ca.Function:
+    """Outputs as dense matrices (structural zeros written), so the C layout is plain column-major."""
+    ins = [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
+    outs = f(*ins)
+    outs = [ca.densify(o) for o in (outs if isinstance(outs, (list, tuple)) else [outs])]
+    return ca.Function(f.name(), ins, outs, f.name_in(), f.name_out())
+
+
+def model_functions(model: DerivedModel, symbolic_parameters: bool = False) -> FunctionSet:
+    """mass_matrix, coriolis, gravity, forward_dynamics, inverse_dynamics, energy, regressor, rk4_step."""
+    pre = c_name(model.name)
+    n, m = model.n, model.m
+    q, sub_q = _sym([str(s) for s in model.coordinates], "q")
+    qd, sub_qd = _sym([str(s) for s in model.velocities], "qd")
+    qdd, sub_qdd = _sym([str(s) for s in model.accelerations], "qdd")
+    u = ca.SX.sym("u", m)
+    params = list(model.parameters)
+    if symbolic_parameters:
+        p, sub_p = _sym([str(s) for s in params], "p")
+        extra_in, extra_names = [p], ["p"]
+    else:
+        values = {k: exact(v) for k, v in model.parameter_values().items()}
+        sub_p = {}
+        extra_in, extra_names = [], []
+    sub = {**sub_q, **sub_qd, **sub_qdd, **sub_p}
+
+    def fold(M: sp.Matrix) -> sp.Matrix:
+        return M if symbolic_parameters else M.xreplace(values)
+
+    H = _matrix(fold(model.H), sub)
+    C = _matrix(fold(model.C), sub)
+    G = _matrix(fold(model.G), sub)
+    F = _matrix(fold(model.F), sub)
+    Y = _matrix(fold(model.regressor.Y_base), sub)
+    theta = _matrix(fold(sp.Matrix(model.regressor.theta_base)), sub) if model.regressor.theta_base else ca.SX(0, 1)
+    B = ca.DM([[float(v) for v in row] for row in model.B.tolist()]) if m else ca.DM(n, 0)
+    E = _matrix(fold(sp.Matrix([model.T + model.V])), sub)
+    bias = ca.mtimes(C, qd) + G + F
+    acc = ca.solve(H, ca.mtimes(B, u) - bias)
+    tau = ca.mtimes(H, qdd) + bias
+    f = []
+    f.append(ca.Function(f"{pre}_mass_matrix", [q] + extra_in, [H], ["q"] + extra_names, ["H"]))
+    f.append(ca.Function(f"{pre}_coriolis", [q, qd] + extra_in, [C], ["q", "qd"] + extra_names, ["C"]))
+    f.append(ca.Function(f"{pre}_gravity", [q] + extra_in, [G], ["q"] + extra_names, ["G"]))
+    fd = ca.Function(f"{pre}_forward_dynamics", [q, qd, u] + extra_in, [acc], ["q", "qd", "u"] + extra_names, ["qdd"])
+    f.append(fd)
+    f.append(ca.Function(f"{pre}_inverse_dynamics", [q, qd, qdd] + extra_in, [tau], ["q", "qd", "qdd"] + extra_names, ["tau"]))
+    f.append(ca.Function(f"{pre}_energy", [q, qd] + extra_in, [E], ["q", "qd"] + extra_names, ["E"]))
+    f.append(ca.Function(f"{pre}_regressor", [q, qd, qdd] + extra_in, [Y, theta], ["q", "qd", "qdd"] + extra_names, ["Y", "theta"]))
+    x = ca.SX.sym("x", 2 * n)
+    dt = ca.SX.sym("dt")
+
+    def xdot(xx: ca.SX) -> ca.SX:
+        return ca.vertcat(xx[n:], fd(xx[:n], xx[n:], u, *extra_in))
+
+    k1 = xdot(x)
+    k2 = xdot(x + dt / 2 * k1)
+    k3 = xdot(x + dt / 2 * k2)
+    k4 = xdot(x + dt * k3)
+    f.append(ca.Function(f"{pre}_rk4_step", [x, u, dt] + extra_in, [x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)], ["x", "u", "dt"] + extra_names, ["x_next"]))
+    return FunctionSet(pre, [_dense(fn) for fn in f])
+
+
+def controller_function(law: ControllerLaw, symbolic_parameters: bool = False) -> ca.Function:
+    """``<model>_<controller>_step(x, ref, c, k, dt) -> (u, c_next)``.
+
+    u is saturated to ±u_max if the law has a limit; c_next = clamp(c + dt·c') (Euler, as
+    a firmware loop at sample time dt does); parameters folded in (a controller's model
+    knowledge is nominal by design).
+    """
+    model = law.model
+    pre = c_name(model.name)
+    x, sub_x = _sym([str(s) for s in law.x], "x")
+    r, sub_r = _sym([str(s) for s in law.r], "ref")
+    c, sub_c = _sym([str(s) for s in law.c], "c") if law.c else (ca.SX(0, 1), {})
+    k, sub_k = _sym([str(s) for s in law.k], "k")
+    dt = ca.SX.sym("dt")
+    values = {s: exact(v) for s, v in model.parameter_values().items()}
+    sub = {**sub_x, **sub_r, **sub_c, **sub_k}
+    u = ca.vertcat(*to_casadi(list(law.u.xreplace(values)), sub))
+    if law.u_max is not None:
+        u = ca.fmin(ca.fmax(u, -law.u_max), law.u_max)
+    if law.c:
+        dc = ca.vertcat(*to_casadi(list(law.dc.xreplace(values)), sub))
+        nxt = c + dt * dc
+        parts = [nxt[i] for i in range(len(law.c))]
+        for cl in law.clamps:
+            if cl.lo is not None:
+                parts[cl.index] = ca.fmax(parts[cl.index], cl.lo)
+            if cl.hi is not None:
+                parts[cl.index] = ca.fmin(parts[cl.index], cl.hi)
+        nxt = ca.vertcat(*parts)
+    else:
+        nxt = ca.SX(0, 1)
+    f = ca.Function(f"{pre}_{law.name}_step", [x, r, c, k, dt], [u, nxt], ["x", "ref", "c", "k", "dt"], ["u", "c_next"])
+    return _dense(f)

@@ -1,0 +1,222 @@
+"""``underact generate``: CasADi kernels + Jinja2 firmware API + build files + manifest, written atomically.
+
+Layout of the output folder (one per model, every C symbol prefixed with the model's C name):
+
+    <m>_dynamics.c/.h      CasADi: mass_matrix, coriolis, gravity, forward/inverse_dynamics,
+                           energy, regressor, rk4_step
+    <m>_controllers.c/.h   CasADi: <m>_<controller>_step(x, ref, c, k, dt) -> (u, c_next)
+    <m>_controller.c/.h    firmware API: state struct, init, step (saturation, NaN guard)
+    <m>_params.h           nominal parameters with units
+    <m>_float_math.h       force-included for single-precision builds
+    CMakeLists.txt, Makefile, manifest.json
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+import jinja2
+import sympy as sp
+
+from derive.cache import cache_key
+from derive.codegen.functions import c_name, controller_function, model_functions
+from derive.controllers.law import ControllerLaw
+from derive.errors import ModelError
+from derive.model import DerivedModel
+
+GENERATOR_VERSION = 1
+FLOAT_FUNCTIONS = ["sin", "cos", "tan", "exp", "log", "sqrt", "fabs", "fmax", "fmin", "pow", "tanh", "atan", "atan2", "asin", "acos", "floor", "ceil", "fmod", "copysign"]
+
+
+def template_dir() -> Path:
+    """codegen_templates/ (a data-only folder, installed beside the packages)."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("codegen_templates")
+    for loc in (spec.submodule_search_locations or []) if spec else []:
+        if (Path(loc) / "firmware").is_dir():
+            return Path(loc)
+    here = Path(__file__).resolve().parents[2] / "codegen_templates"
+    if here.is_dir():
+        return here
+    raise RuntimeError("codegen_templates not found: reinstall underact")
+
+
+def template_environment() -> jinja2.Environment:
+    """Strict Jinja2: a missing variable is an error, not an empty string."""
+    return jinja2.Environment(
+        loader=jinja2.FileSystemLoader(str(template_dir())),
+        undefined=jinja2.StrictUndefined,
+        trim_blocks=True,
+        lstrip_blocks=True,
+        keep_trailing_newline=True,
+        autoescape=False,
+    )
+
+
+def default_controllers(model: DerivedModel) -> list[ControllerLaw]:
+    """The controllers generated for a model: the paper's AVSC for its models, an LQR at the
+    first admissible, stabilizable named set point, and the bang-bang swing-up for the Furuta models."""
+    from derive.controllers.avsc import avsc_furuta, avsc_pendubot
+    from derive.controllers.lqr import lqr
+    from derive.controllers.swingup import bang_bang
+
+    out: list[ControllerLaw] = []
+    if model.name in ("pendubot", "pendubot-vertical"):
+        out.append(avsc_pendubot(model))
+    if model.name in ("furuta", "furuta-rigid"):
+        out.append(avsc_furuta(model))
+    for point in model.set_points.values():
+        try:
+            out.append(lqr(model, [point[str(q)] for q in model.coordinates]))
+            break
+        except ModelError:
+            continue
+    if model.name in ("furuta", "furuta-rigid"):
+        out.append(bang_bang(model))
+    return out
+
+
+def _work_sizes(c_text: str, fname: str) -> dict[str, int]:
+    m = re.search(rf"int {re.escape(fname)}_work\([^)]*\)\s*\{{(.*?)\n\}}", c_text, re.S)
+    if not m:
+        raise RuntimeError(f"no {fname}_work() in the generated code")
+    sizes = {k: int(v) for k, v in re.findall(r"if \((sz_\w+)\) \*\1 = (\d+);", m.group(1))}
+    return sizes
+
+
+def _fmt(v: float) -> str:
+    return repr(float(v))
+
+
+@dataclass
+class Generated:
+    out: Path
+    files: list[str]
+    manifest: dict[str, Any]
+
+
+def _inputs_hash(model: DerivedModel, laws: list[ControllerLaw], options: dict[str, Any]) -> str:
+    from derive import __version__
+    from derive.resolve import Resolved  # noqa: F401  (type only)
+
+    h = hashlib.sha256()
+    parts = [f"generator={GENERATOR_VERSION}", f"underact={__version__}", f"casadi={ca.__version__}", f"sympy={sp.__version__}",
+             json.dumps(options, sort_keys=True), sp.srepr(model.H), sp.srepr(model.C), sp.srepr(model.G), sp.srepr(model.F),
+             json.dumps(sorted((str(k), v) for k, v in model.parameters.items()))]
+    for law in laws:
+        parts += [law.name, law.description, sp.srepr(law.u), sp.srepr(law.dc), json.dumps(law.gains, sort_keys=True), json.dumps(law.c0, sort_keys=True), repr(law.u_max), repr(law.clamps)]
+    for p in parts:
+        h.update(p.encode())
+        h.update(b"\0")
+    return h.hexdigest()
+
+
+def generate(model: DerivedModel, out: Path, precision: str = "double", symbolic_parameters: bool = False, source: str = "") -> Generated:
+    """Write the folder for ``model`` to ``out`` atomically (a failure leaves the old folder intact)."""
+    if precision not in ("double", "float"):
+        raise ModelError("precision must be double or float", field="--precision", value=precision)
+    from derive import __version__
+
+    pre = c_name(model.name)
+    laws = default_controllers(model)
+    options = {"precision": precision, "symbolic_parameters": symbolic_parameters}
+    digest = _inputs_hash(model, laws, options)
+    origin = source or f"underact generate {model.name}"
+    preamble = f"/* generated by underact {__version__} (CasADi {ca.__version__}, sympy {sp.__version__}) from model {model.name} — do not edit.\n * Regenerate with: {origin}. Inputs hash {digest[:16]}. */"
+    preamble_hash = f"# generated by underact {__version__} from model {model.name} — do not edit. Regenerate with: {origin}."
+    real = precision
+    cg_opts = {"with_header": True, "casadi_real": real, "casadi_int": "int", "verbose": False, "with_export": False, "indent": 2}
+    env = template_environment()
+
+    parent = out.resolve().parent
+    parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
+    try:
+        fs = model_functions(model, symbolic_parameters)
+        cg = ca.CodeGenerator(f"{pre}_dynamics.c", cg_opts)
+        for f in fs.functions:
+            cg.add(f)
+        cg.generate(str(tmp) + os.sep)
+        ctrl_funcs = [controller_function(law) for law in laws]
+        cg2 = ca.CodeGenerator(f"{pre}_controllers.c", cg_opts)
+        for f in ctrl_funcs:
+            cg2.add(f)
+        cg2.generate(str(tmp) + os.sep)
+        ctext = (tmp / f"{pre}_controllers.c").read_text()
+        ctx_ctrl = []
+        for law, f in zip(laws, ctrl_funcs):
+            sizes = _work_sizes(ctext, f.name())
+            ctx_ctrl.append({
+                "name": law.name, "function": f.name(), "description": law.description.replace("*/", "* /"),
+                "nc": len(law.c), "nk": len(law.k), "states": law.state_names, "gains": law.gain_names,
+                "ref": [_fmt(v) for v in _ref_of(model, law)], "c0": [_fmt(v) for v in law.initial_state()],
+                "k0": [_fmt(v) for v in law.gain_vector()], "u_max": _fmt(law.u_max or 0.0),
+                "sz_arg": sizes.get("sz_arg", 5), "sz_res": sizes.get("sz_res", 2), "sz_iw": sizes.get("sz_iw", 0), "sz_w": sizes.get("sz_w", 0),
+            })
+        common = {"preamble": preamble, "preamble_hash": preamble_hash, "prefix": pre, "model": model.name, "n": model.n, "m": model.m,
+                  "coordinates": [str(q) for q in model.coordinates], "actuated": [str(model.coordinates[i]) for i in model.actuated], "real": real}
+        rendered = {
+            f"{pre}_params.h": env.get_template("firmware/params.h.jinja").render(
+                **common, guard=f"{pre.upper()}_PARAMS_H", parameter_set=model.default_set,
+                parameters=[{"name": str(k), "value": _fmt(v), "unit": model.parameter_units.get(str(k), ""), "description": ""} for k, v in model.parameters.items()]),
+            f"{pre}_float_math.h": env.get_template("firmware/float_math.h.jinja").render(**common, guard=f"{pre.upper()}_FLOAT_MATH_H", functions=FLOAT_FUNCTIONS),
+            f"{pre}_controller.h": env.get_template("firmware/controller.h.jinja").render(**common, guard=f"{pre.upper()}_CONTROLLER_H", controllers=ctx_ctrl),
+            f"{pre}_controller.c": env.get_template("firmware/controller.c.jinja").render(**common, controllers=ctx_ctrl),
+        }
+        sources = [f"{pre}_dynamics.c", f"{pre}_controllers.c", f"{pre}_controller.c"]
+        rendered["CMakeLists.txt"] = env.get_template("build/CMakeLists.txt.jinja").render(**common, sources=sources)
+        rendered["Makefile"] = env.get_template("build/Makefile.jinja").render(**common, sources=sources)
+        for name, text in rendered.items():
+            (tmp / name).write_text(text)
+        for name in (f"{pre}_dynamics.c", f"{pre}_dynamics.h", f"{pre}_controllers.c", f"{pre}_controllers.h"):
+            p = tmp / name
+            p.write_text(preamble + "\n" + p.read_text())
+        files = sorted(p.name for p in tmp.iterdir())
+        manifest = {
+            "model": model.name,
+            "inputs_hash": digest,
+            "tools": {"underact": __version__, "casadi": ca.__version__, "sympy": sp.__version__, "generator": GENERATOR_VERSION},
+            "options": options,
+            "functions": [f.name() for f in fs.functions] + [f.name() for f in ctrl_funcs],
+            "controllers": {c["name"]: {"function": c["function"], "states": c["states"], "gains": dict(zip(c["gains"], map(float, c["k0"])))} for c in ctx_ctrl},
+            "files": {name: hashlib.sha256((tmp / name).read_bytes()).hexdigest() for name in files},
+            "regenerate": origin,
+        }
+        (tmp / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
+        _replace_dir(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return Generated(out, files + ["manifest.json"], manifest)
+
+
+def _ref_of(model: DerivedModel, law: ControllerLaw) -> list[float]:
+    """Default set point in the firmware struct: the LQR's equilibrium, else the first named set point."""
+    m = re.search(r"LQR at q = \[([^\]]*)\]", law.description)
+    if m:
+        return [float(v) for v in m.group(1).split(",")]
+    point = next(iter(model.set_points.values()), None)
+    return [point[str(q)] for q in model.coordinates] if point else [0.0] * model.n
+
+
+def _replace_dir(tmp: Path, out: Path) -> None:
+    """Swap ``tmp`` in for ``out``: readers see the old folder or the new one."""
+    old = None
+    if out.exists():
+        old = out.with_name(f".{out.name}.old")
+        if old.exists():
+            shutil.rmtree(old)
+        os.replace(out, old)
+    os.replace(tmp, out)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
