@@ -187,6 +187,31 @@ def cmd_generate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_validate(args: argparse.Namespace) -> int:
+    import json
+
+    from verify.validate import TOL, WELL_CONDITIONED, validate
+
+    spec = model_spec(args.model, args.links, args.passive)
+    model = derive_spec(spec, use_cache=not args.no_cache)
+    ok = True
+    reports = []
+    for precision in (["double", "float"] if args.precision == "both" else [args.precision]):
+        r = validate(model, resolve(spec), precision, args.samples, args.seed)
+        reports.append(r)
+        ok &= bool(r["passed"])
+        if not args.json:
+            print(f"{model.name} [{precision}]: compiled with strict flags in {r['build_seconds']:.1f} s; {r['samples']} seeded samples per function; "
+                  f"tolerance {TOL[precision]:g} on states with cond(H) ≤ {WELL_CONDITIONED[precision]:.0f}")
+            rows = [{"function": f["name"], "max rel err": f"{f['max_rel_error_well_conditioned']:.2e}", "(all states)": f"{f['max_rel_error']:.2e}",
+                     "cond(H) at worst": f"{f['worst_condition']:.3g}", "s": f"{f['seconds']:.2f}", "ok": "yes" if f["passed"] else "NO"} for f in r["functions"]]
+            print(_table(rows))
+            print("nm -u: " + "; ".join(f"{k}: {' '.join(v)}" for k, v in r["nm_undefined"].items()) + (" — libm only" if r["libm_only"] else " — NOT libm only"))
+    if args.json:
+        print(json.dumps(reports, indent=2, default=str))
+    return 0 if ok else 1
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from verify.bench import bench_derive
 
@@ -248,6 +273,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--passive")
     p.add_argument("--no-cache", action="store_true")
     p.set_defaults(func=cmd_generate)
+
+    p = sub.add_parser("validate", help="compile the generated C and compare it with the independent numpy reference", description="Generate, compile with gcc -std=c99 -Wall -Wextra -Werror -pedantic (float: + -Wdouble-promotion -Wfloat-conversion), call every function on seeded random inputs and compare with RNEA / the paper's closed forms / the paper's control laws.")
+    p.add_argument("model")
+    p.add_argument("--precision", choices=["double", "float", "both"], default="both")
+    p.add_argument("--samples", type=int, default=100_000)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--links", type=int)
+    p.add_argument("--passive")
+    p.add_argument("--no-cache", action="store_true")
+    p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser("build", help="run the main job over every built-in model", description="Derive every built-in model, verify it, and run the built-in scenarios; print summary tables. Exits 1 if a required check fails or a simulation does not converge.")
     p.add_argument("--no-cache", action="store_true", help="derive again instead of using the on-disk cache")

@@ -180,7 +180,9 @@ def generate(model: DerivedModel, out: Path, precision: str = "double", symbolic
             (tmp / name).write_text(text)
         for name in (f"{pre}_dynamics.c", f"{pre}_dynamics.h", f"{pre}_controllers.c", f"{pre}_controllers.h"):
             p = tmp / name
-            p.write_text(preamble + "\n" + p.read_text())
+            # CasADi's calling convention passes iw, w and mem to every kernel, used or not
+            pragma = "#if defined(__GNUC__)\n#pragma GCC diagnostic ignored \"-Wunused-parameter\"\n#endif\n" if name.endswith(".c") else ""
+            p.write_text(preamble + "\n" + pragma + p.read_text())
         files = sorted(p.name for p in tmp.iterdir())
         manifest = {
             "model": model.name,

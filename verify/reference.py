@@ -1,0 +1,342 @@
+"""Independent numpy reference for validating generated code.
+
+Nothing here evaluates ``derive``'s expressions. Chains are computed from the model *spec*
+(axes, origins, masses, COMs, inertias) by recursive Newton–Euler (RNEA) and the
+composite-rigid-body view H(:, j) = RNEA(q, 0, e_j) − G; the Christoffel C comes from
+complex-step derivatives of that H (exact to rounding). Energy models use the paper's
+closed forms ((4.2) for the Furuta pendulum). Controllers are re-implemented from the
+paper's equations.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Mapping, Sequence
+
+import numpy as np
+
+from derive.resolve import Resolved
+from derive.spec import JointType
+
+
+def _num(e: object, values: Mapping[object, float]) -> float:
+    import sympy as sp
+
+    return float(sp.sympify(e).xreplace({k: sp.Float(v, 30) for k, v in values.items()}).evalf(30))
+
+
+def _rpy(r: float, p: float, y: float) -> np.ndarray:
+    cr, sr, cp, s_p, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    Ry = np.array([[cp, 0, s_p], [0, 1, 0], [-s_p, 0, cp]])
+    Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    return Rz @ Ry @ Rx
+
+
+@dataclass
+class ChainReference:
+    """RNEA on the spec of a chain, at one parameter set. All arrays float or complex."""
+
+    types: list[JointType]
+    axes: list[np.ndarray]
+    xyz: list[np.ndarray]
+    R0: list[np.ndarray]
+    mass: list[float]
+    com: list[np.ndarray]
+    inertia: list[np.ndarray]
+    gravity: np.ndarray
+    viscous: np.ndarray
+    coulomb: np.ndarray
+    actuated: list[int]
+
+    @staticmethod
+    def from_resolved(res: Resolved, values: Mapping[object, float]) -> "ChainReference":
+        if res.kind != "chain":
+            raise ValueError("RNEA needs a chain")
+        J = res.joints
+        axes = [np.array([_num(a, values) for a in j.axis]) for j in J]
+        return ChainReference(
+            types=[j.type for j in J], axes=[a / np.linalg.norm(a) for a in axes],
+            xyz=[np.array([_num(a, values) for a in j.xyz]) for j in J],
+            R0=[_rpy(*[_num(a, values) for a in j.rpy]) for j in J],
+            mass=[_num(j.mass, values) for j in J], com=[np.array([_num(a, values) for a in j.com]) for j in J],
+            inertia=[np.array([[_num(j.inertia[a, b], values) for b in range(3)] for a in range(3)]) for j in J],
+            gravity=np.array([_num(g, values) for g in res.gravity]),  # type: ignore[union-attr]
+            viscous=np.array([_num(v, values) for v in res.viscous]), coulomb=np.array([_num(c, values) for c in res.coulomb]),
+            actuated=list(res.actuated),
+        )
+
+    @property
+    def n(self) -> int:
+        return len(self.types)
+
+    def rnea(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, gravity: bool = True) -> np.ndarray:
+        """τ = H q'' + C q' + G (no friction) by Newton–Euler in each link frame.
+
+        q, qd, qdd: shape (n,) or (N, n) (a batch); complex q is allowed (complex step).
+        """
+        q, qd, qdd = np.atleast_2d(q), np.atleast_2d(qd), np.atleast_2d(qdd)
+        N, n = q.shape
+        dtype = np.result_type(q, qd, qdd, float)
+        mv = lambda R, v: np.einsum("nij,nj->ni", R, v)  # noqa: E731
+        mtv = lambda R, v: np.einsum("nji,nj->ni", R, v)  # noqa: E731
+        w = np.zeros((N, 3), dtype)
+        dw = np.zeros((N, 3), dtype)
+        a = np.tile(-self.gravity if gravity else np.zeros(3), (N, 1)).astype(dtype)  # base acceleration: gravity trick
+        Rs, ps, f_list, n_list = [], [], [], []
+        for k in range(n):
+            Rf = np.broadcast_to(self.R0[k], (N, 3, 3))
+            z = self.axes[k]
+            if self.types[k] is JointType.REVOLUTE:
+                R = np.einsum("nij,njk->nik", Rf, _axis_rot_batch(z, q[:, k]))
+                d = np.zeros((N, 3), dtype)
+            else:
+                R = Rf.astype(dtype)
+                d = z[None, :] * q[:, k:k + 1]
+            p = self.xyz[k][None, :] + mv(Rf, d)
+            a_origin = a + np.cross(dw, p) + np.cross(w, np.cross(w, p))
+            w_in = mtv(R, w)
+            if self.types[k] is JointType.REVOLUTE:
+                w = w_in + z[None, :] * qd[:, k:k + 1]
+                dw = mtv(R, dw) + z[None, :] * qdd[:, k:k + 1] + np.cross(w_in, z[None, :] * qd[:, k:k + 1])
+                a = mtv(R, a_origin)
+            else:
+                w = w_in
+                dw = mtv(R, dw)
+                a = mtv(R, a_origin) + z[None, :] * qdd[:, k:k + 1] + 2 * np.cross(w, z[None, :] * qd[:, k:k + 1])
+            c = self.com[k][None, :]
+            ac = a + np.cross(dw, c) + np.cross(w, np.cross(w, c))
+            F = self.mass[k] * ac
+            I = self.inertia[k]
+            Nn = dw @ I.T + np.cross(w, w @ I.T)
+            Rs.append(R)
+            ps.append(p)
+            f_list.append(F)
+            n_list.append(Nn + np.cross(c, F))
+        tau = np.zeros((N, n), dtype)
+        f_child = np.zeros((N, 3), dtype)
+        n_child = np.zeros((N, 3), dtype)
+        for k in reversed(range(n)):
+            if k + 1 < n:
+                fc = mv(Rs[k + 1], f_child)
+                f_tot = f_list[k] + fc
+                n_tot = n_list[k] + mv(Rs[k + 1], n_child) + np.cross(ps[k + 1], fc)
+            else:
+                f_tot, n_tot = f_list[k], n_list[k]
+            tau[:, k] = (n_tot if self.types[k] is JointType.REVOLUTE else f_tot) @ self.axes[k]
+            f_child, n_child = f_tot, n_tot
+        return tau if N > 1 or q.ndim > 1 else tau[0]
+
+    def gravity_vector(self, q: np.ndarray) -> np.ndarray:
+        q2 = np.atleast_2d(q)
+        z = np.zeros(q2.shape)
+        out = self.rnea(q2, z, z, True)
+        return out if np.ndim(q) > 1 else out.reshape(-1)
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """H(q), shape (n, n) or (N, n, n): column j is RNEA(q, 0, e_j) without gravity."""
+        q2 = np.atleast_2d(q)
+        N, n = q2.shape
+        z = np.zeros((N, n))
+        cols = []
+        for j in range(n):
+            e = np.zeros((N, n))
+            e[:, j] = 1.0
+            cols.append(self.rnea(q2, z, e, gravity=False).reshape(N, n))
+        H = np.stack(cols, axis=2)
+        return H if np.ndim(q) > 1 else H[0]
+
+    def coriolis_matrix(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """Christoffel C from complex-step derivatives of H: exact to rounding. Batched like H."""
+        q2, qd2 = np.atleast_2d(q), np.atleast_2d(qd)
+        n = q2.shape[1]
+        h = 1e-30
+        dH = []
+        for k in range(n):
+            qc = q2.astype(complex)
+            qc[:, k] += 1j * h
+            dH.append(self.mass_matrix(qc).imag.reshape(q2.shape[0], n, n) / h)
+        dH = np.stack(dH, axis=1)  # (N, k, i, j)
+        C = 0.5 * (np.einsum("nkij,nk->nij", dH, qd2) + np.einsum("njik,nk->nij", dH, qd2) - np.einsum("nijk,nk->nij", dH, qd2))
+        return C if np.ndim(q) > 1 else C[0]
+
+    def coriolis_terms(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """max_ij ½ Σ_k (|∂_k H_ij| + |∂_j H_ik| + |∂_i H_jk|)|q'_k|: the size of C's cancelling terms, (N,)."""
+        q2, qd2 = np.atleast_2d(q), np.abs(np.atleast_2d(qd))
+        n = q2.shape[1]
+        dH = []
+        for k in range(n):
+            qc = q2.astype(complex)
+            qc[:, k] += 1j * 1e-30
+            dH.append(np.abs(self.mass_matrix(qc).imag.reshape(q2.shape[0], n, n) / 1e-30))
+        dH = np.stack(dH, axis=1)
+        T = 0.5 * (np.einsum("nkij,nk->nij", dH, qd2) + np.einsum("njik,nk->nij", dH, qd2) + np.einsum("nijk,nk->nij", dH, qd2))
+        return np.max(T, axis=(1, 2))
+
+    def friction(self, qd: np.ndarray) -> np.ndarray:
+        return self.viscous * qd + self.coulomb * np.sign(qd)
+
+    def potential(self, q: np.ndarray) -> np.ndarray:
+        """V = −Σ m gᵀ r_com by forward kinematics; shape () or (N,)."""
+        q2 = np.atleast_2d(q)
+        N = q2.shape[0]
+        R = np.tile(np.eye(3), (N, 1, 1))
+        p = np.zeros((N, 3))
+        V = np.zeros(N)
+        for k in range(self.n):
+            p = p + np.einsum("nij,j->ni", R, self.xyz[k])
+            R = R @ self.R0[k]
+            if self.types[k] is JointType.REVOLUTE:
+                R = np.einsum("nij,njk->nik", R, _axis_rot_batch(self.axes[k], q2[:, k]))
+            else:
+                p = p + np.einsum("nij,nj->ni", R, self.axes[k][None, :] * q2[:, k:k + 1])
+            V -= self.mass[k] * ((p + np.einsum("nij,j->ni", R, self.com[k])) @ self.gravity)
+        return V if np.ndim(q) > 1 else V[0]
+
+    def potential_terms(self, q: np.ndarray) -> np.ndarray:
+        """Σ_k |m_k gᵀ r_k|: the magnitude scale of V's terms (for forward-error scales)."""
+        q2 = np.atleast_2d(q)
+        N = q2.shape[0]
+        R = np.tile(np.eye(3), (N, 1, 1))
+        p = np.zeros((N, 3))
+        S = np.zeros(N)
+        for k in range(self.n):
+            p = p + np.einsum("nij,j->ni", R, self.xyz[k])
+            R = R @ self.R0[k]
+            if self.types[k] is JointType.REVOLUTE:
+                R = np.einsum("nij,njk->nik", R, _axis_rot_batch(self.axes[k], q2[:, k]))
+            else:
+                p = p + np.einsum("nij,nj->ni", R, self.axes[k][None, :] * q2[:, k:k + 1])
+            r = p + np.einsum("nij,j->ni", R, self.com[k])
+            S += self.mass[k] * np.abs(r * self.gravity).sum(axis=1)
+        return S
+
+
+def _axis_rot_batch(u: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """Rotations by angles a (N,) about the unit axis u: shape (N, 3, 3)."""
+    K = np.array([[0, -u[2], u[1]], [u[2], 0, -u[0]], [-u[1], u[0], 0]])
+    s, c = np.sin(a)[:, None, None], np.cos(a)[:, None, None]
+    return np.eye(3)[None] + s * K[None] + (1 - c) * (K @ K)[None]
+
+
+class ClosedFormFuruta:
+    """The paper's (4.2) with one pendulum mass (EQUATIONS.md §3, errata 6 and 7). Batched: q of shape (n,) or (N, n)."""
+
+    def __init__(self, values: Mapping[str, float]) -> None:
+        self.v = dict(values)
+        self.n = 2
+        self.actuated = [0]
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        I0, L0, m, l1, J1 = (self.v[k] for k in ("I0", "L0", "m2", "l1", "J1"))
+        t2 = np.asarray(q)[..., 1]
+        s, c = np.sin(t2), np.cos(t2)
+        H = np.stack([np.stack([I0 + m * (L0**2 + l1**2 * s**2), m * L0 * l1 * c], -1), np.stack([m * L0 * l1 * c, J1 + m * l1**2 + 0 * c], -1)], -2)
+        return H
+
+    def coriolis_matrix(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        L0, m, l1 = (self.v[k] for k in ("L0", "m2", "l1"))
+        t2 = np.asarray(q)[..., 1]
+        w1, w2 = np.asarray(qd)[..., 0], np.asarray(qd)[..., 1]
+        s, s2 = np.sin(t2), np.sin(2 * t2)
+        return np.stack([np.stack([0.5 * m * l1**2 * w2 * s2, -m * l1 * L0 * w2 * s + 0.5 * m * l1**2 * w1 * s2], -1),
+                         np.stack([-0.5 * m * l1**2 * w1 * s2, 0 * s], -1)], -2)
+
+    def gravity_vector(self, q: np.ndarray) -> np.ndarray:
+        t2 = np.asarray(q)[..., 1]
+        return np.stack([0 * t2, -self.v["m2"] * self.v["l1"] * self.v["g"] * np.sin(t2)], -1)
+
+    def potential(self, q: np.ndarray) -> np.ndarray:
+        return self.v["m2"] * self.v["g"] * self.v["l1"] * np.cos(np.asarray(q)[..., 1])
+
+    def potential_terms(self, q: np.ndarray) -> np.ndarray:
+        return np.abs(self.potential(q))
+
+    def friction(self, qd: np.ndarray) -> np.ndarray:
+        return np.zeros_like(np.asarray(qd, float))
+
+    def rnea(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, gravity: bool = True) -> np.ndarray:
+        H, C = self.mass_matrix(q), self.coriolis_matrix(q, qd)
+        out = np.einsum("...ij,...j->...i", H, qdd) + np.einsum("...ij,...j->...i", C, qd)
+        return out + self.gravity_vector(q) if gravity else out
+
+
+def reference_for(model_name: str, res: Resolved, values_by_name: Mapping[str, float]):  # type: ignore[no-untyped-def]
+    """The independent reference of a model: RNEA for chains, closed forms for the energy models."""
+    import sympy as sp
+
+    if res.kind == "chain":
+        return ChainReference.from_resolved(res, {sp.Symbol(k): v for k, v in values_by_name.items()})
+    if model_name == "furuta":
+        return ClosedFormFuruta(values_by_name)
+    raise ValueError(f"no independent reference for energy model {model_name}")
+
+
+class ReferenceDynamics:
+    """Forward/inverse dynamics, energy and RK4 on a reference; arrays (n,) or batches (N, n)."""
+
+    def __init__(self, ref) -> None:  # type: ignore[no-untyped-def]
+        self.ref = ref
+        n = ref.n
+        self.B = np.zeros((n, len(ref.actuated)))
+        for col, i in enumerate(ref.actuated):
+            self.B[i, col] = 1.0
+
+    def bias(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        return self.ref.rnea(q, qd, np.zeros_like(q)) + self.ref.friction(qd)
+
+    def forward_dynamics(self, q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> np.ndarray:
+        rhs = np.einsum("ij,...j->...i", self.B, u) - self.bias(q, qd)
+        return np.linalg.solve(self.ref.mass_matrix(q), rhs[..., None])[..., 0]
+
+    def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        return self.ref.rnea(q, qd, qdd) + self.ref.friction(qd)
+
+    def energy(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        H = self.ref.mass_matrix(q)
+        return 0.5 * np.einsum("...i,...ij,...j->...", qd, H, qd) + self.ref.potential(q)
+
+    def rk4_step(self, x: np.ndarray, u: np.ndarray, dt: np.ndarray | float) -> np.ndarray:
+        n = self.ref.n
+        dt = np.asarray(dt)[..., None] if np.ndim(dt) else dt
+
+        def f(y: np.ndarray) -> np.ndarray:
+            return np.concatenate([y[..., n:], self.forward_dynamics(y[..., :n], y[..., n:], u)], axis=-1)
+
+        k1 = f(x)
+        k2 = f(x + dt / 2 * k1)
+        k3 = f(x + dt / 2 * k2)
+        k4 = f(x + dt * k3)
+        return x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def avsc_reference(x: Sequence[float], ref: Sequence[float], c: Sequence[float], k: Mapping[str, float], dt: float, *, actuated: int, passive: int,
+                   k5_term: str = "sgn_s1_norm_s2", switching: str = "sign", eps: float = 1.0, n_root: int = 1, u_max: float | None = None) -> tuple[float, np.ndarray]:
+    """The paper's (3.9)–(3.17)/(4.5)–(4.7) for one actuated and one passive joint, one Euler step of the estimates."""
+    nq = len(ref)
+    q, qd = np.asarray(x[:nq]), np.asarray(x[nq:])
+    e = q - np.asarray(ref)
+    s1 = qd[actuated] + k["k1"] * e[actuated]
+    s2 = qd[passive] + k["k2"] * e[passive]
+    if switching == "sign":
+        sg = float(np.sign(s1))
+    elif switching == "sat":
+        sg = min(1.0, max(-1.0, s1 / eps))
+    else:
+        sg = math.tanh(s1 / eps)
+    Q1 = [float(qd @ qd), float(e @ e), 1.0]
+    Q2 = [float(qd @ qd), float(e[actuated] ** 2), 1.0]
+    d, s, z = np.asarray(c[:3]), np.asarray(c[3:6]), float(c[6])
+    xi = max(z, 0.0) ** ((2 * n_root + 1) / (2 * n_root))
+    last = k["k5"] * sg * abs(s2) if k5_term == "sgn_s1_norm_s2" else k["k5"] * s2
+    u = -k["k3"] * s1 - sg * float(d @ Q1) - sg * abs(s2) * xi - last
+    if u_max is not None:
+        u = min(u_max, max(-u_max, u))
+    Ga = np.array([k["Gamma_a1"], k["Gamma_a2"], k["Gamma_a3"]])
+    Gb = np.array([k["Gamma_b1"], k["Gamma_b2"], k["Gamma_b3"]])
+    dd = Ga * abs(s1) * np.array(Q1)
+    ds = Gb * abs(s2) * np.array(Q2)
+    dz = -(2 * n_root) / (2 * n_root + 1) * (k["k4"] * s2**2 + abs(s2) * float(s @ Q2))
+    nxt = np.concatenate([d + dt * dd, s + dt * ds, [max(z + dt * dz, 0.0)]])
+    return u, nxt
