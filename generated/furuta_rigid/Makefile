@@ -6,7 +6,7 @@ CC ?= cc
 AR ?= ar
 PRECISION ?= double
 CFLAGS_TARGET ?=
-CFLAGS = -std=c99 -O2 -Wall -Wextra -Werror -pedantic -Wno-unused-parameter $(CFLAGS_TARGET)
+CFLAGS = -std=c99 -O2 -Wall -Wextra -Werror -pedantic $(CFLAGS_TARGET)
 ifeq ($(PRECISION),float)
 CFLAGS += -Dcasadi_real=float -include furuta_rigid_float_math.h -fsingle-precision-constant -Wdouble-promotion -Wfloat-conversion
 endif

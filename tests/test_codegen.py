@@ -1,0 +1,105 @@
+"""Generated C: up to date, headed, atomic, strict-clean, and equal to the independent reference."""
+
+from __future__ import annotations
+
+import ctypes
+import difflib
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import derived
+from derive.codegen.functions import c_name
+from derive.codegen.generate import generate
+from derive.models import BUILTINS, get
+from derive.resolve import resolve
+from verify.validate import LIBM_FLOAT, build, validate
+
+ROOT = Path(__file__).resolve().parents[1]
+REFRESH = "underact generate --all --out generated"
+
+
+@pytest.mark.parametrize("name", list(BUILTINS))
+def test_generated_folder_is_up_to_date(name: str, tmp_path: Path) -> None:
+    model = derived(name)
+    committed = ROOT / "generated" / c_name(model.name)
+    fresh = generate(model, tmp_path / c_name(model.name), source=REFRESH).out
+    assert committed.is_dir(), f"generated/{c_name(model.name)} is missing: run `{REFRESH}`"
+    names = sorted(p.name for p in fresh.iterdir())
+    assert names == sorted(p.name for p in committed.iterdir()), f"file list differs: run `{REFRESH}`"
+    for n in names:
+        a, b = (committed / n).read_text(), (fresh / n).read_text()
+        if a != b:
+            diff = "".join(list(difflib.unified_diff(a.splitlines(True), b.splitlines(True), f"generated/{n}", f"fresh/{n}"))[:40])
+            pytest.fail(f"generated/{c_name(model.name)}/{n} is stale; refresh with `{REFRESH}`\n{diff}")
+
+
+def test_every_generated_file_says_do_not_edit() -> None:
+    files = [p for p in (ROOT / "generated").rglob("*") if p.is_file()]
+    assert files
+    for p in files:
+        head = p.read_text()[:600]
+        if p.name == "manifest.json":
+            assert '"inputs_hash"' in head and '"tools"' in head
+        else:
+            assert "do not edit" in head, p
+    assert "generated/** linguist-generated=true" in (ROOT / ".gitattributes").read_text()
+
+
+def test_interrupted_generation_leaves_previous_output(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    model = derived("pendubot")
+    out = tmp_path / "pendubot"
+    generate(model, out)
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+
+    import derive.codegen.generate as gen
+
+    def boom(*a, **k):  # type: ignore[no-untyped-def]
+        raise KeyboardInterrupt("interrupted")
+
+    monkeypatch.setattr(gen, "_replace_dir", boom)
+    with pytest.raises(KeyboardInterrupt):
+        generate(model, out)
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".pendubot.")]  # no temporary left behind
+
+
+@pytest.mark.parametrize("precision", ["double", "float"])
+@pytest.mark.parametrize("name", ["pendubot", "furuta"])
+def test_paper_models_validate_with_100k_samples(name: str, precision: str) -> None:
+    r = validate(derived(name), resolve(get(name)), precision, samples=100_000, seed=3)
+    assert r["libm_only"], r["nm_undefined"]
+    for f in r["functions"]:
+        assert f["samples"] == 100_000
+        assert f["passed"], f
+    if precision == "float":
+        for syms in r["nm_undefined"].values():
+            assert all(s in LIBM_FLOAT or s.endswith("_step") for s in syms), syms  # no double math routine
+
+
+@pytest.mark.parametrize("name", ["pendubot-vertical", "furuta-rigid", "acrobot", "cartpole", "nlink"])
+def test_other_builtins_validate_in_double(name: str) -> None:
+    r = validate(derived(name), resolve(get(name)), "double", samples=20_000, seed=4)
+    assert r["libm_only"]
+    bad = [f for f in r["functions"] if not f["passed"]]
+    assert not bad, bad
+
+
+def test_nan_guard_fires_and_keeps_state(tmp_path: Path) -> None:
+    model = derived("pendubot")
+    L = build(model, "double", tmp_path)
+    fn = L.lib.pendubot_avsc_api_batch
+    fn.argtypes = [ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+    x = np.array([[0.1, 0.2, 0.3, 0.4], [math.nan, 0, 0, 0], [0, math.inf, 0, 0], [0, 0, -math.inf, 0], [1e300, 1e300, 1e300, 1e300], [5e-324, 0, 0, 0]])
+    c = np.tile(np.linspace(0.1, 0.7, 7), (x.shape[0], 1))
+    u = np.zeros((x.shape[0], 1))
+    c_out = np.zeros_like(c)
+    fault = np.zeros(x.shape[0], dtype=np.int32)
+    fn(x.shape[0], x.ctypes.data, c.ctypes.data, 1e-3, u.ctypes.data, c_out.ctypes.data, fault.ctypes.data)
+    assert list(fault[:4]) == [0, 1, 1, 1]
+    assert np.all(u[1:4] == 0.0) and np.array_equal(c_out[1:4], c[1:4])  # safe torque, state kept
+    assert fault[4] == 1  # 1e300 overflows inside the kernel: the output check catches it
+    assert fault[5] == 0 and np.all(np.isfinite(u[5]))  # denormal input is fine
+    assert np.all(np.isfinite(u[fault == 0]))
