@@ -103,3 +103,35 @@ def test_nan_guard_fires_and_keeps_state(tmp_path: Path) -> None:
     assert fault[4] == 1  # 1e300 overflows inside the kernel: the output check catches it
     assert fault[5] == 0 and np.all(np.isfinite(u[5]))  # denormal input is fine
     assert np.all(np.isfinite(u[fault == 0]))
+
+
+def test_closed_loop_parity_lqr_20s_double() -> None:
+    """C controller API + C RK4 kernel vs the numpy reference over 20 s at 1 kHz (smooth loop)."""
+    from verify.validate import closed_loop_parity
+
+    r = closed_loop_parity(derived("pendubot-vertical"), resolve(get("pendubot-vertical")), controller="lqr", t_final=20.0, dt=1e-3,
+                           x0=[math.pi / 2 + 0.1, -0.1, 0.0, 0.0])
+    assert r["steps"] == 20_000
+    assert r["max_abs_difference"] <= 1e-9, r
+
+
+def test_closed_loop_avsc_boundary_layer_diverges_from_rounding_level(tmp_path: Path) -> None:
+    """The sampled boundary-layer AVSC loop chatters: C and numpy agree to 1e-9 only at first, then
+    rounding-level differences grow — recorded here so that a change in this behaviour is noticed."""
+    from verify.validate import closed_loop_parity
+
+    r = closed_loop_parity(derived("pendubot"), resolve(get("pendubot")), controller="avsc_bl", t_final=2.0, dt=5e-4)
+    assert r["first_time_difference_above_1e-9"] is not None and r["first_time_difference_above_1e-9"] > 0.0
+    assert np.allclose(r["final_state_c"][:2], r["final_state_numpy"][:2], atol=0.05)  # positions still close after 2 s
+
+
+@pytest.mark.parametrize("name", ["pendubot", "furuta"])
+def test_sanitizers_clean_and_nan_guard_fires(name: str) -> None:
+    from verify.sanitize import sanitize
+
+    r = sanitize(derived(name), samples=20_000)
+    assert r["clean"], r["stdout"][-2000:] + r["stderr"]
+    for line in r["stdout"].splitlines():
+        if "guard fired" in line:
+            fired, total = (int(v) for v in line.split("guard fired on ")[1].split(" non-finite")[0].split(" of "))
+            assert fired == total > 1000

@@ -76,6 +76,7 @@ class ChainReference:
 
         q, qd, qdd: shape (n,) or (N, n) (a batch); complex q is allowed (complex step).
         """
+        single = np.ndim(q) == 1
         q, qd, qdd = np.atleast_2d(q), np.atleast_2d(qd), np.atleast_2d(qdd)
         N, n = q.shape
         dtype = np.result_type(q, qd, qdd, float)
@@ -126,7 +127,7 @@ class ChainReference:
                 f_tot, n_tot = f_list[k], n_list[k]
             tau[:, k] = (n_tot if self.types[k] is JointType.REVOLUTE else f_tot) @ self.axes[k]
             f_child, n_child = f_tot, n_tot
-        return tau if N > 1 or q.ndim > 1 else tau[0]
+        return tau[0] if single else tau
 
     def gravity_vector(self, q: np.ndarray) -> np.ndarray:
         q2 = np.atleast_2d(q)
@@ -260,6 +261,41 @@ class ClosedFormFuruta:
         H, C = self.mass_matrix(q), self.coriolis_matrix(q, qd)
         out = np.einsum("...ij,...j->...i", H, qdd) + np.einsum("...ij,...j->...i", C, qd)
         return out + self.gravity_vector(q) if gravity else out
+
+
+class ClosedFormPendubot:
+    """The paper's (3.6)/(3.8) (horizontal, g = 0) or the same links under gravity along −y.
+
+    Scalar and fast: for long closed-loop comparisons. θ2 relative to θ1, angles from the x axis.
+    """
+
+    def __init__(self, values: Mapping[str, float], vertical: bool) -> None:
+        v = values
+        self.a1 = v["m1"] * v["c1"] ** 2 + v["m2"] * v["l1"] ** 2 + v["m2"] * v["c2"] ** 2 + v["J1"] + v["J2"]
+        self.a2 = v["m2"] * v["c2"] ** 2 + v["J2"]
+        self.h = v["m2"] * v["l1"] * v["c2"]
+        g = v.get("g", 0.0) if vertical else 0.0
+        self.g1 = (v["m1"] * v["c1"] + v["m2"] * v["l1"]) * g
+        self.g2 = v["m2"] * v["c2"] * g
+
+    def xdot(self, x: Sequence[float], u: float) -> list[float]:
+        t1, t2, w1, w2 = x
+        c2, s2 = math.cos(t2), math.sin(t2)
+        m11 = self.a1 + 2 * self.h * c2
+        m12 = self.a2 + self.h * c2
+        m22 = self.a2
+        n1 = -self.h * s2 * (2 * w1 * w2 + w2 * w2) + self.g1 * math.cos(t1) + self.g2 * math.cos(t1 + t2)
+        n2 = self.h * s2 * w1 * w1 + self.g2 * math.cos(t1 + t2)
+        det = m11 * m22 - m12 * m12
+        r1, r2 = u - n1, -n2
+        return [w1, w2, (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det]
+
+    def rk4_step(self, x: Sequence[float], u: float, dt: float) -> list[float]:
+        k1 = self.xdot(x, u)
+        k2 = self.xdot([a + dt / 2 * b for a, b in zip(x, k1)], u)
+        k3 = self.xdot([a + dt / 2 * b for a, b in zip(x, k2)], u)
+        k4 = self.xdot([a + dt * b for a, b in zip(x, k3)], u)
+        return [a + dt / 6 * (b1 + 2 * b2 + 2 * b3 + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
 
 
 def reference_for(model_name: str, res: Resolved, values_by_name: Mapping[str, float]):  # type: ignore[no-untyped-def]

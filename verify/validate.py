@@ -28,7 +28,7 @@ from derive.codegen.functions import c_name, controller_function, model_function
 from derive.codegen.generate import default_controllers, generate, template_environment
 from derive.model import DerivedModel
 from derive.resolve import Resolved
-from verify.reference import ReferenceDynamics, avsc_reference, reference_for
+from verify.reference import ClosedFormPendubot, ReferenceDynamics, avsc_reference, reference_for
 
 STRICT = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fPIC"]
 LIBM_DOUBLE = {"sin", "cos", "tan", "exp", "log", "sqrt", "fabs", "fmax", "fmin", "pow", "tanh", "atan", "atan2", "asin", "acos", "sincos", "floor", "ceil"}
@@ -90,7 +90,7 @@ def build(model: DerivedModel, precision: str = "double", folder: Path | None = 
         kflags += ["-Dcasadi_real=float", "-include", f"{pre}_float_math.h", "-fsingle-precision-constant", "-Wdouble-promotion", "-Wfloat-conversion"]
         hflags += ["-Dcasadi_real=float"]
     if sanitize:
-        san = ["-fsanitize=address,undefined", "-fno-omit-frame-pointer", "-g", "-O1"]
+        san = ["-fsanitize=address,undefined", "-fno-sanitize-recover=undefined", "-fno-omit-frame-pointer", "-g", "-O1"]
         kflags += san
         hflags += san
     objs = []
@@ -103,9 +103,11 @@ def build(model: DerivedModel, precision: str = "double", folder: Path | None = 
         undefined[src] = sorted(line.split()[-1] for line in r.stdout.splitlines() if line.strip())
     _run([cc, *hflags, "-c", f"{pre}_harness.c", "-o", f"{pre}_harness.o"], gen_dir)
     so = gen_dir / f"lib{pre}_validate.so"
-    _run([cc, "-shared", *(["-fsanitize=address,undefined"] if sanitize else []), "-o", so.name, *objs, f"{pre}_harness.o", "-lm"], gen_dir)
-    lib = ctypes.CDLL(str(so))
-    return Library(lib, gen_dir, precision, undefined, funcs, ctrls)
+    if not sanitize:
+        _run([cc, "-shared", "-o", so.name, *objs, f"{pre}_harness.o", "-lm"], gen_dir)
+    # a sanitized library cannot be loaded into this (unsanitized) process; verify.sanitize links an executable
+    lib = None if sanitize else ctypes.CDLL(str(so))
+    return Library(lib, gen_dir, precision, undefined, funcs, ctrls)  # type: ignore[arg-type]
 
 
 def call_batch(L: Library, name: str, inputs: np.ndarray) -> np.ndarray:
@@ -262,15 +264,24 @@ def _controller_report(L: Library, c: dict[str, Any], model: DerivedModel, ref, 
     gains = gains_f or dict(zip(law.gain_names, law.gain_vector()))
     want = np.zeros_like(got)
     terms = None
-    if law.name == "avsc":
+    if law.name.startswith("avsc"):
         opts = law.description
         k5 = "s2" if "last term s2" in opts else "sgn_s1_norm_s2"
         sw = "sat" if "switching sat" in opts else ("tanh" if "switching tanh" in opts else "sign")
         eps = float(opts.split("ε = ")[1]) if "ε = " in opts else 1.0
+        terms = np.zeros(N)
+        a, p = model.actuated[0], model.passive[0]
         for i in range(N):
-            uu, nxt = avsc_reference(x[i], r[i], cin[i], gains, 1e-3, actuated=model.actuated[0], passive=model.passive[0], k5_term=k5, switching=sw, eps=eps, u_max=law.u_max)
+            uu, nxt = avsc_reference(x[i], r[i], cin[i], gains, 1e-3, actuated=a, passive=p, k5_term=k5, switching=sw, eps=eps, u_max=law.u_max)
             want[i, 0] = uu
             want[i, 1:] = nxt
+            # size of the cancelling terms of u (−k3 s1 − sgn·ΣδQ − sgn·|s2|ξ − k5·…), for the error scale
+            e = x[i, :n] - r[i]
+            s1 = x[i, n + a] + gains["k1"] * e[a]
+            s2 = x[i, n + p] + gains["k2"] * e[p]
+            Q1 = np.array([x[i, n:] @ x[i, n:], e @ e, 1.0])
+            terms[i] = max(abs(gains["k3"] * s1) + abs(cin[i, :3] @ Q1) * (1 + 1 / eps * abs(s1) if sw != "sign" else 1)
+                           + abs(s2) * max(cin[i, 6], 0) ** 1.5 + gains["k5"] * abs(s2), float(np.max(np.abs(nxt))))
     elif law.name == "lqr":
         qe = r[0]
         G = ref.gravity_vector(qe[None, :])[0]
@@ -302,3 +313,69 @@ def _default_ref(model: DerivedModel, law) -> np.ndarray:  # type: ignore[no-unt
     from derive.codegen.generate import _ref_of
 
     return np.array(_ref_of(model, law), float)
+
+
+def closed_loop_parity(model: DerivedModel, res: Resolved, controller: str = "avsc_bl", t_final: float = 20.0, dt: float = 1e-3,
+                       x0: list[float] | None = None, set_point: list[float] | None = None, folder: Path | None = None) -> dict[str, Any]:
+    """The same closed loop stepped in C (firmware API + RK4 kernel) and in numpy (reference law + RNEA RK4)."""
+    L = build(model, "double", folder)
+    c = next(cc for cc in L.controllers if cc["name"] == controller)
+    law = c["law"]
+    n, m, pre = model.n, model.m, c_name(model.name)
+    steps = int(round(t_final / dt))
+    x0 = list(x0 or [0.0] * (2 * n))
+    ref_pt = np.array(set_point if set_point is not None else _default_ref(model, law), float)
+    c0 = np.array(law.initial_state({"z": 1.0} if "z" in law.state_names else None), float)
+    traj = np.zeros((steps, 2 * n + m))
+    fn = getattr(L.lib, f"{pre}_{controller}_closed_loop")
+    fn.argtypes = [ctypes.c_int, ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+    X0 = np.array(x0, float)
+    t0 = time.perf_counter()
+    fn(steps, dt, X0.ctypes.data, c0.ctypes.data, traj.ctypes.data)
+    c_seconds = time.perf_counter() - t0
+    if not np.allclose(ref_pt, _default_ref(model, law)):
+        raise ValueError("the firmware struct's default set point is used in C; pass set_point=None")
+    values = {str(k): v for k, v in model.parameter_values().items()}
+    if model.name in ("pendubot", "pendubot-vertical"):
+        fast = ClosedFormPendubot(values, vertical=model.name == "pendubot-vertical")
+        step = lambda x, u: np.array(fast.rk4_step(x, float(u), dt))  # noqa: E731
+    else:
+        R = ReferenceDynamics(reference_for(model.name, res, values))
+        step = lambda x, u: R.rk4_step(x, np.array([u]), dt)  # noqa: E731
+    gains = dict(zip(law.gain_names, law.gain_vector()))
+    opts = law.description
+    sw = "sat" if "switching sat" in opts else ("tanh" if "switching tanh" in opts else "sign")
+    eps = float(opts.split("ε = ")[1]) if "ε = " in opts else 1.0
+    k5 = "s2" if "last term s2" in opts else "sgn_s1_norm_s2"
+    x = X0.copy()
+    cs = c0.copy()
+    ref_traj = np.zeros_like(traj)
+    if law.name == "lqr":
+        Kmat = np.array(law.gain_vector()).reshape(m, 2 * n)
+        from derive.numeric import linearization
+
+        _, _, ueq = linearization(model, list(ref_pt))
+
+        def lqr_ref(xx: np.ndarray) -> float:
+            d = xx[:n] - ref_pt
+            d = np.arctan2(np.sin(d), np.cos(d))
+            val = float(ueq[0] - Kmat[0] @ np.concatenate([d, xx[n:]]))
+            return min(law.u_max, max(-law.u_max, val)) if law.u_max is not None else val
+    t0 = time.perf_counter()
+    first_gap = None
+    for k in range(steps):
+        if law.name == "lqr":
+            u = lqr_ref(x)
+        else:
+            u, cs = avsc_reference(x, ref_pt, cs, gains, dt, actuated=model.actuated[0], passive=model.passive[0], k5_term=k5, switching=sw, eps=eps, u_max=law.u_max)
+        ref_traj[k, : 2 * n] = x
+        if first_gap is None and np.max(np.abs(traj[k, : 2 * n] - x)) > 1e-9:
+            first_gap = k * dt
+        ref_traj[k, 2 * n:] = u
+        x = step(x, u)
+    py_seconds = time.perf_counter() - t0
+    diff = np.abs(traj - ref_traj)
+    return {"model": model.name, "controller": controller, "steps": steps, "dt": dt, "max_abs_difference": float(diff.max()),
+            "max_abs_difference_states": float(diff[:, : 2 * n].max()), "c_seconds": c_seconds, "numpy_seconds": py_seconds,
+            "final_state_c": traj[-1, : 2 * n].tolist(), "final_state_numpy": ref_traj[-1, : 2 * n].tolist(),
+            "first_time_difference_above_1e-9": first_gap}

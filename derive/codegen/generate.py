@@ -66,15 +66,20 @@ def template_environment() -> jinja2.Environment:
 def default_controllers(model: DerivedModel) -> list[ControllerLaw]:
     """The controllers generated for a model: the paper's AVSC for its models, an LQR at the
     first admissible, stabilizable named set point, and the bang-bang swing-up for the Furuta models."""
-    from derive.controllers.avsc import avsc_furuta, avsc_pendubot
+    from derive.controllers.avsc import AVSCOptions, K5Term, avsc_furuta, avsc_pendubot
+    from derive.controllers.law import Switching
     from derive.controllers.lqr import lqr
     from derive.controllers.swingup import bang_bang
 
     out: list[ControllerLaw] = []
+    # the paper's law (exact sgn) and a boundary-layer variant (sat(s/ε), ε = 0.05) that a sampled loop can run
+    bl = {"switching": Switching.SAT, "epsilon": 0.05}
     if model.name in ("pendubot", "pendubot-vertical"):
         out.append(avsc_pendubot(model))
+        out.append(avsc_pendubot(model, AVSCOptions(**bl), name="avsc_bl"))
     if model.name in ("furuta", "furuta-rigid"):
         out.append(avsc_furuta(model))
+        out.append(avsc_furuta(model, AVSCOptions(k5_term=K5Term.S2, **bl), name="avsc_bl"))
     for point in model.set_points.values():
         try:
             out.append(lqr(model, [point[str(q)] for q in model.coordinates]))

@@ -163,15 +163,15 @@ FURUTA_GAINS = {"k1": 1.0, "k2": 0.5, "k3": 10.0, "k4": 1.0, "k5": 1.0,
                 "Gamma_a1": 0.01, "Gamma_a2": 0.01, "Gamma_a3": 0.01, "Gamma_b1": 0.01, "Gamma_b2": 0.01, "Gamma_b3": 0.01}
 
 
-def avsc_pendubot(model: DerivedModel, options: AVSCOptions = AVSCOptions(), gains: dict[str, float] | None = None) -> ControllerLaw:
+def avsc_pendubot(model: DerivedModel, options: AVSCOptions = AVSCOptions(), gains: dict[str, float] | None = None, name: str = "avsc") -> ControllerLaw:
     """(3.9)–(3.17): the paper's Sec. 3.1 gains by default (k5 is not given: 1, say so)."""
     _check_two_link(model, "Pendubot")
     w1, w2 = _paper_basis(model)
-    return avsc(model, w1, w2, options, {**PENDUBOT_GAINS, **(gains or {})}, name="avsc")
+    return avsc(model, w1, w2, options, {**PENDUBOT_GAINS, **(gains or {})}, name=name)
 
 
-def avsc_furuta(model: DerivedModel, options: AVSCOptions = AVSCOptions(k5_term=K5Term.S2), gains: dict[str, float] | None = None) -> ControllerLaw:
+def avsc_furuta(model: DerivedModel, options: AVSCOptions = AVSCOptions(k5_term=K5Term.S2), gains: dict[str, float] | None = None, name: str = "avsc") -> ControllerLaw:
     """(4.5)–(4.7): −k5 s2 last term; the Sec. 4.2 experiment gains by default (the simulation's are not given)."""
     _check_two_link(model, "Furuta")
     w1, w2 = _paper_basis(model)
-    return avsc(model, w1, w2, options, {**FURUTA_GAINS, **(gains or {})}, name="avsc")
+    return avsc(model, w1, w2, options, {**FURUTA_GAINS, **(gains or {})}, name=name)

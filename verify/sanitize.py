@@ -1,0 +1,38 @@
+"""Run the generated C under AddressSanitizer + UndefinedBehaviorSanitizer on random and extreme inputs.
+
+A standalone executable (codegen_templates/harness/sanitize_main.c.jinja) calls every
+kernel with random inputs of which a quarter are extreme (NaN, ±Inf, ±1e300, denormals),
+and the controller API with non-finite states, checking that its NaN guard fires and no
+non-finite torque leaves it. Sanitizers halt on the first finding.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from derive.codegen.functions import c_name
+from derive.codegen.generate import template_environment
+from derive.model import DerivedModel
+from verify.validate import _run, build
+
+
+def sanitize(model: DerivedModel, samples: int = 20_000, folder: Path | None = None) -> dict[str, Any]:
+    folder = folder or Path(tempfile.mkdtemp(prefix="underact-san-"))
+    L = build(model, "double", folder, sanitize=True)
+    pre = c_name(model.name)
+    env = template_environment()
+    main = env.get_template("harness/sanitize_main.c.jinja").render(
+        preamble="/* underact sanitizer run (generated per run) */", prefix=pre, n=model.n, m=model.m, samples=samples,
+        functions=[{k: v for k, v in s.items() if k != "function"} for s in L.funcs.values()], controllers=L.controllers)
+    d = L.folder
+    (d / f"{pre}_sanitize_main.c").write_text(main)
+    flags = ["-std=c99", "-g", "-O1", "-fsanitize=address,undefined", "-fno-sanitize-recover=undefined", "-fno-omit-frame-pointer"]
+    objs = [f"{pre}_dynamics.o", f"{pre}_controllers.o", f"{pre}_controller.o", f"{pre}_harness.o"]
+    _run(["gcc", *flags, "-o", f"{pre}_sanitize", f"{pre}_sanitize_main.c", *objs, "-lm"], d)
+    envv = dict(os.environ, ASAN_OPTIONS="detect_leaks=1:abort_on_error=1", UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1")
+    r = subprocess.run([str(d / f"{pre}_sanitize")], capture_output=True, text=True, env=envv, timeout=600)
+    return {"model": model.name, "returncode": r.returncode, "stdout": r.stdout, "stderr": r.stderr[-3000:], "clean": r.returncode == 0 and "sanitizers: clean" in r.stdout}
