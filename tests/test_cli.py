@@ -117,3 +117,12 @@ def test_build_prints_summary_table(tmp_path: Path) -> None:
     for name in BUILTINS:
         assert name in r.stdout
     assert "base_params" in r.stdout
+
+
+def test_generate_and_validate_commands(tmp_path: Path) -> None:
+    r = run("generate", "cartpole", "--out", str(tmp_path / "cp"), cache=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "cp" / "cartpole_dynamics.c").exists() and (tmp_path / "cp" / "manifest.json").exists()
+    r = run("validate", "cartpole", "--precision", "double", "--samples", "2000", cache=tmp_path)
+    assert r.returncode == 0, r.stderr + r.stdout
+    assert "cartpole_forward_dynamics" in r.stdout and "libm only" in r.stdout

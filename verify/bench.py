@@ -93,3 +93,69 @@ def bench_verify(samples: int = 100_000) -> int:
     print(f"all 2-DOF built-ins: {total_2dof:.2f} s (target < 30 s); nlink6: {sum(rows[-1][1]):.2f} s (target < 60 s)")
     print("status letters: p = pass, w = warn, f = fail")
     return 0
+
+
+def bench_codegen(models: tuple[str, ...] = ("pendubot", "furuta"), iters: int = 1_000_000) -> int:
+    """ns per call of each generated function (C loop of ``iters`` calls) next to the numpy
+    reference's per-call time, a 20 s closed loop at 10 kHz in C vs numpy, and validation times."""
+    import ctypes
+    import math
+
+    import numpy as np
+
+    from derive.codegen.functions import c_name
+    from derive.models import get
+    from derive.resolve import resolve
+    from verify.reference import ReferenceDynamics, avsc_reference, reference_for
+    from verify.validate import build, closed_loop_parity, validate
+
+    for name in models:
+        model = derive_model(get(name))
+        res = resolve(get(name))
+        L = build(model, "double")
+        pre = c_name(model.name)
+        values = {str(k): v for k, v in model.parameter_values().items()}
+        R = ReferenceDynamics(reference_for(model.name, res, values))
+        rng = np.random.default_rng(0)
+        n = model.n
+        q, qd, qdd, u = rng.uniform(-1, 1, n), rng.uniform(-1, 1, n), rng.uniform(-1, 1, n), np.array([0.01])
+        refs = {
+            f"{pre}_mass_matrix": (np.concatenate([q]), lambda: R.ref.mass_matrix(q)),
+            f"{pre}_coriolis": (np.concatenate([q, qd]), lambda: R.ref.coriolis_matrix(q, qd)),
+            f"{pre}_gravity": (q, lambda: R.ref.gravity_vector(q)),
+            f"{pre}_forward_dynamics": (np.concatenate([q, qd, u]), lambda: R.forward_dynamics(q, qd, u)),
+            f"{pre}_inverse_dynamics": (np.concatenate([q, qd, qdd]), lambda: R.inverse_dynamics(q, qd, qdd)),
+            f"{pre}_energy": (np.concatenate([q, qd]), lambda: R.energy(q, qd)),
+            f"{pre}_rk4_step": (np.concatenate([q, qd, u, [1e-3]]), lambda: R.rk4_step(np.concatenate([q, qd]), u, 1e-3)),
+        }
+        law = next(c["law"] for c in L.controllers if c["name"] == "avsc")
+        gains = dict(zip(law.gain_names, law.gain_vector()))
+        xs = np.concatenate([q, qd])
+        c0 = np.linspace(0.1, 0.7, len(law.c))
+        refp = np.array([0.5] * n)
+        refs[f"{pre}_avsc_step"] = (np.concatenate([xs, refp, c0, law.gain_vector(), [1e-3]]),
+                                    lambda: avsc_reference(xs, refp, c0, gains, 1e-3, actuated=model.actuated[0], passive=model.passive[0], k5_term="s2" if "last term s2" in law.description else "sgn_s1_norm_s2"))
+        print(f"\n{model.name}: ns per call, generated C ({iters} calls, -O2 double) vs the numpy reference (2000 calls)")
+        print(f"{'function':34} {'C ns':>10} {'numpy ns':>12} {'ratio':>9}")
+        for fname, (inp, ref_fn) in refs.items():
+            fn = getattr(L.lib, f"{fname}_ns_per_call")
+            fn.argtypes = [ctypes.c_long, ctypes.c_void_p]
+            fn.restype = ctypes.c_double
+            arr = np.ascontiguousarray(inp, dtype=np.float64)
+            c_ns = min(fn(iters, arr.ctypes.data) for _ in range(3))
+            t0 = time.perf_counter()
+            for _ in range(2000):
+                ref_fn()
+            py_ns = (time.perf_counter() - t0) / 2000 * 1e9
+            print(f"{fname:34} {c_ns:>10.1f} {py_ns:>12.0f} {py_ns / c_ns:>8.0f}x")
+        api = getattr(L.lib, f"{pre}_avsc_api_ns_per_call")
+        api.argtypes = [ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double]
+        api.restype = ctypes.c_double
+        print(f"{pre}_avsc_ctl_step (firmware API, incl. NaN guard): {min(api(iters, xs.ctypes.data, c0.ctypes.data, 1e-3) for _ in range(3)):.1f} ns")
+        par = closed_loop_parity(model, res, "avsc_bl", t_final=20.0, dt=1e-4)
+        print(f"closed loop 20 s at 10 kHz (avsc_bl + RK4): C {par['c_seconds'] * 1e3:.1f} ms, numpy {par['numpy_seconds']:.2f} s, ratio {par['numpy_seconds'] / par['c_seconds']:.0f}x")
+        t0 = time.perf_counter()
+        rep = validate(model, res, "double", 100_000)
+        per = {f["name"]: f["seconds"] for f in rep["functions"]}
+        print(f"validation, 100 000 states per function: total {time.perf_counter() - t0:.1f} s (build {rep['build_seconds']:.1f} s); per function " + ", ".join(f"{k.replace(pre + '_', '')} {v:.2f}" for k, v in per.items()))
+    return 0

@@ -111,6 +111,27 @@ def cmd_build(args: argparse.Namespace) -> int:
             failed += [f"verify {model.name}: {r.name}" for r in results if r.status == FAIL]
         print("\n== verify (pass/warn/fail; details: underact verify MODEL)")
         print(_table(vrows))
+    if not args.skip_codegen:
+        import tempfile
+
+        from derive.codegen.functions import c_name
+        from derive.codegen.generate import generate
+        from verify.validate import validate
+
+        base = Path(args.out) / "generated" if args.out else Path(tempfile.mkdtemp(prefix="underact-build-"))
+        crows = []
+        for name, model in models.items():
+            generate(model, base / c_name(model.name))
+            for precision in ("double", "float"):
+                r = validate(model, resolve(get(name)), precision, args.validate_samples, folder=base / f"validate-{precision}")
+                worst = max(r["functions"], key=lambda f: f["max_rel_error_well_conditioned"])
+                crows.append({"model": model.name, "precision": precision, "functions": len(r["functions"]),
+                              "worst rel err": f"{worst['max_rel_error_well_conditioned']:.2e}", "worst function": worst["name"],
+                              "libm only": "yes" if r["libm_only"] else "NO", "ok": "yes" if r["passed"] else "NO"})
+                if not r["passed"]:
+                    failed += [f"validate {model.name} [{precision}]: {f['name']}" for f in r["functions"] if not f["passed"]] or [f"validate {model.name} [{precision}]: nm -u"]
+        print(f"\n== generate + validate (C in {base}; {args.validate_samples} samples per function; full runs: underact validate MODEL)")
+        print(_table(crows))
     if not args.skip_simulate:
         srows = []
         for scn in builtin_scenarios():
@@ -221,6 +242,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
         from verify.bench import bench_verify
 
         return bench_verify()
+    if args.what == "codegen":
+        from verify.bench import bench_codegen
+
+        return bench_codegen()
     raise UnderactError(f"unknown benchmark {args.what!r}")
 
 
@@ -285,16 +310,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-cache", action="store_true")
     p.set_defaults(func=cmd_validate)
 
-    p = sub.add_parser("build", help="run the main job over every built-in model", description="Derive every built-in model, verify it, and run the built-in scenarios; print summary tables. Exits 1 if a required check fails or a simulation does not converge.")
+    p = sub.add_parser("build", help="run the main job over every built-in model", description="derive → verify → generate → validate → simulate for every built-in model and scenario; print summary tables. Exits 1 if a required check fails, generated code does not validate, or a simulation does not converge.")
     p.add_argument("--no-cache", action="store_true", help="derive again instead of using the on-disk cache")
     p.add_argument("--out", metavar="DIR", help="write each scenario's outputs to DIR/<scenario>")
     p.add_argument("--samples", type=int, default=100_000, help="random states for the uncertainty-bound checks")
+    p.add_argument("--validate-samples", type=int, default=20_000, help="seeded samples per generated function in the validation step")
     p.add_argument("--skip-verify", action="store_true")
+    p.add_argument("--skip-codegen", action="store_true")
     p.add_argument("--skip-simulate", action="store_true")
     p.set_defaults(func=cmd_build)
 
     p = sub.add_parser("bench", help="run a benchmark and print its figures", description="Benchmarks printing figures measured side by side.")
-    p.add_argument("what", choices=["derive", "verify"], help="derive: planar chains N = 2…10 against sympy.physics.mechanics; verify: time of every check per model")
+    p.add_argument("what", choices=["derive", "verify", "codegen"], help="derive: planar chains N = 2…10 against sympy.physics.mechanics; verify: time of every check per model; codegen: ns per call of the generated C vs the numpy reference")
     p.add_argument("--min-links", type=int, default=2)
     p.add_argument("--max-links", type=int, default=10)
     p.add_argument("--cap", type=float, default=120.0, help="time cap per sympy.physics.mechanics run [s]")

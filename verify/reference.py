@@ -376,3 +376,30 @@ def avsc_reference(x: Sequence[float], ref: Sequence[float], c: Sequence[float],
     dz = -(2 * n_root) / (2 * n_root + 1) * (k["k4"] * s2**2 + abs(s2) * float(s @ Q2))
     nxt = np.concatenate([d + dt * dd, s + dt * ds, [max(z + dt * dz, 0.0)]])
     return u, nxt
+
+
+def avsc_reference_batch(x: np.ndarray, ref: np.ndarray, c: np.ndarray, k: Mapping[str, float], dt: float, *, actuated: int, passive: int,
+                         k5_term: str = "sgn_s1_norm_s2", switching: str = "sign", eps: float = 1.0, n_root: int = 1, u_max: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`avsc_reference` over a batch: x (N, 2n), ref (N, n), c (N, 7) -> u (N,), c_next (N, 7)."""
+    nq = ref.shape[1]
+    q, qd = x[:, :nq], x[:, nq:]
+    e = q - ref
+    s1 = qd[:, actuated] + k["k1"] * e[:, actuated]
+    s2 = qd[:, passive] + k["k2"] * e[:, passive]
+    sg = np.sign(s1) if switching == "sign" else (np.clip(s1 / eps, -1, 1) if switching == "sat" else np.tanh(s1 / eps))
+    v2 = np.sum(qd * qd, axis=1)
+    Q1 = np.stack([v2, np.sum(e * e, axis=1), np.ones_like(v2)], 1)
+    Q2 = np.stack([v2, e[:, actuated] ** 2, np.ones_like(v2)], 1)
+    d, sg_hat, z = c[:, :3], c[:, 3:6], c[:, 6]
+    xi = np.maximum(z, 0.0) ** ((2 * n_root + 1) / (2 * n_root))
+    last = k["k5"] * sg * np.abs(s2) if k5_term == "sgn_s1_norm_s2" else k["k5"] * s2
+    u = -k["k3"] * s1 - sg * np.sum(d * Q1, 1) - sg * np.abs(s2) * xi - last
+    if u_max is not None:
+        u = np.clip(u, -u_max, u_max)
+    Ga = np.array([k["Gamma_a1"], k["Gamma_a2"], k["Gamma_a3"]])
+    Gb = np.array([k["Gamma_b1"], k["Gamma_b2"], k["Gamma_b3"]])
+    dd = Ga[None] * np.abs(s1)[:, None] * Q1
+    ds = Gb[None] * np.abs(s2)[:, None] * Q2
+    dz = -(2 * n_root) / (2 * n_root + 1) * (k["k4"] * s2**2 + np.abs(s2) * np.sum(sg_hat * Q2, 1))
+    nxt = np.concatenate([d + dt * dd, sg_hat + dt * ds, np.maximum(z + dt * dz, 0.0)[:, None]], 1)
+    return u, nxt

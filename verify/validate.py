@@ -28,7 +28,7 @@ from derive.codegen.functions import c_name, controller_function, model_function
 from derive.codegen.generate import default_controllers, generate, template_environment
 from derive.model import DerivedModel
 from derive.resolve import Resolved
-from verify.reference import ClosedFormPendubot, ReferenceDynamics, avsc_reference, reference_for
+from verify.reference import ClosedFormPendubot, ReferenceDynamics, avsc_reference, avsc_reference_batch, reference_for
 
 STRICT = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fPIC"]
 LIBM_DOUBLE = {"sin", "cos", "tan", "exp", "log", "sqrt", "fabs", "fmax", "fmin", "pow", "tanh", "atan", "atan2", "asin", "acos", "sincos", "floor", "ceil"}
@@ -269,19 +269,18 @@ def _controller_report(L: Library, c: dict[str, Any], model: DerivedModel, ref, 
         k5 = "s2" if "last term s2" in opts else "sgn_s1_norm_s2"
         sw = "sat" if "switching sat" in opts else ("tanh" if "switching tanh" in opts else "sign")
         eps = float(opts.split("ε = ")[1]) if "ε = " in opts else 1.0
-        terms = np.zeros(N)
         a, p = model.actuated[0], model.passive[0]
-        for i in range(N):
-            uu, nxt = avsc_reference(x[i], r[i], cin[i], gains, 1e-3, actuated=a, passive=p, k5_term=k5, switching=sw, eps=eps, u_max=law.u_max)
-            want[i, 0] = uu
-            want[i, 1:] = nxt
-            # size of the cancelling terms of u (−k3 s1 − sgn·ΣδQ − sgn·|s2|ξ − k5·…), for the error scale
-            e = x[i, :n] - r[i]
-            s1 = x[i, n + a] + gains["k1"] * e[a]
-            s2 = x[i, n + p] + gains["k2"] * e[p]
-            Q1 = np.array([x[i, n:] @ x[i, n:], e @ e, 1.0])
-            terms[i] = max(abs(gains["k3"] * s1) + abs(cin[i, :3] @ Q1) * (1 + 1 / eps * abs(s1) if sw != "sign" else 1)
-                           + abs(s2) * max(cin[i, 6], 0) ** 1.5 + gains["k5"] * abs(s2), float(np.max(np.abs(nxt))))
+        uu, nxt = avsc_reference_batch(x, r, cin, gains, 1e-3, actuated=a, passive=p, k5_term=k5, switching=sw, eps=eps, u_max=law.u_max)
+        want[:, 0] = uu
+        want[:, 1:] = nxt
+        # size of the cancelling terms of u (−k3 s1 − sgn·ΣδQ − sgn·|s2|ξ − k5·…), for the error scale
+        e = x[:, :n] - r
+        s1 = x[:, n + a] + gains["k1"] * e[:, a]
+        s2 = x[:, n + p] + gains["k2"] * e[:, p]
+        Q1 = np.stack([np.sum(x[:, n:] ** 2, 1), np.sum(e * e, 1), np.ones(N)], 1)
+        amp = (1 + np.abs(s1) / eps) if sw != "sign" else 1.0
+        terms = np.maximum(np.abs(gains["k3"] * s1) + np.abs(np.sum(cin[:, :3] * Q1, 1)) * amp
+                           + np.abs(s2) * np.maximum(cin[:, 6], 0) ** 1.5 + gains["k5"] * np.abs(s2), np.max(np.abs(nxt), 1))
     elif law.name == "lqr":
         qe = r[0]
         G = ref.gravity_vector(qe[None, :])[0]
