@@ -112,8 +112,9 @@ def test_bad_model_file_error_names_file_and_field(tmp_path: Path) -> None:
 def test_build_prints_summary_table(tmp_path: Path) -> None:
     from derive.models import BUILTINS
 
-    r = run("build", cache=tmp_path)
-    assert r.returncode == 0, r.stderr
+    r = run("build", "--samples", "2000", "--validate-samples", "1000", "--skip-simulate", cache=tmp_path)
+    assert r.returncode == 0, r.stderr + r.stdout[-3000:]
+    assert "== verify" in r.stdout and "== generate + validate" in r.stdout
     for name in BUILTINS:
         assert name in r.stdout
     assert "base_params" in r.stdout
@@ -126,3 +127,16 @@ def test_generate_and_validate_commands(tmp_path: Path) -> None:
     r = run("validate", "cartpole", "--precision", "double", "--samples", "2000", cache=tmp_path)
     assert r.returncode == 0, r.stderr + r.stdout
     assert "cartpole_forward_dynamics" in r.stdout and "libm only" in r.stdout
+
+
+def test_firmware_command(tmp_path: Path) -> None:
+    from verify.firmware import toolchain_available
+
+    if not toolchain_available():
+        pytest.skip("arm-none-eabi-gcc / qemu-system-arm not installed")
+    r = run("firmware", "furuta", "--controller", "lqr", "--out", str(tmp_path / "fw"), cache=tmp_path)
+    assert r.returncode == 0, r.stderr + r.stdout
+    report = json.loads((tmp_path / "fw" / "report.json").read_text())
+    for key in ("text_bytes", "data_bytes", "bss_bytes", "stack_bytes", "instructions_per_step", "soft_double", "max_rel_error", "passed"):
+        assert key in report
+    assert "instructions_per_step" in r.stdout

@@ -233,6 +233,31 @@ def cmd_validate(args: argparse.Namespace) -> int:
     return 0 if ok else 1
 
 
+def cmd_firmware(args: argparse.Namespace) -> int:
+    import json
+
+    from verify.firmware import ToolchainMissing, firmware
+
+    spec = model_spec(args.model, args.links, args.passive)
+    model = derive_spec(spec, use_cache=not args.no_cache)
+    ok = True
+    for precision in (["float", "double"] if args.precision == "both" else [args.precision]):
+        try:
+            r = firmware(model, resolve(spec), Path(args.out) / precision if args.precision == "both" else Path(args.out), args.controller, precision, args.board)
+        except ToolchainMissing as err:
+            raise UnderactError(str(err)) from None
+        ok &= r["passed"]
+        print(f"{model.name} {r['controller']} [{precision}] on {r['board']} (QEMU):")
+        print(f"  text_bytes {r['text_bytes']}  data_bytes {r['data_bytes']}  bss_bytes {r['bss_bytes']}  (controller + dynamics objects); image {r['image']}")
+        print(f"  stack_bytes painted {r['stack_bytes']['painted']}, -fstack-usage chain {r['stack_bytes']['stack_usage_su']}")
+        print(f"  instructions_per_step {r['instructions_per_step']}  soft_double {r['soft_double']}")
+        print(f"  max_rel_error {r['max_rel_error']:.3g} (vectors vs host double reference); closed loop {r['closed_loop']['seconds']:g} s: max angle difference {r['closed_loop']['max_angle_difference_rad']:.3g} rad (tolerance {r['closed_loop']['tolerance_rad']:g})")
+        print(f"  passed {r['passed']}  (report: {Path(args.out) / (precision if args.precision == 'both' else '') / 'report.json'})")
+    if args.json:
+        print(json.dumps(r, indent=2))
+    return 0 if ok else 1
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from verify.bench import bench_derive
 
@@ -309,6 +334,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--passive")
     p.add_argument("--no-cache", action="store_true")
     p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("firmware", help="cross-compile the controller for Cortex-M4F and run it under QEMU", description="Cross-compile the generated controller and dynamics with arm-none-eabi-gcc (Cortex-M4F, hard float), run a test image on qemu-system-arm with semihosting: reference vectors, a closed loop, stack and instruction counts; writes DIR/report.json.")
+    p.add_argument("model")
+    p.add_argument("--controller", help="controller name (default: avsc_bl where it exists)")
+    p.add_argument("--precision", choices=["float", "double", "both"], default="float")
+    p.add_argument("--board", default="mps2-an386", choices=["mps2-an386"])
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--links", type=int)
+    p.add_argument("--passive")
+    p.add_argument("--no-cache", action="store_true")
+    p.set_defaults(func=cmd_firmware)
 
     p = sub.add_parser("build", help="run the main job over every built-in model", description="derive → verify → generate → validate → simulate for every built-in model and scenario; print summary tables. Exits 1 if a required check fails, generated code does not validate, or a simulation does not converge.")
     p.add_argument("--no-cache", action="store_true", help="derive again instead of using the on-disk cache")

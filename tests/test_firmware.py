@@ -1,0 +1,37 @@
+"""The generated controller cross-compiled for Cortex-M4F and run under QEMU (needs the Debian toolchain)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from conftest import derived
+from derive.models import get
+from derive.resolve import resolve
+from verify.firmware import firmware, toolchain_available
+
+pytestmark = pytest.mark.skipif(not toolchain_available(), reason="arm-none-eabi-gcc / qemu-system-arm not installed (.ci/run installs them)")
+
+
+@pytest.mark.parametrize("precision", ["float", "double"])
+@pytest.mark.parametrize("name, controller", [("pendubot", "avsc_bl"), ("furuta", "lqr")])
+def test_firmware_image_runs_and_matches_host(name: str, controller: str, precision: str, tmp_path: Path) -> None:
+    r = firmware(derived(name), resolve(get(name)), tmp_path, controller, precision)
+    assert (tmp_path / "report.json").exists()
+    assert r["passed"], r
+    assert r["max_rel_error"] <= (1e-4 if precision == "float" else 1e-9)
+    assert r["closed_loop"]["max_angle_difference_rad"] <= r["closed_loop"]["tolerance_rad"]
+    if precision == "float":
+        assert r["soft_double"] is False
+        for syms in r["nm_undefined"].values():
+            assert not any(s.startswith("__aeabi_d") for s in syms)
+    assert r["instructions_per_step"] > 50 and r["stack_bytes"]["painted"] > 0
+
+
+def test_float_avsc_meets_the_firmware_targets(tmp_path: Path) -> None:
+    """Targets: float AVSC step < 1 500 instructions, worst stack < 512 B, controller + dynamics code < 16 KB."""
+    r = firmware(derived("pendubot"), resolve(get("pendubot")), tmp_path, "avsc_bl", "float")
+    assert r["instructions_per_step"] < 1500, r["instructions_per_step"]
+    assert max(r["stack_bytes"]["painted"], r["stack_bytes"]["stack_usage_su"]) < 512, r["stack_bytes"]
+    assert r["code_bytes"] < 16 * 1024, r["code_bytes"]
