@@ -22,7 +22,7 @@ from sympy.polys.domains import QQ
 
 from derive.errors import DerivationError
 from derive.kinematics import chain_kinematics, dot, matvec, transpose
-from derive.model import DerivedModel
+from derive.model import DerivedModel, Regressor
 from derive.regressor import regressor_from_trigpoly, regressor_generic
 from derive.resolve import Resolved, resolve
 from derive.spec import JointType, ModelSpec
@@ -207,6 +207,10 @@ def derive_model(spec: ModelSpec | Resolved, progress: Progress | None = None) -
     C = _to_matrix(Ct)
     G = sp.Matrix([g.to_sympy() for g in Gt])
     T = _kinetic_trig(Ht, qd, R).to_sympy() if res.kind == "chain" else res.kinetic
+    return _assemble(res, H, C, G, _friction(res), T, Vt.to_sympy(), reg, method, t0)
+
+
+def _assemble(res: Resolved, H: sp.Matrix, C: sp.Matrix, G: sp.Matrix, F: sp.Matrix, T: sp.Expr, V: sp.Expr, reg: "Regressor", method: str, t0: float) -> DerivedModel:
     return DerivedModel(
         name=res.name,
         description=res.description,
@@ -222,10 +226,10 @@ def derive_model(spec: ModelSpec | Resolved, progress: Progress | None = None) -
         H=H,
         C=C,
         G=G,
-        F=_friction(res),
+        F=F,
         B=_input_matrix(res),
         T=T,
-        V=Vt.to_sympy(),
+        V=V,
         regressor=reg,
         limits=res.limits,
         parameter_units={k: p.unit for k, p in res.parameter_info.items()},
@@ -266,29 +270,4 @@ def _derive_generic(res: Resolved, t0: float) -> DerivedModel:
     F = _friction(res)
     tau = H * sp.Matrix(qdd) + C * sp.Matrix(qd) + G + F
     reg = regressor_generic(tau, list(res.parameters), list(q) + list(qd) + list(qdd))
-    return DerivedModel(
-        name=res.name,
-        description=res.description,
-        kind=res.kind,
-        coordinates=q,
-        velocities=qd,
-        accelerations=qdd,
-        joint_types=res.joint_types,
-        parameters=res.parameters,
-        parameter_sets=res.parameter_sets,
-        default_set=res.default_set,
-        actuated=res.actuated,
-        H=H,
-        C=C,
-        G=G,
-        F=F,
-        B=_input_matrix(res),
-        T=T,
-        V=V,
-        regressor=reg,
-        limits=res.limits,
-        parameter_units={k: p.unit for k, p in res.parameter_info.items()},
-        set_points=res.set_points,
-        method="generic",
-        seconds=time.perf_counter() - t0,
-    )
+    return _assemble(res, H, C, G, F, T, V, reg, "generic", t0)

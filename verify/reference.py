@@ -178,13 +178,13 @@ class ChainReference:
     def friction(self, qd: np.ndarray) -> np.ndarray:
         return self.viscous * qd + self.coulomb * np.sign(qd)
 
-    def potential(self, q: np.ndarray) -> np.ndarray:
-        """V = −Σ m gᵀ r_com by forward kinematics; shape () or (N,)."""
+    def com_positions(self, q: np.ndarray) -> list[np.ndarray]:
+        """World positions of the link COMs by forward kinematics: n arrays of shape (N, 3)."""
         q2 = np.atleast_2d(q)
         N = q2.shape[0]
         R = np.tile(np.eye(3), (N, 1, 1))
         p = np.zeros((N, 3))
-        V = np.zeros(N)
+        out = []
         for k in range(self.n):
             p = p + np.einsum("nij,j->ni", R, self.xyz[k])
             R = R @ self.R0[k]
@@ -192,26 +192,17 @@ class ChainReference:
                 R = np.einsum("nij,njk->nik", R, _axis_rot_batch(self.axes[k], q2[:, k]))
             else:
                 p = p + np.einsum("nij,nj->ni", R, self.axes[k][None, :] * q2[:, k:k + 1])
-            V -= self.mass[k] * ((p + np.einsum("nij,j->ni", R, self.com[k])) @ self.gravity)
+            out.append(p + np.einsum("nij,j->ni", R, self.com[k]))
+        return out
+
+    def potential(self, q: np.ndarray) -> np.ndarray:
+        """V = −Σ m gᵀ r_com; shape () or (N,)."""
+        V = -sum(m * (r @ self.gravity) for m, r in zip(self.mass, self.com_positions(q)))
         return V if np.ndim(q) > 1 else V[0]
 
     def potential_terms(self, q: np.ndarray) -> np.ndarray:
-        """Σ_k |m_k gᵀ r_k|: the magnitude scale of V's terms (for forward-error scales)."""
-        q2 = np.atleast_2d(q)
-        N = q2.shape[0]
-        R = np.tile(np.eye(3), (N, 1, 1))
-        p = np.zeros((N, 3))
-        S = np.zeros(N)
-        for k in range(self.n):
-            p = p + np.einsum("nij,j->ni", R, self.xyz[k])
-            R = R @ self.R0[k]
-            if self.types[k] is JointType.REVOLUTE:
-                R = np.einsum("nij,njk->nik", R, _axis_rot_batch(self.axes[k], q2[:, k]))
-            else:
-                p = p + np.einsum("nij,nj->ni", R, self.axes[k][None, :] * q2[:, k:k + 1])
-            r = p + np.einsum("nij,j->ni", R, self.com[k])
-            S += self.mass[k] * np.abs(r * self.gravity).sum(axis=1)
-        return S
+        """Σ_k |m_k gᵀ r_k| (componentwise): the magnitude scale of V's terms, for forward-error scales."""
+        return sum(m * np.abs(r * self.gravity).sum(axis=1) for m, r in zip(self.mass, self.com_positions(q)))
 
 
 def _axis_rot_batch(u: np.ndarray, a: np.ndarray) -> np.ndarray:
