@@ -115,6 +115,20 @@ def test_closed_loop_parity_lqr_20s_double() -> None:
     assert r["max_abs_difference"] <= 1e-9, r
 
 
+def test_closed_loop_parity_boundary_layer_avsc_20s_double() -> None:
+    """The paper's Pendubot scenario with a boundary-layer AVSC (sat(s/ε), ε = 1 rad/s, wide enough for the
+    10 kHz sampled loop not to chatter): C firmware API + C RK4 vs the numpy reference, 20 s, equal to 1e-9."""
+    from derive.controllers import AVSCOptions, Switching, avsc_pendubot
+    from verify.validate import closed_loop_parity
+
+    model = derived("pendubot")
+    law = avsc_pendubot(model, AVSCOptions(switching=Switching.SAT, epsilon=1.0), name="avsc_parity")
+    r = closed_loop_parity(model, resolve(get("pendubot")), controller="avsc_parity", t_final=20.0, dt=1e-4, law=law)
+    assert r["steps"] == 200_000
+    assert r["max_abs_difference"] <= 1e-9, r
+    assert abs(r["final_state_c"][0] - math.pi / 4) < 0.01  # link 1 reached its set point, as in the continuous-time run
+
+
 def test_closed_loop_avsc_boundary_layer_diverges_from_rounding_level(tmp_path: Path) -> None:
     """The sampled boundary-layer AVSC loop chatters: C and numpy agree to 1e-9 only at first, then
     rounding-level differences grow — recorded here so that a change in this behaviour is noticed."""

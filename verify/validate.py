@@ -68,14 +68,18 @@ def _run(cmd: list[str], cwd: Path) -> None:
         raise BuildError(f"{' '.join(cmd)} failed:\n{r.stderr[-4000:]}")
 
 
-def build(model: DerivedModel, precision: str = "double", folder: Path | None = None, sanitize: bool = False, cc: str = "gcc") -> Library:
-    """Generate, compile strictly and load the model's code with the host harness."""
+def build(model: DerivedModel, precision: str = "double", folder: Path | None = None, sanitize: bool = False, cc: str = "gcc",
+          extra_laws: list | None = None) -> Library:  # type: ignore[type-arg]
+    """Generate, compile strictly and load the model's code with the host harness.
+
+    extra_laws: controllers emitted besides the default ones (e.g. a variant under test).
+    """
     folder = folder or Path(tempfile.mkdtemp(prefix=f"underact-{c_name(model.name)}-"))
     pre = c_name(model.name)
     gen_dir = folder / pre
-    generate(model, gen_dir, precision="double")
+    laws = default_controllers(model) + list(extra_laws or [])
+    generate(model, gen_dir, precision="double", laws=laws)
     fs = model_functions(model)
-    laws = default_controllers(model)
     ctrl_funcs = [controller_function(l) for l in laws]
     funcs = {f.name(): _sizes(f) for f in fs.functions + ctrl_funcs}
     ctrls = [{"name": l.name, "nc": len(l.c), "law": l} for l in laws]
@@ -315,9 +319,13 @@ def _default_ref(model: DerivedModel, law) -> np.ndarray:  # type: ignore[no-unt
 
 
 def closed_loop_parity(model: DerivedModel, res: Resolved, controller: str = "avsc_bl", t_final: float = 20.0, dt: float = 1e-3,
-                       x0: list[float] | None = None, set_point: list[float] | None = None, folder: Path | None = None) -> dict[str, Any]:
-    """The same closed loop stepped in C (firmware API + RK4 kernel) and in numpy (reference law + RNEA RK4)."""
-    L = build(model, "double", folder)
+                       x0: list[float] | None = None, set_point: list[float] | None = None, folder: Path | None = None,
+                       law: Any = None) -> dict[str, Any]:
+    """The same closed loop stepped in C (firmware API + RK4 kernel) and in numpy (reference law + RNEA RK4).
+
+    law: a controller law to emit and compare instead of a default one (its name is ``controller``).
+    """
+    L = build(model, "double", folder, extra_laws=[law] if law is not None else None)
     c = next(cc for cc in L.controllers if cc["name"] == controller)
     law = c["law"]
     n, m, pre = model.n, model.m, c_name(model.name)

@@ -126,14 +126,18 @@ def _inputs_hash(model: DerivedModel, laws: list[ControllerLaw], options: dict[s
     return h.hexdigest()
 
 
-def generate(model: DerivedModel, out: Path, precision: str = "double", symbolic_parameters: bool = False, source: str = "") -> Generated:
-    """Write the folder for ``model`` to ``out`` atomically (a failure leaves the old folder intact)."""
+def generate(model: DerivedModel, out: Path, precision: str = "double", symbolic_parameters: bool = False, source: str = "",
+             laws: list[ControllerLaw] | None = None) -> Generated:
+    """Write the folder for ``model`` to ``out`` atomically (a failure leaves the old folder intact).
+
+    laws: the controllers to emit (default: :func:`default_controllers`).
+    """
     if precision not in ("double", "float"):
         raise ModelError("precision must be double or float", field="--precision", value=precision)
     from derive import __version__
 
     pre = c_name(model.name)
-    laws = default_controllers(model)
+    laws = default_controllers(model) if laws is None else laws
     options = {"precision": precision, "symbolic_parameters": symbolic_parameters}
     digest = _inputs_hash(model, laws, options)
     origin = source or f"underact generate {model.name}"
