@@ -127,9 +127,9 @@ def _decompose(rows: Sequence[sp.Expr], model: DerivedModel, state: Sequence[sp.
     R = TrigRing(tuple(angles), gens, tuple(atoms), tuple(consts))
     np_ = len(params)
     pmax = [abs(values[p]) * (1 + box) for p in params]
-    acc: dict[tuple[int, ...], list] = {}
+    acc: dict[tuple[int, ...], float] = {}
     for row in rows:
-        per_row: dict[tuple[int, ...], list] = {}
+        per_row: dict[tuple[int, ...], float] = {}
         t = R.from_sympy(row)
         for key, coeff in t.items():
             for monom, c in coeff.terms():
@@ -139,14 +139,11 @@ def _decompose(rows: Sequence[sp.Expr], model: DerivedModel, state: Sequence[sp.
                 if any(extra):
                     raise ValueError("uncertainty bounds need coefficients polynomial in the parameters")
                 mag = abs(float(c)) * math.prod(pmax[i] ** e for i, e in enumerate(pm))
-                ent = per_row.setdefault(smon, [0.0, []])
-                ent[0] += mag
-                ent[1].append((key, monom, c))
-        for smon, (mag, terms) in per_row.items():
-            ent = acc.setdefault(smon, [0.0, sp.Integer(0)])
-            ent[0] += mag
+                per_row[smon] = per_row.get(smon, 0.0) + mag
+        for smon, mag in per_row.items():
+            acc[smon] = acc.get(smon, 0.0) + mag
     out = []
-    for smon, (mag, _) in acc.items():
+    for smon, mag in acc.items():
         exps = {sym: k for sym, k in zip(state, smon) if k}
         out.append(Monomial(exps, mag))
     return out

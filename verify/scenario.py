@@ -135,7 +135,6 @@ def lyapunov(model: DerivedModel, law: ControllerLaw, tr: Trajectory, set_point:
     values = model.parameter_values()
     nd = sum(1 for s in law.state_names if s.startswith("delta"))
     ns = sum(1 for s in law.state_names if s.startswith("sigma"))
-    e_sub = {sp.Symbol(f"e_{q}"): sp.Symbol(f"e_{q}") for q in model.coordinates}
     from derive.controllers.avsc import _paper_basis
 
     B1, B2 = _paper_basis(model)
@@ -158,7 +157,6 @@ def lyapunov(model: DerivedModel, law: ControllerLaw, tr: Trajectory, set_point:
         S = x[n:] + K * (x[:n] - np.asarray(set_point))
         H = plant.mass_matrix(x[:n])
         out[k] = 0.5 * S @ H @ S + 0.5 * np.sum((np.array(d_star) - c[:nd]) ** 2 / Ga) + 0.5 * np.sum((np.array(s_star) - c[nd:nd + ns]) ** 2 / Gb) + (2 * n_root + 1) / (2 * n_root) * max(c[-1], 0.0)
-    del e_sub
     return out
 
 

@@ -229,14 +229,12 @@ def validate(model: DerivedModel, res: Resolved, precision: str = "double", samp
 def _libm_only(undef: dict[str, list[str]], precision: str) -> bool:
     allowed = LIBM_FLOAT if precision == "float" else LIBM_DOUBLE | LIBM_FLOAT
     for src, syms in undef.items():
-        own = [s for s in syms if not s.startswith(src.split("_")[0])]
         for s in syms:
             if s in allowed:
                 continue
             if src.endswith("_controller.c") and s.endswith("_step"):
                 continue  # the API calls its own kernels
             return False
-        del own
     return True
 
 

@@ -77,24 +77,25 @@ class ControllerLaw:
         return [str(s) for s in self.k]
 
     def gain_vector(self, overrides: dict[str, float] | None = None) -> list[float]:
-        g = dict(self.gains)
-        for key, v in (overrides or {}).items():
-            if key not in g:
-                from derive.errors import ModelError
-
-                raise ModelError("unknown gain", field=f"gains.{key}", value=v, hint=f"gains of {self.name}: {', '.join(g)}")
-            g[key] = float(v)
+        """Gains in the order of ``k``: the defaults, with ``overrides`` applied."""
+        g = _override(self.gains, overrides, "gains", self.name)
         return [g[n] for n in self.gain_names]
 
     def initial_state(self, overrides: dict[str, float] | None = None) -> list[float]:
-        c = dict(self.c0)
-        for key, v in (overrides or {}).items():
-            if key not in c:
-                from derive.errors import ModelError
-
-                raise ModelError("unknown controller state", field=f"controller_state.{key}", value=v, hint=f"states of {self.name}: {', '.join(c)}")
-            c[key] = float(v)
+        """Controller state in the order of ``c``: the defaults, with ``overrides`` applied."""
+        c = _override(self.c0, overrides, "controller_state", self.name)
         return [c[n] for n in self.state_names]
+
+
+def _override(defaults: dict[str, float], overrides: dict[str, float] | None, what: str, law: str) -> dict[str, float]:
+    from derive.errors import ModelError
+
+    out = dict(defaults)
+    for key, v in (overrides or {}).items():
+        if key not in out:
+            raise ModelError(f"unknown entry of {what}", field=f"{what}.{key}", value=v, hint=f"{what} of {law}: {', '.join(out) or 'none'}")
+        out[key] = float(v)
+    return out
 
 
 def reference_symbols(model: DerivedModel) -> list[sp.Symbol]:
