@@ -19,7 +19,7 @@ from derive.model import DerivedModel
 from derive.resolve import Resolved, resolve
 from derive.spec import ModelSpec
 
-FORMAT = 2  # bump when DerivedModel's layout changes
+FORMAT = 3  # bump when DerivedModel's layout changes
 
 
 def cache_dir() -> Path:

@@ -236,6 +236,7 @@ def _assemble(res: Resolved, H: sp.Matrix, C: sp.Matrix, G: sp.Matrix, F: sp.Mat
         set_points=res.set_points,
         method=method,
         seconds=time.perf_counter() - t0,
+        source=res,
     )
 
 

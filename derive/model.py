@@ -68,6 +68,7 @@ class DerivedModel:
     set_points: dict[str, dict[str, float]] = field(default_factory=dict)
     method: str = "trigpoly"
     seconds: float = 0.0
+    source: object = None  # the validated spec (derive.resolve.Resolved) the model was derived from
 
     @property
     def n(self) -> int:

@@ -181,3 +181,26 @@ def test_cli_printed_furuta_D_fails_naming_entry(tmp_path) -> None:  # type: ign
     r = run("verify", "furuta", "--coriolis", str(ROOT / "tests" / "data" / "furuta_printed_D.json"), "--only", "skew_symmetry", cache=tmp_path)
     assert r.returncode == 1
     assert "entry (1,1)" in r.stdout and "m1 - m2" in r.stdout
+
+
+def test_structural_bound_certifies_six_link_chain(rng: np.random.Generator) -> None:
+    """nlink6: branch and bound cannot converge in 5-D; the chain's structural bound certifies P1."""
+    from derive.models import nlink
+
+    model = derive_model(nlink(6))
+    r = results(model, samples=2000)["positive_definite"]
+    assert r.status == "pass" and r.method.startswith("structural")
+    Q1 = r.data["Q1"]
+    values = model.parameter_values()
+    f = sp.lambdify(model.coordinates, model.H.xreplace(values), "numpy")
+    lam = min(np.linalg.eigvalsh(np.array(f(*rng.uniform(-math.pi, math.pi, 6)), float))[0] for _ in range(2000))
+    assert 0 < Q1 <= lam
+
+
+def test_structural_bound_refuses_a_modified_H() -> None:
+    from verify.definiteness import chain_lower_bound
+
+    model = derived("acrobot")
+    assert chain_lower_bound(model) is not None
+    assert chain_lower_bound(dataclasses.replace(model, H=model.H * sp.Rational(1, 2))) is None
+    assert chain_lower_bound(derived("furuta")) is None  # an energy model has no chain structure

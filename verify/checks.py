@@ -118,7 +118,21 @@ def check_positive_definite(ctx: Context) -> CheckResult:
     method = "branch and bound (Weyl + second-order Taylor, interval-enclosed second derivatives)" if b.coordinates else "exact (H constant)"
     if b.lam_min <= 0:
         return CheckResult("positive_definite", FAIL, method, f"H is not positive definite: λmin = {b.lam_min:.6g} at {where}", data=data)
+    if b.Q1 <= 0:
+        from verify.definiteness import chain_lower_bound
+
+        structural = chain_lower_bound(model)
+        if structural is not None and structural[0] > 0:
+            b.Q1 = structural[0]
+            data["Q1"] = b.Q1
+            data["Q1_method"] = structural[1]
+            return CheckResult(
+                "positive_definite", PASS, structural[1] + "; λmax by " + method,
+                f"certified {b.Q1:.4g} ≤ λmin(H) for every q (exact but conservative; branch and bound did not converge within "
+                f"{b.boxes} boxes in {len(b.coordinates)} dimensions); λmin found = {b.lam_min:.6g} at {where}; λmax(H) ≤ {b.Q2:.6g} certified",
+                data=data)
     if b.Q1 > 0:
+        data.setdefault("Q1_method", method)
         return CheckResult(
             "positive_definite", PASS, method,
             f"certified {b.Q1:.6g} ≤ λmin(H) and λmax(H) ≤ {b.Q2:.6g} over {sorted(b.domain) or 'all q'}; "

@@ -197,3 +197,61 @@ def _refine(f: Callable[[np.ndarray], np.ndarray], x0: np.ndarray, lo: np.ndarra
     if res.fun <= best:
         return res.x, float(res.fun)
     return x0, best
+
+
+def chain_lower_bound(model: DerivedModel, checks: int = 50, seed: int = 0) -> tuple[float, str] | None:
+    """A q-independent certified lower bound on λmin(H) for serial chains, from their structure.
+
+    2T = Σ_k ‖M_k^½ J_k q'‖² with J_k the body-frame Jacobian of link k (angular; COM linear)
+    and M_k = diag(I_k, m_k·1). Column k of J_k, d_k = (a_k, a_k × c_k) (revolute) or (0, a_k)
+    (prismatic), does not depend on q; columns j < k have ‖N_kj‖ ≤ √(1 + D_kj²) with D_kj the
+    distance bound from joint j's origin to link k's COM along the chain. Back-substitution
+    gives |q'_k| ≤ (|y_k| + Σ_j β_kj |q'_j|)/σ_k, β_kj = √λmax(M_k)·√(1 + D_kj²),
+    σ_k = ‖M_k^½ d_k‖, so ‖q'‖ ≤ ‖G‖₂ ‖y‖ and λmin(H) ≥ 1/‖G‖₂² everywhere. Conservative but
+    exact. Returns None unless the model is a chain whose H equals the spec's composite-rigid-body
+    H (checked at ``checks`` random configurations), so that a modified H is never certified.
+    """
+    import sympy as sp
+
+    from derive.resolve import Resolved
+    from verify.reference import ChainReference
+
+    res = model.source
+    if not isinstance(res, Resolved) or res.kind != "chain":
+        return None
+    values = model.parameter_values()
+    ref = ChainReference.from_resolved(res, values)
+    f = sp.lambdify(model.coordinates, numeric_matrix(model.H, values), "numpy")
+    rng = np.random.default_rng(seed)
+    for _ in range(checks):
+        q = rng.uniform(-math.pi, math.pi, model.n)
+        Hm = np.array(f(*q), dtype=float)
+        Hr = ref.mass_matrix(q)
+        if np.max(np.abs(Hm - Hr)) > 1e-10 * max(1.0, float(np.max(np.abs(Hr)))):
+            return None
+    n = model.n
+    sigma = np.zeros(n)
+    beta = np.zeros((n, n))
+    for k in range(n):
+        I = ref.inertia[k]
+        Mk = np.block([[I, np.zeros((3, 3))], [np.zeros((3, 3)), ref.mass[k] * np.eye(3)]])
+        w, V = np.linalg.eigh(Mk)
+        half = V @ np.diag(np.sqrt(np.maximum(w, 0))) @ V.T
+        a = ref.axes[k]
+        d = np.concatenate([a, np.cross(a, ref.com[k])]) if ref.types[k] is JointType.REVOLUTE else np.concatenate([np.zeros(3), a])
+        sigma[k] = float(np.linalg.norm(half @ d))
+        if sigma[k] <= 0:
+            return None
+        for j in range(k):
+            reach = sum(float(np.linalg.norm(ref.xyz[i])) for i in range(j + 1, k + 1)) + float(np.linalg.norm(ref.com[k]))
+            reach += sum(abs(lim) for i in range(j + 1, k + 1) for lim in (model.limits[i] or (0.0, 0.0))) if any(ref.types[i] is JointType.PRISMATIC for i in range(j + 1, k + 1)) else 0.0
+            if any(ref.types[i] is JointType.PRISMATIC and model.limits[i] is None for i in range(j + 1, k + 1)):
+                return None  # an unbounded prismatic joint between them: no distance bound
+            beta[k, j] = math.sqrt(max(w.max(), 0.0)) * math.sqrt(1.0 + reach**2)
+    G = np.zeros((n, n))
+    for k in range(n):
+        G[k, k] = 1.0 / sigma[k]
+        for i in range(k):
+            G[k, i] = sum(beta[k, j] * G[j, i] for j in range(i, k)) / sigma[k]
+    bound = 1.0 / float(np.linalg.norm(G, 2)) ** 2
+    return bound * (1 - 1e-9), "structural bound for serial chains (block-triangular link Jacobians, back-substitution)"
