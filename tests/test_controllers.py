@@ -160,3 +160,10 @@ def test_supervisor_with_hysteresis() -> None:
     assert s.next_mode(BALANCE, 0.85) == BALANCE
     assert s.next_mode(BALANCE, 0.95) == SWING
     assert s.next_mode(SWING, 2 * math.pi + 0.1) == BALANCE  # angles are wrapped
+
+
+def test_law_settings_carry_the_options() -> None:
+    """Consumers (reference, validation, V of (2.17)) read the options from settings, not from the description text."""
+    law = avsc_pendubot(derived("pendubot"), AVSCOptions(n_root=2, k5_term=K5Term.S2, switching=Switching.TANH, epsilon=0.3))
+    assert law.settings == {"n_root": 2, "sigma_law": "s2", "k5_term": "s2", "switching": "tanh", "epsilon": 0.3}
+    assert lqr(derived("furuta"), [0.4, 0.0]).settings["q_eq"] == [0.4, 0.0]

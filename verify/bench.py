@@ -106,7 +106,7 @@ def bench_codegen(models: tuple[str, ...] = ("pendubot", "furuta"), iters: int =
     from derive.codegen.functions import c_name
     from derive.models import get
     from derive.resolve import resolve
-    from verify.reference import ReferenceDynamics, avsc_reference, reference_for
+    from verify.reference import ReferenceDynamics, avsc_options, avsc_reference, reference_for
     from verify.validate import build, closed_loop_parity, validate
 
     for name in models:
@@ -134,7 +134,7 @@ def bench_codegen(models: tuple[str, ...] = ("pendubot", "furuta"), iters: int =
         c0 = np.linspace(0.1, 0.7, len(law.c))
         refp = np.array([0.5] * n)
         refs[f"{pre}_avsc_step"] = (np.concatenate([xs, refp, c0, law.gain_vector(), [1e-3]]),
-                                    lambda: avsc_reference(xs, refp, c0, gains, 1e-3, actuated=model.actuated[0], passive=model.passive[0], k5_term="s2" if "last term s2" in law.description else "sgn_s1_norm_s2"))
+                                    lambda: avsc_reference(xs, refp, c0, gains, 1e-3, actuated=model.actuated[0], passive=model.passive[0], **avsc_options(law)))  # type: ignore[arg-type]
         print(f"\n{model.name}: ns per call, generated C ({iters} calls, -O2 double) vs the numpy reference (2000 calls)")
         print(f"{'function':34} {'C ns':>10} {'numpy ns':>12} {'ratio':>9}")
         for fname, (inp, ref_fn) in refs.items():

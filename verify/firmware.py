@@ -25,7 +25,7 @@ from derive.codegen.functions import c_name, controller_function, model_function
 from derive.codegen.generate import default_controllers, generate, template_environment
 from derive.model import DerivedModel
 from derive.resolve import Resolved
-from verify.reference import ClosedFormPendubot, ReferenceDynamics, avsc_reference, reference_for
+from verify.reference import ClosedFormPendubot, ReferenceDynamics, avsc_options, avsc_reference, reference_for
 
 CPU = ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16"]
 BOARDS = {"mps2-an386": {"flash": 0x0, "flash_size": 0x400000, "ram": 0x20000000, "ram_size": 0x400000}}
@@ -69,25 +69,15 @@ def _host_loop(model: DerivedModel, res: Resolved, law, x0: np.ndarray, ref: np.
         traj[k] = x
         u = np.atleast_1d(_control(model, law, x, ref, c, gains, dt, res))
         if law.name.startswith("avsc"):
-            _, c = avsc_reference(x, ref, c, gains, dt, actuated=model.actuated[0], passive=model.passive[0], k5_term=_k5(law), switching=_sw(law)[0], eps=_sw(law)[1], u_max=law.u_max)
+            _, c = avsc_reference(x, ref, c, gains, dt, actuated=model.actuated[0], passive=model.passive[0], **avsc_options(law))  # type: ignore[arg-type]
         x = step(x, u)
     return traj
-
-
-def _k5(law) -> str:  # type: ignore[no-untyped-def]
-    return "s2" if "last term s2" in law.description else "sgn_s1_norm_s2"
-
-
-def _sw(law) -> tuple[str, float]:  # type: ignore[no-untyped-def]
-    d = law.description
-    sw = "sat" if "switching sat" in d else ("tanh" if "switching tanh" in d else "sign")
-    return sw, (float(d.split("ε = ")[1]) if "ε = " in d else 1.0)
 
 
 def _control(model: DerivedModel, law, x: np.ndarray, ref: np.ndarray, c: np.ndarray, gains: dict[str, float], dt: float, res: Resolved) -> float:  # type: ignore[no-untyped-def]
     n = model.n
     if law.name.startswith("avsc"):
-        u, _ = avsc_reference(x, ref, c, gains, dt, actuated=model.actuated[0], passive=model.passive[0], k5_term=_k5(law), switching=_sw(law)[0], eps=_sw(law)[1], u_max=law.u_max)
+        u, _ = avsc_reference(x, ref, c, gains, dt, actuated=model.actuated[0], passive=model.passive[0], **avsc_options(law))  # type: ignore[arg-type]
         return u
     if law.name == "lqr":
         from derive.numeric import linearization

@@ -338,6 +338,12 @@ class ReferenceDynamics:
         return x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
+def avsc_options(law) -> dict[str, object]:  # type: ignore[no-untyped-def]
+    """The keyword options of :func:`avsc_reference` for an AVSC law (from its settings)."""
+    s = law.settings
+    return {"k5_term": s["k5_term"], "switching": s["switching"], "eps": s["epsilon"], "n_root": s["n_root"], "u_max": law.u_max}
+
+
 def avsc_reference(x: Sequence[float], ref: Sequence[float], c: Sequence[float], k: Mapping[str, float], dt: float, *, actuated: int, passive: int,
                    k5_term: str = "sgn_s1_norm_s2", switching: str = "sign", eps: float = 1.0, n_root: int = 1, u_max: float | None = None) -> tuple[float, np.ndarray]:
     """The paper's (3.9)–(3.17)/(4.5)–(4.7) for one actuated and one passive joint, one Euler step of the estimates."""

@@ -146,10 +146,7 @@ def lyapunov(model: DerivedModel, law: ControllerLaw, tr: Trajectory, set_point:
     K = np.array([k1 if i in model.actuated else k2 for i in range(model.n)])
     Ga = np.array([g[f"Gamma_a{i + 1}"] for i in range(nd)])
     Gb = np.array([g[f"Gamma_b{j + 1}"] for j in range(ns)])
-    n_root = 1
-    for s in law.description.split(","):
-        if s.strip().startswith("AVSC (2.11)–(2.16), n ="):
-            n_root = int(s.split("=")[1])
+    n_root = int(law.settings["n_root"])  # type: ignore[call-overload]
     n = model.n
     out = np.empty(tr.t.size)
     for k in range(tr.t.size):

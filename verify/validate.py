@@ -28,7 +28,7 @@ from derive.codegen.functions import c_name, controller_function, model_function
 from derive.codegen.generate import default_controllers, generate, template_environment
 from derive.model import DerivedModel
 from derive.resolve import Resolved
-from verify.reference import ClosedFormPendubot, ReferenceDynamics, avsc_reference, avsc_reference_batch, reference_for
+from verify.reference import ClosedFormPendubot, ReferenceDynamics, avsc_options, avsc_reference, avsc_reference_batch, reference_for
 
 STRICT = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fPIC"]
 LIBM_DOUBLE = {"sin", "cos", "tan", "exp", "log", "sqrt", "fabs", "fmax", "fmin", "pow", "tanh", "atan", "atan2", "asin", "acos", "sincos", "floor", "ceil"}
@@ -267,12 +267,10 @@ def _controller_report(L: Library, c: dict[str, Any], model: DerivedModel, ref, 
     want = np.zeros_like(got)
     terms = None
     if law.name.startswith("avsc"):
-        opts = law.description
-        k5 = "s2" if "last term s2" in opts else "sgn_s1_norm_s2"
-        sw = "sat" if "switching sat" in opts else ("tanh" if "switching tanh" in opts else "sign")
-        eps = float(opts.split("ε = ")[1]) if "ε = " in opts else 1.0
+        opts = avsc_options(law)
+        eps, sw = float(opts["eps"]), opts["switching"]  # type: ignore[arg-type]
         a, p = model.actuated[0], model.passive[0]
-        uu, nxt = avsc_reference_batch(x, r, cin, gains, 1e-3, actuated=a, passive=p, k5_term=k5, switching=sw, eps=eps, u_max=law.u_max)
+        uu, nxt = avsc_reference_batch(x, r, cin, gains, 1e-3, actuated=a, passive=p, **opts)  # type: ignore[arg-type]
         want[:, 0] = uu
         want[:, 1:] = nxt
         # size of the cancelling terms of u (−k3 s1 − sgn·ΣδQ − sgn·|s2|ξ − k5·…), for the error scale
@@ -348,10 +346,6 @@ def closed_loop_parity(model: DerivedModel, res: Resolved, controller: str = "av
         R = ReferenceDynamics(reference_for(model.name, res, values))
         step = lambda x, u: R.rk4_step(x, np.array([u]), dt)  # noqa: E731
     gains = dict(zip(law.gain_names, law.gain_vector()))
-    opts = law.description
-    sw = "sat" if "switching sat" in opts else ("tanh" if "switching tanh" in opts else "sign")
-    eps = float(opts.split("ε = ")[1]) if "ε = " in opts else 1.0
-    k5 = "s2" if "last term s2" in opts else "sgn_s1_norm_s2"
     x = X0.copy()
     cs = c0.copy()
     ref_traj = np.zeros_like(traj)
@@ -372,7 +366,7 @@ def closed_loop_parity(model: DerivedModel, res: Resolved, controller: str = "av
         if law.name == "lqr":
             u = lqr_ref(x)
         else:
-            u, cs = avsc_reference(x, ref_pt, cs, gains, dt, actuated=model.actuated[0], passive=model.passive[0], k5_term=k5, switching=sw, eps=eps, u_max=law.u_max)
+            u, cs = avsc_reference(x, ref_pt, cs, gains, dt, actuated=model.actuated[0], passive=model.passive[0], **avsc_options(law))  # type: ignore[arg-type]
         ref_traj[k, : 2 * n] = x
         if first_gap is None and np.max(np.abs(traj[k, : 2 * n] - x)) > 1e-9:
             first_gap = k * dt

@@ -213,9 +213,8 @@ def generate(model: DerivedModel, out: Path, precision: str = "double", symbolic
 
 def _ref_of(model: DerivedModel, law: ControllerLaw) -> list[float]:
     """Default set point in the firmware struct: the LQR's equilibrium, else the first named set point."""
-    m = re.search(r"LQR at q = \[([^\]]*)\]", law.description)
-    if m:
-        return [float(v) for v in m.group(1).split(",")]
+    if "q_eq" in law.settings:
+        return list(law.settings["q_eq"])  # type: ignore[call-overload]
     point = next(iter(model.set_points.values()), None)
     return [point[str(q)] for q in model.coordinates] if point else [0.0] * model.n
 

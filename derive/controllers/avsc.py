@@ -138,6 +138,8 @@ def avsc(
         clamps=clamps,
         u_max=options.u_max,
         outputs=outputs,
+        settings={"n_root": n, "sigma_law": options.sigma_law.value, "k5_term": options.k5_term.value,
+                  "switching": options.switching.value, "epsilon": options.epsilon if options.switching is not Switching.SIGN else 1.0},
         description=f"AVSC (2.11)–(2.16), n = {n}, σ-law ‖{options.sigma_law.value}‖, last term {options.k5_term.value}, "
         f"switching {options.switching.value}" + (f" ε = {options.epsilon:g}" if options.switching is not Switching.SIGN else ""),
     )

@@ -67,6 +67,7 @@ class ControllerLaw:
     outputs: dict[str, sp.Expr] = field(default_factory=dict)
     description: str = ""
     surfaces: list[sp.Expr] = field(default_factory=list)  # the law switches where one changes sign
+    settings: dict[str, object] = field(default_factory=dict)  # the law's choices, machine-readable (n_root, q_eq, …)
 
     @property
     def state_names(self) -> list[str]:

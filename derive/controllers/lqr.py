@@ -55,6 +55,6 @@ def lqr(model: DerivedModel, q_eq: Sequence[float], Q: np.ndarray | None = None,
     gains = {str(Ks[i][j]): float(K[i, j]) for i in range(m) for j in range(2 * n)}
     return ControllerLaw(
         name="lqr", model=model, x=x, r=reference_symbols(model), c=[], k=[s for row in Ks for s in row], u=u,
-        dc=sp.zeros(0, 1), gains=gains, c0={}, u_max=u_max,
+        dc=sp.zeros(0, 1), gains=gains, c0={}, u_max=u_max, settings={"q_eq": [float(v) for v in q_eq]},
         description=f"LQR at q = {list(q_eq)} (python-control lqr, Q = {'I' if Q is None else 'given'}, R = {'I' if R is None else 'given'})",
     )
