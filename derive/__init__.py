@@ -1,14 +1,14 @@
 """underact.derive — model specification, symbolic Lagrangian derivation, controllers, code generation.
 
 The producer side of underact: a manipulator described in Python or TOML becomes a
-:class:`~derive.model.DerivedModel` holding H(q), C(q, q'), G(q), friction, the input
+:class:`~underact.derive.model.DerivedModel` holding H(q), C(q, q'), G(q), friction, the input
 matrix, the actuated/unactuated partition and the linear-in-parameters regressor.
 """
 
-from derive.errors import ExpressionError, ModelError, UnderactError
-from derive.spec import ChainModel, EnergyModel, Joint, Link, Origin, Parameter
-from derive.model import DerivedModel
-from derive.lagrange import derive_model
+from underact.derive.errors import ExpressionError, ModelError, UnderactError
+from underact.derive.spec import ChainModel, EnergyModel, Joint, Link, Origin, Parameter
+from underact.derive.model import DerivedModel
+from underact.derive.lagrange import derive_model
 
 __version__ = "0.1.0"
 

@@ -15,9 +15,9 @@ from typing import Callable
 
 import sympy as sp
 
-from derive.model import DerivedModel
-from derive.resolve import Resolved, resolve
-from derive.spec import ModelSpec
+from underact.derive.model import DerivedModel
+from underact.derive.resolve import Resolved, resolve
+from underact.derive.spec import ModelSpec
 
 FORMAT = 3  # bump when DerivedModel's layout changes
 
@@ -27,7 +27,7 @@ def cache_dir() -> Path:
 
 
 def cache_key(res: Resolved) -> str:
-    from derive import __version__
+    from underact.derive import __version__
 
     h = hashlib.sha256()
     for part in (f"format={FORMAT}", f"underact={__version__}", f"sympy={sp.__version__}", res.fingerprint()):

@@ -57,3 +57,27 @@ class ExpressionError(ModelError):
 
 class DerivationError(UnderactError, ValueError):
     """A model is well-formed but the Lagrangian derivation cannot proceed (e.g. T not quadratic)."""
+
+
+class CodegenError(UnderactError, RuntimeError):
+    """Code generation could not produce or read back its output (a CasADi or template defect)."""
+
+
+class TemplatesMissing(CodegenError):
+    """The Jinja2 templates are not installed beside the package."""
+
+
+class BuildError(UnderactError, RuntimeError):
+    """Generated code did not compile or link with the flags it promises to build with."""
+
+
+class ToolchainMissing(UnderactError, RuntimeError):
+    """An external tool (gcc, arm-none-eabi-gcc, qemu-system-arm, …) is not installed: names it and the package."""
+
+
+class ReferenceUnavailable(UnderactError, ValueError):
+    """No independent reference exists for this model or controller, so generated code cannot be judged."""
+
+
+class SimulationError(UnderactError, RuntimeError):
+    """A closed-loop simulation could not proceed (solver failure, a non-finite state)."""

@@ -24,7 +24,7 @@ from typing import Mapping
 
 import sympy as sp
 
-from derive.errors import ExpressionError
+from underact.derive.errors import ExpressionError
 
 FUNCTIONS: dict[str, type[sp.Function]] = {
     "sin": sp.sin,

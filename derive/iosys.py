@@ -10,8 +10,8 @@ from __future__ import annotations
 import control
 import numpy as np
 
-from derive.model import DerivedModel
-from derive.numeric import PlantFunctions
+from underact.derive.model import DerivedModel
+from underact.derive.numeric import PlantFunctions
 
 
 def model_iosys(model: DerivedModel, parameter_set: str | None = None) -> control.NonlinearIOSystem:

@@ -11,9 +11,9 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from derive.resolve import Resolved
-from derive.spec import JointType
-from derive.trigpoly import TrigPoly, TrigRing
+from underact.derive.resolve import Resolved
+from underact.derive.spec import JointType
+from underact.derive.trigpoly import TrigPoly, TrigRing
 
 Vec = list[TrigPoly]  # length 3
 Mat = list[list[TrigPoly]]  # 3 × 3, row-major

@@ -1,7 +1,7 @@
 """Lagrangian derivation: H from the kinetic energy, C from Christoffel symbols, G = ∂V/∂q.
 
 For chains (and energy models that are trigonometric polynomials in their revolute
-coordinates) every step runs in the canonical :class:`~derive.trigpoly.TrigPoly` algebra,
+coordinates) every step runs in the canonical :class:`~underact.derive.trigpoly.TrigPoly` algebra,
 so results are compact and exact without ``trigsimp``/``simplify``:
 
     H   = Σ_k m_k Jv_kᵀ Jv_k + Jω_kᵀ I_k Jω_k          (Jω in the link frame)
@@ -20,13 +20,13 @@ from typing import Callable, Sequence
 import sympy as sp
 from sympy.polys.domains import QQ
 
-from derive.errors import DerivationError
-from derive.kinematics import chain_kinematics, dot, matvec, transpose
-from derive.model import DerivedModel, Regressor
-from derive.regressor import regressor_from_trigpoly, regressor_generic
-from derive.resolve import Resolved, resolve
-from derive.spec import JointType, ModelSpec
-from derive.trigpoly import NotTrigPolynomial, TrigPoly, TrigRing, find_atoms
+from underact.derive.errors import DerivationError
+from underact.derive.kinematics import chain_kinematics, dot, matvec, transpose
+from underact.derive.model import DerivedModel, Regressor
+from underact.derive.regressor import regressor_from_trigpoly, regressor_generic
+from underact.derive.resolve import Resolved, resolve
+from underact.derive.spec import JointType, ModelSpec
+from underact.derive.trigpoly import NotTrigPolynomial, TrigPoly, TrigRing, find_atoms
 
 Progress = Callable[[str, int, int], None]
 

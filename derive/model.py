@@ -7,8 +7,8 @@ from typing import Mapping
 
 import sympy as sp
 
-from derive.errors import ModelError
-from derive.spec import JointType
+from underact.derive.errors import ModelError
+from underact.derive.spec import JointType
 
 
 @dataclass

@@ -12,8 +12,8 @@ from typing import Callable, Sequence
 import numpy as np
 import sympy as sp
 
-from derive.model import DerivedModel
-from derive.resolve import exact
+from underact.derive.model import DerivedModel
+from underact.derive.resolve import exact
 
 
 def _sign(x: float) -> float:

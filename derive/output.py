@@ -7,7 +7,7 @@ from typing import Any
 
 import sympy as sp
 
-from derive.model import DerivedModel
+from underact.derive.model import DerivedModel
 
 
 def _names(xs: list[sp.Symbol]) -> list[str]:

@@ -14,8 +14,8 @@ import sympy as sp
 from sympy.polys.domains import QQ
 from sympy.polys.matrices import DomainMatrix
 
-from derive.model import Regressor
-from derive.trigpoly import COS, TrigPoly, TrigRing
+from underact.derive.model import Regressor
+from underact.derive.trigpoly import COS, TrigPoly, TrigRing
 
 
 def regressor_from_trigpoly(tau: Sequence[TrigPoly], R: TrigRing, param_positions: Sequence[int]) -> Regressor:

@@ -1,7 +1,7 @@
 """Validate a model spec and turn it into exact sympy data (:class:`Resolved`).
 
 All validation lives here, so a model from Python and one from TOML are checked by the
-same code and fail with the same :class:`~derive.errors.ModelError` naming the field path
+same code and fail with the same :class:`~underact.derive.errors.ModelError` naming the field path
 (``joints[1].link.inertia``), the value and the fix.
 """
 
@@ -16,9 +16,9 @@ from typing import Mapping, Sequence
 import numpy as np
 import sympy as sp
 
-from derive.errors import ModelError
-from derive.expr import RESERVED, parse_expression
-from derive.spec import ChainModel, EnergyModel, ExprLike, Friction, JointType, Limits, ModelSpec, Parameter
+from underact.derive.errors import ModelError
+from underact.derive.expr import RESERVED, parse_expression
+from underact.derive.spec import ChainModel, EnergyModel, ExprLike, Friction, JointType, Limits, ModelSpec, Parameter
 
 _IDENT = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 # names sympy's parser would not read back as plain symbols

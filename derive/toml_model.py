@@ -35,9 +35,9 @@ import tomllib
 from pathlib import Path
 from typing import Any, Mapping
 
-from derive.errors import ModelError
-from derive.resolve import resolve
-from derive.spec import ChainModel, Coordinate, EnergyModel, Friction, Joint, Limits, Link, ModelSpec, Origin, Parameter
+from underact.derive.errors import ModelError
+from underact.derive.resolve import resolve
+from underact.derive.spec import ChainModel, Coordinate, EnergyModel, Friction, Joint, Limits, Link, ModelSpec, Origin, Parameter
 
 _TOP_CHAIN = {"name", "kind", "description", "actuated", "gravity", "default_parameter_set", "parameters", "parameter_sets", "joints", "set_points"}
 _TOP_ENERGY = {"name", "kind", "description", "actuated", "default_parameter_set", "parameters", "parameter_sets", "coordinates", "energy", "set_points"}

@@ -22,7 +22,7 @@ def rng() -> np.random.Generator:
 @lru_cache(maxsize=None)
 def derived(name: str, **options: object):  # type: ignore[no-untyped-def]
     """Derived built-in model, computed once per test session."""
-    from derive import derive_model
-    from derive.models import get
+    from underact.derive import derive_model
+    from underact.derive.models import get
 
     return derive_model(get(name, **options))

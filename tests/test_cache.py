@@ -7,10 +7,10 @@ from pathlib import Path
 import pytest
 import sympy as sp
 
-from derive.cache import cache_key, cached_derive
-from derive.lagrange import derive_model
-from derive.models import pendubot, pendubot_vertical
-from derive.resolve import resolve
+from underact.derive.cache import cache_key, cached_derive
+from underact.derive.lagrange import derive_model
+from underact.derive.models import pendubot, pendubot_vertical
+from underact.derive.resolve import resolve
 
 
 @pytest.fixture

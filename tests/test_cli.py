@@ -22,7 +22,7 @@ def run(*args: str, cache: Path | None = None) -> subprocess.CompletedProcess[st
     env = dict(os.environ)
     if cache is not None:
         env["UNDERACT_CACHE_DIR"] = str(cache)
-    return subprocess.run([sys.executable, "-m", "verify.cli", *args], capture_output=True, text=True, cwd=ROOT, env=env, timeout=300)
+    return subprocess.run([sys.executable, "-m", "underact.verify.cli", *args], capture_output=True, text=True, cwd=ROOT, env=env, timeout=300)
 
 
 @pytest.mark.parametrize("sub", [[], ["models"], ["derive"], ["build"], ["bench"]])
@@ -38,7 +38,7 @@ def test_version() -> None:
 
 
 def test_models_lists_every_builtin() -> None:
-    from derive.models import BUILTINS
+    from underact.derive.models import BUILTINS
 
     r = run("models")
     assert r.returncode == 0
@@ -110,7 +110,7 @@ def test_bad_model_file_error_names_file_and_field(tmp_path: Path) -> None:
 
 
 def test_build_prints_summary_table(tmp_path: Path) -> None:
-    from derive.models import BUILTINS
+    from underact.derive.models import BUILTINS
 
     r = run("build", "--samples", "2000", "--validate-samples", "1000", "--skip-simulate", cache=tmp_path)
     assert r.returncode == 0, r.stderr + r.stdout[-3000:]
@@ -130,7 +130,7 @@ def test_generate_and_validate_commands(tmp_path: Path) -> None:
 
 
 def test_firmware_command(tmp_path: Path) -> None:
-    from verify.firmware import toolchain_available
+    from underact.verify.compiled.firmware import toolchain_available
 
     if not toolchain_available():
         pytest.skip("arm-none-eabi-gcc / qemu-system-arm not installed")

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 from conftest import derived
-from derive.codegen.functions import c_name
-from derive.codegen.generate import generate
-from derive.models import BUILTINS, get
-from derive.resolve import resolve
-from verify.validate import LIBM_FLOAT, build, validate
+from underact.derive.codegen.functions import c_name
+from underact.derive.codegen.generate import generate
+from underact.derive.models import BUILTINS, get
+from underact.derive.resolve import resolve
+from underact.verify.compiled.validate import LIBM_FLOAT, build, validate
 
 ROOT = Path(__file__).resolve().parents[1]
 REFRESH = "underact generate --all --out generated"
@@ -54,7 +54,7 @@ def test_interrupted_generation_leaves_previous_output(tmp_path: Path, monkeypat
     generate(model, out)
     before = {p.name: p.read_bytes() for p in out.iterdir()}
 
-    import derive.codegen.generate as gen
+    import underact.derive.codegen.generate as gen
 
     def boom(*a, **k):  # type: ignore[no-untyped-def]
         raise KeyboardInterrupt("interrupted")
@@ -107,7 +107,7 @@ def test_nan_guard_fires_and_keeps_state(tmp_path: Path) -> None:
 
 def test_closed_loop_parity_lqr_20s_double() -> None:
     """C controller API + C RK4 kernel vs the numpy reference over 20 s at 1 kHz (smooth loop)."""
-    from verify.validate import closed_loop_parity
+    from underact.verify.compiled.validate import closed_loop_parity
 
     r = closed_loop_parity(derived("pendubot-vertical"), resolve(get("pendubot-vertical")), controller="lqr", t_final=20.0, dt=1e-3,
                            x0=[math.pi / 2 + 0.1, -0.1, 0.0, 0.0])
@@ -118,8 +118,8 @@ def test_closed_loop_parity_lqr_20s_double() -> None:
 def test_closed_loop_parity_boundary_layer_avsc_20s_double() -> None:
     """The paper's Pendubot scenario with a boundary-layer AVSC (sat(s/ε), ε = 1 rad/s, wide enough for the
     10 kHz sampled loop not to chatter): C firmware API + C RK4 vs the numpy reference, 20 s, equal to 1e-9."""
-    from derive.controllers import AVSCOptions, Switching, avsc_pendubot
-    from verify.validate import closed_loop_parity
+    from underact.derive.controllers import AVSCOptions, Switching, avsc_pendubot
+    from underact.verify.compiled.validate import closed_loop_parity
 
     model = derived("pendubot")
     law = avsc_pendubot(model, AVSCOptions(switching=Switching.SAT, epsilon=1.0), name="avsc_parity")
@@ -132,7 +132,7 @@ def test_closed_loop_parity_boundary_layer_avsc_20s_double() -> None:
 def test_closed_loop_avsc_boundary_layer_diverges_from_rounding_level(tmp_path: Path) -> None:
     """The sampled boundary-layer AVSC loop chatters: C and numpy agree to 1e-9 only at first, then
     rounding-level differences grow — recorded here so that a change in this behaviour is noticed."""
-    from verify.validate import closed_loop_parity
+    from underact.verify.compiled.validate import closed_loop_parity
 
     r = closed_loop_parity(derived("pendubot"), resolve(get("pendubot")), controller="avsc_bl", t_final=2.0, dt=5e-4)
     assert r["first_time_difference_above_1e-9"] is not None and r["first_time_difference_above_1e-9"] > 0.0
@@ -141,7 +141,7 @@ def test_closed_loop_avsc_boundary_layer_diverges_from_rounding_level(tmp_path: 
 
 @pytest.mark.parametrize("name", ["pendubot", "furuta"])
 def test_sanitizers_clean_and_nan_guard_fires(name: str) -> None:
-    from verify.sanitize import sanitize
+    from underact.verify.compiled.sanitize import sanitize
 
     r = sanitize(derived(name), samples=20_000)
     assert r["clean"], r["stdout"][-2000:] + r["stderr"]

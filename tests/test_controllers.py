@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 from conftest import derived
-from derive.controllers import AVSCOptions, K5Term, SigmaLaw, Switching, avsc_furuta, avsc_pendubot
-from derive.controllers.lqr import lqr
-from derive.controllers.supervisor import BALANCE, SWING, Supervisor
-from derive.controllers.swingup import bang_bang, energy_swingup, spong_pfl
-from derive.iosys import model_iosys
-from derive.numeric import PlantFunctions, linearization
-from verify.simulate import CompiledLaw
+from underact.derive.controllers import AVSCOptions, K5Term, SigmaLaw, Switching, avsc_furuta, avsc_pendubot
+from underact.derive.controllers.lqr import lqr
+from underact.derive.controllers.supervisor import BALANCE, SWING, Supervisor
+from underact.derive.controllers.swingup import bang_bang, energy_swingup, spong_pfl
+from underact.derive.iosys import model_iosys
+from underact.derive.numeric import PlantFunctions, linearization
+from underact.verify.closedloop.simulate import CompiledLaw
 
 X = [0.3, -0.2, 0.5, -0.4]  # θ1, θ2, θ1', θ2'
 REF = [math.pi / 4, 0.0]
@@ -115,7 +115,7 @@ def test_lqr_gains_equal_python_control_on_the_iosys() -> None:
 
 
 def test_lqr_refuses_a_non_equilibrium() -> None:
-    from derive.errors import ModelError
+    from underact.derive.errors import ModelError
 
     with pytest.raises(ModelError, match="equilibrium"):
         lqr(derived("pendubot-vertical"), [math.pi / 4, 0.0])

@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 import sympy as sp
 
-from derive.errors import ExpressionError
-from derive.expr import parse_expression
+from underact.derive.errors import ExpressionError
+from underact.derive.expr import parse_expression
 
 x, y = sp.symbols("x y")
 NAMES = {"x": x, "y": y}

@@ -7,9 +7,9 @@ from pathlib import Path
 import pytest
 
 from conftest import derived
-from derive.models import get
-from derive.resolve import resolve
-from verify.firmware import firmware, toolchain_available
+from underact.derive.models import get
+from underact.derive.resolve import resolve
+from underact.verify.compiled.firmware import firmware, toolchain_available
 
 pytestmark = pytest.mark.skipif(not toolchain_available(), reason="arm-none-eabi-gcc / qemu-system-arm not installed (.ci/run installs them)")
 

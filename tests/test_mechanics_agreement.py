@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from derive import ChainModel, Joint, Link, Origin, Parameter, derive_model
-from derive.models import nlink
-from derive.resolve import resolve
-from derive.spec import Friction
-from verify.mechanics_ref import mechanics_chain
+from underact.derive import ChainModel, Joint, Link, Origin, Parameter, derive_model
+from underact.derive.models import nlink
+from underact.derive.resolve import resolve
+from underact.derive.spec import Friction
+from underact.verify.reference.mechanics import mechanics_chain
 
 TOL = 1e-10
 
@@ -66,14 +66,14 @@ def test_spatial_three_joint_chain_matches_kane(rng: np.random.Generator) -> Non
 
 
 def test_furuta_rigid_matches_kane(rng: np.random.Generator) -> None:
-    from derive.models import furuta_rigid
+    from underact.derive.models import furuta_rigid
 
     _compare(furuta_rigid(), rng)
 
 
 def test_skew_symmetry_exact_on_spatial_chain() -> None:
     """H' − 2C is skew for the Christoffel C (property P2), checked symbolically."""
-    from derive.trigpoly import trig_equal
+    from underact.derive.trigpoly import trig_equal
 
     d = derive_model(spatial_chain())
     n = d.n

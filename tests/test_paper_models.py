@@ -5,7 +5,7 @@ from __future__ import annotations
 import sympy as sp
 
 from conftest import derived
-from derive.trigpoly import trig_equal
+from underact.derive.trigpoly import trig_equal
 
 S = sp.Symbol
 

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from derive import EnergyModel, Parameter, derive_model
-from derive.errors import DerivationError
-from derive.models import nlink
-from derive.spec import Coordinate, Friction
+from underact.derive import EnergyModel, Parameter, derive_model
+from underact.derive.errors import DerivationError
+from underact.derive.models import nlink
+from underact.derive.spec import Coordinate, Friction
 
 
 @pytest.mark.parametrize("links", [4, 6])

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 from conftest import derived
-from derive.controllers import AVSCOptions, Switching, avsc_pendubot
-from derive.controllers.swingup import energy_swingup, passive_energy
-from derive.iosys import model_iosys
-from derive.numeric import PlantFunctions, linearization
-from verify.simulate import ClosedLoop, CompiledLaw, SolverConfig, convergence_check, simulate, simulate_zoh
+from underact.derive.controllers import AVSCOptions, Switching, avsc_pendubot
+from underact.derive.controllers.swingup import energy_swingup, passive_energy
+from underact.derive.iosys import model_iosys
+from underact.derive.numeric import PlantFunctions, linearization
+from underact.verify.closedloop.simulate import ClosedLoop, CompiledLaw, SolverConfig, convergence_check, simulate, simulate_zoh
 
 
 def _pendubot_loop(eps: float = 0.01):  # type: ignore[no-untyped-def]
@@ -65,7 +65,7 @@ def test_zoh_approaches_continuous_time_as_ts_shrinks() -> None:
     (The AVSC's boundary layer is far stiffer — its gain inside the layer is ~(k5‖s2‖ + …)/ε
     on an inertia of 1e-3 kg·m² — so its sampled loop is a different system even at 10 kHz.)
     """
-    from derive.controllers.lqr import lqr
+    from underact.derive.controllers.lqr import lqr
 
     model = derived("pendubot-vertical")
     law = lqr(model, [math.pi / 2, 0.0])
@@ -81,7 +81,7 @@ def test_zoh_approaches_continuous_time_as_ts_shrinks() -> None:
 
 
 def test_scenario_rerun_reproduces_trajectory(tmp_path) -> None:  # type: ignore[no-untyped-def]
-    from verify.scenario import run_scenario
+    from underact.verify.closedloop.scenario import run_scenario
 
     a = run_scenario("paper-pendubot", tmp_path / "a", say=lambda s: None)
     b = run_scenario("paper-pendubot", tmp_path / "b", say=lambda s: None)

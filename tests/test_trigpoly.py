@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from derive.trigpoly import NotTrigPolynomial, TrigRing, find_atoms, trig_equal
+from underact.derive.trigpoly import NotTrigPolynomial, TrigRing, find_atoms, trig_equal
 
 a, b, c = sp.symbols("a b c")
 m, l = sp.symbols("m l")

@@ -6,10 +6,10 @@ from pathlib import Path
 
 import pytest
 
-from derive import ChainModel, Joint, Link, Parameter
-from derive.errors import ExpressionError, ModelError
-from derive.lagrange import derive_model
-from derive.toml_model import load_model
+from underact.derive import ChainModel, Joint, Link, Parameter
+from underact.derive.errors import ExpressionError, ModelError
+from underact.derive.lagrange import derive_model
+from underact.derive.toml_model import load_model
 
 VALID = """
 name = "twolink"
@@ -120,7 +120,7 @@ def test_python_api_validates_the_same_way() -> None:
 
 
 def test_fully_actuated_chain_is_allowed_and_said() -> None:
-    from derive.output import to_text
+    from underact.derive.output import to_text
 
     model = derive_model(ChainModel("arm", [Joint("q1", "revolute", Link(1.0, (0.5, 0, 0)))], ["q1"]))
     assert model.fully_actuated

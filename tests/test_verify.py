@@ -20,10 +20,10 @@ import pytest
 import sympy as sp
 
 from conftest import derived
-from derive import EnergyModel, Parameter, derive_model
-from derive.spec import Coordinate
-from verify.bounds import error_symbols
-from verify.checks import Context, run_checks
+from underact.derive import EnergyModel, Parameter, derive_model
+from underact.derive.spec import Coordinate
+from underact.verify.properties.bounds import error_symbols
+from underact.verify.properties.checks import Context, run_checks
 
 TWO_DOF = ["pendubot", "pendubot-vertical", "furuta", "furuta-rigid", "acrobot", "cartpole"]
 
@@ -185,7 +185,7 @@ def test_cli_printed_furuta_D_fails_naming_entry(tmp_path) -> None:  # type: ign
 
 def test_structural_bound_certifies_six_link_chain(rng: np.random.Generator) -> None:
     """nlink6: branch and bound cannot converge in 5-D; the chain's structural bound certifies P1."""
-    from derive.models import nlink
+    from underact.derive.models import nlink
 
     model = derive_model(nlink(6))
     r = results(model, samples=2000)["positive_definite"]
@@ -198,7 +198,7 @@ def test_structural_bound_certifies_six_link_chain(rng: np.random.Generator) -> 
 
 
 def test_structural_bound_refuses_a_modified_H() -> None:
-    from verify.definiteness import chain_lower_bound
+    from underact.verify.properties.definiteness import chain_lower_bound
 
     model = derived("acrobot")
     assert chain_lower_bound(model) is not None

@@ -8,13 +8,13 @@ from typing import Any
 
 import sympy as sp
 
-from derive.lagrange import derive_model
-from derive.models import nlink
-from derive.resolve import resolve
+from underact.derive.lagrange import derive_model
+from underact.derive.models import nlink
+from underact.derive.resolve import resolve
 
 
 def _mechanics_worker(links: int, method: str, conn: Any) -> None:
-    from verify.mechanics_ref import mechanics_chain
+    from underact.verify.reference.mechanics import mechanics_chain
 
     res = resolve(nlink(links))
     t0 = time.perf_counter()
@@ -70,8 +70,8 @@ def bench_derive(min_links: int = 2, max_links: int = 10, cap: float = 120.0) ->
 
 def bench_verify(samples: int = 100_000) -> int:
     """All checks on every built-in 2-DOF model and on nlink --links 6, with times per check."""
-    from derive.models import get
-    from verify.checks import Context, run_checks
+    from underact.derive.models import get
+    from underact.verify.properties.checks import Context, run_checks
 
     cases = [(n, {}) for n in ("pendubot", "pendubot-vertical", "furuta", "furuta-rigid", "acrobot", "cartpole")] + [("nlink", {"links": 6})]
     names: list[str] = []
@@ -103,11 +103,11 @@ def bench_codegen(models: tuple[str, ...] = ("pendubot", "furuta"), iters: int =
 
     import numpy as np
 
-    from derive.codegen.functions import c_name
-    from derive.models import get
-    from derive.resolve import resolve
-    from verify.reference import ReferenceDynamics, avsc_options, avsc_reference, reference_for
-    from verify.validate import build, closed_loop_parity, validate
+    from underact.derive.codegen.functions import c_name
+    from underact.derive.models import get
+    from underact.derive.resolve import resolve
+    from underact.verify.reference.dynamics import ReferenceDynamics, avsc_options, avsc_reference, reference_for
+    from underact.verify.compiled.validate import build, closed_loop_parity, validate
 
     for name in models:
         model = derive_model(get(name))

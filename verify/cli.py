@@ -11,17 +11,17 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
-from derive import __version__
-from derive.cache import cached_derive
-from derive.errors import UnderactError
-from derive.lagrange import derive_model
-from derive.model import DerivedModel
-from derive.models import BUILTINS, get, summary
-from derive.output import to_json, to_latex, to_text
-from derive.resolve import resolve
-from derive.spec import ModelSpec
-from derive.toml_model import load_model
-from verify.progress import TerminalProgress
+from underact.derive import __version__
+from underact.derive.cache import cached_derive
+from underact.derive.errors import UnderactError
+from underact.derive.lagrange import derive_model
+from underact.derive.model import DerivedModel
+from underact.derive.models import BUILTINS, get, summary
+from underact.derive.output import to_json, to_latex, to_text
+from underact.derive.resolve import resolve
+from underact.derive.spec import ModelSpec
+from underact.derive.toml_model import load_model
+from underact.derive.progress import TerminalProgress
 
 
 def _parse_passive(text: str | None) -> list[int] | None:
@@ -76,7 +76,7 @@ def cmd_models(args: argparse.Namespace) -> int:
 def cmd_derive(args: argparse.Namespace) -> int:
     model = derive_spec(model_spec(args.model, args.links, args.passive), use_cache=not args.no_cache)
     if args.latex:
-        from derive.cache import write_atomic
+        from underact.derive.cache import write_atomic
 
         write_atomic(Path(args.latex), to_latex(model).encode())
     if args.json:
@@ -88,8 +88,8 @@ def cmd_derive(args: argparse.Namespace) -> int:
 
 def cmd_build(args: argparse.Namespace) -> int:
     """derive → verify → simulate for the built-ins; non-zero exit if a step fails."""
-    from verify.checks import FAIL, Context, run_checks
-    from verify.scenario import builtin_scenarios, run_scenario
+    from underact.verify.properties.checks import FAIL, Context, run_checks
+    from underact.verify.closedloop.scenario import builtin_scenarios, run_scenario
 
     failed: list[str] = []
     rows = []
@@ -114,9 +114,9 @@ def cmd_build(args: argparse.Namespace) -> int:
     if not args.skip_codegen:
         import tempfile
 
-        from derive.codegen.functions import c_name
-        from derive.codegen.generate import generate
-        from verify.validate import validate
+        from underact.derive.codegen.functions import c_name
+        from underact.derive.codegen.generate import generate
+        from underact.verify.compiled.validate import validate
 
         base = Path(args.out) / "generated" if args.out else Path(tempfile.mkdtemp(prefix="underact-build-"))
         crows = []
@@ -153,9 +153,9 @@ def cmd_build(args: argparse.Namespace) -> int:
 def cmd_verify(args: argparse.Namespace) -> int:
     import json
 
-    from verify.checks import FAIL, Context, run_checks
-    from verify.equilibria import parse_set_point
-    from verify.inputs import load_basis, load_coriolis
+    from underact.verify.properties.checks import FAIL, Context, run_checks
+    from underact.verify.properties.equilibria import parse_set_point
+    from underact.verify.properties.inputs import load_basis, load_coriolis
 
     model = derive_spec(model_spec(args.model, args.links, args.passive), use_cache=not args.no_cache)
     ctx = Context(model, k1=args.k1, k2=args.k2, parameter_box=args.param_box, samples=args.samples, seed=args.seed)
@@ -183,7 +183,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from verify.scenario import run_scenario
+    from underact.verify.closedloop.scenario import run_scenario
 
     run = run_scenario(args.scenario, Path(args.out) if args.out else None)
     if run.files:
@@ -192,8 +192,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def cmd_generate(args: argparse.Namespace) -> int:
-    from derive.codegen.functions import c_name
-    from derive.codegen.generate import generate
+    from underact.derive.codegen.functions import c_name
+    from underact.derive.codegen.generate import generate
 
     names = list(BUILTINS) if args.all else [args.model]
     if not names or names == [None]:
@@ -211,7 +211,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
 def cmd_validate(args: argparse.Namespace) -> int:
     import json
 
-    from verify.validate import TOL, WELL_CONDITIONED, validate
+    from underact.verify.compiled.validate import TOL, WELL_CONDITIONED, validate
 
     spec = model_spec(args.model, args.links, args.passive)
     model = derive_spec(spec, use_cache=not args.no_cache)
@@ -236,7 +236,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
 def cmd_firmware(args: argparse.Namespace) -> int:
     import json
 
-    from verify.firmware import ToolchainMissing, firmware
+    from underact.verify.compiled.firmware import ToolchainMissing, firmware
 
     spec = model_spec(args.model, args.links, args.passive)
     model = derive_spec(spec, use_cache=not args.no_cache)
@@ -259,16 +259,16 @@ def cmd_firmware(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from verify.bench import bench_derive
+    from underact.verify.bench import bench_derive
 
     if args.what == "derive":
         return bench_derive(max_links=args.max_links, cap=args.cap, min_links=args.min_links)
     if args.what == "verify":
-        from verify.bench import bench_verify
+        from underact.verify.bench import bench_verify
 
         return bench_verify()
     if args.what == "codegen":
-        from verify.bench import bench_codegen
+        from underact.verify.bench import bench_codegen
 
         return bench_codegen()
     raise UnderactError(f"unknown benchmark {args.what!r}")

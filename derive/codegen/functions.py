@@ -12,10 +12,10 @@ from dataclasses import dataclass
 import casadi as ca
 import sympy as sp
 
-from derive.codegen.casadi_bridge import to_casadi
-from derive.controllers.law import ControllerLaw
-from derive.model import DerivedModel
-from derive.resolve import exact
+from underact.derive.codegen.casadi_bridge import to_casadi
+from underact.derive.controllers.law import ControllerLaw
+from underact.derive.model import DerivedModel
+from underact.derive.resolve import exact
 
 
 def c_name(name: str) -> str:

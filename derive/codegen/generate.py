@@ -27,28 +27,28 @@ import casadi as ca
 import jinja2
 import sympy as sp
 
-from derive.cache import cache_key
-from derive.codegen.functions import c_name, controller_function, model_functions
-from derive.controllers.law import ControllerLaw
-from derive.errors import ModelError
-from derive.model import DerivedModel
+from underact.derive.cache import cache_key
+from underact.derive.codegen.functions import c_name, controller_function, model_functions
+from underact.derive.controllers.law import ControllerLaw
+from underact.derive.errors import CodegenError, ModelError, TemplatesMissing
+from underact.derive.model import DerivedModel
 
 GENERATOR_VERSION = 1
 FLOAT_FUNCTIONS = ["sin", "cos", "tan", "exp", "log", "sqrt", "fabs", "fmax", "fmin", "pow", "tanh", "atan", "atan2", "asin", "acos", "floor", "ceil", "fmod", "copysign"]
 
 
 def template_dir() -> Path:
-    """codegen_templates/ (a data-only folder, installed beside the packages)."""
+    """codegen_templates/ (a data-only folder, installed as ``underact.codegen_templates``)."""
     import importlib.util
 
-    spec = importlib.util.find_spec("codegen_templates")
+    spec = importlib.util.find_spec("underact.codegen_templates")
     for loc in (spec.submodule_search_locations or []) if spec else []:
         if (Path(loc) / "firmware").is_dir():
             return Path(loc)
     here = Path(__file__).resolve().parents[2] / "codegen_templates"
     if here.is_dir():
         return here
-    raise RuntimeError("codegen_templates not found: reinstall underact")
+    raise TemplatesMissing("the code-generation templates (underact.codegen_templates) are not installed: reinstall underact")
 
 
 def template_environment() -> jinja2.Environment:
@@ -66,10 +66,10 @@ def template_environment() -> jinja2.Environment:
 def default_controllers(model: DerivedModel) -> list[ControllerLaw]:
     """The controllers generated for a model: the paper's AVSC for its models, an LQR at the
     first admissible, stabilizable named set point, and the bang-bang swing-up for the Furuta models."""
-    from derive.controllers.avsc import AVSCOptions, K5Term, avsc_furuta, avsc_pendubot
-    from derive.controllers.law import Switching
-    from derive.controllers.lqr import lqr
-    from derive.controllers.swingup import bang_bang
+    from underact.derive.controllers.avsc import AVSCOptions, K5Term, avsc_furuta, avsc_pendubot
+    from underact.derive.controllers.law import Switching
+    from underact.derive.controllers.lqr import lqr
+    from underact.derive.controllers.swingup import bang_bang
 
     out: list[ControllerLaw] = []
     # the paper's law (exact sgn) and a boundary-layer variant (sat(s/ε), ε = 0.05) that a sampled loop can run
@@ -94,7 +94,7 @@ def default_controllers(model: DerivedModel) -> list[ControllerLaw]:
 def _work_sizes(c_text: str, fname: str) -> dict[str, int]:
     m = re.search(rf"int {re.escape(fname)}_work\([^)]*\)\s*\{{(.*?)\n\}}", c_text, re.S)
     if not m:
-        raise RuntimeError(f"no {fname}_work() in the generated code")
+        raise CodegenError(f"no {fname}_work() in the generated code")
     sizes = {k: int(v) for k, v in re.findall(r"if \((sz_\w+)\) \*\1 = (\d+);", m.group(1))}
     return sizes
 
@@ -111,8 +111,8 @@ class Generated:
 
 
 def _inputs_hash(model: DerivedModel, laws: list[ControllerLaw], options: dict[str, Any]) -> str:
-    from derive import __version__
-    from derive.resolve import Resolved  # noqa: F401  (type only)
+    from underact.derive import __version__
+    from underact.derive.resolve import Resolved  # noqa: F401  (type only)
 
     h = hashlib.sha256()
     parts = [f"generator={GENERATOR_VERSION}", f"underact={__version__}", f"casadi={ca.__version__}", f"sympy={sp.__version__}",
@@ -134,7 +134,7 @@ def generate(model: DerivedModel, out: Path, precision: str = "double", symbolic
     """
     if precision not in ("double", "float"):
         raise ModelError("precision must be double or float", field="--precision", value=precision)
-    from derive import __version__
+    from underact.derive import __version__
 
     pre = c_name(model.name)
     laws = default_controllers(model) if laws is None else laws

@@ -1,12 +1,12 @@
 """Controllers, defined once as symbolic laws (sympy) so that simulation and code generation share them.
 
-A :class:`~derive.controllers.law.ControllerLaw` gives the torque u(x, r, c, k) and the
+A :class:`~underact.derive.controllers.law.ControllerLaw` gives the torque u(x, r, c, k) and the
 controller-state derivative c'(x, r, c, k) for plant state x = (q, q'), reference r (set
 point), controller state c and gains k, plus the clamps of c (ξ's substitute z ≥ 0,
 projected estimates) and the actuator limit.
 """
 
-from derive.controllers.law import ControllerLaw, Switching
-from derive.controllers.avsc import AVSCOptions, K5Term, SigmaLaw, avsc, avsc_furuta, avsc_pendubot
+from underact.derive.controllers.law import ControllerLaw, Switching
+from underact.derive.controllers.avsc import AVSCOptions, K5Term, SigmaLaw, avsc, avsc_furuta, avsc_pendubot
 
 __all__ = ["AVSCOptions", "ControllerLaw", "K5Term", "SigmaLaw", "Switching", "avsc", "avsc_furuta", "avsc_pendubot"]

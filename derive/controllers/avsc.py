@@ -19,9 +19,9 @@ from typing import Sequence
 
 import sympy as sp
 
-from derive.controllers.law import Clamp, ControllerLaw, Switching, norm, reference_symbols, switch
-from derive.errors import ModelError
-from derive.model import DerivedModel
+from underact.derive.controllers.law import Clamp, ControllerLaw, Switching, norm, reference_symbols, switch
+from underact.derive.errors import ModelError
+from underact.derive.model import DerivedModel
 
 
 class SigmaLaw(str, enum.Enum):

@@ -8,7 +8,7 @@ from typing import Sequence
 
 import sympy as sp
 
-from derive.model import DerivedModel
+from underact.derive.model import DerivedModel
 
 
 class Switching(str, enum.Enum):
@@ -89,7 +89,7 @@ class ControllerLaw:
 
 
 def _override(defaults: dict[str, float], overrides: dict[str, float] | None, what: str, law: str) -> dict[str, float]:
-    from derive.errors import ModelError
+    from underact.derive.errors import ModelError
 
     out = dict(defaults)
     for key, v in (overrides or {}).items():

@@ -8,11 +8,11 @@ import control
 import numpy as np
 import sympy as sp
 
-from derive.controllers.law import ControllerLaw, reference_symbols
-from derive.errors import ModelError
-from derive.model import DerivedModel
-from derive.numeric import linearization
-from derive.spec import JointType
+from underact.derive.controllers.law import ControllerLaw, reference_symbols
+from underact.derive.errors import ModelError
+from underact.derive.model import DerivedModel
+from underact.derive.numeric import linearization
+from underact.derive.spec import JointType
 
 
 def lqr_gain(model: DerivedModel, q_eq: Sequence[float], Q: np.ndarray | None = None, R: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:

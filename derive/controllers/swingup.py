@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import sympy as sp
 
-from derive.controllers.law import ControllerLaw, reference_symbols
-from derive.errors import ModelError
-from derive.model import DerivedModel
+from underact.derive.controllers.law import ControllerLaw, reference_symbols
+from underact.derive.errors import ModelError
+from underact.derive.model import DerivedModel
 
 
 def _one_passive(model: DerivedModel, what: str) -> tuple[int, int]:

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 from typing import Callable
 
-from derive.errors import ModelError
-from derive.models.acrobot import acrobot
-from derive.models.cartpole import cartpole
-from derive.models.furuta import furuta, furuta_rigid
-from derive.models.nlink import nlink
-from derive.models.pendubot import pendubot, pendubot_vertical
-from derive.spec import ModelSpec
+from underact.derive.errors import ModelError
+from underact.derive.models.acrobot import acrobot
+from underact.derive.models.cartpole import cartpole
+from underact.derive.models.furuta import furuta, furuta_rigid
+from underact.derive.models.nlink import nlink
+from underact.derive.models.pendubot import pendubot, pendubot_vertical
+from underact.derive.spec import ModelSpec
 
 BUILTINS: dict[str, Callable[[], ModelSpec]] = {
     "pendubot": pendubot,

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from derive.spec import ExprLike, Link
+from underact.derive.spec import ExprLike, Link
 
 
 def planar_link(mass: ExprLike, com_x: ExprLike, inertia_z: ExprLike) -> Link:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from derive.spec import ChainModel, Joint, Link, Origin, Parameter
+from underact.derive.spec import ChainModel, Joint, Link, Origin, Parameter
 
 _ZERO = ((0, 0, 0), (0, 0, 0), (0, 0, 0))
 

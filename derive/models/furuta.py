@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from derive.spec import ChainModel, Coordinate, EnergyModel, Joint, Link, Origin, Parameter
+from underact.derive.spec import ChainModel, Coordinate, EnergyModel, Joint, Link, Origin, Parameter
 
 TABLE2 = [
     Parameter("I0", 0.001569, "kg*m^2", "arm inertia about the vertical axis"),

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from typing import Sequence
 
-from derive.errors import ModelError
-from derive.models._links import planar_link
-from derive.spec import ChainModel, Joint, Origin, Parameter
+from underact.derive.errors import ModelError
+from underact.derive.models._links import planar_link
+from underact.derive.spec import ChainModel, Joint, Origin, Parameter
 
 
 def nlink(links: int = 3, passive: Sequence[int] | None = None) -> ChainModel:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import math
 
-from derive.models._links import planar_link
-from derive.spec import ChainModel, Joint, Origin, Parameter
+from underact.derive.models._links import planar_link
+from underact.derive.spec import ChainModel, Joint, Origin, Parameter
 
 TABLE1 = [
     Parameter("m1", 0.056, "kg", "mass of link 1"),

@@ -13,8 +13,8 @@ from typing import Literal
 import sympy as sp
 import sympy.physics.mechanics as me
 
-from derive.resolve import Resolved
-from derive.spec import JointType
+from underact.derive.resolve import Resolved
+from underact.derive.spec import JointType
 
 
 @dataclass

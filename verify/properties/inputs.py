@@ -12,10 +12,10 @@ from typing import Any
 
 import sympy as sp
 
-from derive.errors import ModelError
-from derive.expr import parse_expression
-from derive.model import DerivedModel
-from verify.bounds import error_symbols
+from underact.derive.errors import ModelError
+from underact.derive.expr import parse_expression
+from underact.derive.model import DerivedModel
+from underact.verify.properties.bounds import error_symbols
 
 
 def _load(path: str | Path) -> Any:

@@ -17,9 +17,9 @@ import numpy as np
 import scipy.optimize
 import sympy as sp
 
-from derive.model import DerivedModel
-from derive.resolve import exact
-from verify.identity import EXACT, zero_tests, time_derivative
+from underact.derive.model import DerivedModel
+from underact.derive.resolve import exact
+from underact.verify.properties.identity import EXACT, zero_tests, time_derivative
 
 PASS, FAIL, WARN = "pass", "fail", "warn"
 
@@ -51,7 +51,7 @@ class Context:
 
     set_points: name -> point; default: the model's named set points.
     coriolis: a user-supplied C to check instead of the derived one.
-    basis: (W1 basis, W2 basis) for the uncertainty bounds; default: :func:`verify.bounds.default_basis`.
+    basis: (W1 basis, W2 basis) for the uncertainty bounds; default: :func:`underact.verify.properties.bounds.default_basis`.
     """
 
     model: DerivedModel
@@ -100,7 +100,7 @@ def check_symmetry(ctx: Context) -> CheckResult:
 
 
 def check_positive_definite(ctx: Context) -> CheckResult:
-    from verify.definiteness import UnboundedDomain, eigen_bounds
+    from underact.verify.properties.definiteness import UnboundedDomain, eigen_bounds
 
     model = ctx.model
     try:
@@ -119,7 +119,7 @@ def check_positive_definite(ctx: Context) -> CheckResult:
     if b.lam_min <= 0:
         return CheckResult("positive_definite", FAIL, method, f"H is not positive definite: λmin = {b.lam_min:.6g} at {where}", data=data)
     if b.Q1 <= 0:
-        from verify.definiteness import chain_lower_bound
+        from underact.verify.properties.definiteness import chain_lower_bound
 
         structural = chain_lower_bound(model)
         if structural is not None and structural[0] > 0:
@@ -291,7 +291,7 @@ def _point_label(name: str, point: Mapping[str, float]) -> str:
 
 
 def check_set_point(ctx: Context) -> CheckResult:
-    from verify.equilibria import admissible_set, check_set_point as one
+    from underact.verify.properties.equilibria import admissible_set, check_set_point as one
 
     results = [one(ctx.model, p, n) for n, p in ctx.set_points.items()]
     desc = admissible_set(ctx.model)
@@ -308,7 +308,7 @@ def check_set_point(ctx: Context) -> CheckResult:
 
 
 def check_controllability(ctx: Context) -> CheckResult:
-    from verify.equilibria import check_set_point as one, linearize
+    from underact.verify.properties.equilibria import check_set_point as one, linearize
 
     results = ctx.cache.get("set_points") or [one(ctx.model, p, n) for n, p in ctx.set_points.items()]
     parts, points = [], []
@@ -334,7 +334,7 @@ def check_controllability(ctx: Context) -> CheckResult:
 
 
 def check_uncertainty_bounds(ctx: Context) -> CheckResult:
-    from verify.bounds import uncertainty_report
+    from underact.verify.properties.bounds import uncertainty_report
 
     k1, k2 = ctx.gains
     results = ctx.cache.get("set_points")

@@ -28,10 +28,10 @@ import numpy as np
 import scipy.optimize
 import sympy as sp
 
-from derive.model import DerivedModel
-from derive.resolve import exact
-from derive.spec import JointType
-from derive.trigpoly import TrigRing, find_atoms
+from underact.derive.model import DerivedModel
+from underact.derive.resolve import exact
+from underact.derive.spec import JointType
+from underact.derive.trigpoly import TrigRing, find_atoms
 
 
 def error_symbols(model: DerivedModel) -> list[sp.Symbol]:

@@ -1,7 +1,7 @@
 """``underact firmware``: the generated controller cross-compiled for a Cortex-M4F and run under QEMU.
 
 The test image (codegen_templates/harness/firmware_main.c.jinja) checks stored reference
-vectors computed on the host by :mod:`verify.reference`, runs a short closed loop (the
+vectors computed on the host by :mod:`underact.verify.reference.dynamics`, runs a short closed loop (the
 firmware API + the RK4 kernel) against the host reference trajectory, paints the stack
 around one controller step and counts its instructions: QEMU runs with ``-icount shift=0``
 (one instruction per virtual nanosecond), SysTick is read around 200 steps and calibrated
@@ -20,12 +20,12 @@ from typing import Any
 
 import numpy as np
 
-from derive.cache import write_atomic
-from derive.codegen.functions import c_name, controller_function, model_functions
-from derive.codegen.generate import default_controllers, generate, template_environment
-from derive.model import DerivedModel
-from derive.resolve import Resolved
-from verify.reference import ClosedFormPendubot, ReferenceDynamics, avsc_options, avsc_reference, reference_for
+from underact.derive.cache import write_atomic
+from underact.derive.codegen.functions import c_name, controller_function, model_functions
+from underact.derive.codegen.generate import default_controllers, generate, template_environment
+from underact.derive.model import DerivedModel
+from underact.derive.resolve import Resolved
+from underact.verify.reference.dynamics import ClosedFormPendubot, ReferenceDynamics, avsc_options, avsc_reference, reference_for
 
 CPU = ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16"]
 BOARDS = {"mps2-an386": {"flash": 0x0, "flash_size": 0x400000, "ram": 0x20000000, "ram_size": 0x400000}}
@@ -80,7 +80,7 @@ def _control(model: DerivedModel, law, x: np.ndarray, ref: np.ndarray, c: np.nda
         u, _ = avsc_reference(x, ref, c, gains, dt, actuated=model.actuated[0], passive=model.passive[0], **avsc_options(law))  # type: ignore[arg-type]
         return u
     if law.name == "lqr":
-        from derive.numeric import linearization
+        from underact.derive.numeric import linearization
 
         _, _, ueq = linearization(model, list(ref))
         K = np.array(law.gain_vector()).reshape(model.m, 2 * n)
@@ -114,7 +114,7 @@ def firmware(model: DerivedModel, res: Resolved, out: Path, controller: str | No
     nvec = 64
     fd_in = quant(np.hstack([rng.uniform(-math.pi, math.pi, (nvec, n)), rng.uniform(-2, 2, (nvec, n)), rng.uniform(-0.02, 0.02, (nvec, m))]))
     fd_out = R.forward_dynamics(fd_in[:, :n], fd_in[:, n:2 * n], fd_in[:, 2 * n:])
-    from derive.codegen.generate import _ref_of
+    from underact.derive.codegen.generate import _ref_of
 
     ref = np.array(_ref_of(model, law), float)
     ctl_in = quant(np.hstack([ref + rng.uniform(-0.3, 0.3, (nvec, n)), rng.uniform(-1, 1, (nvec, n))]))

@@ -17,9 +17,9 @@ from typing import Sequence
 import numpy as np
 import scipy.integrate
 
-from derive.controllers.law import ControllerLaw
-from derive.controllers.supervisor import BALANCE, SWING, Supervisor
-from derive.numeric import PlantFunctions, scalar_function
+from underact.derive.controllers.law import ControllerLaw
+from underact.derive.controllers.supervisor import BALANCE, SWING, Supervisor
+from underact.derive.numeric import PlantFunctions, scalar_function
 
 
 class CompiledLaw:

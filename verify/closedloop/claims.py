@@ -8,7 +8,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from verify.simulate import Trajectory
+from underact.verify.closedloop.simulate import Trajectory
 
 
 @dataclass

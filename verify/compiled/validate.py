@@ -5,7 +5,7 @@
    ``-fsingle-precision-constant -Wdouble-promotion -Wfloat-conversion``) and a host harness
    (codegen_templates/harness) into a shared library loaded with ctypes.
 2. Feed every function ≥ 100 000 seeded random inputs in one batched call and compare with
-   :mod:`verify.reference` (RNEA / closed forms / the paper's control laws).
+   :mod:`underact.verify.reference.dynamics` (RNEA / closed forms / the paper's control laws).
 3. ``nm -u`` on the kernel objects must list only libm symbols (float: only float ones).
 """
 
@@ -24,11 +24,11 @@ from typing import Any, Callable
 import numpy as np
 import sympy as sp
 
-from derive.codegen.functions import c_name, controller_function, model_functions
-from derive.codegen.generate import default_controllers, generate, template_environment
-from derive.model import DerivedModel
-from derive.resolve import Resolved
-from verify.reference import ClosedFormPendubot, ReferenceDynamics, avsc_options, avsc_reference, avsc_reference_batch, reference_for
+from underact.derive.codegen.functions import c_name, controller_function, model_functions
+from underact.derive.codegen.generate import default_controllers, generate, template_environment
+from underact.derive.model import DerivedModel
+from underact.derive.resolve import Resolved
+from underact.verify.reference.dynamics import ClosedFormPendubot, ReferenceDynamics, avsc_options, avsc_reference, avsc_reference_batch, reference_for
 
 STRICT = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fPIC"]
 LIBM_DOUBLE = {"sin", "cos", "tan", "exp", "log", "sqrt", "fabs", "fmax", "fmin", "pow", "tanh", "atan", "atan2", "asin", "acos", "sincos", "floor", "ceil"}
@@ -109,7 +109,7 @@ def build(model: DerivedModel, precision: str = "double", folder: Path | None = 
     so = gen_dir / f"lib{pre}_validate.so"
     if not sanitize:
         _run([cc, "-shared", "-o", so.name, *objs, f"{pre}_harness.o", "-lm"], gen_dir)
-    # a sanitized library cannot be loaded into this (unsanitized) process; verify.sanitize links an executable
+    # a sanitized library cannot be loaded into this (unsanitized) process; underact.verify.compiled.sanitize links an executable
     lib = None if sanitize else ctypes.CDLL(str(so))
     return Library(lib, gen_dir, precision, undefined, funcs, ctrls)  # type: ignore[arg-type]
 
@@ -309,7 +309,7 @@ def _controller_report(L: Library, c: dict[str, Any], model: DerivedModel, ref, 
 
 
 def _default_ref(model: DerivedModel, law) -> np.ndarray:  # type: ignore[no-untyped-def]
-    from derive.codegen.generate import _ref_of
+    from underact.derive.codegen.generate import _ref_of
 
     return np.array(_ref_of(model, law), float)
 
@@ -351,7 +351,7 @@ def closed_loop_parity(model: DerivedModel, res: Resolved, controller: str = "av
     ref_traj = np.zeros_like(traj)
     if law.name == "lqr":
         Kmat = np.array(law.gain_vector()).reshape(m, 2 * n)
-        from derive.numeric import linearization
+        from underact.derive.numeric import linearization
 
         _, _, ueq = linearization(model, list(ref_pt))
 

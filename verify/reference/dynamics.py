@@ -16,8 +16,8 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
-from derive.resolve import Resolved
-from derive.spec import JointType
+from underact.derive.resolve import Resolved
+from underact.derive.spec import JointType
 
 
 def _num(e: object, values: Mapping[object, float]) -> float:

@@ -20,21 +20,21 @@ from typing import Any, Callable, Mapping
 import numpy as np
 import sympy as sp
 
-from derive.controllers.avsc import AVSCOptions, K5Term, SigmaLaw, avsc_furuta, avsc_pendubot
-from derive.controllers.law import ControllerLaw, Switching
-from derive.controllers.lqr import lqr
-from derive.controllers.supervisor import BALANCE, Supervisor
-from derive.controllers.swingup import bang_bang, energy_swingup, spong_pfl
-from derive.errors import ModelError
-from derive.model import DerivedModel
-from derive.models import get
-from derive.numeric import PlantFunctions
-from verify.claims import Verdict, agree, measure
-from verify.simulate import ClosedLoop, CompiledLaw, Convergence, SolverConfig, Trajectory, convergence_check, simulate, simulate_zoh
+from underact.derive.controllers.avsc import AVSCOptions, K5Term, SigmaLaw, avsc_furuta, avsc_pendubot
+from underact.derive.controllers.law import ControllerLaw, Switching
+from underact.derive.controllers.lqr import lqr
+from underact.derive.controllers.supervisor import BALANCE, Supervisor
+from underact.derive.controllers.swingup import bang_bang, energy_swingup, spong_pfl
+from underact.derive.errors import ModelError
+from underact.derive.model import DerivedModel
+from underact.derive.models import get
+from underact.derive.numeric import PlantFunctions
+from underact.verify.closedloop.claims import Verdict, agree, measure
+from underact.verify.closedloop.simulate import ClosedLoop, CompiledLaw, Convergence, SolverConfig, Trajectory, convergence_check, simulate, simulate_zoh
 
 
 def builtin_scenarios() -> list[str]:
-    return sorted(p.name[:-5] for p in resources.files("verify.scenarios").iterdir() if p.name.endswith(".toml"))
+    return sorted(p.name[:-5] for p in resources.files("underact.verify.closedloop.scenarios").iterdir() if p.name.endswith(".toml"))
 
 
 def load_scenario(name: str) -> tuple[dict[str, Any], str]:
@@ -50,7 +50,7 @@ def load_scenario(name: str) -> tuple[dict[str, Any], str]:
         if name not in builtin_scenarios():
             raise ModelError("unknown scenario", field="scenario", value=name, hint=f"built-in scenarios: {', '.join(builtin_scenarios())}")
         source = f"scenario {name}"
-        text = resources.files("verify.scenarios").joinpath(f"{name}.toml").read_text(encoding="utf-8")
+        text = resources.files("underact.verify.closedloop.scenarios").joinpath(f"{name}.toml").read_text(encoding="utf-8")
     try:
         return tomllib.loads(text), source
     except tomllib.TOMLDecodeError as err:
@@ -124,7 +124,7 @@ def _vector(model: DerivedModel, raw: Mapping[str, Any], names: list[str], field
 
 def lyapunov(model: DerivedModel, law: ControllerLaw, tr: Trajectory, set_point: list[float]) -> np.ndarray | None:
     """V of (2.17) along ``tr`` with δ, σ taken as the certified admissible constants δ*, σ*."""
-    from verify.bounds import certify_group, w_phi
+    from underact.verify.properties.bounds import certify_group, w_phi
 
     if not law.name.startswith("avsc"):
         return None
@@ -135,7 +135,7 @@ def lyapunov(model: DerivedModel, law: ControllerLaw, tr: Trajectory, set_point:
     values = model.parameter_values()
     nd = sum(1 for s in law.state_names if s.startswith("delta"))
     ns = sum(1 for s in law.state_names if s.startswith("sigma"))
-    from derive.controllers.avsc import _paper_basis
+    from underact.derive.controllers.avsc import _paper_basis
 
     B1, B2 = _paper_basis(model)
     d_star = certify_group("W1", [W[i] for i in model.actuated], B1, model, values).constants
@@ -161,7 +161,7 @@ def _explain(run: ScenarioRun, v: Verdict, set_point: list[float], loop: ClosedL
     model, tr = run.model, run.trajectory
     parts = []
     if v.kind in ("settles", "converges") and v.status == "fail":
-        from verify.equilibria import linearize
+        from underact.verify.properties.equilibria import linearize
 
         L = linearize(model, {str(q): s for q, s in zip(model.coordinates, set_point)}) if _admissible(model, set_point) else None
         if L is not None and not L.controllable:
@@ -189,7 +189,7 @@ def _explain(run: ScenarioRun, v: Verdict, set_point: list[float], loop: ClosedL
 
 
 def _admissible(model: DerivedModel, set_point: list[float]) -> bool:
-    from verify.equilibria import check_set_point
+    from underact.verify.properties.equilibria import check_set_point
 
     return check_set_point(model, {str(q): v for q, v in zip(model.coordinates, set_point)}).admissible
 
@@ -290,13 +290,13 @@ def run_scenario(name: str, out: Path | None = None, say: Callable[[str], None] 
 
 
 def _derive(data: Mapping[str, Any]) -> DerivedModel:
-    from derive.cache import cached_derive
-    from derive.lagrange import derive_model
+    from underact.derive.cache import cached_derive
+    from underact.derive.lagrange import derive_model
 
     name = data.get("model")
     if not isinstance(name, str):
         raise ModelError("scenario needs a model name or model file", field="model", value=name)
-    from verify.cli import model_spec
+    from underact.verify.cli import model_spec
 
     spec = model_spec(name)
     model, _ = cached_derive(spec, derive_model)
@@ -308,8 +308,8 @@ def _derive(data: Mapping[str, Any]) -> DerivedModel:
 
 
 def write_outputs(run: ScenarioRun, out: Path, state_names: list[str], set_point: list[float], data: Mapping[str, Any]) -> list[str]:
-    from derive.cache import write_atomic
-    from verify.plots import write_plots
+    from underact.derive.cache import write_atomic
+    from underact.verify.closedloop.plots import write_plots
 
     out.mkdir(parents=True, exist_ok=True)
     tr = run.trajectory

@@ -7,7 +7,7 @@ Weyl's inequality and a second-order Taylor bound give, for every q in the box,
     |λ(H(q)) − λ(H(c))| ≤ ‖H(q) − H(c)‖₂ ≤ Σ_j ‖∂_j H(c)‖₂ r_j + ½ Σ_jk M_jk r_j r_k
 
 with M_jk ≥ sup ‖∂_j ∂_k H‖₂ enclosed once over the whole domain by interval arithmetic
-(:mod:`verify.interval`). Boxes whose bound cannot beat the best value seen are dropped;
+(:mod:`underact.verify.properties.interval`). Boxes whose bound cannot beat the best value seen are dropped;
 the others are halved along their widest direction. The result is a certified lower
 bound Q1 ≤ λmin and upper bound Q2 ≥ λmax (up to double-precision evaluation of the
 centres, far below the reported gaps), plus the configurations where the extremes are
@@ -25,9 +25,9 @@ import numpy as np
 import scipy.optimize
 import sympy as sp
 
-from derive.model import DerivedModel
-from derive.spec import JointType
-from verify.interval import Interval, enclose
+from underact.derive.model import DerivedModel
+from underact.derive.spec import JointType
+from underact.verify.properties.interval import Interval, enclose
 
 
 class UnboundedDomain(ValueError):
@@ -67,7 +67,7 @@ def _batched(exprs: Sequence[sp.Expr], variables: Sequence[sp.Symbol]) -> Callab
 
 def numeric_matrix(M: sp.Matrix, values: Mapping[sp.Symbol, float]) -> sp.Matrix:
     """M with parameters replaced by the exact decimals of their values."""
-    from derive.resolve import exact
+    from underact.derive.resolve import exact
 
     return M.xreplace({k: exact(v) for k, v in values.items()})
 
@@ -213,8 +213,8 @@ def chain_lower_bound(model: DerivedModel, checks: int = 50, seed: int = 0) -> t
     """
     import sympy as sp
 
-    from derive.resolve import Resolved
-    from verify.reference import ChainReference
+    from underact.derive.resolve import Resolved
+    from underact.verify.reference.dynamics import ChainReference
 
     res = model.source
     if not isinstance(res, Resolved) or res.kind != "chain":

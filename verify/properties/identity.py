@@ -19,7 +19,7 @@ import mpmath
 import numpy as np
 import sympy as sp
 
-from derive.trigpoly import NotTrigPolynomial, TrigRing, find_atoms
+from underact.derive.trigpoly import NotTrigPolynomial, TrigRing, find_atoms
 
 EXACT = "exact (canonical trigonometric polynomial)"
 RANDOMIZED = "randomized identity test (6 points, 50 digits)"

@@ -14,10 +14,10 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from derive.codegen.functions import c_name
-from derive.codegen.generate import template_environment
-from derive.model import DerivedModel
-from verify.validate import _run, build
+from underact.derive.codegen.functions import c_name
+from underact.derive.codegen.generate import template_environment
+from underact.derive.model import DerivedModel
+from underact.verify.compiled.validate import _run, build
 
 
 def sanitize(model: DerivedModel, samples: int = 20_000, folder: Path | None = None) -> dict[str, Any]:

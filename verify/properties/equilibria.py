@@ -21,9 +21,9 @@ import control
 import numpy as np
 import sympy as sp
 
-from derive.model import DerivedModel
-from derive.numeric import linearization
-from derive.resolve import exact
+from underact.derive.model import DerivedModel
+from underact.derive.numeric import linearization
+from underact.derive.resolve import exact
 
 
 @dataclass
@@ -112,7 +112,7 @@ def linearize(model: DerivedModel, point: Mapping[str, float]) -> Linearization:
 
 def parse_set_point(text: str, model: DerivedModel) -> dict[str, float]:
     """'theta1=0.785398,theta2=0' -> dict; every coordinate must be given."""
-    from derive.errors import ModelError
+    from underact.derive.errors import ModelError
 
     out: dict[str, float] = {}
     names = [str(q) for q in model.coordinates]

@@ -1,0 +1,1 @@
+"""Closed-loop simulation, scenario files, the claims they judge, plots."""

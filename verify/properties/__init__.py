@@ -1,0 +1,1 @@
+"""Model properties the control proofs assume: certificates, bounds, set points."""
