@@ -19,7 +19,7 @@ from underact.derive.model import DerivedModel
 from underact.derive.resolve import Resolved, resolve
 from underact.derive.spec import ModelSpec
 
-FORMAT = 3  # bump when DerivedModel's layout changes
+FORMAT = 4  # bump when DerivedModel's layout changes
 
 
 def cache_dir() -> Path:

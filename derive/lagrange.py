@@ -23,6 +23,7 @@ from sympy.polys.domains import QQ
 from underact.derive.errors import DerivationError
 from underact.derive.kinematics import chain_kinematics, dot, matvec, transpose
 from underact.derive.model import DerivedModel, Regressor
+from underact.derive.profile import profile_for
 from underact.derive.regressor import regressor_from_trigpoly, regressor_generic
 from underact.derive.resolve import Resolved, resolve
 from underact.derive.spec import JointType, ModelSpec
@@ -219,7 +220,7 @@ def _assemble(res: Resolved, H: sp.Matrix, C: sp.Matrix, G: sp.Matrix, F: sp.Mat
         velocities=res.velocities,
         accelerations=res.accelerations,
         joint_types=res.joint_types,
-        parameters=res.parameters,
+        parameter_symbols=tuple(res.parameters),
         parameter_sets=res.parameter_sets,
         default_set=res.default_set,
         actuated=res.actuated,
@@ -237,6 +238,7 @@ def _assemble(res: Resolved, H: sp.Matrix, C: sp.Matrix, G: sp.Matrix, F: sp.Mat
         method=method,
         seconds=time.perf_counter() - t0,
         source=res,
+        profile=res.profile or profile_for(res.kind),
     )
 
 

@@ -2,16 +2,19 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Mapping
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import sympy as sp
 
 from underact.derive.errors import ModelError
 from underact.derive.spec import JointType
 
+if TYPE_CHECKING:
+    from underact.derive.profile import ModelProfile
 
-@dataclass
+
+@dataclass(frozen=True)
 class Regressor:
     """Linear-in-parameters form H q'' + C q' + G + F(q') = Y θ.
 
@@ -29,7 +32,7 @@ class Regressor:
     method: str
 
 
-@dataclass
+@dataclass(frozen=True)
 class DerivedModel:
     """H(q) q'' + C(q, q') q' + G(q) + F(q') = B u, with everything symbolic.
 
@@ -42,6 +45,10 @@ class DerivedModel:
     T, V: kinetic and potential energy [J].
     actuated / passive: coordinate indices; ``permutation`` = actuated + passive, the
     reordering of the paper's (2.5) (actuated joints first).
+    parameter_symbols: the model's parameters; their values come from one place, the
+    parameter set ``active_set`` of ``parameter_sets`` (:meth:`with_parameter_set`).
+    profile: what the project knows about the model besides its mechanics.
+    Frozen: a model with other parameter values is a new model (:meth:`with_parameter_set`).
     """
 
     name: str
@@ -51,7 +58,7 @@ class DerivedModel:
     velocities: list[sp.Symbol]
     accelerations: list[sp.Symbol]
     joint_types: list[JointType]
-    parameters: dict[sp.Symbol, float]
+    parameter_symbols: tuple[sp.Symbol, ...]
     parameter_sets: dict[str, dict[str, float]]
     default_set: str
     actuated: list[int]
@@ -69,6 +76,8 @@ class DerivedModel:
     method: str = "trigpoly"
     seconds: float = 0.0
     source: object = None  # the validated spec (derive.resolve.Resolved) the model was derived from
+    profile: ModelProfile | None = None  # set by derive_model (the spec's, or derived from its contents)
+    active_set: str = ""  # "" = default_set
 
     @property
     def n(self) -> int:
@@ -106,9 +115,24 @@ class DerivedModel:
             "g2": self.G.extract(p, [0]),
         }
 
+    @property
+    def parameter_set(self) -> str:
+        """The name of the parameter set whose values this model uses."""
+        return self.active_set or self.default_set
+
+    @property
+    def parameters(self) -> dict[sp.Symbol, float]:
+        """Symbol -> value in the active parameter set."""
+        return self.parameter_values()
+
+    def with_parameter_set(self, name: str) -> DerivedModel:
+        """The same model using the values of parameter set ``name`` everywhere."""
+        self.parameter_values(name)  # names the sets if ``name`` is not one
+        return replace(self, active_set=name)
+
     def parameter_values(self, parameter_set: str | None = None) -> dict[sp.Symbol, float]:
-        """Symbol -> value for a named parameter set (default: the model's default set)."""
-        name = parameter_set or self.default_set
+        """Symbol -> value for a named parameter set (default: the active set)."""
+        name = parameter_set or self.parameter_set
         if name not in self.parameter_sets:
             raise ModelError(
                 "unknown parameter set",
@@ -117,7 +141,7 @@ class DerivedModel:
                 hint=f"model {self.name} has: {', '.join(self.parameter_sets)}",
             )
         by_name = self.parameter_sets[name]
-        return {s: by_name[str(s)] for s in self.parameters}
+        return {s: by_name[str(s)] for s in self.parameter_symbols}
 
     def revolute(self) -> list[sp.Symbol]:
         """The revolute coordinates (angles on the torus)."""
@@ -129,7 +153,7 @@ class DerivedModel:
 
     def symbols_by_name(self) -> dict[str, sp.Symbol]:
         """Every name an expression of this model may use -> its symbol."""
-        out = {str(s): s for s in self.parameters}
+        out = {str(s): s for s in self.parameter_symbols}
         out.update({str(s): s for s in self.coordinates + self.velocities + self.accelerations})
         return out
 
@@ -140,7 +164,7 @@ class DerivedModel:
             "n": self.n,
             "actuated": ",".join(str(self.coordinates[i]) for i in self.actuated),
             "passive": ",".join(str(self.coordinates[i]) for i in self.passive) or "(fully actuated)",
-            "params": len(self.parameters),
+            "params": len(self.parameter_symbols),
             "base_params": len(self.regressor.theta_base),
             "ops(H,C,G)": ops,
             "seconds": round(self.seconds, 3),

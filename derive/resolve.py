@@ -11,7 +11,7 @@ import math
 import re
 from dataclasses import dataclass, field
 from fractions import Fraction
-from typing import Mapping, Sequence
+from typing import TYPE_CHECKING, Mapping, Sequence
 
 import numpy as np
 import sympy as sp
@@ -19,6 +19,9 @@ import sympy as sp
 from underact.derive.errors import ModelError
 from underact.derive.expr import RESERVED, parse_expression
 from underact.derive.spec import ChainModel, EnergyModel, ExprLike, Friction, JointType, Limits, ModelSpec, Parameter
+
+if TYPE_CHECKING:
+    from underact.derive.profile import ModelProfile
 
 _IDENT = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 # names sympy's parser would not read back as plain symbols
@@ -62,6 +65,7 @@ class Resolved:
     kinetic: sp.Expr | None = None  # energy only
     potential: sp.Expr | None = None  # energy only
     set_points: dict[str, dict[str, float]] = field(default_factory=dict)
+    profile: ModelProfile | None = None  # None: derived from the contents (derive.profile.profile_for)
 
     @property
     def n(self) -> int:
@@ -73,6 +77,8 @@ class Resolved:
         parts.append(repr(sorted((str(k), v) for k, v in self.parameters.items())))
         parts.append(repr(self.actuated))
         parts.append(repr(sorted(self.set_points.items())))
+        parts.append(repr(sorted((k, sorted(v.items())) for k, v in self.parameter_sets.items())))
+        parts.append(repr(self.profile))
         parts += [sp.srepr(e) for e in self.viscous + self.coulomb]
         for j in self.joints:
             parts += [j.name, j.type.value] + [sp.srepr(x) for x in (j.axis, j.xyz, j.rotation, j.mass, j.com, j.inertia)]
@@ -289,6 +295,16 @@ def _set_points(spec: ModelSpec, coord_names: list[str]) -> dict[str, dict[str, 
     return out
 
 
+def _profile(spec: ModelSpec) -> ModelProfile | None:
+    from underact.derive.profile import ModelProfile
+
+    profile = getattr(spec, "profile", None)
+    if profile is not None and not isinstance(profile, ModelProfile):
+        raise ModelError("profile must be a ModelProfile", field="profile", value=type(profile).__name__,
+                         hint="build it with underact.derive.profile.ModelProfile(...) or leave it out")
+    return profile
+
+
 def resolve(spec: ModelSpec) -> Resolved:
     """Validate ``spec`` and return exact sympy data; raise ModelError naming the field."""
     if not isinstance(spec, (ChainModel, EnergyModel)):
@@ -353,6 +369,7 @@ def resolve(spec: ModelSpec) -> Resolved:
     )
 
     res.set_points = _set_points(spec, coord_names)
+    res.profile = _profile(spec)
     if isinstance(spec, ChainModel):
         res.gravity = pscope.vector(spec.gravity, "gravity")
         for k, j in enumerate(spec.joints):

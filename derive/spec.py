@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass, field
-from typing import Mapping, Sequence, Union
+from typing import TYPE_CHECKING, Mapping, Sequence, Union
 
 import sympy as sp
 
@@ -34,6 +34,9 @@ class JointType(str, enum.Enum):
 
     REVOLUTE = "revolute"  # coordinate is an angle [rad]; appears through sin/cos
     PRISMATIC = "prismatic"  # coordinate is a displacement [m]
+
+if TYPE_CHECKING:
+    from underact.derive.profile import ModelProfile
 
 
 @dataclass(frozen=True)
@@ -125,6 +128,8 @@ class ChainModel:
     default_set: name of the parameter set formed by the parameters' own values.
     set_points: named configurations of interest, name -> {coordinate: value [rad or m]}
         (e.g. "upright"); verify checks their admissibility and controllability.
+    profile: what the project knows about the model besides its mechanics (controller
+        designs, emitted controllers, reference); None: derived from the contents.
     """
 
     name: str
@@ -136,6 +141,7 @@ class ChainModel:
     default_set: str = "nominal"
     description: str = ""
     set_points: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+    profile: ModelProfile | None = None
 
 
 @dataclass(frozen=True)
@@ -144,6 +150,7 @@ class EnergyModel:
 
     kinetic: kinetic energy [J], a quadratic form in the velocities ``<coordinate>_dot``.
     potential: potential energy [J], a function of the coordinates only.
+    profile: as for :class:`ChainModel`.
     """
 
     name: str
@@ -156,6 +163,7 @@ class EnergyModel:
     default_set: str = "nominal"
     description: str = ""
     set_points: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+    profile: ModelProfile | None = None
 
 
 ModelSpec = Union[ChainModel, EnergyModel]

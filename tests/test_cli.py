@@ -13,17 +13,7 @@ import pytest
 import sympy as sp
 from sympy.parsing.sympy_parser import parse_expr
 
-from conftest import derived
-
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def run(*args: str, cache: Path | None = None) -> subprocess.CompletedProcess[str]:
-    env = dict(os.environ)
-    if cache is not None:
-        env["UNDERACT_CACHE_DIR"] = str(cache)
-    return subprocess.run([sys.executable, "-m", "underact.verify.cli", *args], capture_output=True, text=True, cwd=ROOT, env=env, timeout=300)
-
+from helpers import ROOT, derived, run
 
 @pytest.mark.parametrize("sub", [[], ["models"], ["derive"], ["build"], ["bench"]])
 def test_help_exits_zero(sub: list[str]) -> None:

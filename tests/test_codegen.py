@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import derived
+from helpers import derived
 from underact.derive.codegen.functions import c_name
 from underact.derive.codegen.generate import generate
 from underact.derive.models import BUILTINS, get
@@ -69,21 +69,21 @@ def test_interrupted_generation_leaves_previous_output(tmp_path: Path, monkeypat
 @pytest.mark.parametrize("precision", ["double", "float"])
 @pytest.mark.parametrize("name", ["pendubot", "furuta"])
 def test_paper_models_validate_with_100k_samples(name: str, precision: str) -> None:
-    r = validate(derived(name), resolve(get(name)), precision, samples=100_000, seed=3)
-    assert r["libm_only"], r["nm_undefined"]
-    for f in r["functions"]:
-        assert f["samples"] == 100_000
-        assert f["passed"], f
+    r = validate(derived(name), precision, samples=100_000, seed=3)
+    assert r.libm_only, r.nm_undefined
+    for f in r.functions:
+        assert f.samples == 100_000
+        assert f.passed, f
     if precision == "float":
-        for syms in r["nm_undefined"].values():
+        for syms in r.nm_undefined.values():
             assert all(s in LIBM_FLOAT or s.endswith("_step") for s in syms), syms  # no double math routine
 
 
 @pytest.mark.parametrize("name", ["pendubot-vertical", "furuta-rigid", "acrobot", "cartpole", "nlink"])
 def test_other_builtins_validate_in_double(name: str) -> None:
-    r = validate(derived(name), resolve(get(name)), "double", samples=20_000, seed=4)
-    assert r["libm_only"]
-    bad = [f for f in r["functions"] if not f["passed"]]
+    r = validate(derived(name), "double", samples=20_000, seed=4)
+    assert r.libm_only
+    bad = [f for f in r.functions if not f.passed]
     assert not bad, bad
 
 
@@ -109,10 +109,10 @@ def test_closed_loop_parity_lqr_20s_double() -> None:
     """C controller API + C RK4 kernel vs the numpy reference over 20 s at 1 kHz (smooth loop)."""
     from underact.verify.compiled.validate import closed_loop_parity
 
-    r = closed_loop_parity(derived("pendubot-vertical"), resolve(get("pendubot-vertical")), controller="lqr", t_final=20.0, dt=1e-3,
+    r = closed_loop_parity(derived("pendubot-vertical"), controller="lqr", t_final=20.0, dt=1e-3,
                            x0=[math.pi / 2 + 0.1, -0.1, 0.0, 0.0])
-    assert r["steps"] == 20_000
-    assert r["max_abs_difference"] <= 1e-9, r
+    assert r.steps == 20_000
+    assert r.max_abs_difference <= 1e-9, r
 
 
 def test_closed_loop_parity_boundary_layer_avsc_20s_double() -> None:
@@ -123,10 +123,10 @@ def test_closed_loop_parity_boundary_layer_avsc_20s_double() -> None:
 
     model = derived("pendubot")
     law = avsc_pendubot(model, AVSCOptions(switching=Switching.SAT, epsilon=1.0), name="avsc_parity")
-    r = closed_loop_parity(model, resolve(get("pendubot")), controller="avsc_parity", t_final=20.0, dt=1e-4, law=law)
-    assert r["steps"] == 200_000
-    assert r["max_abs_difference"] <= 1e-9, r
-    assert abs(r["final_state_c"][0] - math.pi / 4) < 0.01  # link 1 reached its set point, as in the continuous-time run
+    r = closed_loop_parity(model, controller="avsc_parity", t_final=20.0, dt=1e-4, law=law)
+    assert r.steps == 200_000
+    assert r.max_abs_difference <= 1e-9, r
+    assert abs(r.final_state_c[0] - math.pi / 4) < 0.01  # link 1 reached its set point, as in the continuous-time run
 
 
 def test_closed_loop_avsc_boundary_layer_diverges_from_rounding_level(tmp_path: Path) -> None:
@@ -134,9 +134,9 @@ def test_closed_loop_avsc_boundary_layer_diverges_from_rounding_level(tmp_path: 
     rounding-level differences grow — recorded here so that a change in this behaviour is noticed."""
     from underact.verify.compiled.validate import closed_loop_parity
 
-    r = closed_loop_parity(derived("pendubot"), resolve(get("pendubot")), controller="avsc_bl", t_final=2.0, dt=5e-4)
-    assert r["first_time_difference_above_1e-9"] is not None and r["first_time_difference_above_1e-9"] > 0.0
-    assert np.allclose(r["final_state_c"][:2], r["final_state_numpy"][:2], atol=0.05)  # positions still close after 2 s
+    r = closed_loop_parity(derived("pendubot"), controller="avsc_bl", t_final=2.0, dt=5e-4)
+    assert r.first_time_difference_above_1e_9 is not None and r.first_time_difference_above_1e_9 > 0.0
+    assert np.allclose(r.final_state_c[:2], r.final_state_numpy[:2], atol=0.05)  # positions still close after 2 s
 
 
 @pytest.mark.parametrize("name", ["pendubot", "furuta"])

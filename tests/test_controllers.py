@@ -8,8 +8,10 @@ import control
 import numpy as np
 import pytest
 
-from conftest import derived
+from helpers import derived
 from underact.derive.controllers import AVSCOptions, K5Term, SigmaLaw, Switching, avsc_furuta, avsc_pendubot
+from underact.derive.controllers.avsc import BoundingBasis
+from underact.derive.controllers.law import AVSCSettings, ControllerFamily, LQRSettings
 from underact.derive.controllers.lqr import lqr
 from underact.derive.controllers.supervisor import BALANCE, SWING, Supervisor
 from underact.derive.controllers.swingup import bang_bang, energy_swingup, spong_pfl
@@ -165,5 +167,8 @@ def test_supervisor_with_hysteresis() -> None:
 def test_law_settings_carry_the_options() -> None:
     """Consumers (reference, validation, V of (2.17)) read the options from settings, not from the description text."""
     law = avsc_pendubot(derived("pendubot"), AVSCOptions(n_root=2, k5_term=K5Term.S2, switching=Switching.TANH, epsilon=0.3))
-    assert law.settings == {"n_root": 2, "sigma_law": "s2", "k5_term": "s2", "switching": "tanh", "epsilon": 0.3}
-    assert lqr(derived("furuta"), [0.4, 0.0]).settings["q_eq"] == [0.4, 0.0]
+    assert law.family is ControllerFamily.AVSC
+    assert law.settings == AVSCSettings(AVSCOptions(n_root=2, k5_term=K5Term.S2, switching=Switching.TANH, epsilon=0.3), BoundingBasis.PAPER)
+    assert law.settings.epsilon == 0.3
+    lq = lqr(derived("furuta"), [0.4, 0.0])
+    assert lq.family is ControllerFamily.LQR and lq.settings == LQRSettings((0.4, 0.0)) and lq.reference == (0.4, 0.0)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import derived
+from helpers import derived
 from underact.derive.models import get
 from underact.derive.resolve import resolve
 from underact.verify.compiled.firmware import firmware, toolchain_available
@@ -17,7 +17,7 @@ pytestmark = pytest.mark.skipif(not toolchain_available(), reason="arm-none-eabi
 @pytest.mark.parametrize("precision", ["float", "double"])
 @pytest.mark.parametrize("name, controller", [("pendubot", "avsc_bl"), ("furuta", "lqr")])
 def test_firmware_image_runs_and_matches_host(name: str, controller: str, precision: str, tmp_path: Path) -> None:
-    r = firmware(derived(name), resolve(get(name)), tmp_path, controller, precision)
+    r = firmware(derived(name), tmp_path, controller, precision)
     assert (tmp_path / "report.json").exists()
     assert r["passed"], r
     assert r["max_rel_error"] <= (1e-4 if precision == "float" else 1e-9)
@@ -31,7 +31,7 @@ def test_firmware_image_runs_and_matches_host(name: str, controller: str, precis
 
 def test_float_avsc_meets_the_firmware_targets(tmp_path: Path) -> None:
     """Targets: float AVSC step < 1 500 instructions, worst stack < 512 B, controller + dynamics code < 16 KB."""
-    r = firmware(derived("pendubot"), resolve(get("pendubot")), tmp_path, "avsc_bl", "float")
+    r = firmware(derived("pendubot"), tmp_path, "avsc_bl", "float")
     assert r["instructions_per_step"] < 1500, r["instructions_per_step"]
     assert max(r["stack_bytes"]["painted"], r["stack_bytes"]["stack_usage_su"]) < 512, r["stack_bytes"]
     assert r["code_bytes"] < 16 * 1024, r["code_bytes"]

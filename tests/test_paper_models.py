@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sympy as sp
 
-from conftest import derived
+from helpers import derived
 from underact.derive.trigpoly import trig_equal
 
 S = sp.Symbol

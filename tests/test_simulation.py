@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import derived
+from helpers import derived
 from underact.derive.controllers import AVSCOptions, Switching, avsc_pendubot
 from underact.derive.controllers.swingup import energy_swingup, passive_energy
 from underact.derive.iosys import model_iosys
@@ -106,7 +106,7 @@ def test_iosys_works_with_python_control_tools() -> None:
 
 
 def test_cli_simulate_writes_outputs(tmp_path) -> None:  # type: ignore[no-untyped-def]
-    from test_cli import run
+    from helpers import run
 
     r = run("simulate", "paper-pendubot", "--out", str(tmp_path / "out"), cache=tmp_path)
     assert r.returncode == 0, r.stderr

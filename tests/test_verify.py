@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from conftest import derived
+from helpers import derived
 from underact.derive import EnergyModel, Parameter, derive_model
 from underact.derive.spec import Coordinate
 from underact.verify.properties.bounds import error_symbols
@@ -161,7 +161,7 @@ def test_basis_missing_a_term_fails_with_counterexample() -> None:
 # ---- command line ----------------------------------------------------------------------
 
 def test_cli_verify_json_and_exit_codes(tmp_path) -> None:  # type: ignore[no-untyped-def]
-    from test_cli import run
+    from helpers import run
 
     r = run("verify", "furuta", "--json", "--samples", "5000", cache=tmp_path)
     assert r.returncode == 0, r.stderr
@@ -176,7 +176,7 @@ def test_cli_verify_json_and_exit_codes(tmp_path) -> None:  # type: ignore[no-un
 
 
 def test_cli_printed_furuta_D_fails_naming_entry(tmp_path) -> None:  # type: ignore[no-untyped-def]
-    from test_cli import ROOT, run
+    from helpers import ROOT, run
 
     r = run("verify", "furuta", "--coriolis", str(ROOT / "tests" / "data" / "furuta_printed_D.json"), "--only", "skew_symmetry", cache=tmp_path)
     assert r.returncode == 1

@@ -105,17 +105,15 @@ def bench_codegen(models: tuple[str, ...] = ("pendubot", "furuta"), iters: int =
 
     from underact.derive.codegen.functions import c_name
     from underact.derive.models import get
-    from underact.derive.resolve import resolve
-    from underact.verify.reference.dynamics import ReferenceDynamics, avsc_options, avsc_reference, reference_for
     from underact.verify.compiled.validate import build, closed_loop_parity, validate
+    from underact.verify.reference.controllers import law_reference
+    from underact.verify.reference.dynamics import ReferenceDynamics, reference_for
 
     for name in models:
         model = derive_model(get(name))
-        res = resolve(get(name))
         L = build(model, "double")
         pre = c_name(model.name)
-        values = {str(k): v for k, v in model.parameter_values().items()}
-        R = ReferenceDynamics(reference_for(model.name, res, values))
+        R = ReferenceDynamics(reference_for(model))
         rng = np.random.default_rng(0)
         n = model.n
         q, qd, qdd, u = rng.uniform(-1, 1, n), rng.uniform(-1, 1, n), rng.uniform(-1, 1, n), np.array([0.01])
@@ -133,8 +131,9 @@ def bench_codegen(models: tuple[str, ...] = ("pendubot", "furuta"), iters: int =
         xs = np.concatenate([q, qd])
         c0 = np.linspace(0.1, 0.7, len(law.c))
         refp = np.array([0.5] * n)
+        avsc_ref = law_reference(law, R.ref)
         refs[f"{pre}_avsc_step"] = (np.concatenate([xs, refp, c0, law.gain_vector(), [1e-3]]),
-                                    lambda: avsc_reference(xs, refp, c0, gains, 1e-3, actuated=model.actuated[0], passive=model.passive[0], **avsc_options(law)))  # type: ignore[arg-type]
+                                    lambda: avsc_ref.step(xs[None, :], refp[None, :], c0[None, :], gains, 1e-3))
         print(f"\n{model.name}: ns per call, generated C ({iters} calls, -O2 double) vs the numpy reference (2000 calls)")
         print(f"{'function':34} {'C ns':>10} {'numpy ns':>12} {'ratio':>9}")
         for fname, (inp, ref_fn) in refs.items():
@@ -152,10 +151,12 @@ def bench_codegen(models: tuple[str, ...] = ("pendubot", "furuta"), iters: int =
         api.argtypes = [ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double]
         api.restype = ctypes.c_double
         print(f"{pre}_avsc_ctl_step (firmware API, incl. NaN guard): {min(api(iters, xs.ctypes.data, c0.ctypes.data, 1e-3) for _ in range(3)):.1f} ns")
-        par = closed_loop_parity(model, res, "avsc_bl", t_final=20.0, dt=1e-4)
-        print(f"closed loop 20 s at 10 kHz (avsc_bl + RK4): C {par['c_seconds'] * 1e3:.1f} ms, numpy {par['numpy_seconds']:.2f} s, ratio {par['numpy_seconds'] / par['c_seconds']:.0f}x")
+        par = closed_loop_parity(model, "avsc_bl", t_final=20.0, dt=1e-4)
+        print(f"closed loop 20 s at 10 kHz (avsc_bl + RK4): C {par.c_seconds * 1e3:.1f} ms, numpy {par.numpy_seconds:.2f} s, "
+              f"ratio {par.numpy_seconds / par.c_seconds:.0f}x")
         t0 = time.perf_counter()
-        rep = validate(model, res, "double", 100_000)
-        per = {f["name"]: f["seconds"] for f in rep["functions"]}
-        print(f"validation, 100 000 states per function: total {time.perf_counter() - t0:.1f} s (build {rep['build_seconds']:.1f} s); per function " + ", ".join(f"{k.replace(pre + '_', '')} {v:.2f}" for k, v in per.items()))
+        rep = validate(model, "double", 100_000)
+        per = {f.name: f.seconds for f in rep.functions}
+        print(f"validation, 100 000 states per function: total {time.perf_counter() - t0:.1f} s (build {rep.build_seconds:.1f} s); "
+              "per function " + ", ".join(f"{k.replace(pre + '_', '')} {v:.2f}" for k, v in per.items()))
     return 0

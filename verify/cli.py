@@ -12,84 +12,17 @@ from pathlib import Path
 from typing import Sequence
 
 from underact.derive import __version__
-from underact.derive.cache import cached_derive
+from underact.derive.cli import add_commands as add_derive_commands
+from underact.derive.cli import add_model_arguments, derive_args, derive_spec, model_spec, table
 from underact.derive.errors import UnderactError
-from underact.derive.lagrange import derive_model
-from underact.derive.model import DerivedModel
-from underact.derive.models import BUILTINS, get, summary
-from underact.derive.output import to_json, to_latex, to_text
-from underact.derive.resolve import resolve
-from underact.derive.spec import ModelSpec
-from underact.derive.toml_model import load_model
+from underact.derive.models import BUILTINS, get
 from underact.derive.progress import TerminalProgress
-
-
-def _parse_passive(text: str | None) -> list[int] | None:
-    if text is None:
-        return None
-    try:
-        return [int(x) for x in text.split(",") if x.strip()]
-    except ValueError:
-        raise UnderactError(f"--passive: expected comma-separated joint numbers like 2,3, got {text!r}") from None
-
-
-def model_spec(name: str, links: int | None = None, passive: str | None = None) -> ModelSpec:
-    """A built-in model by name, or a TOML model file by path."""
-    if name.endswith(".toml") or Path(name).is_file():
-        return load_model(name)
-    options: dict[str, object] = {}
-    if name == "nlink":
-        if links is not None:
-            options["links"] = links
-        if passive is not None:
-            options["passive"] = _parse_passive(passive)
-    elif links is not None or passive is not None:
-        raise UnderactError("--links/--passive apply only to the nlink model")
-    return get(name, **options)
-
-
-def derive_spec(spec: ModelSpec, *, use_cache: bool = True) -> DerivedModel:
-    res = resolve(spec)
-    progress = TerminalProgress(f"deriving {res.name}")
-    model, _ = cached_derive(res, lambda r: derive_model(r, progress), use_cache=use_cache)
-    progress.done()
-    return model
-
-
-def _table(rows: list[dict[str, object]]) -> str:
-    if not rows:
-        return "(nothing)"
-    cols = list(rows[0])
-    width = {c: max(len(c), *(len(str(r[c])) for r in rows)) for c in cols}
-    line = "  ".join(c.ljust(width[c]) for c in cols)
-    sep = "  ".join("-" * width[c] for c in cols)
-    body = ["  ".join(str(r[c]).ljust(width[c]) for c in cols) for r in rows]
-    return "\n".join([line, sep, *body])
-
-
-def cmd_models(args: argparse.Namespace) -> int:
-    rows = [{"model": name, "description": summary(name)} for name in BUILTINS]
-    print(_table(rows))
-    return 0
-
-
-def cmd_derive(args: argparse.Namespace) -> int:
-    model = derive_spec(model_spec(args.model, args.links, args.passive), use_cache=not args.no_cache)
-    if args.latex:
-        from underact.derive.cache import write_atomic
-
-        write_atomic(Path(args.latex), to_latex(model).encode())
-    if args.json:
-        print(to_json(model))
-    else:
-        print(to_text(model))
-    return 0
 
 
 def cmd_build(args: argparse.Namespace) -> int:
     """derive → verify → simulate for the built-ins; non-zero exit if a step fails."""
-    from underact.verify.properties.checks import FAIL, Context, run_checks
     from underact.verify.closedloop.scenario import builtin_scenarios, run_scenario
+    from underact.verify.properties.checks import FAIL, Context, run_checks
 
     failed: list[str] = []
     rows = []
@@ -99,7 +32,7 @@ def cmd_build(args: argparse.Namespace) -> int:
         models[name] = model
         rows.append(model.summary_row())
     print("== derive")
-    print(_table(rows))
+    print(table(rows))
     if not args.skip_verify:
         vrows = []
         for name, model in models.items():
@@ -110,7 +43,7 @@ def cmd_build(args: argparse.Namespace) -> int:
             vrows.append(row)
             failed += [f"verify {model.name}: {r.name}" for r in results if r.status == FAIL]
         print("\n== verify (pass/warn/fail; details: underact verify MODEL)")
-        print(_table(vrows))
+        print(table(vrows))
     if not args.skip_codegen:
         import tempfile
 
@@ -123,15 +56,16 @@ def cmd_build(args: argparse.Namespace) -> int:
         for name, model in models.items():
             generate(model, base / c_name(model.name))
             for precision in ("double", "float"):
-                r = validate(model, resolve(get(name)), precision, args.validate_samples, folder=base / f"validate-{precision}")
-                worst = max(r["functions"], key=lambda f: f["max_rel_error_well_conditioned"])
-                crows.append({"model": model.name, "precision": precision, "functions": len(r["functions"]),
-                              "worst rel err": f"{worst['max_rel_error_well_conditioned']:.2e}", "worst function": worst["name"],
-                              "libm only": "yes" if r["libm_only"] else "NO", "ok": "yes" if r["passed"] else "NO"})
-                if not r["passed"]:
-                    failed += [f"validate {model.name} [{precision}]: {f['name']}" for f in r["functions"] if not f["passed"]] or [f"validate {model.name} [{precision}]: nm -u"]
+                r = validate(model, precision, args.validate_samples, folder=base / f"validate-{precision}")
+                worst = r.worst()
+                crows.append({"model": model.name, "precision": precision, "functions": len(r.functions),
+                              "worst rel err": f"{worst.max_rel_error_well_conditioned:.2e}", "worst function": worst.name,
+                              "libm only": "yes" if r.libm_only else "NO", "ok": "yes" if r.passed else "NO"})
+                if not r.passed:
+                    failed += ([f"validate {model.name} [{precision}]: {f.name}" for f in r.functions if not f.passed]
+                               or [f"validate {model.name} [{precision}]: nm -u"])
         print(f"\n== generate + validate (C in {base}; {args.validate_samples} samples per function; full runs: underact validate MODEL)")
-        print(_table(crows))
+        print(table(crows))
     if not args.skip_simulate:
         srows = []
         for scn in builtin_scenarios():
@@ -142,7 +76,7 @@ def cmd_build(args: argparse.Namespace) -> int:
                 if not v.converged:
                     failed.append(f"simulate {scn}: '{v.claim}' not converged")
         print("\n== simulate: the paper's claims, measured (details: underact simulate SCENARIO --out DIR)")
-        print(_table(srows))
+        print(table(srows))
     if failed:
         print("\nFAILED: " + "; ".join(failed))
         return 1
@@ -157,7 +91,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
     from underact.verify.properties.equilibria import parse_set_point
     from underact.verify.properties.inputs import load_basis, load_coriolis
 
-    model = derive_spec(model_spec(args.model, args.links, args.passive), use_cache=not args.no_cache)
+    model = derive_args(args)
     ctx = Context(model, k1=args.k1, k2=args.k2, parameter_box=args.param_box, samples=args.samples, seed=args.seed)
     if args.set_point:
         ctx.set_points = {"given": parse_set_point(args.set_point, model)}
@@ -173,8 +107,9 @@ def cmd_verify(args: argparse.Namespace) -> int:
         print(json.dumps({"model": model.name, "checks": [r.as_dict() for r in results]}, indent=2, default=str))
     else:
         print(f"model {model.name}: {model.n} coordinates, actuated {', '.join(str(model.coordinates[i]) for i in model.actuated)}")
-        rows = [{"check": r.name, "status": r.status.upper(), "seconds": f"{r.seconds:.2f}", "method": r.method} for r in results]
-        print(_table(rows))
+        rows: list[dict[str, object]] = [{"check": r.name, "status": r.status.upper(), "seconds": f"{r.seconds:.2f}", "method": r.method}
+                                         for r in results]
+        print(table(rows))
         print()
         for r in results:
             print(f"[{r.status.upper()}] {r.name}: {r.detail}")
@@ -213,48 +148,50 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
     from underact.verify.compiled.validate import TOL, WELL_CONDITIONED, validate
 
-    spec = model_spec(args.model, args.links, args.passive)
-    model = derive_spec(spec, use_cache=not args.no_cache)
+    model = derive_args(args)
     ok = True
     reports = []
     for precision in (["double", "float"] if args.precision == "both" else [args.precision]):
-        r = validate(model, resolve(spec), precision, args.samples, args.seed)
+        r = validate(model, precision, args.samples, args.seed)
         reports.append(r)
-        ok &= bool(r["passed"])
+        ok &= r.passed
         if not args.json:
-            print(f"{model.name} [{precision}]: compiled with strict flags in {r['build_seconds']:.1f} s; {r['samples']} seeded samples per function; "
+            print(f"{model.name} [{precision}]: compiled with strict flags in {r.build_seconds:.1f} s; {r.samples} seeded samples per function; "
                   f"tolerance {TOL[precision]:g} on states with cond(H) ≤ {WELL_CONDITIONED[precision]:.0f}")
-            rows = [{"function": f["name"], "max rel err": f"{f['max_rel_error_well_conditioned']:.2e}", "(all states)": f"{f['max_rel_error']:.2e}",
-                     "cond(H) at worst": f"{f['worst_condition']:.3g}", "s": f"{f['seconds']:.2f}", "ok": "yes" if f["passed"] else "NO"} for f in r["functions"]]
-            print(_table(rows))
-            print("nm -u: " + "; ".join(f"{k}: {' '.join(v)}" for k, v in r["nm_undefined"].items()) + (" — libm only" if r["libm_only"] else " — NOT libm only"))
+            rows: list[dict[str, object]] = [
+                {"function": f.name, "max rel err": f"{f.max_rel_error_well_conditioned:.2e}", "(all states)": f"{f.max_rel_error:.2e}",
+                 "cond(H) at worst": f"{f.worst_condition:.3g}", "s": f"{f.seconds:.2f}", "ok": "yes" if f.passed else "NO"}
+                for f in r.functions]
+            print(table(rows))
+            print("nm -u: " + "; ".join(f"{k}: {' '.join(v)}" for k, v in r.nm_undefined.items())
+                  + (" — libm only" if r.libm_only else " — NOT libm only"))
     if args.json:
-        print(json.dumps(reports, indent=2, default=str))
+        print(json.dumps([r.as_dict() for r in reports], indent=2, default=str))
     return 0 if ok else 1
 
 
 def cmd_firmware(args: argparse.Namespace) -> int:
     import json
 
-    from underact.verify.compiled.firmware import ToolchainMissing, firmware
+    from underact.verify.compiled.firmware import firmware
 
-    spec = model_spec(args.model, args.links, args.passive)
-    model = derive_spec(spec, use_cache=not args.no_cache)
+    model = derive_args(args)
     ok = True
     for precision in (["float", "double"] if args.precision == "both" else [args.precision]):
-        try:
-            r = firmware(model, resolve(spec), Path(args.out) / precision if args.precision == "both" else Path(args.out), args.controller, precision, args.board)
-        except ToolchainMissing as err:
-            raise UnderactError(str(err)) from None
+        out = Path(args.out) / precision if args.precision == "both" else Path(args.out)
+        r = firmware(model, out, args.controller, precision, args.board)
         ok &= r["passed"]
         print(f"{model.name} {r['controller']} [{precision}] on {r['board']} (QEMU):")
-        print(f"  text_bytes {r['text_bytes']}  data_bytes {r['data_bytes']}  bss_bytes {r['bss_bytes']}  (controller + dynamics objects); image {r['image']}")
+        print(f"  text_bytes {r['text_bytes']}  data_bytes {r['data_bytes']}  bss_bytes {r['bss_bytes']}  (controller + dynamics objects); "
+              f"image {r['image']}")
         print(f"  stack_bytes painted {r['stack_bytes']['painted']}, -fstack-usage chain {r['stack_bytes']['stack_usage_su']}")
         print(f"  instructions_per_step {r['instructions_per_step']}  soft_double {r['soft_double']}")
-        print(f"  max_rel_error {r['max_rel_error']:.3g} (vectors vs host double reference); closed loop {r['closed_loop']['seconds']:g} s: max angle difference {r['closed_loop']['max_angle_difference_rad']:.3g} rad (tolerance {r['closed_loop']['tolerance_rad']:g})")
-        print(f"  passed {r['passed']}  (report: {Path(args.out) / (precision if args.precision == 'both' else '') / 'report.json'})")
-    if args.json:
-        print(json.dumps(r, indent=2))
+        loop = r["closed_loop"]
+        print(f"  max_rel_error {r['max_rel_error']:.3g} (vectors vs host double reference); closed loop {loop['seconds']:g} s: "
+              f"max angle difference {loop['max_angle_difference_rad']:.3g} rad (tolerance {loop['tolerance_rad']:g})")
+        print(f"  passed {r['passed']}  (report: {out / 'report.json'})")
+        if args.json:
+            print(json.dumps(r, indent=2))
     return 0 if ok else 1
 
 
@@ -271,83 +208,79 @@ def cmd_bench(args: argparse.Namespace) -> int:
         from underact.verify.bench import bench_codegen
 
         return bench_codegen()
-    raise UnderactError(f"unknown benchmark {args.what!r}")
+    raise UnderactError(f"unknown benchmark {args.what!r}")  # argparse's choices keep this unreachable
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="underact", description=__doc__)
     parser.add_argument("--version", action="version", version=f"underact {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    add_derive_commands(sub)
 
-    p = sub.add_parser("models", help="list the built-in models", description="List the built-in models.")
-    p.set_defaults(func=cmd_models)
-
-    p = sub.add_parser("derive", help="derive a model's equations of motion", description="Derive H, C, G, B, friction and the regressor of a built-in model or a TOML model file.")
-    p.add_argument("model", help="built-in model name (see `underact models`) or path to a .toml model file")
-    p.add_argument("--links", type=int, help="nlink: number of links (2…10)")
-    p.add_argument("--passive", help="nlink: comma-separated passive joint numbers, e.g. 2,3 (default: the last)")
-    p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
-    p.add_argument("--latex", metavar="FILE", help="also write the equations in LaTeX to FILE")
-    p.add_argument("--no-cache", action="store_true", help="derive again instead of using the on-disk cache")
-    p.set_defaults(func=cmd_derive)
-
-    p = sub.add_parser("verify", help="certify the properties control proofs assume", description="Check symmetry and positive definiteness of H (with certified eigenvalue bounds), skew-symmetry of H' − 2C, energy balance, the regressor, underactuation, the AVSC's uncertainty bounds, set points and controllability. Exits 1 if a required property fails.")
-    p.add_argument("model", help="built-in model name or path to a .toml model file")
-    p.add_argument("--links", type=int, help="nlink: number of links (2…10)")
-    p.add_argument("--passive", help="nlink: comma-separated passive joint numbers")
+    p = sub.add_parser("verify", help="certify the properties control proofs assume", description=(
+        "Check symmetry and positive definiteness of H (with certified eigenvalue bounds), skew-symmetry of H' − 2C, energy balance, "
+        "the regressor, underactuation, the AVSC's uncertainty bounds, set points and controllability. "
+        "Exits 1 if a required property fails."))
+    add_model_arguments(p)
     p.add_argument("--json", action="store_true", help='print {"model", "checks": [{"name", "status", "method", "detail", "seconds"}]}')
-    p.add_argument("--set-point", metavar="Q=V,…", help="a set point to check, e.g. theta1=0.785398,theta2=0 (default: the model's named set points)")
-    p.add_argument("--k1", type=float, help="sliding-surface gain of the actuated joints (default: the paper's for its models, else 1)")
+    p.add_argument("--set-point", metavar="Q=V,…",
+                   help="a set point to check, e.g. theta1=0.785398,theta2=0 (default: the model's named set points)")
+    p.add_argument("--k1", type=float, help="sliding-surface gain of the actuated joints (default: the model's AVSC design, else 1)")
     p.add_argument("--k2", type=float, help="sliding-surface gain of the passive joints")
     p.add_argument("--coriolis", metavar="FILE", help='check a user-supplied C instead: JSON {"C": [["expr", …], …]}')
     p.add_argument("--bounds", metavar="FILE", help='bounding functions: JSON {"W1": ["expr", …], "W2": [...]} in <q>_dot and e_<q>')
-    p.add_argument("--param-box", type=float, default=0.2, help="relative parameter box for the uncertainty bounds (default 0.2 = ±20 %%)")
+    p.add_argument("--param-box", type=float, default=0.2,
+                   help="relative parameter box for the uncertainty bounds (default 0.2 = ±20 %%)")
     p.add_argument("--samples", type=int, default=100_000, help="random states used to try to break the bounds")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--only", help="comma-separated check names to run")
-    p.add_argument("--no-cache", action="store_true")
     p.set_defaults(func=cmd_verify)
 
-    p = sub.add_parser("simulate", help="run a closed-loop scenario and judge the paper's claims", description="Simulate a scenario (built-in: paper-pendubot, paper-furuta, furuta-swingup-lqr; or a TOML file) to convergence, write trajectory.csv, PNG plots and verdicts.json.")
+    p = sub.add_parser("simulate", help="run a closed-loop scenario and judge the paper's claims", description=(
+        "Simulate a scenario (built-in: paper-pendubot, paper-furuta, furuta-swingup-lqr; or a TOML file) to convergence, "
+        "write trajectory.csv, PNG plots and verdicts.json."))
     p.add_argument("scenario", help="built-in scenario name or path to a scenario .toml")
     p.add_argument("--out", metavar="DIR", help="output folder")
     p.set_defaults(func=cmd_simulate)
 
-    p = sub.add_parser("generate", help="generate C (CasADi kernels + firmware API) for a model", description="Generate C for a model's dynamics and controllers: CasADi kernels, a firmware API (state struct, init, step with saturation and a NaN guard), parameter header, CMakeLists.txt, Makefile and manifest. Written atomically.")
+    p = sub.add_parser("generate", help="generate C (CasADi kernels + firmware API) for a model", description=(
+        "Generate C for a model's dynamics and controllers: CasADi kernels, a firmware API (state struct, init, step with "
+        "saturation and a NaN guard), parameter header, CMakeLists.txt, Makefile and manifest. Written atomically."))
     p.add_argument("model", nargs="?", help="built-in model name or .toml model file")
     p.add_argument("--all", action="store_true", help="every built-in model, each into OUT/<model>")
     p.add_argument("--out", metavar="DIR", help="output folder (default generated/<model>)")
-    p.add_argument("--precision", choices=["double", "float"], default="double", help="casadi_real of the generated files (either builds both ways; see the Makefile)")
+    p.add_argument("--precision", choices=["double", "float"], default="double",
+                   help="casadi_real of the generated files (either builds both ways; see the Makefile)")
     p.add_argument("--symbolic-parameters", action="store_true", help="keep parameters as an input vector p instead of folding nominal values in")
-    p.add_argument("--links", type=int)
-    p.add_argument("--passive")
-    p.add_argument("--no-cache", action="store_true")
+    p.add_argument("--links", type=int, help="nlink: number of links (2…10)")
+    p.add_argument("--passive", help="nlink: comma-separated passive joint numbers")
+    p.add_argument("--no-cache", action="store_true", help="derive again instead of using the on-disk cache")
     p.set_defaults(func=cmd_generate)
 
-    p = sub.add_parser("validate", help="compile the generated C and compare it with the independent numpy reference", description="Generate, compile with gcc -std=c99 -Wall -Wextra -Werror -pedantic (float: + -Wdouble-promotion -Wfloat-conversion), call every function on seeded random inputs and compare with RNEA / the paper's closed forms / the paper's control laws.")
-    p.add_argument("model")
+    p = sub.add_parser("validate", help="compile the generated C and compare it with the independent numpy reference", description=(
+        "Generate, compile with gcc -std=c99 -Wall -Wextra -Werror -pedantic (float: + -Wdouble-promotion -Wfloat-conversion), "
+        "call every function on seeded random inputs and compare with RNEA / the paper's closed forms / the paper's control laws."))
+    add_model_arguments(p)
     p.add_argument("--precision", choices=["double", "float", "both"], default="both")
     p.add_argument("--samples", type=int, default=100_000)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true")
-    p.add_argument("--links", type=int)
-    p.add_argument("--passive")
-    p.add_argument("--no-cache", action="store_true")
     p.set_defaults(func=cmd_validate)
 
-    p = sub.add_parser("firmware", help="cross-compile the controller for Cortex-M4F and run it under QEMU", description="Cross-compile the generated controller and dynamics with arm-none-eabi-gcc (Cortex-M4F, hard float), run a test image on qemu-system-arm with semihosting: reference vectors, a closed loop, stack and instruction counts; writes DIR/report.json.")
-    p.add_argument("model")
+    p = sub.add_parser("firmware", help="cross-compile the controller for Cortex-M4F and run it under QEMU", description=(
+        "Cross-compile the generated controller and dynamics with arm-none-eabi-gcc (Cortex-M4F, hard float), run a test image on "
+        "qemu-system-arm with semihosting: reference vectors, a closed loop, stack and instruction counts; writes DIR/report.json."))
+    add_model_arguments(p)
     p.add_argument("--controller", help="controller name (default: avsc_bl where it exists)")
     p.add_argument("--precision", choices=["float", "double", "both"], default="float")
     p.add_argument("--board", default="mps2-an386", choices=["mps2-an386"])
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--json", action="store_true")
-    p.add_argument("--links", type=int)
-    p.add_argument("--passive")
-    p.add_argument("--no-cache", action="store_true")
     p.set_defaults(func=cmd_firmware)
 
-    p = sub.add_parser("build", help="run the main job over every built-in model", description="derive → verify → generate → validate → simulate for every built-in model and scenario; print summary tables. Exits 1 if a required check fails, generated code does not validate, or a simulation does not converge.")
+    p = sub.add_parser("build", help="run the main job over every built-in model", description=(
+        "derive → verify → generate → validate → simulate for every built-in model and scenario; print summary tables. Exits 1 if "
+        "a required check fails, generated code does not validate, or a simulation does not converge."))
     p.add_argument("--no-cache", action="store_true", help="derive again instead of using the on-disk cache")
     p.add_argument("--out", metavar="DIR", help="write each scenario's outputs to DIR/<scenario>")
     p.add_argument("--samples", type=int, default=100_000, help="random states for the uncertainty-bound checks")
@@ -358,7 +291,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_build)
 
     p = sub.add_parser("bench", help="run a benchmark and print its figures", description="Benchmarks printing figures measured side by side.")
-    p.add_argument("what", choices=["derive", "verify", "codegen"], help="derive: planar chains N = 2…10 against sympy.physics.mechanics; verify: time of every check per model; codegen: ns per call of the generated C vs the numpy reference")
+    p.add_argument("what", choices=["derive", "verify", "codegen"], help=(
+        "derive: planar chains N = 2…10 against sympy.physics.mechanics; verify: time of every check per model; "
+        "codegen: ns per call of the generated C vs the numpy reference"))
     p.add_argument("--min-links", type=int, default=2)
     p.add_argument("--max-links", type=int, default=10)
     p.add_argument("--cap", type=float, default=120.0, help="time cap per sympy.physics.mechanics run [s]")
@@ -374,6 +309,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except UnderactError as err:
         print(f"underact: error: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("underact: interrupted", file=sys.stderr)
+        return 130
 
 
 def run() -> None:

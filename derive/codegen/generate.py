@@ -64,31 +64,11 @@ def template_environment() -> jinja2.Environment:
 
 
 def default_controllers(model: DerivedModel) -> list[ControllerLaw]:
-    """The controllers generated for a model: the paper's AVSC for its models, an LQR at the
-    first admissible, stabilizable named set point, and the bang-bang swing-up for the Furuta models."""
-    from underact.derive.controllers.avsc import AVSCOptions, K5Term, avsc_furuta, avsc_pendubot
-    from underact.derive.controllers.law import Switching
-    from underact.derive.controllers.lqr import lqr
-    from underact.derive.controllers.swingup import bang_bang
+    """The controllers generated for a model: those its profile emits (see :class:`~underact.derive.profile.ModelProfile`)."""
+    from underact.derive.profile import profile_for
 
-    out: list[ControllerLaw] = []
-    # the paper's law (exact sgn) and a boundary-layer variant (sat(s/ε), ε = 0.05) that a sampled loop can run
-    bl = {"switching": Switching.SAT, "epsilon": 0.05}
-    if model.name in ("pendubot", "pendubot-vertical"):
-        out.append(avsc_pendubot(model))
-        out.append(avsc_pendubot(model, AVSCOptions(**bl), name="avsc_bl"))
-    if model.name in ("furuta", "furuta-rigid"):
-        out.append(avsc_furuta(model))
-        out.append(avsc_furuta(model, AVSCOptions(k5_term=K5Term.S2, **bl), name="avsc_bl"))
-    for point in model.set_points.values():
-        try:
-            out.append(lqr(model, [point[str(q)] for q in model.coordinates]))
-            break
-        except ModelError:
-            continue
-    if model.name in ("furuta", "furuta-rigid"):
-        out.append(bang_bang(model))
-    return out
+    profile = model.profile or profile_for(model.kind)
+    return profile.controllers(model)
 
 
 def _work_sizes(c_text: str, fname: str) -> dict[str, int]:
@@ -168,7 +148,7 @@ def generate(model: DerivedModel, out: Path, precision: str = "double", symbolic
             ctx_ctrl.append({
                 "name": law.name, "function": f.name(), "description": law.description.replace("*/", "* /"),
                 "nc": len(law.c), "nk": len(law.k), "states": law.state_names, "gains": law.gain_names,
-                "ref": [_fmt(v) for v in _ref_of(model, law)], "c0": [_fmt(v) for v in law.initial_state()],
+                "ref": [_fmt(v) for v in law.reference], "c0": [_fmt(v) for v in law.initial_state()],
                 "k0": [_fmt(v) for v in law.gain_vector()], "u_max": _fmt(law.u_max or 0.0),
                 "sz_arg": sizes.get("sz_arg", 5), "sz_res": sizes.get("sz_res", 2), "sz_iw": sizes.get("sz_iw", 0), "sz_w": sizes.get("sz_w", 0),
             })
@@ -209,14 +189,6 @@ def generate(model: DerivedModel, out: Path, precision: str = "double", symbolic
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return Generated(out, files + ["manifest.json"], manifest)
-
-
-def _ref_of(model: DerivedModel, law: ControllerLaw) -> list[float]:
-    """Default set point in the firmware struct: the LQR's equilibrium, else the first named set point."""
-    if "q_eq" in law.settings:
-        return list(law.settings["q_eq"])  # type: ignore[call-overload]
-    point = next(iter(model.set_points.values()), None)
-    return [point[str(q)] for q in model.coordinates] if point else [0.0] * model.n
 
 
 def _replace_dir(tmp: Path, out: Path) -> None:

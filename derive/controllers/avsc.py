@@ -3,7 +3,7 @@
 With e = q − q_d (constant set point), s1 = e1' + k1 e1 (actuated), s2 = e2' + k2 e2 (passive):
 
     τ  = −k3 s1 − sgn(s1) Σ δ^i Qi − sgn(s1) ‖s2‖ |ξ| − k5 · (sgn(s1) ‖s2‖  |  s2)      (2.11), (3.11) | (4.6)
-    z' = −(2n/(2n+1)) (k4 ‖s2‖² + ‖s2‖ Σ σ^j Qj),   ξ = z^((2n+1)/(2n)),  z ≥ 0        (2.12) exactly, EQUATIONS.md §5
+    z' = −(2n/(2n+1)) (k4 ‖s2‖² + ‖s2‖ Σ σ^j Qj),   ξ = z^((2n+1)/(2n)),  z ≥ 0        (2.12) exactly (README, paper errata)
     δ^i' = Γai ‖s1‖ Qi,    σ^j' = Γbj ‖s2‖ Qj  (or ‖s1‖ as printed in (2.16))           (2.15)–(2.16)
 
 z = ξ^(2n/(2n+1)) is ξ's exact substitute: ξ' as printed is not Lipschitz at ξ = 0, z' is.
@@ -15,17 +15,26 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Mapping
 
 import sympy as sp
 
-from underact.derive.controllers.law import Clamp, ControllerLaw, Switching, norm, reference_symbols, switch
+from underact.derive.controllers.law import (
+    AVSCSettings,
+    Clamp,
+    ControllerFamily,
+    ControllerLaw,
+    Switching,
+    norm,
+    reference_symbols,
+    switch,
+)
 from underact.derive.errors import ModelError
 from underact.derive.model import DerivedModel
 
 
 class SigmaLaw(str, enum.Enum):
-    """Which sliding variable drives σ^' (EQUATIONS.md erratum 2)."""
+    """Which sliding variable drives σ^' (README, paper erratum 2)."""
 
     S2 = "s2"  # ‖s2‖, as the proof and (3.15)–(3.17) use (default)
     S1 = "s1"  # ‖s1‖, as printed in (2.16)
@@ -36,6 +45,33 @@ class K5Term(str, enum.Enum):
 
     SGN_S1_NORM_S2 = "sgn_s1_norm_s2"  # −k5 sgn(s1) ‖s2‖, (2.11)/(3.11)
     S2 = "s2"  # −k5 s2, (4.6)
+
+
+class BoundingBasis(str, enum.Enum):
+    """The bounding functions Q of (2.10), in the velocities and the errors e = q − q_d.
+
+    PAPER: the forms of (3.9)/(4.5), generalized: W1 {Σq'², Σe², 1}, W2 {Σq'², Σe_act², 1}
+    (sufficient where c22 = 0, as for the Pendubot and the Furuta pendulum).
+    GENERAL: {Σq'², Σe², 1} for both rows (the passive row may need e_passive²).
+    """
+
+    PAPER = "paper"
+    GENERAL = "general"
+
+    def functions(self, model: DerivedModel) -> tuple[list[sp.Expr], list[sp.Expr]]:
+        """(Q for W1φ1, Q for W2φ2) as expressions in ``<q>_dot`` and ``e_<q>``."""
+        v2 = sum((v**2 for v in model.velocities), sp.Integer(0))
+        e = error_symbols(model)
+        e2 = sum((x**2 for x in e), sp.Integer(0))
+        if self is BoundingBasis.PAPER:
+            e_act = sum((e[i] ** 2 for i in model.actuated), sp.Integer(0))
+            return [v2, e2, sp.Integer(1)], [v2, e_act, sp.Integer(1)]
+        return [v2, e2, sp.Integer(1)], [v2, e2, sp.Integer(1)]
+
+
+def error_symbols(model: DerivedModel) -> list[sp.Symbol]:
+    """e_<coordinate> = coordinate − set point, one per coordinate."""
+    return [sp.Symbol(f"e_{q}") for q in model.coordinates]
 
 
 @dataclass(frozen=True)
@@ -61,17 +97,17 @@ class AVSCOptions:
 
 def avsc(
     model: DerivedModel,
-    basis_w1: Sequence[sp.Expr],
-    basis_w2: Sequence[sp.Expr],
+    basis: BoundingBasis = BoundingBasis.GENERAL,
     options: AVSCOptions = AVSCOptions(),
-    gains: dict[str, float] | None = None,
+    gains: Mapping[str, float] | None = None,
     name: str = "avsc",
 ) -> ControllerLaw:
-    """The general AVSC (2.11)–(2.16) for ``model`` with bounding functions Q.
+    """The general AVSC (2.11)–(2.16) for ``model`` with the bounding functions of ``basis``.
 
-    basis_w1, basis_w2: Qi and Qj as expressions in ``<q>_dot`` and ``e_<q>`` (e = q − q_d).
+    basis: Qi and Qj (see :class:`BoundingBasis`; e = q − q_d).
     gains: defaults for k1…k5, Gamma_a1…, Gamma_b1… (missing ones default to 1).
     """
+    basis_w1, basis_w2 = basis.functions(model)
     if model.fully_actuated:
         raise ModelError("the AVSC needs at least one passive joint", field="model", value=model.name)
     if not isinstance(options.n_root, int) or options.n_root < 1:
@@ -126,6 +162,7 @@ def avsc(
     outputs["xi"] = xi
     return ControllerLaw(
         name=name,
+        family=ControllerFamily.AVSC,
         model=model,
         x=list(q) + list(qd),
         r=ref,
@@ -138,20 +175,10 @@ def avsc(
         clamps=clamps,
         u_max=options.u_max,
         outputs=outputs,
-        settings={"n_root": n, "sigma_law": options.sigma_law.value, "k5_term": options.k5_term.value,
-                  "switching": options.switching.value, "epsilon": options.epsilon if options.switching is not Switching.SIGN else 1.0},
+        settings=AVSCSettings(options, basis),
         description=f"AVSC (2.11)–(2.16), n = {n}, σ-law ‖{options.sigma_law.value}‖, last term {options.k5_term.value}, "
         f"switching {options.switching.value}" + (f" ε = {options.epsilon:g}" if options.switching is not Switching.SIGN else ""),
     )
-
-
-def _paper_basis(model: DerivedModel) -> tuple[list[sp.Expr], list[sp.Expr]]:
-    """(3.9) = (4.5): W1: {Σq'², Σe², 1}; W2: {Σq'², e1², 1} with e1 the actuated error."""
-    v2 = sum((v**2 for v in model.velocities), sp.Integer(0))
-    e = [sp.Symbol(f"e_{q}") for q in model.coordinates]
-    e2 = sum((x**2 for x in e), sp.Integer(0))
-    e_act = sum((e[i] ** 2 for i in model.actuated), sp.Integer(0))
-    return [v2, e2, sp.Integer(1)], [v2, e_act, sp.Integer(1)]
 
 
 def _check_two_link(model: DerivedModel, what: str) -> None:
@@ -159,21 +186,21 @@ def _check_two_link(model: DerivedModel, what: str) -> None:
         raise ModelError(f"the {what} instance is for a 2-DOF model with one actuated joint", field="model", value=model.name)
 
 
-PENDUBOT_GAINS = {"k1": 0.3, "k2": 20.0, "k3": 1.3, "k4": 70.0, "k5": 1.0,
-                  "Gamma_a1": 0.1, "Gamma_a2": 1.0, "Gamma_a3": 0.01, "Gamma_b1": 1.0, "Gamma_b2": 1.0, "Gamma_b3": 1.0}
-FURUTA_GAINS = {"k1": 1.0, "k2": 0.5, "k3": 10.0, "k4": 1.0, "k5": 1.0,
-                "Gamma_a1": 0.01, "Gamma_a2": 0.01, "Gamma_a3": 0.01, "Gamma_b1": 0.01, "Gamma_b2": 0.01, "Gamma_b3": 0.01}
+def _design_gains(model: DerivedModel, gains: Mapping[str, float] | None) -> dict[str, float]:
+    """The model's own AVSC design gains (its profile), with ``gains`` applied on top."""
+    design = model.profile.avsc if model.profile is not None else None
+    return {**(dict(design.gains) if design is not None else {}), **(gains or {})}
 
 
-def avsc_pendubot(model: DerivedModel, options: AVSCOptions = AVSCOptions(), gains: dict[str, float] | None = None, name: str = "avsc") -> ControllerLaw:
-    """(3.9)–(3.17): the paper's Sec. 3.1 gains by default (k5 is not given: 1, say so)."""
+def avsc_pendubot(model: DerivedModel, options: AVSCOptions = AVSCOptions(), gains: Mapping[str, float] | None = None,
+                  name: str = "avsc") -> ControllerLaw:
+    """(3.9)–(3.17): the paper's basis and last term −k5 sgn(s1)‖s2‖; gains: the model's design (its profile), else 1."""
     _check_two_link(model, "Pendubot")
-    w1, w2 = _paper_basis(model)
-    return avsc(model, w1, w2, options, {**PENDUBOT_GAINS, **(gains or {})}, name=name)
+    return avsc(model, BoundingBasis.PAPER, options, _design_gains(model, gains), name=name)
 
 
-def avsc_furuta(model: DerivedModel, options: AVSCOptions = AVSCOptions(k5_term=K5Term.S2), gains: dict[str, float] | None = None, name: str = "avsc") -> ControllerLaw:
-    """(4.5)–(4.7): −k5 s2 last term; the Sec. 4.2 experiment gains by default (the simulation's are not given)."""
+def avsc_furuta(model: DerivedModel, options: AVSCOptions = AVSCOptions(k5_term=K5Term.S2),
+                gains: Mapping[str, float] | None = None, name: str = "avsc") -> ControllerLaw:
+    """(4.5)–(4.7): the paper's basis and last term −k5 s2; gains: the model's design (its profile), else 1."""
     _check_two_link(model, "Furuta")
-    w1, w2 = _paper_basis(model)
-    return avsc(model, w1, w2, options, {**FURUTA_GAINS, **(gains or {})}, name=name)
+    return avsc(model, BoundingBasis.PAPER, options, _design_gains(model, gains), name=name)

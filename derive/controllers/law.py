@@ -4,11 +4,24 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence, Union
 
 import sympy as sp
 
 from underact.derive.model import DerivedModel
+
+if TYPE_CHECKING:
+    from underact.derive.controllers.avsc import AVSCOptions, BoundingBasis
+
+
+class ControllerFamily(enum.Enum):
+    """What a law computes; consumers (references, validation, plots) dispatch on it, never on a name."""
+
+    AVSC = "avsc"  # adaptive variable structure control (2.11)–(2.16)
+    LQR = "lqr"  # u = u_eq − K x̃ at an equilibrium
+    BANG_BANG = "bangbang"  # the paper's swing-up (4.4)
+    ENERGY = "energy"  # Åström–Furuta energy swing-up
+    PFL = "pfl"  # Spong's collocated partial feedback linearization
 
 
 class Switching(str, enum.Enum):
@@ -42,6 +55,42 @@ class Clamp:
     saturating_use: bool = False
 
 
+@dataclass(frozen=True)
+class AVSCSettings:
+    """The choices an AVSC law was built with (see :class:`~underact.derive.controllers.avsc.AVSCOptions`).
+
+    basis: the bounding functions' form; epsilon: boundary-layer width (1 for exact sgn).
+    """
+
+    options: AVSCOptions
+    basis: BoundingBasis
+
+    @property
+    def epsilon(self) -> float:
+        return self.options.epsilon if self.options.switching is not Switching.SIGN else 1.0
+
+
+@dataclass(frozen=True)
+class LQRSettings:
+    """q_eq: the equilibrium the LQR was designed at [rad or m], shape (n,)."""
+
+    q_eq: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class NoSettings:
+    """A law whose behaviour is fixed by its gains alone."""
+
+
+LawSettings = Union[AVSCSettings, LQRSettings, NoSettings]
+
+
+def default_reference(model: DerivedModel) -> tuple[float, ...]:
+    """The set point a law runs to unless told otherwise: the model's first named set point, else q = 0."""
+    point = next(iter(model.set_points.values()), None)
+    return tuple(float(point[str(q)]) for q in model.coordinates) if point else (0.0,) * model.n
+
+
 @dataclass
 class ControllerLaw:
     """u = sat(u_raw(x, r, c, k)), c' = dc(x, r, c, k), c kept within ``clamps``.
@@ -53,6 +102,7 @@ class ControllerLaw:
     """
 
     name: str
+    family: ControllerFamily
     model: DerivedModel
     x: list[sp.Symbol]
     r: list[sp.Symbol]
@@ -67,7 +117,12 @@ class ControllerLaw:
     outputs: dict[str, sp.Expr] = field(default_factory=dict)
     description: str = ""
     surfaces: list[sp.Expr] = field(default_factory=list)  # the law switches where one changes sign
-    settings: dict[str, object] = field(default_factory=dict)  # the law's choices, machine-readable (n_root, q_eq, …)
+    settings: LawSettings = NoSettings()  # the law's choices, typed by family
+    reference: tuple[float, ...] = ()  # default set point r [rad or m], shape (n,); () = default_reference(model)
+
+    def __post_init__(self) -> None:
+        if not self.reference:
+            self.reference = default_reference(self.model)
 
     @property
     def state_names(self) -> list[str]:

@@ -8,7 +8,7 @@ import control
 import numpy as np
 import sympy as sp
 
-from underact.derive.controllers.law import ControllerLaw, reference_symbols
+from underact.derive.controllers.law import ControllerFamily, ControllerLaw, LQRSettings, reference_symbols
 from underact.derive.errors import ModelError
 from underact.derive.model import DerivedModel
 from underact.derive.numeric import linearization
@@ -25,7 +25,9 @@ def lqr_gain(model: DerivedModel, q_eq: Sequence[float], Q: np.ndarray | None = 
     K = np.asarray(K, float)
     poles = np.linalg.eigvals(A - B @ K)
     if np.max(poles.real) >= -1e-9:
-        raise ValueError(f"(A, B) is not stabilizable: closed-loop eigenvalue {poles[np.argmax(poles.real)]:.3g} not in the open left half-plane")
+        raise ModelError(f"(A, B) is not stabilizable: closed-loop eigenvalue {poles[np.argmax(poles.real)]:.3g} "
+                         "not in the open left half-plane", field="q_eq", value=[float(v) for v in q_eq],
+                         hint="check `underact verify` controllability")
     return K, u_eq
 
 
@@ -54,7 +56,8 @@ def lqr(model: DerivedModel, q_eq: Sequence[float], Q: np.ndarray | None = None,
     u = sp.Matrix([float(u_eq[i]) - sum(Ks[i][j] * err[j] for j in range(2 * n)) for i in range(m)])
     gains = {str(Ks[i][j]): float(K[i, j]) for i in range(m) for j in range(2 * n)}
     return ControllerLaw(
-        name="lqr", model=model, x=x, r=reference_symbols(model), c=[], k=[s for row in Ks for s in row], u=u,
-        dc=sp.zeros(0, 1), gains=gains, c0={}, u_max=u_max, settings={"q_eq": [float(v) for v in q_eq]},
+        name="lqr", family=ControllerFamily.LQR, model=model, x=x, r=reference_symbols(model), c=[], k=[s for row in Ks for s in row], u=u,
+        dc=sp.zeros(0, 1), gains=gains, c0={}, u_max=u_max, settings=LQRSettings(tuple(float(v) for v in q_eq)),
+        reference=tuple(float(v) for v in q_eq),
         description=f"LQR at q = {list(q_eq)} (python-control lqr, Q = {'I' if Q is None else 'given'}, R = {'I' if R is None else 'given'})",
     )

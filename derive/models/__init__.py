@@ -1,8 +1,13 @@
-"""Built-in manipulators. Each factory returns a spec; :func:`get` looks one up by name."""
+"""Built-in manipulators and the loader of "a built-in name or a model file".
+
+Each built-in lives in its own module: the spec factory and its profile (what the project
+knows about it besides its mechanics). :func:`load` turns what a user typed into a spec.
+"""
 
 from __future__ import annotations
 
-from typing import Callable
+from pathlib import Path
+from typing import Callable, Sequence
 
 from underact.derive.errors import ModelError
 from underact.derive.models.acrobot import acrobot
@@ -12,7 +17,7 @@ from underact.derive.models.nlink import nlink
 from underact.derive.models.pendubot import pendubot, pendubot_vertical
 from underact.derive.spec import ModelSpec
 
-BUILTINS: dict[str, Callable[[], ModelSpec]] = {
+BUILTINS: dict[str, Callable[..., ModelSpec]] = {
     "pendubot": pendubot,
     "pendubot-vertical": pendubot_vertical,
     "furuta": furuta,
@@ -22,12 +27,43 @@ BUILTINS: dict[str, Callable[[], ModelSpec]] = {
     "nlink": nlink,
 }
 
+# factories that take options: name -> the options they accept
+FACTORY_OPTIONS: dict[str, tuple[str, ...]] = {"nlink": ("links", "passive")}
+
 
 def get(name: str, **options: object) -> ModelSpec:
     """The built-in model ``name``; ``options`` go to its factory (``nlink``: links, passive)."""
     if name not in BUILTINS:
         raise ModelError("unknown built-in model", field="model", value=name, hint=f"choose one of: {', '.join(BUILTINS)}")
-    return BUILTINS[name](**options)  # type: ignore[call-arg]
+    accepted = FACTORY_OPTIONS.get(name, ())
+    for key, value in options.items():
+        if key not in accepted:
+            takers = " or ".join(n for n, o in FACTORY_OPTIONS.items() if key in o)
+            raise ModelError(f"--{key} applies only to the {takers} model", field=f"--{key}", value=value,
+                             hint=f"leave --{key} out for model {name}")
+    return BUILTINS[name](**options)
+
+
+def is_model_file(source: str) -> bool:
+    """Whether ``source`` names a model file rather than a built-in."""
+    return source.endswith(".toml") or Path(source).is_file()
+
+
+def load(source: str, links: int | None = None, passive: Sequence[int] | None = None) -> ModelSpec:
+    """A built-in model by name, or a model file (TOML) by path."""
+    options: dict[str, object] = {}
+    if links is not None:
+        options["links"] = links
+    if passive is not None:
+        options["passive"] = list(passive)
+    if is_model_file(source):
+        from underact.derive.toml_model import load_model
+
+        if options:
+            raise ModelError("--links/--passive apply only to the nlink model", field=f"--{next(iter(options))}",
+                             value=next(iter(options.values())), hint="describe the model's joints in the file")
+        return load_model(source)
+    return get(source, **options)
 
 
 def summary(name: str) -> str:

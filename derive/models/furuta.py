@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from underact.derive.controllers.avsc import AVSCOptions, BoundingBasis, K5Term
+from underact.derive.controllers.law import Switching
+from underact.derive.profile import AVSCDesign, DynamicsReference, EmitAVSC, EmitBangBang, EmitLQR, ModelProfile
 from underact.derive.spec import ChainModel, Coordinate, EnergyModel, Joint, Link, Origin, Parameter
 
 TABLE2 = [
@@ -13,6 +16,13 @@ TABLE2 = [
     Parameter("J1", 0.0001785, "kg*m^2", "pendulum inertia about its COM"),
     Parameter("g", 9.81, "m/s^2", "gravitational acceleration"),
 ]
+
+# the paper's Sec. 4.2 experiment gains (its Sec. 4.1 simulation gives none; k5 is not given: 1)
+PAPER_GAINS = {"k1": 1.0, "k2": 0.5, "k3": 10.0, "k4": 1.0, "k5": 1.0,
+               "Gamma_a1": 0.01, "Gamma_a2": 0.01, "Gamma_a3": 0.01, "Gamma_b1": 0.01, "Gamma_b2": 0.01, "Gamma_b3": 0.01}
+# (4.5)–(4.7): the paper's basis and the last term −k5 s2
+DESIGN = AVSCDesign(BoundingBasis.PAPER, PAPER_GAINS, AVSCOptions(k5_term=K5Term.S2))
+EMIT = (EmitAVSC("avsc"), EmitAVSC("avsc_bl", Switching.SAT, 0.05), EmitLQR(), EmitBangBang())
 
 SET_POINTS = {"paper": {"theta1": 0.4, "theta2": 0.0}, "hanging": {"theta1": 0.0, "theta2": 3.141592653589793}}
 
@@ -58,6 +68,8 @@ def furuta() -> EnergyModel:
         default_set="table2",
         description=furuta.__doc__ or "",
         set_points=SET_POINTS,
+        # an energy model: judged by the paper's closed form (4.2), not by RNEA
+        profile=ModelProfile(avsc=DESIGN, emit=EMIT, reference=DynamicsReference.FURUTA_PAPER),
     )
 
 
@@ -88,6 +100,7 @@ def furuta_rigid() -> ChainModel:
         default_set="table2",
         description=furuta_rigid.__doc__ or "",
         set_points=SET_POINTS,
+        profile=ModelProfile(avsc=DESIGN, emit=EMIT, reference=DynamicsReference.RNEA),
     )
 
 

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import math
 
+from underact.derive.controllers.avsc import AVSCOptions, BoundingBasis
+from underact.derive.controllers.law import Switching
 from underact.derive.models._links import planar_link
+from underact.derive.profile import AVSCDesign, DynamicsReference, EmitAVSC, EmitLQR, ModelProfile
 from underact.derive.spec import ChainModel, Joint, Origin, Parameter
 
 TABLE1 = [
@@ -17,8 +20,22 @@ TABLE1 = [
     Parameter("J1", 0.001569, "kg*m^2", "inertia of link 1 about its COM"),
     Parameter("J2", 0.001785, "kg*m^2", "inertia of link 2 about its COM"),
 ]
-# EQUATIONS.md erratum 9: Table 1's J2 is probably a factor-10 slip (Table 2 has 0.0001785).
+# README, paper erratum 9: Table 1's J2 is probably a factor-10 slip (Table 2 has 0.0001785).
 J2_SMALL = {"J2": 0.0001785}
+
+# the paper's Sec. 3.1 simulation gains (k5 is not given: 1)
+PAPER_GAINS = {"k1": 0.3, "k2": 20.0, "k3": 1.3, "k4": 70.0, "k5": 1.0,
+               "Gamma_a1": 0.1, "Gamma_a2": 1.0, "Gamma_a3": 0.01, "Gamma_b1": 1.0, "Gamma_b2": 1.0, "Gamma_b3": 1.0}
+
+# The AVSC (3.9)–(3.17) with the paper's gains; the C carries it with exact sgn and with a
+# boundary layer sat(s/ε), ε = 0.05, that a sampled loop can run, plus an LQR where a named
+# set point is stabilizable. Validation uses RNEA; long closed loops the closed form (3.6)/(3.8).
+PROFILE = ModelProfile(
+    avsc=AVSCDesign(BoundingBasis.PAPER, PAPER_GAINS, AVSCOptions()),
+    emit=(EmitAVSC("avsc"), EmitAVSC("avsc_bl", Switching.SAT, 0.05), EmitLQR()),
+    reference=DynamicsReference.RNEA,
+    loop_reference=DynamicsReference.PENDUBOT_PAPER,
+)
 
 
 def _joints() -> list[Joint]:
@@ -57,6 +74,7 @@ def pendubot() -> ChainModel:
         default_set="table1",
         description=pendubot.__doc__ or "",
         set_points={"paper": {"theta1": math.pi / 4, "theta2": 0.0}},
+        profile=PROFILE,
     )
 
 
@@ -88,4 +106,5 @@ def pendubot_vertical() -> ChainModel:
             "hanging": {"theta1": -math.pi / 2, "theta2": 0.0},
             "paper": {"theta1": math.pi / 4, "theta2": 0.0},
         },
+        profile=PROFILE,
     )

@@ -2,21 +2,35 @@
 
 from __future__ import annotations
 
+import enum
 import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
 
+from underact.derive.errors import ModelError
 from underact.verify.closedloop.simulate import Trajectory
+from underact.verify.status import Status
+
+
+class ClaimKind(enum.StrEnum):
+    """What a claim measures (``kind`` in a scenario's ``[[claims]]``)."""
+
+    SETTLES = "settles"  # enters a band around a target within a time and stays
+    CONVERGES = "converges"  # stays in a band over the final window
+    ESTIMATES_CONVERGE = "estimates_converge"  # the adaptive estimates stop moving
+    PEAK = "peak"  # a signal's maximum equals a value
 
 
 @dataclass
 class Verdict:
+    """A claim, what was measured and its status (PASS or FAIL)."""
+
     claim: str
-    kind: str
+    kind: ClaimKind
     measured: dict[str, Any]
-    status: str  # "pass" | "fail"
+    status: Status
     converged: bool
     why: str = ""
 
@@ -31,7 +45,8 @@ def _signal(tr: Trajectory, names: list[str], claim: Mapping[str, Any]) -> np.nd
     elif name in tr.outputs:
         y = tr.outputs[name]
     else:
-        raise KeyError(f"claim names unknown signal {name!r}")
+        raise ModelError("claim names an unknown signal", field="claims.coordinate", value=name,
+                         hint=f"signals: {', '.join(list(names) + list(tr.outputs))}")
     return y
 
 
@@ -42,10 +57,14 @@ def _error(y: np.ndarray, target: float, wrap: bool) -> np.ndarray:
 
 def measure(claim: Mapping[str, Any], tr: Trajectory, state_names: list[str], estimate_names: list[str], converged: bool) -> Verdict:
     """Evaluate one claim (kinds: settles, converges, estimates_converge, peak)."""
-    kind = claim["kind"]
-    text = claim.get("text", kind)
+    try:
+        kind = ClaimKind(claim["kind"])
+    except ValueError:
+        raise ModelError("unknown claim kind", field="claims.kind", value=claim["kind"],
+                         hint=f"one of: {', '.join(k.value for k in ClaimKind)}") from None
+    text = claim.get("text", kind.value)
     t = tr.t
-    if kind == "settles":
+    if kind is ClaimKind.SETTLES:
         e = np.abs(_error(_signal(tr, state_names, claim), float(claim["target"]), bool(claim.get("wrap", False))))
         band = float(claim["band"])
         outside = np.nonzero(e > band)[0]
@@ -54,14 +73,14 @@ def measure(claim: Mapping[str, Any], tr: Trajectory, state_names: list[str], es
         m = {"settling_time_s": settle, "final_error": float(e[-1]), "band": band, "within_s": float(claim["within"])}
         if claim.get("wrap"):
             m["final_value_unwrapped"] = float(_signal(tr, state_names, claim)[-1])
-        return Verdict(text, kind, m, "pass" if ok else "fail", converged)
-    if kind == "converges":
+        return Verdict(text, kind, m, Status.PASS if ok else Status.FAIL, converged)
+    if kind is ClaimKind.CONVERGES:
         e = np.abs(_error(_signal(tr, state_names, claim), float(claim["target"]), bool(claim.get("wrap", False))))
         w = t >= t[-1] - float(claim.get("window", 2.0))
         m = {"final_error": float(e[-1]), "max_error_final_window": float(e[w].max()), "band": float(claim["band"])}
         ok = m["max_error_final_window"] <= m["band"]
-        return Verdict(text, kind, m, "pass" if ok else "fail", converged)
-    if kind == "estimates_converge":
+        return Verdict(text, kind, m, Status.PASS if ok else Status.FAIL, converged)
+    if kind is ClaimKind.ESTIMATES_CONVERGE:
         window = float(claim.get("window", 4.0))
         i0 = int(np.searchsorted(t, t[-1] - window))
         rel = {}
@@ -72,15 +91,15 @@ def measure(claim: Mapping[str, Any], tr: Trajectory, state_names: list[str], es
         worst = max(rel, key=rel.get) if rel else ""
         ok = all(v <= float(claim["rel_change"]) for v in rel.values())
         m = {"relative_change_last_window": rel, "window_s": window, "worst": worst, "threshold": float(claim["rel_change"])}
-        return Verdict(text, kind, m, "pass" if ok else "fail", converged)
-    if kind == "peak":
+        return Verdict(text, kind, m, Status.PASS if ok else Status.FAIL, converged)
+    if kind is ClaimKind.PEAK:
         y = _signal(tr, state_names, claim)
         k = int(np.argmax(y))
         value, rel_tol = float(claim["value"]), float(claim["rel_tol"])
         ok = abs(y[k] - value) <= rel_tol * abs(value)
         m = {"max": float(y[k]), "at_s": float(t[k]), "initial": float(y[0]), "final": float(y[-1]), "expected": value, "rel_tol": rel_tol}
-        return Verdict(text, kind, m, "pass" if ok else "fail", converged)
-    raise ValueError(f"unknown claim kind {kind!r}")
+        return Verdict(text, kind, m, Status.PASS if ok else Status.FAIL, converged)
+    raise AssertionError(kind)
 
 
 def agree(a: Verdict, b: Verdict, abs_tol: float = 1e-3, rel_tol: float = 0.02) -> bool:

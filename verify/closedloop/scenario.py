@@ -21,15 +21,16 @@ import numpy as np
 import sympy as sp
 
 from underact.derive.controllers.avsc import AVSCOptions, K5Term, SigmaLaw, avsc_furuta, avsc_pendubot
-from underact.derive.controllers.law import ControllerLaw, Switching
+from underact.derive.controllers.law import AVSCSettings, ControllerFamily, ControllerLaw, Switching
 from underact.derive.controllers.lqr import lqr
 from underact.derive.controllers.supervisor import BALANCE, Supervisor
 from underact.derive.controllers.swingup import bang_bang, energy_swingup, spong_pfl
 from underact.derive.errors import ModelError
 from underact.derive.model import DerivedModel
-from underact.derive.models import get
+from underact.derive.models import load as load_model_source
 from underact.derive.numeric import PlantFunctions
-from underact.verify.closedloop.claims import Verdict, agree, measure
+from underact.verify.closedloop.claims import ClaimKind, Verdict, agree, measure
+from underact.verify.status import Status
 from underact.verify.closedloop.simulate import ClosedLoop, CompiledLaw, Convergence, SolverConfig, Trajectory, convergence_check, simulate, simulate_zoh
 
 
@@ -126,7 +127,7 @@ def lyapunov(model: DerivedModel, law: ControllerLaw, tr: Trajectory, set_point:
     """V of (2.17) along ``tr`` with δ, σ taken as the certified admissible constants δ*, σ*."""
     from underact.verify.properties.bounds import certify_group, w_phi
 
-    if not law.name.startswith("avsc"):
+    if not isinstance(law.settings, AVSCSettings):
         return None
     g = dict(zip(law.gain_names, law.gain_vector()))
     k1, k2 = g["k1"], g["k2"]
@@ -135,9 +136,7 @@ def lyapunov(model: DerivedModel, law: ControllerLaw, tr: Trajectory, set_point:
     values = model.parameter_values()
     nd = sum(1 for s in law.state_names if s.startswith("delta"))
     ns = sum(1 for s in law.state_names if s.startswith("sigma"))
-    from underact.derive.controllers.avsc import _paper_basis
-
-    B1, B2 = _paper_basis(model)
+    B1, B2 = law.settings.basis.functions(model)
     d_star = certify_group("W1", [W[i] for i in model.actuated], B1, model, values).constants
     s_star = certify_group("W2", [W[i] for i in model.passive], B2, model, values).constants
     if d_star is None or s_star is None:
@@ -146,7 +145,7 @@ def lyapunov(model: DerivedModel, law: ControllerLaw, tr: Trajectory, set_point:
     K = np.array([k1 if i in model.actuated else k2 for i in range(model.n)])
     Ga = np.array([g[f"Gamma_a{i + 1}"] for i in range(nd)])
     Gb = np.array([g[f"Gamma_b{j + 1}"] for j in range(ns)])
-    n_root = int(law.settings["n_root"])  # type: ignore[call-overload]
+    n_root = law.settings.options.n_root
     n = model.n
     out = np.empty(tr.t.size)
     for k in range(tr.t.size):
@@ -160,7 +159,7 @@ def lyapunov(model: DerivedModel, law: ControllerLaw, tr: Trajectory, set_point:
 def _explain(run: ScenarioRun, v: Verdict, set_point: list[float], loop: ClosedLoop) -> str:
     model, tr = run.model, run.trajectory
     parts = []
-    if v.kind in ("settles", "converges") and v.status == "fail":
+    if v.kind in (ClaimKind.SETTLES, ClaimKind.CONVERGES) and v.status is Status.FAIL:
         from underact.verify.properties.equilibria import linearize
 
         L = linearize(model, {str(q): s for q, s in zip(model.coordinates, set_point)}) if _admissible(model, set_point) else None
@@ -169,18 +168,18 @@ def _explain(run: ScenarioRun, v: Verdict, set_point: list[float], loop: ClosedL
         lam = _closed_loop_eigenvalues(loop, tr, set_point)
         slow = [z for z in lam if z.real > -1e-6]
         parts.append("closed-loop linearization at the target (controller states frozen at their final values) has eigenvalues " + ", ".join(f"{z.real:.3g}{z.imag:+.3g}j" for z in sorted(lam, key=lambda z: -z.real)[:4]) + (f"; {len(slow)} of them with Re ≥ 0: the error does not decay there" if slow else ""))
-    if v.kind == "estimates_converge" and v.status == "fail":
+    if v.kind is ClaimKind.ESTIMATES_CONVERGE and v.status is Status.FAIL:
         worst = v.measured.get("worst", "")
         k = run.law.state_names.index(worst) if worst in run.law.state_names else 0
         rate = (tr.c[-1, k] - tr.c[int(0.8 * tr.t.size), k]) / max(tr.t[-1] - tr.t[int(0.8 * tr.t.size)], 1e-12)
         s2 = [float(tr.outputs[o][-1]) for o in tr.outputs if o.startswith("s2")]
         parts.append(f"{worst} still grows at {rate:.3g}/s at the end: its law integrates Γ‖s‖Q ≥ 0, and s2 does not vanish (final s2 = {', '.join(f'{x:.3g}' for x in s2)})")
-    if v.kind == "peak" and v.status == "fail" and v.measured.get("max", 0) <= v.measured.get("initial", 0) + 1e-12:
+    if v.kind is ClaimKind.PEAK and v.status is Status.FAIL and v.measured.get("max", 0) <= v.measured.get("initial", 0) + 1e-12:
         parts.append("by (2.12) ξ' = ξ^(1/(2n+1))·[−k4‖s2‖² − ‖s2‖Σσ^Q] ≤ 0 for ξ ≥ 0 (and ≥ 0 for ξ ≤ 0): ξ can only move toward 0, never rise above |ξ(0)| = " + f"{abs(v.measured['initial']):.3g}")
-    if tr.switches and v.status == "fail":
+    if tr.switches and v.status is Status.FAIL:
         last = tr.switches[-1]
         parts.append(f"the supervisor switched {len(tr.switches)} times (at t = " + ", ".join(f"{t:.3g}" for t in tr.switches[:8]) + (" …" if len(tr.switches) > 8 else "") + f" s); the last switch, into {'balance' if tr.mode[-1] == BALANCE else 'swing-up'}, at t = {last:.3g} s")
-    if run.V is not None and v.status == "fail":
+    if run.V is not None and v.status is Status.FAIL:
         dV = np.diff(run.V)
         if dV.size and dV.max() > 1e-12 * max(1.0, float(run.V.max())):
             i = int(np.argmax(dV))
@@ -233,12 +232,12 @@ def run_scenario(name: str, out: Path | None = None, say: Callable[[str], None] 
     except ModelError as err:
         raise err.with_source(source) from None
     t_final = float(data.get("t_final", 10.0))
-    plant = PlantFunctions(model, data.get("parameter_set"))
+    plant = PlantFunctions(model)
     loop = ClosedLoop(plant, CompiledLaw(law, set_point), CompiledLaw(swing, set_point) if swing else None, sup)
 
     choices = [
         f"scenario {data.get('name', name)} ({source}): {data.get('description', '')}",
-        f"model {model.name}, parameter set {data.get('parameter_set') or model.default_set}",
+        f"model {model.name}, parameter set {model.parameter_set}",
         f"initial state {dict(zip(state_names, x0))}; set point {dict(zip(coords, set_point))}",
         f"controller: {law.description}",
         "gains: " + ", ".join(f"{k} = {v:g}" for k, v in zip(law.gain_names, law.gain_vector())),
@@ -264,21 +263,21 @@ def run_scenario(name: str, out: Path | None = None, say: Callable[[str], None] 
         coarse_v = measure(claim, tr, state_names, estimates, True)
         v = measure(claim, fine, state_names, estimates, True)
         v.converged = agree(coarse_v, v)
-        v.why = _explain(run, v, set_point, loop) if v.status == "fail" else ""
+        v.why = _explain(run, v, set_point, loop) if v.status is Status.FAIL else ""
         run.verdicts.append(v)
         say(f"[{v.status.upper()}] {v.claim}: {json.dumps(v.measured, default=float)}" + ("" if v.converged else " (measurement NOT converged: it moved in the tighter rerun)") + (f" — why: {v.why}" if v.why else ""))
     if "firmware" in data:
         fw = data["firmware"]
         Ts = float(fw.get("Ts", 1e-3))
         fw_law = law
-        if fw.get("switching") and law.name.startswith("avsc"):
+        if fw.get("switching") and law.family is ControllerFamily.AVSC:
             fw_law = build_controller(model, {**cspec, "options": {**cspec.get("options", {}), "switching": fw["switching"]}}, set_point)
         fw_loop = ClosedLoop(plant, CompiledLaw(fw_law, set_point), loop.swing, sup)
         ztr = simulate_zoh(fw_loop, x0, c0, t_final, Ts)
         run.firmware = {"Ts": Ts, "switching": fw.get("switching", "as controller"), "diverged_at_s": ztr.diverged_at,
                         "final_state": dict(zip(state_names, map(float, ztr.x[-1])))}
         if ztr.diverged_at is not None:
-            run.firmware["verdicts"] = [{"claim": c.get("text", c["kind"]), "status": "fail", "why": f"the sampled loop diverged at t = {ztr.diverged_at:.4g} s"} for c in data.get("claims", [])]
+            run.firmware["verdicts"] = [{"claim": c.get("text", c["kind"]), "status": Status.FAIL, "why": f"the sampled loop diverged at t = {ztr.diverged_at:.4g} s"} for c in data.get("claims", [])]
             say(f"firmware-rate run (ZOH, Ts = {Ts:g} s, {run.firmware['switching']}): DIVERGED at t = {ztr.diverged_at:.4g} s (last state {run.firmware['final_state']})")
         else:
             fw_verdicts = [measure(c, ztr, state_names, estimates, True) for c in data.get("claims", [])]
@@ -296,15 +295,9 @@ def _derive(data: Mapping[str, Any]) -> DerivedModel:
     name = data.get("model")
     if not isinstance(name, str):
         raise ModelError("scenario needs a model name or model file", field="model", value=name)
-    from underact.verify.cli import model_spec
-
-    spec = model_spec(name)
-    model, _ = cached_derive(spec, derive_model)
+    model, _ = cached_derive(load_model_source(name), derive_model)
     ps = data.get("parameter_set")
-    if ps is not None:
-        model.parameter_values(ps)  # validates the name
-        model = replace(model, parameters=model.parameter_values(ps))
-    return model
+    return model.with_parameter_set(ps) if ps is not None else model
 
 
 def write_outputs(run: ScenarioRun, out: Path, state_names: list[str], set_point: list[float], data: Mapping[str, Any]) -> list[str]:

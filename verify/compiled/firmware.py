@@ -21,11 +21,14 @@ from typing import Any
 import numpy as np
 
 from underact.derive.cache import write_atomic
-from underact.derive.codegen.functions import c_name, controller_function, model_functions
+from underact.derive.codegen.functions import c_name, model_functions
 from underact.derive.codegen.generate import default_controllers, generate, template_environment
+from underact.derive.controllers.law import ControllerFamily
+from underact.derive.errors import BuildError, ModelError, ToolchainMissing
 from underact.derive.model import DerivedModel
-from underact.derive.resolve import Resolved
-from underact.verify.reference.dynamics import ClosedFormPendubot, ReferenceDynamics, avsc_options, avsc_reference, reference_for
+from underact.verify.compiled.validate import reference_loop
+from underact.verify.reference.controllers import law_reference
+from underact.verify.reference.dynamics import ReferenceDynamics, reference_for
 
 CPU = ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16"]
 BOARDS = {"mps2-an386": {"flash": 0x0, "flash_size": 0x400000, "ram": 0x20000000, "ram_size": 0x400000}}
@@ -35,18 +38,14 @@ LOOP_TOL = {"double": 1e-6, "float": 1e-2}
 VECTOR_TOL = {"double": 1e-9, "float": 1e-4}
 
 
-class ToolchainMissing(RuntimeError):
-    """arm-none-eabi-gcc or qemu-system-arm is not installed."""
-
-
 def toolchain_available() -> bool:
     return all(shutil.which(t) for t in ("arm-none-eabi-gcc", "arm-none-eabi-size", "arm-none-eabi-nm", "qemu-system-arm"))
 
 
 def _run(cmd: list[str], cwd: Path, timeout: float = 120) -> str:
-    r = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=timeout)
+    r = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=timeout, check=False)
     if r.returncode != 0:
-        raise RuntimeError(f"{' '.join(cmd)} failed ({r.returncode}):\n{r.stdout[-2000:]}\n{r.stderr[-3000:]}")
+        raise BuildError(f"{' '.join(cmd)} failed ({r.returncode}):\n{r.stdout[-2000:]}\n{r.stderr[-3000:]}")
     return r.stdout
 
 
@@ -54,78 +53,46 @@ def _fmt(v: float) -> str:
     return repr(float(v))
 
 
-def _host_loop(model: DerivedModel, res: Resolved, law, x0: np.ndarray, ref: np.ndarray, c0: np.ndarray, dt: float, steps: int, precision: str) -> np.ndarray:  # type: ignore[no-untyped-def]
-    values = {str(k): v for k, v in model.parameter_values().items()}
-    gains = dict(zip(law.gain_names, law.gain_vector()))
-    if model.name in ("pendubot", "pendubot-vertical"):
-        fast = ClosedFormPendubot(values, vertical=model.name == "pendubot-vertical")
-        step = lambda x, u: np.array(fast.rk4_step(x, float(u[0]), dt))  # noqa: E731
-    else:
-        R = ReferenceDynamics(reference_for(model.name, res, values))
-        step = lambda x, u: R.rk4_step(x, u, dt)  # noqa: E731
-    x, c = x0.copy(), c0.copy()
-    traj = np.zeros((steps, x.size))
-    for k in range(steps):
-        traj[k] = x
-        u = np.atleast_1d(_control(model, law, x, ref, c, gains, dt, res))
-        if law.name.startswith("avsc"):
-            _, c = avsc_reference(x, ref, c, gains, dt, actuated=model.actuated[0], passive=model.passive[0], **avsc_options(law))  # type: ignore[arg-type]
-        x = step(x, u)
-    return traj
-
-
-def _control(model: DerivedModel, law, x: np.ndarray, ref: np.ndarray, c: np.ndarray, gains: dict[str, float], dt: float, res: Resolved) -> float:  # type: ignore[no-untyped-def]
-    n = model.n
-    if law.name.startswith("avsc"):
-        u, _ = avsc_reference(x, ref, c, gains, dt, actuated=model.actuated[0], passive=model.passive[0], **avsc_options(law))  # type: ignore[arg-type]
-        return u
-    if law.name == "lqr":
-        from underact.derive.numeric import linearization
-
-        _, _, ueq = linearization(model, list(ref))
-        K = np.array(law.gain_vector()).reshape(model.m, 2 * n)
-        d = x[:n] - ref
-        d = np.arctan2(np.sin(d), np.cos(d))
-        u = float(ueq[0] - K[0] @ np.concatenate([d, x[n:]]))
-        return min(law.u_max, max(-law.u_max, u)) if law.u_max is not None else u
-    raise ValueError(f"no firmware reference for controller {law.name}")
-
-
-def firmware(model: DerivedModel, res: Resolved, out: Path, controller: str | None = None, precision: str = "float",
+def firmware(model: DerivedModel, out: Path, controller: str | None = None, precision: str = "float",
              board: str = "mps2-an386", loop_seconds: float = 2.0, dt: float = 1e-3, seed: int = 0) -> dict[str, Any]:
     """Cross-compile, run under QEMU and measure; returns (and writes out/report.json) the figures."""
     if not toolchain_available():
         raise ToolchainMissing("needs arm-none-eabi-gcc, arm-none-eabi-size/nm and qemu-system-arm "
                                "(Debian: gcc-arm-none-eabi picolibc-arm-none-eabi qemu-system-arm)")
     if board not in BOARDS:
-        raise ValueError(f"unknown board {board}; known: {', '.join(BOARDS)}")
+        raise ModelError("unknown board", field="--board", value=board, hint=f"known: {', '.join(BOARDS)}")
     pre = c_name(model.name)
-    laws = {l.name: l for l in default_controllers(model)}
+    laws = {law.name: law for law in default_controllers(model)}
+    if not laws:
+        raise ModelError("the model's generated C carries no controller", field="model", value=model.name,
+                         hint="give the model a named set point that is a stabilizable equilibrium (an LQR is emitted there)")
     name = controller or ("avsc_bl" if "avsc_bl" in laws else next(iter(laws)))
+    if name not in laws:
+        raise ModelError("unknown controller", field="--controller", value=name, hint=f"the model's C carries: {', '.join(laws)}")
     law = laws[name]
+    dyn = reference_for(model)
+    reference = law_reference(law, dyn)
     out.mkdir(parents=True, exist_ok=True)
     src = out / "src"
     generate(model, src)
     n, m = model.n, model.m
     rng = np.random.default_rng(seed)
-    values = {str(k): v for k, v in model.parameter_values().items()}
-    R = ReferenceDynamics(reference_for(model.name, res, values))
+    R = ReferenceDynamics(dyn)
     quant = (lambda a: np.asarray(a, np.float32).astype(np.float64)) if precision == "float" else (lambda a: np.asarray(a, np.float64))
     nvec = 64
     fd_in = quant(np.hstack([rng.uniform(-math.pi, math.pi, (nvec, n)), rng.uniform(-2, 2, (nvec, n)), rng.uniform(-0.02, 0.02, (nvec, m))]))
     fd_out = R.forward_dynamics(fd_in[:, :n], fd_in[:, n:2 * n], fd_in[:, 2 * n:])
-    from underact.derive.codegen.generate import _ref_of
-
-    ref = np.array(_ref_of(model, law), float)
+    ref = np.array(law.reference, float)
     ctl_in = quant(np.hstack([ref + rng.uniform(-0.3, 0.3, (nvec, n)), rng.uniform(-1, 1, (nvec, n))]))
     gains = dict(zip(law.gain_names, [float(quant(v)) for v in law.gain_vector()]))
-    c_init = np.array(law.initial_state(), float)
-    ctl_out = np.array([[_control(model, law, x, quant(ref), c_init, gains, dt, res)] for x in ctl_in])
+    c_init = np.tile(np.array(law.initial_state(), float), (nvec, 1))
+    ctl_out, _ = reference.step(ctl_in, np.tile(quant(ref), (nvec, 1)), c_init, gains, dt)
     c0 = np.array(law.initial_state({"z": 1.0} if "z" in law.state_names else None), float)
-    x0 = np.zeros(2 * n) if law.name.startswith("avsc") else np.concatenate([ref + np.array([0.05] + [-0.05] * (n - 1)), np.zeros(n)])
+    # the AVSC runs the paper's scenario from rest; a balance law starts near its set point
+    x0 = np.zeros(2 * n) if law.family is ControllerFamily.AVSC else np.concatenate([ref + np.array([0.05] + [-0.05] * (n - 1)), np.zeros(n)])
     steps = int(round(loop_seconds / dt))
     stride = 10
-    host = _host_loop(model, res, law, x0, ref, c0, dt, steps, precision)
+    host = reference_loop(model, law, x0, c0, dt, steps)[0][:, : 2 * n]
     fs = {f.name(): f for f in model_functions(model).functions}
     fd, rk = fs[f"{pre}_forward_dynamics"], fs[f"{pre}_rk4_step"]
     env = template_environment()
@@ -175,7 +142,7 @@ def firmware(model: DerivedModel, res: Resolved, out: Path, controller: str | No
         if parts:
             vals[parts[0]] = parts[1:]
     if "DONE" not in vals:
-        raise RuntimeError(f"the image did not finish under QEMU (exit {r.returncode}):\n{r.stdout[-2000:]}\n{r.stderr[-2000:]}")
+        raise BuildError(f"the image did not finish under QEMU (exit {r.returncode}):\n{r.stdout[-2000:]}\n{r.stderr[-2000:]}")
     cal_instr = 10000 * 12  # 10 nops + subs + bne per iteration (the loop that -O2 emits)
     instr = float(vals["STEP_TICKS_200"][0]) / 200 * cal_instr / float(vals["CAL_TICKS"][0])
     kernel_bytes = sum(sizes[o]["text_bytes"] + sizes[o]["data_bytes"] for o in objs)

@@ -17,7 +17,7 @@ from typing import Any
 from underact.derive.codegen.functions import c_name
 from underact.derive.codegen.generate import template_environment
 from underact.derive.model import DerivedModel
-from underact.verify.compiled.validate import _run, build
+from underact.verify.compiled.validate import build, run_tool
 
 
 def sanitize(model: DerivedModel, samples: int = 20_000, folder: Path | None = None) -> dict[str, Any]:
@@ -32,7 +32,7 @@ def sanitize(model: DerivedModel, samples: int = 20_000, folder: Path | None = N
     (d / f"{pre}_sanitize_main.c").write_text(main)
     flags = ["-std=c99", "-g", "-O1", "-fsanitize=address,undefined", "-fno-sanitize-recover=undefined", "-fno-omit-frame-pointer"]
     objs = [f"{pre}_dynamics.o", f"{pre}_controllers.o", f"{pre}_controller.o", f"{pre}_harness.o"]
-    _run(["gcc", *flags, "-o", f"{pre}_sanitize", f"{pre}_sanitize_main.c", *objs, "-lm"], d)
+    run_tool(["gcc", *flags, "-o", f"{pre}_sanitize", f"{pre}_sanitize_main.c", *objs, "-lm"], d)
     envv = dict(os.environ, ASAN_OPTIONS="detect_leaks=1:abort_on_error=1", UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1")
-    r = subprocess.run([str(d / f"{pre}_sanitize")], capture_output=True, text=True, env=envv, timeout=600)
+    r = subprocess.run([str(d / f"{pre}_sanitize")], capture_output=True, text=True, env=envv, timeout=600, check=False)
     return {"model": model.name, "returncode": r.returncode, "stdout": r.stdout, "stderr": r.stderr[-3000:], "clean": r.returncode == 0 and "sanitizers: clean" in r.stdout}

@@ -26,9 +26,11 @@ import sympy as sp
 
 from underact.derive.codegen.functions import c_name, controller_function, model_functions
 from underact.derive.codegen.generate import default_controllers, generate, template_environment
+from underact.derive.controllers.law import ControllerLaw
+from underact.derive.errors import BuildError, ToolchainMissing
 from underact.derive.model import DerivedModel
-from underact.derive.resolve import Resolved
-from underact.verify.reference.dynamics import ClosedFormPendubot, ReferenceDynamics, avsc_options, avsc_reference, avsc_reference_batch, reference_for
+from underact.verify.reference.controllers import law_reference
+from underact.verify.reference.dynamics import DynamicsModel, ReferenceDynamics, loop_step, reference_for
 
 STRICT = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fPIC"]
 LIBM_DOUBLE = {"sin", "cos", "tan", "exp", "log", "sqrt", "fabs", "fmax", "fmin", "pow", "tanh", "atan", "atan2", "asin", "acos", "sincos", "floor", "ceil"}
@@ -38,10 +40,6 @@ TOL = {"double": 1e-12, "float": 1e-5}
 # tolerance, u·cond(H) ≤ TOL/10 (u the unit roundoff): cond(H) ≤ 900 (double), ≤ 17 (float)
 UNIT_ROUNDOFF = {"double": 2.0**-53, "float": 2.0**-24}
 WELL_CONDITIONED = {p: TOL[p] / (10 * UNIT_ROUNDOFF[p]) for p in TOL}
-
-
-class BuildError(RuntimeError):
-    """The generated code did not compile with the strict flags."""
 
 
 @dataclass
@@ -62,8 +60,11 @@ def _sizes(f) -> dict[str, Any]:  # type: ignore[no-untyped-def]
             "sz_arg": f.sz_arg(), "sz_res": f.sz_res(), "sz_iw": f.sz_iw(), "sz_w": f.sz_w(), "function": f}
 
 
-def _run(cmd: list[str], cwd: Path) -> None:
-    r = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True)
+def run_tool(cmd: list[str], cwd: Path) -> None:
+    """Run a build tool in ``cwd``; a missing tool or a failure is the project's own error."""
+    if shutil.which(cmd[0]) is None:
+        raise ToolchainMissing(f"{cmd[0]} is not installed: the generated C cannot be compiled (Debian: apt-get install gcc)")
+    r = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, check=False)
     if r.returncode != 0:
         raise BuildError(f"{' '.join(cmd)} failed:\n{r.stderr[-4000:]}")
 
@@ -101,14 +102,16 @@ def build(model: DerivedModel, precision: str = "double", folder: Path | None = 
     undefined: dict[str, list[str]] = {}
     for src in (f"{pre}_dynamics.c", f"{pre}_controllers.c", f"{pre}_controller.c"):
         obj = src[:-2] + ".o"
-        _run([cc, *kflags, "-c", src, "-o", obj], gen_dir)
+        run_tool([cc, *kflags, "-c", src, "-o", obj], gen_dir)
         objs.append(obj)
-        r = subprocess.run(["nm", "-u", obj], cwd=gen_dir, capture_output=True, text=True)
+        if shutil.which("nm") is None:
+            raise ToolchainMissing("nm is not installed: cannot list the kernels' undefined symbols (Debian: apt-get install binutils)")
+        r = subprocess.run(["nm", "-u", obj], cwd=gen_dir, capture_output=True, text=True, check=False)
         undefined[src] = sorted(line.split()[-1] for line in r.stdout.splitlines() if line.strip())
-    _run([cc, *hflags, "-c", f"{pre}_harness.c", "-o", f"{pre}_harness.o"], gen_dir)
+    run_tool([cc, *hflags, "-c", f"{pre}_harness.c", "-o", f"{pre}_harness.o"], gen_dir)
     so = gen_dir / f"lib{pre}_validate.so"
     if not sanitize:
-        _run([cc, "-shared", "-o", so.name, *objs, f"{pre}_harness.o", "-lm"], gen_dir)
+        run_tool([cc, "-shared", "-o", so.name, *objs, f"{pre}_harness.o", "-lm"], gen_dir)
     # a sanitized library cannot be loaded into this (unsanitized) process; underact.verify.compiled.sanitize links an executable
     lib = None if sanitize else ctypes.CDLL(str(so))
     return Library(lib, gen_dir, precision, undefined, funcs, ctrls)  # type: ignore[arg-type]
@@ -127,6 +130,8 @@ def call_batch(L: Library, name: str, inputs: np.ndarray) -> np.ndarray:
 
 @dataclass
 class FunctionReport:
+    """One generated function against the reference: max relative errors (all states and well-conditioned ones)."""
+
     name: str
     samples: int
     max_rel_error: float
@@ -135,6 +140,50 @@ class FunctionReport:
     worst_condition: float
     seconds: float
     passed: bool
+
+
+@dataclass
+class ValidationReport:
+    """``underact validate`` for one model and precision; ``as_dict()`` is its JSON."""
+
+    model: str
+    precision: str
+    samples: int
+    build_seconds: float
+    functions: list[FunctionReport]
+    nm_undefined: dict[str, list[str]]
+    libm_only: bool
+    passed: bool
+    seconds: float
+    folder: str
+
+    def as_dict(self) -> dict[str, Any]:
+        out = dict(self.__dict__)
+        out["functions"] = [f.__dict__ for f in self.functions]
+        return out
+
+    def worst(self) -> FunctionReport:
+        return max(self.functions, key=lambda f: f.max_rel_error_well_conditioned)
+
+
+@dataclass
+class ParityReport:
+    """The same closed loop in C and in numpy: largest differences over the run."""
+
+    model: str
+    controller: str
+    steps: int
+    dt: float
+    max_abs_difference: float
+    max_abs_difference_states: float
+    c_seconds: float
+    numpy_seconds: float
+    final_state_c: list[float]
+    final_state_numpy: list[float]
+    first_time_difference_above_1e_9: float | None
+
+    def as_dict(self) -> dict[str, Any]:
+        return dict(self.__dict__)
 
 
 def _rel(a: np.ndarray, b: np.ndarray, terms: np.ndarray | None = None) -> np.ndarray:
@@ -154,13 +203,13 @@ def _inputs(model: DerivedModel, rng: np.random.Generator, N: int) -> dict[str, 
     return {"q": q, "qd": rng.uniform(-3, 3, (N, n)), "qdd": rng.uniform(-5, 5, (N, n)), "u": rng.uniform(-1, 1, (N, m)) * 0.05, "dt": np.full((N, 1), 1e-3)}
 
 
-def validate(model: DerivedModel, res: Resolved, precision: str = "double", samples: int = 100_000, seed: int = 0, folder: Path | None = None) -> dict[str, Any]:
-    """Compile, run and compare every generated function; returns a report dict."""
+def validate(model: DerivedModel, precision: str = "double", samples: int = 100_000, seed: int = 0,
+             folder: Path | None = None) -> ValidationReport:
+    """Compile, run and compare every generated function."""
     t0 = time.perf_counter()
+    ref = reference_for(model)  # before compiling: a model without a reference fails fast
     L = build(model, precision, folder)
     build_s = time.perf_counter() - t0
-    values = {str(k): v for k, v in model.parameter_values().items()}
-    ref = reference_for(model.name, res, values)
     R = ReferenceDynamics(ref)
     rng = np.random.default_rng(seed)
     I = _inputs(model, rng, samples)
@@ -214,16 +263,9 @@ def validate(model: DerivedModel, res: Resolved, precision: str = "double", samp
         reports.append(_controller_report(L, c, model, ref, rng, samples, precision))
     for rep in reports:
         rep.passed = rep.passed and np.isfinite(rep.max_rel_error)
-    out = {
-        "model": model.name, "precision": precision, "samples": samples, "build_seconds": build_s,
-        "functions": [r.__dict__ for r in reports],
-        "nm_undefined": L.undefined,
-        "libm_only": _libm_only(L.undefined, precision),
-        "passed": all(r.passed for r in reports) and _libm_only(L.undefined, precision),
-        "seconds": time.perf_counter() - t0,
-        "folder": str(L.folder),
-    }
-    return out
+    libm = _libm_only(L.undefined, precision)
+    return ValidationReport(model.name, precision, samples, build_s, reports, L.undefined, libm,
+                            all(r.passed for r in reports) and libm, time.perf_counter() - t0, str(L.folder))
 
 
 def _libm_only(undef: dict[str, list[str]], precision: str) -> bool:
@@ -247,134 +289,75 @@ def _report(name: str, got: np.ndarray, want: np.ndarray, X: np.ndarray, cond: n
     return FunctionReport(name, int(got.shape[0]), float(rel.max()), rel_w, [float(v) for v in X[k]], float(cond[k]), seconds, bool(rel_w <= TOL[precision]))
 
 
-def _controller_report(L: Library, c: dict[str, Any], model: DerivedModel, ref, rng: np.random.Generator, N: int, precision: str) -> FunctionReport:  # type: ignore[no-untyped-def]
-    law = c["law"]
+def _controller_report(L: Library, c: dict[str, Any], model: DerivedModel, ref: DynamicsModel, rng: np.random.Generator, N: int,
+                       precision: str) -> FunctionReport:
+    law: ControllerLaw = c["law"]
+    reference = law_reference(law, ref)
     t1 = time.perf_counter()
     n = model.n
     x = np.hstack([rng.uniform(-math.pi, math.pi, (N, n)), rng.uniform(-3, 3, (N, n))])
-    r = np.tile(_default_ref(model, law), (N, 1))
+    r = np.tile(np.array(law.reference, float), (N, 1))
     nc = len(law.c)
     cin = np.abs(rng.normal(0, 1, (N, nc))) if nc else np.zeros((N, 0))
     k = np.tile(law.gain_vector(), (N, 1))
     dt = np.full((N, 1), 1e-3)
     if precision == "float":
         x, r, cin, k, dt = (a.astype(np.float32).astype(np.float64) for a in (x, r, cin, k, dt))
-        gains_f = dict(zip(law.gain_names, k[0]))
-    else:
-        gains_f = None
+    gains = dict(zip(law.gain_names, k[0]))
     got = call_batch(L, f"{c_name(model.name)}_{law.name}_step", np.hstack([x, r, cin, k, dt]))
-    gains = gains_f or dict(zip(law.gain_names, law.gain_vector()))
-    want = np.zeros_like(got)
-    terms = None
-    if law.name.startswith("avsc"):
-        opts = avsc_options(law)
-        eps, sw = float(opts["eps"]), opts["switching"]  # type: ignore[arg-type]
-        a, p = model.actuated[0], model.passive[0]
-        uu, nxt = avsc_reference_batch(x, r, cin, gains, 1e-3, actuated=a, passive=p, **opts)  # type: ignore[arg-type]
-        want[:, 0] = uu
-        want[:, 1:] = nxt
-        # size of the cancelling terms of u (−k3 s1 − sgn·ΣδQ − sgn·|s2|ξ − k5·…), for the error scale
-        e = x[:, :n] - r
-        s1 = x[:, n + a] + gains["k1"] * e[:, a]
-        s2 = x[:, n + p] + gains["k2"] * e[:, p]
-        Q1 = np.stack([np.sum(x[:, n:] ** 2, 1), np.sum(e * e, 1), np.ones(N)], 1)
-        amp = (1 + np.abs(s1) / eps) if sw != "sign" else 1.0
-        terms = np.maximum(np.abs(gains["k3"] * s1) + np.abs(np.sum(cin[:, :3] * Q1, 1)) * amp
-                           + np.abs(s2) * np.maximum(cin[:, 6], 0) ** 1.5 + gains["k5"] * np.abs(s2), np.max(np.abs(nxt), 1))
-    elif law.name == "lqr":
-        qe = r[0]
-        G = ref.gravity_vector(qe[None, :])[0]
-        ueq = G[model.actuated]
-        Kmat = k[0].reshape(model.m, 2 * n)
-        d = x[:, :n] - qe
-        d = np.arctan2(np.sin(d), np.cos(d))  # every built-in LQR coordinate that wraps is revolute
-        for j, t in enumerate(model.joint_types):
-            if t.value == "prismatic":
-                d[:, j] = x[:, j] - qe[j]
-        xt = np.hstack([d, x[:, n:]])
-        uu = ueq[None, :] - xt @ Kmat.T
-        if law.u_max is not None:
-            uu = np.clip(uu, -law.u_max, law.u_max)
-        want[:, : model.m] = uu
-        terms = np.abs(ueq).sum() + np.abs(xt) @ np.abs(Kmat).sum(axis=0)
-    elif law.name == "bangbang":
-        H = ref.mass_matrix(x[:, :n])
-        a, p = model.actuated[0], model.passive[0]
-        s = H[:, p, a] * x[:, n + p]
-        want[:, 0] = np.where(s < 0, gains["c1_swing"], -gains["c2_swing"])
-    else:
-        raise ValueError(f"no reference for controller {law.name}")
-    cond = np.ones(N)
-    return _report(f"{c_name(model.name)}_{law.name}_step", got, want, np.hstack([x, cin]), cond, np.ones(N, bool), precision, time.perf_counter() - t1, terms)
+    u, nxt = reference.step(x, r, cin, gains, float(dt[0, 0]))
+    want = np.hstack([u, nxt])
+    terms = reference.terms(x, r, cin, gains)
+    if terms is not None:
+        terms = np.maximum(terms, np.max(np.abs(want), axis=1))
+    return _report(f"{c_name(model.name)}_{law.name}_step", got, want, np.hstack([x, cin]), np.ones(N), np.ones(N, bool), precision,
+                   time.perf_counter() - t1, terms)
 
 
-def _default_ref(model: DerivedModel, law) -> np.ndarray:  # type: ignore[no-untyped-def]
-    from underact.derive.codegen.generate import _ref_of
+def closed_loop_parity(model: DerivedModel, controller: str = "avsc_bl", t_final: float = 20.0, dt: float = 1e-3,
+                       x0: list[float] | None = None, folder: Path | None = None, law: ControllerLaw | None = None) -> ParityReport:
+    """The same closed loop stepped in C (firmware API + RK4 kernel) and in numpy (reference law + reference RK4).
 
-    return np.array(_ref_of(model, law), float)
-
-
-def closed_loop_parity(model: DerivedModel, res: Resolved, controller: str = "avsc_bl", t_final: float = 20.0, dt: float = 1e-3,
-                       x0: list[float] | None = None, set_point: list[float] | None = None, folder: Path | None = None,
-                       law: Any = None) -> dict[str, Any]:
-    """The same closed loop stepped in C (firmware API + RK4 kernel) and in numpy (reference law + RNEA RK4).
-
+    Both run to the law's default set point (the firmware struct's ``ref``).
     law: a controller law to emit and compare instead of a default one (its name is ``controller``).
     """
     L = build(model, "double", folder, extra_laws=[law] if law is not None else None)
     c = next(cc for cc in L.controllers if cc["name"] == controller)
     law = c["law"]
+    assert law is not None
     n, m, pre = model.n, model.m, c_name(model.name)
     steps = int(round(t_final / dt))
-    x0 = list(x0 or [0.0] * (2 * n))
-    ref_pt = np.array(set_point if set_point is not None else _default_ref(model, law), float)
+    X0 = np.array(x0 or [0.0] * (2 * n), float)
     c0 = np.array(law.initial_state({"z": 1.0} if "z" in law.state_names else None), float)
     traj = np.zeros((steps, 2 * n + m))
     fn = getattr(L.lib, f"{pre}_{controller}_closed_loop")
     fn.argtypes = [ctypes.c_int, ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
-    X0 = np.array(x0, float)
     t0 = time.perf_counter()
     fn(steps, dt, X0.ctypes.data, c0.ctypes.data, traj.ctypes.data)
     c_seconds = time.perf_counter() - t0
-    if not np.allclose(ref_pt, _default_ref(model, law)):
-        raise ValueError("the firmware struct's default set point is used in C; pass set_point=None")
-    values = {str(k): v for k, v in model.parameter_values().items()}
-    if model.name in ("pendubot", "pendubot-vertical"):
-        fast = ClosedFormPendubot(values, vertical=model.name == "pendubot-vertical")
-        step = lambda x, u: np.array(fast.rk4_step(x, float(u), dt))  # noqa: E731
-    else:
-        R = ReferenceDynamics(reference_for(model.name, res, values))
-        step = lambda x, u: R.rk4_step(x, np.array([u]), dt)  # noqa: E731
-    gains = dict(zip(law.gain_names, law.gain_vector()))
-    x = X0.copy()
-    cs = c0.copy()
-    ref_traj = np.zeros_like(traj)
-    if law.name == "lqr":
-        Kmat = np.array(law.gain_vector()).reshape(m, 2 * n)
-        from underact.derive.numeric import linearization
-
-        _, _, ueq = linearization(model, list(ref_pt))
-
-        def lqr_ref(xx: np.ndarray) -> float:
-            d = xx[:n] - ref_pt
-            d = np.arctan2(np.sin(d), np.cos(d))
-            val = float(ueq[0] - Kmat[0] @ np.concatenate([d, xx[n:]]))
-            return min(law.u_max, max(-law.u_max, val)) if law.u_max is not None else val
-    t0 = time.perf_counter()
-    first_gap = None
-    for k in range(steps):
-        if law.name == "lqr":
-            u = lqr_ref(x)
-        else:
-            u, cs = avsc_reference(x, ref_pt, cs, gains, dt, actuated=model.actuated[0], passive=model.passive[0], **avsc_options(law))  # type: ignore[arg-type]
-        ref_traj[k, : 2 * n] = x
-        if first_gap is None and np.max(np.abs(traj[k, : 2 * n] - x)) > 1e-9:
-            first_gap = k * dt
-        ref_traj[k, 2 * n:] = u
-        x = step(x, u)
-    py_seconds = time.perf_counter() - t0
+    ref_traj, py_seconds = reference_loop(model, law, X0, c0, dt, steps)
+    gap = np.nonzero(np.max(np.abs(traj[:, : 2 * n] - ref_traj[:, : 2 * n]), axis=1) > 1e-9)[0]
     diff = np.abs(traj - ref_traj)
-    return {"model": model.name, "controller": controller, "steps": steps, "dt": dt, "max_abs_difference": float(diff.max()),
-            "max_abs_difference_states": float(diff[:, : 2 * n].max()), "c_seconds": c_seconds, "numpy_seconds": py_seconds,
-            "final_state_c": traj[-1, : 2 * n].tolist(), "final_state_numpy": ref_traj[-1, : 2 * n].tolist(),
-            "first_time_difference_above_1e-9": first_gap}
+    return ParityReport(model.name, controller, steps, dt, float(diff.max()), float(diff[:, : 2 * n].max()), c_seconds, py_seconds,
+                        traj[-1, : 2 * n].tolist(), ref_traj[-1, : 2 * n].tolist(), float(gap[0] * dt) if gap.size else None)
+
+
+def reference_loop(model: DerivedModel, law: ControllerLaw, x0: np.ndarray, c0: np.ndarray, dt: float, steps: int) -> tuple[np.ndarray, float]:
+    """The sampled closed loop on the references: rows (x_k, u_k), shape (steps, 2n + m), and its wall time [s].
+
+    The law's family reference with N = 1 at the law's default set point, the profile's
+    closed-loop dynamics reference integrated by RK4 over each sample (zero-order hold).
+    """
+    reference = law_reference(law, reference_for(model))
+    step = loop_step(model, dt)
+    gains = dict(zip(law.gain_names, law.gain_vector()))
+    r = np.array([law.reference], float)
+    x, cs = np.array(x0, float), np.array(c0, float)[None, :]
+    out = np.zeros((steps, x.size + model.m))
+    t0 = time.perf_counter()
+    for k in range(steps):
+        u, cs = reference.step(x[None, :], r, cs, gains, dt)
+        out[k, : x.size] = x
+        out[k, x.size:] = u[0]
+        x = step(x, u[0])
+    return out, time.perf_counter() - t0

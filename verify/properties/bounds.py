@@ -28,37 +28,18 @@ import numpy as np
 import scipy.optimize
 import sympy as sp
 
+from underact.derive.controllers.avsc import error_symbols
 from underact.derive.model import DerivedModel
+from underact.derive.profile import profile_for
 from underact.derive.resolve import exact
 from underact.derive.spec import JointType
 from underact.derive.trigpoly import TrigRing, find_atoms
 
 
-def error_symbols(model: DerivedModel) -> list[sp.Symbol]:
-    """e_<coordinate> = coordinate − set point, one per coordinate."""
-    return [sp.Symbol(f"e_{q}") for q in model.coordinates]
-
-
-PAPER_BASIS_MODELS = ("pendubot", "pendubot-vertical", "furuta", "furuta-rigid")
-
-
 def default_basis(model: DerivedModel) -> tuple[list[sp.Expr], list[sp.Expr]]:
-    """The paper's forms (3.9)/(4.5) for its own models; {Σq'², Σe², 1} for both groups otherwise."""
-    if model.name in PAPER_BASIS_MODELS:
-        return paper_basis(model)
-    e = error_symbols(model)
-    v2 = sum((v**2 for v in model.velocities), sp.Integer(0))
-    e2 = sum((x**2 for x in e), sp.Integer(0))
-    return [v2, e2, sp.Integer(1)], [v2, e2, sp.Integer(1)]
-
-
-def paper_basis(model: DerivedModel) -> tuple[list[sp.Expr], list[sp.Expr]]:
-    """The forms of the paper's (3.9)/(4.5), generalized: W1: {Σq'², Σe², 1}; W2: {Σq'², Σ e_act², 1}."""
-    e = error_symbols(model)
-    v2 = sum((v**2 for v in model.velocities), sp.Integer(0))
-    e2 = sum((x**2 for x in e), sp.Integer(0))
-    e_act = sum((e[i] ** 2 for i in model.actuated), sp.Integer(0))
-    return [v2, e2, sp.Integer(1)], [v2, e_act, sp.Integer(1)]
+    """The bounding functions of the model's AVSC design (its profile): the paper's (3.9)/(4.5) for its models,
+    {Σq'², Σe², 1} for both groups otherwise."""
+    return (model.profile or profile_for(model.kind)).bounding_basis.functions(model)
 
 
 def w_phi(model: DerivedModel, k1: float, k2: float, set_point: Mapping[str, float]) -> sp.Matrix:

@@ -1,7 +1,7 @@
 """The property checks of ``underact verify``: written once, run on every model.
 
 Each check takes a :class:`Context` (the model and the options) and returns a
-:class:`CheckResult`. ``status`` is "pass", "fail" or "warn"; a "fail" of any check makes
+:class:`CheckResult`. ``status`` is a :class:`~underact.verify.status.Status`; a FAIL of any check makes
 ``underact verify`` exit non-zero. ``method`` says how the verdict was reached (exact
 symbolic, certified numeric, sampled), ``detail`` what was found, ``data`` the figures.
 """
@@ -19,23 +19,17 @@ import sympy as sp
 
 from underact.derive.model import DerivedModel
 from underact.derive.resolve import exact
-from underact.verify.properties.identity import EXACT, zero_tests, time_derivative
+from underact.derive.profile import profile_for
+from underact.verify.properties.identity import EXACT, time_derivative, zero_tests
+from underact.verify.status import Status
 
-PASS, FAIL, WARN = "pass", "fail", "warn"
-
-# gains of the paper's simulations, used when none are given (EQUATIONS.md §2, §3)
-DEFAULT_GAINS: dict[str, tuple[float, float]] = {
-    "pendubot": (0.3, 20.0),
-    "pendubot-vertical": (0.3, 20.0),
-    "furuta": (1.0, 0.5),
-    "furuta-rigid": (1.0, 0.5),
-}
+PASS, FAIL, WARN = Status.PASS, Status.FAIL, Status.WARN
 
 
 @dataclass
 class CheckResult:
     name: str
-    status: str
+    status: Status
     method: str
     detail: str
     seconds: float = 0.0
@@ -51,7 +45,7 @@ class Context:
 
     set_points: name -> point; default: the model's named set points.
     coriolis: a user-supplied C to check instead of the derived one.
-    basis: (W1 basis, W2 basis) for the uncertainty bounds; default: :func:`underact.verify.properties.bounds.default_basis`.
+    basis: (W1 basis, W2 basis) for the uncertainty bounds; default: the model's profile's bounding basis.
     """
 
     model: DerivedModel
@@ -74,7 +68,8 @@ class Context:
 
     @property
     def gains(self) -> tuple[float, float]:
-        d = DEFAULT_GAINS.get(self.model.name, (1.0, 1.0))
+        """(k1, k2): the user's, else the sliding gains of the model's AVSC design (its profile), else 1."""
+        d = (self.model.profile or profile_for(self.model.kind)).sliding_gains
         return (self.k1 if self.k1 is not None else d[0], self.k2 if self.k2 is not None else d[1])
 
     @property

@@ -12,10 +12,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, Mapping, Sequence
+from typing import Callable, Mapping, Sequence, Union
 
 import numpy as np
+import sympy as sp
 
+from underact.derive.errors import ReferenceUnavailable
+from underact.derive.model import DerivedModel
+from underact.derive.profile import DynamicsReference, profile_for
 from underact.derive.resolve import Resolved
 from underact.derive.spec import JointType
 
@@ -53,7 +57,7 @@ class ChainReference:
     @staticmethod
     def from_resolved(res: Resolved, values: Mapping[object, float]) -> "ChainReference":
         if res.kind != "chain":
-            raise ValueError("RNEA needs a chain")
+            raise ReferenceUnavailable(f"model {res.name}: recursive Newton–Euler needs a chain")
         J = res.joints
         axes = [np.array([_num(a, values) for a in j.axis]) for j in J]
         return ChainReference(
@@ -213,7 +217,7 @@ def _axis_rot_batch(u: np.ndarray, a: np.ndarray) -> np.ndarray:
 
 
 class ClosedFormFuruta:
-    """The paper's (4.2) with one pendulum mass (EQUATIONS.md §3, errata 6 and 7). Batched: q of shape (n,) or (N, n)."""
+    """The paper's (4.2) with one pendulum mass (README, paper errata 6 and 7). Batched: q of shape (n,) or (N, n)."""
 
     def __init__(self, values: Mapping[str, float]) -> None:
         self.v = dict(values)
@@ -255,17 +259,17 @@ class ClosedFormFuruta:
 
 
 class ClosedFormPendubot:
-    """The paper's (3.6)/(3.8) (horizontal, g = 0) or the same links under gravity along −y.
+    """The paper's (3.6)/(3.8) (horizontal: no parameter g) or the same links under gravity g along −y.
 
     Scalar and fast: for long closed-loop comparisons. θ2 relative to θ1, angles from the x axis.
     """
 
-    def __init__(self, values: Mapping[str, float], vertical: bool) -> None:
+    def __init__(self, values: Mapping[str, float]) -> None:
         v = values
         self.a1 = v["m1"] * v["c1"] ** 2 + v["m2"] * v["l1"] ** 2 + v["m2"] * v["c2"] ** 2 + v["J1"] + v["J2"]
         self.a2 = v["m2"] * v["c2"] ** 2 + v["J2"]
         self.h = v["m2"] * v["l1"] * v["c2"]
-        g = v.get("g", 0.0) if vertical else 0.0
+        g = v.get("g", 0.0)  # the horizontal Pendubot has no g
         self.g1 = (v["m1"] * v["c1"] + v["m2"] * v["l1"]) * g
         self.g2 = v["m2"] * v["c2"] * g
 
@@ -289,21 +293,39 @@ class ClosedFormPendubot:
         return [a + dt / 6 * (b1 + 2 * b2 + 2 * b3 + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
 
 
-def reference_for(model_name: str, res: Resolved, values_by_name: Mapping[str, float]):  # type: ignore[no-untyped-def]
-    """The independent reference of a model: RNEA for chains, closed forms for the energy models."""
-    import sympy as sp
+DynamicsModel = Union["ChainReference", "ClosedFormFuruta"]
 
-    if res.kind == "chain":
-        return ChainReference.from_resolved(res, {sp.Symbol(k): v for k, v in values_by_name.items()})
-    if model_name == "furuta":
-        return ClosedFormFuruta(values_by_name)
-    raise ValueError(f"no independent reference for energy model {model_name}")
+
+def reference_for(model: DerivedModel, parameter_set: str | None = None) -> DynamicsModel:
+    """The independent reference the model's profile names, at its active (or the given) parameter set."""
+    profile = model.profile or profile_for(model.kind)
+    values = {str(k): v for k, v in model.parameter_values(parameter_set).items()}
+    res = model.source
+    if profile.reference is DynamicsReference.RNEA:
+        if not isinstance(res, Resolved) or res.kind != "chain":
+            raise ReferenceUnavailable(f"model {model.name}: recursive Newton–Euler needs the spec of a chain")
+        return ChainReference.from_resolved(res, {sp.Symbol(k): v for k, v in values.items()})
+    if profile.reference is DynamicsReference.FURUTA_PAPER:
+        return ClosedFormFuruta(values)
+    raise ReferenceUnavailable(
+        f"model {model.name}: no independent reference for its dynamics (profile reference {profile.reference.value}); "
+        "an energy model's generated C cannot be judged against RNEA — give the model as a chain of joints and links")
+
+
+def loop_step(model: DerivedModel, dt: float) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    """x_next = RK4(x, u, dt) on the profile's closed-loop reference; x (2n,), u (m,)."""
+    profile = model.profile or profile_for(model.kind)
+    if profile.closed_loop_reference is DynamicsReference.PENDUBOT_PAPER:
+        fast = ClosedFormPendubot({str(k): v for k, v in model.parameter_values().items()})
+        return lambda x, u: np.array(fast.rk4_step(x, float(u[0]), dt))
+    R = ReferenceDynamics(reference_for(model))
+    return lambda x, u: R.rk4_step(x, np.asarray(u, float), dt)
 
 
 class ReferenceDynamics:
     """Forward/inverse dynamics, energy and RK4 on a reference; arrays (n,) or batches (N, n)."""
 
-    def __init__(self, ref) -> None:  # type: ignore[no-untyped-def]
+    def __init__(self, ref: DynamicsModel) -> None:
         self.ref = ref
         n = ref.n
         self.B = np.zeros((n, len(ref.actuated)))
@@ -336,67 +358,3 @@ class ReferenceDynamics:
         k3 = f(x + dt / 2 * k2)
         k4 = f(x + dt * k3)
         return x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-
-
-def avsc_options(law) -> dict[str, object]:  # type: ignore[no-untyped-def]
-    """The keyword options of :func:`avsc_reference` for an AVSC law (from its settings)."""
-    s = law.settings
-    return {"k5_term": s["k5_term"], "switching": s["switching"], "eps": s["epsilon"], "n_root": s["n_root"], "u_max": law.u_max}
-
-
-def avsc_reference(x: Sequence[float], ref: Sequence[float], c: Sequence[float], k: Mapping[str, float], dt: float, *, actuated: int, passive: int,
-                   k5_term: str = "sgn_s1_norm_s2", switching: str = "sign", eps: float = 1.0, n_root: int = 1, u_max: float | None = None) -> tuple[float, np.ndarray]:
-    """The paper's (3.9)–(3.17)/(4.5)–(4.7) for one actuated and one passive joint, one Euler step of the estimates."""
-    nq = len(ref)
-    q, qd = np.asarray(x[:nq]), np.asarray(x[nq:])
-    e = q - np.asarray(ref)
-    s1 = qd[actuated] + k["k1"] * e[actuated]
-    s2 = qd[passive] + k["k2"] * e[passive]
-    if switching == "sign":
-        sg = float(np.sign(s1))
-    elif switching == "sat":
-        sg = min(1.0, max(-1.0, s1 / eps))
-    else:
-        sg = math.tanh(s1 / eps)
-    Q1 = [float(qd @ qd), float(e @ e), 1.0]
-    Q2 = [float(qd @ qd), float(e[actuated] ** 2), 1.0]
-    d, s, z = np.asarray(c[:3]), np.asarray(c[3:6]), float(c[6])
-    xi = max(z, 0.0) ** ((2 * n_root + 1) / (2 * n_root))
-    last = k["k5"] * sg * abs(s2) if k5_term == "sgn_s1_norm_s2" else k["k5"] * s2
-    u = -k["k3"] * s1 - sg * float(d @ Q1) - sg * abs(s2) * xi - last
-    if u_max is not None:
-        u = min(u_max, max(-u_max, u))
-    Ga = np.array([k["Gamma_a1"], k["Gamma_a2"], k["Gamma_a3"]])
-    Gb = np.array([k["Gamma_b1"], k["Gamma_b2"], k["Gamma_b3"]])
-    dd = Ga * abs(s1) * np.array(Q1)
-    ds = Gb * abs(s2) * np.array(Q2)
-    dz = -(2 * n_root) / (2 * n_root + 1) * (k["k4"] * s2**2 + abs(s2) * float(s @ Q2))
-    nxt = np.concatenate([d + dt * dd, s + dt * ds, [max(z + dt * dz, 0.0)]])
-    return u, nxt
-
-
-def avsc_reference_batch(x: np.ndarray, ref: np.ndarray, c: np.ndarray, k: Mapping[str, float], dt: float, *, actuated: int, passive: int,
-                         k5_term: str = "sgn_s1_norm_s2", switching: str = "sign", eps: float = 1.0, n_root: int = 1, u_max: float | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`avsc_reference` over a batch: x (N, 2n), ref (N, n), c (N, 7) -> u (N,), c_next (N, 7)."""
-    nq = ref.shape[1]
-    q, qd = x[:, :nq], x[:, nq:]
-    e = q - ref
-    s1 = qd[:, actuated] + k["k1"] * e[:, actuated]
-    s2 = qd[:, passive] + k["k2"] * e[:, passive]
-    sg = np.sign(s1) if switching == "sign" else (np.clip(s1 / eps, -1, 1) if switching == "sat" else np.tanh(s1 / eps))
-    v2 = np.sum(qd * qd, axis=1)
-    Q1 = np.stack([v2, np.sum(e * e, axis=1), np.ones_like(v2)], 1)
-    Q2 = np.stack([v2, e[:, actuated] ** 2, np.ones_like(v2)], 1)
-    d, sg_hat, z = c[:, :3], c[:, 3:6], c[:, 6]
-    xi = np.maximum(z, 0.0) ** ((2 * n_root + 1) / (2 * n_root))
-    last = k["k5"] * sg * np.abs(s2) if k5_term == "sgn_s1_norm_s2" else k["k5"] * s2
-    u = -k["k3"] * s1 - sg * np.sum(d * Q1, 1) - sg * np.abs(s2) * xi - last
-    if u_max is not None:
-        u = np.clip(u, -u_max, u_max)
-    Ga = np.array([k["Gamma_a1"], k["Gamma_a2"], k["Gamma_a3"]])
-    Gb = np.array([k["Gamma_b1"], k["Gamma_b2"], k["Gamma_b3"]])
-    dd = Ga[None] * np.abs(s1)[:, None] * Q1
-    ds = Gb[None] * np.abs(s2)[:, None] * Q2
-    dz = -(2 * n_root) / (2 * n_root + 1) * (k["k4"] * s2**2 + np.abs(s2) * np.sum(sg_hat * Q2, 1))
-    nxt = np.concatenate([d + dt * dd, sg_hat + dt * ds, np.maximum(z + dt * dz, 0.0)[:, None]], 1)
-    return u, nxt

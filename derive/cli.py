@@ -1,0 +1,96 @@
+"""The derive-only commands of ``underact`` (``models``, ``derive``) and the helpers every command shares.
+
+:mod:`underact.verify.cli` composes these with the commands that verify, generate and
+validate; ``derive`` never imports ``verify``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Sequence
+
+from underact.derive.cache import cached_derive, write_atomic
+from underact.derive.errors import ModelError
+from underact.derive.lagrange import derive_model
+from underact.derive.model import DerivedModel
+from underact.derive.models import BUILTINS, load, summary
+from underact.derive.output import to_json, to_latex, to_text
+from underact.derive.progress import TerminalProgress
+from underact.derive.resolve import resolve
+from underact.derive.spec import ModelSpec
+
+
+def parse_passive(text: str | None) -> list[int] | None:
+    """``--passive 2,3`` -> [2, 3]."""
+    if text is None:
+        return None
+    try:
+        return [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise ModelError("expected comma-separated joint numbers", field="--passive", value=text, hint="e.g. --passive 2,3") from None
+
+
+def model_spec(source: str, links: int | None = None, passive: str | None = None) -> ModelSpec:
+    """The spec of a built-in model or a model file, with the nlink options of the command line."""
+    return load(source, links, parse_passive(passive))
+
+
+def derive_spec(spec: ModelSpec, *, use_cache: bool = True) -> DerivedModel:
+    """Derive (or read from the cache) with a progress line on a terminal."""
+    res = resolve(spec)
+    progress = TerminalProgress(f"deriving {res.name}")
+    model, _ = cached_derive(res, lambda r: derive_model(r, progress), use_cache=use_cache)
+    progress.done()
+    return model
+
+
+def derive_args(args: argparse.Namespace) -> DerivedModel:
+    """The model a command's MODEL, --links, --passive and --no-cache arguments name."""
+    return derive_spec(model_spec(args.model, args.links, args.passive), use_cache=not args.no_cache)
+
+
+def table(rows: Sequence[dict[str, object]]) -> str:
+    """Rows of equal keys as an aligned text table."""
+    if not rows:
+        return "(nothing)"
+    cols = list(rows[0])
+    width = {c: max(len(c), *(len(str(r[c])) for r in rows)) for c in cols}
+    line = "  ".join(c.ljust(width[c]) for c in cols)
+    sep = "  ".join("-" * width[c] for c in cols)
+    body = ["  ".join(str(r[c]).ljust(width[c]) for c in cols) for r in rows]
+    return "\n".join([line, sep, *body])
+
+
+def add_model_arguments(p: argparse.ArgumentParser, what: str = "built-in model name or path to a .toml model file") -> None:
+    """MODEL, --links, --passive, --no-cache."""
+    p.add_argument("model", help=what)
+    p.add_argument("--links", type=int, help="nlink: number of links (2…10)")
+    p.add_argument("--passive", help="nlink: comma-separated passive joint numbers, e.g. 2,3 (default: the last)")
+    p.add_argument("--no-cache", action="store_true", help="derive again instead of using the on-disk cache")
+
+
+def cmd_models(args: argparse.Namespace) -> int:
+    print(table([{"model": name, "description": summary(name)} for name in BUILTINS]))
+    return 0
+
+
+def cmd_derive(args: argparse.Namespace) -> int:
+    model = derive_args(args)
+    if args.latex:
+        write_atomic(Path(args.latex), to_latex(model).encode())
+    print(to_json(model) if args.json else to_text(model))
+    return 0
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """Register ``models`` and ``derive`` on a subcommand parser."""
+    p = sub.add_parser("models", help="list the built-in models", description="List the built-in models.")
+    p.set_defaults(func=cmd_models)
+
+    p = sub.add_parser("derive", help="derive a model's equations of motion",
+                       description="Derive H, C, G, B, friction and the regressor of a built-in model or a TOML model file.")
+    add_model_arguments(p, "built-in model name (see `underact models`) or path to a .toml model file")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    p.add_argument("--latex", metavar="FILE", help="also write the equations in LaTeX to FILE")
+    p.set_defaults(func=cmd_derive)

@@ -1,0 +1,201 @@
+"""Independent numpy references of the control laws, one per :class:`ControllerFamily`, batched.
+
+Each re-implements its family's equations from the paper (not from ``derive``'s sympy
+expressions) and takes only the law's data: its typed settings, gains, clamps, limit and the
+model's actuated / passive partition. One sample is a batch of one (N = 1) in closed loops.
+
+Shapes: x (N, 2n) = (q, q'), r (N, n) set point, c (N, nc) controller state, dt [s];
+``step`` returns u (N, m) and c_next (N, nc), the Euler step c + dt·c' clamped, as the
+generated C and a firmware loop at sample time dt compute it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Mapping, Protocol
+
+import numpy as np
+
+from underact.derive.controllers.avsc import BoundingBasis, K5Term, SigmaLaw
+from underact.derive.controllers.law import AVSCSettings, ControllerFamily, ControllerLaw, Switching
+from underact.derive.errors import ReferenceUnavailable
+from underact.derive.spec import JointType
+from underact.verify.reference.dynamics import DynamicsModel
+
+
+class LawReference(Protocol):
+    """A family's reference law, evaluated on batches."""
+
+    def step(self, x: np.ndarray, r: np.ndarray, c: np.ndarray, k: Mapping[str, float], dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """(u (N, m), c_next (N, nc))."""
+        ...
+
+    def terms(self, x: np.ndarray, r: np.ndarray, c: np.ndarray, k: Mapping[str, float]) -> np.ndarray | None:
+        """The forward-error scale of u (N,): the size of the terms that cancel in it (None: |u| itself)."""
+        ...
+
+
+def _norm(v: np.ndarray) -> np.ndarray:
+    """Row norms ‖v‖₂ of (N, k); |v| for k = 1."""
+    return np.abs(v[:, 0]) if v.shape[1] == 1 else np.sqrt(np.sum(v * v, axis=1))
+
+
+def _clip(u: np.ndarray, u_max: float | None) -> np.ndarray:
+    return np.clip(u, -u_max, u_max) if u_max is not None else u
+
+
+@dataclass
+class AVSCReference:
+    """(2.11)–(2.16) with the errata's choices: s1 = e1' + k1 e1, s2 = e2' + k2 e2, e = q − r,
+
+    u_k = −k3 s1_k − sg_k Σ δ^i Qi − sg_k ‖s2‖ ξ − k5·(sg_k ‖s2‖ | s2_k),  ξ = max(z, 0)^((2n+1)/(2n)),
+    δ^i' = Γai ‖s1‖ Qi − λ δ^i,  σ^j' = Γbj ‖s2 | s1‖ Qj − λ σ^j,  z' = −(2n/(2n+1))(k4 ‖s2‖² + ‖s2‖ Σ σ^j Qj).
+    """
+
+    settings: AVSCSettings
+    actuated: list[int]
+    passive: list[int]
+    clamps: list[tuple[int, float | None, float | None]]
+    u_max: float | None
+
+    def _basis(self, qd: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        v2 = np.sum(qd * qd, axis=1)
+        e2 = np.sum(e * e, axis=1)
+        one = np.ones_like(v2)
+        if self.settings.basis is BoundingBasis.PAPER:
+            e_act = np.sum(e[:, self.actuated] ** 2, axis=1)
+            return np.stack([v2, e2, one], 1), np.stack([v2, e_act, one], 1)
+        return np.stack([v2, e2, one], 1), np.stack([v2, e2, one], 1)
+
+    def _sliding(self, x: np.ndarray, r: np.ndarray, k: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        n = r.shape[1]
+        e = x[:, :n] - r
+        qd = x[:, n:]
+        s1 = qd[:, self.actuated] + k["k1"] * e[:, self.actuated]
+        s2 = qd[:, self.passive] + k["k2"] * e[:, self.passive]
+        return e, s1, s2
+
+    def _switch(self, s1: np.ndarray) -> np.ndarray:
+        o = self.settings.options
+        if o.switching is Switching.SIGN:
+            return np.sign(s1)
+        if o.switching is Switching.SAT:
+            return np.clip(s1 / o.epsilon, -1.0, 1.0)
+        return np.tanh(s1 / o.epsilon)
+
+    def step(self, x: np.ndarray, r: np.ndarray, c: np.ndarray, k: Mapping[str, float], dt: float) -> tuple[np.ndarray, np.ndarray]:
+        o = self.settings.options
+        n_root = o.n_root
+        e, s1, s2 = self._sliding(x, r, k)
+        Q1, Q2 = self._basis(x[:, r.shape[1]:], e)
+        nd, ns = Q1.shape[1], Q2.shape[1]
+        delta, sigma, z = c[:, :nd], c[:, nd:nd + ns], c[:, nd + ns]
+        n1, n2 = _norm(s1), _norm(s2)
+        sg = self._switch(s1)
+        xi = np.maximum(z, 0.0) ** ((2 * n_root + 1) / (2 * n_root))
+        dQ = np.sum(delta * Q1, axis=1)
+        last = k["k5"] * sg * n2[:, None] if o.k5_term is K5Term.SGN_S1_NORM_S2 else k["k5"] * s2
+        u = -k["k3"] * s1 - sg * dQ[:, None] - sg * (n2 * xi)[:, None] - last
+        Ga = np.array([k[f"Gamma_a{i + 1}"] for i in range(nd)])
+        Gb = np.array([k[f"Gamma_b{j + 1}"] for j in range(ns)])
+        drive = n2 if o.sigma_law is SigmaLaw.S2 else n1
+        d_delta = Ga[None] * n1[:, None] * Q1 - o.leakage * delta
+        d_sigma = Gb[None] * drive[:, None] * Q2 - o.leakage * sigma
+        dz = -(2 * n_root) / (2 * n_root + 1) * (k["k4"] * n2**2 + n2 * np.sum(sigma * Q2, axis=1))
+        nxt = c + dt * np.hstack([d_delta, d_sigma, dz[:, None]])
+        for index, lo, hi in self.clamps:
+            nxt[:, index] = np.clip(nxt[:, index], lo, hi)
+        return _clip(u, self.u_max), nxt
+
+    def terms(self, x: np.ndarray, r: np.ndarray, c: np.ndarray, k: Mapping[str, float]) -> np.ndarray:
+        o = self.settings.options
+        e, s1, s2 = self._sliding(x, r, k)
+        Q1, _ = self._basis(x[:, r.shape[1]:], e)
+        nd = Q1.shape[1]
+        amp = 1.0 + np.max(np.abs(s1), axis=1) / o.epsilon if o.switching is not Switching.SIGN else 1.0
+        xi = np.maximum(c[:, -1], 0.0) ** ((2 * o.n_root + 1) / (2 * o.n_root))
+        n2 = _norm(s2)
+        return (k["k3"] * np.max(np.abs(s1), axis=1) + np.abs(np.sum(c[:, :nd] * Q1, axis=1)) * amp
+                + n2 * xi + k["k5"] * n2)
+
+
+@dataclass
+class LQRReference:
+    """u = u_eq − K x̃, x̃ = (q − q_eq wrapped to (−π, π] for revolute joints, q'); u_eq = g1(q_eq) from the reference's G."""
+
+    dynamics: DynamicsModel
+    joint_types: list[JointType]
+    actuated: list[int]
+    u_max: float | None
+
+    def _error(self, x: np.ndarray, r: np.ndarray) -> np.ndarray:
+        n = r.shape[1]
+        d = x[:, :n] - r
+        for j, t in enumerate(self.joint_types):
+            if t is JointType.REVOLUTE:
+                d[:, j] = np.arctan2(np.sin(d[:, j]), np.cos(d[:, j]))
+        return np.hstack([d, x[:, n:]])
+
+    def _gain(self, k: Mapping[str, float], m: int, n2: int) -> np.ndarray:
+        return np.array([[k[f"K_{i + 1}_{j + 1}"] for j in range(n2)] for i in range(m)])
+
+    def _holding(self, r: np.ndarray) -> np.ndarray:
+        return np.asarray(self.dynamics.gravity_vector(r), float).reshape(r.shape)[:, self.actuated]
+
+    def step(self, x: np.ndarray, r: np.ndarray, c: np.ndarray, k: Mapping[str, float], dt: float) -> tuple[np.ndarray, np.ndarray]:
+        K = self._gain(k, len(self.actuated), x.shape[1])
+        u = self._holding(r) - self._error(x, r) @ K.T
+        return _clip(u, self.u_max), c.copy()
+
+    def terms(self, x: np.ndarray, r: np.ndarray, c: np.ndarray, k: Mapping[str, float]) -> np.ndarray:
+        K = self._gain(k, len(self.actuated), x.shape[1])
+        return np.abs(self._holding(r)).sum(axis=1) + np.abs(self._error(x, r)) @ np.abs(K).sum(axis=0)
+
+
+@dataclass
+class BangBangReference:
+    """(4.4) with the state rule: u = +c1 while h21(q)·q2' < 0, else −c2 (h21 from the reference's H)."""
+
+    dynamics: DynamicsModel
+    actuated: int
+    passive: int
+
+    def step(self, x: np.ndarray, r: np.ndarray, c: np.ndarray, k: Mapping[str, float], dt: float) -> tuple[np.ndarray, np.ndarray]:
+        n = r.shape[1]
+        H = np.asarray(self.dynamics.mass_matrix(x[:, :n])).reshape(-1, n, n)
+        pump = H[:, self.passive, self.actuated] * x[:, n + self.passive]
+        return np.where(pump < 0, k["c1_swing"], -k["c2_swing"])[:, None], c.copy()
+
+    def terms(self, x: np.ndarray, r: np.ndarray, c: np.ndarray, k: Mapping[str, float]) -> None:
+        return None
+
+
+def _avsc(law: ControllerLaw, dynamics: DynamicsModel) -> LawReference:
+    assert isinstance(law.settings, AVSCSettings)
+    clamps = [(cl.index, cl.lo, cl.hi) for cl in law.clamps]
+    return AVSCReference(law.settings, list(law.model.actuated), law.model.passive, clamps, law.u_max)
+
+
+def _lqr(law: ControllerLaw, dynamics: DynamicsModel) -> LawReference:
+    return LQRReference(dynamics, list(law.model.joint_types), list(law.model.actuated), law.u_max)
+
+
+def _bang_bang(law: ControllerLaw, dynamics: DynamicsModel) -> LawReference:
+    return BangBangReference(dynamics, law.model.actuated[0], law.model.passive[0])
+
+
+FAMILY_REFERENCES: dict[ControllerFamily, Callable[[ControllerLaw, DynamicsModel], LawReference]] = {
+    ControllerFamily.AVSC: _avsc,
+    ControllerFamily.LQR: _lqr,
+    ControllerFamily.BANG_BANG: _bang_bang,
+}
+
+
+def law_reference(law: ControllerLaw, dynamics: DynamicsModel) -> LawReference:
+    """The independent reference of ``law``'s family, on the dynamics reference ``dynamics``."""
+    make = FAMILY_REFERENCES.get(law.family)
+    if make is None:
+        raise ReferenceUnavailable(
+            f"no independent reference for the {law.family.value} family (controller {law.name}): its generated C cannot be "
+            f"validated; families with one: {', '.join(f.value for f in FAMILY_REFERENCES)}")
+    return make(law, dynamics)
