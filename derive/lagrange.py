@@ -15,6 +15,7 @@ Energy models outside that class fall back to plain sympy differentiation (``met
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from typing import Callable, Sequence
 
 import sympy as sp
@@ -200,8 +201,7 @@ def derive_model(spec: ModelSpec | Resolved, progress: Progress | None = None) -
     reg = regressor_from_trigpoly(tau, R, param_pos)
     if with_signs:
         back = {s: sp.sign(v) for s, v in zip(signs, res.velocities)}
-        reg.Y = reg.Y.xreplace(back)
-        reg.Y_base = reg.Y_base.xreplace(back)
+        reg = replace(reg, Y=reg.Y.xreplace(back), Y_base=reg.Y_base.xreplace(back))
     progress("regressor", 1, 1)
 
     H = _to_matrix(Ht)

@@ -24,7 +24,7 @@ class DynamicsReference(enum.Enum):
     """The independent numpy reference that judges a model's generated dynamics (``verify`` maps it to code).
 
     RNEA: recursive Newton–Euler on the chain's spec (axes, origins, masses, inertias).
-    FURUTA_PAPER: the paper's closed form (4.2) with one pendulum mass (errata 6, 7).
+    FURUTA_PAPER: the paper's closed form (4.2) with one pendulum mass (README, paper errata 6, 7).
     PENDUBOT_PAPER: the paper's (3.6)/(3.8), with gravity g along −y when the model has a
     parameter ``g``: scalar and fast, for long closed loops.
     NONE: no independent reference is known (an energy model from a file).

@@ -12,8 +12,10 @@ from typing import Mapping, Sequence
 import casadi as ca
 import sympy as sp
 
+from underact.derive.errors import CodegenError
 
-class NotTranslatable(ValueError):
+
+class NotTranslatable(CodegenError, ValueError):
     """A sympy construct without a CasADi counterpart here."""
 
 

@@ -29,6 +29,7 @@ import sympy as sp
 
 from underact.derive.cache import cache_key
 from underact.derive.codegen.functions import c_name, controller_function, model_functions
+from underact.derive.codegen.kernel_docs import document_header, kernel_comment
 from underact.derive.controllers.law import ControllerLaw
 from underact.derive.errors import CodegenError, ModelError, TemplatesMissing
 from underact.derive.model import DerivedModel
@@ -167,11 +168,14 @@ def generate(model: DerivedModel, out: Path, precision: str = "double", symbolic
         rendered["Makefile"] = env.get_template("build/Makefile.jinja").render(**common, sources=sources)
         for name, text in rendered.items():
             (tmp / name).write_text(text)
+        docs = {f.name(): kernel_comment(f, model) for f in fs.functions}
+        docs.update({f.name(): kernel_comment(f, model, law) for law, f in zip(laws, ctrl_funcs)})
         for name in (f"{pre}_dynamics.c", f"{pre}_dynamics.h", f"{pre}_controllers.c", f"{pre}_controllers.h"):
             p = tmp / name
             # CasADi's calling convention passes iw, w and mem to every kernel, used or not
             pragma = "#if defined(__GNUC__)\n#pragma GCC diagnostic ignored \"-Wunused-parameter\"\n#endif\n" if name.endswith(".c") else ""
-            p.write_text(preamble + "\n" + pragma + p.read_text())
+            body = document_header(p.read_text(), docs) if name.endswith(".h") else p.read_text()
+            p.write_text(preamble + "\n" + pragma + body)
         files = sorted(p.name for p in tmp.iterdir())
         manifest = {
             "model": model.name,

@@ -39,14 +39,14 @@ _SKETCH = """
 
 
 def furuta() -> EnergyModel:
-    """Furuta pendulum as the paper's (4.2): one pendulum mass m2 throughout (erratum 6).
+    """Furuta pendulum as the paper's (4.2): one pendulum mass m2 throughout (README, paper erratum 6).
 
     θ1: arm angle about the vertical axis [rad], actuated; θ2: pendulum angle, 0 = upright.
 
         M = [[I0 + m2 (L0² + l1² sin²θ2),  m2 L0 l1 cos θ2],
              [m2 L0 l1 cos θ2,             J1 + m2 l1²    ]],   V = m2 g l1 cos θ2
 
-    This M omits the J1 sin²θ2 term of a rigid pendulum (erratum 8; see ``furuta-rigid``):
+    This M omits the J1 sin²θ2 term of a rigid pendulum (README, paper erratum 8; see ``furuta-rigid``):
     it is no rigid-body inertia, hence an energy model. m1 is kept for parity with
     ``furuta-rigid`` and does not enter.
     """
@@ -74,7 +74,7 @@ def furuta() -> EnergyModel:
 
 
 def furuta_rigid() -> ChainModel:
-    """Furuta pendulum from the full rigid-body Lagrangian (adds J1 sin²θ2 to M11, erratum 8).
+    """Furuta pendulum from the full rigid-body Lagrangian (adds J1 sin²θ2 to M11, README, paper erratum 8).
 
     Arm: a rod of mass m1 from the axis to L0, COM at L0/2, inertia about the COM
     I0 − m1 L0²/4 about the vertical, so that its inertia about the axis is I0 as in (4.2).

@@ -19,6 +19,11 @@ extern "C" {
 #define casadi_int int
 #endif
 
+/* acrobot_mass_matrix: the mass matrix
+ *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
+ *   res[0] out H[2x2]: mass matrix H(q) [kg*m^2]; column-major, entry (i, j) at [i + 2*j]
+ * Call: acrobot_mass_matrix(arg, res, iw, w, 0) with arg/res arrays of acrobot_mass_matrix_SZ_ARG/_SZ_RES pointers, iw of
+ * acrobot_mass_matrix_SZ_IW ints and w of acrobot_mass_matrix_SZ_W reals (caller-owned, no malloc). Returns 0. */
 int acrobot_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int acrobot_mass_matrix_checkout(void);
 void acrobot_mass_matrix_release(int mem);
@@ -37,6 +42,12 @@ int acrobot_mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casad
 #define acrobot_mass_matrix_SZ_RES 1
 #define acrobot_mass_matrix_SZ_IW 0
 #define acrobot_mass_matrix_SZ_W 0
+/* acrobot_coriolis: the Coriolis matrix
+ *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
+ *   arg[1] in  qd[2]: joint velocities, same order [rad/s]
+ *   res[0] out C[2x2]: Coriolis matrix C(q, q') from Christoffel symbols (H' - 2C skew); C q' is the velocity torque; column-major, entry (i, j) at [i + 2*j]
+ * Call: acrobot_coriolis(arg, res, iw, w, 0) with arg/res arrays of acrobot_coriolis_SZ_ARG/_SZ_RES pointers, iw of
+ * acrobot_coriolis_SZ_IW ints and w of acrobot_coriolis_SZ_W reals (caller-owned, no malloc). Returns 0. */
 int acrobot_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int acrobot_coriolis_checkout(void);
 void acrobot_coriolis_release(int mem);
@@ -55,6 +66,11 @@ int acrobot_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define acrobot_coriolis_SZ_RES 1
 #define acrobot_coriolis_SZ_IW 0
 #define acrobot_coriolis_SZ_W 0
+/* acrobot_gravity: the gravity vector
+ *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
+ *   res[0] out G[2]: gravity vector dV/dq [N*m]
+ * Call: acrobot_gravity(arg, res, iw, w, 0) with arg/res arrays of acrobot_gravity_SZ_ARG/_SZ_RES pointers, iw of
+ * acrobot_gravity_SZ_IW ints and w of acrobot_gravity_SZ_W reals (caller-owned, no malloc). Returns 0. */
 int acrobot_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int acrobot_gravity_checkout(void);
 void acrobot_gravity_release(int mem);
@@ -73,6 +89,13 @@ int acrobot_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_in
 #define acrobot_gravity_SZ_RES 1
 #define acrobot_gravity_SZ_IW 0
 #define acrobot_gravity_SZ_W 0
+/* acrobot_forward_dynamics: forward dynamics
+ *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
+ *   arg[1] in  qd[2]: joint velocities, same order [rad/s]
+ *   arg[2] in  u[1]: actuator inputs of theta2 [N*m]
+ *   res[0] out qdd[2]: accelerations q'' = H^-1 (B u - C q' - G - F)
+ * Call: acrobot_forward_dynamics(arg, res, iw, w, 0) with arg/res arrays of acrobot_forward_dynamics_SZ_ARG/_SZ_RES pointers, iw of
+ * acrobot_forward_dynamics_SZ_IW ints and w of acrobot_forward_dynamics_SZ_W reals (caller-owned, no malloc). Returns 0. */
 int acrobot_forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int acrobot_forward_dynamics_checkout(void);
 void acrobot_forward_dynamics_release(int mem);
@@ -91,6 +114,13 @@ int acrobot_forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, 
 #define acrobot_forward_dynamics_SZ_RES 1
 #define acrobot_forward_dynamics_SZ_IW 0
 #define acrobot_forward_dynamics_SZ_W 0
+/* acrobot_inverse_dynamics: inverse dynamics
+ *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
+ *   arg[1] in  qd[2]: joint velocities, same order [rad/s]
+ *   arg[2] in  qdd[2]: joint accelerations, same order [rad/s^2]
+ *   res[0] out tau[2]: joint torques H q'' + C q' + G + F [N*m]
+ * Call: acrobot_inverse_dynamics(arg, res, iw, w, 0) with arg/res arrays of acrobot_inverse_dynamics_SZ_ARG/_SZ_RES pointers, iw of
+ * acrobot_inverse_dynamics_SZ_IW ints and w of acrobot_inverse_dynamics_SZ_W reals (caller-owned, no malloc). Returns 0. */
 int acrobot_inverse_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int acrobot_inverse_dynamics_checkout(void);
 void acrobot_inverse_dynamics_release(int mem);
@@ -109,6 +139,12 @@ int acrobot_inverse_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, 
 #define acrobot_inverse_dynamics_SZ_RES 1
 #define acrobot_inverse_dynamics_SZ_IW 0
 #define acrobot_inverse_dynamics_SZ_W 0
+/* acrobot_energy: total energy
+ *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
+ *   arg[1] in  qd[2]: joint velocities, same order [rad/s]
+ *   res[0] out E[1]: total energy T + V [J]
+ * Call: acrobot_energy(arg, res, iw, w, 0) with arg/res arrays of acrobot_energy_SZ_ARG/_SZ_RES pointers, iw of
+ * acrobot_energy_SZ_IW ints and w of acrobot_energy_SZ_W reals (caller-owned, no malloc). Returns 0. */
 int acrobot_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int acrobot_energy_checkout(void);
 void acrobot_energy_release(int mem);
@@ -127,6 +163,14 @@ int acrobot_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int
 #define acrobot_energy_SZ_RES 1
 #define acrobot_energy_SZ_IW 0
 #define acrobot_energy_SZ_W 0
+/* acrobot_regressor: linear-in-parameters regressor
+ *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
+ *   arg[1] in  qd[2]: joint velocities, same order [rad/s]
+ *   arg[2] in  qdd[2]: joint accelerations, same order [rad/s^2]
+ *   res[0] out Y[2x5]: base regressor Y_b(q, q', q''): Y_b theta_b = tau; column-major, entry (i, j) at [i + 2*j]
+ *   res[1] out theta[5]: base parameters theta_b (nominal values)
+ * Call: acrobot_regressor(arg, res, iw, w, 0) with arg/res arrays of acrobot_regressor_SZ_ARG/_SZ_RES pointers, iw of
+ * acrobot_regressor_SZ_IW ints and w of acrobot_regressor_SZ_W reals (caller-owned, no malloc). Returns 0. */
 int acrobot_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int acrobot_regressor_checkout(void);
 void acrobot_regressor_release(int mem);
@@ -145,6 +189,13 @@ int acrobot_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_
 #define acrobot_regressor_SZ_RES 2
 #define acrobot_regressor_SZ_IW 0
 #define acrobot_regressor_SZ_W 0
+/* acrobot_rk4_step: one RK4 step of the plant
+ *   arg[0] in  x[4]: state (q, q') = (theta1, theta2, their velocities)
+ *   arg[1] in  u[1]: actuator inputs of theta2 [N*m]
+ *   arg[2] in  dt[1]: time step [s]
+ *   res[0] out x_next[4]: state after one classical RK4 step of length dt with u held
+ * Call: acrobot_rk4_step(arg, res, iw, w, 0) with arg/res arrays of acrobot_rk4_step_SZ_ARG/_SZ_RES pointers, iw of
+ * acrobot_rk4_step_SZ_IW ints and w of acrobot_rk4_step_SZ_W reals (caller-owned, no malloc). Returns 0. */
 int acrobot_rk4_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int acrobot_rk4_step_checkout(void);
 void acrobot_rk4_step_release(int mem);

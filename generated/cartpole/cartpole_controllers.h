@@ -19,6 +19,16 @@ extern "C" {
 #define casadi_int int
 #endif
 
+/* cartpole_lqr_step: LQR at q = [0.0, 3.141592653589793] (python-control lqr, Q = I, R = I)
+ *   arg[0] in  x[4]: state (q, q') = (x, theta, their velocities)
+ *   arg[1] in  ref[2]: set point q_d (x, theta)
+ *   arg[2] in  c[0]: controller state (none)
+ *   arg[3] in  k[4]: gains (K_1_1, K_1_2, K_1_3, K_1_4)
+ *   arg[4] in  dt[1]: time step [s]
+ *   res[0] out u[1]: actuator inputs of x
+ *   res[1] out c_next[0]: controller state after dt: Euler step c + dt c', clamped
+ * Call: cartpole_lqr_step(arg, res, iw, w, 0) with arg/res arrays of cartpole_lqr_step_SZ_ARG/_SZ_RES pointers, iw of
+ * cartpole_lqr_step_SZ_IW ints and w of cartpole_lqr_step_SZ_W reals (caller-owned, no malloc). Returns 0. */
 int cartpole_lqr_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int cartpole_lqr_step_checkout(void);
 void cartpole_lqr_step_release(int mem);

@@ -19,6 +19,11 @@ extern "C" {
 #define casadi_int int
 #endif
 
+/* cartpole_mass_matrix: the mass matrix
+ *   arg[0] in  q[2]: joint positions (x, theta) [rad for revolute, m for prismatic joints]
+ *   res[0] out H[2x2]: mass matrix H(q) [kg*m^2 for revolute, kg for prismatic joints]; column-major, entry (i, j) at [i + 2*j]
+ * Call: cartpole_mass_matrix(arg, res, iw, w, 0) with arg/res arrays of cartpole_mass_matrix_SZ_ARG/_SZ_RES pointers, iw of
+ * cartpole_mass_matrix_SZ_IW ints and w of cartpole_mass_matrix_SZ_W reals (caller-owned, no malloc). Returns 0. */
 int cartpole_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int cartpole_mass_matrix_checkout(void);
 void cartpole_mass_matrix_release(int mem);
@@ -37,6 +42,12 @@ int cartpole_mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casa
 #define cartpole_mass_matrix_SZ_RES 1
 #define cartpole_mass_matrix_SZ_IW 0
 #define cartpole_mass_matrix_SZ_W 0
+/* cartpole_coriolis: the Coriolis matrix
+ *   arg[0] in  q[2]: joint positions (x, theta) [rad for revolute, m for prismatic joints]
+ *   arg[1] in  qd[2]: joint velocities, same order [rad/s for revolute, m/s for prismatic joints]
+ *   res[0] out C[2x2]: Coriolis matrix C(q, q') from Christoffel symbols (H' - 2C skew); C q' is the velocity torque; column-major, entry (i, j) at [i + 2*j]
+ * Call: cartpole_coriolis(arg, res, iw, w, 0) with arg/res arrays of cartpole_coriolis_SZ_ARG/_SZ_RES pointers, iw of
+ * cartpole_coriolis_SZ_IW ints and w of cartpole_coriolis_SZ_W reals (caller-owned, no malloc). Returns 0. */
 int cartpole_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int cartpole_coriolis_checkout(void);
 void cartpole_coriolis_release(int mem);
@@ -55,6 +66,11 @@ int cartpole_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_
 #define cartpole_coriolis_SZ_RES 1
 #define cartpole_coriolis_SZ_IW 0
 #define cartpole_coriolis_SZ_W 0
+/* cartpole_gravity: the gravity vector
+ *   arg[0] in  q[2]: joint positions (x, theta) [rad for revolute, m for prismatic joints]
+ *   res[0] out G[2]: gravity vector dV/dq [N*m for revolute, N for prismatic joints]
+ * Call: cartpole_gravity(arg, res, iw, w, 0) with arg/res arrays of cartpole_gravity_SZ_ARG/_SZ_RES pointers, iw of
+ * cartpole_gravity_SZ_IW ints and w of cartpole_gravity_SZ_W reals (caller-owned, no malloc). Returns 0. */
 int cartpole_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int cartpole_gravity_checkout(void);
 void cartpole_gravity_release(int mem);
@@ -73,6 +89,13 @@ int cartpole_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define cartpole_gravity_SZ_RES 1
 #define cartpole_gravity_SZ_IW 0
 #define cartpole_gravity_SZ_W 0
+/* cartpole_forward_dynamics: forward dynamics
+ *   arg[0] in  q[2]: joint positions (x, theta) [rad for revolute, m for prismatic joints]
+ *   arg[1] in  qd[2]: joint velocities, same order [rad/s for revolute, m/s for prismatic joints]
+ *   arg[2] in  u[1]: actuator inputs of x [N*m for revolute, N for prismatic joints]
+ *   res[0] out qdd[2]: accelerations q'' = H^-1 (B u - C q' - G - F)
+ * Call: cartpole_forward_dynamics(arg, res, iw, w, 0) with arg/res arrays of cartpole_forward_dynamics_SZ_ARG/_SZ_RES pointers, iw of
+ * cartpole_forward_dynamics_SZ_IW ints and w of cartpole_forward_dynamics_SZ_W reals (caller-owned, no malloc). Returns 0. */
 int cartpole_forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int cartpole_forward_dynamics_checkout(void);
 void cartpole_forward_dynamics_release(int mem);
@@ -91,6 +114,13 @@ int cartpole_forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res,
 #define cartpole_forward_dynamics_SZ_RES 1
 #define cartpole_forward_dynamics_SZ_IW 0
 #define cartpole_forward_dynamics_SZ_W 0
+/* cartpole_inverse_dynamics: inverse dynamics
+ *   arg[0] in  q[2]: joint positions (x, theta) [rad for revolute, m for prismatic joints]
+ *   arg[1] in  qd[2]: joint velocities, same order [rad/s for revolute, m/s for prismatic joints]
+ *   arg[2] in  qdd[2]: joint accelerations, same order [rad/s^2 for revolute, m/s^2 for prismatic joints]
+ *   res[0] out tau[2]: joint torques H q'' + C q' + G + F [N*m for revolute, N for prismatic joints]
+ * Call: cartpole_inverse_dynamics(arg, res, iw, w, 0) with arg/res arrays of cartpole_inverse_dynamics_SZ_ARG/_SZ_RES pointers, iw of
+ * cartpole_inverse_dynamics_SZ_IW ints and w of cartpole_inverse_dynamics_SZ_W reals (caller-owned, no malloc). Returns 0. */
 int cartpole_inverse_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int cartpole_inverse_dynamics_checkout(void);
 void cartpole_inverse_dynamics_release(int mem);
@@ -109,6 +139,12 @@ int cartpole_inverse_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res,
 #define cartpole_inverse_dynamics_SZ_RES 1
 #define cartpole_inverse_dynamics_SZ_IW 0
 #define cartpole_inverse_dynamics_SZ_W 0
+/* cartpole_energy: total energy
+ *   arg[0] in  q[2]: joint positions (x, theta) [rad for revolute, m for prismatic joints]
+ *   arg[1] in  qd[2]: joint velocities, same order [rad/s for revolute, m/s for prismatic joints]
+ *   res[0] out E[1]: total energy T + V [J]
+ * Call: cartpole_energy(arg, res, iw, w, 0) with arg/res arrays of cartpole_energy_SZ_ARG/_SZ_RES pointers, iw of
+ * cartpole_energy_SZ_IW ints and w of cartpole_energy_SZ_W reals (caller-owned, no malloc). Returns 0. */
 int cartpole_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int cartpole_energy_checkout(void);
 void cartpole_energy_release(int mem);
@@ -127,6 +163,14 @@ int cartpole_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_in
 #define cartpole_energy_SZ_RES 1
 #define cartpole_energy_SZ_IW 0
 #define cartpole_energy_SZ_W 0
+/* cartpole_regressor: linear-in-parameters regressor
+ *   arg[0] in  q[2]: joint positions (x, theta) [rad for revolute, m for prismatic joints]
+ *   arg[1] in  qd[2]: joint velocities, same order [rad/s for revolute, m/s for prismatic joints]
+ *   arg[2] in  qdd[2]: joint accelerations, same order [rad/s^2 for revolute, m/s^2 for prismatic joints]
+ *   res[0] out Y[2x4]: base regressor Y_b(q, q', q''): Y_b theta_b = tau; column-major, entry (i, j) at [i + 2*j]
+ *   res[1] out theta[4]: base parameters theta_b (nominal values)
+ * Call: cartpole_regressor(arg, res, iw, w, 0) with arg/res arrays of cartpole_regressor_SZ_ARG/_SZ_RES pointers, iw of
+ * cartpole_regressor_SZ_IW ints and w of cartpole_regressor_SZ_W reals (caller-owned, no malloc). Returns 0. */
 int cartpole_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int cartpole_regressor_checkout(void);
 void cartpole_regressor_release(int mem);
@@ -145,6 +189,13 @@ int cartpole_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi
 #define cartpole_regressor_SZ_RES 2
 #define cartpole_regressor_SZ_IW 0
 #define cartpole_regressor_SZ_W 0
+/* cartpole_rk4_step: one RK4 step of the plant
+ *   arg[0] in  x[4]: state (q, q') = (x, theta, their velocities)
+ *   arg[1] in  u[1]: actuator inputs of x [N*m for revolute, N for prismatic joints]
+ *   arg[2] in  dt[1]: time step [s]
+ *   res[0] out x_next[4]: state after one classical RK4 step of length dt with u held
+ * Call: cartpole_rk4_step(arg, res, iw, w, 0) with arg/res arrays of cartpole_rk4_step_SZ_ARG/_SZ_RES pointers, iw of
+ * cartpole_rk4_step_SZ_IW ints and w of cartpole_rk4_step_SZ_W reals (caller-owned, no malloc). Returns 0. */
 int cartpole_rk4_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int cartpole_rk4_step_checkout(void);
 void cartpole_rk4_step_release(int mem);

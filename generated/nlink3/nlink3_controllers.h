@@ -19,6 +19,16 @@ extern "C" {
 #define casadi_int int
 #endif
 
+/* nlink3_lqr_step: LQR at q = [0.0, 0.0, 0.0] (python-control lqr, Q = I, R = I)
+ *   arg[0] in  x[6]: state (q, q') = (theta1, theta2, theta3, their velocities)
+ *   arg[1] in  ref[3]: set point q_d (theta1, theta2, theta3)
+ *   arg[2] in  c[0]: controller state (none)
+ *   arg[3] in  k[12]: gains (K_1_1, K_1_2, K_1_3, K_1_4, K_1_5, K_1_6, K_2_1, K_2_2, K_2_3, K_2_4, K_2_5, K_2_6)
+ *   arg[4] in  dt[1]: time step [s]
+ *   res[0] out u[2]: actuator inputs of theta1, theta2
+ *   res[1] out c_next[0]: controller state after dt: Euler step c + dt c', clamped
+ * Call: nlink3_lqr_step(arg, res, iw, w, 0) with arg/res arrays of nlink3_lqr_step_SZ_ARG/_SZ_RES pointers, iw of
+ * nlink3_lqr_step_SZ_IW ints and w of nlink3_lqr_step_SZ_W reals (caller-owned, no malloc). Returns 0. */
 int nlink3_lqr_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int nlink3_lqr_step_checkout(void);
 void nlink3_lqr_step_release(int mem);

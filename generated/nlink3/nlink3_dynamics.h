@@ -19,6 +19,11 @@ extern "C" {
 #define casadi_int int
 #endif
 
+/* nlink3_mass_matrix: the mass matrix
+ *   arg[0] in  q[3]: joint positions (theta1, theta2, theta3) [rad]
+ *   res[0] out H[3x3]: mass matrix H(q) [kg*m^2]; column-major, entry (i, j) at [i + 3*j]
+ * Call: nlink3_mass_matrix(arg, res, iw, w, 0) with arg/res arrays of nlink3_mass_matrix_SZ_ARG/_SZ_RES pointers, iw of
+ * nlink3_mass_matrix_SZ_IW ints and w of nlink3_mass_matrix_SZ_W reals (caller-owned, no malloc). Returns 0. */
 int nlink3_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int nlink3_mass_matrix_checkout(void);
 void nlink3_mass_matrix_release(int mem);
@@ -37,6 +42,12 @@ int nlink3_mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi
 #define nlink3_mass_matrix_SZ_RES 1
 #define nlink3_mass_matrix_SZ_IW 0
 #define nlink3_mass_matrix_SZ_W 0
+/* nlink3_coriolis: the Coriolis matrix
+ *   arg[0] in  q[3]: joint positions (theta1, theta2, theta3) [rad]
+ *   arg[1] in  qd[3]: joint velocities, same order [rad/s]
+ *   res[0] out C[3x3]: Coriolis matrix C(q, q') from Christoffel symbols (H' - 2C skew); C q' is the velocity torque; column-major, entry (i, j) at [i + 3*j]
+ * Call: nlink3_coriolis(arg, res, iw, w, 0) with arg/res arrays of nlink3_coriolis_SZ_ARG/_SZ_RES pointers, iw of
+ * nlink3_coriolis_SZ_IW ints and w of nlink3_coriolis_SZ_W reals (caller-owned, no malloc). Returns 0. */
 int nlink3_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int nlink3_coriolis_checkout(void);
 void nlink3_coriolis_release(int mem);
@@ -55,6 +66,11 @@ int nlink3_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_in
 #define nlink3_coriolis_SZ_RES 1
 #define nlink3_coriolis_SZ_IW 0
 #define nlink3_coriolis_SZ_W 0
+/* nlink3_gravity: the gravity vector
+ *   arg[0] in  q[3]: joint positions (theta1, theta2, theta3) [rad]
+ *   res[0] out G[3]: gravity vector dV/dq [N*m]
+ * Call: nlink3_gravity(arg, res, iw, w, 0) with arg/res arrays of nlink3_gravity_SZ_ARG/_SZ_RES pointers, iw of
+ * nlink3_gravity_SZ_IW ints and w of nlink3_gravity_SZ_W reals (caller-owned, no malloc). Returns 0. */
 int nlink3_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int nlink3_gravity_checkout(void);
 void nlink3_gravity_release(int mem);
@@ -73,6 +89,13 @@ int nlink3_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int
 #define nlink3_gravity_SZ_RES 1
 #define nlink3_gravity_SZ_IW 0
 #define nlink3_gravity_SZ_W 0
+/* nlink3_forward_dynamics: forward dynamics
+ *   arg[0] in  q[3]: joint positions (theta1, theta2, theta3) [rad]
+ *   arg[1] in  qd[3]: joint velocities, same order [rad/s]
+ *   arg[2] in  u[2]: actuator inputs of theta1, theta2 [N*m]
+ *   res[0] out qdd[3]: accelerations q'' = H^-1 (B u - C q' - G - F)
+ * Call: nlink3_forward_dynamics(arg, res, iw, w, 0) with arg/res arrays of nlink3_forward_dynamics_SZ_ARG/_SZ_RES pointers, iw of
+ * nlink3_forward_dynamics_SZ_IW ints and w of nlink3_forward_dynamics_SZ_W reals (caller-owned, no malloc). Returns 0. */
 int nlink3_forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int nlink3_forward_dynamics_checkout(void);
 void nlink3_forward_dynamics_release(int mem);
@@ -91,6 +114,13 @@ int nlink3_forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 #define nlink3_forward_dynamics_SZ_RES 1
 #define nlink3_forward_dynamics_SZ_IW 0
 #define nlink3_forward_dynamics_SZ_W 0
+/* nlink3_inverse_dynamics: inverse dynamics
+ *   arg[0] in  q[3]: joint positions (theta1, theta2, theta3) [rad]
+ *   arg[1] in  qd[3]: joint velocities, same order [rad/s]
+ *   arg[2] in  qdd[3]: joint accelerations, same order [rad/s^2]
+ *   res[0] out tau[3]: joint torques H q'' + C q' + G + F [N*m]
+ * Call: nlink3_inverse_dynamics(arg, res, iw, w, 0) with arg/res arrays of nlink3_inverse_dynamics_SZ_ARG/_SZ_RES pointers, iw of
+ * nlink3_inverse_dynamics_SZ_IW ints and w of nlink3_inverse_dynamics_SZ_W reals (caller-owned, no malloc). Returns 0. */
 int nlink3_inverse_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int nlink3_inverse_dynamics_checkout(void);
 void nlink3_inverse_dynamics_release(int mem);
@@ -109,6 +139,12 @@ int nlink3_inverse_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 #define nlink3_inverse_dynamics_SZ_RES 1
 #define nlink3_inverse_dynamics_SZ_IW 0
 #define nlink3_inverse_dynamics_SZ_W 0
+/* nlink3_energy: total energy
+ *   arg[0] in  q[3]: joint positions (theta1, theta2, theta3) [rad]
+ *   arg[1] in  qd[3]: joint velocities, same order [rad/s]
+ *   res[0] out E[1]: total energy T + V [J]
+ * Call: nlink3_energy(arg, res, iw, w, 0) with arg/res arrays of nlink3_energy_SZ_ARG/_SZ_RES pointers, iw of
+ * nlink3_energy_SZ_IW ints and w of nlink3_energy_SZ_W reals (caller-owned, no malloc). Returns 0. */
 int nlink3_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int nlink3_energy_checkout(void);
 void nlink3_energy_release(int mem);
@@ -127,6 +163,14 @@ int nlink3_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int 
 #define nlink3_energy_SZ_RES 1
 #define nlink3_energy_SZ_IW 0
 #define nlink3_energy_SZ_W 0
+/* nlink3_regressor: linear-in-parameters regressor
+ *   arg[0] in  q[3]: joint positions (theta1, theta2, theta3) [rad]
+ *   arg[1] in  qd[3]: joint velocities, same order [rad/s]
+ *   arg[2] in  qdd[3]: joint accelerations, same order [rad/s^2]
+ *   res[0] out Y[3x9]: base regressor Y_b(q, q', q''): Y_b theta_b = tau; column-major, entry (i, j) at [i + 3*j]
+ *   res[1] out theta[9]: base parameters theta_b (nominal values)
+ * Call: nlink3_regressor(arg, res, iw, w, 0) with arg/res arrays of nlink3_regressor_SZ_ARG/_SZ_RES pointers, iw of
+ * nlink3_regressor_SZ_IW ints and w of nlink3_regressor_SZ_W reals (caller-owned, no malloc). Returns 0. */
 int nlink3_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int nlink3_regressor_checkout(void);
 void nlink3_regressor_release(int mem);
@@ -145,6 +189,13 @@ int nlink3_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define nlink3_regressor_SZ_RES 2
 #define nlink3_regressor_SZ_IW 0
 #define nlink3_regressor_SZ_W 0
+/* nlink3_rk4_step: one RK4 step of the plant
+ *   arg[0] in  x[6]: state (q, q') = (theta1, theta2, theta3, their velocities)
+ *   arg[1] in  u[2]: actuator inputs of theta1, theta2 [N*m]
+ *   arg[2] in  dt[1]: time step [s]
+ *   res[0] out x_next[6]: state after one classical RK4 step of length dt with u held
+ * Call: nlink3_rk4_step(arg, res, iw, w, 0) with arg/res arrays of nlink3_rk4_step_SZ_ARG/_SZ_RES pointers, iw of
+ * nlink3_rk4_step_SZ_IW ints and w of nlink3_rk4_step_SZ_W reals (caller-owned, no malloc). Returns 0. */
 int nlink3_rk4_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int nlink3_rk4_step_checkout(void);
 void nlink3_rk4_step_release(int mem);

@@ -19,6 +19,16 @@ extern "C" {
 #define casadi_int int
 #endif
 
+/* pendubot_vertical_avsc_step: AVSC (2.11)–(2.16), n = 1, σ-law ‖s2‖, last term sgn_s1_norm_s2, switching sign
+ *   arg[0] in  x[4]: state (q, q') = (theta1, theta2, their velocities)
+ *   arg[1] in  ref[2]: set point q_d (theta1, theta2)
+ *   arg[2] in  c[7]: controller state (delta1_hat, delta2_hat, delta3_hat, sigma1_hat, sigma2_hat, sigma3_hat, z)
+ *   arg[3] in  k[11]: gains (k1, k2, k3, k4, k5, Gamma_a1, Gamma_a2, Gamma_a3, Gamma_b1, Gamma_b2, Gamma_b3)
+ *   arg[4] in  dt[1]: time step [s]
+ *   res[0] out u[1]: actuator inputs of theta1
+ *   res[1] out c_next[7]: controller state after dt: Euler step c + dt c', clamped
+ * Call: pendubot_vertical_avsc_step(arg, res, iw, w, 0) with arg/res arrays of pendubot_vertical_avsc_step_SZ_ARG/_SZ_RES pointers, iw of
+ * pendubot_vertical_avsc_step_SZ_IW ints and w of pendubot_vertical_avsc_step_SZ_W reals (caller-owned, no malloc). Returns 0. */
 int pendubot_vertical_avsc_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int pendubot_vertical_avsc_step_checkout(void);
 void pendubot_vertical_avsc_step_release(int mem);
@@ -37,6 +47,16 @@ int pendubot_vertical_avsc_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_re
 #define pendubot_vertical_avsc_step_SZ_RES 2
 #define pendubot_vertical_avsc_step_SZ_IW 0
 #define pendubot_vertical_avsc_step_SZ_W 0
+/* pendubot_vertical_avsc_bl_step: AVSC (2.11)–(2.16), n = 1, σ-law ‖s2‖, last term sgn_s1_norm_s2, switching sat ε = 0.05
+ *   arg[0] in  x[4]: state (q, q') = (theta1, theta2, their velocities)
+ *   arg[1] in  ref[2]: set point q_d (theta1, theta2)
+ *   arg[2] in  c[7]: controller state (delta1_hat, delta2_hat, delta3_hat, sigma1_hat, sigma2_hat, sigma3_hat, z)
+ *   arg[3] in  k[11]: gains (k1, k2, k3, k4, k5, Gamma_a1, Gamma_a2, Gamma_a3, Gamma_b1, Gamma_b2, Gamma_b3)
+ *   arg[4] in  dt[1]: time step [s]
+ *   res[0] out u[1]: actuator inputs of theta1
+ *   res[1] out c_next[7]: controller state after dt: Euler step c + dt c', clamped
+ * Call: pendubot_vertical_avsc_bl_step(arg, res, iw, w, 0) with arg/res arrays of pendubot_vertical_avsc_bl_step_SZ_ARG/_SZ_RES pointers, iw of
+ * pendubot_vertical_avsc_bl_step_SZ_IW ints and w of pendubot_vertical_avsc_bl_step_SZ_W reals (caller-owned, no malloc). Returns 0. */
 int pendubot_vertical_avsc_bl_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int pendubot_vertical_avsc_bl_step_checkout(void);
 void pendubot_vertical_avsc_bl_step_release(int mem);
@@ -55,6 +75,16 @@ int pendubot_vertical_avsc_bl_step_work_bytes(casadi_int *sz_arg, casadi_int* sz
 #define pendubot_vertical_avsc_bl_step_SZ_RES 2
 #define pendubot_vertical_avsc_bl_step_SZ_IW 0
 #define pendubot_vertical_avsc_bl_step_SZ_W 0
+/* pendubot_vertical_lqr_step: LQR at q = [1.5707963267948966, 0.0] (python-control lqr, Q = I, R = I)
+ *   arg[0] in  x[4]: state (q, q') = (theta1, theta2, their velocities)
+ *   arg[1] in  ref[2]: set point q_d (theta1, theta2)
+ *   arg[2] in  c[0]: controller state (none)
+ *   arg[3] in  k[4]: gains (K_1_1, K_1_2, K_1_3, K_1_4)
+ *   arg[4] in  dt[1]: time step [s]
+ *   res[0] out u[1]: actuator inputs of theta1
+ *   res[1] out c_next[0]: controller state after dt: Euler step c + dt c', clamped
+ * Call: pendubot_vertical_lqr_step(arg, res, iw, w, 0) with arg/res arrays of pendubot_vertical_lqr_step_SZ_ARG/_SZ_RES pointers, iw of
+ * pendubot_vertical_lqr_step_SZ_IW ints and w of pendubot_vertical_lqr_step_SZ_W reals (caller-owned, no malloc). Returns 0. */
 int pendubot_vertical_lqr_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int pendubot_vertical_lqr_step_checkout(void);
 void pendubot_vertical_lqr_step_release(int mem);

@@ -19,6 +19,7 @@ import scipy.integrate
 
 from underact.derive.controllers.law import ControllerLaw
 from underact.derive.controllers.supervisor import BALANCE, SWING, Supervisor
+from underact.derive.errors import SimulationError
 from underact.derive.numeric import PlantFunctions, scalar_function
 
 
@@ -175,7 +176,7 @@ def simulate(loop: ClosedLoop, x0: Sequence[float], c0: Sequence[float], t_final
             max_step=cfg.max_step, events=events or None, dense_output=True,
         )
         if sol.status < 0:
-            raise RuntimeError(f"integration failed at t = {sol.t[-1]:.6g}: {sol.message}")
+            raise SimulationError(f"integration failed at t = {sol.t[-1]:.6g}: {sol.message}")
         steps += int(sol.t.size)
         t_end = float(sol.t[-1])
         inside = seg[seg <= t_end + 1e-12]

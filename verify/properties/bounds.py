@@ -29,6 +29,7 @@ import scipy.optimize
 import sympy as sp
 
 from underact.derive.controllers.avsc import error_symbols
+from underact.derive.errors import ModelError
 from underact.derive.model import DerivedModel
 from underact.derive.profile import profile_for
 from underact.derive.resolve import exact
@@ -118,7 +119,8 @@ def _decompose(rows: Sequence[sp.Expr], model: DerivedModel, state: Sequence[sp.
                 pm = monom[:np_]
                 extra = monom[np_ + len(state):]
                 if any(extra):
-                    raise ValueError("uncertainty bounds need coefficients polynomial in the parameters")
+                    raise ModelError("uncertainty bounds need coefficients polynomial in the parameters", field="parameters",
+                                     value=str(coeff), hint="the certificate bounds parameters in a box; use polynomial expressions")
                 mag = abs(float(c)) * math.prod(pmax[i] ** e for i, e in enumerate(pm))
                 per_row[smon] = per_row.get(smon, 0.0) + mag
         for smon, mag in per_row.items():

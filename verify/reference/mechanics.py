@@ -13,6 +13,7 @@ from typing import Literal
 import sympy as sp
 import sympy.physics.mechanics as me
 
+from underact.derive.errors import ModelError
 from underact.derive.resolve import Resolved
 from underact.derive.spec import JointType
 
@@ -35,7 +36,7 @@ class MechanicsModel:
 def mechanics_chain(res: Resolved, method: Literal["kane", "lagrange"] = "kane") -> MechanicsModel:
     """Build ``res`` (a chain) with sympy.physics.mechanics and return its equations."""
     if res.kind != "chain":
-        raise ValueError("mechanics_chain needs a chain model")
+        raise ModelError("the sympy.physics.mechanics reference needs a chain model", field="kind", value=res.kind)
     n = res.n
     q = me.dynamicsymbols(f"q0:{n}")
     u = me.dynamicsymbols(f"u0:{n}")
