@@ -6,9 +6,9 @@ matrix, the actuated/unactuated partition and the linear-in-parameters regressor
 """
 
 from underact.derive.errors import ExpressionError, ModelError, UnderactError
-from underact.derive.spec import ChainModel, EnergyModel, Joint, Link, Origin, Parameter
-from underact.derive.model import DerivedModel
 from underact.derive.lagrange import derive_model
+from underact.derive.model import DerivedModel
+from underact.derive.spec import ChainModel, EnergyModel, Joint, Link, Origin, Parameter
 
 __version__ = "0.1.0"
 
@@ -23,6 +23,6 @@ __all__ = [
     "Origin",
     "Parameter",
     "UnderactError",
-    "derive_model",
     "__version__",
+    "derive_model",
 ]

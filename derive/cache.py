@@ -6,12 +6,13 @@ atomically (temporary file + rename); an unreadable entry is ignored and rebuilt
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import pickle
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import sympy as sp
 
@@ -71,8 +72,6 @@ def cached_derive(
             pass  # stale or damaged entry: derive again and overwrite it
     model = derive(res)
     if use_cache:
-        try:
+        with contextlib.suppress(OSError):  # a read-only home must not stop a derivation
             write_atomic(path, pickle.dumps(model, protocol=pickle.HIGHEST_PROTOCOL))
-        except OSError:
-            pass  # a read-only home must not stop a derivation
     return model, False

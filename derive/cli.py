@@ -7,8 +7,8 @@ validate; ``derive`` never imports ``verify``.
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 from underact.derive.cache import cached_derive, write_atomic
 from underact.derive.errors import ModelError
@@ -28,7 +28,9 @@ def parse_passive(text: str | None) -> list[int] | None:
     try:
         return [int(x) for x in text.split(",") if x.strip()]
     except ValueError:
-        raise ModelError("expected comma-separated joint numbers", field="--passive", value=text, hint="e.g. --passive 2,3") from None
+        raise ModelError(
+            "expected comma-separated joint numbers", field="--passive", value=text, hint="e.g. --passive 2,3"
+        ) from None
 
 
 def model_spec(source: str, links: int | None = None, passive: str | None = None) -> ModelSpec:
@@ -62,7 +64,9 @@ def table(rows: Sequence[dict[str, object]]) -> str:
     return "\n".join([line, sep, *body])
 
 
-def add_model_arguments(p: argparse.ArgumentParser, what: str = "built-in model name or path to a .toml model file") -> None:
+def add_model_arguments(
+    p: argparse.ArgumentParser, what: str = "built-in model name or path to a .toml model file"
+) -> None:
     """MODEL, --links, --passive, --no-cache."""
     p.add_argument("model", help=what)
     p.add_argument("--links", type=int, help="nlink: number of links (2…10)")
@@ -88,8 +92,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-
     p = sub.add_parser("models", help="list the built-in models", description="List the built-in models.")
     p.set_defaults(func=cmd_models)
 
-    p = sub.add_parser("derive", help="derive a model's equations of motion",
-                       description="Derive H, C, G, B, friction and the regressor of a built-in model or a TOML model file.")
+    p = sub.add_parser(
+        "derive",
+        help="derive a model's equations of motion",
+        description="Derive H, C, G, B, friction and the regressor of a built-in model or a TOML model file.",
+    )
     add_model_arguments(p, "built-in model name (see `underact models`) or path to a .toml model file")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     p.add_argument("--latex", metavar="FILE", help="also write the equations in LaTeX to FILE")

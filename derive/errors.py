@@ -40,12 +40,12 @@ class ModelError(UnderactError, ValueError):
             text += f" (fix: {self.hint})"
         return text
 
-    def with_source(self, source: str) -> "ModelError":
+    def with_source(self, source: str) -> ModelError:
         """Return a copy of this error that also names the file it came from."""
         err = type(self)(self.reason, field=self.field, value=self.value, hint=self.hint, source=source)
         return err
 
-    def under(self, prefix: str) -> "ModelError":
+    def under(self, prefix: str) -> ModelError:
         """Return a copy whose field path is prefixed by ``prefix`` (e.g. ``joints[2]``)."""
         field = f"{prefix}.{self.field}" if self.field else prefix
         return type(self)(self.reason, field=field, value=self.value, hint=self.hint, source=self.source)

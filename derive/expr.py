@@ -18,9 +18,9 @@ Numbers become exact rationals (``0.056`` -> 7/125), so derivations stay exact.
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import Mapping
 
 import sympy as sp
 
@@ -65,8 +65,7 @@ def tokenize(text: str, *, field: str = "") -> list[Token]:
                 f"unexpected character {bad!r} at position {at}",
                 field=field,
                 value=text,
-                hint="expressions may use numbers, declared names, + - * / ^, parentheses, "
-                "sin cos tan sqrt exp and pi",
+                hint="expressions may use numbers, declared names, + - * / ^, parentheses, sin cos tan sqrt exp and pi",
             )
         kind = m.lastgroup or "op"
         start = m.start(kind)
@@ -96,8 +95,7 @@ class _Parser:
             f"{why}: offending token {shown!r} at position {tok.pos}",
             field=self.field,
             value=self.text,
-            hint="expressions may use numbers, declared names, + - * / ^, parentheses, "
-            "sin cos tan sqrt exp and pi",
+            hint="expressions may use numbers, declared names, + - * / ^, parentheses, sin cos tan sqrt exp and pi",
         )
 
     @property

@@ -18,12 +18,14 @@ def model_iosys(model: DerivedModel, parameter_set: str | None = None) -> contro
     """``model`` as a NonlinearIOSystem at the named parameter set."""
     plant = PlantFunctions(model, parameter_set)
 
-    def updfcn(t: float, x: np.ndarray, u: np.ndarray, params: dict) -> np.ndarray:  # noqa: ARG001
+    def updfcn(t: float, x: np.ndarray, u: np.ndarray, params: dict) -> np.ndarray:
         return plant.xdot(x, np.atleast_1d(u))
 
-    def outfcn(t: float, x: np.ndarray, u: np.ndarray, params: dict) -> np.ndarray:  # noqa: ARG001
+    def outfcn(t: float, x: np.ndarray, u: np.ndarray, params: dict) -> np.ndarray:
         return np.asarray(x, dtype=float)
 
     states = [str(s) for s in model.coordinates + model.velocities]
     inputs = [f"tau_{model.coordinates[i]}" for i in model.actuated]
-    return control.NonlinearIOSystem(updfcn, outfcn, states=states, inputs=inputs, outputs=states, name=model.name.replace("-", "_"))
+    return control.NonlinearIOSystem(
+        updfcn, outfcn, states=states, inputs=inputs, outputs=states, name=model.name.replace("-", "_")
+    )

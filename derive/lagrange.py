@@ -15,8 +15,8 @@ Energy models outside that class fall back to plain sympy differentiation (``met
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import replace
-from typing import Callable, Sequence
 
 import sympy as sp
 from sympy.polys.domains import QQ
@@ -37,7 +37,9 @@ def _no_progress(stage: str, k: int, total: int) -> None:
     return None
 
 
-def _ring(res: Resolved, extra_exprs: Sequence[sp.Expr], with_signs: bool) -> tuple[TrigRing, list[int], list[sp.Symbol]]:
+def _ring(
+    res: Resolved, extra_exprs: Sequence[sp.Expr], with_signs: bool
+) -> tuple[TrigRing, list[int], list[sp.Symbol]]:
     angles = tuple(q for q, t in zip(res.coordinates, res.joint_types) if t is JointType.REVOLUTE)
     prismatic = [q for q, t in zip(res.coordinates, res.joint_types) if t is JointType.PRISMATIC]
     params = list(res.parameters)
@@ -211,7 +213,18 @@ def derive_model(spec: ModelSpec | Resolved, progress: Progress | None = None) -
     return _assemble(res, H, C, G, _friction(res), T, Vt.to_sympy(), reg, method, t0)
 
 
-def _assemble(res: Resolved, H: sp.Matrix, C: sp.Matrix, G: sp.Matrix, F: sp.Matrix, T: sp.Expr, V: sp.Expr, reg: "Regressor", method: str, t0: float) -> DerivedModel:
+def _assemble(
+    res: Resolved,
+    H: sp.Matrix,
+    C: sp.Matrix,
+    G: sp.Matrix,
+    F: sp.Matrix,
+    T: sp.Expr,
+    V: sp.Expr,
+    reg: Regressor,
+    method: str,
+    t0: float,
+) -> DerivedModel:
     return DerivedModel(
         name=res.name,
         description=res.description,

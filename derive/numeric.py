@@ -7,7 +7,7 @@ validates generated C lives in ``verify`` and does not use this.
 from __future__ import annotations
 
 import math
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import sympy as sp
@@ -20,7 +20,16 @@ def _sign(x: float) -> float:
     return float((x > 0) - (x < 0))
 
 
-MATH_MODULES: list[object] = [{"sign": _sign, "Abs": abs, "Max": max, "Min": min, "Heaviside": lambda x, h=0.5: 1.0 if x > 0 else (0.0 if x < 0 else h)}, "math"]
+MATH_MODULES: list[object] = [
+    {
+        "sign": _sign,
+        "Abs": abs,
+        "Max": max,
+        "Min": min,
+        "Heaviside": lambda x, h=0.5: 1.0 if x > 0 else (0.0 if x < 0 else h),
+    },
+    "math",
+]
 
 
 def scalar_function(args: Sequence[sp.Symbol], exprs: Sequence[sp.Expr]) -> Callable[..., list[float]]:
@@ -59,10 +68,12 @@ class PlantFunctions:
     def xdot(self, x: Sequence[float], u: Sequence[float]) -> np.ndarray:
         """x' = (q', q'') for x = (q, q')."""
         x = np.asarray(x, dtype=float)
-        return np.concatenate([x[self.n:], self.accelerations(x, u)])
+        return np.concatenate([x[self.n :], self.accelerations(x, u)])
 
 
-def linearization(model: DerivedModel, q_eq: Sequence[float], parameter_set: str | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def linearization(
+    model: DerivedModel, q_eq: Sequence[float], parameter_set: str | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(A, B, u_eq) of x' = f(x, u) at the rest point (q_eq, 0) holding u_eq = g1(q_eq).
 
     A = [[0, I], [−H⁻¹ ∂G/∂q, −H⁻¹ ∂F_viscous/∂q']], B = [[0], [H⁻¹ B]] (C q' is quadratic
@@ -71,7 +82,7 @@ def linearization(model: DerivedModel, q_eq: Sequence[float], parameter_set: str
     n = model.n
     values = {k: exact(v) for k, v in model.parameter_values(parameter_set).items()}
     point = {q: sp.Float(v, 30) for q, v in zip(model.coordinates, q_eq)}
-    point.update({v: 0 for v in model.velocities})
+    point.update(dict.fromkeys(model.velocities, 0))
 
     def num(M: sp.Matrix) -> np.ndarray:
         return np.array(M.xreplace(values).xreplace(point).evalf(30).tolist(), dtype=float)

@@ -9,8 +9,9 @@ its own contents. Every consumer asks ``model.profile``, never the model's name.
 from __future__ import annotations
 
 import enum
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, Mapping, Union
+from typing import TYPE_CHECKING
 
 from underact.derive.controllers.avsc import AVSCOptions, BoundingBasis, avsc
 from underact.derive.controllers.law import ControllerLaw, Switching
@@ -46,7 +47,7 @@ class AVSCDesign:
 
     basis: BoundingBasis = BoundingBasis.GENERAL
     gains: Mapping[str, float] = field(default_factory=dict)
-    options: AVSCOptions = AVSCOptions()
+    options: AVSCOptions = field(default_factory=AVSCOptions)
 
     def law(self, model: DerivedModel, name: str = "avsc", **changes: object) -> ControllerLaw:
         """The AVSC for ``model`` with this design; ``changes`` replace fields of the options."""
@@ -68,8 +69,12 @@ class EmitAVSC:
 
     def build(self, model: DerivedModel, profile: ModelProfile) -> list[ControllerLaw]:
         if profile.avsc is None:
-            raise ModelError("the profile emits an AVSC but has no AVSC design", field="profile.avsc", value=None,
-                             hint="give the profile an AVSCDesign")
+            raise ModelError(
+                "the profile emits an AVSC but has no AVSC design",
+                field="profile.avsc",
+                value=None,
+                hint="give the profile an AVSCDesign",
+            )
         if self.switching is Switching.SIGN:
             return [profile.avsc.law(model, self.name)]
         return [profile.avsc.law(model, self.name, switching=self.switching, epsilon=self.epsilon)]
@@ -77,7 +82,7 @@ class EmitAVSC:
 
 @dataclass(frozen=True)
 class EmitLQR:
-    """Emit an LQR (Q = I, R = I) at the first named set point that is an equilibrium and stabilizable; none if there is none."""
+    """Emit an LQR (Q = I, R = I) at the first named set point that is a stabilizable equilibrium (none if none is)."""
 
     name: str = "lqr"
 
@@ -105,7 +110,7 @@ class EmitBangBang:
         return [bang_bang(model, self.c1, self.c2)]
 
 
-Emit = Union[EmitAVSC, EmitLQR, EmitBangBang]
+Emit = EmitAVSC | EmitLQR | EmitBangBang
 
 
 @dataclass(frozen=True)

@@ -8,14 +8,14 @@ reduction of their canonical trigonometric-polynomial coefficients.
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import sympy as sp
 from sympy.polys.domains import QQ
 from sympy.polys.matrices import DomainMatrix
 
 from underact.derive.model import Regressor
-from underact.derive.trigpoly import COS, TrigPoly, TrigRing
+from underact.derive.trigpoly import TrigPoly, TrigRing
 
 
 def regressor_from_trigpoly(tau: Sequence[TrigPoly], R: TrigRing, param_positions: Sequence[int]) -> Regressor:
@@ -25,7 +25,6 @@ def regressor_from_trigpoly(tau: Sequence[TrigPoly], R: TrigRing, param_position
     param_positions: generator indices of R that are parameters (or atoms made of them).
     """
     pset = set(param_positions)
-    ngen = R.poly.ngens
     columns: dict[tuple[int, ...], list[dict]] = {}
     n = len(tau)
     for i, t in enumerate(tau):
@@ -33,7 +32,7 @@ def regressor_from_trigpoly(tau: Sequence[TrigPoly], R: TrigRing, param_position
             for monom, c in coeff.terms():
                 pm = tuple(e if g in pset else 0 for g, e in enumerate(monom))
                 rest = tuple(0 if g in pset else e for g, e in enumerate(monom))
-                rows = columns.setdefault(pm, [dict() for _ in range(n)])
+                rows = columns.setdefault(pm, [{} for _ in range(n)])
                 rows[i][(key, rest)] = rows[i].get((key, rest), 0) + c
 
     def monom_expr(m: tuple[int, ...]) -> sp.Expr:
@@ -84,7 +83,9 @@ def regressor_from_trigpoly(tau: Sequence[TrigPoly], R: TrigRing, param_position
     return Regressor(Y, theta, Y_base, theta_base, "exact")
 
 
-def numeric_base(Y: sp.Matrix, theta: Sequence[sp.Expr], variables: Sequence[sp.Symbol], seed: int = 0) -> tuple[sp.Matrix, list[sp.Expr]]:
+def numeric_base(
+    Y: sp.Matrix, theta: Sequence[sp.Expr], variables: Sequence[sp.Symbol], seed: int = 0
+) -> tuple[sp.Matrix, list[sp.Expr]]:
     """Base parameters from a pivoted QR of Y at seeded random points (relations rationalized).
 
     A relation is kept only if the rationalized coefficients reproduce the dependent column
@@ -97,7 +98,9 @@ def numeric_base(Y: sp.Matrix, theta: Sequence[sp.Expr], variables: Sequence[sp.
     f = sp.lambdify(list(variables), Y, "numpy")
     rng = np.random.default_rng(seed)
     rows = max(40, 2 * p // max(n, 1) + 10)
-    samples = np.vstack([np.asarray(f(*rng.uniform(-2, 2, len(variables))), dtype=float).reshape(n, p) for _ in range(rows)])
+    samples = np.vstack(
+        [np.asarray(f(*rng.uniform(-2, 2, len(variables))), dtype=float).reshape(n, p) for _ in range(rows)]
+    )
     _, Rq, piv = scipy.linalg.qr(samples, pivoting=True, mode="economic")
     diag = np.abs(np.diag(Rq))
     rank = int(np.sum(diag > 1e-9 * diag[0])) if diag.size and diag[0] > 0 else 0
@@ -113,7 +116,9 @@ def numeric_base(Y: sp.Matrix, theta: Sequence[sp.Expr], variables: Sequence[sp.
     return Y.extract(list(range(n)), indep), theta_base
 
 
-def regressor_generic(tau: sp.Matrix, params: Sequence[sp.Symbol], variables: Sequence[sp.Symbol], seed: int = 0) -> Regressor:
+def regressor_generic(
+    tau: sp.Matrix, params: Sequence[sp.Symbol], variables: Sequence[sp.Symbol], seed: int = 0
+) -> Regressor:
     """Regressor for models outside the trigonometric-polynomial class (numeric base parameters).
 
     Columns come from sympy Poly in the parameters; dependence between columns is found by
@@ -134,4 +139,3 @@ def regressor_generic(tau: sp.Matrix, params: Sequence[sp.Symbol], variables: Se
         return Regressor(Y, [], Y, [], "numeric")
     Y_base, theta_base = numeric_base(Y, theta, variables, seed)
     return Regressor(Y, theta, Y_base, theta_base, "numeric")
-

@@ -9,23 +9,26 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
-from typing import TYPE_CHECKING, Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import sympy as sp
 
 from underact.derive.errors import ModelError
 from underact.derive.expr import RESERVED, parse_expression
-from underact.derive.spec import ChainModel, EnergyModel, ExprLike, Friction, JointType, Limits, ModelSpec, Parameter
+from underact.derive.spec import ChainModel, EnergyModel, Friction, JointType, Limits, ModelSpec, Parameter
 
 if TYPE_CHECKING:
     from underact.derive.profile import ModelProfile
 
 _IDENT = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 # names sympy's parser would not read back as plain symbols
-_SYMPY_CLASHES = frozenset({"I", "E", "S", "N", "O", "Q", "oo", "zoo", "nan", "beta", "gamma", "zeta", "Lambda", "lambda"})
+_SYMPY_CLASHES = frozenset(
+    {"I", "E", "S", "N", "O", "Q", "oo", "zoo", "nan", "beta", "gamma", "zeta", "Lambda", "lambda"}
+)
 
 
 @dataclass
@@ -73,7 +76,12 @@ class Resolved:
 
     def fingerprint(self) -> str:
         """A stable text of everything that determines the derivation (for cache keys)."""
-        parts = [self.name, self.kind, repr([str(c) for c in self.coordinates]), repr([t.value for t in self.joint_types])]
+        parts = [
+            self.name,
+            self.kind,
+            repr([str(c) for c in self.coordinates]),
+            repr([t.value for t in self.joint_types]),
+        ]
         parts.append(repr(sorted((str(k), v) for k, v in self.parameters.items())))
         parts.append(repr(self.actuated))
         parts.append(repr(sorted(self.set_points.items())))
@@ -81,7 +89,9 @@ class Resolved:
         parts.append(repr(self.profile))
         parts += [sp.srepr(e) for e in self.viscous + self.coulomb]
         for j in self.joints:
-            parts += [j.name, j.type.value] + [sp.srepr(x) for x in (j.axis, j.xyz, j.rotation, j.mass, j.com, j.inertia)]
+            parts += [j.name, j.type.value] + [
+                sp.srepr(x) for x in (j.axis, j.xyz, j.rotation, j.mass, j.com, j.inertia)
+            ]
         for e in (self.gravity, self.kinetic, self.potential):
             parts.append(sp.srepr(e) if e is not None else "-")
         return "\n".join(parts)
@@ -98,7 +108,9 @@ def _check_name(name: object, fieldpath: str, what: str) -> str:
             hint="use letters, digits and _ and start with a letter, e.g. theta1",
         )
     if name in RESERVED or name in _SYMPY_CLASHES:
-        raise ModelError(f"{what} name is reserved", field=fieldpath, value=name, hint="choose another name, e.g. add a digit")
+        raise ModelError(
+            f"{what} name is reserved", field=fieldpath, value=name, hint="choose another name, e.g. add a digit"
+        )
     return name
 
 
@@ -138,10 +150,14 @@ class _Scope:
             unknown = {s for s in e.free_symbols if s not in self.symbols}
             if unknown:
                 names = ", ".join(sorted(map(str, unknown)))
-                raise ModelError(f"unknown symbol(s) {names}", field=fieldpath, value=str(value), hint="declare them as parameters")
+                raise ModelError(
+                    f"unknown symbol(s) {names}", field=fieldpath, value=str(value), hint="declare them as parameters"
+                )
             # floats inside sympy expressions become the exact decimals they print as
             return e.xreplace({f: exact(float(f)) for f in e.atoms(sp.Float)})
-        raise ModelError(f"expected a number or an expression string, got {type(value).__name__}", field=fieldpath, value=value)
+        raise ModelError(
+            f"expected a number or an expression string, got {type(value).__name__}", field=fieldpath, value=value
+        )
 
     def vector(self, value: object, fieldpath: str, n: int = 3) -> sp.Matrix:
         if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or len(value) != n:
@@ -225,7 +241,9 @@ def _parameters(spec: ModelSpec) -> tuple[dict[str, sp.Symbol], dict[str, Parame
         fp = f"parameters.{p.name}" if isinstance(p.name, str) else f"parameters[{k}]"
         name = _check_name(p.name, f"{fp}.name", "parameter")
         if name in names:
-            raise ModelError("duplicate parameter name", field=f"{fp}.name", value=name, hint="each parameter needs its own name")
+            raise ModelError(
+                "duplicate parameter name", field=f"{fp}.name", value=name, hint="each parameter needs its own name"
+            )
         names[name] = sp.Symbol(name)
         info[name] = p
         base[name] = _number(p.value, f"parameters.{name}.value")
@@ -237,7 +255,9 @@ def _parameters(spec: ModelSpec) -> tuple[dict[str, sp.Symbol], dict[str, Parame
     for set_name, overrides in spec.parameter_sets.items():
         fp = f"parameter_sets.{set_name}"
         if set_name == default:
-            raise ModelError("parameter set has the name of the default set", field=fp, value=set_name, hint="rename it")
+            raise ModelError(
+                "parameter set has the name of the default set", field=fp, value=set_name, hint="rename it"
+            )
         if not isinstance(overrides, Mapping):
             raise ModelError("expected a table name -> value", field=fp, value=overrides)
         values = dict(base)
@@ -271,7 +291,9 @@ def _actuated(spec: ModelSpec, coord_names: list[str]) -> list[int]:
             raise ModelError("joint listed twice as actuated", field=f"actuated[{k}]", value=a)
         out.append(idx)
     if not out:
-        raise ModelError("no actuated joint", field="actuated", value=list(spec.actuated), hint="name at least one actuated joint")
+        raise ModelError(
+            "no actuated joint", field="actuated", value=list(spec.actuated), hint="name at least one actuated joint"
+        )
     return out
 
 
@@ -286,7 +308,12 @@ def _set_points(spec: ModelSpec, coord_names: list[str]) -> dict[str, dict[str, 
         values: dict[str, float] = {}
         for coord, v in point.items():
             if coord not in coord_names:
-                raise ModelError("set point names an unknown coordinate", field=f"{fp}.{coord}", value=v, hint=f"coordinates: {', '.join(coord_names)}")
+                raise ModelError(
+                    "set point names an unknown coordinate",
+                    field=f"{fp}.{coord}",
+                    value=v,
+                    hint=f"coordinates: {', '.join(coord_names)}",
+                )
             values[coord] = _number(v, f"{fp}.{coord}")
         missing = [c for c in coord_names if c not in values]
         if missing:
@@ -300,8 +327,12 @@ def _profile(spec: ModelSpec) -> ModelProfile | None:
 
     profile = getattr(spec, "profile", None)
     if profile is not None and not isinstance(profile, ModelProfile):
-        raise ModelError("profile must be a ModelProfile", field="profile", value=type(profile).__name__,
-                         hint="build it with underact.derive.profile.ModelProfile(...) or leave it out")
+        raise ModelError(
+            "profile must be a ModelProfile",
+            field="profile",
+            value=type(profile).__name__,
+            hint="build it with underact.derive.profile.ModelProfile(...) or leave it out",
+        )
     return profile
 
 
@@ -321,12 +352,16 @@ def resolve(spec: ModelSpec) -> Resolved:
     for k, j in enumerate(items):
         name = _check_name(getattr(j, "name", None), f"{what}[{k}].name", "coordinate")
         if name in coord_names or name in pnames:
-            raise ModelError("duplicate name (already used by a joint or parameter)", field=f"{what}[{k}].name", value=name)
+            raise ModelError(
+                "duplicate name (already used by a joint or parameter)", field=f"{what}[{k}].name", value=name
+            )
         coord_names.append(name)
     for name in coord_names:
         for suffix in ("_dot", "_ddot"):
             if name + suffix in pnames or name + suffix in coord_names:
-                raise ModelError(f"name clashes with the velocity/acceleration of {name}", field="parameters", value=name + suffix)
+                raise ModelError(
+                    f"name clashes with the velocity/acceleration of {name}", field="parameters", value=name + suffix
+                )
 
     coords = [sp.Symbol(n) for n in coord_names]
     vels = [sp.Symbol(f"{n}_dot") for n in coord_names]
@@ -347,7 +382,11 @@ def resolve(spec: ModelSpec) -> Resolved:
         for set_name, vals in sym_sets.items():
             for label, e in (("viscous", viscous[-1]), ("coulomb", coulomb[-1])):
                 if _nominal(e, vals) < 0:
-                    raise ModelError(f"friction coefficient is negative with parameter set '{set_name}'", field=f"{fp}.friction.{label}", value=str(e))
+                    raise ModelError(
+                        f"friction coefficient is negative with parameter set '{set_name}'",
+                        field=f"{fp}.friction.{label}",
+                        value=str(e),
+                    )
         limits.append(_limits(j.limits, f"{fp}.limits"))
 
     res = Resolved(
@@ -379,7 +418,12 @@ def resolve(spec: ModelSpec) -> Resolved:
                 raise ModelError("axis must be given by numbers", field=f"{fp}.axis", value=[str(a) for a in axis])
             norm2 = sp.nsimplify(sum(a**2 for a in axis))
             if norm2 == 0:
-                raise ModelError("axis has zero length", field=f"{fp}.axis", value=list(j.axis), hint="give a non-zero direction, e.g. [0, 0, 1]")
+                raise ModelError(
+                    "axis has zero length",
+                    field=f"{fp}.axis",
+                    value=list(j.axis),
+                    hint="give a non-zero direction, e.g. [0, 0, 1]",
+                )
             axis = axis / sp.sqrt(norm2)
             origin = j.origin
             xyz = pscope.vector(origin.xyz, f"{fp}.origin.xyz")
@@ -397,13 +441,15 @@ def resolve(spec: ModelSpec) -> Resolved:
                     )
             com = pscope.vector(link.com, f"{fp}.link.com")
             inertia_rows = link.inertia
-            if isinstance(inertia_rows, (str, bytes)) or not isinstance(inertia_rows, Sequence) or len(inertia_rows) != 3:
+            if (
+                isinstance(inertia_rows, (str, bytes))
+                or not isinstance(inertia_rows, Sequence)
+                or len(inertia_rows) != 3
+            ):
                 raise ModelError("inertia must be a 3×3 matrix", field=f"{fp}.link.inertia", value=inertia_rows)
             I = sp.Matrix([list(pscope.vector(r, f"{fp}.link.inertia[{i}]")) for i, r in enumerate(inertia_rows)])
             _check_inertia(I, sym_sets, f"{fp}.link.inertia")
-            res.joints.append(
-                ResolvedJoint(j.name, types[k], axis, xyz, _rpy_matrix(rpy), rpy, mass, com, I)
-            )
+            res.joints.append(ResolvedJoint(j.name, types[k], axis, xyz, _rpy_matrix(rpy), rpy, mass, com, I))
     else:
         escope = _Scope({**pnames, **{str(c): c for c in coords}, **{str(v): v for v in vels}})
         res.kinetic = escope.expr(spec.kinetic, "energy.kinetic")

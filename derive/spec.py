@@ -20,12 +20,13 @@ spec into exact sympy data and validates it.
 from __future__ import annotations
 
 import enum
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Mapping, Sequence, Union
+from typing import TYPE_CHECKING
 
 import sympy as sp
 
-ExprLike = Union[int, float, str, sp.Expr]
+ExprLike = int | float | str | sp.Expr
 Vector3 = Sequence[ExprLike]
 
 
@@ -34,6 +35,7 @@ class JointType(str, enum.Enum):
 
     REVOLUTE = "revolute"  # coordinate is an angle [rad]; appears through sin/cos
     PRISMATIC = "prismatic"  # coordinate is a displacement [m]
+
 
 if TYPE_CHECKING:
     from underact.derive.profile import ModelProfile
@@ -166,4 +168,4 @@ class EnergyModel:
     profile: ModelProfile | None = None
 
 
-ModelSpec = Union[ChainModel, EnergyModel]
+ModelSpec = ChainModel | EnergyModel

@@ -32,15 +32,49 @@ parameters. Expressions are parsed by :mod:`derive.expr`, never evaluated.
 from __future__ import annotations
 
 import tomllib
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 from underact.derive.errors import ModelError
 from underact.derive.resolve import resolve
-from underact.derive.spec import ChainModel, Coordinate, EnergyModel, Friction, Joint, Limits, Link, ModelSpec, Origin, Parameter
+from underact.derive.spec import (
+    ChainModel,
+    Coordinate,
+    EnergyModel,
+    Friction,
+    Joint,
+    Limits,
+    Link,
+    ModelSpec,
+    Origin,
+    Parameter,
+)
 
-_TOP_CHAIN = {"name", "kind", "description", "actuated", "gravity", "default_parameter_set", "parameters", "parameter_sets", "joints", "set_points"}
-_TOP_ENERGY = {"name", "kind", "description", "actuated", "default_parameter_set", "parameters", "parameter_sets", "coordinates", "energy", "set_points"}
+_TOP_CHAIN = {
+    "name",
+    "kind",
+    "description",
+    "actuated",
+    "gravity",
+    "default_parameter_set",
+    "parameters",
+    "parameter_sets",
+    "joints",
+    "set_points",
+}
+_TOP_ENERGY = {
+    "name",
+    "kind",
+    "description",
+    "actuated",
+    "default_parameter_set",
+    "parameters",
+    "parameter_sets",
+    "coordinates",
+    "energy",
+    "set_points",
+}
 
 
 def _table(value: Any, fieldpath: str) -> Mapping[str, Any]:
@@ -78,7 +112,14 @@ def _parameters(raw: Any) -> list[Parameter]:
         fp = f"parameters.{name}"
         if isinstance(spec, Mapping):
             _keys(spec, {"value", "unit", "description"}, fp, required=("value",))
-            out.append(Parameter(name, spec["value"], _str(spec.get("unit", ""), f"{fp}.unit"), _str(spec.get("description", ""), f"{fp}.description")))
+            out.append(
+                Parameter(
+                    name,
+                    spec["value"],
+                    _str(spec.get("unit", ""), f"{fp}.unit"),
+                    _str(spec.get("description", ""), f"{fp}.description"),
+                )
+            )
         else:
             out.append(Parameter(name, spec))
     return out
@@ -110,7 +151,12 @@ def _inertia(raw: Any, fieldpath: str) -> Any:
 def _joint(raw: Any, k: int) -> Joint:
     fp = f"joints[{k}]"
     t = _table(raw, fp)
-    _keys(t, {"name", "type", "axis", "origin", "friction", "limits", "link", "description"}, fp, required=("name", "type", "link"))
+    _keys(
+        t,
+        {"name", "type", "axis", "origin", "friction", "limits", "link", "description"},
+        fp,
+        required=("name", "type", "link"),
+    )
     link = _table(t["link"], f"{fp}.link")
     _keys(link, {"mass", "com", "inertia"}, f"{fp}.link", required=("mass",))
     origin = _table(t.get("origin", {}), f"{fp}.origin")
@@ -154,22 +200,30 @@ def spec_from_dict(data: Mapping[str, Any]) -> ModelSpec:
         raise ModelError("unknown model kind", field="kind", value=kind, hint="use 'chain' or 'energy'")
     _keys(data, _TOP_CHAIN if kind == "chain" else _TOP_ENERGY, "", required=("name", "actuated", "parameters"))
     name = _str(data["name"], "name")
-    common: dict[str, Any] = dict(
-        name=name,
-        actuated=list(_list(data["actuated"], "actuated")),
-        parameters=_parameters(data["parameters"]),
-        parameter_sets={k: _table(v, f"parameter_sets.{k}") for k, v in _table(data.get("parameter_sets", {}), "parameter_sets").items()},
-        default_set=_str(data.get("default_parameter_set", "nominal"), "default_parameter_set"),
-        description=_str(data.get("description", ""), "description"),
-        set_points={k: _table(v, f"set_points.{k}") for k, v in _table(data.get("set_points", {}), "set_points").items()},
-    )
+    common: dict[str, Any] = {
+        "name": name,
+        "actuated": list(_list(data["actuated"], "actuated")),
+        "parameters": _parameters(data["parameters"]),
+        "parameter_sets": {
+            k: _table(v, f"parameter_sets.{k}")
+            for k, v in _table(data.get("parameter_sets", {}), "parameter_sets").items()
+        },
+        "default_set": _str(data.get("default_parameter_set", "nominal"), "default_parameter_set"),
+        "description": _str(data.get("description", ""), "description"),
+        "set_points": {
+            k: _table(v, f"set_points.{k}") for k, v in _table(data.get("set_points", {}), "set_points").items()
+        },
+    }
     if kind == "chain":
         if "joints" not in data:
             raise ModelError("required key is missing", field="joints", hint="add [[joints]] tables, base first")
         joints = [_joint(j, k) for k, j in enumerate(_list(data["joints"], "joints"))]
         return ChainModel(joints=joints, gravity=tuple(_list(data.get("gravity", [0, 0, 0]), "gravity")), **common)
     if "coordinates" not in data or "energy" not in data:
-        raise ModelError("an energy model needs [[coordinates]] and [energy]", field="coordinates" if "coordinates" not in data else "energy")
+        raise ModelError(
+            "an energy model needs [[coordinates]] and [energy]",
+            field="coordinates" if "coordinates" not in data else "energy",
+        )
     energy = _table(data["energy"], "energy")
     _keys(energy, {"kinetic", "potential"}, "energy", required=("kinetic", "potential"))
     coords = [_coordinate(c, k) for k, c in enumerate(_list(data["coordinates"], "coordinates"))]

@@ -27,12 +27,12 @@ differentiated, so that identities such as sin²α + cos²α = 1 still hold exac
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Iterable, Iterator, Mapping, Sequence
 
 import sympy as sp
-from sympy.polys.rings import PolyElement, PolyRing, ring
 from sympy.polys.domains import QQ
+from sympy.polys.rings import PolyElement, PolyRing, ring
 
 Key = tuple[int, tuple[int, ...]]  # (0 = cos | 1 = sin, frequency vector)
 COS, SIN = 0, 1
@@ -115,24 +115,24 @@ class TrigRing:
             return p
         return self.poly.from_dict({k: v for k, v in out.items() if v})
 
-    def const(self, value: object) -> "TrigPoly":
+    def const(self, value: object) -> TrigPoly:
         """A constant (angle-free) TrigPoly from a number, generator or atom expression."""
         return self.from_sympy(sp.sympify(value) if not isinstance(value, sp.Basic) else value)
 
-    def gen(self, symbol: sp.Symbol) -> "TrigPoly":
+    def gen(self, symbol: sp.Symbol) -> TrigPoly:
         return TrigPoly(self, {(COS, self.zero_freq): self.poly.gens[self._gen_index[symbol]]})
 
-    def cos(self, angle: sp.Symbol) -> "TrigPoly":
+    def cos(self, angle: sp.Symbol) -> TrigPoly:
         f = [0] * self.n_freq
         f[self._angle_index[angle]] = 1
         return TrigPoly(self, {(COS, tuple(f)): self.poly.one})
 
-    def sin(self, angle: sp.Symbol) -> "TrigPoly":
+    def sin(self, angle: sp.Symbol) -> TrigPoly:
         f = [0] * self.n_freq
         f[self._angle_index[angle]] = 1
         return TrigPoly(self, {(SIN, tuple(f)): self.poly.one})
 
-    def zero(self) -> "TrigPoly":
+    def zero(self) -> TrigPoly:
         return TrigPoly(self, {})
 
     def poly_to_sympy(self, p: PolyElement) -> sp.Expr:
@@ -145,7 +145,9 @@ class TrigRing:
         """Like poly_to_sympy, with the common rational and monomial factor pulled out."""
         monoms = list(p.keys())
         monom = tuple(min(col) for col in zip(*monoms))
-        rest = self.poly.from_dict({tuple(a - b for a, b in zip(m, monom)): c for m, c in p.items()}) if any(monom) else p
+        rest = (
+            self.poly.from_dict({tuple(a - b for a, b in zip(m, monom)): c for m, c in p.items()}) if any(monom) else p
+        )
         content, prim = rest.primitive()
         if prim.LC < 0:
             content, prim = -content, -prim
@@ -161,7 +163,7 @@ class TrigRing:
 
     # ---- conversion from sympy -------------------------------------------------------
 
-    def from_sympy(self, expr: sp.Expr) -> "TrigPoly":
+    def from_sympy(self, expr: sp.Expr) -> TrigPoly:
         """Convert a sympy expression; raise NotTrigPolynomial if it is not one."""
         return _convert(sp.sympify(expr), self)
 
@@ -241,7 +243,7 @@ def find_atoms(
     return list(found), list(consts)
 
 
-def _convert(e: sp.Expr, R: TrigRing) -> "TrigPoly":
+def _convert(e: sp.Expr, R: TrigRing) -> TrigPoly:
     if e.is_Rational:
         return TrigPoly(R, {(COS, R.zero_freq): R.poly(QQ(int(e.p), int(e.q)))}) if e != 0 else R.zero()
     if e in R._gen_index:
@@ -293,7 +295,7 @@ class TrigPoly:
         self.terms: dict[Key, PolyElement] = dict(terms)
 
     # -- helpers
-    def normalized(self) -> "TrigPoly":
+    def normalized(self) -> TrigPoly:
         out: dict[Key, PolyElement] = {}
         for (kind, f), c in self.terms.items():
             _accumulate(out, kind, f, c)
@@ -314,7 +316,7 @@ class TrigPoly:
         return len(self.terms)
 
     # -- arithmetic
-    def __add__(self, other: "TrigPoly") -> "TrigPoly":
+    def __add__(self, other: TrigPoly) -> TrigPoly:
         out = dict(self.terms)
         for k, c in other.terms.items():
             s = out.get(k)
@@ -325,13 +327,13 @@ class TrigPoly:
                 out.pop(k, None)
         return TrigPoly(self.ring, out)
 
-    def __neg__(self) -> "TrigPoly":
+    def __neg__(self) -> TrigPoly:
         return TrigPoly(self.ring, {k: -c for k, c in self.terms.items()})
 
-    def __sub__(self, other: "TrigPoly") -> "TrigPoly":
+    def __sub__(self, other: TrigPoly) -> TrigPoly:
         return self + (-other)
 
-    def scale(self, c: PolyElement) -> "TrigPoly":
+    def scale(self, c: PolyElement) -> TrigPoly:
         """Multiply every coefficient by the polynomial ``c`` (no trigonometric part)."""
         if not c:
             return TrigPoly(self.ring, {})
@@ -343,7 +345,7 @@ class TrigPoly:
                 out[k] = p
         return TrigPoly(self.ring, out)
 
-    def __mul__(self, other: "TrigPoly") -> "TrigPoly":
+    def __mul__(self, other: TrigPoly) -> TrigPoly:
         out: dict[Key, PolyElement] = {}
         half = QQ(1, 2)
         reduce = self.ring.reduce if self.ring._sqrt_rules else None
@@ -378,7 +380,7 @@ class TrigPoly:
                     _accumulate(out, SIN, fd, h)
         return TrigPoly(self.ring, out)
 
-    def __pow__(self, k: int) -> "TrigPoly":
+    def __pow__(self, k: int) -> TrigPoly:
         result = TrigPoly(self.ring, {(COS, self.ring.zero_freq): self.ring.poly.one})
         base = self
         while k:
@@ -390,7 +392,7 @@ class TrigPoly:
         return result
 
     # -- calculus
-    def diff_angle(self, j: int) -> "TrigPoly":
+    def diff_angle(self, j: int) -> TrigPoly:
         """∂/∂θ_j (θ_j the j-th angle)."""
         out: dict[Key, PolyElement] = {}
         for (kind, f), c in self.terms.items():
@@ -402,7 +404,7 @@ class TrigPoly:
                 out[(COS, f)] = c * f[j]
         return TrigPoly(self.ring, out)
 
-    def diff_gen(self, i: int) -> "TrigPoly":
+    def diff_gen(self, i: int) -> TrigPoly:
         """∂/∂x_i (x_i the i-th polynomial generator)."""
         x = self.ring.poly.gens[i]
         out = {}
@@ -412,7 +414,7 @@ class TrigPoly:
                 out[k] = d
         return TrigPoly(self.ring, out)
 
-    def diff(self, symbol: sp.Symbol) -> "TrigPoly":
+    def diff(self, symbol: sp.Symbol) -> TrigPoly:
         """∂/∂symbol for an angle or a generator."""
         if symbol in self.ring._angle_index:
             return self.diff_angle(self.ring._angle_index[symbol])

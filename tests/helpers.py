@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -16,7 +16,7 @@ SEED = 20121214  # one seed for every randomized test
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@lru_cache(maxsize=None)
+@cache
 def derived(name: str, **options: object) -> DerivedModel:
     """Derived built-in model, computed once per test session."""
     from underact.derive import derive_model
@@ -30,5 +30,12 @@ def run(*args: str, cache: Path | None = None, timeout: float = 300) -> subproce
     env = dict(os.environ)
     if cache is not None:
         env["UNDERACT_CACHE_DIR"] = str(cache)
-    return subprocess.run([sys.executable, "-m", "underact.verify.cli", *args], capture_output=True, text=True, cwd=ROOT, env=env,
-                          timeout=timeout, check=False)
+    return subprocess.run(
+        [sys.executable, "-m", "underact.verify.cli", *args],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env=env,
+        timeout=timeout,
+        check=False,
+    )

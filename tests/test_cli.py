@@ -3,17 +3,14 @@
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
 import sympy as sp
 from sympy.parsing.sympy_parser import parse_expr
 
 from helpers import ROOT, derived, run
+
 
 @pytest.mark.parametrize("sub", [[], ["models"], ["derive"], ["build"], ["bench"]])
 def test_help_exits_zero(sub: list[str]) -> None:
@@ -40,7 +37,18 @@ def test_derive_pendubot_json_roundtrips(tmp_path: Path) -> None:
     r = run("derive", "pendubot", "--json", cache=tmp_path)
     assert r.returncode == 0, r.stderr
     data = json.loads(r.stdout)
-    for key in ("coordinates", "velocities", "parameters", "actuated", "H", "C", "G", "B", "regressor", "base_parameters"):
+    for key in (
+        "coordinates",
+        "velocities",
+        "parameters",
+        "actuated",
+        "H",
+        "C",
+        "G",
+        "B",
+        "regressor",
+        "base_parameters",
+    ):
         assert key in data
     assert data["coordinates"] == ["theta1", "theta2"]
     assert data["velocities"] == ["theta1_dot", "theta2_dot"]
@@ -93,7 +101,9 @@ def test_bad_arguments_give_clear_errors(args: list[str], fragment: str, tmp_pat
 
 def test_bad_model_file_error_names_file_and_field(tmp_path: Path) -> None:
     bad = tmp_path / "bad.toml"
-    bad.write_text('name = "x"\nactuated = ["q"]\n[parameters]\n[[joints]]\nname = "q"\ntype = "revolute"\nlink = { mass = "m" }\n')
+    bad.write_text(
+        'name = "x"\nactuated = ["q"]\n[parameters]\n[[joints]]\nname = "q"\ntype = "revolute"\nlink = { mass = "m" }\n'
+    )
     r = run("derive", str(bad), cache=tmp_path)
     assert r.returncode == 2
     assert str(bad) in r.stderr and "joints[0].link.mass" in r.stderr and "Traceback" not in r.stderr
@@ -127,6 +137,15 @@ def test_firmware_command(tmp_path: Path) -> None:
     r = run("firmware", "furuta", "--controller", "lqr", "--out", str(tmp_path / "fw"), cache=tmp_path)
     assert r.returncode == 0, r.stderr + r.stdout
     report = json.loads((tmp_path / "fw" / "report.json").read_text())
-    for key in ("text_bytes", "data_bytes", "bss_bytes", "stack_bytes", "instructions_per_step", "soft_double", "max_rel_error", "passed"):
+    for key in (
+        "text_bytes",
+        "data_bytes",
+        "bss_bytes",
+        "stack_bytes",
+        "instructions_per_step",
+        "soft_double",
+        "max_rel_error",
+        "passed",
+    ):
         assert key in report
     assert "instructions_per_step" in r.stdout

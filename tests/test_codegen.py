@@ -13,8 +13,7 @@ import pytest
 from helpers import derived
 from underact.derive.codegen.functions import c_name
 from underact.derive.codegen.generate import generate
-from underact.derive.models import BUILTINS, get
-from underact.derive.resolve import resolve
+from underact.derive.models import BUILTINS
 from underact.verify.compiled.validate import LIBM_FLOAT, build, validate
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -32,7 +31,9 @@ def test_generated_folder_is_up_to_date(name: str, tmp_path: Path) -> None:
     for n in names:
         a, b = (committed / n).read_text(), (fresh / n).read_text()
         if a != b:
-            diff = "".join(list(difflib.unified_diff(a.splitlines(True), b.splitlines(True), f"generated/{n}", f"fresh/{n}"))[:40])
+            diff = "".join(
+                list(difflib.unified_diff(a.splitlines(True), b.splitlines(True), f"generated/{n}", f"fresh/{n}"))[:40]
+            )
             pytest.fail(f"generated/{c_name(model.name)}/{n} is stale; refresh with `{REFRESH}`\n{diff}")
 
 
@@ -91,8 +92,25 @@ def test_nan_guard_fires_and_keeps_state(tmp_path: Path) -> None:
     model = derived("pendubot")
     L = build(model, "double", tmp_path)
     fn = L.lib.pendubot_avsc_api_batch
-    fn.argtypes = [ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
-    x = np.array([[0.1, 0.2, 0.3, 0.4], [math.nan, 0, 0, 0], [0, math.inf, 0, 0], [0, 0, -math.inf, 0], [1e300, 1e300, 1e300, 1e300], [5e-324, 0, 0, 0]])
+    fn.argtypes = [
+        ctypes.c_int,
+        ctypes.c_void_p,
+        ctypes.c_void_p,
+        ctypes.c_double,
+        ctypes.c_void_p,
+        ctypes.c_void_p,
+        ctypes.c_void_p,
+    ]
+    x = np.array(
+        [
+            [0.1, 0.2, 0.3, 0.4],
+            [math.nan, 0, 0, 0],
+            [0, math.inf, 0, 0],
+            [0, 0, -math.inf, 0],
+            [1e300, 1e300, 1e300, 1e300],
+            [5e-324, 0, 0, 0],
+        ]
+    )
     c = np.tile(np.linspace(0.1, 0.7, 7), (x.shape[0], 1))
     u = np.zeros((x.shape[0], 1))
     c_out = np.zeros_like(c)
@@ -109,8 +127,9 @@ def test_closed_loop_parity_lqr_20s_double() -> None:
     """C controller API + C RK4 kernel vs the numpy reference over 20 s at 1 kHz (smooth loop)."""
     from underact.verify.compiled.validate import closed_loop_parity
 
-    r = closed_loop_parity(derived("pendubot-vertical"), controller="lqr", t_final=20.0, dt=1e-3,
-                           x0=[math.pi / 2 + 0.1, -0.1, 0.0, 0.0])
+    r = closed_loop_parity(
+        derived("pendubot-vertical"), controller="lqr", t_final=20.0, dt=1e-3, x0=[math.pi / 2 + 0.1, -0.1, 0.0, 0.0]
+    )
     assert r.steps == 20_000
     assert r.max_abs_difference <= 1e-9, r
 

@@ -16,13 +16,13 @@ from underact.derive.controllers.lqr import lqr
 from underact.derive.controllers.supervisor import BALANCE, SWING, Supervisor
 from underact.derive.controllers.swingup import bang_bang, energy_swingup, spong_pfl
 from underact.derive.iosys import model_iosys
-from underact.derive.numeric import PlantFunctions, linearization
+from underact.derive.numeric import PlantFunctions
 from underact.verify.closedloop.simulate import CompiledLaw
 
 X = [0.3, -0.2, 0.5, -0.4]  # θ1, θ2, θ1', θ2'
 REF = [math.pi / 4, 0.0]
 C = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7]  # δ^1..3, σ^1..3, z
-PAPER = dict(k1=0.3, k2=20.0, k3=1.3, k4=70.0, k5=1.0, Ga=(0.1, 1.0, 0.01), Gb=(1.0, 1.0, 1.0))
+PAPER = {"k1": 0.3, "k2": 20.0, "k3": 1.3, "k4": 70.0, "k5": 1.0, "Ga": (0.1, 1.0, 0.01), "Gb": (1.0, 1.0, 1.0)}
 
 
 def hand_avsc(x, ref, c, g, *, k5_term="sgn", sigma_law="s2", switching="sign", eps=1.0, n=1, leakage=0.0):  # type: ignore[no-untyped-def]
@@ -72,7 +72,7 @@ def test_avsc_pendubot_matches_hand_computation(options: AVSCOptions, hand: dict
 def test_avsc_furuta_instance_uses_minus_k5_s2() -> None:
     model = derived("furuta")
     law = CompiledLaw(avsc_furuta(model), [0.4, 0.0])
-    g = dict(k1=1.0, k2=0.5, k3=10.0, k4=1.0, k5=1.0, Ga=(0.01,) * 3, Gb=(0.01,) * 3)
+    g = {"k1": 1.0, "k2": 0.5, "k3": 10.0, "k4": 1.0, "k5": 1.0, "Ga": (0.01,) * 3, "Gb": (0.01,) * 3}
     u_ref, dc_ref = hand_avsc(X, [0.4, 0.0], C, g, k5_term="s2")
     assert law.torque(X, C)[0] == pytest.approx(u_ref, rel=1e-12)
     assert law.state_rate(X, C) == pytest.approx(dc_ref, rel=1e-12)
@@ -166,9 +166,13 @@ def test_supervisor_with_hysteresis() -> None:
 
 def test_law_settings_carry_the_options() -> None:
     """Consumers (reference, validation, V of (2.17)) read the options from settings, not from the description text."""
-    law = avsc_pendubot(derived("pendubot"), AVSCOptions(n_root=2, k5_term=K5Term.S2, switching=Switching.TANH, epsilon=0.3))
+    law = avsc_pendubot(
+        derived("pendubot"), AVSCOptions(n_root=2, k5_term=K5Term.S2, switching=Switching.TANH, epsilon=0.3)
+    )
     assert law.family is ControllerFamily.AVSC
-    assert law.settings == AVSCSettings(AVSCOptions(n_root=2, k5_term=K5Term.S2, switching=Switching.TANH, epsilon=0.3), BoundingBasis.PAPER)
+    assert law.settings == AVSCSettings(
+        AVSCOptions(n_root=2, k5_term=K5Term.S2, switching=Switching.TANH, epsilon=0.3), BoundingBasis.PAPER
+    )
     assert law.settings.epsilon == 0.3
     lq = lqr(derived("furuta"), [0.4, 0.0])
     assert lq.family is ControllerFamily.LQR and lq.settings == LQRSettings((0.4, 0.0)) and lq.reference == (0.4, 0.0)

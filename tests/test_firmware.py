@@ -7,11 +7,11 @@ from pathlib import Path
 import pytest
 
 from helpers import derived
-from underact.derive.models import get
-from underact.derive.resolve import resolve
 from underact.verify.compiled.firmware import firmware, toolchain_available
 
-pytestmark = pytest.mark.skipif(not toolchain_available(), reason="arm-none-eabi-gcc / qemu-system-arm not installed (.ci/run installs them)")
+pytestmark = pytest.mark.skipif(
+    not toolchain_available(), reason="arm-none-eabi-gcc / qemu-system-arm not installed (.ci/run installs them)"
+)
 
 
 @pytest.mark.parametrize("precision", ["float", "double"])

@@ -28,8 +28,12 @@ def _compare(spec: ChainModel, rng: np.random.Generator, states: int = 100) -> N
     values = d.parameter_values()
     x = list(d.coordinates) + list(d.velocities)
     sub = {k: sp.Float(v, 17) for k, v in values.items()}
-    ours = sp.lambdify(x, [d.H.xreplace(sub), (d.C * sp.Matrix(d.velocities)).xreplace(sub), d.G.xreplace(sub)], "numpy")
-    ref = sp.lambdify(x, [mm.mass_matrix.xreplace(sub), (-mm.forcing - mm.gravity).xreplace(sub), mm.gravity.xreplace(sub)], "numpy")
+    ours = sp.lambdify(
+        x, [d.H.xreplace(sub), (d.C * sp.Matrix(d.velocities)).xreplace(sub), d.G.xreplace(sub)], "numpy"
+    )
+    ref = sp.lambdify(
+        x, [mm.mass_matrix.xreplace(sub), (-mm.forcing - mm.gravity).xreplace(sub), mm.gravity.xreplace(sub)], "numpy"
+    )
     n = d.n
     for _ in range(states):
         q = rng.uniform(-np.pi, np.pi, n)
@@ -47,16 +51,33 @@ def test_planar_chains_match_kane(links: int, rng: np.random.Generator) -> None:
 
 def spatial_chain() -> ChainModel:
     """Three joints about non-parallel axes, one prismatic, full inertia tensors, offsets and rpy."""
-    params = [Parameter("m1", 1.3), Parameter("m2", 0.7), Parameter("m3", 0.4), Parameter("a", 0.25), Parameter("g", 9.81)]
+    params = [
+        Parameter("m1", 1.3),
+        Parameter("m2", 0.7),
+        Parameter("m3", 0.4),
+        Parameter("a", 0.25),
+        Parameter("g", 9.81),
+    ]
     I1 = ((0.05, 0.002, -0.001), (0.002, 0.04, 0.003), (-0.001, 0.003, 0.06))
     I2 = (("0.01*m2", 0.001, 0), (0.001, 0.012, -0.002), (0, -0.002, 0.015))
     I3 = ((0.004, 0, 0.0005), (0, 0.005, 0), (0.0005, 0, 0.006))
     joints = [
         Joint("q1", "revolute", Link("m1", (0.05, "a", 0.1), I1), axis=(0, 0, 1)),
-        Joint("q2", "revolute", Link("m2", ("a", 0.02, -0.03), I2), axis=(0, 1, 0),
-              origin=Origin(xyz=(0.1, 0, 0.3), rpy=(0.2, -0.1, 0.4))),
-        Joint("q3", "prismatic", Link("m3", (0.01, 0.0, 0.05), I3), axis=(1, 1, 0),
-              origin=Origin(xyz=("a", 0, 0), rpy=(0, "pi/2", 0)), friction=Friction(viscous=0.1)),
+        Joint(
+            "q2",
+            "revolute",
+            Link("m2", ("a", 0.02, -0.03), I2),
+            axis=(0, 1, 0),
+            origin=Origin(xyz=(0.1, 0, 0.3), rpy=(0.2, -0.1, 0.4)),
+        ),
+        Joint(
+            "q3",
+            "prismatic",
+            Link("m3", (0.01, 0.0, 0.05), I3),
+            axis=(1, 1, 0),
+            origin=Origin(xyz=("a", 0, 0), rpy=(0, "pi/2", 0)),
+            friction=Friction(viscous=0.1),
+        ),
     ]
     return ChainModel("spatial3", joints, ["q1", "q3"], params, gravity=(0, 0, "-g"))
 

@@ -16,20 +16,23 @@ def _exact_zero(M: sp.Matrix, angles: list[sp.Symbol]) -> bool:
 
 def test_pendubot_matches_paper_3_6_and_3_8() -> None:
     d = derived("pendubot")
-    m1, m2, l1, c1, c2, J1, J2 = (S(n) for n in "m1 m2 l1 c1 c2 J1 J2".split())
+    m1, m2, l1, c1, c2, J1, J2 = (S(n) for n in ["m1", "m2", "l1", "c1", "c2", "J1", "J2"])
     t2 = S("theta2")
     t1d, t2d = S("theta1_dot"), S("theta2_dot")
     h = m2 * l1 * c2
     M = sp.Matrix(
         [
-            [m1 * c1**2 + m2 * l1**2 + m2 * c2**2 + 2 * m2 * l1 * c2 * sp.cos(t2) + J1 + J2, m2 * c2**2 + m2 * l1 * c2 * sp.cos(t2) + J2],
+            [
+                m1 * c1**2 + m2 * l1**2 + m2 * c2**2 + 2 * m2 * l1 * c2 * sp.cos(t2) + J1 + J2,
+                m2 * c2**2 + m2 * l1 * c2 * sp.cos(t2) + J2,
+            ],
             [m2 * c2**2 + m2 * l1 * c2 * sp.cos(t2) + J2, m2 * c2**2 + J2],
         ]
     )
     C = sp.Matrix([[-h * t2d * sp.sin(t2), -h * (t1d + t2d) * sp.sin(t2)], [h * t1d * sp.sin(t2), 0]])
     assert sp.expand(d.H - M) == sp.zeros(2, 2)
     assert sp.expand(d.C - C) == sp.zeros(2, 2)
-    assert d.G == sp.zeros(2, 1)
+    assert sp.zeros(2, 1) == d.G
     Hdot = sp.Matrix(2, 2, lambda i, j: sum(sp.diff(d.H[i, j], q) * qd for q, qd in zip(d.coordinates, d.velocities)))
     skew_38 = sp.Matrix([[0, h * sp.sin(t2) * (2 * t1d + t2d)], [-h * sp.sin(t2) * (2 * t1d + t2d), 0]])
     assert sp.expand(Hdot - 2 * d.C - skew_38) == sp.zeros(2, 2)
@@ -46,12 +49,20 @@ def test_pendubot_parameter_sets() -> None:
 
 def test_furuta_matches_4_2_with_consistent_D() -> None:
     d = derived("furuta")
-    I0, L0, m, l1, J1, g = (S(n) for n in "I0 L0 m2 l1 J1 g".split())
+    I0, L0, m, l1, J1, g = (S(n) for n in ["I0", "L0", "m2", "l1", "J1", "g"])
     t2, t1d, t2d = S("theta2"), S("theta1_dot"), S("theta2_dot")
-    M = sp.Matrix([[I0 + m * (L0**2 + l1**2 * sp.sin(t2) ** 2), m * L0 * l1 * sp.cos(t2)], [m * L0 * l1 * sp.cos(t2), J1 + m * l1**2]])
+    M = sp.Matrix(
+        [
+            [I0 + m * (L0**2 + l1**2 * sp.sin(t2) ** 2), m * L0 * l1 * sp.cos(t2)],
+            [m * L0 * l1 * sp.cos(t2), J1 + m * l1**2],
+        ]
+    )
     D = sp.Matrix(
         [
-            [m * l1**2 * t2d * sp.sin(2 * t2) / 2, -m * l1 * L0 * t2d * sp.sin(t2) + m * l1**2 * t1d * sp.sin(2 * t2) / 2],
+            [
+                m * l1**2 * t2d * sp.sin(2 * t2) / 2,
+                -m * l1 * L0 * t2d * sp.sin(t2) + m * l1**2 * t1d * sp.sin(2 * t2) / 2,
+            ],
             [-m * l1**2 * t1d * sp.sin(2 * t2) / 2, 0],
         ]
     )
@@ -77,17 +88,22 @@ def test_furuta_rigid_adds_J1_sin2() -> None:
 def test_acrobot_textbook() -> None:
     """Spong / Tedrake closed form with θ1 from the downward vertical."""
     d = derived("acrobot")
-    m1, m2, l1, lc1, lc2, I1, I2, g = (S(n) for n in "m1 m2 l1 lc1 lc2 I1 I2 g".split())
+    m1, m2, l1, lc1, lc2, I1, I2, g = (S(n) for n in ["m1", "m2", "l1", "lc1", "lc2", "I1", "I2", "g"])
     t1, t2, t1d, t2d = S("theta1"), S("theta2"), S("theta1_dot"), S("theta2_dot")
     c2, s2 = sp.cos(t2), sp.sin(t2)
     M = sp.Matrix(
         [
-            [I1 + I2 + m2 * l1**2 + 2 * m2 * l1 * lc2 * c2 + m1 * lc1**2 + m2 * lc2**2, I2 + m2 * lc2**2 + m2 * l1 * lc2 * c2],
+            [
+                I1 + I2 + m2 * l1**2 + 2 * m2 * l1 * lc2 * c2 + m1 * lc1**2 + m2 * lc2**2,
+                I2 + m2 * lc2**2 + m2 * l1 * lc2 * c2,
+            ],
             [I2 + m2 * lc2**2 + m2 * l1 * lc2 * c2, I2 + m2 * lc2**2],
         ]
     )
     C = sp.Matrix([[-2 * m2 * l1 * lc2 * s2 * t2d, -m2 * l1 * lc2 * s2 * t2d], [m2 * l1 * lc2 * s2 * t1d, 0]])
-    G = sp.Matrix([(m1 * lc1 + m2 * l1) * g * sp.sin(t1) + m2 * g * lc2 * sp.sin(t1 + t2), m2 * g * lc2 * sp.sin(t1 + t2)])
+    G = sp.Matrix(
+        [(m1 * lc1 + m2 * l1) * g * sp.sin(t1) + m2 * g * lc2 * sp.sin(t1 + t2), m2 * g * lc2 * sp.sin(t1 + t2)]
+    )
     angles = [t1, t2]
     assert _exact_zero(d.H - M, angles)
     # Tedrake's C differs from the Christoffel one; the products C q' agree
@@ -99,7 +115,7 @@ def test_acrobot_textbook() -> None:
 
 def test_cartpole_textbook() -> None:
     d = derived("cartpole")
-    mc, mp, l, g = (S(n) for n in "mc mp l g".split())
+    mc, mp, l, g = (S(n) for n in ["mc", "mp", "l", "g"])
     th, thd = S("theta"), S("theta_dot")
     M = sp.Matrix([[mc + mp, mp * l * sp.cos(th)], [mp * l * sp.cos(th), mp * l**2]])
     C = sp.Matrix([[0, -mp * l * thd * sp.sin(th)], [0, 0]])

@@ -6,14 +6,20 @@ import json
 import math
 
 import numpy as np
-import pytest
 
 from helpers import derived
 from underact.derive.controllers import AVSCOptions, Switching, avsc_pendubot
 from underact.derive.controllers.swingup import energy_swingup, passive_energy
 from underact.derive.iosys import model_iosys
 from underact.derive.numeric import PlantFunctions, linearization
-from underact.verify.closedloop.simulate import ClosedLoop, CompiledLaw, SolverConfig, convergence_check, simulate, simulate_zoh
+from underact.verify.closedloop.simulate import (
+    ClosedLoop,
+    CompiledLaw,
+    SolverConfig,
+    convergence_check,
+    simulate,
+    simulate_zoh,
+)
 
 
 def _pendubot_loop(eps: float = 0.01):  # type: ignore[no-untyped-def]
@@ -30,7 +36,9 @@ def test_energy_swingup_raises_pendulum_energy_toward_upright() -> None:
     tr = simulate(loop, [0.0, math.pi - 0.05, 0.0, 0.0], [], 8.0, SolverConfig(rtol=1e-8, atol=1e-10, max_step=0.005))
     import sympy as sp
 
-    E = sp.lambdify(list(model.coordinates) + list(model.velocities), passive_energy(model, up).xreplace(model.parameter_values()))
+    E = sp.lambdify(
+        list(model.coordinates) + list(model.velocities), passive_energy(model, up).xreplace(model.parameter_values())
+    )
     e = np.array([E(*x) for x in tr.x])
     assert e[0] < -0.03  # hanging: 2 m g l below upright
     assert e[-1] > 0.1 * e[0]  # at least 90 % of the deficit removed
@@ -39,7 +47,7 @@ def test_energy_swingup_raises_pendulum_energy_toward_upright() -> None:
 
 def test_boundary_layer_s1_enters_and_stays() -> None:
     eps = 0.01
-    model, law, loop = _pendubot_loop(eps)
+    _, law, loop = _pendubot_loop(eps)
     tr = simulate(loop, [0, 0, 0, 0], law.initial_state({"z": 1.0}), 10.0, SolverConfig(rtol=1e-8, atol=1e-10))
     s1 = np.abs(tr.outputs["s1_1"])
     inside = s1 <= eps
@@ -95,7 +103,7 @@ def test_iosys_works_with_python_control_tools() -> None:
     model = derived("pendubot-vertical")
     sys = model_iosys(model)
     assert sys.nstates == 4 and sys.ninputs == 1
-    xeq, ueq = control.find_eqpt(sys, [1.5, 0.1, 0, 0], [0.0])
+    xeq, _ueq = control.find_eqpt(sys, [1.5, 0.1, 0, 0], [0.0])
     # with u = 0 both rows must balance: θ1 + θ2 = π/2 (g2 = 0) and cos θ1 = 0 (g1 = 0)
     assert abs(xeq[0] - math.pi / 2) < 1e-6 and abs(xeq[1]) < 1e-6
     A, B, _ = linearization(model, [math.pi / 2, 0.0])

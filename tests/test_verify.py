@@ -53,7 +53,9 @@ def test_eigenvalue_bounds_hold_on_samples(builtin_results, name: str, rng: np.r
     model = derived(name)
     values = model.parameter_values()
     f = sp.lambdify(model.coordinates, model.H.xreplace(values), "numpy")
-    lam = np.array([np.linalg.eigvalsh(np.array(f(*rng.uniform(-math.pi, math.pi, model.n)), float)) for _ in range(5000)])
+    lam = np.array(
+        [np.linalg.eigvalsh(np.array(f(*rng.uniform(-math.pi, math.pi, model.n)), float)) for _ in range(5000)]
+    )
     assert data["Q1"] > 0
     assert lam[:, 0].min() >= data["Q1"]
     assert lam[:, -1].max() <= data["Q2"]
@@ -91,9 +93,17 @@ def test_vertical_pendubot_set_points(builtin_results) -> None:  # type: ignore[
     assert r.status == "warn"
     c = builtin_results["pendubot-vertical"]["controllability"]
     assert all(p["controllable"] for p in c.data["points"]) and len(c.data["points"]) == 2
-    explicit = results(derived("pendubot-vertical"), set_points={"given": {"theta1": math.pi / 4, "theta2": 0.0}}, explicit_set_point=True)
+    explicit = results(
+        derived("pendubot-vertical"),
+        set_points={"given": {"theta1": math.pi / 4, "theta2": 0.0}},
+        explicit_set_point=True,
+    )
     assert explicit["set_point"].status == "fail"
-    on_curve = results(derived("pendubot-vertical"), set_points={"given": {"theta1": 0.3, "theta2": math.pi / 2 - 0.3}}, explicit_set_point=True)
+    on_curve = results(
+        derived("pendubot-vertical"),
+        set_points={"given": {"theta1": 0.3, "theta2": math.pi / 2 - 0.3}},
+        explicit_set_point=True,
+    )
     assert on_curve["set_point"].status == "pass"
 
 
@@ -103,6 +113,7 @@ def test_furuta_coupling_singular_at_right_angles(builtin_results) -> None:  # t
 
 
 # ---- injected defects ------------------------------------------------------------------
+
 
 def test_non_christoffel_C_with_same_Cqdot_fails_skew() -> None:
     m = derived("pendubot")
@@ -142,7 +153,10 @@ def test_indefinite_inertia_fails_positive_definite() -> None:
     )
     r = results(derive_model(bad))["positive_definite"]
     assert r.status == "fail" and "not positive definite" in r.detail
-    assert abs(abs(r.data["q_at_lambda_min"]["q2"]) % math.pi) < 1e-3 or abs(abs(r.data["q_at_lambda_min"]["q2"]) - math.pi) < 1e-3
+    assert (
+        abs(abs(r.data["q_at_lambda_min"]["q2"]) % math.pi) < 1e-3
+        or abs(abs(r.data["q_at_lambda_min"]["q2"]) - math.pi) < 1e-3
+    )
 
 
 def test_basis_missing_a_term_fails_with_counterexample() -> None:
@@ -160,6 +174,7 @@ def test_basis_missing_a_term_fails_with_counterexample() -> None:
 
 # ---- command line ----------------------------------------------------------------------
 
+
 def test_cli_verify_json_and_exit_codes(tmp_path) -> None:  # type: ignore[no-untyped-def]
     from helpers import run
 
@@ -168,17 +183,37 @@ def test_cli_verify_json_and_exit_codes(tmp_path) -> None:  # type: ignore[no-un
     data = json.loads(r.stdout)
     assert data["model"] == "furuta"
     names = [c["name"] for c in data["checks"]]
-    assert names == ["symmetry", "positive_definite", "skew_symmetry", "energy_balance", "regressor", "underactuation", "set_point", "controllability", "uncertainty_bounds"]
+    assert names == [
+        "symmetry",
+        "positive_definite",
+        "skew_symmetry",
+        "energy_balance",
+        "regressor",
+        "underactuation",
+        "set_point",
+        "controllability",
+        "uncertainty_bounds",
+    ]
     for c in data["checks"]:
         assert set(c) >= {"name", "status", "method", "detail", "seconds"} and c["status"] in ("pass", "fail", "warn")
-    bad = run("verify", "pendubot-vertical", "--set-point", "theta1=0.785398,theta2=0", "--samples", "5000", cache=tmp_path)
+    bad = run(
+        "verify", "pendubot-vertical", "--set-point", "theta1=0.785398,theta2=0", "--samples", "5000", cache=tmp_path
+    )
     assert bad.returncode == 1 and "NOT admissible" in bad.stdout
 
 
 def test_cli_printed_furuta_D_fails_naming_entry(tmp_path) -> None:  # type: ignore[no-untyped-def]
     from helpers import ROOT, run
 
-    r = run("verify", "furuta", "--coriolis", str(ROOT / "tests" / "data" / "furuta_printed_D.json"), "--only", "skew_symmetry", cache=tmp_path)
+    r = run(
+        "verify",
+        "furuta",
+        "--coriolis",
+        str(ROOT / "tests" / "data" / "furuta_printed_D.json"),
+        "--only",
+        "skew_symmetry",
+        cache=tmp_path,
+    )
     assert r.returncode == 1
     assert "entry (1,1)" in r.stdout and "m1 - m2" in r.stdout
 

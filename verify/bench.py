@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import time
+from collections.abc import Callable
 from typing import Any
 
 import sympy as sp
@@ -44,7 +45,10 @@ def bench_derive(min_links: int = 2, max_links: int = 10, cap: float = 120.0) ->
     measured in the same run. Mechanics runs are capped at ``cap`` seconds each.
     """
     print(f"derivation benchmark: planar chains, sympy {sp.__version__}, cap {cap:g} s per mechanics run")
-    header = f"{'N':>3} {'underact s':>11} {'ops H,C,G':>10} {'Lagrange s':>11} {'Kane s':>9} {'ops M,f (Kane)':>15} {'x Lagrange':>11} {'x Kane':>8}"
+    header = (
+        f"{'N':>3} {'underact s':>11} {'ops H,C,G':>10} {'Lagrange s':>11} {'Kane s':>9} {'ops M,f (Kane)':>15}"
+        f" {'x Lagrange':>11} {'x Kane':>8}"
+    )
     print(header)
     print("-" * len(header))
     skip_lagrange = skip_kane = False
@@ -63,7 +67,10 @@ def bench_derive(min_links: int = 2, max_links: int = 10, cap: float = 120.0) ->
 
         rl = f"{lag / ours:.1f}" if lag else f">{cap / ours:.0f}"
         rk = f"{kane / ours:.1f}" if kane else f">{cap / ours:.0f}"
-        print(f"{links:>3} {ours:>11.2f} {ops:>10} {fmt(lag):>11} {fmt(kane):>9} {str(kops or '-'):>15} {rl:>11} {rk:>8}", flush=True)
+        print(
+            f"{links:>3} {ours:>11.2f} {ops:>10} {fmt(lag):>11} {fmt(kane):>9} {kops or '-'!s:>15} {rl:>11} {rk:>8}",
+            flush=True,
+        )
     print("ratios: mechanics seconds / underact seconds, measured in this run (Kane gives M and forcing, no C matrix)")
     return 0
 
@@ -73,7 +80,9 @@ def bench_verify(samples: int = 100_000) -> int:
     from underact.derive.models import get
     from underact.verify.properties.checks import Context, run_checks
 
-    cases = [(n, {}) for n in ("pendubot", "pendubot-vertical", "furuta", "furuta-rigid", "acrobot", "cartpole")] + [("nlink", {"links": 6})]
+    cases = [(n, {}) for n in ("pendubot", "pendubot-vertical", "furuta", "furuta-rigid", "acrobot", "cartpole")] + [
+        ("nlink", {"links": 6})
+    ]
     names: list[str] = []
     rows = []
     total_2dof = 0.0
@@ -98,65 +107,82 @@ def bench_verify(samples: int = 100_000) -> int:
 def bench_codegen(models: tuple[str, ...] = ("pendubot", "furuta"), iters: int = 1_000_000) -> int:
     """ns per call of each generated function (C loop of ``iters`` calls) next to the numpy
     reference's per-call time, a 20 s closed loop at 10 kHz in C vs numpy, and validation times."""
+    for name in models:
+        _bench_codegen_model(name, iters)
+    return 0
+
+
+def _bench_codegen_model(name: str, iters: int) -> None:
     import ctypes
-    import math
 
     import numpy as np
 
     from underact.derive.codegen.functions import c_name
+    from underact.derive.controllers.law import AVSCSettings, Switching
     from underact.derive.models import get
     from underact.verify.compiled.validate import build, closed_loop_parity, validate
     from underact.verify.reference.controllers import law_reference
     from underact.verify.reference.dynamics import ReferenceDynamics, reference_for
 
-    for name in models:
-        model = derive_model(get(name))
-        L = build(model, "double")
-        pre = c_name(model.name)
-        R = ReferenceDynamics(reference_for(model))
-        rng = np.random.default_rng(0)
-        n = model.n
-        q, qd, qdd, u = rng.uniform(-1, 1, n), rng.uniform(-1, 1, n), rng.uniform(-1, 1, n), np.array([0.01])
-        refs = {
-            f"{pre}_mass_matrix": (np.concatenate([q]), lambda: R.ref.mass_matrix(q)),
-            f"{pre}_coriolis": (np.concatenate([q, qd]), lambda: R.ref.coriolis_matrix(q, qd)),
-            f"{pre}_gravity": (q, lambda: R.ref.gravity_vector(q)),
-            f"{pre}_forward_dynamics": (np.concatenate([q, qd, u]), lambda: R.forward_dynamics(q, qd, u)),
-            f"{pre}_inverse_dynamics": (np.concatenate([q, qd, qdd]), lambda: R.inverse_dynamics(q, qd, qdd)),
-            f"{pre}_energy": (np.concatenate([q, qd]), lambda: R.energy(q, qd)),
-            f"{pre}_rk4_step": (np.concatenate([q, qd, u, [1e-3]]), lambda: R.rk4_step(np.concatenate([q, qd]), u, 1e-3)),
-        }
-        law = next(c["law"] for c in L.controllers if c["name"] == "avsc")
-        gains = dict(zip(law.gain_names, law.gain_vector()))
-        xs = np.concatenate([q, qd])
-        c0 = np.linspace(0.1, 0.7, len(law.c))
-        refp = np.array([0.5] * n)
-        avsc_ref = law_reference(law, R.ref)
-        refs[f"{pre}_avsc_step"] = (np.concatenate([xs, refp, c0, law.gain_vector(), [1e-3]]),
-                                    lambda: avsc_ref.step(xs[None, :], refp[None, :], c0[None, :], gains, 1e-3))
-        print(f"\n{model.name}: ns per call, generated C ({iters} calls, -O2 double) vs the numpy reference (2000 calls)")
-        print(f"{'function':34} {'C ns':>10} {'numpy ns':>12} {'ratio':>9}")
-        for fname, (inp, ref_fn) in refs.items():
-            fn = getattr(L.lib, f"{fname}_ns_per_call")
-            fn.argtypes = [ctypes.c_long, ctypes.c_void_p]
-            fn.restype = ctypes.c_double
-            arr = np.ascontiguousarray(inp, dtype=np.float64)
-            c_ns = min(fn(iters, arr.ctypes.data) for _ in range(3))
-            t0 = time.perf_counter()
-            for _ in range(2000):
-                ref_fn()
-            py_ns = (time.perf_counter() - t0) / 2000 * 1e9
-            print(f"{fname:34} {c_ns:>10.1f} {py_ns:>12.0f} {py_ns / c_ns:>8.0f}x")
-        api = getattr(L.lib, f"{pre}_avsc_api_ns_per_call")
-        api.argtypes = [ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double]
-        api.restype = ctypes.c_double
-        print(f"{pre}_avsc_ctl_step (firmware API, incl. NaN guard): {min(api(iters, xs.ctypes.data, c0.ctypes.data, 1e-3) for _ in range(3)):.1f} ns")
-        par = closed_loop_parity(model, "avsc_bl", t_final=20.0, dt=1e-4)
-        print(f"closed loop 20 s at 10 kHz (avsc_bl + RK4): C {par.c_seconds * 1e3:.1f} ms, numpy {par.numpy_seconds:.2f} s, "
-              f"ratio {par.numpy_seconds / par.c_seconds:.0f}x")
+    model = derive_model(get(name))
+    L = build(model, "double")
+    pre = c_name(model.name)
+    R = ReferenceDynamics(reference_for(model))
+    rng = np.random.default_rng(0)
+    n = model.n
+    q, qd, qdd, u = rng.uniform(-1, 1, n), rng.uniform(-1, 1, n), rng.uniform(-1, 1, n), np.array([0.01])
+    refs: dict[str, tuple[np.ndarray, Callable[[], object]]] = {
+        f"{pre}_mass_matrix": (np.concatenate([q]), lambda: R.ref.mass_matrix(q)),
+        f"{pre}_coriolis": (np.concatenate([q, qd]), lambda: R.ref.coriolis_matrix(q, qd)),
+        f"{pre}_gravity": (q, lambda: R.ref.gravity_vector(q)),
+        f"{pre}_forward_dynamics": (np.concatenate([q, qd, u]), lambda: R.forward_dynamics(q, qd, u)),
+        f"{pre}_inverse_dynamics": (np.concatenate([q, qd, qdd]), lambda: R.inverse_dynamics(q, qd, qdd)),
+        f"{pre}_energy": (np.concatenate([q, qd]), lambda: R.energy(q, qd)),
+        f"{pre}_rk4_step": (np.concatenate([q, qd, u, [1e-3]]), lambda: R.rk4_step(np.concatenate([q, qd]), u, 1e-3)),
+    }
+    # the paper's law with exact sgn
+    law = next(
+        c["law"]
+        for c in L.controllers
+        if isinstance(c["law"].settings, AVSCSettings) and c["law"].settings.options.switching is Switching.SIGN
+    )
+    gains = dict(zip(law.gain_names, law.gain_vector()))
+    xs = np.concatenate([q, qd])
+    c0 = np.linspace(0.1, 0.7, len(law.c))
+    refp = np.array([0.5] * n)
+    avsc_ref = law_reference(law, R.ref)
+    refs[f"{pre}_{law.name}_step"] = (
+        np.concatenate([xs, refp, c0, law.gain_vector(), [1e-3]]),
+        lambda: avsc_ref.step(xs[None, :], refp[None, :], c0[None, :], gains, 1e-3),
+    )
+    print(f"\n{model.name}: ns per call, generated C ({iters} calls, -O2 double) vs the numpy reference (2000 calls)")
+    print(f"{'function':34} {'C ns':>10} {'numpy ns':>12} {'ratio':>9}")
+    for fname, (inp, ref_fn) in refs.items():
+        fn = getattr(L.lib, f"{fname}_ns_per_call")
+        fn.argtypes = [ctypes.c_long, ctypes.c_void_p]
+        fn.restype = ctypes.c_double
+        arr = np.ascontiguousarray(inp, dtype=np.float64)
+        c_ns = min(fn(iters, arr.ctypes.data) for _ in range(3))
         t0 = time.perf_counter()
-        rep = validate(model, "double", 100_000)
-        per = {f.name: f.seconds for f in rep.functions}
-        print(f"validation, 100 000 states per function: total {time.perf_counter() - t0:.1f} s (build {rep.build_seconds:.1f} s); "
-              "per function " + ", ".join(f"{k.replace(pre + '_', '')} {v:.2f}" for k, v in per.items()))
-    return 0
+        for _ in range(2000):
+            ref_fn()
+        py_ns = (time.perf_counter() - t0) / 2000 * 1e9
+        print(f"{fname:34} {c_ns:>10.1f} {py_ns:>12.0f} {py_ns / c_ns:>8.0f}x")
+    api = getattr(L.lib, f"{pre}_{law.name}_api_ns_per_call")
+    api.argtypes = [ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double]
+    api.restype = ctypes.c_double
+    api_ns = min(api(iters, xs.ctypes.data, c0.ctypes.data, 1e-3) for _ in range(3))
+    print(f"{pre}_{law.name}_ctl_step (firmware API, incl. NaN guard): {api_ns:.1f} ns")
+    par = closed_loop_parity(model, "avsc_bl", t_final=20.0, dt=1e-4)
+    print(
+        f"closed loop 20 s at 10 kHz (avsc_bl + RK4): C {par.c_seconds * 1e3:.1f} ms, numpy {par.numpy_seconds:.2f} s, "
+        f"ratio {par.numpy_seconds / par.c_seconds:.0f}x"
+    )
+    t0 = time.perf_counter()
+    rep = validate(model, "double", 100_000)
+    per = {f.name: f.seconds for f in rep.functions}
+    print(
+        f"validation, 100 000 states per function: total {time.perf_counter() - t0:.1f} s (build "
+        f"{rep.build_seconds:.1f} s); "
+        "per function " + ", ".join(f"{k.replace(pre + '_', '')} {v:.2f}" for k, v in per.items())
+    )

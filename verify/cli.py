@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 from underact.derive import __version__
 from underact.derive.cli import add_commands as add_derive_commands
@@ -35,7 +35,7 @@ def cmd_build(args: argparse.Namespace) -> int:
     print(table(rows))
     if not args.skip_verify:
         vrows = []
-        for name, model in models.items():
+        for model in models.values():
             results = run_checks(Context(model, samples=args.samples))
             row: dict[str, object] = {"model": model.name}
             row.update({r.name: r.status for r in results})
@@ -53,18 +53,30 @@ def cmd_build(args: argparse.Namespace) -> int:
 
         base = Path(args.out) / "generated" if args.out else Path(tempfile.mkdtemp(prefix="underact-build-"))
         crows = []
-        for name, model in models.items():
+        for model in models.values():
             generate(model, base / c_name(model.name))
             for precision in ("double", "float"):
                 r = validate(model, precision, args.validate_samples, folder=base / f"validate-{precision}")
                 worst = r.worst()
-                crows.append({"model": model.name, "precision": precision, "functions": len(r.functions),
-                              "worst rel err": f"{worst.max_rel_error_well_conditioned:.2e}", "worst function": worst.name,
-                              "libm only": "yes" if r.libm_only else "NO", "ok": "yes" if r.passed else "NO"})
+                crows.append(
+                    {
+                        "model": model.name,
+                        "precision": precision,
+                        "functions": len(r.functions),
+                        "worst rel err": f"{worst.max_rel_error_well_conditioned:.2e}",
+                        "worst function": worst.name,
+                        "libm only": "yes" if r.libm_only else "NO",
+                        "ok": "yes" if r.passed else "NO",
+                    }
+                )
                 if not r.passed:
-                    failed += ([f"validate {model.name} [{precision}]: {f.name}" for f in r.functions if not f.passed]
-                               or [f"validate {model.name} [{precision}]: nm -u"])
-        print(f"\n== generate + validate (C in {base}; {args.validate_samples} samples per function; full runs: underact validate MODEL)")
+                    failed += [
+                        f"validate {model.name} [{precision}]: {f.name}" for f in r.functions if not f.passed
+                    ] or [f"validate {model.name} [{precision}]: nm -u"]
+        print(
+            f"\n== generate + validate (C in {base}; {args.validate_samples} samples per function; full runs: underact "
+            "validate MODEL)"
+        )
         print(table(crows))
     if not args.skip_simulate:
         srows = []
@@ -72,7 +84,14 @@ def cmd_build(args: argparse.Namespace) -> int:
             out = Path(args.out) / scn if args.out else None
             run = run_scenario(scn, out, say=lambda s: None)
             for v in run.verdicts:
-                srows.append({"scenario": scn, "claim": v.claim, "verdict": v.status, "converged": "yes" if v.converged else "NO"})
+                srows.append(
+                    {
+                        "scenario": scn,
+                        "claim": v.claim,
+                        "verdict": v.status,
+                        "converged": "yes" if v.converged else "NO",
+                    }
+                )
                 if not v.converged:
                     failed.append(f"simulate {scn}: '{v.claim}' not converged")
         print("\n== simulate: the paper's claims, measured (details: underact simulate SCENARIO --out DIR)")
@@ -106,9 +125,14 @@ def cmd_verify(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps({"model": model.name, "checks": [r.as_dict() for r in results]}, indent=2, default=str))
     else:
-        print(f"model {model.name}: {model.n} coordinates, actuated {', '.join(str(model.coordinates[i]) for i in model.actuated)}")
-        rows: list[dict[str, object]] = [{"check": r.name, "status": r.status.upper(), "seconds": f"{r.seconds:.2f}", "method": r.method}
-                                         for r in results]
+        print(
+            f"model {model.name}: {model.n} coordinates, actuated "
+            f"{', '.join(str(model.coordinates[i]) for i in model.actuated)}"
+        )
+        rows: list[dict[str, object]] = [
+            {"check": r.name, "status": r.status.upper(), "seconds": f"{r.seconds:.2f}", "method": r.method}
+            for r in results
+        ]
         print(table(rows))
         print()
         for r in results:
@@ -138,7 +162,13 @@ def cmd_generate(args: argparse.Namespace) -> int:
         base = Path(args.out) if args.out else Path("generated")
         out = base / c_name(model.name) if (args.all or not args.out) else base
         src = f"underact generate {'--all' if args.all else name} --out {args.out or 'generated'}"
-        g = generate(model, out, args.precision, args.symbolic_parameters, source=src if args.all else f"underact generate {name}" + (f" --out {args.out}" if args.out else ""))
+        g = generate(
+            model,
+            out,
+            args.precision,
+            args.symbolic_parameters,
+            source=src if args.all else f"underact generate {name}" + (f" --out {args.out}" if args.out else ""),
+        )
         print(f"{model.name}: wrote {len(g.files)} files to {g.out} (inputs hash {g.manifest['inputs_hash'][:16]})")
     return 0
 
@@ -151,20 +181,33 @@ def cmd_validate(args: argparse.Namespace) -> int:
     model = derive_args(args)
     ok = True
     reports = []
-    for precision in (["double", "float"] if args.precision == "both" else [args.precision]):
+    for precision in ["double", "float"] if args.precision == "both" else [args.precision]:
         r = validate(model, precision, args.samples, args.seed)
         reports.append(r)
         ok &= r.passed
         if not args.json:
-            print(f"{model.name} [{precision}]: compiled with strict flags in {r.build_seconds:.1f} s; {r.samples} seeded samples per function; "
-                  f"tolerance {TOL[precision]:g} on states with cond(H) ≤ {WELL_CONDITIONED[precision]:.0f}")
+            print(
+                f"{model.name} [{precision}]: compiled with strict flags in {r.build_seconds:.1f} s; {r.samples} "
+                "seeded samples per function; "
+                f"tolerance {TOL[precision]:g} on states with cond(H) ≤ {WELL_CONDITIONED[precision]:.0f}"
+            )
             rows: list[dict[str, object]] = [
-                {"function": f.name, "max rel err": f"{f.max_rel_error_well_conditioned:.2e}", "(all states)": f"{f.max_rel_error:.2e}",
-                 "cond(H) at worst": f"{f.worst_condition:.3g}", "s": f"{f.seconds:.2f}", "ok": "yes" if f.passed else "NO"}
-                for f in r.functions]
+                {
+                    "function": f.name,
+                    "max rel err": f"{f.max_rel_error_well_conditioned:.2e}",
+                    "(all states)": f"{f.max_rel_error:.2e}",
+                    "cond(H) at worst": f"{f.worst_condition:.3g}",
+                    "s": f"{f.seconds:.2f}",
+                    "ok": "yes" if f.passed else "NO",
+                }
+                for f in r.functions
+            ]
             print(table(rows))
-            print("nm -u: " + "; ".join(f"{k}: {' '.join(v)}" for k, v in r.nm_undefined.items())
-                  + (" — libm only" if r.libm_only else " — NOT libm only"))
+            print(
+                "nm -u: "
+                + "; ".join(f"{k}: {' '.join(v)}" for k, v in r.nm_undefined.items())
+                + (" — libm only" if r.libm_only else " — NOT libm only")
+            )
     if args.json:
         print(json.dumps([r.as_dict() for r in reports], indent=2, default=str))
     return 0 if ok else 1
@@ -177,18 +220,27 @@ def cmd_firmware(args: argparse.Namespace) -> int:
 
     model = derive_args(args)
     ok = True
-    for precision in (["float", "double"] if args.precision == "both" else [args.precision]):
+    for precision in ["float", "double"] if args.precision == "both" else [args.precision]:
         out = Path(args.out) / precision if args.precision == "both" else Path(args.out)
         r = firmware(model, out, args.controller, precision, args.board)
         ok &= r["passed"]
         print(f"{model.name} {r['controller']} [{precision}] on {r['board']} (QEMU):")
-        print(f"  text_bytes {r['text_bytes']}  data_bytes {r['data_bytes']}  bss_bytes {r['bss_bytes']}  (controller + dynamics objects); "
-              f"image {r['image']}")
-        print(f"  stack_bytes painted {r['stack_bytes']['painted']}, -fstack-usage chain {r['stack_bytes']['stack_usage_su']}")
+        print(
+            f"  text_bytes {r['text_bytes']}  data_bytes {r['data_bytes']}  bss_bytes {r['bss_bytes']}  (controller + "
+            "dynamics objects); "
+            f"image {r['image']}"
+        )
+        print(
+            f"  stack_bytes painted {r['stack_bytes']['painted']}, -fstack-usage chain "
+            f"{r['stack_bytes']['stack_usage_su']}"
+        )
         print(f"  instructions_per_step {r['instructions_per_step']}  soft_double {r['soft_double']}")
         loop = r["closed_loop"]
-        print(f"  max_rel_error {r['max_rel_error']:.3g} (vectors vs host double reference); closed loop {loop['seconds']:g} s: "
-              f"max angle difference {loop['max_angle_difference_rad']:.3g} rad (tolerance {loop['tolerance_rad']:g})")
+        print(
+            f"  max_rel_error {r['max_rel_error']:.3g} (vectors vs host double reference); closed loop "
+            f"{loop['seconds']:g} s: "
+            f"max angle difference {loop['max_angle_difference_rad']:.3g} rad (tolerance {loop['tolerance_rad']:g})"
+        )
         print(f"  passed {r['passed']}  (report: {out / 'report.json'})")
         if args.json:
             print(json.dumps(r, indent=2))
@@ -217,49 +269,101 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     add_derive_commands(sub)
 
-    p = sub.add_parser("verify", help="certify the properties control proofs assume", description=(
-        "Check symmetry and positive definiteness of H (with certified eigenvalue bounds), skew-symmetry of H' − 2C, energy balance, "
-        "the regressor, underactuation, the AVSC's uncertainty bounds, set points and controllability. "
-        "Exits 1 if a required property fails."))
+    p = sub.add_parser(
+        "verify",
+        help="certify the properties control proofs assume",
+        description=(
+            "Check symmetry and positive definiteness of H (with certified eigenvalue bounds), skew-symmetry of H' − "
+            "2C, energy balance, "
+            "the regressor, underactuation, the AVSC's uncertainty bounds, set points and controllability. "
+            "Exits 1 if a required property fails."
+        ),
+    )
     add_model_arguments(p)
-    p.add_argument("--json", action="store_true", help='print {"model", "checks": [{"name", "status", "method", "detail", "seconds"}]}')
-    p.add_argument("--set-point", metavar="Q=V,…",
-                   help="a set point to check, e.g. theta1=0.785398,theta2=0 (default: the model's named set points)")
-    p.add_argument("--k1", type=float, help="sliding-surface gain of the actuated joints (default: the model's AVSC design, else 1)")
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help='print {"model", "checks": [{"name", "status", "method", "detail", "seconds"}]}',
+    )
+    p.add_argument(
+        "--set-point",
+        metavar="Q=V,…",
+        help="a set point to check, e.g. theta1=0.785398,theta2=0 (default: the model's named set points)",
+    )
+    p.add_argument(
+        "--k1",
+        type=float,
+        help="sliding-surface gain of the actuated joints (default: the model's AVSC design, else 1)",
+    )
     p.add_argument("--k2", type=float, help="sliding-surface gain of the passive joints")
     p.add_argument("--coriolis", metavar="FILE", help='check a user-supplied C instead: JSON {"C": [["expr", …], …]}')
-    p.add_argument("--bounds", metavar="FILE", help='bounding functions: JSON {"W1": ["expr", …], "W2": [...]} in <q>_dot and e_<q>')
-    p.add_argument("--param-box", type=float, default=0.2,
-                   help="relative parameter box for the uncertainty bounds (default 0.2 = ±20 %%)")
+    p.add_argument(
+        "--bounds",
+        metavar="FILE",
+        help='bounding functions: JSON {"W1": ["expr", …], "W2": [...]} in <q>_dot and e_<q>',
+    )
+    p.add_argument(
+        "--param-box",
+        type=float,
+        default=0.2,
+        help="relative parameter box for the uncertainty bounds (default 0.2 = ±20 %%)",
+    )
     p.add_argument("--samples", type=int, default=100_000, help="random states used to try to break the bounds")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--only", help="comma-separated check names to run")
     p.set_defaults(func=cmd_verify)
 
-    p = sub.add_parser("simulate", help="run a closed-loop scenario and judge the paper's claims", description=(
-        "Simulate a scenario (built-in: paper-pendubot, paper-furuta, furuta-swingup-lqr; or a TOML file) to convergence, "
-        "write trajectory.csv, PNG plots and verdicts.json."))
+    p = sub.add_parser(
+        "simulate",
+        help="run a closed-loop scenario and judge the paper's claims",
+        description=(
+            "Simulate a scenario (built-in: paper-pendubot, paper-furuta, furuta-swingup-lqr; or a TOML file) to "
+            "convergence, "
+            "write trajectory.csv, PNG plots and verdicts.json."
+        ),
+    )
     p.add_argument("scenario", help="built-in scenario name or path to a scenario .toml")
     p.add_argument("--out", metavar="DIR", help="output folder")
     p.set_defaults(func=cmd_simulate)
 
-    p = sub.add_parser("generate", help="generate C (CasADi kernels + firmware API) for a model", description=(
-        "Generate C for a model's dynamics and controllers: CasADi kernels, a firmware API (state struct, init, step with "
-        "saturation and a NaN guard), parameter header, CMakeLists.txt, Makefile and manifest. Written atomically."))
+    p = sub.add_parser(
+        "generate",
+        help="generate C (CasADi kernels + firmware API) for a model",
+        description=(
+            "Generate C for a model's dynamics and controllers: CasADi kernels, a firmware API (state struct, init, "
+            "step with "
+            "saturation and a NaN guard), parameter header, CMakeLists.txt, Makefile and manifest. Written atomically."
+        ),
+    )
     p.add_argument("model", nargs="?", help="built-in model name or .toml model file")
     p.add_argument("--all", action="store_true", help="every built-in model, each into OUT/<model>")
     p.add_argument("--out", metavar="DIR", help="output folder (default generated/<model>)")
-    p.add_argument("--precision", choices=["double", "float"], default="double",
-                   help="casadi_real of the generated files (either builds both ways; see the Makefile)")
-    p.add_argument("--symbolic-parameters", action="store_true", help="keep parameters as an input vector p instead of folding nominal values in")
+    p.add_argument(
+        "--precision",
+        choices=["double", "float"],
+        default="double",
+        help="casadi_real of the generated files (either builds both ways; see the Makefile)",
+    )
+    p.add_argument(
+        "--symbolic-parameters",
+        action="store_true",
+        help="keep parameters as an input vector p instead of folding nominal values in",
+    )
     p.add_argument("--links", type=int, help="nlink: number of links (2…10)")
     p.add_argument("--passive", help="nlink: comma-separated passive joint numbers")
     p.add_argument("--no-cache", action="store_true", help="derive again instead of using the on-disk cache")
     p.set_defaults(func=cmd_generate)
 
-    p = sub.add_parser("validate", help="compile the generated C and compare it with the independent numpy reference", description=(
-        "Generate, compile with gcc -std=c99 -Wall -Wextra -Werror -pedantic (float: + -Wdouble-promotion -Wfloat-conversion), "
-        "call every function on seeded random inputs and compare with RNEA / the paper's closed forms / the paper's control laws."))
+    p = sub.add_parser(
+        "validate",
+        help="compile the generated C and compare it with the independent numpy reference",
+        description=(
+            "Generate, compile with gcc -std=c99 -Wall -Wextra -Werror -pedantic (float: + -Wdouble-promotion "
+            "-Wfloat-conversion), "
+            "call every function on seeded random inputs and compare with RNEA / the paper's closed forms / the "
+            "paper's control laws."
+        ),
+    )
     add_model_arguments(p)
     p.add_argument("--precision", choices=["double", "float", "both"], default="both")
     p.add_argument("--samples", type=int, default=100_000)
@@ -267,9 +371,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_validate)
 
-    p = sub.add_parser("firmware", help="cross-compile the controller for Cortex-M4F and run it under QEMU", description=(
-        "Cross-compile the generated controller and dynamics with arm-none-eabi-gcc (Cortex-M4F, hard float), run a test image on "
-        "qemu-system-arm with semihosting: reference vectors, a closed loop, stack and instruction counts; writes DIR/report.json."))
+    p = sub.add_parser(
+        "firmware",
+        help="cross-compile the controller for Cortex-M4F and run it under QEMU",
+        description=(
+            "Cross-compile the generated controller and dynamics with arm-none-eabi-gcc (Cortex-M4F, hard float), run "
+            "a test image on "
+            "qemu-system-arm with semihosting: reference vectors, a closed loop, stack and instruction counts; writes "
+            "DIR/report.json."
+        ),
+    )
     add_model_arguments(p)
     p.add_argument("--controller", help="controller name (default: avsc_bl where it exists)")
     p.add_argument("--precision", choices=["float", "double", "both"], default="float")
@@ -278,22 +389,42 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_firmware)
 
-    p = sub.add_parser("build", help="run the main job over every built-in model", description=(
-        "derive → verify → generate → validate → simulate for every built-in model and scenario; print summary tables. Exits 1 if "
-        "a required check fails, generated code does not validate, or a simulation does not converge."))
+    p = sub.add_parser(
+        "build",
+        help="run the main job over every built-in model",
+        description=(
+            "derive → verify → generate → validate → simulate for every built-in model and scenario; print summary "
+            "tables. Exits 1 if "
+            "a required check fails, generated code does not validate, or a simulation does not converge."
+        ),
+    )
     p.add_argument("--no-cache", action="store_true", help="derive again instead of using the on-disk cache")
     p.add_argument("--out", metavar="DIR", help="write each scenario's outputs to DIR/<scenario>")
     p.add_argument("--samples", type=int, default=100_000, help="random states for the uncertainty-bound checks")
-    p.add_argument("--validate-samples", type=int, default=20_000, help="seeded samples per generated function in the validation step")
+    p.add_argument(
+        "--validate-samples",
+        type=int,
+        default=20_000,
+        help="seeded samples per generated function in the validation step",
+    )
     p.add_argument("--skip-verify", action="store_true")
     p.add_argument("--skip-codegen", action="store_true")
     p.add_argument("--skip-simulate", action="store_true")
     p.set_defaults(func=cmd_build)
 
-    p = sub.add_parser("bench", help="run a benchmark and print its figures", description="Benchmarks printing figures measured side by side.")
-    p.add_argument("what", choices=["derive", "verify", "codegen"], help=(
-        "derive: planar chains N = 2…10 against sympy.physics.mechanics; verify: time of every check per model; "
-        "codegen: ns per call of the generated C vs the numpy reference"))
+    p = sub.add_parser(
+        "bench",
+        help="run a benchmark and print its figures",
+        description="Benchmarks printing figures measured side by side.",
+    )
+    p.add_argument(
+        "what",
+        choices=["derive", "verify", "codegen"],
+        help=(
+            "derive: planar chains N = 2…10 against sympy.physics.mechanics; verify: time of every check per model; "
+            "codegen: ns per call of the generated C vs the numpy reference"
+        ),
+    )
     p.add_argument("--min-links", type=int, default=2)
     p.add_argument("--max-links", type=int, default=10)
     p.add_argument("--cap", type=float, default=120.0, help="time cap per sympy.physics.mechanics run [s]")

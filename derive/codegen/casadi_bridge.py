@@ -7,7 +7,7 @@ string round-trip: structure, exact constants (as doubles) and sharing are prese
 
 from __future__ import annotations
 
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 import casadi as ca
 import sympy as sp
@@ -20,8 +20,17 @@ class NotTranslatable(CodegenError, ValueError):
 
 
 _UNARY = {
-    sp.sin: ca.sin, sp.cos: ca.cos, sp.tan: ca.tan, sp.exp: ca.exp, sp.log: ca.log,
-    sp.tanh: ca.tanh, sp.atan: ca.atan, sp.asin: ca.asin, sp.acos: ca.acos, sp.Abs: ca.fabs, sp.sign: ca.sign,
+    sp.sin: ca.sin,
+    sp.cos: ca.cos,
+    sp.tan: ca.tan,
+    sp.exp: ca.exp,
+    sp.log: ca.log,
+    sp.tanh: ca.tanh,
+    sp.atan: ca.atan,
+    sp.asin: ca.asin,
+    sp.acos: ca.acos,
+    sp.Abs: ca.fabs,
+    sp.sign: ca.sign,
 }
 
 
@@ -73,7 +82,12 @@ def _node(e: sp.Basic, tr, symbols: Mapping[sp.Symbol, ca.SX]) -> ca.SX:  # type
         if e not in symbols:
             raise NotTranslatable(f"symbol {e} has no CasADi counterpart")
         return symbols[e]  # type: ignore[index]
-    if e.is_Number or e is sp.pi or e is sp.E or (e.is_number and not e.free_symbols and not isinstance(e, sp.Piecewise)):
+    if (
+        e.is_Number
+        or e is sp.pi
+        or e is sp.E
+        or (e.is_number and not e.free_symbols and not isinstance(e, sp.Piecewise))
+    ):
         return ca.SX(float(e))
     if e.is_Add:
         acc = tr(e.args[0])

@@ -92,9 +92,17 @@ def model_functions(model: DerivedModel, symbolic_parameters: bool = False) -> F
     f.append(ca.Function(f"{pre}_gravity", [q] + extra_in, [G], ["q"] + extra_names, ["G"]))
     fd = ca.Function(f"{pre}_forward_dynamics", [q, qd, u] + extra_in, [acc], ["q", "qd", "u"] + extra_names, ["qdd"])
     f.append(fd)
-    f.append(ca.Function(f"{pre}_inverse_dynamics", [q, qd, qdd] + extra_in, [tau], ["q", "qd", "qdd"] + extra_names, ["tau"]))
+    f.append(
+        ca.Function(
+            f"{pre}_inverse_dynamics", [q, qd, qdd] + extra_in, [tau], ["q", "qd", "qdd"] + extra_names, ["tau"]
+        )
+    )
     f.append(ca.Function(f"{pre}_energy", [q, qd] + extra_in, [E], ["q", "qd"] + extra_names, ["E"]))
-    f.append(ca.Function(f"{pre}_regressor", [q, qd, qdd] + extra_in, [Y, theta], ["q", "qd", "qdd"] + extra_names, ["Y", "theta"]))
+    f.append(
+        ca.Function(
+            f"{pre}_regressor", [q, qd, qdd] + extra_in, [Y, theta], ["q", "qd", "qdd"] + extra_names, ["Y", "theta"]
+        )
+    )
     x = ca.SX.sym("x", 2 * n)
     dt = ca.SX.sym("dt")
 
@@ -105,7 +113,15 @@ def model_functions(model: DerivedModel, symbolic_parameters: bool = False) -> F
     k2 = xdot(x + dt / 2 * k1)
     k3 = xdot(x + dt / 2 * k2)
     k4 = xdot(x + dt * k3)
-    f.append(ca.Function(f"{pre}_rk4_step", [x, u, dt] + extra_in, [x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)], ["x", "u", "dt"] + extra_names, ["x_next"]))
+    f.append(
+        ca.Function(
+            f"{pre}_rk4_step",
+            [x, u, dt] + extra_in,
+            [x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)],
+            ["x", "u", "dt"] + extra_names,
+            ["x_next"],
+        )
+    )
     return FunctionSet(pre, [_dense(fn) for fn in f])
 
 

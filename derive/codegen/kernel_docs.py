@@ -50,7 +50,9 @@ def _meanings(model: DerivedModel, law: ControllerLaw | None) -> dict[str, str]:
     if law is not None:
         out["c"] = "controller state (" + (", ".join(law.state_names) or "none") + ")"
         out["k"] = "gains (" + ", ".join(law.gain_names) + ")"
-        out["u_out"] = f"actuator inputs of {actuated}" + (f", saturated to +-{law.u_max:g}" if law.u_max is not None else "")
+        out["u_out"] = f"actuator inputs of {actuated}" + (
+            f", saturated to +-{law.u_max:g}" if law.u_max is not None else ""
+        )
     return out
 
 
@@ -86,10 +88,16 @@ def kernel_comment(f: ca.Function, model: DerivedModel, law: ControllerLaw | Non
 
 
 def _what(name: str) -> str:
-    for suffix, text in (("_mass_matrix", "the mass matrix"), ("_coriolis", "the Coriolis matrix"), ("_gravity", "the gravity vector"),
-                         ("_forward_dynamics", "forward dynamics"), ("_inverse_dynamics", "inverse dynamics"),
-                         ("_energy", "total energy"), ("_regressor", "linear-in-parameters regressor"),
-                         ("_rk4_step", "one RK4 step of the plant")):
+    for suffix, text in (
+        ("_mass_matrix", "the mass matrix"),
+        ("_coriolis", "the Coriolis matrix"),
+        ("_gravity", "the gravity vector"),
+        ("_forward_dynamics", "forward dynamics"),
+        ("_inverse_dynamics", "inverse dynamics"),
+        ("_energy", "total energy"),
+        ("_regressor", "linear-in-parameters regressor"),
+        ("_rk4_step", "one RK4 step of the plant"),
+    ):
         if name.endswith(suffix):
             return text
     return name
@@ -97,6 +105,7 @@ def _what(name: str) -> str:
 
 def document_header(text: str, comments: dict[str, str]) -> str:
     """Insert ``comments[name]`` before the prototype ``int name(const casadi_real** arg, …``."""
+
     def put(m: re.Match[str]) -> str:
         return comments[m.group(1)] + "\n" + m.group(0) if m.group(1) in comments else m.group(0)
 

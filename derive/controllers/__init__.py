@@ -6,7 +6,15 @@ point), controller state c and gains k, plus the clamps of c (ξ's substitute z 
 projected estimates) and the actuator limit.
 """
 
-from underact.derive.controllers.avsc import AVSCOptions, BoundingBasis, K5Term, SigmaLaw, avsc, avsc_furuta, avsc_pendubot
+from underact.derive.controllers.avsc import (
+    AVSCOptions,
+    BoundingBasis,
+    K5Term,
+    SigmaLaw,
+    avsc,
+    avsc_furuta,
+    avsc_pendubot,
+)
 from underact.derive.controllers.law import ControllerFamily, ControllerLaw, Switching
 
 __all__ = [

@@ -3,7 +3,8 @@
 With e = q − q_d (constant set point), s1 = e1' + k1 e1 (actuated), s2 = e2' + k2 e2 (passive):
 
     τ  = −k3 s1 − sgn(s1) Σ δ^i Qi − sgn(s1) ‖s2‖ |ξ| − k5 · (sgn(s1) ‖s2‖  |  s2)      (2.11), (3.11) | (4.6)
-    z' = −(2n/(2n+1)) (k4 ‖s2‖² + ‖s2‖ Σ σ^j Qj),   ξ = z^((2n+1)/(2n)),  z ≥ 0        (2.12) exactly (README, paper errata)
+    z' = −(2n/(2n+1)) (k4 ‖s2‖² + ‖s2‖ Σ σ^j Qj),   ξ = z^((2n+1)/(2n)),  z ≥ 0        (2.12) exactly
+                                                              (README, paper errata: numerical facts)
     δ^i' = Γai ‖s1‖ Qi,    σ^j' = Γbj ‖s2‖ Qj  (or ‖s1‖ as printed in (2.16))           (2.15)–(2.16)
 
 z = ξ^(2n/(2n+1)) is ξ's exact substitute: ξ' as printed is not Lipschitz at ξ = 0, z' is.
@@ -14,8 +15,8 @@ actuator saturation, leakage (−λ·estimate) or projection of the estimates on
 from __future__ import annotations
 
 import enum
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Mapping
 
 import sympy as sp
 
@@ -116,7 +117,11 @@ def avsc(
         raise ModelError("boundary-layer width must be positive", field="options.epsilon", value=options.epsilon)
     a, p = list(model.actuated), model.passive
     if options.k5_term is K5Term.S2 and len(a) != len(p):
-        raise ModelError("the −k5 s2 term needs as many actuated as passive joints", field="options.k5_term", value=options.k5_term.value)
+        raise ModelError(
+            "the −k5 s2 term needs as many actuated as passive joints",
+            field="options.k5_term",
+            value=options.k5_term.value,
+        )
     q, qd = model.coordinates, model.velocities
     ref = reference_symbols(model)
     e = [qi - ri for qi, ri in zip(q, ref)]
@@ -176,14 +181,18 @@ def avsc(
         u_max=options.u_max,
         outputs=outputs,
         settings=AVSCSettings(options, basis),
-        description=f"AVSC (2.11)–(2.16), n = {n}, σ-law ‖{options.sigma_law.value}‖, last term {options.k5_term.value}, "
-        f"switching {options.switching.value}" + (f" ε = {options.epsilon:g}" if options.switching is not Switching.SIGN else ""),
+        description=f"AVSC (2.11)–(2.16), n = {n}, σ-law ‖{options.sigma_law.value}‖, last term "
+        f"{options.k5_term.value}, "
+        f"switching {options.switching.value}"
+        + (f" ε = {options.epsilon:g}" if options.switching is not Switching.SIGN else ""),
     )
 
 
 def _check_two_link(model: DerivedModel, what: str) -> None:
     if model.n != 2 or model.m != 1:
-        raise ModelError(f"the {what} instance is for a 2-DOF model with one actuated joint", field="model", value=model.name)
+        raise ModelError(
+            f"the {what} instance is for a 2-DOF model with one actuated joint", field="model", value=model.name
+        )
 
 
 def _design_gains(model: DerivedModel, gains: Mapping[str, float] | None) -> dict[str, float]:
@@ -192,15 +201,26 @@ def _design_gains(model: DerivedModel, gains: Mapping[str, float] | None) -> dic
     return {**(dict(design.gains) if design is not None else {}), **(gains or {})}
 
 
-def avsc_pendubot(model: DerivedModel, options: AVSCOptions = AVSCOptions(), gains: Mapping[str, float] | None = None,
-                  name: str = "avsc") -> ControllerLaw:
-    """(3.9)–(3.17): the paper's basis and last term −k5 sgn(s1)‖s2‖; gains: the model's design (its profile), else 1."""
+def avsc_pendubot(
+    model: DerivedModel,
+    options: AVSCOptions = AVSCOptions(),
+    gains: Mapping[str, float] | None = None,
+    name: str = "avsc",
+) -> ControllerLaw:
+    """(3.9)–(3.17): the paper's basis and last term −k5 sgn(s1)‖s2‖.
+
+    gains: the model's AVSC design (its profile), else 1; ``gains`` override them.
+    """
     _check_two_link(model, "Pendubot")
     return avsc(model, BoundingBasis.PAPER, options, _design_gains(model, gains), name=name)
 
 
-def avsc_furuta(model: DerivedModel, options: AVSCOptions = AVSCOptions(k5_term=K5Term.S2),
-                gains: Mapping[str, float] | None = None, name: str = "avsc") -> ControllerLaw:
+def avsc_furuta(
+    model: DerivedModel,
+    options: AVSCOptions = AVSCOptions(k5_term=K5Term.S2),
+    gains: Mapping[str, float] | None = None,
+    name: str = "avsc",
+) -> ControllerLaw:
     """(4.5)–(4.7): the paper's basis and last term −k5 s2; gains: the model's design (its profile), else 1."""
     _check_two_link(model, "Furuta")
     return avsc(model, BoundingBasis.PAPER, options, _design_gains(model, gains), name=name)

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import enum
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Sequence, Union
+from typing import TYPE_CHECKING
 
 import sympy as sp
 
@@ -82,7 +83,7 @@ class NoSettings:
     """A law whose behaviour is fixed by its gains alone."""
 
 
-LawSettings = Union[AVSCSettings, LQRSettings, NoSettings]
+LawSettings = AVSCSettings | LQRSettings | NoSettings
 
 
 def default_reference(model: DerivedModel) -> tuple[float, ...]:
@@ -149,7 +150,12 @@ def _override(defaults: dict[str, float], overrides: dict[str, float] | None, wh
     out = dict(defaults)
     for key, v in (overrides or {}).items():
         if key not in out:
-            raise ModelError(f"unknown entry of {what}", field=f"{what}.{key}", value=v, hint=f"{what} of {law}: {', '.join(out) or 'none'}")
+            raise ModelError(
+                f"unknown entry of {what}",
+                field=f"{what}.{key}",
+                value=v,
+                hint=f"{what} of {law}: {', '.join(out) or 'none'}",
+            )
         out[key] = float(v)
     return out
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import control
 import numpy as np
@@ -15,7 +15,9 @@ from underact.derive.numeric import linearization
 from underact.derive.spec import JointType
 
 
-def lqr_gain(model: DerivedModel, q_eq: Sequence[float], Q: np.ndarray | None = None, R: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def lqr_gain(
+    model: DerivedModel, q_eq: Sequence[float], Q: np.ndarray | None = None, R: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """(K, u_eq): python-control's ``lqr`` on the linearization at (q_eq, 0)."""
     A, B, u_eq = linearization(model, q_eq)
     n2 = A.shape[0]
@@ -25,26 +27,46 @@ def lqr_gain(model: DerivedModel, q_eq: Sequence[float], Q: np.ndarray | None = 
     K = np.asarray(K, float)
     poles = np.linalg.eigvals(A - B @ K)
     if np.max(poles.real) >= -1e-9:
-        raise ModelError(f"(A, B) is not stabilizable: closed-loop eigenvalue {poles[np.argmax(poles.real)]:.3g} "
-                         "not in the open left half-plane", field="q_eq", value=[float(v) for v in q_eq],
-                         hint="check `underact verify` controllability")
+        raise ModelError(
+            f"(A, B) is not stabilizable: closed-loop eigenvalue {poles[np.argmax(poles.real)]:.3g} "
+            "not in the open left half-plane",
+            field="q_eq",
+            value=[float(v) for v in q_eq],
+            hint="check `underact verify` controllability",
+        )
     return K, u_eq
 
 
-def lqr(model: DerivedModel, q_eq: Sequence[float], Q: np.ndarray | None = None, R: np.ndarray | None = None, u_max: float | None = None) -> ControllerLaw:
+def lqr(
+    model: DerivedModel,
+    q_eq: Sequence[float],
+    Q: np.ndarray | None = None,
+    R: np.ndarray | None = None,
+    u_max: float | None = None,
+) -> ControllerLaw:
     """u = u_eq − K x̃, x̃ = (wrap(q − q_eq), q'), angles wrapped to (−π, π].
 
     Raises ModelError if (q_eq, 0) is not an equilibrium (g2(q_eq) ≠ 0) or the pair (A, B)
     is not stabilizable (python-control then fails).
     """
-    A, B, u_eq = linearization(model, q_eq)
-    G = np.array(model.G.xreplace({k: sp.Float(v) for k, v in model.parameter_values().items()}).xreplace(dict(zip(model.coordinates, q_eq))).evalf().tolist(), float).ravel()
+    G = np.array(
+        model.G.xreplace({k: sp.Float(v) for k, v in model.parameter_values().items()})
+        .xreplace(dict(zip(model.coordinates, q_eq)))
+        .evalf()
+        .tolist(),
+        float,
+    ).ravel()
     if np.max(np.abs(G[model.passive]), initial=0.0) > 1e-9 * max(1.0, float(np.max(np.abs(G)))):
         raise ModelError("LQR needs an equilibrium: g2(q_eq) ≠ 0", field="q_eq", value=list(q_eq))
     try:
         K, u_eq = lqr_gain(model, q_eq, Q, R)
     except Exception as err:  # python-control raises several types for a non-stabilizable pair
-        raise ModelError(f"LQR design failed at this equilibrium: {err}", field="q_eq", value=list(q_eq), hint="check `underact verify` controllability") from err
+        raise ModelError(
+            f"LQR design failed at this equilibrium: {err}",
+            field="q_eq",
+            value=list(q_eq),
+            hint="check `underact verify` controllability",
+        ) from err
     n, m = model.n, model.m
     x = list(model.coordinates) + list(model.velocities)
     Ks = [[sp.Symbol(f"K_{i + 1}_{j + 1}") for j in range(2 * n)] for i in range(m)]
@@ -56,8 +78,20 @@ def lqr(model: DerivedModel, q_eq: Sequence[float], Q: np.ndarray | None = None,
     u = sp.Matrix([float(u_eq[i]) - sum(Ks[i][j] * err[j] for j in range(2 * n)) for i in range(m)])
     gains = {str(Ks[i][j]): float(K[i, j]) for i in range(m) for j in range(2 * n)}
     return ControllerLaw(
-        name="lqr", family=ControllerFamily.LQR, model=model, x=x, r=reference_symbols(model), c=[], k=[s for row in Ks for s in row], u=u,
-        dc=sp.zeros(0, 1), gains=gains, c0={}, u_max=u_max, settings=LQRSettings(tuple(float(v) for v in q_eq)),
+        name="lqr",
+        family=ControllerFamily.LQR,
+        model=model,
+        x=x,
+        r=reference_symbols(model),
+        c=[],
+        k=[s for row in Ks for s in row],
+        u=u,
+        dc=sp.zeros(0, 1),
+        gains=gains,
+        c0={},
+        u_max=u_max,
+        settings=LQRSettings(tuple(float(v) for v in q_eq)),
         reference=tuple(float(v) for v in q_eq),
-        description=f"LQR at q = {list(q_eq)} (python-control lqr, Q = {'I' if Q is None else 'given'}, R = {'I' if R is None else 'given'})",
+        description=f"LQR at q = {list(q_eq)} (python-control lqr, Q = {'I' if Q is None else 'given'}, R = "
+        f"{'I' if R is None else 'given'})",
     )

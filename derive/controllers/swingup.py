@@ -35,9 +35,20 @@ def bang_bang(model: DerivedModel, c1: float = 0.05, c2: float = 0.05) -> Contro
     s = _pump_direction(model).xreplace(values)
     u = sp.Piecewise((c1s, s < 0), (-c2s, True))
     return ControllerLaw(
-        name="bangbang", family=ControllerFamily.BANG_BANG, model=model, x=x, r=reference_symbols(model), c=[], k=[c1s, c2s],
-        u=sp.Matrix([u]), dc=sp.zeros(0, 1), gains={"c1_swing": c1, "c2_swing": c2}, c0={},
-        outputs={"pump": s}, description="bang-bang swing-up (4.4): +c1 while h21·q2' < 0, else −c2", surfaces=[s],
+        name="bangbang",
+        family=ControllerFamily.BANG_BANG,
+        model=model,
+        x=x,
+        r=reference_symbols(model),
+        c=[],
+        k=[c1s, c2s],
+        u=sp.Matrix([u]),
+        dc=sp.zeros(0, 1),
+        gains={"c1_swing": c1, "c2_swing": c2},
+        c0={},
+        outputs={"pump": s},
+        description="bang-bang swing-up (4.4): +c1 while h21·q2' < 0, else −c2",
+        surfaces=[s],
     )
 
 
@@ -48,7 +59,9 @@ def passive_energy(model: DerivedModel, upright: dict[str, float]) -> sp.Expr:
     return model.H[p, p] * model.velocities[p] ** 2 / 2 + model.V - model.V.xreplace(up)
 
 
-def energy_swingup(model: DerivedModel, upright: dict[str, float], k_energy: float = 1.0, u_max: float = 0.1) -> ControllerLaw:
+def energy_swingup(
+    model: DerivedModel, upright: dict[str, float], k_energy: float = 1.0, u_max: float = 0.1
+) -> ControllerLaw:
     """Åström–Furuta energy control: u = sat_umax(−k_E (E_ref − E) sgn(h21 q2')), E_ref = 0 (upright)."""
     x = list(model.coordinates) + list(model.velocities)
     kE = sp.Symbol("k_energy")
@@ -56,14 +69,27 @@ def energy_swingup(model: DerivedModel, upright: dict[str, float], k_energy: flo
     E = passive_energy(model, upright).xreplace(values)
     u = -kE * (0 - E) * sp.sign(_pump_direction(model).xreplace(values))
     return ControllerLaw(
-        name="energy", family=ControllerFamily.ENERGY, model=model, x=x, r=reference_symbols(model), c=[], k=[kE], u=sp.Matrix([u]),
-        dc=sp.zeros(0, 1), gains={"k_energy": k_energy}, c0={}, u_max=u_max, outputs={"energy": E},
+        name="energy",
+        family=ControllerFamily.ENERGY,
+        model=model,
+        x=x,
+        r=reference_symbols(model),
+        c=[],
+        k=[kE],
+        u=sp.Matrix([u]),
+        dc=sp.zeros(0, 1),
+        gains={"k_energy": k_energy},
+        c0={},
+        u_max=u_max,
+        outputs={"energy": E},
         description=f"Åström–Furuta energy swing-up, |u| ≤ {u_max:g}; E = ½ h22 q2'² + V − V(upright)",
         surfaces=[_pump_direction(model).xreplace(values)],
     )
 
 
-def spong_pfl(model: DerivedModel, target: float, kp: float = 50.0, kd: float = 10.0, alpha: float = 0.0) -> ControllerLaw:
+def spong_pfl(
+    model: DerivedModel, target: float, kp: float = 50.0, kd: float = 10.0, alpha: float = 0.0
+) -> ControllerLaw:
     """Spong's collocated partial feedback linearization swing-up.
 
     The actuated joint follows q1'' = v = kp (r − q1) − kd q1' with r = target + α·atan(q2')
@@ -80,8 +106,17 @@ def spong_pfl(model: DerivedModel, target: float, kp: float = 50.0, kd: float = 
     tau = (H[a, a] - H[a, p] * H[p, a] / H[p, p]) * v + nvec[a] - H[a, p] / H[p, p] * nvec[p]
     values = {k: sp.Float(val) for k, val in model.parameter_values().items()}
     return ControllerLaw(
-        name="pfl", family=ControllerFamily.PFL, model=model, x=x, r=reference_symbols(model), c=[], k=[kps, kds, al, tg],
-        u=sp.Matrix([tau.xreplace(values)]), dc=sp.zeros(0, 1),
-        gains={"kp": kp, "kd": kd, "alpha": alpha, "q_target": target}, c0={},
-        outputs={"v": v}, description="Spong collocated PFL: q1'' = kp(r − q1) − kd q1', r = target + α atan(q2')",
+        name="pfl",
+        family=ControllerFamily.PFL,
+        model=model,
+        x=x,
+        r=reference_symbols(model),
+        c=[],
+        k=[kps, kds, al, tg],
+        u=sp.Matrix([tau.xreplace(values)]),
+        dc=sp.zeros(0, 1),
+        gains={"kp": kp, "kd": kd, "alpha": alpha, "q_target": target},
+        c0={},
+        outputs={"v": v},
+        description="Spong collocated PFL: q1'' = kp(r − q1) − kd q1', r = target + α atan(q2')",
     )

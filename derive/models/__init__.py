@@ -6,8 +6,8 @@ knows about it besides its mechanics). :func:`load` turns what a user typed into
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Callable, Sequence
 
 from underact.derive.errors import ModelError
 from underact.derive.models.acrobot import acrobot
@@ -34,13 +34,19 @@ FACTORY_OPTIONS: dict[str, tuple[str, ...]] = {"nlink": ("links", "passive")}
 def get(name: str, **options: object) -> ModelSpec:
     """The built-in model ``name``; ``options`` go to its factory (``nlink``: links, passive)."""
     if name not in BUILTINS:
-        raise ModelError("unknown built-in model", field="model", value=name, hint=f"choose one of: {', '.join(BUILTINS)}")
+        raise ModelError(
+            "unknown built-in model", field="model", value=name, hint=f"choose one of: {', '.join(BUILTINS)}"
+        )
     accepted = FACTORY_OPTIONS.get(name, ())
     for key, value in options.items():
         if key not in accepted:
             takers = " or ".join(n for n, o in FACTORY_OPTIONS.items() if key in o)
-            raise ModelError(f"--{key} applies only to the {takers} model", field=f"--{key}", value=value,
-                             hint=f"leave --{key} out for model {name}")
+            raise ModelError(
+                f"--{key} applies only to the {takers} model",
+                field=f"--{key}",
+                value=value,
+                hint=f"leave --{key} out for model {name}",
+            )
     return BUILTINS[name](**options)
 
 
@@ -60,8 +66,12 @@ def load(source: str, links: int | None = None, passive: Sequence[int] | None = 
         from underact.derive.toml_model import load_model
 
         if options:
-            raise ModelError("--links/--passive apply only to the nlink model", field=f"--{next(iter(options))}",
-                             value=next(iter(options.values())), hint="describe the model's joints in the file")
+            raise ModelError(
+                "--links/--passive apply only to the nlink model",
+                field=f"--{next(iter(options))}",
+                value=next(iter(options.values())),
+                hint="describe the model's joints in the file",
+            )
         return load_model(source)
     return get(source, **options)
 

@@ -26,18 +26,39 @@ def acrobot() -> ChainModel:
     l1 = 1 m, l2 = 2 m, lc1 = 0.5 m, lc2 = 1 m, I1 = 0.083, I2 = 0.33 kg·m² (about COMs), g = 9.8.
     """
     params = [
-        Parameter("m1", 1.0, "kg"), Parameter("m2", 1.0, "kg"),
-        Parameter("l1", 1.0, "m"), Parameter("l2", 2.0, "m"),
-        Parameter("lc1", 0.5, "m"), Parameter("lc2", 1.0, "m"),
-        Parameter("I1", 0.083, "kg*m^2"), Parameter("I2", 0.33, "kg*m^2"),
+        Parameter("m1", 1.0, "kg"),
+        Parameter("m2", 1.0, "kg"),
+        Parameter("l1", 1.0, "m"),
+        Parameter("l2", 2.0, "m"),
+        Parameter("lc1", 0.5, "m"),
+        Parameter("lc2", 1.0, "m"),
+        Parameter("I1", 0.083, "kg*m^2"),
+        Parameter("I2", 0.33, "kg*m^2"),
         Parameter("g", 9.8, "m/s^2"),
     ]
     joints = [
-        Joint("theta1", "revolute", planar_link("m1", "lc1", "I1"), origin=Origin(rpy=(0, 0, "-pi/2")),
-              description="link 1 from the downward vertical [rad]"),
-        Joint("theta2", "revolute", planar_link("m2", "lc2", "I2"), origin=Origin(xyz=("l1", 0, 0)),
-              description="link 2 relative to link 1 [rad]"),
+        Joint(
+            "theta1",
+            "revolute",
+            planar_link("m1", "lc1", "I1"),
+            origin=Origin(rpy=(0, 0, "-pi/2")),
+            description="link 1 from the downward vertical [rad]",
+        ),
+        Joint(
+            "theta2",
+            "revolute",
+            planar_link("m2", "lc2", "I2"),
+            origin=Origin(xyz=("l1", 0, 0)),
+            description="link 2 relative to link 1 [rad]",
+        ),
     ]
-    return ChainModel("acrobot", joints, ["theta2"], params, gravity=(0, "-g", 0),
-                      default_set="spong", description=acrobot.__doc__ or "",
-                      set_points={"upright": {"theta1": math.pi, "theta2": 0.0}, "hanging": {"theta1": 0.0, "theta2": 0.0}})
+    return ChainModel(
+        "acrobot",
+        joints,
+        ["theta2"],
+        params,
+        gravity=(0, "-g", 0),
+        default_set="spong",
+        description=acrobot.__doc__ or "",
+        set_points={"upright": {"theta1": math.pi, "theta2": 0.0}, "hanging": {"theta1": 0.0, "theta2": 0.0}},
+    )

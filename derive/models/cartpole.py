@@ -31,8 +31,20 @@ def cartpole() -> ChainModel:
     ]
     joints = [
         Joint("x", "prismatic", Link("mc", (0, 0, 0), _ZERO), axis=(1, 0, 0), description="cart position [m]"),
-        Joint("theta", "revolute", Link("mp", ("l", 0, 0), _ZERO), origin=Origin(rpy=(0, 0, "-pi/2")),
-              description="pole angle from the downward vertical [rad]"),
+        Joint(
+            "theta",
+            "revolute",
+            Link("mp", ("l", 0, 0), _ZERO),
+            origin=Origin(rpy=(0, 0, "-pi/2")),
+            description="pole angle from the downward vertical [rad]",
+        ),
     ]
-    return ChainModel("cartpole", joints, ["x"], params, gravity=(0, "-g", 0), description=cartpole.__doc__ or "",
-                      set_points={"upright": {"x": 0.0, "theta": math.pi}, "hanging": {"x": 0.0, "theta": 0.0}})
+    return ChainModel(
+        "cartpole",
+        joints,
+        ["x"],
+        params,
+        gravity=(0, "-g", 0),
+        description=cartpole.__doc__ or "",
+        set_points={"upright": {"x": 0.0, "theta": math.pi}, "hanging": {"x": 0.0, "theta": 0.0}},
+    )

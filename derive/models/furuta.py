@@ -18,8 +18,19 @@ TABLE2 = [
 ]
 
 # the paper's Sec. 4.2 experiment gains (its Sec. 4.1 simulation gives none; k5 is not given: 1)
-PAPER_GAINS = {"k1": 1.0, "k2": 0.5, "k3": 10.0, "k4": 1.0, "k5": 1.0,
-               "Gamma_a1": 0.01, "Gamma_a2": 0.01, "Gamma_a3": 0.01, "Gamma_b1": 0.01, "Gamma_b2": 0.01, "Gamma_b3": 0.01}
+PAPER_GAINS = {
+    "k1": 1.0,
+    "k2": 0.5,
+    "k3": 10.0,
+    "k4": 1.0,
+    "k5": 1.0,
+    "Gamma_a1": 0.01,
+    "Gamma_a2": 0.01,
+    "Gamma_a3": 0.01,
+    "Gamma_b1": 0.01,
+    "Gamma_b2": 0.01,
+    "Gamma_b3": 0.01,
+}
 # (4.5)–(4.7): the paper's basis and the last term −k5 s2
 DESIGN = AVSCDesign(BoundingBasis.PAPER, PAPER_GAINS, AVSCOptions(k5_term=K5Term.S2))
 EMIT = (EmitAVSC("avsc"), EmitAVSC("avsc_bl", Switching.SAT, 0.05), EmitLQR(), EmitBangBang())
@@ -84,12 +95,21 @@ def furuta_rigid() -> ChainModel:
     """
     arm_iz = "I0 - m1*L0^2/4"
     joints = [
-        Joint("theta1", "revolute",
-              Link("m1", ("L0/2", 0, 0), ((0, 0, 0), (0, arm_iz, 0), (0, 0, arm_iz))),
-              axis=(0, 0, 1), description="arm angle [rad]"),
-        Joint("theta2", "revolute",
-              Link("m2", (0, 0, "l1"), (("J1", 0, 0), (0, "J1", 0), (0, 0, 0))),
-              axis=(-1, 0, 0), origin=Origin(xyz=("L0", 0, 0)), description="pendulum angle, 0 = upright [rad]"),
+        Joint(
+            "theta1",
+            "revolute",
+            Link("m1", ("L0/2", 0, 0), ((0, 0, 0), (0, arm_iz, 0), (0, 0, arm_iz))),
+            axis=(0, 0, 1),
+            description="arm angle [rad]",
+        ),
+        Joint(
+            "theta2",
+            "revolute",
+            Link("m2", (0, 0, "l1"), (("J1", 0, 0), (0, "J1", 0), (0, 0, 0))),
+            axis=(-1, 0, 0),
+            origin=Origin(xyz=("L0", 0, 0)),
+            description="pendulum angle, 0 = upright [rad]",
+        ),
     ]
     return ChainModel(
         name="furuta-rigid",

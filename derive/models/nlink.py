@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 from underact.derive.errors import ModelError
 from underact.derive.models._links import planar_link

@@ -24,8 +24,19 @@ TABLE1 = [
 J2_SMALL = {"J2": 0.0001785}
 
 # the paper's Sec. 3.1 simulation gains (k5 is not given: 1)
-PAPER_GAINS = {"k1": 0.3, "k2": 20.0, "k3": 1.3, "k4": 70.0, "k5": 1.0,
-               "Gamma_a1": 0.1, "Gamma_a2": 1.0, "Gamma_a3": 0.01, "Gamma_b1": 1.0, "Gamma_b2": 1.0, "Gamma_b3": 1.0}
+PAPER_GAINS = {
+    "k1": 0.3,
+    "k2": 20.0,
+    "k3": 1.3,
+    "k4": 70.0,
+    "k5": 1.0,
+    "Gamma_a1": 0.1,
+    "Gamma_a2": 1.0,
+    "Gamma_a3": 0.01,
+    "Gamma_b1": 1.0,
+    "Gamma_b2": 1.0,
+    "Gamma_b3": 1.0,
+}
 
 # The AVSC (3.9)–(3.17) with the paper's gains; the C carries it with exact sgn and with a
 # boundary layer sat(s/ε), ε = 0.05, that a sampled loop can run, plus an LQR where a named
@@ -40,10 +51,21 @@ PROFILE = ModelProfile(
 
 def _joints() -> list[Joint]:
     return [
-        Joint("theta1", "revolute", planar_link("m1", "c1", "J1"), axis=(0, 0, 1),
-              description="angle of link 1 from the x axis, counter-clockwise [rad]"),
-        Joint("theta2", "revolute", planar_link("m2", "c2", "J2"), axis=(0, 0, 1), origin=Origin(xyz=("l1", 0, 0)),
-              description="angle of link 2 relative to link 1 [rad]"),
+        Joint(
+            "theta1",
+            "revolute",
+            planar_link("m1", "c1", "J1"),
+            axis=(0, 0, 1),
+            description="angle of link 1 from the x axis, counter-clockwise [rad]",
+        ),
+        Joint(
+            "theta2",
+            "revolute",
+            planar_link("m2", "c2", "J2"),
+            axis=(0, 0, 1),
+            origin=Origin(xyz=("l1", 0, 0)),
+            description="angle of link 2 relative to link 1 [rad]",
+        ),
     ]
 
 

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -35,7 +36,14 @@ class Verdict:
     why: str = ""
 
     def as_dict(self) -> dict[str, Any]:
-        return {"claim": self.claim, "kind": self.kind, "measured": self.measured, "status": self.status, "converged": self.converged, "why": self.why}
+        return {
+            "claim": self.claim,
+            "kind": self.kind,
+            "measured": self.measured,
+            "status": self.status,
+            "converged": self.converged,
+            "why": self.why,
+        }
 
 
 def _signal(tr: Trajectory, names: list[str], claim: Mapping[str, Any]) -> np.ndarray:
@@ -45,8 +53,12 @@ def _signal(tr: Trajectory, names: list[str], claim: Mapping[str, Any]) -> np.nd
     elif name in tr.outputs:
         y = tr.outputs[name]
     else:
-        raise ModelError("claim names an unknown signal", field="claims.coordinate", value=name,
-                         hint=f"signals: {', '.join(list(names) + list(tr.outputs))}")
+        raise ModelError(
+            "claim names an unknown signal",
+            field="claims.coordinate",
+            value=name,
+            hint=f"signals: {', '.join(list(names) + list(tr.outputs))}",
+        )
     return y
 
 
@@ -55,13 +67,19 @@ def _error(y: np.ndarray, target: float, wrap: bool) -> np.ndarray:
     return np.arctan2(np.sin(d), np.cos(d)) if wrap else d
 
 
-def measure(claim: Mapping[str, Any], tr: Trajectory, state_names: list[str], estimate_names: list[str], converged: bool) -> Verdict:
+def measure(
+    claim: Mapping[str, Any], tr: Trajectory, state_names: list[str], estimate_names: list[str], converged: bool
+) -> Verdict:
     """Evaluate one claim (kinds: settles, converges, estimates_converge, peak)."""
     try:
         kind = ClaimKind(claim["kind"])
     except ValueError:
-        raise ModelError("unknown claim kind", field="claims.kind", value=claim["kind"],
-                         hint=f"one of: {', '.join(k.value for k in ClaimKind)}") from None
+        raise ModelError(
+            "unknown claim kind",
+            field="claims.kind",
+            value=claim["kind"],
+            hint=f"one of: {', '.join(k.value for k in ClaimKind)}",
+        ) from None
     text = claim.get("text", kind.value)
     t = tr.t
     if kind is ClaimKind.SETTLES:
@@ -90,14 +108,26 @@ def measure(claim: Mapping[str, Any], tr: Trajectory, state_names: list[str], es
             rel[name] = float(abs(c[-1] - c[i0]) / scale)
         worst = max(rel, key=rel.get) if rel else ""
         ok = all(v <= float(claim["rel_change"]) for v in rel.values())
-        m = {"relative_change_last_window": rel, "window_s": window, "worst": worst, "threshold": float(claim["rel_change"])}
+        m = {
+            "relative_change_last_window": rel,
+            "window_s": window,
+            "worst": worst,
+            "threshold": float(claim["rel_change"]),
+        }
         return Verdict(text, kind, m, Status.PASS if ok else Status.FAIL, converged)
     if kind is ClaimKind.PEAK:
         y = _signal(tr, state_names, claim)
         k = int(np.argmax(y))
         value, rel_tol = float(claim["value"]), float(claim["rel_tol"])
         ok = abs(y[k] - value) <= rel_tol * abs(value)
-        m = {"max": float(y[k]), "at_s": float(t[k]), "initial": float(y[0]), "final": float(y[-1]), "expected": value, "rel_tol": rel_tol}
+        m = {
+            "max": float(y[k]),
+            "at_s": float(t[k]),
+            "initial": float(y[0]),
+            "final": float(y[-1]),
+            "expected": value,
+            "rel_tol": rel_tol,
+        }
         return Verdict(text, kind, m, Status.PASS if ok else Status.FAIL, converged)
     raise AssertionError(kind)
 

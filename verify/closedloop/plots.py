@@ -2,19 +2,19 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from underact.verify.closedloop.simulate import Trajectory  # noqa: E402
+from underact.verify.closedloop.simulate import Trajectory
 
 
-def _save(fig: "plt.Figure", path: Path) -> Path:
+def _save(fig: plt.Figure, path: Path) -> Path:
     fig.tight_layout()
     tmp = path.with_suffix(".tmp.png")
     fig.savefig(tmp, dpi=110)
@@ -23,7 +23,16 @@ def _save(fig: "plt.Figure", path: Path) -> Path:
     return path
 
 
-def write_plots(tr: Trajectory, out: Path, coordinates: Sequence[str], set_point: Sequence[float], estimates: Sequence[str], V: np.ndarray | None, title: str, figure_labels: dict[str, str] | None = None) -> list[Path]:
+def write_plots(
+    tr: Trajectory,
+    out: Path,
+    coordinates: Sequence[str],
+    set_point: Sequence[float],
+    estimates: Sequence[str],
+    V: np.ndarray | None,
+    title: str,
+    figure_labels: dict[str, str] | None = None,
+) -> list[Path]:
     """One PNG per quantity; returns the paths written."""
     labels = figure_labels or {}
     paths = []
@@ -56,7 +65,16 @@ def write_plots(tr: Trajectory, out: Path, coordinates: Sequence[str], set_point
     fig, ax = plt.subplots(figsize=(6, 3.2))
     ax.plot(tr.t, tr.u[:, 0] if tr.u.ndim == 2 else tr.u)
     if tr.mode.any() and not tr.mode.all():
-        ax.fill_between(tr.t, 0, 1, where=tr.mode == 0, transform=ax.get_xaxis_transform(), alpha=0.12, color="orange", label="swing-up")
+        ax.fill_between(
+            tr.t,
+            0,
+            1,
+            where=tr.mode == 0,
+            transform=ax.get_xaxis_transform(),
+            alpha=0.12,
+            color="orange",
+            label="swing-up",
+        )
         ax.legend(loc="best")
     ax.set_xlabel("Time (s)")
     ax.set_ylabel("u (N·m)")

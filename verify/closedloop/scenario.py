@@ -10,15 +10,14 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 import tomllib
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any
 
 import numpy as np
-import sympy as sp
 
 from underact.derive.controllers.avsc import AVSCOptions, K5Term, SigmaLaw, avsc_furuta, avsc_pendubot
 from underact.derive.controllers.law import AVSCSettings, ControllerFamily, ControllerLaw, Switching
@@ -30,12 +29,25 @@ from underact.derive.model import DerivedModel
 from underact.derive.models import load as load_model_source
 from underact.derive.numeric import PlantFunctions
 from underact.verify.closedloop.claims import ClaimKind, Verdict, agree, measure
+from underact.verify.closedloop.simulate import (
+    ClosedLoop,
+    CompiledLaw,
+    Convergence,
+    SolverConfig,
+    Trajectory,
+    convergence_check,
+    simulate,
+    simulate_zoh,
+)
 from underact.verify.status import Status
-from underact.verify.closedloop.simulate import ClosedLoop, CompiledLaw, Convergence, SolverConfig, Trajectory, convergence_check, simulate, simulate_zoh
 
 
 def builtin_scenarios() -> list[str]:
-    return sorted(p.name[:-5] for p in resources.files("underact.verify.closedloop.scenarios").iterdir() if p.name.endswith(".toml"))
+    return sorted(
+        p.name[:-5]
+        for p in resources.files("underact.verify.closedloop.scenarios").iterdir()
+        if p.name.endswith(".toml")
+    )
 
 
 def load_scenario(name: str) -> tuple[dict[str, Any], str]:
@@ -49,9 +61,16 @@ def load_scenario(name: str) -> tuple[dict[str, Any], str]:
             raise ModelError(f"cannot read scenario: {err.strerror}", source=source) from err
     else:
         if name not in builtin_scenarios():
-            raise ModelError("unknown scenario", field="scenario", value=name, hint=f"built-in scenarios: {', '.join(builtin_scenarios())}")
+            raise ModelError(
+                "unknown scenario",
+                field="scenario",
+                value=name,
+                hint=f"built-in scenarios: {', '.join(builtin_scenarios())}",
+            )
         source = f"scenario {name}"
-        text = resources.files("underact.verify.closedloop.scenarios").joinpath(f"{name}.toml").read_text(encoding="utf-8")
+        text = (
+            resources.files("underact.verify.closedloop.scenarios").joinpath(f"{name}.toml").read_text(encoding="utf-8")
+        )
     try:
         return tomllib.loads(text), source
     except tomllib.TOMLDecodeError as err:
@@ -63,15 +82,24 @@ def _options(raw: Mapping[str, Any], default: AVSCOptions) -> AVSCOptions:
     kw = {}
     for k, v in raw.items():
         if k not in AVSCOptions.__dataclass_fields__:
-            raise ModelError("unknown AVSC option", field=f"controller.options.{k}", value=v, hint=f"options: {', '.join(AVSCOptions.__dataclass_fields__)}")
+            raise ModelError(
+                "unknown AVSC option",
+                field=f"controller.options.{k}",
+                value=v,
+                hint=f"options: {', '.join(AVSCOptions.__dataclass_fields__)}",
+            )
         try:
             kw[k] = conv[k](v) if k in conv else v
         except ValueError:
-            raise ModelError("invalid value", field=f"controller.options.{k}", value=v, hint=f"one of {[e.value for e in conv[k]]}") from None
+            raise ModelError(
+                "invalid value", field=f"controller.options.{k}", value=v, hint=f"one of {[e.value for e in conv[k]]}"
+            ) from None
     return replace(default, **kw)
 
 
-def build_controller(model: DerivedModel, spec: Mapping[str, Any], set_point: list[float], where: str = "controller") -> ControllerLaw:
+def build_controller(
+    model: DerivedModel, spec: Mapping[str, Any], set_point: list[float], where: str = "controller"
+) -> ControllerLaw:
     kind = spec.get("type")
     gains = dict(spec.get("gains", {}))
     if kind == "avsc-pendubot":
@@ -93,7 +121,12 @@ def build_controller(model: DerivedModel, spec: Mapping[str, Any], set_point: li
         return energy_swingup(model, up, gains.get("k_energy", 1.0), spec.get("u_max", 0.1))
     if kind == "pfl":
         return spong_pfl(model, **gains)
-    raise ModelError("unknown controller type", field=f"{where}.type", value=kind, hint="avsc-pendubot, avsc-furuta, lqr, bangbang, energy, pfl")
+    raise ModelError(
+        "unknown controller type",
+        field=f"{where}.type",
+        value=kind,
+        hint="avsc-pendubot, avsc-furuta, lqr, bangbang, energy, pfl",
+    )
 
 
 @dataclass
@@ -152,7 +185,12 @@ def lyapunov(model: DerivedModel, law: ControllerLaw, tr: Trajectory, set_point:
         x, c = tr.x[k], tr.c[k]
         S = x[n:] + K * (x[:n] - np.asarray(set_point))
         H = plant.mass_matrix(x[:n])
-        out[k] = 0.5 * S @ H @ S + 0.5 * np.sum((np.array(d_star) - c[:nd]) ** 2 / Ga) + 0.5 * np.sum((np.array(s_star) - c[nd:nd + ns]) ** 2 / Gb) + (2 * n_root + 1) / (2 * n_root) * max(c[-1], 0.0)
+        out[k] = (
+            0.5 * S @ H @ S
+            + 0.5 * np.sum((np.array(d_star) - c[:nd]) ** 2 / Ga)
+            + 0.5 * np.sum((np.array(s_star) - c[nd : nd + ns]) ** 2 / Gb)
+            + (2 * n_root + 1) / (2 * n_root) * max(c[-1], 0.0)
+        )
     return out
 
 
@@ -162,28 +200,58 @@ def _explain(run: ScenarioRun, v: Verdict, set_point: list[float], loop: ClosedL
     if v.kind in (ClaimKind.SETTLES, ClaimKind.CONVERGES) and v.status is Status.FAIL:
         from underact.verify.properties.equilibria import linearize
 
-        L = linearize(model, {str(q): s for q, s in zip(model.coordinates, set_point)}) if _admissible(model, set_point) else None
+        L = (
+            linearize(model, {str(q): s for q, s in zip(model.coordinates, set_point)})
+            if _admissible(model, set_point)
+            else None
+        )
         if L is not None and not L.controllable:
-            parts.append("the plant's linearization at the set point is uncontrollable (PBH: modes at λ = " + ", ".join(f"{z.real:.3g}" for z in L.uncontrollable_eigenvalues) + "): no restoring action reaches those modes near the target")
+            parts.append(
+                "the plant's linearization at the set point is uncontrollable (PBH: modes at λ = "
+                + ", ".join(f"{z.real:.3g}" for z in L.uncontrollable_eigenvalues)
+                + "): no restoring action reaches those modes near the target"
+            )
         lam = _closed_loop_eigenvalues(loop, tr, set_point)
         slow = [z for z in lam if z.real > -1e-6]
-        parts.append("closed-loop linearization at the target (controller states frozen at their final values) has eigenvalues " + ", ".join(f"{z.real:.3g}{z.imag:+.3g}j" for z in sorted(lam, key=lambda z: -z.real)[:4]) + (f"; {len(slow)} of them with Re ≥ 0: the error does not decay there" if slow else ""))
+        parts.append(
+            "closed-loop linearization at the target (controller states frozen at their final values) has eigenvalues "
+            + ", ".join(f"{z.real:.3g}{z.imag:+.3g}j" for z in sorted(lam, key=lambda z: -z.real)[:4])
+            + (f"; {len(slow)} of them with Re ≥ 0: the error does not decay there" if slow else "")
+        )
     if v.kind is ClaimKind.ESTIMATES_CONVERGE and v.status is Status.FAIL:
         worst = v.measured.get("worst", "")
         k = run.law.state_names.index(worst) if worst in run.law.state_names else 0
         rate = (tr.c[-1, k] - tr.c[int(0.8 * tr.t.size), k]) / max(tr.t[-1] - tr.t[int(0.8 * tr.t.size)], 1e-12)
         s2 = [float(tr.outputs[o][-1]) for o in tr.outputs if o.startswith("s2")]
-        parts.append(f"{worst} still grows at {rate:.3g}/s at the end: its law integrates Γ‖s‖Q ≥ 0, and s2 does not vanish (final s2 = {', '.join(f'{x:.3g}' for x in s2)})")
-    if v.kind is ClaimKind.PEAK and v.status is Status.FAIL and v.measured.get("max", 0) <= v.measured.get("initial", 0) + 1e-12:
-        parts.append("by (2.12) ξ' = ξ^(1/(2n+1))·[−k4‖s2‖² − ‖s2‖Σσ^Q] ≤ 0 for ξ ≥ 0 (and ≥ 0 for ξ ≤ 0): ξ can only move toward 0, never rise above |ξ(0)| = " + f"{abs(v.measured['initial']):.3g}")
+        parts.append(
+            f"{worst} still grows at {rate:.3g}/s at the end: its law integrates Γ‖s‖Q ≥ 0, and s2 does not vanish "
+            f"(final s2 = {', '.join(f'{x:.3g}' for x in s2)})"
+        )
+    if (
+        v.kind is ClaimKind.PEAK
+        and v.status is Status.FAIL
+        and v.measured.get("max", 0) <= v.measured.get("initial", 0) + 1e-12
+    ):
+        parts.append(
+            "by (2.12) ξ' = ξ^(1/(2n+1))·[−k4‖s2‖² − ‖s2‖Σσ^Q] ≤ 0 for ξ ≥ 0 (and ≥ 0 for ξ ≤ 0): ξ can only move "
+            "toward 0, never rise above |ξ(0)| = " + f"{abs(v.measured['initial']):.3g}"
+        )
     if tr.switches and v.status is Status.FAIL:
         last = tr.switches[-1]
-        parts.append(f"the supervisor switched {len(tr.switches)} times (at t = " + ", ".join(f"{t:.3g}" for t in tr.switches[:8]) + (" …" if len(tr.switches) > 8 else "") + f" s); the last switch, into {'balance' if tr.mode[-1] == BALANCE else 'swing-up'}, at t = {last:.3g} s")
+        parts.append(
+            f"the supervisor switched {len(tr.switches)} times (at t = "
+            + ", ".join(f"{t:.3g}" for t in tr.switches[:8])
+            + (" …" if len(tr.switches) > 8 else "")
+            + f" s); the last switch, into {'balance' if tr.mode[-1] == BALANCE else 'swing-up'}, at t = {last:.3g} s"
+        )
     if run.V is not None and v.status is Status.FAIL:
         dV = np.diff(run.V)
         if dV.size and dV.max() > 1e-12 * max(1.0, float(run.V.max())):
             i = int(np.argmax(dV))
-            parts.append(f"V (2.17) is not non-increasing: it rises by {dV.max():.3g} near t = {tr.t[i]:.3g} s (the proof needs V' ≤ 0)")
+            parts.append(
+                f"V (2.17) is not non-increasing: it rises by {dV.max():.3g} near t = {tr.t[i]:.3g} s (the proof needs "
+                "V' ≤ 0)"
+            )
     return "; ".join(parts)
 
 
@@ -225,7 +293,12 @@ def run_scenario(name: str, out: Path | None = None, say: Callable[[str], None] 
             watch = sv.get("watch", str(model.coordinates[model.passive[0]]))
             if watch not in coords:
                 raise ModelError("unknown coordinate", field="supervisor.watch", value=watch)
-            sup = Supervisor(coords.index(watch), float(sv.get("upright", 0.0)), float(sv.get("threshold", 0.8)), float(sv.get("hysteresis", 0.0)))
+            sup = Supervisor(
+                coords.index(watch),
+                float(sv.get("upright", 0.0)),
+                float(sv.get("threshold", 0.8)),
+                float(sv.get("hysteresis", 0.0)),
+            )
         solver = SolverConfig(**data.get("solver", {}))
     except (KeyError, TypeError) as err:
         raise ModelError(f"malformed scenario: {err}", source=source) from err
@@ -244,18 +317,36 @@ def run_scenario(name: str, out: Path | None = None, say: Callable[[str], None] 
         "initial controller state: " + (", ".join(f"{k} = {v:g}" for k, v in zip(law.state_names, c0)) or "none"),
     ]
     if swing is not None and sup is not None:
-        choices.append(f"swing-up: {swing.description}; gains " + ", ".join(f"{k} = {v:g}" for k, v in zip(swing.gain_names, swing.gain_vector())))
-        choices.append(f"supervisor: balance while |{coords[sup.passive_index]} − {sup.upright:g}| ≤ {sup.threshold:g} rad, hysteresis {sup.hysteresis:g} rad")
-    choices.append(f"solver: {solver.method}, rtol {solver.rtol:g}, atol {solver.atol:g}, max step {solver.max_step:g} s, t_final {t_final:g} s; convergence rerun with tolerances / {solver.convergence_factor:g}")
+        choices.append(
+            f"swing-up: {swing.description}; gains "
+            + ", ".join(f"{k} = {v:g}" for k, v in zip(swing.gain_names, swing.gain_vector()))
+        )
+        choices.append(
+            f"supervisor: balance while |{coords[sup.passive_index]} − {sup.upright:g}| ≤ {sup.threshold:g} rad, "
+            f"hysteresis {sup.hysteresis:g} rad"
+        )
+    choices.append(
+        f"solver: {solver.method}, rtol {solver.rtol:g}, atol {solver.atol:g}, max step {solver.max_step:g} s, t_final "
+        f"{t_final:g} s; convergence rerun with tolerances / {solver.convergence_factor:g}"
+    )
     for c in choices:
         say(c)
 
     tr = simulate(loop, x0, c0, t_final, solver)
-    fine_cfg = replace(solver, rtol=solver.rtol / solver.convergence_factor, atol=solver.atol / solver.convergence_factor)
+    fine_cfg = replace(
+        solver, rtol=solver.rtol / solver.convergence_factor, atol=solver.atol / solver.convergence_factor
+    )
     fine = simulate(loop, x0, c0, t_final, fine_cfg)
     conv = convergence_check(tr, fine, model.n)
-    say(f"simulated {t_final:g} s in {tr.seconds:.2f} s ({tr.steps} steps); rerun at tighter tolerance moved angles by {conv.max_angle_change:.2e} rad, controller states by {conv.max_state_change:.2e} (relative): "
-        + ("trajectory converged" if conv.converged else "trajectory NOT converged to 1e-3 rad (each claim says whether its measurement is)"))
+    say(
+        f"simulated {t_final:g} s in {tr.seconds:.2f} s ({tr.steps} steps); rerun at tighter tolerance moved angles by "
+        f"{conv.max_angle_change:.2e} rad, controller states by {conv.max_state_change:.2e} (relative): "
+        + (
+            "trajectory converged"
+            if conv.converged
+            else "trajectory NOT converged to 1e-3 rad (each claim says whether its measurement is)"
+        )
+    )
     estimates = [s for s in law.state_names if s.endswith("_hat")]
     run = ScenarioRun(data.get("name", name), choices, model, law, fine, fine, conv, [], None)
     run.V = lyapunov(model, law, fine, set_point)
@@ -265,24 +356,47 @@ def run_scenario(name: str, out: Path | None = None, say: Callable[[str], None] 
         v.converged = agree(coarse_v, v)
         v.why = _explain(run, v, set_point, loop) if v.status is Status.FAIL else ""
         run.verdicts.append(v)
-        say(f"[{v.status.upper()}] {v.claim}: {json.dumps(v.measured, default=float)}" + ("" if v.converged else " (measurement NOT converged: it moved in the tighter rerun)") + (f" — why: {v.why}" if v.why else ""))
+        say(
+            f"[{v.status.upper()}] {v.claim}: {json.dumps(v.measured, default=float)}"
+            + ("" if v.converged else " (measurement NOT converged: it moved in the tighter rerun)")
+            + (f" — why: {v.why}" if v.why else "")
+        )
     if "firmware" in data:
         fw = data["firmware"]
         Ts = float(fw.get("Ts", 1e-3))
         fw_law = law
         if fw.get("switching") and law.family is ControllerFamily.AVSC:
-            fw_law = build_controller(model, {**cspec, "options": {**cspec.get("options", {}), "switching": fw["switching"]}}, set_point)
+            fw_law = build_controller(
+                model, {**cspec, "options": {**cspec.get("options", {}), "switching": fw["switching"]}}, set_point
+            )
         fw_loop = ClosedLoop(plant, CompiledLaw(fw_law, set_point), loop.swing, sup)
         ztr = simulate_zoh(fw_loop, x0, c0, t_final, Ts)
-        run.firmware = {"Ts": Ts, "switching": fw.get("switching", "as controller"), "diverged_at_s": ztr.diverged_at,
-                        "final_state": dict(zip(state_names, map(float, ztr.x[-1])))}
+        run.firmware = {
+            "Ts": Ts,
+            "switching": fw.get("switching", "as controller"),
+            "diverged_at_s": ztr.diverged_at,
+            "final_state": dict(zip(state_names, map(float, ztr.x[-1]))),
+        }
         if ztr.diverged_at is not None:
-            run.firmware["verdicts"] = [{"claim": c.get("text", c["kind"]), "status": Status.FAIL, "why": f"the sampled loop diverged at t = {ztr.diverged_at:.4g} s"} for c in data.get("claims", [])]
-            say(f"firmware-rate run (ZOH, Ts = {Ts:g} s, {run.firmware['switching']}): DIVERGED at t = {ztr.diverged_at:.4g} s (last state {run.firmware['final_state']})")
+            run.firmware["verdicts"] = [
+                {
+                    "claim": c.get("text", c["kind"]),
+                    "status": Status.FAIL,
+                    "why": f"the sampled loop diverged at t = {ztr.diverged_at:.4g} s",
+                }
+                for c in data.get("claims", [])
+            ]
+            say(
+                f"firmware-rate run (ZOH, Ts = {Ts:g} s, {run.firmware['switching']}): DIVERGED at t = "
+                f"{ztr.diverged_at:.4g} s (last state {run.firmware['final_state']})"
+            )
         else:
             fw_verdicts = [measure(c, ztr, state_names, estimates, True) for c in data.get("claims", [])]
             run.firmware["verdicts"] = [v.as_dict() for v in fw_verdicts]
-            say(f"firmware-rate run (ZOH, Ts = {Ts:g} s, {run.firmware['switching']}): " + "; ".join(f"{v.claim}: {v.status}" for v in fw_verdicts))
+            say(
+                f"firmware-rate run (ZOH, Ts = {Ts:g} s, {run.firmware['switching']}): "
+                + "; ".join(f"{v.claim}: {v.status}" for v in fw_verdicts)
+            )
     if out is not None:
         run.files = write_outputs(run, out, state_names, set_point, data)
     return run
@@ -300,13 +414,23 @@ def _derive(data: Mapping[str, Any]) -> DerivedModel:
     return model.with_parameter_set(ps) if ps is not None else model
 
 
-def write_outputs(run: ScenarioRun, out: Path, state_names: list[str], set_point: list[float], data: Mapping[str, Any]) -> list[str]:
+def write_outputs(
+    run: ScenarioRun, out: Path, state_names: list[str], set_point: list[float], data: Mapping[str, Any]
+) -> list[str]:
     from underact.derive.cache import write_atomic
     from underact.verify.closedloop.plots import write_plots
 
     out.mkdir(parents=True, exist_ok=True)
     tr = run.trajectory
-    header = ["t"] + state_names + (["u"] if tr.u.shape[1] == 1 else [f"u{i + 1}" for i in range(tr.u.shape[1])]) + run.law.state_names + list(tr.outputs) + (["mode"] if "swing_up" in data else []) + (["V"] if run.V is not None else [])
+    header = (
+        ["t"]
+        + state_names
+        + (["u"] if tr.u.shape[1] == 1 else [f"u{i + 1}" for i in range(tr.u.shape[1])])
+        + run.law.state_names
+        + list(tr.outputs)
+        + (["mode"] if "swing_up" in data else [])
+        + (["V"] if run.V is not None else [])
+    )
     rows = [header]
     for k in range(tr.t.size):
         row = [tr.t[k], *tr.x[k], *tr.u[k], *tr.c[k], *[tr.outputs[o][k] for o in tr.outputs]]

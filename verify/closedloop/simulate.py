@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 import scipy.integrate
@@ -129,17 +129,23 @@ class Trajectory:
     diverged_at: float | None = None  # ZOH runs stop when the state leaves the finite range
 
 
-def _fill(loop: ClosedLoop, t: np.ndarray, Y: np.ndarray, modes: np.ndarray, seconds: float, steps: int, switches: list[float]) -> Trajectory:
+def _fill(
+    loop: ClosedLoop, t: np.ndarray, Y: np.ndarray, modes: np.ndarray, seconds: float, steps: int, switches: list[float]
+) -> Trajectory:
     n2 = 2 * loop.plant.n
     X = Y[:, :n2]
     C = np.array([loop.balance.clamp(c) for c in Y[:, n2:]]) if Y.shape[1] > n2 else Y[:, n2:]
     U = np.array([loop.torque(x, c, int(m)) for x, c, m in zip(X, C, modes)])
     names = loop.balance.output_names
     outs = np.array([loop.balance.outputs(x, c) for x, c in zip(X, C)]) if names else np.zeros((len(t), 0))
-    return Trajectory(t, X, C, U, modes.astype(int), {n: outs[:, k] for k, n in enumerate(names)}, seconds, steps, switches)
+    return Trajectory(
+        t, X, C, U, modes.astype(int), {n: outs[:, k] for k, n in enumerate(names)}, seconds, steps, switches
+    )
 
 
-def simulate(loop: ClosedLoop, x0: Sequence[float], c0: Sequence[float], t_final: float, cfg: SolverConfig = SolverConfig()) -> Trajectory:
+def simulate(
+    loop: ClosedLoop, x0: Sequence[float], c0: Sequence[float], t_final: float, cfg: SolverConfig = SolverConfig()
+) -> Trajectory:
     """Continuous-time closed loop with the supervisor's switches as solver events."""
     t0 = time.perf_counter()
     y = np.concatenate([np.asarray(x0, float), np.asarray(c0, float)])
@@ -165,15 +171,22 @@ def simulate(loop: ClosedLoop, x0: Sequence[float], c0: Sequence[float], t_final
         n2 = 2 * loop.plant.n
         for j in range(len(law_now.law.surfaces)):
             # the law switches on this surface: stop there and restart, so that no step straddles it
-            def sv(_t: float, yy: np.ndarray, j: int = j, law_now: CompiledLaw = law_now) -> float:
+            def sv(_t: float, yy: np.ndarray, j: int = j, law_now: CompiledLaw = law_now, n2: int = n2) -> float:
                 return law_now.surfaces(yy[:n2], yy[n2:] if law_now.nc else [])[j]
 
             sv.terminal = True  # type: ignore[attr-defined]
             events.append(sv)
         seg = grid[(grid >= t - 1e-12) & (grid <= t_final + 1e-12)]
         sol = scipy.integrate.solve_ivp(
-            lambda _t, yy: loop.rhs(yy, mode), (t, t_final), y, method=cfg.method, rtol=cfg.rtol, atol=cfg.atol,
-            max_step=cfg.max_step, events=events or None, dense_output=True,
+            lambda _t, yy, mode=mode: loop.rhs(yy, mode),
+            (t, t_final),
+            y,
+            method=cfg.method,
+            rtol=cfg.rtol,
+            atol=cfg.atol,
+            max_step=cfg.max_step,
+            events=events or None,
+            dense_output=True,
         )
         if sol.status < 0:
             raise SimulationError(f"integration failed at t = {sol.t[-1]:.6g}: {sol.message}")
@@ -203,14 +216,16 @@ def simulate(loop: ClosedLoop, x0: Sequence[float], c0: Sequence[float], t_final
     return _fill(loop, T[keep], Y[keep], M[keep], time.perf_counter() - t0, steps, switches)
 
 
-def simulate_zoh(loop: ClosedLoop, x0: Sequence[float], c0: Sequence[float], t_final: float, Ts: float = 1e-3, substeps: int = 4) -> Trajectory:
+def simulate_zoh(
+    loop: ClosedLoop, x0: Sequence[float], c0: Sequence[float], t_final: float, Ts: float = 1e-3, substeps: int = 4
+) -> Trajectory:
     """Firmware-rate loop: controller every Ts (Euler state update, clamped), plant RK4 in between."""
     t0 = time.perf_counter()
     n2 = 2 * loop.plant.n
     x = np.asarray(x0, float).copy()
     c = np.asarray(c0, float).copy()
     mode = loop.initial_mode(x0)
-    N = int(round(t_final / Ts))
+    N = round(t_final / Ts)
     h = Ts / substeps
     T = np.arange(N + 1) * Ts
     Y = np.zeros((N + 1, n2 + c.size))
@@ -263,4 +278,10 @@ def convergence_check(coarse: Trajectory, fine: Trajectory, n: int, tolerance: f
         dc = float(np.max(np.abs(coarse.c[ia] - fine.c[ib]) / scale))
     else:
         dc = 0.0
-    return Convergence(dq <= tolerance and dc <= 10 * tolerance, dq, dc, tolerance, "rerun with tolerances divided by the convergence factor")
+    return Convergence(
+        dq <= tolerance and dc <= 10 * tolerance,
+        dq,
+        dc,
+        tolerance,
+        "rerun with tolerances divided by the convergence factor",
+    )

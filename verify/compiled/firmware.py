@@ -32,14 +32,18 @@ from underact.verify.reference.dynamics import ReferenceDynamics, reference_for
 
 CPU = ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16"]
 BOARDS = {"mps2-an386": {"flash": 0x0, "flash_size": 0x400000, "ram": 0x20000000, "ram_size": 0x400000}}
-SOFT_DOUBLE = re.compile(r"^(__aeabi_d\w+|__aeabi_[fi]2d|__aeabi_d2\w+|sin|cos|tan|exp|log|sqrt|fabs|fmax|fmin|pow|tanh|atan|atan2|sincos)$")
+SOFT_DOUBLE = re.compile(
+    r"^(__aeabi_d\w+|__aeabi_[fi]2d|__aeabi_d2\w+|sin|cos|tan|exp|log|sqrt|fabs|fmax|fmin|pow|tanh|atan|atan2|sincos)$"
+)
 # closed-loop tolerance on the angles [rad] after the short run, by precision (see README)
 LOOP_TOL = {"double": 1e-6, "float": 1e-2}
 VECTOR_TOL = {"double": 1e-9, "float": 1e-4}
 
 
 def toolchain_available() -> bool:
-    return all(shutil.which(t) for t in ("arm-none-eabi-gcc", "arm-none-eabi-size", "arm-none-eabi-nm", "qemu-system-arm"))
+    return all(
+        shutil.which(t) for t in ("arm-none-eabi-gcc", "arm-none-eabi-size", "arm-none-eabi-nm", "qemu-system-arm")
+    )
 
 
 def _run(cmd: list[str], cwd: Path, timeout: float = 120) -> str:
@@ -53,22 +57,38 @@ def _fmt(v: float) -> str:
     return repr(float(v))
 
 
-def firmware(model: DerivedModel, out: Path, controller: str | None = None, precision: str = "float",
-             board: str = "mps2-an386", loop_seconds: float = 2.0, dt: float = 1e-3, seed: int = 0) -> dict[str, Any]:
+def firmware(
+    model: DerivedModel,
+    out: Path,
+    controller: str | None = None,
+    precision: str = "float",
+    board: str = "mps2-an386",
+    loop_seconds: float = 2.0,
+    dt: float = 1e-3,
+    seed: int = 0,
+) -> dict[str, Any]:
     """Cross-compile, run under QEMU and measure; returns (and writes out/report.json) the figures."""
     if not toolchain_available():
-        raise ToolchainMissing("needs arm-none-eabi-gcc, arm-none-eabi-size/nm and qemu-system-arm "
-                               "(Debian: gcc-arm-none-eabi picolibc-arm-none-eabi qemu-system-arm)")
+        raise ToolchainMissing(
+            "needs arm-none-eabi-gcc, arm-none-eabi-size/nm and qemu-system-arm "
+            "(Debian: gcc-arm-none-eabi picolibc-arm-none-eabi qemu-system-arm)"
+        )
     if board not in BOARDS:
         raise ModelError("unknown board", field="--board", value=board, hint=f"known: {', '.join(BOARDS)}")
     pre = c_name(model.name)
     laws = {law.name: law for law in default_controllers(model)}
     if not laws:
-        raise ModelError("the model's generated C carries no controller", field="model", value=model.name,
-                         hint="give the model a named set point that is a stabilizable equilibrium (an LQR is emitted there)")
+        raise ModelError(
+            "the model's generated C carries no controller",
+            field="model",
+            value=model.name,
+            hint="give the model a named set point that is a stabilizable equilibrium (an LQR is emitted there)",
+        )
     name = controller or ("avsc_bl" if "avsc_bl" in laws else next(iter(laws)))
     if name not in laws:
-        raise ModelError("unknown controller", field="--controller", value=name, hint=f"the model's C carries: {', '.join(laws)}")
+        raise ModelError(
+            "unknown controller", field="--controller", value=name, hint=f"the model's C carries: {', '.join(laws)}"
+        )
     law = laws[name]
     dyn = reference_for(model)
     reference = law_reference(law, dyn)
@@ -78,10 +98,22 @@ def firmware(model: DerivedModel, out: Path, controller: str | None = None, prec
     n, m = model.n, model.m
     rng = np.random.default_rng(seed)
     R = ReferenceDynamics(dyn)
-    quant = (lambda a: np.asarray(a, np.float32).astype(np.float64)) if precision == "float" else (lambda a: np.asarray(a, np.float64))
+    quant = (
+        (lambda a: np.asarray(a, np.float32).astype(np.float64))
+        if precision == "float"
+        else (lambda a: np.asarray(a, np.float64))
+    )
     nvec = 64
-    fd_in = quant(np.hstack([rng.uniform(-math.pi, math.pi, (nvec, n)), rng.uniform(-2, 2, (nvec, n)), rng.uniform(-0.02, 0.02, (nvec, m))]))
-    fd_out = R.forward_dynamics(fd_in[:, :n], fd_in[:, n:2 * n], fd_in[:, 2 * n:])
+    fd_in = quant(
+        np.hstack(
+            [
+                rng.uniform(-math.pi, math.pi, (nvec, n)),
+                rng.uniform(-2, 2, (nvec, n)),
+                rng.uniform(-0.02, 0.02, (nvec, m)),
+            ]
+        )
+    )
+    fd_out = R.forward_dynamics(fd_in[:, :n], fd_in[:, n : 2 * n], fd_in[:, 2 * n :])
     ref = np.array(law.reference, float)
     ctl_in = quant(np.hstack([ref + rng.uniform(-0.3, 0.3, (nvec, n)), rng.uniform(-1, 1, (nvec, n))]))
     gains = dict(zip(law.gain_names, [float(quant(v)) for v in law.gain_vector()]))
@@ -89,35 +121,95 @@ def firmware(model: DerivedModel, out: Path, controller: str | None = None, prec
     ctl_out, _ = reference.step(ctl_in, np.tile(quant(ref), (nvec, 1)), c_init, gains, dt)
     c0 = np.array(law.initial_state({"z": 1.0} if "z" in law.state_names else None), float)
     # the AVSC runs the paper's scenario from rest; a balance law starts near its set point
-    x0 = np.zeros(2 * n) if law.family is ControllerFamily.AVSC else np.concatenate([ref + np.array([0.05] + [-0.05] * (n - 1)), np.zeros(n)])
-    steps = int(round(loop_seconds / dt))
+    x0 = (
+        np.zeros(2 * n)
+        if law.family is ControllerFamily.AVSC
+        else np.concatenate([ref + np.array([0.05] + [-0.05] * (n - 1)), np.zeros(n)])
+    )
+    steps = round(loop_seconds / dt)
     stride = 10
     host = reference_loop(model, law, x0, c0, dt, steps)[0][:, : 2 * n]
     fs = {f.name(): f for f in model_functions(model).functions}
     fd, rk = fs[f"{pre}_forward_dynamics"], fs[f"{pre}_rk4_step"]
     env = template_environment()
     main = env.get_template("harness/firmware_main.c.jinja").render(
-        preamble="/* underact firmware test image (generated per run) */", board=board, prefix=pre, n=n, m=m, controller=name, dt=_fmt(dt),
-        nvec=nvec, fd_in=[[_fmt(v) for v in r] for r in fd_in], fd_out=[[_fmt(v) for v in r] for r in fd_out],
-        ctl_in=[[_fmt(v) for v in r] for r in ctl_in], ctl_out=[[_fmt(v) for v in r] for r in ctl_out],
-        loop_ref=[[_fmt(v) for v in r] for r in host[::stride]], loop_rows=len(host[::stride]), stride=stride, loop_steps=steps,
-        x0=[_fmt(v) for v in x0], c0=[_fmt(v) for v in c0],
-        fd_sz_arg=fd.sz_arg(), fd_sz_res=fd.sz_res(), fd_sz_iw=fd.sz_iw(), fd_sz_w=fd.sz_w(),
-        rk_sz_arg=rk.sz_arg(), rk_sz_res=rk.sz_res(), rk_sz_iw=rk.sz_iw(), rk_sz_w=rk.sz_w())
+        preamble="/* underact firmware test image (generated per run) */",
+        board=board,
+        prefix=pre,
+        n=n,
+        m=m,
+        controller=name,
+        dt=_fmt(dt),
+        nvec=nvec,
+        fd_in=[[_fmt(v) for v in r] for r in fd_in],
+        fd_out=[[_fmt(v) for v in r] for r in fd_out],
+        ctl_in=[[_fmt(v) for v in r] for r in ctl_in],
+        ctl_out=[[_fmt(v) for v in r] for r in ctl_out],
+        loop_ref=[[_fmt(v) for v in r] for r in host[::stride]],
+        loop_rows=len(host[::stride]),
+        stride=stride,
+        loop_steps=steps,
+        x0=[_fmt(v) for v in x0],
+        c0=[_fmt(v) for v in c0],
+        fd_sz_arg=fd.sz_arg(),
+        fd_sz_res=fd.sz_res(),
+        fd_sz_iw=fd.sz_iw(),
+        fd_sz_w=fd.sz_w(),
+        rk_sz_arg=rk.sz_arg(),
+        rk_sz_res=rk.sz_res(),
+        rk_sz_iw=rk.sz_iw(),
+        rk_sz_w=rk.sz_w(),
+    )
     (src / "fw_main.c").write_text(main)
     b = BOARDS[board]
     common = [*CPU, "-O2", "--specs=picolibc.specs"]
     kflags = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fstack-usage", "-ffunction-sections"]
     if precision == "float":
-        kflags += ["-Dcasadi_real=float", "-include", f"{pre}_float_math.h", "-fsingle-precision-constant", "-Wdouble-promotion", "-Wfloat-conversion"]
+        kflags += [
+            "-Dcasadi_real=float",
+            "-include",
+            f"{pre}_float_math.h",
+            "-fsingle-precision-constant",
+            "-Wdouble-promotion",
+            "-Wfloat-conversion",
+        ]
     objs = []
     for s in (f"{pre}_dynamics.c", f"{pre}_controllers.c", f"{pre}_controller.c"):
         o = s[:-2] + ".o"
         _run(["arm-none-eabi-gcc", *common, *kflags, "-c", s, "-o", o], src)
         objs.append(o)
-    _run(["arm-none-eabi-gcc", *common, "-std=c99", *(["-Dcasadi_real=float"] if precision == "float" else []), "-c", "fw_main.c", "-o", "fw_main.o"], src)
-    ld = [f"-Wl,--defsym=__flash={b['flash']:#x},--defsym=__flash_size={b['flash_size']:#x},--defsym=__ram={b['ram']:#x},--defsym=__ram_size={b['ram_size']:#x}", "-Wl,--gc-sections"]
-    _run(["arm-none-eabi-gcc", *common, "--oslib=semihost", "--crt0=semihost", *ld, "-o", "image.elf", "fw_main.o", *objs, "-lm"], src)
+    _run(
+        [
+            "arm-none-eabi-gcc",
+            *common,
+            "-std=c99",
+            *(["-Dcasadi_real=float"] if precision == "float" else []),
+            "-c",
+            "fw_main.c",
+            "-o",
+            "fw_main.o",
+        ],
+        src,
+    )
+    ld = [
+        f"-Wl,--defsym=__flash={b['flash']:#x},--defsym=__flash_size={b['flash_size']:#x},--defsym=__ram={b['ram']:#x},--defsym=__ram_size={b['ram_size']:#x}",
+        "-Wl,--gc-sections",
+    ]
+    _run(
+        [
+            "arm-none-eabi-gcc",
+            *common,
+            "--oslib=semihost",
+            "--crt0=semihost",
+            *ld,
+            "-o",
+            "image.elf",
+            "fw_main.o",
+            *objs,
+            "-lm",
+        ],
+        src,
+    )
     sizes = {}
     for f in objs + ["image.elf"]:
         line = _run(["arm-none-eabi-size", f], src).splitlines()[1].split()
@@ -130,35 +222,78 @@ def firmware(model: DerivedModel, out: Path, controller: str | None = None, prec
         for line in (src / f).read_text().splitlines():
             parts = line.split("\t")
             su[parts[0].split(":")[-1]] = int(parts[1])
-    chain = [k for k in su if k.endswith(f"{name}_ctl_step") or k.endswith(f"{pre}_{name}_step")]
+    chain = [k for k in su if k.endswith((f"{name}_ctl_step", f"{pre}_{name}_step"))]
     kernels = [k for k in su if k.startswith("casadi_f")]
     stack_su = sum(su[k] for k in chain) + (max(su[k] for k in kernels) if kernels else 0)
-    r = subprocess.run(["timeout", "120", "qemu-system-arm", "-M", board, "-cpu", "cortex-m4", "-nographic", "-monitor", "none",
-                        "-semihosting-config", "enable=on,target=native", "-icount", "shift=0", "-kernel", "image.elf"],
-                       cwd=src, capture_output=True, text=True)
+    r = subprocess.run(
+        [
+            "timeout",
+            "120",
+            "qemu-system-arm",
+            "-M",
+            board,
+            "-cpu",
+            "cortex-m4",
+            "-nographic",
+            "-monitor",
+            "none",
+            "-semihosting-config",
+            "enable=on,target=native",
+            "-icount",
+            "shift=0",
+            "-kernel",
+            "image.elf",
+        ],
+        cwd=src,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     vals: dict[str, list[str]] = {}
     for line in (r.stdout + "\n" + r.stderr).splitlines():  # semihosting writes to QEMU's stdio
         parts = line.split()
         if parts:
             vals[parts[0]] = parts[1:]
     if "DONE" not in vals:
-        raise BuildError(f"the image did not finish under QEMU (exit {r.returncode}):\n{r.stdout[-2000:]}\n{r.stderr[-2000:]}")
+        raise BuildError(
+            f"the image did not finish under QEMU (exit {r.returncode}):\n{r.stdout[-2000:]}\n{r.stderr[-2000:]}"
+        )
     cal_instr = 10000 * 12  # 10 nops + subs + bne per iteration (the loop that -O2 emits)
     instr = float(vals["STEP_TICKS_200"][0]) / 200 * cal_instr / float(vals["CAL_TICKS"][0])
     kernel_bytes = sum(sizes[o]["text_bytes"] + sizes[o]["data_bytes"] for o in objs)
     max_rel = max(float(vals["FD_MAX_REL_ERROR"][0]), float(vals["CTL_MAX_REL_ERROR"][0]))
     loop_diff = float(vals["LOOP_MAX_ANGLE_DIFF"][0])
     report = {
-        "model": model.name, "controller": name, "precision": precision, "board": board,
-        "text_bytes": sum(sizes[o]["text_bytes"] for o in objs), "data_bytes": sum(sizes[o]["data_bytes"] for o in objs), "bss_bytes": sum(sizes[o]["bss_bytes"] for o in objs),
-        "image": sizes["image.elf"], "objects": {o: sizes[o] for o in objs},
-        "stack_bytes": {"painted": int(vals["STACK_PAINTED"][0]), "stack_usage_su": stack_su, "su_frames": {k: su[k] for k in chain + kernels}},
+        "model": model.name,
+        "controller": name,
+        "precision": precision,
+        "board": board,
+        "text_bytes": sum(sizes[o]["text_bytes"] for o in objs),
+        "data_bytes": sum(sizes[o]["data_bytes"] for o in objs),
+        "bss_bytes": sum(sizes[o]["bss_bytes"] for o in objs),
+        "image": sizes["image.elf"],
+        "objects": {o: sizes[o] for o in objs},
+        "stack_bytes": {
+            "painted": int(vals["STACK_PAINTED"][0]),
+            "stack_usage_su": stack_su,
+            "su_frames": {k: su[k] for k in chain + kernels},
+        },
         "instructions_per_step": round(instr, 1),
-        "instruction_count_method": "QEMU -icount shift=0, SysTick around 200 steps, calibrated in the same run by 10 000 iterations of a 12-instruction loop",
-        "soft_double": soft, "nm_undefined": undef,
-        "max_rel_error": max_rel, "forward_dynamics_max_rel_error": float(vals["FD_MAX_REL_ERROR"][0]), "controller_max_rel_error": float(vals["CTL_MAX_REL_ERROR"][0]),
-        "closed_loop": {"seconds": loop_seconds, "dt": dt, "max_angle_difference_rad": loop_diff, "tolerance_rad": LOOP_TOL[precision],
-                        "final_state_target": [float(v) for v in vals["LOOP_FINAL"]], "final_state_host": host[-1].tolist()},
+        "instruction_count_method": "QEMU -icount shift=0, SysTick around 200 steps, calibrated in the same run by 10 "
+        "000 iterations of a 12-instruction loop",
+        "soft_double": soft,
+        "nm_undefined": undef,
+        "max_rel_error": max_rel,
+        "forward_dynamics_max_rel_error": float(vals["FD_MAX_REL_ERROR"][0]),
+        "controller_max_rel_error": float(vals["CTL_MAX_REL_ERROR"][0]),
+        "closed_loop": {
+            "seconds": loop_seconds,
+            "dt": dt,
+            "max_angle_difference_rad": loop_diff,
+            "tolerance_rad": LOOP_TOL[precision],
+            "final_state_target": [float(v) for v in vals["LOOP_FINAL"]],
+            "final_state_host": host[-1].tolist(),
+        },
         "code_bytes": kernel_bytes,
     }
     report["passed"] = bool(max_rel <= VECTOR_TOL[precision] and loop_diff <= LOOP_TOL[precision] and not soft)

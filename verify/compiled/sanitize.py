@@ -26,13 +26,34 @@ def sanitize(model: DerivedModel, samples: int = 20_000, folder: Path | None = N
     pre = c_name(model.name)
     env = template_environment()
     main = env.get_template("harness/sanitize_main.c.jinja").render(
-        preamble="/* underact sanitizer run (generated per run) */", prefix=pre, n=model.n, m=model.m, samples=samples,
-        functions=[{k: v for k, v in s.items() if k != "function"} for s in L.funcs.values()], controllers=L.controllers)
+        preamble="/* underact sanitizer run (generated per run) */",
+        prefix=pre,
+        n=model.n,
+        m=model.m,
+        samples=samples,
+        functions=[{k: v for k, v in s.items() if k != "function"} for s in L.funcs.values()],
+        controllers=L.controllers,
+    )
     d = L.folder
     (d / f"{pre}_sanitize_main.c").write_text(main)
-    flags = ["-std=c99", "-g", "-O1", "-fsanitize=address,undefined", "-fno-sanitize-recover=undefined", "-fno-omit-frame-pointer"]
+    flags = [
+        "-std=c99",
+        "-g",
+        "-O1",
+        "-fsanitize=address,undefined",
+        "-fno-sanitize-recover=undefined",
+        "-fno-omit-frame-pointer",
+    ]
     objs = [f"{pre}_dynamics.o", f"{pre}_controllers.o", f"{pre}_controller.o", f"{pre}_harness.o"]
     run_tool(["gcc", *flags, "-o", f"{pre}_sanitize", f"{pre}_sanitize_main.c", *objs, "-lm"], d)
-    envv = dict(os.environ, ASAN_OPTIONS="detect_leaks=1:abort_on_error=1", UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1")
+    envv = dict(
+        os.environ, ASAN_OPTIONS="detect_leaks=1:abort_on_error=1", UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
+    )
     r = subprocess.run([str(d / f"{pre}_sanitize")], capture_output=True, text=True, env=envv, timeout=600, check=False)
-    return {"model": model.name, "returncode": r.returncode, "stdout": r.stdout, "stderr": r.stderr[-3000:], "clean": r.returncode == 0 and "sanitizers: clean" in r.stdout}
+    return {
+        "model": model.name,
+        "returncode": r.returncode,
+        "stdout": r.stdout,
+        "stderr": r.stderr[-3000:],
+        "clean": r.returncode == 0 and "sanitizers: clean" in r.stdout,
+    }

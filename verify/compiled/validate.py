@@ -17,12 +17,12 @@ import shutil
 import subprocess
 import tempfile
 import time
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
-import sympy as sp
 
 from underact.derive.codegen.functions import c_name, controller_function, model_functions
 from underact.derive.codegen.generate import default_controllers, generate, template_environment
@@ -33,7 +33,26 @@ from underact.verify.reference.controllers import law_reference
 from underact.verify.reference.dynamics import DynamicsModel, ReferenceDynamics, loop_step, reference_for
 
 STRICT = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fPIC"]
-LIBM_DOUBLE = {"sin", "cos", "tan", "exp", "log", "sqrt", "fabs", "fmax", "fmin", "pow", "tanh", "atan", "atan2", "asin", "acos", "sincos", "floor", "ceil"}
+LIBM_DOUBLE = {
+    "sin",
+    "cos",
+    "tan",
+    "exp",
+    "log",
+    "sqrt",
+    "fabs",
+    "fmax",
+    "fmin",
+    "pow",
+    "tanh",
+    "atan",
+    "atan2",
+    "asin",
+    "acos",
+    "sincos",
+    "floor",
+    "ceil",
+}
 LIBM_FLOAT = {f + "f" for f in LIBM_DOUBLE}
 TOL = {"double": 1e-12, "float": 1e-5}
 # "well-conditioned" states: those where a solve with H spends at most a tenth of the
@@ -55,22 +74,41 @@ class Library:
 def _sizes(f) -> dict[str, Any]:  # type: ignore[no-untyped-def]
     n_in = [f.nnz_in(i) for i in range(f.n_in())]
     n_out = [f.nnz_out(i) for i in range(f.n_out())]
-    return {"name": f.name(), "n_in": sum(n_in), "n_out": sum(n_out), "in_sizes": n_in, "out_sizes": n_out,
-            "in_offsets": list(np.cumsum([0] + n_in[:-1])), "out_offsets": list(np.cumsum([0] + n_out[:-1])),
-            "sz_arg": f.sz_arg(), "sz_res": f.sz_res(), "sz_iw": f.sz_iw(), "sz_w": f.sz_w(), "function": f}
+    return {
+        "name": f.name(),
+        "n_in": sum(n_in),
+        "n_out": sum(n_out),
+        "in_sizes": n_in,
+        "out_sizes": n_out,
+        "in_offsets": list(np.cumsum([0] + n_in[:-1])),
+        "out_offsets": list(np.cumsum([0] + n_out[:-1])),
+        "sz_arg": f.sz_arg(),
+        "sz_res": f.sz_res(),
+        "sz_iw": f.sz_iw(),
+        "sz_w": f.sz_w(),
+        "function": f,
+    }
 
 
 def run_tool(cmd: list[str], cwd: Path) -> None:
     """Run a build tool in ``cwd``; a missing tool or a failure is the project's own error."""
     if shutil.which(cmd[0]) is None:
-        raise ToolchainMissing(f"{cmd[0]} is not installed: the generated C cannot be compiled (Debian: apt-get install gcc)")
+        raise ToolchainMissing(
+            f"{cmd[0]} is not installed: the generated C cannot be compiled (Debian: apt-get install gcc)"
+        )
     r = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, check=False)
     if r.returncode != 0:
         raise BuildError(f"{' '.join(cmd)} failed:\n{r.stderr[-4000:]}")
 
 
-def build(model: DerivedModel, precision: str = "double", folder: Path | None = None, sanitize: bool = False, cc: str = "gcc",
-          extra_laws: list | None = None) -> Library:  # type: ignore[type-arg]
+def build(
+    model: DerivedModel,
+    precision: str = "double",
+    folder: Path | None = None,
+    sanitize: bool = False,
+    cc: str = "gcc",
+    extra_laws: list | None = None,
+) -> Library:  # type: ignore[type-arg]
     """Generate, compile strictly and load the model's code with the host harness.
 
     extra_laws: controllers emitted besides the default ones (e.g. a variant under test).
@@ -86,16 +124,34 @@ def build(model: DerivedModel, precision: str = "double", folder: Path | None = 
     ctrls = [{"name": l.name, "nc": len(l.c), "law": l} for l in laws]
     env = template_environment()
     harness = env.get_template("harness/batch.c.jinja").render(
-        preamble="/* underact validation harness (generated per run) */", prefix=pre, n=model.n, m=model.m,
-        functions=[{k: v for k, v in s.items() if k != "function"} for s in funcs.values()], controllers=ctrls)
+        preamble="/* underact validation harness (generated per run) */",
+        prefix=pre,
+        n=model.n,
+        m=model.m,
+        functions=[{k: v for k, v in s.items() if k != "function"} for s in funcs.values()],
+        controllers=ctrls,
+    )
     (gen_dir / f"{pre}_harness.c").write_text(harness)
     kflags = list(STRICT)
     hflags = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-fPIC"]
     if precision == "float":
-        kflags += ["-Dcasadi_real=float", "-include", f"{pre}_float_math.h", "-fsingle-precision-constant", "-Wdouble-promotion", "-Wfloat-conversion"]
+        kflags += [
+            "-Dcasadi_real=float",
+            "-include",
+            f"{pre}_float_math.h",
+            "-fsingle-precision-constant",
+            "-Wdouble-promotion",
+            "-Wfloat-conversion",
+        ]
         hflags += ["-Dcasadi_real=float"]
     if sanitize:
-        san = ["-fsanitize=address,undefined", "-fno-sanitize-recover=undefined", "-fno-omit-frame-pointer", "-g", "-O1"]
+        san = [
+            "-fsanitize=address,undefined",
+            "-fno-sanitize-recover=undefined",
+            "-fno-omit-frame-pointer",
+            "-g",
+            "-O1",
+        ]
         kflags += san
         hflags += san
     objs = []
@@ -105,14 +161,17 @@ def build(model: DerivedModel, precision: str = "double", folder: Path | None = 
         run_tool([cc, *kflags, "-c", src, "-o", obj], gen_dir)
         objs.append(obj)
         if shutil.which("nm") is None:
-            raise ToolchainMissing("nm is not installed: cannot list the kernels' undefined symbols (Debian: apt-get install binutils)")
+            raise ToolchainMissing(
+                "nm is not installed: cannot list the kernels' undefined symbols (Debian: apt-get install binutils)"
+            )
         r = subprocess.run(["nm", "-u", obj], cwd=gen_dir, capture_output=True, text=True, check=False)
         undefined[src] = sorted(line.split()[-1] for line in r.stdout.splitlines() if line.strip())
     run_tool([cc, *hflags, "-c", f"{pre}_harness.c", "-o", f"{pre}_harness.o"], gen_dir)
     so = gen_dir / f"lib{pre}_validate.so"
     if not sanitize:
         run_tool([cc, "-shared", "-o", so.name, *objs, f"{pre}_harness.o", "-lm"], gen_dir)
-    # a sanitized library cannot be loaded into this (unsanitized) process; underact.verify.compiled.sanitize links an executable
+    # a sanitized library cannot be loaded into this (unsanitized) process;
+    # underact.verify.compiled.sanitize links an executable instead
     lib = None if sanitize else ctypes.CDLL(str(so))
     return Library(lib, gen_dir, precision, undefined, funcs, ctrls)  # type: ignore[arg-type]
 
@@ -200,11 +259,18 @@ def _rel(a: np.ndarray, b: np.ndarray, terms: np.ndarray | None = None) -> np.nd
 def _inputs(model: DerivedModel, rng: np.random.Generator, N: int) -> dict[str, np.ndarray]:
     n, m = model.n, model.m
     q = rng.uniform(-math.pi, math.pi, (N, n))
-    return {"q": q, "qd": rng.uniform(-3, 3, (N, n)), "qdd": rng.uniform(-5, 5, (N, n)), "u": rng.uniform(-1, 1, (N, m)) * 0.05, "dt": np.full((N, 1), 1e-3)}
+    return {
+        "q": q,
+        "qd": rng.uniform(-3, 3, (N, n)),
+        "qdd": rng.uniform(-5, 5, (N, n)),
+        "u": rng.uniform(-1, 1, (N, m)) * 0.05,
+        "dt": np.full((N, 1), 1e-3),
+    }
 
 
-def validate(model: DerivedModel, precision: str = "double", samples: int = 100_000, seed: int = 0,
-             folder: Path | None = None) -> ValidationReport:
+def validate(
+    model: DerivedModel, precision: str = "double", samples: int = 100_000, seed: int = 0, folder: Path | None = None
+) -> ValidationReport:
     """Compile, run and compare every generated function."""
     t0 = time.perf_counter()
     ref = reference_for(model)  # before compiling: a model without a reference fails fast
@@ -238,13 +304,25 @@ def validate(model: DerivedModel, precision: str = "double", samples: int = 100_
     Bu = np.einsum("ij,nj->ni", R.B, u)
     Cq = np.einsum("nij,nj->ni", ref.coriolis_matrix(q, qd), qd)
     G = ref.gravity_vector(q)
-    acc_terms = np.max(np.einsum("nij,nj->ni", np.abs(Hinv), np.abs(Bu) + np.abs(Cq) + np.abs(G) + np.abs(ref.friction(qd))), axis=1)
+    acc_terms = np.max(
+        np.einsum("nij,nj->ni", np.abs(Hinv), np.abs(Bu) + np.abs(Cq) + np.abs(G) + np.abs(ref.friction(qd))), axis=1
+    )
     Cm = ref.coriolis_matrix(q, qd)
     c_terms = ref.coriolis_terms(q, qd) if hasattr(ref, "coriolis_terms") else np.max(np.abs(Cm), axis=(1, 2))
     g_scale = np.full(q.shape[0], float(np.max(np.abs(G))) if G.size else 0.0)  # G is bounded: its largest size
-    tau_terms = np.max(np.einsum("nij,nj->ni", np.abs(Hs), np.abs(qdd)) + np.einsum("nij,nj->ni", np.abs(Cm), np.abs(qd)), axis=1) + g_scale
-    terms = {f"{pre}_energy": T + ref.potential_terms(q), f"{pre}_forward_dynamics": acc_terms, f"{pre}_gravity": g_scale,
-             f"{pre}_inverse_dynamics": tau_terms, f"{pre}_coriolis": c_terms}
+    tau_terms = (
+        np.max(
+            np.einsum("nij,nj->ni", np.abs(Hs), np.abs(qdd)) + np.einsum("nij,nj->ni", np.abs(Cm), np.abs(qd)), axis=1
+        )
+        + g_scale
+    )
+    terms = {
+        f"{pre}_energy": T + ref.potential_terms(q),
+        f"{pre}_forward_dynamics": acc_terms,
+        f"{pre}_gravity": g_scale,
+        f"{pre}_inverse_dynamics": tau_terms,
+        f"{pre}_coriolis": c_terms,
+    }
     reports = []
     for name, (X, ref_fn) in cases.items():
         t1 = time.perf_counter()
@@ -257,15 +335,37 @@ def validate(model: DerivedModel, precision: str = "double", samples: int = 100_
     YT = call_batch(L, f"{pre}_regressor", np.hstack([q, qd, qdd]))
     nb = meta["out_sizes"][1]
     Y = YT[:, : n * nb].reshape(-1, nb, n).transpose(0, 2, 1)
-    th = YT[:, n * nb:]
-    reports.append(_report(f"{pre}_regressor (Y θ)", np.einsum("nij,nj->ni", Y, th), R.inverse_dynamics(q, qd, qdd), np.hstack([q, qd, qdd]), cond, well, precision, time.perf_counter() - t1, tau_terms))
+    th = YT[:, n * nb :]
+    reports.append(
+        _report(
+            f"{pre}_regressor (Y θ)",
+            np.einsum("nij,nj->ni", Y, th),
+            R.inverse_dynamics(q, qd, qdd),
+            np.hstack([q, qd, qdd]),
+            cond,
+            well,
+            precision,
+            time.perf_counter() - t1,
+            tau_terms,
+        )
+    )
     for c in L.controllers:
         reports.append(_controller_report(L, c, model, ref, rng, samples, precision))
     for rep in reports:
         rep.passed = rep.passed and np.isfinite(rep.max_rel_error)
     libm = _libm_only(L.undefined, precision)
-    return ValidationReport(model.name, precision, samples, build_s, reports, L.undefined, libm,
-                            all(r.passed for r in reports) and libm, time.perf_counter() - t0, str(L.folder))
+    return ValidationReport(
+        model.name,
+        precision,
+        samples,
+        build_s,
+        reports,
+        L.undefined,
+        libm,
+        all(r.passed for r in reports) and libm,
+        time.perf_counter() - t0,
+        str(L.folder),
+    )
 
 
 def _libm_only(undef: dict[str, list[str]], precision: str) -> bool:
@@ -280,17 +380,43 @@ def _libm_only(undef: dict[str, list[str]], precision: str) -> bool:
     return True
 
 
-def _report(name: str, got: np.ndarray, want: np.ndarray, X: np.ndarray, cond: np.ndarray, well: np.ndarray, precision: str, seconds: float, terms: np.ndarray | None = None) -> FunctionReport:
+def _report(
+    name: str,
+    got: np.ndarray,
+    want: np.ndarray,
+    X: np.ndarray,
+    cond: np.ndarray,
+    well: np.ndarray,
+    precision: str,
+    seconds: float,
+    terms: np.ndarray | None = None,
+) -> FunctionReport:
     want = np.asarray(want).reshape(got.shape)
     rel = _rel(got, want, terms)
     k = int(np.argmax(rel))
     # no well-conditioned state in the sample: judge on all of them
     rel_w = float(rel[well].max()) if well.any() else float(rel.max())
-    return FunctionReport(name, int(got.shape[0]), float(rel.max()), rel_w, [float(v) for v in X[k]], float(cond[k]), seconds, bool(rel_w <= TOL[precision]))
+    return FunctionReport(
+        name,
+        int(got.shape[0]),
+        float(rel.max()),
+        rel_w,
+        [float(v) for v in X[k]],
+        float(cond[k]),
+        seconds,
+        bool(rel_w <= TOL[precision]),
+    )
 
 
-def _controller_report(L: Library, c: dict[str, Any], model: DerivedModel, ref: DynamicsModel, rng: np.random.Generator, N: int,
-                       precision: str) -> FunctionReport:
+def _controller_report(
+    L: Library,
+    c: dict[str, Any],
+    model: DerivedModel,
+    ref: DynamicsModel,
+    rng: np.random.Generator,
+    N: int,
+    precision: str,
+) -> FunctionReport:
     law: ControllerLaw = c["law"]
     reference = law_reference(law, ref)
     t1 = time.perf_counter()
@@ -310,12 +436,28 @@ def _controller_report(L: Library, c: dict[str, Any], model: DerivedModel, ref: 
     terms = reference.terms(x, r, cin, gains)
     if terms is not None:
         terms = np.maximum(terms, np.max(np.abs(want), axis=1))
-    return _report(f"{c_name(model.name)}_{law.name}_step", got, want, np.hstack([x, cin]), np.ones(N), np.ones(N, bool), precision,
-                   time.perf_counter() - t1, terms)
+    return _report(
+        f"{c_name(model.name)}_{law.name}_step",
+        got,
+        want,
+        np.hstack([x, cin]),
+        np.ones(N),
+        np.ones(N, bool),
+        precision,
+        time.perf_counter() - t1,
+        terms,
+    )
 
 
-def closed_loop_parity(model: DerivedModel, controller: str = "avsc_bl", t_final: float = 20.0, dt: float = 1e-3,
-                       x0: list[float] | None = None, folder: Path | None = None, law: ControllerLaw | None = None) -> ParityReport:
+def closed_loop_parity(
+    model: DerivedModel,
+    controller: str = "avsc_bl",
+    t_final: float = 20.0,
+    dt: float = 1e-3,
+    x0: list[float] | None = None,
+    folder: Path | None = None,
+    law: ControllerLaw | None = None,
+) -> ParityReport:
     """The same closed loop stepped in C (firmware API + RK4 kernel) and in numpy (reference law + reference RK4).
 
     Both run to the law's default set point (the firmware struct's ``ref``).
@@ -326,7 +468,7 @@ def closed_loop_parity(model: DerivedModel, controller: str = "avsc_bl", t_final
     law = c["law"]
     assert law is not None
     n, m, pre = model.n, model.m, c_name(model.name)
-    steps = int(round(t_final / dt))
+    steps = round(t_final / dt)
     X0 = np.array(x0 or [0.0] * (2 * n), float)
     c0 = np.array(law.initial_state({"z": 1.0} if "z" in law.state_names else None), float)
     traj = np.zeros((steps, 2 * n + m))
@@ -338,11 +480,24 @@ def closed_loop_parity(model: DerivedModel, controller: str = "avsc_bl", t_final
     ref_traj, py_seconds = reference_loop(model, law, X0, c0, dt, steps)
     gap = np.nonzero(np.max(np.abs(traj[:, : 2 * n] - ref_traj[:, : 2 * n]), axis=1) > 1e-9)[0]
     diff = np.abs(traj - ref_traj)
-    return ParityReport(model.name, controller, steps, dt, float(diff.max()), float(diff[:, : 2 * n].max()), c_seconds, py_seconds,
-                        traj[-1, : 2 * n].tolist(), ref_traj[-1, : 2 * n].tolist(), float(gap[0] * dt) if gap.size else None)
+    return ParityReport(
+        model.name,
+        controller,
+        steps,
+        dt,
+        float(diff.max()),
+        float(diff[:, : 2 * n].max()),
+        c_seconds,
+        py_seconds,
+        traj[-1, : 2 * n].tolist(),
+        ref_traj[-1, : 2 * n].tolist(),
+        float(gap[0] * dt) if gap.size else None,
+    )
 
 
-def reference_loop(model: DerivedModel, law: ControllerLaw, x0: np.ndarray, c0: np.ndarray, dt: float, steps: int) -> tuple[np.ndarray, float]:
+def reference_loop(
+    model: DerivedModel, law: ControllerLaw, x0: np.ndarray, c0: np.ndarray, dt: float, steps: int
+) -> tuple[np.ndarray, float]:
     """The sampled closed loop on the references: rows (x_k, u_k), shape (steps, 2n + m), and its wall time [s].
 
     The law's family reference with N = 1 at the law's default set point, the profile's
@@ -358,6 +513,6 @@ def reference_loop(model: DerivedModel, law: ControllerLaw, x0: np.ndarray, c0: 
     for k in range(steps):
         u, cs = reference.step(x[None, :], r, cs, gains, dt)
         out[k, : x.size] = x
-        out[k, x.size:] = u[0]
+        out[k, x.size :] = u[0]
         x = step(x, u[0])
     return out, time.perf_counter() - t0

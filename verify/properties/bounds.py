@@ -21,8 +21,8 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Mapping, Sequence
 
 import numpy as np
 import scipy.optimize
@@ -49,7 +49,11 @@ def w_phi(model: DerivedModel, k1: float, k2: float, set_point: Mapping[str, flo
     K = sp.diag(*[exact(k1) if i in model.actuated else exact(k2) for i in range(model.n)])
     qd = sp.Matrix(model.velocities)
     W = model.H * K * qd + model.C * K * sp.Matrix(e) - model.G
-    prismatic = {q: ei + exact(set_point[str(q)]) for q, ei, t in zip(model.coordinates, e, model.joint_types) if t is JointType.PRISMATIC}
+    prismatic = {
+        q: ei + exact(set_point[str(q)])
+        for q, ei, t in zip(model.coordinates, e, model.joint_types)
+        if t is JointType.PRISMATIC
+    }
     return W.xreplace(prismatic) if prismatic else W
 
 
@@ -100,7 +104,13 @@ def _basis_form(Q: sp.Expr, state: Sequence[sp.Symbol]) -> tuple[dict[sp.Symbol,
     return alpha, beta
 
 
-def _decompose(rows: Sequence[sp.Expr], model: DerivedModel, state: Sequence[sp.Symbol], values: Mapping[sp.Symbol, float], box: float) -> list[Monomial]:
+def _decompose(
+    rows: Sequence[sp.Expr],
+    model: DerivedModel,
+    state: Sequence[sp.Symbol],
+    values: Mapping[sp.Symbol, float],
+    box: float,
+) -> list[Monomial]:
     """Group the rows' terms by state monomial; bound each coefficient (summed over rows)."""
     angles = model.revolute()
     params = list(model.parameters)
@@ -113,14 +123,18 @@ def _decompose(rows: Sequence[sp.Expr], model: DerivedModel, state: Sequence[sp.
     for row in rows:
         per_row: dict[tuple[int, ...], float] = {}
         t = R.from_sympy(row)
-        for key, coeff in t.items():
+        for coeff in t.values():
             for monom, c in coeff.terms():
-                smon = tuple(monom[np_: np_ + len(state)])
+                smon = tuple(monom[np_ : np_ + len(state)])
                 pm = monom[:np_]
-                extra = monom[np_ + len(state):]
+                extra = monom[np_ + len(state) :]
                 if any(extra):
-                    raise ModelError("uncertainty bounds need coefficients polynomial in the parameters", field="parameters",
-                                     value=str(coeff), hint="the certificate bounds parameters in a box; use polynomial expressions")
+                    raise ModelError(
+                        "uncertainty bounds need coefficients polynomial in the parameters",
+                        field="parameters",
+                        value=str(coeff),
+                        hint="the certificate bounds parameters in a box; use polynomial expressions",
+                    )
                 mag = abs(float(c)) * math.prod(pmax[i] ** e for i, e in enumerate(pm))
                 per_row[smon] = per_row.get(smon, 0.0) + mag
         for smon, mag in per_row.items():
@@ -145,7 +159,9 @@ def certify_group(
     forms = [_basis_form(Q, state) for Q in basis]
     monos = _decompose(rows, model, state, values, box)
     if any(f is None for f in forms):
-        return BoundCertificate(group, list(basis), None, monos, [], {"reason": "basis functions must be Σ α v² + β with α, β ≥ 0"})
+        return BoundCertificate(
+            group, list(basis), None, monos, [], {"reason": "basis functions must be Σ α v² + β with α, β ≥ 0"}
+        )
     consts = [0.0] * len(basis)
     unbounded: list[Monomial] = []
 
@@ -188,7 +204,9 @@ def certify_group(
         else:
             unbounded.append(mo)
     if unbounded:
-        return BoundCertificate(group, list(basis), None, monos, unbounded, _counterexample(rows, basis, unbounded[0], model, values, state))
+        return BoundCertificate(
+            group, list(basis), None, monos, unbounded, _counterexample(rows, basis, unbounded[0], model, values, state)
+        )
     # outward rounding: the constants are sums of a few doubles
     return BoundCertificate(group, list(basis), [x * (1 + 1e-12) for x in consts], monos)
 
@@ -206,7 +224,11 @@ def _counterexample(rows, basis, mono: Monomial, model: DerivedModel, values, st
     grid = np.linspace(-math.pi, math.pi, 73)
     best_q: dict[str, float] = {}
     if angles:
-        mesh = np.array(np.meshgrid(*[grid] * len(angles), indexing="ij")).reshape(len(angles), -1) if len(angles) <= 2 else np.random.default_rng(0).uniform(-math.pi, math.pi, (len(angles), 4000))
+        mesh = (
+            np.array(np.meshgrid(*[grid] * len(angles), indexing="ij")).reshape(len(angles), -1)
+            if len(angles) <= 2
+            else np.random.default_rng(0).uniform(-math.pi, math.pi, (len(angles), 4000))
+        )
         vals = np.abs(np.broadcast_to(np.asarray(coeff(*mesh), float), mesh.shape[1:]))
         k = int(np.argmax(vals))
         best_q = {str(a): float(mesh[j, k]) for j, a in enumerate(angles)}
@@ -214,7 +236,7 @@ def _counterexample(rows, basis, mono: Monomial, model: DerivedModel, values, st
     f_basis = sp.lambdify(list(state), list(basis), "numpy")
     report = []
     for scale in (1e1, 1e3, 1e5):
-        x = {s: 0.0 for s in state}
+        x = dict.fromkeys(state, 0.0)
         for s in mono.exponents:
             x[s] = scale if s.name.startswith("e_") else 1.0
         if all(not s.name.startswith("e_") for s in mono.exponents):
@@ -223,7 +245,14 @@ def _counterexample(rows, basis, mono: Monomial, model: DerivedModel, values, st
         args = [best_q.get(str(a), 0.0) for a in angles] + [x[s] for s in state]
         lhs = float(np.linalg.norm(np.asarray(f_rows(*args), float)))
         qs = [float(v) for v in f_basis(*[x[s] for s in state])]
-        report.append({"state": {**best_q, **{str(s): x[s] for s in state if x[s]}}, "norm_w": lhs, "basis_values": qs, "ratio_to_sum_of_basis": lhs / max(sum(qs), 1e-300)})
+        report.append(
+            {
+                "state": {**best_q, **{str(s): x[s] for s in state if x[s]}},
+                "norm_w": lhs,
+                "basis_values": qs,
+                "ratio_to_sum_of_basis": lhs / max(sum(qs), 1e-300),
+            }
+        )
     return {"term": f"({sp.sstr(coeff_expr)})*{sp.sstr(mono.expr())}", "family": report}
 
 
@@ -276,7 +305,7 @@ def try_to_break(
         cols = [X[:, j] for j in range(X.shape[1])]
         W = np.stack([np.broadcast_to(np.asarray(r, float), (X.shape[0],)) for r in f_rows(*cols)], axis=1)
         s0 = len(angles)
-        rhs = np.broadcast_to(np.asarray(f_rhs(*cols[s0: s0 + len(state)]), float), (X.shape[0],))
+        rhs = np.broadcast_to(np.asarray(f_rhs(*cols[s0 : s0 + len(state)]), float), (X.shape[0],))
         return np.linalg.norm(W, axis=1) / np.maximum(rhs, 1e-300)
 
     X = draw(samples)
@@ -290,14 +319,18 @@ def try_to_break(
         x = base.copy()
         x[: x.size - npar] = z[: x.size - npar]
         if box > 0 and npar:
-            x[x.size - npar:] = np.clip(z[x.size - npar:], lo_p, hi_p)
+            x[x.size - npar :] = np.clip(z[x.size - npar :], lo_p, hi_p)
         return x
 
     for idx in starts:
         base = X[idx]
         z0 = base.copy()
-        res = scipy.optimize.minimize(lambda z: -float(ratio(embed(z, base)[None, :])[0]), z0, method="Nelder-Mead",
-                                      options={"maxiter": 600, "xatol": 1e-10, "fatol": 1e-12})
+        res = scipy.optimize.minimize(
+            lambda z, base=base: -float(ratio(embed(z, base)[None, :])[0]),
+            z0,
+            method="Nelder-Mead",
+            options={"maxiter": 600, "xatol": 1e-10, "fatol": 1e-12},
+        )
         x = embed(res.x, base)
         val = float(ratio(x[None, :])[0])
         if val > worst:

@@ -10,16 +10,17 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import scipy.optimize
 import sympy as sp
 
 from underact.derive.model import DerivedModel
-from underact.derive.resolve import exact
 from underact.derive.profile import profile_for
+from underact.derive.resolve import exact
 from underact.verify.properties.identity import EXACT, time_derivative, zero_tests
 from underact.verify.status import Status
 
@@ -36,7 +37,14 @@ class CheckResult:
     data: dict[str, Any] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, Any]:
-        return {"name": self.name, "status": self.status, "method": self.method, "detail": self.detail, "seconds": round(self.seconds, 4), "data": self.data}
+        return {
+            "name": self.name,
+            "status": self.status,
+            "method": self.method,
+            "detail": self.detail,
+            "seconds": round(self.seconds, 4),
+            "data": self.data,
+        }
 
 
 @dataclass
@@ -90,7 +98,13 @@ def check_symmetry(ctx: Context) -> CheckResult:
     method = tests[0].method if tests else EXACT
     if bad:
         (i, j), t = bad[0]
-        return CheckResult("symmetry", FAIL, method, f"H{_entry(i, j)} − H{_entry(j, i)} = {sp.sstr(t.remainder) if t.remainder is not None else 'non-zero'}", data={"entries": [_entry(*p) for p, _ in bad]})
+        return CheckResult(
+            "symmetry",
+            FAIL,
+            method,
+            f"H{_entry(i, j)} − H{_entry(j, i)} = {sp.sstr(t.remainder) if t.remainder is not None else 'non-zero'}",
+            data={"entries": [_entry(*p) for p, _ in bad]},
+        )
     return CheckResult("symmetry", PASS, method, f"H = Hᵀ identically ({len(pairs)} pairs)")
 
 
@@ -108,11 +122,30 @@ def check_positive_definite(ctx: Context) -> CheckResult:
     except (ValueError, ZeroDivisionError, KeyError) as err:
         return CheckResult("positive_definite", WARN, "not attempted", f"no interval enclosure for H: {err}")
     ctx.cache["eigen"] = b
-    data = {"Q1": b.Q1, "Q2": b.Q2, "lambda_min": b.lam_min, "lambda_max": b.lam_max, "q_at_lambda_min": b.q_min, "q_at_lambda_max": b.q_max, "boxes": b.boxes, "domain": b.domain}
+    data = {
+        "Q1": b.Q1,
+        "Q2": b.Q2,
+        "lambda_min": b.lam_min,
+        "lambda_max": b.lam_max,
+        "q_at_lambda_min": b.q_min,
+        "q_at_lambda_max": b.q_max,
+        "boxes": b.boxes,
+        "domain": b.domain,
+    }
     where = ", ".join(f"{k} = {v:.4g}" for k, v in b.q_min.items()) or "every q (H constant)"
-    method = "branch and bound (Weyl + second-order Taylor, interval-enclosed second derivatives)" if b.coordinates else "exact (H constant)"
+    method = (
+        "branch and bound (Weyl + second-order Taylor, interval-enclosed second derivatives)"
+        if b.coordinates
+        else "exact (H constant)"
+    )
     if b.lam_min <= 0:
-        return CheckResult("positive_definite", FAIL, method, f"H is not positive definite: λmin = {b.lam_min:.6g} at {where}", data=data)
+        return CheckResult(
+            "positive_definite",
+            FAIL,
+            method,
+            f"H is not positive definite: λmin = {b.lam_min:.6g} at {where}",
+            data=data,
+        )
     if b.Q1 <= 0:
         from underact.verify.properties.definiteness import chain_lower_bound
 
@@ -122,20 +155,34 @@ def check_positive_definite(ctx: Context) -> CheckResult:
             data["Q1"] = b.Q1
             data["Q1_method"] = structural[1]
             return CheckResult(
-                "positive_definite", PASS, structural[1] + "; λmax by " + method,
-                f"certified {b.Q1:.4g} ≤ λmin(H) for every q (exact but conservative; branch and bound did not converge within "
-                f"{b.boxes} boxes in {len(b.coordinates)} dimensions); λmin found = {b.lam_min:.6g} at {where}; λmax(H) ≤ {b.Q2:.6g} certified",
-                data=data)
+                "positive_definite",
+                PASS,
+                structural[1] + "; λmax by " + method,
+                f"certified {b.Q1:.4g} ≤ λmin(H) for every q (exact but conservative; branch and bound did not "
+                "converge within "
+                f"{b.boxes} boxes in {len(b.coordinates)} dimensions); λmin found = {b.lam_min:.6g} at {where}; "
+                f"λmax(H) ≤ {b.Q2:.6g} certified",
+                data=data,
+            )
     if b.Q1 > 0:
         data.setdefault("Q1_method", method)
         return CheckResult(
-            "positive_definite", PASS, method,
+            "positive_definite",
+            PASS,
+            method,
             f"certified {b.Q1:.6g} ≤ λmin(H) and λmax(H) ≤ {b.Q2:.6g} over {sorted(b.domain) or 'all q'}; "
-            f"λmin = {b.lam_min:.6g} at {where}, λmax = {b.lam_max:.6g}", data=data)
+            f"λmin = {b.lam_min:.6g} at {where}, λmax = {b.lam_max:.6g}",
+            data=data,
+        )
     return CheckResult(
-        "positive_definite", WARN, method + ", not converged within its budget",
-        f"no positive certified lower bound within {b.boxes} boxes (best {b.Q1:.3g}); λmin found = {b.lam_min:.6g} > 0 at {where}, "
-        f"λmax ≤ {b.Q2:.6g} certified", data=data)
+        "positive_definite",
+        WARN,
+        method + ", not converged within its budget",
+        f"no positive certified lower bound within {b.boxes} boxes (best {b.Q1:.3g}); λmin found = {b.lam_min:.6g} > 0 "
+        f"at {where}, "
+        f"λmax ≤ {b.Q2:.6g} certified",
+        data=data,
+    )
 
 
 def _coriolis_products_equal(ctx: Context, C_user: sp.Matrix) -> list[tuple[int, Any]]:
@@ -157,7 +204,8 @@ def check_skew_symmetry(ctx: Context) -> CheckResult:
         data["same_C_qdot"] = not diff
         if diff:
             i, t = diff[0]
-            prefix = f"C q' differs from the model's in row {i + 1} by {sp.sstr(t.remainder) if t.remainder is not None else 'a non-zero term'}; "
+            term = sp.sstr(t.remainder) if t.remainder is not None else "a non-zero term"
+            prefix = f"C q' differs from the model's in row {i + 1} by {term}; "
         else:
             prefix = "C q' equals the model's; "
     Hdot = sp.Matrix(n, n, lambda i, j: time_derivative(model.H[i, j], model.coordinates, model.velocities))
@@ -173,7 +221,13 @@ def check_skew_symmetry(ctx: Context) -> CheckResult:
         what = f"(H' − 2C){_entry(i, i)}" if i == j else f"(H' − 2C){_entry(i, j)} + (H' − 2C){_entry(j, i)}"
         data["entries"] = [_entry(*p) for p, _ in bad]
         data["offending_term"] = term
-        return CheckResult("skew_symmetry", FAIL, method, f"{prefix}H' − 2C is not skew-symmetric for the {which}: entry {_entry(i, j)}: {what} = {term} ≠ 0", data=data)
+        return CheckResult(
+            "skew_symmetry",
+            FAIL,
+            method,
+            f"{prefix}H' − 2C is not skew-symmetric for the {which}: entry {_entry(i, j)}: {what} = {term} ≠ 0",
+            data=data,
+        )
     return CheckResult("skew_symmetry", PASS, method, f"{prefix}H' − 2C is skew-symmetric for the {which}", data=data)
 
 
@@ -191,8 +245,16 @@ def check_energy_balance(ctx: Context) -> CheckResult:
     if not tests[1].is_zero:
         return CheckResult("energy_balance", FAIL, method, f"T ≠ ½ q'ᵀ H q': remainder {sp.sstr(tests[1].remainder)}")
     if not tests[0].is_zero:
-        return CheckResult("energy_balance", FAIL, method, f"dE/dt − q'ᵀ(B u − F) = {sp.sstr(tests[0].remainder) if tests[0].remainder is not None else 'non-zero'} along the dynamics (expected 0)")
-    return CheckResult("energy_balance", PASS, method, "dE/dt = q'ᵀ(B u − F) identically along the dynamics (E = T + V)")
+        return CheckResult(
+            "energy_balance",
+            FAIL,
+            method,
+            f"dE/dt − q'ᵀ(B u − F) = {sp.sstr(tests[0].remainder) if tests[0].remainder is not None else 'non-zero'} "
+            "along the dynamics (expected 0)",
+        )
+    return CheckResult(
+        "energy_balance", PASS, method, "dE/dt = q'ᵀ(B u − F) identically along the dynamics (E = T + V)"
+    )
 
 
 def check_regressor(ctx: Context) -> CheckResult:
@@ -210,24 +272,54 @@ def check_regressor(ctx: Context) -> CheckResult:
     rng = np.random.default_rng(ctx.seed)
     x = list(model.coordinates) + list(model.velocities) + list(model.accelerations)
     f = sp.lambdify(x, reg.Y_base, "numpy")
-    samples = np.vstack([np.asarray(f(*rng.uniform(-2, 2, len(x))), float).reshape(model.n, -1) for _ in range(max(20, 3 * len(reg.theta_base)))])
+    samples = np.vstack(
+        [
+            np.asarray(f(*rng.uniform(-2, 2, len(x))), float).reshape(model.n, -1)
+            for _ in range(max(20, 3 * len(reg.theta_base)))
+        ]
+    )
     rank = int(np.linalg.matrix_rank(samples)) if samples.size else 0
-    data = {"parameters": len(reg.theta), "base_parameters": len(reg.theta_base), "rank": rank, "theta_base": [sp.sstr(t) for t in reg.theta_base], "base_method": reg.method}
+    data = {
+        "parameters": len(reg.theta),
+        "base_parameters": len(reg.theta_base),
+        "rank": rank,
+        "theta_base": [sp.sstr(t) for t in reg.theta_base],
+        "base_method": reg.method,
+    }
     if bad:
         i = bad[0] % model.n
         kind = "Y θ" if bad[0] < model.n else "Y_b θ_b"
         return CheckResult("regressor", FAIL, method, f"H q'' + C q' + G + F − {kind} ≠ 0 in row {i + 1}", data=data)
     if rank != len(reg.theta_base):
-        return CheckResult("regressor", FAIL, method, f"base regressor has rank {rank} but {len(reg.theta_base)} base parameters", data=data)
-    return CheckResult("regressor", PASS, method, f"H q'' + C q' + G + F = Y θ identically; {len(reg.theta)} parameter monomials, {len(reg.theta_base)} base parameters (rank {rank})", data=data)
+        return CheckResult(
+            "regressor",
+            FAIL,
+            method,
+            f"base regressor has rank {rank} but {len(reg.theta_base)} base parameters",
+            data=data,
+        )
+    return CheckResult(
+        "regressor",
+        PASS,
+        method,
+        f"H q'' + C q' + G + F = Y θ identically; {len(reg.theta)} parameter monomials, {len(reg.theta_base)} base "
+        f"parameters (rank {rank})",
+        data=data,
+    )
 
 
 def check_underactuation(ctx: Context) -> CheckResult:
     model = ctx.model
-    n, m = model.n, model.m
+    n = model.n
     rankB = int(np.linalg.matrix_rank(np.array(model.B.tolist(), dtype=float)))
     if rankB == n:
-        return CheckResult("underactuation", WARN, "exact", f"rank B = {rankB} = n: the model is fully actuated; the underactuated scheme does not apply", data={"rank_B": rankB})
+        return CheckResult(
+            "underactuation",
+            WARN,
+            "exact",
+            f"rank B = {rankB} = n: the model is fully actuated; the underactuated scheme does not apply",
+            data={"rank_B": rankB},
+        )
     eig = ctx.cache.get("eigen")
     parts = [f"rank B = {rankB} < n = {n}"]
     data: dict[str, Any] = {"rank_B": rankB}
@@ -268,12 +360,19 @@ def check_underactuation(ctx: Context) -> CheckResult:
                 zeros = np.array([scipy.optimize.brentq(g, pts[0][i], pts[0][i + 1], xtol=1e-12) for i in idx])
                 data["h12_zeros"] = [float(z) for z in zeros]
                 if zeros.size:
-                    parts.append(f"h12 vanishes at {angles[0]} ≈ " + ", ".join(f"{z:.4f}" for z in zeros) + " rad: non-collocated PFL is singular there")
+                    parts.append(
+                        f"h12 vanishes at {angles[0]} ≈ "
+                        + ", ".join(f"{z:.4f}" for z in zeros)
+                        + " rad: non-collocated PFL is singular there"
+                    )
                 else:
                     parts.append(f"h12 non-singular everywhere (min σ = {sv[k]:.4g} at {angles[0]} = {pts[0, k]:.4f})")
         else:
             frac = float(np.mean(singular))
-            parts.append(f"h12: smallest σ over {pts.shape[1]} sampled configurations {sv[k]:.4g}; singular in {100 * frac:.2f} % of them")
+            parts.append(
+                f"h12: smallest σ over {pts.shape[1]} sampled configurations {sv[k]:.4g}; singular in {100 * frac:.2f} "
+                "% of them"
+            )
     else:
         M = np.array(h12.xreplace(values).tolist(), dtype=float)
         s = np.linalg.svd(M, compute_uv=False) if M.size else np.array([0.0])
@@ -286,24 +385,35 @@ def _point_label(name: str, point: Mapping[str, float]) -> str:
 
 
 def check_set_point(ctx: Context) -> CheckResult:
-    from underact.verify.properties.equilibria import admissible_set, check_set_point as one
+    from underact.verify.properties.equilibria import admissible_set
+    from underact.verify.properties.equilibria import check_set_point as one
 
     results = [one(ctx.model, p, n) for n, p in ctx.set_points.items()]
     desc = admissible_set(ctx.model)
     parts = [f"admissible set points: {desc}"]
     for r in results:
-        parts.append(f"{_point_label(r.name, r.point)}: " + ("admissible, holding torque u = " + ", ".join(f"{u:.4g}" for u in r.torque) if r.admissible else "NOT admissible, g2(q_d) = " + ", ".join(f"{g:.4g}" for g in r.g2) + " ≠ 0"))
+        parts.append(
+            f"{_point_label(r.name, r.point)}: "
+            + (
+                "admissible, holding torque u = " + ", ".join(f"{u:.4g}" for u in r.torque)
+                if r.admissible
+                else "NOT admissible, g2(q_d) = " + ", ".join(f"{g:.4g}" for g in r.g2) + " ≠ 0"
+            )
+        )
     data = {"admissible_set": desc, "points": [r.__dict__ for r in results]}
     ctx.cache["set_points"] = results
     if all(r.admissible for r in results):
         status = PASS
     else:
         status = FAIL if ctx.explicit_set_point else WARN
-    return CheckResult("set_point", status, "exact condition g2(q_d) = 0, evaluated at 30 digits", "; ".join(parts), data=data)
+    return CheckResult(
+        "set_point", status, "exact condition g2(q_d) = 0, evaluated at 30 digits", "; ".join(parts), data=data
+    )
 
 
 def check_controllability(ctx: Context) -> CheckResult:
-    from underact.verify.properties.equilibria import check_set_point as one, linearize
+    from underact.verify.properties.equilibria import check_set_point as one
+    from underact.verify.properties.equilibria import linearize
 
     results = ctx.cache.get("set_points") or [one(ctx.model, p, n) for n, p in ctx.set_points.items()]
     parts, points = [], []
@@ -313,19 +423,40 @@ def check_controllability(ctx: Context) -> CheckResult:
             parts.append(f"{r.name}: not an equilibrium, no linearization")
             continue
         L = linearize(ctx.model, r.point)
-        entry = {"name": r.name, "point": r.point, "rank": L.rank, "n_states": L.A.shape[0], "sigma_min_over_max": L.sigma_min, "pbh_margin": L.pbh_margin, "controllable": L.controllable, "uncontrollable_eigenvalues": [str(z) for z in L.uncontrollable_eigenvalues], "A_eigenvalues": [str(z) for z in np.linalg.eigvals(L.A)]}
+        entry = {
+            "name": r.name,
+            "point": r.point,
+            "rank": L.rank,
+            "n_states": L.A.shape[0],
+            "sigma_min_over_max": L.sigma_min,
+            "pbh_margin": L.pbh_margin,
+            "controllable": L.controllable,
+            "uncontrollable_eigenvalues": [str(z) for z in L.uncontrollable_eigenvalues],
+            "A_eigenvalues": [str(z) for z in np.linalg.eigvals(L.A)],
+        }
         points.append(entry)
         if L.controllable:
-            parts.append(f"{_point_label(r.name, r.point)}: controllable (PBH margin {L.pbh_margin:.3g}; ctrb(A, B) σmin/σmax {L.sigma_min:.3g}, numerical rank {L.rank}/{L.A.shape[0]})")
+            parts.append(
+                f"{_point_label(r.name, r.point)}: controllable (PBH margin {L.pbh_margin:.3g}; ctrb(A, B) σmin/σmax "
+                f"{L.sigma_min:.3g}, numerical rank {L.rank}/{L.A.shape[0]})"
+            )
         else:
             status = WARN
             eigs = ", ".join(f"{z.real:.3g}{z.imag:+.3g}j" for z in L.uncontrollable_eigenvalues)
             parts.append(
-                f"{_point_label(r.name, r.point)}: UNCONTROLLABLE linearization (ctrb(A, B) rank {L.rank}/{L.A.shape[0]}, PBH: uncontrollable modes at λ = {eigs}): "
-                "no linear feedback can make this point asymptotically stable")
+                f"{_point_label(r.name, r.point)}: UNCONTROLLABLE linearization (ctrb(A, B) rank "
+                f"{L.rank}/{L.A.shape[0]}, PBH: uncontrollable modes at λ = {eigs}): "
+                "no linear feedback can make this point asymptotically stable"
+            )
     if not points:
         status = WARN
-    return CheckResult("controllability", status, "python-control ctrb + PBH test at each admissible set point", "; ".join(parts) or "no admissible set point", data={"points": points})
+    return CheckResult(
+        "controllability",
+        status,
+        "python-control ctrb + PBH test at each admissible set point",
+        "; ".join(parts) or "no admissible set point",
+        data={"points": points},
+    )
 
 
 def check_uncertainty_bounds(ctx: Context) -> CheckResult:
@@ -348,14 +479,23 @@ def check_uncertainty_bounds(ctx: Context) -> CheckResult:
                 fam = ce.get("family", [])
                 growth = ", ".join(f"‖W‖/ΣQ = {f['ratio_to_sum_of_basis']:.3g}" for f in fam)
                 st = fam[-1]["state"] if fam else {}
-                parts.append(f"{g} ({label}): basis {entry['basis']} cannot bound term {ce.get('term', sub.get('unbounded_terms'))}; counterexample family at {st}: {growth}")
+                parts.append(
+                    f"{g} ({label}): basis {entry['basis']} cannot bound term "
+                    f"{ce.get('term', sub.get('unbounded_terms'))}; counterexample family at {st}: {growth}"
+                )
                 continue
             consts = ", ".join(f"{letter}{i + 1}* = {c:.4g}" for i, c in enumerate(sub["constants"]))
             broke = sub["worst_ratio"] > 1 + 1e-9
             if broke:
                 status = FAIL
-            parts.append(f"{g} ({label}): {consts}; worst ratio found {sub['worst_ratio']:.4f} in {sub['samples']} samples + local optimization" + (" — CERTIFICATE BROKEN" if broke else ""))
-    method = f"certified term-wise bounds (k1 = {k1:g}, k2 = {k2:g}, set point {point}), then adversarial sampling + Nelder–Mead"
+            parts.append(
+                f"{g} ({label}): {consts}; worst ratio found {sub['worst_ratio']:.4f} in {sub['samples']} samples + "
+                "local optimization" + (" — CERTIFICATE BROKEN" if broke else "")
+            )
+    method = (
+        f"certified term-wise bounds (k1 = {k1:g}, k2 = {k2:g}, set point {point}), "
+        "then adversarial sampling + Nelder–Mead"
+    )
     return CheckResult("uncertainty_bounds", status, method, "; ".join(parts), data=rep)
 
 
@@ -372,7 +512,9 @@ CHECKS: list[tuple[str, Callable[[Context], CheckResult]]] = [
 ]
 
 
-def run_checks(ctx: Context, only: Sequence[str] | None = None, progress: Callable[[str, int, int], None] | None = None) -> list[CheckResult]:
+def run_checks(
+    ctx: Context, only: Sequence[str] | None = None, progress: Callable[[str, int, int], None] | None = None
+) -> list[CheckResult]:
     """Run every check (or those named in ``only``) on ``ctx``; each result carries its time."""
     out = []
     todo = [(n, f) for n, f in CHECKS if not only or n in only]

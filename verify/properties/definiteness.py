@@ -18,8 +18,8 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Callable, Mapping, Sequence
 
 import numpy as np
 import scipy.optimize
@@ -153,7 +153,9 @@ def eigen_bounds(
     d = len(coords)
     if d == 0:
         lam = np.linalg.eigvalsh(np.array(Hn.tolist(), dtype=float))
-        return EigenBounds(float(lam[0]), float(lam[-1]), float(lam[0]), float(lam[-1]), {}, {}, 1, [], {}, time.perf_counter() - t0)
+        return EigenBounds(
+            float(lam[0]), float(lam[-1]), float(lam[0]), float(lam[-1]), {}, {}, 1, [], {}, time.perf_counter() - t0
+        )
     dH = [[sp.diff(e, q) for e in entries] for q in coords]
     dHf = [_batched(row, coords) for row in dH]
     box = {q: Interval(*dom[q]) for q in coords}
@@ -192,7 +194,9 @@ def eigen_bounds(
     )
 
 
-def _refine(f: Callable[[np.ndarray], np.ndarray], x0: np.ndarray, lo: np.ndarray, hi: np.ndarray, best: float) -> tuple[np.ndarray, float]:
+def _refine(
+    f: Callable[[np.ndarray], np.ndarray], x0: np.ndarray, lo: np.ndarray, hi: np.ndarray, best: float
+) -> tuple[np.ndarray, float]:
     res = scipy.optimize.minimize(lambda x: float(f(x[None, :])[0]), x0, method="L-BFGS-B", bounds=list(zip(lo, hi)))
     if res.fun <= best:
         return res.x, float(res.fun)
@@ -238,13 +242,23 @@ def chain_lower_bound(model: DerivedModel, checks: int = 50, seed: int = 0) -> t
         w, V = np.linalg.eigh(Mk)
         half = V @ np.diag(np.sqrt(np.maximum(w, 0))) @ V.T
         a = ref.axes[k]
-        d = np.concatenate([a, np.cross(a, ref.com[k])]) if ref.types[k] is JointType.REVOLUTE else np.concatenate([np.zeros(3), a])
+        d = (
+            np.concatenate([a, np.cross(a, ref.com[k])])
+            if ref.types[k] is JointType.REVOLUTE
+            else np.concatenate([np.zeros(3), a])
+        )
         sigma[k] = float(np.linalg.norm(half @ d))
         if sigma[k] <= 0:
             return None
         for j in range(k):
-            reach = sum(float(np.linalg.norm(ref.xyz[i])) for i in range(j + 1, k + 1)) + float(np.linalg.norm(ref.com[k]))
-            reach += sum(abs(lim) for i in range(j + 1, k + 1) for lim in (model.limits[i] or (0.0, 0.0))) if any(ref.types[i] is JointType.PRISMATIC for i in range(j + 1, k + 1)) else 0.0
+            reach = sum(float(np.linalg.norm(ref.xyz[i])) for i in range(j + 1, k + 1)) + float(
+                np.linalg.norm(ref.com[k])
+            )
+            reach += (
+                sum(abs(lim) for i in range(j + 1, k + 1) for lim in (model.limits[i] or (0.0, 0.0)))
+                if any(ref.types[i] is JointType.PRISMATIC for i in range(j + 1, k + 1))
+                else 0.0
+            )
             if any(ref.types[i] is JointType.PRISMATIC and model.limits[i] is None for i in range(j + 1, k + 1)):
                 return None  # an unbounded prismatic joint between them: no distance bound
             beta[k, j] = math.sqrt(max(w.max(), 0.0)) * math.sqrt(1.0 + reach**2)

@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import math
 import threading
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Mapping
 
 import control
 import numpy as np
@@ -54,7 +54,7 @@ class Linearization:
 def _numeric(model: DerivedModel, expr: sp.Expr | sp.Matrix, point: Mapping[str, float]) -> np.ndarray:
     values = {k: exact(v) for k, v in model.parameter_values().items()}
     values.update({q: sp.Float(point[str(q)], 30) for q in model.coordinates})
-    values.update({v: 0 for v in model.velocities})
+    values.update(dict.fromkeys(model.velocities, 0))
     return np.array(sp.Matrix(expr).xreplace(values).evalf(30).tolist(), dtype=float)
 
 
@@ -107,7 +107,9 @@ def linearize(model: DerivedModel, point: Mapping[str, float]) -> Linearization:
         margin = min(margin, rel)
         if rel <= 1e-9 and not any(abs(lam - u) < 1e-9 for u in unc):
             unc.append(complex(lam))
-    return Linearization(A, B, rank, float(s[-1] / s[0]) if s.size and s[0] > 0 else 0.0, float(s[0]) if s.size else 0.0, unc, margin)
+    return Linearization(
+        A, B, rank, float(s[-1] / s[0]) if s.size and s[0] > 0 else 0.0, float(s[0]) if s.size else 0.0, unc, margin
+    )
 
 
 def parse_set_point(text: str, model: DerivedModel) -> dict[str, float]:
@@ -118,10 +120,17 @@ def parse_set_point(text: str, model: DerivedModel) -> dict[str, float]:
     names = [str(q) for q in model.coordinates]
     for part in text.split(","):
         if "=" not in part:
-            raise ModelError("expected name=value pairs separated by commas", field="--set-point", value=text, hint=f"e.g. {names[0]}=0.5")
+            raise ModelError(
+                "expected name=value pairs separated by commas",
+                field="--set-point",
+                value=text,
+                hint=f"e.g. {names[0]}=0.5",
+            )
         k, v = (x.strip() for x in part.split("=", 1))
         if k not in names:
-            raise ModelError("unknown coordinate", field="--set-point", value=k, hint=f"coordinates: {', '.join(names)}")
+            raise ModelError(
+                "unknown coordinate", field="--set-point", value=k, hint=f"coordinates: {', '.join(names)}"
+            )
         try:
             out[k] = float(v)
         except ValueError:

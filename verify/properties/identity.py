@@ -12,8 +12,8 @@ Two methods, reported by name:
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import mpmath
 import numpy as np
@@ -61,14 +61,22 @@ def _randomized(e: sp.Expr, seed: int) -> ZeroTest:
     f = sp.lambdify(symbols, e, "mpmath")
     with mpmath.workdps(50):
         for _ in range(6):
-            point = [mpmath.mpf(float(v)) + mpmath.mpf(int(rng.integers(1, 10**9))) / 10**18 for v in rng.uniform(-2, 2, len(symbols))]
+            point = [
+                mpmath.mpf(float(v)) + mpmath.mpf(int(rng.integers(1, 10**9))) / 10**18
+                for v in rng.uniform(-2, 2, len(symbols))
+            ]
             value = f(*point)
             if abs(value) > mpmath.mpf(10) ** -35:
                 return ZeroTest(False, RANDOMIZED, None, {str(s): float(p) for s, p in zip(symbols, point)})
     return ZeroTest(True, RANDOMIZED)
 
 
-def time_derivative(expr: sp.Expr, coordinates: Sequence[sp.Symbol], velocities: Sequence[sp.Symbol], accelerations: Sequence[sp.Symbol] = ()) -> sp.Expr:
+def time_derivative(
+    expr: sp.Expr,
+    coordinates: Sequence[sp.Symbol],
+    velocities: Sequence[sp.Symbol],
+    accelerations: Sequence[sp.Symbol] = (),
+) -> sp.Expr:
     """d/dt of ``expr``(q, q') along a motion: Σ ∂/∂q q' (+ Σ ∂/∂q' q'' if accelerations are given)."""
     out = sum((sp.diff(expr, q) * qd for q, qd in zip(coordinates, velocities)), sp.Integer(0))
     if accelerations:

@@ -37,7 +37,15 @@ def load_coriolis(path: str | Path, model: DerivedModel) -> sp.Matrix:
     if not isinstance(rows, list) or len(rows) != n or any(not isinstance(r, list) or len(r) != n for r in rows):
         raise ModelError(f"expected an {n}×{n} array of expression strings", field="C", source=str(path))
     try:
-        return sp.Matrix([[parse_expression(str(e) if isinstance(e, (int, float)) else e, names, field=f"C[{i}][{j}]") for j, e in enumerate(r)] for i, r in enumerate(rows)])
+        return sp.Matrix(
+            [
+                [
+                    parse_expression(str(e) if isinstance(e, (int, float)) else e, names, field=f"C[{i}][{j}]")
+                    for j, e in enumerate(r)
+                ]
+                for i, r in enumerate(rows)
+            ]
+        )
     except ModelError as err:
         raise err.with_source(str(path)) from None
 
@@ -52,7 +60,12 @@ def load_basis(path: str | Path, model: DerivedModel) -> tuple[list[sp.Expr], li
         if not isinstance(items, list) or not items:
             raise ModelError("expected a non-empty array of expression strings", field=key, source=str(path))
         try:
-            out.append([parse_expression(str(e) if isinstance(e, (int, float)) else e, names, field=f"{key}[{i}]") for i, e in enumerate(items)])
+            out.append(
+                [
+                    parse_expression(str(e) if isinstance(e, (int, float)) else e, names, field=f"{key}[{i}]")
+                    for i, e in enumerate(items)
+                ]
+            )
         except ModelError as err:
             raise err.with_source(str(path)) from None
     return out[0], out[1]

@@ -8,15 +8,15 @@ contains the exact range despite double-precision rounding. Supported: numbers, 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Mapping
 
 import sympy as sp
 
 _EPS = 4 * 2.220446049250313e-16
 
 
-def _pad(lo: float, hi: float) -> "Interval":
+def _pad(lo: float, hi: float) -> Interval:
     return Interval(lo - abs(lo) * _EPS - 1e-300, hi + abs(hi) * _EPS + 1e-300)
 
 
@@ -26,17 +26,17 @@ class Interval:
     hi: float
 
     @staticmethod
-    def point(x: float) -> "Interval":
+    def point(x: float) -> Interval:
         return _pad(x, x)
 
-    def __add__(self, o: "Interval") -> "Interval":
+    def __add__(self, o: Interval) -> Interval:
         return _pad(self.lo + o.lo, self.hi + o.hi)
 
-    def __mul__(self, o: "Interval") -> "Interval":
+    def __mul__(self, o: Interval) -> Interval:
         p = (self.lo * o.lo, self.lo * o.hi, self.hi * o.lo, self.hi * o.hi)
         return _pad(min(p), max(p))
 
-    def __pow__(self, k: int) -> "Interval":
+    def __pow__(self, k: int) -> Interval:
         if k == 0:
             return Interval(1.0, 1.0)
         if k < 0:
@@ -47,7 +47,7 @@ class Interval:
             return _pad(lo, max(a, b))
         return _pad(a, b)
 
-    def reciprocal(self) -> "Interval":
+    def reciprocal(self) -> Interval:
         if self.lo <= 0 <= self.hi:
             raise ZeroDivisionError("interval contains 0")
         return _pad(1 / self.hi, 1 / self.lo)

@@ -1,1 +1,1 @@
-"""Independent numpy references: recursive Newton–Euler, the paper's closed forms, the control laws, sympy.physics.mechanics."""
+"""Independent references: recursive Newton–Euler, the paper's closed forms, the control laws, mechanics."""

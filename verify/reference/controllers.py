@@ -11,8 +11,9 @@ generated C and a firmware loop at sample time dt compute it.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Callable, Mapping, Protocol
+from typing import Protocol
 
 import numpy as np
 
@@ -26,7 +27,9 @@ from underact.verify.reference.dynamics import DynamicsModel
 class LawReference(Protocol):
     """A family's reference law, evaluated on batches."""
 
-    def step(self, x: np.ndarray, r: np.ndarray, c: np.ndarray, k: Mapping[str, float], dt: float) -> tuple[np.ndarray, np.ndarray]:
+    def step(
+        self, x: np.ndarray, r: np.ndarray, c: np.ndarray, k: Mapping[str, float], dt: float
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(u (N, m), c_next (N, nc))."""
         ...
 
@@ -67,7 +70,9 @@ class AVSCReference:
             return np.stack([v2, e2, one], 1), np.stack([v2, e_act, one], 1)
         return np.stack([v2, e2, one], 1), np.stack([v2, e2, one], 1)
 
-    def _sliding(self, x: np.ndarray, r: np.ndarray, k: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _sliding(
+        self, x: np.ndarray, r: np.ndarray, k: Mapping[str, float]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         n = r.shape[1]
         e = x[:, :n] - r
         qd = x[:, n:]
@@ -83,13 +88,15 @@ class AVSCReference:
             return np.clip(s1 / o.epsilon, -1.0, 1.0)
         return np.tanh(s1 / o.epsilon)
 
-    def step(self, x: np.ndarray, r: np.ndarray, c: np.ndarray, k: Mapping[str, float], dt: float) -> tuple[np.ndarray, np.ndarray]:
+    def step(
+        self, x: np.ndarray, r: np.ndarray, c: np.ndarray, k: Mapping[str, float], dt: float
+    ) -> tuple[np.ndarray, np.ndarray]:
         o = self.settings.options
         n_root = o.n_root
         e, s1, s2 = self._sliding(x, r, k)
-        Q1, Q2 = self._basis(x[:, r.shape[1]:], e)
+        Q1, Q2 = self._basis(x[:, r.shape[1] :], e)
         nd, ns = Q1.shape[1], Q2.shape[1]
-        delta, sigma, z = c[:, :nd], c[:, nd:nd + ns], c[:, nd + ns]
+        delta, sigma, z = c[:, :nd], c[:, nd : nd + ns], c[:, nd + ns]
         n1, n2 = _norm(s1), _norm(s2)
         sg = self._switch(s1)
         xi = np.maximum(z, 0.0) ** ((2 * n_root + 1) / (2 * n_root))
@@ -110,18 +117,22 @@ class AVSCReference:
     def terms(self, x: np.ndarray, r: np.ndarray, c: np.ndarray, k: Mapping[str, float]) -> np.ndarray:
         o = self.settings.options
         e, s1, s2 = self._sliding(x, r, k)
-        Q1, _ = self._basis(x[:, r.shape[1]:], e)
+        Q1, _ = self._basis(x[:, r.shape[1] :], e)
         nd = Q1.shape[1]
         amp = 1.0 + np.max(np.abs(s1), axis=1) / o.epsilon if o.switching is not Switching.SIGN else 1.0
         xi = np.maximum(c[:, -1], 0.0) ** ((2 * o.n_root + 1) / (2 * o.n_root))
         n2 = _norm(s2)
-        return (k["k3"] * np.max(np.abs(s1), axis=1) + np.abs(np.sum(c[:, :nd] * Q1, axis=1)) * amp
-                + n2 * xi + k["k5"] * n2)
+        return (
+            k["k3"] * np.max(np.abs(s1), axis=1) + np.abs(np.sum(c[:, :nd] * Q1, axis=1)) * amp + n2 * xi + k["k5"] * n2
+        )
 
 
 @dataclass
 class LQRReference:
-    """u = u_eq − K x̃, x̃ = (q − q_eq wrapped to (−π, π] for revolute joints, q'); u_eq = g1(q_eq) from the reference's G."""
+    """u = u_eq − K x̃, x̃ = (q − q_eq wrapped to (−π, π] for revolute joints, q').
+
+    u_eq = g1(q_eq), the holding torque, from the reference's G.
+    """
 
     dynamics: DynamicsModel
     joint_types: list[JointType]
@@ -142,7 +153,9 @@ class LQRReference:
     def _holding(self, r: np.ndarray) -> np.ndarray:
         return np.asarray(self.dynamics.gravity_vector(r), float).reshape(r.shape)[:, self.actuated]
 
-    def step(self, x: np.ndarray, r: np.ndarray, c: np.ndarray, k: Mapping[str, float], dt: float) -> tuple[np.ndarray, np.ndarray]:
+    def step(
+        self, x: np.ndarray, r: np.ndarray, c: np.ndarray, k: Mapping[str, float], dt: float
+    ) -> tuple[np.ndarray, np.ndarray]:
         K = self._gain(k, len(self.actuated), x.shape[1])
         u = self._holding(r) - self._error(x, r) @ K.T
         return _clip(u, self.u_max), c.copy()
@@ -160,7 +173,9 @@ class BangBangReference:
     actuated: int
     passive: int
 
-    def step(self, x: np.ndarray, r: np.ndarray, c: np.ndarray, k: Mapping[str, float], dt: float) -> tuple[np.ndarray, np.ndarray]:
+    def step(
+        self, x: np.ndarray, r: np.ndarray, c: np.ndarray, k: Mapping[str, float], dt: float
+    ) -> tuple[np.ndarray, np.ndarray]:
         n = r.shape[1]
         H = np.asarray(self.dynamics.mass_matrix(x[:, :n])).reshape(-1, n, n)
         pump = H[:, self.passive, self.actuated] * x[:, n + self.passive]
@@ -196,6 +211,8 @@ def law_reference(law: ControllerLaw, dynamics: DynamicsModel) -> LawReference:
     make = FAMILY_REFERENCES.get(law.family)
     if make is None:
         raise ReferenceUnavailable(
-            f"no independent reference for the {law.family.value} family (controller {law.name}): its generated C cannot be "
-            f"validated; families with one: {', '.join(f.value for f in FAMILY_REFERENCES)}")
+            f"no independent reference for the {law.family.value} family (controller {law.name}): its generated C "
+            "cannot be "
+            f"validated; families with one: {', '.join(f.value for f in FAMILY_REFERENCES)}"
+        )
     return make(law, dynamics)

@@ -11,8 +11,9 @@ paper's equations.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Callable, Mapping, Sequence, Union
+from typing import Union
 
 import numpy as np
 import sympy as sp
@@ -55,19 +56,22 @@ class ChainReference:
     actuated: list[int]
 
     @staticmethod
-    def from_resolved(res: Resolved, values: Mapping[object, float]) -> "ChainReference":
+    def from_resolved(res: Resolved, values: Mapping[object, float]) -> ChainReference:
         if res.kind != "chain":
             raise ReferenceUnavailable(f"model {res.name}: recursive Newton–Euler needs a chain")
         J = res.joints
         axes = [np.array([_num(a, values) for a in j.axis]) for j in J]
         return ChainReference(
-            types=[j.type for j in J], axes=[a / np.linalg.norm(a) for a in axes],
+            types=[j.type for j in J],
+            axes=[a / np.linalg.norm(a) for a in axes],
             xyz=[np.array([_num(a, values) for a in j.xyz]) for j in J],
             R0=[_rpy(*[_num(a, values) for a in j.rpy]) for j in J],
-            mass=[_num(j.mass, values) for j in J], com=[np.array([_num(a, values) for a in j.com]) for j in J],
+            mass=[_num(j.mass, values) for j in J],
+            com=[np.array([_num(a, values) for a in j.com]) for j in J],
             inertia=[np.array([[_num(j.inertia[a, b], values) for b in range(3)] for a in range(3)]) for j in J],
             gravity=np.array([_num(g, values) for g in res.gravity]),  # type: ignore[union-attr]
-            viscous=np.array([_num(v, values) for v in res.viscous]), coulomb=np.array([_num(c, values) for c in res.coulomb]),
+            viscous=np.array([_num(v, values) for v in res.viscous]),
+            coulomb=np.array([_num(c, values) for c in res.coulomb]),
             actuated=list(res.actuated),
         )
 
@@ -98,18 +102,18 @@ class ChainReference:
                 d = np.zeros((N, 3), dtype)
             else:
                 R = Rf.astype(dtype)
-                d = z[None, :] * q[:, k:k + 1]
+                d = z[None, :] * q[:, k : k + 1]
             p = self.xyz[k][None, :] + mv(Rf, d)
             a_origin = a + np.cross(dw, p) + np.cross(w, np.cross(w, p))
             w_in = mtv(R, w)
             if self.types[k] is JointType.REVOLUTE:
-                w = w_in + z[None, :] * qd[:, k:k + 1]
-                dw = mtv(R, dw) + z[None, :] * qdd[:, k:k + 1] + np.cross(w_in, z[None, :] * qd[:, k:k + 1])
+                w = w_in + z[None, :] * qd[:, k : k + 1]
+                dw = mtv(R, dw) + z[None, :] * qdd[:, k : k + 1] + np.cross(w_in, z[None, :] * qd[:, k : k + 1])
                 a = mtv(R, a_origin)
             else:
                 w = w_in
                 dw = mtv(R, dw)
-                a = mtv(R, a_origin) + z[None, :] * qdd[:, k:k + 1] + 2 * np.cross(w, z[None, :] * qd[:, k:k + 1])
+                a = mtv(R, a_origin) + z[None, :] * qdd[:, k : k + 1] + 2 * np.cross(w, z[None, :] * qd[:, k : k + 1])
             c = self.com[k][None, :]
             ac = a + np.cross(dw, c) + np.cross(w, np.cross(w, c))
             F = self.mass[k] * ac
@@ -163,7 +167,9 @@ class ChainReference:
             qc[:, k] += 1j * h
             dH.append(self.mass_matrix(qc).imag.reshape(q2.shape[0], n, n) / h)
         dH = np.stack(dH, axis=1)  # (N, k, i, j)
-        C = 0.5 * (np.einsum("nkij,nk->nij", dH, qd2) + np.einsum("njik,nk->nij", dH, qd2) - np.einsum("nijk,nk->nij", dH, qd2))
+        C = 0.5 * (
+            np.einsum("nkij,nk->nij", dH, qd2) + np.einsum("njik,nk->nij", dH, qd2) - np.einsum("nijk,nk->nij", dH, qd2)
+        )
         return C if np.ndim(q) > 1 else C[0]
 
     def coriolis_terms(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
@@ -176,7 +182,9 @@ class ChainReference:
             qc[:, k] += 1j * 1e-30
             dH.append(np.abs(self.mass_matrix(qc).imag.reshape(q2.shape[0], n, n) / 1e-30))
         dH = np.stack(dH, axis=1)
-        T = 0.5 * (np.einsum("nkij,nk->nij", dH, qd2) + np.einsum("njik,nk->nij", dH, qd2) + np.einsum("nijk,nk->nij", dH, qd2))
+        T = 0.5 * (
+            np.einsum("nkij,nk->nij", dH, qd2) + np.einsum("njik,nk->nij", dH, qd2) + np.einsum("nijk,nk->nij", dH, qd2)
+        )
         return np.max(T, axis=(1, 2))
 
     def friction(self, qd: np.ndarray) -> np.ndarray:
@@ -195,7 +203,7 @@ class ChainReference:
             if self.types[k] is JointType.REVOLUTE:
                 R = np.einsum("nij,njk->nik", R, _axis_rot_batch(self.axes[k], q2[:, k]))
             else:
-                p = p + np.einsum("nij,nj->ni", R, self.axes[k][None, :] * q2[:, k:k + 1])
+                p = p + np.einsum("nij,nj->ni", R, self.axes[k][None, :] * q2[:, k : k + 1])
             out.append(p + np.einsum("nij,j->ni", R, self.com[k]))
         return out
 
@@ -228,7 +236,13 @@ class ClosedFormFuruta:
         I0, L0, m, l1, J1 = (self.v[k] for k in ("I0", "L0", "m2", "l1", "J1"))
         t2 = np.asarray(q)[..., 1]
         s, c = np.sin(t2), np.cos(t2)
-        H = np.stack([np.stack([I0 + m * (L0**2 + l1**2 * s**2), m * L0 * l1 * c], -1), np.stack([m * L0 * l1 * c, J1 + m * l1**2 + 0 * c], -1)], -2)
+        H = np.stack(
+            [
+                np.stack([I0 + m * (L0**2 + l1**2 * s**2), m * L0 * l1 * c], -1),
+                np.stack([m * L0 * l1 * c, J1 + m * l1**2 + 0 * c], -1),
+            ],
+            -2,
+        )
         return H
 
     def coriolis_matrix(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
@@ -236,8 +250,13 @@ class ClosedFormFuruta:
         t2 = np.asarray(q)[..., 1]
         w1, w2 = np.asarray(qd)[..., 0], np.asarray(qd)[..., 1]
         s, s2 = np.sin(t2), np.sin(2 * t2)
-        return np.stack([np.stack([0.5 * m * l1**2 * w2 * s2, -m * l1 * L0 * w2 * s + 0.5 * m * l1**2 * w1 * s2], -1),
-                         np.stack([-0.5 * m * l1**2 * w1 * s2, 0 * s], -1)], -2)
+        return np.stack(
+            [
+                np.stack([0.5 * m * l1**2 * w2 * s2, -m * l1 * L0 * w2 * s + 0.5 * m * l1**2 * w1 * s2], -1),
+                np.stack([-0.5 * m * l1**2 * w1 * s2, 0 * s], -1),
+            ],
+            -2,
+        )
 
     def gravity_vector(self, q: np.ndarray) -> np.ndarray:
         t2 = np.asarray(q)[..., 1]
@@ -309,7 +328,8 @@ def reference_for(model: DerivedModel, parameter_set: str | None = None) -> Dyna
         return ClosedFormFuruta(values)
     raise ReferenceUnavailable(
         f"model {model.name}: no independent reference for its dynamics (profile reference {profile.reference.value}); "
-        "an energy model's generated C cannot be judged against RNEA — give the model as a chain of joints and links")
+        "an energy model's generated C cannot be judged against RNEA — give the model as a chain of joints and links"
+    )
 
 
 def loop_step(model: DerivedModel, dt: float) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:

@@ -52,7 +52,9 @@ def mechanics_chain(res: Resolved, method: Literal["kane", "lagrange"] = "kane")
         yaw, pitch, roll = j.rpy[2], j.rpy[1], j.rpy[0]
         # URDF rpy: parent_R_pre = Rz(yaw) Ry(pitch) Rx(roll) = body-fixed Z-Y-X rotation
         pre.orient_body_fixed(parent_frame, (yaw, pitch, roll), "ZYX")
-        joint_point = parent_point.locatenew(f"J{k}", j.xyz[0] * parent_frame.x + j.xyz[1] * parent_frame.y + j.xyz[2] * parent_frame.z)
+        joint_point = parent_point.locatenew(
+            f"J{k}", j.xyz[0] * parent_frame.x + j.xyz[1] * parent_frame.y + j.xyz[2] * parent_frame.z
+        )
         axis = j.axis[0] * pre.x + j.axis[1] * pre.y + j.axis[2] * pre.z
         body_frame = me.ReferenceFrame(f"B{k}")
         if j.type is JointType.REVOLUTE:
@@ -81,16 +83,18 @@ def mechanics_chain(res: Resolved, method: Literal["kane", "lagrange"] = "kane")
         kane = me.KanesMethod(N, q_ind=q, u_ind=u, kd_eqs=[qi.diff(t) - ui for qi, ui in zip(q, u)])
         kane.kanes_equations(bodies, loads)
         M, f = kane.mass_matrix, kane.forcing
-        repl = {**{ui: us_ for ui, us_ in zip(u, us)}, **{qi: qs_ for qi, qs_ in zip(q, qs)}}
+        repl = {**dict(zip(u, us)), **dict(zip(q, qs))}
     else:
         L = me.Lagrangian(N, *bodies)
         lm = me.LagrangesMethod(L, q, forcelist=loads, frame=N)
         lm.form_lagranges_equations()
         M, f = lm.mass_matrix, lm.forcing
-        repl = {**{qi.diff(t): us_ for qi, us_ in zip(q, us)}, **{qi: qs_ for qi, qs_ in zip(q, qs)}}
+        repl = {**{qi.diff(t): us_ for qi, us_ in zip(q, us)}, **dict(zip(q, qs))}
     M = me.msubs(M, repl)
     f = me.msubs(f, repl)
-    G = -f.subs({ui: 0 for ui in us})
+    G = -f.subs(dict.fromkeys(us, 0))
     # rename to the model's own coordinate/velocity symbols
     names = {**dict(zip(qs, res.coordinates)), **dict(zip(us, res.velocities))}
-    return MechanicsModel(M.xreplace(names), f.xreplace(names), G.xreplace(names), list(res.coordinates), list(res.velocities))
+    return MechanicsModel(
+        M.xreplace(names), f.xreplace(names), G.xreplace(names), list(res.coordinates), list(res.velocities)
+    )
