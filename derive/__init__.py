@@ -9,8 +9,7 @@ from underact.derive.errors import ExpressionError, ModelError, UnderactError
 from underact.derive.lagrange import derive_model
 from underact.derive.model import DerivedModel
 from underact.derive.spec import ChainModel, EnergyModel, Joint, Link, Origin, Parameter
-
-__version__ = "0.1.0"
+from underact.derive.version import __version__
 
 __all__ = [
     "ChainModel",

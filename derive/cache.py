@@ -28,7 +28,7 @@ def cache_dir() -> Path:
 
 
 def cache_key(res: Resolved) -> str:
-    from underact.derive import __version__
+    from underact.derive.version import __version__
 
     h = hashlib.sha256()
     for part in (f"format={FORMAT}", f"underact={__version__}", f"sympy={sp.__version__}", res.fingerprint()):

@@ -17,6 +17,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import replace
+from typing import Any
 
 import sympy as sp
 from sympy.polys.domains import QQ
@@ -58,6 +59,7 @@ def _chain_energy(res: Resolved, R: TrigRing, progress: Progress) -> tuple[list[
     kin = chain_kinematics(res, R)
     H = [[R.zero() for _ in range(n)] for _ in range(n)]
     V = R.zero()
+    assert res.gravity is not None  # resolve() gives every chain one
     g = [R.from_sympy(res.gravity[i]) for i in range(3)]
     for k, (j, lk) in enumerate(zip(res.joints, kin)):
         progress("mass matrix", k + 1, n)
@@ -255,7 +257,7 @@ def _assemble(
     )
 
 
-def _kinetic_trig(H: list[list[TrigPoly]], qd: Sequence[object], R: TrigRing) -> TrigPoly:
+def _kinetic_trig(H: list[list[TrigPoly]], qd: Sequence[Any], R: TrigRing) -> TrigPoly:
     """T = ½ q'ᵀ H q' in TrigPoly form (qd: velocity generators of R)."""
     T = R.zero()
     n = len(H)

@@ -8,12 +8,16 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from typing import TypeAlias
 
 import numpy as np
 import sympy as sp
 
 from underact.derive.model import DerivedModel
 from underact.derive.resolve import exact
+
+Vector: TypeAlias = Sequence[float] | np.ndarray
+"""A vector of floats: a list, a tuple or a 1-D array."""
 
 
 def _sign(x: float) -> float:
@@ -55,20 +59,20 @@ class PlantFunctions:
         self._bias = scalar_function(x, list(bias))
         self.B = np.array(model.B.tolist(), dtype=float)
 
-    def mass_matrix(self, q: Sequence[float]) -> np.ndarray:
+    def mass_matrix(self, q: Vector) -> np.ndarray:
         return np.array(self._H(*q), dtype=float).reshape(self.n, self.n)
 
-    def bias(self, x: Sequence[float]) -> np.ndarray:
+    def bias(self, x: Vector) -> np.ndarray:
         return np.array(self._bias(*x), dtype=float)
 
-    def accelerations(self, x: Sequence[float], u: Sequence[float]) -> np.ndarray:
+    def accelerations(self, x: Vector, u: Vector) -> np.ndarray:
         n = self.n
         return np.linalg.solve(self.mass_matrix(x[:n]), self.B @ np.asarray(u, dtype=float) - self.bias(x))
 
-    def xdot(self, x: Sequence[float], u: Sequence[float]) -> np.ndarray:
+    def xdot(self, x: Vector, u: Vector) -> np.ndarray:
         """x' = (q', q'') for x = (q, q')."""
-        x = np.asarray(x, dtype=float)
-        return np.concatenate([x[self.n :], self.accelerations(x, u)])
+        xa = np.asarray(x, dtype=float)
+        return np.concatenate([xa[self.n :], self.accelerations(xa, u)])
 
 
 def linearization(

@@ -11,7 +11,7 @@ from __future__ import annotations
 import enum
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypeAlias
 
 from underact.derive.controllers.avsc import AVSCOptions, BoundingBasis, avsc
 from underact.derive.controllers.law import ControllerLaw, Switching
@@ -110,7 +110,7 @@ class EmitBangBang:
         return [bang_bang(model, self.c1, self.c2)]
 
 
-Emit = EmitAVSC | EmitLQR | EmitBangBang
+Emit: TypeAlias = EmitAVSC | EmitLQR | EmitBangBang
 
 
 @dataclass(frozen=True)

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import sys
 import time
+from typing import TextIO
 
 
 class TerminalProgress:
     """Callable ``(stage, k, total)`` that redraws one status line on a TTY, silent otherwise."""
 
-    def __init__(self, label: str, stream=None, min_interval: float = 0.1) -> None:  # type: ignore[no-untyped-def]
+    def __init__(self, label: str, stream: TextIO | None = None, min_interval: float = 0.1) -> None:
         self.label = label
         self.stream = stream or sys.stderr
         self.enabled = hasattr(self.stream, "isatty") and self.stream.isatty()

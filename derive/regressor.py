@@ -9,6 +9,7 @@ reduction of their canonical trigonometric-polynomial coefficients.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import sympy as sp
 from sympy.polys.domains import QQ
@@ -47,7 +48,7 @@ def regressor_from_trigpoly(tau: Sequence[TrigPoly], R: TrigRing, param_position
     for j, m in enumerate(order):
         col_exprs = []
         for i, row in enumerate(columns[m]):
-            terms = {}
+            terms: dict[Any, Any] = {}
             for (key, rest), c in row.items():
                 b = basis.setdefault((i, key, rest), len(basis))
                 entries[(b, j)] = c
@@ -63,8 +64,8 @@ def regressor_from_trigpoly(tau: Sequence[TrigPoly], R: TrigRing, param_position
     if R.has_irrational_constants:
         # irrational constants (cos 0.2, √2) hide linear relations from a rational row reduction
         variables = sorted(Y.free_symbols, key=str)
-        Y_base, theta_base = numeric_base(Y, theta, variables)
-        return Regressor(Y, theta, Y_base, theta_base, "numeric")
+        Y_num, theta_num = numeric_base(Y, theta, variables)
+        return Regressor(Y, theta, Y_num, theta_num, "numeric")
     sparse: dict[int, dict[int, object]] = {}
     for (b, j), c in entries.items():
         sparse.setdefault(b, {})[j] = c

@@ -19,7 +19,17 @@ import sympy as sp
 
 from underact.derive.errors import ModelError
 from underact.derive.expr import RESERVED, parse_expression
-from underact.derive.spec import ChainModel, EnergyModel, Friction, JointType, Limits, ModelSpec, Parameter
+from underact.derive.spec import (
+    ChainModel,
+    Coordinate,
+    EnergyModel,
+    Friction,
+    Joint,
+    JointType,
+    Limits,
+    ModelSpec,
+    Parameter,
+)
 
 if TYPE_CHECKING:
     from underact.derive.profile import ModelProfile
@@ -344,7 +354,7 @@ def resolve(spec: ModelSpec) -> Resolved:
     pnames, pinfo, sets = _parameters(spec)
     sym_sets = {s: {pnames[k]: v for k, v in vals.items()} for s, vals in sets.items()}
 
-    items = spec.joints if isinstance(spec, ChainModel) else spec.coordinates
+    items: Sequence[Joint | Coordinate] = spec.joints if isinstance(spec, ChainModel) else spec.coordinates
     what = "joints" if isinstance(spec, ChainModel) else "coordinates"
     if isinstance(items, (str, bytes)) or not isinstance(items, Sequence) or not items:
         raise ModelError(f"a model needs at least one entry in {what}", field=what, value=items)

@@ -22,12 +22,12 @@ from __future__ import annotations
 import enum
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypeAlias
 
 import sympy as sp
 
-ExprLike = int | float | str | sp.Expr
-Vector3 = Sequence[ExprLike]
+ExprLike: TypeAlias = int | float | str | sp.Expr
+Vector3: TypeAlias = Sequence[ExprLike]
 
 
 class JointType(str, enum.Enum):
@@ -168,4 +168,4 @@ class EnergyModel:
     profile: ModelProfile | None = None
 
 
-ModelSpec = ChainModel | EnergyModel
+ModelSpec: TypeAlias = ChainModel | EnergyModel

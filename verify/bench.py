@@ -80,9 +80,9 @@ def bench_verify(samples: int = 100_000) -> int:
     from underact.derive.models import get
     from underact.verify.properties.checks import Context, run_checks
 
-    cases = [(n, {}) for n in ("pendubot", "pendubot-vertical", "furuta", "furuta-rigid", "acrobot", "cartpole")] + [
-        ("nlink", {"links": 6})
-    ]
+    cases: list[tuple[str, dict[str, object]]] = [
+        (n, {}) for n in ("pendubot", "pendubot-vertical", "furuta", "furuta-rigid", "acrobot", "cartpole")
+    ] + [("nlink", {"links": 6})]
     names: list[str] = []
     rows = []
     total_2dof = 0.0

@@ -11,12 +11,12 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from underact.derive import __version__
 from underact.derive.cli import add_commands as add_derive_commands
 from underact.derive.cli import add_model_arguments, derive_args, derive_spec, model_spec, table
 from underact.derive.errors import UnderactError
 from underact.derive.models import BUILTINS, get
 from underact.derive.progress import TerminalProgress
+from underact.derive.version import __version__
 
 
 def cmd_build(args: argparse.Namespace) -> int:
@@ -25,7 +25,7 @@ def cmd_build(args: argparse.Namespace) -> int:
     from underact.verify.properties.checks import FAIL, Context, run_checks
 
     failed: list[str] = []
-    rows = []
+    rows: list[dict[str, object]] = []
     models = {}
     for name in BUILTINS:
         model = derive_spec(get(name), use_cache=not args.no_cache)
@@ -52,7 +52,7 @@ def cmd_build(args: argparse.Namespace) -> int:
         from underact.verify.compiled.validate import validate
 
         base = Path(args.out) / "generated" if args.out else Path(tempfile.mkdtemp(prefix="underact-build-"))
-        crows = []
+        crows: list[dict[str, object]] = []
         for model in models.values():
             generate(model, base / c_name(model.name))
             for precision in ("double", "float"):
@@ -79,7 +79,7 @@ def cmd_build(args: argparse.Namespace) -> int:
         )
         print(table(crows))
     if not args.skip_simulate:
-        srows = []
+        srows: list[dict[str, object]] = []
         for scn in builtin_scenarios():
             out = Path(args.out) / scn if args.out else None
             run = run_scenario(scn, out, say=lambda s: None)

@@ -7,7 +7,7 @@ string round-trip: structure, exact constants (as doubles) and sharing are prese
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import casadi as ca
 import sympy as sp
@@ -77,7 +77,7 @@ def _pow(base: ca.SX, exp: sp.Expr) -> ca.SX:
     raise NotTranslatable(f"power with symbolic exponent {exp}")
 
 
-def _node(e: sp.Basic, tr, symbols: Mapping[sp.Symbol, ca.SX]) -> ca.SX:  # type: ignore[no-untyped-def]
+def _node(e: sp.Basic, tr: Callable[[sp.Basic], ca.SX], symbols: Mapping[sp.Symbol, ca.SX]) -> ca.SX:
     if e.is_Symbol:
         if e not in symbols:
             raise NotTranslatable(f"symbol {e} has no CasADi counterpart")
@@ -126,10 +126,12 @@ def _node(e: sp.Basic, tr, symbols: Mapping[sp.Symbol, ca.SX]) -> ca.SX:  # type
             acc = ca.fmin(acc, tr(a))
         return acc
     if isinstance(e, sp.Piecewise):
-        out = None
+        out: ca.SX | None = None
         for expr, cond in reversed(e.args):
             val = tr(expr)
             out = val if (cond is sp.true or out is None) else ca.if_else(tr(cond), val, out)
+        if out is None:
+            raise NotTranslatable(f"empty Piecewise {e}")
         return out
     if isinstance(e, sp.core.relational.Relational):
         a, b = tr(e.lhs), tr(e.rhs)

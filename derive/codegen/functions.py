@@ -49,8 +49,8 @@ def _matrix(M: sp.Matrix, sub: dict[sp.Symbol, ca.SX]) -> ca.SX:
 def _dense(f: ca.Function) -> ca.Function:
     """Outputs as dense matrices (structural zeros written), so the C layout is plain column-major."""
     ins = [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
-    outs = f(*ins)
-    outs = [ca.densify(o) for o in (outs if isinstance(outs, (list, tuple)) else [outs])]
+    called = f(*ins)
+    outs = [ca.densify(o) for o in (called if isinstance(called, (list, tuple)) else [called])]
     return ca.Function(f.name(), ins, outs, f.name_in(), f.name_out())
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import enum
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypeAlias
 
 import sympy as sp
 
@@ -83,7 +83,7 @@ class NoSettings:
     """A law whose behaviour is fixed by its gains alone."""
 
 
-LawSettings = AVSCSettings | LQRSettings | NoSettings
+LawSettings: TypeAlias = AVSCSettings | LQRSettings | NoSettings
 
 
 def default_reference(model: DerivedModel) -> tuple[float, ...]:

@@ -70,12 +70,12 @@ def lqr(
     n, m = model.n, model.m
     x = list(model.coordinates) + list(model.velocities)
     Ks = [[sp.Symbol(f"K_{i + 1}_{j + 1}") for j in range(2 * n)] for i in range(m)]
-    err = []
+    x_err = []
     for i, (q, t) in enumerate(zip(model.coordinates, model.joint_types)):
         d = q - float(q_eq[i])
-        err.append(sp.atan2(sp.sin(d), sp.cos(d)) if t is JointType.REVOLUTE else d)
-    err += list(model.velocities)
-    u = sp.Matrix([float(u_eq[i]) - sum(Ks[i][j] * err[j] for j in range(2 * n)) for i in range(m)])
+        x_err.append(sp.atan2(sp.sin(d), sp.cos(d)) if t is JointType.REVOLUTE else d)
+    x_err += list(model.velocities)
+    u = sp.Matrix([float(u_eq[i]) - sum(Ks[i][j] * x_err[j] for j in range(2 * n)) for i in range(m)])
     gains = {str(Ks[i][j]): float(K[i, j]) for i in range(m) for j in range(2 * n)}
     return ControllerLaw(
         name="lqr",

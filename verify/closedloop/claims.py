@@ -88,7 +88,12 @@ def measure(
         outside = np.nonzero(e > band)[0]
         settle = 0.0 if outside.size == 0 else (math.inf if outside[-1] == t.size - 1 else float(t[outside[-1] + 1]))
         ok = settle <= float(claim["within"])
-        m = {"settling_time_s": settle, "final_error": float(e[-1]), "band": band, "within_s": float(claim["within"])}
+        m: dict[str, Any] = {
+            "settling_time_s": settle,
+            "final_error": float(e[-1]),
+            "band": band,
+            "within_s": float(claim["within"]),
+        }
         if claim.get("wrap"):
             m["final_value_unwrapped"] = float(_signal(tr, state_names, claim)[-1])
         return Verdict(text, kind, m, Status.PASS if ok else Status.FAIL, converged)
@@ -101,12 +106,12 @@ def measure(
     if kind is ClaimKind.ESTIMATES_CONVERGE:
         window = float(claim.get("window", 4.0))
         i0 = int(np.searchsorted(t, t[-1] - window))
-        rel = {}
+        rel: dict[str, float] = {}
         for k, name in enumerate(estimate_names):
             c = tr.c[:, k]
             scale = max(abs(c[-1]), 1e-12)
             rel[name] = float(abs(c[-1] - c[i0]) / scale)
-        worst = max(rel, key=rel.get) if rel else ""
+        worst = max(rel, key=lambda s: rel[s]) if rel else ""
         ok = all(v <= float(claim["rel_change"]) for v in rel.values())
         m = {
             "relative_change_last_window": rel,

@@ -78,8 +78,12 @@ def load_scenario(name: str) -> tuple[dict[str, Any], str]:
 
 
 def _options(raw: Mapping[str, Any], default: AVSCOptions) -> AVSCOptions:
-    conv = {"sigma_law": SigmaLaw, "k5_term": K5Term, "switching": Switching}
-    kw = {}
+    conv: dict[str, type[SigmaLaw] | type[K5Term] | type[Switching]] = {
+        "sigma_law": SigmaLaw,
+        "k5_term": K5Term,
+        "switching": Switching,
+    }
+    kw: dict[str, Any] = {}
     for k, v in raw.items():
         if k not in AVSCOptions.__dataclass_fields__:
             raise ModelError(
@@ -92,7 +96,10 @@ def _options(raw: Mapping[str, Any], default: AVSCOptions) -> AVSCOptions:
             kw[k] = conv[k](v) if k in conv else v
         except ValueError:
             raise ModelError(
-                "invalid value", field=f"controller.options.{k}", value=v, hint=f"one of {[e.value for e in conv[k]]}"
+                "invalid value",
+                field=f"controller.options.{k}",
+                value=v,
+                hint=f"one of {[member.value for member in conv[k]]}",
             ) from None
     return replace(default, **kw)
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -20,13 +20,13 @@ import scipy.integrate
 from underact.derive.controllers.law import ControllerLaw
 from underact.derive.controllers.supervisor import BALANCE, SWING, Supervisor
 from underact.derive.errors import SimulationError
-from underact.derive.numeric import PlantFunctions, scalar_function
+from underact.derive.numeric import PlantFunctions, Vector, scalar_function
 
 
 class CompiledLaw:
     """A ControllerLaw evaluated numerically for fixed gains and set point."""
 
-    def __init__(self, law: ControllerLaw, set_point: Sequence[float], gains: dict[str, float] | None = None) -> None:
+    def __init__(self, law: ControllerLaw, set_point: Vector, gains: dict[str, float] | None = None) -> None:
         self.law = law
         args = list(law.x) + list(law.r) + list(law.c) + list(law.k)
         self._u = scalar_function(args, list(law.u))
@@ -40,13 +40,13 @@ class CompiledLaw:
         self.u_max = law.u_max
         self.clamps = law.clamps
 
-    def torque(self, x: Sequence[float], c: Sequence[float]) -> np.ndarray:
+    def torque(self, x: Vector, c: Vector) -> np.ndarray:
         u = np.array(self._u(*x, *self.fixed, *c, *self.k), dtype=float)
         if self.u_max is not None:
             u = np.clip(u, -self.u_max, self.u_max)
         return u
 
-    def state_rate(self, x: Sequence[float], c: Sequence[float], continuous: bool = False) -> np.ndarray:
+    def state_rate(self, x: Vector, c: Vector, continuous: bool = False) -> np.ndarray:
         """c'; a clamped state does not move further out (in continuous time, states whose
         law saturates its use of them run on smoothly instead, see Clamp.saturating_use)."""
         if not self._dc:
@@ -69,10 +69,10 @@ class CompiledLaw:
             c[cl.index] = min(max(c[cl.index], lo), hi)
         return c
 
-    def surfaces(self, x: Sequence[float], c: Sequence[float]) -> list[float]:
+    def surfaces(self, x: Vector, c: Vector) -> list[float]:
         return list(self._surf(*x, *self.fixed, *c, *self.k)) if self._surf else []
 
-    def outputs(self, x: Sequence[float], c: Sequence[float]) -> list[float]:
+    def outputs(self, x: Vector, c: Vector) -> list[float]:
         return list(self._out(*x, *self.fixed, *c, *self.k)) if self._out else []
 
 
@@ -97,7 +97,7 @@ class ClosedLoop:
         dc = self.balance.state_rate(x, c, continuous=True) if mode == BALANCE else np.zeros_like(c)
         return np.concatenate([self.plant.xdot(x, u), dc])
 
-    def initial_mode(self, x0: Sequence[float]) -> int:
+    def initial_mode(self, x0: Vector) -> int:
         if self.supervisor is None or self.swing is None:
             return BALANCE
         return self.supervisor.next_mode(SWING, x0[self.supervisor.passive_index])
@@ -144,7 +144,7 @@ def _fill(
 
 
 def simulate(
-    loop: ClosedLoop, x0: Sequence[float], c0: Sequence[float], t_final: float, cfg: SolverConfig = SolverConfig()
+    loop: ClosedLoop, x0: Vector, c0: Vector, t_final: float, cfg: SolverConfig = SolverConfig()
 ) -> Trajectory:
     """Continuous-time closed loop with the supervisor's switches as solver events."""
     t0 = time.perf_counter()
@@ -157,7 +157,7 @@ def simulate(
     switches: list[float] = []
     sup = loop.supervisor
     while t < t_final - 1e-12:
-        events = []
+        events: list[Callable[..., float]] = []
         if sup is not None and loop.swing is not None:
             limit = sup.threshold + (sup.hysteresis if mode == BALANCE else 0.0)
 
@@ -217,7 +217,7 @@ def simulate(
 
 
 def simulate_zoh(
-    loop: ClosedLoop, x0: Sequence[float], c0: Sequence[float], t_final: float, Ts: float = 1e-3, substeps: int = 4
+    loop: ClosedLoop, x0: Vector, c0: Vector, t_final: float, Ts: float = 1e-3, substeps: int = 4
 ) -> Trajectory:
     """Firmware-rate loop: controller every Ts (Euler state update, clamped), plant RK4 in between."""
     t0 = time.perf_counter()

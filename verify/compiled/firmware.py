@@ -212,8 +212,8 @@ def firmware(
     )
     sizes = {}
     for f in objs + ["image.elf"]:
-        line = _run(["arm-none-eabi-size", f], src).splitlines()[1].split()
-        sizes[f] = {"text_bytes": int(line[0]), "data_bytes": int(line[1]), "bss_bytes": int(line[2])}
+        columns = _run(["arm-none-eabi-size", f], src).splitlines()[1].split()
+        sizes[f] = {"text_bytes": int(columns[0]), "data_bytes": int(columns[1]), "bss_bytes": int(columns[2])}
     undef = {o: _run(["arm-none-eabi-nm", "-u", o], src).split() for o in objs}
     undef = {o: [s for s in syms if s != "U"] for o, syms in undef.items()}
     soft = any(SOFT_DOUBLE.match(s) for syms in undef.values() for s in syms) if precision == "float" else None

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import casadi as ca
 import numpy as np
 
 from underact.derive.codegen.functions import c_name, controller_function, model_functions
@@ -71,7 +72,7 @@ class Library:
     controllers: list[dict[str, Any]]
 
 
-def _sizes(f) -> dict[str, Any]:  # type: ignore[no-untyped-def]
+def _sizes(f: ca.Function) -> dict[str, Any]:
     n_in = [f.nnz_in(i) for i in range(f.n_in())]
     n_out = [f.nnz_out(i) for i in range(f.n_out())]
     return {

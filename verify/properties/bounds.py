@@ -23,6 +23,7 @@ import math
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import scipy.optimize
@@ -123,7 +124,7 @@ def _decompose(
     for row in rows:
         per_row: dict[tuple[int, ...], float] = {}
         t = R.from_sympy(row)
-        for coeff in t.values():
+        for _key, coeff in t.items():  # noqa: PERF102 (a TrigPoly has items(), not values())
             for monom, c in coeff.terms():
                 smon = tuple(monom[np_ : np_ + len(state)])
                 pm = monom[:np_]
@@ -211,7 +212,14 @@ def certify_group(
     return BoundCertificate(group, list(basis), [x * (1 + 1e-12) for x in consts], monos)
 
 
-def _counterexample(rows, basis, mono: Monomial, model: DerivedModel, values, state) -> dict[str, object]:  # type: ignore[no-untyped-def]
+def _counterexample(
+    rows: Sequence[sp.Expr],
+    basis: Sequence[sp.Expr],
+    mono: Monomial,
+    model: DerivedModel,
+    values: Mapping[sp.Symbol, float],
+    state: Sequence[sp.Symbol],
+) -> dict[str, Any]:
     """A state family along which ‖rows‖ / Σ basis grows without bound."""
     sub = {k: exact(v) for k, v in values.items()}
     angles = model.revolute()
@@ -348,7 +356,7 @@ def uncertainty_report(
     box: float = 0.2,
     samples: int = 100_000,
     seed: int = 0,
-) -> dict[str, object]:
+) -> dict[str, Any]:
     """δ*, σ* for nominal parameters and for the ±box parameter box, and the break attempts."""
     t0 = time.perf_counter()
     values = model.parameter_values()

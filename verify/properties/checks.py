@@ -470,7 +470,7 @@ def check_uncertainty_bounds(ctx: Context) -> CheckResult:
     for g, letter in (("W1phi1", "δ"), ("W2phi2", "σ")):
         if g not in rep:
             continue
-        entry = rep[g]
+        entry: dict[str, Any] = rep[g]
         for label in ("nominal", f"box_{ctx.parameter_box:g}"):
             sub = entry[label]
             if sub["constants"] is None:

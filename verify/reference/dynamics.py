@@ -11,7 +11,7 @@ paper's equations.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Union
 
@@ -20,6 +20,7 @@ import sympy as sp
 
 from underact.derive.errors import ReferenceUnavailable
 from underact.derive.model import DerivedModel
+from underact.derive.numeric import Vector
 from underact.derive.profile import DynamicsReference, profile_for
 from underact.derive.resolve import Resolved
 from underact.derive.spec import JointType
@@ -156,17 +157,22 @@ class ChainReference:
         H = np.stack(cols, axis=2)
         return H if np.ndim(q) > 1 else H[0]
 
-    def coriolis_matrix(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-        """Christoffel C from complex-step derivatives of H: exact to rounding. Batched like H."""
-        q2, qd2 = np.atleast_2d(q), np.atleast_2d(qd)
+    def mass_matrix_derivatives(self, q: np.ndarray) -> np.ndarray:
+        """∂H_ij/∂q_k by complex steps (exact to rounding): shape (N, k, i, j) for q of shape (N, n) or (n,)."""
+        q2 = np.atleast_2d(q)
         n = q2.shape[1]
         h = 1e-30
-        dH = []
+        columns = []
         for k in range(n):
             qc = q2.astype(complex)
             qc[:, k] += 1j * h
-            dH.append(self.mass_matrix(qc).imag.reshape(q2.shape[0], n, n) / h)
-        dH = np.stack(dH, axis=1)  # (N, k, i, j)
+            columns.append(self.mass_matrix(qc).imag.reshape(q2.shape[0], n, n) / h)
+        return np.stack(columns, axis=1)
+
+    def coriolis_matrix(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """Christoffel C from complex-step derivatives of H: exact to rounding. Batched like H."""
+        qd2 = np.atleast_2d(qd)
+        dH = self.mass_matrix_derivatives(q)  # (N, k, i, j)
         C = 0.5 * (
             np.einsum("nkij,nk->nij", dH, qd2) + np.einsum("njik,nk->nij", dH, qd2) - np.einsum("nijk,nk->nij", dH, qd2)
         )
@@ -174,14 +180,8 @@ class ChainReference:
 
     def coriolis_terms(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """max_ij ½ Σ_k (|∂_k H_ij| + |∂_j H_ik| + |∂_i H_jk|)|q'_k|: the size of C's cancelling terms, (N,)."""
-        q2, qd2 = np.atleast_2d(q), np.abs(np.atleast_2d(qd))
-        n = q2.shape[1]
-        dH = []
-        for k in range(n):
-            qc = q2.astype(complex)
-            qc[:, k] += 1j * 1e-30
-            dH.append(np.abs(self.mass_matrix(qc).imag.reshape(q2.shape[0], n, n) / 1e-30))
-        dH = np.stack(dH, axis=1)
+        qd2 = np.abs(np.atleast_2d(qd))
+        dH = np.abs(self.mass_matrix_derivatives(q))
         T = 0.5 * (
             np.einsum("nkij,nk->nij", dH, qd2) + np.einsum("njik,nk->nij", dH, qd2) + np.einsum("nijk,nk->nij", dH, qd2)
         )
@@ -292,7 +292,7 @@ class ClosedFormPendubot:
         self.g1 = (v["m1"] * v["c1"] + v["m2"] * v["l1"]) * g
         self.g2 = v["m2"] * v["c2"] * g
 
-    def xdot(self, x: Sequence[float], u: float) -> list[float]:
+    def xdot(self, x: Vector, u: float) -> list[float]:
         t1, t2, w1, w2 = x
         c2, s2 = math.cos(t2), math.sin(t2)
         m11 = self.a1 + 2 * self.h * c2
@@ -304,7 +304,7 @@ class ClosedFormPendubot:
         r1, r2 = u - n1, -n2
         return [w1, w2, (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det]
 
-    def rk4_step(self, x: Sequence[float], u: float, dt: float) -> list[float]:
+    def rk4_step(self, x: Vector, u: float, dt: float) -> list[float]:
         k1 = self.xdot(x, u)
         k2 = self.xdot([a + dt / 2 * b for a, b in zip(x, k1)], u)
         k3 = self.xdot([a + dt / 2 * b for a, b in zip(x, k2)], u)

@@ -46,6 +46,7 @@ def mechanics_chain(res: Resolved, method: Literal["kane", "lagrange"] = "kane")
     O.set_vel(N, 0)
     parent_frame, parent_point = N, O
     bodies, loads = [], []
+    assert res.gravity is not None  # a chain always has one
     g_vec = res.gravity[0] * N.x + res.gravity[1] * N.y + res.gravity[2] * N.z
     for k, j in enumerate(res.joints):
         pre = me.ReferenceFrame(f"P{k}")
