@@ -163,8 +163,8 @@ def test_sanitizers_clean_and_nan_guard_fires(name: str) -> None:
     from underact.verify.compiled.sanitize import sanitize
 
     r = sanitize(derived(name), samples=20_000)
-    assert r["clean"], r["stdout"][-2000:] + r["stderr"]
-    for line in r["stdout"].splitlines():
+    assert r.clean, r.stdout[-2000:] + r.stderr
+    for line in r.stdout.splitlines():
         if "guard fired" in line:
             fired, total = (int(v) for v in line.split("guard fired on ")[1].split(" non-finite")[0].split(" of "))
             assert fired == total > 1000

@@ -19,19 +19,19 @@ pytestmark = pytest.mark.skipif(
 def test_firmware_image_runs_and_matches_host(name: str, controller: str, precision: str, tmp_path: Path) -> None:
     r = firmware(derived(name), tmp_path, controller, precision)
     assert (tmp_path / "report.json").exists()
-    assert r["passed"], r
-    assert r["max_rel_error"] <= (1e-4 if precision == "float" else 1e-9)
-    assert r["closed_loop"]["max_angle_difference_rad"] <= r["closed_loop"]["tolerance_rad"]
+    assert r.passed, r
+    assert r.max_rel_error <= (1e-4 if precision == "float" else 1e-9)
+    assert r.closed_loop.max_angle_difference_rad <= r.closed_loop.tolerance_rad
     if precision == "float":
-        assert r["soft_double"] is False
-        for syms in r["nm_undefined"].values():
+        assert r.soft_double is False
+        for syms in r.nm_undefined.values():
             assert not any(s.startswith("__aeabi_d") for s in syms)
-    assert r["instructions_per_step"] > 50 and r["stack_bytes"]["painted"] > 0
+    assert r.instructions_per_step > 50 and r.stack_bytes.painted > 0
 
 
 def test_float_avsc_meets_the_firmware_targets(tmp_path: Path) -> None:
     """Targets: float AVSC step < 1 500 instructions, worst stack < 512 B, controller + dynamics code < 16 KB."""
     r = firmware(derived("pendubot"), tmp_path, "avsc_bl", "float")
-    assert r["instructions_per_step"] < 1500, r["instructions_per_step"]
-    assert max(r["stack_bytes"]["painted"], r["stack_bytes"]["stack_usage_su"]) < 512, r["stack_bytes"]
-    assert r["code_bytes"] < 16 * 1024, r["code_bytes"]
+    assert r.instructions_per_step < 1500, r.instructions_per_step
+    assert max(r.stack_bytes.painted, r.stack_bytes.stack_usage_su) < 512, r.stack_bytes
+    assert r.code_bytes < 16 * 1024, r.code_bytes

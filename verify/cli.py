@@ -223,27 +223,23 @@ def cmd_firmware(args: argparse.Namespace) -> int:
     for precision in ["float", "double"] if args.precision == "both" else [args.precision]:
         out = Path(args.out) / precision if args.precision == "both" else Path(args.out)
         r = firmware(model, out, args.controller, precision, args.board)
-        ok &= r["passed"]
-        print(f"{model.name} {r['controller']} [{precision}] on {r['board']} (QEMU):")
+        ok &= r.passed
+        print(f"{model.name} {r.controller} [{precision}] on {r.board} (QEMU):")
         print(
-            f"  text_bytes {r['text_bytes']}  data_bytes {r['data_bytes']}  bss_bytes {r['bss_bytes']}  (controller + "
-            "dynamics objects); "
-            f"image {r['image']}"
+            f"  text_bytes {r.text_bytes}  data_bytes {r.data_bytes}  bss_bytes {r.bss_bytes}  "
+            f"(controller + dynamics objects); image {r.image}"
         )
+        print(f"  stack_bytes painted {r.stack_bytes.painted}, -fstack-usage chain {r.stack_bytes.stack_usage_su}")
+        print(f"  instructions_per_step {r.instructions_per_step}  soft_double {r.soft_double}")
+        loop = r.closed_loop
         print(
-            f"  stack_bytes painted {r['stack_bytes']['painted']}, -fstack-usage chain "
-            f"{r['stack_bytes']['stack_usage_su']}"
+            f"  max_rel_error {r.max_rel_error:.3g} (vectors vs host double reference); "
+            f"closed loop {loop.seconds:g} s: max angle difference {loop.max_angle_difference_rad:.3g} rad "
+            f"(tolerance {loop.tolerance_rad:g})"
         )
-        print(f"  instructions_per_step {r['instructions_per_step']}  soft_double {r['soft_double']}")
-        loop = r["closed_loop"]
-        print(
-            f"  max_rel_error {r['max_rel_error']:.3g} (vectors vs host double reference); closed loop "
-            f"{loop['seconds']:g} s: "
-            f"max angle difference {loop['max_angle_difference_rad']:.3g} rad (tolerance {loop['tolerance_rad']:g})"
-        )
-        print(f"  passed {r['passed']}  (report: {out / 'report.json'})")
+        print(f"  passed {r.passed}  (report: {out / 'report.json'})")
         if args.json:
-            print(json.dumps(r, indent=2))
+            print(json.dumps(r.as_dict(), indent=2))
     return 0 if ok else 1
 
 

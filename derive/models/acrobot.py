@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from underact.derive.models._links import planar_link
+from underact.derive.models.links import planar_link
 from underact.derive.spec import ChainModel, Joint, Origin, Parameter
 
 

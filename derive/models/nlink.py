@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from underact.derive.errors import ModelError
-from underact.derive.models._links import planar_link
+from underact.derive.models.links import planar_link
 from underact.derive.spec import ChainModel, Joint, Origin, Parameter
 
 

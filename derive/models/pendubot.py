@@ -6,7 +6,7 @@ import math
 
 from underact.derive.controllers.avsc import AVSCOptions, BoundingBasis
 from underact.derive.controllers.law import Switching
-from underact.derive.models._links import planar_link
+from underact.derive.models.links import planar_link
 from underact.derive.profile import AVSCDesign, DynamicsReference, EmitAVSC, EmitLQR, ModelProfile
 from underact.derive.spec import ChainModel, Joint, Origin, Parameter
 

@@ -15,6 +15,7 @@ import math
 import re
 import shutil
 import subprocess
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +39,61 @@ SOFT_DOUBLE = re.compile(
 # closed-loop tolerance on the angles [rad] after the short run, by precision (see README)
 LOOP_TOL = {"double": 1e-6, "float": 1e-2}
 VECTOR_TOL = {"double": 1e-9, "float": 1e-4}
+
+
+@dataclass
+class StackUse:
+    """Stack of one controller step [bytes]: painted on the target, and the -fstack-usage chain."""
+
+    painted: int
+    stack_usage_su: int
+    su_frames: dict[str, int]
+
+
+@dataclass
+class LoopComparison:
+    """The short closed loop on the target against the host reference trajectory."""
+
+    seconds: float
+    dt: float
+    max_angle_difference_rad: float
+    tolerance_rad: float
+    final_state_target: list[float]
+    final_state_host: list[float]
+
+
+@dataclass
+class FirmwareReport:
+    """``underact firmware`` for one model, controller and precision; ``as_dict()`` is report.json.
+
+    text/data/bss bytes: controller + dynamics objects; image: the whole test image's sizes;
+    max_rel_error: stored vectors against the host double reference; soft_double: a software
+    double routine is linked into a float build (None for double builds).
+    """
+
+    model: str
+    controller: str
+    precision: str
+    board: str
+    text_bytes: int
+    data_bytes: int
+    bss_bytes: int
+    image: dict[str, int]
+    objects: dict[str, dict[str, int]]
+    stack_bytes: StackUse
+    instructions_per_step: float
+    instruction_count_method: str
+    soft_double: bool | None
+    nm_undefined: dict[str, list[str]]
+    max_rel_error: float
+    forward_dynamics_max_rel_error: float
+    controller_max_rel_error: float
+    closed_loop: LoopComparison
+    code_bytes: int
+    passed: bool
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
 
 
 def toolchain_available() -> bool:
@@ -66,7 +122,7 @@ def firmware(
     loop_seconds: float = 2.0,
     dt: float = 1e-3,
     seed: int = 0,
-) -> dict[str, Any]:
+) -> FirmwareReport:
     """Cross-compile, run under QEMU and measure; returns (and writes out/report.json) the figures."""
     if not toolchain_available():
         raise ToolchainMissing(
@@ -263,39 +319,35 @@ def firmware(
     kernel_bytes = sum(sizes[o]["text_bytes"] + sizes[o]["data_bytes"] for o in objs)
     max_rel = max(float(vals["FD_MAX_REL_ERROR"][0]), float(vals["CTL_MAX_REL_ERROR"][0]))
     loop_diff = float(vals["LOOP_MAX_ANGLE_DIFF"][0])
-    report = {
-        "model": model.name,
-        "controller": name,
-        "precision": precision,
-        "board": board,
-        "text_bytes": sum(sizes[o]["text_bytes"] for o in objs),
-        "data_bytes": sum(sizes[o]["data_bytes"] for o in objs),
-        "bss_bytes": sum(sizes[o]["bss_bytes"] for o in objs),
-        "image": sizes["image.elf"],
-        "objects": {o: sizes[o] for o in objs},
-        "stack_bytes": {
-            "painted": int(vals["STACK_PAINTED"][0]),
-            "stack_usage_su": stack_su,
-            "su_frames": {k: su[k] for k in chain + kernels},
-        },
-        "instructions_per_step": round(instr, 1),
-        "instruction_count_method": "QEMU -icount shift=0, SysTick around 200 steps, calibrated in the same run by 10 "
-        "000 iterations of a 12-instruction loop",
-        "soft_double": soft,
-        "nm_undefined": undef,
-        "max_rel_error": max_rel,
-        "forward_dynamics_max_rel_error": float(vals["FD_MAX_REL_ERROR"][0]),
-        "controller_max_rel_error": float(vals["CTL_MAX_REL_ERROR"][0]),
-        "closed_loop": {
-            "seconds": loop_seconds,
-            "dt": dt,
-            "max_angle_difference_rad": loop_diff,
-            "tolerance_rad": LOOP_TOL[precision],
-            "final_state_target": [float(v) for v in vals["LOOP_FINAL"]],
-            "final_state_host": host[-1].tolist(),
-        },
-        "code_bytes": kernel_bytes,
-    }
-    report["passed"] = bool(max_rel <= VECTOR_TOL[precision] and loop_diff <= LOOP_TOL[precision] and not soft)
-    write_atomic(out / "report.json", json.dumps(report, indent=2).encode())
+    report = FirmwareReport(
+        model=model.name,
+        controller=name,
+        precision=precision,
+        board=board,
+        text_bytes=sum(sizes[o]["text_bytes"] for o in objs),
+        data_bytes=sum(sizes[o]["data_bytes"] for o in objs),
+        bss_bytes=sum(sizes[o]["bss_bytes"] for o in objs),
+        image=sizes["image.elf"],
+        objects={o: sizes[o] for o in objs},
+        stack_bytes=StackUse(int(vals["STACK_PAINTED"][0]), stack_su, {k: su[k] for k in chain + kernels}),
+        instructions_per_step=round(instr, 1),
+        instruction_count_method="QEMU -icount shift=0, SysTick around 200 steps, calibrated in the same run by "
+        "10 000 iterations of a 12-instruction loop",
+        soft_double=soft,
+        nm_undefined=undef,
+        max_rel_error=max_rel,
+        forward_dynamics_max_rel_error=float(vals["FD_MAX_REL_ERROR"][0]),
+        controller_max_rel_error=float(vals["CTL_MAX_REL_ERROR"][0]),
+        closed_loop=LoopComparison(
+            seconds=loop_seconds,
+            dt=dt,
+            max_angle_difference_rad=loop_diff,
+            tolerance_rad=LOOP_TOL[precision],
+            final_state_target=[float(v) for v in vals["LOOP_FINAL"]],
+            final_state_host=host[-1].tolist(),
+        ),
+        code_bytes=kernel_bytes,
+        passed=bool(max_rel <= VECTOR_TOL[precision] and loop_diff <= LOOP_TOL[precision] and not soft),
+    )
+    write_atomic(out / "report.json", json.dumps(report.as_dict(), indent=2).encode())
     return report

@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import subprocess
 import tempfile
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +21,22 @@ from underact.derive.model import DerivedModel
 from underact.verify.compiled.validate import build, run_tool
 
 
-def sanitize(model: DerivedModel, samples: int = 20_000, folder: Path | None = None) -> dict[str, Any]:
+@dataclass
+class SanitizerReport:
+    """One ASan + UBSan run of every kernel and the firmware API; ``clean``: no finding and the harness completed."""
+
+    model: str
+    returncode: int
+    stdout: str
+    stderr: str  # its last 3000 characters
+    clean: bool
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def sanitize(model: DerivedModel, samples: int = 20_000, folder: Path | None = None) -> SanitizerReport:
+    """Build the model's C with ASan + UBSan, run it on random and extreme inputs (NaN, ±Inf, ±1e300, denormals)."""
     folder = folder or Path(tempfile.mkdtemp(prefix="underact-san-"))
     L = build(model, "double", folder, sanitize=True)
     pre = c_name(model.name)
@@ -50,10 +66,5 @@ def sanitize(model: DerivedModel, samples: int = 20_000, folder: Path | None = N
         os.environ, ASAN_OPTIONS="detect_leaks=1:abort_on_error=1", UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
     )
     r = subprocess.run([str(d / f"{pre}_sanitize")], capture_output=True, text=True, env=envv, timeout=600, check=False)
-    return {
-        "model": model.name,
-        "returncode": r.returncode,
-        "stdout": r.stdout,
-        "stderr": r.stderr[-3000:],
-        "clean": r.returncode == 0 and "sanitizers: clean" in r.stdout,
-    }
+    clean = r.returncode == 0 and "sanitizers: clean" in r.stdout
+    return SanitizerReport(model.name, r.returncode, r.stdout, r.stderr[-3000:], clean)
