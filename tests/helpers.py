@@ -25,9 +25,12 @@ def derived(name: str, **options: object) -> DerivedModel:
     return derive_model(get(name, **options))
 
 
-def run(*args: str, cache: Path | None = None, timeout: float = 300) -> subprocess.CompletedProcess[str]:
-    """``underact ARGS`` in a subprocess from the repository root; ``cache``: its derivation cache folder."""
-    env = dict(os.environ)
+def run(
+    *args: str, cache: Path | None = None, timeout: float = 300, env: dict[str, str] | None = None
+) -> subprocess.CompletedProcess[str]:
+    """``underact ARGS`` in a subprocess from the repository root; ``cache``: its derivation cache folder;
+    ``env``: variables that replace the inherited ones (e.g. a PATH without compilers)."""
+    env = {**os.environ, **(env or {})}
     if cache is not None:
         env["UNDERACT_CACHE_DIR"] = str(cache)
     return subprocess.run(

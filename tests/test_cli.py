@@ -149,3 +149,81 @@ def test_firmware_command(tmp_path: Path) -> None:
     ):
         assert key in report
     assert "instructions_per_step" in r.stdout
+
+
+ENERGY_FILE = """
+name = "wheel"
+kind = "energy"
+actuated = ["phi"]
+[parameters]
+J = 0.01
+[[coordinates]]
+name = "phi"
+type = "revolute"
+[energy]
+kinetic = "J*phi_dot^2/2"
+potential = "0"
+"""
+
+BAD_CLAIM = """
+name = "bad-claim"
+model = "pendubot-vertical"
+t_final = 0.05
+initial_state = { theta1 = 1.5707963267948966, theta2 = 0.0, theta1_dot = 0.0, theta2_dot = 0.0 }
+set_point = { theta1 = 1.5707963267948966, theta2 = 0.0 }
+[controller]
+type = "lqr"
+q_weights = [1.0, 1.0, 1.0, 1.0]
+[[claims]]
+kind = "settle"
+coordinate = "theta1"
+"""
+
+
+def _no_tools(tmp_path: Path) -> dict[str, str]:
+    """PATH with no compiler, no binutils, no QEMU: the tools a user may not have."""
+    empty = tmp_path / "empty-bin"
+    empty.mkdir(exist_ok=True)
+    return {"PATH": str(empty)}
+
+
+@pytest.mark.parametrize(
+    "case",
+    [
+        "validate-without-gcc",
+        "firmware-without-toolchain",
+        "energy-file-validate",
+        "firmware-unknown-controller",
+        "unknown-claim-kind",
+        "set-point-unknown-coordinate",
+        "generate-without-model",
+        "missing-model-file",
+    ],
+)
+def test_user_mistakes_and_missing_tools_end_in_one_clear_error(case: str, tmp_path: Path) -> None:
+    """Exit status 2 and one line naming what is wrong and the fix: never a traceback."""
+    env: dict[str, str] = {}
+    energy = tmp_path / "wheel.toml"
+    energy.write_text(ENERGY_FILE)
+    scenario = tmp_path / "bad-claim.toml"
+    scenario.write_text(BAD_CLAIM)
+    args, expected = {
+        "validate-without-gcc": (["validate", "pendubot", "--samples", "10"], "gcc is not installed"),
+        "firmware-without-toolchain": (["firmware", "pendubot", "--out", str(tmp_path / "fw")], "arm-none-eabi-gcc"),
+        "energy-file-validate": (["validate", str(energy), "--samples", "10"], "no independent reference"),
+        "firmware-unknown-controller": (
+            ["firmware", "furuta", "--controller", "pid", "--out", str(tmp_path / "fw")],
+            "--controller = 'pid': unknown controller (fix: the model's C carries: avsc, avsc_bl, lqr, bangbang)",
+        ),
+        "unknown-claim-kind": (["simulate", str(scenario)], "claims.kind = 'settle': unknown claim kind"),
+        "set-point-unknown-coordinate": (["verify", "pendubot", "--set-point", "theta9=1"], "theta9"),
+        "generate-without-model": (["generate"], "give a MODEL or --all"),
+        "missing-model-file": (["derive", str(tmp_path / "nowhere.toml")], "nowhere.toml"),
+    }[case]
+    if case.endswith(("without-gcc", "without-toolchain")):
+        env = _no_tools(tmp_path)
+    r = run(*args, cache=tmp_path, env=env)
+    assert r.returncode == 2, (r.returncode, r.stdout[-2000:], r.stderr[-2000:])
+    assert "Traceback" not in r.stderr, r.stderr
+    assert r.stderr.startswith("underact: error: "), r.stderr
+    assert expected in r.stderr, r.stderr

@@ -124,11 +124,6 @@ def firmware(
     seed: int = 0,
 ) -> FirmwareReport:
     """Cross-compile, run under QEMU and measure; returns (and writes out/report.json) the figures."""
-    if not toolchain_available():
-        raise ToolchainMissing(
-            "needs arm-none-eabi-gcc, arm-none-eabi-size/nm and qemu-system-arm "
-            "(Debian: gcc-arm-none-eabi picolibc-arm-none-eabi qemu-system-arm)"
-        )
     if board not in BOARDS:
         raise ModelError("unknown board", field="--board", value=board, hint=f"known: {', '.join(BOARDS)}")
     pre = c_name(model.name)
@@ -148,6 +143,11 @@ def firmware(
     law = laws[name]
     dyn = reference_for(model)
     reference = law_reference(law, dyn)
+    if not toolchain_available():
+        raise ToolchainMissing(
+            "needs arm-none-eabi-gcc, arm-none-eabi-size/nm and qemu-system-arm "
+            "(Debian: gcc-arm-none-eabi picolibc-arm-none-eabi qemu-system-arm)"
+        )
     out.mkdir(parents=True, exist_ok=True)
     src = out / "src"
     generate(model, src)
