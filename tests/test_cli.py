@@ -109,6 +109,7 @@ def test_bad_model_file_error_names_file_and_field(tmp_path: Path) -> None:
     assert str(bad) in r.stderr and "joints[0].link.mass" in r.stderr and "Traceback" not in r.stderr
 
 
+@pytest.mark.slow
 def test_build_prints_summary_table(tmp_path: Path) -> None:
     from underact.derive.models import BUILTINS
 
@@ -120,6 +121,7 @@ def test_build_prints_summary_table(tmp_path: Path) -> None:
     assert "base_params" in r.stdout
 
 
+@pytest.mark.slow
 def test_generate_and_validate_commands(tmp_path: Path) -> None:
     r = run("generate", "cartpole", "--out", str(tmp_path / "cp"), cache=tmp_path)
     assert r.returncode == 0, r.stderr
@@ -129,6 +131,7 @@ def test_generate_and_validate_commands(tmp_path: Path) -> None:
     assert "cartpole_forward_dynamics" in r.stdout and "libm only" in r.stdout
 
 
+@pytest.mark.slow
 def test_firmware_command(tmp_path: Path) -> None:
     from underact.verify.compiled.firmware import toolchain_available
 
@@ -200,6 +203,7 @@ def _no_tools(tmp_path: Path) -> dict[str, str]:
         "missing-model-file",
     ],
 )
+@pytest.mark.slow
 def test_user_mistakes_and_missing_tools_end_in_one_clear_error(case: str, tmp_path: Path) -> None:
     """Exit status 2 and one line naming what is wrong and the fix: never a traceback."""
     env: dict[str, str] = {}

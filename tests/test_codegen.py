@@ -67,6 +67,7 @@ def test_interrupted_generation_leaves_previous_output(tmp_path: Path, monkeypat
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".pendubot.")]  # no temporary left behind
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("precision", ["double", "float"])
 @pytest.mark.parametrize("name", ["pendubot", "furuta"])
 def test_paper_models_validate_with_100k_samples(name: str, precision: str) -> None:
@@ -80,6 +81,7 @@ def test_paper_models_validate_with_100k_samples(name: str, precision: str) -> N
             assert all(s in LIBM_FLOAT or s.endswith("_step") for s in syms), syms  # no double math routine
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["pendubot-vertical", "furuta-rigid", "acrobot", "cartpole", "nlink"])
 def test_other_builtins_validate_in_double(name: str) -> None:
     r = validate(derived(name), "double", samples=20_000, seed=4)
@@ -123,6 +125,7 @@ def test_nan_guard_fires_and_keeps_state(tmp_path: Path) -> None:
     assert np.all(np.isfinite(u[fault == 0]))
 
 
+@pytest.mark.slow
 def test_closed_loop_parity_lqr_20s_double() -> None:
     """C controller API + C RK4 kernel vs the numpy reference over 20 s at 1 kHz (smooth loop)."""
     from underact.verify.compiled.validate import closed_loop_parity
@@ -134,6 +137,7 @@ def test_closed_loop_parity_lqr_20s_double() -> None:
     assert r.max_abs_difference <= 1e-9, r
 
 
+@pytest.mark.slow
 def test_closed_loop_parity_boundary_layer_avsc_20s_double() -> None:
     """The paper's Pendubot scenario with a boundary-layer AVSC (sat(s/ε), ε = 1 rad/s, wide enough for the
     10 kHz sampled loop not to chatter): C firmware API + C RK4 vs the numpy reference, 20 s, equal to 1e-9."""
@@ -148,6 +152,7 @@ def test_closed_loop_parity_boundary_layer_avsc_20s_double() -> None:
     assert abs(r.final_state_c[0] - math.pi / 4) < 0.01  # link 1 reached its set point, as in the continuous-time run
 
 
+@pytest.mark.slow
 def test_closed_loop_avsc_boundary_layer_diverges_from_rounding_level(tmp_path: Path) -> None:
     """The sampled boundary-layer AVSC loop chatters: C and numpy agree to 1e-9 only at first, then
     rounding-level differences grow — recorded here so that a change in this behaviour is noticed."""
@@ -158,6 +163,7 @@ def test_closed_loop_avsc_boundary_layer_diverges_from_rounding_level(tmp_path: 
     assert np.allclose(r.final_state_c[:2], r.final_state_numpy[:2], atol=0.05)  # positions still close after 2 s
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["pendubot", "furuta"])
 def test_sanitizers_clean_and_nan_guard_fires(name: str) -> None:
     from underact.verify.compiled.sanitize import sanitize

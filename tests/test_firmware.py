@@ -9,9 +9,12 @@ import pytest
 from helpers import derived
 from underact.verify.compiled.firmware import firmware, toolchain_available
 
-pytestmark = pytest.mark.skipif(
-    not toolchain_available(), reason="arm-none-eabi-gcc / qemu-system-arm not installed (.ci/run installs them)"
-)
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.skipif(
+        not toolchain_available(), reason="arm-none-eabi-gcc / qemu-system-arm not installed (.ci/run installs them)"
+    ),
+]
 
 
 @pytest.mark.parametrize("precision", ["float", "double"])

@@ -44,6 +44,7 @@ def _compare(spec: ChainModel, rng: np.random.Generator, states: int = 100) -> N
             assert np.max(np.abs(a - b)) <= TOL * scale, f"{spec.name} {name} at q={q}, q'={qd}"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("links", [2, 3, 4, 5, 6])
 def test_planar_chains_match_kane(links: int, rng: np.random.Generator) -> None:
     _compare(nlink(links), rng)
@@ -82,6 +83,7 @@ def spatial_chain() -> ChainModel:
     return ChainModel("spatial3", joints, ["q1", "q3"], params, gravity=(0, 0, "-g"))
 
 
+@pytest.mark.slow
 def test_spatial_three_joint_chain_matches_kane(rng: np.random.Generator) -> None:
     _compare(spatial_chain(), rng)
 
@@ -92,6 +94,7 @@ def test_furuta_rigid_matches_kane(rng: np.random.Generator) -> None:
     _compare(furuta_rigid(), rng)
 
 
+@pytest.mark.slow
 def test_skew_symmetry_exact_on_spatial_chain() -> None:
     """H' − 2C is skew for the Christoffel C (property P2), checked symbolically."""
     from underact.derive.trigpoly import trig_equal

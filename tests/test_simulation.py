@@ -6,6 +6,7 @@ import json
 import math
 
 import numpy as np
+import pytest
 
 from helpers import derived
 from underact.derive.controllers import AVSCOptions, Switching, avsc_pendubot
@@ -28,6 +29,7 @@ def _pendubot_loop(eps: float = 0.01):  # type: ignore[no-untyped-def]
     return model, law, ClosedLoop(PlantFunctions(model), CompiledLaw(law, [math.pi / 4, 0.0]))
 
 
+@pytest.mark.slow
 def test_energy_swingup_raises_pendulum_energy_toward_upright() -> None:
     model = derived("furuta")
     up = {"theta1": 0.0, "theta2": 0.0}
@@ -56,6 +58,7 @@ def test_boundary_layer_s1_enters_and_stays() -> None:
     assert np.all(s1[first:] <= eps * (1 + 1e-6))
 
 
+@pytest.mark.slow
 def test_convergence_check_detects_coarse_run() -> None:
     model, law, loop = _pendubot_loop()
     c0 = law.initial_state({"z": 1.0})
@@ -67,6 +70,7 @@ def test_convergence_check_detects_coarse_run() -> None:
     assert good.converged and good.max_angle_change < 1e-6
 
 
+@pytest.mark.slow
 def test_zoh_approaches_continuous_time_as_ts_shrinks() -> None:
     """A smooth loop (LQR on the upright vertical Pendubot): the sampled loop's error is O(Ts).
 
@@ -88,6 +92,7 @@ def test_zoh_approaches_continuous_time_as_ts_shrinks() -> None:
     assert 1.6 < errs[0] / errs[1] < 2.5 and 1.6 < errs[1] / errs[2] < 2.5, errs  # first order in Ts (ZOH)
 
 
+@pytest.mark.slow
 def test_scenario_rerun_reproduces_trajectory(tmp_path) -> None:  # type: ignore[no-untyped-def]
     from underact.verify.closedloop.scenario import run_scenario
 
@@ -113,6 +118,7 @@ def test_iosys_works_with_python_control_tools() -> None:
     assert resp.states.shape == (4, 51) and resp.states[0, -1] < math.pi / 2 - 0.01  # falls
 
 
+@pytest.mark.slow
 def test_cli_simulate_writes_outputs(tmp_path) -> None:  # type: ignore[no-untyped-def]
     from helpers import run
 

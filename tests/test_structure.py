@@ -177,8 +177,9 @@ def _compare_with_law(model, law) -> None:  # type: ignore[no-untyped-def]
     x, r, c = _random_inputs(model, law, rng)
     gains = dict(zip(law.gain_names, law.gain_vector()))
     u_ref, c_next = law_reference(law, reference_for(model)).step(x, r, c, gains, 1e-3)
+    compiled = CompiledLaw(law, r[0])
     for k in range(x.shape[0]):
-        compiled = CompiledLaw(law, r[k])
+        compiled.fixed = list(r[k])  # the set point the law is evaluated at
         u = compiled.torque(x[k], c[k])
         np.testing.assert_allclose(u_ref[k], u, rtol=1e-10, atol=1e-12)
         if law.c:

@@ -64,6 +64,7 @@ def test_eigenvalue_bounds_hold_on_samples(builtin_results, name: str, rng: np.r
     assert data["Q2"] <= 1.002 * data["lambda_max"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", TWO_DOF)
 def test_uncertainty_certificates_not_beaten(builtin_results, name: str) -> None:  # type: ignore[no-untyped-def]
     r = builtin_results[name]["uncertainty_bounds"]
@@ -86,6 +87,7 @@ def test_horizontal_pendubot_uncontrollable_at_rest(builtin_results) -> None:  #
     assert [complex(z) for z in pt["uncontrollable_eigenvalues"]] == [0j]
 
 
+@pytest.mark.slow
 def test_vertical_pendubot_set_points(builtin_results) -> None:  # type: ignore[no-untyped-def]
     r = builtin_results["pendubot-vertical"]["set_point"]
     points = {p["name"]: p["admissible"] for p in r.data["points"]}
@@ -175,6 +177,7 @@ def test_basis_missing_a_term_fails_with_counterexample() -> None:
 # ---- command line ----------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_cli_verify_json_and_exit_codes(tmp_path) -> None:  # type: ignore[no-untyped-def]
     from helpers import run
 
@@ -202,6 +205,7 @@ def test_cli_verify_json_and_exit_codes(tmp_path) -> None:  # type: ignore[no-un
     assert bad.returncode == 1 and "NOT admissible" in bad.stdout
 
 
+@pytest.mark.slow
 def test_cli_printed_furuta_D_fails_naming_entry(tmp_path) -> None:  # type: ignore[no-untyped-def]
     from helpers import ROOT, run
 
@@ -218,6 +222,7 @@ def test_cli_printed_furuta_D_fails_naming_entry(tmp_path) -> None:  # type: ign
     assert "entry (1,1)" in r.stdout and "m1 - m2" in r.stdout
 
 
+@pytest.mark.slow
 def test_structural_bound_certifies_six_link_chain(rng: np.random.Generator) -> None:
     """nlink6: branch and bound cannot converge in 5-D; the chain's structural bound certifies P1."""
     from underact.derive.models import nlink
