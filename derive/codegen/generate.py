@@ -58,6 +58,19 @@ FLOAT_FUNCTIONS = [
 ]
 
 
+def float_build_flags(prefix: str) -> list[str]:
+    """Compiler flags of a single-precision build of a generated folder (the Makefile's PRECISION=float),
+    with the warnings that catch a double that slipped in."""
+    return [
+        "-Dcasadi_real=float",
+        "-include",
+        f"{prefix}_float_math.h",
+        "-fsingle-precision-constant",
+        "-Wdouble-promotion",
+        "-Wfloat-conversion",
+    ]
+
+
 def template_dir() -> Path:
     """codegen_templates/ (a data-only folder, installed as ``underact.codegen_templates``)."""
     import importlib.util
@@ -258,7 +271,9 @@ def generate(
         }
         sources = [f"{pre}_dynamics.c", f"{pre}_controllers.c", f"{pre}_controller.c"]
         rendered["CMakeLists.txt"] = env.get_template("build/CMakeLists.txt.jinja").render(**common, sources=sources)
-        rendered["Makefile"] = env.get_template("build/Makefile.jinja").render(**common, sources=sources)
+        rendered["Makefile"] = env.get_template("build/Makefile.jinja").render(
+            **common, sources=sources, float_flags=float_build_flags(pre)
+        )
         for name, text in rendered.items():
             (tmp / name).write_text(text)
         docs = {f.name(): kernel_comment(f, model) for f in fs.functions}

@@ -23,7 +23,7 @@ import numpy as np
 
 from underact.derive.cache import write_atomic
 from underact.derive.codegen.functions import c_name, model_functions
-from underact.derive.codegen.generate import default_controllers, generate, template_environment
+from underact.derive.codegen.generate import default_controllers, float_build_flags, generate, template_environment
 from underact.derive.controllers.law import ControllerFamily
 from underact.derive.errors import BuildError, ModelError, ToolchainMissing
 from underact.derive.model import DerivedModel
@@ -221,14 +221,7 @@ def firmware(
     common = [*CPU, "-O2", "--specs=picolibc.specs"]
     kflags = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fstack-usage", "-ffunction-sections"]
     if precision == "float":
-        kflags += [
-            "-Dcasadi_real=float",
-            "-include",
-            f"{pre}_float_math.h",
-            "-fsingle-precision-constant",
-            "-Wdouble-promotion",
-            "-Wfloat-conversion",
-        ]
+        kflags += float_build_flags(pre)
     objs = []
     for s in (f"{pre}_dynamics.c", f"{pre}_controllers.c", f"{pre}_controller.c"):
         o = s[:-2] + ".o"

@@ -26,7 +26,13 @@ import casadi as ca
 import numpy as np
 
 from underact.derive.codegen.functions import c_name, controller_function, model_functions
-from underact.derive.codegen.generate import default_controllers, generate, template_environment
+from underact.derive.codegen.generate import (
+    FLOAT_FUNCTIONS,
+    default_controllers,
+    float_build_flags,
+    generate,
+    template_environment,
+)
 from underact.derive.controllers.law import ControllerLaw
 from underact.derive.errors import BuildError, ToolchainMissing
 from underact.derive.model import DerivedModel
@@ -34,26 +40,8 @@ from underact.verify.reference.controllers import law_reference
 from underact.verify.reference.dynamics import DynamicsModel, ReferenceDynamics, loop_step, reference_for
 
 STRICT = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fPIC"]
-LIBM_DOUBLE = {
-    "sin",
-    "cos",
-    "tan",
-    "exp",
-    "log",
-    "sqrt",
-    "fabs",
-    "fmax",
-    "fmin",
-    "pow",
-    "tanh",
-    "atan",
-    "atan2",
-    "asin",
-    "acos",
-    "sincos",
-    "floor",
-    "ceil",
-}
+# the libm routines generated code may call: those the float build maps to their f forms, and sincos
+LIBM_DOUBLE = {*FLOAT_FUNCTIONS, "sincos"}
 LIBM_FLOAT = {f + "f" for f in LIBM_DOUBLE}
 TOL = {"double": 1e-12, "float": 1e-5}
 # "well-conditioned" states: those where a solve with H spends at most a tenth of the
@@ -136,14 +124,7 @@ def build(
     kflags = list(STRICT)
     hflags = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-fPIC"]
     if precision == "float":
-        kflags += [
-            "-Dcasadi_real=float",
-            "-include",
-            f"{pre}_float_math.h",
-            "-fsingle-precision-constant",
-            "-Wdouble-promotion",
-            "-Wfloat-conversion",
-        ]
+        kflags += float_build_flags(pre)
         hflags += ["-Dcasadi_real=float"]
     if sanitize:
         san = [
