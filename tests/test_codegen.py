@@ -5,18 +5,19 @@ from __future__ import annotations
 import ctypes
 import difflib
 import math
+import shlex
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from helpers import derived
+from helpers import ROOT, derived
+from underact.derive import derive_model
 from underact.derive.codegen.functions import c_name
-from underact.derive.codegen.generate import generate
+from underact.derive.codegen.generate import default_controllers, generate
 from underact.derive.models import BUILTINS
 from underact.verify.compiled.validate import LIBM_FLOAT, build, validate
 
-ROOT = Path(__file__).resolve().parents[1]
 REFRESH = "underact generate --all --out generated"
 
 
@@ -174,3 +175,46 @@ def test_sanitizers_clean_and_nan_guard_fires(name: str) -> None:
         if "guard fired" in line:
             fired, total = (int(v) for v in line.split("guard fired on ")[1].split(" non-finite")[0].split(" of "))
             assert fired == total > 1000
+
+
+def test_a_model_file_without_a_controller_generates_and_builds(tmp_path: Path) -> None:
+    """derive/models/pendubot.toml has no named set point: the C carries the dynamics and no controller."""
+    from underact.derive.models import load
+
+    model = derive_model(load(str(ROOT / "derive" / "models" / "pendubot.toml")))
+    assert default_controllers(model) == []
+    L = build(model, "double", tmp_path)
+    assert L.controllers == [] and L.undefined[f"{c_name(model.name)}_controller.c"] == []
+    header = (L.folder / f"{c_name(model.name)}_controller.h").read_text()
+    assert "carries no controller" in header
+
+
+def test_regenerate_hint_reproduces_the_folder(tmp_path: Path) -> None:
+    """The command written into the files (and the manifest) rebuilds the same folder, options included."""
+    import json
+
+    from helpers import run
+
+    out = tmp_path / "n 4"
+    r = run(
+        "generate",
+        "nlink",
+        "--links",
+        "4",
+        "--passive",
+        "3,4",
+        "--precision",
+        "float",
+        "--out",
+        str(out),
+        cache=tmp_path,
+    )
+    assert r.returncode == 0, r.stderr
+    manifest = json.loads((out / "manifest.json").read_text())
+    hint = manifest["regenerate"]
+    assert "--links 4" in hint and "--passive 3,4" in hint and "--precision float" in hint
+    first = {p.name: p.read_bytes() for p in out.iterdir()}
+    r = run(*shlex.split(hint)[1:], cache=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == first
+    assert manifest["options"]["precision"] == "float"

@@ -7,6 +7,7 @@ The command line lives in ``verify`` because it runs the whole pipeline (derive 
 from __future__ import annotations
 
 import argparse
+import shlex
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -150,6 +151,22 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return 0 if all(v.converged for v in run.verdicts) else 1
 
 
+def regenerate_command(args: argparse.Namespace) -> str:
+    """The ``underact generate`` command line that writes the same folder again, every option included."""
+    parts = ["underact", "generate", "--all" if args.all else shlex.quote(args.model)]
+    if args.links is not None:
+        parts += ["--links", str(args.links)]
+    if args.passive is not None:
+        parts += ["--passive", shlex.quote(args.passive)]
+    if args.precision != "double":
+        parts += ["--precision", args.precision]
+    if args.symbolic_parameters:
+        parts.append("--symbolic-parameters")
+    if args.out or args.all:
+        parts += ["--out", shlex.quote(args.out or "generated")]
+    return " ".join(parts)
+
+
 def cmd_generate(args: argparse.Namespace) -> int:
     from underact.derive.codegen.functions import c_name
     from underact.derive.codegen.generate import generate
@@ -161,14 +178,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
         model = derive_spec(model_spec(name, args.links, args.passive), use_cache=not args.no_cache)
         base = Path(args.out) if args.out else Path("generated")
         out = base / c_name(model.name) if (args.all or not args.out) else base
-        src = f"underact generate {'--all' if args.all else name} --out {args.out or 'generated'}"
-        g = generate(
-            model,
-            out,
-            args.precision,
-            args.symbolic_parameters,
-            source=src if args.all else f"underact generate {name}" + (f" --out {args.out}" if args.out else ""),
-        )
+        g = generate(model, out, args.precision, args.symbolic_parameters, source=regenerate_command(args))
         print(f"{model.name}: wrote {len(g.files)} files to {g.out} (inputs hash {g.manifest['inputs_hash'][:16]})")
     return 0
 
@@ -378,7 +388,7 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     add_model_arguments(p)
-    p.add_argument("--controller", help="controller name (default: avsc_bl where it exists)")
+    p.add_argument("--controller", help="controller name (default: the AVSC with a boundary layer where there is one)")
     p.add_argument("--precision", choices=["float", "double", "both"], default="float")
     p.add_argument("--board", default="mps2-an386", choices=["mps2-an386"])
     p.add_argument("--out", required=True, metavar="DIR")

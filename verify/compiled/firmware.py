@@ -24,7 +24,7 @@ import numpy as np
 from underact.derive.cache import write_atomic
 from underact.derive.codegen.functions import c_name, model_functions
 from underact.derive.codegen.generate import default_controllers, float_build_flags, generate, template_environment
-from underact.derive.controllers.law import ControllerFamily
+from underact.derive.controllers.law import AVSCSettings, ControllerFamily, Switching
 from underact.derive.errors import BuildError, ModelError, ToolchainMissing
 from underact.derive.model import DerivedModel
 from underact.verify.compiled.validate import reference_loop
@@ -135,7 +135,13 @@ def firmware(
             value=model.name,
             hint="give the model a named set point that is a stabilizable equilibrium (an LQR is emitted there)",
         )
-    name = controller or ("avsc_bl" if "avsc_bl" in laws else next(iter(laws)))
+    # default: an AVSC with a boundary layer (what a sampled loop can run), else the first law the C carries
+    sampled = [
+        law.name
+        for law in laws.values()
+        if isinstance(law.settings, AVSCSettings) and law.settings.options.switching is not Switching.SIGN
+    ]
+    name = controller or (sampled[0] if sampled else next(iter(laws)))
     if name not in laws:
         raise ModelError(
             "unknown controller", field="--controller", value=name, hint=f"the model's C carries: {', '.join(laws)}"
