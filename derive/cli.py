@@ -11,7 +11,6 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from underact.derive.cache import cached_derive, write_atomic
-from underact.derive.errors import ModelError
 from underact.derive.lagrange import derive_model
 from underact.derive.model import DerivedModel
 from underact.derive.models import BUILTINS, load, summary
@@ -21,16 +20,11 @@ from underact.derive.resolve import resolve
 from underact.derive.spec import ModelSpec
 
 
-def parse_passive(text: str | None) -> list[int] | None:
-    """``--passive 2,3`` -> [2, 3]."""
+def parse_passive(text: str | None) -> list[str] | None:
+    """``--passive 2,3`` -> ["2", "3"] (nlink: joint numbers; a URDF: joint names)."""
     if text is None:
         return None
-    try:
-        return [int(x) for x in text.split(",") if x.strip()]
-    except ValueError:
-        raise ModelError(
-            "expected comma-separated joint numbers", field="--passive", value=text, hint="e.g. --passive 2,3"
-        ) from None
+    return [x.strip() for x in text.split(",") if x.strip()]
 
 
 def model_spec(source: str, links: int | None = None, passive: str | None = None) -> ModelSpec:
@@ -65,12 +59,15 @@ def table(rows: Sequence[dict[str, object]]) -> str:
 
 
 def add_model_arguments(
-    p: argparse.ArgumentParser, what: str = "built-in model name or path to a .toml model file"
+    p: argparse.ArgumentParser, what: str = "built-in model name or path to a model file (.toml or .urdf)"
 ) -> None:
     """MODEL, --links, --passive, --no-cache."""
     p.add_argument("model", help=what)
     p.add_argument("--links", type=int, help="nlink: number of links (2…10)")
-    p.add_argument("--passive", help="nlink: comma-separated passive joint numbers, e.g. 2,3 (default: the last)")
+    p.add_argument(
+        "--passive",
+        help="passive joints: nlink: numbers, e.g. 2,3 (default: the last); a URDF file: joint names, e.g. elbow",
+    )
     p.add_argument("--no-cache", action="store_true", help="derive again instead of using the on-disk cache")
 
 
@@ -97,7 +94,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-
         help="derive a model's equations of motion",
         description="Derive H, C, G, B, friction and the regressor of a built-in model or a TOML model file.",
     )
-    add_model_arguments(p, "built-in model name (see `underact models`) or path to a .toml model file")
+    add_model_arguments(p, "built-in model name (see `underact models`) or path to a model file (.toml or .urdf)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     p.add_argument("--latex", metavar="FILE", help="also write the equations in LaTeX to FILE")
     p.set_defaults(func=cmd_derive)

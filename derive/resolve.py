@@ -19,6 +19,7 @@ import sympy as sp
 
 from underact.derive.errors import ModelError
 from underact.derive.expr import RESERVED, parse_expression
+from underact.derive.rotation import exact_rotation, exact_unit_vector
 from underact.derive.spec import (
     ChainModel,
     Coordinate,
@@ -79,6 +80,7 @@ class Resolved:
     potential: sp.Expr | None = None  # energy only
     set_points: dict[str, dict[str, float]] = field(default_factory=dict)
     profile: ModelProfile | None = None  # None: derived from the contents (derive.profile.profile_for)
+    rotation_deviation: float = 0.0  # largest |angle encoded by an exact joint rotation − angle given| [rad]
 
     @property
     def n(self) -> int:
@@ -177,14 +179,6 @@ class _Scope:
 
 def _nominal(e: sp.Expr, values: Mapping[sp.Symbol, float]) -> float:
     return float(e.xreplace({k: sp.Float(v, 30) for k, v in values.items()}).evalf(30))
-
-
-def _rpy_matrix(rpy: sp.Matrix) -> sp.Matrix:
-    r, p, y = rpy
-    Rx = sp.Matrix([[1, 0, 0], [0, sp.cos(r), -sp.sin(r)], [0, sp.sin(r), sp.cos(r)]])
-    Ry = sp.Matrix([[sp.cos(p), 0, sp.sin(p)], [0, 1, 0], [-sp.sin(p), 0, sp.cos(p)]])
-    Rz = sp.Matrix([[sp.cos(y), -sp.sin(y), 0], [sp.sin(y), sp.cos(y), 0], [0, 0, 1]])
-    return Rz * Ry * Rx
 
 
 def _joint_type(value: object, fieldpath: str) -> JointType:
@@ -434,7 +428,8 @@ def resolve(spec: ModelSpec) -> Resolved:
                     value=list(j.axis),
                     hint="give a non-zero direction, e.g. [0, 0, 1]",
                 )
-            axis = axis / sp.sqrt(norm2)
+            axis, deviation = exact_unit_vector(axis, norm2)
+            res.rotation_deviation = max(res.rotation_deviation, deviation)
             origin = j.origin
             xyz = pscope.vector(origin.xyz, f"{fp}.origin.xyz")
             rpy = pscope.vector(origin.rpy, f"{fp}.origin.rpy")
@@ -459,7 +454,9 @@ def resolve(spec: ModelSpec) -> Resolved:
                 raise ModelError("inertia must be a 3×3 matrix", field=f"{fp}.link.inertia", value=inertia_rows)
             I = sp.Matrix([list(pscope.vector(r, f"{fp}.link.inertia[{i}]")) for i, r in enumerate(inertia_rows)])
             _check_inertia(I, sym_sets, f"{fp}.link.inertia")
-            res.joints.append(ResolvedJoint(j.name, types[k], axis, xyz, _rpy_matrix(rpy), rpy, mass, com, I))
+            rotation, deviation = exact_rotation(rpy)
+            res.rotation_deviation = max(res.rotation_deviation, deviation)
+            res.joints.append(ResolvedJoint(j.name, types[k], axis, xyz, rotation, rpy, mass, com, I))
     else:
         escope = _Scope({**pnames, **{str(c): c for c in coords}, **{str(v): v for v in vels}})
         res.kinetic = escope.expr(spec.kinetic, "energy.kinetic")

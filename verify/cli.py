@@ -341,7 +341,7 @@ def build_parser() -> argparse.ArgumentParser:
             "saturation and a NaN guard), parameter header, CMakeLists.txt, Makefile and manifest. Written atomically."
         ),
     )
-    p.add_argument("model", nargs="?", help="built-in model name or .toml model file")
+    p.add_argument("model", nargs="?", help="built-in model name or model file (.toml or .urdf)")
     p.add_argument("--all", action="store_true", help="every built-in model, each into OUT/<model>")
     p.add_argument("--out", metavar="DIR", help="output folder (default generated/<model>)")
     p.add_argument(

@@ -77,6 +77,12 @@ def _pow(base: ca.SX, exp: sp.Expr) -> ca.SX:
     raise NotTranslatable(f"power with symbolic exponent {exp}")
 
 
+def _representable(c: sp.Rational) -> bool:
+    """Whether the rational c is a double well inside the normal range (so that rounding it loses nothing)."""
+    magnitude = abs(c)
+    return bool(sp.Rational(1, 10**150) < magnitude < 10**150)
+
+
 def _node(e: sp.Basic, tr: Callable[[sp.Basic], ca.SX], symbols: Mapping[sp.Symbol, ca.SX]) -> ca.SX:
     if e.is_Symbol:
         if e not in symbols:
@@ -95,6 +101,15 @@ def _node(e: sp.Basic, tr: Callable[[sp.Basic], ca.SX], symbols: Mapping[sp.Symb
             acc = acc + tr(a)
         return acc
     if e.is_Mul:
+        coeff, rest = e.as_coeff_Mul()
+        factors = list(rest.args) if rest.is_Mul else [rest]
+        sums = [f for f in factors if f.is_Add]
+        if coeff.is_Rational and coeff != 0 and not _representable(coeff) and sums:
+            # c·(Σ a_i t_i)·… with c outside the double range and huge a_i (exact rational data
+            # from a file): distribute c exactly into the sum, so that no factor rounds to 0 or inf
+            first = sums[0]
+            others = [f for f in factors if f is not first]
+            return tr(sp.Mul(sp.Add(*[coeff * term for term in first.args]), *others))
         # keep a leading −1 as negation, and divisions as divisions
         num, den = [], []
         for a in e.args:

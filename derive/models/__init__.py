@@ -51,28 +51,47 @@ def get(name: str, **options: object) -> ModelSpec:
 
 
 def is_model_file(source: str) -> bool:
-    """Whether ``source`` names a model file rather than a built-in."""
-    return source.endswith(".toml") or Path(source).is_file()
+    """Whether ``source`` names a model file (TOML or URDF) rather than a built-in."""
+    return source.endswith((".toml", ".urdf")) or Path(source).is_file()
 
 
-def load(source: str, links: int | None = None, passive: Sequence[int] | None = None) -> ModelSpec:
-    """A built-in model by name, or a model file (TOML) by path."""
+def load(source: str, links: int | None = None, passive: Sequence[str] | None = None) -> ModelSpec:
+    """A built-in model by name, or a model file by path: TOML (``.toml``) or URDF (``.urdf``).
+
+    passive: nlink: joint numbers (1-based); a URDF: names of the moving joints without an actuator.
+    """
+    if is_model_file(source):
+        if links is not None:
+            raise ModelError(
+                "--links applies only to the nlink model",
+                field="--links",
+                value=links,
+                hint="describe the model's joints in the file",
+            )
+        if source.endswith(".urdf"):
+            from underact.derive.urdf_model import load_urdf
+
+            return load_urdf(source, passive=list(passive or ()))
+        if passive is not None:
+            raise ModelError(
+                "--passive applies to nlink and URDF files",
+                field="--passive",
+                value=",".join(passive),
+                hint="a TOML model file lists its actuated joints in `actuated`",
+            )
+        from underact.derive.toml_model import load_model
+
+        return load_model(source)
     options: dict[str, object] = {}
     if links is not None:
         options["links"] = links
     if passive is not None:
-        options["passive"] = list(passive)
-    if is_model_file(source):
-        from underact.derive.toml_model import load_model
-
-        if options:
+        try:
+            options["passive"] = [int(p) for p in passive]
+        except ValueError:
             raise ModelError(
-                "--links/--passive apply only to the nlink model",
-                field=f"--{next(iter(options))}",
-                value=next(iter(options.values())),
-                hint="describe the model's joints in the file",
-            )
-        return load_model(source)
+                "expected joint numbers", field="--passive", value=",".join(passive), hint="e.g. --passive 2,3"
+            ) from None
     return get(source, **options)
 
 
