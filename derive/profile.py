@@ -59,39 +59,84 @@ class AVSCDesign:
         return float(self.gains.get("k1", 1.0)), float(self.gains.get("k2", 1.0))
 
 
+def _named_point(model: DerivedModel, name: str, what: str) -> list[float]:
+    if name not in model.set_points:
+        raise ModelError(
+            "unknown set point",
+            field=f"{what}.set_point",
+            value=name,
+            hint=f"the model's named set points: {', '.join(model.set_points) or 'none (add [set_points.NAME])'}",
+        )
+    return [model.set_points[name][str(q)] for q in model.coordinates]
+
+
 @dataclass(frozen=True)
 class EmitAVSC:
-    """Emit the model's AVSC design as controller ``name`` (a boundary layer: switching sat/tanh, width ε)."""
+    """Emit an AVSC as controller ``name``: the profile's design (or ``design``), optionally with a boundary
+    layer (switching sat/tanh, width ε), running to the named ``set_point`` (default: the model's first)."""
 
     name: str = "avsc"
     switching: Switching = Switching.SIGN
     epsilon: float = 0.05
+    design: AVSCDesign | None = None
+    set_point: str | None = None
 
     def build(self, model: DerivedModel, profile: ModelProfile) -> list[ControllerLaw]:
-        if profile.avsc is None:
+        design = self.design or profile.avsc
+        if design is None:
             raise ModelError(
                 "the profile emits an AVSC but has no AVSC design",
-                field="profile.avsc",
+                field=f"controllers.{self.name}",
                 value=None,
-                hint="give the profile an AVSCDesign",
+                hint="give the controller gains and a basis, or the profile an AVSCDesign",
             )
-        if self.switching is Switching.SIGN:
-            return [profile.avsc.law(model, self.name)]
-        return [profile.avsc.law(model, self.name, switching=self.switching, epsilon=self.epsilon)]
+        law = (
+            design.law(model, self.name)
+            if self.switching is Switching.SIGN
+            else design.law(model, self.name, switching=self.switching, epsilon=self.epsilon)
+        )
+        if self.set_point is not None:
+            law.reference = tuple(_named_point(model, self.set_point, f"controllers.{self.name}"))
+        return [law]
 
 
 @dataclass(frozen=True)
 class EmitLQR:
-    """Emit an LQR (Q = I, R = I) at the first named set point that is a stabilizable equilibrium (none if none is)."""
+    """Emit an LQR at the named ``set_point``, or (None) at the first named set point that is a stabilizable
+    equilibrium (none if none is). Q = diag(q_weights) (None: I), R = r_weight·I, |u| ≤ u_max."""
 
     name: str = "lqr"
+    set_point: str | None = None
+    q_weights: tuple[float, ...] | None = None
+    r_weight: float = 1.0
+    u_max: float | None = None
 
     def build(self, model: DerivedModel, profile: ModelProfile) -> list[ControllerLaw]:
+        import numpy as np
+
         from underact.derive.controllers.lqr import lqr
 
+        if self.q_weights is not None and len(self.q_weights) != 2 * model.n:
+            raise ModelError(
+                f"q_weights needs {2 * model.n} entries (q then q')",
+                field=f"controllers.{self.name}.q_weights",
+                value=list(self.q_weights),
+            )
+        Q = None if self.q_weights is None else np.diag(self.q_weights)
+        R = None if self.r_weight == 1.0 else np.eye(model.m) * self.r_weight
+
+        def design(point: list[float]) -> ControllerLaw:
+            law = lqr(model, point, Q, R, self.u_max)
+            return law if self.name == "lqr" else replace(law, name=self.name)
+
+        if self.set_point is not None:
+            try:
+                return [design(_named_point(model, self.set_point, f"controllers.{self.name}"))]
+            except ModelError as err:
+                raise err.under(f"controllers.{self.name}") from None
         for point in model.set_points.values():
             try:
-                return [lqr(model, [point[str(q)] for q in model.coordinates])]
+                return [design([point[str(q)] for q in model.coordinates])]
             except ModelError:
                 continue
         return []

@@ -31,6 +31,7 @@ parameters. Expressions are parsed by :mod:`derive.expr`, never evaluated.
 
 from __future__ import annotations
 
+import math
 import tomllib
 from collections.abc import Mapping
 from pathlib import Path
@@ -62,6 +63,7 @@ _TOP_CHAIN = {
     "parameter_sets",
     "joints",
     "set_points",
+    "controllers",
 }
 _TOP_ENERGY = {
     "name",
@@ -74,7 +76,9 @@ _TOP_ENERGY = {
     "coordinates",
     "energy",
     "set_points",
+    "controllers",
 }
+_TOP_URDF = {"name", "kind", "description", "file", "passive", "symbolic", "set_points", "controllers"}
 
 
 def _table(value: Any, fieldpath: str) -> Mapping[str, Any]:
@@ -193,11 +197,126 @@ def _coordinate(raw: Any, k: int) -> Coordinate:
     )
 
 
-def spec_from_dict(data: Mapping[str, Any]) -> ModelSpec:
-    """Build a spec from parsed TOML data; raise ModelError naming the field."""
+_CONTROLLER_KEYS = {
+    "lqr": {"type", "set_point", "q_weights", "r_weight", "u_max"},
+    "avsc": {
+        "type",
+        "set_point",
+        "basis",
+        "gains",
+        "switching",
+        "epsilon",
+        "n_root",
+        "sigma_law",
+        "k5_term",
+        "u_max",
+        "leakage",
+        "projection_max",
+    },
+    "bangbang": {"type", "c1", "c2"},
+}
+
+
+def _number(value: Any, fieldpath: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ModelError("expected a finite number", field=fieldpath, value=value)
+    return float(value)
+
+
+def _enum(cls: Any, value: Any, fieldpath: str) -> Any:
+    try:
+        return cls(value)
+    except ValueError:
+        raise ModelError(
+            "invalid value", field=fieldpath, value=value, hint=f"one of: {', '.join(m.value for m in cls)}"
+        ) from None
+
+
+def _controller(name: str, raw: Any) -> Any:
+    """One ``[controllers.NAME]`` table -> the profile's recipe for it."""
+    from underact.derive.controllers.avsc import AVSCOptions, BoundingBasis, K5Term, SigmaLaw
+    from underact.derive.controllers.law import Switching
+    from underact.derive.profile import AVSCDesign, EmitAVSC, EmitBangBang, EmitLQR
+
+    fp = f"controllers.{name}"
+    t = _table(raw, fp)
+    kind = t.get("type")
+    if kind not in _CONTROLLER_KEYS:
+        raise ModelError(
+            "unknown controller type", field=f"{fp}.type", value=kind, hint=f"one of: {', '.join(_CONTROLLER_KEYS)}"
+        )
+    _keys(t, _CONTROLLER_KEYS[kind], fp, required=("type",))
+    if not name.isidentifier():
+        raise ModelError("a controller name must be an identifier (it names C functions)", field=fp, value=name)
+    set_point = _str(t["set_point"], f"{fp}.set_point") if "set_point" in t else None
+    u_max = _number(t["u_max"], f"{fp}.u_max") if "u_max" in t else None
+    if kind == "lqr":
+        weights = t.get("q_weights")
+        q_weights = (
+            tuple(_number(w, f"{fp}.q_weights") for w in _list(weights, f"{fp}.q_weights"))
+            if weights is not None
+            else None
+        )
+        return EmitLQR(name, set_point, q_weights, _number(t.get("r_weight", 1.0), f"{fp}.r_weight"), u_max)
+    if kind == "bangbang":
+        return EmitBangBang(_number(t.get("c1", 0.05), f"{fp}.c1"), _number(t.get("c2", 0.05), f"{fp}.c2"))
+    switching = _enum(Switching, t.get("switching", "sign"), f"{fp}.switching")
+    options = AVSCOptions(
+        n_root=int(_number(t.get("n_root", 1), f"{fp}.n_root")),
+        sigma_law=_enum(SigmaLaw, t.get("sigma_law", "s2"), f"{fp}.sigma_law"),
+        k5_term=_enum(K5Term, t.get("k5_term", "sgn_s1_norm_s2"), f"{fp}.k5_term"),
+        u_max=u_max,
+        leakage=_number(t.get("leakage", 0.0), f"{fp}.leakage"),
+        projection_max=_number(t["projection_max"], f"{fp}.projection_max") if "projection_max" in t else None,
+    )
+    gains = {k: _number(v, f"{fp}.gains.{k}") for k, v in _table(t.get("gains", {}), f"{fp}.gains").items()}
+    design = AVSCDesign(_enum(BoundingBasis, t.get("basis", "general"), f"{fp}.basis"), gains, options)
+    return EmitAVSC(name, switching, _number(t.get("epsilon", 0.05), f"{fp}.epsilon"), design, set_point)
+
+
+def _profile(data: Mapping[str, Any], kind: str) -> Any:
+    """The profile of a model file: its ``[controllers]`` if it has any, else the one of its contents."""
+    from underact.derive.profile import ModelProfile, profile_for
+
+    if "controllers" not in data:
+        return None
+    emit = tuple(_controller(n, c) for n, c in _table(data["controllers"], "controllers").items())
+    return ModelProfile(emit=emit, reference=profile_for(kind).reference)
+
+
+def _urdf(data: Mapping[str, Any], folder: Path) -> ModelSpec:
+    from dataclasses import replace
+
+    from underact.derive.urdf_model import load_urdf
+
+    _keys(data, _TOP_URDF, "", required=("file",))
+    file = folder / _str(data["file"], "file")
+    spec = load_urdf(
+        file,
+        passive=[_str(p, "passive") for p in _list(data.get("passive", []), "passive")] if data.get("passive") else [],
+        symbolic=[_str(s, "symbolic") for s in _list(data.get("symbolic", []), "symbolic")]
+        if data.get("symbolic")
+        else [],
+        set_points={
+            k: _table(v, f"set_points.{k}") for k, v in _table(data.get("set_points", {}), "set_points").items()
+        },
+        name=_str(data["name"], "name") if "name" in data else None,
+    )
+    if "description" in data:
+        spec = replace(spec, description=_str(data["description"], "description"))
+    return replace(spec, profile=_profile(data, "chain"))
+
+
+def spec_from_dict(data: Mapping[str, Any], folder: Path | None = None) -> ModelSpec:
+    """Build a spec from parsed TOML data; raise ModelError naming the field.
+
+    folder: where the file lies (a ``kind = "urdf"`` file names its URDF relative to it).
+    """
     kind = data.get("kind", "chain")
-    if kind not in ("chain", "energy"):
-        raise ModelError("unknown model kind", field="kind", value=kind, hint="use 'chain' or 'energy'")
+    if kind not in ("chain", "energy", "urdf"):
+        raise ModelError("unknown model kind", field="kind", value=kind, hint="use 'chain', 'energy' or 'urdf'")
+    if kind == "urdf":
+        return _urdf(data, folder or Path("."))
     _keys(data, _TOP_CHAIN if kind == "chain" else _TOP_ENERGY, "", required=("name", "actuated", "parameters"))
     name = _str(data["name"], "name")
     common: dict[str, Any] = {
@@ -218,7 +337,12 @@ def spec_from_dict(data: Mapping[str, Any]) -> ModelSpec:
         if "joints" not in data:
             raise ModelError("required key is missing", field="joints", hint="add [[joints]] tables, base first")
         joints = [_joint(j, k) for k, j in enumerate(_list(data["joints"], "joints"))]
-        return ChainModel(joints=joints, gravity=tuple(_list(data.get("gravity", [0, 0, 0]), "gravity")), **common)
+        return ChainModel(
+            joints=joints,
+            gravity=tuple(_list(data.get("gravity", [0, 0, 0]), "gravity")),
+            profile=_profile(data, kind),
+            **common,
+        )
     if "coordinates" not in data or "energy" not in data:
         raise ModelError(
             "an energy model needs [[coordinates]] and [energy]",
@@ -227,7 +351,13 @@ def spec_from_dict(data: Mapping[str, Any]) -> ModelSpec:
     energy = _table(data["energy"], "energy")
     _keys(energy, {"kinetic", "potential"}, "energy", required=("kinetic", "potential"))
     coords = [_coordinate(c, k) for k, c in enumerate(_list(data["coordinates"], "coordinates"))]
-    return EnergyModel(coordinates=coords, kinetic=energy["kinetic"], potential=energy["potential"], **common)
+    return EnergyModel(
+        coordinates=coords,
+        kinetic=energy["kinetic"],
+        potential=energy["potential"],
+        profile=_profile(data, kind),
+        **common,
+    )
 
 
 def load_model(path: str | Path) -> ModelSpec:
@@ -242,7 +372,7 @@ def load_model(path: str | Path) -> ModelSpec:
     except tomllib.TOMLDecodeError as err:
         raise ModelError(f"not valid TOML: {err}", source=str(p)) from err
     try:
-        spec = spec_from_dict(data)
+        spec = spec_from_dict(data, p.parent)
         resolve(spec)  # validate now, so that errors carry the file name
     except ModelError as err:
         raise err.with_source(str(p)) from None

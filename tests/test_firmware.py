@@ -38,3 +38,16 @@ def test_float_avsc_meets_the_firmware_targets(tmp_path: Path) -> None:
     assert r.instructions_per_step < 1500, r.instructions_per_step
     assert max(r.stack_bytes.painted, r.stack_bytes.stack_usage_su) < 512, r.stack_bytes
     assert r.code_bytes < 16 * 1024, r.code_bytes
+
+
+@pytest.mark.parametrize("precision", ["float", "double"])
+def test_multi_input_controller_on_the_target(precision: str, tmp_path: Path) -> None:
+    """Two actuated joints (nlink3, joint 3 passive): the host reference uses every row of K."""
+    from underact.derive import derive_model
+    from underact.derive.models import nlink
+
+    model = derive_model(nlink(3, passive=[3]))
+    r = firmware(model, tmp_path, "lqr", precision)
+    assert model.m == 2
+    assert r.passed, r
+    assert r.controller_max_rel_error <= (1e-4 if precision == "float" else 1e-9)

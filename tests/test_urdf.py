@@ -241,3 +241,52 @@ def test_random_chains_equal_pinocchio(seed: int, tmp_path: Path) -> None:
     path = tmp_path / f"chain{seed}.urdf"
     path.write_text(random_chain_urdf(SEED + seed, 3, planar))
     _compare_with_pinocchio(path, ["j2"], tmp_path / "build")
+
+
+# --- a URDF wrapped in a model file: set points and controllers of the user's own
+
+
+def test_model_file_wraps_a_urdf_with_set_points_and_controllers() -> None:
+    from underact.derive.codegen.generate import default_controllers
+    from underact.derive.controllers import ControllerFamily
+
+    model = derive_model(load(str(ROBOTS / "arm3.toml")))
+    assert model.passive == [2] and set(model.set_points) == {"balance"}
+    laws = {law.name: law for law in default_controllers(model)}
+    assert list(laws) == ["lqr", "avsc_bl"]
+    assert laws["lqr"].family is ControllerFamily.LQR and laws["avsc_bl"].family is ControllerFamily.AVSC
+    assert laws["lqr"].u.shape == (2, 1)  # two actuated joints
+    balance = tuple(model.set_points["balance"][str(q)] for q in model.coordinates)
+    assert laws["lqr"].reference == balance and laws["avsc_bl"].reference == balance
+    assert laws["avsc_bl"].gains["k2"] == 4.0 and laws["avsc_bl"].settings.options.switching.value == "sat"  # type: ignore[union-attr]
+
+
+@pytest.mark.parametrize(
+    "table, match",
+    [
+        ('[controllers.x]\ntype = "pid"\n', "controllers.x.type = 'pid': unknown controller type"),
+        ('[controllers.x]\ntype = "lqr"\nset_point = "nowhere"\n', "set_point = 'nowhere': unknown set point"),
+        ('[controllers.x]\ntype = "lqr"\nq_weight = [1]\n', "controllers.x.q_weight: unknown key"),
+        ('[controllers.x]\ntype = "avsc"\nswitching = "smooth"\n', "controllers.x.switching = 'smooth': invalid value"),
+    ],
+)
+def test_bad_controller_tables_are_named(table: str, match: str, tmp_path: Path) -> None:
+    from underact.derive.codegen.generate import default_controllers
+
+    text = (
+        (ROBOTS / "arm3.toml")
+        .read_text()
+        .split("[controllers.lqr]")[0]
+        .replace('file = "arm3_failed_elbow.urdf"', f'file = "{ARM}"')
+    )
+    path = tmp_path / "robot.toml"
+    path.write_text(text + table)
+    with pytest.raises(ModelError, match=match):
+        default_controllers(derive_model(load(str(path))))
+
+
+@pytest.mark.slow
+def test_urdf_model_file_validates_lqr_and_general_avsc(tmp_path: Path) -> None:
+    r = run("validate", str(ROBOTS / "arm3.toml"), "--precision", "double", "--samples", "5000", cache=tmp_path)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "arm3_failed_elbow_lqr_step" in r.stdout and "arm3_failed_elbow_avsc_bl_step" in r.stdout
