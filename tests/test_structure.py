@@ -132,9 +132,7 @@ def test_parameter_values_have_one_source() -> None:
 def _random_inputs(model, law, rng, N=200):  # type: ignore[no-untyped-def]
     n = model.n
     x = np.hstack([rng.uniform(-np.pi, np.pi, (N, n)), rng.uniform(-2, 2, (N, n))])
-    r = np.tile(np.array(law.reference), (N, 1))
-    if law.family is ControllerFamily.AVSC:  # the LQR law is designed at its q_eq (its kernel ignores ref)
-        r = r + rng.uniform(-0.2, 0.2, (N, n))
+    r = np.tile(np.array(law.reference), (N, 1)) + rng.uniform(-0.2, 0.2, (N, n))  # every law honours ref
     c = np.abs(rng.normal(0, 1, (N, len(law.c))))
     return x, r, c
 

@@ -12,6 +12,7 @@ from underact.derive.controllers.law import ControllerFamily, ControllerLaw, LQR
 from underact.derive.errors import ModelError
 from underact.derive.model import DerivedModel
 from underact.derive.numeric import linearization
+from underact.derive.resolve import exact
 from underact.derive.spec import JointType
 
 
@@ -44,7 +45,11 @@ def lqr(
     R: np.ndarray | None = None,
     u_max: float | None = None,
 ) -> ControllerLaw:
-    """u = u_eq − K x̃, x̃ = (wrap(q − q_eq), q'), angles wrapped to (−π, π].
+    """u = g1(r) − K x̃, x̃ = (wrap(q − r), q'), angles wrapped to (−π, π]; K designed at r = q_eq.
+
+    The reference r (the firmware struct's ``ref``, default q_eq) is honoured: the law holds the
+    equilibrium at r with its holding torque g1(r); K stays the gain designed at q_eq, so r
+    should stay near it (and be an equilibrium: g2(r) = 0).
 
     Raises ModelError if (q_eq, 0) is not an equilibrium (g2(q_eq) ≠ 0) or the pair (A, B)
     is not stabilizable (python-control then fails).
@@ -59,7 +64,7 @@ def lqr(
     if np.max(np.abs(G[model.passive]), initial=0.0) > 1e-9 * max(1.0, float(np.max(np.abs(G)))):
         raise ModelError("LQR needs an equilibrium: g2(q_eq) ≠ 0", field="q_eq", value=list(q_eq))
     try:
-        K, u_eq = lqr_gain(model, q_eq, Q, R)
+        K, _ = lqr_gain(model, q_eq, Q, R)
     except Exception as err:  # python-control raises several types for a non-stabilizable pair
         raise ModelError(
             f"LQR design failed at this equilibrium: {err}",
@@ -69,20 +74,24 @@ def lqr(
         ) from err
     n, m = model.n, model.m
     x = list(model.coordinates) + list(model.velocities)
+    r = reference_symbols(model)
     Ks = [[sp.Symbol(f"K_{i + 1}_{j + 1}") for j in range(2 * n)] for i in range(m)]
     x_err = []
-    for i, (q, t) in enumerate(zip(model.coordinates, model.joint_types)):
-        d = q - float(q_eq[i])
+    for q, ref, t in zip(model.coordinates, r, model.joint_types):
+        d = q - ref
         x_err.append(sp.atan2(sp.sin(d), sp.cos(d)) if t is JointType.REVOLUTE else d)
     x_err += list(model.velocities)
-    u = sp.Matrix([float(u_eq[i]) - sum(Ks[i][j] * x_err[j] for j in range(2 * n)) for i in range(m)])
+    # the holding torque g1(r) at the reference: u_eq at r = q_eq, and the equilibrium's torque wherever ref moves
+    values = {k: exact(v) for k, v in model.parameter_values().items()}
+    holding = model.G.xreplace(values).xreplace(dict(zip(model.coordinates, r)))
+    u = sp.Matrix([holding[a] - sum(Ks[i][j] * x_err[j] for j in range(2 * n)) for i, a in enumerate(model.actuated)])
     gains = {str(Ks[i][j]): float(K[i, j]) for i in range(m) for j in range(2 * n)}
     return ControllerLaw(
         name="lqr",
         family=ControllerFamily.LQR,
         model=model,
         x=x,
-        r=reference_symbols(model),
+        r=r,
         c=[],
         k=[s for row in Ks for s in row],
         u=u,
