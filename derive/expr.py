@@ -32,14 +32,19 @@ FUNCTIONS: dict[str, type[sp.Function]] = {
     "tan": sp.tan,
     "sqrt": sp.sqrt,  # type: ignore[dict-item]
     "exp": sp.exp,
+    "asin": sp.asin,
+    "acos": sp.acos,
+    "atan": sp.atan,
+    "atan2": sp.atan2,  # two arguments: atan2(y, x)
 }
+_ARITY = {"atan2": 2}
 CONSTANTS: dict[str, sp.Expr] = {"pi": sp.pi}
 RESERVED = frozenset(FUNCTIONS) | frozenset(CONSTANTS)
 
 _TOKEN = re.compile(
     r"\s*(?:(?P<number>(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)"
     r"|(?P<name>[A-Za-z_][A-Za-z0-9_]*)"
-    r"|(?P<op>\*\*|[-+*/^()]))"
+    r"|(?P<op>\*\*|[-+*/^(),]))"
 )
 
 
@@ -163,9 +168,12 @@ class _Parser:
                 if not (self.tok.kind == "op" and self.tok.text == "("):
                     raise self.error(self.tok, f"function {tok.text} needs '(' after it")
                 self.take()
-                arg = self.expr()
+                args = [self.expr()]
+                for _ in range(_ARITY.get(tok.text, 1) - 1):
+                    self.expect(",")
+                    args.append(self.expr())
                 self.expect(")")
-                return FUNCTIONS[tok.text](arg)  # type: ignore[return-value]
+                return FUNCTIONS[tok.text](*args)  # type: ignore[return-value]
             if tok.text in CONSTANTS:
                 return CONSTANTS[tok.text]
             if tok.text in self.names:

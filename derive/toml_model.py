@@ -87,7 +87,10 @@ def _table(value: Any, fieldpath: str) -> Mapping[str, Any]:
     return value
 
 
-def _keys(table: Mapping[str, Any], allowed: set[str], fieldpath: str, required: tuple[str, ...] = ()) -> None:
+def check_keys(table: Mapping[str, Any], allowed: set[str], fieldpath: str, required: tuple[str, ...] = ()) -> None:
+    """Every key of ``table`` is in ``allowed`` and every ``required`` one is there; else a ModelError naming it."""
+    if not isinstance(table, Mapping):
+        raise ModelError(f"expected a table, got {type(table).__name__}", field=fieldpath or "(top level)", value=table)
     for key in table:
         if key not in allowed:
             where = f"{fieldpath}.{key}" if fieldpath else key
@@ -115,7 +118,7 @@ def _parameters(raw: Any) -> list[Parameter]:
     for name, spec in _table(raw, "parameters").items():
         fp = f"parameters.{name}"
         if isinstance(spec, Mapping):
-            _keys(spec, {"value", "unit", "description"}, fp, required=("value",))
+            check_keys(spec, {"value", "unit", "description"}, fp, required=("value",))
             out.append(
                 Parameter(
                     name,
@@ -131,7 +134,7 @@ def _parameters(raw: Any) -> list[Parameter]:
 
 def _friction(raw: Any, fieldpath: str) -> Friction:
     t = _table(raw, fieldpath)
-    _keys(t, {"viscous", "coulomb"}, fieldpath)
+    check_keys(t, {"viscous", "coulomb"}, fieldpath)
     return Friction(t.get("viscous", 0), t.get("coulomb", 0))
 
 
@@ -139,13 +142,13 @@ def _limits(raw: Any, fieldpath: str) -> Limits | None:
     if raw is None:
         return None
     t = _table(raw, fieldpath)
-    _keys(t, {"lower", "upper"}, fieldpath, required=("lower", "upper"))
+    check_keys(t, {"lower", "upper"}, fieldpath, required=("lower", "upper"))
     return Limits(t["lower"], t["upper"])
 
 
 def _inertia(raw: Any, fieldpath: str) -> Any:
     if isinstance(raw, Mapping):
-        _keys(raw, {"ixx", "iyy", "izz", "ixy", "ixz", "iyz"}, fieldpath, required=("ixx", "iyy", "izz"))
+        check_keys(raw, {"ixx", "iyy", "izz", "ixy", "ixz", "iyz"}, fieldpath, required=("ixx", "iyy", "izz"))
         g = lambda k: raw.get(k, 0)  # noqa: E731
         return ((g("ixx"), g("ixy"), g("ixz")), (g("ixy"), g("iyy"), g("iyz")), (g("ixz"), g("iyz"), g("izz")))
     rows = _list(raw, fieldpath)
@@ -155,16 +158,16 @@ def _inertia(raw: Any, fieldpath: str) -> Any:
 def _joint(raw: Any, k: int) -> Joint:
     fp = f"joints[{k}]"
     t = _table(raw, fp)
-    _keys(
+    check_keys(
         t,
         {"name", "type", "axis", "origin", "friction", "limits", "link", "description"},
         fp,
         required=("name", "type", "link"),
     )
     link = _table(t["link"], f"{fp}.link")
-    _keys(link, {"mass", "com", "inertia"}, f"{fp}.link", required=("mass",))
+    check_keys(link, {"mass", "com", "inertia"}, f"{fp}.link", required=("mass",))
     origin = _table(t.get("origin", {}), f"{fp}.origin")
-    _keys(origin, {"xyz", "rpy"}, f"{fp}.origin")
+    check_keys(origin, {"xyz", "rpy"}, f"{fp}.origin")
     return Joint(
         name=t["name"],
         type=t["type"],
@@ -187,7 +190,7 @@ def _joint(raw: Any, k: int) -> Joint:
 def _coordinate(raw: Any, k: int) -> Coordinate:
     fp = f"coordinates[{k}]"
     t = _table(raw, fp)
-    _keys(t, {"name", "type", "friction", "limits", "description"}, fp, required=("name",))
+    check_keys(t, {"name", "type", "friction", "limits", "description"}, fp, required=("name",))
     return Coordinate(
         name=t["name"],
         type=t.get("type", "revolute"),
@@ -245,7 +248,7 @@ def _controller(name: str, raw: Any) -> Any:
         raise ModelError(
             "unknown controller type", field=f"{fp}.type", value=kind, hint=f"one of: {', '.join(_CONTROLLER_KEYS)}"
         )
-    _keys(t, _CONTROLLER_KEYS[kind], fp, required=("type",))
+    check_keys(t, _CONTROLLER_KEYS[kind], fp, required=("type",))
     if not name.isidentifier():
         raise ModelError("a controller name must be an identifier (it names C functions)", field=fp, value=name)
     set_point = _str(t["set_point"], f"{fp}.set_point") if "set_point" in t else None
@@ -289,7 +292,7 @@ def _urdf(data: Mapping[str, Any], folder: Path) -> ModelSpec:
 
     from underact.derive.urdf_model import load_urdf
 
-    _keys(data, _TOP_URDF, "", required=("file",))
+    check_keys(data, _TOP_URDF, "", required=("file",))
     file = folder / _str(data["file"], "file")
     spec = load_urdf(
         file,
@@ -317,7 +320,7 @@ def spec_from_dict(data: Mapping[str, Any], folder: Path | None = None) -> Model
         raise ModelError("unknown model kind", field="kind", value=kind, hint="use 'chain', 'energy' or 'urdf'")
     if kind == "urdf":
         return _urdf(data, folder or Path("."))
-    _keys(data, _TOP_CHAIN if kind == "chain" else _TOP_ENERGY, "", required=("name", "actuated", "parameters"))
+    check_keys(data, _TOP_CHAIN if kind == "chain" else _TOP_ENERGY, "", required=("name", "actuated", "parameters"))
     name = _str(data["name"], "name")
     common: dict[str, Any] = {
         "name": name,
@@ -349,7 +352,7 @@ def spec_from_dict(data: Mapping[str, Any], folder: Path | None = None) -> Model
             field="coordinates" if "coordinates" not in data else "energy",
         )
     energy = _table(data["energy"], "energy")
-    _keys(energy, {"kinetic", "potential"}, "energy", required=("kinetic", "potential"))
+    check_keys(energy, {"kinetic", "potential"}, "energy", required=("kinetic", "potential"))
     coords = [_coordinate(c, k) for k, c in enumerate(_list(data["coordinates"], "coordinates"))]
     return EnergyModel(
         coordinates=coords,

@@ -134,3 +134,49 @@ def test_cli_simulate_writes_outputs(tmp_path) -> None:  # type: ignore[no-untyp
     for png in ("angle_theta1.png", "angle_theta2.png", "estimates.png", "xi.png", "input.png", "lyapunov.png"):
         assert (out / png).stat().st_size > 1000
     assert "k5 = 1" in r.stdout and "z = 1" in r.stdout  # the open choices are printed
+
+
+GENERAL_AVSC = """
+name = "acrobot-avsc"
+model = "acrobot"
+t_final = 0.5
+initial_state = { theta1 = 3.0, theta2 = 0.1, theta1_dot = 0.0, theta2_dot = 0.0 }
+set_point = { theta1 = 3.141592653589793, theta2 = 0.0 }
+[controller]
+type = "avsc"
+gains = { k1 = 2.0, k2 = 2.0, k3 = 1.0 }
+options = { switching = "sat", epsilon = 0.1 }
+[solver]
+rtol = 1e-6
+atol = 1e-8
+"""
+
+
+def test_scenarios_run_the_general_avsc_on_any_model(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from underact.verify.closedloop.scenario import run_scenario
+
+    path = tmp_path / "s.toml"
+    path.write_text(GENERAL_AVSC)
+    run = run_scenario(str(path), None, say=lambda s: None)
+    assert run.law.family.value == "avsc" and run.law.settings.basis.value == "general"  # type: ignore[union-attr]
+    assert run.law.gains["k1"] == 2.0 and np.all(np.isfinite(run.trajectory.x))
+
+
+@pytest.mark.parametrize(
+    "change, match",
+    [
+        (("[solver]", "[solver]\nrtoll = 1e-6"), "solver.rtoll: unknown key"),
+        (('type = "avsc"', 'type = "avsc"\nq_weight = [1]'), "controller.q_weight: unknown key"),
+        (("t_final = 0.5", "t_finale = 0.5"), "t_finale: unknown key"),
+        (('type = "avsc"', 'type = "avsc2"'), "controller.type = 'avsc2': unknown controller type"),
+    ],
+)
+def test_scenario_files_reject_misspelled_keys(change, match, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from underact.derive.errors import ModelError
+    from underact.verify.closedloop.scenario import run_scenario
+
+    path = tmp_path / "s.toml"
+    path.write_text(GENERAL_AVSC.replace(*change, 1))
+    with pytest.raises(ModelError, match=match) as err:
+        run_scenario(str(path), None, say=lambda s: None)
+    assert str(path) in str(err.value)

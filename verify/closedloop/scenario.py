@@ -19,7 +19,15 @@ from typing import Any
 
 import numpy as np
 
-from underact.derive.controllers.avsc import AVSCOptions, K5Term, SigmaLaw, avsc_furuta, avsc_pendubot
+from underact.derive.controllers.avsc import (
+    AVSCOptions,
+    BoundingBasis,
+    K5Term,
+    SigmaLaw,
+    avsc,
+    avsc_furuta,
+    avsc_pendubot,
+)
 from underact.derive.controllers.law import AVSCSettings, ControllerFamily, ControllerLaw, Switching
 from underact.derive.controllers.lqr import lqr
 from underact.derive.controllers.supervisor import BALANCE, Supervisor
@@ -28,6 +36,8 @@ from underact.derive.errors import ModelError
 from underact.derive.model import DerivedModel
 from underact.derive.models import load as load_model_source
 from underact.derive.numeric import PlantFunctions
+from underact.derive.profile import AVSCDesign
+from underact.derive.toml_model import check_keys
 from underact.verify.closedloop.claims import ClaimKind, Verdict, agree, measure
 from underact.verify.closedloop.simulate import (
     ClosedLoop,
@@ -104,11 +114,72 @@ def _options(raw: Mapping[str, Any], default: AVSCOptions) -> AVSCOptions:
     return replace(default, **kw)
 
 
+CONTROLLER_KEYS: dict[str, set[str]] = {
+    "avsc": {"type", "gains", "options", "basis", "initial_state"},
+    "avsc-pendubot": {"type", "gains", "options", "initial_state"},
+    "avsc-furuta": {"type", "gains", "options", "initial_state"},
+    "lqr": {"type", "q_weights", "r_weight", "u_max"},
+    "bangbang": {"type", "gains"},
+    "energy": {"type", "gains", "upright", "u_max"},
+    "pfl": {"type", "gains"},
+}
+SCENARIO_KEYS = {
+    "name",
+    "description",
+    "model",
+    "parameter_set",
+    "t_final",
+    "initial_state",
+    "set_point",
+    "controller",
+    "swing_up",
+    "supervisor",
+    "solver",
+    "claims",
+    "firmware",
+}
+CLAIM_KEYS = {
+    "text",
+    "kind",
+    "coordinate",
+    "signal",
+    "target",
+    "band",
+    "within",
+    "wrap",
+    "window",
+    "rel_change",
+    "value",
+    "rel_tol",
+}
+
+
+def check_scenario_keys(data: Mapping[str, Any]) -> None:
+    """Every key of a scenario file is one the toolkit reads: a misspelled key is an error, not a silent default."""
+    from dataclasses import fields
+
+    check_keys(data, SCENARIO_KEYS, "", required=("model",))
+    check_keys(data.get("supervisor", {}), {"watch", "upright", "threshold", "hysteresis"}, "supervisor")
+    check_keys(data.get("solver", {}), {f.name for f in fields(SolverConfig)}, "solver")
+    check_keys(data.get("firmware", {}), {"Ts", "switching"}, "firmware")
+    for k, claim in enumerate(data.get("claims", [])):
+        check_keys(claim, CLAIM_KEYS, f"claims[{k}]", required=("kind",))
+
+
 def build_controller(
     model: DerivedModel, spec: Mapping[str, Any], set_point: list[float], where: str = "controller"
 ) -> ControllerLaw:
     kind = spec.get("type")
+    if kind not in CONTROLLER_KEYS:
+        raise ModelError("unknown controller type", field=f"{where}.type", value=kind, hint=", ".join(CONTROLLER_KEYS))
+    check_keys(spec, CONTROLLER_KEYS[kind], where, required=("type",))
     gains = dict(spec.get("gains", {}))
+    if kind == "avsc":
+        # the general AVSC (2.11)–(2.16) for any model with passive joints: the model's design, else the general basis
+        design = (model.profile.avsc if model.profile is not None else None) or AVSCDesign()
+        basis = BoundingBasis(spec["basis"]) if "basis" in spec else design.basis
+        options = _options(spec.get("options", {}), design.options)
+        return avsc(model, basis, options, {**design.gains, **gains})
     if kind == "avsc-pendubot":
         return avsc_pendubot(model, _options(spec.get("options", {}), AVSCOptions()), gains)
     if kind == "avsc-furuta":
@@ -132,7 +203,7 @@ def build_controller(
         "unknown controller type",
         field=f"{where}.type",
         value=kind,
-        hint="avsc-pendubot, avsc-furuta, lqr, bangbang, energy, pfl",
+        hint=", ".join(CONTROLLER_KEYS),
     )
 
 
@@ -285,7 +356,8 @@ def _closed_loop_eigenvalues(loop: ClosedLoop, tr: Trajectory, set_point: list[f
 def run_scenario(name: str, out: Path | None = None, say: Callable[[str], None] = print) -> ScenarioRun:
     data, source = load_scenario(name)
     try:
-        model = _derive(data)
+        check_scenario_keys(data)
+        model = _derive(data, Path(source).parent if Path(source).is_file() else None)
         coords = [str(q) for q in model.coordinates]
         state_names = coords + [str(v) for v in model.velocities]
         x0 = _vector(model, data.get("initial_state", {}), state_names, "initial_state")
@@ -409,13 +481,15 @@ def run_scenario(name: str, out: Path | None = None, say: Callable[[str], None] 
     return run
 
 
-def _derive(data: Mapping[str, Any]) -> DerivedModel:
+def _derive(data: Mapping[str, Any], folder: Path | None = None) -> DerivedModel:
     from underact.derive.cache import cached_derive
     from underact.derive.lagrange import derive_model
 
     name = data.get("model")
     if not isinstance(name, str):
         raise ModelError("scenario needs a model name or model file", field="model", value=name)
+    if folder is not None and not Path(name).is_absolute() and (folder / name).is_file():
+        name = str(folder / name)  # a model file named relative to the scenario file
     model, _ = cached_derive(load_model_source(name), derive_model)
     ps = data.get("parameter_set")
     return model.with_parameter_set(ps) if ps is not None else model

@@ -381,7 +381,8 @@ def check_underactuation(ctx: Context) -> CheckResult:
 
 
 def _point_label(name: str, point: Mapping[str, float]) -> str:
-    return f"{name} (" + ", ".join(f"{k} = {v:.6g}" for k, v in point.items()) + ")"
+    # full precision (repr): a point printed here can be pasted back into --set-point or a model file
+    return f"{name} (" + ", ".join(f"{k} = {float(v)!r}" for k, v in point.items()) + ")"
 
 
 def check_set_point(ctx: Context) -> CheckResult:

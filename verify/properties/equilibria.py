@@ -113,7 +113,7 @@ def linearize(model: DerivedModel, point: Mapping[str, float]) -> Linearization:
 
 
 def parse_set_point(text: str, model: DerivedModel) -> dict[str, float]:
-    """'theta1=0.785398,theta2=0' -> dict; every coordinate must be given."""
+    """'theta1=0.785398,theta2=pi/2-0.3' -> dict; every coordinate must be given (numbers or number expressions)."""
     from underact.derive.errors import ModelError
 
     out: dict[str, float] = {}
@@ -134,7 +134,13 @@ def parse_set_point(text: str, model: DerivedModel) -> dict[str, float]:
         try:
             out[k] = float(v)
         except ValueError:
-            raise ModelError("value is not a number", field=f"--set-point {k}", value=v) from None
+            # an expression of numbers: pi/2 - 0.3, atan2(1, 2), …
+            from underact.derive.expr import parse_expression
+
+            value = parse_expression(v, {}, field=f"--set-point {k}")
+            if value.free_symbols or not value.is_real:
+                raise ModelError("value is not a real number", field=f"--set-point {k}", value=v) from None
+            out[k] = float(value)
         if not math.isfinite(out[k]):
             raise ModelError("value must be finite", field=f"--set-point {k}", value=v)
     missing = [n for n in names if n not in out]
