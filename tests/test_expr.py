@@ -80,3 +80,15 @@ def test_malformed_expressions_rejected(text: str, fragment: str) -> None:
 def test_non_string_rejected() -> None:
     with pytest.raises(ExpressionError):
         parse_expression(3, NAMES)  # type: ignore[arg-type]
+
+
+def test_inverse_trigonometric_functions_and_atan2() -> None:
+    x, y = sp.symbols("x y")
+    names = {"x": x, "y": y}
+    assert parse_expression("atan2(y, 2*x) + asin(x) - acos(y) + atan(1)", names) == (
+        sp.atan2(y, 2 * x) + sp.asin(x) - sp.acos(y) + sp.pi / 4
+    )
+    with pytest.raises(ExpressionError, match="expected ','"):
+        parse_expression("atan2(y)", names)
+    with pytest.raises(ExpressionError):
+        parse_expression("sin(x, y)", names)

@@ -232,7 +232,7 @@ def cmd_firmware(args: argparse.Namespace) -> int:
     ok = True
     for precision in ["float", "double"] if args.precision == "both" else [args.precision]:
         out = Path(args.out) / precision if args.precision == "both" else Path(args.out)
-        r = firmware(model, out, args.controller, precision, args.board)
+        r = firmware(model, out, args.controller, precision, args.board, loop_offset=args.loop_offset)
         ok &= r.passed
         print(f"{model.name} {r.controller} [{precision}] on {r.board} (QEMU):")
         print(
@@ -391,6 +391,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--controller", help="controller name (default: the AVSC with a boundary layer where there is one)")
     p.add_argument("--precision", choices=["float", "double", "both"], default="float")
     p.add_argument("--board", default="mps2-an386", choices=["mps2-an386"])
+    p.add_argument(
+        "--loop-offset",
+        type=float,
+        metavar="RAD",
+        help="start the 2 s closed loop this far from the set point (default 0.05; an AVSC: from rest)",
+    )
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_firmware)

@@ -122,8 +122,13 @@ def firmware(
     loop_seconds: float = 2.0,
     dt: float = 1e-3,
     seed: int = 0,
+    loop_offset: float | None = None,
 ) -> FirmwareReport:
-    """Cross-compile, run under QEMU and measure; returns (and writes out/report.json) the figures."""
+    """Cross-compile, run under QEMU and measure; returns (and writes out/report.json) the figures.
+
+    loop_offset: the closed loop starts this far [rad or m] from the law's set point (+ on the first
+    coordinate, − on the others); None: 0.05, or from rest for an AVSC (the paper's scenario).
+    """
     if board not in BOARDS:
         raise ModelError("unknown board", field="--board", value=board, hint=f"known: {', '.join(BOARDS)}")
     pre = c_name(model.name)
@@ -182,15 +187,27 @@ def firmware(
     c_init = np.tile(np.array(law.initial_state(), float), (nvec, 1))
     ctl_out, _ = reference.step(ctl_in, np.tile(quant(ref), (nvec, 1)), c_init, gains, dt)
     c0 = np.array(law.initial_state({"z": 1.0} if "z" in law.state_names else None), float)
-    # the AVSC runs the paper's scenario from rest; a balance law starts near its set point
+    # the AVSC runs the paper's scenario from rest; a balance law starts loop_offset from its set point
     x0 = (
         np.zeros(2 * n)
-        if law.family is ControllerFamily.AVSC
-        else np.concatenate([ref + np.array([0.05] + [-0.05] * (n - 1)), np.zeros(n)])
+        if law.family is ControllerFamily.AVSC and loop_offset is None
+        else np.concatenate(
+            [ref + (0.05 if loop_offset is None else loop_offset) * np.array([1.0] + [-1.0] * (n - 1)), np.zeros(n)]
+        )
     )
     steps = round(loop_seconds / dt)
     stride = 10
     host = reference_loop(model, law, x0, c0, dt, steps)[0][:, : 2 * n]
+    bad = np.nonzero(~np.all(np.isfinite(host), axis=1) | (np.max(np.abs(host[:, :n] - ref), axis=1) > 50.0))[0]
+    if bad.size:
+        raise ModelError(
+            f"the reference closed loop of {name} diverges from x0 = {[round(float(v), 6) for v in x0]} "
+            f"(|q − ref| > 50 rad or not finite at t = {bad[0] * dt:.4g} s): "
+            "a comparison of a diverging loop shows nothing",
+            field="--loop-offset",
+            value=loop_offset,
+            hint="start nearer the set point (e.g. --loop-offset 0.001) or give a controller that holds it",
+        )
     fs = {f.name(): f for f in model_functions(model).functions}
     fd, rk = fs[f"{pre}_forward_dynamics"], fs[f"{pre}_rk4_step"]
     env = template_environment()

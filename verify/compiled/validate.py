@@ -492,9 +492,10 @@ def reference_loop(
     x, cs = np.array(x0, float), np.array(c0, float)[None, :]
     out = np.zeros((steps, x.size + model.m))
     t0 = time.perf_counter()
-    for k in range(steps):
-        u, cs = reference.step(x[None, :], r, cs, gains, dt)
-        out[k, : x.size] = x
-        out[k, x.size :] = u[0]
-        x = step(x, u[0])
+    with np.errstate(all="ignore"):  # a diverging loop runs to inf/NaN; the caller judges the trajectory
+        for k in range(steps):
+            u, cs = reference.step(x[None, :], r, cs, gains, dt)
+            out[k, : x.size] = x
+            out[k, x.size :] = u[0]
+            x = step(x, u[0])
     return out, time.perf_counter() - t0
