@@ -51,3 +51,18 @@ def test_multi_input_controller_on_the_target(precision: str, tmp_path: Path) ->
     assert model.m == 2
     assert r.passed, r
     assert r.controller_max_rel_error <= (1e-4 if precision == "float" else 1e-9)
+
+
+def test_urdf_model_on_the_target_and_a_diverging_loop_named(tmp_path: Path) -> None:
+    """The URDF arm's LQR through the firmware path; from 0.05 rad its loop diverges, and the error says so."""
+    from helpers import ROOT
+    from underact.derive import derive_model
+    from underact.derive.errors import ModelError
+    from underact.derive.models import load
+
+    model = derive_model(load(str(ROOT / "tests" / "data" / "robots" / "arm3.toml")))
+    with pytest.raises(ModelError, match="--loop-offset"):
+        firmware(model, tmp_path / "far", "lqr", "double")
+    r = firmware(model, tmp_path / "near", "lqr", "double", loop_offset=0.001)
+    assert r.passed, r
+    assert r.closed_loop.max_angle_difference_rad <= 1e-6 and r.max_rel_error <= 1e-9
