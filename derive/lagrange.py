@@ -25,7 +25,6 @@ from sympy.polys.domains import QQ
 from underact.derive.errors import DerivationError
 from underact.derive.kinematics import chain_kinematics, dot, matvec, transpose
 from underact.derive.model import DerivedModel, Regressor
-from underact.derive.profile import profile_for
 from underact.derive.regressor import regressor_from_trigpoly, regressor_generic
 from underact.derive.resolve import Resolved, resolve
 from underact.derive.spec import JointType, ModelSpec
@@ -253,7 +252,7 @@ def _assemble(
         method=method,
         seconds=time.perf_counter() - t0,
         source=res,
-        profile=res.profile or profile_for(res.kind),
+        profile=res.profile,  # None: the profile of its contents (DerivedModel.__post_init__)
     )
 
 

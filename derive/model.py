@@ -76,8 +76,14 @@ class DerivedModel:
     method: str = "trigpoly"
     seconds: float = 0.0
     source: object = None  # the validated spec (derive.resolve.Resolved) the model was derived from
-    profile: ModelProfile | None = None  # set by derive_model (the spec's, or derived from its contents)
+    profile: ModelProfile = None  # type: ignore[assignment]  # None: the profile of the contents (__post_init__)
     active_set: str = ""  # "" = default_set
+
+    def __post_init__(self) -> None:
+        if self.profile is None:  # a model built without one knows what its contents tell
+            from underact.derive.profile import profile_for
+
+            object.__setattr__(self, "profile", profile_for(self.kind))
 
     @property
     def n(self) -> int:

@@ -104,10 +104,7 @@ def default_controllers(model: DerivedModel) -> list[ControllerLaw]:
 
     See :class:`~underact.derive.profile.ModelProfile`.
     """
-    from underact.derive.profile import profile_for
-
-    profile = model.profile or profile_for(model.kind)
-    return profile.controllers(model)
+    return model.profile.controllers(model)
 
 
 def _work_sizes(c_text: str, fname: str) -> dict[str, int]:

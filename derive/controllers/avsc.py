@@ -197,7 +197,7 @@ def _check_two_link(model: DerivedModel, what: str) -> None:
 
 def _design_gains(model: DerivedModel, gains: Mapping[str, float] | None) -> dict[str, float]:
     """The model's own AVSC design gains (its profile), with ``gains`` applied on top."""
-    design = model.profile.avsc if model.profile is not None else None
+    design = model.profile.avsc
     return {**(dict(design.gains) if design is not None else {}), **(gains or {})}
 
 

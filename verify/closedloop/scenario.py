@@ -176,7 +176,7 @@ def build_controller(
     gains = dict(spec.get("gains", {}))
     if kind == "avsc":
         # the general AVSC (2.11)–(2.16) for any model with passive joints: the model's design, else the general basis
-        design = (model.profile.avsc if model.profile is not None else None) or AVSCDesign()
+        design = model.profile.avsc or AVSCDesign()
         basis = BoundingBasis(spec["basis"]) if "basis" in spec else design.basis
         options = _options(spec.get("options", {}), design.options)
         return avsc(model, basis, options, {**design.gains, **gains})

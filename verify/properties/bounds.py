@@ -32,7 +32,6 @@ import sympy as sp
 from underact.derive.controllers.avsc import error_symbols
 from underact.derive.errors import ModelError
 from underact.derive.model import DerivedModel
-from underact.derive.profile import profile_for
 from underact.derive.resolve import exact
 from underact.derive.spec import JointType
 from underact.derive.trigpoly import TrigRing, find_atoms
@@ -41,7 +40,7 @@ from underact.derive.trigpoly import TrigRing, find_atoms
 def default_basis(model: DerivedModel) -> tuple[list[sp.Expr], list[sp.Expr]]:
     """The bounding functions of the model's AVSC design (its profile): the paper's (3.9)/(4.5) for its models,
     {Σq'², Σe², 1} for both groups otherwise."""
-    return (model.profile or profile_for(model.kind)).bounding_basis.functions(model)
+    return model.profile.bounding_basis.functions(model)
 
 
 def w_phi(model: DerivedModel, k1: float, k2: float, set_point: Mapping[str, float]) -> sp.Matrix:

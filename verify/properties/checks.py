@@ -19,7 +19,6 @@ import scipy.optimize
 import sympy as sp
 
 from underact.derive.model import DerivedModel
-from underact.derive.profile import profile_for
 from underact.derive.resolve import exact
 from underact.verify.properties.identity import EXACT, time_derivative, zero_tests
 from underact.verify.status import Status
@@ -77,7 +76,7 @@ class Context:
     @property
     def gains(self) -> tuple[float, float]:
         """(k1, k2): the user's, else the sliding gains of the model's AVSC design (its profile), else 1."""
-        d = (self.model.profile or profile_for(self.model.kind)).sliding_gains
+        d = self.model.profile.sliding_gains
         return (self.k1 if self.k1 is not None else d[0], self.k2 if self.k2 is not None else d[1])
 
     @property

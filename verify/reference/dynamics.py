@@ -21,7 +21,7 @@ import sympy as sp
 from underact.derive.errors import ReferenceUnavailable
 from underact.derive.model import DerivedModel
 from underact.derive.numeric import Vector
-from underact.derive.profile import DynamicsReference, profile_for
+from underact.derive.profile import DynamicsReference
 from underact.derive.resolve import Resolved
 from underact.derive.spec import JointType
 
@@ -317,7 +317,7 @@ DynamicsModel = Union["ChainReference", "ClosedFormFuruta"]
 
 def reference_for(model: DerivedModel, parameter_set: str | None = None) -> DynamicsModel:
     """The independent reference the model's profile names, at its active (or the given) parameter set."""
-    profile = model.profile or profile_for(model.kind)
+    profile = model.profile
     values = {str(k): v for k, v in model.parameter_values(parameter_set).items()}
     res = model.source
     if profile.reference is DynamicsReference.RNEA:
@@ -334,7 +334,7 @@ def reference_for(model: DerivedModel, parameter_set: str | None = None) -> Dyna
 
 def loop_step(model: DerivedModel, dt: float) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
     """x_next = RK4(x, u, dt) on the profile's closed-loop reference; x (2n,), u (m,)."""
-    profile = model.profile or profile_for(model.kind)
+    profile = model.profile
     if profile.closed_loop_reference is DynamicsReference.PENDUBOT_PAPER:
         fast = ClosedFormPendubot({str(k): v for k, v in model.parameter_values().items()})
         return lambda x, u: np.array(fast.rk4_step(x, float(u[0]), dt))
