@@ -226,6 +226,8 @@ def _assemble(
     method: str,
     t0: float,
 ) -> DerivedModel:
+    from underact.derive.profile import profile_for  # profile imports the controllers, which import the model
+
     return DerivedModel(
         name=res.name,
         description=res.description,
@@ -252,7 +254,7 @@ def _assemble(
         method=method,
         seconds=time.perf_counter() - t0,
         source=res,
-        profile=res.profile,  # None: the profile of its contents (DerivedModel.__post_init__)
+        profile=res.profile if res.profile is not None else profile_for(res.kind),
     )
 
 
