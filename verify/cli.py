@@ -64,7 +64,7 @@ def cmd_build(args: argparse.Namespace) -> int:
                         "model": model.name,
                         "precision": precision,
                         "functions": len(r.functions),
-                        "worst rel err": f"{worst.max_rel_error_well_conditioned:.2e}",
+                        "worst error/bound": f"{worst.max_error_to_bound:.3f}",
                         "worst function": worst.name,
                         "libm only": "yes" if r.libm_only else "NO",
                         "ok": "yes" if r.passed else "NO",
@@ -186,7 +186,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
 def cmd_validate(args: argparse.Namespace) -> int:
     import json
 
-    from underact.verify.compiled.validate import TOL, WELL_CONDITIONED, validate
+    from underact.verify.compiled.validate import WELL_CONDITIONED, validate
 
     model = derive_args(args)
     ok = True
@@ -199,11 +199,14 @@ def cmd_validate(args: argparse.Namespace) -> int:
             print(
                 f"{model.name} [{precision}]: compiled with strict flags in {r.build_seconds:.1f} s; {r.samples} "
                 "seeded samples per function; "
-                f"tolerance {TOL[precision]:g} on states with cond(H) ≤ {WELL_CONDITIONED[precision]:.0f}"
+                "passed where |C − reference| ≤ the running rounding bound of the kernel at every sample "
+                f"(error/bound ≤ 1); rel err also on states with cond(H) ≤ {WELL_CONDITIONED[precision]:.0f}"
             )
             rows: list[dict[str, object]] = [
                 {
                     "function": f.name,
+                    "error/bound": f"{f.max_error_to_bound:.3f}",
+                    "unbounded": f.unbounded_samples,
                     "max rel err": f"{f.max_rel_error_well_conditioned:.2e}",
                     "(all states)": f"{f.max_rel_error:.2e}",
                     "cond(H) at worst": f"{f.worst_condition:.3g}",

@@ -5,7 +5,12 @@
    ``-fsingle-precision-constant -Wdouble-promotion -Wfloat-conversion``) and a host harness
    (codegen_templates/harness) into a shared library loaded with ctypes.
 2. Feed every function ≥ 100 000 seeded random inputs in one batched call and compare with
-   :mod:`underact.verify.reference.dynamics` (RNEA / closed forms / the paper's control laws).
+   :mod:`underact.verify.reference.dynamics` (RNEA / closed forms / the paper's control laws),
+   computed in long double. A function passes when at every sample and output
+   |C − reference| ≤ the running rounding bound of the kernel's own instruction sequence in its
+   precision (:mod:`underact.verify.compiled.roundoff`) plus the reference's own rounding: a
+   criterion argued from the unit roundoff, the same at every sample (more samples can only
+   find a violation), right for outputs that are exactly 0 (bound 0: they must be exactly 0).
 3. ``nm -u`` on the kernel objects must list only libm symbols (float: only float ones).
 """
 
@@ -17,7 +22,6 @@ import shutil
 import subprocess
 import tempfile
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -36,6 +40,7 @@ from underact.derive.codegen.generate import (
 from underact.derive.controllers.law import ControllerLaw
 from underact.derive.errors import BuildError, ToolchainMissing
 from underact.derive.model import DerivedModel
+from underact.verify.compiled.roundoff import Precision, running_bound
 from underact.verify.reference.controllers import law_reference
 from underact.verify.reference.dynamics import DynamicsModel, ReferenceDynamics, loop_step, reference_for
 
@@ -43,11 +48,17 @@ STRICT = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fPIC"
 # the libm routines generated code may call: those the float build maps to their f forms, and sincos
 LIBM_DOUBLE = {*FLOAT_FUNCTIONS, "sincos"}
 LIBM_FLOAT = {f + "f" for f in LIBM_DOUBLE}
-TOL = {"double": 1e-12, "float": 1e-5}
-# "well-conditioned" states: those where a solve with H spends at most a tenth of the
-# tolerance, u·cond(H) ≤ TOL/10 (u the unit roundoff): cond(H) ≤ 900 (double), ≤ 17 (float)
-UNIT_ROUNDOFF = {"double": 2.0**-53, "float": 2.0**-24}
-WELL_CONDITIONED = {p: TOL[p] / (10 * UNIT_ROUNDOFF[p]) for p in TOL}
+# "well-conditioned" states, reported apart: those where a solve with H loses at most
+# 10⁻¹² (double) or 10⁻⁵ (float) to rounding, u·cond(H) ≤ that: cond(H) ≤ 900 (double), ≤ 17 (float)
+UNIT_ROUNDOFF = {p.value: p.unit_roundoff for p in Precision}
+# the reference's precision: x86-64 extended (u = 2⁻⁶⁴) where numpy has it
+REFERENCE_DTYPE: type = np.longdouble
+# the reference's own rounding, charged beside the kernel's bound (_reference_error): its double
+# run's deviation scaled to the wide unit roundoff, this many times, and at least this many
+# wide roundings of the sample's largest output (64 u ≈ 3.5e-18 in long double)
+REFERENCE_SAFETY = 4
+REFERENCE_ROUNDINGS = 64
+WELL_CONDITIONED = {"double": 1e-12 / (10 * UNIT_ROUNDOFF["double"]), "float": 1e-5 / (10 * UNIT_ROUNDOFF["float"])}
 
 
 @dataclass
@@ -171,10 +182,21 @@ def call_batch(L: Library, name: str, inputs: np.ndarray) -> np.ndarray:
 
 @dataclass
 class FunctionReport:
-    """One generated function against the reference: max relative errors (all states and well-conditioned ones)."""
+    """One generated function against the reference.
+
+    passed: at every sample and output, |C − reference| ≤ the running error bound of the
+    kernel's instruction sequence in its precision plus the reference's share
+    (:mod:`underact.verify.compiled.roundoff`); ``max_error_to_bound`` is the largest ratio
+    (≤ 1 to pass), ``unbounded_samples`` the samples where no bound exists (ill-conditioned
+    divisors), which pass unjudged. max_rel_error: ‖C − reference‖∞ / ‖reference‖∞ per sample
+    (a zero output must be exactly zero), over all samples and over the well-conditioned ones,
+    for information; worst_state: the inputs with the largest error-to-bound ratio.
+    """
 
     name: str
     samples: int
+    max_error_to_bound: float
+    unbounded_samples: int
     max_rel_error: float
     max_rel_error_well_conditioned: float
     worst_state: list[float]
@@ -204,7 +226,7 @@ class ValidationReport:
         return out
 
     def worst(self) -> FunctionReport:
-        return max(self.functions, key=lambda f: f.max_rel_error_well_conditioned)
+        return max(self.functions, key=lambda f: f.max_error_to_bound)
 
 
 @dataclass
@@ -227,15 +249,20 @@ class ParityReport:
         return dict(self.__dict__)
 
 
-def _rel(a: np.ndarray, b: np.ndarray, terms: np.ndarray | None = None) -> np.ndarray:
-    """‖a − b‖∞ / max(scale, floor) per row; floor = 1e-3 × the median row scale (outputs near 0).
+def _rel(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """‖a − b‖∞ / ‖b‖∞ per row; a row whose reference is exactly 0 must be exactly 0 (else ∞)."""
+    err = np.max(np.abs(a - b), axis=1)
+    scale = np.max(np.abs(b), axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(scale > 0, err / scale, np.where(err == 0, 0.0, np.inf))
 
-    scale is ‖b‖∞, or, where an output is a sum whose terms cancel (E = T + V, u = u_eq − K x̃),
-    the sum of the terms' magnitudes ``terms``: the forward-error scale of such a sum.
-    """
-    scale = np.max(np.abs(b), axis=1) if terms is None else np.asarray(terms, float).reshape(b.shape[0])
-    floor = max(1e-3 * float(np.median(scale)), 1e-300)
-    return np.max(np.abs(a - b), axis=1) / np.maximum(scale, floor)
+
+def _error_to_bound(got: np.ndarray, want: np.ndarray, bound: np.ndarray) -> np.ndarray:
+    """|got − want| / bound per entry: 0 where both are 0 or the bound is ∞, ∞ where the bound is 0 and they differ."""
+    err = np.abs(got - want)
+    err = np.where(np.isnan(err), np.inf, err)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(np.isinf(bound), 0.0, np.where(bound > 0, err / bound, np.where(err == 0, 0.0, np.inf)))
 
 
 def _inputs(model: DerivedModel, rng: np.random.Generator, N: int) -> dict[str, np.ndarray]:
@@ -250,91 +277,106 @@ def _inputs(model: DerivedModel, rng: np.random.Generator, N: int) -> dict[str, 
     }
 
 
+def _term_scales(ref: DynamicsModel, I: dict[str, np.ndarray], pre: str) -> dict[str, np.ndarray]:
+    """Per sample (N,), the size of the terms the reference sums where they cancel (C's Christoffel
+    terms, V's link terms): its rounding is relative to them, not to the (maybe exactly 0) result."""
+    q, qd = I["q"], I["qd"]
+    out = {}
+    if hasattr(ref, "coriolis_terms"):
+        out[f"{pre}_coriolis"] = ref.coriolis_terms(q, qd)
+    T = 0.5 * np.einsum("ni,nij,nj->n", np.abs(qd), np.abs(ref.mass_matrix(q)), np.abs(qd))
+    out[f"{pre}_energy"] = T + ref.potential_terms(q)
+    return out
+
+
+def _dynamics_values(ref: DynamicsModel, I: dict[str, np.ndarray], pre: str) -> dict[str, np.ndarray]:
+    """The reference's outputs of every dynamics kernel at the inputs I, flattened as the kernels write them."""
+    R = ReferenceDynamics(ref)
+    q, qd, qdd, u = I["q"], I["qd"], I["qdd"], I["u"]
+    col = lambda M: M.transpose(0, 2, 1).reshape(M.shape[0], -1)  # column-major, as CasADi writes  # noqa: E731
+    return {
+        f"{pre}_mass_matrix": col(ref.mass_matrix(q)),
+        f"{pre}_coriolis": col(ref.coriolis_matrix(q, qd)),
+        f"{pre}_gravity": ref.gravity_vector(q),
+        f"{pre}_forward_dynamics": R.forward_dynamics(q, qd, u),
+        f"{pre}_inverse_dynamics": R.inverse_dynamics(q, qd, qdd),
+        f"{pre}_energy": R.energy(q, qd)[:, None],
+        f"{pre}_rk4_step": R.rk4_step(np.hstack([q, qd]), u, 1e-3),
+    }
+
+
 def validate(
     model: DerivedModel, precision: str = "double", samples: int = 100_000, seed: int = 0, folder: Path | None = None
 ) -> ValidationReport:
     """Compile, run and compare every generated function."""
     t0 = time.perf_counter()
-    ref = reference_for(model)  # before compiling: a model without a reference fails fast
+    # before compiling: a model without a reference fails fast; in extended precision, so that
+    # its own rounding is negligible beside the kernel's (REFERENCE_DTYPE)
+    ref = reference_for(model, dtype=REFERENCE_DTYPE)
     L = build(model, precision, folder)
     build_s = time.perf_counter() - t0
-    R = ReferenceDynamics(ref)
+    ref_double = reference_for(model)  # the same reference in double: its rounding, scaled, is the wide one's
     rng = np.random.default_rng(seed)
     I = _inputs(model, rng, samples)
     if precision == "float":
         # the kernels see float inputs: compare with the reference at exactly those inputs, so that
         # the figure measures the float arithmetic, not the rounding of the inputs
         I = {k: v.astype(np.float32).astype(np.float64) for k, v in I.items()}
-    q, qd, qdd, u, dt = I["q"], I["qd"], I["qdd"], I["u"], I["dt"]
     n, pre = model.n, c_name(model.name)
-    Hs = ref.mass_matrix(q)
-    cond = np.linalg.cond(Hs)
+    wide_inputs: dict[str, np.ndarray] = {k: v.astype(REFERENCE_DTYPE) for k, v in I.items()}
+    wide = _dynamics_values(ref, wide_inputs, pre)
+    scales = _term_scales(ref, wide_inputs, pre)
+    narrow = _dynamics_values(ref_double, I, pre)
+    q, qd, qdd, u, dt = (I[k] for k in ("q", "qd", "qdd", "u", "dt"))
+    cond = np.linalg.cond(wide[f"{pre}_mass_matrix"].reshape(-1, n, n).astype(np.float64))
     well = cond <= WELL_CONDITIONED[precision]
-    col = lambda M: M.transpose(0, 2, 1).reshape(M.shape[0], -1)  # column-major, as CasADi writes  # noqa: E731
-    cases: dict[str, tuple[np.ndarray, Callable[[], np.ndarray]]] = {
-        f"{pre}_mass_matrix": (q, lambda: col(Hs)),
-        f"{pre}_coriolis": (np.hstack([q, qd]), lambda: col(ref.coriolis_matrix(q, qd))),
-        f"{pre}_gravity": (q, lambda: ref.gravity_vector(q)),
-        f"{pre}_forward_dynamics": (np.hstack([q, qd, u]), lambda: R.forward_dynamics(q, qd, u)),
-        f"{pre}_inverse_dynamics": (np.hstack([q, qd, qdd]), lambda: R.inverse_dynamics(q, qd, qdd)),
-        f"{pre}_energy": (np.hstack([q, qd]), lambda: R.energy(q, qd)[:, None]),
-        f"{pre}_rk4_step": (np.hstack([q, qd, u, dt]), lambda: R.rk4_step(np.hstack([q, qd]), u, 1e-3)),
-    }
-    T = 0.5 * np.einsum("ni,nij,nj->n", qd, Hs, qd)
-    # forward-error scales of outputs that are sums of cancelling terms
-    Hinv = np.linalg.inv(Hs)
-    Bu = np.einsum("ij,nj->ni", R.B, u)
-    Cq = np.einsum("nij,nj->ni", ref.coriolis_matrix(q, qd), qd)
-    G = ref.gravity_vector(q)
-    acc_terms = np.max(
-        np.einsum("nij,nj->ni", np.abs(Hinv), np.abs(Bu) + np.abs(Cq) + np.abs(G) + np.abs(ref.friction(qd))), axis=1
-    )
-    Cm = ref.coriolis_matrix(q, qd)
-    c_terms = ref.coriolis_terms(q, qd) if hasattr(ref, "coriolis_terms") else np.max(np.abs(Cm), axis=(1, 2))
-    g_scale = np.full(q.shape[0], float(np.max(np.abs(G))) if G.size else 0.0)  # G is bounded: its largest size
-    tau_terms = (
-        np.max(
-            np.einsum("nij,nj->ni", np.abs(Hs), np.abs(qdd)) + np.einsum("nij,nj->ni", np.abs(Cm), np.abs(qd)), axis=1
-        )
-        + g_scale
-    )
-    terms = {
-        f"{pre}_energy": T + ref.potential_terms(q),
-        f"{pre}_forward_dynamics": acc_terms,
-        f"{pre}_gravity": g_scale,
-        f"{pre}_inverse_dynamics": tau_terms,
-        f"{pre}_coriolis": c_terms,
+    inputs = {
+        f"{pre}_mass_matrix": q,
+        f"{pre}_coriolis": np.hstack([q, qd]),
+        f"{pre}_gravity": q,
+        f"{pre}_forward_dynamics": np.hstack([q, qd, u]),
+        f"{pre}_inverse_dynamics": np.hstack([q, qd, qdd]),
+        f"{pre}_energy": np.hstack([q, qd]),
+        f"{pre}_rk4_step": np.hstack([q, qd, u, dt]),
     }
     reports = []
-    for name, (X, ref_fn) in cases.items():
+    for name, X in inputs.items():
         t1 = time.perf_counter()
         got = call_batch(L, name, X)
-        want = ref_fn()
-        reports.append(_report(name, got, want, X, cond, well, precision, time.perf_counter() - t1, terms.get(name)))
+        bound, seconds = running_bound(L.funcs[name]["function"], X, precision), time.perf_counter() - t1
+        reports.append(_report(name, got, wide[name], narrow[name], bound, X, cond, well, seconds, scales.get(name)))
     # regressor: Y_b θ_b must reproduce the inverse dynamics
     t1 = time.perf_counter()
+    X = inputs[f"{pre}_inverse_dynamics"]
     meta = L.funcs[f"{pre}_regressor"]
-    YT = call_batch(L, f"{pre}_regressor", np.hstack([q, qd, qdd]))
+    YT = call_batch(L, f"{pre}_regressor", X)
     nb = meta["out_sizes"][1]
     Y = YT[:, : n * nb].reshape(-1, nb, n).transpose(0, 2, 1)
     th = YT[:, n * nb :]
+    eYT = running_bound(meta["function"], X, precision)
+    eY = eYT[:, : n * nb].reshape(-1, nb, n).transpose(0, 2, 1)
+    eth = eYT[:, n * nb :]
+    # the product Y θ, formed here in double from the kernel's (rounded) Y and θ
+    prod = (
+        np.einsum("nij,nj->ni", np.abs(Y), eth)
+        + np.einsum("nij,nj->ni", eY, np.abs(th) + eth)
+        + nb * UNIT_ROUNDOFF["double"] * np.einsum("nij,nj->ni", np.abs(Y), np.abs(th))
+    )
     reports.append(
         _report(
             f"{pre}_regressor (Y θ)",
             np.einsum("nij,nj->ni", Y, th),
-            R.inverse_dynamics(q, qd, qdd),
-            np.hstack([q, qd, qdd]),
+            wide[f"{pre}_inverse_dynamics"],
+            narrow[f"{pre}_inverse_dynamics"],
+            prod,
+            X,
             cond,
             well,
-            precision,
             time.perf_counter() - t1,
-            tau_terms,
         )
     )
     for c in L.controllers:
-        reports.append(_controller_report(L, c, model, ref, rng, samples, precision))
-    for rep in reports:
-        rep.passed = rep.passed and np.isfinite(rep.max_rel_error)
+        reports.append(_controller_report(L, c, model, (ref, ref_double), rng, samples, precision))
     libm = _libm_only(L.undefined, precision)
     return ValidationReport(
         model.name,
@@ -362,31 +404,58 @@ def _libm_only(undef: dict[str, list[str]], precision: str) -> bool:
     return True
 
 
+def _reference_error(want: np.ndarray, want_double: np.ndarray, terms: np.ndarray | None = None) -> np.ndarray:
+    """What the wide reference's own rounding may be, per entry (N, k).
+
+    Its error scales with the unit roundoff: the deviation of its double run from it, scaled by
+    u_wide / u_double, estimates it (charged REFERENCE_SAFETY times); and at least
+    REFERENCE_ROUNDINGS u_wide of the size of what it sums (the sample's largest output, or the
+    cancelling terms ``terms`` (N,)), for where the double run happens to be exact.
+    """
+    u_wide = float(np.finfo(want.dtype).eps) / 2 if want.dtype.kind == "f" else UNIT_ROUNDOFF["double"]
+    size = np.max(np.abs(want), axis=1).astype(np.float64)
+    if terms is not None:
+        size = np.maximum(size, np.asarray(terms, np.float64))
+    floor = REFERENCE_ROUNDINGS * u_wide * size[:, None]
+    scale = u_wide / UNIT_ROUNDOFF["double"]
+    if scale >= 1:  # no wider type on this platform: the reference is charged its floor only
+        return np.broadcast_to(floor, want.shape).copy()
+    return np.asarray(REFERENCE_SAFETY * scale * np.abs(want_double - want).astype(np.float64) + floor)
+
+
 def _report(
     name: str,
     got: np.ndarray,
     want: np.ndarray,
+    want_double: np.ndarray,
+    bound: np.ndarray,
     X: np.ndarray,
     cond: np.ndarray,
     well: np.ndarray,
-    precision: str,
     seconds: float,
     terms: np.ndarray | None = None,
 ) -> FunctionReport:
+    """got: the kernel's outputs (N, k); want: the wide reference's; want_double: the same reference in double;
+    bound: the kernel's running error bound (N, k); terms: the size of the reference's cancelling terms (N,)."""
     want = np.asarray(want).reshape(got.shape)
-    rel = _rel(got, want, terms)
-    k = int(np.argmax(rel))
-    # no well-conditioned state in the sample: judge on all of them
+    bound = bound.reshape(got.shape) + _reference_error(want, np.asarray(want_double).reshape(got.shape), terms)
+    ratio = np.max(_error_to_bound(got, want, bound), axis=1)
+    rel = _rel(got, want)
+    k = int(np.argmax(ratio))
+    # no well-conditioned state in the sample: report all of them
     rel_w = float(rel[well].max()) if well.any() else float(rel.max())
+    worst = float(ratio.max())
     return FunctionReport(
         name,
         int(got.shape[0]),
+        worst,
+        int(np.isinf(bound).any(axis=1).sum()),
         float(rel.max()),
         rel_w,
         [float(v) for v in X[k]],
         float(cond[k]),
         seconds,
-        bool(rel_w <= TOL[precision]),
+        bool(worst <= 1.0 and np.isfinite(got).all()),
     )
 
 
@@ -394,13 +463,13 @@ def _controller_report(
     L: Library,
     c: dict[str, Any],
     model: DerivedModel,
-    ref: DynamicsModel,
+    refs: tuple[DynamicsModel, DynamicsModel],
     rng: np.random.Generator,
     N: int,
     precision: str,
 ) -> FunctionReport:
+    """refs: the dynamics reference in the wide precision and in double."""
     law: ControllerLaw = c["law"]
-    reference = law_reference(law, ref)
     t1 = time.perf_counter()
     n = model.n
     x = np.hstack([rng.uniform(-math.pi, math.pi, (N, n)), rng.uniform(-3, 3, (N, n))])
@@ -412,22 +481,24 @@ def _controller_report(
     if precision == "float":
         x, r, cin, k, dt = (a.astype(np.float32).astype(np.float64) for a in (x, r, cin, k, dt))
     gains = dict(zip(law.gain_names, k[0]))
-    got = call_batch(L, f"{c_name(model.name)}_{law.name}_step", np.hstack([x, r, cin, k, dt]))
-    u, nxt = reference.step(x, r, cin, gains, float(dt[0, 0]))
-    want = np.hstack([u, nxt])
-    terms = reference.terms(x, r, cin, gains)
-    if terms is not None:
-        terms = np.maximum(terms, np.max(np.abs(want), axis=1))
+    name = f"{c_name(model.name)}_{law.name}_step"
+    X = np.hstack([x, r, cin, k, dt])
+    got = call_batch(L, name, X)
+    xw: np.ndarray = x.astype(REFERENCE_DTYPE)
+    u, nxt = law_reference(law, refs[0]).step(
+        xw, r.astype(REFERENCE_DTYPE), cin.astype(REFERENCE_DTYPE), gains, dt[0, 0]
+    )
+    u_d, nxt_d = law_reference(law, refs[1]).step(x, r, cin, gains, float(dt[0, 0]))
     return _report(
-        f"{c_name(model.name)}_{law.name}_step",
+        name,
         got,
-        want,
+        np.hstack([u, nxt]),
+        np.hstack([u_d, nxt_d]),
+        running_bound(L.funcs[name]["function"], X, precision),
         np.hstack([x, cin]),
         np.ones(N),
         np.ones(N, bool),
-        precision,
         time.perf_counter() - t1,
-        terms,
     )
 
 

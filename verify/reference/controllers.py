@@ -33,10 +33,6 @@ class LawReference(Protocol):
         """(u (N, m), c_next (N, nc))."""
         ...
 
-    def terms(self, x: np.ndarray, r: np.ndarray, c: np.ndarray, k: Mapping[str, float]) -> np.ndarray | None:
-        """The forward-error scale of u (N,): the size of the terms that cancel in it (None: |u| itself)."""
-        ...
-
 
 def _norm(v: np.ndarray) -> np.ndarray:
     """Row norms ‖v‖₂ of (N, k); |v| for k = 1."""
@@ -114,18 +110,6 @@ class AVSCReference:
             nxt[:, index] = np.clip(nxt[:, index], lo, hi)
         return _clip(u, self.u_max), nxt
 
-    def terms(self, x: np.ndarray, r: np.ndarray, c: np.ndarray, k: Mapping[str, float]) -> np.ndarray:
-        o = self.settings.options
-        e, s1, s2 = self._sliding(x, r, k)
-        Q1, _ = self._basis(x[:, r.shape[1] :], e)
-        nd = Q1.shape[1]
-        amp = 1.0 + np.max(np.abs(s1), axis=1) / o.epsilon if o.switching is not Switching.SIGN else 1.0
-        xi = np.maximum(c[:, -1], 0.0) ** ((2 * o.n_root + 1) / (2 * o.n_root))
-        n2 = _norm(s2)
-        return (
-            k["k3"] * np.max(np.abs(s1), axis=1) + np.abs(np.sum(c[:, :nd] * Q1, axis=1)) * amp + n2 * xi + k["k5"] * n2
-        )
-
 
 @dataclass
 class LQRReference:
@@ -160,10 +144,6 @@ class LQRReference:
         u = self._holding(r) - self._error(x, r) @ K.T
         return _clip(u, self.u_max), c.copy()
 
-    def terms(self, x: np.ndarray, r: np.ndarray, c: np.ndarray, k: Mapping[str, float]) -> np.ndarray:
-        K = self._gain(k, len(self.actuated), x.shape[1])
-        return np.abs(self._holding(r)).sum(axis=1) + np.abs(self._error(x, r)) @ np.abs(K).sum(axis=0)
-
 
 @dataclass
 class BangBangReference:
@@ -180,9 +160,6 @@ class BangBangReference:
         H = np.asarray(self.dynamics.mass_matrix(x[:, :n])).reshape(-1, n, n)
         pump = H[:, self.passive, self.actuated] * x[:, n + self.passive]
         return np.where(pump < 0, k["c1_swing"], -k["c2_swing"])[:, None], c.copy()
-
-    def terms(self, x: np.ndarray, r: np.ndarray, c: np.ndarray, k: Mapping[str, float]) -> None:
-        return None
 
 
 def _avsc(law: ControllerLaw, dynamics: DynamicsModel) -> LawReference:

@@ -22,22 +22,32 @@ from underact.derive.errors import ReferenceUnavailable
 from underact.derive.model import DerivedModel
 from underact.derive.numeric import Vector
 from underact.derive.profile import DynamicsReference
-from underact.derive.resolve import Resolved
+from underact.derive.resolve import Resolved, exact
+from underact.derive.rotation import exact_rotation
 from underact.derive.spec import JointType
+from underact.verify.reference.linalg import solve
 
 
-def _num(e: object, values: Mapping[object, float]) -> float:
-    import sympy as sp
+def scalar(value: float, dtype: type = np.float64) -> np.floating:
+    """The exact rational a parameter's decimal denotes (0.1 -> 1/10), rounded once to ``dtype``."""
+    return dtype(str(sp.Float(exact(value), 30)))  # type: ignore[no-any-return]
 
-    return float(sp.sympify(e).xreplace({k: sp.Float(v, 30) for k, v in values.items()}).evalf(30))
+
+def _num(e: object, values: Mapping[object, float], dtype: type = np.float64) -> np.floating:
+    expr = sp.sympify(e).xreplace({k: exact(v) for k, v in values.items()})
+    return dtype(str(sp.Float(expr.evalf(30), 30)))  # type: ignore[no-any-return]
 
 
-def _rpy(r: float, p: float, y: float) -> np.ndarray:
-    cr, sr, cp, s_p, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
-    Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
-    Ry = np.array([[cp, 0, s_p], [0, 1, 0], [-s_p, 0, cp]])
-    Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
-    return Rz @ Ry @ Rx
+def _origin_rotation(rpy: object, values: Mapping[object, float], dtype: type) -> np.ndarray:
+    """Rz(yaw) Ry(pitch) Rx(roll) of a joint origin, in ``dtype``.
+
+    The angles mean what the model file means by them (underact.derive.rotation): a decimal that
+    is the double nearest k·π/12 is that angle (1.5707963267948966 is π/2), any other decimal is
+    itself (to 1e-19 rad). The rotation's entries are evaluated here, not taken from derived
+    expressions.
+    """
+    R, _ = exact_rotation(sp.Matrix(rpy))
+    return np.array([[_num(R[a, b], values, dtype) for b in range(3)] for a in range(3)], dtype)
 
 
 @dataclass
@@ -57,22 +67,30 @@ class ChainReference:
     actuated: list[int]
 
     @staticmethod
-    def from_resolved(res: Resolved, values: Mapping[object, float]) -> ChainReference:
+    def from_resolved(res: Resolved, values: Mapping[object, float], dtype: type = np.float64) -> ChainReference:
+        """The chain of a resolved spec at ``values``, every number rounded once to ``dtype``
+        (np.longdouble: a reference whose own rounding is negligible beside a double kernel's)."""
         if res.kind != "chain":
             raise ReferenceUnavailable(f"model {res.name}: recursive Newton–Euler needs a chain")
         J = res.joints
-        axes = [np.array([_num(a, values) for a in j.axis]) for j in J]
+
+        def vec(items: object) -> np.ndarray:
+            return np.array([_num(a, values, dtype) for a in items], dtype)  # type: ignore[attr-defined]
+
+        axes = [vec(j.axis) for j in J]
         return ChainReference(
             types=[j.type for j in J],
-            axes=[a / np.linalg.norm(a) for a in axes],
-            xyz=[np.array([_num(a, values) for a in j.xyz]) for j in J],
-            R0=[_rpy(*[_num(a, values) for a in j.rpy]) for j in J],
-            mass=[_num(j.mass, values) for j in J],
-            com=[np.array([_num(a, values) for a in j.com]) for j in J],
-            inertia=[np.array([[_num(j.inertia[a, b], values) for b in range(3)] for a in range(3)]) for j in J],
-            gravity=np.array([_num(g, values) for g in res.gravity]),  # type: ignore[union-attr]
-            viscous=np.array([_num(v, values) for v in res.viscous]),
-            coulomb=np.array([_num(c, values) for c in res.coulomb]),
+            axes=[a / np.sqrt(np.sum(a * a)) for a in axes],
+            xyz=[vec(j.xyz) for j in J],
+            R0=[_origin_rotation(j.rpy, values, dtype) for j in J],
+            mass=[_num(j.mass, values, dtype) for j in J],  # type: ignore[misc]
+            com=[vec(j.com) for j in J],
+            inertia=[
+                np.array([[_num(j.inertia[a, b], values, dtype) for b in range(3)] for a in range(3)], dtype) for j in J
+            ],
+            gravity=vec(res.gravity),
+            viscous=vec(res.viscous),
+            coulomb=vec(res.coulomb),
             actuated=list(res.actuated),
         )
 
@@ -164,7 +182,7 @@ class ChainReference:
         h = 1e-30
         columns = []
         for k in range(n):
-            qc = q2.astype(complex)
+            qc = q2.astype(np.result_type(q2.dtype, np.complex64))  # complex of the same precision
             qc[:, k] += 1j * h
             columns.append(self.mass_matrix(qc).imag.reshape(q2.shape[0], n, n) / h)
         return np.stack(columns, axis=1)
@@ -227,7 +245,7 @@ def _axis_rot_batch(u: np.ndarray, a: np.ndarray) -> np.ndarray:
 class ClosedFormFuruta:
     """The paper's (4.2) with one pendulum mass (README, paper errata 6 and 7). Batched: q of shape (n,) or (N, n)."""
 
-    def __init__(self, values: Mapping[str, float]) -> None:
+    def __init__(self, values: Mapping[str, float | np.floating]) -> None:
         self.v = dict(values)
         self.n = 2
         self.actuated = [0]
@@ -315,17 +333,21 @@ class ClosedFormPendubot:
 DynamicsModel = Union["ChainReference", "ClosedFormFuruta"]
 
 
-def reference_for(model: DerivedModel, parameter_set: str | None = None) -> DynamicsModel:
-    """The independent reference the model's profile names, at its active (or the given) parameter set."""
+def reference_for(model: DerivedModel, parameter_set: str | None = None, dtype: type = np.float64) -> DynamicsModel:
+    """The independent reference the model's profile names, at its active (or the given) parameter set.
+
+    dtype: the precision it computes in; np.longdouble (x86-64: 64-bit mantissa) for judging
+    double kernels, so that its own rounding does not count against them.
+    """
     profile = model.profile
-    values = {str(k): v for k, v in model.parameter_values(parameter_set).items()}
+    floats = {str(k): v for k, v in model.parameter_values(parameter_set).items()}
     res = model.source
     if profile.reference is DynamicsReference.RNEA:
         if not isinstance(res, Resolved) or res.kind != "chain":
             raise ReferenceUnavailable(f"model {model.name}: recursive Newton–Euler needs the spec of a chain")
-        return ChainReference.from_resolved(res, {sp.Symbol(k): v for k, v in values.items()})
+        return ChainReference.from_resolved(res, {sp.Symbol(k): v for k, v in floats.items()}, dtype)
     if profile.reference is DynamicsReference.FURUTA_PAPER:
-        return ClosedFormFuruta(values)
+        return ClosedFormFuruta({k: scalar(v, dtype) for k, v in floats.items()})
     raise ReferenceUnavailable(
         f"model {model.name}: no independent reference for its dynamics (profile reference {profile.reference.value}); "
         "an energy model's generated C cannot be judged against RNEA — give the model as a chain of joints and links"
@@ -357,7 +379,7 @@ class ReferenceDynamics:
 
     def forward_dynamics(self, q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> np.ndarray:
         rhs = np.einsum("ij,...j->...i", self.B, u) - self.bias(q, qd)
-        return np.linalg.solve(self.ref.mass_matrix(q), rhs[..., None])[..., 0]
+        return solve(self.ref.mass_matrix(q), rhs)
 
     def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
         return self.ref.rnea(q, qd, qdd) + self.ref.friction(qd)
