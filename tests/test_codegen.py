@@ -79,7 +79,7 @@ def test_paper_models_validate_with_100k_samples(name: str, precision: str) -> N
         assert f.passed, f
     if precision == "float":
         for syms in r.nm_undefined.values():
-            assert all(s in LIBM_FLOAT or s.endswith("_step") for s in syms), syms  # no double math routine
+            assert all(s in LIBM_FLOAT or s.endswith("_step_float") for s in syms), syms  # no double math routine
 
 
 @pytest.mark.slow
@@ -218,3 +218,55 @@ def test_regenerate_hint_reproduces_the_folder(tmp_path: Path) -> None:
     assert r.returncode == 0, r.stderr
     assert {p.name: p.read_bytes() for p in out.iterdir()} == first
     assert manifest["options"]["precision"] == "float"
+
+
+USER_PROGRAM = r"""
+#include <stdio.h>
+#include "furuta_dynamics.h"
+#include "furuta_controller.h"
+int main(void) {
+  static furuta_lqr_ctl_t ctl;
+  furuta_real x[4] = {0.0, 0.05, 0.0, 0.0}, u[1], H[4], q[2] = {0.0, 0.05};
+  const casadi_real* arg[furuta_mass_matrix_SZ_ARG];
+  casadi_real* res[furuta_mass_matrix_SZ_RES];
+  furuta_lqr_ctl_init(&ctl);
+  furuta_lqr_ctl_step(&ctl, x, 1e-3f, u);
+  arg[0] = q; res[0] = H;
+  furuta_mass_matrix(arg, res, 0, 0, 0);
+  printf("%.6f %.6f\n", (double)u[0], (double)H[0]);
+  return 0;
+}
+"""
+
+
+@pytest.mark.parametrize(
+    ("library", "program"), [("double", "double"), ("float", "float"), ("float", "double"), ("double", "float")]
+)
+def test_a_library_used_in_the_other_precision_does_not_link(tmp_path: Path, library: str, program: str) -> None:
+    """A float library linked from a program compiled as double (or the reverse) is a link error naming the
+    precision, not a program that runs on garbage; matching builds link and agree."""
+    import shutil
+    import subprocess
+
+    if shutil.which("gcc") is None or shutil.which("make") is None:
+        pytest.skip("gcc / make not installed")
+    out = tmp_path / "furuta"
+    generate(derived("furuta"), out)
+    subprocess.run(["make", "-s", f"PRECISION={library}"], cwd=out, check=True, capture_output=True)
+    (out / "main.c").write_text(USER_PROGRAM)
+    flags = ["-Dcasadi_real=float"] if program == "float" else []
+    r = subprocess.run(
+        ["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", *flags, "main.c", "libfuruta.a", "-lm", "-o", "main"],
+        cwd=out,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    if library == program:
+        assert r.returncode == 0, r.stderr
+        ran = subprocess.run(["./main"], cwd=out, capture_output=True, text=True, check=True)
+        u, H00 = map(float, ran.stdout.split())
+        assert math.isfinite(u) and H00 > 0
+    else:
+        assert r.returncode != 0
+        assert f"furuta_lqr_ctl_step_{program}" in r.stderr and "undefined reference" in r.stderr, r.stderr

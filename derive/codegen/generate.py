@@ -33,7 +33,7 @@ from underact.derive.controllers.law import ControllerLaw
 from underact.derive.errors import CodegenError, ModelError, TemplatesMissing
 from underact.derive.model import DerivedModel
 
-GENERATOR_VERSION = 1
+GENERATOR_VERSION = 2  # 2: the precision guard header
 CASADI_VERSION: str = ca.CasadiMeta.version()  # the casadi package's own version (pinned: it shapes the C)
 FLOAT_FUNCTIONS = [
     "sin",
@@ -260,6 +260,12 @@ def generate(
             f"{pre}_float_math.h": env.get_template("firmware/float_math.h.jinja").render(
                 **common, guard=f"{pre.upper()}_FLOAT_MATH_H", functions=FLOAT_FUNCTIONS
             ),
+            f"{pre}_precision.h": env.get_template("firmware/precision.h.jinja").render(
+                **common,
+                guard=f"{pre.upper()}_PRECISION_H",
+                entry_points=[f.name() for f in fs.functions + ctrl_funcs]
+                + [f"{pre}_{c['name']}_ctl_{what}" for c in ctx_ctrl for what in ("init", "step")],
+            ),
             f"{pre}_controller.h": env.get_template("firmware/controller.h.jinja").render(
                 **common, guard=f"{pre.upper()}_CONTROLLER_H", controllers=ctx_ctrl
             ),
@@ -285,7 +291,8 @@ def generate(
                 else ""
             )
             body = document_header(p.read_text(), docs) if name.endswith(".h") else p.read_text()
-            p.write_text(preamble + "\n" + pragma + body)
+            guard = f'#include "{pre}_precision.h"\n'  # the entry points' symbols carry casadi_real
+            p.write_text(preamble + "\n" + pragma + guard + body)
         files = sorted(p.name for p in tmp.iterdir())
         manifest = {
             "model": model.name,

@@ -294,7 +294,8 @@ def firmware(
         for line in (src / f).read_text().splitlines():
             parts = line.split("\t")
             su[parts[0].split(":")[-1]] = int(parts[1])
-    chain = [k for k in su if k.endswith((f"{name}_ctl_step", f"{pre}_{name}_step"))]
+    # the entry points' symbols carry the precision (<prefix>_precision.h): ..._ctl_step_float
+    chain = [k for k in su if k.endswith((f"{name}_ctl_step_{precision}", f"{pre}_{name}_step_{precision}"))]
     kernels = [k for k in su if k.startswith("casadi_f")]
     stack_su = sum(su[k] for k in chain) + (max(su[k] for k in kernels) if kernels else 0)
     r = subprocess.run(

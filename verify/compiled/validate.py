@@ -22,6 +22,7 @@ import shutil
 import subprocess
 import tempfile
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -377,7 +378,7 @@ def validate(
     )
     for c in L.controllers:
         reports.append(_controller_report(L, c, model, (ref, ref_double), rng, samples, precision))
-    libm = _libm_only(L.undefined, precision)
+    libm = _libm_only(L.undefined, precision, L.funcs)
     return ValidationReport(
         model.name,
         precision,
@@ -392,14 +393,14 @@ def validate(
     )
 
 
-def _libm_only(undef: dict[str, list[str]], precision: str) -> bool:
+def _libm_only(undef: dict[str, list[str]], precision: str, functions: Iterable[str]) -> bool:
     allowed = LIBM_FLOAT if precision == "float" else LIBM_DOUBLE | LIBM_FLOAT
     for src, syms in undef.items():
         for s in syms:
             if s in allowed:
                 continue
-            if src.endswith("_controller.c") and s.endswith("_step"):
-                continue  # the API calls its own kernels
+            if src.endswith("_controller.c") and any(s.startswith(f"{f}_") for f in functions):
+                continue  # the API calls its own kernels (named with their precision: _step_float)
             return False
     return True
 
