@@ -7,7 +7,7 @@ validates generated C lives in ``verify`` and does not use this.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import TypeAlias
 
 import numpy as np
@@ -46,6 +46,11 @@ class PlantFunctions:
     """Numeric H(q), n(q, q') = C q' + G + F and q'' = H⁻¹(B u − n) at one parameter set.
 
     State x = (q, q'), shape (2n,); input u, shape (m,).
+
+    Coulomb friction F_c,i = c_i sign(q'_i) is kept apart (``coulomb``, shape (n,)) so that
+    a simulation can treat it as the set-valued law it is: a joint at rest whose holding
+    force λ_i stays within ±c_i sticks (``stuck``: q''_i = 0), one that moves or breaks
+    away slips with c_i sign(q'_i) (in a simulation: with a slip direction held until q'_i = 0).
     """
 
     def __init__(self, model: DerivedModel, parameter_set: str | None = None) -> None:
@@ -54,7 +59,12 @@ class PlantFunctions:
         self.n, self.m = model.n, model.m
         x = list(model.coordinates) + list(model.velocities)
         H = model.H.xreplace(values)
-        bias = (model.C * sp.Matrix(model.velocities) + model.G + model.F).xreplace(values)
+        F = model.F.xreplace(values)
+        self.coulomb = np.array(
+            [float(F[i].coeff(sp.sign(model.velocities[i]))) for i in range(self.n)], dtype=float
+        )  # [N·m] or [N]
+        smooth = F.replace(sp.sign, lambda _a: sp.Integer(0))
+        bias = (model.C * sp.Matrix(model.velocities) + model.G + smooth).xreplace(values)
         self._H = scalar_function(model.coordinates, list(H))
         self._bias = scalar_function(x, list(bias))
         self.B = np.array(model.B.tolist(), dtype=float)
@@ -63,16 +73,69 @@ class PlantFunctions:
         return np.array(self._H(*q), dtype=float).reshape(self.n, self.n)
 
     def bias(self, x: Vector) -> np.ndarray:
-        return np.array(self._bias(*x), dtype=float)
-
-    def accelerations(self, x: Vector, u: Vector) -> np.ndarray:
-        n = self.n
-        return np.linalg.solve(self.mass_matrix(x[:n]), self.B @ np.asarray(u, dtype=float) - self.bias(x))
-
-    def xdot(self, x: Vector, u: Vector) -> np.ndarray:
-        """x' = (q', q'') for x = (q, q')."""
+        """C q' + G + viscous friction + Coulomb friction at the velocities' signs, shape (n,)."""
         xa = np.asarray(x, dtype=float)
-        return np.concatenate([xa[self.n :], self.accelerations(xa, u)])
+        return np.array(self._bias(*xa), dtype=float) + self.coulomb * np.sign(xa[self.n :])
+
+    def _coulomb(self, x: np.ndarray, direction: Mapping[int, float] | None) -> np.ndarray:
+        """Coulomb forces c_i sign(q'_i), or c_i direction[i] where a slip direction is given."""
+        signs = np.sign(x[self.n :])
+        for i, d in (direction or {}).items():
+            signs[i] = d
+        return self.coulomb * signs
+
+    def holding_forces(
+        self, x: Vector, u: Vector, locked: frozenset[int], direction: Mapping[int, float] | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(q'', λ): accelerations with the ``locked`` joints held at rest, and the force λ_i that holds each.
+
+        Joints outside ``locked`` slip with Coulomb force c_i sign(q'_i) (or c_i direction[i]).
+        λ has one entry per locked joint in increasing order: the friction a stuck joint needs.
+        """
+        n = self.n
+        xa = np.asarray(x, dtype=float)
+        rhs = self.B @ np.asarray(u, dtype=float) - np.array(self._bias(*xa), dtype=float)
+        S = sorted(locked)
+        free = [i for i in range(n) if i not in locked]
+        rhs_free = rhs[free] - self._coulomb(xa, direction)[free]
+        H = self.mass_matrix(xa[:n])
+        qdd = np.zeros(n)
+        if free:
+            qdd[free] = np.linalg.solve(H[np.ix_(free, free)], rhs_free)
+        lam = rhs[S] - H[np.ix_(S, free)] @ qdd[free] if S else np.zeros(0)
+        return qdd, lam
+
+    def accelerations(
+        self,
+        x: Vector,
+        u: Vector,
+        stuck: frozenset[int] = frozenset(),
+        direction: Mapping[int, float] | None = None,
+    ) -> np.ndarray:
+        """q'' (n,). stuck: joints held by static friction (q'' = 0); direction: the slip direction
+        of Coulomb joints, held over an integration segment so that the right-hand side is smooth
+        while the solver locates q'_i = 0 (default: the sign of q'_i)."""
+        xa = np.asarray(x, dtype=float)
+        if not stuck:
+            return np.linalg.solve(
+                self.mass_matrix(xa[: self.n]),
+                self.B @ np.asarray(u, dtype=float)
+                - np.array(self._bias(*xa), dtype=float)
+                - self._coulomb(xa, direction),
+            )
+        qdd, _ = self.holding_forces(xa, u, stuck, direction)
+        return qdd
+
+    def xdot(
+        self,
+        x: Vector,
+        u: Vector,
+        stuck: frozenset[int] = frozenset(),
+        direction: Mapping[int, float] | None = None,
+    ) -> np.ndarray:
+        """x' = (q', q'') for x = (q, q'); stuck joints have q'' = 0 (and q' = 0)."""
+        xa = np.asarray(x, dtype=float)
+        return np.concatenate([xa[self.n :], self.accelerations(xa, u, stuck, direction)])
 
 
 def linearization(

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from helpers import derived
+from helpers import ROOT, derived
 from underact.derive.controllers import AVSCOptions, Switching, avsc_pendubot
 from underact.derive.controllers.swingup import energy_swingup, passive_energy
 from underact.derive.iosys import model_iosys
@@ -180,3 +180,34 @@ def test_scenario_files_reject_misspelled_keys(change, match, tmp_path) -> None:
     with pytest.raises(ModelError, match=match) as err:
         run_scenario(str(path), None, say=lambda s: None)
     assert str(path) in str(err.value)
+
+
+@pytest.mark.slow
+def test_coulomb_friction_sticks_and_slips_and_the_run_converges() -> None:
+    """arm3's yaw joint has Coulomb friction 0.01 N·m: the run finishes (stick/slip located as events), the joint
+    is exactly at rest while the friction it needs is within ±c, and moves only when that is exceeded."""
+    from underact.verify.closedloop.scenario import run_scenario
+
+    run = run_scenario(str(ROOT / "tests" / "data" / "robots" / "arm3-lqr.toml"), say=lambda _s: None)
+    assert run.convergence.converged, run.convergence
+    tr, model = run.fine, run.model
+    plant = PlantFunctions(model)
+    c = float(plant.coulomb[0])
+    assert c == pytest.approx(0.01)
+    n = model.n
+    law = CompiledLaw(run.law, [0.0, 0.3, 1.2707963267948966])
+
+    def holding(k: int) -> float:
+        x = tr.x[k]
+        return float(plant.holding_forces(x, law.torque(x, []), frozenset({0}))[1][0])
+
+    at_rest = tr.x[:, n] == 0.0
+    assert abs(holding(0)) > c  # pushed harder than static friction holds: it slips at once
+    held = np.flatnonzero(at_rest[1:]) + 1
+    assert held.size > 100, "the yaw joint never sticks"
+    stick, release = held[0], held[-1]
+    assert np.array_equal(held, np.arange(stick, release + 1))  # one stuck interval, exactly at rest
+    for k in held[::25]:
+        assert abs(holding(k)) <= c * (1 + 1e-6), (tr.t[k], holding(k))
+    assert abs(holding(release)) == pytest.approx(c, rel=1e-2)  # it breaks away where static friction runs out
+    assert (~at_rest[release + 1 :]).all()

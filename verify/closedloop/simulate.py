@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -21,6 +21,8 @@ from underact.derive.controllers.law import ControllerLaw
 from underact.derive.controllers.supervisor import BALANCE, SWING, Supervisor
 from underact.derive.errors import SimulationError
 from underact.derive.numeric import PlantFunctions, Vector, scalar_function
+
+MAX_FRICTION_EVENTS = 20_000  # stick/slip transitions before a run is called chattering
 
 
 class CompiledLaw:
@@ -90,12 +92,38 @@ class ClosedLoop:
             return self.swing.torque(x, [])
         return self.balance.torque(x, c)
 
-    def rhs(self, y: np.ndarray, mode: int) -> np.ndarray:
+    def rhs(
+        self,
+        y: np.ndarray,
+        mode: int,
+        stuck: frozenset[int] = frozenset(),
+        direction: Mapping[int, float] | None = None,
+    ) -> np.ndarray:
+        """(x', c') at y = (x, c); stuck: joints held by static friction; direction: Coulomb slip directions."""
         n2 = 2 * self.plant.n
         x, c = y[:n2], y[n2:]
         u = self.torque(x, c, mode)
         dc = self.balance.state_rate(x, c, continuous=True) if mode == BALANCE else np.zeros_like(c)
-        return np.concatenate([self.plant.xdot(x, u), dc])
+        return np.concatenate([self.plant.xdot(x, u, stuck, direction), dc])
+
+    def slip_directions(self, y: np.ndarray, mode: int, stuck: frozenset[int]) -> dict[int, float]:
+        """The direction each moving Coulomb joint slips in: sign q'_i, or at rest the way it is pushed (sign λ_i)."""
+        n = self.plant.n
+        out = {}
+        for i in (int(k) for k in np.flatnonzero(self.plant.coulomb > 0)):
+            if i in stuck:
+                continue
+            v = float(y[n + i])
+            out[i] = float(np.sign(v)) if v != 0 else float(np.sign(self.holding_force(y, mode, stuck, i)))
+        return out
+
+    def holding_force(self, y: np.ndarray, mode: int, stuck: frozenset[int], joint: int) -> float:
+        """The friction that holds ``joint`` at rest at y, the ``stuck`` ones held too [N·m or N]."""
+        n2 = 2 * self.plant.n
+        x, c = y[:n2], y[n2:]
+        locked = stuck | {joint}
+        _, lam = self.plant.holding_forces(x, self.torque(x, c, mode), locked)
+        return float(lam[sorted(locked).index(joint)])
 
     def initial_mode(self, x0: Vector) -> int:
         if self.supervisor is None or self.swing is None:
@@ -156,7 +184,14 @@ def simulate(
     steps = 0
     switches: list[float] = []
     sup = loop.supervisor
+    stuck: frozenset[int] = frozenset()  # joints held by static friction
+    friction_changes = 0
     while t < t_final - 1e-12:
+        if friction_changes > MAX_FRICTION_EVENTS:
+            raise SimulationError(
+                f"more than {MAX_FRICTION_EVENTS} stick/slip transitions by t = {t:.6g} s: the loop chatters on "
+                "Coulomb friction; simulate it at the firmware rate (mode zoh) or with less friction"
+            )
         events: list[Callable[..., float]] = []
         if sup is not None and loop.swing is not None:
             limit = sup.threshold + (sup.hysteresis if mode == BALANCE else 0.0)
@@ -169,16 +204,38 @@ def simulate(
             events.append(ev)
         law_now = loop.swing if (mode == SWING and loop.swing is not None) else loop.balance
         n2 = 2 * loop.plant.n
+        n = loop.plant.n
+        friction_events: list[tuple[int, bool]] = []  # (joint, stuck now): which event is which
+        for i in (int(k) for k in np.flatnonzero(loop.plant.coulomb > 0)):
+            if i in stuck:
+                # static friction runs out: |λ_i| reaches c_i, the joint breaks away
+                def brk(_t: float, yy: np.ndarray, i: int = i, mode: int = mode, st: frozenset[int] = stuck) -> float:
+                    return abs(loop.holding_force(yy, mode, st, i)) - float(loop.plant.coulomb[i])
+
+                brk.terminal = True  # type: ignore[attr-defined]
+                brk.direction = 1.0  # type: ignore[attr-defined]
+                events.append(brk)
+            else:
+                # the velocity reaches 0: the joint sticks or reverses
+                def rest(_t: float, yy: np.ndarray, at: int = n + i) -> float:
+                    return float(yy[at])
+
+                rest.terminal = True  # type: ignore[attr-defined]
+                events.append(rest)
+            friction_events.append((i, i in stuck))
+        first_friction = len(events) - len(friction_events)
+        direction = loop.slip_directions(y, mode, stuck)
         for j in range(len(law_now.law.surfaces)):
             # the law switches on this surface: stop there and restart, so that no step straddles it
             def sv(_t: float, yy: np.ndarray, j: int = j, law_now: CompiledLaw = law_now, n2: int = n2) -> float:
                 return law_now.surfaces(yy[:n2], yy[n2:] if law_now.nc else [])[j]
 
             sv.terminal = True  # type: ignore[attr-defined]
-            events.append(sv)
+            events.insert(first_friction, sv)
+            first_friction += 1
         seg = grid[(grid >= t - 1e-12) & (grid <= t_final + 1e-12)]
         sol = scipy.integrate.solve_ivp(
-            lambda _t, yy, mode=mode: loop.rhs(yy, mode),
+            lambda _t, yy, mode=mode, stuck=stuck, direction=direction: loop.rhs(yy, mode, stuck, direction),
             (t, t_final),
             y,
             method=cfg.method,
@@ -201,9 +258,21 @@ def simulate(
         t = t_end
         if sol.status == 1:  # an event: a supervisor switch, or a switching surface of the law
             fired = [k for k, te in enumerate(sol.t_events) if te.size]
+            friction = [friction_events[k - first_friction] for k in fired if k >= first_friction]
             if sup is not None and loop.swing is not None and 0 in fired:
                 mode = BALANCE if mode == SWING else SWING
                 switches.append(t)
+            elif friction:
+                for joint, was_stuck in friction:
+                    y[n + joint] = 0.0
+                    if was_stuck:
+                        stuck = stuck - {joint}
+                    elif abs(loop.holding_force(y, mode, stuck, joint)) <= loop.plant.coulomb[joint]:
+                        stuck = stuck | {joint}
+                # leave the surface (breakaway or reversal; a stuck joint stays)
+                y = y + 1e-9 * loop.rhs(y, mode, stuck, loop.slip_directions(y, mode, stuck))
+                t = t + 1e-9
+                friction_changes += 1
             else:
                 # step just past the surface with one explicit Euler step of 1e-9 s, so the law's new branch applies
                 y = y + 1e-9 * loop.rhs(y, mode)
