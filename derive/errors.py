@@ -81,3 +81,7 @@ class ReferenceUnavailable(UnderactError, ValueError):
 
 class SimulationError(UnderactError, RuntimeError):
     """A closed-loop simulation could not proceed (solver failure, a non-finite state)."""
+
+
+class NotCertified(UnderactError, ValueError):
+    """A controller's proof obligation (e.g. the AVSC's bounding basis) does not hold for this model."""

@@ -9,6 +9,7 @@ its own contents. Every consumer asks ``model.profile``, never the model's name.
 from __future__ import annotations
 
 import enum
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, TypeAlias
@@ -59,6 +60,11 @@ class AVSCDesign:
         return float(self.gains.get("k1", 1.0)), float(self.gains.get("k2", 1.0))
 
 
+def c_identifier(label: str) -> str:
+    """A set point's name as part of a C identifier: letters, digits and _ kept, anything else _."""
+    return re.sub(r"\W", "_", label, flags=re.ASCII) or "_"
+
+
 def _named_point(model: DerivedModel, name: str, what: str) -> list[float]:
     if name not in model.set_points:
         raise ModelError(
@@ -80,6 +86,7 @@ class EmitAVSC:
     epsilon: float = 0.05
     design: AVSCDesign | None = None
     set_point: str | None = None
+    point: tuple[float, ...] | None = None  # explicit coordinates (q), overriding set_point
 
     def build(self, model: DerivedModel, profile: ModelProfile) -> list[ControllerLaw]:
         design = self.design or profile.avsc
@@ -95,21 +102,25 @@ class EmitAVSC:
             if self.switching is Switching.SIGN
             else design.law(model, self.name, switching=self.switching, epsilon=self.epsilon)
         )
-        if self.set_point is not None:
+        if self.point is not None:
+            law.reference = tuple(float(v) for v in self.point)
+        elif self.set_point is not None:
             law.reference = tuple(_named_point(model, self.set_point, f"controllers.{self.name}"))
         return [law]
 
 
 @dataclass(frozen=True)
 class EmitLQR:
-    """Emit an LQR at the named ``set_point``, or (None) at the first named set point that is a stabilizable
-    equilibrium (none if none is). Q = diag(q_weights) (None: I), R = r_weight·I, |u| ≤ u_max."""
+    """Emit an LQR at the named ``set_point`` (or at the coordinates ``point``), or (both None) one at every
+    named set point that is a stabilizable equilibrium: the first is ``name``, the others
+    ``name_<set point>`` (none if none is). Q = diag(q_weights) (None: I), R = r_weight·I, |u| ≤ u_max."""
 
     name: str = "lqr"
     set_point: str | None = None
     q_weights: tuple[float, ...] | None = None
     r_weight: float = 1.0
     u_max: float | None = None
+    point: tuple[float, ...] | None = None
 
     def build(self, model: DerivedModel, profile: ModelProfile) -> list[ControllerLaw]:
         import numpy as np
@@ -125,21 +136,28 @@ class EmitLQR:
         Q = None if self.q_weights is None else np.diag(self.q_weights)
         R = None if self.r_weight == 1.0 else np.eye(model.m) * self.r_weight
 
-        def design(point: list[float]) -> ControllerLaw:
+        def design(point: list[float], name: str) -> ControllerLaw:
             law = lqr(model, point, Q, R, self.u_max)
-            return law if self.name == "lqr" else replace(law, name=self.name)
+            return law if name == "lqr" else replace(law, name=name)
 
-        if self.set_point is not None:
+        if self.point is not None or self.set_point is not None:
             try:
-                return [design(_named_point(model, self.set_point, f"controllers.{self.name}"))]
+                point = (
+                    [float(v) for v in self.point]
+                    if self.point is not None
+                    else _named_point(model, str(self.set_point), f"controllers.{self.name}")
+                )
+                return [design(point, self.name)]
             except ModelError as err:
                 raise err.under(f"controllers.{self.name}") from None
-        for point in model.set_points.values():
+        laws: list[ControllerLaw] = []
+        for label, named in model.set_points.items():
             try:
-                return [design([point[str(q)] for q in model.coordinates])]
+                name = self.name if not laws else f"{self.name}_{c_identifier(label)}"
+                laws.append(design([named[str(q)] for q in model.coordinates], name))
             except ModelError:
-                continue
-        return []
+                continue  # not an equilibrium, or not stabilizable there
+        return laws
 
 
 @dataclass(frozen=True)

@@ -217,7 +217,8 @@ def test_user_mistakes_and_missing_tools_end_in_one_clear_error(case: str, tmp_p
         "energy-file-validate": (["validate", str(energy), "--samples", "10"], "no independent reference"),
         "firmware-unknown-controller": (
             ["firmware", "furuta", "--controller", "pid", "--out", str(tmp_path / "fw")],
-            "--controller = 'pid': unknown controller (fix: the model's C carries: avsc, avsc_bl, lqr, bangbang)",
+            "--controller = 'pid': unknown controller (fix: this model's profile emits avsc, avsc_bl, lqr, bangbang; "
+            "any model: lqr, avsc, avsc_bl, bangbang)",
         ),
         "unknown-claim-kind": (["simulate", str(scenario)], "claims.kind = 'settle': unknown claim kind"),
         "set-point-unknown-coordinate": (["verify", "pendubot", "--set-point", "theta9=1"], "theta9"),

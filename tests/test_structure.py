@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -43,9 +44,11 @@ def _renamed_pendubot_file(tmp_path: Path, name: str) -> Path:
     "name, emitted",
     [
         ("pendubot", ["avsc", "avsc_bl"]),  # (45°, 0) of the horizontal Pendubot is not stabilizable: no LQR
-        ("pendubot-vertical", ["avsc", "avsc_bl", "lqr"]),
-        ("furuta", ["avsc", "avsc_bl", "lqr", "bangbang"]),
-        ("acrobot", ["lqr"]),
+        # an LQR at every named set point that is a stabilizable equilibrium (pendubot-vertical's "paper"
+        # point (45°, 0) is not an equilibrium under gravity)
+        ("pendubot-vertical", ["avsc", "avsc_bl", "lqr", "lqr_hanging"]),
+        ("furuta", ["avsc", "avsc_bl", "lqr", "lqr_hanging", "bangbang"]),
+        ("acrobot", ["lqr", "lqr_hanging"]),
     ],
 )
 def test_builtin_controllers_come_from_the_profile(name: str, emitted: list[str]) -> None:
@@ -78,7 +81,7 @@ def test_a_users_profile_chooses_design_controllers_and_gains() -> None:
     profile = ModelProfile(avsc=design, emit=(EmitAVSC("avsc_tanh", Switching.TANH, 0.2), EmitLQR()))
     model = derive_model(dataclasses.replace(acrobot(), profile=profile))
     laws = default_controllers(model)
-    assert [law.name for law in laws] == ["avsc_tanh", "lqr"]
+    assert [law.name for law in laws] == ["avsc_tanh", "lqr", "lqr_hanging"]  # an LQR at each stabilizable point
     law = laws[0]
     assert law.gains["k3"] == 4.0 and law.gains["k4"] == 1.0
     assert law.settings.options == AVSCOptions(n_root=2, switching=Switching.TANH, epsilon=0.2)  # type: ignore[union-attr]
@@ -199,9 +202,13 @@ def test_every_law_carries_its_family_and_default_reference() -> None:
         ControllerFamily.AVSC,
         ControllerFamily.AVSC,
         ControllerFamily.LQR,
+        ControllerFamily.LQR,
         ControllerFamily.BANG_BANG,
     ]
-    assert all(law.reference == (0.4, 0.0) for law in laws)  # the model's first named set point, the LQR's q_eq
+    by_name = {law.name: law for law in laws}
+    # the model's first named set point (the first LQR's q_eq); lqr_hanging runs to its own
+    assert all(law.reference == (0.4, 0.0) for name, law in by_name.items() if name != "lqr_hanging")
+    assert by_name["lqr_hanging"].reference == pytest.approx((0.0, math.pi))
 
 
 def test_the_profile_reference_choice_is_typed() -> None:

@@ -11,6 +11,7 @@ import shlex
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from underact.derive.cli import add_commands as add_derive_commands
 from underact.derive.cli import add_model_arguments, derive_args, derive_spec, model_spec, table
@@ -18,6 +19,10 @@ from underact.derive.errors import UnderactError
 from underact.derive.models import BUILTINS, get
 from underact.derive.progress import TerminalProgress
 from underact.derive.version import __version__
+
+if TYPE_CHECKING:
+    from underact.derive.controllers.law import ControllerLaw
+    from underact.derive.model import DerivedModel
 
 
 def cmd_build(args: argparse.Namespace) -> int:
@@ -107,8 +112,8 @@ def cmd_build(args: argparse.Namespace) -> int:
 def cmd_verify(args: argparse.Namespace) -> int:
     import json
 
+    from underact.derive.controllers.request import parse_set_point
     from underact.verify.properties.checks import FAIL, Context, run_checks
-    from underact.verify.properties.equilibria import parse_set_point
     from underact.verify.properties.inputs import load_basis, load_coriolis
 
     model = derive_args(args)
@@ -142,13 +147,82 @@ def cmd_verify(args: argparse.Namespace) -> int:
     return 1 if any(r.status == FAIL for r in results) else 0
 
 
-def cmd_simulate(args: argparse.Namespace) -> int:
-    from underact.verify.closedloop.scenario import run_scenario
+def _is_scenario(target: str) -> bool:
+    """A built-in scenario, or a .toml that names a ``model`` (a model file has ``kind`` or ``joints``)."""
+    import tomllib
 
-    run = run_scenario(args.scenario, Path(args.out) if args.out else None)
+    from underact.verify.closedloop.scenario import builtin_scenarios
+
+    if target in builtin_scenarios():
+        return True
+    path = Path(target)
+    if path.suffix != ".toml" or not path.is_file():
+        return False
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return True  # let the scenario loader say what is wrong with it
+    return "model" in data and "kind" not in data
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from underact.verify.closedloop.scenario import model_scenario, run_scenario, run_scenario_data
+
+    out = Path(args.out) if args.out else None
+    if _is_scenario(args.scenario):
+        if args.controller or args.set_point:
+            raise UnderactError(
+                f"{args.scenario} is a scenario: its [controller] and set_point decide (--controller and "
+                "--set-point are for simulating a model)"
+            )
+        run = run_scenario(args.scenario, out)
+    else:
+        model = derive_spec(model_spec(args.scenario, args.links, args.passive), use_cache=not args.no_cache)
+        law = chosen_laws(model, args)[0] if (args.controller or args.set_point) else _default_law(model)
+        data = model_scenario(model, args.scenario, law, args.offset, args.t_final)
+        run = run_scenario_data(data, "command line", data["name"], out, law=law)
     if run.files:
         print("wrote " + ", ".join(run.files))
     return 0 if all(v.converged for v in run.verdicts) else 1
+
+
+def _default_law(model: DerivedModel) -> ControllerLaw:
+    """What ``simulate MODEL`` runs without --controller: the profile's first LQR, else its first controller."""
+    from underact.derive.controllers.law import ControllerFamily
+
+    laws = chosen_laws(model, argparse.Namespace(controller=None, set_point=None))
+    if not laws:
+        raise UnderactError(
+            f"model {model.name} carries no controller: give --controller lqr --set-point NAME|q1=…, or a named set "
+            "point that is a stabilizable equilibrium"
+        )
+    return next((law for law in laws if law.family is ControllerFamily.LQR), laws[0])
+
+
+def add_controller_arguments(p: argparse.ArgumentParser) -> None:
+    """--controller and --set-point, the same on generate, firmware and simulate."""
+    p.add_argument(
+        "--controller",
+        metavar="NAME",
+        help="a controller the model's profile emits (e.g. avsc_bl, lqr_hanging) or any of lqr, avsc, avsc_bl, "
+        "bangbang (default: the profile's)",
+    )
+    p.add_argument(
+        "--set-point",
+        metavar="NAME|q1=…,q2=…",
+        help="a named set point of the model, or every coordinate's value (numbers or expressions: pi/2-0.3)",
+    )
+
+
+def chosen_laws(model: DerivedModel, args: argparse.Namespace) -> list[ControllerLaw]:
+    """The controllers a command emits: the request's (or the profile's), each AVSC's bounding basis certified."""
+    from underact.derive.controllers.request import ControllerRequest, requested_laws
+    from underact.verify.properties.bounds import certify_avsc
+
+    laws = requested_laws(model, ControllerRequest(args.controller, args.set_point))
+    for law in laws:
+        certify_avsc(law)
+    return laws
 
 
 def regenerate_command(args: argparse.Namespace) -> str:
@@ -162,6 +236,10 @@ def regenerate_command(args: argparse.Namespace) -> str:
         parts += ["--precision", args.precision]
     if args.symbolic_parameters:
         parts.append("--symbolic-parameters")
+    if args.controller is not None:
+        parts += ["--controller", shlex.quote(args.controller)]
+    if args.set_point is not None:
+        parts += ["--set-point", shlex.quote(args.set_point)]
     if args.out or args.all:
         parts += ["--out", shlex.quote(args.out or "generated")]
     return " ".join(parts)
@@ -178,7 +256,8 @@ def cmd_generate(args: argparse.Namespace) -> int:
         model = derive_spec(model_spec(name, args.links, args.passive), use_cache=not args.no_cache)
         base = Path(args.out) if args.out else Path("generated")
         out = base / c_name(model.name) if (args.all or not args.out) else base
-        g = generate(model, out, args.precision, args.symbolic_parameters, source=regenerate_command(args))
+        laws = chosen_laws(model, args)
+        g = generate(model, out, args.precision, args.symbolic_parameters, source=regenerate_command(args), laws=laws)
         print(f"{model.name}: wrote {len(g.files)} files to {g.out} (inputs hash {g.manifest['inputs_hash'][:16]})")
     return 0
 
@@ -235,7 +314,9 @@ def cmd_firmware(args: argparse.Namespace) -> int:
     ok = True
     for precision in ["float", "double"] if args.precision == "both" else [args.precision]:
         out = Path(args.out) / precision if args.precision == "both" else Path(args.out)
-        r = firmware(model, out, args.controller, precision, args.board, loop_offset=args.loop_offset)
+        laws = chosen_laws(model, args)
+        asked = laws[0].name if (args.controller or args.set_point) else None  # None: firmware's default choice
+        r = firmware(model, out, asked, precision, args.board, loop_offset=args.loop_offset, laws=laws)
         ok &= r.passed
         print(f"{model.name} {r.controller} [{precision}] on {r.board} (QEMU):")
         print(
@@ -331,8 +412,19 @@ def build_parser() -> argparse.ArgumentParser:
             "write trajectory.csv, PNG plots and verdicts.json."
         ),
     )
-    p.add_argument("scenario", help="built-in scenario name or path to a scenario .toml")
+    p.add_argument(
+        "scenario",
+        metavar="SCENARIO|MODEL",
+        help="built-in scenario name or scenario .toml; or a model (built-in name, model .toml, .urdf): its "
+        "controller run from a small offset off the set point",
+    )
     p.add_argument("--out", metavar="DIR", help="output folder")
+    add_controller_arguments(p)
+    p.add_argument("--offset", type=float, default=0.01, metavar="RAD", help="MODEL: start this far off the set point")
+    p.add_argument("--t-final", type=float, default=5.0, metavar="S", help="MODEL: simulated time [s]")
+    p.add_argument("--links", type=int, help="MODEL nlink: number of links (2…10)")
+    p.add_argument("--passive", help="MODEL: passive joints (nlink: numbers; a URDF: joint names)")
+    p.add_argument("--no-cache", action="store_true", help="derive again instead of using the on-disk cache")
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser(
@@ -361,6 +453,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--links", type=int, help="nlink: number of links (2…10)")
     p.add_argument("--passive", help="nlink: comma-separated passive joint numbers")
     p.add_argument("--no-cache", action="store_true", help="derive again instead of using the on-disk cache")
+    add_controller_arguments(p)
     p.set_defaults(func=cmd_generate)
 
     p = sub.add_parser(
@@ -391,7 +484,7 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     add_model_arguments(p)
-    p.add_argument("--controller", help="controller name (default: the AVSC with a boundary layer where there is one)")
+    add_controller_arguments(p)
     p.add_argument("--precision", choices=["float", "double", "both"], default="float")
     p.add_argument("--board", default="mps2-an386", choices=["mps2-an386"])
     p.add_argument(

@@ -40,6 +40,7 @@ from underact.derive.profile import AVSCDesign
 from underact.derive.toml_model import check_keys
 from underact.verify.closedloop.claims import ClaimKind, Verdict, agree, measure
 from underact.verify.closedloop.simulate import (
+    DIVERGED_SPEED,
     ClosedLoop,
     CompiledLaw,
     Convergence,
@@ -354,7 +355,53 @@ def _closed_loop_eigenvalues(loop: ClosedLoop, tr: Trajectory, set_point: list[f
 
 
 def run_scenario(name: str, out: Path | None = None, say: Callable[[str], None] = print) -> ScenarioRun:
+    """A built-in scenario by name or a scenario file by path, simulated to convergence and judged."""
     data, source = load_scenario(name)
+    return run_scenario_data(data, source, name, out, say)
+
+
+def model_scenario(
+    model: DerivedModel, source: str, law: ControllerLaw, offset: float = 0.01, t_final: float = 5.0
+) -> dict[str, Any]:
+    """The scenario ``underact simulate MODEL`` runs: ``law`` from its set point displaced by ``offset``
+    (+ on the first coordinate, − on the others) [rad or m], judged on whether every passive
+    coordinate settles to the set point within ±0.02 by ``t_final``."""
+    coords = [str(q) for q in model.coordinates]
+    point = dict(zip(coords, map(float, law.reference)))
+    start = {q: v + (offset if i == 0 else -offset) for i, (q, v) in enumerate(point.items())}
+    start.update({str(v): 0.0 for v in model.velocities})
+    return {
+        "name": f"{model.name}-{law.name}",
+        "description": f"{law.name} from {offset:g} off its set point",
+        "model": source,
+        "parameter_set": model.parameter_set,
+        "t_final": t_final,
+        "initial_state": start,
+        "set_point": point,
+        "claims": [
+            {
+                "text": f"{coords[i]} settles to its set point within {t_final:g} s",
+                "kind": "settles",
+                "coordinate": coords[i],
+                "target": point[coords[i]],
+                "band": 0.02,
+                "within": t_final,
+            }
+            for i in model.passive
+        ],
+    }
+
+
+def run_scenario_data(
+    data: Mapping[str, Any],
+    source: str,
+    name: str = "",
+    out: Path | None = None,
+    say: Callable[[str], None] = print,
+    law: ControllerLaw | None = None,
+) -> ScenarioRun:
+    """Run a scenario given as data (a parsed scenario file); law: the balance controller, instead of
+    the one ``[controller]`` describes."""
     try:
         check_scenario_keys(data)
         model = _derive(data, Path(source).parent if Path(source).is_file() else None)
@@ -363,7 +410,7 @@ def run_scenario(name: str, out: Path | None = None, say: Callable[[str], None] 
         x0 = _vector(model, data.get("initial_state", {}), state_names, "initial_state")
         set_point = _vector(model, data.get("set_point", {}), coords, "set_point")
         cspec = data.get("controller", {})
-        law = build_controller(model, cspec, set_point)
+        law = law if law is not None else build_controller(model, cspec, set_point)
         c0 = law.initial_state(cspec.get("initial_state", {}))
         swing = sup = None
         if "swing_up" in data:
@@ -417,8 +464,11 @@ def run_scenario(name: str, out: Path | None = None, say: Callable[[str], None] 
     )
     fine = simulate(loop, x0, c0, t_final, fine_cfg)
     conv = convergence_check(tr, fine, model.n)
+    if fine.diverged_at is not None:
+        say(f"the loop DIVERGED: |q'| passed {DIVERGED_SPEED:g} at t = {fine.diverged_at:.4g} s; the run stops there")
     say(
-        f"simulated {t_final:g} s in {tr.seconds:.2f} s ({tr.steps} steps); rerun at tighter tolerance moved angles by "
+        f"simulated {float(tr.t[-1]):g} s of {t_final:g} s in {tr.seconds:.2f} s ({tr.steps} steps); "
+        "rerun at tighter tolerance moved angles by "
         f"{conv.max_angle_change:.2e} rad, controller states by {conv.max_state_change:.2e} (relative): "
         + (
             "trajectory converged"
@@ -433,7 +483,11 @@ def run_scenario(name: str, out: Path | None = None, say: Callable[[str], None] 
         coarse_v = measure(claim, tr, state_names, estimates, True)
         v = measure(claim, fine, state_names, estimates, True)
         v.converged = agree(coarse_v, v)
-        v.why = _explain(run, v, set_point, loop) if v.status is Status.FAIL else ""
+        if fine.diverged_at is not None:
+            v.status = Status.FAIL
+            v.why = f"the loop diverged: |q'| passed {DIVERGED_SPEED:g} at t = {fine.diverged_at:.4g} s"
+        else:
+            v.why = _explain(run, v, set_point, loop) if v.status is Status.FAIL else ""
         run.verdicts.append(v)
         say(
             f"[{v.status.upper()}] {v.claim}: {json.dumps(v.measured, default=float)}"

@@ -23,6 +23,7 @@ from underact.derive.errors import SimulationError
 from underact.derive.numeric import PlantFunctions, Vector, scalar_function
 
 MAX_FRICTION_EVENTS = 20_000  # stick/slip transitions before a run is called chattering
+DIVERGED_SPEED = 1e3  # [rad/s or m/s]: a continuous run stops here and reports where it diverged
 
 
 class CompiledLaw:
@@ -154,7 +155,7 @@ class Trajectory:
     seconds: float
     steps: int
     switches: list[float] = field(default_factory=list)
-    diverged_at: float | None = None  # ZOH runs stop when the state leaves the finite range
+    diverged_at: float | None = None  # runs stop when the state leaves the finite range (|q'| > DIVERGED_SPEED)
 
 
 def _fill(
@@ -186,6 +187,7 @@ def simulate(
     sup = loop.supervisor
     stuck: frozenset[int] = frozenset()  # joints held by static friction
     friction_changes = 0
+    diverged: float | None = None
     while t < t_final - 1e-12:
         if friction_changes > MAX_FRICTION_EVENTS:
             raise SimulationError(
@@ -193,6 +195,12 @@ def simulate(
                 "Coulomb friction; simulate it at the firmware rate (mode zoh) or with less friction"
             )
         events: list[Callable[..., float]] = []
+        n = loop.plant.n
+
+        def runaway(_t: float, yy: np.ndarray, n: int = n) -> float:
+            return float(np.max(np.abs(yy[n : 2 * n]))) - DIVERGED_SPEED
+
+        runaway.terminal = True  # type: ignore[attr-defined]
         if sup is not None and loop.swing is not None:
             limit = sup.threshold + (sup.hysteresis if mode == BALANCE else 0.0)
 
@@ -204,7 +212,6 @@ def simulate(
             events.append(ev)
         law_now = loop.swing if (mode == SWING and loop.swing is not None) else loop.balance
         n2 = 2 * loop.plant.n
-        n = loop.plant.n
         friction_events: list[tuple[int, bool]] = []  # (joint, stuck now): which event is which
         for i in (int(k) for k in np.flatnonzero(loop.plant.coulomb > 0)):
             if i in stuck:
@@ -224,6 +231,7 @@ def simulate(
                 events.append(rest)
             friction_events.append((i, i in stuck))
         first_friction = len(events) - len(friction_events)
+        events.append(runaway)  # last
         direction = loop.slip_directions(y, mode, stuck)
         for j in range(len(law_now.law.surfaces)):
             # the law switches on this surface: stop there and restart, so that no step straddles it
@@ -246,7 +254,10 @@ def simulate(
             dense_output=True,
         )
         if sol.status < 0:
-            raise SimulationError(f"integration failed at t = {sol.t[-1]:.6g}: {sol.message}")
+            raise SimulationError(
+                f"integration failed at t = {sol.t[-1]:.6g}: {sol.message} (a law that switches on a surface "
+                "faster than the solver can follow, e.g. an AVSC with exact sgn: try its boundary-layer variant)"
+            )
         steps += int(sol.t.size)
         t_end = float(sol.t[-1])
         inside = seg[seg <= t_end + 1e-12]
@@ -256,6 +267,9 @@ def simulate(
             ms.append(np.full(inside.size, mode))
         y = sol.y[:, -1].copy()
         t = t_end
+        if sol.status == 1 and sol.t_events[-1].size:  # the state ran away: stop, say where
+            diverged = t
+            break
         if sol.status == 1:  # an event: a supervisor switch, or a switching surface of the law
             fired = [k for k, te in enumerate(sol.t_events) if te.size]
             friction = [friction_events[k - first_friction] for k in fired if k >= first_friction]
@@ -278,11 +292,15 @@ def simulate(
                 y = y + 1e-9 * loop.rhs(y, mode)
                 t = t + 1e-9
             grid = grid[grid > t + 1e-12]
+    if not ts:  # diverged before the first output time
+        ts, ys, ms = [np.array([t])], [y[None, :]], [np.array([mode])]
     T = np.concatenate(ts)
     Y = np.vstack(ys)
     M = np.concatenate(ms)
     _, keep = np.unique(T, return_index=True)
-    return _fill(loop, T[keep], Y[keep], M[keep], time.perf_counter() - t0, steps, switches)
+    tr = _fill(loop, T[keep], Y[keep], M[keep], time.perf_counter() - t0, steps, switches)
+    tr.diverged_at = diverged
+    return tr
 
 
 def simulate_zoh(

@@ -24,7 +24,7 @@ import numpy as np
 from underact.derive.cache import write_atomic
 from underact.derive.codegen.functions import c_name, model_functions
 from underact.derive.codegen.generate import default_controllers, float_build_flags, generate, template_environment
-from underact.derive.controllers.law import AVSCSettings, ControllerFamily, Switching
+from underact.derive.controllers.law import AVSCSettings, ControllerFamily, ControllerLaw, Switching
 from underact.derive.errors import BuildError, ModelError, ToolchainMissing
 from underact.derive.model import DerivedModel
 from underact.verify.compiled.validate import reference_loop
@@ -123,6 +123,7 @@ def firmware(
     dt: float = 1e-3,
     seed: int = 0,
     loop_offset: float | None = None,
+    laws: list[ControllerLaw] | None = None,
 ) -> FirmwareReport:
     """Cross-compile, run under QEMU and measure; returns (and writes out/report.json) the figures.
 
@@ -132,8 +133,9 @@ def firmware(
     if board not in BOARDS:
         raise ModelError("unknown board", field="--board", value=board, hint=f"known: {', '.join(BOARDS)}")
     pre = c_name(model.name)
-    laws = {law.name: law for law in default_controllers(model)}
-    if not laws:
+    chosen = default_controllers(model) if laws is None else laws
+    by_name = {law.name: law for law in chosen}
+    if not by_name:
         raise ModelError(
             "the model's generated C carries no controller",
             field="model",
@@ -143,15 +145,15 @@ def firmware(
     # default: an AVSC with a boundary layer (what a sampled loop can run), else the first law the C carries
     sampled = [
         law.name
-        for law in laws.values()
+        for law in by_name.values()
         if isinstance(law.settings, AVSCSettings) and law.settings.options.switching is not Switching.SIGN
     ]
-    name = controller or (sampled[0] if sampled else next(iter(laws)))
-    if name not in laws:
+    name = controller or (sampled[0] if sampled else next(iter(by_name)))
+    if name not in by_name:
         raise ModelError(
-            "unknown controller", field="--controller", value=name, hint=f"the model's C carries: {', '.join(laws)}"
+            "unknown controller", field="--controller", value=name, hint=f"the model's C carries: {', '.join(by_name)}"
         )
-    law = laws[name]
+    law = by_name[name]
     dyn = reference_for(model)
     reference = law_reference(law, dyn)
     if not toolchain_available():
@@ -161,7 +163,7 @@ def firmware(
         )
     out.mkdir(parents=True, exist_ok=True)
     src = out / "src"
-    generate(model, src)
+    generate(model, src, laws=chosen)
     n, m = model.n, model.m
     rng = np.random.default_rng(seed)
     R = ReferenceDynamics(dyn)

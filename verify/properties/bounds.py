@@ -30,6 +30,7 @@ import scipy.optimize
 import sympy as sp
 
 from underact.derive.controllers.avsc import error_symbols
+from underact.derive.controllers.law import ControllerLaw
 from underact.derive.errors import ModelError
 from underact.derive.model import DerivedModel
 from underact.derive.resolve import exact
@@ -382,3 +383,36 @@ def uncertainty_report(
         out[gname] = entry
     out["seconds"] = time.perf_counter() - t0
     return out
+
+
+def certify_avsc(law: ControllerLaw) -> None:
+    """The bounding basis of an AVSC law must bound the model's uncertainty terms (nominal parameters) at the
+    law's set point and sliding gains, as ``underact verify`` certifies it; NotCertified with verify's
+    counterexample otherwise. A law of another family passes unchecked."""
+    from underact.derive.controllers.law import AVSCSettings
+    from underact.derive.errors import NotCertified
+
+    if not isinstance(law.settings, AVSCSettings):
+        return
+    model = law.model
+    point = {str(q): v for q, v in zip(model.coordinates, law.reference)}
+    k1, k2 = float(law.gains.get("k1", 1.0)), float(law.gains.get("k2", 1.0))
+    W = w_phi(model, k1, k2, point)
+    B1, B2 = law.settings.basis.functions(model)
+    values = model.parameter_values()
+    for group, rows, Q in (
+        ("W1phi1", [W[i] for i in model.actuated], B1),
+        ("W2phi2", [W[i] for i in model.passive], B2),
+    ):
+        if not rows:
+            continue
+        cert = certify_group(group, rows, Q, model, values, 0.0)
+        if cert.constants is None:
+            terms = ", ".join(sp.sstr(m.expr()) for m in cert.unbounded[:4]) or "(see reason)"
+            raise NotCertified(
+                f"controller {law.name}: the {law.settings.basis.value} bounding basis "
+                f"[{', '.join(sp.sstr(q) for q in Q)}] cannot bound {group} of model {model.name} at "
+                f"{point}: unbounded terms {terms}; counterexample {cert.counterexample}. "
+                "Use --controller lqr, or a model whose uncertainty terms the basis bounds "
+                "(underact verify MODEL shows the certificate)"
+            )

@@ -1,0 +1,117 @@
+"""What the command line asks of a model's controllers: ``--controller KIND|NAME`` and ``--set-point NAME|q=…``.
+
+Used by ``underact generate``, ``firmware`` and ``simulate`` alike, so that a newcomer's
+model file gets the same controllers from every command. Without a request, the model's
+profile decides (:meth:`~underact.derive.profile.ModelProfile.controllers`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+from underact.derive.controllers.law import ControllerLaw, Switching
+from underact.derive.errors import ModelError
+from underact.derive.expr import parse_expression
+from underact.derive.model import DerivedModel
+from underact.derive.profile import AVSCDesign, Emit, EmitAVSC, EmitBangBang, EmitLQR
+
+# controller kinds that any model can ask for, besides the names its profile emits
+KINDS: dict[str, Emit] = {
+    "lqr": EmitLQR(),
+    "avsc": EmitAVSC(),
+    "avsc_bl": EmitAVSC(name="avsc_bl", switching=Switching.SAT, epsilon=0.05),
+    "bangbang": EmitBangBang(),
+}
+
+
+@dataclass(frozen=True)
+class ControllerRequest:
+    """controller: a name the model's profile emits (``avsc_bl``, ``lqr_hanging``) or a kind of KINDS;
+    set_point: a named set point of the model or ``q1=…,q2=…`` (numbers or number expressions)."""
+
+    controller: str | None = None
+    set_point: str | None = None
+
+    @property
+    def empty(self) -> bool:
+        return self.controller is None and self.set_point is None
+
+
+def _emitted_name(recipe: Emit) -> str:
+    return recipe.name if isinstance(recipe, (EmitAVSC, EmitLQR)) else "bangbang"
+
+
+def requested_laws(model: DerivedModel, request: ControllerRequest) -> list[ControllerLaw]:
+    """The laws a request selects for ``model`` (ModelError naming the option and the choices otherwise)."""
+    profile = model.profile
+    if request.empty:
+        return profile.controllers(model)
+    own = {_emitted_name(r): r for r in profile.emit}
+    name = request.controller or next(iter(own), "lqr")
+    recipe = own.get(name) or KINDS.get(name)
+    if recipe is None:
+        raise ModelError(
+            "unknown controller",
+            field="--controller",
+            value=name,
+            hint=f"this model's profile emits {', '.join(own) or 'none'}; any model: {', '.join(KINDS)}",
+        )
+    if isinstance(recipe, EmitAVSC) and recipe.design is None and profile.avsc is None:
+        # the general AVSC (2.11)–(2.16) for a model without an AVSC design: the general basis, unit gains
+        recipe = replace(recipe, design=AVSCDesign())
+    if isinstance(recipe, (EmitAVSC, EmitLQR)) and request.set_point is not None:
+        if request.set_point in model.set_points:
+            recipe = replace(recipe, set_point=request.set_point, point=None)
+        else:
+            values = parse_set_point(request.set_point, model)
+            recipe = replace(recipe, point=tuple(values[str(q)] for q in model.coordinates))
+    elif request.set_point is not None:
+        raise ModelError("this controller has no set point", field="--set-point", value=request.set_point)
+    if isinstance(recipe, EmitAVSC) and not model.passive:
+        raise ModelError(
+            "the AVSC needs a passive joint", field="--controller", value=name, hint="this model is fully actuated"
+        )
+    laws = recipe.build(model, profile)
+    if not laws:
+        raise ModelError(
+            "no controller of this kind applies",
+            field="--controller",
+            value=name,
+            hint="an LQR needs a set point that is a stabilizable equilibrium: give one with --set-point",
+        )
+    wanted = [law for law in laws if law.name == name]
+    return wanted or laws[:1]
+
+
+def parse_set_point(text: str, model: DerivedModel) -> dict[str, float]:
+    """'theta1=0.785398,theta2=pi/2-0.3' -> dict; every coordinate must be given (numbers or number expressions)."""
+    out: dict[str, float] = {}
+    names = [str(q) for q in model.coordinates]
+    for part in text.split(","):
+        if "=" not in part:
+            raise ModelError(
+                "expected name=value pairs separated by commas",
+                field="--set-point",
+                value=text,
+                hint=f"e.g. {names[0]}=0.5",
+            )
+        k, v = (x.strip() for x in part.split("=", 1))
+        if k not in names:
+            raise ModelError(
+                "unknown coordinate", field="--set-point", value=k, hint=f"coordinates: {', '.join(names)}"
+            )
+        try:
+            out[k] = float(v)
+        except ValueError:
+            # an expression of numbers: pi/2 - 0.3, atan2(1, 2), …
+            value = parse_expression(v, {}, field=f"--set-point {k}")
+            if value.free_symbols or not value.is_real:
+                raise ModelError("value is not a real number", field=f"--set-point {k}", value=v) from None
+            out[k] = float(value)
+        if not math.isfinite(out[k]):
+            raise ModelError("value must be finite", field=f"--set-point {k}", value=v)
+    missing = [n for n in names if n not in out]
+    if missing:
+        raise ModelError(f"missing coordinates {', '.join(missing)}", field="--set-point", value=text)
+    return out
