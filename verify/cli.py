@@ -180,7 +180,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         model = derive_spec(model_spec(args.scenario, args.links, args.passive), use_cache=not args.no_cache)
         law = chosen_laws(model, args)[0] if (args.controller or args.set_point) else _default_law(model)
         data = model_scenario(model, args.scenario, law, args.offset, args.t_final)
-        run = run_scenario_data(data, "command line", data["name"], out, law=law)
+        run = run_scenario_data(data, "command line", data["name"], out, law=law, model=model)
     if run.files:
         print("wrote " + ", ".join(run.files))
     return 0 if all(v.converged for v in run.verdicts) else 1

@@ -399,12 +399,15 @@ def run_scenario_data(
     out: Path | None = None,
     say: Callable[[str], None] = print,
     law: ControllerLaw | None = None,
+    model: DerivedModel | None = None,
 ) -> ScenarioRun:
     """Run a scenario given as data (a parsed scenario file); law: the balance controller, instead of
-    the one ``[controller]`` describes."""
+    the one ``[controller]`` describes; model: the derived model, instead of the one ``model`` names
+    (e.g. a URDF with its passive joints from the command line)."""
     try:
         check_scenario_keys(data)
-        model = _derive(data, Path(source).parent if Path(source).is_file() else None)
+        if model is None:
+            model = _derive(data, Path(source).parent if Path(source).is_file() else None)
         coords = [str(q) for q in model.coordinates]
         state_names = coords + [str(v) for v in model.velocities]
         x0 = _vector(model, data.get("initial_state", {}), state_names, "initial_state")

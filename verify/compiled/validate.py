@@ -283,9 +283,13 @@ def _term_scales(ref: DynamicsModel, I: dict[str, np.ndarray], pre: str) -> dict
     terms, V's link terms): its rounding is relative to them, not to the (maybe exactly 0) result."""
     q, qd = I["q"], I["qd"]
     out = {}
-    if hasattr(ref, "coriolis_terms"):
-        out[f"{pre}_coriolis"] = ref.coriolis_terms(q, qd)
-    T = 0.5 * np.einsum("ni,nij,nj->n", np.abs(qd), np.abs(ref.mass_matrix(q)), np.abs(qd))
+    H = np.abs(ref.mass_matrix(q))
+    # C from complex steps through RNEA: its intermediates are momenta, of the size of H q'
+    momenta = np.max(H, axis=(1, 2)) * np.max(np.abs(qd), axis=1)
+    out[f"{pre}_coriolis"] = (
+        np.maximum(ref.coriolis_terms(q, qd), momenta) if hasattr(ref, "coriolis_terms") else momenta
+    )
+    T = 0.5 * np.einsum("ni,nij,nj->n", np.abs(qd), H, np.abs(qd))
     out[f"{pre}_energy"] = T + ref.potential_terms(q)
     return out
 
