@@ -11,6 +11,7 @@ traceback.
 
 from __future__ import annotations
 
+import itertools
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -128,3 +129,35 @@ def test_every_command(case: Case, tmp_path: Path) -> None:
 def _rest_point(model: object) -> str:
     """'q1=0,q2=0,…': a coordinate set for --set-point (an LQR there may or may not exist)."""
     return ",".join(f"{q}=0" for q in model.coordinates)  # type: ignore[attr-defined]
+
+
+@pytest.mark.parametrize(
+    ("source", "basis"),
+    [("tests/data/corpus/telescope.toml", "general"), ("acrobot", "paper")],  # a cubic term; a missing e²
+)
+def test_an_uncertifiable_avsc_is_refused_with_a_counterexample_that_grows(source: str, basis: str) -> None:
+    """generate/firmware/simulate refuse an AVSC whose basis cannot bound the model's terms; the
+    counterexample is a family of states along which ‖W‖ / Σ basis grows without bound."""
+    from underact.derive import derive_model
+    from underact.derive.controllers.avsc import AVSCOptions, BoundingBasis, avsc
+    from underact.derive.errors import NotCertified
+    from underact.derive.models import get, load
+    from underact.verify.properties.bounds import certify_avsc, certify_group, w_phi
+
+    spec = load(str(ROOT / source)) if source.endswith(".toml") else get(source)
+    model = derive_model(spec)
+    law = avsc(model, BoundingBasis(basis), AVSCOptions(), {})
+    with pytest.raises(NotCertified, match=r"cannot bound .* counterexample"):
+        certify_avsc(law)
+    point = {str(q): v for q, v in zip(model.coordinates, law.reference)}
+    W = w_phi(model, 1.0, 1.0, point)
+    found = False
+    for rows, Q in zip(
+        ([W[i] for i in model.actuated], [W[i] for i in model.passive]), law.settings.basis.functions(model)
+    ):
+        cert = certify_group("g", rows, Q, model, model.parameter_values(), 0.0)
+        if cert.constants is None and cert.counterexample and "family" in cert.counterexample:
+            ratios = [f["ratio_to_sum_of_basis"] for f in cert.counterexample["family"]]
+            assert all(b > 10 * a for a, b in itertools.pairwise(ratios)), ratios
+            found = True
+    assert found

@@ -243,13 +243,13 @@ def _counterexample(
     f_rows = sp.lambdify(list(angles) + list(state), [r.xreplace(sub) for r in rows], "numpy")
     f_basis = sp.lambdify(list(state), list(basis), "numpy")
     report = []
+    # a term of degree > 2 outgrows quadratic bases when all its variables grow together; one of
+    # degree ≤ 2 escapes only through a variable the basis lacks: grow the errors, hold the velocities
+    together = mono.degree > 2 or all(not s.name.startswith("e_") for s in mono.exponents)
     for scale in (1e1, 1e3, 1e5):
         x = dict.fromkeys(state, 0.0)
         for s in mono.exponents:
-            x[s] = scale if s.name.startswith("e_") else 1.0
-        if all(not s.name.startswith("e_") for s in mono.exponents):
-            for s in mono.exponents:
-                x[s] = scale
+            x[s] = scale if (together or s.name.startswith("e_")) else 1.0
         args = [best_q.get(str(a), 0.0) for a in angles] + [x[s] for s in state]
         lhs = float(np.linalg.norm(np.asarray(f_rows(*args), float)))
         qs = [float(v) for v in f_basis(*[x[s] for s in state])]
