@@ -222,8 +222,7 @@ def test_regenerate_hint_reproduces_the_folder(tmp_path: Path) -> None:
 
 USER_PROGRAM = r"""
 #include <stdio.h>
-#include "furuta_dynamics.h"
-#include "furuta_controller.h"
+HEADERS
 int main(void) {
   static furuta_lqr_ctl_t ctl;
   furuta_real x[4] = {0.0, 0.05, 0.0, 0.0}, u[1], H[4], q[2] = {0.0, 0.05};
@@ -242,9 +241,13 @@ int main(void) {
 @pytest.mark.parametrize(
     ("library", "program"), [("double", "double"), ("float", "float"), ("float", "double"), ("double", "float")]
 )
-def test_a_library_used_in_the_other_precision_does_not_link(tmp_path: Path, library: str, program: str) -> None:
-    """A float library linked from a program compiled as double (or the reverse) is a link error naming the
-    precision, not a program that runs on garbage; matching builds link and agree."""
+@pytest.mark.parametrize("include", ["library", "headers"])
+def test_a_library_used_in_the_other_precision_does_not_build(
+    tmp_path: Path, library: str, program: str, include: str
+) -> None:
+    """A float library used from a program compiled as double (or the reverse) stops the build: at compile time
+    through <m>_library.h (written by make with the library's precision), at link time through the
+    precision-named symbols when the program includes the headers directly. Matching builds run."""
     import shutil
     import subprocess
 
@@ -253,8 +256,18 @@ def test_a_library_used_in_the_other_precision_does_not_link(tmp_path: Path, lib
     out = tmp_path / "furuta"
     generate(derived("furuta"), out)
     subprocess.run(["make", "-s", f"PRECISION={library}"], cwd=out, check=True, capture_output=True)
-    (out / "main.c").write_text(USER_PROGRAM)
-    flags = ["-Dcasadi_real=float"] if program == "float" else []
+    headers = (
+        '#include "furuta_library.h"'
+        if include == "library"
+        else '#include "furuta_dynamics.h"\n#include "furuta_controller.h"'
+    )
+    (out / "main.c").write_text(USER_PROGRAM.replace("HEADERS", headers))
+    # the program says its precision (-Dcasadi_real=...); through <m>_library.h one that says none gets the library's
+    flags = (
+        [f"-Dcasadi_real={program}"]
+        if include == "library"
+        else (["-Dcasadi_real=float"] if program == "float" else [])
+    )
     r = subprocess.run(
         ["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", *flags, "main.c", "libfuruta.a", "-lm", "-o", "main"],
         cwd=out,
@@ -262,11 +275,39 @@ def test_a_library_used_in_the_other_precision_does_not_link(tmp_path: Path, lib
         text=True,
         check=False,
     )
+    if include == "library" and library == program:
+        unsaid = subprocess.run(
+            ["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "main.c", "libfuruta.a", "-lm", "-o", "main2"],
+            cwd=out,
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+        assert unsaid.returncode == 0, unsaid.stderr
     if library == program:
         assert r.returncode == 0, r.stderr
         ran = subprocess.run(["./main"], cwd=out, capture_output=True, text=True, check=True)
         u, H00 = map(float, ran.stdout.split())
         assert math.isfinite(u) and H00 > 0
+    elif include == "library":
+        assert r.returncode != 0
+        assert f"libfuruta.a was built with casadi_real = {library}" in r.stderr, r.stderr
     else:
         assert r.returncode != 0
         assert f"furuta_lqr_ctl_step_{program}" in r.stderr and "undefined reference" in r.stderr, r.stderr
+
+
+def test_cmake_build_records_its_precision(tmp_path: Path) -> None:
+    """The CMake build (UNDERACT_FLOAT=ON) links libm, builds strictly and writes <m>_library.h with float."""
+    import shutil
+    import subprocess
+
+    if shutil.which("cmake") is None or shutil.which("gcc") is None:
+        pytest.skip("cmake / gcc not installed")
+    src = tmp_path / "furuta"
+    generate(derived("furuta"), src)
+    build = tmp_path / "build"
+    for cmd in (["cmake", "-S", str(src), "-B", str(build), "-DUNDERACT_FLOAT=ON"], ["cmake", "--build", str(build)]):
+        r = subprocess.run(cmd, capture_output=True, text=True, check=False)
+        assert r.returncode == 0, r.stdout + r.stderr
+    assert "#define FURUTA_LIBRARY_REAL float" in (build / "furuta_library.h").read_text()

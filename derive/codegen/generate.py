@@ -33,7 +33,7 @@ from underact.derive.controllers.law import ControllerLaw
 from underact.derive.errors import CodegenError, ModelError, TemplatesMissing
 from underact.derive.model import DerivedModel
 
-GENERATOR_VERSION = 2  # 2: the precision guard header
+GENERATOR_VERSION = 3  # 2: the precision guard header; 3: <m>_library.h.in
 CASADI_VERSION: str = ca.CasadiMeta.version()  # the casadi package's own version (pinned: it shapes the C)
 FLOAT_FUNCTIONS = [
     "sin",
@@ -265,6 +265,9 @@ def generate(
                 guard=f"{pre.upper()}_PRECISION_H",
                 entry_points=[f.name() for f in fs.functions + ctrl_funcs]
                 + [f"{pre}_{c['name']}_ctl_{what}" for c in ctx_ctrl for what in ("init", "step")],
+            ),
+            f"{pre}_library.h.in": env.get_template("firmware/library.h.in.jinja").render(
+                **common, guard=f"{pre.upper()}_LIBRARY_H"
             ),
             f"{pre}_controller.h": env.get_template("firmware/controller.h.jinja").render(
                 **common, guard=f"{pre.upper()}_CONTROLLER_H", controllers=ctx_ctrl

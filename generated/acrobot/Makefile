@@ -13,13 +13,22 @@ endif
 SRC = acrobot_dynamics.c acrobot_controllers.c acrobot_controller.c
 OBJ = $(SRC:.c=.o)
 
-libacrobot.a: $(OBJ)
-	$(AR) rcs $@ $^
+libacrobot.a: $(OBJ) acrobot_library.h
+	$(AR) rcs $@ $(OBJ)
 
-%.o: %.c
+# what a program that links the library includes: it records PRECISION (a compile-time check)
+acrobot_library.h: acrobot_library.h.in .precision-$(PRECISION)
+	sed 's/@REAL@/$(PRECISION)/g' acrobot_library.h.in > $@
+
+# switching PRECISION rebuilds everything
+.precision-$(PRECISION):
+	rm -f .precision-*
+	touch $@
+
+%.o: %.c .precision-$(PRECISION)
 	$(CC) $(CFLAGS) -c $< -o $@
 
 clean:
-	rm -f $(OBJ) libacrobot.a
+	rm -f $(OBJ) libacrobot.a acrobot_library.h .precision-*
 
 .PHONY: clean

@@ -13,13 +13,22 @@ endif
 SRC = cartpole_dynamics.c cartpole_controllers.c cartpole_controller.c
 OBJ = $(SRC:.c=.o)
 
-libcartpole.a: $(OBJ)
-	$(AR) rcs $@ $^
+libcartpole.a: $(OBJ) cartpole_library.h
+	$(AR) rcs $@ $(OBJ)
 
-%.o: %.c
+# what a program that links the library includes: it records PRECISION (a compile-time check)
+cartpole_library.h: cartpole_library.h.in .precision-$(PRECISION)
+	sed 's/@REAL@/$(PRECISION)/g' cartpole_library.h.in > $@
+
+# switching PRECISION rebuilds everything
+.precision-$(PRECISION):
+	rm -f .precision-*
+	touch $@
+
+%.o: %.c .precision-$(PRECISION)
 	$(CC) $(CFLAGS) -c $< -o $@
 
 clean:
-	rm -f $(OBJ) libcartpole.a
+	rm -f $(OBJ) libcartpole.a cartpole_library.h .precision-*
 
 .PHONY: clean

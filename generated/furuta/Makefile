@@ -13,13 +13,22 @@ endif
 SRC = furuta_dynamics.c furuta_controllers.c furuta_controller.c
 OBJ = $(SRC:.c=.o)
 
-libfuruta.a: $(OBJ)
-	$(AR) rcs $@ $^
+libfuruta.a: $(OBJ) furuta_library.h
+	$(AR) rcs $@ $(OBJ)
 
-%.o: %.c
+# what a program that links the library includes: it records PRECISION (a compile-time check)
+furuta_library.h: furuta_library.h.in .precision-$(PRECISION)
+	sed 's/@REAL@/$(PRECISION)/g' furuta_library.h.in > $@
+
+# switching PRECISION rebuilds everything
+.precision-$(PRECISION):
+	rm -f .precision-*
+	touch $@
+
+%.o: %.c .precision-$(PRECISION)
 	$(CC) $(CFLAGS) -c $< -o $@
 
 clean:
-	rm -f $(OBJ) libfuruta.a
+	rm -f $(OBJ) libfuruta.a furuta_library.h .precision-*
 
 .PHONY: clean

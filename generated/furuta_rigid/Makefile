@@ -13,13 +13,22 @@ endif
 SRC = furuta_rigid_dynamics.c furuta_rigid_controllers.c furuta_rigid_controller.c
 OBJ = $(SRC:.c=.o)
 
-libfuruta_rigid.a: $(OBJ)
-	$(AR) rcs $@ $^
+libfuruta_rigid.a: $(OBJ) furuta_rigid_library.h
+	$(AR) rcs $@ $(OBJ)
 
-%.o: %.c
+# what a program that links the library includes: it records PRECISION (a compile-time check)
+furuta_rigid_library.h: furuta_rigid_library.h.in .precision-$(PRECISION)
+	sed 's/@REAL@/$(PRECISION)/g' furuta_rigid_library.h.in > $@
+
+# switching PRECISION rebuilds everything
+.precision-$(PRECISION):
+	rm -f .precision-*
+	touch $@
+
+%.o: %.c .precision-$(PRECISION)
 	$(CC) $(CFLAGS) -c $< -o $@
 
 clean:
-	rm -f $(OBJ) libfuruta_rigid.a
+	rm -f $(OBJ) libfuruta_rigid.a furuta_rigid_library.h .precision-*
 
 .PHONY: clean

@@ -13,13 +13,22 @@ endif
 SRC = nlink3_dynamics.c nlink3_controllers.c nlink3_controller.c
 OBJ = $(SRC:.c=.o)
 
-libnlink3.a: $(OBJ)
-	$(AR) rcs $@ $^
+libnlink3.a: $(OBJ) nlink3_library.h
+	$(AR) rcs $@ $(OBJ)
 
-%.o: %.c
+# what a program that links the library includes: it records PRECISION (a compile-time check)
+nlink3_library.h: nlink3_library.h.in .precision-$(PRECISION)
+	sed 's/@REAL@/$(PRECISION)/g' nlink3_library.h.in > $@
+
+# switching PRECISION rebuilds everything
+.precision-$(PRECISION):
+	rm -f .precision-*
+	touch $@
+
+%.o: %.c .precision-$(PRECISION)
 	$(CC) $(CFLAGS) -c $< -o $@
 
 clean:
-	rm -f $(OBJ) libnlink3.a
+	rm -f $(OBJ) libnlink3.a nlink3_library.h .precision-*
 
 .PHONY: clean

@@ -13,13 +13,22 @@ endif
 SRC = pendubot_dynamics.c pendubot_controllers.c pendubot_controller.c
 OBJ = $(SRC:.c=.o)
 
-libpendubot.a: $(OBJ)
-	$(AR) rcs $@ $^
+libpendubot.a: $(OBJ) pendubot_library.h
+	$(AR) rcs $@ $(OBJ)
 
-%.o: %.c
+# what a program that links the library includes: it records PRECISION (a compile-time check)
+pendubot_library.h: pendubot_library.h.in .precision-$(PRECISION)
+	sed 's/@REAL@/$(PRECISION)/g' pendubot_library.h.in > $@
+
+# switching PRECISION rebuilds everything
+.precision-$(PRECISION):
+	rm -f .precision-*
+	touch $@
+
+%.o: %.c .precision-$(PRECISION)
 	$(CC) $(CFLAGS) -c $< -o $@
 
 clean:
-	rm -f $(OBJ) libpendubot.a
+	rm -f $(OBJ) libpendubot.a pendubot_library.h .precision-*
 
 .PHONY: clean

@@ -13,13 +13,22 @@ endif
 SRC = pendubot_vertical_dynamics.c pendubot_vertical_controllers.c pendubot_vertical_controller.c
 OBJ = $(SRC:.c=.o)
 
-libpendubot_vertical.a: $(OBJ)
-	$(AR) rcs $@ $^
+libpendubot_vertical.a: $(OBJ) pendubot_vertical_library.h
+	$(AR) rcs $@ $(OBJ)
 
-%.o: %.c
+# what a program that links the library includes: it records PRECISION (a compile-time check)
+pendubot_vertical_library.h: pendubot_vertical_library.h.in .precision-$(PRECISION)
+	sed 's/@REAL@/$(PRECISION)/g' pendubot_vertical_library.h.in > $@
+
+# switching PRECISION rebuilds everything
+.precision-$(PRECISION):
+	rm -f .precision-*
+	touch $@
+
+%.o: %.c .precision-$(PRECISION)
 	$(CC) $(CFLAGS) -c $< -o $@
 
 clean:
-	rm -f $(OBJ) libpendubot_vertical.a
+	rm -f $(OBJ) libpendubot_vertical.a pendubot_vertical_library.h .precision-*
 
 .PHONY: clean
