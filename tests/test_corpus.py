@@ -30,6 +30,7 @@ class Case:
     lqr: bool  # it has a named set point that is a stabilizable equilibrium
     avsc_certified: bool  # verify certifies the general AVSC basis for it
     inputs: int
+    zero_is_equilibrium: bool = True  # q = 0 is a stabilizable equilibrium (asked for where no set point is named)
 
     @property
     def args(self) -> list[str]:
@@ -44,7 +45,7 @@ CASES = [
     Case(CORPUS / "acrobot.toml", None, True, True, 1),
     Case(CORPUS / "cart_pendulum.toml", None, True, True, 1),  # prismatic, limits, viscous rail
     Case(CORPUS / "reaction_wheel.toml", None, True, True, 1),  # Coulomb friction on the passive joint
-    Case(CORPUS / "telescope.toml", None, False, False, 1),  # no set point; prismatic actuated
+    Case(CORPUS / "telescope.toml", None, False, False, 1, zero_is_equilibrium=False),  # no set point; prismatic
     Case(CORPUS / "three_link.toml", None, True, True, 2),  # two inputs, two set points
     Case(CORPUS / "rotary_pendulum.toml", None, True, True, 1),  # URDF wrapped in TOML
     Case(CORPUS / "rotary_pendulum.urdf", "pivot", False, True, 1),  # URDF directly, no set point
@@ -104,10 +105,11 @@ def test_every_command(case: Case, tmp_path: Path) -> None:
     # from 0.001 off the set point: arm3's LQR has a small region of attraction (README)
     r = run("simulate", *case.args, *lqr, "--t-final", "3", "--offset", "0.001", cache=cache)
     _clean(r)
-    if case.lqr:
+    # at the named set point, or (none named) at q = 0 asked for on the command line
+    if case.lqr or case.zero_is_equilibrium:
         assert r.returncode == 0 and "[PASS]" in r.stdout, r.stdout[-2000:] + r.stderr
-    else:  # no stabilizable set point was named: a stabilizable rest point asked for, or one clear error
-        assert r.returncode == 0 or "error:" in r.stderr, r.stderr
+    else:  # q = 0 is no equilibrium: one clear error saying so
+        assert r.returncode != 0 and "LQR needs an equilibrium" in r.stderr, r.stderr
     r = run("simulate", *case.args, "--controller", "avsc_bl", "--t-final", "2", cache=cache)
     _clean(r)
     if case.avsc_certified:
