@@ -289,7 +289,8 @@ def simulate(
                 friction_changes += 1
             else:
                 # step just past the surface with one explicit Euler step of 1e-9 s, so the law's new branch applies
-                y = y + 1e-9 * loop.rhs(y, mode)
+                # (in the same friction state: a stuck joint stays at rest)
+                y = y + 1e-9 * loop.rhs(y, mode, stuck, direction)
                 t = t + 1e-9
             grid = grid[grid > t + 1e-12]
     if not ts:  # diverged before the first output time

@@ -104,12 +104,11 @@ def running_bound(f: ca.Function, X: np.ndarray, precision: Precision | str) -> 
     """
     p = Precision(precision)
     X = np.asarray(X, dtype=np.float64)
-    prog, width, in_off, _ = _program(f)
+    prog, width, in_off, out_off = _program(f)
     if X.ndim != 2 or X.shape[1] != in_off[-1]:
         raise ValueError(f"{f.name()}: inputs of shape (N, {in_off[-1]}) expected, got {X.shape}")
-    n_out = int(sum(f.nnz_out(i) for i in range(f.n_out())))
+    n_out = out_off[-1]
     out = np.zeros((X.shape[0], n_out))
-    out_off = _program(f)[3]
     for lo in range(0, X.shape[0], CHUNK):
         out[lo : lo + CHUNK] = _evaluate(prog, width, in_off, out_off, n_out, X[lo : lo + CHUNK], p)
     return out
