@@ -67,6 +67,13 @@ class TemplatesMissing(CodegenError):
     """The Jinja2 templates are not installed beside the package."""
 
 
+class OutputRefused(UnderactError, ValueError):
+    """An output path cannot be written without losing what the project did not write there."""
+
+    def __init__(self, message: str, *, hint: str = "") -> None:
+        super().__init__(f"{message} (fix: {hint})" if hint else message)
+
+
 class BuildError(UnderactError, RuntimeError):
     """Generated code did not compile or link with the flags it promises to build with."""
 

@@ -26,10 +26,14 @@ def derived(name: str, **options: object) -> DerivedModel:
 
 
 def run(
-    *args: str, cache: Path | None = None, timeout: float = 300, env: dict[str, str] | None = None
+    *args: str,
+    cache: Path | None = None,
+    timeout: float = 300,
+    env: dict[str, str] | None = None,
+    cwd: Path = ROOT,
 ) -> subprocess.CompletedProcess[str]:
-    """``underact ARGS`` in a subprocess from the repository root; ``cache``: its derivation cache folder;
-    ``env``: variables that replace the inherited ones (e.g. a PATH without compilers)."""
+    """``underact ARGS`` in a subprocess (from the repository root unless ``cwd``); ``cache``: its derivation
+    cache folder; ``env``: variables that replace the inherited ones (e.g. a PATH without compilers)."""
     env = {**os.environ, **(env or {})}
     if cache is not None:
         env["UNDERACT_CACHE_DIR"] = str(cache)
@@ -37,7 +41,7 @@ def run(
         [sys.executable, "-m", "underact.verify.cli", *args],
         capture_output=True,
         text=True,
-        cwd=ROOT,
+        cwd=cwd,
         env=env,
         timeout=timeout,
         check=False,

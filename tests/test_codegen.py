@@ -56,12 +56,12 @@ def test_interrupted_generation_leaves_previous_output(tmp_path: Path, monkeypat
     generate(model, out)
     before = {p.name: p.read_bytes() for p in out.iterdir()}
 
-    import underact.derive.codegen.generate as gen
+    from underact.derive import outdir
 
     def boom(*a, **k):  # type: ignore[no-untyped-def]
         raise KeyboardInterrupt("interrupted")
 
-    monkeypatch.setattr(gen, "_replace_dir", boom)
+    monkeypatch.setattr(outdir, "swap_in", boom)
     with pytest.raises(KeyboardInterrupt):
         generate(model, out)
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before

@@ -257,7 +257,15 @@ def cmd_generate(args: argparse.Namespace) -> int:
         base = Path(args.out) if args.out else Path("generated")
         out = base / c_name(model.name) if (args.all or not args.out) else base
         laws = chosen_laws(model, args)
-        g = generate(model, out, args.precision, args.symbolic_parameters, source=regenerate_command(args), laws=laws)
+        g = generate(
+            model,
+            out,
+            args.precision,
+            args.symbolic_parameters,
+            source=regenerate_command(args),
+            laws=laws,
+            force=args.force,
+        )
         print(f"{model.name}: wrote {len(g.files)} files to {g.out} (inputs hash {g.manifest['inputs_hash'][:16]})")
     return 0
 
@@ -439,6 +447,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("model", nargs="?", help="built-in model name or model file (.toml or .urdf)")
     p.add_argument("--all", action="store_true", help="every built-in model, each into OUT/<model>")
     p.add_argument("--out", metavar="DIR", help="output folder (default generated/<model>)")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="replace OUT even if it holds files no previous generate wrote (they are deleted)",
+    )
     p.add_argument(
         "--precision",
         choices=["double", "float"],

@@ -17,8 +17,6 @@ import hashlib
 import json
 import os
 import re
-import shutil
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -27,10 +25,11 @@ import casadi as ca
 import jinja2
 import sympy as sp
 
+from underact.derive import outdir
 from underact.derive.codegen.functions import c_name, controller_function, model_functions
 from underact.derive.codegen.kernel_docs import comment_text, document_header, kernel_comment
 from underact.derive.controllers.law import ControllerLaw
-from underact.derive.errors import CodegenError, ModelError, TemplatesMissing
+from underact.derive.errors import CodegenError, ModelError, OutputRefused, TemplatesMissing
 from underact.derive.model import DerivedModel
 
 GENERATOR_VERSION = 3  # 2: the precision guard header; 3: <m>_library.h.in
@@ -166,10 +165,13 @@ def generate(
     symbolic_parameters: bool = False,
     source: str = "",
     laws: list[ControllerLaw] | None = None,
+    force: bool = False,
 ) -> Generated:
     """Write the folder for ``model`` to ``out`` atomically (a failure leaves the old folder intact).
 
     laws: the controllers to emit (default: :func:`default_controllers`).
+    force: replace ``out`` even if it holds files that no previous ``generate`` wrote
+    (without it such a folder, or a file at ``out``, is refused: see :mod:`derive.outdir`).
     """
     if precision not in ("double", "float"):
         raise ModelError("precision must be double or float", field="--precision", value=precision)
@@ -199,9 +201,11 @@ def generate(
     }
     env = template_environment()
 
-    parent = out.resolve().parent
-    parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
+    target = outdir.check_replaceable(out, force=force)
+    try:
+        tmp = outdir.make_partial(target)
+    except OSError as err:
+        raise OutputRefused(f"cannot write beside {target}: {err.strerror}", hint="choose a writable --out") from err
     try:
         fs = model_functions(model, symbolic_parameters)
         cg = ca.CodeGenerator(f"{pre}_dynamics.c", cg_opts)
@@ -296,7 +300,7 @@ def generate(
             body = document_header(p.read_text(), docs) if name.endswith(".h") else p.read_text()
             guard = f'#include "{pre}_precision.h"\n'  # the entry points' symbols carry casadi_real
             p.write_text(preamble + "\n" + pragma + guard + body)
-        files = sorted(p.name for p in tmp.iterdir())
+        files = sorted(p.name for p in tmp.iterdir() if p.name != outdir.OWNER)
         manifest = {
             "model": model.name,
             "inputs_hash": digest,
@@ -317,27 +321,18 @@ def generate(
                 for c in ctx_ctrl
             },
             "files": {name: hashlib.sha256((tmp / name).read_bytes()).hexdigest() for name in files},
+            "written_by": outdir.WRITER,
             "regenerate": origin,
         }
         (tmp / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
-        _replace_dir(tmp, out)
+        outdir.swap_in(tmp, target)
     except jinja2.TemplateError as err:
-        shutil.rmtree(tmp, ignore_errors=True)
+        outdir.discard(tmp)
         raise CodegenError(f"a code-generation template failed for model {model.name}: {err}") from err
+    except OSError as err:
+        outdir.discard(tmp)
+        raise OutputRefused(f"cannot write {target}: {err}", hint="choose a writable --out with free space") from err
     except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
+        outdir.discard(tmp)
         raise
     return Generated(out, files + ["manifest.json"], manifest)
-
-
-def _replace_dir(tmp: Path, out: Path) -> None:
-    """Swap ``tmp`` in for ``out``: readers see the old folder or the new one."""
-    old = None
-    if out.exists():
-        old = out.with_name(f".{out.name}.old")
-        if old.exists():
-            shutil.rmtree(old)
-        os.replace(out, old)
-    os.replace(tmp, out)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)

@@ -1,0 +1,167 @@
+"""Replacing an output folder without losing anything the project did not write.
+
+``underact generate --out DIR`` swaps a freshly written folder in for ``DIR`` atomically
+(readers see the old folder or the new one, never a mix). Before the swap
+:func:`check_replaceable` decides whether ``DIR`` may go:
+
+- absent, or an empty folder: yes;
+- a folder holding a previous output (its ``manifest.json`` says underact wrote it and
+  lists its files) plus only the build products of its own Makefile/CMakeLists: yes;
+- anything else (a file, a folder with other files, a manifest not ours): refused with an
+  error that lists what would be lost, unless ``force`` (``--force``) is given;
+- a symbolic link is followed explicitly: its target folder is the one replaced, the link
+  stays; a dangling link is refused.
+
+Temporary folders of interrupted runs (``.DIR.partial-*``, ``.DIR.old-*``) carry the PID
+of the process that made them and are removed once that process is gone.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fnmatch
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+from underact.derive.errors import OutputRefused
+
+MANIFEST = "manifest.json"
+WRITER = "underact generate"
+# what the generated Makefile / CMakeLists.txt write beside the sources when built in place
+BUILD_PRODUCTS = ("*_library.h", ".precision-*", "*.o", "*.a", "build", "CMakeFiles", "CMakeCache.txt")
+OWNER = ".underact-owner"  # inside a temporary folder: the PID of the process writing it
+SHOWN = 8  # files named in a refusal
+
+
+def resolve_target(out: Path) -> Path:
+    """The folder to replace: ``out`` made absolute, a symbolic link followed to its target."""
+    out = Path(os.path.abspath(out))
+    if out.is_symlink():
+        target = Path(os.path.realpath(out))
+        if not target.exists() and not target.is_symlink():
+            raise OutputRefused(
+                f"{out} is a symbolic link to {target}, which does not exist",
+                hint="create the target folder, or give --out a real folder",
+            )
+        return target
+    return out
+
+
+def _previous_output(folder: Path) -> set[str] | None:
+    """The files a previous run listed in ``folder/manifest.json``, or None if it is not ours."""
+    path = folder / MANIFEST
+    try:
+        if path.stat().st_size > 10_000_000:
+            return None
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(data, dict) or not isinstance(data.get("files"), dict):
+        return None
+    if data.get("written_by", WRITER) != WRITER or "inputs_hash" not in data:
+        return None
+    files = data["files"]
+    return {str(k) for k in files} | {MANIFEST}
+
+
+def _is_build_product(name: str) -> bool:
+    return any(fnmatch.fnmatchcase(name, pattern) for pattern in BUILD_PRODUCTS)
+
+
+def foreign_entries(folder: Path) -> list[str]:
+    """Entries of ``folder`` that a replacement would delete but the project did not write."""
+    entries = sorted(p.name for p in folder.iterdir())
+    if not entries:
+        return []
+    ours = _previous_output(folder)
+    if ours is None:
+        return entries
+    return [e for e in entries if e not in ours and not _is_build_product(e)]
+
+
+def check_replaceable(out: Path, *, force: bool = False) -> Path:
+    """Return the folder that will be replaced; raise OutputRefused if replacing it could lose data.
+
+    out: the ``--out`` path as given. force: replace a folder that is not a previous output too.
+    """
+    target = resolve_target(out)
+    if not target.exists():
+        return target
+    if not target.is_dir():
+        raise OutputRefused(
+            f"{target} is a file, not a folder: generate writes a folder of files",
+            hint="give --out a new or empty folder (the file is left as it is)",
+        )
+    try:
+        foreign = foreign_entries(target)
+    except OSError as err:
+        raise OutputRefused(f"cannot list {target}: {err.strerror}", hint="check its permissions") from err
+    if foreign and not force:
+        shown = ", ".join(foreign[:SHOWN]) + (f" and {len(foreign) - SHOWN} more" if len(foreign) > SHOWN else "")
+        raise OutputRefused(
+            f"{target} is not empty and is not a previous output of {WRITER} (would delete: {shown})",
+            hint="give a new or empty folder, or add --force to replace the folder and everything in it",
+        )
+    return target
+
+
+def _owner_alive(folder: Path) -> bool:
+    try:
+        pid = int((folder / OWNER).read_text().strip())
+    except (OSError, ValueError):
+        return False
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def clean_leftovers(target: Path) -> list[Path]:
+    """Remove temporary folders that interrupted runs left beside ``target``; return them."""
+    removed = []
+    for prefix in (f".{target.name}.old-", f".{target.name}.partial-"):
+        for p in sorted(target.parent.glob(prefix + "*")):
+            if not p.is_dir() or p.is_symlink() or not (p / OWNER).exists() or _owner_alive(p):
+                continue
+            kept = p / "folder"
+            if prefix.endswith(".old-") and kept.is_dir() and not target.exists() and not target.is_symlink():
+                os.replace(kept, target)  # killed between the two renames of a swap: the old folder comes back
+            shutil.rmtree(p, ignore_errors=True)
+            removed.append(p)
+    return removed
+
+
+def make_partial(target: Path) -> Path:
+    """A new temporary folder beside ``target``, marked with this process's PID."""
+    target.parent.mkdir(parents=True, exist_ok=True)
+    clean_leftovers(target)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.partial-", dir=target.parent))
+    (tmp / OWNER).write_text(str(os.getpid()))
+    return tmp
+
+
+def swap_in(tmp: Path, target: Path) -> None:
+    """Replace ``target`` by ``tmp`` (made by :func:`make_partial`): readers see the old folder or the new one."""
+    (tmp / OWNER).unlink()
+    old = None
+    if target.exists():
+        old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old-", dir=target.parent))
+        (old / OWNER).write_text(str(os.getpid()))
+        moved = old / "folder"
+        os.replace(target, moved)
+    os.replace(tmp, target)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def discard(tmp: Path) -> None:
+    with contextlib.suppress(OSError):
+        shutil.rmtree(tmp)
