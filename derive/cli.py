@@ -68,7 +68,11 @@ def add_model_arguments(
         "--passive",
         help="passive joints: nlink: numbers, e.g. 2,3 (default: the last); a URDF file: joint names, e.g. elbow",
     )
-    p.add_argument("--no-cache", action="store_true", help="derive again instead of using the on-disk cache")
+    p.add_argument(
+        "--no-cache",
+        action="store_true",
+        help="derive again instead of reading the on-disk cache (the entry is refreshed)",
+    )
 
 
 def cmd_models(args: argparse.Namespace) -> int:

@@ -214,6 +214,16 @@ def derive_model(spec: ModelSpec | Resolved, progress: Progress | None = None) -
     return _assemble(res, H, C, G, _friction(res), T, Vt.to_sympy(), reg, method, t0)
 
 
+def shell_model(res: Resolved) -> DerivedModel:
+    """The model of ``res`` with every derivation product zero: what the cache fills in."""
+    n = len(res.coordinates)
+    Z = sp.zeros(n, 1)
+    reg = Regressor(sp.zeros(n, 0), [], sp.zeros(n, 0), [], "exact")
+    return _assemble(
+        res, sp.zeros(n, n), sp.zeros(n, n), Z, Z, sp.S.Zero, sp.S.Zero, reg, "cached", time.perf_counter()
+    )
+
+
 def _assemble(
     res: Resolved,
     H: sp.Matrix,

@@ -432,7 +432,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--t-final", type=float, default=5.0, metavar="S", help="MODEL: simulated time [s]")
     p.add_argument("--links", type=int, help="MODEL nlink: number of links (2…10)")
     p.add_argument("--passive", help="MODEL: passive joints (nlink: numbers; a URDF: joint names)")
-    p.add_argument("--no-cache", action="store_true", help="derive again instead of using the on-disk cache")
+    p.add_argument(
+        "--no-cache",
+        action="store_true",
+        help="derive again instead of reading the on-disk cache (the entry is refreshed)",
+    )
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser(
@@ -465,7 +469,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--links", type=int, help="nlink: number of links (2…10)")
     p.add_argument("--passive", help="nlink: comma-separated passive joint numbers")
-    p.add_argument("--no-cache", action="store_true", help="derive again instead of using the on-disk cache")
+    p.add_argument(
+        "--no-cache",
+        action="store_true",
+        help="derive again instead of reading the on-disk cache (the entry is refreshed)",
+    )
     add_controller_arguments(p)
     p.set_defaults(func=cmd_generate)
 
@@ -519,7 +527,11 @@ def build_parser() -> argparse.ArgumentParser:
             "a required check fails, generated code does not validate, or a simulation does not converge."
         ),
     )
-    p.add_argument("--no-cache", action="store_true", help="derive again instead of using the on-disk cache")
+    p.add_argument(
+        "--no-cache",
+        action="store_true",
+        help="derive again instead of reading the on-disk cache (the entry is refreshed)",
+    )
     p.add_argument("--out", metavar="DIR", help="write each scenario's outputs to DIR/<scenario>")
     p.add_argument("--samples", type=int, default=100_000, help="random states for the uncertainty-bound checks")
     p.add_argument(
