@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import sympy as sp
 
+from underact.derive.codegen.ctext import check_identifier
 from underact.derive.errors import ModelError
 from underact.derive.expr import RESERVED, parse_expression
 from underact.derive.rotation import exact_rotation, exact_unit_vector
@@ -344,7 +345,8 @@ def resolve(spec: ModelSpec) -> Resolved:
     """Validate ``spec`` and return exact sympy data; raise ModelError naming the field."""
     if not isinstance(spec, (ChainModel, EnergyModel)):
         raise ModelError("expected a ChainModel or an EnergyModel", field="model", value=type(spec).__name__)
-    _check_name(spec.name.replace("-", "_") if isinstance(spec.name, str) else spec.name, "name", "model")
+    c_prefix = _check_name(spec.name.replace("-", "_") if isinstance(spec.name, str) else spec.name, "name", "model")
+    check_identifier(c_prefix, "the model's name (with - read as _)", "name")  # it prefixes every C symbol
     pnames, pinfo, sets = _parameters(spec)
     sym_sets = {s: {pnames[k]: v for k, v in vals.items()} for s, vals in sets.items()}
 

@@ -37,6 +37,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from underact.derive.codegen.ctext import check_identifier
 from underact.derive.errors import ModelError
 from underact.derive.resolve import resolve
 from underact.derive.spec import (
@@ -249,8 +250,7 @@ def _controller(name: str, raw: Any) -> Any:
             "unknown controller type", field=f"{fp}.type", value=kind, hint=f"one of: {', '.join(_CONTROLLER_KEYS)}"
         )
     check_keys(t, _CONTROLLER_KEYS[kind], fp, required=("type",))
-    if not name.isidentifier():
-        raise ModelError("a controller name must be an identifier (it names C functions)", field=fp, value=name)
+    check_identifier(name, "a controller name (it names C functions)", fp)
     set_point = _str(t["set_point"], f"{fp}.set_point") if "set_point" in t else None
     u_max = _number(t["u_max"], f"{fp}.u_max") if "u_max" in t else None
     if kind == "lqr":

@@ -5,6 +5,7 @@ from __future__ import annotations
 import ctypes
 import difflib
 import math
+import re
 import shlex
 from pathlib import Path
 
@@ -171,10 +172,11 @@ def test_sanitizers_clean_and_nan_guard_fires(name: str) -> None:
 
     r = sanitize(derived(name), samples=20_000)
     assert r.clean, r.stdout[-2000:] + r.stderr
-    for line in r.stdout.splitlines():
-        if "guard fired" in line:
-            fired, total = (int(v) for v in line.split("guard fired on ")[1].split(" non-finite")[0].split(" of "))
-            assert fired == total > 1000
+    lines = [line for line in r.stdout.splitlines() if "guard fired" in line]
+    assert len(lines) == len(default_controllers(derived(name))) > 0, r.stdout  # one line per controller, each judged
+    for line in lines:
+        fired, total = (int(v) for v in re.findall(r"guard fired on (\d+) of (\d+) non-finite", line)[0])
+        assert fired == total > 1000, line
 
 
 def test_a_model_file_without_a_controller_generates_and_builds(tmp_path: Path) -> None:

@@ -10,6 +10,7 @@ import re
 
 import casadi as ca
 
+from underact.derive.codegen.ctext import comment_text
 from underact.derive.controllers.law import ControllerLaw
 from underact.derive.model import DerivedModel
 from underact.derive.spec import JointType
@@ -54,12 +55,6 @@ def _meanings(model: DerivedModel, law: ControllerLaw | None) -> dict[str, str]:
             f", saturated to +-{law.u_max:g}" if law.u_max is not None else ""
         )
     return out
-
-
-def comment_text(text: str) -> str:
-    """``text`` made safe inside a C block comment: no ``*/``, no line breaks or control characters."""
-    flat = "".join(ch if ch.isprintable() else " " for ch in text)
-    return flat.replace("*/", "* /").replace("/*", "/ *")
 
 
 def _shape(rows: int, cols: int) -> str:

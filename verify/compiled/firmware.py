@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from underact.derive.cache import write_atomic
+from underact.derive.codegen.ctext import Verbatim
 from underact.derive.codegen.functions import c_name, model_functions
 from underact.derive.codegen.generate import default_controllers, float_build_flags, generate, template_environment
 from underact.derive.controllers.law import AVSCSettings, ControllerFamily, ControllerLaw, Switching
@@ -214,7 +215,7 @@ def firmware(
     fd, rk = fs[f"{pre}_forward_dynamics"], fs[f"{pre}_rk4_step"]
     env = template_environment()
     main = env.get_template("harness/firmware_main.c.jinja").render(
-        preamble="/* underact firmware test image (generated per run) */",
+        preamble=Verbatim("/* underact firmware test image (generated per run) */"),
         board=board,
         prefix=pre,
         n=n,

@@ -15,6 +15,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from underact.derive.codegen.ctext import Verbatim
 from underact.derive.codegen.functions import c_name
 from underact.derive.codegen.generate import template_environment
 from underact.derive.model import DerivedModel
@@ -42,7 +43,7 @@ def sanitize(model: DerivedModel, samples: int = 20_000, folder: Path | None = N
     pre = c_name(model.name)
     env = template_environment()
     main = env.get_template("harness/sanitize_main.c.jinja").render(
-        preamble="/* underact sanitizer run (generated per run) */",
+        preamble=Verbatim("/* underact sanitizer run (generated per run) */"),
         prefix=pre,
         n=model.n,
         m=model.m,

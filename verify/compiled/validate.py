@@ -30,6 +30,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from underact.derive.codegen.ctext import Verbatim
 from underact.derive.codegen.functions import c_name, controller_function, model_functions
 from underact.derive.codegen.generate import (
     FLOAT_FUNCTIONS,
@@ -125,7 +126,7 @@ def build(
     ctrls = [{"name": l.name, "nc": len(l.c), "law": l} for l in laws]
     env = template_environment()
     harness = env.get_template("harness/batch.c.jinja").render(
-        preamble="/* underact validation harness (generated per run) */",
+        preamble=Verbatim("/* underact validation harness (generated per run) */"),
         prefix=pre,
         n=model.n,
         m=model.m,
