@@ -13,10 +13,19 @@ recursive-descent parser and builds sympy objects directly:
     NAME    := a declared name (parameter, coordinate, velocity) or ``pi``
 
 Numbers become exact rationals (``0.056`` -> 7/125), so derivations stay exact.
+
+Limits (stated in the README, enforced while parsing, before any work grows with them):
+at most MAX_LENGTH characters, MAX_DEPTH levels of nesting (parentheses, unary signs,
+function calls, powers), literals of at most MAX_LITERAL_CHARS characters with a
+magnitude in [1e-100, 1e100] (or 0); an exponent must be a number of magnitude at most
+MAX_EXPONENT; the result must be real and finite where it is a number (no ``sqrt(-1)``,
+``1/0``, ``0/0``), and its expansion (multiplying out every product and integer power)
+must have at most MAX_EXPANDED_TERMS terms, estimated from the tree, never attempted.
 """
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -41,8 +50,15 @@ _ARITY = {"atan2": 2}
 CONSTANTS: dict[str, sp.Expr] = {"pi": sp.pi}
 RESERVED = frozenset(FUNCTIONS) | frozenset(CONSTANTS)
 
+MAX_LENGTH = 10_000
+MAX_DEPTH = 64
+MAX_LITERAL_CHARS = 40
+MAX_MAGNITUDE = Fraction(10) ** 100
+MAX_EXPONENT = 32
+MAX_EXPANDED_TERMS = 100_000
+
 _TOKEN = re.compile(
-    r"\s*(?:(?P<number>(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)"
+    r"[ \t]*(?:(?P<number>(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?)"
     r"|(?P<name>[A-Za-z_][A-Za-z0-9_]*)"
     r"|(?P<op>\*\*|[-+*/^(),]))"
 )
@@ -80,10 +96,51 @@ def tokenize(text: str, *, field: str = "") -> list[Token]:
     return tokens
 
 
-def number_to_rational(text: str) -> sp.Rational:
-    """Exact rational value of a decimal literal ('0.056' -> 7/125, '1e-3' -> 1/1000)."""
+def number_to_rational(text: str, *, field: str = "", expression: str = "") -> sp.Rational:
+    """Exact rational value of a decimal literal ('0.056' -> 7/125, '1e-3' -> 1/1000).
+
+    Raises ExpressionError for literals longer than MAX_LITERAL_CHARS or outside [1e-100, 1e100]
+    (checked on the text first: ``1e9999999`` is refused without building the number).
+    """
+    mantissa, _, exponent = text.lower().partition("e")
+    digits = mantissa.replace(".", "").lstrip("0")
+    scale = (len(mantissa.split(".")[0].lstrip("0")) or -(len(mantissa) - len(mantissa.rstrip("0")))) if digits else 0
+    if (
+        len(text) > MAX_LITERAL_CHARS
+        or (exponent and abs(int(exponent)) > 1000)
+        or (digits and not -110 <= scale + int(exponent or 0) <= 110)
+    ):
+        raise ExpressionError(
+            f"number literal {text[:20]}{'…' if len(text) > 20 else ''} is outside what underact reads",
+            field=field,
+            value=expression[:60],
+            hint=f"literals have at most {MAX_LITERAL_CHARS} characters and a magnitude in [1e-100, 1e100]",
+        )
     frac = Fraction(text)
+    if frac != 0 and not (1 / MAX_MAGNITUDE <= abs(frac) <= MAX_MAGNITUDE):
+        raise ExpressionError(
+            f"number literal {text} is outside [1e-100, 1e100]",
+            field=field,
+            value=expression[:60],
+            hint="write the value in SI units; underact computes in double precision",
+        )
     return sp.Rational(frac.numerator, frac.denominator)
+
+
+def expanded_terms(e: sp.Basic, cap: int = MAX_EXPANDED_TERMS) -> int:
+    """Upper estimate of the number of terms of ``e`` multiplied out (sums add, products multiply, an integer
+    power p of k terms gives C(k + p − 1, p)); stops growing past ``cap``. Never expands."""
+    if isinstance(e, sp.Add):
+        return min(cap + 1, sum(expanded_terms(a, cap) for a in e.args))
+    if isinstance(e, sp.Mul):
+        total = 1
+        for a in e.args:
+            total = min(cap + 1, total * expanded_terms(a, cap))
+        return total
+    if isinstance(e, sp.Pow) and e.exp.is_Integer and e.exp > 0:
+        k, p = expanded_terms(e.base, cap), int(e.exp)
+        return min(cap + 1, math.comb(k + p - 1, p)) if k > 1 else 1
+    return 1
 
 
 class _Parser:
@@ -93,6 +150,7 @@ class _Parser:
         self.field = field
         self.tokens = tokenize(text, field=field)
         self.i = 0
+        self.depth = 0
 
     def error(self, tok: Token, why: str) -> ExpressionError:
         shown = tok.text if tok.kind != "end" else "end of expression"
@@ -141,38 +199,72 @@ class _Parser:
             e = sp.Mul(e, rhs) if op == "*" else sp.Mul(e, sp.Pow(rhs, -1))
         return e
 
+    def enter(self, tok: Token) -> None:
+        self.depth += 1
+        if self.depth > MAX_DEPTH:
+            raise ExpressionError(
+                f"expression nests deeper than {MAX_DEPTH} levels at position {tok.pos}",
+                field=self.field,
+                value=self.text[:60] + ("…" if len(self.text) > 60 else ""),
+                hint="simplify it, or declare a parameter for a sub-expression",
+            )
+
     def unary(self) -> sp.Expr:
         if self.tok.kind == "op" and self.tok.text in "+-":
-            op = self.take().text
+            tok = self.take()
+            self.enter(tok)
             e = self.unary()
-            return e if op == "+" else sp.Mul(-1, e)
+            self.depth -= 1
+            return e if tok.text == "+" else sp.Mul(-1, e)
         return self.power()
 
     def power(self) -> sp.Expr:
         base = self.atom()
         if self.tok.kind == "op" and self.tok.text in ("^", "**"):
-            self.take()
-            return sp.Pow(base, self.unary())
+            tok = self.take()
+            self.enter(tok)
+            exponent = self.unary()
+            self.depth -= 1
+            if exponent.free_symbols or not exponent.is_real or abs(exponent) > MAX_EXPONENT:
+                shown = str(exponent) if len(str(exponent)) < 40 else str(exponent)[:40] + "…"
+                raise ExpressionError(
+                    f"exponent {shown} at position {tok.pos} is not a number of magnitude at most {MAX_EXPONENT}",
+                    field=self.field,
+                    value=self.text[:60] + ("…" if len(self.text) > 60 else ""),
+                    hint="exponents are numbers such as 2, 1/2 or -3 (use exp() for other powers)",
+                )
+            if base.is_Rational and base != 0 and abs(float(exponent)) * abs(_log10(base)) > 100:
+                raise ExpressionError(
+                    f"power at position {tok.pos} is outside [1e-100, 1e100]",
+                    field=self.field,
+                    value=self.text[:60] + ("…" if len(self.text) > 60 else ""),
+                    hint="write the value in SI units; underact computes in double precision",
+                )
+            return sp.Pow(base, exponent)
         return base
 
     def atom(self) -> sp.Expr:
         tok = self.take()
         if tok.kind == "number":
-            return number_to_rational(tok.text)
+            return number_to_rational(tok.text, field=self.field, expression=self.text)
         if tok.kind == "op" and tok.text == "(":
+            self.enter(tok)
             e = self.expr()
             self.expect(")")
+            self.depth -= 1
             return e
         if tok.kind == "name":
             if tok.text in FUNCTIONS:
                 if not (self.tok.kind == "op" and self.tok.text == "("):
                     raise self.error(self.tok, f"function {tok.text} needs '(' after it")
                 self.take()
+                self.enter(tok)
                 args = [self.expr()]
                 for _ in range(_ARITY.get(tok.text, 1) - 1):
                     self.expect(",")
                     args.append(self.expr())
                 self.expect(")")
+                self.depth -= 1
                 return FUNCTIONS[tok.text](*args)  # type: ignore[return-value]
             if tok.text in CONSTANTS:
                 return CONSTANTS[tok.text]
@@ -203,6 +295,41 @@ def parse_expression(text: str, names: Mapping[str, sp.Expr], *, field: str = ""
     """
     if not isinstance(text, str):
         raise ExpressionError("expression must be a string", field=field, value=text)
-    if len(text) > 10_000:
-        raise ExpressionError("expression longer than 10 000 characters", field=field, value=text[:40] + "…")
-    return _Parser(text, names, field).parse()
+    if len(text) > MAX_LENGTH:
+        raise ExpressionError(
+            f"expression longer than {MAX_LENGTH} characters",
+            field=field,
+            value=text[:40] + "…",
+            hint="declare parameters for sub-expressions",
+        )
+    e = _Parser(text, names, field).parse()
+    if e.has(sp.zoo, sp.nan, sp.oo, -sp.oo, sp.I):
+        raise ExpressionError(
+            f"not a finite real expression: it evaluates to {_worst(e)}",
+            field=field,
+            value=text[:60],
+            hint="no division by zero, no square root of a negative number",
+        )
+    if expanded_terms(e) > MAX_EXPANDED_TERMS:
+        raise ExpressionError(
+            f"multiplied out, this expression would have more than {MAX_EXPANDED_TERMS} terms (its exponent and sums)",
+            field=field,
+            value=text[:60],
+            hint="lower the exponent or the number of terms; a physical model needs far fewer",
+        )
+    return e
+
+
+def _log10(r: sp.Rational) -> float:
+    """log10 |r| of a nonzero rational, from its integers' digit counts (never overflows)."""
+    p, q = abs(int(r.p)), int(r.q)
+    return (math.log10(p) if p.bit_length() < 1000 else len(str(p))) - (
+        math.log10(q) if q.bit_length() < 1000 else len(str(q))
+    )
+
+
+def _worst(e: sp.Expr) -> str:
+    for atom, name in ((sp.nan, "nan (0/0)"), (sp.zoo, "complex infinity (x/0)"), (sp.I, "an imaginary number")):
+        if e.has(atom):
+            return name
+    return "infinity"

@@ -136,6 +136,18 @@ def _number(value: object, fieldpath: str, what: str = "a number") -> float:
     return v
 
 
+def _parameter_value(value: object, fieldpath: str) -> float:
+    v = _number(value, fieldpath)
+    if v != 0 and not MIN_PARAMETER <= abs(v) <= MAX_VALUE:
+        raise ModelError(
+            f"parameter value is outside 0 or [{MIN_PARAMETER:g}, {MAX_VALUE:g}] in magnitude",
+            field=fieldpath,
+            value=value,
+            hint="give it in SI units (kg, m, kg·m², s); underact computes in double precision",
+        )
+    return v
+
+
 def exact(value: int | float) -> sp.Rational:
     """The exact rational a decimal literal denotes (0.1 -> 1/10, not the binary float)."""
     frac = Fraction(repr(value)) if isinstance(value, float) else Fraction(value)
@@ -153,8 +165,11 @@ class _Scope:
         if isinstance(value, bool):
             raise ModelError("expected a number or an expression string, got bool", field=fieldpath, value=value)
         if isinstance(value, (int, float)):
-            if not math.isfinite(float(value)):
+            v = float(value) if abs(value) < 10**400 else math.inf
+            if not math.isfinite(v):
                 raise ModelError("value must be finite", field=fieldpath, value=value)
+            if v != 0 and not 1e-100 <= abs(v) <= 1e100:
+                raise ModelError("number is outside [1e-100, 1e100] in magnitude", field=fieldpath, value=value)
             return exact(value)
         if isinstance(value, str):
             return parse_expression(value, self.names, field=fieldpath)
@@ -179,7 +194,31 @@ class _Scope:
 
 
 def _nominal(e: sp.Expr, values: Mapping[sp.Symbol, float]) -> float:
-    return float(e.xreplace({k: sp.Float(v, 30) for k, v in values.items()}).evalf(30))
+    """The value of ``e`` with ``values``; nan where it is not a finite real number (e.g. sqrt(-m1))."""
+    v = e.xreplace({k: sp.Float(v, 30) for k, v in values.items()}).evalf(30)
+    if not v.is_real or not v.is_finite:
+        return math.nan
+    f = float(v)
+    return f if math.isfinite(f) else math.nan
+
+
+MAX_VALUE = 1e9  # |a model quantity| in SI units (a length, a mass, a moment of inertia, g), per parameter set
+MIN_PARAMETER = 1e-12  # |a nonzero parameter value|
+MAX_PARAMETERS = 1000
+
+
+def _physical(e: sp.Expr, sets: Mapping[str, Mapping[sp.Symbol, float]], fieldpath: str, what: str) -> None:
+    """``e`` is a finite real number of magnitude at most MAX_VALUE with every parameter set, else a ModelError."""
+    for set_name, vals in sets.items():
+        v = _nominal(e, vals)
+        if not abs(v) <= MAX_VALUE:
+            raise ModelError(
+                f"{what} is {'not a finite real number' if math.isnan(v) else f'{v:.3g}'} with parameter set "
+                f"'{set_name}'; underact reads values that are finite, real and at most {MAX_VALUE:g} in SI units",
+                field=fieldpath,
+                value=str(e)[:60],
+                hint="check the expression and its units",
+            )
 
 
 def _joint_type(value: object, fieldpath: str) -> JointType:
@@ -234,12 +273,72 @@ def _check_inertia(I: sp.Matrix, sets: Mapping[str, Mapping[sp.Symbol, float]], 
             )
 
 
+KINETIC_SAMPLES = 16  # q = 0 and seeded configurations, at one of which an energy model's H must be definite
+
+
+def _check_kinetic(
+    T: sp.Expr, coords: list[sp.Symbol], vels: list[sp.Symbol], sets: Mapping[str, Mapping[sp.Symbol, float]]
+) -> None:
+    """T = ½ q'ᵀ H(q) q' with H positive definite somewhere: at q = 0 or one of KINETIC_SAMPLES − 1 seeded
+    configurations, with every parameter set. A T that is nowhere definite (zero, negative, missing a velocity,
+    indefinite) is no mechanical system; one that is indefinite only in places loads, and `underact verify`
+    certifies where (positive_definite). A T that is not a quadratic form in the velocities is left to the
+    derivation, which names the term.
+    """
+    if not T.free_symbols & set(vels):
+        raise ModelError(
+            "kinetic energy does not depend on the velocities",
+            field="energy.kinetic",
+            value=str(T)[:60],
+            hint="T = ½ q'ᵀ H(q) q' with every velocity in it",
+        )
+    try:
+        poly = sp.Poly(sp.expand(T), *vels)
+    except sp.PolynomialError:
+        return
+    if poly.total_degree() != 2 or any(sum(m) != 2 for m in poly.monoms()):
+        return
+    H = sp.hessian(T, vels)
+    rng = np.random.default_rng(0)
+    configurations = [np.zeros(len(coords))] + [
+        rng.uniform(-math.pi, math.pi, len(coords)) for _ in range(KINETIC_SAMPLES - 1)
+    ]
+    for set_name, vals in sets.items():
+        Hp = H.xreplace({k: sp.Float(v, 30) for k, v in vals.items()})
+        f = sp.lambdify(coords, list(Hp), modules="math")
+        seen = []
+        for q in configurations:
+            try:
+                lam = np.linalg.eigvalsh(np.array(f(*q), dtype=float).reshape(len(vels), len(vels)))
+            except (TypeError, ValueError, ZeroDivisionError, OverflowError, np.linalg.LinAlgError):
+                lam = np.array([math.nan])
+            if np.all(np.isfinite(lam)) and lam[0] > 1e-12 * max(1.0, float(np.max(np.abs(lam)))):
+                break  # positive definite here: where it is not is for `underact verify` to certify
+            seen.append((q, lam))
+        else:
+            q, lam = seen[0]
+            raise ModelError(
+                f"kinetic energy is not positive definite in the velocities at any of {len(configurations)} "
+                f"configurations tried: H(q) = ∂²T/∂q'² has eigenvalues {', '.join(f'{v:.3g}' for v in lam)} at "
+                f"q = ({', '.join(f'{v:.3f}' for v in q)}) with parameter set '{set_name}'",
+                field="energy.kinetic",
+                value=str(T)[:60],
+                hint="every motion must cost kinetic energy: check the signs and that every velocity appears",
+            )
+
+
 def _parameters(spec: ModelSpec) -> tuple[dict[str, sp.Symbol], dict[str, Parameter], dict[str, dict[str, float]]]:
     names: dict[str, sp.Symbol] = {}
     info: dict[str, Parameter] = {}
     if isinstance(spec.parameters, (str, bytes)) or not isinstance(spec.parameters, Sequence):
         raise ModelError("expected a list of Parameter", field="parameters", value=spec.parameters)
     base: dict[str, float] = {}
+    if len(spec.parameters) > MAX_PARAMETERS:
+        raise ModelError(
+            f"{len(spec.parameters)} parameters; at most {MAX_PARAMETERS}",
+            field="parameters",
+            hint="a manipulator has about ten per link",
+        )
     for k, p in enumerate(spec.parameters):
         if not isinstance(p, Parameter):
             raise ModelError("expected a Parameter", field=f"parameters[{k}]", value=p)
@@ -251,7 +350,7 @@ def _parameters(spec: ModelSpec) -> tuple[dict[str, sp.Symbol], dict[str, Parame
             )
         names[name] = sp.Symbol(name)
         info[name] = p
-        base[name] = _number(p.value, f"parameters.{name}.value")
+        base[name] = _parameter_value(p.value, f"parameters.{name}.value")
     sets: dict[str, dict[str, float]] = {}
     default = spec.default_set
     if not isinstance(default, str) or not default:
@@ -274,7 +373,7 @@ def _parameters(spec: ModelSpec) -> tuple[dict[str, sp.Symbol], dict[str, Parame
                     value=v,
                     hint=f"declared parameters: {', '.join(names) or 'none'}",
                 )
-            values[pname] = _number(v, f"{fp}.{pname}")
+            values[pname] = _parameter_value(v, f"{fp}.{pname}")
         sets[set_name] = values
     return names, info, sets
 
@@ -387,6 +486,7 @@ def resolve(spec: ModelSpec) -> Resolved:
         coulomb.append(pscope.expr(fr.coulomb, f"{fp}.friction.coulomb"))
         for set_name, vals in sym_sets.items():
             for label, e in (("viscous", viscous[-1]), ("coulomb", coulomb[-1])):
+                _physical(e, sym_sets, f"{fp}.friction.{label}", "friction coefficient")
                 if _nominal(e, vals) < 0:
                     raise ModelError(
                         f"friction coefficient is negative with parameter set '{set_name}'",
@@ -417,6 +517,8 @@ def resolve(spec: ModelSpec) -> Resolved:
     res.profile = _profile(spec)
     if isinstance(spec, ChainModel):
         res.gravity = pscope.vector(spec.gravity, "gravity")
+        for i, g in enumerate(res.gravity):
+            _physical(g, sym_sets, f"gravity[{i}]", "gravity")
         for k, j in enumerate(spec.joints):
             fp = f"joints[{k}]"
             axis = pscope.vector(j.axis, f"{fp}.axis")
@@ -435,8 +537,13 @@ def resolve(spec: ModelSpec) -> Resolved:
             origin = j.origin
             xyz = pscope.vector(origin.xyz, f"{fp}.origin.xyz")
             rpy = pscope.vector(origin.rpy, f"{fp}.origin.rpy")
+            for i, e in enumerate(xyz):
+                _physical(e, sym_sets, f"{fp}.origin.xyz[{i}]", "a joint offset")
+            for i, e in enumerate(rpy):
+                _physical(e, sym_sets, f"{fp}.origin.rpy[{i}]", "a joint angle")
             link = j.link
             mass = pscope.expr(link.mass, f"{fp}.link.mass")
+            _physical(mass, sym_sets, f"{fp}.link.mass", "the mass")
             for set_name, vals in sym_sets.items():
                 mv = _nominal(mass, vals)
                 if not mv > 0:
@@ -447,6 +554,8 @@ def resolve(spec: ModelSpec) -> Resolved:
                         hint="give the link's mass in kg (> 0)",
                     )
             com = pscope.vector(link.com, f"{fp}.link.com")
+            for i, e in enumerate(com):
+                _physical(e, sym_sets, f"{fp}.link.com[{i}]", "the centre of mass")
             inertia_rows = link.inertia
             if (
                 isinstance(inertia_rows, (str, bytes))
@@ -455,6 +564,9 @@ def resolve(spec: ModelSpec) -> Resolved:
             ):
                 raise ModelError("inertia must be a 3×3 matrix", field=f"{fp}.link.inertia", value=inertia_rows)
             I = sp.Matrix([list(pscope.vector(r, f"{fp}.link.inertia[{i}]")) for i, r in enumerate(inertia_rows)])
+            for i in range(3):
+                for c in range(3):
+                    _physical(I[i, c], sym_sets, f"{fp}.link.inertia[{i}][{c}]", "an inertia entry")
             _check_inertia(I, sym_sets, f"{fp}.link.inertia")
             rotation, deviation = exact_rotation(rpy)
             res.rotation_deviation = max(res.rotation_deviation, deviation)
@@ -463,6 +575,7 @@ def resolve(spec: ModelSpec) -> Resolved:
         escope = _Scope({**pnames, **{str(c): c for c in coords}, **{str(v): v for v in vels}})
         res.kinetic = escope.expr(spec.kinetic, "energy.kinetic")
         res.potential = escope.expr(spec.potential, "energy.potential")
+        _check_kinetic(res.kinetic, coords, vels, sym_sets)
         bad = res.potential.free_symbols & set(vels)
         if bad:
             raise ModelError(

@@ -32,12 +32,12 @@ parameters. Expressions are parsed by :mod:`derive.expr`, never evaluated.
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from underact.derive.codegen.ctext import check_identifier
+from underact.derive.datafile import read_toml
 from underact.derive.errors import ModelError
 from underact.derive.resolve import resolve
 from underact.derive.spec import (
@@ -102,9 +102,17 @@ def check_keys(table: Mapping[str, Any], allowed: set[str], fieldpath: str, requ
             raise ModelError("required key is missing", field=where)
 
 
-def _str(value: Any, fieldpath: str) -> str:
+def _str(value: Any, fieldpath: str, max_chars: int = 1000) -> str:
+    """A string of printable characters (no line breaks or controls), at most ``max_chars`` long."""
     if not isinstance(value, str):
         raise ModelError(f"expected a string, got {type(value).__name__}", field=fieldpath, value=value)
+    if len(value) > max_chars:
+        raise ModelError(f"longer than {max_chars} characters", field=fieldpath, value=value[:40] + "…")
+    bad = next((ch for ch in value if not ch.isprintable()), None)
+    if bad is not None:
+        raise ModelError(
+            f"holds the control character {bad!r}", field=fieldpath, value=value, hint="one line of plain text"
+        )
     return value
 
 
@@ -221,9 +229,13 @@ _CONTROLLER_KEYS = {
 }
 
 
-def _number(value: Any, fieldpath: str) -> float:
+def _number(value: Any, fieldpath: str, *, low: float | None = None, strict: bool = False) -> float:
+    """A finite number (``low``: its least value, ``strict``: excluded), else a ModelError naming the field."""
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise ModelError("expected a finite number", field=fieldpath, value=value)
+    if low is not None and (value < low or (strict and value == low)):
+        relation = ">" if strict else "≥"
+        raise ModelError(f"must be {relation} {low:g}", field=fieldpath, value=value)
     return float(value)
 
 
@@ -236,7 +248,7 @@ def _enum(cls: Any, value: Any, fieldpath: str) -> Any:
         ) from None
 
 
-def _controller(name: str, raw: Any) -> Any:
+def _controller(name: str, raw: Any, set_points: Mapping[str, Any]) -> Any:
     """One ``[controllers.NAME]`` table -> the profile's recipe for it."""
     from underact.derive.controllers.avsc import AVSCOptions, BoundingBasis, K5Term, SigmaLaw
     from underact.derive.controllers.law import Switching
@@ -252,29 +264,40 @@ def _controller(name: str, raw: Any) -> Any:
     check_keys(t, _CONTROLLER_KEYS[kind], fp, required=("type",))
     check_identifier(name, "a controller name (it names C functions)", fp)
     set_point = _str(t["set_point"], f"{fp}.set_point") if "set_point" in t else None
-    u_max = _number(t["u_max"], f"{fp}.u_max") if "u_max" in t else None
+    if set_point is not None and set_point not in set_points:
+        raise ModelError(
+            "unknown set point",
+            field=f"{fp}.set_point",
+            value=set_point,
+            hint=f"the file's [set_points.NAME]: {', '.join(set_points) or 'none'}",
+        )
+    u_max = _number(t["u_max"], f"{fp}.u_max", low=0, strict=True) if "u_max" in t else None
     if kind == "lqr":
         weights = t.get("q_weights")
         q_weights = (
-            tuple(_number(w, f"{fp}.q_weights") for w in _list(weights, f"{fp}.q_weights"))
+            tuple(_number(w, f"{fp}.q_weights", low=0) for w in _list(weights, f"{fp}.q_weights"))
             if weights is not None
             else None
         )
-        return EmitLQR(name, set_point, q_weights, _number(t.get("r_weight", 1.0), f"{fp}.r_weight"), u_max)
+        r_weight = _number(t.get("r_weight", 1.0), f"{fp}.r_weight", low=0, strict=True)
+        return EmitLQR(name, set_point, q_weights, r_weight, u_max)
     if kind == "bangbang":
         return EmitBangBang(_number(t.get("c1", 0.05), f"{fp}.c1"), _number(t.get("c2", 0.05), f"{fp}.c2"))
     switching = _enum(Switching, t.get("switching", "sign"), f"{fp}.switching")
     options = AVSCOptions(
-        n_root=int(_number(t.get("n_root", 1), f"{fp}.n_root")),
+        n_root=int(_number(t.get("n_root", 1), f"{fp}.n_root", low=1)),
         sigma_law=_enum(SigmaLaw, t.get("sigma_law", "s2"), f"{fp}.sigma_law"),
         k5_term=_enum(K5Term, t.get("k5_term", "sgn_s1_norm_s2"), f"{fp}.k5_term"),
         u_max=u_max,
-        leakage=_number(t.get("leakage", 0.0), f"{fp}.leakage"),
-        projection_max=_number(t["projection_max"], f"{fp}.projection_max") if "projection_max" in t else None,
+        leakage=_number(t.get("leakage", 0.0), f"{fp}.leakage", low=0),
+        projection_max=(
+            _number(t["projection_max"], f"{fp}.projection_max", low=0, strict=True) if "projection_max" in t else None
+        ),
     )
-    gains = {k: _number(v, f"{fp}.gains.{k}") for k, v in _table(t.get("gains", {}), f"{fp}.gains").items()}
+    gains = {k: _number(v, f"{fp}.gains.{k}", low=0) for k, v in _table(t.get("gains", {}), f"{fp}.gains").items()}
     design = AVSCDesign(_enum(BoundingBasis, t.get("basis", "general"), f"{fp}.basis"), gains, options)
-    return EmitAVSC(name, switching, _number(t.get("epsilon", 0.05), f"{fp}.epsilon"), design, set_point)
+    epsilon = _number(t.get("epsilon", 0.05), f"{fp}.epsilon", low=0, strict=True)
+    return EmitAVSC(name, switching, epsilon, design, set_point)
 
 
 def _profile(data: Mapping[str, Any], kind: str) -> Any:
@@ -283,7 +306,8 @@ def _profile(data: Mapping[str, Any], kind: str) -> Any:
 
     if "controllers" not in data:
         return None
-    emit = tuple(_controller(n, c) for n, c in _table(data["controllers"], "controllers").items())
+    set_points = _table(data.get("set_points", {}), "set_points")
+    emit = tuple(_controller(n, c, set_points) for n, c in _table(data["controllers"], "controllers").items())
     return ModelProfile(emit=emit, reference=profile_for(kind).reference)
 
 
@@ -366,14 +390,7 @@ def spec_from_dict(data: Mapping[str, Any], folder: Path | None = None) -> Model
 def load_model(path: str | Path) -> ModelSpec:
     """Read and validate a TOML model file; errors name the file, the field and the fix."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as err:
-        raise ModelError(f"cannot read model file: {err.strerror}", source=str(p)) from err
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise ModelError(f"not valid TOML: {err}", source=str(p)) from err
+    data = read_toml(p, "model file")
     try:
         spec = spec_from_dict(data, p.parent)
         resolve(spec)  # validate now, so that errors carry the file name

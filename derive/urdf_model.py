@@ -19,6 +19,8 @@ uncertainty bounds apply.
 
 from __future__ import annotations
 
+import io
+import logging
 import math
 import re
 from collections.abc import Mapping, Sequence
@@ -28,6 +30,7 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
+from underact.derive.datafile import read_text
 from underact.derive.errors import ModelError
 from underact.derive.resolve import exact
 from underact.derive.spec import ChainModel, Friction, Joint, Limits, Link, Origin, Parameter
@@ -59,7 +62,10 @@ def _rpy_of(R: np.ndarray) -> tuple[float, float, float]:
 
 
 def _num(v: float) -> sp.Rational:
-    return exact(float(v))
+    f = float(v)
+    if not math.isfinite(f):
+        raise ModelError("the file holds a number that is not finite", value=f, hint="give finite values in SI units")
+    return exact(f)
 
 
 def _mat(a: np.ndarray) -> sp.Matrix:
@@ -91,6 +97,25 @@ class _Body:
         )
 
 
+def checked_xml(text: str, source: str) -> str:
+    """``text`` if it is well-formed XML without a document type (URDF needs none; entities are how XML bombs
+    and external-file reads work), parsed strictly; else a ModelError with the line."""
+    from lxml import etree
+
+    if "<!DOCTYPE" in text or "<!ENTITY" in text:
+        raise ModelError(
+            "URDF file declares a document type or entities, which underact does not read",
+            source=source,
+            hint="remove the <!DOCTYPE …> block: URDF uses none",
+        )
+    parser = etree.XMLParser(resolve_entities=False, no_network=True, recover=False, huge_tree=False)
+    try:
+        etree.fromstring(text.encode(), parser=parser)
+    except etree.XMLSyntaxError as err:
+        raise ModelError(f"not well-formed XML: {err}", source=source, hint="check the file near that line") from None
+    return text
+
+
 def load_urdf(
     path: str | Path,
     passive: Sequence[str] = (),
@@ -102,9 +127,11 @@ def load_urdf(
     import yourdfpy
 
     source = str(path)
+    text = checked_xml(read_text(path, "URDF file"), source)
+    logging.getLogger("yourdfpy").setLevel(logging.CRITICAL)  # its fallbacks log to stderr; failures raise here
     try:
         urdf = yourdfpy.URDF.load(
-            source,
+            io.BytesIO(text.encode()),
             build_scene_graph=False,
             load_meshes=False,
             build_collision_scene_graph=False,

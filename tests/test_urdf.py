@@ -121,7 +121,7 @@ def test_urdf_dynamics_equal_the_rnea_reference_and_derive_fast() -> None:
             "do not form a chain",
         ),
         ('<robot name="r"><link name="a"/></robot>', "no moving joint"),
-        ("<robot name=", "not a valid URDF"),
+        ("<robot name=", "not well-formed XML"),
     ],
 )
 def test_urdf_that_is_no_chain_is_rejected_naming_the_file(text: str, match: str, tmp_path: Path) -> None:

@@ -149,8 +149,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
 
 def _is_scenario(target: str) -> bool:
     """A built-in scenario, or a .toml that names a ``model`` (a model file has ``kind`` or ``joints``)."""
-    import tomllib
-
+    from underact.derive.datafile import read_toml
     from underact.verify.closedloop.scenario import builtin_scenarios
 
     if target in builtin_scenarios():
@@ -159,8 +158,8 @@ def _is_scenario(target: str) -> bool:
     if path.suffix != ".toml" or not path.is_file():
         return False
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        data = read_toml(path, "scenario or model file")
+    except UnderactError:
         return True  # let the scenario loader say what is wrong with it
     return "model" in data and "kind" not in data
 

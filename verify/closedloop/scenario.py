@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import csv
 import json
-import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from importlib import resources
@@ -32,6 +31,7 @@ from underact.derive.controllers.law import AVSCSettings, ControllerFamily, Cont
 from underact.derive.controllers.lqr import lqr
 from underact.derive.controllers.supervisor import BALANCE, Supervisor
 from underact.derive.controllers.swingup import bang_bang, energy_swingup, spong_pfl
+from underact.derive.datafile import parse_toml, read_text
 from underact.derive.errors import ModelError
 from underact.derive.model import DerivedModel
 from underact.derive.models import load as load_model_source
@@ -66,10 +66,7 @@ def load_scenario(name: str) -> tuple[dict[str, Any], str]:
     path = Path(name)
     if name.endswith(".toml") or path.is_file():
         source = str(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as err:
-            raise ModelError(f"cannot read scenario: {err.strerror}", source=source) from err
+        text = read_text(path, "scenario")
     else:
         if name not in builtin_scenarios():
             raise ModelError(
@@ -82,10 +79,7 @@ def load_scenario(name: str) -> tuple[dict[str, Any], str]:
         text = (
             resources.files("underact.verify.closedloop.scenarios").joinpath(f"{name}.toml").read_text(encoding="utf-8")
         )
-    try:
-        return tomllib.loads(text), source
-    except tomllib.TOMLDecodeError as err:
-        raise ModelError(f"not valid TOML: {err}", source=source) from err
+    return parse_toml(text, source, "scenario"), source
 
 
 def _options(raw: Mapping[str, Any], default: AVSCOptions) -> AVSCOptions:

@@ -6,31 +6,25 @@ in the model's names (parameters, coordinates, ``<q>_dot``, and ``e_<q>`` for er
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
 import sympy as sp
 
+from underact.derive.datafile import read_json
 from underact.derive.errors import ModelError
 from underact.derive.expr import parse_expression
 from underact.derive.model import DerivedModel
 from underact.verify.properties.bounds import error_symbols
 
 
-def _load(path: str | Path) -> Any:
-    p = Path(path)
-    try:
-        return json.loads(p.read_text(encoding="utf-8"))
-    except OSError as err:
-        raise ModelError(f"cannot read file: {err.strerror}", source=str(p)) from err
-    except json.JSONDecodeError as err:
-        raise ModelError(f"not valid JSON: {err}", source=str(p)) from err
+def _load(path: str | Path, what: str) -> Any:
+    return read_json(path, what)
 
 
 def load_coriolis(path: str | Path, model: DerivedModel) -> sp.Matrix:
     """JSON ``{"C": [[expr, …], …]}`` (n × n) -> sympy Matrix."""
-    data = _load(path)
+    data = _load(path, "Coriolis file")
     n = model.n
     names = {str(s): s for s in list(model.parameters) + model.coordinates + model.velocities}
     rows = data.get("C") if isinstance(data, dict) else None
@@ -52,7 +46,7 @@ def load_coriolis(path: str | Path, model: DerivedModel) -> sp.Matrix:
 
 def load_basis(path: str | Path, model: DerivedModel) -> tuple[list[sp.Expr], list[sp.Expr]]:
     """JSON ``{"W1": [expr, …], "W2": [expr, …]}`` in velocities, e_<q> and parameters."""
-    data = _load(path)
+    data = _load(path, "bounds file")
     names = {str(s): s for s in list(model.parameters) + model.velocities + error_symbols(model)}
     out = []
     for key in ("W1", "W2"):
