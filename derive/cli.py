@@ -11,6 +11,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from underact.derive.cache import cached_derive, write_atomic
+from underact.derive.cliargs import LINKS
 from underact.derive.lagrange import derive_model
 from underact.derive.model import DerivedModel
 from underact.derive.models import BUILTINS, load, summary
@@ -63,7 +64,7 @@ def add_model_arguments(
 ) -> None:
     """MODEL, --links, --passive, --no-cache."""
     p.add_argument("model", help=what)
-    p.add_argument("--links", type=int, help="nlink: number of links (2…10)")
+    p.add_argument("--links", type=LINKS, help="nlink: number of links (2…10)")
     p.add_argument(
         "--passive",
         help="passive joints: nlink: numbers, e.g. 2,3 (default: the last); a URDF file: joint names, e.g. elbow",

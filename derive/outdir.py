@@ -108,6 +108,37 @@ def check_replaceable(out: Path, *, force: bool = False) -> Path:
     return target
 
 
+RESULTS_MARK = ".underact-results"  # in a folder that simulate / firmware write their results into
+
+
+def results_folder(out: Path, *, force: bool = False) -> Path:
+    """A folder to write results into (files are added or replaced; nothing else is deleted).
+
+    Created if absent; used if empty or marked as one underact wrote before (RESULTS_MARK); a file, or
+    a folder holding other things, is refused unless ``force``.
+    """
+    target = resolve_target(out)
+    if target.exists() and not target.is_dir():
+        raise OutputRefused(f"{target} is a file, not a folder", hint="give --out a new or empty folder")
+    if target.is_dir() and not (target / RESULTS_MARK).exists() and not force:
+        try:
+            entries = sorted(p.name for p in target.iterdir())
+        except OSError as err:
+            raise OutputRefused(f"cannot list {target}: {err.strerror}", hint="check its permissions") from err
+        if entries:
+            shown = ", ".join(entries[:SHOWN]) + (f" and {len(entries) - SHOWN} more" if len(entries) > SHOWN else "")
+            raise OutputRefused(
+                f"{target} holds files underact did not write ({shown}); results would overwrite same-named ones",
+                hint="give a new or empty folder",
+            )
+    try:
+        target.mkdir(parents=True, exist_ok=True)
+        (target / RESULTS_MARK).write_text("results written by underact; the folder may be reused by it\n")
+    except OSError as err:
+        raise OutputRefused(f"cannot write {target}: {err.strerror}", hint="choose a writable --out") from err
+    return target
+
+
 def _owner_alive(folder: Path) -> bool:
     try:
         pid = int((folder / OWNER).read_text().strip())

@@ -31,8 +31,9 @@ parameters. Expressions are parsed by :mod:`derive.expr`, never evaluated.
 
 from __future__ import annotations
 
+import difflib
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Set
 from pathlib import Path
 from typing import Any
 
@@ -88,14 +89,20 @@ def _table(value: Any, fieldpath: str) -> Mapping[str, Any]:
     return value
 
 
-def check_keys(table: Mapping[str, Any], allowed: set[str], fieldpath: str, required: tuple[str, ...] = ()) -> None:
+def check_keys(table: Mapping[str, Any], allowed: Set[str], fieldpath: str, required: tuple[str, ...] = ()) -> None:
     """Every key of ``table`` is in ``allowed`` and every ``required`` one is there; else a ModelError naming it."""
     if not isinstance(table, Mapping):
         raise ModelError(f"expected a table, got {type(table).__name__}", field=fieldpath or "(top level)", value=table)
     for key in table:
         if key not in allowed:
             where = f"{fieldpath}.{key}" if fieldpath else key
-            raise ModelError("unknown key", field=where, hint=f"allowed keys here: {', '.join(sorted(allowed))}")
+            near = difflib.get_close_matches(str(key), sorted(allowed), n=1, cutoff=0.6)
+            raise ModelError(
+                "unknown key",
+                field=where,
+                hint=(f"did you mean {near[0]!r}? " if near else "")
+                + f"allowed keys here: {', '.join(sorted(allowed))}",
+            )
     for key in required:
         if key not in table:
             where = f"{fieldpath}.{key}" if fieldpath else key

@@ -88,7 +88,7 @@ def test_derive_model_file(tmp_path: Path) -> None:
     "args, fragment",
     [
         (["derive", "nosuchmodel"], "unknown built-in model"),
-        (["derive", "nlink", "--links", "11"], "links = 11"),
+        (["derive", "nlink", "--links", "11"], "--links: must be an integer in [2, 10], got '11'"),
         (["derive", "pendubot", "--links", "3"], "only to the nlink model"),
         (["derive", "nlink", "--passive", "a,b"], "--passive"),
     ],

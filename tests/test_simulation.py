@@ -168,7 +168,7 @@ def test_scenarios_run_the_general_avsc_on_any_model(tmp_path) -> None:  # type:
         (("[solver]", "[solver]\nrtoll = 1e-6"), "solver.rtoll: unknown key"),
         (('type = "avsc"', 'type = "avsc"\nq_weight = [1]'), "controller.q_weight: unknown key"),
         (("t_final = 0.5", "t_finale = 0.5"), "t_finale: unknown key"),
-        (('type = "avsc"', 'type = "avsc2"'), "controller.type = 'avsc2': unknown controller type"),
+        (('type = "avsc"', 'type = "avsc2"'), "controller.type = 'avsc2': Input should be 'avsc', 'avsc-pendubot'"),
     ],
 )
 def test_scenario_files_reject_misspelled_keys(change, match, tmp_path) -> None:  # type: ignore[no-untyped-def]

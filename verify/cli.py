@@ -9,16 +9,19 @@ from __future__ import annotations
 import argparse
 import shlex
 import sys
+import traceback
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from underact.derive.cli import add_commands as add_derive_commands
 from underact.derive.cli import add_model_arguments, derive_args, derive_spec, model_spec, table
+from underact.derive.cliargs import LINKS, SAMPLES, SEED, Parser, real
 from underact.derive.errors import UnderactError
 from underact.derive.models import BUILTINS, get
 from underact.derive.progress import TerminalProgress
 from underact.derive.version import __version__
+from underact.verify.closedloop.schema import MAX_T_FINAL
 
 if TYPE_CHECKING:
     from underact.derive.controllers.law import ControllerLaw
@@ -113,9 +116,10 @@ def cmd_verify(args: argparse.Namespace) -> int:
     import json
 
     from underact.derive.controllers.request import parse_set_point
-    from underact.verify.properties.checks import FAIL, Context, run_checks
+    from underact.verify.properties.checks import FAIL, Context, run_checks, select_checks
     from underact.verify.properties.inputs import load_basis, load_coriolis
 
+    only = select_checks(args.only)
     model = derive_args(args)
     ctx = Context(model, k1=args.k1, k2=args.k2, parameter_box=args.param_box, samples=args.samples, seed=args.seed)
     if args.set_point:
@@ -126,7 +130,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
     if args.bounds:
         ctx.basis = load_basis(args.bounds, model)
     progress = TerminalProgress(f"verifying {model.name}")
-    results = run_checks(ctx, only=args.only.split(",") if args.only else None, progress=progress)
+    results = run_checks(ctx, only=only, progress=progress)
     progress.done()
     if args.json:
         print(json.dumps({"model": model.name, "checks": [r.as_dict() for r in results]}, indent=2, default=str))
@@ -361,8 +365,11 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="underact", description=__doc__)
+    parser = Parser(prog="underact", description=__doc__)
     parser.add_argument("--version", action="version", version=f"underact {__version__}")
+    parser.add_argument(
+        "--debug", action="store_true", help="on an error, show the Python traceback too (for bug reports)"
+    )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     add_derive_commands(sub)
 
@@ -389,10 +396,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--k1",
-        type=float,
+        type=real(0, 1e6, open_low=True),
         help="sliding-surface gain of the actuated joints (default: the model's AVSC design, else 1)",
     )
-    p.add_argument("--k2", type=float, help="sliding-surface gain of the passive joints")
+    p.add_argument("--k2", type=real(0, 1e6, open_low=True), help="sliding-surface gain of the passive joints")
     p.add_argument("--coriolis", metavar="FILE", help='check a user-supplied C instead: JSON {"C": [["expr", …], …]}')
     p.add_argument(
         "--bounds",
@@ -401,12 +408,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--param-box",
-        type=float,
+        type=real(0, 0.99),
         default=0.2,
         help="relative parameter box for the uncertainty bounds (default 0.2 = ±20 %%)",
     )
-    p.add_argument("--samples", type=int, default=100_000, help="random states used to try to break the bounds")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--samples", type=SAMPLES, default=100_000, help="random states used to try to break the bounds")
+    p.add_argument("--seed", type=SEED, default=0)
     p.add_argument("--only", help="comma-separated check names to run")
     p.set_defaults(func=cmd_verify)
 
@@ -427,9 +434,17 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", metavar="DIR", help="output folder")
     add_controller_arguments(p)
-    p.add_argument("--offset", type=float, default=0.01, metavar="RAD", help="MODEL: start this far off the set point")
-    p.add_argument("--t-final", type=float, default=5.0, metavar="S", help="MODEL: simulated time [s]")
-    p.add_argument("--links", type=int, help="MODEL nlink: number of links (2…10)")
+    p.add_argument(
+        "--offset", type=real(-10, 10), default=0.01, metavar="RAD", help="MODEL: start this far off the set point"
+    )
+    p.add_argument(
+        "--t-final",
+        type=real(0, MAX_T_FINAL, open_low=True),
+        default=5.0,
+        metavar="S",
+        help="MODEL: simulated time [s]",
+    )
+    p.add_argument("--links", type=LINKS, help="MODEL nlink: number of links (2…10)")
     p.add_argument("--passive", help="MODEL: passive joints (nlink: numbers; a URDF: joint names)")
     p.add_argument(
         "--no-cache",
@@ -466,7 +481,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="keep parameters as an input vector p instead of folding nominal values in",
     )
-    p.add_argument("--links", type=int, help="nlink: number of links (2…10)")
+    p.add_argument("--links", type=LINKS, help="nlink: number of links (2…10)")
     p.add_argument("--passive", help="nlink: comma-separated passive joint numbers")
     p.add_argument(
         "--no-cache",
@@ -488,8 +503,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_model_arguments(p)
     p.add_argument("--precision", choices=["double", "float", "both"], default="both")
-    p.add_argument("--samples", type=int, default=100_000)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--samples", type=SAMPLES, default=100_000)
+    p.add_argument("--seed", type=SEED, default=0)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_validate)
 
@@ -509,7 +524,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--board", default="mps2-an386", choices=["mps2-an386"])
     p.add_argument(
         "--loop-offset",
-        type=float,
+        type=real(-10, 10),
         metavar="RAD",
         help="start the 2 s closed loop this far from the set point (default 0.05; an AVSC: from rest)",
     )
@@ -532,10 +547,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="derive again instead of reading the on-disk cache (the entry is refreshed)",
     )
     p.add_argument("--out", metavar="DIR", help="write each scenario's outputs to DIR/<scenario>")
-    p.add_argument("--samples", type=int, default=100_000, help="random states for the uncertainty-bound checks")
+    p.add_argument("--samples", type=SAMPLES, default=100_000, help="random states for the uncertainty-bound checks")
     p.add_argument(
         "--validate-samples",
-        type=int,
+        type=SAMPLES,
         default=20_000,
         help="seeded samples per generated function in the validation step",
     )
@@ -557,24 +572,48 @@ def build_parser() -> argparse.ArgumentParser:
             "codegen: ns per call of the generated C vs the numpy reference"
         ),
     )
-    p.add_argument("--min-links", type=int, default=2)
-    p.add_argument("--max-links", type=int, default=10)
-    p.add_argument("--cap", type=float, default=120.0, help="time cap per sympy.physics.mechanics run [s]")
+    p.add_argument("--min-links", type=LINKS, default=2)
+    p.add_argument("--max-links", type=LINKS, default=10)
+    p.add_argument(
+        "--cap", type=real(0, 86400, open_low=True), default=120.0, help="time cap per sympy.physics.mechanics run [s]"
+    )
     p.set_defaults(func=cmd_bench)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command; exit 0 (done), 1 (a check or claim failed), 2 (a usage or input error, one line),
+    3 (a defect of underact: one line, the traceback with --debug), 130 (interrupted)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return int(args.func(args))
     except UnderactError as err:
+        if args.debug:
+            traceback.print_exc()
         print(f"underact: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("underact: interrupted", file=sys.stderr)
         return 130
+    except (MemoryError, RecursionError) as err:
+        if args.debug:
+            traceback.print_exc()
+        print(
+            f"underact: error: the input needs more {'memory' if isinstance(err, MemoryError) else 'recursion'} than "
+            "underact allows; simplify it (see the README's limits), or rerun with --debug and report it",
+            file=sys.stderr,
+        )
+        return 3
+    except Exception as err:
+        if args.debug:
+            raise
+        print(
+            f"underact: internal error: {type(err).__name__}: {str(err)[:300]} — a defect of underact, not of your "
+            "input; rerun with --debug for the traceback and report it",
+            file=sys.stderr,
+        )
+        return 3
 
 
 def run() -> None:

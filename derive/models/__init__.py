@@ -52,7 +52,12 @@ def get(name: str, **options: object) -> ModelSpec:
 
 def is_model_file(source: str) -> bool:
     """Whether ``source`` names a model file (TOML or URDF) rather than a built-in."""
-    return source.endswith((".toml", ".urdf")) or Path(source).is_file()
+    if source.endswith((".toml", ".urdf")):
+        return True
+    try:
+        return Path(source).is_file()
+    except (OSError, ValueError):  # a name too long for a path, or with a NUL: not a file, so a built-in's name
+        return False
 
 
 def load(source: str, links: int | None = None, passive: Sequence[str] | None = None) -> ModelSpec:

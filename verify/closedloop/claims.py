@@ -55,7 +55,7 @@ def _signal(tr: Trajectory, names: list[str], claim: Mapping[str, Any]) -> np.nd
     else:
         raise ModelError(
             "claim names an unknown signal",
-            field="claims.coordinate",
+            field="coordinate",
             value=name,
             hint=f"signals: {', '.join(list(names) + list(tr.outputs))}",
         )

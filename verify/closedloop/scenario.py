@@ -39,6 +39,7 @@ from underact.derive.numeric import PlantFunctions
 from underact.derive.profile import AVSCDesign
 from underact.derive.toml_model import check_keys
 from underact.verify.closedloop.claims import ClaimKind, Verdict, agree, measure
+from underact.verify.closedloop.schema import CONTROLLER_KEYS, validate_scenario
 from underact.verify.closedloop.simulate import (
     DIVERGED_SPEED,
     ClosedLoop,
@@ -109,56 +110,9 @@ def _options(raw: Mapping[str, Any], default: AVSCOptions) -> AVSCOptions:
     return replace(default, **kw)
 
 
-CONTROLLER_KEYS: dict[str, set[str]] = {
-    "avsc": {"type", "gains", "options", "basis", "initial_state"},
-    "avsc-pendubot": {"type", "gains", "options", "initial_state"},
-    "avsc-furuta": {"type", "gains", "options", "initial_state"},
-    "lqr": {"type", "q_weights", "r_weight", "u_max"},
-    "bangbang": {"type", "gains"},
-    "energy": {"type", "gains", "upright", "u_max"},
-    "pfl": {"type", "gains"},
-}
-SCENARIO_KEYS = {
-    "name",
-    "description",
-    "model",
-    "parameter_set",
-    "t_final",
-    "initial_state",
-    "set_point",
-    "controller",
-    "swing_up",
-    "supervisor",
-    "solver",
-    "claims",
-    "firmware",
-}
-CLAIM_KEYS = {
-    "text",
-    "kind",
-    "coordinate",
-    "signal",
-    "target",
-    "band",
-    "within",
-    "wrap",
-    "window",
-    "rel_change",
-    "value",
-    "rel_tol",
-}
-
-
-def check_scenario_keys(data: Mapping[str, Any]) -> None:
-    """Every key of a scenario file is one the toolkit reads: a misspelled key is an error, not a silent default."""
-    from dataclasses import fields
-
-    check_keys(data, SCENARIO_KEYS, "", required=("model",))
-    check_keys(data.get("supervisor", {}), {"watch", "upright", "threshold", "hysteresis"}, "supervisor")
-    check_keys(data.get("solver", {}), {f.name for f in fields(SolverConfig)}, "solver")
-    check_keys(data.get("firmware", {}), {"Ts", "switching"}, "firmware")
-    for k, claim in enumerate(data.get("claims", [])):
-        check_keys(claim, CLAIM_KEYS, f"claims[{k}]", required=("kind",))
+def check_scenario_keys(data: Mapping[str, Any], source: str = "") -> None:
+    """The scenario against its schema (:mod:`verify.closedloop.schema`): keys, types, ranges and sizes."""
+    validate_scenario(data, source)
 
 
 def build_controller(
@@ -398,8 +352,12 @@ def run_scenario_data(
     """Run a scenario given as data (a parsed scenario file); law: the balance controller, instead of
     the one ``[controller]`` describes; model: the derived model, instead of the one ``model`` names
     (e.g. a URDF with its passive joints from the command line)."""
+    if out is not None:
+        from underact.derive.outdir import results_folder
+
+        out = results_folder(out)  # refused before the run, not after it
     try:
-        check_scenario_keys(data)
+        check_scenario_keys(data, source)
         if model is None:
             model = _derive(data, Path(source).parent if Path(source).is_file() else None)
         coords = [str(q) for q in model.coordinates]
@@ -476,9 +434,12 @@ def run_scenario_data(
     estimates = [s for s in law.state_names if s.endswith("_hat")]
     run = ScenarioRun(data.get("name", name), choices, model, law, fine, fine, conv, [], None)
     run.V = lyapunov(model, law, fine, set_point)
-    for claim in data.get("claims", []):
-        coarse_v = measure(claim, tr, state_names, estimates, True)
-        v = measure(claim, fine, state_names, estimates, True)
+    for k, claim in enumerate(data.get("claims", [])):
+        try:
+            coarse_v = measure(claim, tr, state_names, estimates, True)
+            v = measure(claim, fine, state_names, estimates, True)
+        except ModelError as err:
+            raise err.under(f"claims[{k}]").with_source(source) from None
         v.converged = agree(coarse_v, v)
         if fine.diverged_at is not None:
             v.status = Status.FAIL
@@ -550,9 +511,10 @@ def write_outputs(
     run: ScenarioRun, out: Path, state_names: list[str], set_point: list[float], data: Mapping[str, Any]
 ) -> list[str]:
     from underact.derive.cache import write_atomic
+    from underact.derive.outdir import results_folder
     from underact.verify.closedloop.plots import write_plots
 
-    out.mkdir(parents=True, exist_ok=True)
+    out = results_folder(out)
     tr = run.trajectory
     header = (
         ["t"]

@@ -28,6 +28,7 @@ from underact.derive.codegen.generate import default_controllers, float_build_fl
 from underact.derive.controllers.law import AVSCSettings, ControllerFamily, ControllerLaw, Switching
 from underact.derive.errors import BuildError, ModelError, ToolchainMissing
 from underact.derive.model import DerivedModel
+from underact.derive.outdir import results_folder
 from underact.verify.compiled.validate import reference_loop
 from underact.verify.reference.controllers import law_reference
 from underact.verify.reference.dynamics import ReferenceDynamics, reference_for
@@ -162,7 +163,7 @@ def firmware(
             "needs arm-none-eabi-gcc, arm-none-eabi-size/nm and qemu-system-arm "
             "(Debian: gcc-arm-none-eabi picolibc-arm-none-eabi qemu-system-arm)"
         )
-    out.mkdir(parents=True, exist_ok=True)
+    out = results_folder(out)
     src = out / "src"
     generate(model, src, laws=chosen)
     n, m = model.n, model.m

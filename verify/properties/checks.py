@@ -8,6 +8,7 @@ symbolic, certified numeric, sampled), ``detail`` what was found, ``data`` the f
 
 from __future__ import annotations
 
+import difflib
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -18,6 +19,7 @@ import numpy as np
 import scipy.optimize
 import sympy as sp
 
+from underact.derive.errors import ModelError
 from underact.derive.model import DerivedModel
 from underact.derive.resolve import exact
 from underact.verify.properties.identity import EXACT, time_derivative, zero_tests
@@ -510,6 +512,26 @@ CHECKS: list[tuple[str, Callable[[Context], CheckResult]]] = [
     ("controllability", check_controllability),
     ("uncertainty_bounds", check_uncertainty_bounds),
 ]
+
+
+def select_checks(text: str | None) -> list[str] | None:
+    """``--only a,b`` -> ["a", "b"], each a check's name (None: every check); else a ModelError with the nearest."""
+    if text is None:
+        return None
+    known = [n for n, _ in CHECKS]
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    if not names:
+        raise ModelError("names no check", field="--only", value=text, hint=f"checks: {', '.join(known)}")
+    for name in names:
+        if name not in known:
+            near = difflib.get_close_matches(name, known, n=1)
+            raise ModelError(
+                "unknown check",
+                field="--only",
+                value=name,
+                hint=(f"did you mean {near[0]!r}? " if near else "") + f"checks: {', '.join(known)}",
+            )
+    return names
 
 
 def run_checks(

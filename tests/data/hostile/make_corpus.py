@@ -334,16 +334,16 @@ scenario("t-final-negative", "t_final = 0.5", "t_final = -1", "t_final")
 scenario("t-final-nan", "t_final = 0.5", "t_final = nan", "t_final")
 scenario("t-final-zero", "t_final = 0.5", "t_final = 0", "t_final")
 scenario("t-final-string", "t_final = 0.5", 't_final = "long"', "t_final")
-scenario("output-dt-tiny", "t_final = 0.5", "t_final = 0.5\n\n[solver]\noutput_dt = 1e-12", "output_dt")
-scenario("output-dt-negative", "t_final = 0.5", "t_final = 0.5\n\n[solver]\noutput_dt = -0.1", "output_dt")
-scenario("solver-method-unknown", "t_final = 0.5", 't_final = 0.5\n\n[solver]\nmethod = "Euler"', "method")
-scenario("solver-rtol-negative", "t_final = 0.5", "t_final = 0.5\n\n[solver]\nrtol = -1", "rtol")
-scenario("solver-atol-nan", "t_final = 0.5", "t_final = 0.5\n\n[solver]\natol = nan", "atol")
-scenario("solver-max-step-zero", "t_final = 0.5", "t_final = 0.5\n\n[solver]\nmax_step = 0", "max_step")
-scenario("solver-typo", "t_final = 0.5", "t_final = 0.5\n\n[solver]\nrtoll = 1e-6", "rtol")
-scenario("firmware-ts-tiny", "t_final = 0.5", "t_final = 0.5\n\n[firmware]\nTs = 1e-9", "Ts")
-scenario("firmware-ts-negative", "t_final = 0.5", "t_final = 0.5\n\n[firmware]\nTs = -0.001", "Ts")
-scenario("firmware-ts-string", "t_final = 0.5", 't_final = 0.5\n\n[firmware]\nTs = "fast"', "Ts")
+case("scenario--output-dt-tiny.toml", BASE_SCENARIO + "\n[solver]\noutput_dt = 1e-12\n", "output_dt")
+case("scenario--output-dt-negative.toml", BASE_SCENARIO + "\n[solver]\noutput_dt = -0.1\n", "output_dt")
+case("scenario--solver-method-unknown.toml", BASE_SCENARIO + '\n[solver]\nmethod = "Euler"\n', "method")
+case("scenario--solver-rtol-negative.toml", BASE_SCENARIO + "\n[solver]\nrtol = -1\n", "rtol")
+case("scenario--solver-atol-nan.toml", BASE_SCENARIO + "\n[solver]\natol = nan\n", "atol")
+case("scenario--solver-max-step-zero.toml", BASE_SCENARIO + "\n[solver]\nmax_step = 0\n", "max_step")
+case("scenario--solver-typo.toml", BASE_SCENARIO + "\n[solver]\nrtoll = 1e-6\n", "rtol")
+case("scenario--firmware-ts-tiny.toml", BASE_SCENARIO + "\n[firmware]\nTs = 1e-9\n", "Ts")
+case("scenario--firmware-ts-negative.toml", BASE_SCENARIO + "\n[firmware]\nTs = -0.001\n", "Ts")
+case("scenario--firmware-ts-string.toml", BASE_SCENARIO + '\n[firmware]\nTs = "fast"\n', "Ts")
 scenario("model-unknown", 'model = "acrobot"', 'model = "tricycle"', "tricycle")
 scenario("model-missing-file", 'model = "acrobot"', 'model = "nothing.toml"', "")
 scenario("model-number", 'model = "acrobot"', "model = 7", "")
@@ -428,7 +428,7 @@ for name, argv, expect in [
     ("seed-negative", ["verify", "acrobot", "--seed", "-1"], "--seed"),
     ("only-typo", ["verify", "acrobot", "--only", "symetry"], "symmetry"),
     ("only-empty", ["verify", "acrobot", "--only", ","], "--only"),
-    ("set-point-garbage", ["verify", "acrobot", "--set-point", "theta1=="], "set point"),
+    ("set-point-garbage", ["verify", "acrobot", "--set-point", "theta1=="], "--set-point"),
     ("set-point-nan", ["verify", "acrobot", "--set-point", "theta1=nan,theta2=0"], "finite"),
     ("set-point-unknown", ["verify", "acrobot", "--set-point", "theta9=0"], "theta9"),
     ("links-zero", ["derive", "nlink", "--links", "0"], "links"),

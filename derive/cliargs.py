@@ -1,0 +1,66 @@
+"""Command-line values: each option's type and range, checked by argparse before any work starts.
+
+``argparse`` calls these as ``type=``; a value outside its range ends in
+``underact: error: argument --samples: must be an integer in [1, 10000000], got 0``
+(exit 2), never in a traceback later.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections.abc import Callable
+from typing import NoReturn
+
+MAX_SAMPLES = 10_000_000  # random states or inputs per check / validation
+MAX_SEED = 2**63 - 1
+
+
+def integer(low: int, high: int) -> Callable[[str], int]:
+    """An integer in [low, high]."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text.strip()) if len(text) <= 30 else None
+        except ValueError:
+            value = None
+        if value is None or not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"must be an integer in [{low}, {high}], got {text[:30]!r}")
+        return value
+
+    parse.__name__ = "integer"
+    return parse
+
+
+def real(low: float, high: float, *, open_low: bool = False) -> Callable[[str], float]:
+    """A finite number in [low, high] (``(low, high]`` with ``open_low``)."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text) if len(text) <= 40 else math.nan
+        except ValueError:
+            value = math.nan
+        below = value <= low if open_low else value < low
+        if not math.isfinite(value) or below or value > high:
+            bracket = "(" if open_low else "["
+            raise argparse.ArgumentTypeError(
+                f"must be a finite number in {bracket}{low:g}, {high:g}], got {text[:30]!r}"
+            )
+        return value
+
+    parse.__name__ = "number"
+    return parse
+
+
+SAMPLES = integer(1, MAX_SAMPLES)
+SEED = integer(0, MAX_SEED)
+LINKS = integer(2, 10)
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with underact's error line: ``underact: error: …`` and the command's usage, exit 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.print_usage(sys.stderr)
+        self.exit(2, f"underact: error: {message} (see: {self.prog} --help)\n")

@@ -1,0 +1,171 @@
+"""The scenario file's schema: every table and key, its type, range and unit, declared once (pydantic).
+
+:func:`validate_scenario` checks a parsed scenario against it before any work starts and
+turns the first violation into a ModelError naming the field, the value and the fix (an
+unknown key gets the nearest valid one). The loader then reads the validated values.
+
+Limits (stated in the README): t_final ≤ MAX_T_FINAL s, at most MAX_SAMPLES output
+samples (t_final / output_dt) and firmware steps (t_final / Ts), |initial state| ≤
+MAX_STATE (rad, m, rad/s, m/s).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Annotated, Any, Literal
+
+from pydantic import Field, model_validator
+from pydantic_core import PydanticCustomError
+
+from underact.derive.controllers.law import Switching
+from underact.derive.schema import UNKNOWN_KEY, Finite, Name, NonNegative, Positive, Table, Text, validate
+from underact.verify.closedloop.claims import ClaimKind
+
+MAX_T_FINAL = 3600.0  # [s]
+MAX_SAMPLES = 10_000_000  # per simulation: output samples, firmware steps
+MAX_STATE = 1e3  # |q|, |q'| of an initial state or set point [rad, m, rad/s, m/s]
+MAX_GAINS = 256
+
+State = Annotated[float, Field(ge=-MAX_STATE, le=MAX_STATE, allow_inf_nan=False)]
+Seconds = Annotated[float, Field(gt=0, le=MAX_T_FINAL, allow_inf_nan=False)]
+
+
+# keys each controller type reads (besides ``type``)
+CONTROLLER_KEYS: dict[str, frozenset[str]] = {
+    "avsc": frozenset({"type", "gains", "options", "basis", "initial_state"}),
+    "avsc-pendubot": frozenset({"type", "gains", "options", "initial_state"}),
+    "avsc-furuta": frozenset({"type", "gains", "options", "initial_state"}),
+    "lqr": frozenset({"type", "q_weights", "r_weight", "u_max"}),
+    "bangbang": frozenset({"type", "gains"}),
+    "energy": frozenset({"type", "gains", "upright", "u_max"}),
+    "pfl": frozenset({"type", "gains"}),
+}
+
+
+class ControllerTable(Table):
+    """``[controller]`` / ``[swing_up]``: gains are dimensionless or SI; u_max [N·m or N]."""
+
+    type: Literal["avsc", "avsc-pendubot", "avsc-furuta", "lqr", "bangbang", "energy", "pfl"]
+    gains: Annotated[dict[Name, NonNegative], Field(default_factory=dict, max_length=MAX_GAINS)]
+    options: dict[Name, Any] = Field(default_factory=dict)
+    basis: Literal["general", "paper"] | None = None
+    initial_state: dict[Name, Finite] = Field(default_factory=dict)
+    q_weights: Annotated[list[NonNegative], Field(max_length=2 * 64)] | None = None
+    r_weight: Positive = 1.0
+    u_max: Positive | None = None
+    upright: dict[Name, State] | None = None
+
+    @model_validator(mode="before")
+    @classmethod
+    def _keys_of_type(cls, data: Any) -> Any:
+        if isinstance(data, Mapping) and data.get("type") in CONTROLLER_KEYS:
+            allowed = CONTROLLER_KEYS[data["type"]]
+            for key in data:
+                if key not in allowed:
+                    raise PydanticCustomError(
+                        UNKNOWN_KEY,
+                        "key {key} does not apply to a controller of type {kind}",
+                        {"key": str(key), "kind": data["type"], "allowed": sorted(allowed)},
+                    )
+        return data
+
+
+class SupervisorTable(Table):
+    watch: Name | None = None
+    upright: Finite | None = None
+    threshold: Positive | None = None
+    hysteresis: NonNegative | None = None
+
+
+class SolverTable(Table):
+    """``[solver]``: scipy's solve_ivp settings and the output grid [s]."""
+
+    method: Literal["Radau", "BDF", "LSODA", "RK45", "RK23", "DOP853"] = "Radau"
+    rtol: Annotated[float, Field(gt=1e-14, le=0.1, allow_inf_nan=False)] = 1e-8
+    atol: Annotated[float, Field(gt=0, le=1.0, allow_inf_nan=False)] = 1e-10
+    max_step: Seconds = 0.01
+    output_dt: Seconds = 1e-3
+    convergence_factor: Annotated[float, Field(ge=1, le=1e6, allow_inf_nan=False)] = 100.0
+
+
+class FirmwareTable(Table):
+    """``[firmware]``: the sampled loop's period Ts [s] and the switching function."""
+
+    Ts: Seconds
+    switching: Annotated[Switching, Field(strict=False)] = Switching.SIGN
+
+
+class ClaimTable(Table):
+    """One ``[[claims]]`` entry: target [rad or m], band [same], within/window [s]."""
+
+    text: Text = ""
+    kind: Annotated[ClaimKind, Field(strict=False)]
+    coordinate: Name | None = None
+    signal: Name | None = None
+    target: Finite | None = None
+    band: Positive | None = None
+    within: Seconds | None = None
+    wrap: bool = False
+    window: Seconds | None = None
+    rel_change: Positive | None = None
+    value: Finite | None = None
+    rel_tol: Positive | None = None
+
+    @model_validator(mode="after")
+    def _keys_of_kind(self) -> ClaimTable:
+        missing = [k for k in CLAIM_NEEDS[self.kind] if getattr(self, k) is None]
+        if self.kind is not ClaimKind.ESTIMATES_CONVERGE and self.coordinate is None and self.signal is None:
+            missing.insert(0, "coordinate (or signal)")
+        if missing:
+            raise ValueError(f"a {self.kind.value!r} claim needs {', '.join(missing)}")
+        return self
+
+
+CLAIM_NEEDS: dict[ClaimKind, tuple[str, ...]] = {
+    ClaimKind.SETTLES: ("target", "band", "within"),
+    ClaimKind.CONVERGES: ("target", "band"),
+    ClaimKind.ESTIMATES_CONVERGE: ("rel_change",),
+    ClaimKind.PEAK: ("value", "rel_tol"),
+}
+
+
+class ScenarioFile(Table):
+    """A scenario file (see the README's scenario table)."""
+
+    name: Name | None = None
+    description: Text = ""
+    model: Name
+    parameter_set: Name | None = None
+    t_final: Seconds = 10.0
+    initial_state: dict[Name, State] = Field(default_factory=dict)
+    set_point: dict[Name, State] = Field(default_factory=dict)
+    controller: ControllerTable | None = None
+    swing_up: ControllerTable | None = None
+    supervisor: SupervisorTable = SupervisorTable()
+    solver: SolverTable = SolverTable()
+    claims: Annotated[list[ClaimTable], Field(default_factory=list, max_length=100)]
+    firmware: FirmwareTable | None = None
+
+    @model_validator(mode="after")
+    def _sizes(self) -> ScenarioFile:
+        if self.t_final / self.solver.output_dt > MAX_SAMPLES:
+            raise ValueError(
+                f"t_final / solver.output_dt = {self.t_final / self.solver.output_dt:.3g} output samples; at most "
+                f"{MAX_SAMPLES:g} (raise output_dt or shorten t_final)"
+            )
+        if self.firmware is not None and self.t_final / self.firmware.Ts > MAX_SAMPLES:
+            raise ValueError(
+                f"t_final / firmware.Ts = {self.t_final / self.firmware.Ts:.3g} steps; at most {MAX_SAMPLES:g} "
+                "(raise Ts or shorten t_final)"
+            )
+        for k, claim in enumerate(self.claims):
+            for key in ("within", "window"):
+                v = getattr(claim, key)
+                if v is not None and v > self.t_final:
+                    raise ValueError(f"claims[{k}].{key} = {v:g} s is longer than t_final = {self.t_final:g} s")
+        return self
+
+
+def validate_scenario(data: Mapping[str, Any], source: str) -> ScenarioFile:
+    """``data`` checked against :class:`ScenarioFile`; the first violation raises a ModelError."""
+    return validate(ScenarioFile, data, source)
