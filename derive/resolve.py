@@ -205,6 +205,7 @@ def _nominal(e: sp.Expr, values: Mapping[sp.Symbol, float]) -> float:
 MAX_VALUE = 1e9  # |a model quantity| in SI units (a length, a mass, a moment of inertia, g), per parameter set
 MIN_PARAMETER = 1e-12  # |a nonzero parameter value|
 MAX_PARAMETERS = 1000
+MAX_JOINTS = 12  # moving joints on the symbolic path (planar chains of 10 derive in seconds)
 
 
 def _physical(e: sp.Expr, sets: Mapping[str, Mapping[sp.Symbol, float]], fieldpath: str, what: str) -> None:
@@ -453,6 +454,12 @@ def resolve(spec: ModelSpec) -> Resolved:
     what = "joints" if isinstance(spec, ChainModel) else "coordinates"
     if isinstance(items, (str, bytes)) or not isinstance(items, Sequence) or not items:
         raise ModelError(f"a model needs at least one entry in {what}", field=what, value=items)
+    if len(items) > MAX_JOINTS:
+        raise ModelError(
+            f"{len(items)} {what}; the symbolic derivation takes at most {MAX_JOINTS}",
+            field=what,
+            hint="split the machine, or lock joints that do not move as fixed",
+        )
     coord_names: list[str] = []
     for k, j in enumerate(items):
         name = _check_name(getattr(j, "name", None), f"{what}[{k}].name", "coordinate")

@@ -581,11 +581,28 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+MEMORY_LIMIT_GIB = 8.0  # address space of a command (and the compilers it runs); UNDERACT_MEMORY_GIB overrides
+
+
+def limit_memory() -> None:
+    """Cap the address space so that an input that slipped past the limits ends in MemoryError, not a swapping
+    machine. Only lowers an unlimited soft limit; UNDERACT_MEMORY_GIB=0 leaves it alone."""
+    import os
+    import resource
+
+    gib = float(os.environ.get("UNDERACT_MEMORY_GIB", MEMORY_LIMIT_GIB))
+    soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+    if gib > 0 and soft == resource.RLIM_INFINITY:
+        cap = int(gib * 2**30)
+        resource.setrlimit(resource.RLIMIT_AS, (cap if hard == resource.RLIM_INFINITY else min(cap, hard), hard))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one command; exit 0 (done), 1 (a check or claim failed), 2 (a usage or input error, one line),
     3 (a defect of underact: one line, the traceback with --debug), 130 (interrupted)."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    limit_memory()
     try:
         return int(args.func(args))
     except UnderactError as err:

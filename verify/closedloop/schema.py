@@ -58,7 +58,7 @@ class ControllerTable(Table):
     @model_validator(mode="before")
     @classmethod
     def _keys_of_type(cls, data: Any) -> Any:
-        if isinstance(data, Mapping) and data.get("type") in CONTROLLER_KEYS:
+        if isinstance(data, Mapping) and isinstance(data.get("type"), str) and data["type"] in CONTROLLER_KEYS:
             allowed = CONTROLLER_KEYS[data["type"]]
             for key in data:
                 if key not in allowed:
