@@ -5,6 +5,7 @@ Seeded (derandomized) and bounded, so CI runs the same examples every time.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import math
 import tomllib
@@ -31,10 +32,8 @@ FUZZ = settings(
     database=None,
 )
 NAMES = {n: sp.Symbol(n) for n in ("m1", "l1", "q", "q_dot")}
-GRAMMAR = st.sampled_from(
-    ["m1", "l1", "q", "q_dot", "pi", "sin(", "cos(", "sqrt(", "atan2(", "exp(", "(", ")", ",", "+", "-", "*", "/",
-     "^", "**", "0", "1", "2.5", "1e3", "1e-400", "9" * 50, " ", "0/0", "1/0", "sqrt(-1)", ".", "e", "__", "'"]
-)
+TOKENS = "m1 l1 q q_dot pi sin( cos( sqrt( atan2( exp( ( ) , + - * / ^ ** 0 1 2.5 1e3 1e-400 0/0 1/0 sqrt(-1) . e __ '"
+GRAMMAR = st.sampled_from([*TOKENS.split(), " ", "9" * 50])
 
 
 @FUZZ
@@ -51,10 +50,8 @@ def test_expression_parser_returns_an_expression_or_its_own_error(text: str) -> 
 @FUZZ
 @given(st.text(max_size=300))
 def test_expression_parser_on_any_text(text: str) -> None:
-    try:
+    with contextlib.suppress(UnderactError):
         parse_expression(text, NAMES, field="f")
-    except UnderactError:
-        pass
 
 
 @FUZZ
@@ -63,10 +60,8 @@ def test_toml_and_json_readers_on_any_bytes(data: bytes) -> None:
     from underact.derive.datafile import decode
 
     for parse in (parse_toml, parse_json):
-        try:
+        with contextlib.suppress(UnderactError):
             parse(decode(data, "x", "file"), "x", "file")
-        except UnderactError:
-            pass
 
 
 BASE_MODEL = tomllib.loads((ROOT / "tests" / "data" / "corpus" / "acrobot.toml").read_text())
