@@ -165,7 +165,7 @@ def firmware(
         )
     out = results_folder(out)
     src = out / "src"
-    generate(model, src, laws=chosen)
+    generate(model, src, laws=chosen, force=True)  # src lies in a results folder of ours: its build products go too
     n, m = model.n, model.m
     rng = np.random.default_rng(seed)
     R = ReferenceDynamics(dyn)

@@ -42,6 +42,7 @@ from underact.derive.codegen.generate import (
 from underact.derive.controllers.law import ControllerLaw
 from underact.derive.errors import BuildError, ToolchainMissing
 from underact.derive.model import DerivedModel
+from underact.derive.outdir import results_folder
 from underact.verify.compiled.roundoff import Precision, running_bound
 from underact.verify.reference.controllers import law_reference
 from underact.verify.reference.dynamics import DynamicsModel, ReferenceDynamics, loop_step, reference_for
@@ -115,11 +116,11 @@ def build(
 
     extra_laws: controllers emitted besides the default ones (e.g. a variant under test).
     """
-    folder = folder or Path(tempfile.mkdtemp(prefix=f"underact-{c_name(model.name)}-"))
+    folder = results_folder(folder or Path(tempfile.mkdtemp(prefix=f"underact-{c_name(model.name)}-")))
     pre = c_name(model.name)
     gen_dir = folder / pre
     laws = default_controllers(model) + list(extra_laws or [])
-    generate(model, gen_dir, precision="double", laws=laws)
+    generate(model, gen_dir, precision="double", laws=laws, force=True)  # a subfolder of a results folder of ours
     fs = model_functions(model)
     ctrl_funcs = [controller_function(l) for l in laws]
     funcs = {f.name(): _sizes(f) for f in fs.functions + ctrl_funcs}
