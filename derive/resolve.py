@@ -463,9 +463,19 @@ def resolve(spec: ModelSpec) -> Resolved:
     coord_names: list[str] = []
     for k, j in enumerate(items):
         name = _check_name(getattr(j, "name", None), f"{what}[{k}].name", "coordinate")
-        if name in coord_names or name in pnames:
+        if name in coord_names:
             raise ModelError(
-                "duplicate name (already used by a joint or parameter)", field=f"{what}[{k}].name", value=name
+                f"duplicate name: two {what} have it",
+                field=f"{what}[{k}].name",
+                value=name,
+                hint="give each its own name",
+            )
+        if name in pnames:
+            raise ModelError(
+                "duplicate name: a parameter has it already",
+                field=f"{what}[{k}].name",
+                value=name,
+                hint="rename the joint or the parameter",
             )
         coord_names.append(name)
     for name in coord_names:

@@ -232,3 +232,27 @@ def test_user_mistakes_and_missing_tools_end_in_one_clear_error(case: str, tmp_p
     assert "Traceback" not in r.stderr, r.stderr
     assert r.stderr.startswith("underact: error: "), r.stderr
     assert expected in r.stderr, r.stderr
+
+
+def test_debug_shows_the_traceback_and_plain_runs_do_not(tmp_path: Path) -> None:
+    plain = run("derive", "tricycle", cache=tmp_path)
+    debug = run("--debug", "derive", "tricycle", cache=tmp_path)
+    assert plain.returncode == debug.returncode == 2
+    assert "Traceback" not in plain.stderr and plain.stderr.startswith("underact: error: model = 'tricycle'")
+    assert "Traceback (most recent call last)" in debug.stderr and "underact: error: model = 'tricycle'" in debug.stderr
+
+
+def test_a_defect_is_reported_in_one_line(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    import underact.derive.cli as derive_cli
+    from underact.verify.cli import main
+
+    def broken(args: object) -> int:
+        raise ZeroDivisionError("a bug")
+
+    monkeypatch.setattr(derive_cli, "cmd_models", broken)  # the parser is built per call: it takes this one
+    monkeypatch.setenv("UNDERACT_MEMORY_GIB", "0")
+    assert main(["models"]) == 3
+    err = capsys.readouterr().err
+    assert err.startswith("underact: internal error: ZeroDivisionError: a bug") and "Traceback" not in err
+    with pytest.raises(ZeroDivisionError):
+        main(["--debug", "models"])

@@ -149,8 +149,18 @@ def test_malformed_file_rejected(tmp_path: Path, why: str, change: tuple[str, st
     assert err.value.field.startswith(field), (err.value.field, field)
 
 
-def test_at_least_fifteen_distinct_cases() -> None:
-    assert len({c[2] + c[3] for c in CASES}) >= 15
+def test_each_malformed_file_gets_its_own_diagnosis(tmp_path: Path) -> None:
+    """The loader tells the cases apart: the errors it raises (field and reason) are pairwise distinct, for at
+    least fifteen cases (a generic 'invalid model' for all of them fails this)."""
+    seen: dict[tuple[str, str], str] = {}
+    for k, (why, (old, new), _, _) in enumerate(CASES):
+        with pytest.raises(ModelError) as err:
+            (tmp_path / str(k)).mkdir()
+            load_model(_write(tmp_path / str(k), VALID.replace(old, new, 1)))
+        key = (err.value.field, err.value.reason)
+        assert key not in seen, f"{why!r} and {seen[key]!r} get the same error: {err.value}"
+        seen[key] = why
+    assert len(seen) >= 15
 
 
 def test_injection_is_expression_error_and_not_executed(tmp_path: Path) -> None:
