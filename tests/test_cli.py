@@ -220,7 +220,7 @@ def test_user_mistakes_and_missing_tools_end_in_one_clear_error(case: str, tmp_p
             "--controller = 'pid': unknown controller (fix: this model's profile emits avsc, avsc_bl, lqr, bangbang; "
             "any model: lqr, avsc, avsc_bl, bangbang)",
         ),
-        "unknown-claim-kind": (["simulate", str(scenario)], "claims.kind = 'settle': unknown claim kind"),
+        "unknown-claim-kind": (["simulate", str(scenario)], "claims[0].kind = 'settle': Input should be 'settles'"),
         "set-point-unknown-coordinate": (["verify", "pendubot", "--set-point", "theta9=1"], "theta9"),
         "generate-without-model": (["generate"], "give a MODEL or --all"),
         "missing-model-file": (["derive", str(tmp_path / "nowhere.toml")], "nowhere.toml"),

@@ -332,13 +332,16 @@ def simulate_zoh(
         u = loop.torque(x, c, mode)
         if mode == BALANCE and c.size:
             c = loop.balance.clamp(c + Ts * loop.balance.state_rate(x, c))
-        with np.errstate(all="ignore"):
-            for _ in range(substeps):
-                k1 = loop.plant.xdot(x, u)
-                k2 = loop.plant.xdot(x + h / 2 * k1, u)
-                k3 = loop.plant.xdot(x + h / 2 * k2, u)
-                k4 = loop.plant.xdot(x + h * k3, u)
-                x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        try:
+            with np.errstate(all="ignore"):
+                for _ in range(substeps):
+                    k1 = loop.plant.xdot(x, u)
+                    k2 = loop.plant.xdot(x + h / 2 * k1, u)
+                    k3 = loop.plant.xdot(x + h / 2 * k2, u)
+                    k4 = loop.plant.xdot(x + h * k3, u)
+                    x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        except (ValueError, OverflowError, ZeroDivisionError):  # math.cos(inf) inside a stage: the loop diverged
+            x = np.full_like(x, np.inf)
         if not np.all(np.isfinite(x)) or np.max(np.abs(x)) > 1e6 or not np.all(np.isfinite(c)):
             tr = _fill(loop, T[: k + 1], Y[: k + 1], M[: k + 1], time.perf_counter() - t0, (k + 1) * substeps, switches)
             tr.diverged_at = float((k + 1) * Ts)

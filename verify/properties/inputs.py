@@ -17,7 +17,7 @@ from underact.derive.datafile import read_json
 from underact.derive.errors import ModelError
 from underact.derive.expr import parse_expression
 from underact.derive.model import DerivedModel
-from underact.derive.schema import Table, validate
+from underact.derive.schema import Table, Text, validate
 from underact.verify.properties.bounds import error_symbols
 
 MAX_BASIS = 64  # bounding functions per group
@@ -30,6 +30,7 @@ class CoriolisFile(Table):
     """``{"C": [[expr, …], …]}``: an n × n matrix of expressions (or numbers) in the model's names."""
 
     C: Annotated[list[Annotated[list[Entry], Field(max_length=64)]], Field(max_length=64)]
+    comment: Text = ""  # JSON has no comments: a note for the reader
 
 
 class BoundsFile(Table):
@@ -37,6 +38,7 @@ class BoundsFile(Table):
 
     W1: Annotated[list[Entry], Field(min_length=1, max_length=MAX_BASIS)]
     W2: Annotated[list[Entry], Field(min_length=1, max_length=MAX_BASIS)]
+    comment: Text = ""  # JSON has no comments: a note for the reader
 
 
 def _expression(e: str | int | float, names: dict[str, sp.Symbol], field: str) -> sp.Expr:
