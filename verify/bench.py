@@ -186,3 +186,42 @@ def _bench_codegen_model(name: str, iters: int) -> None:
         f"{rep.build_seconds:.1f} s); "
         "per function " + ", ".join(f"{k.replace(pre + '_', '')} {v:.2f}" for k, v in per.items())
     )
+
+
+def bench_campaign(samples: int = 1000, t_final: float = 10.0, scenario: str = "acrobot-lqr-campaign") -> int:
+    """``samples`` campaign samples of ``t_final`` s at the scenario's rate in the generated C on a Dask
+    LocalCluster, against the numpy loop of one sample measured in the same run (target: 1000 × 10 s at
+    1 kHz in ≤ 60 s on 2 cores)."""
+    import os
+
+    from underact.verify.campaign.loop import build_library, python_sample
+    from underact.verify.campaign.run import run_campaign
+    from underact.verify.campaign.spec import campaign_setup, draw
+
+    setup = campaign_setup(scenario, samples, t_final=t_final)
+    t0 = time.perf_counter()
+    blob = build_library(setup)
+    build_s = time.perf_counter() - t0
+    result = run_campaign(setup, progress=False, blob=blob)
+    t0 = time.perf_counter()
+    python_sample(setup, draw(setup.config, 0))
+    python_s = time.perf_counter() - t0
+    steps = setup.config.steps
+    per_sample_c = result.seconds * result.workers / samples
+    print(
+        f"campaign {setup.name}: {samples} samples × {t_final:g} s at {1 / setup.config.Ts:g} Hz ({steps} steps each)"
+    )
+    print(
+        f"  C on Dask ({result.workers} workers, {os.cpu_count()} cores): {result.seconds:.1f} s wall, "
+        "cluster start included"
+    )
+    print(f"  (target ≤ 60 s); compile {build_s:.1f} s; success {100 * result.success_rate:.1f} %")
+    print(
+        f"  numpy loop, one sample, same run: {python_s:.2f} s → {samples} samples ≈ {python_s * samples:.0f} s "
+        "on one core"
+    )
+    print(
+        f"  per sample and core: C {1e3 * per_sample_c:.2f} ms vs numpy {1e3 * python_s:.0f} ms "
+        f"= {python_s / per_sample_c:.0f}×"
+    )
+    return 0

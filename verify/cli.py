@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 
 from underact.derive.cli import add_commands as add_derive_commands
 from underact.derive.cli import add_model_arguments, derive_args, derive_spec, model_spec, table
-from underact.derive.cliargs import LINKS, SAMPLES, SEED, Parser, real
+from underact.derive.cliargs import LINKS, SAMPLES, SEED, Parser, integer, real
 from underact.derive.errors import UnderactError
 from underact.derive.models import BUILTINS, get
 from underact.derive.progress import TerminalProgress
@@ -172,6 +172,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from underact.verify.closedloop.scenario import model_scenario, run_scenario, run_scenario_data
 
     out = Path(args.out) if args.out else None
+    if args.sample is not None:
+        return replay_sample(args.scenario, args.sample, out)
     if _is_scenario(args.scenario):
         if args.controller or args.set_point:
             raise UnderactError(
@@ -187,6 +189,54 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if run.files:
         print("wrote " + ", ".join(run.files))
     return 0 if all(v.converged for v in run.verdicts) else 1
+
+
+def replay_sample(scenario: str, index: int, out: Path | None) -> int:
+    """``simulate SCENARIO --sample K``: campaign sample K again, in the numpy loop, with its verdict."""
+    from underact.verify.campaign.loop import outcome, python_sample
+    from underact.verify.campaign.report import write_replay
+    from underact.verify.campaign.spec import campaign_setup, draw
+
+    setup = campaign_setup(scenario)
+    if index >= setup.table.samples:
+        raise UnderactError(f"--sample {index}: the campaign of {setup.name} has samples 0…{setup.table.samples - 1}")
+    sample = draw(setup.config, index)
+    trace = python_sample(setup, sample)
+    verdict = outcome(setup.config, sample, trace)
+    print(
+        f"campaign {setup.name}, sample {index} (seed {setup.config.seed}): "
+        f"{'success' if verdict.success else 'FAILURE'}; settle time {verdict.settle_time}; "
+        f"peak |u| {verdict.peak_u:.3g}; diverged {verdict.diverged}; parameters {verdict.parameters}"
+    )
+    if out is not None:
+        files = write_replay(setup.name, list(setup.config.state_names), trace, out, verdict.as_dict())
+        print("wrote " + ", ".join(map(str, files)))
+    return 0 if verdict.success else 1
+
+
+def cmd_campaign(args: argparse.Namespace) -> int:
+    from underact.derive.outdir import results_folder
+    from underact.verify.campaign.loop import build_library, c_sample
+    from underact.verify.campaign.report import write_report
+    from underact.verify.campaign.run import run_campaign
+    from underact.verify.campaign.spec import campaign_setup, draw
+
+    setup = campaign_setup(args.scenario, args.samples)
+    out = results_folder(Path(args.out or f"campaign-{setup.name}"))
+    blob = build_library(setup, out / "build")
+    result = run_campaign(setup, args.scheduler, progress=None, blob=blob)
+    worst = result.worst()
+    files = write_report(result, out, c_sample(blob, setup.config, draw(setup.config, worst.index)))
+    t = result.totals()
+    low, high = t["success_rate_wilson95"]
+    print(
+        f"campaign {setup.name}: {t['successes']}/{t['samples']} succeeded = {100 * t['success_rate']:.1f} % "
+        f"(95 % Wilson {100 * low:.1f}–{100 * high:.1f} %), diverged {t['diverged']}, settle-time percentiles "
+        f"{t['settle_time_percentiles_s']}, {t['seconds']:.1f} s on {t['workers']} workers ({t['scheduler']})"
+    )
+    print(f"worst sample {worst.index}: replay with underact simulate {args.scenario} --sample {worst.index}")
+    print("wrote " + ", ".join(map(str, files)))
+    return 0
 
 
 def _default_law(model: DerivedModel) -> ControllerLaw:
@@ -361,6 +411,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
         from underact.verify.bench import bench_codegen
 
         return bench_codegen()
+    if args.what == "campaign":
+        from underact.verify.bench import bench_campaign
+
+        return bench_campaign()
     raise UnderactError(f"unknown benchmark {args.what!r}")  # argparse's choices keep this unreachable
 
 
@@ -451,7 +505,30 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="derive again instead of reading the on-disk cache (the entry is refreshed)",
     )
+    p.add_argument(
+        "--sample",
+        type=integer(0, 999_999),
+        metavar="K",
+        help="SCENARIO with a [campaign]: replay its sample K in the numpy loop (see underact campaign)",
+    )
     p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser(
+        "campaign",
+        help="judge a controller over a Monte Carlo campaign of the generated C closed loop (Dask)",
+        description=(
+            "Run a scenario's [campaign]: every sample perturbs the plant's parameters, the initial state, the sensor "
+            "(noise, quantization, filtered velocities) and the timing (sample rate, delay) and runs the generated "
+            "controller and plant in C. Samples run on a Dask LocalCluster (one worker per core) or on --scheduler. "
+            "Writes campaign.json (per sample and totals: success rate with a 95 %% Wilson interval), plots and "
+            "report.html."
+        ),
+    )
+    p.add_argument("scenario", metavar="SCENARIO", help="built-in scenario name or scenario .toml with a [campaign]")
+    p.add_argument("--samples", type=integer(1, 1_000_000), help="override the campaign's number of samples")
+    p.add_argument("--out", metavar="DIR", help="output folder (default campaign-<name>)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler, e.g. tcp://127.0.0.1:8786")
+    p.set_defaults(func=cmd_campaign)
 
     p = sub.add_parser(
         "generate",
@@ -566,10 +643,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "what",
-        choices=["derive", "verify", "codegen"],
+        choices=["derive", "verify", "codegen", "campaign"],
         help=(
             "derive: planar chains N = 2…10 against sympy.physics.mechanics; verify: time of every check per model; "
-            "codegen: ns per call of the generated C vs the numpy reference"
+            "codegen: ns per call of the generated C vs the numpy reference; campaign: 1000 samples × 10 s of the "
+            "generated closed loop on Dask vs the numpy loop"
         ),
     )
     p.add_argument("--min-links", type=LINKS, default=2)

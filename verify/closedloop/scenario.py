@@ -80,7 +80,26 @@ def load_scenario(name: str) -> tuple[dict[str, Any], str]:
         text = (
             resources.files("underact.verify.closedloop.scenarios").joinpath(f"{name}.toml").read_text(encoding="utf-8")
         )
-    return parse_toml(text, source, "scenario"), source
+    data = parse_toml(text, source, "scenario")
+    return _extended(data, source), source
+
+
+def _extended(data: dict[str, Any], source: str) -> dict[str, Any]:
+    """``extends = "<built-in scenario>"``: that scenario's tables, each replaced by this file's table of the
+    same name (a table is replaced whole, so no key of the base survives unseen inside it)."""
+    base_name = data.get("extends")
+    if base_name is None:
+        return data
+    if not isinstance(base_name, str) or base_name not in builtin_scenarios():
+        raise ModelError(
+            "extends names no built-in scenario",
+            field="extends",
+            value=base_name,
+            source=source,
+            hint=f"built-in scenarios: {', '.join(builtin_scenarios())}",
+        )
+    base, _ = load_scenario(base_name)  # a built-in: it extends nothing
+    return {**base, **{k: v for k, v in data.items() if k != "extends"}}
 
 
 def _options(raw: Mapping[str, Any], default: AVSCOptions) -> AVSCOptions:

@@ -129,6 +129,55 @@ CLAIM_NEEDS: dict[ClaimKind, tuple[str, ...]] = {
 }
 
 
+Range = Annotated[list[Finite], Field(min_length=2, max_length=2)]
+Relative = Annotated[float, Field(ge=0, lt=1, allow_inf_nan=False)]
+
+
+class SensorTable(Table):
+    """``[campaign.sensor]``: what the controller measures. quantization: the step per coordinate [rad or m]
+    (an encoder of N counts per turn: 2π/N); noise_std: Gaussian noise per coordinate or velocity [rad, m,
+    rad/s, m/s]; velocity_filter_hz: velocities from differences of the measured angles through a first-order
+    low-pass of this corner [Hz] (0: the true velocities, plus their noise)."""
+
+    quantization: dict[Name, Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]] = Field(default_factory=dict)
+    noise_std: dict[Name, Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]] = Field(default_factory=dict)
+    velocity_filter_hz: Annotated[float, Field(ge=0, le=1e5, allow_inf_nan=False)] = 0.0
+
+
+class SuccessTable(Table):
+    """``[campaign.success]``: the wrapped error of each banded coordinate inside its band [rad or m] from a
+    time ≤ within [s], for hold [s] without leaving."""
+
+    band: Annotated[dict[Name, Positive], Field(min_length=1)]
+    within: Seconds
+    hold: Annotated[float, Field(ge=0, le=MAX_T_FINAL, allow_inf_nan=False)] = 1.0
+    wrap: bool = True
+
+
+class CampaignTable(Table):
+    """``[campaign]``: the uncertainty a controller is judged under (see the README's campaign section)."""
+
+    samples: Annotated[int, Field(ge=1, le=1_000_000)] = 100
+    seed: Annotated[int, Field(ge=0, le=2**63 - 1)] = 0
+    parameters: dict[Name, Relative] = Field(default_factory=dict)  # relative ± per parameter, "*" for all
+    initial_state: dict[Name, Range] = Field(default_factory=dict)  # [low, high] per coordinate or velocity
+    sensor: SensorTable = SensorTable()
+    sample_rate_hz: Annotated[float, Field(ge=1, le=1e5, allow_inf_nan=False)] = 1000.0
+    substeps: Annotated[int, Field(ge=1, le=100)] = 4
+    delay_steps: Annotated[int, Field(ge=0, le=1000)] = 0
+    u_max: Positive | None = None
+    success: SuccessTable
+
+    @model_validator(mode="after")
+    def _ranges(self) -> CampaignTable:
+        for name, (low, high) in self.initial_state.items():
+            if not low <= high:
+                raise ValueError(f"initial_state.{name} = [{low:g}, {high:g}]: low > high")
+            if max(abs(low), abs(high)) > MAX_STATE:
+                raise ValueError(f"initial_state.{name}: |value| ≤ {MAX_STATE:g}")
+        return self
+
+
 class ScenarioFile(Table):
     """A scenario file (see the README's scenario table)."""
 
@@ -145,6 +194,7 @@ class ScenarioFile(Table):
     solver: SolverTable = SolverTable()
     claims: Annotated[list[ClaimTable], Field(default_factory=list, max_length=100)]
     firmware: FirmwareTable | None = None
+    campaign: CampaignTable | None = None
 
     @model_validator(mode="after")
     def _sizes(self) -> ScenarioFile:
@@ -158,6 +208,12 @@ class ScenarioFile(Table):
                 f"t_final / firmware.Ts = {self.t_final / self.firmware.Ts:.3g} steps; at most {MAX_SAMPLES:g} "
                 "(raise Ts or shorten t_final)"
             )
+        if self.campaign is not None:
+            steps = self.t_final * self.campaign.sample_rate_hz
+            if steps > MAX_SAMPLES:
+                raise ValueError(f"campaign: t_final × sample_rate_hz = {steps:.3g} steps; at most {MAX_SAMPLES:g}")
+            if self.campaign.success.within > self.t_final:
+                raise ValueError("campaign.success.within is longer than t_final")
         for k, claim in enumerate(self.claims):
             for key in ("within", "window"):
                 v = getattr(claim, key)

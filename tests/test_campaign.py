@@ -1,0 +1,118 @@
+"""Monte Carlo campaigns of the generated C closed loop (issue 12)."""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from helpers import ROOT, run
+from underact.derive.errors import ModelError
+from underact.verify.campaign.loop import LibraryBlob, build_library, c_sample, python_sample
+from underact.verify.campaign.run import run_batch, run_campaign, wilson
+from underact.verify.campaign.spec import CampaignSetup, campaign_setup, draw
+
+SCENARIO = "acrobot-lqr-campaign"
+
+
+@pytest.fixture(scope="module")
+def setup() -> CampaignSetup:
+    return campaign_setup(SCENARIO, samples=12)
+
+
+@pytest.fixture(scope="module")
+def blob(setup: CampaignSetup, tmp_path_factory: pytest.TempPathFactory) -> LibraryBlob:
+    return build_library(setup, tmp_path_factory.mktemp("campaign"))
+
+
+def test_a_c_sample_equals_the_numpy_loop(setup: CampaignSetup, blob: LibraryBlob) -> None:
+    """The compiled loop (controller API, sensor model, delay, perturbed RK4 plant) and the numpy loop agree to
+    rounding over the first second of three samples with the full sensor model. Later on, this oscillating loop
+    amplifies rounding-level differences (about ×10 per 0.25 s), so a longer horizon compares chaos, not code."""
+    config = replace(setup.config, steps=1000)
+    short = replace(setup, config=config)
+    for k in (0, 3, 7):
+        sample = draw(config, k)
+        assert np.any(sample.noise != 0) or config.noise_std == (0.0,) * 4
+        c, py = c_sample(blob, config, sample), python_sample(short, sample)
+        assert c.x.shape == py.x.shape == (1001, 4)
+        assert np.max(np.abs(c.x - py.x)) <= 1e-9, k
+        assert np.max(np.abs(c.u - py.u)) <= 1e-6, k  # u = K x: a velocity estimate's rounding times the gain
+        assert c.faults == py.faults == 0
+
+
+def test_draws_depend_on_seed_and_index_only(setup: CampaignSetup) -> None:
+    a, b = draw(setup.config, 5), draw(setup.config, 5)
+    assert np.array_equal(a.parameters, b.parameters) and np.array_equal(a.x0, b.x0)
+    c = draw(setup.config, 6)
+    assert not np.array_equal(a.parameters, c.parameters)
+    rel = a.parameters / np.asarray(setup.config.parameters) - 1
+    assert np.all(np.abs(rel) <= 0.1) and np.any(np.abs(rel) > 0.01)
+    assert setup.config.x0_low[0] <= a.x0[0] <= setup.config.x0_high[0]
+
+
+@pytest.mark.slow
+def test_results_are_the_same_on_any_cluster(setup: CampaignSetup, blob: LibraryBlob) -> None:
+    """In-process, a LocalCluster, and (in CI) the external scheduler with two workers give identical outcomes."""
+    direct = run_batch(blob, setup.config, list(range(setup.table.samples)))
+    local = run_campaign(setup, progress=False, blob=blob).outcomes
+    assert [o.as_dict() for o in local] == [o.as_dict() for o in direct]
+    address = os.environ.get("UNDERACT_DASK_SCHEDULER")
+    if address:  # .ci/run starts `dask scheduler` and two `dask worker` processes on localhost
+        remote = run_campaign(setup, scheduler=address, progress=False, blob=blob)
+        assert remote.workers == 2 and remote.scheduler == address
+        assert [o.as_dict() for o in remote.outcomes] == [o.as_dict() for o in direct]
+
+
+def test_wilson_interval() -> None:
+    low, high = wilson(5, 10)
+    assert abs(low - 0.2366) < 1e-4 and abs(high - 0.7634) < 1e-4
+    assert wilson(0, 10)[0] == 0.0 and abs(wilson(0, 10)[1] - 0.2775) < 1e-4
+    assert abs(wilson(10, 10)[1] - 1.0) < 1e-12 and abs(wilson(10, 10)[0] - 0.7225) < 1e-4
+
+
+@pytest.mark.slow
+def test_cli_campaign_writes_its_report_and_a_sample_replays(tmp_path: Path) -> None:
+    out = tmp_path / "c"
+    r = run("campaign", SCENARIO, "--samples", "8", "--out", str(out), cache=tmp_path / "cache")
+    assert r.returncode == 0, r.stderr
+    data = json.loads((out / "campaign.json").read_text())
+    assert data["totals"]["samples"] == 8 and len(data["samples"]) == 8
+    low, high = data["totals"]["success_rate_wilson95"]
+    assert 0 <= low <= data["totals"]["success_rate"] <= high <= 1
+    for name in ("report.html", "settle_time.png", "worst_sample.png", "success_by_parameter.png"):
+        assert (out / name).stat().st_size > 500, name
+    k = data["samples"][3]
+    replay = run("simulate", SCENARIO, "--sample", "3", "--out", str(tmp_path / "r"), cache=tmp_path / "cache")
+    assert replay.returncode == (0 if k["success"] else 1), replay.stderr
+    replayed = json.loads((tmp_path / "r" / "sample.json").read_text())
+    assert replayed["parameters"] == k["parameters"] and replayed["x0"] == k["x0"]
+
+
+def test_campaign_tables_are_checked(tmp_path: Path) -> None:
+    base = (ROOT / "verify" / "closedloop" / "scenarios" / f"{SCENARIO}.toml").read_text()
+    for old, new, match in [
+        ('parameters = { "*" = 0.1 }', "parameters = { mass = 0.1 }", "campaign.parameters.mass"),
+        ('parameters = { "*" = 0.1 }', 'parameters = { "*" = 1.5 }', "less than 1"),
+        ("delay_steps = 1", "delay_step = 1", "did you mean 'delay_steps'"),
+        ("within = 4.0", "within = 40.0", "longer than t_final"),
+    ]:
+        path = tmp_path / "c.toml"
+        path.write_text(base.replace(old, new, 1))
+        with pytest.raises(ModelError, match=match):
+            campaign_setup(str(path))
+
+
+def test_extends_takes_a_builtin_and_replaces_tables(tmp_path: Path) -> None:
+    path = tmp_path / "mine.toml"
+    path.write_text(
+        f'extends = "{SCENARIO}"\nname = "mine"\n\n[campaign]\nsamples = 3\nsuccess = {{ band = {{ theta1 = 0.2 }}, '
+        "within = 4.0 }\n"
+    )
+    s = campaign_setup(str(path))
+    assert s.name == "mine" and s.table.samples == 3 and s.config.delay == 0  # the table is replaced whole
+    assert s.config.band[0] == 0.2 and s.config.band[1] == float("inf")

@@ -1,0 +1,250 @@
+"""One campaign sample, run two ways: the generated C (what campaigns use) and numpy (the reference).
+
+The C side is built once per campaign (:func:`build_library`): the nominal controller's
+firmware API, the plant's RK4 kernel with the parameters as an input, and the driver
+``codegen_templates/harness/campaign.c.jinja``, compiled into one shared library whose
+bytes travel to the workers (:class:`LibraryBlob`). :func:`python_sample` is the same
+loop written with the numpy plant and the numeric law, so that one sample can be checked
+against it. :func:`outcome` judges a trajectory against the campaign's success rule.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import math
+import os
+import subprocess
+import tempfile
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from underact.derive.codegen.ctext import Verbatim
+from underact.derive.codegen.functions import c_name, model_functions
+from underact.derive.codegen.generate import generate, template_environment
+from underact.derive.errors import BuildError, ToolchainMissing
+from underact.derive.outdir import results_folder
+from underact.verify.campaign.spec import CampaignSetup, LoopConfig, SampleDraw, perturbed_model
+
+CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fPIC", "-shared"]
+
+
+@dataclass(frozen=True)
+class LibraryBlob:
+    """The compiled campaign library as bytes (sent to every worker once) and the entry point's name."""
+
+    data: bytes
+    symbol: str
+
+    @property
+    def digest(self) -> str:
+        return hashlib.sha256(self.data).hexdigest()
+
+
+def build_library(setup: CampaignSetup, folder: Path | None = None) -> LibraryBlob:
+    """Generate and compile the campaign's C (controller API, plant RK4 with parameters, driver)."""
+    model, law = setup.model, setup.law
+    folder = results_folder(folder or Path(tempfile.mkdtemp(prefix="underact-campaign-")))
+    pre = c_name(model.name)
+    src = folder / pre
+    generate(model, src, symbolic_parameters=True, laws=[law], force=True)
+    rk4 = next(f for f in model_functions(model, symbolic_parameters=True).functions if f.name().endswith("rk4_step"))
+    sizes = {"sz_arg": rk4.sz_arg(), "sz_res": rk4.sz_res(), "sz_iw": rk4.sz_iw(), "sz_w": rk4.sz_w()}
+    driver = (
+        template_environment()
+        .get_template("harness/campaign.c.jinja")
+        .render(
+            preamble=Verbatim("/* underact campaign driver (generated per campaign) */"),
+            prefix=pre,
+            controller=law.name,
+            n=model.n,
+            m=model.m,
+            np=len(model.parameter_symbols),
+            rk4=sizes,
+        )
+    )
+    (src / "campaign.c").write_text(driver)
+    lib = folder / f"lib{pre}_campaign.so"
+    sources = [src / f"{pre}_dynamics.c", src / f"{pre}_controllers.c", src / f"{pre}_controller.c", src / "campaign.c"]
+    cmd = ["gcc", *CFLAGS, f"-I{src}", *map(str, sources), "-o", str(lib), "-lm"]
+    try:
+        r = subprocess.run(cmd, capture_output=True, text=True, check=False, timeout=600)
+    except FileNotFoundError as err:
+        raise ToolchainMissing("campaigns compile the generated C with gcc (Debian: gcc)") from err
+    if r.returncode != 0:
+        raise BuildError(f"the campaign library of {model.name} did not compile:\n{r.stderr[-3000:]}")
+    return LibraryBlob(lib.read_bytes(), f"{pre}_campaign_sample")
+
+
+_LOADED: dict[str, Any] = {}
+
+
+def _function(blob: LibraryBlob) -> Any:
+    """The driver's entry point, loaded once per process from the blob's bytes."""
+    if blob.digest not in _LOADED:
+        path = Path(tempfile.gettempdir()) / f"underact-campaign-{os.getuid()}-{blob.digest[:24]}.so"
+        if not path.exists():
+            fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".so")
+            with os.fdopen(fd, "wb") as f:
+                f.write(blob.data)
+            os.replace(tmp, path)
+        fn = getattr(ctypes.CDLL(str(path)), blob.symbol)
+        dp, ip = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int)
+        fn.argtypes = [dp, dp, ctypes.c_int, ctypes.c_int, ctypes.c_double, ctypes.c_int, dp, dp, ctypes.c_double]
+        fn.argtypes += [ctypes.c_int, ctypes.c_double, dp, dp, ip]
+        fn.restype = ctypes.c_int
+        _LOADED[blob.digest] = fn
+    return _LOADED[blob.digest]
+
+
+@dataclass
+class SampleTrace:
+    """A sample's trajectory at the sample times: t (N,), x (N, 2n), u (N−1, m); diverged: the state left
+    |x| ≤ 1e6; faults: controller steps that returned a fault."""
+
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    diverged: bool
+    faults: int
+
+
+def _ptr(a: np.ndarray) -> Any:
+    return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+
+def c_sample(blob: LibraryBlob, config: LoopConfig, sample: SampleDraw) -> SampleTrace:
+    """Run sample ``sample`` through the compiled loop."""
+    fn = _function(blob)
+    n2 = 2 * config.n
+    X = np.zeros((config.steps + 1, n2))
+    U = np.zeros((config.steps, config.m))
+    status = np.zeros(3, dtype=np.intc)
+    p = np.ascontiguousarray(sample.parameters, dtype=float)
+    x0 = np.ascontiguousarray(sample.x0, dtype=float)
+    quant = np.ascontiguousarray(config.quantization, dtype=float)
+    noise = np.ascontiguousarray(sample.noise, dtype=float)
+    rc = fn(
+        _ptr(p), _ptr(x0), config.steps, config.substeps, config.Ts, config.delay, _ptr(quant), _ptr(noise),
+        config.filter_a, int(config.use_filter), config.u_max, _ptr(X), _ptr(U),
+        status.ctypes.data_as(ctypes.POINTER(ctypes.c_int)),
+    )  # fmt: skip
+    if rc != 0:
+        raise BuildError(f"the campaign driver refused its arguments (code {rc})")
+    k = int(status[0])
+    t = np.arange(k) * config.Ts
+    return SampleTrace(t, X[:k], U[: max(k - 1, 0)], bool(status[2]), int(status[1]))
+
+
+def python_sample(setup: CampaignSetup, sample: SampleDraw) -> SampleTrace:
+    """The same loop as the C driver, in numpy: the perturbed plant (derive.numeric) and the numeric law."""
+    from underact.derive.numeric import PlantFunctions
+    from underact.verify.closedloop.simulate import CompiledLaw
+
+    config = setup.config
+    plant = PlantFunctions(perturbed_model(setup.model, config, sample))
+    law = CompiledLaw(setup.law, setup.set_point)
+    u_max = config.u_max if config.u_max > 0 else None
+    n, m, Ts, h = config.n, config.m, config.Ts, config.Ts / config.substeps
+    x = np.asarray(sample.x0, float).copy()
+    c = np.asarray(setup.law.initial_state(), float)
+    xm = np.zeros(2 * n)
+    qm_prev = np.zeros(n)
+    queue = [np.zeros(m) for _ in range(config.delay)]
+    X, U, faults = [x.copy()], [], 0
+    for k in range(config.steps):
+        nk = sample.noise[k]
+        q = x[:n] + nk[:n]
+        step = np.asarray(config.quantization)
+        qm = np.where(step > 0, step * np.floor(q / np.where(step > 0, step, 1.0) + 0.5), q)
+        if config.use_filter:
+            xm[n:] = 0.0 if k == 0 else config.filter_a * xm[n:] + (1 - config.filter_a) * (qm - qm_prev) / Ts
+        else:
+            xm[n:] = x[n:] + nk[n:]
+        xm[:n] = qm
+        qm_prev = qm.copy()
+        if np.all(np.isfinite(xm)):
+            u = law.torque(xm, c)
+            if c.size:
+                c = law.clamp(c + Ts * law.state_rate(xm, c))
+            if u_max is not None:
+                u = np.clip(u, -u_max, u_max)
+            if not np.all(np.isfinite(u)):
+                u, faults = np.zeros(m), faults + 1
+        else:
+            u, faults = np.zeros(m), faults + 1
+        queue.append(np.asarray(u, float))
+        applied = queue.pop(0)
+        U.append(applied)
+        with np.errstate(all="ignore"):
+            for _ in range(config.substeps):
+                k1 = plant.xdot(x, applied)
+                k2 = plant.xdot(x + h / 2 * k1, applied)
+                k3 = plant.xdot(x + h / 2 * k2, applied)
+                k4 = plant.xdot(x + h * k3, applied)
+                x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        X.append(x.copy())
+        if not np.all(np.abs(x) <= 1e6):
+            break
+    Xa = np.array(X)
+    return SampleTrace(np.arange(len(X)) * Ts, Xa, np.array(U), not bool(np.all(np.abs(Xa[-1]) <= 1e6)), faults)
+
+
+@dataclass
+class SampleOutcome:
+    """The verdict on one sample: success (inside every band from a time ≤ within, for hold seconds),
+    settle_time [s] (None: never), peak |u|, the fraction of samples at |u| = u_max, final wrapped errors."""
+
+    index: int
+    parameters: dict[str, float]
+    x0: list[float]
+    success: bool
+    settle_time: float | None
+    peak_u: float
+    saturation_fraction: float
+    diverged: bool
+    faults: int
+    final_error: list[float]
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def errors(config: LoopConfig, x: np.ndarray) -> np.ndarray:
+    """|q − target| per coordinate (wrapped to (−π, π] for angles), shape (N, n)."""
+    d = x[:, : config.n] - np.asarray(config.target)
+    wrap = np.asarray(config.wrap)
+    d[:, wrap] = np.arctan2(np.sin(d[:, wrap]), np.cos(d[:, wrap]))
+    return np.abs(d)
+
+
+def outcome(config: LoopConfig, sample: SampleDraw, trace: SampleTrace) -> SampleOutcome:
+    e = errors(config, trace.x)
+    inside = np.all(e <= np.asarray(config.band), axis=1)
+    hold = round(config.hold / config.Ts)
+    settle = None
+    if not trace.diverged and inside.size:
+        # first k from which the next `hold` samples are all inside (a run of length hold + 1)
+        run = 0
+        for k in range(inside.size - 1, -1, -1):
+            run = run + 1 if inside[k] else 0
+            if run >= hold + 1 and k * config.Ts <= config.within:
+                settle = k * config.Ts
+    u = np.abs(trace.u) if trace.u.size else np.zeros((1, config.m))
+    u_limit = config.u_max
+    sat = float(np.mean(np.any(u >= u_limit * (1 - 1e-9), axis=1))) if u_limit > 0 else 0.0
+    return SampleOutcome(
+        index=sample.index,
+        parameters=dict(zip(config.parameter_names, map(float, sample.parameters))),
+        x0=[float(v) for v in sample.x0],
+        success=settle is not None,
+        settle_time=settle,
+        peak_u=float(np.max(u)),
+        saturation_fraction=sat,
+        diverged=trace.diverged,
+        faults=trace.faults,
+        final_error=[float(v) if math.isfinite(v) else float("inf") for v in e[-1]],
+    )

@@ -1,0 +1,200 @@
+"""What a campaign runs: the scenario's controller against perturbed plants, sensors and timing.
+
+:func:`campaign_setup` reads a scenario with a ``[campaign]`` table (schema:
+:class:`~underact.verify.closedloop.schema.CampaignTable`) and derives what every sample
+shares. :class:`LoopConfig` is that in plain numbers (what a Dask worker receives; no
+sympy), and :func:`draw` makes sample k's perturbation from ``(seed, k)`` alone, so that a
+sample is the same on any worker, in any order, on any cluster.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from underact.derive.controllers.law import ControllerFamily, ControllerLaw
+from underact.derive.errors import ModelError
+from underact.derive.model import DerivedModel
+from underact.derive.spec import JointType
+from underact.verify.closedloop.schema import CampaignTable, validate_scenario
+
+EMITTABLE = (ControllerFamily.LQR, ControllerFamily.AVSC)  # the families the generated C holds a step for
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """One campaign's sampled loop in numbers. Shapes: n coordinates, m inputs, 2n states.
+
+    parameters: nominal values in the model's order; relative: their ± range (fraction);
+    x0: nominal initial state (2n); x0_low/x0_high: its per-entry range (equal where not drawn);
+    noise_std: (2n) on q and on the velocity estimate [rad, m, rad/s, m/s]; quantization: (n)
+    [rad or m]; filter_a: exp(−2π f Ts) (use_filter False: true velocities + noise); Ts [s];
+    steps = round(t_final / Ts); u_max [N·m or N] (0: the controller's own limit);
+    band: (n) success band per coordinate (inf: not judged); wrap: (n) whether the error is an
+    angle (wrapped to (−π, π]); target: (n) set point; within, hold [s].
+    """
+
+    name: str
+    seed: int
+    parameter_names: tuple[str, ...]
+    parameters: tuple[float, ...]
+    relative: tuple[float, ...]
+    x0: tuple[float, ...]
+    x0_low: tuple[float, ...]
+    x0_high: tuple[float, ...]
+    noise_std: tuple[float, ...]
+    quantization: tuple[float, ...]
+    use_filter: bool
+    filter_a: float
+    Ts: float
+    substeps: int
+    steps: int
+    delay: int
+    u_max: float
+    n: int
+    m: int
+    state_names: tuple[str, ...]
+    target: tuple[float, ...]
+    band: tuple[float, ...]
+    wrap: tuple[bool, ...]
+    within: float
+    hold: float
+
+
+@dataclass(frozen=True)
+class CampaignSetup:
+    """A scenario's campaign: the nominal model and controller (the design), and the loop's numbers."""
+
+    name: str
+    source: str
+    model: DerivedModel
+    law: ControllerLaw
+    set_point: list[float]
+    table: CampaignTable
+    config: LoopConfig
+    data: dict[str, object] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class SampleDraw:
+    """Sample k: the plant's parameters, the initial state (2n) and the sensor noise (steps, 2n)."""
+
+    index: int
+    parameters: np.ndarray
+    x0: np.ndarray
+    noise: np.ndarray
+
+
+def draw(config: LoopConfig, index: int) -> SampleDraw:
+    """Sample ``index`` of the campaign, from ``(seed, index)`` alone (numpy's SeedSequence)."""
+    rng = np.random.default_rng(np.random.SeedSequence([config.seed, index]))
+    nominal = np.asarray(config.parameters)
+    rel = np.asarray(config.relative)
+    parameters = nominal * (1 + rel * rng.uniform(-1.0, 1.0, nominal.size))
+    low, high = np.asarray(config.x0_low), np.asarray(config.x0_high)
+    x0 = low + (high - low) * rng.uniform(0.0, 1.0, low.size)
+    noise = rng.standard_normal((config.steps, 2 * config.n)) * np.asarray(config.noise_std)
+    return SampleDraw(index, parameters, x0, noise)
+
+
+def _names_known(table: Mapping[str, object], known: list[str], what: str, source: str, wildcard: bool = False) -> None:
+    for name in table:
+        if name not in known and not (wildcard and name == "*"):
+            raise ModelError(
+                f"names no {what}",
+                field=f"campaign.{what}.{name}" if what != "parameter" else f"campaign.parameters.{name}",
+                source=source,
+                hint=f"known: {', '.join(known)}" + (' or "*" for all' if wildcard else ""),
+            )
+
+
+def campaign_setup(scenario: str, samples: int | None = None, t_final: float | None = None) -> CampaignSetup:
+    """The campaign of ``scenario`` (a built-in name or a TOML file with a ``[campaign]`` table); ``samples`` and
+    ``t_final`` [s] override the file's."""
+    from underact.verify.closedloop.scenario import _derive, _vector, build_controller, load_scenario
+
+    data, source = load_scenario(scenario)
+    if t_final is not None:
+        data = {**data, "t_final": t_final}
+    checked = validate_scenario(data, source)
+    if checked.campaign is None:
+        raise ModelError(
+            "scenario has no [campaign] table",
+            source=source,
+            hint="add [campaign] with samples, parameters, initial_state, sensor and success (see the README)",
+        )
+    if checked.controller is None or "swing_up" in data:
+        raise ModelError(
+            "a campaign runs one generated controller ([controller]); swing-up with a supervisor is not in the "
+            "generated C yet",
+            field="controller",
+            source=source,
+        )
+    table = checked.campaign if samples is None else checked.campaign.model_copy(update={"samples": samples})
+    try:
+        model = _derive(data, Path(source).parent if Path(source).is_file() else None)
+        coords = [str(q) for q in model.coordinates]
+        names = coords + [str(v) for v in model.velocities]
+        x0 = _vector(model, data.get("initial_state", {}), names, "initial_state")
+        set_point = _vector(model, data.get("set_point", {}), coords, "set_point")
+        law = build_controller(model, data["controller"], set_point)  # type: ignore[arg-type]
+    except ModelError as err:
+        raise err.with_source(source) from None
+    if law.family not in EMITTABLE:
+        raise ModelError(
+            f"a campaign runs the generated C, which holds {', '.join(f.value for f in EMITTABLE)} laws",
+            field="controller.type",
+            value=law.family.value,
+            source=source,
+        )
+    pnames = [str(s) for s in model.parameter_symbols]
+    _names_known(table.parameters, pnames, "parameter", source, wildcard=True)
+    _names_known(table.initial_state, names, "initial_state", source)
+    _names_known(table.sensor.quantization, coords, "sensor.quantization", source)
+    _names_known(table.sensor.noise_std, names, "sensor.noise_std", source)
+    _names_known(table.success.band, coords, "success.band", source)
+    values = model.parameter_values()
+    Ts = 1.0 / table.sample_rate_hz
+    f = table.sensor.velocity_filter_hz
+    low = [table.initial_state[s][0] if s in table.initial_state else v for s, v in zip(names, x0)]
+    high = [table.initial_state[s][1] if s in table.initial_state else v for s, v in zip(names, x0)]
+    config = LoopConfig(
+        name=checked.name or Path(source).stem,
+        seed=table.seed,
+        parameter_names=tuple(pnames),
+        parameters=tuple(float(values[s]) for s in model.parameter_symbols),
+        relative=tuple(float(table.parameters.get(p, table.parameters.get("*", 0.0))) for p in pnames),
+        x0=tuple(x0),
+        x0_low=tuple(low),
+        x0_high=tuple(high),
+        noise_std=tuple(float(table.sensor.noise_std.get(s, 0.0)) for s in names),
+        quantization=tuple(float(table.sensor.quantization.get(q, 0.0)) for q in coords),
+        use_filter=f > 0,
+        filter_a=math.exp(-2 * math.pi * f * Ts) if f > 0 else 0.0,
+        Ts=Ts,
+        substeps=table.substeps,
+        steps=round(checked.t_final / Ts),
+        delay=table.delay_steps,
+        u_max=float(table.u_max or 0.0),
+        n=model.n,
+        m=model.m,
+        state_names=tuple(names),
+        target=tuple(set_point),
+        band=tuple(float(table.success.band.get(q, math.inf)) for q in coords),
+        wrap=tuple(table.success.wrap and t is JointType.REVOLUTE for t in model.joint_types),
+        within=table.success.within,
+        hold=table.success.hold,
+    )
+    return CampaignSetup(config.name, source, model, law, set_point, table, config, dict(data))
+
+
+def perturbed_model(model: DerivedModel, config: LoopConfig, sample: SampleDraw) -> DerivedModel:
+    """The plant of ``sample``: ``model`` with the sample's parameter values as its active set."""
+    values = dict(zip(config.parameter_names, map(float, sample.parameters)))
+    return replace(
+        model, parameter_sets={**model.parameter_sets, "campaign-sample": values}, active_set="campaign-sample"
+    )
