@@ -72,12 +72,17 @@ def _plots(result: CampaignResult, worst: SampleTrace, out: Path) -> list[str]:
     fig, ax = plt.subplots(figsize=(7, 3.5))
     for i, name in enumerate(config.state_names[: config.n]):
         if np.isfinite(config.band[i]):
-            line = ax.plot(worst.t, e[:, i], label=f"|{name} − target|" + (" (wrapped)" if config.wrap[i] else ""))
+            line = ax.plot(
+                worst.t,
+                np.maximum(e[:, i], 1e-6),
+                label=f"|{name} − target|" + (" (wrapped)" if config.wrap[i] else ""),
+            )
             ax.axhline(config.band[i], ls="--", color=line[0].get_color(), lw=0.8)
     ax.axvline(config.within, color="k", lw=0.8, ls=":", label="within")
     w = result.worst()
     ax.set_title(f"worst sample {w.index}: {'success' if w.success else 'FAILURE'}")
-    ax.set_yscale("symlog", linthresh=1e-3)
+    ax.set_yscale("log")
+    ax.set_ylim(bottom=1e-6)
     ax.set_xlabel("t [s]")
     ax.legend(fontsize=7)
     fig.tight_layout()

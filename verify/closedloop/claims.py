@@ -24,6 +24,9 @@ class ClaimKind(enum.StrEnum):
     PEAK = "peak"  # a signal's maximum equals a value
 
 
+DEFAULT_HOLD = 1.0  # [s] a settles claim passes only if the signal then stays in its band this long
+
+
 @dataclass
 class Verdict:
     """A claim, what was measured and its status (PASS or FAIL)."""
@@ -87,12 +90,16 @@ def measure(
         band = float(claim["band"])
         outside = np.nonzero(e > band)[0]
         settle = 0.0 if outside.size == 0 else (math.inf if outside[-1] == t.size - 1 else float(t[outside[-1] + 1]))
-        ok = settle <= float(claim["within"])
+        hold = float(claim.get("hold", DEFAULT_HOLD))
+        held = float(t[-1]) - settle  # inside the band from settle to the end of the run
+        ok = settle <= float(claim["within"]) and held >= hold
         m: dict[str, Any] = {
             "settling_time_s": settle,
             "final_error": float(e[-1]),
             "band": band,
             "within_s": float(claim["within"]),
+            "held_s": held if math.isfinite(held) else 0.0,
+            "hold_s": hold,
         }
         if claim.get("wrap"):
             m["final_value_unwrapped"] = float(_signal(tr, state_names, claim)[-1])

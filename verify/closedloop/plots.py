@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
@@ -12,6 +13,16 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from underact.verify.closedloop.simulate import Trajectory
+
+
+@dataclass(frozen=True)
+class ClaimBand:
+    """A claim on a coordinate as a plot shows it: target ± band [rad or m], its text and verdict."""
+
+    target: float
+    band: float
+    text: str
+    passed: bool
 
 
 def _save(fig: plt.Figure, path: Path) -> Path:
@@ -32,18 +43,36 @@ def write_plots(
     V: np.ndarray | None,
     title: str,
     figure_labels: dict[str, str] | None = None,
+    angles: Sequence[bool] | None = None,
+    bands: dict[str, list[ClaimBand]] | None = None,
 ) -> list[Path]:
-    """One PNG per quantity; returns the paths written."""
+    """One PNG per quantity; returns the paths written.
+
+    angles: per coordinate, whether it is an angle: plotted wrapped to within ±180° of its set point (the
+    revolutions it made are counted in the label). bands: per coordinate, the claims on it, drawn as their band
+    around the target with the verdict in the legend.
+    """
     labels = figure_labels or {}
     paths = []
     for i, q in enumerate(coordinates):
         fig, ax = plt.subplots(figsize=(6, 3.2))
-        ax.plot(tr.t, np.degrees(tr.x[:, i]), label=q)
+        y = tr.x[:, i]
+        wrapped = angles is not None and angles[i]
+        if wrapped:
+            d = y - set_point[i]
+            turns = int(np.round((d[-1] - np.arctan2(np.sin(d[-1]), np.cos(d[-1]))) / (2 * np.pi)))
+            y = set_point[i] + np.arctan2(np.sin(d), np.cos(d))
+            y[1:][np.abs(np.diff(y)) > np.pi] = np.nan  # no line across a wrap
+        ax.plot(tr.t, np.degrees(y), label=f"{q} (wrapped; {turns:+d} turns at the end)" if wrapped else q)
         ax.axhline(np.degrees(set_point[i]), ls="--", c="k", lw=0.8, label="set point")
+        for b in (bands or {}).get(q, []):
+            color = "tab:green" if b.passed else "tab:red"
+            lo, hi = np.degrees(b.target - b.band), np.degrees(b.target + b.band)
+            ax.axhspan(lo, hi, color=color, alpha=0.15, label=f"{'PASS' if b.passed else 'FAIL'}: {b.text}"[:70])
         ax.set_xlabel("Time (s)")
         ax.set_ylabel(f"{q} (deg)")
         ax.set_title(f"{title}: {q} {labels.get(q, '')}".strip())
-        ax.legend(loc="best")
+        ax.legend(loc="best", fontsize=7)
         paths.append(_save(fig, out / f"angle_{q}.png"))
     if estimates:
         fig, ax = plt.subplots(figsize=(6, 3.2))

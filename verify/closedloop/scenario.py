@@ -531,7 +531,8 @@ def write_outputs(
 ) -> list[str]:
     from underact.derive.cache import write_atomic
     from underact.derive.outdir import results_folder
-    from underact.verify.closedloop.plots import write_plots
+    from underact.derive.spec import JointType
+    from underact.verify.closedloop.plots import ClaimBand, write_plots
 
     out = results_folder(out)
     tr = run.trajectory
@@ -559,7 +560,14 @@ def write_outputs(
     write_atomic(out / "trajectory.csv", buf.getvalue().encode())
     coords = [str(q) for q in run.model.coordinates]
     estimates = [s for s in run.law.state_names if s.endswith("_hat")]
-    plots = write_plots(tr, out, coords, set_point, estimates, run.V, run.name)
+    bands: dict[str, list[ClaimBand]] = {}
+    for claim, verdict in zip(data.get("claims", []), run.verdicts):
+        if claim.get("kind") in ("settles", "converges") and claim.get("coordinate") in coords:
+            bands.setdefault(claim["coordinate"], []).append(
+                ClaimBand(float(claim["target"]), float(claim["band"]), verdict.claim, verdict.status == Status.PASS)
+            )
+    angles = [t is JointType.REVOLUTE for t in run.model.joint_types]
+    plots = write_plots(tr, out, coords, set_point, estimates, run.V, run.name, angles=angles, bands=bands)
     verdicts = {
         "scenario": run.name,
         "choices": run.choices,

@@ -105,6 +105,7 @@ class ClaimTable(Table):
     target: Finite | None = None
     band: Positive | None = None
     within: Seconds | None = None
+    hold: Annotated[float, Field(ge=0, le=MAX_T_FINAL, allow_inf_nan=False)] | None = None  # [s], settles
     wrap: bool = False
     window: Seconds | None = None
     rel_change: Positive | None = None
