@@ -32,6 +32,8 @@ def argv_for(path: Path, tmp: Path) -> list[str]:
         return ["derive", str(path)]
     if surface == "scenario":
         return ["simulate", str(path), "--out", str(tmp / "sim")]
+    if surface == "campaign":
+        return ["campaign", str(path), "--out", str(tmp / "campaign")]
     if surface == "coriolis":
         return ["verify", "acrobot", "--coriolis", str(path), "--only", "skew_symmetry"]
     if surface == "bounds":
@@ -65,7 +67,7 @@ def test_corpus_is_large_and_every_case_has_an_expectation() -> None:
     files = sorted(p.name for p in HOSTILE.glob("*--*"))
     assert len(files) >= 150 and files == sorted(EXPECTED)
     surfaces = {f.split("--")[0] for f in files}
-    assert surfaces == {"model", "urdf", "scenario", "coriolis", "bounds", "cli"}
+    assert surfaces == {"model", "urdf", "scenario", "campaign", "coriolis", "bounds", "cli"}
 
 
 @pytest.mark.parametrize("name", sorted(EXPECTED))

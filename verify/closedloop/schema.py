@@ -25,6 +25,7 @@ MAX_T_FINAL = 3600.0  # [s]
 MAX_SAMPLES = 10_000_000  # per simulation: output samples, firmware steps
 MAX_STATE = 1e3  # |q|, |q'| of an initial state or set point [rad, m, rad/s, m/s]
 MAX_GAINS = 256
+MAX_CAMPAIGN_STEPS = 1e11  # loop steps of all a campaign's samples together
 
 State = Annotated[float, Field(ge=-MAX_STATE, le=MAX_STATE, allow_inf_nan=False)]
 Seconds = Annotated[float, Field(gt=0, le=MAX_T_FINAL, allow_inf_nan=False)]
@@ -213,6 +214,11 @@ class ScenarioFile(Table):
             steps = self.t_final * self.campaign.sample_rate_hz
             if steps > MAX_SAMPLES:
                 raise ValueError(f"campaign: t_final × sample_rate_hz = {steps:.3g} steps; at most {MAX_SAMPLES:g}")
+            if steps * self.campaign.samples > MAX_CAMPAIGN_STEPS:
+                raise ValueError(
+                    f"campaign: samples × steps = {steps * self.campaign.samples:.3g}; at most {MAX_CAMPAIGN_STEPS:g} "
+                    "(about a day on two cores)"
+                )
             if self.campaign.success.within > self.t_final:
                 raise ValueError("campaign.success.within is longer than t_final")
         for k, claim in enumerate(self.claims):

@@ -371,6 +371,48 @@ case("scenario--not-utf8.toml", b'model = "acrobot"\n\xc3\x28 = 1\n', "UTF-8")
 case("scenario--syntax.toml", BASE_SCENARIO + "\n[[claims]\n", "TOML")
 case("scenario--deep.toml", BASE_SCENARIO + "x = " + "[" * 5000 + "]" * 5000 + "\n", "")
 
+# --- campaign tables ----------------------------------------------------------------------------------
+CAMPAIGN = (HERE.parents[2] / "verify" / "closedloop" / "scenarios" / "acrobot-lqr-campaign.toml").read_text()
+
+
+def campaign(name: str, old: str, new: str, expect: str = "") -> None:
+    assert old in CAMPAIGN, old
+    case(f"campaign--{name}.toml", CAMPAIGN.replace(old, new, 1), expect)
+
+
+campaign("parameter-unknown", 'parameters = { "*" = 0.1 }', "parameters = { mass = 0.1 }", "campaign.parameters.mass")
+campaign("parameter-range", 'parameters = { "*" = 0.1 }', 'parameters = { "*" = 1.5 }', "less than 1")
+campaign("parameter-nan", 'parameters = { "*" = 0.1 }', 'parameters = { "*" = nan }', "finite")
+campaign("samples-zero", "samples = 200", "samples = 0", "samples")
+campaign("samples-huge", "samples = 200", "samples = 1e9", "samples")
+case(
+    "campaign--work-huge.toml",
+    CAMPAIGN.replace("samples = 200", "samples = 1000000").replace("t_final = 5.0", "t_final = 500.0"),
+    "samples × steps",
+)
+campaign("seed-negative", "seed = 1", "seed = -1", "seed")
+campaign("delay-huge", "delay_steps = 1", "delay_steps = 100000", "delay_steps")
+campaign("typo", "delay_steps = 1", "delay_step = 1", "delay_steps")
+campaign("rate-zero", "sample_rate_hz = 1000.0", "sample_rate_hz = 0.0", "sample_rate_hz")
+campaign("rate-huge", "sample_rate_hz = 1000.0", "sample_rate_hz = 1e9", "sample_rate_hz")
+case(
+    "campaign--steps-too-many.toml",
+    CAMPAIGN.replace("t_final = 5.0", "t_final = 500.0").replace("sample_rate_hz = 1000.0", "sample_rate_hz = 1e5"),
+    "steps",
+)
+campaign("range-reversed", "theta2 = [-0.05, 0.05]", "theta2 = [0.05, -0.05]", "low > high")
+campaign("range-short", "theta2 = [-0.05, 0.05]", "theta2 = [0.05]", "theta2")
+campaign("range-unknown", "theta2 = [-0.05, 0.05]", "theta9 = [-0.05, 0.05]", "theta9")
+campaign("quantization-unknown", "theta2 = 0.0007669903939428206 }", "theta7 = 0.001 }", "theta7")
+campaign("quantization-negative", "theta2 = 0.0007669903939428206 }", "theta2 = -0.001 }", "quantization")
+campaign("filter-nan", "velocity_filter_hz = 50.0", "velocity_filter_hz = nan", "finite")
+campaign("band-unknown", "band = { theta1 = 0.05, theta2 = 0.1 }", "band = { theta5 = 0.05 }", "theta5")
+campaign("band-empty", "band = { theta1 = 0.05, theta2 = 0.1 }", "band = {}", "band")
+campaign("within-long", "within = 4.0", "within = 40.0", "longer than t_final")
+campaign("no-success", "success = { band", "successes = { band", "success")
+campaign("controller-swing-up", "[controller]", '[swing_up]\ntype = "energy"\n\n[controller]', "swing")
+campaign("no-campaign", "[campaign]", "[campaign_x]", "campaign")
+
 # --- verify inputs: a Coriolis matrix and bounding functions ----------------------------------------
 GOOD_C = [["0", "0"], ["0", "0"]]
 for name, content, expect in [
