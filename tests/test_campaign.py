@@ -116,3 +116,23 @@ def test_extends_takes_a_builtin_and_replaces_tables(tmp_path: Path) -> None:
     s = campaign_setup(str(path))
     assert s.name == "mine" and s.table.samples == 3 and s.config.delay == 0  # the table is replaced whole
     assert s.config.band[0] == 0.2 and s.config.band[1] == float("inf")
+
+
+def test_a_users_model_file_goes_through_a_campaign(tmp_path: Path) -> None:
+    """A scenario next to a user's model file (named relative to it) runs like the built-in one."""
+    (tmp_path / "wheel.toml").write_text((ROOT / "tests" / "data" / "corpus" / "reaction_wheel.toml").read_text())
+    (tmp_path / "c.toml").write_text(
+        'name = "wheel"\nmodel = "wheel.toml"\nt_final = 2.0\n'
+        "set_point = { pendulum = 1.5707963267948966, wheel = 0.0 }\n"
+        "initial_state = { pendulum = 1.5707963267948966, wheel = 0.0, pendulum_dot = 0.0, wheel_dot = 0.0 }\n"
+        '[controller]\ntype = "lqr"\nq_weights = [10, 1, 1, 0.1]\nr_weight = 100.0\n'
+        '[campaign]\nsamples = 6\nparameters = { "*" = 0.1 }\ninitial_state = { pendulum = [1.50, 1.64] }\n'
+        "sensor = { quantization = { pendulum = 0.000767 }, velocity_filter_hz = 50.0 }\n"
+        "success = { band = { pendulum = 0.05 }, within = 1.5, hold = 0.5 }\n"
+    )
+    setup = campaign_setup(str(tmp_path / "c.toml"))
+    assert setup.model.name == "user-reaction-wheel" and setup.config.wrap == (True, True)
+    blob = build_library(setup, tmp_path / "build")
+    outcomes = run_batch(blob, setup.config, list(range(6)))
+    assert [o.index for o in outcomes] == list(range(6))
+    assert all(np.isfinite(o.peak_u) for o in outcomes) and sum(o.success for o in outcomes) >= 1
