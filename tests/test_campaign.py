@@ -33,11 +33,11 @@ def test_a_c_sample_equals_the_numpy_loop(setup: CampaignSetup, blob: LibraryBlo
     """The compiled loop (controller API, sensor model, delay, perturbed RK4 plant) and the numpy loop agree to
     rounding over the first second of three samples with the full sensor model. Later on, this oscillating loop
     amplifies rounding-level differences (about ×10 per 0.25 s), so a longer horizon compares chaos, not code."""
-    config = replace(setup.config, steps=1000)
+    config = replace(setup.config, steps=1000, noise_std=(2e-4, 2e-4, 0.0, 0.0))  # + angle noise
     short = replace(setup, config=config)
     for k in (0, 3, 7):
         sample = draw(config, k)
-        assert np.any(sample.noise != 0) or config.noise_std == (0.0,) * 4
+        assert np.all(sample.noise[:, :2] != 0) and np.all(sample.noise[:, 2:] == 0)
         c, py = c_sample(blob, config, sample), python_sample(short, sample)
         assert c.x.shape == py.x.shape == (1001, 4)
         assert np.max(np.abs(c.x - py.x)) <= 1e-9, k

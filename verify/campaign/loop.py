@@ -155,11 +155,12 @@ def python_sample(setup: CampaignSetup, sample: SampleDraw) -> SampleTrace:
     qm_prev = np.zeros(n)
     queue = [np.zeros(m) for _ in range(config.delay)]
     X, U, faults = [x.copy()], [], 0
+    step = np.asarray(config.quantization)
+    divisor = np.where(step > 0, step, 1.0)
     for k in range(config.steps):
         nk = sample.noise[k]
         q = x[:n] + nk[:n]
-        step = np.asarray(config.quantization)
-        qm = np.where(step > 0, step * np.floor(q / np.where(step > 0, step, 1.0) + 0.5), q)
+        qm = np.where(step > 0, step * np.floor(q / divisor + 0.5), q)
         if config.use_filter:
             xm[n:] = 0.0 if k == 0 else config.filter_a * xm[n:] + (1 - config.filter_a) * (qm - qm_prev) / Ts
         else:

@@ -129,11 +129,6 @@ def _options(raw: Mapping[str, Any], default: AVSCOptions) -> AVSCOptions:
     return replace(default, **kw)
 
 
-def check_scenario_keys(data: Mapping[str, Any], source: str = "") -> None:
-    """The scenario against its schema (:mod:`verify.closedloop.schema`): keys, types, ranges and sizes."""
-    validate_scenario(data, source)
-
-
 def build_controller(
     model: DerivedModel, spec: Mapping[str, Any], set_point: list[float], where: str = "controller"
 ) -> ControllerLaw:
@@ -376,7 +371,7 @@ def run_scenario_data(
 
         out = results_folder(out)  # refused before the run, not after it
     try:
-        check_scenario_keys(data, source)
+        validate_scenario(data, source)  # keys, types, ranges and sizes (verify.closedloop.schema)
         if model is None:
             model = _derive(data, Path(source).parent if Path(source).is_file() else None)
         coords = [str(q) for q in model.coordinates]
