@@ -23,6 +23,7 @@ class ControllerFamily(enum.Enum):
     BANG_BANG = "bangbang"  # the paper's swing-up (4.4)
     ENERGY = "energy"  # Åström–Furuta energy swing-up
     PFL = "pfl"  # Spong's collocated partial feedback linearization
+    DLQR = "dlqr"  # u = u_eq − K z at the sample rate, z = (x̃, the commands still in the delay line)
 
 
 class Switching(str, enum.Enum):
@@ -79,11 +80,23 @@ class LQRSettings:
 
 
 @dataclass(frozen=True)
+class DiscreteLQRSettings:
+    """q_eq [rad or m], shape (n,); Ts: the sample time it was designed for [s]; delay: samples between a
+    command and its application; margins: of the loop broken at the plant input (SISO), or empty."""
+
+    q_eq: tuple[float, ...]
+    Ts: float
+    delay: int
+    spectral_radius: float
+    margins: tuple[tuple[str, float], ...] = ()
+
+
+@dataclass(frozen=True)
 class NoSettings:
     """A law whose behaviour is fixed by its gains alone."""
 
 
-LawSettings: TypeAlias = AVSCSettings | LQRSettings | NoSettings
+LawSettings: TypeAlias = AVSCSettings | LQRSettings | DiscreteLQRSettings | NoSettings
 
 
 def default_reference(model: DerivedModel) -> tuple[float, ...]:

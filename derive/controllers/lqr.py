@@ -2,13 +2,20 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import control
 import numpy as np
 import sympy as sp
 
-from underact.derive.controllers.law import ControllerFamily, ControllerLaw, LQRSettings, reference_symbols
+from underact.derive.controllers.law import (
+    ControllerFamily,
+    ControllerLaw,
+    DiscreteLQRSettings,
+    LQRSettings,
+    reference_symbols,
+)
 from underact.derive.errors import ModelError
 from underact.derive.model import DerivedModel
 from underact.derive.numeric import linearization
@@ -103,4 +110,106 @@ def lqr(
         reference=tuple(float(v) for v in q_eq),
         description=f"LQR at q = {list(q_eq)} (python-control lqr, Q = {'I' if Q is None else 'given'}, R = "
         f"{'I' if R is None else 'given'})",
+    )
+
+
+def _discrete_margins(
+    Az: np.ndarray, Bz: np.ndarray, K: np.ndarray, points: int = 4000
+) -> tuple[tuple[str, float], ...]:
+    """The modulus margin s_m = min over the unit circle of |1 + L(z)|, L(z) = K (zI − A)⁻¹ B (SISO), and what it
+    guarantees whatever the plant's open-loop stability: gain in [1/(1 + s_m), 1/(1 − s_m)], phase ≥ 2 asin(s_m/2)."""
+    if Bz.shape[1] != 1:
+        return ()
+    eye = np.eye(Az.shape[0])
+    sm = min(
+        abs(1 + complex((K @ np.linalg.solve(np.exp(1j * w) * eye - Az, Bz))[0, 0]))
+        for w in np.linspace(0.0, np.pi, points)
+    )
+    gain_high = 1 / (1 - sm) if sm < 1 else math.inf
+    return (
+        ("modulus_margin", float(sm)),
+        ("gain_low", float(1 / (1 + sm))),
+        ("gain_high", float(gain_high)),
+        ("phase_margin_deg_at_least", float(np.degrees(2 * np.arcsin(min(sm, 2.0) / 2)))),
+    )
+
+
+def dlqr(
+    model: DerivedModel,
+    q_eq: Sequence[float],
+    Ts: float,
+    delay: int = 0,
+    Q: np.ndarray | None = None,
+    R: np.ndarray | None = None,
+    u_max: float | None = None,
+) -> ControllerLaw:
+    """A discrete-time LQR for a loop sampled every ``Ts`` [s] with ``delay`` samples of input delay.
+
+    The linearization at (q_eq, 0) is discretized with a zero-order hold (python-control ``c2d``) and,
+    for a delay d ≥ 1, augmented with the d commands still on their way, z = (x̃, w_1 … w_d), w_1 the
+    command of the last sample, w_d the one applied now: x̃_{k+1} = A_d x̃_k + B_d w_d, w_1' = u_k,
+    w_j' = w_{j−1}. ``control.dlqr`` on that model gives u = g1(r) − K_x x̃ − K_w (w − u_eq); the
+    law's controller state c is the delay line w (m·d entries), and c_next = c + dt·(shifted − c)/Ts, i.e.
+    exactly the shifted line when stepped at its design rate dt = Ts (the firmware API's case). The
+    closed loop of the augmented model is asymptotically stable: every eigenvalue of A_z − B_z K lies
+    inside the unit circle (its spectral radius is in the settings, with the SISO margins).
+
+    Q: (2n) state weights [diag, per state]; the delay line is weighted 1e-6; R: (m, m).
+    """
+    A, B, u_eq = linearization(model, q_eq)
+    n2, m = A.shape[0], B.shape[1]
+    sysd = control.c2d(control.ss(A, B, np.eye(n2), np.zeros((n2, m))), Ts, method="zoh")
+    Ad, Bd = np.asarray(sysd.A), np.asarray(sysd.B)
+    nz = n2 + m * delay
+    Az, Bz = np.zeros((nz, nz)), np.zeros((nz, m))
+    Az[:n2, :n2] = Ad
+    if delay:
+        Az[:n2, n2 + m * (delay - 1) :] = Bd  # the oldest command is the one applied
+        Bz[n2 : n2 + m] = np.eye(m)
+        for j in range(1, delay):
+            Az[n2 + m * j : n2 + m * (j + 1), n2 + m * (j - 1) : n2 + m * j] = np.eye(m)
+    else:
+        Bz = Bd
+    Qz = np.diag(np.concatenate([np.diag(np.eye(n2) if Q is None else np.asarray(Q, float)), np.full(m * delay, 1e-6)]))
+    Rz = np.eye(m) if R is None else np.asarray(R, float)
+    try:
+        K, _, _ = control.dlqr(Az, Bz, Qz, Rz)
+    except Exception as err:  # python-control raises several types for a non-stabilizable pair
+        raise ModelError(
+            f"discrete LQR design failed at this equilibrium: {err}",
+            field="q_eq",
+            value=list(q_eq),
+            hint="check `underact verify` controllability and the sample rate",
+        ) from err
+    K = np.asarray(K, float)
+    radius = float(np.max(np.abs(np.linalg.eigvals(Az - Bz @ K))))
+    law = lqr(model, q_eq, u_max=u_max)  # the symbolic structure: holding torque and wrapped errors
+    Kx = K[:, :n2]
+    gains = {name: float(Kx.ravel()[i]) for i, name in enumerate(law.gain_names)}
+    w = [sp.Symbol(f"w_{j + 1}_{i + 1}") for j in range(delay) for i in range(m)]  # command j samples ago, input i
+    Kw = [[sp.Symbol(f"Kw_{i + 1}_{j + 1}") for j in range(m * delay)] for i in range(m)]
+    gains.update({str(Kw[i][j]): float(K[i, n2 + j]) for i in range(m) for j in range(m * delay)})
+    u = sp.Matrix([law.u[i] - sum(Kw[i][j] * (w[j] - float(u_eq[j % m])) for j in range(m * delay)) for i in range(m)])
+    shifted = list(u) + w[: m * (delay - 1)]
+    dc = sp.Matrix([(new - old) / exact(Ts) for new, old in zip(shifted, w)]) if w else sp.zeros(0, 1)
+    settings = DiscreteLQRSettings(tuple(float(v) for v in q_eq), Ts, delay, radius, _discrete_margins(Az, Bz, K))
+    return ControllerLaw(
+        name="dlqr",
+        family=ControllerFamily.DLQR,
+        model=model,
+        x=law.x,
+        r=law.r,
+        c=w,
+        k=law.k + [s for row in Kw for s in row],
+        u=u,
+        dc=dc,
+        gains=gains,
+        c0={str(s): float(u_eq[j % m]) for j, s in enumerate(w)},
+        u_max=u_max,
+        settings=settings,
+        reference=law.reference,
+        description=(
+            f"discrete LQR at q = {list(q_eq)} for Ts = {Ts:g} s and {delay} sample(s) of delay (python-control "
+            f"c2d + dlqr; closed-loop spectral radius {radius:.4f})"
+        ),
     )

@@ -22,7 +22,11 @@ from underact.derive.model import DerivedModel
 from underact.derive.spec import JointType
 from underact.verify.closedloop.schema import CampaignTable, validate_scenario
 
-EMITTABLE = (ControllerFamily.LQR, ControllerFamily.AVSC)  # the families the generated C holds a step for
+EMITTABLE = (
+    ControllerFamily.LQR,
+    ControllerFamily.DLQR,
+    ControllerFamily.AVSC,
+)  # the families the generated C holds a step for
 
 
 @dataclass(frozen=True)

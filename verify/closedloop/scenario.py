@@ -28,7 +28,7 @@ from underact.derive.controllers.avsc import (
     avsc_pendubot,
 )
 from underact.derive.controllers.law import AVSCSettings, ControllerFamily, ControllerLaw, Switching
-from underact.derive.controllers.lqr import lqr
+from underact.derive.controllers.lqr import dlqr, lqr
 from underact.derive.controllers.supervisor import BALANCE, Supervisor
 from underact.derive.controllers.swingup import bang_bang, energy_swingup, spong_pfl
 from underact.derive.datafile import parse_toml, read_text
@@ -155,6 +155,16 @@ def build_controller(
             raise ModelError(f"q_weights needs {n2} entries", field=f"{where}.q_weights", value=qw)
         R = np.eye(model.m) * float(spec.get("r_weight", 1.0))
         return lqr(model, set_point, Q, R, spec.get("u_max"))
+    if kind == "dlqr":
+        n2 = 2 * model.n
+        qw = spec.get("q_weights", [1.0] * n2)
+        if len(qw) != n2:
+            raise ModelError(f"q_weights needs {n2} entries", field=f"{where}.q_weights", value=qw)
+        R = np.eye(model.m) * float(spec.get("r_weight", 1.0))
+        return dlqr(
+            model, set_point, float(spec.get("Ts", 1e-3)), int(spec.get("delay_steps", 0)), np.diag(qw), R,
+            spec.get("u_max"),
+        )  # fmt: skip
     if kind == "bangbang":
         return bang_bang(model, **{k.replace("_swing", ""): v for k, v in gains.items()})
     if kind == "energy":

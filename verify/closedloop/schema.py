@@ -37,6 +37,7 @@ CONTROLLER_KEYS: dict[str, frozenset[str]] = {
     "avsc-pendubot": frozenset({"type", "gains", "options", "initial_state"}),
     "avsc-furuta": frozenset({"type", "gains", "options", "initial_state"}),
     "lqr": frozenset({"type", "q_weights", "r_weight", "u_max"}),
+    "dlqr": frozenset({"type", "q_weights", "r_weight", "u_max", "Ts", "delay_steps"}),
     "bangbang": frozenset({"type", "gains"}),
     "energy": frozenset({"type", "gains", "upright", "u_max"}),
     "pfl": frozenset({"type", "gains"}),
@@ -46,7 +47,7 @@ CONTROLLER_KEYS: dict[str, frozenset[str]] = {
 class ControllerTable(Table):
     """``[controller]`` / ``[swing_up]``: gains are dimensionless or SI; u_max [N·m or N]."""
 
-    type: Literal["avsc", "avsc-pendubot", "avsc-furuta", "lqr", "bangbang", "energy", "pfl"]
+    type: Literal["avsc", "avsc-pendubot", "avsc-furuta", "lqr", "dlqr", "bangbang", "energy", "pfl"]
     gains: Annotated[dict[Name, NonNegative], Field(default_factory=dict, max_length=MAX_GAINS)]
     options: dict[Name, Any] = Field(default_factory=dict)
     basis: Literal["general", "paper"] | None = None
@@ -55,6 +56,8 @@ class ControllerTable(Table):
     r_weight: Positive = 1.0
     u_max: Positive | None = None
     upright: dict[Name, State] | None = None
+    Ts: Annotated[float, Field(ge=1e-5, le=1.0, allow_inf_nan=False)] = 1e-3  # dlqr: its sample time [s]
+    delay_steps: Annotated[int, Field(ge=0, le=100)] = 0  # dlqr: samples between a command and its application
 
     @model_validator(mode="before")
     @classmethod
