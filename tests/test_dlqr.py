@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from helpers import derived
@@ -47,3 +48,25 @@ def test_a_100_ms_delay_breaks_the_continuous_lqr_and_not_the_delay_aware_one(tm
     """Measured in the generated C: nominal acrobot, 100 samples of delay at 1 kHz, 20 initial states."""
     assert _campaign(tmp_path, "lqr", 100) <= 0.1
     assert _campaign(tmp_path, "dlqr", 100) >= 0.9
+
+
+def test_r_is_raised_just_enough_to_keep_the_catch_inside_the_torque_limit() -> None:
+    model = derived("acrobot")
+    box = [0.05, 0.05, 0.2, 0.2]
+    corners = np.array(np.meshgrid(*[[-c, c] for c in box])).reshape(4, -1)
+    free = dlqr(model, [math.pi, 0.0], 1e-3, 1)
+    peak_free = float(np.max(np.abs(np.array(free.gain_vector()[:4]) @ corners)))
+    u_max = 0.97 * peak_free  # just below what the unweighted design asks
+    law = dlqr(model, [math.pi, 0.0], 1e-3, 1, u_max=u_max, catch=box)
+    assert isinstance(law.settings, DiscreteLQRSettings) and law.settings.r_scale > 1
+    peak = float(np.max(np.abs(np.array(law.gain_vector()[:4]) @ corners)))
+    assert peak <= u_max and law.settings.spectral_radius < 1
+    less = dlqr(model, [math.pi, 0.0], 1e-3, 1, R=np.eye(1) * law.settings.r_scale / 1.05)
+    assert float(np.max(np.abs(np.array(less.gain_vector()[:4]) @ corners))) > u_max  # ρ is (nearly) the least
+
+
+def test_an_infeasible_catch_box_is_reported_with_the_least_peak() -> None:
+    from underact.derive.errors import ModelError
+
+    with pytest.raises(ModelError, match=r"the least peak \|K x̃\| over the box is 4\d\.\d"):
+        dlqr(derived("acrobot"), [math.pi, 0.0], 1e-3, 1, u_max=20.0, catch=[0.05, 0.05, 0.2, 0.2])

@@ -89,6 +89,7 @@ class DiscreteLQRSettings:
     delay: int
     spectral_radius: float
     margins: tuple[tuple[str, float], ...] = ()
+    r_scale: float = 1.0  # the factor R was scaled by to keep a catch box inside the torque limit
 
 
 @dataclass(frozen=True)

@@ -142,6 +142,7 @@ def dlqr(
     Q: np.ndarray | None = None,
     R: np.ndarray | None = None,
     u_max: float | None = None,
+    catch: Sequence[float] | None = None,
 ) -> ControllerLaw:
     """A discrete-time LQR for a loop sampled every ``Ts`` [s] with ``delay`` samples of input delay.
 
@@ -155,6 +156,9 @@ def dlqr(
     inside the unit circle (its spectral radius is in the settings, with the SISO margins).
 
     Q: (2n) state weights [diag, per state]; the delay line is weighted 1e-6; R: (m, m).
+    catch: (2n) the largest |x̃| per state [rad, m, rad/s, m/s] the controller must catch without saturating;
+    with ``u_max``, R is scaled by the smallest factor ρ ≥ 1 (to 1 %) for which max |K_x x̃| over the corners
+    of that box is ≤ u_max (a larger R asks for less torque); ρ is in the description.
     """
     A, B, u_eq = linearization(model, q_eq)
     n2, m = A.shape[0], B.shape[1]
@@ -171,18 +175,52 @@ def dlqr(
     else:
         Bz = Bd
     Qz = np.diag(np.concatenate([np.diag(np.eye(n2) if Q is None else np.asarray(Q, float)), np.full(m * delay, 1e-6)]))
-    Rz = np.eye(m) if R is None else np.asarray(R, float)
-    try:
-        K, _, _ = control.dlqr(Az, Bz, Qz, Rz)
-    except Exception as err:  # python-control raises several types for a non-stabilizable pair
-        raise ModelError(
-            f"discrete LQR design failed at this equilibrium: {err}",
-            field="q_eq",
-            value=list(q_eq),
-            hint="check `underact verify` controllability and the sample rate",
-        ) from err
-    K = np.asarray(K, float)
+    R0 = np.eye(m) if R is None else np.asarray(R, float)
+
+    def design(rho: float) -> np.ndarray:
+        try:
+            K, _, _ = control.dlqr(Az, Bz, Qz, rho * R0)
+        except Exception as err:  # python-control raises several types for a non-stabilizable pair
+            raise ModelError(
+                f"discrete LQR design failed at this equilibrium: {err}",
+                field="q_eq",
+                value=list(q_eq),
+                hint="check `underact verify` controllability and the sample rate",
+            ) from err
+        return np.asarray(K, float)
+
+    rho = 1.0
+    K = design(rho)
+    if catch is not None and u_max is not None:
+        corners = np.array(np.meshgrid(*[[-c, c] for c in catch])).reshape(n2, -1)
+
+        def peak(Kr: np.ndarray) -> float:
+            return float(np.max(np.abs(Kr[:, :n2] @ corners)))
+
+        if peak(K) > u_max:
+            low, high = 1.0, 2.0
+            while peak(design(high)) > u_max:
+                low, high = high, high * 4
+                if high > 1e6:
+                    raise ModelError(
+                        f"no R keeps the catch inside the torque limit u_max = {u_max:g}: the least peak |K x̃| "
+                        f"over the box is {peak(design(high)):.3g} (R × {high:.3g}; the unstable modes need it)",
+                        field="catch",
+                        value=list(catch),
+                        hint="a smaller catch box or a larger u_max",
+                    )
+            while high / low > 1.01:
+                mid = math.sqrt(low * high)
+                low, high = (mid, high) if peak(design(mid)) > u_max else (low, mid)
+            rho = high
+            K = design(rho)
     radius = float(np.max(np.abs(np.linalg.eigvals(Az - Bz @ K))))
+    if not radius < 1:
+        raise ModelError(
+            f"the discrete LQR closed loop is not stable (spectral radius {radius:.6f}) with R × {rho:.3g}",
+            field="r_weight",
+            hint="weights this extreme are beyond the Riccati solver: a smaller catch box or a larger u_max",
+        )
     law = lqr(model, q_eq, u_max=u_max)  # the symbolic structure: holding torque and wrapped errors
     Kx = K[:, :n2]
     gains = {name: float(Kx.ravel()[i]) for i, name in enumerate(law.gain_names)}
@@ -192,7 +230,7 @@ def dlqr(
     u = sp.Matrix([law.u[i] - sum(Kw[i][j] * (w[j] - float(u_eq[j % m])) for j in range(m * delay)) for i in range(m)])
     shifted = list(u) + w[: m * (delay - 1)]
     dc = sp.Matrix([(new - old) / exact(Ts) for new, old in zip(shifted, w)]) if w else sp.zeros(0, 1)
-    settings = DiscreteLQRSettings(tuple(float(v) for v in q_eq), Ts, delay, radius, _discrete_margins(Az, Bz, K))
+    settings = DiscreteLQRSettings(tuple(float(v) for v in q_eq), Ts, delay, radius, _discrete_margins(Az, Bz, K), rho)
     return ControllerLaw(
         name="dlqr",
         family=ControllerFamily.DLQR,
@@ -210,6 +248,6 @@ def dlqr(
         reference=law.reference,
         description=(
             f"discrete LQR at q = {list(q_eq)} for Ts = {Ts:g} s and {delay} sample(s) of delay (python-control "
-            f"c2d + dlqr; closed-loop spectral radius {radius:.4f})"
+            f"c2d + dlqr, R × {rho:.3g}; closed-loop spectral radius {radius:.4f})"
         ),
     )

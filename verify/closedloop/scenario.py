@@ -161,9 +161,17 @@ def build_controller(
         if len(qw) != n2:
             raise ModelError(f"q_weights needs {n2} entries", field=f"{where}.q_weights", value=qw)
         R = np.eye(model.m) * float(spec.get("r_weight", 1.0))
+        names = [str(s) for s in model.coordinates + model.velocities]
+        box = spec.get("catch")
+        for name in box or {}:
+            if name not in names:
+                raise ModelError(
+                    "catch names no state", field=f"{where}.catch.{name}", hint=f"states: {', '.join(names)}"
+                )
+        catch = [float(box.get(s, 0.0)) for s in names] if box else None
         return dlqr(
             model, set_point, float(spec.get("Ts", 1e-3)), int(spec.get("delay_steps", 0)), np.diag(qw), R,
-            spec.get("u_max"),
+            spec.get("u_max"), catch,
         )  # fmt: skip
     if kind == "bangbang":
         return bang_bang(model, **{k.replace("_swing", ""): v for k, v in gains.items()})

@@ -37,7 +37,7 @@ CONTROLLER_KEYS: dict[str, frozenset[str]] = {
     "avsc-pendubot": frozenset({"type", "gains", "options", "initial_state"}),
     "avsc-furuta": frozenset({"type", "gains", "options", "initial_state"}),
     "lqr": frozenset({"type", "q_weights", "r_weight", "u_max"}),
-    "dlqr": frozenset({"type", "q_weights", "r_weight", "u_max", "Ts", "delay_steps"}),
+    "dlqr": frozenset({"type", "q_weights", "r_weight", "u_max", "Ts", "delay_steps", "catch"}),
     "bangbang": frozenset({"type", "gains"}),
     "energy": frozenset({"type", "gains", "upright", "u_max"}),
     "pfl": frozenset({"type", "gains"}),
@@ -58,6 +58,7 @@ class ControllerTable(Table):
     upright: dict[Name, State] | None = None
     Ts: Annotated[float, Field(ge=1e-5, le=1.0, allow_inf_nan=False)] = 1e-3  # dlqr: its sample time [s]
     delay_steps: Annotated[int, Field(ge=0, le=100)] = 0  # dlqr: samples between a command and its application
+    catch: dict[Name, NonNegative] | None = None  # dlqr: largest |x̃| per state caught within u_max [rad, m, /s]
 
     @model_validator(mode="before")
     @classmethod
