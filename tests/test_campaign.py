@@ -136,3 +136,25 @@ def test_a_users_model_file_goes_through_a_campaign(tmp_path: Path) -> None:
     outcomes = run_batch(blob, setup.config, list(range(6)))
     assert [o.index for o in outcomes] == list(range(6))
     assert all(np.isfinite(o.peak_u) for o in outcomes) and sum(o.success for o in outcomes) >= 1
+
+
+def test_the_controllers_velocity_estimate_equals_the_sensor_filter(tmp_path: Path) -> None:
+    """An LQR with velocity_filter_hz = 50 fed true velocities (which it ignores) runs the same loop, in the
+    generated C, as the plain LQR fed the campaign sensor's 50 Hz filtered velocities. The controller's
+    register update c + dt·(new − c)/Ts rounds where the driver assigns, and this ringing loop amplifies that
+    about ×10 per 0.25 s (1.1e-9 after 1 s), so the comparison covers 0.5 s."""
+    base = (ROOT / "verify" / "closedloop" / "scenarios" / f"{SCENARIO}.toml").read_text()
+    inside = base.replace('type = "lqr"', 'type = "lqr"\nvelocity_filter_hz = 50.0\nTs = 0.001').replace(
+        ", velocity_filter_hz = 50.0 }", " }"
+    )
+    assert inside != base and "velocity_filter_hz = 50.0 }" not in inside
+    (tmp_path / "inside.toml").write_text(inside)
+    a = campaign_setup(str(tmp_path / "inside.toml"))
+    b = campaign_setup(SCENARIO)
+    assert a.law.name == "lqr_est" and not a.config.use_filter and b.config.use_filter
+    ca, cb = replace(a.config, steps=500), replace(b.config, steps=500)
+    la, lb = build_library(a, tmp_path / "a"), build_library(b, tmp_path / "b")
+    for k in (0, 5):
+        xa = c_sample(la, ca, draw(ca, k)).x
+        xb = c_sample(lb, cb, draw(cb, k)).x
+        assert np.max(np.abs(xa - xb)) <= 1e-9, k

@@ -27,6 +27,7 @@ from underact.derive.controllers.avsc import (
     avsc_furuta,
     avsc_pendubot,
 )
+from underact.derive.controllers.estimator import with_velocity_estimate
 from underact.derive.controllers.law import AVSCSettings, ControllerFamily, ControllerLaw, Switching
 from underact.derive.controllers.lqr import dlqr, lqr
 from underact.derive.controllers.supervisor import BALANCE, Supervisor
@@ -130,6 +131,17 @@ def _options(raw: Mapping[str, Any], default: AVSCOptions) -> AVSCOptions:
 
 
 def build_controller(
+    model: DerivedModel, spec: Mapping[str, Any], set_point: list[float], where: str = "controller"
+) -> ControllerLaw:
+    """The law a scenario's ``[controller]`` (or ``[swing_up]``) table describes; with ``velocity_filter_hz``,
+    its velocities are estimated in the controller from the angles (derive.controllers.estimator)."""
+    law = _build_controller(model, spec, set_point, where)
+    if spec.get("velocity_filter_hz") is not None:
+        law = with_velocity_estimate(law, float(spec["velocity_filter_hz"]), float(spec.get("Ts", 1e-3)))
+    return law
+
+
+def _build_controller(
     model: DerivedModel, spec: Mapping[str, Any], set_point: list[float], where: str = "controller"
 ) -> ControllerLaw:
     kind = spec.get("type")

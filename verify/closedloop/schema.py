@@ -36,8 +36,8 @@ CONTROLLER_KEYS: dict[str, frozenset[str]] = {
     "avsc": frozenset({"type", "gains", "options", "basis", "initial_state"}),
     "avsc-pendubot": frozenset({"type", "gains", "options", "initial_state"}),
     "avsc-furuta": frozenset({"type", "gains", "options", "initial_state"}),
-    "lqr": frozenset({"type", "q_weights", "r_weight", "u_max"}),
-    "dlqr": frozenset({"type", "q_weights", "r_weight", "u_max", "Ts", "delay_steps", "catch"}),
+    "lqr": frozenset({"type", "q_weights", "r_weight", "u_max", "velocity_filter_hz", "Ts"}),
+    "dlqr": frozenset({"type", "q_weights", "r_weight", "u_max", "Ts", "delay_steps", "catch", "velocity_filter_hz"}),
     "bangbang": frozenset({"type", "gains"}),
     "energy": frozenset({"type", "gains", "upright", "u_max"}),
     "pfl": frozenset({"type", "gains"}),
@@ -59,6 +59,8 @@ class ControllerTable(Table):
     Ts: Annotated[float, Field(ge=1e-5, le=1.0, allow_inf_nan=False)] = 1e-3  # dlqr: its sample time [s]
     delay_steps: Annotated[int, Field(ge=0, le=100)] = 0  # dlqr: samples between a command and its application
     catch: dict[Name, NonNegative] | None = None  # dlqr: largest |x̃| per state caught within u_max [rad, m, /s]
+    # lqr, dlqr: velocities estimated in the controller from the angles (low-pass cutoff [Hz], stepped every Ts)
+    velocity_filter_hz: Annotated[float, Field(gt=0, le=1e5, allow_inf_nan=False)] | None = None
 
     @model_validator(mode="before")
     @classmethod
