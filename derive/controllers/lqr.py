@@ -45,6 +45,37 @@ def lqr_gain(
     return K, u_eq
 
 
+def _check_equilibrium(model: DerivedModel, q_eq: Sequence[float]) -> None:
+    """ModelError unless (q_eq, 0) is an equilibrium: g2(q_eq) = 0."""
+    G = np.array(
+        model.G.xreplace({k: sp.Float(v) for k, v in model.parameter_values().items()})
+        .xreplace(dict(zip(model.coordinates, q_eq)))
+        .evalf()
+        .tolist(),
+        float,
+    ).ravel()
+    if np.max(np.abs(G[model.passive]), initial=0.0) > 1e-9 * max(1.0, float(np.max(np.abs(G)))):
+        raise ModelError("LQR needs an equilibrium: g2(q_eq) ≠ 0", field="q_eq", value=list(q_eq))
+
+
+def _state_feedback(model: DerivedModel) -> tuple[list[sp.Symbol], list[sp.Symbol], list[list[sp.Symbol]], sp.Matrix]:
+    """(x, r, K symbols (m, 2n), u = g1(r) − K x̃) with x̃ = (wrap(q − r), q'), angles wrapped to (−π, π]."""
+    n, m = model.n, model.m
+    x = list(model.coordinates) + list(model.velocities)
+    r = reference_symbols(model)
+    Ks = [[sp.Symbol(f"K_{i + 1}_{j + 1}") for j in range(2 * n)] for i in range(m)]
+    x_err = []
+    for q, ref, t in zip(model.coordinates, r, model.joint_types):
+        d = q - ref
+        x_err.append(sp.atan2(sp.sin(d), sp.cos(d)) if t is JointType.REVOLUTE else d)
+    x_err += list(model.velocities)
+    # the holding torque g1(r) at the reference: u_eq at r = q_eq, and the equilibrium's torque wherever ref moves
+    values = {k: exact(v) for k, v in model.parameter_values().items()}
+    holding = model.G.xreplace(values).xreplace(dict(zip(model.coordinates, r)))
+    u = sp.Matrix([holding[a] - sum(Ks[i][j] * x_err[j] for j in range(2 * n)) for i, a in enumerate(model.actuated)])
+    return x, r, Ks, u
+
+
 def lqr(
     model: DerivedModel,
     q_eq: Sequence[float],
@@ -61,15 +92,7 @@ def lqr(
     Raises ModelError if (q_eq, 0) is not an equilibrium (g2(q_eq) ≠ 0) or the pair (A, B)
     is not stabilizable (python-control then fails).
     """
-    G = np.array(
-        model.G.xreplace({k: sp.Float(v) for k, v in model.parameter_values().items()})
-        .xreplace(dict(zip(model.coordinates, q_eq)))
-        .evalf()
-        .tolist(),
-        float,
-    ).ravel()
-    if np.max(np.abs(G[model.passive]), initial=0.0) > 1e-9 * max(1.0, float(np.max(np.abs(G)))):
-        raise ModelError("LQR needs an equilibrium: g2(q_eq) ≠ 0", field="q_eq", value=list(q_eq))
+    _check_equilibrium(model, q_eq)
     try:
         K, _ = lqr_gain(model, q_eq, Q, R)
     except Exception as err:  # python-control raises several types for a non-stabilizable pair
@@ -80,18 +103,7 @@ def lqr(
             hint="check `underact verify` controllability",
         ) from err
     n, m = model.n, model.m
-    x = list(model.coordinates) + list(model.velocities)
-    r = reference_symbols(model)
-    Ks = [[sp.Symbol(f"K_{i + 1}_{j + 1}") for j in range(2 * n)] for i in range(m)]
-    x_err = []
-    for q, ref, t in zip(model.coordinates, r, model.joint_types):
-        d = q - ref
-        x_err.append(sp.atan2(sp.sin(d), sp.cos(d)) if t is JointType.REVOLUTE else d)
-    x_err += list(model.velocities)
-    # the holding torque g1(r) at the reference: u_eq at r = q_eq, and the equilibrium's torque wherever ref moves
-    values = {k: exact(v) for k, v in model.parameter_values().items()}
-    holding = model.G.xreplace(values).xreplace(dict(zip(model.coordinates, r)))
-    u = sp.Matrix([holding[a] - sum(Ks[i][j] * x_err[j] for j in range(2 * n)) for i, a in enumerate(model.actuated)])
+    x, r, Ks, u = _state_feedback(model)
     gains = {str(Ks[i][j]): float(K[i, j]) for i in range(m) for j in range(2 * n)}
     return ControllerLaw(
         name="lqr",
@@ -160,6 +172,7 @@ def dlqr(
     with ``u_max``, R is scaled by the smallest factor ρ ≥ 1 (to 1 %) for which max |K_x x̃| over the corners
     of that box is ≤ u_max (a larger R asks for less torque); ρ is in the description.
     """
+    _check_equilibrium(model, q_eq)
     A, B, u_eq = linearization(model, q_eq)
     n2, m = A.shape[0], B.shape[1]
     sysd = control.c2d(control.ss(A, B, np.eye(n2), np.zeros((n2, m))), Ts, method="zoh")
@@ -221,13 +234,12 @@ def dlqr(
             field="r_weight",
             hint="weights this extreme are beyond the Riccati solver: a smaller catch box or a larger u_max",
         )
-    law = lqr(model, q_eq, u_max=u_max)  # the symbolic structure: holding torque and wrapped errors
-    Kx = K[:, :n2]
-    gains = {name: float(Kx.ravel()[i]) for i, name in enumerate(law.gain_names)}
+    x, r, Ks, u_x = _state_feedback(model)
+    gains = {str(Ks[i][j]): float(K[i, j]) for i in range(m) for j in range(n2)}
     w = [sp.Symbol(f"w_{j + 1}_{i + 1}") for j in range(delay) for i in range(m)]  # command j samples ago, input i
     Kw = [[sp.Symbol(f"Kw_{i + 1}_{j + 1}") for j in range(m * delay)] for i in range(m)]
     gains.update({str(Kw[i][j]): float(K[i, n2 + j]) for i in range(m) for j in range(m * delay)})
-    u = sp.Matrix([law.u[i] - sum(Kw[i][j] * (w[j] - float(u_eq[j % m])) for j in range(m * delay)) for i in range(m)])
+    u = sp.Matrix([u_x[i] - sum(Kw[i][j] * (w[j] - float(u_eq[j % m])) for j in range(m * delay)) for i in range(m)])
     shifted = list(u) + w[: m * (delay - 1)]
     dc = sp.Matrix([(new - old) / exact(Ts) for new, old in zip(shifted, w)]) if w else sp.zeros(0, 1)
     settings = DiscreteLQRSettings(tuple(float(v) for v in q_eq), Ts, delay, radius, _discrete_margins(Az, Bz, K), rho)
@@ -235,17 +247,17 @@ def dlqr(
         name="dlqr",
         family=ControllerFamily.DLQR,
         model=model,
-        x=law.x,
-        r=law.r,
+        x=x,
+        r=r,
         c=w,
-        k=law.k + [s for row in Kw for s in row],
+        k=[s for row in Ks for s in row] + [s for row in Kw for s in row],
         u=u,
         dc=dc,
         gains=gains,
         c0={str(s): float(u_eq[j % m]) for j, s in enumerate(w)},
         u_max=u_max,
         settings=settings,
-        reference=law.reference,
+        reference=tuple(float(v) for v in q_eq),
         description=(
             f"discrete LQR at q = {list(q_eq)} for Ts = {Ts:g} s and {delay} sample(s) of delay (python-control "
             f"c2d + dlqr, R × {rho:.3g}; closed-loop spectral radius {radius:.4f})"
