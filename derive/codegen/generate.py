@@ -33,7 +33,7 @@ from underact.derive.controllers.law import ControllerLaw
 from underact.derive.errors import CodegenError, ModelError, OutputRefused, TemplatesMissing
 from underact.derive.model import DerivedModel
 
-GENERATOR_VERSION = 5  # 2: precision guard; 3: <m>_library.h.in; 4: bit-pattern guard, settings check; 5: one settings check
+GENERATOR_VERSION = 5  # 2: precision guard; 3: library.h.in; 4: bit-pattern guard; 5: one settings check
 CASADI_VERSION: str = ca.CasadiMeta.version()  # the casadi package's own version (pinned: it shapes the C)
 FLOAT_FUNCTIONS = [
     "sin",
