@@ -8,7 +8,6 @@ same code and fail with the same :class:`~underact.derive.errors.ModelError` nam
 from __future__ import annotations
 
 import math
-import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -17,7 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import sympy as sp
 
-from underact.derive.codegen.ctext import check_identifier
+from underact.derive.codegen.ctext import IDENTIFIER, check_identifier
 from underact.derive.errors import ModelError
 from underact.derive.expr import RESERVED, parse_expression
 from underact.derive.rotation import exact_rotation, exact_unit_vector
@@ -36,7 +35,6 @@ from underact.derive.spec import (
 if TYPE_CHECKING:
     from underact.derive.profile import ModelProfile
 
-_IDENT = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 # names sympy's parser would not read back as plain symbols
 _SYMPY_CLASHES = frozenset(
     {"I", "E", "S", "N", "O", "Q", "oo", "zoo", "nan", "beta", "gamma", "zeta", "Lambda", "lambda"}
@@ -113,7 +111,7 @@ class Resolved:
 def _check_name(name: object, fieldpath: str, what: str) -> str:
     if not isinstance(name, str):
         raise ModelError(f"{what} name must be a string", field=fieldpath, value=name)
-    if not _IDENT.match(name):
+    if not IDENTIFIER.match(name):  # one rule for names, in derive.codegen.ctext (\Z: no trailing newline)
         raise ModelError(
             f"{what} name is not an identifier",
             field=fieldpath,
