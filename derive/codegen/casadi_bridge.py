@@ -148,6 +148,10 @@ def _node(e: sp.Basic, tr: Callable[[sp.Basic], ca.SX], symbols: Mapping[sp.Symb
         if out is None:
             raise NotTranslatable(f"empty Piecewise {e}")
         return out
+    if isinstance(e, sp.logic.boolalg.ITE):
+        return ca.if_else(tr(e.args[0]), tr(e.args[1]), tr(e.args[2]))
+    if e is sp.true or e is sp.false:
+        return ca.SX(1.0 if e is sp.true else 0.0)
     if isinstance(e, sp.core.relational.Relational):
         a, b = tr(e.lhs), tr(e.rhs)
         ops = {"<": a < b, "<=": a <= b, ">": a > b, ">=": a >= b}

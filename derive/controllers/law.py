@@ -24,6 +24,7 @@ class ControllerFamily(enum.Enum):
     ENERGY = "energy"  # Åström–Furuta energy swing-up
     PFL = "pfl"  # Spong's collocated partial feedback linearization
     DLQR = "dlqr"  # u = u_eq − K z at the sample rate, z = (x̃, the commands still in the delay line)
+    HYBRID = "hybrid"  # swing-up, latched catch on the cost-to-go, DLQR balance, brake (one law, mode in c)
 
 
 class Switching(str, enum.Enum):
@@ -90,6 +91,33 @@ class DiscreteLQRSettings:
     spectral_radius: float
     margins: tuple[tuple[str, float], ...] = ()
     r_scale: float = 1.0  # the factor R was scaled by to keep a catch box inside the torque limit
+    # S_xx: the plant-state block of the Riccati solution, (2n, 2n); x̃ᵀ S_xx x̃ is the cost-to-go from x̃ [per step]
+    cost_to_go: tuple[tuple[float, ...], ...] = ()
+
+
+@dataclass(frozen=True)
+class SwingUpGains:
+    """k_energy [N·m·s/(rad·J)]: the energy term's gain; kp [1/s²], kd [1/s]: the PFL
+    posture loop of the actuated joint; k_brake [N·m·s/rad]: the brake; speed_limit ω_max [rad/s]."""
+
+    k_energy: float = 5.0
+    kp: float = 50.0
+    kd: float = 5.0
+    k_brake: float = 0.1
+    speed_limit: float = 30.0
+
+
+@dataclass(frozen=True)
+class HybridSettings:
+    """balance: the discrete LQR's settings (Ts, delay, S_xx, margins); upright: q_up [rad or m], (n,);
+    rho_sat: the saturation-free level of x̃ᵀ S_xx x̃; rho_catch, rho_release: the catch and release levels."""
+
+    balance: DiscreteLQRSettings
+    upright: tuple[float, ...]
+    swing: SwingUpGains
+    rho_sat: float
+    rho_catch: float
+    rho_release: float
 
 
 @dataclass(frozen=True)
@@ -97,7 +125,7 @@ class NoSettings:
     """A law whose behaviour is fixed by its gains alone."""
 
 
-LawSettings: TypeAlias = AVSCSettings | LQRSettings | DiscreteLQRSettings | NoSettings
+LawSettings: TypeAlias = AVSCSettings | LQRSettings | DiscreteLQRSettings | HybridSettings | NoSettings
 
 
 def default_reference(model: DerivedModel) -> tuple[float, ...]:

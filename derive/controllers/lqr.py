@@ -58,17 +58,22 @@ def _check_equilibrium(model: DerivedModel, q_eq: Sequence[float]) -> None:
         raise ModelError("LQR needs an equilibrium: g2(q_eq) ≠ 0", field="q_eq", value=list(q_eq))
 
 
+def state_error(model: DerivedModel, r: Sequence[sp.Expr]) -> list[sp.Expr]:
+    """x̃ = (wrap(q − r), q'), shape (2n,): revolute errors wrapped to (−π, π] by atan2(sin, cos)."""
+    x_err: list[sp.Expr] = []
+    for q, ref, t in zip(model.coordinates, r, model.joint_types):
+        d = q - ref
+        x_err.append(sp.atan2(sp.sin(d), sp.cos(d)) if t is JointType.REVOLUTE else d)
+    return x_err + list(model.velocities)
+
+
 def _state_feedback(model: DerivedModel) -> tuple[list[sp.Symbol], list[sp.Symbol], list[list[sp.Symbol]], sp.Matrix]:
     """(x, r, K symbols (m, 2n), u = g1(r) − K x̃) with x̃ = (wrap(q − r), q'), angles wrapped to (−π, π]."""
     n, m = model.n, model.m
     x = list(model.coordinates) + list(model.velocities)
     r = reference_symbols(model)
     Ks = [[sp.Symbol(f"K_{i + 1}_{j + 1}") for j in range(2 * n)] for i in range(m)]
-    x_err = []
-    for q, ref, t in zip(model.coordinates, r, model.joint_types):
-        d = q - ref
-        x_err.append(sp.atan2(sp.sin(d), sp.cos(d)) if t is JointType.REVOLUTE else d)
-    x_err += list(model.velocities)
+    x_err = state_error(model, r)
     # the holding torque g1(r) at the reference: u_eq at r = q_eq, and the equilibrium's torque wherever ref moves
     values = {k: exact(v) for k, v in model.parameter_values().items()}
     holding = model.G.xreplace(values).xreplace(dict(zip(model.coordinates, r)))
@@ -191,8 +196,11 @@ def dlqr(
     R0 = np.eye(m) if R is None else np.asarray(R, float)
 
     def design(rho: float) -> np.ndarray:
+        return riccati(rho)[0]
+
+    def riccati(rho: float) -> tuple[np.ndarray, np.ndarray]:
         try:
-            K, _, _ = control.dlqr(Az, Bz, Qz, rho * R0)
+            K, S, _ = control.dlqr(Az, Bz, Qz, rho * R0)
         except Exception as err:  # python-control raises several types for a non-stabilizable pair
             raise ModelError(
                 f"discrete LQR design failed at this equilibrium: {err}",
@@ -200,7 +208,7 @@ def dlqr(
                 value=list(q_eq),
                 hint="check `underact verify` controllability and the sample rate",
             ) from err
-        return np.asarray(K, float)
+        return np.asarray(K, float), np.asarray(S, float)
 
     rho = 1.0
     K = design(rho)
@@ -226,7 +234,7 @@ def dlqr(
                 mid = math.sqrt(low * high)
                 low, high = (mid, high) if peak(design(mid)) > u_max else (low, mid)
             rho = high
-            K = design(rho)
+    K, S = riccati(rho)
     radius = float(np.max(np.abs(np.linalg.eigvals(Az - Bz @ K))))
     if not radius < 1:
         raise ModelError(
@@ -242,7 +250,15 @@ def dlqr(
     u = sp.Matrix([u_x[i] - sum(Kw[i][j] * (w[j] - float(u_eq[j % m])) for j in range(m * delay)) for i in range(m)])
     shifted = list(u) + w[: m * (delay - 1)]
     dc = sp.Matrix([(new - old) / exact(Ts) for new, old in zip(shifted, w)]) if w else sp.zeros(0, 1)
-    settings = DiscreteLQRSettings(tuple(float(v) for v in q_eq), Ts, delay, radius, _discrete_margins(Az, Bz, K), rho)
+    settings = DiscreteLQRSettings(
+        tuple(float(v) for v in q_eq),
+        Ts,
+        delay,
+        radius,
+        _discrete_margins(Az, Bz, K),
+        rho,
+        tuple(tuple(float(v) for v in row) for row in S[:n2, :n2]),
+    )
     return ControllerLaw(
         name="dlqr",
         family=ControllerFamily.DLQR,

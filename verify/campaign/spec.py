@@ -25,6 +25,7 @@ from underact.verify.closedloop.schema import CampaignTable, validate_scenario
 EMITTABLE = (
     ControllerFamily.LQR,
     ControllerFamily.DLQR,
+    ControllerFamily.HYBRID,
     ControllerFamily.AVSC,
 )  # the families the generated C holds a step for
 

@@ -28,7 +28,8 @@ from underact.derive.controllers.avsc import (
     avsc_pendubot,
 )
 from underact.derive.controllers.estimator import with_velocity_estimate
-from underact.derive.controllers.law import AVSCSettings, ControllerFamily, ControllerLaw, Switching
+from underact.derive.controllers.hybrid import hybrid
+from underact.derive.controllers.law import AVSCSettings, ControllerFamily, ControllerLaw, SwingUpGains, Switching
 from underact.derive.controllers.lqr import dlqr, lqr
 from underact.derive.controllers.supervisor import BALANCE, Supervisor
 from underact.derive.controllers.swingup import bang_bang, energy_swingup, spong_pfl
@@ -167,7 +168,7 @@ def _build_controller(
             raise ModelError(f"q_weights needs {n2} entries", field=f"{where}.q_weights", value=qw)
         R = np.eye(model.m) * float(spec.get("r_weight", 1.0))
         return lqr(model, set_point, Q, R, spec.get("u_max"))
-    if kind == "dlqr":
+    if kind in ("dlqr", "hybrid"):
         n2 = 2 * model.n
         qw = spec.get("q_weights", [1.0] * n2)
         if len(qw) != n2:
@@ -181,9 +182,20 @@ def _build_controller(
                     "catch names no state", field=f"{where}.catch.{name}", hint=f"states: {', '.join(names)}"
                 )
         catch = [float(box.get(s, 0.0)) for s in names] if box else None
-        return dlqr(
-            model, set_point, float(spec.get("Ts", 1e-3)), int(spec.get("delay_steps", 0)), np.diag(qw), R,
-            spec.get("u_max"), catch,
+        Ts, delay = float(spec.get("Ts", 1e-3)), int(spec.get("delay_steps", 0))
+        if kind == "dlqr":
+            return dlqr(model, set_point, Ts, delay, np.diag(qw), R, spec.get("u_max"), catch)
+        if spec.get("u_max") is None:
+            raise ModelError("a hybrid controller needs the actuator limit", field=f"{where}.u_max", hint="u_max = …")
+        known = set(SwingUpGains.__dataclass_fields__)
+        for key in gains:
+            if key not in known:
+                raise ModelError(
+                    "unknown swing-up gain", field=f"{where}.gains.{key}", hint=f"gains: {', '.join(sorted(known))}"
+                )
+        return hybrid(
+            model, set_point, Ts, float(spec["u_max"]), delay, np.diag(qw), R, catch, SwingUpGains(**gains),
+            float(spec.get("catch_factor", 1.0)), float(spec.get("hysteresis", 2.0)),
         )  # fmt: skip
     if kind == "bangbang":
         return bang_bang(model, **{k.replace("_swing", ""): v for k, v in gains.items()})

@@ -38,6 +38,10 @@ CONTROLLER_KEYS: dict[str, frozenset[str]] = {
     "avsc-furuta": frozenset({"type", "gains", "options", "initial_state"}),
     "lqr": frozenset({"type", "q_weights", "r_weight", "u_max", "velocity_filter_hz", "Ts"}),
     "dlqr": frozenset({"type", "q_weights", "r_weight", "u_max", "Ts", "delay_steps", "catch", "velocity_filter_hz"}),
+    "hybrid": frozenset(
+        {"type", "q_weights", "r_weight", "u_max", "Ts", "delay_steps", "catch", "velocity_filter_hz", "gains"}
+        | {"catch_factor", "hysteresis"}
+    ),
     "bangbang": frozenset({"type", "gains"}),
     "energy": frozenset({"type", "gains", "upright", "u_max"}),
     "pfl": frozenset({"type", "gains"}),
@@ -47,7 +51,7 @@ CONTROLLER_KEYS: dict[str, frozenset[str]] = {
 class ControllerTable(Table):
     """``[controller]`` / ``[swing_up]``: gains are dimensionless or SI; u_max [N·m or N]."""
 
-    type: Literal["avsc", "avsc-pendubot", "avsc-furuta", "lqr", "dlqr", "bangbang", "energy", "pfl"]
+    type: Literal["avsc", "avsc-pendubot", "avsc-furuta", "lqr", "dlqr", "hybrid", "bangbang", "energy", "pfl"]
     gains: Annotated[dict[Name, NonNegative], Field(default_factory=dict, max_length=MAX_GAINS)]
     options: dict[Name, Any] = Field(default_factory=dict)
     basis: Literal["general", "paper"] | None = None
@@ -61,6 +65,9 @@ class ControllerTable(Table):
     catch: dict[Name, NonNegative] | None = None  # dlqr: largest |x̃| per state caught within u_max [rad, m, /s]
     # lqr, dlqr: velocities estimated in the controller from the angles (low-pass cutoff [Hz], stepped every Ts)
     velocity_filter_hz: Annotated[float, Field(gt=0, le=1e5, allow_inf_nan=False)] | None = None
+    # hybrid: catch at x̃ᵀSx̃ < catch_factor·ρ_sat, release beyond hysteresis·(catch level)
+    catch_factor: Annotated[float, Field(gt=0, le=1e6, allow_inf_nan=False)] = 1.0
+    hysteresis: Annotated[float, Field(ge=1, le=1e6, allow_inf_nan=False)] = 2.0
 
     @model_validator(mode="before")
     @classmethod

@@ -1,0 +1,190 @@
+"""A hybrid controller for a rig: energy swing-up, a latched catch on the LQR's cost-to-go, balance, a brake.
+
+One :class:`~underact.derive.controllers.law.ControllerLaw`, so that the simulation, the campaigns and the
+generated firmware run the same thing; its mode is a controller state (``mode`` in the firmware's state
+struct), advanced once per sample.
+
+Modes (:class:`HybridMode`), decided every sample from the state x and the previous mode:
+
+- BALANCE while V = x̃ᵀ S x̃ < ρ_catch, or (latched) while V < ρ_release after a catch; x̃ = (wrap(q − q_up), q'),
+  S the discrete LQR's cost-to-go. u = the discrete LQR (with its delay line).
+- BRAKE (the safe fallback) while some |q_i'| > ω_max, or (latched) until every |q_i'| < ω_max / 2:
+  u = −k_brake · q_a' on the actuated joint, damping the chain until the swing-up can start again.
+- SWING otherwise: Spong's energy pumping through collocated partial feedback linearization (PFL),
+
+      u = τ_PFL(v) − k_E · Ẽ · q_a',   v = −k_p · wrap(q_a − q_a,up) − k_d · q_a',
+      τ_PFL(v) = (h_aa − h_ap h_pa / h_pp) v + n_a − h_ap n_p / h_pp,  n = C(q, q') q' + G(q) + F(q'),
+      Ẽ = ½ q'ᵀ H(q) q' + V(q) − V(q_up)   (0 at rest upright).
+
+  Without friction the term −k_E Ẽ q_a' changes the energy at the rate −k_E Ẽ q_a'², so it pumps while
+  Ẽ < 0 and takes energy out once Ẽ > 0: the energy stop (after a missed catch the swing-up does not keep
+  accelerating the chain). The PFL part keeps the actuated joint near its upright posture.
+
+The catch level ρ_catch defaults to ρ_sat = u_max² / (K_x S_xx⁻¹ K_xᵀ), the largest level set of x̃ᵀ S_xx x̃
+on which the LQR's command stays inside the torque limit: for the linearized loop that ellipsoid is
+invariant and every trajectory in it converges (a region-of-attraction estimate of the nominal
+linearization, not a certificate for the nonlinear, perturbed plant; campaigns judge that).
+ρ_release = hysteresis · ρ_catch.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import sympy as sp
+
+from underact.derive.controllers.law import (
+    ControllerFamily,
+    ControllerLaw,
+    DiscreteLQRSettings,
+    HybridSettings,
+    SwingUpGains,
+)
+from underact.derive.controllers.lqr import dlqr, state_error
+from underact.derive.errors import ModelError
+from underact.derive.model import DerivedModel
+from underact.derive.resolve import exact
+
+
+class HybridMode(enum.IntEnum):
+    """The value of the controller state ``mode``."""
+
+    SWING = 0
+    BALANCE = 1
+    BRAKE = 2
+
+
+def saturation_level(K: np.ndarray, S: np.ndarray, u_max: float) -> float:
+    """ρ_sat = min_i u_max² / (K_i S⁻¹ K_iᵀ): the largest ρ with |K x̃| ≤ u_max on all of {x̃ᵀ S x̃ ≤ ρ}.
+
+    K: (m, 2n) [N·m per state unit]; S: (2n, 2n) positive definite; u_max [N·m or N].
+    """
+    Sinv = np.linalg.inv(S)
+    return float(min(u_max**2 / float(row @ Sinv @ row) for row in np.atleast_2d(K)))
+
+
+def _passive_pair(model: DerivedModel) -> tuple[int, int]:
+    if model.m != 1 or len(model.passive) != 1:
+        raise ModelError(
+            "the hybrid swing-up is defined for one actuated and one passive joint",
+            field="controller.type",
+            value="hybrid",
+            hint=f"this model has {model.m} actuated and {len(model.passive)} passive joints",
+        )
+    return model.actuated[0], model.passive[0]
+
+
+def hybrid(
+    model: DerivedModel,
+    q_up: Sequence[float],
+    Ts: float,
+    u_max: float,
+    delay: int = 0,
+    Q: np.ndarray | None = None,
+    R: np.ndarray | None = None,
+    catch_box: Sequence[float] | None = None,
+    swing: SwingUpGains = SwingUpGains(),
+    catch_factor: float = 1.0,
+    hysteresis: float = 2.0,
+) -> ControllerLaw:
+    """The hybrid law for ``model`` balancing at (q_up, 0), sampled every ``Ts`` [s] with ``delay`` samples of
+    input delay and |u| ≤ ``u_max``; Q, R, catch_box as :func:`~underact.derive.controllers.lqr.dlqr`.
+
+    ρ_catch = catch_factor · ρ_sat, ρ_release = hysteresis · ρ_catch (module docstring).
+    """
+    a, p = _passive_pair(model)
+    if not (u_max > 0 and math.isfinite(u_max)):
+        raise ModelError("the hybrid controller needs a torque limit u_max > 0", field="controller.u_max", value=u_max)
+    if not (catch_factor > 0 and hysteresis >= 1):
+        raise ModelError(
+            "catch_factor must be > 0 and hysteresis ≥ 1",
+            field="controller.hysteresis" if hysteresis < 1 else "controller.catch_factor",
+            value=hysteresis if hysteresis < 1 else catch_factor,
+        )
+    balance = dlqr(model, q_up, Ts, delay, Q, R, u_max, catch_box)
+    settings = balance.settings
+    assert isinstance(settings, DiscreteLQRSettings)
+    n, n2 = model.n, 2 * model.n
+    S = np.array(settings.cost_to_go, float)
+    K = np.array([[balance.gains[f"K_1_{j + 1}"] for j in range(n2)]])
+    rho_sat = saturation_level(K, S, u_max)
+    rho_catch = catch_factor * rho_sat
+    rho_release = hysteresis * rho_catch
+
+    q, qd = list(model.coordinates), list(model.velocities)
+    values = {k: exact(v) for k, v in model.parameter_values().items()}
+    H = model.H.xreplace(values)
+    nvec = (model.C * sp.Matrix(qd) + model.G + model.F).xreplace(values)
+    V = model.V.xreplace(values)
+    up = dict(zip(q, (exact(float(v)) for v in q_up)))
+
+    mode = sp.Symbol("mode")
+    kE, kp, kd, kb, w_max, rc, rr = sp.symbols("k_energy kp kd k_brake speed_limit rho_catch rho_release")
+    x_err = state_error(model, balance.r)
+    Sx = [[exact(float(S[i, j])) for j in range(n2)] for i in range(n2)]
+    cost = sum((x_err[i] * Sx[i][j] * x_err[j] for i in range(n2) for j in range(n2)), sp.Integer(0))
+    energy = (sp.Matrix(qd).T * H * sp.Matrix(qd))[0, 0] / 2 + V - V.xreplace(up)
+    posture = state_error(model, [exact(float(q_up[i])) if i == a else q[i] for i in range(n)])[a]
+    v = -kp * posture - kd * qd[a]
+    tau_pfl = (H[a, a] - H[a, p] * H[p, a] / H[p, p]) * v + nvec[a] - H[a, p] / H[p, p] * nvec[p]
+    u_swing = tau_pfl - kE * energy * qd[a]
+    speed = sp.Max(*[sp.Abs(s) for s in qd]) if n > 1 else sp.Abs(qd[0])
+
+    was_balancing = sp.And(mode > sp.Rational(1, 2), mode < sp.Rational(3, 2))
+    was_braking = mode > sp.Rational(3, 2)
+    balancing = sp.Or(cost < rc, sp.And(was_balancing, cost < rr))
+    braking = sp.Or(speed > w_max, sp.And(was_braking, speed > w_max / 2))
+    mode_next = sp.Piecewise(
+        (int(HybridMode.BALANCE), balancing), (int(HybridMode.BRAKE), braking), (int(HybridMode.SWING), True)
+    )
+    u = sp.Piecewise((balance.u[0], balancing), (-kb * qd[a], braking), (u_swing, True))
+    T = exact(Ts)
+    limit = exact(u_max)
+    applied = sp.Max(-limit, sp.Min(limit, u))
+    # the LQR's delay line records the command applied in every mode, so that a catch starts from the truth
+    shifted = [applied] + list(balance.c[: max(delay - 1, 0)])
+    dc = [(mode_next - mode) / T] + [(new - old) / T for new, old in zip(shifted, balance.c)]
+    gains = dict(balance.gains)
+    gains.update(
+        {
+            "k_energy": swing.k_energy,
+            "kp": swing.kp,
+            "kd": swing.kd,
+            "k_brake": swing.k_brake,
+            "speed_limit": swing.speed_limit,
+            "rho_catch": rho_catch,
+            "rho_release": rho_release,
+        }
+    )
+    return ControllerLaw(
+        name="hybrid",
+        family=ControllerFamily.HYBRID,
+        model=model,
+        x=list(balance.x),
+        r=list(balance.r),
+        c=[mode, *balance.c],
+        k=[*balance.k, kE, kp, kd, kb, w_max, rc, rr],
+        u=sp.Matrix([u]),
+        dc=sp.Matrix(dc),
+        gains=gains,
+        c0={"mode": float(HybridMode.SWING), **balance.c0},
+        u_max=u_max,
+        outputs={"mode": mode_next, "cost_to_go": cost, "energy": energy},
+        description=(
+            f"hybrid: energy/PFL swing-up, catch at x̃ᵀSx̃ < {rho_catch:.4g} (release > {rho_release:.4g}), "
+            f"discrete LQR balance at q = {list(q_up)} (Ts = {Ts:g} s, delay {delay}), brake above "
+            f"{swing.speed_limit:g} rad/s; |u| ≤ {u_max:g}"
+        ),
+        settings=HybridSettings(
+            balance=settings,
+            upright=tuple(float(v) for v in q_up),
+            swing=swing,
+            rho_sat=rho_sat,
+            rho_catch=rho_catch,
+            rho_release=rho_release,
+        ),
+        reference=tuple(float(v) for v in q_up),
+    )
