@@ -15,7 +15,7 @@ from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, TypeAlias
 
 from underact.derive.controllers.avsc import AVSCOptions, BoundingBasis, avsc
-from underact.derive.controllers.law import ControllerLaw, Switching
+from underact.derive.controllers.law import ControllerLaw, SwingUpGains, Switching
 from underact.derive.errors import ModelError
 
 if TYPE_CHECKING:
@@ -173,7 +173,69 @@ class EmitBangBang:
         return [bang_bang(model, self.c1, self.c2)]
 
 
-Emit: TypeAlias = EmitAVSC | EmitLQR | EmitBangBang
+@dataclass(frozen=True)
+class HybridDesign:
+    """A model's hybrid controller (derive.controllers.hybrid): swing-up, latched catch, DLQR balance, brake.
+
+    set_point: the named set point it balances at; Ts [s] and delay [samples]: the loop it is designed for;
+    u_max [N·m or N]; q_weights: (2n) DLQR state weights (q then q'), r_weight: R = r_weight·I;
+    catch_box: the largest |x̃| per state name [rad, m, rad/s, m/s] caught inside u_max (R is raised for it,
+    and the catch ellipsoid is kept inside it); catch_factor, hysteresis: ρ_catch and ρ_release;
+    velocity_filter_hz: the controller estimates velocities from the angles (None: it reads x's).
+    """
+
+    u_max: float
+    q_weights: tuple[float, ...]
+    r_weight: float = 1.0
+    catch_box: Mapping[str, float] | None = None
+    swing: SwingUpGains = field(default_factory=SwingUpGains)
+    catch_factor: float = 1.0
+    hysteresis: float = 2.0
+    Ts: float = 1e-3
+    delay: int = 1
+    velocity_filter_hz: float | None = 50.0
+    set_point: str = "upright"
+
+    def law(self, model: DerivedModel, point: list[float] | None = None) -> ControllerLaw:
+        """The hybrid law for ``model`` at ``point`` (default: the named set point), velocity estimate included."""
+        import numpy as np
+
+        from underact.derive.controllers.estimator import with_velocity_estimate
+        from underact.derive.controllers.hybrid import hybrid
+
+        n2 = 2 * model.n
+        if len(self.q_weights) != n2:
+            raise ModelError(
+                f"q_weights needs {n2} entries (q then q')", field="controller.q_weights", value=list(self.q_weights)
+            )
+        names = [str(s) for s in model.coordinates + model.velocities]
+        for name in self.catch_box or {}:
+            if name not in names:
+                raise ModelError("catch names no state", field=f"controller.catch.{name}", hint=", ".join(names))
+        box = [float((self.catch_box or {}).get(s, 0.0)) for s in names] if self.catch_box else None
+        q_up = point if point is not None else _named_point(model, self.set_point, "controller")
+        law = hybrid(
+            model, q_up, self.Ts, self.u_max, self.delay, np.diag(self.q_weights), np.eye(model.m) * self.r_weight,
+            box, self.swing, self.catch_factor, self.hysteresis,
+        )  # fmt: skip
+        if self.velocity_filter_hz is not None:
+            law = with_velocity_estimate(law, self.velocity_filter_hz, self.Ts)
+        return law
+
+
+@dataclass(frozen=True)
+class EmitHybrid:
+    """Emit the profile's hybrid controller (its :class:`HybridDesign`) as controller ``name``."""
+
+    name: str = "hybrid"
+
+    def build(self, model: DerivedModel, profile: ModelProfile) -> list[ControllerLaw]:
+        if profile.hybrid is None:
+            raise ModelError("the profile emits a hybrid controller but has no hybrid design", field="profile")
+        return [replace(profile.hybrid.law(model), name=self.name)]
+
+
+Emit: TypeAlias = EmitAVSC | EmitLQR | EmitBangBang | EmitHybrid
 
 
 @dataclass(frozen=True)
@@ -181,6 +243,7 @@ class ModelProfile:
     """Everything known about a model besides its mechanics.
 
     avsc: the AVSC design (None: the general basis and unit gains, and no AVSC in the C).
+    hybrid: the hybrid swing-up/balance design (None: none is known; a scenario can give one).
     emit: the controllers its generated C carries, in order.
     reference: the independent reference for validating the generated dynamics.
     loop_reference: the reference for long closed loops (None: ``reference``).
@@ -188,6 +251,7 @@ class ModelProfile:
 
     avsc: AVSCDesign | None = None
     emit: tuple[Emit, ...] = (EmitLQR(),)
+    hybrid: HybridDesign | None = None
     reference: DynamicsReference = DynamicsReference.RNEA
     loop_reference: DynamicsReference | None = None
 

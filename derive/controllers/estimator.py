@@ -7,7 +7,7 @@ from dataclasses import replace
 
 import sympy as sp
 
-from underact.derive.controllers.law import ControllerLaw
+from underact.derive.controllers.law import ControllerLaw, VelocityEstimate
 from underact.derive.errors import ModelError
 from underact.derive.resolve import exact
 
@@ -48,6 +48,7 @@ def with_velocity_estimate(law: ControllerLaw, cutoff_hz: float, Ts: float) -> C
     return replace(
         law,
         name=f"{law.name}_est",
+        velocity_estimate=VelocityEstimate(float(cutoff_hz), float(Ts)),
         c=list(law.c) + q_prev + v_prev + [started],
         u=u,
         dc=sp.Matrix(list(dc_law) + dc_new),

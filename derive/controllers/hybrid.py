@@ -20,10 +20,11 @@ Modes (:class:`HybridMode`), decided every sample from the state x and the previ
   Ẽ < 0 and takes energy out once Ẽ > 0: the energy stop (after a missed catch the swing-up does not keep
   accelerating the chain). The PFL part keeps the actuated joint near its upright posture.
 
-The catch level ρ_catch defaults to ρ_sat = u_max² / (K_x S_xx⁻¹ K_xᵀ), the largest level set of x̃ᵀ S_xx x̃
-on which the LQR's command stays inside the torque limit: for the linearized loop that ellipsoid is
-invariant and every trajectory in it converges (a region-of-attraction estimate of the nominal
-linearization, not a certificate for the nonlinear, perturbed plant; campaigns judge that).
+The catch level is ρ_catch = catch_factor · ρ_sat, ρ_sat = u_max² / (K_x S_xx⁻¹ K_xᵀ) the largest level set
+of x̃ᵀ S_xx x̃ on which the LQR's command stays inside the torque limit: for the linearized loop that
+ellipsoid is invariant and every trajectory in it converges. It is a region-of-attraction estimate of the
+nominal linearization, not a certificate for the nonlinear, perturbed plant (the ellipsoid is long in
+directions the gain hardly sees, where the linearization no longer holds); campaigns judge it.
 ρ_release = hysteresis · ρ_catch.
 """
 
@@ -40,6 +41,7 @@ from underact.derive.controllers.law import (
     ControllerFamily,
     ControllerLaw,
     DiscreteLQRSettings,
+    EnergyShaping,
     HybridSettings,
     SwingUpGains,
 )
@@ -122,21 +124,28 @@ def hybrid(
     up = dict(zip(q, (exact(float(v)) for v in q_up)))
 
     mode = sp.Symbol("mode")
-    kE, kp, kd, kb, w_max, rc, rr = sp.symbols("k_energy kp kd k_brake speed_limit rho_catch rho_release")
+    kE, kp, kd, kb, w_max, rc, rr, e_drop, e_ref = sp.symbols(
+        "k_energy kp kd k_brake speed_limit rho_catch rho_release brake_energy energy_target"
+    )
     x_err = state_error(model, balance.r)
     Sx = [[exact(float(S[i, j])) for j in range(n2)] for i in range(n2)]
     cost = sum((x_err[i] * Sx[i][j] * x_err[j] for i in range(n2) for j in range(n2)), sp.Integer(0))
-    energy = (sp.Matrix(qd).T * H * sp.Matrix(qd))[0, 0] / 2 + V - V.xreplace(up)
     posture = state_error(model, [exact(float(q_up[i])) if i == a else q[i] for i in range(n)])[a]
     v = -kp * posture - kd * qd[a]
+    if swing.energy is EnergyShaping.TOTAL:
+        energy = (sp.Matrix(qd).T * H * sp.Matrix(qd))[0, 0] / 2 + V - V.xreplace(up) - e_ref
+    else:
+        energy = H[p, p] * qd[p] ** 2 / 2 + V - V.xreplace(up) - e_ref
+        v = v + kE * energy * H[p, a] * qd[p]
     tau_pfl = (H[a, a] - H[a, p] * H[p, a] / H[p, p]) * v + nvec[a] - H[a, p] / H[p, p] * nvec[p]
-    u_swing = tau_pfl - kE * energy * qd[a]
+    u_swing = tau_pfl - kE * energy * qd[a] if swing.energy is EnergyShaping.TOTAL else tau_pfl
     speed = sp.Max(*[sp.Abs(s) for s in qd]) if n > 1 else sp.Abs(qd[0])
 
     was_balancing = sp.And(mode > sp.Rational(1, 2), mode < sp.Rational(3, 2))
     was_braking = mode > sp.Rational(3, 2)
     balancing = sp.Or(cost < rc, sp.And(was_balancing, cost < rr))
-    braking = sp.Or(speed > w_max, sp.And(was_braking, speed > w_max / 2))
+    released = sp.And(was_balancing, sp.Not(balancing))
+    braking = sp.Or(speed > w_max, released, sp.And(was_braking, sp.Or(speed > w_max / 2, energy > -e_drop)))
     mode_next = sp.Piecewise(
         (int(HybridMode.BALANCE), balancing), (int(HybridMode.BRAKE), braking), (int(HybridMode.SWING), True)
     )
@@ -157,6 +166,8 @@ def hybrid(
             "speed_limit": swing.speed_limit,
             "rho_catch": rho_catch,
             "rho_release": rho_release,
+            "brake_energy": swing.brake_energy,
+            "energy_target": swing.energy_target,
         }
     )
     return ControllerLaw(
@@ -166,7 +177,7 @@ def hybrid(
         x=list(balance.x),
         r=list(balance.r),
         c=[mode, *balance.c],
-        k=[*balance.k, kE, kp, kd, kb, w_max, rc, rr],
+        k=[*balance.k, kE, kp, kd, kb, w_max, rc, rr, e_drop, e_ref],
         u=sp.Matrix([u]),
         dc=sp.Matrix(dc),
         gains=gains,

@@ -95,6 +95,13 @@ class DiscreteLQRSettings:
     cost_to_go: tuple[tuple[float, ...], ...] = ()
 
 
+class EnergyShaping(str, enum.Enum):
+    """Which energy the hybrid swing-up pumps, and through what (derive.controllers.hybrid)."""
+
+    TOTAL = "total"  # Ẽ = T + V − V(q_up) of the whole chain, through the torque: −k_E Ẽ q_a'
+    PASSIVE = "passive"  # Ẽ_p = ½ h_pp q_p'² + V − V(q_up), through the actuated acceleration: +k_E Ẽ_p h_pa q_p'
+
+
 @dataclass(frozen=True)
 class SwingUpGains:
     """k_energy [N·m·s/(rad·J)]: the energy term's gain; kp [1/s²], kd [1/s]: the PFL
@@ -105,6 +112,9 @@ class SwingUpGains:
     kd: float = 5.0
     k_brake: float = 0.1
     speed_limit: float = 30.0
+    brake_energy: float = 1.0  # [J]: after a failed catch, brake until Ẽ < −brake_energy
+    energy_target: float = 0.0  # [J]: Ẽ = E − E(upright at rest) − energy_target; > 0 passes over the top slowly
+    energy: EnergyShaping = EnergyShaping.TOTAL
 
 
 @dataclass(frozen=True)
@@ -118,6 +128,15 @@ class HybridSettings:
     rho_sat: float
     rho_catch: float
     rho_release: float
+
+
+@dataclass(frozen=True)
+class VelocityEstimate:
+    """Velocities estimated in the controller from the angles: a first-order low-pass of the finite
+    differences, cutoff_hz [Hz], stepped every Ts [s] (derive.controllers.estimator)."""
+
+    cutoff_hz: float
+    Ts: float
 
 
 @dataclass(frozen=True)
@@ -162,6 +181,7 @@ class ControllerLaw:
     surfaces: list[sp.Expr] = field(default_factory=list)  # the law switches where one changes sign
     settings: LawSettings = NoSettings()  # the law's choices, typed by family
     reference: tuple[float, ...] = ()  # default set point r [rad or m], shape (n,); () = default_reference(model)
+    velocity_estimate: VelocityEstimate | None = None  # set: the law reads estimated velocities, not x's
 
     def __post_init__(self) -> None:
         if not self.reference:

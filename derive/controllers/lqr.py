@@ -138,10 +138,14 @@ def _discrete_margins(
     if Bz.shape[1] != 1:
         return ()
     eye = np.eye(Az.shape[0])
-    sm = min(
-        abs(1 + complex((K @ np.linalg.solve(np.exp(1j * w) * eye - Az, Bz))[0, 0]))
-        for w in np.linspace(0.0, np.pi, points)
-    )
+
+    def return_difference(w: float) -> float:
+        M = np.exp(1j * w) * eye - Az
+        if np.linalg.cond(M) > 1e12:  # an open-loop pole on the unit circle (an integrator: |L| → ∞ there)
+            return math.inf
+        return abs(1 + complex((K @ np.linalg.solve(M, Bz))[0, 0]))
+
+    sm = min(return_difference(w) for w in np.linspace(0.0, np.pi, points))
     gain_high = 1 / (1 - sm) if sm < 1 else math.inf
     return (
         ("modulus_margin", float(sm)),

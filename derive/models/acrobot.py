@@ -4,8 +4,23 @@ from __future__ import annotations
 
 import math
 
+from underact.derive.controllers.law import SwingUpGains
 from underact.derive.models.links import planar_link
+from underact.derive.profile import EmitHybrid, EmitLQR, HybridDesign, ModelProfile
 from underact.derive.spec import ChainModel, Joint, Origin, Parameter
+
+# Spong's swing-up through the elbow (total energy, PFL gains of Drake's acrobot example) with a latched catch on
+# the discrete LQR's cost-to-go at 1 kHz, one sample of delay, velocities from 50 Hz-filtered differences.
+# Chosen by campaigns on seed 1 (±20 % masses and inertias, 8192-count encoders); judged on seed 2 (README).
+HYBRID = HybridDesign(
+    u_max=50.0,
+    q_weights=(10.0, 10.0, 1.0, 1.0),
+    swing=SwingUpGains(k_energy=5.0, kp=50.0, kd=5.0, k_brake=2.0, speed_limit=30.0, brake_energy=2.0),
+    catch_factor=0.7,
+    hysteresis=10.0,
+    set_point="upright",
+)
+PROFILE = ModelProfile(emit=(EmitHybrid(), EmitLQR()), hybrid=HYBRID)
 
 
 def acrobot() -> ChainModel:
@@ -61,4 +76,5 @@ def acrobot() -> ChainModel:
         default_set="spong",
         description=acrobot.__doc__ or "",
         set_points={"upright": {"theta1": math.pi, "theta2": 0.0}, "hanging": {"theta1": 0.0, "theta2": 0.0}},
+        profile=PROFILE,
     )

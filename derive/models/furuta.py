@@ -3,8 +3,17 @@
 from __future__ import annotations
 
 from underact.derive.controllers.avsc import AVSCOptions, BoundingBasis, K5Term
-from underact.derive.controllers.law import Switching
-from underact.derive.profile import AVSCDesign, DynamicsReference, EmitAVSC, EmitBangBang, EmitLQR, ModelProfile
+from underact.derive.controllers.law import EnergyShaping, SwingUpGains, Switching
+from underact.derive.profile import (
+    AVSCDesign,
+    DynamicsReference,
+    EmitAVSC,
+    EmitBangBang,
+    EmitHybrid,
+    EmitLQR,
+    HybridDesign,
+    ModelProfile,
+)
 from underact.derive.spec import ChainModel, Coordinate, EnergyModel, Joint, Link, Origin, Parameter
 
 TABLE2 = [
@@ -34,6 +43,28 @@ PAPER_GAINS = {
 # (4.5)–(4.7): the paper's basis and the last term −k5 s2
 DESIGN = AVSCDesign(BoundingBasis.PAPER, PAPER_GAINS, AVSCOptions(k5_term=K5Term.S2))
 EMIT = (EmitAVSC("avsc"), EmitAVSC("avsc_bl", Switching.SAT, 0.05), EmitLQR(), EmitBangBang())
+# Åström–Furuta pumping of the pendulum's energy through the arm's acceleration (PFL), aiming 3 mJ above the
+# upright energy so that it passes the top slowly; latched catch on the discrete LQR's cost-to-go, R raised until
+# the box |θ1| ≤ 0.2, |θ2| ≤ 0.1 rad, |θ'| ≤ 1 rad/s is caught within 0.1 N·m; 1 kHz, one sample of delay,
+# velocities from 50 Hz-filtered differences. Chosen by campaigns on seed 1, judged on seed 2 (README).
+HYBRID = HybridDesign(
+    u_max=0.1,
+    q_weights=(1.0, 10.0, 0.1, 0.1),
+    catch_box={"theta1": 0.2, "theta2": 0.1, "theta1_dot": 1.0, "theta2_dot": 1.0},
+    swing=SwingUpGains(
+        k_energy=3e6,
+        kp=2.0,
+        kd=1.0,
+        k_brake=0.005,
+        speed_limit=40.0,
+        brake_energy=0.002,
+        energy_target=0.003,
+        energy=EnergyShaping.PASSIVE,
+    ),
+    catch_factor=0.5,
+    hysteresis=10.0,
+    set_point="paper",
+)
 
 SET_POINTS = {"paper": {"theta1": 0.4, "theta2": 0.0}, "hanging": {"theta1": 0.0, "theta2": 3.141592653589793}}
 
@@ -80,7 +111,9 @@ def furuta() -> EnergyModel:
         description=furuta.__doc__ or "",
         set_points=SET_POINTS,
         # an energy model: judged by the paper's closed form (4.2), not by RNEA
-        profile=ModelProfile(avsc=DESIGN, emit=EMIT, reference=DynamicsReference.FURUTA_PAPER),
+        profile=ModelProfile(
+            avsc=DESIGN, emit=(EmitHybrid(), *EMIT), reference=DynamicsReference.FURUTA_PAPER, hybrid=HYBRID
+        ),
     )
 
 

@@ -28,8 +28,14 @@ from underact.derive.controllers.avsc import (
     avsc_pendubot,
 )
 from underact.derive.controllers.estimator import with_velocity_estimate
-from underact.derive.controllers.hybrid import hybrid
-from underact.derive.controllers.law import AVSCSettings, ControllerFamily, ControllerLaw, SwingUpGains, Switching
+from underact.derive.controllers.law import (
+    AVSCSettings,
+    ControllerFamily,
+    ControllerLaw,
+    EnergyShaping,
+    SwingUpGains,
+    Switching,
+)
 from underact.derive.controllers.lqr import dlqr, lqr
 from underact.derive.controllers.supervisor import BALANCE, Supervisor
 from underact.derive.controllers.swingup import bang_bang, energy_swingup, spong_pfl
@@ -38,7 +44,7 @@ from underact.derive.errors import ModelError
 from underact.derive.model import DerivedModel
 from underact.derive.models import load as load_model_source
 from underact.derive.numeric import PlantFunctions
-from underact.derive.profile import AVSCDesign
+from underact.derive.profile import AVSCDesign, HybridDesign
 from underact.derive.toml_model import check_keys
 from underact.verify.closedloop.claims import ClaimKind, Verdict, agree, measure
 from underact.verify.closedloop.schema import CONTROLLER_KEYS, validate_scenario
@@ -137,9 +143,50 @@ def build_controller(
     """The law a scenario's ``[controller]`` (or ``[swing_up]``) table describes; with ``velocity_filter_hz``,
     its velocities are estimated in the controller from the angles (derive.controllers.estimator)."""
     law = _build_controller(model, spec, set_point, where)
-    if spec.get("velocity_filter_hz") is not None:
+    if spec.get("velocity_filter_hz") is not None and law.velocity_estimate is None:
         law = with_velocity_estimate(law, float(spec["velocity_filter_hz"]), float(spec.get("Ts", 1e-3)))
     return law
+
+
+def hybrid_design(model: DerivedModel, spec: Mapping[str, Any], where: str = "controller") -> HybridDesign:
+    """The hybrid design a ``[controller]`` table of type hybrid gives: the model profile's design with the
+    table's keys replacing its fields (without a profile design, u_max is required)."""
+    base = model.profile.hybrid
+    if base is None:
+        if spec.get("u_max") is None:
+            raise ModelError(
+                "a hybrid controller needs the actuator limit (this model's profile has no hybrid design)",
+                field=f"{where}.u_max",
+                hint="u_max = … [N·m or N]",
+            )
+        base = HybridDesign(u_max=float(spec["u_max"]), q_weights=(1.0,) * (2 * model.n), velocity_filter_hz=None)
+    gains = dict(spec.get("gains", {}))
+    known = set(SwingUpGains.__dataclass_fields__) - {"energy"}
+    for key in gains:
+        if key not in known:
+            raise ModelError(
+                "unknown swing-up gain", field=f"{where}.gains.{key}", hint=f"gains: {', '.join(sorted(known))}"
+            )
+    swing = replace(base.swing, **{k: float(v) for k, v in gains.items()})
+    if "energy" in spec:
+        swing = replace(swing, energy=EnergyShaping(spec["energy"]))
+    changes: dict[str, Any] = {"swing": swing}
+    for key, name, kind in (
+        ("u_max", "u_max", float),
+        ("r_weight", "r_weight", float),
+        ("catch_factor", "catch_factor", float),
+        ("hysteresis", "hysteresis", float),
+        ("Ts", "Ts", float),
+        ("delay_steps", "delay", int),
+        ("velocity_filter_hz", "velocity_filter_hz", float),
+    ):
+        if key in spec:
+            changes[name] = kind(spec[key])
+    if "q_weights" in spec:
+        changes["q_weights"] = tuple(float(v) for v in spec["q_weights"])
+    if "catch" in spec:
+        changes["catch_box"] = {str(k): float(v) for k, v in spec["catch"].items()}
+    return replace(base, **changes)
 
 
 def _build_controller(
@@ -168,7 +215,9 @@ def _build_controller(
             raise ModelError(f"q_weights needs {n2} entries", field=f"{where}.q_weights", value=qw)
         R = np.eye(model.m) * float(spec.get("r_weight", 1.0))
         return lqr(model, set_point, Q, R, spec.get("u_max"))
-    if kind in ("dlqr", "hybrid"):
+    if kind == "hybrid":
+        return hybrid_design(model, spec, where).law(model, set_point)
+    if kind == "dlqr":
         n2 = 2 * model.n
         qw = spec.get("q_weights", [1.0] * n2)
         if len(qw) != n2:
@@ -183,20 +232,7 @@ def _build_controller(
                 )
         catch = [float(box.get(s, 0.0)) for s in names] if box else None
         Ts, delay = float(spec.get("Ts", 1e-3)), int(spec.get("delay_steps", 0))
-        if kind == "dlqr":
-            return dlqr(model, set_point, Ts, delay, np.diag(qw), R, spec.get("u_max"), catch)
-        if spec.get("u_max") is None:
-            raise ModelError("a hybrid controller needs the actuator limit", field=f"{where}.u_max", hint="u_max = …")
-        known = set(SwingUpGains.__dataclass_fields__)
-        for key in gains:
-            if key not in known:
-                raise ModelError(
-                    "unknown swing-up gain", field=f"{where}.gains.{key}", hint=f"gains: {', '.join(sorted(known))}"
-                )
-        return hybrid(
-            model, set_point, Ts, float(spec["u_max"]), delay, np.diag(qw), R, catch, SwingUpGains(**gains),
-            float(spec.get("catch_factor", 1.0)), float(spec.get("hysteresis", 2.0)),
-        )  # fmt: skip
+        return dlqr(model, set_point, Ts, delay, np.diag(qw), R, spec.get("u_max"), catch)
     if kind == "bangbang":
         return bang_bang(model, **{k.replace("_swing", ""): v for k, v in gains.items()})
     if kind == "energy":

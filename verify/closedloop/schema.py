@@ -40,7 +40,7 @@ CONTROLLER_KEYS: dict[str, frozenset[str]] = {
     "dlqr": frozenset({"type", "q_weights", "r_weight", "u_max", "Ts", "delay_steps", "catch", "velocity_filter_hz"}),
     "hybrid": frozenset(
         {"type", "q_weights", "r_weight", "u_max", "Ts", "delay_steps", "catch", "velocity_filter_hz", "gains"}
-        | {"catch_factor", "hysteresis"}
+        | {"catch_factor", "hysteresis", "energy"}
     ),
     "bangbang": frozenset({"type", "gains"}),
     "energy": frozenset({"type", "gains", "upright", "u_max"}),
@@ -68,6 +68,7 @@ class ControllerTable(Table):
     # hybrid: catch at x̃ᵀSx̃ < catch_factor·ρ_sat, release beyond hysteresis·(catch level)
     catch_factor: Annotated[float, Field(gt=0, le=1e6, allow_inf_nan=False)] = 1.0
     hysteresis: Annotated[float, Field(ge=1, le=1e6, allow_inf_nan=False)] = 2.0
+    energy: Literal["total", "passive"] = "total"  # hybrid: the energy its swing-up pumps
 
     @model_validator(mode="before")
     @classmethod

@@ -18,7 +18,15 @@ from typing import Protocol
 import numpy as np
 
 from underact.derive.controllers.avsc import BoundingBasis, K5Term, SigmaLaw
-from underact.derive.controllers.law import AVSCSettings, ControllerFamily, ControllerLaw, Switching
+from underact.derive.controllers.law import (
+    AVSCSettings,
+    ControllerFamily,
+    ControllerLaw,
+    DiscreteLQRSettings,
+    EnergyShaping,
+    HybridSettings,
+    Switching,
+)
 from underact.derive.errors import ReferenceUnavailable
 from underact.derive.spec import JointType
 from underact.verify.reference.dynamics import DynamicsModel
@@ -176,10 +184,181 @@ def _bang_bang(law: ControllerLaw, dynamics: DynamicsModel) -> LawReference:
     return BangBangReference(dynamics, law.model.actuated[0], law.model.passive[0])
 
 
+def _wrapped_error(x: np.ndarray, r: np.ndarray, joint_types: list[JointType]) -> np.ndarray:
+    """x̃ = (q − r wrapped to (−π, π] for revolute joints, q'), shape (N, 2n)."""
+    n = r.shape[1]
+    d = x[:, :n] - r
+    for j, t in enumerate(joint_types):
+        if t is JointType.REVOLUTE:
+            d[:, j] = np.arctan2(np.sin(d[:, j]), np.cos(d[:, j]))
+    return np.hstack([d, x[:, n:]])
+
+
+@dataclass
+class DiscreteLQRReference:
+    """u = g1(r) − K_x x̃ − K_w (w − u_eq), w the delay line (the d commands on their way, newest first);
+    w_next = (u, w_1 … w_{d−1}) with u before saturation; u_eq = g1(q_eq)."""
+
+    dynamics: DynamicsModel
+    joint_types: list[JointType]
+    actuated: list[int]
+    q_eq: np.ndarray
+    delay: int
+    u_max: float | None
+
+    def command(self, x: np.ndarray, r: np.ndarray, w: np.ndarray, k: Mapping[str, float]) -> np.ndarray:
+        """u before saturation, (N, m)."""
+        m, n2 = len(self.actuated), x.shape[1]
+        Kx = np.array([[k[f"K_{i + 1}_{j + 1}"] for j in range(n2)] for i in range(m)])
+        g = np.atleast_2d(np.asarray(self.dynamics.gravity_vector(r), float)).reshape(r.shape)
+        u = g[:, self.actuated] - _wrapped_error(x, r, self.joint_types) @ Kx.T
+        if self.delay:
+            Kw = np.array([[k[f"Kw_{i + 1}_{j + 1}"] for j in range(m * self.delay)] for i in range(m)])
+            g_eq = np.asarray(self.dynamics.gravity_vector(self.q_eq[None]), float).reshape(1, -1)
+            u_eq = np.tile(g_eq[:, self.actuated], (1, self.delay))
+            u = u - (w - u_eq) @ Kw.T
+        return u
+
+    def shifted(self, u: np.ndarray, w: np.ndarray) -> np.ndarray:
+        m = len(self.actuated)
+        return np.hstack([u, w[:, : m * (self.delay - 1)]]) if self.delay else w[:, :0]
+
+    def step(
+        self, x: np.ndarray, r: np.ndarray, c: np.ndarray, k: Mapping[str, float], dt: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        u = self.command(x, r, c, k)
+        return _clip(u, self.u_max), self.shifted(u, c)
+
+
+@dataclass
+class HybridReference:
+    """The hybrid law of derive.controllers.hybrid, from its settings: modes SWING 0, BALANCE 1, BRAKE 2.
+
+    V = x̃ᵀ S x̃; BALANCE if V < ρ_catch or (was BALANCE and V < ρ_release); else BRAKE if max|q'| > ω_max, or
+    BALANCE was just left, or (was BRAKE and (max|q'| > ω_max/2 or Ẽ > −E_brake)); else SWING.
+    SWING: u = τ_PFL(v) (− k_E Ẽ q_a' for the total energy); BALANCE: the discrete LQR; BRAKE: −k_b q_a'.
+    The delay line records the saturated command of every mode.
+    """
+
+    dynamics: DynamicsModel
+    settings: HybridSettings
+    balance: DiscreteLQRReference
+    joint_types: list[JointType]
+    actuated: int
+    passive: int
+    u_max: float
+
+    def _energy(self, q: np.ndarray, qd: np.ndarray, k: Mapping[str, float]) -> np.ndarray:
+        H = np.asarray(self.dynamics.mass_matrix(q)).reshape(-1, q.shape[1], q.shape[1])
+        up = np.asarray(self.settings.upright, float)[None]
+        V = np.asarray(self.dynamics.potential(q)).reshape(-1) - float(np.asarray(self.dynamics.potential(up))[0])
+        p = self.passive
+        if self.settings.swing.energy is EnergyShaping.TOTAL:
+            T = 0.5 * np.einsum("ni,nij,nj->n", qd, H, qd)
+        else:
+            T = 0.5 * H[:, p, p] * qd[:, p] ** 2
+        return T + V - k["energy_target"]
+
+    def step(
+        self, x: np.ndarray, r: np.ndarray, c: np.ndarray, k: Mapping[str, float], dt: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        n = r.shape[1]
+        q, qd = x[:, :n], x[:, n:]
+        a, p = self.actuated, self.passive
+        mode, w = c[:, 0], c[:, 1:]
+        e = _wrapped_error(x, r, self.joint_types)
+        S = np.asarray(self.settings.balance.cost_to_go, float)
+        V = np.einsum("ni,ij,nj->n", e, S, e)
+        E = self._energy(q, qd, k)
+        speed = np.max(np.abs(qd), axis=1)
+        was_balancing = (mode > 0.5) & (mode < 1.5)
+        balancing = (k["rho_catch"] > V) | (was_balancing & (k["rho_release"] > V))
+        braking = (
+            (speed > k["speed_limit"])
+            | (was_balancing & ~balancing)
+            | ((mode > 1.5) & ((speed > k["speed_limit"] / 2) | (-k["brake_energy"] < E)))
+        )
+        H = np.asarray(self.dynamics.mass_matrix(q)).reshape(-1, n, n)
+        bias = np.atleast_2d(self.dynamics.rnea(q, qd, np.zeros_like(q))) + self.dynamics.friction(qd)
+        posture = q[:, a] - self.settings.upright[a]
+        if self.joint_types[a] is JointType.REVOLUTE:
+            posture = np.arctan2(np.sin(posture), np.cos(posture))
+        v = -k["kp"] * posture - k["kd"] * qd[:, a]
+        if self.settings.swing.energy is EnergyShaping.PASSIVE:
+            v = v + k["k_energy"] * E * H[:, p, a] * qd[:, p]
+        coupling = H[:, a, p] / H[:, p, p]
+        tau = (H[:, a, a] - coupling * H[:, p, a]) * v + bias[:, a] - coupling * bias[:, p]
+        if self.settings.swing.energy is EnergyShaping.TOTAL:
+            tau = tau - k["k_energy"] * E * qd[:, a]
+        u_balance = self.balance.command(x, r, w, k)[:, 0]
+        u = np.where(balancing, u_balance, np.where(braking, -k["k_brake"] * qd[:, a], tau))[:, None]
+        applied = _clip(u, self.u_max)
+        mode_next = np.where(balancing, 1.0, np.where(braking, 2.0, 0.0))[:, None]
+        return applied, np.hstack([mode_next, self.balance.shifted(applied, w)])
+
+
+def _dlqr_reference(law: ControllerLaw, dynamics: DynamicsModel, settings: DiscreteLQRSettings) -> DiscreteLQRReference:
+    return DiscreteLQRReference(
+        dynamics,
+        list(law.model.joint_types),
+        list(law.model.actuated),
+        np.asarray(settings.q_eq, float),
+        settings.delay,
+        law.u_max,
+    )
+
+
+def _dlqr(law: ControllerLaw, dynamics: DynamicsModel) -> LawReference:
+    assert isinstance(law.settings, DiscreteLQRSettings)
+    return _dlqr_reference(law, dynamics, law.settings)
+
+
+def _hybrid(law: ControllerLaw, dynamics: DynamicsModel) -> LawReference:
+    settings = law.settings
+    assert isinstance(settings, HybridSettings) and law.u_max is not None
+    balance = _dlqr_reference(law, dynamics, settings.balance)
+    balance.u_max = None
+    model = law.model
+    return HybridReference(
+        dynamics, settings, balance, list(model.joint_types), model.actuated[0], model.passive[0], law.u_max
+    )
+
+
+@dataclass
+class EstimatedReference:
+    """A family reference fed velocities estimated from the angles (derive.controllers.estimator):
+    v = a v_prev + (1 − a) s (q − q_prev)/Ts, a = exp(−2π f Ts), s = 0 on the first step; the estimator's
+    states (q_prev, v_prev, s) follow the law's own in c."""
+
+    inner: LawReference
+    cutoff_hz: float
+    Ts: float
+
+    def step(
+        self, x: np.ndarray, r: np.ndarray, c: np.ndarray, k: Mapping[str, float], dt: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        n = r.shape[1]
+        own = c[:, : c.shape[1] - 2 * n - 1]
+        base = own.shape[1]
+        q_prev, v_prev, started = c[:, base : base + n], c[:, base + n : base + 2 * n], c[:, -1:]
+        a = np.exp(-2 * np.pi * self.cutoff_hz * self.Ts)
+        q = x[:, :n]
+        v = a * v_prev + (1 - a) * started * (q - q_prev) / self.Ts
+        u, own_next = self.inner.step(np.hstack([q, v]), r, own, k, dt)
+        # the law's states step c + dt·c' with c' = (new − old)/Ts: exact at dt = Ts
+        ratio = dt / self.Ts
+        tail = np.hstack(
+            [q_prev + ratio * (q - q_prev), v_prev + ratio * (v - v_prev), started + ratio * (1 - started)]
+        )
+        return u, np.hstack([own_next, tail])
+
+
 FAMILY_REFERENCES: dict[ControllerFamily, Callable[[ControllerLaw, DynamicsModel], LawReference]] = {
     ControllerFamily.AVSC: _avsc,
     ControllerFamily.LQR: _lqr,
     ControllerFamily.BANG_BANG: _bang_bang,
+    ControllerFamily.DLQR: _dlqr,
+    ControllerFamily.HYBRID: _hybrid,
 }
 
 
@@ -192,4 +371,6 @@ def law_reference(law: ControllerLaw, dynamics: DynamicsModel) -> LawReference:
             "cannot be "
             f"validated; families with one: {', '.join(f.value for f in FAMILY_REFERENCES)}"
         )
-    return make(law, dynamics)
+    reference = make(law, dynamics)
+    estimate = law.velocity_estimate
+    return reference if estimate is None else EstimatedReference(reference, estimate.cutoff_hz, estimate.Ts)
