@@ -47,8 +47,10 @@ def _renamed_pendubot_file(tmp_path: Path, name: str) -> Path:
         # an LQR at every named set point that is a stabilizable equilibrium (pendubot-vertical's "paper"
         # point (45°, 0) is not an equilibrium under gravity)
         ("pendubot-vertical", ["avsc", "avsc_bl", "lqr", "lqr_hanging"]),
-        ("furuta", ["avsc", "avsc_bl", "lqr", "lqr_hanging", "bangbang"]),
-        ("acrobot", ["lqr", "lqr_hanging"]),
+        # the hybrid swing-up/catch/balance first; the paper's AVSC by name only (issue 13)
+        ("furuta", ["hybrid", "lqr", "lqr_hanging"]),
+        ("furuta-rigid", ["avsc", "avsc_bl", "lqr", "lqr_hanging", "bangbang"]),
+        ("acrobot", ["hybrid", "lqr", "lqr_hanging"]),
     ],
 )
 def test_builtin_controllers_come_from_the_profile(name: str, emitted: list[str]) -> None:
@@ -198,13 +200,7 @@ def test_families_without_a_reference_say_so() -> None:
 def test_every_law_carries_its_family_and_default_reference() -> None:
     model = derived("furuta")
     laws = default_controllers(model)
-    assert [law.family for law in laws] == [
-        ControllerFamily.AVSC,
-        ControllerFamily.AVSC,
-        ControllerFamily.LQR,
-        ControllerFamily.LQR,
-        ControllerFamily.BANG_BANG,
-    ]
+    assert [law.family for law in laws] == [ControllerFamily.HYBRID, ControllerFamily.LQR, ControllerFamily.LQR]
     by_name = {law.name: law for law in laws}
     # the model's first named set point (the first LQR's q_eq); lqr_hanging runs to its own
     assert all(law.reference == (0.4, 0.0) for name, law in by_name.items() if name != "lqr_hanging")

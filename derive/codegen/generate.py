@@ -29,11 +29,12 @@ from underact.derive import outdir
 from underact.derive.codegen.ctext import Verbatim, check_identifier, comment_text, interpolated
 from underact.derive.codegen.functions import c_name, controller_function, model_functions
 from underact.derive.codegen.kernel_docs import document_header, kernel_comment
-from underact.derive.controllers.law import ControllerLaw
+from underact.derive.controllers.hybrid import HybridMode
+from underact.derive.controllers.law import ControllerLaw, HybridSettings
 from underact.derive.errors import CodegenError, ModelError, OutputRefused, TemplatesMissing
 from underact.derive.model import DerivedModel
 
-GENERATOR_VERSION = 5  # 2: precision guard; 3: library.h.in; 4: bit-pattern guard; 5: one settings check
+GENERATOR_VERSION = 6  # 2: precision guard; 3: library.h.in; 4: bit-pattern guard; 5: one settings check; 6: modes
 CASADI_VERSION: str = ca.CasadiMeta.version()  # the casadi package's own version (pinned: it shapes the C)
 FLOAT_FUNCTIONS = [
     "sin",
@@ -98,6 +99,17 @@ def template_environment() -> jinja2.Environment:
         autoescape=False,
         finalize=interpolated,  # refuses text that could leave its comment or line (derive.codegen.ctext)
     )
+
+
+def _step_notes(law: ControllerLaw) -> list[str]:
+    """Lines the step function's comment adds for ``law``: velocity estimate, the meaning of a mode state."""
+    notes = []
+    if law.velocity_estimate is not None:
+        notes.append("Only q is read: velocities are estimated inside from successive q (pass q' = 0); step every Ts.")
+    if isinstance(law.settings, HybridSettings):
+        modes = ", ".join(f"{m.value} {m.name}" for m in HybridMode)
+        notes.append(f"c[0] is the mode this step ran in: {modes}.")
+    return notes
 
 
 def default_controllers(model: DerivedModel) -> list[ControllerLaw]:
@@ -233,6 +245,7 @@ def generate(
                     "nc": len(law.c),
                     "nk": len(law.k),
                     "states": law.state_names,
+                    "step_notes": _step_notes(law),
                     "gains": law.gain_names,
                     "ref": [_fmt(v) for v in law.reference],
                     "c0": [_fmt(v) for v in law.initial_state()],

@@ -42,6 +42,8 @@ PAPER_GAINS = {
 }
 # (4.5)–(4.7): the paper's basis and the last term −k5 s2
 DESIGN = AVSCDesign(BoundingBasis.PAPER, PAPER_GAINS, AVSCOptions(k5_term=K5Term.S2))
+# furuta-rigid's C carries the paper's AVSC (exact sgn and a boundary layer), the LQR and the bang-bang swing-up;
+# furuta's carries the hybrid controller and the LQR, and the AVSC by name (``--controller avsc``)
 EMIT = (EmitAVSC("avsc"), EmitAVSC("avsc_bl", Switching.SAT, 0.05), EmitLQR(), EmitBangBang())
 # Åström–Furuta pumping of the pendulum's energy through the arm's acceleration (PFL), aiming 3 mJ above the
 # upright energy so that it passes the top slowly; latched catch on the discrete LQR's cost-to-go, R raised until
@@ -112,7 +114,7 @@ def furuta() -> EnergyModel:
         set_points=SET_POINTS,
         # an energy model: judged by the paper's closed form (4.2), not by RNEA
         profile=ModelProfile(
-            avsc=DESIGN, emit=(EmitHybrid(), *EMIT), reference=DynamicsReference.FURUTA_PAPER, hybrid=HYBRID
+            avsc=DESIGN, emit=(EmitHybrid(), EmitLQR()), reference=DynamicsReference.FURUTA_PAPER, hybrid=HYBRID
         ),
     )
 
