@@ -18,13 +18,14 @@ pytestmark = [
 
 
 @pytest.mark.parametrize("precision", ["float", "double"])
-@pytest.mark.parametrize("name, controller", [("pendubot", "avsc_bl"), ("furuta", "lqr")])
+@pytest.mark.parametrize("name, controller", [("pendubot", "avsc_bl"), ("furuta", "lqr"), ("furuta", "hybrid")])
 def test_firmware_image_runs_and_matches_host(name: str, controller: str, precision: str, tmp_path: Path) -> None:
     r = firmware(derived(name), tmp_path, controller, precision)
     assert (tmp_path / "report.json").exists()
     assert r.passed, r
     assert r.max_rel_error <= (1e-4 if precision == "float" else 1e-9)
     assert r.closed_loop.max_angle_difference_rad <= r.closed_loop.tolerance_rad
+    assert r.closed_loop.max_velocity_difference <= r.closed_loop.velocity_tolerance  # the whole state
     if precision == "float":
         assert r.soft_double is False
         for syms in r.nm_undefined.values():

@@ -390,7 +390,8 @@ def cmd_firmware(args: argparse.Namespace) -> int:
         print(
             f"  max_rel_error {r.max_rel_error:.3g} (vectors vs host double reference); "
             f"closed loop {loop.seconds:g} s: max angle difference {loop.max_angle_difference_rad:.3g} rad "
-            f"(tolerance {loop.tolerance_rad:g})"
+            f"(tolerance {loop.tolerance_rad:g}), max velocity difference {loop.max_velocity_difference:.3g} "
+            f"rad/s (tolerance {loop.velocity_tolerance:g})"
         )
         print(f"  passed {r.passed}  (report: {out / 'report.json'})")
         if args.json:

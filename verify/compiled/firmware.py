@@ -39,7 +39,8 @@ SOFT_DOUBLE = re.compile(
     r"^(__aeabi_d\w+|__aeabi_[fi]2d|__aeabi_d2\w+|sin|cos|tan|exp|log|sqrt|fabs|fmax|fmin|pow|tanh|atan|atan2|sincos)$"
 )
 # closed-loop tolerance on the angles [rad] after the short run, by precision (see README)
-LOOP_TOL = {"double": 1e-6, "float": 1e-2}
+LOOP_TOL = {"double": 1e-6, "float": 1e-2}  # [rad or m]
+LOOP_VELOCITY_TOL = {"double": 1e-5, "float": 1e-1}  # [rad/s or m/s]
 VECTOR_TOL = {"double": 1e-9, "float": 1e-4}
 
 
@@ -60,6 +61,8 @@ class LoopComparison:
     dt: float
     max_angle_difference_rad: float
     tolerance_rad: float
+    max_velocity_difference: float  # [rad/s or m/s]
+    velocity_tolerance: float
     final_state_target: list[float]
     final_state_host: list[float]
 
@@ -340,6 +343,7 @@ def firmware(
     kernel_bytes = sum(sizes[o]["text_bytes"] + sizes[o]["data_bytes"] for o in objs)
     max_rel = max(float(vals["FD_MAX_REL_ERROR"][0]), float(vals["CTL_MAX_REL_ERROR"][0]))
     loop_diff = float(vals["LOOP_MAX_ANGLE_DIFF"][0])
+    velocity_diff = float(vals["LOOP_MAX_VELOCITY_DIFF"][0])
     report = FirmwareReport(
         model=model.name,
         controller=name,
@@ -364,11 +368,18 @@ def firmware(
             dt=dt,
             max_angle_difference_rad=loop_diff,
             tolerance_rad=LOOP_TOL[precision],
+            max_velocity_difference=velocity_diff,
+            velocity_tolerance=LOOP_VELOCITY_TOL[precision],
             final_state_target=[float(v) for v in vals["LOOP_FINAL"]],
             final_state_host=host[-1].tolist(),
         ),
         code_bytes=kernel_bytes,
-        passed=bool(max_rel <= VECTOR_TOL[precision] and loop_diff <= LOOP_TOL[precision] and not soft),
+        passed=bool(
+            max_rel <= VECTOR_TOL[precision]
+            and loop_diff <= LOOP_TOL[precision]
+            and velocity_diff <= LOOP_VELOCITY_TOL[precision]
+            and not soft
+        ),
     )
     write_atomic(out / "report.json", json.dumps(report.as_dict(), indent=2).encode())
     return report
