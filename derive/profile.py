@@ -231,7 +231,12 @@ class EmitHybrid:
 
     def build(self, model: DerivedModel, profile: ModelProfile) -> list[ControllerLaw]:
         if profile.hybrid is None:
-            raise ModelError("the profile emits a hybrid controller but has no hybrid design", field="profile")
+            raise ModelError(
+                "this model's profile has no hybrid design",
+                field="--controller",
+                value=self.name,
+                hint='a scenario can give one: [controller] type = "hybrid" with u_max (see the README)',
+            )
         return [replace(profile.hybrid.law(model), name=self.name)]
 
 

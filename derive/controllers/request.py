@@ -14,7 +14,7 @@ from underact.derive.controllers.law import ControllerLaw, Switching
 from underact.derive.errors import ModelError
 from underact.derive.expr import parse_expression
 from underact.derive.model import DerivedModel
-from underact.derive.profile import AVSCDesign, Emit, EmitAVSC, EmitBangBang, EmitLQR
+from underact.derive.profile import AVSCDesign, Emit, EmitAVSC, EmitBangBang, EmitHybrid, EmitLQR
 
 # controller kinds that any model can ask for, besides the names its profile emits
 KINDS: dict[str, Emit] = {
@@ -22,6 +22,7 @@ KINDS: dict[str, Emit] = {
     "avsc": EmitAVSC(),
     "avsc_bl": EmitAVSC(name="avsc_bl", switching=Switching.SAT, epsilon=0.05),
     "bangbang": EmitBangBang(),
+    "hybrid": EmitHybrid(),  # the profile's hybrid design (swing-up, catch, balance)
 }
 
 
@@ -39,7 +40,7 @@ class ControllerRequest:
 
 
 def _emitted_name(recipe: Emit) -> str:
-    return recipe.name if isinstance(recipe, (EmitAVSC, EmitLQR)) else "bangbang"
+    return "bangbang" if isinstance(recipe, EmitBangBang) else recipe.name
 
 
 def requested_laws(model: DerivedModel, request: ControllerRequest) -> list[ControllerLaw]:
