@@ -235,7 +235,7 @@ def outcome(config: LoopConfig, sample: SampleDraw, trace: SampleTrace) -> Sampl
             if run >= hold + 1 and k * config.Ts <= config.within:
                 settle = k * config.Ts
     u = np.abs(trace.u) if trace.u.size else np.zeros((1, config.m))
-    u_limit = config.u_max
+    u_limit = config.u_limit
     sat = float(np.mean(np.any(u >= u_limit * (1 - 1e-9), axis=1))) if u_limit > 0 else 0.0
     return SampleOutcome(
         index=sample.index,

@@ -74,6 +74,9 @@ class CampaignResult:
                 {f"p{q}": float(np.percentile(settle, q)) for q in (5, 50, 95)} if settle.size else None
             ),
             "peak_u_max": max((o.peak_u for o in self.outcomes), default=0.0),
+            "saturation_fraction_mean": float(np.mean([o.saturation_fraction for o in self.outcomes]))
+            if self.outcomes
+            else 0.0,
             "seconds": self.seconds,
             "workers": self.workers,
             "scheduler": self.scheduler,

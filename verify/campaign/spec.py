@@ -38,7 +38,8 @@ class LoopConfig:
     x0: nominal initial state (2n); x0_low/x0_high: its per-entry range (equal where not drawn);
     noise_std: (2n) on q and on the velocity estimate [rad, m, rad/s, m/s]; quantization: (n)
     [rad or m]; filter_a: exp(−2π f Ts) (use_filter False: true velocities + noise); Ts [s];
-    steps = round(t_final / Ts); u_max [N·m or N] (0: the controller's own limit);
+    steps = round(t_final / Ts); u_max [N·m or N] (0: the controller's own limit); u_limit: the limit in force
+    (u_max, else the controller's, else 0: none), for judging saturation;
     band: (n) success band per coordinate (inf: not judged); wrap: (n) whether the error is an
     angle (wrapped to (−π, π]); target: (n) set point; within, hold [s].
     """
@@ -60,6 +61,7 @@ class LoopConfig:
     steps: int
     delay: int
     u_max: float
+    u_limit: float
     n: int
     m: int
     state_names: tuple[str, ...]
@@ -185,6 +187,7 @@ def campaign_setup(scenario: str, samples: int | None = None, t_final: float | N
         steps=round(checked.t_final / Ts),
         delay=table.delay_steps,
         u_max=float(table.u_max or 0.0),
+        u_limit=float(table.u_max or law.u_max or 0.0),
         n=model.n,
         m=model.m,
         state_names=tuple(names),
