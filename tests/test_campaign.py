@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import sympy as sp
 
 from helpers import ROOT, run
 from underact.derive.errors import ModelError
@@ -158,3 +159,55 @@ def test_the_controllers_velocity_estimate_equals_the_sensor_filter(tmp_path: Pa
         xa = c_sample(la, ca, draw(ca, k)).x
         xb = c_sample(lb, cb, draw(cb, k)).x
         assert np.max(np.abs(xa - xb)) <= 1e-9, k
+
+
+RIG = """extends = "furuta-hybrid-campaign"
+name = "rig"
+[campaign]
+samples = 4
+seed = 3
+parameters = { m2 = 0.2, friction_coulomb_theta1 = 0.5, motor_resistance = 0.1, motor_torque_constant = 0.1 }
+sensor = { quantization = { theta1 = 0.0007669903939428206, theta2 = 0.0007669903939428206 } }
+success = { band = { theta1 = 0.05, theta2 = 0.05 }, within = 6.0, hold = 2.0 }
+[campaign.plant]
+friction = { theta1 = { viscous = 2e-4, coulomb = 5e-4 }, theta2 = { viscous = 5e-6 } }
+motor = { resistance = 4.0, torque_constant = 0.042, voltage_max = 12.0 }
+"""
+
+
+def test_rig_friction_and_a_dc_motor_run_the_same_in_c_and_numpy(tmp_path: Path) -> None:
+    """[campaign.plant]: joint friction in the plant's dynamics (parameters the campaign perturbs), a DC motor
+    between the firmware's torque command and the joint. The compiled loop equals the numpy loop (0.5 s), and
+    both differ from the nominal rig."""
+    (tmp_path / "rig.toml").write_text(RIG)
+    setup = campaign_setup(str(tmp_path / "rig.toml"))
+    names = setup.config.parameter_names
+    assert names[-2:] == ("motor_resistance", "motor_torque_constant")
+    assert setup.config.plant_parameters == len(names) - 2
+    assert "friction_coulomb_theta1" in names and setup.rig is not setup.model and sp.zeros(2, 1) == setup.model.F
+    short = replace(setup, config=replace(setup.config, steps=500))
+    blob = build_library(short, tmp_path / "lib")
+    for k in range(2):
+        sample = draw(short.config, k)
+        c, py = c_sample(blob, short.config, sample), python_sample(short, sample)
+        assert np.max(np.abs(c.x - py.x)) <= 1e-9, k
+        assert np.max(np.abs(c.u - py.u)) <= 1e-7, k
+    bare = campaign_setup("furuta-hybrid-campaign", samples=1)
+    bare_short = replace(bare, config=replace(bare.config, steps=500, seed=3))
+    plain = c_sample(build_library(bare_short, tmp_path / "bare"), bare_short.config, draw(bare_short.config, 0))
+    assert np.max(np.abs(plain.x[-1] - c_sample(blob, short.config, draw(short.config, 0)).x[-1])) > 1e-4
+
+
+def test_rig_tables_are_checked(tmp_path: Path) -> None:
+    bad_joint = RIG.replace("theta2 = { viscous = 5e-6 }", "theta3 = { viscous = 5e-6 }")
+    bad_key = RIG.replace("voltage_max = 12.0", "voltage_max = 12.0, inductance = 1e-3")
+    no_voltage = RIG.replace(", voltage_max = 12.0", "")
+    for text, words in (
+        (bad_joint, ("campaign.plant.friction.theta3", "names no joint")),
+        (bad_key, ("inductance",)),
+        (no_voltage, ("voltage_max",)),
+    ):
+        (tmp_path / "bad.toml").write_text(text)
+        with pytest.raises(ModelError) as err:
+            campaign_setup(str(tmp_path / "bad.toml"))
+        assert all(w in str(err.value) for w in words), str(err.value)

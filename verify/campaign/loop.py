@@ -27,6 +27,7 @@ from underact.derive.codegen.functions import c_name, model_functions
 from underact.derive.codegen.generate import generate, template_environment
 from underact.derive.errors import BuildError, ToolchainMissing
 from underact.derive.outdir import results_folder
+from underact.verify.campaign.plant import Motor
 from underact.verify.campaign.spec import CampaignSetup, LoopConfig, SampleDraw, perturbed_model
 
 CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fPIC", "-shared"]
@@ -51,7 +52,12 @@ def build_library(setup: CampaignSetup, folder: Path | None = None) -> LibraryBl
     pre = c_name(model.name)
     src = folder / pre
     generate(model, src, symbolic_parameters=True, laws=[law], force=True)
-    rk4 = next(f for f in model_functions(model, symbolic_parameters=True).functions if f.name().endswith("rk4_step"))
+    rig = setup.rig
+    dynamics = src / f"{pre}_dynamics.c"
+    if rig is not model:  # the rig's dynamics (friction the design does not know); the controller stays nominal
+        generate(rig, folder / "rig", symbolic_parameters=True, laws=[], force=True)
+        dynamics = folder / "rig" / f"{pre}_dynamics.c"
+    rk4 = next(f for f in model_functions(rig, symbolic_parameters=True).functions if f.name().endswith("rk4_step"))
     sizes = {"sz_arg": rk4.sz_arg(), "sz_res": rk4.sz_res(), "sz_iw": rk4.sz_iw(), "sz_w": rk4.sz_w()}
     driver = (
         template_environment()
@@ -62,13 +68,13 @@ def build_library(setup: CampaignSetup, folder: Path | None = None) -> LibraryBl
             controller=law.name,
             n=model.n,
             m=model.m,
-            np=len(model.parameter_symbols),
+            np=len(rig.parameter_symbols),
             rk4=sizes,
         )
     )
     (src / "campaign.c").write_text(driver)
     lib = folder / f"lib{pre}_campaign.so"
-    sources = [src / f"{pre}_dynamics.c", src / f"{pre}_controllers.c", src / f"{pre}_controller.c", src / "campaign.c"]
+    sources = [dynamics, src / f"{pre}_controllers.c", src / f"{pre}_controller.c", src / "campaign.c"]
     cmd = ["gcc", *CFLAGS, f"-I{src}", *map(str, sources), "-o", str(lib), "-lm"]
     try:
         r = subprocess.run(cmd, capture_output=True, text=True, check=False, timeout=600)
@@ -94,7 +100,7 @@ def _function(blob: LibraryBlob) -> Any:
         fn = getattr(ctypes.CDLL(str(path)), blob.symbol)
         dp, ip = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int)
         fn.argtypes = [dp, dp, ctypes.c_int, ctypes.c_int, ctypes.c_double, ctypes.c_int, dp, dp, ctypes.c_double]
-        fn.argtypes += [ctypes.c_int, ctypes.c_double, dp, dp, ip]
+        fn.argtypes += [ctypes.c_int, ctypes.c_double, dp, dp, ip, ip, dp]
         fn.restype = ctypes.c_int
         _LOADED[blob.digest] = fn
     return _LOADED[blob.digest]
@@ -116,6 +122,15 @@ def _ptr(a: np.ndarray) -> Any:
     return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
 
 
+def _motor_vector(config: LoopConfig, sample: SampleDraw) -> list[float]:
+    """(use, R, kt of the sample, gear, R, kt nominal, V_max): the driver's motor arguments."""
+    if not config.motor:
+        return [0.0] * 7
+    R, kt, gear, v_max = config.motor
+    R_sample, kt_sample = (float(v) for v in sample.parameters[config.plant_parameters :])
+    return [1.0, R_sample, kt_sample, gear, R, kt, v_max]
+
+
 def c_sample(blob: LibraryBlob, config: LoopConfig, sample: SampleDraw) -> SampleTrace:
     """Run sample ``sample`` through the compiled loop."""
     fn = _function(blob)
@@ -123,14 +138,18 @@ def c_sample(blob: LibraryBlob, config: LoopConfig, sample: SampleDraw) -> Sampl
     X = np.zeros((config.steps + 1, n2))
     U = np.zeros((config.steps, config.m))
     status = np.zeros(3, dtype=np.intc)
-    p = np.ascontiguousarray(sample.parameters, dtype=float)
+    count = config.plant_parameters or len(config.parameters)
+    p = np.ascontiguousarray(sample.parameters[:count], dtype=float)
+    act = np.ascontiguousarray(config.actuated or range(config.m), dtype=np.intc)
+    motor = np.ascontiguousarray(_motor_vector(config, sample), dtype=float)
     x0 = np.ascontiguousarray(sample.x0, dtype=float)
     quant = np.ascontiguousarray(config.quantization, dtype=float)
     noise = np.ascontiguousarray(sample.noise, dtype=float)
     rc = fn(
         _ptr(p), _ptr(x0), config.steps, config.substeps, config.Ts, config.delay, _ptr(quant), _ptr(noise),
         config.filter_a, int(config.use_filter), config.u_max, _ptr(X), _ptr(U),
-        status.ctypes.data_as(ctypes.POINTER(ctypes.c_int)),
+        status.ctypes.data_as(ctypes.POINTER(ctypes.c_int)), act.ctypes.data_as(ctypes.POINTER(ctypes.c_int)),
+        _ptr(motor),
     )  # fmt: skip
     if rc != 0:
         raise BuildError(f"the campaign driver refused its arguments (code {rc})")
@@ -145,7 +164,10 @@ def python_sample(setup: CampaignSetup, sample: SampleDraw) -> SampleTrace:
     from underact.verify.closedloop.simulate import CompiledLaw
 
     config = setup.config
-    plant = PlantFunctions(perturbed_model(setup.model, config, sample))
+    plant = PlantFunctions(perturbed_model(setup.rig, config, sample))
+    motor = Motor(*config.motor) if config.motor else None
+    _, R_s, kt_s, gear, *_ = _motor_vector(config, sample)
+    act = list(config.actuated or range(config.m))
     law = CompiledLaw(setup.law, setup.set_point)
     u_max = config.u_max if config.u_max > 0 else None
     n, m, Ts, h = config.n, config.m, config.Ts, config.Ts / config.substeps
@@ -177,15 +199,23 @@ def python_sample(setup: CampaignSetup, sample: SampleDraw) -> SampleTrace:
                 u, faults = np.zeros(m), faults + 1
         else:
             u, faults = np.zeros(m), faults + 1
+        if motor is not None:  # the firmware's motor driver: torque → voltage, nominal constants
+            u = np.array([motor.voltage(float(u[i]), float(xm[n + a])) for i, a in enumerate(act)])
         queue.append(np.asarray(u, float))
         applied = queue.pop(0)
-        U.append(applied)
         with np.errstate(all="ignore"):
-            for _ in range(config.substeps):
-                k1 = plant.xdot(x, applied)
-                k2 = plant.xdot(x + h / 2 * k1, applied)
-                k3 = plant.xdot(x + h / 2 * k2, applied)
-                k4 = plant.xdot(x + h * k3, applied)
+            for s in range(config.substeps):
+                torque = (
+                    applied
+                    if motor is None
+                    else np.array([Motor.torque(applied[i], x[n + a], R_s, kt_s, gear) for i, a in enumerate(act)])
+                )
+                if s == 0:
+                    U.append(torque)
+                k1 = plant.xdot(x, torque)
+                k2 = plant.xdot(x + h / 2 * k1, torque)
+                k3 = plant.xdot(x + h / 2 * k2, torque)
+                k4 = plant.xdot(x + h * k3, torque)
                 x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         X.append(x.copy())
         if not np.all(np.abs(x) <= 1e6):

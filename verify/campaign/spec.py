@@ -41,7 +41,9 @@ class LoopConfig:
     steps = round(t_final / Ts); u_max [N·m or N] (0: the controller's own limit); u_limit: the limit in force
     (u_max, else the controller's, else 0: none), for judging saturation;
     band: (n) success band per coordinate (inf: not judged); wrap: (n) whether the error is an
-    angle (wrapped to (−π, π]); target: (n) set point; within, hold [s].
+    angle (wrapped to (−π, π]); target: (n) set point; within, hold [s]. plant_parameters: how many of the
+    parameters are the plant's (the rest: the motor's R, kt); motor: (R, kt, gear, V_max) nominal, () for none;
+    actuated: (m) indices of the actuated coordinates.
     """
 
     name: str
@@ -70,11 +72,15 @@ class LoopConfig:
     wrap: tuple[bool, ...]
     within: float
     hold: float
+    plant_parameters: int = 0
+    motor: tuple[float, ...] = ()
+    actuated: tuple[int, ...] = ()
 
 
 @dataclass(frozen=True)
 class CampaignSetup:
-    """A scenario's campaign: the nominal model and controller (the design), and the loop's numbers."""
+    """A scenario's campaign: the nominal model and controller (the design), the rig's model (plant: the
+    model plus the joint friction of ``[campaign.plant]``), and the loop's numbers."""
 
     name: str
     source: str
@@ -84,6 +90,11 @@ class CampaignSetup:
     table: CampaignTable
     config: LoopConfig
     data: dict[str, object] = field(default_factory=dict)
+    plant: DerivedModel | None = None
+
+    @property
+    def rig(self) -> DerivedModel:
+        return self.plant or self.model
 
 
 @dataclass(frozen=True)
@@ -122,7 +133,9 @@ def _names_known(table: Mapping[str, object], known: list[str], what: str, sourc
 def campaign_setup(scenario: str, samples: int | None = None, t_final: float | None = None) -> CampaignSetup:
     """The campaign of ``scenario`` (a built-in name or a TOML file with a ``[campaign]`` table); ``samples`` and
     ``t_final`` [s] override the file's."""
-    from underact.verify.closedloop.scenario import _derive, _vector, build_controller, load_scenario
+    from underact.derive.models import load as load_model_source
+    from underact.verify.campaign.plant import MOTOR_PARAMETERS, plant_model
+    from underact.verify.closedloop.scenario import _derive, _vector, build_controller, load_scenario, model_source
 
     data, source = load_scenario(scenario)
     if t_final is not None:
@@ -143,7 +156,8 @@ def campaign_setup(scenario: str, samples: int | None = None, t_final: float | N
         )
     table = checked.campaign if samples is None else checked.campaign.model_copy(update={"samples": samples})
     try:
-        model = _derive(data, Path(source).parent if Path(source).is_file() else None)
+        folder = Path(source).parent if Path(source).is_file() else None
+        model = _derive(data, folder)
         coords = [str(q) for q in model.coordinates]
         names = coords + [str(v) for v in model.velocities]
         x0 = _vector(model, data.get("initial_state", {}), names, "initial_state")
@@ -158,13 +172,20 @@ def campaign_setup(scenario: str, samples: int | None = None, t_final: float | N
             value=law.family.value,
             source=source,
         )
-    pnames = [str(s) for s in model.parameter_symbols]
+    try:
+        plant = plant_model(model, load_model_source(model_source(data, folder)), table.plant, source)
+    except ModelError as err:
+        raise err.with_source(source) from None
+    motor = table.plant.motor
+    pnames = [str(s) for s in plant.parameter_symbols] + (list(MOTOR_PARAMETERS) if motor else [])
     _names_known(table.parameters, pnames, "parameter", source, wildcard=True)
     _names_known(table.initial_state, names, "initial_state", source)
     _names_known(table.sensor.quantization, coords, "sensor.quantization", source)
     _names_known(table.sensor.noise_std, names, "sensor.noise_std", source)
     _names_known(table.success.band, coords, "success.band", source)
-    values = model.parameter_values()
+    values = {str(k): v for k, v in plant.parameter_values().items()}
+    if motor:
+        values.update({"motor_resistance": motor.resistance, "motor_torque_constant": motor.torque_constant})
     Ts = 1.0 / table.sample_rate_hz
     f = table.sensor.velocity_filter_hz
     low = [table.initial_state[s][0] if s in table.initial_state else v for s, v in zip(names, x0)]
@@ -173,7 +194,7 @@ def campaign_setup(scenario: str, samples: int | None = None, t_final: float | N
         name=checked.name or Path(source).stem,
         seed=table.seed,
         parameter_names=tuple(pnames),
-        parameters=tuple(float(values[s]) for s in model.parameter_symbols),
+        parameters=tuple(float(values[s]) for s in pnames),
         relative=tuple(float(table.parameters.get(p, table.parameters.get("*", 0.0))) for p in pnames),
         x0=tuple(x0),
         x0_low=tuple(low),
@@ -196,13 +217,17 @@ def campaign_setup(scenario: str, samples: int | None = None, t_final: float | N
         wrap=tuple(table.success.wrap and t is JointType.REVOLUTE for t in model.joint_types),
         within=table.success.within,
         hold=table.success.hold,
+        plant_parameters=len(plant.parameter_symbols),
+        motor=(motor.resistance, motor.torque_constant, motor.gear, motor.voltage_max) if motor else (),
+        actuated=tuple(model.actuated),
     )
-    return CampaignSetup(config.name, source, model, law, set_point, table, config, dict(data))
+    return CampaignSetup(config.name, source, model, law, set_point, table, config, dict(data), plant)
 
 
 def perturbed_model(model: DerivedModel, config: LoopConfig, sample: SampleDraw) -> DerivedModel:
     """The plant of ``sample``: ``model`` with the sample's parameter values as its active set."""
-    values = dict(zip(config.parameter_names, map(float, sample.parameters)))
+    count = config.plant_parameters or len(config.parameter_names)
+    values = dict(zip(config.parameter_names[:count], map(float, sample.parameters[:count])))
     return replace(
         model, parameter_sets={**model.parameter_sets, "campaign-sample": values}, active_set="campaign-sample"
     )

@@ -585,16 +585,21 @@ def run_scenario_data(
     return run
 
 
-def _derive(data: Mapping[str, Any], folder: Path | None = None) -> DerivedModel:
-    from underact.derive.cache import cached_derive
-    from underact.derive.lagrange import derive_model
-
+def model_source(data: Mapping[str, Any], folder: Path | None = None) -> str:
+    """The scenario's ``model``: a built-in name or a model file (relative names from the scenario's folder)."""
     name = data.get("model")
     if not isinstance(name, str):
         raise ModelError("scenario needs a model name or model file", field="model", value=name)
     if folder is not None and not Path(name).is_absolute() and (folder / name).is_file():
         name = str(folder / name)  # a model file named relative to the scenario file
-    model, _ = cached_derive(load_model_source(name), derive_model)
+    return name
+
+
+def _derive(data: Mapping[str, Any], folder: Path | None = None) -> DerivedModel:
+    from underact.derive.cache import cached_derive
+    from underact.derive.lagrange import derive_model
+
+    model, _ = cached_derive(load_model_source(model_source(data, folder)), derive_model)
     ps = data.get("parameter_set")
     return model.with_parameter_set(ps) if ps is not None else model
 

@@ -170,6 +170,34 @@ class SuccessTable(Table):
     wrap: bool = True
 
 
+class JointFrictionTable(Table):
+    """Friction the rig's joint has and the design does not know: viscous [N·m·s/rad or N·s/m], Coulomb [N·m or N]."""
+
+    viscous: NonNegative = 0.0
+    coulomb: NonNegative = 0.0
+
+
+class MotorTable(Table):
+    """A DC motor on each actuated joint, commanded in volts. The firmware converts the controller's torque u
+    with the nominal constants, V = clip(R·u/(n·kt) + n·kt·q_a'(measured), ±voltage_max), and the joint gets
+    τ = n·kt·(V − n·kt·q_a')/R (armature inductance neglected). resistance R [Ω], torque_constant kt [N·m/A]
+    (= back-EMF constant [V·s/rad]), gear n (joint turns per motor turn⁻¹), voltage_max [V]."""
+
+    resistance: Positive
+    torque_constant: Positive
+    gear: Positive = 1.0
+    voltage_max: Positive
+
+
+class PlantTable(Table):
+    """``[campaign.plant]``: rig physics beyond the model. friction per joint name; motor: see MotorTable.
+    Their coefficients become plant parameters (``friction_viscous_<joint>``, ``friction_coulomb_<joint>``,
+    ``motor_resistance``, ``motor_torque_constant``) that ``parameters`` can perturb like any other."""
+
+    friction: dict[Name, JointFrictionTable] = Field(default_factory=dict)
+    motor: MotorTable | None = None
+
+
 class CampaignTable(Table):
     """``[campaign]``: the uncertainty a controller is judged under (see the README's campaign section)."""
 
@@ -183,6 +211,7 @@ class CampaignTable(Table):
     delay_steps: Annotated[int, Field(ge=0, le=1000)] = 0
     u_max: Positive | None = None
     success: SuccessTable
+    plant: PlantTable = PlantTable()
 
     @model_validator(mode="after")
     def _ranges(self) -> CampaignTable:
