@@ -167,7 +167,8 @@ def hybrid_design(model: DerivedModel, spec: Mapping[str, Any], where: str = "co
             raise ModelError(
                 "unknown swing-up gain", field=f"{where}.gains.{key}", hint=f"gains: {', '.join(sorted(known))}"
             )
-    swing = replace(base.swing, **{k: float(v) for k, v in gains.items()})
+    numbers: dict[str, Any] = {k: float(v) for k, v in gains.items()}
+    swing = replace(base.swing, **numbers)
     if "energy" in spec:
         swing = replace(swing, energy=EnergyShaping(spec["energy"]))
     changes: dict[str, Any] = {"swing": swing}

@@ -412,6 +412,23 @@ campaign("within-long", "within = 4.0", "within = 40.0", "longer than t_final")
 campaign("no-success", "success = { band", "successes = { band", "success")
 campaign("controller-swing-up", "[controller]", '[swing_up]\ntype = "energy"\n\n[controller]', "swing")
 campaign("no-campaign", "[campaign]", "[campaign_x]", "campaign")
+# the rig a campaign adds (issue 13): joint friction and a DC motor; the hybrid controller's table
+RIG = "success = { band = { theta1 = 0.05, theta2 = 0.1 }, within = 4.0, hold = 1.0 }"
+campaign("friction-joint", RIG, RIG + "\nplant = { friction = { elbow = { viscous = 0.1 } } }", "elbow")
+campaign("friction-negative", RIG, RIG + "\nplant = { friction = { theta2 = { coulomb = -0.1 } } }", "coulomb")
+campaign("friction-key", RIG, RIG + "\nplant = { friction = { theta2 = { stiction = 0.1 } } }", "stiction")
+campaign(
+    "motor-no-voltage", RIG, RIG + "\nplant = { motor = { resistance = 1.0, torque_constant = 0.1 } }", "voltage_max"
+)
+campaign(
+    "motor-zero-resistance",
+    RIG,
+    RIG + "\nplant = { motor = { resistance = 0.0, torque_constant = 0.1, voltage_max = 12.0 } }",
+    "resistance",
+)
+campaign("hybrid-energy", 'type = "lqr"', 'type = "hybrid"\nenergy = "kinetic"', "energy")
+campaign("hybrid-gain", 'type = "lqr"', 'type = "hybrid"\ngains = { k_engery = 1.0 }', "k_engery")
+campaign("hybrid-hysteresis", 'type = "lqr"', 'type = "hybrid"\nhysteresis = 0.5', "hysteresis")
 
 # --- verify inputs: a Coriolis matrix and bounding functions ----------------------------------------
 GOOD_C = [["0", "0"], ["0", "0"]]
