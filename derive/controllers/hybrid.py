@@ -139,20 +139,22 @@ def hybrid(
         v = v + kE * energy * H[p, a] * qd[p]
     tau_pfl = (H[a, a] - H[a, p] * H[p, a] / H[p, p]) * v + nvec[a] - H[a, p] / H[p, p] * nvec[p]
     u_swing = tau_pfl - kE * energy * qd[a] if swing.energy is EnergyShaping.TOTAL else tau_pfl
-    speed = sp.Max(*[sp.Abs(s) for s in qd]) if n > 1 else sp.Abs(qd[0])
 
     was_balancing = sp.And(mode > sp.Rational(1, 2), mode < sp.Rational(3, 2))
     was_braking = mode > sp.Rational(3, 2)
     balancing = sp.Or(cost < rc, sp.And(was_balancing, cost < rr))
     released = sp.And(was_balancing, sp.Not(balancing))
-    braking = sp.Or(speed > w_max, released, sp.And(was_braking, sp.Or(speed > w_max / 2, energy > -e_drop)))
+    # max_i |q_i'| > ω as a disjunction (sympy's Max simplifies for seconds, and xreplace rebuilds it)
+    too_fast = sp.Or(*[sp.Abs(v) > w_max for v in qd])
+    still_fast = sp.Or(*[sp.Abs(v) > w_max / 2 for v in qd])
+    braking = sp.Or(too_fast, released, sp.And(was_braking, sp.Or(still_fast, energy > -e_drop)))
     mode_next = sp.Piecewise(
         (int(HybridMode.BALANCE), balancing), (int(HybridMode.BRAKE), braking), (int(HybridMode.SWING), True)
     )
     u = sp.Piecewise((balance.u[0], balancing), (-kb * qd[a], braking), (u_swing, True))
     T = exact(Ts)
     limit = exact(u_max)
-    applied = sp.Max(-limit, sp.Min(limit, u))
+    applied = sp.Piecewise((limit, u > limit), (-limit, u < -limit), (u, True))
     # the LQR's delay line records the command applied in every mode, so that a catch starts from the truth
     shifted = [applied] + list(balance.c[: max(delay - 1, 0)])
     dc = [(mode_next - mode) / T] + [(new - old) / T for new, old in zip(shifted, balance.c)]
