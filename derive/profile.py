@@ -181,7 +181,8 @@ class HybridDesign:
     u_max [N·m or N]; q_weights: (2n) DLQR state weights (q then q'), r_weight: R = r_weight·I;
     catch_box: the largest |x̃| per state name [rad, m, rad/s, m/s] caught inside u_max (R is raised for it,
     and the catch ellipsoid is kept inside it); catch_factor, hysteresis: ρ_catch and ρ_release;
-    velocity_filter_hz: the controller estimates velocities from the angles (None: it reads x's).
+    velocity_filter_hz: the controller estimates velocities from the angles (None: it reads x's);
+    integral: {coordinate: weight} integral action on those errors while balancing (reset in the other modes).
     """
 
     u_max: float
@@ -195,6 +196,7 @@ class HybridDesign:
     delay: int = 1
     velocity_filter_hz: float | None = 50.0
     set_point: str = "upright"
+    integral: Mapping[str, float] | None = None  # {coordinate: weight}: integral action while balancing
 
     def law(self, model: DerivedModel, point: list[float] | None = None) -> ControllerLaw:
         """The hybrid law for ``model`` at ``point`` (default: the named set point), velocity estimate included."""
@@ -214,9 +216,16 @@ class HybridDesign:
                 raise ModelError("catch names no state", field=f"controller.catch.{name}", hint=", ".join(names))
         box = [float((self.catch_box or {}).get(s, 0.0)) for s in names] if self.catch_box else None
         q_up = point if point is not None else _named_point(model, self.set_point, "controller")
+        coords = [str(q) for q in model.coordinates]
+        for name in self.integral or {}:
+            if name not in coords:
+                raise ModelError(
+                    "integral names no coordinate", field=f"controller.integral.{name}", hint=", ".join(coords)
+                )
+        integral = {coords.index(k): float(v) for k, v in (self.integral or {}).items()}
         law = hybrid(
             model, q_up, self.Ts, self.u_max, self.delay, np.diag(self.q_weights), np.eye(model.m) * self.r_weight,
-            box, self.swing, self.catch_factor, self.hysteresis,
+            box, self.swing, self.catch_factor, self.hysteresis, integral,
         )  # fmt: skip
         if self.velocity_filter_hz is not None:
             law = with_velocity_estimate(law, self.velocity_filter_hz, self.Ts)

@@ -85,12 +85,16 @@ def test_the_reference_equals_the_symbolic_law_in_every_mode(name: str) -> None:
     plain = hybrid(model, UPRIGHT[name], 1e-3, 5.0, 2, swing=SwingUpGains(energy=EnergyShaping.PASSIVE))
     assert plain.velocity_estimate is None and len(plain.c) == 3  # mode + a delay line of two
     _compare(model, plain, SEED + 1)
+    integrating = hybrid(model, UPRIGHT[name], 1e-3, 5.0, 1, integral={0: 2.0})
+    assert integrating.state_names == ["mode", "w_1_1", "integral_theta1"]
+    _compare(model, integrating, SEED + 2)  # the integrator runs while balancing and is reset otherwise
 
 
-@pytest.mark.parametrize("delay", [0, 2])
-def test_the_dlqr_reference_equals_the_symbolic_law(delay: int) -> None:
+@pytest.mark.parametrize("delay, integral", [(0, None), (2, None), (1, {0: 3.0, 1: 1.0})])
+def test_the_dlqr_reference_equals_the_symbolic_law(delay: int, integral: dict[int, float] | None) -> None:
     model = derived("acrobot")
-    law = dlqr(model, UPRIGHT["acrobot"], 1e-3, delay, u_max=30.0)
+    law = dlqr(model, UPRIGHT["acrobot"], 1e-3, delay, u_max=30.0, integral=integral)
+    assert law.settings.spectral_radius < 1  # type: ignore[union-attr]
     rng = np.random.default_rng(SEED)
     x = np.hstack([rng.uniform(-np.pi, np.pi, (50, 2)), rng.uniform(-2, 2, (50, 2))])
     r = np.tile(np.array(law.reference), (50, 1))

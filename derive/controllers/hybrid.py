@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import enum
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 import sympy as sp
@@ -91,9 +91,11 @@ def hybrid(
     swing: SwingUpGains = SwingUpGains(),
     catch_factor: float = 1.0,
     hysteresis: float = 2.0,
+    integral: Mapping[int, float] | None = None,
 ) -> ControllerLaw:
     """The hybrid law for ``model`` balancing at (q_up, 0), sampled every ``Ts`` [s] with ``delay`` samples of
-    input delay and |u| ≤ ``u_max``; Q, R, catch_box as :func:`~underact.derive.controllers.lqr.dlqr`.
+    input delay and |u| ≤ ``u_max``; Q, R, catch_box, integral as :func:`~underact.derive.controllers.lqr.dlqr`
+    (the integrators run in BALANCE only and are reset in the other modes).
 
     ρ_catch = catch_factor · ρ_sat, ρ_release = hysteresis · ρ_catch (module docstring).
     """
@@ -106,7 +108,7 @@ def hybrid(
             field="controller.hysteresis" if hysteresis < 1 else "controller.catch_factor",
             value=hysteresis if hysteresis < 1 else catch_factor,
         )
-    balance = dlqr(model, q_up, Ts, delay, Q, R, u_max, catch_box)
+    balance = dlqr(model, q_up, Ts, delay, Q, R, u_max, catch_box, integral)
     settings = balance.settings
     assert isinstance(settings, DiscreteLQRSettings)
     n, n2 = model.n, 2 * model.n
@@ -156,8 +158,11 @@ def hybrid(
     limit = exact(u_max)
     applied = sp.Piecewise((limit, u > limit), (-limit, u < -limit), (u, True))
     # the LQR's delay line records the command applied in every mode, so that a catch starts from the truth
-    shifted = [applied] + list(balance.c[: max(delay - 1, 0)])
-    dc = [(mode_next - mode) / T] + [(new - old) / T for new, old in zip(shifted, balance.c)]
+    line = balance.c[:delay]  # the delay line (m = 1), then the integrators of the balance loop
+    shifted = [applied] + list(line[: max(delay - 1, 0)])
+    dc = [(mode_next - mode) / T] + [(new - old) / T for new, old in zip(shifted, line)]
+    # the integrators run while balancing and are reset otherwise (no wind-up during the swing-up)
+    dc += [sp.Piecewise((rate, balancing), (-z / T, True)) for z, rate in zip(balance.c[delay:], balance.dc[delay:])]
     gains = dict(balance.gains)
     gains.update(
         {

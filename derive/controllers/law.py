@@ -93,6 +93,7 @@ class DiscreteLQRSettings:
     r_scale: float = 1.0  # the factor R was scaled by to keep a catch box inside the torque limit
     # S_xx: the plant-state block of the Riccati solution, (2n, 2n); x̃ᵀ S_xx x̃ is the cost-to-go from x̃ [per step]
     cost_to_go: tuple[tuple[float, ...], ...] = ()
+    integral: tuple[int, ...] = ()  # coordinates with integral action (states integral_<q> after the delay line)
 
 
 class EnergyShaping(str, enum.Enum):

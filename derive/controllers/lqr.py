@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import control
 import numpy as np
@@ -164,6 +164,7 @@ def dlqr(
     R: np.ndarray | None = None,
     u_max: float | None = None,
     catch: Sequence[float] | None = None,
+    integral: Mapping[int, float] | None = None,
 ) -> ControllerLaw:
     """A discrete-time LQR for a loop sampled every ``Ts`` [s] with ``delay`` samples of input delay.
 
@@ -180,6 +181,9 @@ def dlqr(
     catch: (2n) the largest |x̃| per state [rad, m, rad/s, m/s] the controller must catch without saturating;
     with ``u_max``, R is scaled by the smallest factor ρ ≥ 1 (to 1 %) for which max |K_x x̃| over the corners
     of that box is ≤ u_max (a larger R asks for less torque); ρ is in the description.
+    integral: {coordinate index: weight}: integral action on those coordinates' errors, ζ_{k+1} = ζ_k + Ts·x̃_i
+    (controller states ``integral_<q>`` after the delay line, weighted so in Q), u −= K_ζ ζ: it removes the
+    steady offset a constant disturbance (Coulomb friction, a torque bias) leaves.
     """
     _check_equilibrium(model, q_eq)
     A, B, u_eq = linearization(model, q_eq)
@@ -196,7 +200,24 @@ def dlqr(
             Az[n2 + m * j : n2 + m * (j + 1), n2 + m * (j - 1) : n2 + m * j] = np.eye(m)
     else:
         Bz = Bd
-    Qz = np.diag(np.concatenate([np.diag(np.eye(n2) if Q is None else np.asarray(Q, float)), np.full(m * delay, 1e-6)]))
+    integrated = sorted((integral or {}).items())
+    if integrated:
+        base = nz
+        nz += len(integrated)
+        Az = np.pad(Az, ((0, len(integrated)), (0, len(integrated))))
+        Bz = np.pad(Bz, ((0, len(integrated)), (0, 0)))
+        for j, (index, _) in enumerate(integrated):
+            Az[base + j, index] = Ts
+            Az[base + j, base + j] = 1.0
+    Qz = np.diag(
+        np.concatenate(
+            [
+                np.diag(np.eye(n2) if Q is None else np.asarray(Q, float)),
+                np.full(m * delay, 1e-6),
+                [float(weight) for _, weight in integrated],
+            ]
+        )
+    )
     R0 = np.eye(m) if R is None else np.asarray(R, float)
 
     def design(rho: float) -> np.ndarray:
@@ -252,8 +273,17 @@ def dlqr(
     Kw = [[sp.Symbol(f"Kw_{i + 1}_{j + 1}") for j in range(m * delay)] for i in range(m)]
     gains.update({str(Kw[i][j]): float(K[i, n2 + j]) for i in range(m) for j in range(m * delay)})
     u = sp.Matrix([u_x[i] - sum(Kw[i][j] * (w[j] - float(u_eq[j % m])) for j in range(m * delay)) for i in range(m)])
-    shifted = list(u) + w[: m * (delay - 1)]
-    dc = sp.Matrix([(new - old) / exact(Ts) for new, old in zip(shifted, w)]) if w else sp.zeros(0, 1)
+    zeta = [sp.Symbol(f"integral_{model.coordinates[index]}") for index, _ in integrated]
+    Kz: list[list[sp.Symbol]] = []
+    if zeta:
+        Kz = [[sp.Symbol(f"Kz_{i + 1}_{j + 1}") for j in range(len(zeta))] for i in range(m)]
+        gains.update({str(Kz[i][j]): float(K[i, n2 + m * delay + j]) for i in range(m) for j in range(len(zeta))})
+        u = sp.Matrix([u[i] - sum(Kz[i][j] * zeta[j] for j in range(len(zeta))) for i in range(m)])
+    shifted = list(u) + w[: m * (delay - 1)]  # the line records the whole command
+    rates = [(new - old) / exact(Ts) for new, old in zip(shifted, w)]
+    x_err = state_error(model, r)
+    rates += [x_err[index] for index, _ in integrated]
+    dc = sp.Matrix(rates) if rates else sp.zeros(0, 1)
     settings = DiscreteLQRSettings(
         tuple(float(v) for v in q_eq),
         Ts,
@@ -262,6 +292,7 @@ def dlqr(
         _discrete_margins(Az, Bz, K),
         rho,
         tuple(tuple(float(v) for v in row) for row in S[:n2, :n2]),
+        tuple(index for index, _ in integrated),
     )
     return ControllerLaw(
         name="dlqr",
@@ -269,12 +300,12 @@ def dlqr(
         model=model,
         x=x,
         r=r,
-        c=w,
-        k=[s for row in Ks for s in row] + [s for row in Kw for s in row],
+        c=w + zeta,
+        k=[s for row in Ks + Kw + Kz for s in row],
         u=u,
         dc=dc,
         gains=gains,
-        c0={str(s): float(u_eq[j % m]) for j, s in enumerate(w)},
+        c0={**{str(s): float(u_eq[j % m]) for j, s in enumerate(w)}, **{str(z): 0.0 for z in zeta}},
         u_max=u_max,
         settings=settings,
         reference=tuple(float(v) for v in q_eq),

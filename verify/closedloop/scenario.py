@@ -187,6 +187,8 @@ def hybrid_design(model: DerivedModel, spec: Mapping[str, Any], where: str = "co
         changes["q_weights"] = tuple(float(v) for v in spec["q_weights"])
     if "catch" in spec:
         changes["catch_box"] = {str(k): float(v) for k, v in spec["catch"].items()}
+    if "integral" in spec:
+        changes["integral"] = {str(k): float(v) for k, v in spec["integral"].items()}
     return replace(base, **changes)
 
 

@@ -40,7 +40,7 @@ CONTROLLER_KEYS: dict[str, frozenset[str]] = {
     "dlqr": frozenset({"type", "q_weights", "r_weight", "u_max", "Ts", "delay_steps", "catch", "velocity_filter_hz"}),
     "hybrid": frozenset(
         {"type", "q_weights", "r_weight", "u_max", "Ts", "delay_steps", "catch", "velocity_filter_hz", "gains"}
-        | {"catch_factor", "hysteresis", "energy"}
+        | {"catch_factor", "hysteresis", "energy", "integral"}
     ),
     "bangbang": frozenset({"type", "gains"}),
     "energy": frozenset({"type", "gains", "upright", "u_max"}),
@@ -69,6 +69,7 @@ class ControllerTable(Table):
     catch_factor: Annotated[float, Field(gt=0, le=1e6, allow_inf_nan=False)] = 1.0
     hysteresis: Annotated[float, Field(ge=1, le=1e6, allow_inf_nan=False)] = 2.0
     energy: Literal["total", "passive"] = "total"  # hybrid: the energy its swing-up pumps
+    integral: dict[Name, Positive] | None = None  # hybrid: integral action on these coordinates (weight)
 
     @model_validator(mode="before")
     @classmethod

@@ -196,8 +196,9 @@ def _wrapped_error(x: np.ndarray, r: np.ndarray, joint_types: list[JointType]) -
 
 @dataclass
 class DiscreteLQRReference:
-    """u = g1(r) − K_x x̃ − K_w (w − u_eq), w the delay line (the d commands on their way, newest first);
-    w_next = (u, w_1 … w_{d−1}) with u before saturation; u_eq = g1(q_eq)."""
+    """u = g1(r) − K_x x̃ − K_w (w − u_eq) − K_ζ ζ, c = (w, ζ): w the delay line (the d commands on their way,
+    newest first), ζ the integrals of the errors of the coordinates ``integral``; w_next = (u, w_1 … w_{d−1})
+    with u before saturation, ζ_next = ζ + dt·x̃_i; u_eq = g1(q_eq)."""
 
     dynamics: DynamicsModel
     joint_types: list[JointType]
@@ -205,10 +206,17 @@ class DiscreteLQRReference:
     q_eq: np.ndarray
     delay: int
     u_max: float | None
+    integral: tuple[int, ...] = ()
 
-    def command(self, x: np.ndarray, r: np.ndarray, w: np.ndarray, k: Mapping[str, float]) -> np.ndarray:
+    def split(self, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(w, ζ) of the controller state c."""
+        line = len(self.actuated) * self.delay
+        return c[:, :line], c[:, line:]
+
+    def command(self, x: np.ndarray, r: np.ndarray, c: np.ndarray, k: Mapping[str, float]) -> np.ndarray:
         """u before saturation, (N, m)."""
         m, n2 = len(self.actuated), x.shape[1]
+        w, zeta = self.split(c)
         Kx = np.array([[k[f"K_{i + 1}_{j + 1}"] for j in range(n2)] for i in range(m)])
         g = np.atleast_2d(np.asarray(self.dynamics.gravity_vector(r), float)).reshape(r.shape)
         u = g[:, self.actuated] - _wrapped_error(x, r, self.joint_types) @ Kx.T
@@ -217,17 +225,26 @@ class DiscreteLQRReference:
             g_eq = np.asarray(self.dynamics.gravity_vector(self.q_eq[None]), float).reshape(1, -1)
             u_eq = np.tile(g_eq[:, self.actuated], (1, self.delay))
             u = u - (w - u_eq) @ Kw.T
+        if self.integral:
+            Kz = np.array([[k[f"Kz_{i + 1}_{j + 1}"] for j in range(len(self.integral))] for i in range(m)])
+            u = u - zeta @ Kz.T
         return u
 
-    def shifted(self, u: np.ndarray, w: np.ndarray) -> np.ndarray:
+    def shifted(self, u: np.ndarray, c: np.ndarray) -> np.ndarray:
+        w, _ = self.split(c)
         m = len(self.actuated)
         return np.hstack([u, w[:, : m * (self.delay - 1)]]) if self.delay else w[:, :0]
+
+    def integrated(self, x: np.ndarray, r: np.ndarray, c: np.ndarray, dt: float) -> np.ndarray:
+        _, zeta = self.split(c)
+        e = _wrapped_error(x, r, self.joint_types)
+        return zeta + dt * e[:, list(self.integral)] if self.integral else zeta
 
     def step(
         self, x: np.ndarray, r: np.ndarray, c: np.ndarray, k: Mapping[str, float], dt: float
     ) -> tuple[np.ndarray, np.ndarray]:
         u = self.command(x, r, c, k)
-        return _clip(u, self.u_max), self.shifted(u, c)
+        return _clip(u, self.u_max), np.hstack([self.shifted(u, c), self.integrated(x, r, c, dt)])
 
 
 @dataclass
@@ -237,7 +254,8 @@ class HybridReference:
     V = x̃ᵀ S x̃; BALANCE if V < ρ_catch or (was BALANCE and V < ρ_release); else BRAKE if max|q'| > ω_max, or
     BALANCE was just left, or (was BRAKE and (max|q'| > ω_max/2 or Ẽ > −E_brake)); else SWING.
     SWING: u = τ_PFL(v) (− k_E Ẽ q_a' for the total energy); BALANCE: the discrete LQR; BRAKE: −k_b q_a'.
-    The delay line records the saturated command of every mode.
+    The delay line records the saturated command of every mode; the integrators run in BALANCE and are reset
+    (ζ − dt·ζ/Ts) otherwise.
     """
 
     dynamics: DynamicsModel
@@ -247,6 +265,7 @@ class HybridReference:
     actuated: int
     passive: int
     u_max: float
+    Ts: float
 
     def _energy(self, q: np.ndarray, qd: np.ndarray, k: Mapping[str, float]) -> np.ndarray:
         H = np.asarray(self.dynamics.mass_matrix(q)).reshape(-1, q.shape[1], q.shape[1])
@@ -294,7 +313,9 @@ class HybridReference:
         u = np.where(balancing, u_balance, np.where(braking, -k["k_brake"] * qd[:, a], tau))[:, None]
         applied = _clip(u, self.u_max)
         mode_next = np.where(balancing, 1.0, np.where(braking, 2.0, 0.0))[:, None]
-        return applied, np.hstack([mode_next, self.balance.shifted(applied, w)])
+        _, zeta = self.balance.split(w)
+        zeta_next = np.where(balancing[:, None], self.balance.integrated(x, r, w, dt), zeta - dt / self.Ts * zeta)
+        return applied, np.hstack([mode_next, self.balance.shifted(applied, w), zeta_next])
 
 
 def _dlqr_reference(law: ControllerLaw, dynamics: DynamicsModel, settings: DiscreteLQRSettings) -> DiscreteLQRReference:
@@ -305,6 +326,7 @@ def _dlqr_reference(law: ControllerLaw, dynamics: DynamicsModel, settings: Discr
         np.asarray(settings.q_eq, float),
         settings.delay,
         law.u_max,
+        settings.integral,
     )
 
 
@@ -320,7 +342,14 @@ def _hybrid(law: ControllerLaw, dynamics: DynamicsModel) -> LawReference:
     balance.u_max = None
     model = law.model
     return HybridReference(
-        dynamics, settings, balance, list(model.joint_types), model.actuated[0], model.passive[0], law.u_max
+        dynamics,
+        settings,
+        balance,
+        list(model.joint_types),
+        model.actuated[0],
+        model.passive[0],
+        law.u_max,
+        settings.balance.Ts,
     )
 
 
