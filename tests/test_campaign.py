@@ -175,6 +175,7 @@ motor = { resistance = 4.0, torque_constant = 0.042, voltage_max = 12.0 }
 """
 
 
+@pytest.mark.slow
 def test_rig_friction_and_a_dc_motor_run_the_same_in_c_and_numpy(tmp_path: Path) -> None:
     """[campaign.plant]: joint friction in the plant's dynamics (parameters the campaign perturbs), a DC motor
     between the firmware's torque command and the joint. The compiled loop equals the numpy loop (0.5 s), and

@@ -223,6 +223,7 @@ def test_hybrid_tables_are_checked(tmp_path: Path) -> None:
         hybrid(derive_model(nlink(3, passive=[3])), [0.0, 0.0, 0.0], 1e-3, 1.0)
 
 
+@pytest.mark.slow
 def test_the_compiled_hybrid_loop_equals_the_numpy_loop(tmp_path: Path) -> None:
     """Half a second of the Furuta swing-up (sensor model, delay, perturbed plant) in the generated C and in numpy."""
     setup = campaign_setup("furuta-hybrid-campaign", samples=3)
