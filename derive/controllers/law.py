@@ -25,6 +25,7 @@ class ControllerFamily(enum.Enum):
     PFL = "pfl"  # Spong's collocated partial feedback linearization
     DLQR = "dlqr"  # u = u_eq − K z at the sample rate, z = (x̃, the commands still in the delay line)
     HYBRID = "hybrid"  # swing-up, latched catch on the cost-to-go, DLQR balance, brake (one law, mode in c)
+    ASMC = "asmc"  # adaptive sliding mode on a surface from the linearization (derive.controllers.asmc)
 
 
 class Switching(str, enum.Enum):
@@ -132,6 +133,17 @@ class HybridSettings:
 
 
 @dataclass(frozen=True)
+class ASMCSettings:
+    """q_eq [rad or m] (n,); surface: c (2n) of s = c·x̃, cB = 1; poles: the 2n − 1 eigenvalues of the motion on
+    s = 0 [1/s]; sigma_star: the bound of the relative input-gain error the law was built with."""
+
+    q_eq: tuple[float, ...]
+    surface: tuple[float, ...]
+    poles: tuple[complex, ...]
+    sigma_star: float
+
+
+@dataclass(frozen=True)
 class VelocityEstimate:
     """Velocities estimated in the controller from the angles: a first-order low-pass of the finite
     differences, cutoff_hz [Hz], stepped every Ts [s] (derive.controllers.estimator)."""
@@ -145,7 +157,7 @@ class NoSettings:
     """A law whose behaviour is fixed by its gains alone."""
 
 
-LawSettings: TypeAlias = AVSCSettings | LQRSettings | DiscreteLQRSettings | HybridSettings | NoSettings
+LawSettings: TypeAlias = AVSCSettings | LQRSettings | DiscreteLQRSettings | HybridSettings | ASMCSettings | NoSettings
 
 
 def default_reference(model: DerivedModel) -> tuple[float, ...]:

@@ -26,6 +26,7 @@ EMITTABLE = (
     ControllerFamily.LQR,
     ControllerFamily.DLQR,
     ControllerFamily.HYBRID,
+    ControllerFamily.ASMC,
     ControllerFamily.AVSC,
 )  # the families the generated C holds a step for
 

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from underact.derive.controllers.asmc import asmc
 from underact.derive.controllers.avsc import (
     AVSCOptions,
     BoundingBasis,
@@ -220,6 +221,22 @@ def _build_controller(
         return lqr(model, set_point, Q, R, spec.get("u_max"))
     if kind == "hybrid":
         return hybrid_design(model, spec, where).law(model, set_point)
+    if kind == "asmc":
+        n2 = 2 * model.n
+        qw = spec.get("q_weights", [1.0] * n2)
+        if len(qw) != n2:
+            raise ModelError(f"q_weights needs {n2} entries", field=f"{where}.q_weights", value=qw)
+        known = {"k_s", "epsilon", "Gamma_1", "Gamma_2", "gamma_xi", "leakage", "sigma_star"}
+        for key in gains:
+            if key not in known:
+                raise ModelError("unknown gain", field=f"{where}.gains.{key}", hint=", ".join(sorted(known)))
+        g = {key: float(v) for key, v in gains.items()}
+        return asmc(
+            model, set_point, np.diag(qw), np.eye(model.m) * float(spec.get("r_weight", 1.0)),
+            k=g.get("k_s", 5.0), epsilon=g.get("epsilon", 0.05),
+            gamma=(g.get("Gamma_1", 1.0), g.get("Gamma_2", 0.1)), gamma_xi=g.get("gamma_xi", 0.1),
+            leakage=g.get("leakage", 0.01), sigma_star=g.get("sigma_star", 0.3), u_max=spec.get("u_max"),
+        )  # fmt: skip
     if kind == "dlqr":
         n2 = 2 * model.n
         qw = spec.get("q_weights", [1.0] * n2)

@@ -42,6 +42,7 @@ CONTROLLER_KEYS: dict[str, frozenset[str]] = {
         {"type", "q_weights", "r_weight", "u_max", "Ts", "delay_steps", "catch", "velocity_filter_hz", "gains"}
         | {"catch_factor", "hysteresis", "energy", "integral"}
     ),
+    "asmc": frozenset({"type", "q_weights", "r_weight", "u_max", "gains", "velocity_filter_hz", "Ts"}),
     "bangbang": frozenset({"type", "gains"}),
     "energy": frozenset({"type", "gains", "upright", "u_max"}),
     "pfl": frozenset({"type", "gains"}),
@@ -51,7 +52,7 @@ CONTROLLER_KEYS: dict[str, frozenset[str]] = {
 class ControllerTable(Table):
     """``[controller]`` / ``[swing_up]``: gains are dimensionless or SI; u_max [N·m or N]."""
 
-    type: Literal["avsc", "avsc-pendubot", "avsc-furuta", "lqr", "dlqr", "hybrid", "bangbang", "energy", "pfl"]
+    type: Literal["avsc", "avsc-pendubot", "avsc-furuta", "lqr", "dlqr", "hybrid", "asmc", "bangbang", "energy", "pfl"]
     gains: Annotated[dict[Name, NonNegative], Field(default_factory=dict, max_length=MAX_GAINS)]
     options: dict[Name, Any] = Field(default_factory=dict)
     basis: Literal["general", "paper"] | None = None

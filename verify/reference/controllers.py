@@ -318,6 +318,50 @@ class HybridReference:
         return applied, np.hstack([mode_next, self.balance.shifted(applied, w), zeta_next])
 
 
+@dataclass
+class ASMCReference:
+    """The adaptive sliding-mode law of derive.controllers.asmc from its settings: s = c·x̃ (cB = 1),
+    a = c_q q' − c_v H⁻¹ n, b = c_v H⁻¹ B, u = (−a − k s − ρ sat(s/ε)) / b,
+    ρ = (δ̂₁ + δ̂₂ q'ᵀq' + σ*|a + k s|)/(1 − σ*) + ξ; δ̂, ξ integrated by Euler with leakage, kept ≥ 0."""
+
+    dynamics: DynamicsModel
+    joint_types: list[JointType]
+    actuated: int
+    u_max: float | None
+
+    def step(
+        self, x: np.ndarray, r: np.ndarray, c: np.ndarray, k: Mapping[str, float], dt: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        n = r.shape[1]
+        q, qd = x[:, :n], x[:, n:]
+        cs = np.array([k[f"c_{j + 1}"] for j in range(2 * n)])
+        s = _wrapped_error(x, r, self.joint_types) @ cs
+        H = np.asarray(self.dynamics.mass_matrix(q)).reshape(-1, n, n)
+        bias = np.atleast_2d(self.dynamics.rnea(q, qd, np.zeros_like(q))) + self.dynamics.friction(qd)
+        B = np.zeros(n)
+        B[self.actuated] = 1.0
+        a = qd @ cs[:n] - np.einsum("j,nj->n", cs[n:], np.linalg.solve(H, bias[..., None])[..., 0])
+        b = np.einsum("j,nj->n", cs[n:], np.linalg.solve(H, np.tile(B, (len(x), 1))[..., None])[..., 0])
+        Q2 = np.sum(qd * qd, axis=1)
+        d1, d2, xi = c[:, 0], c[:, 1], c[:, 2]
+        sig = k["sigma_star"]
+        rho = (d1 + d2 * Q2 + sig * np.abs(a + k["k_s"] * s)) / (1 - sig) + xi
+        u = (-a - k["k_s"] * s - rho * np.clip(s / k["epsilon"], -1.0, 1.0)) / b
+        rates = np.stack(
+            [
+                k["Gamma_1"] * np.abs(s) - k["leakage"] * d1,
+                k["Gamma_2"] * np.abs(s) * Q2 - k["leakage"] * d2,
+                k["gamma_xi"] * np.abs(s) - k["leakage"] * xi,
+            ],
+            axis=1,
+        )
+        return _clip(u[:, None], self.u_max), np.maximum(c + dt * rates, 0.0)
+
+
+def _asmc(law: ControllerLaw, dynamics: DynamicsModel) -> LawReference:
+    return ASMCReference(dynamics, list(law.model.joint_types), law.model.actuated[0], law.u_max)
+
+
 def _dlqr_reference(law: ControllerLaw, dynamics: DynamicsModel, settings: DiscreteLQRSettings) -> DiscreteLQRReference:
     return DiscreteLQRReference(
         dynamics,
@@ -388,6 +432,7 @@ FAMILY_REFERENCES: dict[ControllerFamily, Callable[[ControllerLaw, DynamicsModel
     ControllerFamily.BANG_BANG: _bang_bang,
     ControllerFamily.DLQR: _dlqr,
     ControllerFamily.HYBRID: _hybrid,
+    ControllerFamily.ASMC: _asmc,
 }
 
 

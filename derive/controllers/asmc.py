@@ -1,0 +1,170 @@
+"""An adaptive sliding-mode balance controller whose sliding surface comes from the linearization.
+
+The paper's AVSC slides on s1 = e1' + k1 e1, s2 = e2' + k2 e2: for these non-minimum-phase systems the
+motion on that surface is unstable (README, "Controllers and the paper's claims"). Here one surface
+s = c·x̃, x̃ = (wrap(q − r), q') (2n), is chosen so that the motion on it is stable, and the paper's
+structure is kept: adaptive estimates δ̂ of the uncertainty bound and an adaptive switching gain ξ.
+
+Surface (Ackermann and Utkin's formula): for the linearization x̃' = A x̃ + B u at the set point and 2n − 1
+chosen stable poles p_i, c = e_{2n}ᵀ [B, AB, …, A^{2n−1}B]⁻¹ Π(A − p_i I), scaled so that cB = 1. With the
+equivalent control the motion on s = 0 then has exactly the eigenvalues p_i (tested); p_i are the
+closed-loop poles of the LQR at the set point without its fastest real one.
+
+Control (m = 1): along the nominal model ṡ = a(x) + b(x) u, a = c_q q' − c_v H⁻¹ n, b = c_v H⁻¹ B,
+n = C q' + G + F, and
+
+    u = (−a − k s − ρ sat(s/ε)) / b,   ρ = (δ̂ᵀQ(x) + σ*|a + k s|) / (1 − σ*) + ξ,   Q(x) = (1, q'ᵀq'),
+    δ̂_i' = Γ_i |s| Q_i − λ δ̂_i,   ξ' = γ |s| − λ ξ   (δ̂, ξ ≥ 0).
+
+Stability argument. On the true plant ṡ = a_t + b_t u. Write a_t = a + α, b_t = b (1 + β). If, over the
+parameter box and the state region, |α| ≤ δ*ᵀQ(x) and |β| ≤ σ* < 1 (``verify`` certifies δ*, σ*), then
+ṡ = −k s − ρ sgn s + w with |w| ≤ δ*ᵀQ + σ*(|a + k s| + ρ) outside the boundary layer (|s| ≥ ε).
+With V = ½ s² + Σ (δ̂_i − δ*_i)² / (2Γ_i) and λ = 0,
+
+    V' ≤ −k s² − |s|[(1 − σ*) ρ − δ*ᵀQ − σ*|a + k s|] + (δ̂ − δ*)ᵀ |s| Q = −k s² − (1 − σ*) ξ |s| ≤ −k s²,
+
+so s is bounded and square integrable, δ̂ bounded, and s → 0 (Barbalat: ṡ is bounded in the region);
+in the boundary layer s stays O(ε). On s = 0 the linearized motion has the stable eigenvalues p_i,
+so the equilibrium is locally asymptotically stable (practically, to O(ε), with the boundary layer and
+with leakage λ > 0, which keeps the estimates bounded under noise at the price of an O(λ) residual).
+The region of validity is the certified state region; nothing is claimed outside it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import sympy as sp
+
+from underact.derive.controllers.law import ASMCSettings, Clamp, ControllerFamily, ControllerLaw, reference_symbols
+from underact.derive.controllers.lqr import _check_equilibrium, lqr_gain, state_error
+from underact.derive.errors import ModelError
+from underact.derive.model import DerivedModel
+from underact.derive.numeric import linearization
+from underact.derive.resolve import exact
+
+
+def sliding_poles(closed_loop: np.ndarray) -> np.ndarray:
+    """2n − 1 poles from the 2n of a stable closed loop: all but the fastest real one (a fastest complex pair
+    is replaced by its real part, twice, before that one is dropped)."""
+    poles = sorted(closed_loop, key=lambda p: -abs(p))
+    real = [p for p in poles if abs(p.imag) < 1e-9]
+    if real:
+        poles.remove(real[0])
+        return np.array(poles)
+    fastest = poles[0]
+    rest = [p for p in poles if abs(p - fastest) > 1e-12 and abs(p - np.conj(fastest)) > 1e-12]
+    return np.array([complex(fastest.real), *rest])
+
+
+def ackermann_surface(A: np.ndarray, B: np.ndarray, poles: Sequence[complex]) -> np.ndarray:
+    """c (2n,) with cB = 1 whose sliding motion has the eigenvalues ``poles`` (2n − 1)."""
+    n2 = A.shape[0]
+    ctrb = np.hstack([np.linalg.matrix_power(A, k) @ B for k in range(n2)])
+    if np.linalg.matrix_rank(ctrb) < n2:
+        raise ModelError("the linearization is not controllable: no sliding surface places its poles", field="q_eq")
+    coeffs = np.real(np.poly(poles))  # Π(λ − p_i), degree 2n − 1
+    P = sum(c * np.linalg.matrix_power(A, len(coeffs) - 1 - i) for i, c in enumerate(coeffs))
+    e_last = np.linalg.solve(ctrb.T, np.eye(n2)[:, -1])
+    c = e_last @ P
+    cB = float(c @ B[:, 0])
+    if abs(cB) < 1e-12:
+        raise ModelError("the sliding surface is parallel to the input (cB = 0)", field="q_eq")
+    return c / cB
+
+
+def asmc(
+    model: DerivedModel,
+    q_eq: Sequence[float],
+    Q: np.ndarray | None = None,
+    R: np.ndarray | None = None,
+    k: float = 5.0,
+    epsilon: float = 0.05,
+    gamma: tuple[float, float] = (1.0, 0.1),
+    gamma_xi: float = 0.1,
+    leakage: float = 0.01,
+    sigma_star: float = 0.3,
+    u_max: float | None = None,
+) -> ControllerLaw:
+    """The adaptive sliding-mode balance law at (q_eq, 0) (module docstring); Q, R: the LQR whose closed-loop
+    poles give the sliding poles; k [1/s], epsilon [surface units], gamma (Γ_1, Γ_2), gamma_xi, leakage λ [1/s],
+    sigma_star σ* ∈ [0, 1): the certified bound of the relative input-gain error."""
+    if model.m != 1:
+        raise ModelError("the adaptive sliding-mode law is written for one input", field="model", value=model.name)
+    if not 0 <= sigma_star < 1:
+        raise ModelError("sigma_star must be in [0, 1)", field="controller.gains.sigma_star", value=sigma_star)
+    _check_equilibrium(model, q_eq)
+    A, B, _ = linearization(model, q_eq)
+    K, _ = lqr_gain(model, q_eq, Q, R)
+    poles = sliding_poles(np.linalg.eigvals(A - B @ K))
+    c_num = ackermann_surface(A, B, poles)
+    n, n2 = model.n, 2 * model.n
+    x = list(model.coordinates) + list(model.velocities)
+    r = reference_symbols(model)
+    cs = [sp.Symbol(f"c_{j + 1}") for j in range(n2)]
+    ks, eps, g1, g2, gx, lam, sig = sp.symbols("k_s epsilon Gamma_1 Gamma_2 gamma_xi leakage sigma_star")
+    d1, d2, xi = sp.symbols("delta1_hat delta2_hat xi")
+    values = {p: exact(v) for p, v in model.parameter_values().items()}
+    H = model.H.xreplace(values)
+    nvec = (model.C * sp.Matrix(model.velocities) + model.G + model.F).xreplace(values)
+    Bvec = sp.Matrix([1 if i == model.actuated[0] else 0 for i in range(n)])
+    Hinv = H.inv() if n == 2 else H.adjugate() / H.det()
+    drift = -(Hinv * nvec)
+    gain = Hinv * Bvec
+    e = state_error(model, r)
+    s = sum((cs[j] * e[j] for j in range(n2)), sp.Integer(0))
+    a = sum((cs[j] * model.velocities[j] for j in range(n)), sp.Integer(0)) + sum(
+        (cs[n + j] * drift[j] for j in range(n)), sp.Integer(0)
+    )
+    b = sum((cs[n + j] * gain[j] for j in range(n)), sp.Integer(0))
+    basis = [sp.Integer(1), sum((v**2 for v in model.velocities), sp.Integer(0))]
+    rho = (d1 * basis[0] + d2 * basis[1] + sig * sp.Abs(a + ks * s)) / (1 - sig) + xi
+    sat = sp.Piecewise((1, s > eps), (-1, s < -eps), (s / eps, True))
+    u = (-a - ks * s - rho * sat) / b
+    dc = sp.Matrix(
+        [g1 * sp.Abs(s) * basis[0] - lam * d1, g2 * sp.Abs(s) * basis[1] - lam * d2, gx * sp.Abs(s) - lam * xi]
+    )
+    gains = {str(cs[j]): float(c_num[j]) for j in range(n2)}
+    gains.update(
+        {
+            "k_s": k,
+            "epsilon": epsilon,
+            "Gamma_1": gamma[0],
+            "Gamma_2": gamma[1],
+            "gamma_xi": gamma_xi,
+            "leakage": leakage,
+            "sigma_star": sigma_star,
+        }
+    )
+    for name, v in gains.items():
+        if not math.isfinite(v) or (name in ("k_s", "epsilon") and v <= 0):
+            raise ModelError("gain must be finite (k_s, epsilon > 0)", field=f"controller.gains.{name}", value=v)
+    return ControllerLaw(
+        name="asmc",
+        family=ControllerFamily.ASMC,
+        model=model,
+        x=x,
+        r=r,
+        c=[d1, d2, xi],
+        k=[*cs, ks, eps, g1, g2, gx, lam, sig],
+        u=sp.Matrix([u]),
+        dc=dc,
+        gains=gains,
+        c0={"delta1_hat": 0.0, "delta2_hat": 0.0, "xi": 0.0},
+        clamps=[Clamp(0, 0.0, None), Clamp(1, 0.0, None), Clamp(2, 0.0, None)],
+        u_max=u_max,
+        outputs={"s": s, "rho": rho},
+        description=(
+            f"adaptive sliding mode at q = {list(q_eq)}: s = c·x̃ with sliding poles "
+            f"{', '.join(f'{p.real:.3g}{p.imag:+.3g}j' for p in poles)}, σ* = {sigma_star:g}"
+        ),
+        settings=ASMCSettings(
+            q_eq=tuple(float(v) for v in q_eq),
+            surface=tuple(float(v) for v in c_num),
+            poles=tuple(complex(p) for p in poles),
+            sigma_star=sigma_star,
+        ),
+        reference=tuple(float(v) for v in q_eq),
+    )
