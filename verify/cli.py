@@ -7,12 +7,13 @@ The command line lives in ``verify`` because it runs the whole pipeline (derive 
 from __future__ import annotations
 
 import argparse
+import json
 import shlex
 import sys
 import traceback
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from underact.derive.cli import add_commands as add_derive_commands
 from underact.derive.cli import add_model_arguments, derive_args, derive_spec, model_spec, table
@@ -113,7 +114,6 @@ def cmd_build(args: argparse.Namespace) -> int:
 
 
 def cmd_verify(args: argparse.Namespace) -> int:
-    import json
 
     from underact.derive.controllers.request import parse_set_point
     from underact.verify.properties.checks import FAIL, Context, run_checks, select_checks
@@ -235,8 +235,31 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         f"{t['settle_time_percentiles_s']}, {t['seconds']:.1f} s on {t['workers']} workers ({t['scheduler']})"
     )
     print(f"worst sample {worst.index}: replay with underact simulate {args.scenario} --sample {worst.index}")
+    files += _asmc_certificate(setup, out)
     print("wrote " + ", ".join(map(str, files)))
     return 0
+
+
+def _asmc_certificate(setup: Any, out: Path) -> list[Path]:
+    """For an adaptive sliding-mode law: its δ*, σ* certified over the campaign's parameter box (printed,
+    certificate.json); nothing for other laws."""
+    from underact.derive.cache import write_atomic
+    from underact.derive.controllers.law import ASMCSettings
+    from underact.verify.properties.asmc_bounds import ANGLE_ERROR, certify_asmc
+
+    if not isinstance(setup.law.settings, ASMCSettings):
+        return []
+    own = {str(p) for p in setup.model.parameter_symbols}
+    box = {n: r for n, r in zip(setup.config.parameter_names, setup.config.relative) if r > 0 and n in own}
+    cert = certify_asmc(setup.law, box)
+    print(
+        f"certified over ±{box} and angle errors ≤ {ANGLE_ERROR} rad: δ* = ({cert.delta_star[0]:.3g}, "
+        f"{cert.delta_star[1]:.3g}), σ* = {cert.sigma_star:.3g} (the law's σ* = {cert.law_sigma_star:g}): "
+        + ("valid" if cert.valid else "NOT valid: the proof does not cover this box")
+    )
+    path = out / "certificate.json"
+    write_atomic(path, (json.dumps(cert.as_dict(), indent=1) + "\n").encode())
+    return [path]
 
 
 def _default_law(model: DerivedModel) -> ControllerLaw:

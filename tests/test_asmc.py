@@ -1,0 +1,118 @@
+"""The adaptive sliding-mode balance law on a surface from the linearization, and its certificate (issue 13)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from helpers import SEED, derived
+from underact.derive.controllers.asmc import ackermann_surface, asmc, sliding_poles
+from underact.derive.controllers.estimator import with_velocity_estimate
+from underact.derive.controllers.law import ASMCSettings, ControllerFamily
+from underact.derive.numeric import linearization
+from underact.verify.campaign.loop import build_library, c_sample, errors
+from underact.verify.campaign.run import run_batch
+from underact.verify.campaign.spec import campaign_setup, draw
+from underact.verify.closedloop.simulate import CompiledLaw
+from underact.verify.properties.asmc_bounds import certify_asmc
+from underact.verify.reference.controllers import law_reference
+from underact.verify.reference.dynamics import reference_for
+
+POINTS = {"furuta": [0.4, 0.0], "acrobot": [math.pi, 0.0]}
+
+
+@pytest.mark.parametrize("name", ["furuta", "acrobot"])
+def test_the_motion_on_the_surface_has_the_chosen_stable_poles(name: str) -> None:
+    """With the equivalent control, x̃' = (I − B c / cB) A x̃ on s = 0: eigenvalues = the 2n − 1 sliding poles
+    (stable, from the LQR) and 0 (the direction across the surface)."""
+    model = derived(name)
+    law = asmc(model, POINTS[name])
+    settings = law.settings
+    assert isinstance(settings, ASMCSettings) and law.family is ControllerFamily.ASMC
+    A, B, _ = linearization(model, POINTS[name])
+    c = np.array(settings.surface)
+    assert float(c @ B[:, 0]) == pytest.approx(1.0, rel=1e-9)
+    sliding = np.linalg.eigvals((np.eye(4) - np.outer(B[:, 0], c)) @ A)
+    want = sorted([*settings.poles, 0j], key=lambda p: (p.real, p.imag))
+    got = sorted(sliding, key=lambda p: (p.real, p.imag))
+    np.testing.assert_allclose(got, want, atol=1e-6 * max(1.0, max(abs(p) for p in want)))
+    assert all(p.real < 0 for p in settings.poles)
+    # the same formula places other poles too
+    poles = [-1.0, -2.0, -3.0]
+    c2 = ackermann_surface(A, B, poles)
+    other = np.linalg.eigvals((np.eye(4) - np.outer(B[:, 0], c2)) @ A)
+    np.testing.assert_allclose(sorted(other.real), [-3.0, -2.0, -1.0, 0.0], atol=1e-6)
+    assert len(sliding_poles(np.array([-1.0, -5.0, -2 + 1j, -2 - 1j]))) == 3
+
+
+@pytest.mark.parametrize("estimate", [False, True])
+def test_the_reference_equals_the_symbolic_law(estimate: bool) -> None:
+    model = derived("furuta")
+    law = asmc(model, POINTS["furuta"], np.diag([1, 10, 0.1, 0.1]), np.eye(1) * 1000.0, u_max=0.1)
+    if estimate:
+        law = with_velocity_estimate(law, 50.0, 1e-3)
+    rng = np.random.default_rng(SEED)
+    N = 100
+    x = np.hstack([np.array(POINTS["furuta"]) + rng.normal(0, 0.2, (N, 2)), rng.normal(0, 1.0, (N, 2))])
+    r = np.tile(POINTS["furuta"], (N, 1))
+    c = np.abs(rng.normal(0, 0.1, (N, len(law.c))))
+    if estimate:
+        c[:, 3:5] = x[:, :2] - 1e-3 * x[:, 2:]
+        c[:, -1] = 1.0
+    gains = dict(zip(law.gain_names, law.gain_vector()))
+    u_ref, c_ref = law_reference(law, reference_for(model)).step(x, r, c, gains, 1e-3)
+    compiled = CompiledLaw(law, r[0])
+    for k in range(N):
+        np.testing.assert_allclose(u_ref[k], compiled.torque(x[k], c[k]), rtol=1e-9, atol=1e-12)
+        want = compiled.clamp(c[k] + 1e-3 * compiled.state_rate(x[k], c[k]))
+        np.testing.assert_allclose(c_ref[k], want, rtol=1e-9, atol=1e-12)
+
+
+def test_the_certificate_holds_on_sampled_plants_and_states() -> None:
+    """|α| ≤ δ*_1 + δ*_2 q'ᵀq' and |β| ≤ σ* for random parameters in the box and states in the region, computed
+    from the independent reference dynamics (not from the expressions the certificate enclosed)."""
+    model = derived("furuta")
+    law = asmc(model, POINTS["furuta"], np.diag([1, 10, 0.1, 0.1]), np.eye(1) * 1000.0, sigma_star=0.9)
+    box = {"I0": 0.1, "m2": 0.1, "J1": 0.1}
+    cert = certify_asmc(law, box, angle_error=0.3, cells=3, splits=2)
+    assert cert.valid and cert.sigma_star < 0.9 and cert.box == box
+    c = np.array(law.settings.surface)  # type: ignore[union-attr]
+    nominal = {str(k): v for k, v in model.parameter_values().items()}
+    rng = np.random.default_rng(SEED)
+
+    def a_b(values: dict[str, float], q: np.ndarray, qd: np.ndarray) -> tuple[float, float]:
+        m = replace(model, parameter_sets={**model.parameter_sets, "x": values}, active_set="x")
+        ref = reference_for(m)
+        H = ref.mass_matrix(q)
+        bias = ref.rnea(q, qd, np.zeros(2))
+        return float(c[:2] @ qd - c[2:] @ np.linalg.solve(H, bias)), float(c[2:] @ np.linalg.solve(H, [1.0, 0.0]))
+
+    worst_alpha = worst_beta = 0.0
+    for _ in range(300):
+        values = {k: v * (1 + box[k] * rng.uniform(-1, 1)) if k in box else v for k, v in nominal.items()}
+        q = np.array(POINTS["furuta"]) + rng.uniform(-0.3, 0.3, 2)
+        qd = rng.normal(0, 3.0, 2)
+        a_t, b_t = a_b(values, q, qd)
+        a_n, b_n = a_b(nominal, q, qd)
+        worst_alpha = max(worst_alpha, abs(a_t - a_n) / (cert.delta_star[0] + cert.delta_star[1] * float(qd @ qd)))
+        worst_beta = max(worst_beta, abs(b_t / b_n - 1) / cert.sigma_star)
+    assert worst_alpha <= 1.0 and worst_beta <= 1.0
+    assert worst_beta > 0.3  # and not vacuous: the sampled β reaches a good part of the bound
+
+
+@pytest.mark.slow
+def test_the_builtin_campaign_balances_inside_its_certified_box(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """1000 samples in the generated C with parameter errors inside the certified ±10 % box: ≥ 99 % settle, and
+    the trajectories stay inside the state region the certificate covers (angle errors ≤ 0.3 rad)."""
+    setup = campaign_setup("furuta-asmc-campaign")
+    cert = certify_asmc(setup.law, {"I0": 0.1, "m2": 0.1, "J1": 0.1})
+    assert cert.valid and setup.law.gains["sigma_star"] >= cert.sigma_star
+    blob = build_library(setup, tmp_path / "lib")
+    outcomes = run_batch(blob, setup.config, list(range(setup.table.samples)))
+    assert sum(o.success for o in outcomes) / len(outcomes) >= 0.99
+    for k in range(20):
+        trace = c_sample(blob, setup.config, draw(setup.config, k))
+        assert float(np.max(errors(setup.config, trace.x))) <= cert.angle_error

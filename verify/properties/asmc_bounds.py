@@ -1,0 +1,153 @@
+"""Certified uncertainty bounds δ*, σ* of the adaptive sliding-mode law (derive.controllers.asmc).
+
+Along the law's surface s = c·x̃ the true plant gives ṡ = a_t + b_t u and the nominal model ṡ = a + b u,
+
+    a = c_q q' − c_v H⁻¹ (C q' + G),   b = c_v H⁻¹ B,
+
+so α = a_t − a = c_v (H⁻¹G − H_t⁻¹G_t) + q'ᵀ Γ(q) q' (the Coriolis part is a quadratic form in q') and
+β = b_t / b − 1. Over a parameter box Θ (relative ± per parameter) and a state region (each angle error
+|q_i − r_i| ≤ e_max, any velocity), interval arithmetic (outward-rounded, :mod:`.interval`) on cells of the
+angle box, in the mean-value form (f at the cell's centre plus enclosed derivatives times half widths), bounds
+c_v(H⁻¹G − H_t⁻¹G_t), each Γ_jk and β; hence for every parameter in Θ and state in the
+region
+
+    |α| ≤ δ*_1 + δ*_2 q'ᵀq',   δ*_1 = max |α_G|,  δ*_2 = max ‖Γ‖_F;    |β| ≤ σ*.
+
+The law needs σ* < 1 and its own σ* ≥ the certified one; δ* it estimates online (δ̂), the certificate
+shows the bound it estimates exists. Models with friction are not covered (refused).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+from underact.derive.controllers.law import ASMCSettings, ControllerLaw
+from underact.derive.errors import ModelError
+from underact.derive.resolve import exact
+from underact.verify.properties.interval import Interval, enclose
+
+
+@dataclass(frozen=True)
+class ASMCCertificate:
+    """delta_star (δ*_1 [1/s²·surface], δ*_2 [surface]): |α| ≤ δ*_1 + δ*_2 q'ᵀq'; sigma_star: |β| ≤ σ*; box: the
+    relative ± per parameter; angle_error: e_max [rad or m]; cells per coordinate; valid: σ* < 1 and the law's
+    σ* covers it."""
+
+    delta_star: tuple[float, float]
+    sigma_star: float
+    law_sigma_star: float
+    box: dict[str, float]
+    angle_error: float
+    cells: int
+    valid: bool
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def _mean_value_abs(f: sp.Expr, grads: list[tuple[sp.Symbol, sp.Expr]], cell: Mapping[sp.Symbol, Interval]) -> float:
+    """max |f| over ``cell`` by the mean-value form: |f(m)| + Σ_i max|∂f/∂z_i| · (half width of z_i), m the
+    cell's centre (f(m) itself enclosed, so rounding is covered); tighter than enclosing f directly when the
+    cell is small, because the overestimation moves into the derivative, which is multiplied by the width."""
+    centre = {z: Interval.point((iv.lo + iv.hi) / 2) for z, iv in cell.items()}
+    total = enclose(f, centre).abs_max()
+    for z, df in grads:
+        iv = cell[z]
+        total += enclose(df, cell).abs_max() * (iv.hi - iv.lo) / 2
+    return total
+
+
+def _inverse_times(H: sp.Matrix, v: sp.Matrix) -> sp.Matrix:
+    """H⁻¹ v as adj(H) v / det(H) (one division, which interval arithmetic takes if det H excludes 0)."""
+    return H.adjugate() * v / H.det()
+
+
+ANGLE_ERROR = 0.3  # [rad or m]: the state region's default half width about the set point
+
+
+def certify_asmc(
+    law: ControllerLaw, box: Mapping[str, float], angle_error: float = ANGLE_ERROR, cells: int = 6, splits: int = 4
+) -> ASMCCertificate:
+    """δ*, σ* of ``law`` for the parameters within ±box (relative; names of the model's parameters) and angle
+    errors within ±angle_error of the law's set point, on cells^n angle cells times splits^p sub-boxes of the
+    p perturbed parameters (subdividing shrinks interval arithmetic's overestimation)."""
+    settings = law.settings
+    if not isinstance(settings, ASMCSettings):
+        raise ModelError("not an adaptive sliding-mode law", field="controller", value=law.name)
+    model = law.model
+    if any(f != 0 for f in model.F):
+        raise ModelError("the ASMC certificate does not cover friction", field="model", value=model.name)
+    names = {str(p): p for p in model.parameter_symbols}
+    for name in box:
+        if name not in names:
+            raise ModelError("names no parameter", field=f"box.{name}", hint=", ".join(names))
+    n = model.n
+    q, qd = list(model.coordinates), list(model.velocities)
+    values = model.parameter_values()
+    nominal = {p: exact(v) for p, v in values.items()}
+    c = [exact(v) for v in settings.surface]
+    B = sp.Matrix([1 if i == model.actuated[0] else 0 for i in range(n)])
+    Cqd = model.C * sp.Matrix(qd)
+
+    def along_surface(v: sp.Matrix) -> sp.Expr:
+        return sum((c[n + j] * v[j] for j in range(n)), sp.Integer(0))
+
+    H_t, H_n = model.H, model.H.xreplace(nominal)
+    alpha_G = along_surface(_inverse_times(H_n, model.G.xreplace(nominal))) - along_surface(
+        _inverse_times(H_t, model.G)
+    )
+    coriolis = sp.expand(
+        along_surface(_inverse_times(H_n, Cqd.xreplace(nominal))) - along_surface(_inverse_times(H_t, Cqd))
+    )
+    poly = sp.Poly(coriolis, *qd)
+    gamma = poly.coeffs()  # Γ_jk: the coefficients of q_j' q_k' (each a function of q and the parameters)
+    beta = along_surface(_inverse_times(H_t, B)) / along_surface(_inverse_times(H_n, B)) - 1
+    pieces: list[list[tuple[sp.Symbol, Interval]]] = []
+    for p, v in values.items():
+        rel = box.get(str(p), 0.0)
+        ends = sorted((v * (1 - rel), v * (1 + rel)))
+        k = splits if rel > 0 else 1
+        grid = np.linspace(ends[0], ends[1], k + 1)
+        pieces.append([(p, Interval(float(grid[i]), float(grid[i + 1]))) for i in range(k)])
+    # subdivide only the coordinates the expressions depend on (the Furuta's arm angle enters none)
+    used = [i for i in range(n) if any(e.has(q[i]) for e in (alpha_G, beta, *gamma))]
+    edges = [
+        np.linspace(r - angle_error, r + angle_error, (cells if i in used else 1) + 1)
+        for i, r in enumerate(settings.q_eq)
+    ]
+    d1 = d2 = sig = 0.0
+    angle_cells = list(itertools.product(*[range(cells if i in used else 1) for i in range(n)]))
+    varying = [p for p in values if box.get(str(p), 0.0) > 0] + q
+
+    def with_gradient(f: sp.Expr) -> tuple[sp.Expr, list[tuple[sp.Symbol, sp.Expr]]]:
+        return f, [(z, sp.diff(f, z)) for z in varying if f.has(z)]
+
+    forms = {"alpha_G": with_gradient(alpha_G), "beta": with_gradient(beta)}
+    coriolis_forms = [with_gradient(g) for g in gamma]
+    for sub in itertools.product(*pieces):
+        for index in angle_cells:
+            cell = {q[i]: Interval(float(edges[i][k]), float(edges[i][k + 1])) for i, k in enumerate(index)}
+            cell.update(dict(sub))
+            try:
+                d1 = max(d1, _mean_value_abs(*forms["alpha_G"], cell))
+                d2 = max(d2, math.sqrt(sum(_mean_value_abs(g, dg, cell) ** 2 for g, dg in coriolis_forms)))
+                sig = max(sig, _mean_value_abs(*forms["beta"], cell))
+            except ZeroDivisionError:  # det H or b reaches 0 in the enclosure: no certificate for this box
+                d1 = d2 = sig = math.inf
+    box_used = {str(p): float(box.get(str(p), 0.0)) for p in values if box.get(str(p), 0.0) > 0}
+    return ASMCCertificate(
+        delta_star=(d1, d2),
+        sigma_star=sig,
+        law_sigma_star=settings.sigma_star,
+        box=box_used,
+        angle_error=angle_error,
+        cells=cells,
+        valid=bool(sig < 1 and settings.sigma_star >= sig),
+    )
