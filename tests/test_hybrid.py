@@ -246,3 +246,12 @@ def test_builtin_hybrid_campaigns_succeed_on_99_percent(scenario: str, within: f
     outcomes = run_batch(build_library(setup, tmp_path / "lib"), setup.config, list(range(setup.table.samples)))
     assert sum(o.success for o in outcomes) / len(outcomes) >= 0.99
     assert not any(o.diverged or o.faults for o in outcomes)
+
+
+def test_the_campaign_prints_the_balance_loop_margins() -> None:
+    from underact.verify.cli import _margins
+
+    text = _margins(_profile_law("furuta"))
+    assert "spectral radius 0.99" in text and "modulus margin" in text and "phase ≥" in text
+    assert _margins(dlqr(derived("acrobot"), UPRIGHT["acrobot"], 1e-3, 1)).startswith("discrete LQR at Ts = 0.001 s")
+    assert _margins(build_controller(derived("acrobot"), {"type": "lqr"}, UPRIGHT["acrobot"])) == ""

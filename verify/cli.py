@@ -235,9 +235,32 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         f"{t['settle_time_percentiles_s']}, {t['seconds']:.1f} s on {t['workers']} workers ({t['scheduler']})"
     )
     print(f"worst sample {worst.index}: replay with underact simulate {args.scenario} --sample {worst.index}")
+    margins = _margins(setup.law)
+    if margins:
+        print(margins)
     files += _asmc_certificate(setup, out)
     print("wrote " + ", ".join(map(str, files)))
     return 0
+
+
+def _margins(law: ControllerLaw) -> str:
+    """The discrete LQR's closed-loop spectral radius and margins (of a DLQR or a hybrid's balance), or ''."""
+    from underact.derive.controllers.law import DiscreteLQRSettings, HybridSettings
+
+    settings = law.settings.balance if isinstance(law.settings, HybridSettings) else law.settings
+    if not isinstance(settings, DiscreteLQRSettings):
+        return ""
+    m = dict(settings.margins)
+    text = (
+        f"discrete LQR at Ts = {settings.Ts:g} s, delay {settings.delay}: spectral radius "
+        f"{settings.spectral_radius:.6f}, R × {settings.r_scale:.3g}"
+    )
+    if m:
+        text += (
+            f"; modulus margin {m['modulus_margin']:.3f} (gain {m['gain_low']:.3g}…{m['gain_high']:.3g}, "
+            f"phase ≥ {m['phase_margin_deg_at_least']:.1f}°)"
+        )
+    return text
 
 
 def _asmc_certificate(setup: Any, out: Path) -> list[Path]:
