@@ -217,8 +217,8 @@ def test_user_mistakes_and_missing_tools_end_in_one_clear_error(case: str, tmp_p
         "energy-file-validate": (["validate", str(energy), "--samples", "10"], "no independent reference"),
         "firmware-unknown-controller": (
             ["firmware", "furuta", "--controller", "pid", "--out", str(tmp_path / "fw")],
-            "--controller = 'pid': unknown controller (fix: this model's profile emits avsc, avsc_bl, lqr, bangbang; "
-            "any model: lqr, avsc, avsc_bl, bangbang)",
+            "--controller = 'pid': unknown controller (fix: this model's profile emits hybrid, lqr; "
+            "any model: lqr, avsc, avsc_bl, bangbang, hybrid)",
         ),
         "unknown-claim-kind": (["simulate", str(scenario)], "claims[0].kind = 'settle': Input should be 'settles'"),
         "set-point-unknown-coordinate": (["verify", "pendubot", "--set-point", "theta9=1"], "theta9"),

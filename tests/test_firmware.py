@@ -17,8 +17,16 @@ pytestmark = [
 ]
 
 
-@pytest.mark.parametrize("precision", ["float", "double"])
-@pytest.mark.parametrize("name, controller", [("pendubot", "avsc_bl"), ("furuta", "lqr"), ("furuta", "hybrid")])
+@pytest.mark.parametrize(
+    "name, controller, precision",
+    [
+        ("pendubot", "avsc_bl", "float"),
+        ("pendubot", "avsc_bl", "double"),
+        ("furuta", "lqr", "float"),
+        ("furuta", "lqr", "double"),
+        ("furuta", "hybrid", "float"),  # the firmware precision (its double build is the campaigns')
+    ],
+)
 def test_firmware_image_runs_and_matches_host(name: str, controller: str, precision: str, tmp_path: Path) -> None:
     r = firmware(derived(name), tmp_path, controller, precision)
     assert (tmp_path / "report.json").exists()
