@@ -59,7 +59,7 @@ def sliding_poles(closed_loop: np.ndarray) -> np.ndarray:
     return np.array([complex(fastest.real), *rest])
 
 
-def ackermann_surface(A: np.ndarray, B: np.ndarray, poles: Sequence[complex]) -> np.ndarray:
+def ackermann_surface(A: np.ndarray, B: np.ndarray, poles: Sequence[complex] | np.ndarray) -> np.ndarray:
     """c (2n,) with cB = 1 whose sliding motion has the eigenvalues ``poles`` (2n − 1)."""
     n2 = A.shape[0]
     ctrb = np.hstack([np.linalg.matrix_power(A, k) @ B for k in range(n2)])
