@@ -131,14 +131,6 @@ class LQRReference:
     actuated: list[int]
     u_max: float | None
 
-    def _error(self, x: np.ndarray, r: np.ndarray) -> np.ndarray:
-        n = r.shape[1]
-        d = x[:, :n] - r
-        for j, t in enumerate(self.joint_types):
-            if t is JointType.REVOLUTE:
-                d[:, j] = np.arctan2(np.sin(d[:, j]), np.cos(d[:, j]))
-        return np.hstack([d, x[:, n:]])
-
     def _gain(self, k: Mapping[str, float], m: int, n2: int) -> np.ndarray:
         return np.array([[k[f"K_{i + 1}_{j + 1}"] for j in range(n2)] for i in range(m)])
 
@@ -149,7 +141,7 @@ class LQRReference:
         self, x: np.ndarray, r: np.ndarray, c: np.ndarray, k: Mapping[str, float], dt: float
     ) -> tuple[np.ndarray, np.ndarray]:
         K = self._gain(k, len(self.actuated), x.shape[1])
-        u = self._holding(r) - self._error(x, r) @ K.T
+        u = self._holding(r) - _wrapped_error(x, r, self.joint_types) @ K.T
         return _clip(u, self.u_max), c.copy()
 
 
