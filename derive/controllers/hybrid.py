@@ -46,6 +46,7 @@ from underact.derive.controllers.law import (
     SwingUpGains,
 )
 from underact.derive.controllers.lqr import dlqr, state_error
+from underact.derive.controllers.swingup import collocated_torque, one_passive
 from underact.derive.errors import ModelError
 from underact.derive.model import DerivedModel
 from underact.derive.resolve import exact
@@ -68,17 +69,6 @@ def saturation_level(K: np.ndarray, S: np.ndarray, u_max: float) -> float:
     return float(min(u_max**2 / float(row @ Sinv @ row) for row in np.atleast_2d(K)))
 
 
-def _passive_pair(model: DerivedModel) -> tuple[int, int]:
-    if model.m != 1 or len(model.passive) != 1:
-        raise ModelError(
-            "the hybrid swing-up is defined for one actuated and one passive joint",
-            field="controller.type",
-            value="hybrid",
-            hint=f"this model has {model.m} actuated and {len(model.passive)} passive joints",
-        )
-    return model.actuated[0], model.passive[0]
-
-
 def hybrid(
     model: DerivedModel,
     q_up: Sequence[float],
@@ -99,7 +89,7 @@ def hybrid(
 
     ρ_catch = catch_factor · ρ_sat, ρ_release = hysteresis · ρ_catch (module docstring).
     """
-    a, p = _passive_pair(model)
+    a, p = one_passive(model, "the hybrid swing-up")
     if not (u_max > 0 and math.isfinite(u_max)):
         raise ModelError("the hybrid controller needs a torque limit u_max > 0", field="controller.u_max", value=u_max)
     if not (catch_factor > 0 and hysteresis >= 1):
@@ -139,7 +129,7 @@ def hybrid(
     else:
         energy = H[p, p] * qd[p] ** 2 / 2 + V - V.xreplace(up) - e_ref
         v = v + kE * energy * H[p, a] * qd[p]
-    tau_pfl = (H[a, a] - H[a, p] * H[p, a] / H[p, p]) * v + nvec[a] - H[a, p] / H[p, p] * nvec[p]
+    tau_pfl = collocated_torque(H, nvec, a, p, v)
     u_swing = tau_pfl - kE * energy * qd[a] if swing.energy is EnergyShaping.TOTAL else tau_pfl
 
     was_balancing = sp.And(mode > sp.Rational(1, 2), mode < sp.Rational(3, 2))

@@ -15,14 +15,26 @@ from underact.derive.errors import ModelError
 from underact.derive.model import DerivedModel
 
 
-def _one_passive(model: DerivedModel, what: str) -> tuple[int, int]:
+def one_passive(model: DerivedModel, what: str) -> tuple[int, int]:
+    """(actuated, passive) indices; ModelError unless the model has exactly one of each."""
     if model.m != 1 or len(model.passive) != 1:
-        raise ModelError(f"{what} is defined for one actuated and one passive joint", field="model", value=model.name)
+        raise ModelError(
+            f"{what} is defined for one actuated and one passive joint",
+            field="model",
+            value=model.name,
+            hint=f"this model has {model.m} actuated and {len(model.passive)} passive joints",
+        )
     return model.actuated[0], model.passive[0]
 
 
+def collocated_torque(H: sp.Matrix, nvec: sp.Matrix, a: int, p: int, v: sp.Expr) -> sp.Expr:
+    """The torque that gives the actuated joint the acceleration v (collocated PFL): the passive row
+    h_pa q_a'' + h_pp q_p'' + n_p = 0 eliminates q_p'', τ = (h_aa − h_ap h_pa / h_pp) v + n_a − h_ap n_p / h_pp."""
+    return (H[a, a] - H[a, p] * H[p, a] / H[p, p]) * v + nvec[a] - H[a, p] / H[p, p] * nvec[p]
+
+
 def _pump_direction(model: DerivedModel) -> sp.Expr:
-    a, p = _one_passive(model, "swing-up")
+    a, p = one_passive(model, "swing-up")
     return model.H[p, a] * model.velocities[p]
 
 
@@ -54,7 +66,7 @@ def bang_bang(model: DerivedModel, c1: float = 0.05, c2: float = 0.05) -> Contro
 
 def passive_energy(model: DerivedModel, upright: dict[str, float]) -> sp.Expr:
     """E = ½ h22 q2'² + V(q) − V(upright): 0 for the passive link at rest upright."""
-    _, p = _one_passive(model, "energy swing-up")
+    _, p = one_passive(model, "energy swing-up")
     up = {q: sp.Float(upright[str(q)]) for q in model.coordinates}
     return model.H[p, p] * model.velocities[p] ** 2 / 2 + model.V - model.V.xreplace(up)
 
@@ -96,14 +108,14 @@ def spong_pfl(
     (α ≠ 0 is Spong's acrobot rule, α = 0 the Pendubot's); the torque that produces it is
     τ = (h11 − h12 h22⁻¹ h21) v + n1 − h12 h22⁻¹ n2, n = C q' + G + F.
     """
-    a, p = _one_passive(model, "Spong's PFL")
+    a, p = one_passive(model, "Spong's PFL")
     x = list(model.coordinates) + list(model.velocities)
     kps, kds, al, tg = sp.symbols("kp kd alpha q_target")
     q, qd = model.coordinates, model.velocities
     nvec = model.C * sp.Matrix(qd) + model.G + model.F
     H = model.H
     v = kps * (tg + al * sp.atan(qd[p]) - q[a]) - kds * qd[a]
-    tau = (H[a, a] - H[a, p] * H[p, a] / H[p, p]) * v + nvec[a] - H[a, p] / H[p, p] * nvec[p]
+    tau = collocated_torque(H, nvec, a, p, v)
     values = {k: sp.Float(val) for k, val in model.parameter_values().items()}
     return ControllerLaw(
         name="pfl",
