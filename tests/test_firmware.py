@@ -17,17 +17,22 @@ pytestmark = [
 ]
 
 
+# the float AVSC's targets: step < 1 500 instructions, worst stack < 512 B, controller + dynamics code < 16 KB
+AVSC_TARGETS = (1500, 512, 16 * 1024)
+
+
 @pytest.mark.parametrize(
-    "name, controller, precision",
+    "name, controller, precision, targets",
     [
-        ("pendubot", "avsc_bl", "float"),
-        ("pendubot", "avsc_bl", "double"),
-        ("furuta", "lqr", "float"),
-        ("furuta", "lqr", "double"),
-        ("furuta", "hybrid", "float"),  # the firmware precision (its double build is the campaigns')
+        ("pendubot", "avsc_bl", "float", AVSC_TARGETS),
+        ("furuta", "lqr", "float", None),
+        ("furuta", "lqr", "double", None),  # the double path (1e-9) of the C and its host comparison
+        ("furuta", "hybrid", "float", None),  # the firmware precision (its double build is the campaigns')
     ],
 )
-def test_firmware_image_runs_and_matches_host(name: str, controller: str, precision: str, tmp_path: Path) -> None:
+def test_firmware_image_runs_and_matches_host(
+    name: str, controller: str, precision: str, targets: tuple[int, int, int] | None, tmp_path: Path
+) -> None:
     r = firmware(derived(name), tmp_path, controller, precision)
     assert (tmp_path / "report.json").exists()
     assert r.passed, r
@@ -39,14 +44,11 @@ def test_firmware_image_runs_and_matches_host(name: str, controller: str, precis
         for syms in r.nm_undefined.values():
             assert not any(s.startswith("__aeabi_d") for s in syms)
     assert r.instructions_per_step > 50 and r.stack_bytes.painted > 0
-
-
-def test_float_avsc_meets_the_firmware_targets(tmp_path: Path) -> None:
-    """Targets: float AVSC step < 1 500 instructions, worst stack < 512 B, controller + dynamics code < 16 KB."""
-    r = firmware(derived("pendubot"), tmp_path, "avsc_bl", "float")
-    assert r.instructions_per_step < 1500, r.instructions_per_step
-    assert max(r.stack_bytes.painted, r.stack_bytes.stack_usage_su) < 512, r.stack_bytes
-    assert r.code_bytes < 16 * 1024, r.code_bytes
+    if targets is not None:  # the same image, judged against the firmware targets
+        instructions, stack, code = targets
+        assert r.instructions_per_step < instructions, r.instructions_per_step
+        assert max(r.stack_bytes.painted, r.stack_bytes.stack_usage_su) < stack, r.stack_bytes
+        assert r.code_bytes < code, r.code_bytes
 
 
 @pytest.mark.parametrize("precision", ["float", "double"])
