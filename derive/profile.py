@@ -60,6 +60,18 @@ class AVSCDesign:
         return float(self.gains.get("k1", 1.0)), float(self.gains.get("k2", 1.0))
 
 
+def state_box(model: DerivedModel, box: Mapping[str, float] | None, field: str) -> list[float] | None:
+    """A per-state table (names of q and q') as a vector in the state order, missing entries 0 (None: no table);
+    ModelError naming ``field``.NAME for a name that is no state."""
+    if not box:
+        return None
+    names = [str(s) for s in model.coordinates + model.velocities]
+    for name in box:
+        if name not in names:
+            raise ModelError("catch names no state", field=f"{field}.{name}", hint=f"states: {', '.join(names)}")
+    return [float(box.get(s, 0.0)) for s in names]
+
+
 def c_identifier(label: str) -> str:
     """A set point's name as part of a C identifier: letters, digits and _ kept, anything else _."""
     return re.sub(r"\W", "_", label, flags=re.ASCII) or "_"
@@ -210,11 +222,7 @@ class HybridDesign:
             raise ModelError(
                 f"q_weights needs {n2} entries (q then q')", field="controller.q_weights", value=list(self.q_weights)
             )
-        names = [str(s) for s in model.coordinates + model.velocities]
-        for name in self.catch_box or {}:
-            if name not in names:
-                raise ModelError("catch names no state", field=f"controller.catch.{name}", hint=", ".join(names))
-        box = [float((self.catch_box or {}).get(s, 0.0)) for s in names] if self.catch_box else None
+        box = state_box(model, self.catch_box, "controller.catch")
         q_up = point if point is not None else _named_point(model, self.set_point, "controller")
         coords = [str(q) for q in model.coordinates]
         for name in self.integral or {}:

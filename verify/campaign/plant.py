@@ -96,7 +96,8 @@ def plant_model(model: DerivedModel, spec: ModelSpec, table: PlantTable, source:
         return model
     plant, _ = cached_derive(rig, derive_model)
     plant = plant.with_parameter_set(model.parameter_set) if model.parameter_set in plant.parameter_sets else plant
+    rig_values = plant.parameter_values()
     for s, v in model.parameter_values().items():  # the scenario's values of the model's own parameters
-        if plant.parameter_values()[sp.Symbol(str(s))] != v:
+        if rig_values[sp.Symbol(str(s))] != v:
             raise ModelError("the rig's model lost a parameter value", field="campaign.plant", source=source)
     return plant

@@ -45,7 +45,7 @@ from underact.derive.errors import ModelError
 from underact.derive.model import DerivedModel
 from underact.derive.models import load as load_model_source
 from underact.derive.numeric import PlantFunctions
-from underact.derive.profile import AVSCDesign, HybridDesign
+from underact.derive.profile import AVSCDesign, HybridDesign, state_box
 from underact.derive.toml_model import check_keys
 from underact.verify.closedloop.claims import ClaimKind, Verdict, agree, measure
 from underact.verify.closedloop.schema import CONTROLLER_KEYS, validate_scenario
@@ -243,14 +243,7 @@ def _build_controller(
         if len(qw) != n2:
             raise ModelError(f"q_weights needs {n2} entries", field=f"{where}.q_weights", value=qw)
         R = np.eye(model.m) * float(spec.get("r_weight", 1.0))
-        names = [str(s) for s in model.coordinates + model.velocities]
-        box = spec.get("catch")
-        for name in box or {}:
-            if name not in names:
-                raise ModelError(
-                    "catch names no state", field=f"{where}.catch.{name}", hint=f"states: {', '.join(names)}"
-                )
-        catch = [float(box.get(s, 0.0)) for s in names] if box else None
+        catch = state_box(model, spec.get("catch"), f"{where}.catch")
         Ts, delay = float(spec.get("Ts", 1e-3)), int(spec.get("delay_steps", 0))
         return dlqr(model, set_point, Ts, delay, np.diag(qw), R, spec.get("u_max"), catch)
     if kind == "bangbang":
