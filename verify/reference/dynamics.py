@@ -123,25 +123,25 @@ class ChainReference:
                 R = Rf.astype(dtype)
                 d = z[None, :] * q[:, k : k + 1]
             p = self.xyz[k][None, :] + mv(Rf, d)
-            a_origin = a + np.cross(dw, p) + np.cross(w, np.cross(w, p))
+            a_origin = a + _cross(dw, p) + _cross(w, _cross(w, p))
             w_in = mtv(R, w)
             if self.types[k] is JointType.REVOLUTE:
                 w = w_in + z[None, :] * qd[:, k : k + 1]
-                dw = mtv(R, dw) + z[None, :] * qdd[:, k : k + 1] + np.cross(w_in, z[None, :] * qd[:, k : k + 1])
+                dw = mtv(R, dw) + z[None, :] * qdd[:, k : k + 1] + _cross(w_in, z[None, :] * qd[:, k : k + 1])
                 a = mtv(R, a_origin)
             else:
                 w = w_in
                 dw = mtv(R, dw)
-                a = mtv(R, a_origin) + z[None, :] * qdd[:, k : k + 1] + 2 * np.cross(w, z[None, :] * qd[:, k : k + 1])
+                a = mtv(R, a_origin) + z[None, :] * qdd[:, k : k + 1] + 2 * _cross(w, z[None, :] * qd[:, k : k + 1])
             c = self.com[k][None, :]
-            ac = a + np.cross(dw, c) + np.cross(w, np.cross(w, c))
+            ac = a + _cross(dw, c) + _cross(w, _cross(w, c))
             F = self.mass[k] * ac
             I = self.inertia[k]
-            Nn = dw @ I.T + np.cross(w, w @ I.T)
+            Nn = dw @ I.T + _cross(w, w @ I.T)
             Rs.append(R)
             ps.append(p)
             f_list.append(F)
-            n_list.append(Nn + np.cross(c, F))
+            n_list.append(Nn + _cross(c, F))
         tau = np.zeros((N, n), dtype)
         f_child = np.zeros((N, 3), dtype)
         n_child = np.zeros((N, 3), dtype)
@@ -149,7 +149,7 @@ class ChainReference:
             if k + 1 < n:
                 fc = mv(Rs[k + 1], f_child)
                 f_tot = f_list[k] + fc
-                n_tot = n_list[k] + mv(Rs[k + 1], n_child) + np.cross(ps[k + 1], fc)
+                n_tot = n_list[k] + mv(Rs[k + 1], n_child) + _cross(ps[k + 1], fc)
             else:
                 f_tot, n_tot = f_list[k], n_list[k]
             tau[:, k] = (n_tot if self.types[k] is JointType.REVOLUTE else f_tot) @ self.axes[k]
@@ -166,13 +166,11 @@ class ChainReference:
         """H(q), shape (n, n) or (N, n, n): column j is RNEA(q, 0, e_j) without gravity."""
         q2 = np.atleast_2d(q)
         N, n = q2.shape
-        z = np.zeros((N, n))
-        cols = []
-        for j in range(n):
-            e = np.zeros((N, n))
-            e[:, j] = 1.0
-            cols.append(self.rnea(q2, z, e, gravity=False).reshape(N, n))
-        H = np.stack(cols, axis=2)
+        # one batch of N·n calls: state s·n + j has q'' = e_j
+        qs = np.repeat(q2, n, axis=0)
+        unit = np.tile(np.eye(n), (N, 1))
+        cols = self.rnea(qs, np.zeros_like(unit), unit, gravity=False).reshape(N, n, n)  # (N, j, i)
+        H = np.swapaxes(cols, 1, 2)
         return H if np.ndim(q) > 1 else H[0]
 
     def mass_matrix_derivatives(self, q: np.ndarray) -> np.ndarray:
@@ -233,6 +231,18 @@ class ChainReference:
     def potential_terms(self, q: np.ndarray) -> np.ndarray:
         """Σ_k |m_k gᵀ r_k| (componentwise): the magnitude scale of V's terms, for forward-error scales."""
         return sum(m * np.abs(r * self.gravity).sum(axis=1) for m, r in zip(self.mass, self.com_positions(q)))
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b over the last axis (length 3), broadcast: np.cross's result without its per-call axis
+    bookkeeping, which dominated the reference's time on the small batches of a simulation loop."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape), np.result_type(a, b))
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    out[..., 0] = a1 * b2 - a2 * b1
+    out[..., 1] = a2 * b0 - a0 * b2
+    out[..., 2] = a0 * b1 - a1 * b0
+    return out
 
 
 def _axis_rot_batch(u: np.ndarray, a: np.ndarray) -> np.ndarray:
