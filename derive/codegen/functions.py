@@ -7,27 +7,59 @@ models link into one firmware. Nominal parameters are folded in unless
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from enum import Enum
 
 import casadi as ca
 import sympy as sp
 
+from underact.derive.codegen import recursive
 from underact.derive.codegen.casadi_bridge import to_casadi
 from underact.derive.controllers.law import ControllerLaw
 from underact.derive.model import DerivedModel
-from underact.derive.resolve import exact
+from underact.derive.resolve import Resolved, exact
 
 
 def c_name(name: str) -> str:
     return name.replace("-", "_")
 
 
+class Algorithm(Enum):
+    """How a dynamics kernel is computed (chosen per kernel by operation count, :func:`model_functions`)."""
+
+    CLOSED_FORM = "closed form"  # the derived H, C, G translated to CasADi
+    RECURSIVE = "recursive"  # RNEA / CRBA / ABA traced on the chain (derive.codegen.recursive)
+
+
+@dataclass(frozen=True)
+class KernelChoice:
+    """The algorithm chosen for one kernel and what each candidate costs.
+
+    instructions: candidate description -> CasADi instruction count of the kernel built
+    with it (the smallest is chosen; ties go to the closed form).
+    """
+
+    kernel: str
+    algorithm: Algorithm
+    method: str
+    instructions: dict[str, int]
+
+    def as_dict(self) -> dict[str, object]:
+        return {
+            "kernel": self.kernel,
+            "algorithm": self.algorithm.value,
+            "method": self.method,
+            "instructions": dict(self.instructions),
+        }
+
+
 @dataclass
 class FunctionSet:
-    """The CasADi Functions of one model (dynamics) or one controller."""
+    """The CasADi Functions of one model (dynamics) or one controller, and how each kernel was built."""
 
     prefix: str
     functions: list[ca.Function]
+    choices: list[KernelChoice] = field(default_factory=list)
 
 
 def _sym(names: list[str], label: str) -> tuple[ca.SX, dict[sp.Symbol, ca.SX]]:
@@ -83,9 +115,49 @@ def model_functions(model: DerivedModel, symbolic_parameters: bool = False) -> F
     theta = _matrix(fold(sp.Matrix(model.regressor.theta_base)), sub) if model.regressor.theta_base else ca.SX(0, 1)
     B = ca.DM([[float(v) for v in row] for row in model.B.tolist()]) if m else ca.DM(n, 0)
     E = _matrix(fold(sp.Matrix([model.T + model.V])), sub)
-    bias = ca.mtimes(C, qd) + G + F
-    acc = ca.solve(H, ca.mtimes(B, u) - bias)
-    tau = ca.mtimes(H, qdd) + bias
+    Bu = ca.mtimes(B, u)
+    closed_bias = ca.mtimes(C, qd) + G
+    args = [q, qd, qdd, u] + extra_in
+    choose = _Chooser(args)
+    H_choice = choose.kernel("mass_matrix", {"closed form H": (Algorithm.CLOSED_FORM, H)})
+    G_choice = choose.kernel("gravity", {"closed form G": (Algorithm.CLOSED_FORM, G)})
+    tau_choice = choose.kernel(
+        "inverse_dynamics", {"closed form H q'' + C q' + G": (Algorithm.CLOSED_FORM, ca.mtimes(H, qdd) + closed_bias)}
+    )
+    chain = _traced_chain(model, sub_p, None if symbolic_parameters else values)
+    fd_candidates: dict[str, tuple[Algorithm, ca.SX]] = {}
+    if chain is not None:
+        zero = ca.SX.zeros(n, 1)
+        crba_H = recursive.crba(chain, q)
+        rnea_bias = recursive.rnea(chain, q, qd, zero)
+        H_choice = choose.kernel("mass_matrix", {"CRBA": (Algorithm.RECURSIVE, crba_H)}, H_choice)
+        G_choice = choose.kernel(
+            "gravity", {"RNEA(q, 0, 0)": (Algorithm.RECURSIVE, recursive.rnea(chain, q, zero, zero))}, G_choice
+        )
+        tau_choice = choose.kernel(
+            "inverse_dynamics", {"RNEA": (Algorithm.RECURSIVE, recursive.rnea(chain, q, qd, qdd))}, tau_choice
+        )
+        bias_choice = choose.kernel(
+            "bias",
+            {
+                "closed form C q' + G": (Algorithm.CLOSED_FORM, closed_bias),
+                "RNEA(q, q', 0)": (Algorithm.RECURSIVE, rnea_bias),
+            },
+        )
+        fd_candidates["ABA"] = (Algorithm.RECURSIVE, recursive.aba(chain, q, qd, Bu - F))
+    else:
+        bias_choice = choose.kernel("bias", {"closed form C q' + G": (Algorithm.CLOSED_FORM, closed_bias)})
+    H_best, bias_best = choose.value(H_choice), choose.value(bias_choice)
+    solve_label = f"LDL^T of {H_choice.method} with {bias_choice.method}"
+    algorithm = (
+        Algorithm.RECURSIVE
+        if Algorithm.RECURSIVE in (H_choice.algorithm, bias_choice.algorithm)
+        else Algorithm.CLOSED_FORM
+    )
+    fd_candidates[solve_label] = (algorithm, recursive.ldl_solve(H_best, Bu - bias_best - F))
+    fd_choice = choose.kernel("forward_dynamics", fd_candidates)
+    H, G, acc = choose.value(H_choice), choose.value(G_choice), choose.value(fd_choice)
+    tau = choose.value(tau_choice) + F
     f = []
     f.append(ca.Function(f"{pre}_mass_matrix", [q] + extra_in, [H], ["q"] + extra_names, ["H"]))
     f.append(ca.Function(f"{pre}_coriolis", [q, qd] + extra_in, [C], ["q", "qd"] + extra_names, ["C"]))
@@ -122,7 +194,42 @@ def model_functions(model: DerivedModel, symbolic_parameters: bool = False) -> F
             ["x_next"],
         )
     )
-    return FunctionSet(pre, [_dense(fn) for fn in f])
+    return FunctionSet(pre, [_dense(fn) for fn in f], [H_choice, G_choice, tau_choice, fd_choice])
+
+
+def _traced_chain(
+    model: DerivedModel, sub_p: dict[sp.Symbol, ca.SX], values: dict[sp.Symbol, sp.Expr] | None
+) -> recursive.TracedChain | None:
+    """The model's chain for the recursive algorithms, or None for a model given by its energies."""
+    res = model.source
+    if not isinstance(res, Resolved) or res.kind != "chain":
+        return None
+    return recursive.trace_chain(res, sub_p, values or {})
+
+
+class _Chooser:
+    """Keeps each kernel's candidates and picks the one with the fewest CasADi instructions."""
+
+    def __init__(self, args: list[ca.SX]) -> None:
+        self.args = args
+        self.values: dict[tuple[str, str], ca.SX] = {}
+
+    def kernel(
+        self, kernel: str, candidates: dict[str, tuple[Algorithm, ca.SX]], previous: KernelChoice | None = None
+    ) -> KernelChoice:
+        costs = dict(previous.instructions) if previous is not None else {}
+        algorithms = {previous.method: previous.algorithm} if previous is not None else {}
+        for label, (algorithm, expr) in candidates.items():
+            expr = ca.cse(expr)
+            self.values[(kernel, label)] = expr
+            costs[label] = ca.Function("candidate", self.args, [expr]).n_instructions()
+            algorithms[label] = algorithm
+        # fewest instructions; on a tie the earlier candidate (the closed form is offered first)
+        best = min(costs, key=lambda label: costs[label])
+        return KernelChoice(kernel, algorithms[best], best, costs)
+
+    def value(self, choice: KernelChoice) -> ca.SX:
+        return self.values[(choice.kernel, choice.method)]
 
 
 def controller_function(law: ControllerLaw, symbolic_parameters: bool = False) -> ca.Function:

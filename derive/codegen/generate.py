@@ -34,7 +34,8 @@ from underact.derive.controllers.law import ControllerLaw, HybridSettings
 from underact.derive.errors import CodegenError, ModelError, OutputRefused, TemplatesMissing
 from underact.derive.model import DerivedModel
 
-GENERATOR_VERSION = 6  # 2: precision guard; 3: library.h.in; 4: bit-pattern guard; 5: one settings check; 6: modes
+GENERATOR_VERSION = 7  # 2: precision guard; 3: library.h.in; 4: bit-pattern guard; 5: one settings check; 6: modes;
+# 7: kernels chosen by operation count among the closed form and the recursive algorithms, LDLᵀ solves
 CASADI_VERSION: str = ca.CasadiMeta.version()  # the casadi package's own version (pinned: it shapes the C)
 FLOAT_FUNCTIONS = [
     "sin",
@@ -309,7 +310,8 @@ def generate(
         )
         for name, text in rendered.items():
             (tmp / name).write_text(text)
-        docs = {f.name(): kernel_comment(f, model) for f in fs.functions}
+        by_kernel = {f"{pre}_{c.kernel}": c for c in fs.choices}
+        docs = {f.name(): kernel_comment(f, model, choice=by_kernel.get(f.name())) for f in fs.functions}
         docs.update({f.name(): kernel_comment(f, model, law) for law, f in zip(laws, ctrl_funcs)})
         for name in (f"{pre}_dynamics.c", f"{pre}_dynamics.h", f"{pre}_controllers.c", f"{pre}_controllers.h"):
             p = tmp / name
@@ -334,6 +336,7 @@ def generate(
             },
             "options": options,
             "functions": [f.name() for f in fs.functions] + [f.name() for f in ctrl_funcs],
+            "kernels": {f"{pre}_{c.kernel}": c.as_dict() for c in fs.choices},
             "controllers": {
                 c["name"]: {
                     "function": c["function"],

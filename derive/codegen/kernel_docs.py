@@ -11,6 +11,7 @@ import re
 import casadi as ca
 
 from underact.derive.codegen.ctext import comment_text
+from underact.derive.codegen.functions import KernelChoice
 from underact.derive.controllers.law import ControllerLaw
 from underact.derive.model import DerivedModel
 from underact.derive.spec import JointType
@@ -61,11 +62,21 @@ def _shape(rows: int, cols: int) -> str:
     return f"[{rows}]" if cols == 1 else f"[{rows}x{cols}]"
 
 
-def kernel_comment(f: ca.Function, model: DerivedModel, law: ControllerLaw | None = None) -> str:
-    """The doc comment of kernel ``f``: what it computes, each argument, the calling convention."""
+def kernel_comment(
+    f: ca.Function, model: DerivedModel, law: ControllerLaw | None = None, choice: KernelChoice | None = None
+) -> str:
+    """The doc comment of kernel ``f``: what it computes (and by which algorithm, ``choice``), each
+    argument, the calling convention."""
     meaning = _meanings(model, law)
     name = f.name()
     lines = [f"/* {name}: {comment_text(law.description) if law is not None else _what(name)}"]
+    if choice is not None:
+        others = ", ".join(f"{k} {v}" for k, v in choice.instructions.items() if k != choice.method)
+        lines.append(
+            f" *   computed by: {comment_text(choice.method)} ({choice.instructions[choice.method]} CasADi instructions"
+            + (f"; not chosen: {comment_text(others)}" if others else "")
+            + ")"
+        )
     for i in range(f.n_in()):
         r, c = f.size_in(i)
         lines.append(f" *   arg[{i}] in  {f.name_in(i)}{_shape(r, c)}: {comment_text(meaning.get(f.name_in(i), ''))}")

@@ -1,0 +1,295 @@
+"""Recursive rigid-body algorithms traced in CasADi SX: the code-generation path that scales.
+
+The closed form (``derive.lagrange``) writes every entry of H, C, G as a sum of products of
+sines and cosines; its size grows steeply with the number of joints (much faster still on
+spatial chains with rotated joint frames). The recursive algorithms below compute the same
+quantities in O(n) (RNEA, ABA) or O(n²) (CRBA) arithmetic per call, from the chain's joint
+data alone (no symbolic derivation): traced once with CasADi SX symbols they become an
+expression graph whose size grows gently with n. Constants are folded while tracing (CasADi
+drops products with a constant zero and one on the fly), so a planar chain keeps its
+structural zeros out of the code.
+
+Conventions (the chain's, see ``derive.kinematics``): frame k is frame k−1 moved by joint
+k's fixed origin (translation ``xyz``, then rotation ``rotation``) and then by the joint
+motion about/along ``axis``. Link k's mass, COM and inertia (about the COM) are in frame k.
+Vectors are 3×1 SX, expressed in the frame of the link they belong to; ``gravity`` is the
+acceleration of gravity in the base frame [m/s²], as in V = −Σ m_k gᵀ r_k.
+
+References: J. Y. S. Luh, M. W. Walker, R. P. C. Paul, "On-line computational scheme for
+mechanical manipulators" (1980) for the RNEA; R. Featherstone, *Rigid Body Dynamics
+Algorithms* (2008), chapters 6 and 7, for the CRBA and the articulated-body algorithm.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import casadi as ca
+import sympy as sp
+
+from underact.derive.codegen.casadi_bridge import to_casadi
+from underact.derive.errors import CodegenError
+from underact.derive.resolve import Resolved
+from underact.derive.spec import JointType
+
+
+@dataclass(frozen=True)
+class TracedJoint:
+    """One joint and the link it moves, as CasADi values (numbers when parameters are folded).
+
+    xyz: (3, 1) origin of frame k in frame k−1 [m]; rotation: (3, 3) fixed rotation frame
+    k−1 <- joint frame; axis: (3, 1) unit axis in the joint frame; mass [kg]; com: (3, 1)
+    [m] in frame k; inertia: (3, 3) about the COM in frame k [kg·m²].
+    """
+
+    revolute: bool
+    xyz: ca.SX
+    rotation: ca.SX
+    axis: ca.SX
+    mass: ca.SX
+    com: ca.SX
+    inertia: ca.SX
+
+
+@dataclass(frozen=True)
+class TracedChain:
+    """A serial chain's joints and gravity [m/s²] (3, 1) as CasADi values."""
+
+    joints: tuple[TracedJoint, ...]
+    gravity: ca.SX
+
+    @property
+    def n(self) -> int:
+        return len(self.joints)
+
+
+def _sx(M: sp.Matrix, sub: Mapping[sp.Symbol, ca.SX]) -> ca.SX:
+    flat = to_casadi(list(M), sub)
+    rows, cols = M.shape
+    out = ca.SX(rows, cols)
+    for i in range(rows):
+        for j in range(cols):
+            out[i, j] = flat[i * cols + j]
+    return out
+
+
+def trace_chain(res: Resolved, sub: Mapping[sp.Symbol, ca.SX], values: Mapping[sp.Symbol, sp.Expr]) -> TracedChain:
+    """The joint data of chain ``res`` as CasADi values.
+
+    sub: parameter symbol -> SX symbol for parameters kept symbolic; values: parameter
+    symbol -> exact value for parameters folded in (one of the two for every parameter).
+    """
+    if res.kind != "chain" or res.gravity is None:
+        raise CodegenError(
+            f"model {res.name}: the recursive algorithms need a kinematic chain (joints with origins, masses "
+            "and inertias); an energy model has no links to recurse over"
+        )
+
+    def conv(M: sp.Matrix) -> ca.SX:
+        return _sx(M.xreplace(dict(values)), sub)
+
+    joints = []
+    for j in res.joints:
+        joints.append(
+            TracedJoint(
+                revolute=j.type is JointType.REVOLUTE,
+                xyz=conv(j.xyz),
+                rotation=conv(j.rotation),
+                axis=conv(j.axis),
+                mass=conv(sp.Matrix([j.mass])),
+                com=conv(j.com),
+                inertia=conv(j.inertia),
+            )
+        )
+    return TracedChain(tuple(joints), conv(res.gravity))
+
+
+def _skew(v: ca.SX) -> ca.SX:
+    return ca.vertcat(
+        ca.horzcat(0, -v[2], v[1]),
+        ca.horzcat(v[2], 0, -v[0]),
+        ca.horzcat(-v[1], v[0], 0),
+    )
+
+
+def _rodrigues(u: ca.SX, angle: ca.SX) -> ca.SX:
+    """Rotation by ``angle`` about unit axis ``u``: cos θ I + sin θ [u]× + (1 − cos θ) u uᵀ, (3, 3)."""
+    c, s = ca.cos(angle), ca.sin(angle)
+    return c * ca.SX.eye(3) + s * _skew(u) + (1 - c) * ca.mtimes(u, u.T)
+
+
+@dataclass(frozen=True)
+class _Link:
+    """Joint k's placement at configuration q: E = rotation frame k−1 <- frame k, p = origin of k in k−1."""
+
+    E: ca.SX  # (3, 3)
+    p: ca.SX  # (3, 1)
+    s_w: ca.SX  # (3, 1) angular part of the joint's motion subspace, frame k
+    s_v: ca.SX  # (3, 1) linear part, frame k
+
+
+def _placements(chain: TracedChain, q: ca.SX) -> list[_Link]:
+    out = []
+    zero = ca.SX.zeros(3, 1)
+    for k, j in enumerate(chain.joints):
+        if j.revolute:
+            E = ca.mtimes(j.rotation, _rodrigues(j.axis, q[k]))
+            out.append(_Link(E, j.xyz, j.axis, zero))
+        else:
+            p = j.xyz + ca.mtimes(j.rotation, j.axis) * q[k]
+            out.append(_Link(j.rotation, p, zero, j.axis))
+    return out
+
+
+def rnea(chain: TracedChain, q: ca.SX, qd: ca.SX, qdd: ca.SX, gravity: bool = True) -> ca.SX:
+    """Inverse dynamics without friction: τ = H(q) q'' + C(q, q') q' + G(q), shape (n, 1) [N·m or N].
+
+    Recursive Newton–Euler in link frames (Luh–Walker–Paul); gravity enters as an upward
+    acceleration of the base (a_0 = −g), dropped when ``gravity`` is False.
+    """
+    links = _placements(chain, q)
+    w = ca.SX.zeros(3, 1)
+    dw = ca.SX.zeros(3, 1)
+    a = -chain.gravity if gravity else ca.SX.zeros(3, 1)
+    forces = []
+    for k, (j, L) in enumerate(zip(chain.joints, links)):
+        Et = L.E.T
+        w_in = ca.mtimes(Et, w)
+        a = ca.mtimes(Et, a + ca.cross(dw, L.p) + ca.cross(w, ca.cross(w, L.p)))
+        dw = ca.mtimes(Et, dw)
+        if j.revolute:
+            w = w_in + L.s_w * qd[k]
+            dw = dw + ca.cross(w_in, L.s_w * qd[k]) + L.s_w * qdd[k]
+        else:
+            w = w_in
+            a = a + 2 * ca.cross(w_in, L.s_v * qd[k]) + L.s_v * qdd[k]
+        a_com = a + ca.cross(dw, j.com) + ca.cross(w, ca.cross(w, j.com))
+        f_c = j.mass * a_com
+        n_c = ca.mtimes(j.inertia, dw) + ca.cross(w, ca.mtimes(j.inertia, w))
+        forces.append((f_c, n_c))
+    tau = [ca.SX(0)] * chain.n
+    f_next = ca.SX.zeros(3, 1)
+    n_next = ca.SX.zeros(3, 1)
+    for k in reversed(range(chain.n)):
+        j, L = chain.joints[k], links[k]
+        f_c, n_c = forces[k]
+        if k + 1 < chain.n:
+            L1 = links[k + 1]
+            f_child = ca.mtimes(L1.E, f_next)
+            n_child = ca.mtimes(L1.E, n_next) + ca.cross(L1.p, f_child)
+        else:
+            f_child = n_child = ca.SX.zeros(3, 1)
+        f = f_c + f_child
+        n = n_c + ca.cross(j.com, f_c) + n_child
+        tau[k] = ca.dot(L.s_w, n) + ca.dot(L.s_v, f)
+        f_next, n_next = f, n
+    return ca.vertcat(*tau)
+
+
+# --- spatial algebra (Featherstone): motion vectors (ω, v), force vectors (n, f), 6 × 1
+
+
+def _spatial_inertia(j: TracedJoint) -> ca.SX:
+    """Link k's spatial inertia about frame k's origin, (6, 6)."""
+    cx = _skew(j.com)
+    top = ca.horzcat(j.inertia + j.mass * ca.mtimes(cx, cx.T), j.mass * cx)
+    bottom = ca.horzcat(j.mass * cx.T, j.mass * ca.SX.eye(3))
+    return ca.vertcat(top, bottom)
+
+
+def _motion_transform(L: _Link) -> ca.SX:
+    """X: motion vectors from frame k−1 to frame k, (6, 6): [[Eᵀ, 0], [−Eᵀ[p]×, Eᵀ]]."""
+    Et = L.E.T
+    return ca.vertcat(
+        ca.horzcat(Et, ca.SX.zeros(3, 3)),
+        ca.horzcat(-ca.mtimes(Et, _skew(L.p)), Et),
+    )
+
+
+def _motion_subspace(L: _Link) -> ca.SX:
+    return ca.vertcat(L.s_w, L.s_v)
+
+
+def crba(chain: TracedChain, q: ca.SX) -> ca.SX:
+    """Mass matrix H(q), (n, n), by the composite-rigid-body algorithm (Featherstone, table 6.2)."""
+    links = _placements(chain, q)
+    n = chain.n
+    X = [_motion_transform(L) for L in links]
+    S = [_motion_subspace(L) for L in links]
+    Ic = [_spatial_inertia(j) for j in chain.joints]
+    for k in reversed(range(1, n)):
+        Ic[k - 1] = Ic[k - 1] + ca.mtimes([X[k].T, Ic[k], X[k]])
+    H = ca.SX(n, n)
+    for i in range(n):
+        F = ca.mtimes(Ic[i], S[i])
+        H[i, i] = ca.dot(S[i], F)
+        for j in reversed(range(i)):
+            F = ca.mtimes(X[j + 1].T, F)
+            H[i, j] = ca.dot(F, S[j])
+            H[j, i] = H[i, j]
+    return H
+
+
+def aba(chain: TracedChain, q: ca.SX, qd: ca.SX, tau: ca.SX) -> ca.SX:
+    """Forward dynamics without friction, q'' of H q'' + C q' + G = τ, (n, 1): the articulated-body
+    algorithm (Featherstone, table 7.1), O(n)."""
+    links = _placements(chain, q)
+    n = chain.n
+    X = [_motion_transform(L) for L in links]
+    S = [_motion_subspace(L) for L in links]
+    v = []
+    c = []
+    IA = []
+    pA = []
+    v_prev = ca.SX.zeros(6, 1)
+    for k in range(n):
+        vJ = S[k] * qd[k]
+        vk = ca.mtimes(X[k], v_prev) + vJ
+        v.append(vk)
+        c.append(_crm(vk, vJ))
+        Ik = _spatial_inertia(chain.joints[k])
+        IA.append(Ik)
+        pA.append(_crf(vk, ca.mtimes(Ik, vk)))
+        v_prev = vk
+    U: list[ca.SX] = [None] * n  # type: ignore[list-item]
+    d: list[ca.SX] = [None] * n  # type: ignore[list-item]
+    u: list[ca.SX] = [None] * n  # type: ignore[list-item]
+    for k in reversed(range(n)):
+        U[k] = ca.mtimes(IA[k], S[k])
+        d[k] = ca.dot(S[k], U[k])
+        u[k] = tau[k] - ca.dot(S[k], pA[k])
+        if k > 0:
+            Ia = IA[k] - ca.mtimes(U[k], U[k].T) / d[k]
+            pa = pA[k] + ca.mtimes(Ia, c[k]) + U[k] * u[k] / d[k]
+            IA[k - 1] = IA[k - 1] + ca.mtimes([X[k].T, Ia, X[k]])
+            pA[k - 1] = pA[k - 1] + ca.mtimes(X[k].T, pa)
+    a_prev = ca.vertcat(ca.SX.zeros(3, 1), -chain.gravity)
+    qdd = [ca.SX(0)] * n
+    for k in range(n):
+        a_k = ca.mtimes(X[k], a_prev) + c[k]
+        qdd[k] = (u[k] - ca.dot(U[k], a_k)) / d[k]
+        a_prev = a_k + S[k] * qdd[k]
+    return ca.vertcat(*qdd)
+
+
+def _crm(v: ca.SX, m: ca.SX) -> ca.SX:
+    """Spatial cross product v × m of motion vectors, (6, 1)."""
+    w, lin = v[:3], v[3:]
+    mw, ml = m[:3], m[3:]
+    return ca.vertcat(ca.cross(w, mw), ca.cross(w, ml) + ca.cross(lin, mw))
+
+
+def _crf(v: ca.SX, f: ca.SX) -> ca.SX:
+    """Spatial cross product v ×* f of a motion and a force vector, (6, 1)."""
+    w, lin = v[:3], v[3:]
+    fn, ff = f[:3], f[3:]
+    return ca.vertcat(ca.cross(w, fn) + ca.cross(lin, ff), ca.cross(w, ff))
+
+
+def ldl_solve(H: ca.SX, b: ca.SX) -> ca.SX:
+    """x with H x = b for symmetric positive definite H, by CasADi's LDLᵀ (no pivoting is needed
+    on a positive definite matrix; its error is that of a backward-stable solve, unlike the
+    unpivoted QR that ``ca.solve`` traces)."""
+    D, LT, p = ca.ldl(H, False)
+    return ca.ldl_solve(b, D, LT, p)
