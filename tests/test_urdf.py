@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from helpers import ROOT, SEED, run
+from helpers import ROOT, SEED, random_chain_urdf, run
 from underact.derive import derive_model
 from underact.derive.errors import ModelError
 from underact.derive.models import load
@@ -21,55 +21,6 @@ from underact.verify.reference.dynamics import ReferenceDynamics, reference_for
 
 ROBOTS = ROOT / "tests" / "data" / "robots"
 ARM = ROBOTS / "arm3_failed_elbow.urdf"
-
-
-def _inertia_xml(rng: np.random.Generator) -> str:
-    """A random physical inertia tensor (positive principal moments, triangle inequality) in a rotated frame."""
-    a, b = rng.uniform(0.002, 0.02, 2)
-    c = rng.uniform(abs(a - b) + 1e-3, a + b - 1e-4)
-    d = np.diag([a, b, c])
-    Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
-    I = Q @ d @ Q.T
-    e = [float(I[i, j]) for i, j in ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))]
-    return f'<inertia ixx="{e[0]!r}" ixy="{e[1]!r}" ixz="{e[2]!r}" iyy="{e[3]!r}" iyz="{e[4]!r}" izz="{e[5]!r}"/>'
-
-
-def _f(v: float) -> str:
-    return repr(float(v))
-
-
-def random_chain_urdf(seed: int, joints: int, planar: bool) -> str:
-    """A seeded random serial chain: revolute, continuous and prismatic joints, decimal origins, a fixed link."""
-    rng = np.random.default_rng(seed)
-    parts = [f'<robot name="chain{seed}"><link name="base"/>']
-    parent = "base"
-    for k in range(joints):
-        kind = "revolute" if planar else str(rng.choice(["revolute", "continuous", "prismatic"]))
-        axis = "0 0 1" if planar else " ".join(_f(v) for v in rng.normal(size=3))
-        xyz = " ".join(_f(v) for v in (rng.uniform(0.05, 0.4), *(rng.uniform(-0.1, 0.1, 2) * (not planar))))
-        rpy = "0 0 0" if planar else " ".join(_f(v) for v in rng.uniform(-math.pi, math.pi, 3))
-        com_rpy = " ".join(_f(v) for v in rng.uniform(-1, 1, 3))
-        child = f"link{k}"
-        parts.append(
-            f'<link name="{child}"><inertial><origin xyz="{_f(rng.uniform(0, 0.2))} {_f(rng.uniform(-0.05, 0.05))} '
-            f'{_f(rng.uniform(-0.05, 0.05) * (not planar))}" rpy="{com_rpy if not planar else "0 0 0"}"/>'
-            f'<mass value="{_f(rng.uniform(0.2, 2.0))}"/>{_inertia_xml(rng)}</inertial></link>'
-        )
-        limit = '<limit lower="-1" upper="1" effort="1" velocity="1"/>' if kind != "continuous" else ""
-        parts.append(
-            f'<joint name="j{k}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
-            f'<origin xyz="{xyz}" rpy="{rpy}"/><axis xyz="{axis}"/>{limit}</joint>'
-        )
-        parent = child
-        if k == 0:  # a fixed tool plate on the first link, merged into it
-            parts.append(
-                '<link name="plate"><inertial><origin xyz="0.05 0 0"/><mass value="0.3"/>'
-                '<inertia ixx="0.001" ixy="0" ixz="0" iyy="0.002" iyz="0" izz="0.002"/></inertial></link>'
-                '<joint name="plate_mount" type="fixed"><parent link="link0"/><child link="plate"/>'
-                '<origin xyz="0.02 0.01 0" rpy="0.3 0 0"/></joint>'
-            )
-    parts.append("</robot>")
-    return "\n".join(parts)
 
 
 # --- the loader

@@ -1,0 +1,169 @@
+"""The recursive code-generation path (RNEA, CRBA, ABA traced in CasADi SX) against the closed form,
+the independent numpy reference and a 40-digit reference; the per-kernel choice by operation count."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import casadi as ca
+import mpmath as mp
+import numpy as np
+import pytest
+import sympy as sp
+
+from helpers import ROOT, SEED, random_chain_urdf
+from underact.derive import derive_model
+from underact.derive.codegen import recursive
+from underact.derive.codegen.functions import Algorithm, model_functions
+from underact.derive.model import DerivedModel
+from underact.derive.models import load, nlink
+from underact.derive.resolve import Resolved, exact
+from underact.derive.urdf_model import load_urdf
+from underact.verify.reference.dynamics import ReferenceDynamics, reference_for
+
+
+def _traced(model: DerivedModel, values: dict[sp.Symbol, float]) -> tuple[ca.Function, ca.Function, ca.Function]:
+    """RNEA(q, q', q''), CRBA(q) and ABA(q, q', τ) of ``model`` at parameter ``values``, as CasADi Functions."""
+    assert isinstance(model.source, Resolved)
+    chain = recursive.trace_chain(model.source, {}, {k: exact(v) for k, v in values.items()})
+    n = model.n
+    q, qd, qdd = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n)
+    return (
+        ca.Function("rnea", [q, qd, qdd], [recursive.rnea(chain, q, qd, qdd)]),
+        ca.Function("crba", [q], [recursive.crba(chain, q)]),
+        ca.Function("aba", [q, qd, qdd], [recursive.aba(chain, q, qd, qdd)]),
+    )
+
+
+def _at(M: sp.Matrix, symbols: list[sp.Symbol], x: np.ndarray) -> np.ndarray:
+    """M at ``symbols`` = x, evaluated to 30 digits (the exact rationals of decimal URDF origins overflow a float)."""
+    at = {s: sp.Float(float(v), 30) for s, v in zip(symbols, x)}
+    return np.array(M.evalf(30, subs=at).tolist(), float)
+
+
+def _chains(tmp: Path) -> list[DerivedModel]:
+    models = [derive_model(load(name)) for name in ("pendubot", "acrobot", str(ROOT / "tests/data/robots/arm3.toml"))]
+    models.append(derive_model(nlink(5)))
+    for seed in range(3):  # spatial: rotated frames, continuous and prismatic joints
+        path = tmp / f"chain{seed}.urdf"
+        path.write_text(random_chain_urdf(SEED + 100 + seed, 3, planar=False))
+        models.append(derive_model(load_urdf(path, passive=["j1"])))
+    return models
+
+
+def test_recursive_algorithms_equal_the_closed_form_and_the_reference(tmp_path: Path) -> None:
+    rng = np.random.default_rng(SEED)
+    for model in _chains(tmp_path):
+        values = model.parameter_values()
+        rnea, crba, aba = _traced(model, values)
+        n = model.n
+        coords = list(model.coordinates) + list(model.velocities) + list(model.accelerations)
+        tau_expr = (
+            model.H * sp.Matrix(model.accelerations) + model.C * sp.Matrix(model.velocities) + model.G
+        ).xreplace(values)
+        H_expr = model.H.xreplace(values)
+        ref = ReferenceDynamics(reference_for(model))
+        for _ in range(10):
+            q, qd, qdd = rng.uniform(-3, 3, n), rng.uniform(-2, 2, n), rng.uniform(-2, 2, n)
+            tau = rnea(q, qd, qdd).full().ravel()
+            H = crba(q).full()
+            scale_tau = 1 + np.max(np.abs(tau))
+            np.testing.assert_allclose(
+                tau, _at(tau_expr, coords, np.concatenate([q, qd, qdd])).ravel(), rtol=0, atol=1e-12 * scale_tau
+            )
+            np.testing.assert_allclose(tau, ref.ref.rnea(q, qd, qdd), rtol=0, atol=1e-12 * scale_tau)
+            np.testing.assert_allclose(H, _at(H_expr, coords, q), rtol=0, atol=1e-13 * (1 + np.max(np.abs(H))))
+            np.testing.assert_allclose(H, H.T, rtol=0, atol=0)  # symmetric by construction
+            # ABA solves what RNEA states: RNEA(q, q', ABA(q, q', τ)) = τ
+            acc = aba(q, qd, qdd).full().ravel()
+            np.testing.assert_allclose(
+                rnea(q, qd, acc).full().ravel(), qdd, rtol=0, atol=1e-10 * (1 + np.max(np.abs(acc)))
+            )
+
+
+def test_symbolic_parameters_take_the_recursive_path_at_any_parameter_vector() -> None:
+    """Generated with a parameter vector p, each chosen kernel equals the closed form at a perturbed p."""
+    model = derive_model(nlink(4))
+    fs = model_functions(model, symbolic_parameters=True)
+    assert any(c.algorithm is Algorithm.RECURSIVE for c in fs.choices)  # RNEA is chosen for inverse dynamics
+    funcs = {f.name(): f for f in fs.functions}
+    rng = np.random.default_rng(SEED)
+    base = model.parameter_values()
+    p = {k: v * rng.uniform(0.7, 1.3) for k, v in base.items()}
+    pv = np.array([p[k] for k in model.parameters])
+    n = model.n
+    H = sp.lambdify(model.coordinates, model.H.xreplace(p), "numpy")
+    bias = sp.lambdify(
+        list(model.coordinates) + list(model.velocities),
+        (model.C * sp.Matrix(model.velocities) + model.G + model.F).xreplace(p),
+        "numpy",
+    )
+    B = np.array(model.B.tolist(), float)
+    for _ in range(10):
+        q, qd, qdd, u = rng.uniform(-3, 3, n), rng.uniform(-2, 2, n), rng.uniform(-2, 2, n), rng.uniform(-1, 1, model.m)
+        Hq, b = np.array(H(*q), float), np.ravel(bias(*q, *qd))
+        tau = funcs["nlink4_inverse_dynamics"](q, qd, qdd, pv).full().ravel()
+        np.testing.assert_allclose(tau, Hq @ qdd + b, rtol=1e-12, atol=1e-12)
+        acc = funcs["nlink4_forward_dynamics"](q, qd, u, pv).full().ravel()
+        np.testing.assert_allclose(acc, np.linalg.solve(Hq, B @ u - b), rtol=1e-10, atol=1e-10)
+
+
+def test_each_kernel_is_its_cheapest_candidate() -> None:
+    for model in (derive_model(load("pendubot")), derive_model(nlink(6))):
+        fs = model_functions(model)
+        by_name = {f.name(): f for f in fs.functions}
+        for choice in fs.choices:
+            assert choice.instructions[choice.method] == min(choice.instructions.values()), choice
+            assert len(choice.instructions) >= 2, choice  # a chain always offers a recursive candidate
+            # the emitted kernel is the chosen candidate (its count differs by the densified output only)
+            emitted = by_name[f"{fs.prefix}_{choice.kernel}"].n_instructions()
+            assert abs(emitted - choice.instructions[choice.method]) <= model.n * model.n + 4 * model.n, choice
+    six = {c.kernel: c for c in model_functions(derive_model(nlink(6))).choices}
+    # O(n) Newton–Euler beats the closed form's O(n³) sums at six links
+    assert six["inverse_dynamics"].algorithm is Algorithm.RECURSIVE
+    assert (
+        six["inverse_dynamics"].instructions["RNEA"] * 2
+        < six["inverse_dynamics"].instructions["closed form H q'' + C q' + G"]
+    )
+
+
+def test_an_energy_model_keeps_the_closed_form() -> None:
+    fs = model_functions(derive_model(load("furuta")))
+    assert all(c.algorithm is Algorithm.CLOSED_FORM and len(c.instructions) == 1 for c in fs.choices)
+
+
+def _forward_dynamics_error(links: int, samples: int) -> float:
+    """Largest relative error of the generated forward dynamics (double) against 40 digits."""
+    mp.mp.dps = 40
+    model = derive_model(nlink(links))
+    fd = next(f for f in model_functions(model).functions if f.name().endswith("forward_dynamics"))
+    vals = {k: exact(v) for k, v in model.parameter_values().items()}
+    H = sp.lambdify(model.coordinates, model.H.xreplace(vals), "mpmath")
+    bias = sp.lambdify(
+        list(model.coordinates) + list(model.velocities),
+        (model.C * sp.Matrix(model.velocities) + model.G + model.F).xreplace(vals),
+        "mpmath",
+    )
+    B = np.array(model.B.tolist(), float)
+    rng = np.random.default_rng(SEED)
+    worst = 0.0
+    n = links
+    for s in range(samples):
+        q, qd, u = rng.uniform(-np.pi, np.pi, n), rng.uniform(-2, 2, n), rng.uniform(-1, 1, model.m)
+        if s % 2:  # nearly folded or stretched links: ill-conditioned H, which validation used to skip
+            q[1:] = rng.normal(0, 1e-3, n - 1) + np.pi * rng.integers(0, 2, n - 1)
+        Hm = mp.matrix(H(*map(mp.mpf, q)))
+        rhs = mp.matrix([mp.mpf(float(v)) for v in B @ u]) - mp.matrix(bias(*map(mp.mpf, np.concatenate([q, qd]))))
+        exact_acc = np.array([float(a) for a in mp.lu_solve(Hm, rhs)])
+        got = fd(q, qd, u).full().ravel()
+        worst = max(worst, float(np.max(np.abs(got - exact_acc)) / np.max(np.abs(exact_acc))))
+    return worst
+
+
+def test_forward_dynamics_of_eight_links_is_accurate_to_1e_13_on_all_states() -> None:
+    assert _forward_dynamics_error(8, 40) <= 1e-13
+
+
+@pytest.mark.slow
+def test_forward_dynamics_of_ten_links_is_accurate_to_1e_12_on_all_states() -> None:
+    assert _forward_dynamics_error(10, 40) <= 1e-12
