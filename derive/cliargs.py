@@ -58,6 +58,13 @@ SEED = integer(0, MAX_SEED)
 LINKS = integer(2, 10)
 
 
+def LINK_LIST(text: str) -> list[int]:
+    """Comma-separated chain sizes, each as ``LINKS`` takes it: '2,4,6'."""
+    if len(text) > 100:
+        raise argparse.ArgumentTypeError(f"must be a few comma-separated numbers of links, got {text[:30]!r}…")
+    return [LINKS(part.strip()) for part in text.split(",")]
+
+
 class Parser(argparse.ArgumentParser):
     """argparse with underact's error line: ``underact: error: …`` and the command's usage, exit 2."""
 

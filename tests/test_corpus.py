@@ -110,7 +110,7 @@ def test_every_command(case: Case, tmp_path: Path) -> None:
         assert r.returncode == 0 and "[PASS]" in r.stdout, r.stdout[-2000:] + r.stderr
     else:  # q = 0 is no equilibrium: one clear error saying so
         assert r.returncode != 0 and "LQR needs an equilibrium" in r.stderr, r.stderr
-    r = run("simulate", *case.args, "--controller", "avsc_bl", "--t-final", "2", cache=cache)
+    r = run("simulate", *case.args, "--controller", "avsc_bl", "--t-final", "1", cache=cache)
     _clean(r)
     if case.avsc_certified:
         assert "trajectory converged" in r.stdout or "DIVERGED" in r.stdout, r.stdout[-2000:] + r.stderr

@@ -6,7 +6,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import casadi as ca
-import mpmath as mp
 import numpy as np
 import pytest
 import sympy as sp
@@ -20,6 +19,7 @@ from underact.derive.models import load, nlink
 from underact.derive.resolve import Resolved, exact
 from underact.derive.urdf_model import load_urdf
 from underact.verify.reference.dynamics import ReferenceDynamics, reference_for
+from underact.verify.reference.precise import forward_dynamics_error
 
 
 def _traced(model: DerivedModel, values: dict[sp.Symbol, float]) -> tuple[ca.Function, ca.Function, ca.Function]:
@@ -134,30 +134,9 @@ def test_an_energy_model_keeps_the_closed_form() -> None:
 
 def _forward_dynamics_error(links: int, samples: int) -> float:
     """Largest relative error of the generated forward dynamics (double) against 40 digits."""
-    mp.mp.dps = 40
     model = derive_model(nlink(links))
     fd = next(f for f in model_functions(model).functions if f.name().endswith("forward_dynamics"))
-    vals = {k: exact(v) for k, v in model.parameter_values().items()}
-    H = sp.lambdify(model.coordinates, model.H.xreplace(vals), "mpmath")
-    bias = sp.lambdify(
-        list(model.coordinates) + list(model.velocities),
-        (model.C * sp.Matrix(model.velocities) + model.G + model.F).xreplace(vals),
-        "mpmath",
-    )
-    B = np.array(model.B.tolist(), float)
-    rng = np.random.default_rng(SEED)
-    worst = 0.0
-    n = links
-    for s in range(samples):
-        q, qd, u = rng.uniform(-np.pi, np.pi, n), rng.uniform(-2, 2, n), rng.uniform(-1, 1, model.m)
-        if s % 2:  # nearly folded or stretched links: ill-conditioned H, which validation used to skip
-            q[1:] = rng.normal(0, 1e-3, n - 1) + np.pi * rng.integers(0, 2, n - 1)
-        Hm = mp.matrix(H(*map(mp.mpf, q)))
-        rhs = mp.matrix([mp.mpf(float(v)) for v in B @ u]) - mp.matrix(bias(*map(mp.mpf, np.concatenate([q, qd]))))
-        exact_acc = np.array([float(a) for a in mp.lu_solve(Hm, rhs)])
-        got = fd(q, qd, u).full().ravel()
-        worst = max(worst, float(np.max(np.abs(got - exact_acc)) / np.max(np.abs(exact_acc))))
-    return worst
+    return forward_dynamics_error(model, lambda q, qd, u: fd(q, qd, u).full(), samples, SEED)
 
 
 def test_forward_dynamics_of_eight_links_is_accurate_to_1e_13_on_all_states() -> None:

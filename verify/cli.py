@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 from underact.derive.cli import add_commands as add_derive_commands
 from underact.derive.cli import add_model_arguments, derive_args, derive_spec, model_spec, table
-from underact.derive.cliargs import LINKS, SAMPLES, SEED, Parser, integer, real
+from underact.derive.cliargs import LINK_LIST, LINKS, SAMPLES, SEED, Parser, integer, real
 from underact.derive.errors import UnderactError
 from underact.derive.models import BUILTINS, get
 from underact.derive.progress import TerminalProgress
@@ -462,6 +462,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
         from underact.verify.bench import bench_campaign
 
         return bench_campaign()
+    if args.what == "dynamics":
+        from underact.verify.dynamics_bench import BenchModel, bench_dynamics
+
+        models = [BenchModel("pendubot")] + [BenchModel(f"nlink{k}", links=k) for k in args.links]
+        models += [BenchModel(path, tuple(args.passive or ())) for path in args.model]
+        return bench_dynamics(models, iters=args.iters)
     raise UnderactError(f"unknown benchmark {args.what!r}")  # argparse's choices keep this unreachable
 
 
@@ -690,13 +696,25 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "what",
-        choices=["derive", "verify", "codegen", "campaign"],
+        choices=["derive", "verify", "codegen", "campaign", "dynamics"],
         help=(
             "derive: planar chains N = 2…10 against sympy.physics.mechanics; verify: time of every check per model; "
             "codegen: ns per call of the generated C vs the numpy reference; campaign: 1000 samples × 10 s of the "
-            "generated closed loop on Dask vs the numpy loop"
+            "generated closed loop on Dask vs the numpy loop; dynamics: generated FD, ID, H vs Pinocchio's ABA, RNEA, "
+            "CRBA (the bench extra) on the Pendubot, planar chains and the models given with --model"
         ),
     )
+    p.add_argument(
+        "--links",
+        type=LINK_LIST,
+        default=[2, 4, 6, 8, 10],
+        help="dynamics: planar chain sizes, comma-separated (default 2,4,6,8,10)",
+    )
+    p.add_argument(
+        "--model", action="append", default=[], metavar="FILE", help="dynamics: also a model file (URDF or TOML)"
+    )
+    p.add_argument("--passive", action="append", metavar="JOINT", help="dynamics: a passive joint of a URDF --model")
+    p.add_argument("--iters", type=integer(1000, 100_000_000), default=200_000, help="dynamics: calls per measurement")
     p.add_argument("--min-links", type=LINKS, default=2)
     p.add_argument("--max-links", type=LINKS, default=10)
     p.add_argument(

@@ -6,13 +6,15 @@ import enum
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from underact.derive.errors import ModelError
-from underact.verify.closedloop.simulate import Trajectory
 from underact.verify.status import Status
+
+if TYPE_CHECKING:  # scipy's integrators load only where a simulation runs
+    from underact.verify.closedloop.simulate import Trajectory
 
 
 class ClaimKind(enum.StrEnum):

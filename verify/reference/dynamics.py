@@ -107,8 +107,8 @@ class ChainReference:
         q, qd, qdd = np.atleast_2d(q), np.atleast_2d(qd), np.atleast_2d(qdd)
         N, n = q.shape
         dtype = np.result_type(q, qd, qdd, float)
-        mv = lambda R, v: np.einsum("nij,nj->ni", R, v)  # noqa: E731
-        mtv = lambda R, v: np.einsum("nji,nj->ni", R, v)  # noqa: E731
+        mv = lambda R, v: (R @ v[..., None])[..., 0]  # noqa: E731  (batched R v; matmul is much faster than einsum here)
+        mtv = lambda R, v: (np.swapaxes(R, -1, -2) @ v[..., None])[..., 0]  # noqa: E731
         w = np.zeros((N, 3), dtype)
         dw = np.zeros((N, 3), dtype)
         a = np.tile(-self.gravity if gravity else np.zeros(3), (N, 1)).astype(dtype)  # base acceleration: gravity trick
@@ -117,7 +117,7 @@ class ChainReference:
             Rf = np.broadcast_to(self.R0[k], (N, 3, 3))
             z = self.axes[k]
             if self.types[k] is JointType.REVOLUTE:
-                R = np.einsum("nij,njk->nik", Rf, _axis_rot_batch(z, q[:, k]))
+                R = Rf @ _axis_rot_batch(z, q[:, k])
                 d = np.zeros((N, 3), dtype)
             else:
                 R = Rf.astype(dtype)
