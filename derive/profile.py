@@ -257,7 +257,60 @@ class EmitHybrid:
         return [replace(profile.hybrid.law(model), name=self.name)]
 
 
-Emit: TypeAlias = EmitAVSC | EmitLQR | EmitBangBang | EmitHybrid
+@dataclass(frozen=True)
+class EmitASMC:
+    """Emit the adaptive sliding-mode balance law (``derive.controllers.asmc``) as controller ``name`` at the
+    named ``set_point`` or the coordinates ``point`` (both None: the model's first set point). Its surface
+    comes from the LQR with Q = diag(q_weights) (None: I), R = r_weight·I; k [1/s], epsilon, gamma (Γ_1, Γ_2),
+    gamma_xi, leakage [1/s] and sigma_star are the law's; |u| ≤ u_max. ``underact campaign`` certifies
+    sigma_star over its parameter box."""
+
+    name: str = "asmc"
+    set_point: str | None = None
+    point: tuple[float, ...] | None = None
+    q_weights: tuple[float, ...] | None = None
+    r_weight: float = 1.0
+    u_max: float | None = None
+    k: float = 5.0
+    epsilon: float = 0.05
+    gamma: tuple[float, float] = (1.0, 0.1)
+    gamma_xi: float = 0.1
+    leakage: float = 0.01
+    sigma_star: float = 0.3
+
+    def build(self, model: DerivedModel, profile: ModelProfile) -> list[ControllerLaw]:
+        import numpy as np
+
+        from underact.derive.controllers.asmc import asmc
+
+        design = profile.asmc if profile.asmc is not None and self == EmitASMC() else self
+        where = f"controllers.{design.name}"
+        if design.point is not None:
+            point = [float(v) for v in design.point]
+        elif design.set_point is not None:
+            point = _named_point(model, design.set_point, where)
+        elif model.set_points:
+            point = _named_point(model, next(iter(model.set_points)), where)
+        else:
+            raise ModelError(
+                "the sliding-mode balance law needs a set point", field="--set-point", hint="name one, or q1=…,q2=…"
+            )
+        if design.q_weights is not None and len(design.q_weights) != 2 * model.n:
+            raise ModelError(
+                f"q_weights needs {2 * model.n} entries (q then q')",
+                field=f"{where}.q_weights",
+                value=list(design.q_weights),
+            )
+        Q = None if design.q_weights is None else np.diag(design.q_weights)
+        law = asmc(
+            model, point, Q, np.eye(model.m) * design.r_weight, k=design.k, epsilon=design.epsilon,
+            gamma=design.gamma, gamma_xi=design.gamma_xi, leakage=design.leakage, sigma_star=design.sigma_star,
+            u_max=design.u_max,
+        )  # fmt: skip
+        return [law if self.name == "asmc" else replace(law, name=self.name)]
+
+
+Emit: TypeAlias = EmitAVSC | EmitLQR | EmitBangBang | EmitHybrid | EmitASMC
 
 
 @dataclass(frozen=True)
@@ -266,6 +319,7 @@ class ModelProfile:
 
     avsc: the AVSC design (None: the general basis and unit gains, and no AVSC in the C).
     hybrid: the hybrid swing-up/balance design (None: none is known; a scenario can give one).
+    asmc: the sliding-mode balance design ``--controller asmc`` builds (None: EmitASMC's defaults).
     emit: the controllers its generated C carries, in order.
     reference: the independent reference for validating the generated dynamics.
     loop_reference: the reference for long closed loops (None: ``reference``).
@@ -274,6 +328,7 @@ class ModelProfile:
     avsc: AVSCDesign | None = None
     emit: tuple[Emit, ...] = (EmitLQR(),)
     hybrid: HybridDesign | None = None
+    asmc: EmitASMC | None = None
     reference: DynamicsReference = DynamicsReference.RNEA
     loop_reference: DynamicsReference | None = None
 

@@ -116,3 +116,24 @@ def test_the_builtin_campaign_balances_inside_its_certified_box(tmp_path) -> Non
     for k in range(20):
         trace = c_sample(blob, setup.config, draw(setup.config, k))
         assert float(np.max(errors(setup.config, trace.x))) <= cert.angle_error
+
+
+def test_the_command_line_asks_for_the_sliding_mode_law_by_kind(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """--controller asmc: the Furuta profile's certified design (σ* = 0.5), defaults for a newcomer's model
+    file at its own set point, and a requested set point moves the equilibrium the surface is built at."""
+    from helpers import ROOT, run
+    from underact.derive import derive_model
+    from underact.derive.controllers.request import ControllerRequest, requested_laws
+    from underact.derive.models import load
+
+    (law,) = requested_laws(derived("furuta"), ControllerRequest("asmc"))
+    assert law.family is ControllerFamily.ASMC and law.gains["sigma_star"] == 0.5 and law.u_max == 0.1
+    assert law.reference == (0.4, 0.0)
+    user = derive_model(load(str(ROOT / "tests" / "data" / "corpus" / "acrobot.toml")))
+    (own,) = requested_laws(user, ControllerRequest("asmc"))
+    first = next(iter(user.set_points.values()))
+    assert own.family is ControllerFamily.ASMC and own.reference == tuple(first[str(q)] for q in user.coordinates)
+    (moved,) = requested_laws(derived("furuta"), ControllerRequest("asmc", "theta1=0.1,theta2=0"))
+    assert moved.reference == (0.1, 0.0) and moved.gains["sigma_star"] == 0.5
+    r = run("simulate", "furuta", "--controller", "asmc", "--t-final", "3", cache=tmp_path)
+    assert r.returncode == 0 and "[PASS] theta2 settles" in r.stdout, r.stdout[-2000:] + r.stderr

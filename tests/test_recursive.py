@@ -13,7 +13,7 @@ import sympy as sp
 from helpers import ROOT, SEED, random_chain_urdf
 from underact.derive import derive_model
 from underact.derive.codegen import recursive
-from underact.derive.codegen.functions import Algorithm, model_functions
+from underact.derive.codegen.functions import Algorithm, model_functions, operation_cost
 from underact.derive.model import DerivedModel
 from underact.derive.models import load, nlink
 from underact.derive.resolve import Resolved, exact
@@ -113,8 +113,9 @@ def test_each_kernel_is_its_cheapest_candidate() -> None:
         fs = model_functions(model)
         by_name = {f.name(): f for f in fs.functions}
         for choice in fs.choices:
-            assert choice.instructions[choice.method] == min(choice.instructions.values()), choice
-            assert len(choice.instructions) >= 2, choice  # a chain always offers a recursive candidate
+            assert choice.cost[choice.method] == min(choice.cost.values()), choice
+            assert len(choice.cost) >= 2, choice  # a chain always offers a recursive candidate
+            assert operation_cost(by_name[f"{fs.prefix}_{choice.kernel}"]) >= choice.cost[choice.method] > 0
             # the emitted kernel is the chosen candidate (its count differs by the densified output only)
             emitted = by_name[f"{fs.prefix}_{choice.kernel}"].n_instructions()
             assert abs(emitted - choice.instructions[choice.method]) <= model.n * model.n + 4 * model.n, choice

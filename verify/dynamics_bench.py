@@ -147,7 +147,7 @@ def pinocchio_harness(progress: bool = True) -> Path:
 
 
 def _f(e: sp.Expr, values: dict[sp.Symbol, float]) -> float:
-    return float(sp.sympify(e).xreplace(values).evalf(20))
+    return float(sp.N(sp.sympify(sp.sympify(e).xreplace(values)), 20))  # a bare symbol is replaced by a float
 
 
 def chain_text(model: DerivedModel) -> str:

@@ -35,14 +35,16 @@ class Algorithm(Enum):
 class KernelChoice:
     """The algorithm chosen for one kernel and what each candidate costs.
 
-    instructions: candidate description -> CasADi instruction count of the kernel built
-    with it (the smallest is chosen; ties go to the closed form).
+    instructions: candidate description -> CasADi instruction count of the kernel built with it.
+    cost: candidate -> estimated cost in additions (:func:`operation_cost`); the smallest is
+    chosen, ties going to the candidate offered first (the closed form).
     """
 
     kernel: str
     algorithm: Algorithm
     method: str
     instructions: dict[str, int]
+    cost: dict[str, int] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, object]:
         return {
@@ -50,7 +52,28 @@ class KernelChoice:
             "algorithm": self.algorithm.value,
             "method": self.method,
             "instructions": dict(self.instructions),
+            "cost": dict(self.cost),
         }
+
+
+# Relative cost of one CasADi operation, in additions: a libm call (sin, cos, …) costs about as much
+# as twenty arithmetic operations on a desktop core and more on a Cortex-M4F; a division or a square
+# root about four. Inputs, outputs and constants are free. Only the ranking of candidates uses these.
+_LIBM_OPS = frozenset(
+    getattr(ca, f"OP_{name}")
+    for name in ("SIN", "COS", "TAN", "EXP", "LOG", "POW", "CONSTPOW", "ASIN", "ACOS", "ATAN", "ATAN2", "TANH")
+)
+_SLOW_OPS = frozenset((ca.OP_DIV, ca.OP_SQRT))
+_FREE_OPS = frozenset((ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_CONST))
+
+
+def operation_cost(f: ca.Function) -> int:
+    """Estimated cost of one call of SX Function ``f``, in additions (libm call 20, division 4, other 1)."""
+    total = 0
+    for k in range(f.n_instructions()):
+        op = f.instruction_id(k)
+        total += 0 if op in _FREE_OPS else 20 if op in _LIBM_OPS else 4 if op in _SLOW_OPS else 1
+    return total
 
 
 @dataclass
@@ -208,7 +231,7 @@ def _traced_chain(
 
 
 class _Chooser:
-    """Keeps each kernel's candidates and picks the one with the fewest CasADi instructions."""
+    """Keeps each kernel's candidates and picks the cheapest by :func:`operation_cost`."""
 
     def __init__(self, args: list[ca.SX]) -> None:
         self.args = args
@@ -217,16 +240,19 @@ class _Chooser:
     def kernel(
         self, kernel: str, candidates: dict[str, tuple[Algorithm, ca.SX]], previous: KernelChoice | None = None
     ) -> KernelChoice:
-        costs = dict(previous.instructions) if previous is not None else {}
+        counts = dict(previous.instructions) if previous is not None else {}
+        costs = dict(previous.cost) if previous is not None else {}
         algorithms = {previous.method: previous.algorithm} if previous is not None else {}
         for label, (algorithm, expr) in candidates.items():
             expr = ca.cse(expr)
             self.values[(kernel, label)] = expr
-            costs[label] = ca.Function("candidate", self.args, [expr]).n_instructions()
+            f = ca.Function("candidate", self.args, [expr])
+            counts[label] = f.n_instructions()
+            costs[label] = operation_cost(f)
             algorithms[label] = algorithm
-        # fewest instructions; on a tie the earlier candidate (the closed form is offered first)
+        # the cheapest; on a tie the earlier candidate (the closed form is offered first)
         best = min(costs, key=lambda label: costs[label])
-        return KernelChoice(kernel, algorithms[best], best, costs)
+        return KernelChoice(kernel, algorithms[best], best, counts, costs)
 
     def value(self, choice: KernelChoice) -> ca.SX:
         return self.values[(choice.kernel, choice.method)]

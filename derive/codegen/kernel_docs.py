@@ -71,10 +71,11 @@ def kernel_comment(
     name = f.name()
     lines = [f"/* {name}: {comment_text(law.description) if law is not None else _what(name)}"]
     if choice is not None:
-        others = ", ".join(f"{k} {v}" for k, v in choice.instructions.items() if k != choice.method)
+        others = ", ".join(f"{k} {v}" for k, v in choice.cost.items() if k != choice.method)
         lines.append(
-            f" *   computed by: {comment_text(choice.method)} ({choice.instructions[choice.method]} CasADi instructions"
-            + (f"; not chosen: {comment_text(others)}" if others else "")
+            f" *   computed by: {comment_text(choice.method)} "
+            f"({choice.instructions[choice.method]} CasADi instructions, cost {choice.cost[choice.method]}"
+            + (f"; not chosen, cost: {comment_text(others)}" if others else "")
             + ")"
         )
     for i in range(f.n_in()):

@@ -14,7 +14,7 @@ from underact.derive.controllers.law import ControllerLaw, Switching
 from underact.derive.errors import ModelError
 from underact.derive.expr import parse_expression
 from underact.derive.model import DerivedModel
-from underact.derive.profile import AVSCDesign, Emit, EmitAVSC, EmitBangBang, EmitHybrid, EmitLQR
+from underact.derive.profile import AVSCDesign, Emit, EmitASMC, EmitAVSC, EmitBangBang, EmitHybrid, EmitLQR
 
 # controller kinds that any model can ask for, besides the names its profile emits
 KINDS: dict[str, Emit] = {
@@ -23,6 +23,7 @@ KINDS: dict[str, Emit] = {
     "avsc_bl": EmitAVSC(name="avsc_bl", switching=Switching.SAT, epsilon=0.05),
     "bangbang": EmitBangBang(),
     "hybrid": EmitHybrid(),  # the profile's hybrid design (swing-up, catch, balance)
+    "asmc": EmitASMC(),  # the adaptive sliding-mode balance law (the profile's design, else its defaults)
 }
 
 
@@ -61,7 +62,9 @@ def requested_laws(model: DerivedModel, request: ControllerRequest) -> list[Cont
     if isinstance(recipe, EmitAVSC) and recipe.design is None and profile.avsc is None:
         # the general AVSC (2.11)–(2.16) for a model without an AVSC design: the general basis, unit gains
         recipe = replace(recipe, design=AVSCDesign())
-    if isinstance(recipe, (EmitAVSC, EmitLQR)) and request.set_point is not None:
+    if isinstance(recipe, EmitASMC) and request.set_point is not None:
+        recipe = profile.asmc or recipe  # keep the profile's design, at the requested point
+    if isinstance(recipe, (EmitAVSC, EmitLQR, EmitASMC)) and request.set_point is not None:
         if request.set_point in model.set_points:
             recipe = replace(recipe, set_point=request.set_point, point=None)
         else:

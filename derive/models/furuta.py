@@ -7,6 +7,7 @@ from underact.derive.controllers.law import EnergyShaping, SwingUpGains, Switchi
 from underact.derive.profile import (
     AVSCDesign,
     DynamicsReference,
+    EmitASMC,
     EmitAVSC,
     EmitBangBang,
     EmitHybrid,
@@ -70,6 +71,10 @@ HYBRID = HybridDesign(
 
 SET_POINTS = {"paper": {"theta1": 0.4, "theta2": 0.0}, "hanging": {"theta1": 0.0, "theta2": 3.141592653589793}}
 
+# the sliding-mode balance design of the furuta-asmc-campaign scenario: σ* = 0.5 is certified there over
+# ±10 % on I0, m2, J1 (README, "An adaptive sliding-mode balance controller that balances")
+ASMC = EmitASMC(set_point="paper", q_weights=(1.0, 10.0, 0.1, 0.1), r_weight=1000.0, u_max=0.1, sigma_star=0.5)
+
 _SKETCH = """
     Top view and side view::
 
@@ -114,7 +119,11 @@ def furuta() -> EnergyModel:
         set_points=SET_POINTS,
         # an energy model: judged by the paper's closed form (4.2), not by RNEA
         profile=ModelProfile(
-            avsc=DESIGN, emit=(EmitHybrid(), EmitLQR()), reference=DynamicsReference.FURUTA_PAPER, hybrid=HYBRID
+            avsc=DESIGN,
+            emit=(EmitHybrid(), EmitLQR()),
+            reference=DynamicsReference.FURUTA_PAPER,
+            hybrid=HYBRID,
+            asmc=ASMC,
         ),
     )
 
