@@ -115,7 +115,7 @@ def test_each_kernel_is_its_cheapest_candidate() -> None:
         for choice in fs.choices:
             assert choice.cost[choice.method] == min(choice.cost.values()), choice
             assert len(choice.cost) >= 2, choice  # a chain always offers a recursive candidate
-            assert operation_cost(by_name[f"{fs.prefix}_{choice.kernel}"]) >= choice.cost[choice.method] > 0
+            assert operation_cost(by_name[f"{fs.prefix}_{choice.kernel}"]) >= choice.cost[choice.method] >= 0
             # the emitted kernel is the chosen candidate (its count differs by the densified output only)
             emitted = by_name[f"{fs.prefix}_{choice.kernel}"].n_instructions()
             assert abs(emitted - choice.instructions[choice.method]) <= model.n * model.n + 4 * model.n, choice

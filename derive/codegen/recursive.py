@@ -288,8 +288,28 @@ def _crf(v: ca.SX, f: ca.SX) -> ca.SX:
 
 
 def ldl_solve(H: ca.SX, b: ca.SX) -> ca.SX:
-    """x with H x = b for symmetric positive definite H, by CasADi's LDLᵀ (no pivoting is needed
-    on a positive definite matrix; its error is that of a backward-stable solve, unlike the
-    unpivoted QR that ``ca.solve`` traces)."""
-    D, LT, p = ca.ldl(H, False)
-    return ca.ldl_solve(b, D, LT, p)
+    """x with H x = b for symmetric positive definite H (n, n), b (n, 1): H = L D Lᵀ without pivoting
+    (none is needed on a positive definite matrix: the factorization is backward stable, unlike the
+    unpivoted QR that ``ca.solve`` traces), then two triangular solves.
+
+    Written out rather than ``ca.ldl``/``ca.ldl_solve`` because those divide by D in every entry
+    (n(n+1)/2 divisions traced for a dense H); here each 1/d_j is formed once, n divisions in all,
+    which matters on a Cortex-M4F where a division costs 14 cycles and a multiplication one.
+    """
+    n = H.shape[0]
+    L = [[ca.SX(0)] * n for _ in range(n)]
+    d: list[ca.SX] = []
+    inv_d: list[ca.SX] = []
+    for j in range(n):
+        dj = H[j, j] - sum((L[j][k] * L[j][k] * d[k] for k in range(j)), ca.SX(0))
+        d.append(dj)
+        inv_d.append(1 / dj)
+        for i in range(j + 1, n):
+            L[i][j] = (H[i, j] - sum((L[i][k] * L[j][k] * d[k] for k in range(j)), ca.SX(0))) * inv_d[j]
+    z: list[ca.SX] = []
+    for i in range(n):  # L z = b
+        z.append(b[i] - sum((L[i][k] * z[k] for k in range(i)), ca.SX(0)))
+    x: list[ca.SX] = [ca.SX(0)] * n
+    for i in reversed(range(n)):  # Lᵀ x = D⁻¹ z
+        x[i] = z[i] * inv_d[i] - sum((L[k][i] * x[k] for k in range(i + 1, n)), ca.SX(0))
+    return ca.vertcat(*x)

@@ -21,7 +21,7 @@ extern "C" {
 #endif
 
 /* acrobot_mass_matrix: the mass matrix
- *   computed by: closed form H (11 CasADi instructions; not chosen: CRBA 17)
+ *   computed by: closed form H (11 CasADi instructions, cost 23; not chosen, cost: CRBA 47)
  *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
  *   res[0] out H[2x2]: mass matrix H(q) [kg*m^2]; column-major, entry (i, j) at [i + 2*j]
  * Call: acrobot_mass_matrix(arg, res, iw, w, 0) with arg/res arrays of acrobot_mass_matrix_SZ_ARG/_SZ_RES pointers, iw of
@@ -69,7 +69,7 @@ int acrobot_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define acrobot_coriolis_SZ_IW 0
 #define acrobot_coriolis_SZ_W 0
 /* acrobot_gravity: the gravity vector
- *   computed by: closed form G (12 CasADi instructions; not chosen: RNEA(q, 0, 0) 24)
+ *   computed by: closed form G (12 CasADi instructions, cost 44; not chosen, cost: RNEA(q, 0, 0) 94)
  *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
  *   res[0] out G[2]: gravity vector dV/dq [N*m]
  * Call: acrobot_gravity(arg, res, iw, w, 0) with arg/res arrays of acrobot_gravity_SZ_ARG/_SZ_RES pointers, iw of
@@ -93,7 +93,7 @@ int acrobot_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_in
 #define acrobot_gravity_SZ_IW 0
 #define acrobot_gravity_SZ_W 0
 /* acrobot_forward_dynamics: forward dynamics
- *   computed by: LDL^T of closed form H with closed form C q' + G (43 CasADi instructions; not chosen: ABA 65)
+ *   computed by: LDL^T of closed form H with closed form C q' + G (44 CasADi instructions, cost 118; not chosen, cost: ABA 138)
  *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
  *   arg[1] in  qd[2]: joint velocities, same order [rad/s]
  *   arg[2] in  u[1]: actuator inputs of theta2 [N*m]
@@ -119,7 +119,7 @@ int acrobot_forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, 
 #define acrobot_forward_dynamics_SZ_IW 0
 #define acrobot_forward_dynamics_SZ_W 0
 /* acrobot_inverse_dynamics: inverse dynamics
- *   computed by: closed form H q'' + C q' + G (41 CasADi instructions; not chosen: RNEA 44)
+ *   computed by: closed form H q'' + C q' + G (41 CasADi instructions, cost 105; not chosen, cost: RNEA 108)
  *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
  *   arg[1] in  qd[2]: joint velocities, same order [rad/s]
  *   arg[2] in  qdd[2]: joint accelerations, same order [rad/s^2]

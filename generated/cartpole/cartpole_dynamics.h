@@ -21,7 +21,7 @@ extern "C" {
 #endif
 
 /* cartpole_mass_matrix: the mass matrix
- *   computed by: closed form H (10 CasADi instructions; not chosen: CRBA 18)
+ *   computed by: closed form H (10 CasADi instructions, cost 21; not chosen, cost: CRBA 47)
  *   arg[0] in  q[2]: joint positions (x, theta) [rad for revolute, m for prismatic joints]
  *   res[0] out H[2x2]: mass matrix H(q) [kg*m^2 for revolute, kg for prismatic joints]; column-major, entry (i, j) at [i + 2*j]
  * Call: cartpole_mass_matrix(arg, res, iw, w, 0) with arg/res arrays of cartpole_mass_matrix_SZ_ARG/_SZ_RES pointers, iw of
@@ -69,7 +69,7 @@ int cartpole_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_
 #define cartpole_coriolis_SZ_IW 0
 #define cartpole_coriolis_SZ_W 0
 /* cartpole_gravity: the gravity vector
- *   computed by: closed form G (7 CasADi instructions; not chosen: RNEA(q, 0, 0) 13)
+ *   computed by: closed form G (7 CasADi instructions, cost 21; not chosen, cost: RNEA(q, 0, 0) 46)
  *   arg[0] in  q[2]: joint positions (x, theta) [rad for revolute, m for prismatic joints]
  *   res[0] out G[2]: gravity vector dV/dq [N*m for revolute, N for prismatic joints]
  * Call: cartpole_gravity(arg, res, iw, w, 0) with arg/res arrays of cartpole_gravity_SZ_ARG/_SZ_RES pointers, iw of
@@ -93,7 +93,7 @@ int cartpole_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define cartpole_gravity_SZ_IW 0
 #define cartpole_gravity_SZ_W 0
 /* cartpole_forward_dynamics: forward dynamics
- *   computed by: LDL^T of closed form H with closed form C q' + G (28 CasADi instructions; not chosen: ABA 60)
+ *   computed by: LDL^T of closed form H with closed form C q' + G (29 CasADi instructions, cost 59; not chosen, cost: ABA 95)
  *   arg[0] in  q[2]: joint positions (x, theta) [rad for revolute, m for prismatic joints]
  *   arg[1] in  qd[2]: joint velocities, same order [rad/s for revolute, m/s for prismatic joints]
  *   arg[2] in  u[1]: actuator inputs of x [N*m for revolute, N for prismatic joints]
@@ -119,7 +119,7 @@ int cartpole_forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res,
 #define cartpole_forward_dynamics_SZ_IW 0
 #define cartpole_forward_dynamics_SZ_W 0
 /* cartpole_inverse_dynamics: inverse dynamics
- *   computed by: closed form H q'' + C q' + G (26 CasADi instructions; not chosen: RNEA 30)
+ *   computed by: closed form H q'' + C q' + G (26 CasADi instructions, cost 53; not chosen, cost: RNEA 58)
  *   arg[0] in  q[2]: joint positions (x, theta) [rad for revolute, m for prismatic joints]
  *   arg[1] in  qd[2]: joint velocities, same order [rad/s for revolute, m/s for prismatic joints]
  *   arg[2] in  qdd[2]: joint accelerations, same order [rad/s^2 for revolute, m/s^2 for prismatic joints]

@@ -21,7 +21,7 @@ extern "C" {
 #endif
 
 /* furuta_rigid_mass_matrix: the mass matrix
- *   computed by: closed form H (15 CasADi instructions; not chosen: CRBA 25)
+ *   computed by: closed form H (15 CasADi instructions, cost 44; not chosen, cost: CRBA 53)
  *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
  *   res[0] out H[2x2]: mass matrix H(q) [kg*m^2]; column-major, entry (i, j) at [i + 2*j]
  * Call: furuta_rigid_mass_matrix(arg, res, iw, w, 0) with arg/res arrays of furuta_rigid_mass_matrix_SZ_ARG/_SZ_RES pointers, iw of
@@ -69,7 +69,7 @@ int furuta_rigid_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, cas
 #define furuta_rigid_coriolis_SZ_IW 0
 #define furuta_rigid_coriolis_SZ_W 0
 /* furuta_rigid_gravity: the gravity vector
- *   computed by: closed form G (7 CasADi instructions; not chosen: RNEA(q, 0, 0) 16)
+ *   computed by: closed form G (7 CasADi instructions, cost 21; not chosen, cost: RNEA(q, 0, 0) 48)
  *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
  *   res[0] out G[2]: gravity vector dV/dq [N*m]
  * Call: furuta_rigid_gravity(arg, res, iw, w, 0) with arg/res arrays of furuta_rigid_gravity_SZ_ARG/_SZ_RES pointers, iw of
@@ -93,7 +93,7 @@ int furuta_rigid_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casa
 #define furuta_rigid_gravity_SZ_IW 0
 #define furuta_rigid_gravity_SZ_W 0
 /* furuta_rigid_forward_dynamics: forward dynamics
- *   computed by: LDL^T of closed form H with closed form C q' + G (47 CasADi instructions; not chosen: ABA 96)
+ *   computed by: LDL^T of closed form H with closed form C q' + G (48 CasADi instructions, cost 120; not chosen, cost: ABA 127)
  *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
  *   arg[1] in  qd[2]: joint velocities, same order [rad/s]
  *   arg[2] in  u[1]: actuator inputs of theta1 [N*m]
@@ -119,7 +119,7 @@ int furuta_rigid_forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_
 #define furuta_rigid_forward_dynamics_SZ_IW 0
 #define furuta_rigid_forward_dynamics_SZ_W 0
 /* furuta_rigid_inverse_dynamics: inverse dynamics
- *   computed by: closed form H q'' + C q' + G (45 CasADi instructions; not chosen: RNEA 75)
+ *   computed by: RNEA (75 CasADi instructions, cost 98; not chosen, cost: closed form H q'' + C q' + G 107)
  *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
  *   arg[1] in  qd[2]: joint velocities, same order [rad/s]
  *   arg[2] in  qdd[2]: joint accelerations, same order [rad/s^2]

@@ -21,7 +21,7 @@ extern "C" {
 #endif
 
 /* nlink3_mass_matrix: the mass matrix
- *   computed by: closed form H (34 CasADi instructions; not chosen: CRBA 55)
+ *   computed by: closed form H (34 CasADi instructions, cost 74; not chosen, cost: CRBA 118)
  *   arg[0] in  q[3]: joint positions (theta1, theta2, theta3) [rad]
  *   res[0] out H[3x3]: mass matrix H(q) [kg*m^2]; column-major, entry (i, j) at [i + 3*j]
  * Call: nlink3_mass_matrix(arg, res, iw, w, 0) with arg/res arrays of nlink3_mass_matrix_SZ_ARG/_SZ_RES pointers, iw of
@@ -69,7 +69,7 @@ int nlink3_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_in
 #define nlink3_coriolis_SZ_IW 0
 #define nlink3_coriolis_SZ_W 0
 /* nlink3_gravity: the gravity vector
- *   computed by: closed form G (20 CasADi instructions; not chosen: RNEA(q, 0, 0) 48)
+ *   computed by: closed form G (20 CasADi instructions, cost 68; not chosen, cost: RNEA(q, 0, 0) 153)
  *   arg[0] in  q[3]: joint positions (theta1, theta2, theta3) [rad]
  *   res[0] out G[3]: gravity vector dV/dq [N*m]
  * Call: nlink3_gravity(arg, res, iw, w, 0) with arg/res arrays of nlink3_gravity_SZ_ARG/_SZ_RES pointers, iw of
@@ -93,7 +93,7 @@ int nlink3_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int
 #define nlink3_gravity_SZ_IW 0
 #define nlink3_gravity_SZ_W 0
 /* nlink3_forward_dynamics: forward dynamics
- *   computed by: LDL^T of closed form H with RNEA(q, q', 0) (112 CasADi instructions; not chosen: ABA 190)
+ *   computed by: LDL^T of closed form H with RNEA(q, q', 0) (116 CasADi instructions, cost 248; not chosen, cost: ABA 321)
  *   arg[0] in  q[3]: joint positions (theta1, theta2, theta3) [rad]
  *   arg[1] in  qd[3]: joint velocities, same order [rad/s]
  *   arg[2] in  u[2]: actuator inputs of theta1, theta2 [N*m]
@@ -119,7 +119,7 @@ int nlink3_forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 #define nlink3_forward_dynamics_SZ_IW 0
 #define nlink3_forward_dynamics_SZ_W 0
 /* nlink3_inverse_dynamics: inverse dynamics
- *   computed by: RNEA (81 CasADi instructions; not chosen: closed form H q'' + C q' + G 117)
+ *   computed by: RNEA (81 CasADi instructions, cost 180; not chosen, cost: closed form H q'' + C q' + G 265)
  *   arg[0] in  q[3]: joint positions (theta1, theta2, theta3) [rad]
  *   arg[1] in  qd[3]: joint velocities, same order [rad/s]
  *   arg[2] in  qdd[3]: joint accelerations, same order [rad/s^2]

@@ -21,7 +21,7 @@ extern "C" {
 #endif
 
 /* pendubot_mass_matrix: the mass matrix
- *   computed by: closed form H (14 CasADi instructions; not chosen: CRBA 25)
+ *   computed by: closed form H (14 CasADi instructions, cost 24; not chosen, cost: CRBA 52)
  *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
  *   res[0] out H[2x2]: mass matrix H(q) [kg*m^2]; column-major, entry (i, j) at [i + 2*j]
  * Call: pendubot_mass_matrix(arg, res, iw, w, 0) with arg/res arrays of pendubot_mass_matrix_SZ_ARG/_SZ_RES pointers, iw of
@@ -69,7 +69,7 @@ int pendubot_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_
 #define pendubot_coriolis_SZ_IW 0
 #define pendubot_coriolis_SZ_W 0
 /* pendubot_gravity: the gravity vector
- *   computed by: closed form G (3 CasADi instructions; not chosen: RNEA(q, 0, 0) 3)
+ *   computed by: closed form G (3 CasADi instructions, cost 0; not chosen, cost: RNEA(q, 0, 0) 0)
  *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
  *   res[0] out G[2]: gravity vector dV/dq [N*m]
  * Call: pendubot_gravity(arg, res, iw, w, 0) with arg/res arrays of pendubot_gravity_SZ_ARG/_SZ_RES pointers, iw of
@@ -93,7 +93,7 @@ int pendubot_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define pendubot_gravity_SZ_IW 0
 #define pendubot_gravity_SZ_W 0
 /* pendubot_forward_dynamics: forward dynamics
- *   computed by: LDL^T of closed form H with closed form C q' + G (39 CasADi instructions; not chosen: ABA 57)
+ *   computed by: LDL^T of closed form H with closed form C q' + G (40 CasADi instructions, cost 76; not chosen, cost: ABA 90)
  *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
  *   arg[1] in  qd[2]: joint velocities, same order [rad/s]
  *   arg[2] in  u[1]: actuator inputs of theta1 [N*m]
@@ -119,7 +119,7 @@ int pendubot_forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res,
 #define pendubot_forward_dynamics_SZ_IW 0
 #define pendubot_forward_dynamics_SZ_W 0
 /* pendubot_inverse_dynamics: inverse dynamics
- *   computed by: closed form H q'' + C q' + G (37 CasADi instructions; not chosen: RNEA 46)
+ *   computed by: closed form H q'' + C q' + G (37 CasADi instructions, cost 63; not chosen, cost: RNEA 70)
  *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
  *   arg[1] in  qd[2]: joint velocities, same order [rad/s]
  *   arg[2] in  qdd[2]: joint accelerations, same order [rad/s^2]

@@ -21,7 +21,7 @@ extern "C" {
 #endif
 
 /* pendubot_vertical_mass_matrix: the mass matrix
- *   computed by: closed form H (14 CasADi instructions; not chosen: CRBA 25)
+ *   computed by: closed form H (14 CasADi instructions, cost 24; not chosen, cost: CRBA 52)
  *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
  *   res[0] out H[2x2]: mass matrix H(q) [kg*m^2]; column-major, entry (i, j) at [i + 2*j]
  * Call: pendubot_vertical_mass_matrix(arg, res, iw, w, 0) with arg/res arrays of pendubot_vertical_mass_matrix_SZ_ARG/_SZ_RES pointers, iw of
@@ -69,7 +69,7 @@ int pendubot_vertical_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res
 #define pendubot_vertical_coriolis_SZ_IW 0
 #define pendubot_vertical_coriolis_SZ_W 0
 /* pendubot_vertical_gravity: the gravity vector
- *   computed by: closed form G (12 CasADi instructions; not chosen: RNEA(q, 0, 0) 31)
+ *   computed by: closed form G (12 CasADi instructions, cost 44; not chosen, cost: RNEA(q, 0, 0) 98)
  *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
  *   res[0] out G[2]: gravity vector dV/dq [N*m]
  * Call: pendubot_vertical_gravity(arg, res, iw, w, 0) with arg/res arrays of pendubot_vertical_gravity_SZ_ARG/_SZ_RES pointers, iw of
@@ -93,7 +93,7 @@ int pendubot_vertical_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res,
 #define pendubot_vertical_gravity_SZ_IW 0
 #define pendubot_vertical_gravity_SZ_W 0
 /* pendubot_vertical_forward_dynamics: forward dynamics
- *   computed by: LDL^T of closed form H with closed form C q' + G (50 CasADi instructions; not chosen: ABA 83)
+ *   computed by: LDL^T of closed form H with closed form C q' + G (51 CasADi instructions, cost 122; not chosen, cost: ABA 151)
  *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
  *   arg[1] in  qd[2]: joint velocities, same order [rad/s]
  *   arg[2] in  u[1]: actuator inputs of theta1 [N*m]
@@ -119,7 +119,7 @@ int pendubot_vertical_forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int
 #define pendubot_vertical_forward_dynamics_SZ_IW 0
 #define pendubot_vertical_forward_dynamics_SZ_W 0
 /* pendubot_vertical_inverse_dynamics: inverse dynamics
- *   computed by: closed form H q'' + C q' + G (48 CasADi instructions; not chosen: RNEA 56)
+ *   computed by: closed form H q'' + C q' + G (48 CasADi instructions, cost 109; not chosen, cost: RNEA 116)
  *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
  *   arg[1] in  qd[2]: joint velocities, same order [rad/s]
  *   arg[2] in  qdd[2]: joint accelerations, same order [rad/s^2]
