@@ -34,7 +34,7 @@ from underact.derive.lagrange import derive_model
 from underact.derive.model import DerivedModel
 from underact.derive.models import load, nlink
 from underact.derive.resolve import Resolved
-from underact.derive.spec import JointType
+from underact.derive.spec import JointType, ModelSpec
 from underact.verify.reference.precise import forward_dynamics_error
 
 STATES = 64
@@ -52,10 +52,14 @@ class BenchModel:
     passive: tuple[str, ...] = ()
     links: int | None = None  # planar nlink family
 
-    def derive(self) -> DerivedModel:
+    def spec(self) -> ModelSpec:
+        """The model's spec (a file is read and checked here: cheap, and before anything is compiled)."""
         if self.links is not None:
-            return derive_model(nlink(self.links))
-        return derive_model(load(self.source, passive=list(self.passive) or None))
+            return nlink(self.links)
+        return load(self.source, passive=list(self.passive) or None)
+
+    def derive(self) -> DerivedModel:
+        return derive_model(self.spec())
 
 
 @dataclass(frozen=True)
@@ -171,14 +175,6 @@ def chain_text(model: DerivedModel) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _states_text(n: int, seed: int) -> tuple[str, np.ndarray]:
-    rng = np.random.default_rng(seed)
-    X = np.hstack(
-        [rng.uniform(-np.pi, np.pi, (STATES, n)), rng.uniform(-2, 2, (STATES, n)), rng.uniform(-1, 1, (STATES, n))]
-    )
-    return f"{STATES}\n" + "\n".join(" ".join(repr(float(v)) for v in row) for row in X) + "\n", X
-
-
 def _sizes(f: ca.Function) -> dict[str, int]:
     sz_arg, sz_res, sz_iw, sz_w = f.sz_arg(), f.sz_res(), f.sz_iw(), f.sz_w()
     return {"sz_arg": sz_arg, "sz_res": sz_res, "sz_iw": sz_iw, "sz_w": sz_w}
@@ -195,24 +191,32 @@ def _run(cmd: list[str]) -> dict[str, list[float]]:
     return out
 
 
-def bench_model(spec: BenchModel, pinocchio: Path, iters: int, folder: Path, seed: int = 0) -> DynamicsRow:
-    """Derive, generate, compile and time one model on both sides; refuses if the two models differ."""
-    t0 = time.perf_counter()
-    model = spec.derive()
-    derive_seconds = time.perf_counter() - t0
+@dataclass(frozen=True)
+class UnderactSide:
+    """The generated side of one model: its kernels' figures and state 0's accelerations."""
+
+    generate_seconds: float
+    c_bytes: int
+    compile_seconds: float
+    ns: dict[str, float]  # "fd", "id", "h" -> CPU ns per call
+    qdd0: np.ndarray  # (n,) forward dynamics at state 0
+    fd_method: str
+    fd: ca.Function
+
+
+def underact_side(model: DerivedModel, work: Path, states: Path, iters: int) -> UnderactSide:
+    """Generate FD, ID and H of ``model`` into ``work``, compile them at -O2 with the timing harness and run it."""
     pre = c_name(model.name)
     t0 = time.perf_counter()
     fs = model_functions(model)
     funcs = {f.name(): f for f in fs.functions}
     fd, idyn, H = (funcs[f"{pre}_{k}"] for k in ("forward_dynamics", "inverse_dynamics", "mass_matrix"))
-    work = folder / pre
     work.mkdir(parents=True, exist_ok=True)
     cg = ca.CodeGenerator(f"{pre}_bench_kernels.c", {"with_header": True, "casadi_real": "double", "casadi_int": "int"})
     for f in (fd, idyn, H):
         cg.add(f)
     cg.generate(str(work) + os.sep)
     generate_seconds = time.perf_counter() - t0
-    c_bytes = (work / f"{pre}_bench_kernels.c").stat().st_size
     kernels = [
         {"name": "fd", "function": fd.name(), "args": ["q", "v", "u"], "n_out": model.n, **_sizes(fd)},
         {"name": "id", "function": idyn.name(), "args": ["q", "v", "w"], "n_out": model.n, **_sizes(idyn)},
@@ -233,63 +237,88 @@ def bench_model(spec: BenchModel, pinocchio: Path, iters: int, folder: Path, see
     )
     (work / "bench.c").write_text(harness)
     binary = work / "bench"
+    kernels_c = work / f"{pre}_bench_kernels.c"
     compile_seconds = _compile(
-        [
-            "gcc",
-            "-O2",
-            "-std=c99",
-            "-o",
-            str(binary),
-            str(work / "bench.c"),
-            str(work / f"{pre}_bench_kernels.c"),
-            "-lm",
-        ],
+        ["gcc", "-O2", "-std=c99", "-o", str(binary), str(work / "bench.c"), str(kernels_c), "-lm"],
         f"the generated dynamics of {model.name}",
     )
-    (work / "chain.txt").write_text(chain_text(model))
-    text, X = _states_text(model.n, seed)
-    (work / "states.txt").write_text(text)
-    ours = _run([str(binary), str(work / "states.txt"), str(iters)])
+    out = _run([str(binary), str(states), str(iters)])
+    choice = next(c for c in fs.choices if c.kernel == "forward_dynamics")
+    return UnderactSide(
+        generate_seconds,
+        kernels_c.stat().st_size,
+        compile_seconds,
+        {k: out[k][0] for k in ("fd", "id", "h")},
+        np.array(out["qdd"]),
+        choice.method,
+        fd,
+    )
+
+
+def write_states(path: Path, X: np.ndarray) -> None:
+    """The states file both sides read: count, then one state (q, q', w) per line."""
+    path.write_text(f"{len(X)}\n" + "\n".join(" ".join(repr(float(v)) for v in row) for row in X) + "\n")
+
+
+def seeded_states(n: int, seed: int) -> np.ndarray:
+    """(STATES, 3n): q in [−π, π], q' in [−2, 2], w (q'' or τ) in [−1, 1]."""
+    rng = np.random.default_rng(seed)
+    return np.hstack(
+        [rng.uniform(-np.pi, np.pi, (STATES, n)), rng.uniform(-2, 2, (STATES, n)), rng.uniform(-1, 1, (STATES, n))]
+    )
+
+
+def bench_model(spec: BenchModel, pinocchio: Path, iters: int, folder: Path, seed: int = 0) -> DynamicsRow:
+    """Derive, generate, compile and time one model on both sides; refuses if the two models differ."""
+    t0 = time.perf_counter()
+    model = spec.derive()
+    derive_seconds = time.perf_counter() - t0
+    work = folder / c_name(model.name)
+    work.mkdir(parents=True, exist_ok=True)
+    n = model.n
+    X = seeded_states(n, seed)
+    write_states(work / "states.txt", X)
+    ours = underact_side(model, work, work / "states.txt", iters)
     # Pinocchio takes τ for every joint: B u, i.e. w at the actuated joints and 0 at the passive ones
     B = np.array(model.B.tolist(), float)
-    n = model.n
     Xp = X.copy()
     Xp[:, 2 * n :] = (B @ (B.T @ X[:, 2 * n :].T)).T
-    (work / "states_pin.txt").write_text(
-        f"{STATES}\n" + "\n".join(" ".join(repr(float(v)) for v in row) for row in Xp) + "\n"
-    )
+    write_states(work / "states_pin.txt", Xp)
+    (work / "chain.txt").write_text(chain_text(model))
     theirs = _run([str(pinocchio), str(work / "chain.txt"), str(work / "states_pin.txt"), str(iters)])
-    a, b = np.array(ours["qdd"]), np.array(theirs["qdd"])
+    b = np.array(theirs["qdd"])
     friction = any(sp.sympify(f) != 0 for f in model.F)
-    if not friction and np.max(np.abs(a - b)) > AGREEMENT * max(1.0, float(np.max(np.abs(b)))):
+    if not friction and np.max(np.abs(ours.qdd0 - b)) > AGREEMENT * max(1.0, float(np.max(np.abs(b)))):
         raise UnderactError(
             f"model {model.name}: the generated forward dynamics and Pinocchio's ABA disagree at state 0 "
-            f"({a} vs {b}): the two sides do not describe the same model"
+            f"({ours.qdd0} vs {b}): the two sides do not describe the same model"
         )
     fd_error = None
     if spec.links is not None:
+        fd = ours.fd
         fd_error = forward_dynamics_error(model, lambda q, qd, u: fd(q, qd, u).full(), samples=20, seed=seed)
-    choice = next(c for c in fs.choices if c.kernel == "forward_dynamics")
     return DynamicsRow(
         model=model.name,
         n=n,
         derive_seconds=derive_seconds,
-        generate_seconds=generate_seconds,
-        c_bytes=c_bytes,
-        compile_seconds=compile_seconds,
-        fd_ns=ours["fd"][0],
-        id_ns=ours["id"][0],
-        h_ns=ours["h"][0],
+        generate_seconds=ours.generate_seconds,
+        c_bytes=ours.c_bytes,
+        compile_seconds=ours.compile_seconds,
+        fd_ns=ours.ns["fd"],
+        id_ns=ours.ns["id"],
+        h_ns=ours.ns["h"],
         aba_ns=theirs["aba"][0],
         rnea_ns=theirs["rnea"][0],
         crba_ns=theirs["crba"][0],
-        fd_method=choice.method,
+        fd_method=ours.fd_method,
         fd_error=fd_error,
     )
 
 
 def bench_dynamics(models: Sequence[BenchModel], iters: int = 200_000) -> int:
     """Print one row per model and the issue's targets as met / not met. Returns 0 (figures, not a test)."""
+    for spec in models:  # a bad file is reported before Pinocchio is compiled
+        spec.spec()
     pinocchio = pinocchio_harness()
     version = _pinocchio_paths()[0]
     print(

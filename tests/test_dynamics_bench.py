@@ -1,0 +1,99 @@
+"""`underact bench dynamics`'s two sides, short of compiling Pinocchio's headers (minutes; the benchmark
+does that once and caches it): the chain file it hands Pinocchio describes the model (checked with
+Pinocchio's Python bindings, the `pin` test extra, building the model exactly as the C++ harness does), and
+the generated side compiles, times its kernels and returns what the kernels compute."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from helpers import ROOT, SEED, random_chain_urdf, run
+from underact.derive import derive_model
+from underact.derive.models import load, nlink
+from underact.derive.urdf_model import load_urdf
+from underact.verify.dynamics_bench import chain_text, seeded_states, underact_side, write_states
+
+
+def _pinocchio_model(text: str):  # type: ignore[no-untyped-def]
+    """The chain file read as pinocchio_bench.cpp.jinja reads it (same joint types, placements, inertias)."""
+    pin = pytest.importorskip("pinocchio")
+    rows = text.split("\n")
+    n = int(rows[0])
+    model = pin.Model()
+    parent = 0
+    for k in range(n):
+        v = [float(t) for t in rows[1 + k].split()]
+        kind, axis, xyz, R = int(v[0]), np.array(v[1:4]), np.array(v[4:7]), np.array(v[7:16]).reshape(3, 3)
+        mass, com, (xx, xy, xz, yy, yz, zz) = v[16], np.array(v[17:20]), v[20:26]
+        inertia = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+        aligned = [i for i in range(3) if np.linalg.norm(axis - np.eye(3)[i]) < 1e-15]
+        if kind == 0:
+            joint = (
+                [pin.JointModelRX, pin.JointModelRY, pin.JointModelRZ][aligned[0]]()
+                if aligned
+                else pin.JointModelRevoluteUnaligned(axis)
+            )
+        else:
+            joint = (
+                [pin.JointModelPX, pin.JointModelPY, pin.JointModelPZ][aligned[0]]()
+                if aligned
+                else pin.JointModelPrismaticUnaligned(axis)
+            )
+        parent = model.addJoint(parent, joint, pin.SE3(R, xyz), f"j{k}")
+        model.appendBodyToJoint(parent, pin.Inertia(mass, com, inertia), pin.SE3.Identity())
+    model.gravity.linear = np.array([float(t) for t in rows[1 + n].split()])
+    return pin, model
+
+
+@pytest.mark.parametrize("source", ["pendubot", "nlink4", "arm3", "random-spatial"])
+def test_the_chain_handed_to_pinocchio_is_the_model(source: str, tmp_path: Path) -> None:
+    if source == "nlink4":
+        model = derive_model(nlink(4))
+    elif source == "arm3":
+        model = derive_model(load(str(ROOT / "tests" / "data" / "robots" / "arm3.toml")))
+    elif source == "random-spatial":
+        path = tmp_path / "chain.urdf"
+        path.write_text(random_chain_urdf(SEED + 7, 4, planar=False))
+        model = derive_model(load_urdf(path, passive=["j2"]))
+    else:
+        model = derive_model(load(source))
+    pin, pmodel = _pinocchio_model(chain_text(model))
+    data = pmodel.createData()
+    from underact.derive.codegen.functions import model_functions
+
+    fd = next(f for f in model_functions(model).functions if f.name().endswith("_forward_dynamics"))
+    B = np.array(model.B.tolist(), float)
+    friction = any(f != 0 for f in model.F)
+    X = seeded_states(model.n, SEED)
+    n = model.n
+    for row in X[:10]:
+        q, v, w = row[:n], row[n : 2 * n], row[2 * n :]
+        u = B.T @ w
+        ours = fd(q, v, u).full().ravel()
+        if friction:
+            continue  # Pinocchio's ABA has no joint friction: compared on the friction-free models only
+        theirs = pin.aba(pmodel, data, q, v, B @ u)
+        np.testing.assert_allclose(ours, theirs, rtol=1e-9, atol=1e-9 * (1 + np.max(np.abs(theirs))))
+
+
+def test_the_generated_side_compiles_times_and_computes_the_kernels(tmp_path: Path) -> None:
+    model = derive_model(nlink(3))
+    X = seeded_states(model.n, SEED)
+    write_states(tmp_path / "states.txt", X)
+    side = underact_side(model, tmp_path / "work", tmp_path / "states.txt", iters=2000)
+    assert set(side.ns) == {"fd", "id", "h"} and all(0 < t < 1e6 for t in side.ns.values())
+    n = model.n
+    B = np.array(model.B.tolist(), float)
+    expected = side.fd(X[0, :n], X[0, n : 2 * n], B.T @ X[0, 2 * n :]).full().ravel()
+    np.testing.assert_allclose(side.qdd0, expected, rtol=1e-14, atol=1e-14)
+    assert side.c_bytes > 0 and side.compile_seconds > 0
+
+
+def test_the_benchmark_says_what_is_missing_instead_of_a_traceback(tmp_path: Path) -> None:
+    r = run("bench", "dynamics", "--links", "2,11", cache=tmp_path)
+    assert r.returncode == 2 and "Traceback" not in r.stderr and "--links" in r.stderr
+    r = run("bench", "dynamics", "--model", str(tmp_path / "missing.urdf"), "--links", "2", cache=tmp_path)
+    assert r.returncode != 0 and "Traceback" not in r.stderr
