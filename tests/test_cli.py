@@ -146,12 +146,13 @@ def test_firmware_command(tmp_path: Path) -> None:
         "bss_bytes",
         "stack_bytes",
         "instructions_per_step",
+        "forward_dynamics_instructions",
         "soft_double",
         "max_rel_error",
         "passed",
     ):
         assert key in report
-    assert "instructions_per_step" in r.stdout
+    assert "instructions_per_step" in r.stdout and "forward_dynamics" in r.stdout
 
 
 ENERGY_FILE = """
@@ -218,7 +219,7 @@ def test_user_mistakes_and_missing_tools_end_in_one_clear_error(case: str, tmp_p
         "firmware-unknown-controller": (
             ["firmware", "furuta", "--controller", "pid", "--out", str(tmp_path / "fw")],
             "--controller = 'pid': unknown controller (fix: this model's profile emits hybrid, lqr; "
-            "any model: lqr, avsc, avsc_bl, bangbang, hybrid)",
+            "any model: lqr, avsc, avsc_bl, bangbang, hybrid, asmc)",
         ),
         "unknown-claim-kind": (["simulate", str(scenario)], "claims[0].kind = 'settle': Input should be 'settles'"),
         "set-point-unknown-coordinate": (["verify", "pendubot", "--set-point", "theta9=1"], "theta9"),

@@ -431,7 +431,10 @@ def cmd_firmware(args: argparse.Namespace) -> int:
             f"(controller + dynamics objects); image {r.image}"
         )
         print(f"  stack_bytes painted {r.stack_bytes.painted}, -fstack-usage chain {r.stack_bytes.stack_usage_su}")
-        print(f"  instructions_per_step {r.instructions_per_step}  soft_double {r.soft_double}")
+        print(
+            f"  instructions_per_step {r.instructions_per_step}  forward_dynamics {r.forward_dynamics_instructions} "
+            f"instructions per call  soft_double {r.soft_double}"
+        )
         loop = r.closed_loop
         print(
             f"  max_rel_error {r.max_rel_error:.3g} (vectors vs host double reference); "

@@ -88,6 +88,7 @@ class FirmwareReport:
     stack_bytes: StackUse
     instructions_per_step: float
     instruction_count_method: str
+    forward_dynamics_instructions: float  # one call of the plant's <model>_forward_dynamics, same method
     soft_double: bool | None
     nm_undefined: dict[str, list[str]]
     max_rel_error: float
@@ -340,6 +341,7 @@ def firmware(
         )
     cal_instr = 10000 * 12  # 10 nops + subs + bne per iteration (the loop that -O2 emits)
     instr = float(vals["STEP_TICKS_200"][0]) / 200 * cal_instr / float(vals["CAL_TICKS"][0])
+    fd_instr = float(vals["FD_TICKS_200"][0]) / 200 * cal_instr / float(vals["CAL_TICKS"][0])
     kernel_bytes = sum(sizes[o]["text_bytes"] + sizes[o]["data_bytes"] for o in objs)
     max_rel = max(float(vals["FD_MAX_REL_ERROR"][0]), float(vals["CTL_MAX_REL_ERROR"][0]))
     loop_diff = float(vals["LOOP_MAX_ANGLE_DIFF"][0])
@@ -356,6 +358,7 @@ def firmware(
         objects={o: sizes[o] for o in objs},
         stack_bytes=StackUse(int(vals["STACK_PAINTED"][0]), stack_su, {k: su[k] for k in chain + kernels}),
         instructions_per_step=round(instr, 1),
+        forward_dynamics_instructions=round(fd_instr, 1),
         instruction_count_method="QEMU -icount shift=0, SysTick around 200 steps, calibrated in the same run by "
         "10 000 iterations of a 12-instruction loop",
         soft_double=soft,
