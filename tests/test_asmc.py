@@ -118,6 +118,7 @@ def test_the_builtin_campaign_balances_inside_its_certified_box(tmp_path) -> Non
         assert float(np.max(errors(setup.config, trace.x))) <= cert.angle_error
 
 
+@pytest.mark.slow
 def test_the_command_line_asks_for_the_sliding_mode_law_by_kind(tmp_path) -> None:  # type: ignore[no-untyped-def]
     """--controller asmc: the Furuta profile's certified design (σ* = 0.5), defaults for a newcomer's model
     file at its own set point, and a requested set point moves the equilibrium the surface is built at."""

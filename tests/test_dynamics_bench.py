@@ -48,7 +48,11 @@ def _pinocchio_model(text: str):  # type: ignore[no-untyped-def]
     return pin, model
 
 
-@pytest.mark.parametrize("source", ["pendubot", "nlink4", "arm3", "random-spatial"])
+@pytest.mark.parametrize(
+    "source",
+    ["pendubot", pytest.param("nlink4", marks=pytest.mark.slow), pytest.param("arm3", marks=pytest.mark.slow),
+     pytest.param("random-spatial", marks=pytest.mark.slow)],
+)  # fmt: skip
 def test_the_chain_handed_to_pinocchio_is_the_model(source: str, tmp_path: Path) -> None:
     if source == "nlink4":
         model = derive_model(nlink(4))

@@ -140,6 +140,7 @@ def _forward_dynamics_error(links: int, samples: int) -> float:
     return forward_dynamics_error(model, lambda q, qd, u: fd(q, qd, u).full(), samples, SEED)
 
 
+@pytest.mark.slow
 def test_forward_dynamics_of_eight_links_is_accurate_to_1e_13_on_all_states() -> None:
     assert _forward_dynamics_error(8, 40) <= 1e-13
 
