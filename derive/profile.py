@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import enum
 import re
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, TypeAlias
 
@@ -19,6 +19,8 @@ from underact.derive.controllers.law import ControllerLaw, SwingUpGains, Switchi
 from underact.derive.errors import ModelError
 
 if TYPE_CHECKING:
+    import numpy as np
+
     from underact.derive.model import DerivedModel
 
 
@@ -75,6 +77,17 @@ def state_box(model: DerivedModel, box: Mapping[str, float] | None, field: str) 
 def c_identifier(label: str) -> str:
     """A set point's name as part of a C identifier: letters, digits and _ kept, anything else _."""
     return re.sub(r"\W", "_", label, flags=re.ASCII) or "_"
+
+
+def state_weights(model: DerivedModel, weights: Sequence[float] | None, where: str) -> np.ndarray | None:
+    """Q = diag(weights), (2n, 2n), for the state (q, q'); None for None; a ModelError at ``where`` otherwise."""
+    import numpy as np
+
+    if weights is None:
+        return None
+    if len(weights) != 2 * model.n:
+        raise ModelError(f"q_weights needs {2 * model.n} entries (q then q')", field=where, value=list(weights))
+    return np.diag(np.asarray(weights, float))
 
 
 def _named_point(model: DerivedModel, name: str, what: str) -> list[float]:
@@ -139,13 +152,7 @@ class EmitLQR:
 
         from underact.derive.controllers.lqr import lqr
 
-        if self.q_weights is not None and len(self.q_weights) != 2 * model.n:
-            raise ModelError(
-                f"q_weights needs {2 * model.n} entries (q then q')",
-                field=f"controllers.{self.name}.q_weights",
-                value=list(self.q_weights),
-            )
-        Q = None if self.q_weights is None else np.diag(self.q_weights)
+        Q = state_weights(model, self.q_weights, f"controllers.{self.name}.q_weights")
         R = None if self.r_weight == 1.0 else np.eye(model.m) * self.r_weight
 
         def design(point: list[float], name: str) -> ControllerLaw:
@@ -217,11 +224,7 @@ class HybridDesign:
         from underact.derive.controllers.estimator import with_velocity_estimate
         from underact.derive.controllers.hybrid import hybrid
 
-        n2 = 2 * model.n
-        if len(self.q_weights) != n2:
-            raise ModelError(
-                f"q_weights needs {n2} entries (q then q')", field="controller.q_weights", value=list(self.q_weights)
-            )
+        Q = state_weights(model, self.q_weights, "controller.q_weights")
         box = state_box(model, self.catch_box, "controller.catch")
         q_up = point if point is not None else _named_point(model, self.set_point, "controller")
         coords = [str(q) for q in model.coordinates]
@@ -232,7 +235,7 @@ class HybridDesign:
                 )
         integral = {coords.index(k): float(v) for k, v in (self.integral or {}).items()}
         law = hybrid(
-            model, q_up, self.Ts, self.u_max, self.delay, np.diag(self.q_weights), np.eye(model.m) * self.r_weight,
+            model, q_up, self.Ts, self.u_max, self.delay, Q, np.eye(model.m) * self.r_weight,
             box, self.swing, self.catch_factor, self.hysteresis, integral,
         )  # fmt: skip
         if self.velocity_filter_hz is not None:
@@ -295,13 +298,7 @@ class EmitASMC:
             raise ModelError(
                 "the sliding-mode balance law needs a set point", field="--set-point", hint="name one, or q1=…,q2=…"
             )
-        if design.q_weights is not None and len(design.q_weights) != 2 * model.n:
-            raise ModelError(
-                f"q_weights needs {2 * model.n} entries (q then q')",
-                field=f"{where}.q_weights",
-                value=list(design.q_weights),
-            )
-        Q = None if design.q_weights is None else np.diag(design.q_weights)
+        Q = state_weights(model, design.q_weights, f"{where}.q_weights")
         law = asmc(
             model, point, Q, np.eye(model.m) * design.r_weight, k=design.k, epsilon=design.epsilon,
             gamma=design.gamma, gamma_xi=design.gamma_xi, leakage=design.leakage, sigma_star=design.sigma_star,

@@ -49,6 +49,17 @@ def to_casadi(exprs: Sequence[sp.Expr], symbols: Mapping[sp.Symbol, ca.SX]) -> l
     return [tr(sp.sympify(e)) for e in exprs]
 
 
+def to_casadi_matrix(M: sp.Matrix, symbols: Mapping[sp.Symbol, ca.SX]) -> ca.SX:
+    """``M`` (rows, cols) as an SX matrix of the same shape (sympy is row-major, CasADi column-major)."""
+    flat = to_casadi(list(M), symbols)
+    rows, cols = M.shape
+    out = ca.SX(rows, cols)
+    for i in range(rows):
+        for j in range(cols):
+            out[i, j] = flat[i * cols + j]
+    return out
+
+
 def _pow(base: ca.SX, exp: sp.Expr) -> ca.SX:
     if exp.is_Integer:
         k = int(exp)

@@ -14,7 +14,7 @@ import casadi as ca
 import sympy as sp
 
 from underact.derive.codegen import recursive
-from underact.derive.codegen.casadi_bridge import to_casadi
+from underact.derive.codegen.casadi_bridge import to_casadi, to_casadi_matrix
 from underact.derive.controllers.law import ControllerLaw
 from underact.derive.model import DerivedModel
 from underact.derive.resolve import Resolved, exact
@@ -90,17 +90,6 @@ def _sym(names: list[str], label: str) -> tuple[ca.SX, dict[sp.Symbol, ca.SX]]:
     return v, {sp.Symbol(n): v[i] for i, n in enumerate(names)}
 
 
-def _matrix(M: sp.Matrix, sub: dict[sp.Symbol, ca.SX]) -> ca.SX:
-    flat = to_casadi(list(M), sub)
-    rows, cols = M.shape
-    # sympy is row-major, CasADi column-major: build from columns
-    out = ca.SX(rows, cols)
-    for i in range(rows):
-        for j in range(cols):
-            out[i, j] = flat[i * cols + j]
-    return out
-
-
 def _dense(f: ca.Function) -> ca.Function:
     """Outputs as dense matrices (structural zeros written), so the C layout is plain column-major."""
     ins = [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
@@ -130,14 +119,18 @@ def model_functions(model: DerivedModel, symbolic_parameters: bool = False) -> F
     def fold(M: sp.Matrix) -> sp.Matrix:
         return M if symbolic_parameters else M.xreplace(values)
 
-    H = _matrix(fold(model.H), sub)
-    C = _matrix(fold(model.C), sub)
-    G = _matrix(fold(model.G), sub)
-    F = _matrix(fold(model.F), sub)
-    Y = _matrix(fold(model.regressor.Y_base), sub)
-    theta = _matrix(fold(sp.Matrix(model.regressor.theta_base)), sub) if model.regressor.theta_base else ca.SX(0, 1)
+    H = to_casadi_matrix(fold(model.H), sub)
+    C = to_casadi_matrix(fold(model.C), sub)
+    G = to_casadi_matrix(fold(model.G), sub)
+    F = to_casadi_matrix(fold(model.F), sub)
+    Y = to_casadi_matrix(fold(model.regressor.Y_base), sub)
+    theta = (
+        to_casadi_matrix(fold(sp.Matrix(model.regressor.theta_base)), sub)
+        if model.regressor.theta_base
+        else ca.SX(0, 1)
+    )
     B = ca.DM([[float(v) for v in row] for row in model.B.tolist()]) if m else ca.DM(n, 0)
-    E = _matrix(fold(sp.Matrix([model.T + model.V])), sub)
+    E = to_casadi_matrix(fold(sp.Matrix([model.T + model.V])), sub)
     Bu = ca.mtimes(B, u)
     closed_bias = ca.mtimes(C, qd) + G
     args = [q, qd, qdd, u] + extra_in

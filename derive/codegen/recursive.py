@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import casadi as ca
 import sympy as sp
 
-from underact.derive.codegen.casadi_bridge import to_casadi
+from underact.derive.codegen.casadi_bridge import to_casadi_matrix
 from underact.derive.errors import CodegenError
 from underact.derive.resolve import Resolved
 from underact.derive.spec import JointType
@@ -64,16 +64,6 @@ class TracedChain:
         return len(self.joints)
 
 
-def _sx(M: sp.Matrix, sub: Mapping[sp.Symbol, ca.SX]) -> ca.SX:
-    flat = to_casadi(list(M), sub)
-    rows, cols = M.shape
-    out = ca.SX(rows, cols)
-    for i in range(rows):
-        for j in range(cols):
-            out[i, j] = flat[i * cols + j]
-    return out
-
-
 def trace_chain(res: Resolved, sub: Mapping[sp.Symbol, ca.SX], values: Mapping[sp.Symbol, sp.Expr]) -> TracedChain:
     """The joint data of chain ``res`` as CasADi values.
 
@@ -87,7 +77,7 @@ def trace_chain(res: Resolved, sub: Mapping[sp.Symbol, ca.SX], values: Mapping[s
         )
 
     def conv(M: sp.Matrix) -> ca.SX:
-        return _sx(M.xreplace(dict(values)), sub)
+        return to_casadi_matrix(M.xreplace(dict(values)), sub)
 
     joints = []
     for j in res.joints:
@@ -252,9 +242,9 @@ def aba(chain: TracedChain, q: ca.SX, qd: ca.SX, tau: ca.SX) -> ca.SX:
         IA.append(Ik)
         pA.append(_crf(vk, ca.mtimes(Ik, vk)))
         v_prev = vk
-    U: list[ca.SX] = [None] * n  # type: ignore[list-item]
-    d: list[ca.SX] = [None] * n  # type: ignore[list-item]
-    u: list[ca.SX] = [None] * n  # type: ignore[list-item]
+    U = [ca.SX.zeros(6, 1)] * n  # filled from the tip down
+    d = [ca.SX(0)] * n
+    u = [ca.SX(0)] * n
     for k in reversed(range(n)):
         U[k] = ca.mtimes(IA[k], S[k])
         d[k] = ca.dot(S[k], U[k])
