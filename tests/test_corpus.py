@@ -31,6 +31,7 @@ class Case:
     avsc_certified: bool  # verify certifies the general AVSC basis for it
     inputs: int
     zero_is_equilibrium: bool = True  # q = 0 is a stabilizable equilibrium (asked for where no set point is named)
+    firmware: bool = False  # also through `underact firmware` (one model per structure: suite time)
 
     @property
     def args(self) -> list[str]:
@@ -43,14 +44,15 @@ class Case:
 
 CASES = [
     Case(CORPUS / "acrobot.toml", None, True, True, 1),
-    Case(CORPUS / "cart_pendulum.toml", None, True, True, 1),  # prismatic, limits, viscous rail
+    Case(CORPUS / "cart_pendulum.toml", None, True, True, 1, firmware=True),  # prismatic, limits, viscous rail
     Case(CORPUS / "reaction_wheel.toml", None, True, True, 1),  # Coulomb friction on the passive joint
     Case(CORPUS / "telescope.toml", None, False, False, 1, zero_is_equilibrium=False),  # no set point; prismatic
     Case(CORPUS / "three_link.toml", None, True, True, 2),  # two inputs, two set points
-    Case(CORPUS / "rotary_pendulum.toml", None, True, True, 1),  # URDF wrapped in TOML
+    Case(CORPUS / "rotary_pendulum.toml", None, True, True, 1, firmware=True),  # URDF wrapped in TOML
     Case(CORPUS / "rotary_pendulum.urdf", "pivot", False, True, 1),  # URDF directly, no set point
     Case(CORPUS / "planar_urdf_arm.urdf", "wrist", False, True, 1),
-    Case(ROOT / "tests" / "data" / "robots" / "arm3.toml", None, True, True, 2),  # spatial, Coulomb, limits
+    # spatial, two inputs, Coulomb, limits
+    Case(ROOT / "tests" / "data" / "robots" / "arm3.toml", None, True, True, 2, firmware=True),
 ]
 
 
@@ -59,6 +61,8 @@ def test_the_corpus_is_what_the_issue_asks_for() -> None:
     assert any(c.file.suffix == ".urdf" for c in CASES) and any(c.file.suffix == ".toml" for c in CASES)
     assert any(c.lqr for c in CASES) and any(not c.lqr for c in CASES)
     assert any(c.inputs > 1 for c in CASES)
+    firmware = [c for c in CASES if c.firmware]
+    assert any(c.inputs > 1 for c in firmware) and any("urdf" in c.file.read_text() for c in firmware)
     texts = [c.file.read_text() for c in CASES]
     assert any('"prismatic"' in t for t in texts) and any("coulomb" in t for t in texts)
     assert any("limits" in t or "<limit" in t for t in texts)
@@ -117,7 +121,7 @@ def test_every_command(case: Case, tmp_path: Path) -> None:
     else:
         assert r.returncode != 0 and "cannot bound" in r.stderr and "counterexample" in r.stderr, r.stderr
 
-    if toolchain_available() and case.lqr:
+    if toolchain_available() and case.lqr and case.firmware:
         r = run(
             "firmware", *case.args, "--controller", "lqr", "--precision", "float", "--loop-offset", "0.001",
             "--out", str(tmp_path / "fw"), cache=cache, timeout=600,

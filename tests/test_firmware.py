@@ -44,8 +44,11 @@ def test_firmware_image_runs_and_matches_host(
         for syms in r.nm_undefined.values():
             assert not any(s.startswith("__aeabi_d") for s in syms)
     assert r.instructions_per_step > 50 and r.stack_bytes.painted > 0
-    # the plant's forward dynamics counted alone: a 2-DOF kernel with a sincos and divisions, tens to hundreds
-    assert 30 < r.forward_dynamics_instructions < 2000, r.forward_dynamics_instructions
+    # the plant's forward dynamics counted alone; in float (the FPU's precision) a 2-DOF kernel with a sincos
+    # and a few divisions takes hundreds of instructions, in double (software routines on an M4F) far more
+    assert r.forward_dynamics_instructions > 30, r.forward_dynamics_instructions
+    if precision == "float":
+        assert r.forward_dynamics_instructions < 2000, r.forward_dynamics_instructions
     if targets is not None:  # the same image, judged against the firmware targets
         instructions, stack, code = targets
         assert r.instructions_per_step < instructions, r.instructions_per_step
