@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import sympy as sp
 
 from helpers import ROOT, SEED, random_chain_urdf, run
 from underact.derive import derive_model
@@ -70,16 +71,15 @@ def test_the_chain_handed_to_pinocchio_is_the_model(source: str, tmp_path: Path)
 
     fd = next(f for f in model_functions(model).functions if f.name().endswith("_forward_dynamics"))
     B = np.array(model.B.tolist(), float)
-    friction = any(f != 0 for f in model.F)
+    F = sp.lambdify(model.velocities, model.F.xreplace(model.parameter_values()), "numpy")
     X = seeded_states(model.n, SEED)
     n = model.n
     for row in X[:10]:
         q, v, w = row[:n], row[n : 2 * n], row[2 * n :]
         u = B.T @ w
         ours = fd(q, v, u).full().ravel()
-        if friction:
-            continue  # Pinocchio's ABA has no joint friction: compared on the friction-free models only
-        theirs = pin.aba(pmodel, data, q, v, B @ u)
+        # Pinocchio's ABA has no joint friction: it gets the torque after friction, B u − F(q')
+        theirs = pin.aba(pmodel, data, q, v, B @ u - np.ravel(np.asarray(F(*v), float)))
         np.testing.assert_allclose(ours, theirs, rtol=1e-9, atol=1e-9 * (1 + np.max(np.abs(theirs))))
 
 

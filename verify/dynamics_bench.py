@@ -282,13 +282,15 @@ def bench_model(spec: BenchModel, pinocchio: Path, iters: int, folder: Path, see
     # Pinocchio takes τ for every joint: B u, i.e. w at the actuated joints and 0 at the passive ones
     B = np.array(model.B.tolist(), float)
     Xp = X.copy()
-    Xp[:, 2 * n :] = (B @ (B.T @ X[:, 2 * n :].T)).T
+    # … minus the joint friction F(q') our kernels include and Pinocchio's ABA has not, so both solve one system
+    F = sp.lambdify(model.velocities, model.F.xreplace(model.parameter_values()), "numpy")
+    friction = np.array([np.ravel(np.asarray(F(*row[n : 2 * n]), float)) for row in X])
+    Xp[:, 2 * n :] = (B @ (B.T @ X[:, 2 * n :].T)).T - friction
     write_states(work / "states_pin.txt", Xp)
     (work / "chain.txt").write_text(chain_text(model))
     theirs = _run([str(pinocchio), str(work / "chain.txt"), str(work / "states_pin.txt"), str(iters)])
     b = np.array(theirs["qdd"])
-    friction = any(sp.sympify(f) != 0 for f in model.F)
-    if not friction and np.max(np.abs(ours.qdd0 - b)) > AGREEMENT * max(1.0, float(np.max(np.abs(b)))):
+    if np.max(np.abs(ours.qdd0 - b)) > AGREEMENT * max(1.0, float(np.max(np.abs(b)))):
         raise UnderactError(
             f"model {model.name}: the generated forward dynamics and Pinocchio's ABA disagree at state 0 "
             f"({ours.qdd0} vs {b}): the two sides do not describe the same model"
