@@ -17,7 +17,7 @@ from underact.derive import derive_model
 from underact.derive.codegen.functions import c_name
 from underact.derive.codegen.generate import default_controllers, generate
 from underact.derive.models import BUILTINS
-from underact.verify.compiled.validate import LIBM_FLOAT, build, validate
+from underact.verify.compiled.validate import FREESTANDING_RUNTIME, LIBM_FLOAT, build, validate
 
 REFRESH = "underact generate --all --out generated"
 
@@ -80,7 +80,9 @@ def test_paper_models_validate_with_100k_samples(name: str, precision: str) -> N
         assert f.passed, f
     if precision == "float":
         for syms in r.nm_undefined.values():
-            assert all(s in LIBM_FLOAT or s.endswith("_step_float") for s in syms), syms  # no double math routine
+            assert all(s in LIBM_FLOAT | FREESTANDING_RUNTIME or s.endswith("_step_float") for s in syms), (
+                syms
+            )  # no double math
 
 
 @pytest.mark.slow

@@ -191,26 +191,34 @@ def model_functions(model: DerivedModel, symbolic_parameters: bool = False) -> F
             f"{pre}_regressor", [q, qd, qdd] + extra_in, [Y, theta], ["q", "qd", "qdd"] + extra_names, ["Y", "theta"]
         )
     )
-    x = ca.SX.sym("x", 2 * n)
-    dt = ca.SX.sym("dt")
+    fns = [_dense(fn) for fn in f]
+    fns.append(_rk4_step(pre, next(g for g in fns if g.name() == fd.name()), n, m, extra_in))
+    return FunctionSet(pre, fns, [H_choice, G_choice, tau_choice, fd_choice])
 
-    def xdot(xx: ca.SX) -> ca.SX:
-        return ca.vertcat(xx[n:], fd(xx[:n], xx[n:], u, *extra_in))
+
+def _rk4_step(pre: str, fd: ca.Function, n: int, m: int, extra_in: list[ca.SX]) -> ca.Function:
+    """``<model>_rk4_step(x, u, dt[, p]) -> x_next``: one classical RK4 step, x = (q, q') of shape (2n,).
+
+    Built on MX so that the generated C calls the forward-dynamics kernel four times instead
+    of inlining four copies of it (a six-joint arm's file shrinks by a third).
+    """
+    x, u, dt = ca.MX.sym("x", 2 * n), ca.MX.sym("u", m), ca.MX.sym("dt")
+    extra = [ca.MX.sym("p", e.sparsity()) for e in extra_in]  # the parameter vector, if symbolic
+
+    def xdot(xx: ca.MX) -> ca.MX:
+        return ca.vertcat(xx[n:], fd(xx[:n], xx[n:], u, *extra))
 
     k1 = xdot(x)
     k2 = xdot(x + dt / 2 * k1)
     k3 = xdot(x + dt / 2 * k2)
     k4 = xdot(x + dt * k3)
-    f.append(
-        ca.Function(
-            f"{pre}_rk4_step",
-            [x, u, dt] + extra_in,
-            [x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)],
-            ["x", "u", "dt"] + extra_names,
-            ["x_next"],
-        )
+    return ca.Function(
+        f"{pre}_rk4_step",
+        [x, u, dt, *extra],
+        [x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)],
+        ["x", "u", "dt"] + ["p"] * len(extra),
+        ["x_next"],
     )
-    return FunctionSet(pre, [_dense(fn) for fn in f], [H_choice, G_choice, tau_choice, fd_choice])
 
 
 def _traced_chain(

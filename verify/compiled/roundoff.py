@@ -69,7 +69,11 @@ class _Instruction:
 
 @cache
 def _program(f: ca.Function) -> tuple[tuple[_Instruction, ...], int, tuple[int, ...], tuple[int, ...]]:
-    """The instruction list of an SX Function, its work size and the offsets of its inputs and outputs."""
+    """An SX Function's instruction list (an MX one expanded), its work size, its inputs' and outputs' offsets."""
+    if f.is_a("MXFunction"):
+        # a kernel that calls others (the RK4 step calls the forward dynamics): the same
+        # floating-point operations in the same order, inlined
+        f = f.expand()
     if not f.is_a("SXFunction"):
         raise UnboundedOperation(f"{f.name()} is not an SX function: no instruction list to bound")
     prog = []

@@ -51,6 +51,10 @@ STRICT = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fPIC"
 # the libm routines generated code may call: those the float build maps to their f forms, and sincos
 LIBM_DOUBLE = {*FLOAT_FUNCTIONS, "sincos"}
 LIBM_FLOAT = {f + "f" for f in LIBM_DOUBLE}
+# what GCC may call even in freestanding code (its manual: "GCC requires the freestanding
+# environment provide memcpy, memmove, memset and memcmp"); -O2 turns CasADi's zero-filling
+# copy loop into memset. Every embedded C library has them; none allocates.
+FREESTANDING_RUNTIME = {"memcpy", "memmove", "memset", "memcmp"}
 # "well-conditioned" states, reported apart: those where a solve with H loses at most
 # 10⁻¹² (double) or 10⁻⁵ (float) to rounding, u·cond(H) ≤ that: cond(H) ≤ 900 (double), ≤ 17 (float)
 UNIT_ROUNDOFF = {p.value: p.unit_roundoff for p in Precision}
@@ -210,7 +214,11 @@ class FunctionReport:
 
 @dataclass
 class ValidationReport:
-    """``underact validate`` for one model and precision; ``as_dict()`` is its JSON."""
+    """``underact validate`` for one model and precision; ``as_dict()`` is its JSON.
+
+    libm_only: the objects call nothing but libm (in the build's precision) and
+    :data:`FREESTANDING_RUNTIME`.
+    """
 
     model: str
     precision: str
@@ -400,7 +408,7 @@ def validate(
 
 
 def _libm_only(undef: dict[str, list[str]], precision: str, functions: Iterable[str]) -> bool:
-    allowed = LIBM_FLOAT if precision == "float" else LIBM_DOUBLE | LIBM_FLOAT
+    allowed = (LIBM_FLOAT if precision == "float" else LIBM_DOUBLE | LIBM_FLOAT) | FREESTANDING_RUNTIME
     for src, syms in undef.items():
         for s in syms:
             if s in allowed:
