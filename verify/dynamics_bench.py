@@ -28,13 +28,14 @@ import sympy as sp
 from underact.derive.cache import cache_dir
 from underact.derive.codegen.ctext import Verbatim
 from underact.derive.codegen.functions import c_name, model_functions
-from underact.derive.codegen.generate import template_environment
+from underact.derive.codegen.generate import generate, template_environment
 from underact.derive.errors import BuildError, ToolchainMissing, UnderactError
 from underact.derive.lagrange import derive_model
 from underact.derive.model import DerivedModel
 from underact.derive.models import load, nlink
 from underact.derive.resolve import Resolved
 from underact.derive.spec import JointType, ModelSpec
+from underact.verify.properties.checks import Context, run_checks
 from underact.verify.reference.precise import forward_dynamics_error
 
 STATES = 64
@@ -42,6 +43,12 @@ AGREEMENT = 1e-8  # relative difference of state 0's q'' between the two sides t
 TARGET_RATIO = {6: 7.0, 8: 5.0, 10: 4.0}  # nlink N: forward dynamics at least this much faster than ABA
 TARGET_PENDUBOT_NS = 15.0
 TARGET_ERROR = {8: 1e-13, 10: 1e-12}  # nlink N: forward-dynamics relative error against 40 digits
+# a six-joint spatial arm from a URDF: the whole `generate` (derive included), a strict -O2 compile of
+# its dynamics C, that file's size, the forward dynamics against ABA, verify's exact structural checks
+TARGET_ARM = {"generate_seconds": 30.0, "compile_seconds": 10.0, "c_kilobytes": 200.0, "fd_ratio": 4.0}
+TARGET_ARM_VERIFY_SECONDS = 120.0
+ARM_JOINTS = 6
+STRUCTURAL_CHECKS = ("symmetry", "positive_definite", "skew_symmetry", "energy_balance", "regressor", "underactuation")
 
 
 @dataclass(frozen=True)
@@ -60,6 +67,11 @@ class BenchModel:
 
     def derive(self) -> DerivedModel:
         return derive_model(self.spec())
+
+    @property
+    def is_file(self) -> bool:
+        """A model file (a URDF or TOML the user brings), not a built-in name."""
+        return self.links is None and Path(self.source).suffix.lower() in (".urdf", ".toml")
 
 
 @dataclass(frozen=True)
@@ -80,9 +92,63 @@ class DynamicsRow:
     crba_ns: float
     fd_method: str
     fd_error: float | None  # against 40 digits (nlink family only: its closed form is cheap to evaluate)
+    pipeline: PipelineFigures | None = None  # a model file's whole generate / compile / verify
+    from_urdf: bool = False
+
+    def as_dict(self) -> dict[str, object]:
+        out = dict(self.__dict__)
+        out["pipeline"] = self.pipeline.as_dict() if self.pipeline is not None else None
+        return out
+
+
+@dataclass(frozen=True)
+class PipelineFigures:
+    """What a user bringing a model file waits for: ``underact generate`` (derive included) [s], the
+    dynamics C it writes [bytes], that file's strict -O2 compile [s], and ``underact verify``'s exact
+    structural checks [s] with their statuses."""
+
+    generate_seconds: float
+    dynamics_c_bytes: int
+    compile_seconds: float
+    verify_seconds: float
+    verify_statuses: dict[str, str]
 
     def as_dict(self) -> dict[str, object]:
         return dict(self.__dict__)
+
+
+def pipeline_figures(spec: ModelSpec, work: Path) -> PipelineFigures:
+    """Derive ``spec`` afresh, generate its folder into ``work``, compile its dynamics, run the structural checks."""
+    t0 = time.perf_counter()
+    model = derive_model(spec)
+    out = work / "generated"
+    generate(model, out)
+    generate_seconds = time.perf_counter() - t0
+    dynamics = out / f"{c_name(model.name)}_dynamics.c"
+    compile_seconds = _compile(
+        [
+            "gcc",
+            "-std=c99",
+            "-O2",
+            "-Wall",
+            "-Wextra",
+            "-Werror",
+            "-pedantic",
+            "-c",
+            str(dynamics),
+            "-o",
+            str(work / "dynamics.o"),
+        ],
+        f"the generated dynamics of {model.name}",
+    )
+    results = run_checks(Context(model), only=STRUCTURAL_CHECKS)
+    return PipelineFigures(
+        generate_seconds,
+        dynamics.stat().st_size,
+        compile_seconds,
+        sum(r.seconds for r in results),
+        {r.name: r.status.name for r in results},
+    )
 
 
 def _pinocchio_paths() -> tuple[str, Path, Path]:
@@ -296,9 +362,12 @@ def bench_model(spec: BenchModel, pinocchio: Path, iters: int, folder: Path, see
             f"({ours.qdd0} vs {b}): the two sides do not describe the same model"
         )
     fd_error = None
+    pipeline = None
     if spec.links is not None:
         fd = ours.fd
         fd_error = forward_dynamics_error(model, lambda q, qd, u: fd(q, qd, u).full(), samples=20, seed=seed)
+    elif spec.is_file:
+        pipeline = pipeline_figures(spec.spec(), work)
     return DynamicsRow(
         model=model.name,
         n=n,
@@ -314,6 +383,8 @@ def bench_model(spec: BenchModel, pinocchio: Path, iters: int, folder: Path, see
         crba_ns=theirs["crba"][0],
         fd_method=ours.fd_method,
         fd_error=fd_error,
+        pipeline=pipeline,
+        from_urdf=spec.source.lower().endswith(".urdf"),
     )
 
 
@@ -351,8 +422,28 @@ def bench_dynamics(models: Sequence[BenchModel], iters: int = 200_000) -> int:
     finally:
         shutil.rmtree(folder, ignore_errors=True)  # a temporary folder of our own
     print("x: Pinocchio ns / underact ns, measured in this run")
+    _print_pipelines(rows)
     _print_targets(rows)
     return 0
+
+
+def _print_pipelines(rows: list[DynamicsRow]) -> None:
+    files = [r for r in rows if r.pipeline is not None]
+    if not files:
+        return
+    print("model files, the whole pipeline: underact generate (derive included), gcc -O2 strict of the dynamics C,")
+    print("verify's exact structural checks (" + ", ".join(STRUCTURAL_CHECKS) + ")")
+    header = f"{'model':24} {'n':>2} {'generate s':>10} {'dynamics C KB':>13} {'gcc s':>6} {'verify s':>8}  checks"
+    print(header)
+    print("-" * len(header))
+    for r in files:
+        p = r.pipeline
+        assert p is not None
+        statuses = ", ".join(f"{k} {v}" for k, v in p.verify_statuses.items())
+        print(
+            f"{r.model:24} {r.n:>2} {p.generate_seconds:>10.2f} {p.dynamics_c_bytes / 1e3:>13.1f} "
+            f"{p.compile_seconds:>6.2f} {p.verify_seconds:>8.2f}  {statuses}"
+        )
 
 
 def _print_targets(rows: list[DynamicsRow]) -> None:
@@ -372,10 +463,34 @@ def _print_targets(rows: list[DynamicsRow]) -> None:
         lines.append(
             f"pendubot FD {r.fd_ns:.1f} ns (target <= {TARGET_PENDUBOT_NS:g} ns): {_met(r.fd_ns <= TARGET_PENDUBOT_NS)}"
         )
+    for r in rows:
+        lines += _arm_targets(r)
     if lines:
         print("targets:")
         for line in lines:
             print("  " + line)
+
+
+def _arm_targets(r: DynamicsRow) -> list[str]:
+    """The six-joint spatial URDF arm's targets, for a URDF row with at least six joints."""
+    p = r.pipeline
+    if p is None or not r.from_urdf or r.n < ARM_JOINTS:
+        return []
+    t = TARGET_ARM
+    ratio = r.aba_ns / r.fd_ns
+    kb = p.dynamics_c_bytes / 1e3
+    passed = all(v == "PASS" for v in p.verify_statuses.values())
+    return [
+        f"{r.model} generate {p.generate_seconds:.1f} s (target <= {t['generate_seconds']:g} s): "
+        + _met(p.generate_seconds <= t["generate_seconds"]),
+        f"{r.model} compile {p.compile_seconds:.1f} s (target <= {t['compile_seconds']:g} s): "
+        + _met(p.compile_seconds <= t["compile_seconds"]),
+        f"{r.model} dynamics C {kb:.0f} KB (target <= {t['c_kilobytes']:g} KB): " + _met(kb <= t["c_kilobytes"]),
+        f"{r.model} FD vs ABA {ratio:.1f}x (target >= {t['fd_ratio']:g}x): " + _met(ratio >= t["fd_ratio"]),
+        f"{r.model} verify structural checks {p.verify_seconds:.1f} s, all PASS: {passed} "
+        f"(target <= {TARGET_ARM_VERIFY_SECONDS:g} s): "
+        + _met(passed and p.verify_seconds <= TARGET_ARM_VERIFY_SECONDS),
+    ]
 
 
 def _met(ok: bool) -> str:
