@@ -75,6 +75,8 @@ def test_interrupted_generation_leaves_previous_output(tmp_path: Path, monkeypat
 def test_paper_models_validate_with_100k_samples(name: str, precision: str) -> None:
     r = validate(derived(name), precision, samples=100_000, seed=3)
     assert r.libm_only, r.nm_undefined
+    fd = r.forward_dynamics_40_digits
+    assert fd is not None and fd.passed and fd.samples == 40, fd  # every state judged, none discarded
     for f in r.functions:
         assert f.samples == 100_000
         assert f.passed, f

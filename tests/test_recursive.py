@@ -19,7 +19,7 @@ from underact.derive.models import load, nlink
 from underact.derive.resolve import Resolved, exact
 from underact.derive.urdf_model import load_urdf
 from underact.verify.reference.dynamics import ReferenceDynamics, reference_for
-from underact.verify.reference.precise import forward_dynamics_error
+from underact.verify.reference.precise import forward_dynamics_error, judge_forward_dynamics
 
 
 def _traced(model: DerivedModel, values: dict[sp.Symbol, float]) -> tuple[ca.Function, ca.Function, ca.Function]:
@@ -148,3 +148,23 @@ def test_forward_dynamics_of_eight_links_is_accurate_to_1e_13_on_all_states() ->
 @pytest.mark.slow
 def test_forward_dynamics_of_ten_links_is_accurate_to_1e_12_on_all_states() -> None:
     assert _forward_dynamics_error(10, 40) <= 1e-12
+
+
+@pytest.mark.slow
+def test_the_backward_error_judges_every_state_and_catches_an_unstable_solve() -> None:
+    """Seven links: the generated LDLᵀ forward dynamics is backward stable at 40 digits on every state, the
+    same H and right-hand side solved by CasADi's unpivoted QR (what the kernels used before) are not."""
+    model = derive_model(nlink(7))
+    fs = {f.name().removeprefix("nlink7_"): f for f in model_functions(model).functions}
+    ours = judge_forward_dynamics(model, lambda q, qd, u: fs["forward_dynamics"](q, qd, u).full(), 40, SEED)
+    assert ours.passed and ours.max_backward_error <= ours.bound / 10, ours
+    assert ours.worst_condition > 100  # the nearly folded states are in the sample
+    n = model.n
+    q, qd, u = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("u", model.m)
+    H = fs["mass_matrix"](q)
+    rhs = ca.mtimes(ca.DM(np.array(model.B.tolist(), float)), u) + ca.mtimes(H, fs["forward_dynamics"](q, qd, 0))
+    Hs, r = ca.SX.sym("H", n, n), ca.SX.sym("r", n)
+    qr_solve = ca.Function("qr_solve", [Hs, r], [ca.solve(Hs, r)])
+    qr = ca.Function("qr_fd", [q, qd, u], [qr_solve(H, rhs)])
+    theirs = judge_forward_dynamics(model, lambda a, b, c: qr(a, b, c).full(), 40, SEED)
+    assert not theirs.passed, theirs

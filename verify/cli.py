@@ -407,6 +407,14 @@ def cmd_validate(args: argparse.Namespace) -> int:
                 + "; ".join(f"{k}: {' '.join(v)}" for k, v in r.nm_undefined.items())
                 + (" — libm only" if r.libm_only else " — NOT libm only")
             )
+            fd = r.forward_dynamics_40_digits
+            if fd is not None:
+                print(
+                    f"forward dynamics against 40 digits on {fd.samples} states (half nearly folded or stretched, "
+                    f"none discarded): backward error {fd.max_backward_error:.2e} (stable: <= {fd.bound:.2e}, "
+                    f"cond(H) {fd.worst_condition:.3g} there), relative error {fd.max_rel_error:.2e} — "
+                    + ("stable" if fd.passed else "NOT backward stable")
+                )
     if args.json:
         print(json.dumps([r.as_dict() for r in reports], indent=2, default=str))
     return 0 if ok else 1

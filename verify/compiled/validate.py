@@ -46,7 +46,9 @@ from underact.derive.outdir import results_folder
 from underact.verify.compiled.roundoff import Precision, running_bound
 from underact.verify.reference.controllers import law_reference
 from underact.verify.reference.dynamics import DynamicsModel, ReferenceDynamics, loop_step, reference_for
+from underact.verify.reference.precise import PreciseJudgement, judge_forward_dynamics
 
+PRECISE_SAMPLES = 40  # states judged at 40 digits (half nearly singular: see verify.reference.precise)
 STRICT = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fPIC"]
 # the libm routines generated code may call: those the float build maps to their f forms, and sincos
 LIBM_DOUBLE = {*FLOAT_FUNCTIONS, "sincos"}
@@ -230,10 +232,13 @@ class ValidationReport:
     passed: bool
     seconds: float
     folder: str
+    forward_dynamics_40_digits: PreciseJudgement | None = None
 
     def as_dict(self) -> dict[str, Any]:
         out = dict(self.__dict__)
         out["functions"] = [f.__dict__ for f in self.functions]
+        fd = self.forward_dynamics_40_digits
+        out["forward_dynamics_40_digits"] = fd.as_dict() if fd is not None else None
         return out
 
     def worst(self) -> FunctionReport:
@@ -393,6 +398,16 @@ def validate(
     for c in L.controllers:
         reports.append(_controller_report(L, c, model, (ref, ref_double), rng, samples, precision))
     libm = _libm_only(L.undefined, precision, L.funcs)
+    # every state judged, however ill-conditioned: the compiled forward dynamics' backward error at 40 digits
+    fd_name = f"{pre}_forward_dynamics"
+    precise = judge_forward_dynamics(
+        model,
+        lambda q, qd, u: call_batch(L, fd_name, np.concatenate([q, qd, u])[None, :])[0],
+        samples=PRECISE_SAMPLES,
+        seed=seed,
+        unit_roundoff=UNIT_ROUNDOFF[precision],
+        single_precision_inputs=precision == "float",
+    )
     return ValidationReport(
         model.name,
         precision,
@@ -401,9 +416,10 @@ def validate(
         reports,
         L.undefined,
         libm,
-        all(r.passed for r in reports) and libm,
+        all(r.passed for r in reports) and libm and precise.passed,
         time.perf_counter() - t0,
         str(L.folder),
+        precise,
     )
 
 
