@@ -265,8 +265,9 @@ class EmitASMC:
     """Emit the adaptive sliding-mode balance law (``derive.controllers.asmc``) as controller ``name`` at the
     named ``set_point`` or the coordinates ``point`` (both None: the model's first set point). Its surface
     comes from the LQR with Q = diag(q_weights) (None: I), R = r_weight·I; k [1/s], epsilon, gamma (Γ_1, Γ_2),
-    gamma_xi, leakage [1/s] and sigma_star are the law's; |u| ≤ u_max. ``underact campaign`` certifies
-    sigma_star over its parameter box."""
+    gamma_xi, leakage [1/s] and sigma_star are the law's; |u| ≤ u_max. parameter_box: the relative ± per
+    parameter the design claims to hold for, which ``underact verify`` certifies sigma_star over (empty: ±the
+    verify option on every parameter); ``underact campaign`` certifies it over the campaign's box."""
 
     name: str = "asmc"
     set_point: str | None = None
@@ -280,6 +281,7 @@ class EmitASMC:
     gamma_xi: float = 0.1
     leakage: float = 0.01
     sigma_star: float = 0.3
+    parameter_box: tuple[tuple[str, float], ...] = ()
 
     def build(self, model: DerivedModel, profile: ModelProfile) -> list[ControllerLaw]:
         import numpy as np

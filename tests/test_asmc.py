@@ -7,6 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+import sympy as sp
 
 from helpers import SEED, derived
 from underact.derive.controllers.asmc import ackermann_surface, asmc, sliding_poles
@@ -138,3 +139,26 @@ def test_the_command_line_asks_for_the_sliding_mode_law_by_kind(tmp_path) -> Non
     assert moved.reference == (0.1, 0.0) and moved.gains["sigma_star"] == 0.5
     r = run("simulate", "furuta", "--controller", "asmc", "--t-final", "3", cache=tmp_path)
     assert r.returncode == 0 and "[PASS] theta2 settles" in r.stdout, r.stdout[-2000:] + r.stderr
+
+
+def test_a_batch_of_boxes_encloses_as_each_box_alone() -> None:
+    """The certificate encloses all cells in one walk of the expression (arrays as interval ends): the same
+    intervals as enclosing each cell alone (to the ulp by which numpy's and math's cos may differ, far inside the
+    outward rounding), and both contain the sampled values of the expression."""
+    from underact.verify.properties.interval import Interval, enclose
+
+    x, y = sp.symbols("x y")
+    f = sp.cos(x) ** 2 * y - sp.sin(x + 2 * y) / (2 + sp.cos(y)) + sp.sqrt(1 + y**2) * x**3
+    rng = np.random.default_rng(SEED)
+    lo = rng.uniform(-4, 4, (50, 2))
+    hi = lo + rng.uniform(0, 3, (50, 2))
+    batch = enclose(f, {x: Interval(lo[:, 0], hi[:, 0]), y: Interval(lo[:, 1], hi[:, 1])})
+    g = sp.lambdify((x, y), f, "numpy")
+    for k in range(50):
+        alone = enclose(
+            f, {x: Interval(float(lo[k, 0]), float(hi[k, 0])), y: Interval(float(lo[k, 1]), float(hi[k, 1]))}
+        )
+        assert np.allclose([batch.lo[k], batch.hi[k]], [alone.lo, alone.hi], rtol=1e-14, atol=0)
+        values = g(rng.uniform(lo[k, 0], hi[k, 0], 200), rng.uniform(lo[k, 1], hi[k, 1], 200))
+        assert np.all(alone.lo <= values) and np.all(values <= alone.hi)
+        assert np.all(batch.lo[k] <= values) and np.all(values <= batch.hi[k])

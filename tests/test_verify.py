@@ -196,6 +196,7 @@ def test_cli_verify_json_and_exit_codes(tmp_path) -> None:  # type: ignore[no-un
         "set_point",
         "controllability",
         "uncertainty_bounds",
+        "asmc_bounds",
     ]
     for c in data["checks"]:
         assert set(c) >= {"name", "status", "method", "detail", "seconds"} and c["status"] in ("pass", "fail", "warn")
@@ -244,3 +245,29 @@ def test_structural_bound_refuses_a_modified_H() -> None:
     assert chain_lower_bound(model) is not None
     assert chain_lower_bound(dataclasses.replace(model, H=model.H * sp.Rational(1, 2))) is None
     assert chain_lower_bound(derived("furuta")) is None  # an energy model has no chain structure
+
+
+@pytest.mark.slow
+def test_verify_certifies_the_sliding_mode_law_over_its_design_box(builtin_results) -> None:  # type: ignore[no-untyped-def]
+    """The Furuta design states ±10 % on I0, m2, J1: certified (σ* below the law's 0.5). The vertical Pendubot's
+    default design over ±20 % of every parameter is not, and the fraction of the box the check reports as
+    certifying does certify."""
+    from underact.derive.controllers.request import ControllerRequest, requested_laws
+    from underact.verify.properties.asmc_bounds import certify_asmc
+    from underact.verify.properties.checks import BISECTION_CELLS
+
+    furuta = builtin_results["furuta"]["asmc_bounds"]
+    cert = furuta.data["certificate"]
+    assert furuta.status == "pass" and cert["valid"], furuta.detail
+    assert cert["box"] == {"I0": 0.1, "m2": 0.1, "J1": 0.1} and cert["sigma_star"] <= cert["law_sigma_star"] == 0.5
+    vertical = builtin_results["pendubot-vertical"]["asmc_bounds"]
+    assert vertical.status == "warn" and "NOT valid" in vertical.detail
+    fraction = vertical.data["valid_fraction"]
+    assert 0 < fraction < 1
+    model = derived("pendubot-vertical")
+    law = requested_laws(model, ControllerRequest("asmc"))[0]
+    box = {str(p): 0.2 * fraction for p in model.parameter_symbols}
+    assert certify_asmc(law, box, max_cells=BISECTION_CELLS).valid
+    assert not certify_asmc(law, {k: 2 * v for k, v in box.items()}, max_cells=BISECTION_CELLS).valid
+    for name in TWO_DOF:  # a model without a law to certify, or with friction, is a warning, never a failure
+        assert builtin_results[name]["asmc_bounds"].status in ("pass", "warn")

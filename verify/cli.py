@@ -497,7 +497,8 @@ def build_parser() -> argparse.ArgumentParser:
         description=(
             "Check symmetry and positive definiteness of H (with certified eigenvalue bounds), skew-symmetry of H' − "
             "2C, energy balance, "
-            "the regressor, underactuation, the AVSC's uncertainty bounds, set points and controllability. "
+            "the regressor, underactuation, the AVSC's uncertainty bounds, set points, controllability and the "
+            "sliding-mode law's δ*, σ*. "
             "Exits 1 if a required property fails."
         ),
     )
@@ -528,7 +529,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--param-box",
         type=real(0, 0.99),
         default=0.2,
-        help="relative parameter box for the uncertainty bounds (default 0.2 = ±20 %%)",
+        help=(
+            "relative parameter box for the uncertainty bounds, and for the sliding-mode certificate where the "
+            "model's design states none (default 0.2 = ±20 %%)"
+        ),
     )
     p.add_argument("--samples", type=SAMPLES, default=100_000, help="random states used to try to break the bounds")
     p.add_argument("--seed", type=SEED, default=0)

@@ -73,7 +73,14 @@ SET_POINTS = {"paper": {"theta1": 0.4, "theta2": 0.0}, "hanging": {"theta1": 0.0
 
 # the sliding-mode balance design of the furuta-asmc-campaign scenario: σ* = 0.5 is certified there over
 # ±10 % on I0, m2, J1 (README, "An adaptive sliding-mode balance controller that balances")
-ASMC = EmitASMC(set_point="paper", q_weights=(1.0, 10.0, 0.1, 0.1), r_weight=1000.0, u_max=0.1, sigma_star=0.5)
+ASMC = EmitASMC(
+    set_point="paper",
+    q_weights=(1.0, 10.0, 0.1, 0.1),
+    r_weight=1000.0,
+    u_max=0.1,
+    sigma_star=0.5,
+    parameter_box=(("I0", 0.1), ("m2", 0.1), ("J1", 0.1)),  # ±10 % on the masses and inertias
+)
 
 _SKETCH = """
     Top view and side view::

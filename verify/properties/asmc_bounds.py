@@ -52,10 +52,10 @@ class ASMCCertificate:
         return asdict(self)
 
 
-def _mean_value_abs(f: sp.Expr, grads: list[tuple[sp.Symbol, sp.Expr]], cell: Mapping[sp.Symbol, Interval]) -> float:
-    """max |f| over ``cell`` by the mean-value form: |f(m)| + Σ_i max|∂f/∂z_i| · (half width of z_i), m the
-    cell's centre (f(m) itself enclosed, so rounding is covered); tighter than enclosing f directly when the
-    cell is small, because the overestimation moves into the derivative, which is multiplied by the width."""
+def _mean_value_abs(f: sp.Expr, grads: list[tuple[sp.Symbol, sp.Expr]], cell: Mapping[sp.Symbol, Interval]) -> Any:
+    """max |f| over ``cell`` (per cell of a batch) by the mean-value form: |f(m)| + Σ_i max|∂f/∂z_i| ·
+    (half width of z_i), m the cell's centre (f(m) itself enclosed, so rounding is covered); tighter than
+    enclosing f directly when the cell is small: the overestimation moves into the derivative, times the width."""
     centre = {z: Interval.point((iv.lo + iv.hi) / 2) for z, iv in cell.items()}
     total = enclose(f, centre).abs_max()
     for z, df in grads:
@@ -70,28 +70,41 @@ def _inverse_times(H: sp.Matrix, v: sp.Matrix) -> sp.Matrix:
 
 
 ANGLE_ERROR = 0.3  # [rad or m]: the state region's default half width about the set point
+MAX_CELLS = 20_000  # boxes enclosed at once (arrays of this length per subexpression)
 
 
-def certify_asmc(
-    law: ControllerLaw, box: Mapping[str, float], angle_error: float = ANGLE_ERROR, cells: int = 6, splits: int = 4
-) -> ASMCCertificate:
-    """δ*, σ* of ``law`` for the parameters within ±box (relative; names of the model's parameters) and angle
-    errors within ±angle_error of the law's set point, on cells^n angle cells times splits^p sub-boxes of the
-    p perturbed parameters (subdividing shrinks interval arithmetic's overestimation)."""
+@dataclass
+class _SurfaceTerms:
+    """α's gravity part, the Coriolis coefficients Γ_jk and β of one law, symbolic in q and the parameters
+    (module docstring), with their derivatives as they are asked for."""
+
+    law: ControllerLaw
+    alpha_G: sp.Expr
+    gamma: list[sp.Expr]
+    beta: sp.Expr
+    derivatives: dict[tuple[int, sp.Symbol], sp.Expr]
+
+    def derivative(self, f: sp.Expr, z: sp.Symbol) -> sp.Expr:
+        key = (id(f), z)
+        if key not in self.derivatives:
+            self.derivatives[key] = sp.diff(f, z)
+        return self.derivatives[key]
+
+
+_TERMS: dict[int, _SurfaceTerms] = {}  # by the law's id (the law is kept in the entry, so the id stays its own)
+
+
+def _surface_terms(law: ControllerLaw) -> _SurfaceTerms:
+    """The law's surface terms, derived once per law (a bisection over boxes certifies the same law often)."""
+    cached = _TERMS.get(id(law))
+    if cached is not None and cached.law is law:
+        return cached
     settings = law.settings
-    if not isinstance(settings, ASMCSettings):
-        raise ModelError("not an adaptive sliding-mode law", field="controller", value=law.name)
+    assert isinstance(settings, ASMCSettings)
     model = law.model
-    if any(f != 0 for f in model.F):
-        raise ModelError("the ASMC certificate does not cover friction", field="model", value=model.name)
-    names = {str(p): p for p in model.parameter_symbols}
-    for name in box:
-        if name not in names:
-            raise ModelError("names no parameter", field=f"box.{name}", hint=", ".join(names))
     n = model.n
-    q, qd = list(model.coordinates), list(model.velocities)
-    values = model.parameter_values()
-    nominal = {p: exact(v) for p, v in values.items()}
+    qd = list(model.velocities)
+    nominal = {p: exact(v) for p, v in model.parameter_values().items()}
     c = [exact(v) for v in settings.surface]
     B = sp.Matrix([1 if i == model.actuated[0] else 0 for i in range(n)])
     Cqd = model.C * sp.Matrix(qd)
@@ -106,9 +119,48 @@ def certify_asmc(
     coriolis = sp.expand(
         along_surface(_inverse_times(H_n, Cqd.xreplace(nominal))) - along_surface(_inverse_times(H_t, Cqd))
     )
-    poly = sp.Poly(coriolis, *qd)
-    gamma = poly.coeffs()  # Γ_jk: the coefficients of q_j' q_k' (each a function of q and the parameters)
+    gamma = sp.Poly(coriolis, *qd).coeffs()  # Γ_jk: the coefficients of q_j' q_k' (functions of q and parameters)
     beta = along_surface(_inverse_times(H_t, B)) / along_surface(_inverse_times(H_n, B)) - 1
+    terms = _SurfaceTerms(law, alpha_G, gamma, beta, {})
+    if len(_TERMS) > 8:
+        _TERMS.clear()
+    _TERMS[id(law)] = terms
+    return terms
+
+
+def certify_asmc(
+    law: ControllerLaw,
+    box: Mapping[str, float],
+    angle_error: float = ANGLE_ERROR,
+    cells: int = 6,
+    splits: int = 4,
+    max_cells: int = MAX_CELLS,
+) -> ASMCCertificate:
+    """δ*, σ* of ``law`` for the parameters within ±box (relative; names of the model's parameters) and angle
+    errors within ±angle_error of the law's set point, on cells^n angle cells times splits^p sub-boxes of the
+    p perturbed parameters (subdividing shrinks interval arithmetic's overestimation); with many parameters,
+    fewer splits so that at most max_cells boxes are enclosed (the certificate stays valid, only coarser)."""
+    settings = law.settings
+    if not isinstance(settings, ASMCSettings):
+        raise ModelError("not an adaptive sliding-mode law", field="controller", value=law.name)
+    model = law.model
+    if any(f != 0 for f in model.F):
+        raise ModelError("the ASMC certificate does not cover friction", field="model", value=model.name)
+    names = {str(p): p for p in model.parameter_symbols}
+    for name in box:
+        if name not in names:
+            raise ModelError("names no parameter", field=f"box.{name}", hint=", ".join(names))
+    n = model.n
+    q = list(model.coordinates)
+    values = model.parameter_values()
+    terms = _surface_terms(law)
+    alpha_G, gamma, beta = terms.alpha_G, terms.gamma, terms.beta
+    # subdivide only the coordinates the expressions depend on (the Furuta's arm angle enters none)
+    used = [i for i in range(n) if any(e.has(q[i]) for e in (alpha_G, beta, *gamma))]
+    perturbed = sum(1 for p in values if box.get(str(p), 0.0) > 0)
+    budget = max_cells / cells ** len(used)
+    while perturbed and splits > 1 and splits**perturbed > budget:
+        splits -= 1
     pieces: list[list[tuple[sp.Symbol, Interval]]] = []
     for p, v in values.items():
         rel = box.get(str(p), 0.0)
@@ -116,31 +168,32 @@ def certify_asmc(
         k = splits if rel > 0 else 1
         grid = np.linspace(ends[0], ends[1], k + 1)
         pieces.append([(p, Interval(float(grid[i]), float(grid[i + 1]))) for i in range(k)])
-    # subdivide only the coordinates the expressions depend on (the Furuta's arm angle enters none)
-    used = [i for i in range(n) if any(e.has(q[i]) for e in (alpha_G, beta, *gamma))]
     edges = [
         np.linspace(r - angle_error, r + angle_error, (cells if i in used else 1) + 1)
         for i, r in enumerate(settings.q_eq)
     ]
-    d1 = d2 = sig = 0.0
     angle_cells = list(itertools.product(*[range(cells if i in used else 1) for i in range(n)]))
     varying = [p for p in values if box.get(str(p), 0.0) > 0] + q
 
     def with_gradient(f: sp.Expr) -> tuple[sp.Expr, list[tuple[sp.Symbol, sp.Expr]]]:
-        return f, [(z, sp.diff(f, z)) for z in varying if f.has(z)]
+        return f, [(z, terms.derivative(f, z)) for z in varying if f.has(z)]
 
-    forms = {"alpha_G": with_gradient(alpha_G), "beta": with_gradient(beta)}
-    coriolis_forms = [with_gradient(g) for g in gamma]
-    for sub in itertools.product(*pieces):
-        for index in angle_cells:
-            cell = {q[i]: Interval(float(edges[i][k]), float(edges[i][k + 1])) for i, k in enumerate(index)}
-            cell.update(dict(sub))
-            try:
-                d1 = max(d1, _mean_value_abs(*forms["alpha_G"], cell))
-                d2 = max(d2, math.sqrt(sum(_mean_value_abs(g, dg, cell) ** 2 for g, dg in coriolis_forms)))
-                sig = max(sig, _mean_value_abs(*forms["beta"], cell))
-            except ZeroDivisionError:  # det H or b reaches 0 in the enclosure: no certificate for this box
-                d1 = d2 = sig = math.inf
+    # every (parameter sub-box, angle cell) pair at once: each symbol's interval is an array over them
+    pairs = list(itertools.product(itertools.product(*pieces), angle_cells))
+    cell: dict[sp.Symbol, Interval] = {}
+    for i in range(n):
+        lo = np.array([edges[i][index[i]] for _, index in pairs])
+        hi = np.array([edges[i][index[i] + 1] for _, index in pairs])
+        cell[q[i]] = Interval(lo, hi)
+    for k, p in enumerate(values):  # pieces[k] holds parameter p's sub-intervals
+        cell[p] = Interval(np.array([sub[k][1].lo for sub, _ in pairs]), np.array([sub[k][1].hi for sub, _ in pairs]))
+    try:
+        d1 = float(np.max(_mean_value_abs(*with_gradient(alpha_G), cell)))
+        coriolis = [_mean_value_abs(*with_gradient(g), cell) for g in gamma]
+        d2 = float(np.max(np.sqrt(sum((np.asarray(b) ** 2 for b in coriolis), np.zeros(len(pairs))))))
+        sig = float(np.max(_mean_value_abs(*with_gradient(beta), cell)))
+    except ZeroDivisionError:  # det H or b reaches 0 in the enclosure of some cell: no certificate
+        d1 = d2 = sig = math.inf
     box_used = {str(p): float(box.get(str(p), 0.0)) for p in values if box.get(str(p), 0.0) > 0}
     return ASMCCertificate(
         delta_star=(d1, d2),

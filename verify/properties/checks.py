@@ -19,7 +19,8 @@ import numpy as np
 import scipy.optimize
 import sympy as sp
 
-from underact.derive.errors import ModelError
+from underact.derive.controllers.law import ASMCSettings, ControllerLaw
+from underact.derive.errors import ModelError, UnderactError
 from underact.derive.model import DerivedModel
 from underact.derive.resolve import exact
 from underact.verify.properties.identity import EXACT, time_derivative, zero_tests
@@ -501,6 +502,65 @@ def check_uncertainty_bounds(ctx: Context) -> CheckResult:
     return CheckResult("uncertainty_bounds", status, method, "; ".join(parts), data=rep)
 
 
+BISECTIONS = 5
+BISECTION_CELLS = 4000
+
+
+def check_asmc_bounds(ctx: Context) -> CheckResult:
+    """The adaptive sliding-mode balance law's δ*, σ* certified over its design's parameter box (or ±the
+    option on every parameter): PASS when its σ* covers the certified one and σ* < 1, WARN when not (with the
+    largest fraction of the box that certifies) or when the model has no such law."""
+    from underact.derive.profile import EmitASMC
+    from underact.verify.properties.asmc_bounds import ANGLE_ERROR, certify_asmc
+
+    model = ctx.model
+    method = (
+        f"interval arithmetic (outward-rounded, mean-value form) on cells of angle errors ≤ {ANGLE_ERROR} and "
+        "sub-boxes of the parameters"
+    )
+    design = model.profile.asmc or EmitASMC()
+    if any(f != 0 for f in model.F):
+        return CheckResult("asmc_bounds", WARN, method, "the certificate does not cover joint friction: not checked")
+    try:
+        law = design.build(model, model.profile)[0]
+    except UnderactError as err:
+        return CheckResult("asmc_bounds", WARN, method, f"no sliding-mode law to certify: {err}")
+    box = dict(design.parameter_box) or {str(p): ctx.parameter_box for p in model.parameter_symbols}
+    cert = certify_asmc(law, box)
+    label = ", ".join(f"{k} ±{v:g}" for k, v in cert.box.items())
+    detail = (
+        f"{law.name} at {dict(zip(map(str, model.coordinates), settings_point(law)))}: over {label}, "
+        f"δ* = ({cert.delta_star[0]:.3g}, {cert.delta_star[1]:.3g}), σ* = {cert.sigma_star:.3g} "
+        f"(the law's σ* = {cert.law_sigma_star:g})"
+    )
+    data: dict[str, Any] = {"certificate": cert.as_dict()}
+    if cert.valid:
+        return CheckResult("asmc_bounds", PASS, method, detail + ": valid", data=data)
+    lo, hi = 0.0, 1.0  # a fraction of the box that certifies, by bisection on coarser cells
+    for _ in range(BISECTIONS):
+        mid = (lo + hi) / 2
+        if certify_asmc(law, {k: v * mid for k, v in box.items()}, max_cells=BISECTION_CELLS).valid:
+            lo = mid
+        else:
+            hi = mid
+    data["valid_fraction"] = lo
+    return CheckResult(
+        "asmc_bounds",
+        WARN,
+        method,
+        detail + f": NOT valid (σ* ≥ 1 or above the law's); it certifies on {lo:.0%} of that box "
+        f"(bisection on ≤ {BISECTION_CELLS} cells; finer cells may certify more)",
+        data=data,
+    )
+
+
+def settings_point(law: ControllerLaw) -> list[float]:
+    """The sliding-mode law's set point q_eq."""
+    settings = law.settings
+    assert isinstance(settings, ASMCSettings)
+    return [float(v) for v in settings.q_eq]
+
+
 CHECKS: list[tuple[str, Callable[[Context], CheckResult]]] = [
     ("symmetry", check_symmetry),
     ("positive_definite", check_positive_definite),
@@ -511,6 +571,7 @@ CHECKS: list[tuple[str, Callable[[Context], CheckResult]]] = [
     ("set_point", check_set_point),
     ("controllability", check_controllability),
     ("uncertainty_bounds", check_uncertainty_bounds),
+    ("asmc_bounds", check_asmc_bounds),
 ]
 
 

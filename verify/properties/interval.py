@@ -3,27 +3,39 @@
 Every operation rounds outward by a relative 4 ulp (``_pad``), so that the enclosure
 contains the exact range despite double-precision rounding. Supported: numbers, symbols
 (bound to intervals), +, ×, integer powers, 1/x for x not containing 0, sqrt, sin, cos.
+
+An interval's ends are floats or numpy arrays of one shape (a batch of boxes, e.g. the cells of a
+subdivided region): one walk of the expression tree then encloses it on every box at once.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
+import numpy as np
 import sympy as sp
 
 _EPS = 4 * 2.220446049250313e-16
 
 
-def _pad(lo: float, hi: float) -> Interval:
+def _pad(lo: Any, hi: Any) -> Interval:
     return Interval(lo - abs(lo) * _EPS - 1e-300, hi + abs(hi) * _EPS + 1e-300)
+
+
+def _batched(*ends: Any) -> bool:
+    return any(isinstance(e, np.ndarray) for e in ends)
 
 
 @dataclass(frozen=True)
 class Interval:
-    lo: float
-    hi: float
+    """[lo, hi]; lo, hi floats, or arrays of one shape for a batch of intervals."""
+
+    lo: Any
+    hi: Any
 
     @staticmethod
     def point(x: float) -> Interval:
@@ -34,6 +46,8 @@ class Interval:
 
     def __mul__(self, o: Interval) -> Interval:
         p = (self.lo * o.lo, self.lo * o.hi, self.hi * o.lo, self.hi * o.hi)
+        if _batched(*p):
+            return _pad(functools.reduce(np.minimum, p), functools.reduce(np.maximum, p))
         return _pad(min(p), max(p))
 
     def __pow__(self, k: int) -> Interval:
@@ -43,20 +57,43 @@ class Interval:
             return self.reciprocal() ** (-k)
         a, b = self.lo**k, self.hi**k
         if k % 2 == 0:
+            if _batched(a, b):
+                straddles = (self.lo <= 0) & (self.hi >= 0)
+                return _pad(np.where(straddles, 0.0, np.minimum(a, b)), np.maximum(a, b))
             lo = 0.0 if self.lo <= 0 <= self.hi else min(a, b)
             return _pad(lo, max(a, b))
         return _pad(a, b)
 
     def reciprocal(self) -> Interval:
-        if self.lo <= 0 <= self.hi:
+        batched = _batched(self.lo, self.hi)
+        if np.any((self.lo <= 0) & (self.hi >= 0)) if batched else self.lo <= 0 <= self.hi:
             raise ZeroDivisionError("interval contains 0")
         return _pad(1 / self.hi, 1 / self.lo)
 
-    def abs_max(self) -> float:
+    def abs_max(self) -> Any:
+        """max |x| over the interval (per interval of a batch)."""
+        if _batched(self.lo, self.hi):
+            return np.maximum(np.abs(self.lo), np.abs(self.hi))
         return max(abs(self.lo), abs(self.hi))
 
 
+def _cos_batch(x: Interval) -> Interval:
+    """cos on a batch: the ends' values, 1 where the interval holds a 2kπ, −1 where it holds a (2k+1)π."""
+    lo_end, hi_end = np.broadcast_arrays(np.asarray(x.lo, float), np.asarray(x.hi, float))
+    c_lo, c_hi = np.cos(lo_end), np.cos(hi_end)
+    lo, hi = np.minimum(c_lo, c_hi), np.maximum(c_lo, c_hi)
+    two_pi = 2 * math.pi
+    has_max = np.floor(hi_end / two_pi) >= np.ceil(lo_end / two_pi)
+    has_min = np.floor((hi_end - math.pi) / two_pi) >= np.ceil((lo_end - math.pi) / two_pi)
+    wide = hi_end - lo_end >= two_pi
+    hi = np.where(has_max | wide, 1.0, hi)
+    lo = np.where(has_min | wide, -1.0, lo)
+    return _pad(np.maximum(lo, -1.0), np.minimum(hi, 1.0))
+
+
 def _cos(x: Interval) -> Interval:
+    if _batched(x.lo, x.hi):
+        return _cos_batch(x)
     if x.hi - x.lo >= 2 * math.pi:
         return Interval(-1.0, 1.0)
     lo, hi = sorted((math.cos(x.lo), math.cos(x.hi)))
@@ -99,6 +136,10 @@ def enclose(expr: sp.Expr, box: Mapping[sp.Symbol, Interval]) -> Interval:
         if e.exp.is_Integer:
             return base ** int(e.exp)
         if e.exp == sp.S.Half:
+            if _batched(base.lo, base.hi):
+                if np.any(base.lo < 0):
+                    raise ValueError("sqrt of an interval reaching below 0")
+                return _pad(np.sqrt(base.lo), np.sqrt(base.hi))
             if base.lo < 0:
                 raise ValueError("sqrt of an interval reaching below 0")
             return _pad(math.sqrt(base.lo), math.sqrt(base.hi))
