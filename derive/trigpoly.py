@@ -29,6 +29,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import sympy as sp
 from sympy.polys.domains import QQ
@@ -61,8 +62,12 @@ class TrigRing:
     _atom_symbols: tuple[sp.Symbol, ...] = field(init=False)
     _const_index: dict[sp.Expr, int] = field(init=False)
     _sqrt_rules: dict[int, object] = field(init=False)
+    _factored: dict[frozenset[Any], sp.Expr] = field(init=False)
 
     def __post_init__(self) -> None:
+        # the sympy form of each coefficient polynomial, converted once: a model's H, C, G and regressor
+        # repeat few distinct coefficients (planar nlink10: 411 distinct among 6316)
+        self._factored = {}
         self._atom_symbols = tuple(sp.Dummy(f"atom{i}") for i in range(len(self.atoms)))
         symbols = tuple(self.gens) + self._atom_symbols
         if not symbols:
@@ -143,6 +148,13 @@ class TrigRing:
 
     def poly_to_sympy_factored(self, p: PolyElement) -> sp.Expr:
         """Like poly_to_sympy, with the common rational and monomial factor pulled out."""
+        key = frozenset(p.items())
+        cached = self._factored.get(key)
+        if cached is None:
+            cached = self._factored[key] = self._convert_factored(p)
+        return cached
+
+    def _convert_factored(self, p: PolyElement) -> sp.Expr:
         monoms = list(p.keys())
         monom = tuple(min(col) for col in zip(*monoms))
         rest = (
