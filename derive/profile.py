@@ -216,6 +216,8 @@ class HybridDesign:
     velocity_filter_hz: float | None = 50.0
     set_point: str = "upright"
     integral: Mapping[str, float] | None = None  # {coordinate: weight}: integral action while balancing
+    tight_q_weights: tuple[float, ...] | None = None  # a stiffer DLQR once the catch has settled
+    tight_r_weight: float | None = None
 
     def law(self, model: DerivedModel, point: list[float] | None = None) -> ControllerLaw:
         """The hybrid law for ``model`` at ``point`` (default: the named set point), velocity estimate included."""
@@ -237,6 +239,8 @@ class HybridDesign:
         law = hybrid(
             model, q_up, self.Ts, self.u_max, self.delay, Q, np.eye(model.m) * self.r_weight,
             box, self.swing, self.catch_factor, self.hysteresis, integral,
+            state_weights(model, self.tight_q_weights, "controller.tight_q_weights") if self.tight_q_weights else None,
+            np.eye(model.m) * self.tight_r_weight if self.tight_r_weight is not None else None,
         )  # fmt: skip
         if self.velocity_filter_hz is not None:
             law = with_velocity_estimate(law, self.velocity_filter_hz, self.Ts)

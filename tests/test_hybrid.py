@@ -51,7 +51,7 @@ def _inputs(model: DerivedModel, law: ControllerLaw, rng: np.random.Generator, N
     x = np.vstack([near, far, fast])
     r = np.tile(up, (N, 1))
     c = np.tile(np.array(law.initial_state(), float), (N, 1)) + rng.normal(0, 0.01, (N, len(law.c)))
-    c[:, 0] = rng.integers(0, 3, N)  # the previous mode
+    c[:, 0] = rng.integers(0, len(HybridMode), N)  # the previous mode
     if law.velocity_estimate is not None:  # previous angles near the present ones, filtered velocities, started
         base = len(law.c) - 2 * n - 1
         c[:, base : base + n] = x[:, :n] - 1e-3 * x[:, n:]
@@ -81,7 +81,9 @@ def test_the_reference_equals_the_symbolic_law_in_every_mode(name: str) -> None:
     law = _profile_law(name)
     assert law.family is ControllerFamily.HYBRID and law.velocity_estimate is not None
     modes = _compare(model, law)
-    assert set(np.unique(modes)) == {0.0, 1.0, 2.0}  # swing, balance and brake were all exercised
+    tight = law.settings.tight is not None  # type: ignore[union-attr]
+    assert tight is (name == "furuta")  # the Furuta design balances with a stiffer loop once caught
+    assert set(np.unique(modes)) == {0.0, 1.0, 2.0} | ({3.0} if tight else set())  # every mode was exercised
     plain = hybrid(model, UPRIGHT[name], 1e-3, 5.0, 2, swing=SwingUpGains(energy=EnergyShaping.PASSIVE))
     assert plain.velocity_estimate is None and len(plain.c) == 3  # mode + a delay line of two
     _compare(model, plain, SEED + 1)
@@ -133,6 +135,44 @@ def test_the_catch_is_latched_with_hysteresis_and_a_failed_catch_brakes() -> Non
     assert mode_after(between, HybridMode.SWING) == HybridMode.SWING
     assert mode_after(beyond, HybridMode.BALANCE) == HybridMode.BRAKE
     assert mode_after(beyond, HybridMode.SWING) == HybridMode.SWING
+
+
+def test_the_tight_loop_takes_over_inside_its_level_and_is_latched() -> None:
+    """With a tight design, along a ray x̃ = s·d: below ρ_tight a balancing state goes to BALANCE_TIGHT from
+    any mode; between ρ_tight and ρ_tight_release TIGHT stays TIGHT and BALANCE stays BALANCE; beyond the
+    release (still inside the catch) TIGHT returns to BALANCE; the tight command is the stiffer DLQR's."""
+    model = derived("furuta")
+    law = _profile_law("furuta")
+    settings = law.settings
+    assert isinstance(settings, HybridSettings) and settings.tight is not None
+    S_t = np.array(settings.tight.cost_to_go)
+    d = np.array([0.01, 0.002, 0.0, 0.0])
+    unit = float(d @ S_t @ d)
+    ref = law_reference(law, reference_for(model))
+    gains = dict(zip(law.gain_names, law.gain_vector()))
+    rho_t, rho_tr = gains["rho_tight"], gains["rho_tight_release"]
+    assert rho_tr == pytest.approx(10 * rho_t)  # the design's hysteresis
+    up = np.array(UPRIGHT["furuta"])
+    n = model.n
+
+    def step(level: float, previous: HybridMode) -> tuple[float, int]:
+        x = np.concatenate([up, np.zeros(n)]) + math.sqrt(level / unit) * d
+        c = np.array([law.initial_state()], float)
+        c[0, 0] = float(previous)
+        base = len(law.c) - 2 * n - 1  # the velocity estimate: previous angles = present, started
+        c[0, base : base + n] = x[:n]
+        c[0, -1] = 1.0
+        u, c_next = ref.step(x[None], up[None], c, gains, 1e-3)
+        return float(u[0, 0]), int(c_next[0, 0])
+
+    S = np.array(settings.balance.cost_to_go)
+    assert float(d @ S @ d) * (1.5 * rho_tr / unit) < settings.rho_catch  # the ray stays inside the catch
+    assert all(step(0.5 * rho_t, m)[1] == HybridMode.BALANCE_TIGHT for m in HybridMode)
+    assert step(2 * rho_t, HybridMode.BALANCE_TIGHT)[1] == HybridMode.BALANCE_TIGHT
+    assert step(2 * rho_t, HybridMode.BALANCE)[1] == HybridMode.BALANCE
+    assert step(1.5 * rho_tr, HybridMode.BALANCE_TIGHT)[1] == HybridMode.BALANCE
+    # the tight loop pushes the arm harder for the same error
+    assert abs(step(2 * rho_t, HybridMode.BALANCE_TIGHT)[0]) > abs(step(2 * rho_t, HybridMode.BALANCE)[0])
 
 
 def test_the_catch_level_keeps_the_lqr_inside_the_torque_limit() -> None:
@@ -245,6 +285,18 @@ def test_builtin_hybrid_campaigns_succeed_on_99_percent(scenario: str, within: f
     assert setup.table.samples == 1000 and setup.config.within == within
     outcomes = run_batch(build_library(setup, tmp_path / "lib"), setup.config, list(range(setup.table.samples)))
     assert sum(o.success for o in outcomes) / len(outcomes) >= 0.99
+    assert not any(o.diverged or o.faults for o in outcomes)
+
+
+@pytest.mark.slow
+def test_the_stiffer_loop_holds_the_arm_against_friction_the_design_does_not_know(tmp_path: Path) -> None:
+    """furuta-hybrid-friction-campaign (arm Coulomb 0.5 mN·m, viscous 2e-4 N·m·s/rad in the plant only): the
+    first 200 of its samples in the generated C balance in ≥ 90 % (the soft catch loop alone: 0 %; README has
+    the 1000-sample figure)."""
+    setup = campaign_setup("furuta-hybrid-friction-campaign", samples=200)
+    blob = build_library(setup, tmp_path / "lib")
+    outcomes = run_batch(blob, setup.config, list(range(200)))
+    assert sum(o.success for o in outcomes) / len(outcomes) >= 0.9
     assert not any(o.diverged or o.faults for o in outcomes)
 
 

@@ -26,6 +26,13 @@ ellipsoid is invariant and every trajectory in it converges. It is a region-of-a
 nominal linearization, not a certificate for the nonlinear, perturbed plant (the ellipsoid is long in
 directions the gain hardly sees, where the linearization no longer holds); campaigns judge it.
 ρ_release = hysteresis · ρ_catch.
+
+A catch far from the top needs a soft loop (R raised until the catch stays inside u_max), which a little
+joint friction holds off its target. With a tight design (``tight_Q``, ``tight_R``) a second, stiffer
+discrete LQR on the same delay line and integrators takes over while balancing once V_t = x̃ᵀ S_t x̃ <
+ρ_tight (its own saturation-free level, so that it starts inside the torque limit), latched until V_t >
+hysteresis · ρ_tight: mode BALANCE_TIGHT. The soft loop's ellipsoid contains the tight one's wherever the
+catch is made, so leaving it returns to BALANCE, not to the swing-up.
 """
 
 from __future__ import annotations
@@ -58,6 +65,7 @@ class HybridMode(enum.IntEnum):
     SWING = 0
     BALANCE = 1
     BRAKE = 2
+    BALANCE_TIGHT = 3  # the stiffer balance loop, once the catch has settled (only with a tight design)
 
 
 def saturation_level(K: np.ndarray, S: np.ndarray, u_max: float) -> float:
@@ -82,6 +90,8 @@ def hybrid(
     catch_factor: float = 1.0,
     hysteresis: float = 2.0,
     integral: Mapping[int, float] | None = None,
+    tight_Q: np.ndarray | None = None,
+    tight_R: np.ndarray | None = None,
 ) -> ControllerLaw:
     """The hybrid law for ``model`` balancing at (q_up, 0), sampled every ``Ts`` [s] with ``delay`` samples of
     input delay and |u| ≤ ``u_max``; Q, R, catch_box, integral as :func:`~underact.derive.controllers.lqr.dlqr`
@@ -108,6 +118,19 @@ def hybrid(
     rho_catch = catch_factor * rho_sat
     rho_release = hysteresis * rho_catch
 
+    tight = None
+    tight_settings: DiscreteLQRSettings | None = None
+    if tight_Q is not None:
+        # a stiffer DLQR (same delay line and integrators) that takes over inside its own saturation level
+        tight = dlqr(model, q_up, Ts, delay, tight_Q, tight_R if tight_R is not None else R, u_max, None, integral)
+        renamed = {g: sp.Symbol(f"tight_{g}") for g in tight.k}
+        tight_u = tight.u[0].xreplace(renamed)
+        assert isinstance(tight.settings, DiscreteLQRSettings)
+        tight_settings = tight.settings
+        S_t = np.array(tight_settings.cost_to_go, float)
+        K_t = np.array([[tight.gains[f"K_1_{j + 1}"] for j in range(2 * model.n)]])
+        rho_tight = saturation_level(K_t, S_t, u_max)
+
     q, qd = list(model.coordinates), list(model.velocities)
     values = {k: exact(v) for k, v in model.parameter_values().items()}
     H = model.H.xreplace(values)
@@ -132,18 +155,31 @@ def hybrid(
     tau_pfl = collocated_torque(H, nvec, a, p, v)
     u_swing = tau_pfl - kE * energy * qd[a] if swing.energy is EnergyShaping.TOTAL else tau_pfl
 
-    was_balancing = sp.And(mode > sp.Rational(1, 2), mode < sp.Rational(3, 2))
-    was_braking = mode > sp.Rational(3, 2)
+    was_balancing = sp.Or(sp.And(mode > sp.Rational(1, 2), mode < sp.Rational(3, 2)), mode > sp.Rational(5, 2))
+    was_braking = sp.And(mode > sp.Rational(3, 2), mode < sp.Rational(5, 2))
     balancing = sp.Or(cost < rc, sp.And(was_balancing, cost < rr))
     released = sp.And(was_balancing, sp.Not(balancing))
     # max_i |q_i'| > ω as a disjunction (sympy's Max simplifies for seconds, and xreplace rebuilds it)
     too_fast = sp.Or(*[sp.Abs(v) > w_max for v in qd])
     still_fast = sp.Or(*[sp.Abs(v) > w_max / 2 for v in qd])
     braking = sp.Or(too_fast, released, sp.And(was_braking, sp.Or(still_fast, energy > -e_drop)))
+    tight_cases: list[tuple[sp.Expr, sp.Expr]] = []
+    tight_modes: list[tuple[sp.Expr, sp.Expr]] = []
+    if tight is not None:
+        rt, rtr = sp.symbols("rho_tight rho_tight_release")
+        Stx = [[exact(float(S_t[i, j])) for j in range(n2)] for i in range(n2)]
+        cost_t = sum((x_err[i] * Stx[i][j] * x_err[j] for i in range(n2) for j in range(n2)), sp.Integer(0))
+        was_tight = mode > sp.Rational(5, 2)
+        tight_on = sp.And(balancing, sp.Or(cost_t < rt, sp.And(was_tight, cost_t < rtr)))
+        tight_cases = [(tight_u, tight_on)]
+        tight_modes = [(int(HybridMode.BALANCE_TIGHT), tight_on)]
     mode_next = sp.Piecewise(
-        (int(HybridMode.BALANCE), balancing), (int(HybridMode.BRAKE), braking), (int(HybridMode.SWING), True)
+        *tight_modes,
+        (int(HybridMode.BALANCE), balancing),
+        (int(HybridMode.BRAKE), braking),
+        (int(HybridMode.SWING), True),
     )
-    u = sp.Piecewise((balance.u[0], balancing), (-kb * qd[a], braking), (u_swing, True))
+    u = sp.Piecewise(*tight_cases, (balance.u[0], balancing), (-kb * qd[a], braking), (u_swing, True))
     T = exact(Ts)
     limit = exact(u_max)
     applied = sp.Piecewise((limit, u > limit), (-limit, u < -limit), (u, True))
@@ -167,6 +203,11 @@ def hybrid(
             "energy_target": swing.energy_target,
         }
     )
+    extra_k: list[sp.Symbol] = []
+    if tight is not None:
+        gains.update({f"tight_{g}": v for g, v in tight.gains.items()})
+        gains.update({"rho_tight": rho_tight, "rho_tight_release": hysteresis * rho_tight})
+        extra_k = [*renamed.values(), rt, rtr]
     return ControllerLaw(
         name="hybrid",
         family=ControllerFamily.HYBRID,
@@ -174,7 +215,7 @@ def hybrid(
         x=list(balance.x),
         r=list(balance.r),
         c=[mode, *balance.c],
-        k=[*balance.k, kE, kp, kd, kb, w_max, rc, rr, e_drop, e_ref],
+        k=[*balance.k, kE, kp, kd, kb, w_max, rc, rr, e_drop, e_ref, *extra_k],
         u=sp.Matrix([u]),
         dc=sp.Matrix(dc),
         gains=gains,
@@ -193,6 +234,7 @@ def hybrid(
             rho_sat=rho_sat,
             rho_catch=rho_catch,
             rho_release=rho_release,
+            tight=tight_settings,
         ),
         reference=tuple(float(v) for v in q_up),
     )

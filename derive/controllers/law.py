@@ -122,7 +122,9 @@ class SwingUpGains:
 @dataclass(frozen=True)
 class HybridSettings:
     """balance: the discrete LQR's settings (Ts, delay, S_xx, margins); upright: q_up [rad or m], (n,);
-    rho_sat: the saturation-free level of x̃ᵀ S_xx x̃; rho_catch, rho_release: the catch and release levels."""
+    rho_sat: the saturation-free level of x̃ᵀ S_xx x̃; rho_catch, rho_release: the catch and release levels;
+    tight: the stiffer discrete LQR that takes over inside its own saturation-free level (None: none; its gains
+    are named ``tight_K_…`` in the law, its levels ``rho_tight``, ``rho_tight_release``)."""
 
     balance: DiscreteLQRSettings
     upright: tuple[float, ...]
@@ -130,6 +132,7 @@ class HybridSettings:
     rho_sat: float
     rho_catch: float
     rho_release: float
+    tight: DiscreteLQRSettings | None = None
 
 
 @dataclass(frozen=True)

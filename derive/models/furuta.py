@@ -67,6 +67,10 @@ HYBRID = HybridDesign(
     catch_factor=0.5,
     hysteresis=10.0,
     set_point="paper",
+    # the catch needs R raised 13 400× (a soft arm loop that Coulomb friction of 0.5 mN·m holds off its band);
+    # once the catch has settled a stiffer loop takes over: arm friction 0.5 mN·m 0 % -> 96.1 % (README)
+    tight_q_weights=(100.0, 10.0, 0.1, 0.1),
+    tight_r_weight=300.0,
 )
 
 SET_POINTS = {"paper": {"theta1": 0.4, "theta2": 0.0}, "hanging": {"theta1": 0.0, "theta2": 3.141592653589793}}

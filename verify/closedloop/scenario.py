@@ -190,6 +190,10 @@ def hybrid_design(model: DerivedModel, spec: Mapping[str, Any], where: str = "co
         changes["catch_box"] = {str(k): float(v) for k, v in spec["catch"].items()}
     if "integral" in spec:
         changes["integral"] = {str(k): float(v) for k, v in spec["integral"].items()}
+    if "tight_q_weights" in spec:
+        changes["tight_q_weights"] = tuple(float(v) for v in spec["tight_q_weights"])
+    if "tight_r_weight" in spec:
+        changes["tight_r_weight"] = float(spec["tight_r_weight"])
     return replace(base, **changes)
 
 

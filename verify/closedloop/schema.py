@@ -40,7 +40,7 @@ CONTROLLER_KEYS: dict[str, frozenset[str]] = {
     "dlqr": frozenset({"type", "q_weights", "r_weight", "u_max", "Ts", "delay_steps", "catch", "velocity_filter_hz"}),
     "hybrid": frozenset(
         {"type", "q_weights", "r_weight", "u_max", "Ts", "delay_steps", "catch", "velocity_filter_hz", "gains"}
-        | {"catch_factor", "hysteresis", "energy", "integral"}
+        | {"catch_factor", "hysteresis", "energy", "integral", "tight_q_weights", "tight_r_weight"}
     ),
     "asmc": frozenset({"type", "q_weights", "r_weight", "u_max", "gains", "velocity_filter_hz", "Ts"}),
     "bangbang": frozenset({"type", "gains"}),
@@ -71,6 +71,9 @@ class ControllerTable(Table):
     hysteresis: Annotated[float, Field(ge=1, le=1e6, allow_inf_nan=False)] = 2.0
     energy: Literal["total", "passive"] = "total"  # hybrid: the energy its swing-up pumps
     integral: dict[Name, Positive] | None = None  # hybrid: integral action on these coordinates (weight)
+    # hybrid: a stiffer DLQR (these weights) that takes over once the catch has settled inside its saturation level
+    tight_q_weights: Annotated[list[NonNegative], Field(max_length=2 * 64)] | None = None
+    tight_r_weight: Positive | None = None
 
     @model_validator(mode="before")
     @classmethod

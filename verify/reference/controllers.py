@@ -12,7 +12,7 @@ generated C and a firmware loop at sample time dt compute it.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Protocol
 
 import numpy as np
@@ -199,6 +199,7 @@ class DiscreteLQRReference:
     delay: int
     u_max: float | None
     integral: tuple[int, ...] = ()
+    prefix: str = ""  # of its gains' names in k (the hybrid's tight loop: "tight_")
 
     def split(self, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(w, ζ) of the controller state c."""
@@ -209,16 +210,17 @@ class DiscreteLQRReference:
         """u before saturation, (N, m)."""
         m, n2 = len(self.actuated), x.shape[1]
         w, zeta = self.split(c)
-        Kx = np.array([[k[f"K_{i + 1}_{j + 1}"] for j in range(n2)] for i in range(m)])
+        pre = self.prefix
+        Kx = np.array([[k[f"{pre}K_{i + 1}_{j + 1}"] for j in range(n2)] for i in range(m)])
         g = np.atleast_2d(np.asarray(self.dynamics.gravity_vector(r), float)).reshape(r.shape)
         u = g[:, self.actuated] - _wrapped_error(x, r, self.joint_types) @ Kx.T
         if self.delay:
-            Kw = np.array([[k[f"Kw_{i + 1}_{j + 1}"] for j in range(m * self.delay)] for i in range(m)])
+            Kw = np.array([[k[f"{pre}Kw_{i + 1}_{j + 1}"] for j in range(m * self.delay)] for i in range(m)])
             g_eq = np.asarray(self.dynamics.gravity_vector(self.q_eq[None]), float).reshape(1, -1)
             u_eq = np.tile(g_eq[:, self.actuated], (1, self.delay))
             u = u - (w - u_eq) @ Kw.T
         if self.integral:
-            Kz = np.array([[k[f"Kz_{i + 1}_{j + 1}"] for j in range(len(self.integral))] for i in range(m)])
+            Kz = np.array([[k[f"{pre}Kz_{i + 1}_{j + 1}"] for j in range(len(self.integral))] for i in range(m)])
             u = u - zeta @ Kz.T
         return u
 
@@ -241,7 +243,9 @@ class DiscreteLQRReference:
 
 @dataclass
 class HybridReference:
-    """The hybrid law of derive.controllers.hybrid, from its settings: modes SWING 0, BALANCE 1, BRAKE 2.
+    """The hybrid law of derive.controllers.hybrid, from its settings: modes SWING 0, BALANCE 1, BRAKE 2,
+    BALANCE_TIGHT 3 (with a tight loop: while balancing, if V_t = x̃ᵀ S_t x̃ < ρ_tight or (was TIGHT and
+    V_t < ρ_tight_release), its discrete LQR commands).
 
     V = x̃ᵀ S x̃; BALANCE if V < ρ_catch or (was BALANCE and V < ρ_release); else BRAKE if max|q'| > ω_max, or
     BALANCE was just left, or (was BRAKE and (max|q'| > ω_max/2 or Ẽ > −E_brake)); else SWING.
@@ -258,6 +262,7 @@ class HybridReference:
     passive: int
     u_max: float
     Ts: float
+    tight: DiscreteLQRReference | None = None
 
     def _energy(self, q: np.ndarray, qd: np.ndarray, k: Mapping[str, float]) -> np.ndarray:
         H = np.asarray(self.dynamics.mass_matrix(q)).reshape(-1, q.shape[1], q.shape[1])
@@ -282,13 +287,18 @@ class HybridReference:
         V = np.einsum("ni,ij,nj->n", e, S, e)
         E = self._energy(q, qd, k)
         speed = np.max(np.abs(qd), axis=1)
-        was_balancing = (mode > 0.5) & (mode < 1.5)
+        was_balancing = ((mode > 0.5) & (mode < 1.5)) | (mode > 2.5)
         balancing = (k["rho_catch"] > V) | (was_balancing & (k["rho_release"] > V))
         braking = (
             (speed > k["speed_limit"])
             | (was_balancing & ~balancing)
-            | ((mode > 1.5) & ((speed > k["speed_limit"] / 2) | (-k["brake_energy"] < E)))
+            | ((mode > 1.5) & (mode < 2.5) & ((speed > k["speed_limit"] / 2) | (-k["brake_energy"] < E)))
         )
+        tight_on = np.zeros_like(balancing)
+        if self.tight is not None and self.settings.tight is not None:
+            S_t = np.asarray(self.settings.tight.cost_to_go, float)
+            V_t = np.einsum("ni,ij,nj->n", e, S_t, e)
+            tight_on = balancing & ((k["rho_tight"] > V_t) | ((mode > 2.5) & (k["rho_tight_release"] > V_t)))
         H = np.asarray(self.dynamics.mass_matrix(q)).reshape(-1, n, n)
         bias = np.atleast_2d(self.dynamics.rnea(q, qd, np.zeros_like(q))) + self.dynamics.friction(qd)
         posture = q[:, a] - self.settings.upright[a]
@@ -302,9 +312,11 @@ class HybridReference:
         if self.settings.swing.energy is EnergyShaping.TOTAL:
             tau = tau - k["k_energy"] * E * qd[:, a]
         u_balance = self.balance.command(x, r, w, k)[:, 0]
+        if self.tight is not None:
+            u_balance = np.where(tight_on, self.tight.command(x, r, w, k)[:, 0], u_balance)
         u = np.where(balancing, u_balance, np.where(braking, -k["k_brake"] * qd[:, a], tau))[:, None]
         applied = _clip(u, self.u_max)
-        mode_next = np.where(balancing, 1.0, np.where(braking, 2.0, 0.0))[:, None]
+        mode_next = np.where(tight_on, 3.0, np.where(balancing, 1.0, np.where(braking, 2.0, 0.0)))[:, None]
         _, zeta = self.balance.split(w)
         zeta_next = np.where(balancing[:, None], self.balance.integrated(x, r, w, dt), zeta - dt / self.Ts * zeta)
         return applied, np.hstack([mode_next, self.balance.shifted(applied, w), zeta_next])
@@ -376,6 +388,9 @@ def _hybrid(law: ControllerLaw, dynamics: DynamicsModel) -> LawReference:
     assert isinstance(settings, HybridSettings) and law.u_max is not None
     balance = _dlqr_reference(law, dynamics, settings.balance)
     balance.u_max = None
+    tight = None
+    if settings.tight is not None:
+        tight = replace(_dlqr_reference(law, dynamics, settings.tight), u_max=None, prefix="tight_")
     model = law.model
     return HybridReference(
         dynamics,
@@ -386,6 +401,7 @@ def _hybrid(law: ControllerLaw, dynamics: DynamicsModel) -> LawReference:
         model.passive[0],
         law.u_max,
         settings.balance.Ts,
+        tight,
     )
 
 
