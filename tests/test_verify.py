@@ -23,19 +23,21 @@ from helpers import derived
 from underact.derive import EnergyModel, Parameter, derive_model
 from underact.derive.spec import Coordinate
 from underact.verify.properties.bounds import error_symbols
-from underact.verify.properties.checks import Context, run_checks
+from underact.verify.properties.checks import CHECKS, Context, run_checks
 
 TWO_DOF = ["pendubot", "pendubot-vertical", "furuta", "furuta-rigid", "acrobot", "cartpole"]
 
 
-def results(model, **kw):  # type: ignore[no-untyped-def]
+def results(model, only=None, **kw):  # type: ignore[no-untyped-def]
     kw.setdefault("samples", 20_000)
-    return {r.name: r for r in run_checks(Context(model, **kw))}
+    return {r.name: r for r in run_checks(Context(model, **kw), only=only)}
 
 
 @pytest.fixture(scope="module")
 def builtin_results():  # type: ignore[no-untyped-def]
-    return {name: results(derived(name), samples=100_000) for name in TWO_DOF}
+    """Every check but the sliding-mode certificate (its own test below) on the 2-DOF built-ins."""
+    names = [n for n, _ in CHECKS if n != "asmc_bounds"]
+    return {name: results(derived(name), samples=100_000, only=names) for name in TWO_DOF}
 
 
 @pytest.mark.parametrize("name", TWO_DOF)
@@ -123,7 +125,7 @@ def test_non_christoffel_C_with_same_Cqdot_fails_skew() -> None:
     a = sp.Symbol("m2") * sp.Symbol("l1")
     S = sp.Matrix([[a * t2d, -a * t1d], [0, 0]])  # S q' = 0
     assert sp.expand(S * sp.Matrix(m.velocities)) == sp.zeros(2, 1)
-    r = results(m, coriolis=m.C + S)["skew_symmetry"]
+    r = results(m, coriolis=m.C + S, only=["skew_symmetry"])["skew_symmetry"]
     assert r.status == "fail" and r.data["same_C_qdot"] is True
     assert "(1,1)" in r.detail
 
@@ -132,7 +134,7 @@ def test_asymmetric_H_fails_symmetry() -> None:
     m = derived("pendubot")
     H = m.H.copy()
     H[0, 1] += sp.Symbol("m2") * sp.Symbol("l1") ** 2
-    r = results(dataclasses.replace(m, H=H))["symmetry"]
+    r = results(dataclasses.replace(m, H=H), only=["symmetry"])["symmetry"]
     assert r.status == "fail" and "(1,2)" in r.detail
 
 
@@ -140,7 +142,7 @@ def test_sign_error_in_G_fails_energy_balance() -> None:
     m = derived("pendubot-vertical")
     G = m.G.copy()
     G[1] = -G[1]
-    r = results(dataclasses.replace(m, G=G))["energy_balance"]
+    r = results(dataclasses.replace(m, G=G), only=["energy_balance"])["energy_balance"]
     assert r.status == "fail" and "dE/dt" in r.detail
 
 
@@ -153,7 +155,7 @@ def test_indefinite_inertia_fails_positive_definite() -> None:
         actuated=["q1"],
         parameters=[Parameter("a", 1.0), Parameter("b", 2.0), Parameter("c", 1.0)],
     )
-    r = results(derive_model(bad))["positive_definite"]
+    r = results(derive_model(bad), only=["positive_definite"])["positive_definite"]
     assert r.status == "fail" and "not positive definite" in r.detail
     assert (
         abs(abs(r.data["q_at_lambda_min"]["q2"]) % math.pi) < 1e-3
@@ -167,7 +169,7 @@ def test_basis_missing_a_term_fails_with_counterexample() -> None:
     v2 = sum(v**2 for v in m.velocities)
     W1 = [v2, sp.Integer(1)]  # no e² term: C K e in row 1 cannot be bounded
     W2 = [v2, e[0] ** 2, sp.Integer(1)]
-    r = results(m, basis=(W1, W2))["uncertainty_bounds"]
+    r = results(m, basis=(W1, W2), only=["uncertainty_bounds"])["uncertainty_bounds"]
     assert r.status == "fail" and "cannot bound term" in r.detail
     family = r.data["W1phi1"]["nominal"]["counterexample"]["family"]
     ratios = [f["ratio_to_sum_of_basis"] for f in family]
@@ -229,7 +231,7 @@ def test_structural_bound_certifies_six_link_chain(rng: np.random.Generator) -> 
     from underact.derive.models import nlink
 
     model = derive_model(nlink(6))
-    r = results(model, samples=2000)["positive_definite"]
+    r = results(model, samples=2000, only=["positive_definite"])["positive_definite"]
     assert r.status == "pass" and r.method.startswith("structural")
     Q1 = r.data["Q1"]
     values = model.parameter_values()
@@ -248,7 +250,7 @@ def test_structural_bound_refuses_a_modified_H() -> None:
 
 
 @pytest.mark.slow
-def test_verify_certifies_the_sliding_mode_law_over_its_design_box(builtin_results) -> None:  # type: ignore[no-untyped-def]
+def test_verify_certifies_the_sliding_mode_law_over_its_design_box() -> None:
     """The Furuta design states ±10 % on I0, m2, J1: certified (σ* below the law's 0.5). The vertical Pendubot's
     default design over ±20 % of every parameter is not, and the fraction of the box the check reports as
     certifying does certify."""
@@ -256,11 +258,12 @@ def test_verify_certifies_the_sliding_mode_law_over_its_design_box(builtin_resul
     from underact.verify.properties.asmc_bounds import certify_asmc
     from underact.verify.properties.checks import BISECTION_CELLS
 
-    furuta = builtin_results["furuta"]["asmc_bounds"]
+    asmc = {name: results(derived(name), only=["asmc_bounds"]) for name in TWO_DOF}
+    furuta = asmc["furuta"]["asmc_bounds"]
     cert = furuta.data["certificate"]
     assert furuta.status == "pass" and cert["valid"], furuta.detail
     assert cert["box"] == {"I0": 0.1, "m2": 0.1, "J1": 0.1} and cert["sigma_star"] <= cert["law_sigma_star"] == 0.5
-    vertical = builtin_results["pendubot-vertical"]["asmc_bounds"]
+    vertical = asmc["pendubot-vertical"]["asmc_bounds"]
     assert vertical.status == "warn" and "NOT valid" in vertical.detail
     fraction = vertical.data["valid_fraction"]
     assert 0 < fraction < 1
@@ -270,4 +273,4 @@ def test_verify_certifies_the_sliding_mode_law_over_its_design_box(builtin_resul
     assert certify_asmc(law, box, max_cells=BISECTION_CELLS).valid
     assert not certify_asmc(law, {k: 2 * v for k, v in box.items()}, max_cells=BISECTION_CELLS).valid
     for name in TWO_DOF:  # a model without a law to certify, or with friction, is a warning, never a failure
-        assert builtin_results[name]["asmc_bounds"].status in ("pass", "warn")
+        assert asmc[name]["asmc_bounds"].status in ("pass", "warn")
