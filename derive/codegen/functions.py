@@ -7,8 +7,10 @@ models link into one firmware. Nominal parameters are folded in unless
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import Enum
+from typing import Any
 
 import casadi as ca
 import sympy as sp
@@ -196,29 +198,36 @@ def model_functions(model: DerivedModel, symbolic_parameters: bool = False) -> F
     return FunctionSet(pre, fns, [H_choice, G_choice, tau_choice, fd_choice])
 
 
+RK4_INLINE_INSTRUCTIONS = 1000  # forward dynamics up to this size: the RK4 step inlines its four calls
+
+
 def _rk4_step(pre: str, fd: ca.Function, n: int, m: int, extra_in: list[ca.SX]) -> ca.Function:
     """``<model>_rk4_step(x, u, dt[, p]) -> x_next``: one classical RK4 step, x = (q, q') of shape (2n,).
 
-    Built on MX so that the generated C calls the forward-dynamics kernel four times instead
-    of inlining four copies of it (a six-joint arm's file shrinks by a third).
+    A small forward dynamics is inlined four times (SX: one straight-line kernel, about 30 % faster than four
+    calls for a 2-DOF model); one above RK4_INLINE_INSTRUCTIONS instructions is called four times (MX), so
+    that a six-joint arm's file does not carry four copies of it (306 KB -> 196 KB for a UR5-class arm).
     """
-    x, u, dt = ca.MX.sym("x", 2 * n), ca.MX.sym("u", m), ca.MX.sym("dt")
-    extra = [ca.MX.sym("p", e.sparsity()) for e in extra_in]  # the parameter vector, if symbolic
+    inline = fd.n_instructions() <= RK4_INLINE_INSTRUCTIONS
+    sym: Callable[..., Any] = ca.SX.sym if inline else ca.MX.sym  # SX or MX throughout
+    x, u, dt = sym("x", 2 * n), sym("u", m), sym("dt")
+    extra = [sym("p", e.sparsity()) for e in extra_in]  # the parameter vector, if symbolic
 
-    def xdot(xx: ca.MX) -> ca.MX:
+    def xdot(xx: Any) -> Any:
         return ca.vertcat(xx[n:], fd(xx[:n], xx[n:], u, *extra))
 
     k1 = xdot(x)
     k2 = xdot(x + dt / 2 * k1)
     k3 = xdot(x + dt / 2 * k2)
     k4 = xdot(x + dt * k3)
-    return ca.Function(
+    step = ca.Function(
         f"{pre}_rk4_step",
         [x, u, dt, *extra],
         [x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)],
         ["x", "u", "dt"] + ["p"] * len(extra),
         ["x_next"],
     )
+    return _dense(step) if inline else step
 
 
 def _traced_chain(

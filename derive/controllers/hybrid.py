@@ -31,8 +31,8 @@ A catch far from the top needs a soft loop (R raised until the catch stays insid
 joint friction holds off its target. With a tight design (``tight_Q``, ``tight_R``) a second, stiffer
 discrete LQR on the same delay line and integrators takes over while balancing once V_t = x̃ᵀ S_t x̃ <
 ρ_tight (its own saturation-free level, so that it starts inside the torque limit), latched until V_t >
-hysteresis · ρ_tight: mode BALANCE_TIGHT. The soft loop's ellipsoid contains the tight one's wherever the
-catch is made, so leaving it returns to BALANCE, not to the swing-up.
+hysteresis · ρ_tight: mode BALANCE_TIGHT. It is a sub-mode of balancing (it needs the soft loop's catch or
+release condition too), so leaving its level returns to BALANCE, and leaving the soft level ends in BRAKE.
 """
 
 from __future__ import annotations

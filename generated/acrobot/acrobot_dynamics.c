@@ -35,7 +35,6 @@ extern "C" {
 #endif
 
 /* Add prefix to internal symbols */
-#define casadi_copy CASADI_PREFIX(copy)
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f2 CASADI_PREFIX(f2)
@@ -53,17 +52,6 @@ extern "C" {
 #define casadi_sq CASADI_PREFIX(sq)
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
-
-void casadi_copy(const casadi_real* x, casadi_int n, casadi_real* y) {
-  casadi_int i;
-  if (y) {
-    if (x) {
-      for (i=0; i<n; ++i) *y++ = *x++;
-    } else {
-      for (i=0; i<n; ++i) *y++ = 0.;
-    }
-  }
-}
 
 /* Configuration this file was compiled with */
 void acrobot_dynamics_casadi_version(int* major, int* minor, int* patch) {
@@ -838,77 +826,210 @@ int acrobot_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_
 
 /* acrobot_rk4_step:(x[4],u,dt)->(x_next[4]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real **res1=res+1, *rr, *w00=w+9, w01, w02, *w03=w+13, *w04=w+15, *w05=w+17, w06, *w07=w+19, *w08=w+21, w09;
-  casadi_real *w10=w+25, *w11=w+29;
-  const casadi_real **arg1=arg+3, *cr, *cs;
-  casadi_copy(arg[0], 4, w00);
-  w01 = arg[2] ? arg[2][0] : 0;
-  w02 = 6.;
-  w02  = (w01/w02);
-  for (rr=w03, cs=w00+2; cs!=w00+4; cs+=1) *rr++ = *cs;
-  for (rr=w04, cs=w00+0; cs!=w00+2; cs+=1) *rr++ = *cs;
-  for (rr=w05, cs=w00+2; cs!=w00+4; cs+=1) *rr++ = *cs;
-  w06 = arg[1] ? arg[1][0] : 0;
-  arg1[0]=w04;
-  arg1[1]=w05;
-  arg1[2]=(&w06);
-  res1[0]=w07;
-  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
-  rr=w08;
-  for (i=0, cs=w03; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w07; i<2; ++i) *rr++ = *cs++;
-  w09 = 2.;
-  w09  = (w01/w09);
-  for (i=0, rr=w10, cs=w08; i<4; ++i) (*rr++)  = (w09*(*cs++));
-  for (i=0, rr=w10, cr=w00, cs=w10; i<4; ++i) (*rr++)  = ((*cr++)+(*cs++));
-  for (rr=w03, cs=w10+2; cs!=w10+4; cs+=1) *rr++ = *cs;
-  for (rr=w07, cs=w10+0; cs!=w10+2; cs+=1) *rr++ = *cs;
-  for (rr=w04, cs=w10+2; cs!=w10+4; cs+=1) *rr++ = *cs;
-  arg1[0]=w07;
-  arg1[1]=w04;
-  arg1[2]=(&w06);
-  res1[0]=w05;
-  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
-  rr=w10;
-  for (i=0, cs=w03; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w05; i<2; ++i) *rr++ = *cs++;
-  for (i=0, rr=w11, cs=w10; i<4; ++i) *rr++ = (2.* *cs++ );
-  for (i=0, rr=w08, cs=w11; i<4; ++i) (*rr++) += (*cs++);
-  w09 = 2.;
-  w09  = (w01/w09);
-  for (i=0, rr=w10, cs=w10; i<4; ++i) (*rr++)  = (w09*(*cs++));
-  for (i=0, rr=w10, cr=w00, cs=w10; i<4; ++i) (*rr++)  = ((*cr++)+(*cs++));
-  for (rr=w03, cs=w10+2; cs!=w10+4; cs+=1) *rr++ = *cs;
-  for (rr=w05, cs=w10+0; cs!=w10+2; cs+=1) *rr++ = *cs;
-  for (rr=w07, cs=w10+2; cs!=w10+4; cs+=1) *rr++ = *cs;
-  arg1[0]=w05;
-  arg1[1]=w07;
-  arg1[2]=(&w06);
-  res1[0]=w04;
-  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
-  rr=w10;
-  for (i=0, cs=w03; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w04; i<2; ++i) *rr++ = *cs++;
-  for (i=0, rr=w11, cs=w10; i<4; ++i) *rr++ = (2.* *cs++ );
-  for (i=0, rr=w08, cs=w11; i<4; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w10, cs=w10; i<4; ++i) (*rr++)  = (w01*(*cs++));
-  for (i=0, rr=w10, cr=w00, cs=w10; i<4; ++i) (*rr++)  = ((*cr++)+(*cs++));
-  for (rr=w03, cs=w10+2; cs!=w10+4; cs+=1) *rr++ = *cs;
-  for (rr=w04, cs=w10+0; cs!=w10+2; cs+=1) *rr++ = *cs;
-  for (rr=w05, cs=w10+2; cs!=w10+4; cs+=1) *rr++ = *cs;
-  arg1[0]=w04;
-  arg1[1]=w05;
-  arg1[2]=(&w06);
-  res1[0]=w07;
-  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
-  rr=w10;
-  for (i=0, cs=w03; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w07; i<2; ++i) *rr++ = *cs++;
-  for (i=0, rr=w08, cs=w10; i<4; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w08, cs=w08; i<4; ++i) (*rr++)  = (w02*(*cs++));
-  for (i=0, rr=w00, cs=w08; i<4; ++i) (*rr++) += (*cs++);
-  casadi_copy(w00, 4, res[0]);
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24;
+  a00=arg[0]? arg[0][0] : 0;
+  a01=arg[2]? arg[2][0] : 0;
+  a02=6.;
+  a02=(a01/a02);
+  a03=arg[0]? arg[0][2] : 0;
+  a04=2.;
+  a05=(a01/a04);
+  a06=9.8000000000000007e+00;
+  a07=arg[0]? arg[0][1] : 0;
+  a08=(a00+a07);
+  a08=sin(a08);
+  a08=(a06*a08);
+  a09=1.4699999999999999e+01;
+  a10=sin(a00);
+  a10=(a09*a10);
+  a10=(a08+a10);
+  a11=arg[0]? arg[0][3] : 0;
+  a12=sin(a07);
+  a13=(a11*a12);
+  a13=(a13*a03);
+  a14=(a03+a11);
+  a14=(a14*a12);
+  a14=(a14*a11);
+  a13=(a13+a14);
+  a10=(a10-a13);
+  a13=2.6629999999999998e+00;
+  a14=cos(a07);
+  a15=(2.*a14);
+  a15=(a13+a15);
+  a16=(a10/a15);
+  a17=1.3300000000000001e+00;
+  a14=(a17+a14);
+  a14=(a14/a15);
+  a18=arg[1]? arg[1][0] : 0;
+  a12=(a03*a12);
+  a12=(a12*a03);
+  a12=(a12+a08);
+  a12=(a18-a12);
+  a10=(a14*a10);
+  a12=(a12+a10);
+  a10=casadi_sq(a14);
+  a10=(a10*a15);
+  a10=(a17-a10);
+  a12=(a12/a10);
+  a14=(a14*a12);
+  a16=(a16+a14);
+  a14=(a05*a16);
+  a14=(a03-a14);
+  a10=(2.*a14);
+  a10=(a03+a10);
+  a04=(a01/a04);
+  a15=(a05*a03);
+  a15=(a00+a15);
+  a08=(a05*a11);
+  a08=(a07+a08);
+  a19=(a15+a08);
+  a19=sin(a19);
+  a19=(a06*a19);
+  a15=sin(a15);
+  a15=(a09*a15);
+  a15=(a19+a15);
+  a05=(a05*a12);
+  a05=(a11+a05);
+  a20=sin(a08);
+  a21=(a05*a20);
+  a21=(a21*a14);
+  a22=(a14+a05);
+  a22=(a22*a20);
+  a22=(a22*a05);
+  a21=(a21+a22);
+  a15=(a15-a21);
+  a08=cos(a08);
+  a21=(2.*a08);
+  a21=(a13+a21);
+  a22=(a15/a21);
+  a08=(a17+a08);
+  a08=(a08/a21);
+  a20=(a14*a20);
+  a20=(a20*a14);
+  a20=(a20+a19);
+  a20=(a18-a20);
+  a15=(a08*a15);
+  a20=(a20+a15);
+  a15=casadi_sq(a08);
+  a15=(a15*a21);
+  a15=(a17-a15);
+  a20=(a20/a15);
+  a08=(a08*a20);
+  a22=(a22+a08);
+  a08=(a04*a22);
+  a08=(a03-a08);
+  a15=(2.*a08);
+  a10=(a10+a15);
+  a14=(a04*a14);
+  a14=(a00+a14);
+  a15=(a04*a05);
+  a15=(a07+a15);
+  a21=(a14+a15);
+  a21=sin(a21);
+  a21=(a06*a21);
+  a14=sin(a14);
+  a14=(a09*a14);
+  a14=(a21+a14);
+  a04=(a04*a20);
+  a04=(a11+a04);
+  a19=sin(a15);
+  a23=(a04*a19);
+  a23=(a23*a08);
+  a24=(a08+a04);
+  a24=(a24*a19);
+  a24=(a24*a04);
+  a23=(a23+a24);
+  a14=(a14-a23);
+  a15=cos(a15);
+  a23=(2.*a15);
+  a23=(a13+a23);
+  a24=(a14/a23);
+  a15=(a17+a15);
+  a15=(a15/a23);
+  a19=(a08*a19);
+  a19=(a19*a08);
+  a19=(a19+a21);
+  a19=(a18-a19);
+  a14=(a15*a14);
+  a19=(a19+a14);
+  a14=casadi_sq(a15);
+  a14=(a14*a23);
+  a14=(a17-a14);
+  a19=(a19/a14);
+  a15=(a15*a19);
+  a24=(a24+a15);
+  a15=(a01*a24);
+  a15=(a03-a15);
+  a10=(a10+a15);
+  a10=(a02*a10);
+  a10=(a00+a10);
+  if (res[0]!=0) res[0][0]=a10;
+  a05=(2.*a05);
+  a05=(a11+a05);
+  a10=(2.*a04);
+  a05=(a05+a10);
+  a10=(a01*a19);
+  a10=(a11+a10);
+  a05=(a05+a10);
+  a05=(a02*a05);
+  a05=(a07+a05);
+  if (res[0]!=0) res[0][1]=a05;
+  a22=(-a22);
+  a22=(2.*a22);
+  a22=(a22-a16);
+  a24=(-a24);
+  a24=(2.*a24);
+  a22=(a22+a24);
+  a08=(a01*a08);
+  a00=(a00+a08);
+  a01=(a01*a04);
+  a07=(a07+a01);
+  a01=(a00+a07);
+  a01=sin(a01);
+  a06=(a06*a01);
+  a00=sin(a00);
+  a09=(a09*a00);
+  a09=(a06+a09);
+  a00=sin(a07);
+  a01=(a10*a00);
+  a01=(a01*a15);
+  a04=(a15+a10);
+  a04=(a04*a00);
+  a04=(a04*a10);
+  a01=(a01+a04);
+  a09=(a09-a01);
+  a07=cos(a07);
+  a01=(2.*a07);
+  a13=(a13+a01);
+  a01=(a09/a13);
+  a07=(a17+a07);
+  a07=(a07/a13);
+  a00=(a15*a00);
+  a00=(a00*a15);
+  a00=(a00+a06);
+  a18=(a18-a00);
+  a09=(a07*a09);
+  a18=(a18+a09);
+  a09=casadi_sq(a07);
+  a09=(a09*a13);
+  a17=(a17-a09);
+  a18=(a18/a17);
+  a07=(a07*a18);
+  a01=(a01+a07);
+  a22=(a22-a01);
+  a22=(a02*a22);
+  a03=(a03+a22);
+  if (res[0]!=0) res[0][2]=a03;
+  a20=(2.*a20);
+  a12=(a12+a20);
+  a19=(2.*a19);
+  a12=(a12+a19);
+  a12=(a12+a18);
+  a02=(a02*a12);
+  a11=(a11+a02);
+  if (res[0]!=0) res[0][3]=a11;
   return 0;
 }
 
@@ -972,18 +1093,18 @@ const casadi_int* acrobot_rk4_step_sparsity_out(casadi_int i) {
 }
 
 int acrobot_rk4_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 6;
-  if (sz_res) *sz_res = 2;
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 33;
+  if (sz_w) *sz_w = 0;
   return 0;
 }
 
 int acrobot_rk4_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 6*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 33*sizeof(casadi_real);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 

@@ -215,10 +215,10 @@ const casadi_int* acrobot_rk4_step_sparsity_in(casadi_int i);
 const casadi_int* acrobot_rk4_step_sparsity_out(casadi_int i);
 int acrobot_rk4_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int acrobot_rk4_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define acrobot_rk4_step_SZ_ARG 6
-#define acrobot_rk4_step_SZ_RES 2
+#define acrobot_rk4_step_SZ_ARG 3
+#define acrobot_rk4_step_SZ_RES 1
 #define acrobot_rk4_step_SZ_IW 0
-#define acrobot_rk4_step_SZ_W 33
+#define acrobot_rk4_step_SZ_W 0
 void acrobot_dynamics_casadi_version(int* major, int* minor, int* patch);
 int acrobot_dynamics_casadi_int_size(void);
 int acrobot_dynamics_casadi_real_size(void);

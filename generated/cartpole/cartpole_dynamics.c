@@ -35,7 +35,6 @@ extern "C" {
 #endif
 
 /* Add prefix to internal symbols */
-#define casadi_copy CASADI_PREFIX(copy)
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f2 CASADI_PREFIX(f2)
@@ -52,17 +51,6 @@ extern "C" {
 #define casadi_sq CASADI_PREFIX(sq)
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
-
-void casadi_copy(const casadi_real* x, casadi_int n, casadi_real* y) {
-  casadi_int i;
-  if (y) {
-    if (x) {
-      for (i=0; i<n; ++i) *y++ = *x++;
-    } else {
-      for (i=0; i<n; ++i) *y++ = 0.;
-    }
-  }
-}
 
 /* Configuration this file was compiled with */
 void cartpole_dynamics_casadi_version(int* major, int* minor, int* patch) {
@@ -769,77 +757,145 @@ int cartpole_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi
 
 /* cartpole_rk4_step:(x[4],u,dt)->(x_next[4]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real **res1=res+1, *rr, *w00=w+6, w01, w02, *w03=w+10, *w04=w+12, *w05=w+14, w06, *w07=w+16, *w08=w+18, w09;
-  casadi_real *w10=w+22, *w11=w+26;
-  const casadi_real **arg1=arg+3, *cr, *cs;
-  casadi_copy(arg[0], 4, w00);
-  w01 = arg[2] ? arg[2][0] : 0;
-  w02 = 6.;
-  w02  = (w01/w02);
-  for (rr=w03, cs=w00+2; cs!=w00+4; cs+=1) *rr++ = *cs;
-  for (rr=w04, cs=w00+0; cs!=w00+2; cs+=1) *rr++ = *cs;
-  for (rr=w05, cs=w00+2; cs!=w00+4; cs+=1) *rr++ = *cs;
-  w06 = arg[1] ? arg[1][0] : 0;
-  arg1[0]=w04;
-  arg1[1]=w05;
-  arg1[2]=(&w06);
-  res1[0]=w07;
-  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
-  rr=w08;
-  for (i=0, cs=w03; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w07; i<2; ++i) *rr++ = *cs++;
-  w09 = 2.;
-  w09  = (w01/w09);
-  for (i=0, rr=w10, cs=w08; i<4; ++i) (*rr++)  = (w09*(*cs++));
-  for (i=0, rr=w10, cr=w00, cs=w10; i<4; ++i) (*rr++)  = ((*cr++)+(*cs++));
-  for (rr=w03, cs=w10+2; cs!=w10+4; cs+=1) *rr++ = *cs;
-  for (rr=w07, cs=w10+0; cs!=w10+2; cs+=1) *rr++ = *cs;
-  for (rr=w04, cs=w10+2; cs!=w10+4; cs+=1) *rr++ = *cs;
-  arg1[0]=w07;
-  arg1[1]=w04;
-  arg1[2]=(&w06);
-  res1[0]=w05;
-  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
-  rr=w10;
-  for (i=0, cs=w03; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w05; i<2; ++i) *rr++ = *cs++;
-  for (i=0, rr=w11, cs=w10; i<4; ++i) *rr++ = (2.* *cs++ );
-  for (i=0, rr=w08, cs=w11; i<4; ++i) (*rr++) += (*cs++);
-  w09 = 2.;
-  w09  = (w01/w09);
-  for (i=0, rr=w10, cs=w10; i<4; ++i) (*rr++)  = (w09*(*cs++));
-  for (i=0, rr=w10, cr=w00, cs=w10; i<4; ++i) (*rr++)  = ((*cr++)+(*cs++));
-  for (rr=w03, cs=w10+2; cs!=w10+4; cs+=1) *rr++ = *cs;
-  for (rr=w05, cs=w10+0; cs!=w10+2; cs+=1) *rr++ = *cs;
-  for (rr=w07, cs=w10+2; cs!=w10+4; cs+=1) *rr++ = *cs;
-  arg1[0]=w05;
-  arg1[1]=w07;
-  arg1[2]=(&w06);
-  res1[0]=w04;
-  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
-  rr=w10;
-  for (i=0, cs=w03; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w04; i<2; ++i) *rr++ = *cs++;
-  for (i=0, rr=w11, cs=w10; i<4; ++i) *rr++ = (2.* *cs++ );
-  for (i=0, rr=w08, cs=w11; i<4; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w10, cs=w10; i<4; ++i) (*rr++)  = (w01*(*cs++));
-  for (i=0, rr=w10, cr=w00, cs=w10; i<4; ++i) (*rr++)  = ((*cr++)+(*cs++));
-  for (rr=w03, cs=w10+2; cs!=w10+4; cs+=1) *rr++ = *cs;
-  for (rr=w04, cs=w10+0; cs!=w10+2; cs+=1) *rr++ = *cs;
-  for (rr=w05, cs=w10+2; cs!=w10+4; cs+=1) *rr++ = *cs;
-  arg1[0]=w04;
-  arg1[1]=w05;
-  arg1[2]=(&w06);
-  res1[0]=w07;
-  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
-  rr=w10;
-  for (i=0, cs=w03; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w07; i<2; ++i) *rr++ = *cs++;
-  for (i=0, rr=w08, cs=w10; i<4; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w08, cs=w08; i<4; ++i) (*rr++)  = (w02*(*cs++));
-  for (i=0, rr=w00, cs=w08; i<4; ++i) (*rr++) += (*cs++);
-  casadi_copy(w00, 4, res[0]);
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  a00=arg[0]? arg[0][0] : 0;
+  a01=arg[2]? arg[2][0] : 0;
+  a02=6.;
+  a02=(a01/a02);
+  a03=arg[0]? arg[0][2] : 0;
+  a04=2.;
+  a05=(a01/a04);
+  a06=9.0909090909090906e-01;
+  a07=arg[1]? arg[1][0] : 0;
+  a08=-5.0000000000000003e-02;
+  a09=arg[0]? arg[0][3] : 0;
+  a10=(a08*a09);
+  a11=arg[0]? arg[0][1] : 0;
+  a12=sin(a11);
+  a10=(a10*a12);
+  a10=(a10*a09);
+  a10=(a07-a10);
+  a13=(a06*a10);
+  a14=4.5454545454545456e-02;
+  a15=cos(a11);
+  a15=(a14*a15);
+  a16=4.9049999999999999e-01;
+  a12=(a16*a12);
+  a10=(a15*a10);
+  a12=(a12+a10);
+  a10=2.5000000000000001e-02;
+  a17=1.1000000000000001e+00;
+  a18=casadi_sq(a15);
+  a18=(a17*a18);
+  a18=(a10-a18);
+  a12=(a12/a18);
+  a15=(a15*a12);
+  a13=(a13+a15);
+  a15=(a05*a13);
+  a15=(a03+a15);
+  a15=(2.*a15);
+  a15=(a03+a15);
+  a04=(a01/a04);
+  a18=(a05*a12);
+  a18=(a09-a18);
+  a19=(a08*a18);
+  a05=(a05*a09);
+  a05=(a11+a05);
+  a20=sin(a05);
+  a19=(a19*a20);
+  a19=(a19*a18);
+  a19=(a07-a19);
+  a21=(a06*a19);
+  a05=cos(a05);
+  a05=(a14*a05);
+  a20=(a16*a20);
+  a19=(a05*a19);
+  a20=(a20+a19);
+  a19=casadi_sq(a05);
+  a19=(a17*a19);
+  a19=(a10-a19);
+  a20=(a20/a19);
+  a05=(a05*a20);
+  a21=(a21+a05);
+  a05=(a04*a21);
+  a05=(a03+a05);
+  a05=(2.*a05);
+  a15=(a15+a05);
+  a05=(a04*a20);
+  a05=(a09-a05);
+  a19=(a08*a05);
+  a04=(a04*a18);
+  a04=(a11+a04);
+  a22=sin(a04);
+  a19=(a19*a22);
+  a19=(a19*a05);
+  a19=(a07-a19);
+  a23=(a06*a19);
+  a04=cos(a04);
+  a04=(a14*a04);
+  a22=(a16*a22);
+  a19=(a04*a19);
+  a22=(a22+a19);
+  a19=casadi_sq(a04);
+  a19=(a17*a19);
+  a19=(a10-a19);
+  a22=(a22/a19);
+  a04=(a04*a22);
+  a23=(a23+a04);
+  a04=(a01*a23);
+  a04=(a03+a04);
+  a15=(a15+a04);
+  a15=(a02*a15);
+  a00=(a00+a15);
+  if (res[0]!=0) res[0][0]=a00;
+  a18=(2.*a18);
+  a18=(a09+a18);
+  a00=(2.*a05);
+  a18=(a18+a00);
+  a00=(a01*a22);
+  a00=(a09-a00);
+  a18=(a18+a00);
+  a18=(a02*a18);
+  a18=(a11+a18);
+  if (res[0]!=0) res[0][1]=a18;
+  a21=(2.*a21);
+  a13=(a13+a21);
+  a23=(2.*a23);
+  a13=(a13+a23);
+  a08=(a08*a00);
+  a01=(a01*a05);
+  a11=(a11+a01);
+  a01=sin(a11);
+  a08=(a08*a01);
+  a08=(a08*a00);
+  a07=(a07-a08);
+  a06=(a06*a07);
+  a11=cos(a11);
+  a14=(a14*a11);
+  a16=(a16*a01);
+  a07=(a14*a07);
+  a16=(a16+a07);
+  a07=casadi_sq(a14);
+  a17=(a17*a07);
+  a10=(a10-a17);
+  a16=(a16/a10);
+  a14=(a14*a16);
+  a06=(a06+a14);
+  a13=(a13+a06);
+  a13=(a02*a13);
+  a03=(a03+a13);
+  if (res[0]!=0) res[0][2]=a03;
+  a20=(-a20);
+  a20=(2.*a20);
+  a20=(a20-a12);
+  a22=(-a22);
+  a22=(2.*a22);
+  a20=(a20+a22);
+  a20=(a20-a16);
+  a02=(a02*a20);
+  a09=(a09+a02);
+  if (res[0]!=0) res[0][3]=a09;
   return 0;
 }
 
@@ -903,18 +959,18 @@ const casadi_int* cartpole_rk4_step_sparsity_out(casadi_int i) {
 }
 
 int cartpole_rk4_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 6;
-  if (sz_res) *sz_res = 2;
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 30;
+  if (sz_w) *sz_w = 0;
   return 0;
 }
 
 int cartpole_rk4_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 6*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 30*sizeof(casadi_real);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 

@@ -215,10 +215,10 @@ const casadi_int* furuta_rigid_rk4_step_sparsity_in(casadi_int i);
 const casadi_int* furuta_rigid_rk4_step_sparsity_out(casadi_int i);
 int furuta_rigid_rk4_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int furuta_rigid_rk4_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define furuta_rigid_rk4_step_SZ_ARG 6
-#define furuta_rigid_rk4_step_SZ_RES 2
+#define furuta_rigid_rk4_step_SZ_ARG 3
+#define furuta_rigid_rk4_step_SZ_RES 1
 #define furuta_rigid_rk4_step_SZ_IW 0
-#define furuta_rigid_rk4_step_SZ_W 34
+#define furuta_rigid_rk4_step_SZ_W 0
 void furuta_rigid_dynamics_casadi_version(int* major, int* minor, int* patch);
 int furuta_rigid_dynamics_casadi_int_size(void);
 int furuta_rigid_dynamics_casadi_real_size(void);

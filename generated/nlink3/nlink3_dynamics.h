@@ -215,10 +215,10 @@ const casadi_int* nlink3_rk4_step_sparsity_in(casadi_int i);
 const casadi_int* nlink3_rk4_step_sparsity_out(casadi_int i);
 int nlink3_rk4_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int nlink3_rk4_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define nlink3_rk4_step_SZ_ARG 6
-#define nlink3_rk4_step_SZ_RES 2
+#define nlink3_rk4_step_SZ_ARG 3
+#define nlink3_rk4_step_SZ_RES 1
 #define nlink3_rk4_step_SZ_IW 0
-#define nlink3_rk4_step_SZ_W 56
+#define nlink3_rk4_step_SZ_W 0
 void nlink3_dynamics_casadi_version(int* major, int* minor, int* patch);
 int nlink3_dynamics_casadi_int_size(void);
 int nlink3_dynamics_casadi_real_size(void);

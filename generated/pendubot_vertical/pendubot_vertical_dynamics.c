@@ -35,7 +35,6 @@ extern "C" {
 #endif
 
 /* Add prefix to internal symbols */
-#define casadi_copy CASADI_PREFIX(copy)
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f2 CASADI_PREFIX(f2)
@@ -53,17 +52,6 @@ extern "C" {
 #define casadi_sq CASADI_PREFIX(sq)
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
-
-void casadi_copy(const casadi_real* x, casadi_int n, casadi_real* y) {
-  casadi_int i;
-  if (y) {
-    if (x) {
-      for (i=0; i<n; ++i) *y++ = *x++;
-    } else {
-      for (i=0; i<n; ++i) *y++ = 0.;
-    }
-  }
-}
 
 /* Configuration this file was compiled with */
 void pendubot_vertical_dynamics_casadi_version(int* major, int* minor, int* patch) {
@@ -861,77 +849,229 @@ int pendubot_vertical_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_re
 
 /* pendubot_vertical_rk4_step:(x[4],u,dt)->(x_next[4]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real **res1=res+1, *rr, *w00=w+9, w01, w02, *w03=w+13, *w04=w+15, *w05=w+17, w06, *w07=w+19, *w08=w+21, w09;
-  casadi_real *w10=w+25, *w11=w+29;
-  const casadi_real **arg1=arg+3, *cr, *cs;
-  casadi_copy(arg[0], 4, w00);
-  w01 = arg[2] ? arg[2][0] : 0;
-  w02 = 6.;
-  w02  = (w01/w02);
-  for (rr=w03, cs=w00+2; cs!=w00+4; cs+=1) *rr++ = *cs;
-  for (rr=w04, cs=w00+0; cs!=w00+2; cs+=1) *rr++ = *cs;
-  for (rr=w05, cs=w00+2; cs!=w00+4; cs+=1) *rr++ = *cs;
-  w06 = arg[1] ? arg[1][0] : 0;
-  arg1[0]=w04;
-  arg1[1]=w05;
-  arg1[2]=(&w06);
-  res1[0]=w07;
-  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
-  rr=w08;
-  for (i=0, cs=w03; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w07; i<2; ++i) *rr++ = *cs++;
-  w09 = 2.;
-  w09  = (w01/w09);
-  for (i=0, rr=w10, cs=w08; i<4; ++i) (*rr++)  = (w09*(*cs++));
-  for (i=0, rr=w10, cr=w00, cs=w10; i<4; ++i) (*rr++)  = ((*cr++)+(*cs++));
-  for (rr=w03, cs=w10+2; cs!=w10+4; cs+=1) *rr++ = *cs;
-  for (rr=w07, cs=w10+0; cs!=w10+2; cs+=1) *rr++ = *cs;
-  for (rr=w04, cs=w10+2; cs!=w10+4; cs+=1) *rr++ = *cs;
-  arg1[0]=w07;
-  arg1[1]=w04;
-  arg1[2]=(&w06);
-  res1[0]=w05;
-  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
-  rr=w10;
-  for (i=0, cs=w03; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w05; i<2; ++i) *rr++ = *cs++;
-  for (i=0, rr=w11, cs=w10; i<4; ++i) *rr++ = (2.* *cs++ );
-  for (i=0, rr=w08, cs=w11; i<4; ++i) (*rr++) += (*cs++);
-  w09 = 2.;
-  w09  = (w01/w09);
-  for (i=0, rr=w10, cs=w10; i<4; ++i) (*rr++)  = (w09*(*cs++));
-  for (i=0, rr=w10, cr=w00, cs=w10; i<4; ++i) (*rr++)  = ((*cr++)+(*cs++));
-  for (rr=w03, cs=w10+2; cs!=w10+4; cs+=1) *rr++ = *cs;
-  for (rr=w05, cs=w10+0; cs!=w10+2; cs+=1) *rr++ = *cs;
-  for (rr=w07, cs=w10+2; cs!=w10+4; cs+=1) *rr++ = *cs;
-  arg1[0]=w05;
-  arg1[1]=w07;
-  arg1[2]=(&w06);
-  res1[0]=w04;
-  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
-  rr=w10;
-  for (i=0, cs=w03; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w04; i<2; ++i) *rr++ = *cs++;
-  for (i=0, rr=w11, cs=w10; i<4; ++i) *rr++ = (2.* *cs++ );
-  for (i=0, rr=w08, cs=w11; i<4; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w10, cs=w10; i<4; ++i) (*rr++)  = (w01*(*cs++));
-  for (i=0, rr=w10, cr=w00, cs=w10; i<4; ++i) (*rr++)  = ((*cr++)+(*cs++));
-  for (rr=w03, cs=w10+2; cs!=w10+4; cs+=1) *rr++ = *cs;
-  for (rr=w04, cs=w10+0; cs!=w10+2; cs+=1) *rr++ = *cs;
-  for (rr=w05, cs=w10+2; cs!=w10+4; cs+=1) *rr++ = *cs;
-  arg1[0]=w04;
-  arg1[1]=w05;
-  arg1[2]=(&w06);
-  res1[0]=w07;
-  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
-  rr=w10;
-  for (i=0, cs=w03; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w07; i<2; ++i) *rr++ = *cs++;
-  for (i=0, rr=w08, cs=w10; i<4; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w08, cs=w08; i<4; ++i) (*rr++)  = (w02*(*cs++));
-  for (i=0, rr=w00, cs=w08; i<4; ++i) (*rr++) += (*cs++);
-  casadi_copy(w00, 4, res[0]);
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28;
+  a00=arg[0]? arg[0][0] : 0;
+  a01=arg[2]? arg[2][0] : 0;
+  a02=6.;
+  a02=(a01/a02);
+  a03=arg[0]? arg[0][2] : 0;
+  a04=2.;
+  a05=(a01/a04);
+  a06=arg[1]? arg[1][0] : 0;
+  a07=-2.8160000000000001e-04;
+  a08=arg[0]? arg[0][3] : 0;
+  a09=(a07*a08);
+  a10=arg[0]? arg[0][1] : 0;
+  a11=sin(a10);
+  a09=(a09*a11);
+  a09=(a09*a03);
+  a12=(a03+a08);
+  a12=(a07*a12);
+  a12=(a12*a11);
+  a12=(a12*a08);
+  a09=(a09+a12);
+  a12=7.8479999999999994e-02;
+  a13=cos(a00);
+  a13=(a12*a13);
+  a14=1.7265599999999999e-02;
+  a15=(a00+a10);
+  a15=cos(a15);
+  a15=(a14*a15);
+  a13=(a13+a15);
+  a09=(a09+a13);
+  a09=(a06-a09);
+  a13=4.4164000000000000e-03;
+  a16=5.6320000000000003e-04;
+  a17=cos(a10);
+  a18=(a16*a17);
+  a18=(a13+a18);
+  a19=(a09/a18);
+  a20=1.9258000000000001e-03;
+  a21=2.8160000000000001e-04;
+  a17=(a21*a17);
+  a17=(a20+a17);
+  a17=(a17/a18);
+  a22=(a21*a03);
+  a22=(a22*a11);
+  a22=(a22*a03);
+  a22=(a22+a15);
+  a09=(a17*a09);
+  a22=(a22+a09);
+  a09=casadi_sq(a17);
+  a09=(a09*a18);
+  a09=(a20-a09);
+  a22=(a22/a09);
+  a17=(a17*a22);
+  a19=(a19+a17);
+  a17=(a05*a19);
+  a17=(a03+a17);
+  a09=(2.*a17);
+  a09=(a03+a09);
+  a04=(a01/a04);
+  a18=(a05*a22);
+  a18=(a08-a18);
+  a15=(a07*a18);
+  a11=(a05*a08);
+  a11=(a10+a11);
+  a23=sin(a11);
+  a15=(a15*a23);
+  a15=(a15*a17);
+  a24=(a17+a18);
+  a24=(a07*a24);
+  a24=(a24*a23);
+  a24=(a24*a18);
+  a15=(a15+a24);
+  a05=(a05*a03);
+  a05=(a00+a05);
+  a24=cos(a05);
+  a24=(a12*a24);
+  a05=(a05+a11);
+  a05=cos(a05);
+  a05=(a14*a05);
+  a24=(a24+a05);
+  a15=(a15+a24);
+  a15=(a06-a15);
+  a11=cos(a11);
+  a24=(a16*a11);
+  a24=(a13+a24);
+  a25=(a15/a24);
+  a11=(a21*a11);
+  a11=(a20+a11);
+  a11=(a11/a24);
+  a26=(a21*a17);
+  a26=(a26*a23);
+  a26=(a26*a17);
+  a26=(a26+a05);
+  a15=(a11*a15);
+  a26=(a26+a15);
+  a15=casadi_sq(a11);
+  a15=(a15*a24);
+  a15=(a20-a15);
+  a26=(a26/a15);
+  a11=(a11*a26);
+  a25=(a25+a11);
+  a11=(a04*a25);
+  a11=(a03+a11);
+  a15=(2.*a11);
+  a09=(a09+a15);
+  a15=(a04*a26);
+  a15=(a08-a15);
+  a24=(a07*a15);
+  a05=(a04*a18);
+  a05=(a10+a05);
+  a23=sin(a05);
+  a24=(a24*a23);
+  a24=(a24*a11);
+  a27=(a11+a15);
+  a27=(a07*a27);
+  a27=(a27*a23);
+  a27=(a27*a15);
+  a24=(a24+a27);
+  a04=(a04*a17);
+  a04=(a00+a04);
+  a17=cos(a04);
+  a17=(a12*a17);
+  a04=(a04+a05);
+  a04=cos(a04);
+  a04=(a14*a04);
+  a17=(a17+a04);
+  a24=(a24+a17);
+  a24=(a06-a24);
+  a05=cos(a05);
+  a17=(a16*a05);
+  a17=(a13+a17);
+  a27=(a24/a17);
+  a05=(a21*a05);
+  a05=(a20+a05);
+  a05=(a05/a17);
+  a28=(a21*a11);
+  a28=(a28*a23);
+  a28=(a28*a11);
+  a28=(a28+a04);
+  a24=(a05*a24);
+  a28=(a28+a24);
+  a24=casadi_sq(a05);
+  a24=(a24*a17);
+  a24=(a20-a24);
+  a28=(a28/a24);
+  a05=(a05*a28);
+  a27=(a27+a05);
+  a05=(a01*a27);
+  a05=(a03+a05);
+  a09=(a09+a05);
+  a09=(a02*a09);
+  a09=(a00+a09);
+  if (res[0]!=0) res[0][0]=a09;
+  a18=(2.*a18);
+  a18=(a08+a18);
+  a09=(2.*a15);
+  a18=(a18+a09);
+  a09=(a01*a28);
+  a09=(a08-a09);
+  a18=(a18+a09);
+  a18=(a02*a18);
+  a18=(a10+a18);
+  if (res[0]!=0) res[0][1]=a18;
+  a25=(2.*a25);
+  a19=(a19+a25);
+  a27=(2.*a27);
+  a19=(a19+a27);
+  a27=(a07*a09);
+  a15=(a01*a15);
+  a10=(a10+a15);
+  a15=sin(a10);
+  a27=(a27*a15);
+  a27=(a27*a05);
+  a25=(a05+a09);
+  a07=(a07*a25);
+  a07=(a07*a15);
+  a07=(a07*a09);
+  a27=(a27+a07);
+  a01=(a01*a11);
+  a00=(a00+a01);
+  a01=cos(a00);
+  a12=(a12*a01);
+  a00=(a00+a10);
+  a00=cos(a00);
+  a14=(a14*a00);
+  a12=(a12+a14);
+  a27=(a27+a12);
+  a06=(a06-a27);
+  a10=cos(a10);
+  a16=(a16*a10);
+  a13=(a13+a16);
+  a16=(a06/a13);
+  a10=(a21*a10);
+  a10=(a20+a10);
+  a10=(a10/a13);
+  a21=(a21*a05);
+  a21=(a21*a15);
+  a21=(a21*a05);
+  a21=(a21+a14);
+  a06=(a10*a06);
+  a21=(a21+a06);
+  a06=casadi_sq(a10);
+  a06=(a06*a13);
+  a20=(a20-a06);
+  a21=(a21/a20);
+  a10=(a10*a21);
+  a16=(a16+a10);
+  a19=(a19+a16);
+  a19=(a02*a19);
+  a03=(a03+a19);
+  if (res[0]!=0) res[0][2]=a03;
+  a26=(-a26);
+  a26=(2.*a26);
+  a26=(a26-a22);
+  a28=(-a28);
+  a28=(2.*a28);
+  a26=(a26+a28);
+  a26=(a26-a21);
+  a02=(a02*a26);
+  a08=(a08+a02);
+  if (res[0]!=0) res[0][3]=a08;
   return 0;
 }
 
@@ -995,18 +1135,18 @@ const casadi_int* pendubot_vertical_rk4_step_sparsity_out(casadi_int i) {
 }
 
 int pendubot_vertical_rk4_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 6;
-  if (sz_res) *sz_res = 2;
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 33;
+  if (sz_w) *sz_w = 0;
   return 0;
 }
 
 int pendubot_vertical_rk4_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 6*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 33*sizeof(casadi_real);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 

@@ -529,7 +529,7 @@ def check_asmc_bounds(ctx: Context) -> CheckResult:
     cert = certify_asmc(law, box)
     label = ", ".join(f"{k} ±{v:g}" for k, v in cert.box.items())
     detail = (
-        f"{law.name} at {dict(zip(map(str, model.coordinates), settings_point(law)))}: over {label}, "
+        f"{law.name} at {dict(zip(map(str, model.coordinates), _asmc_point(law)))}: over {label}, "
         f"δ* = ({cert.delta_star[0]:.3g}, {cert.delta_star[1]:.3g}), σ* = {cert.sigma_star:.3g} "
         f"(the law's σ* = {cert.law_sigma_star:g})"
     )
@@ -554,7 +554,7 @@ def check_asmc_bounds(ctx: Context) -> CheckResult:
     )
 
 
-def settings_point(law: ControllerLaw) -> list[float]:
+def _asmc_point(law: ControllerLaw) -> list[float]:
     """The sliding-mode law's set point q_eq."""
     settings = law.settings
     assert isinstance(settings, ASMCSettings)
