@@ -519,14 +519,12 @@ def check_asmc_bounds(ctx: Context) -> CheckResult:
         "sub-boxes of the parameters"
     )
     design = model.profile.asmc or EmitASMC()
-    if any(f != 0 for f in model.F):
-        return CheckResult("asmc_bounds", WARN, method, "the certificate does not cover joint friction: not checked")
-    try:
-        law = design.build(model, model.profile)[0]
-    except UnderactError as err:
-        return CheckResult("asmc_bounds", WARN, method, f"no sliding-mode law to certify: {err}")
     box = dict(design.parameter_box) or {str(p): ctx.parameter_box for p in model.parameter_symbols}
-    cert = certify_asmc(law, box)
+    try:  # no one-input law at a set point, joint friction, a box naming no parameter: nothing certified
+        law = design.build(model, model.profile)[0]
+        cert = certify_asmc(law, box)
+    except UnderactError as err:
+        return CheckResult("asmc_bounds", WARN, method, f"not certified: {err}")
     label = ", ".join(f"{k} ±{v:g}" for k, v in cert.box.items())
     detail = (
         f"{law.name} at {dict(zip(map(str, model.coordinates), _asmc_point(law)))}: over {label}, "
