@@ -1,4 +1,4 @@
-"""The derive-only commands of ``underact`` (``models``, ``derive``) and the helpers every command shares.
+"""The derive-only commands of ``underact`` (``models``, ``derive``, ``setpoint``) and the helpers every command shares.
 
 :mod:`underact.verify.cli` composes these with the commands that verify, generate and
 validate; ``derive`` never imports ``verify``.
@@ -18,6 +18,7 @@ from underact.derive.models import BUILTINS, load, summary
 from underact.derive.output import to_json, to_latex, to_text
 from underact.derive.progress import TerminalProgress
 from underact.derive.resolve import resolve
+from underact.derive.setpoint import Hold, nearest_admissible
 from underact.derive.spec import ModelSpec
 
 
@@ -89,6 +90,50 @@ def cmd_derive(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_setpoint(args: argparse.Namespace) -> int:
+    import json
+
+    from underact.derive.controllers.request import parse_set_point
+
+    model = derive_args(args)
+    if args.near is not None:
+        guess = parse_set_point(args.near, model, "--near")
+    elif model.set_points:
+        guess = dict(next(iter(model.set_points.values())))
+    else:
+        guess = {str(q): 0.0 for q in model.coordinates}
+    found = nearest_admissible(model, guess, Hold(args.hold))
+    if args.json:
+        print(json.dumps(found.as_dict(), indent=2))
+        return 0
+    actuated = {str(model.coordinates[i]) for i in model.actuated}
+    rows: list[dict[str, object]] = [
+        {
+            "coordinate": k,
+            "joint": "actuated" if k in actuated else "passive",
+            "guess": f"{found.guess[k]:.6g}",
+            "admissible": f"{v:.10g}",
+        }
+        for k, v in found.point.items()
+    ]
+    print(
+        f"admissible set point of {model.name} near the guess ({found.hold.value} joints held)"
+        if found.hold is Hold.ACTUATED
+        else f"admissible set point of {model.name} nearest the guess"
+    )
+    print(table(rows))
+    torque = ", ".join(f"{model.coordinates[i]} {u:.6g}" for i, u in zip(model.actuated, found.holding_torque))
+    print(
+        f"g2(q*) = {found.residual:.2g} (max |.|); moved {found.moved:.4g} from the guess; "
+        f"holding torque u = g1(q*): {torque}"
+    )
+    print(f"open-loop unstable eigenvalues at (q*, 0): {found.unstable_modes}")
+    if found.outside_limits:
+        print(f"warning: outside the joint limits: {', '.join(found.outside_limits)}")
+    print(f"use: --set-point '{found.set_point_text()}'")
+    return 0
+
+
 def add_commands(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Register ``models`` and ``derive`` on a subcommand parser."""
     p = sub.add_parser("models", help="list the built-in models", description="List the built-in models.")
@@ -103,3 +148,26 @@ def add_commands(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     p.add_argument("--latex", metavar="FILE", help="also write the equations in LaTeX to FILE")
     p.set_defaults(func=cmd_derive)
+
+    p = sub.add_parser(
+        "setpoint",
+        help="the admissible set point (g2(q) = 0) next to a wanted pose",
+        description="Solve g2(q) = 0 (gravity on the passive joints) next to a pose: the set point a balance "
+        "controller can hold there, its holding torque, and the --set-point text the other commands take.",
+    )
+    add_model_arguments(p)
+    p.add_argument(
+        "--near",
+        metavar="Q",
+        help="the wanted pose, every coordinate: q1=…,q2=… (numbers or expressions: pi/2-0.3); "
+        "default: the model's first named set point, else zero",
+    )
+    p.add_argument(
+        "--hold",
+        choices=[h.value for h in Hold],
+        default=Hold.ACTUATED.value,
+        help="actuated: keep the actuated joints at the pose and solve the passive ones (default); "
+        "nearest: the admissible point nearest the pose in every coordinate",
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    p.set_defaults(func=cmd_setpoint)

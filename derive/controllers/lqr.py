@@ -20,6 +20,7 @@ from underact.derive.errors import ModelError
 from underact.derive.model import DerivedModel
 from underact.derive.numeric import linearization
 from underact.derive.resolve import exact
+from underact.derive.setpoint import admissible_hint
 from underact.derive.spec import JointType
 
 
@@ -55,7 +56,9 @@ def _check_equilibrium(model: DerivedModel, q_eq: Sequence[float]) -> None:
         float,
     ).ravel()
     if np.max(np.abs(G[model.passive]), initial=0.0) > 1e-9 * max(1.0, float(np.max(np.abs(G)))):
-        raise ModelError("LQR needs an equilibrium: g2(q_eq) ≠ 0", field="q_eq", value=list(q_eq))
+        raise ModelError(
+            "LQR needs an equilibrium: g2(q_eq) ≠ 0", field="q_eq", value=list(q_eq), hint=admissible_hint(model, q_eq)
+        )
 
 
 def state_error(model: DerivedModel, r: Sequence[sp.Expr]) -> list[sp.Expr]:

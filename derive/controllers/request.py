@@ -88,34 +88,34 @@ def requested_laws(model: DerivedModel, request: ControllerRequest) -> list[Cont
     return wanted or laws[:1]
 
 
-def parse_set_point(text: str, model: DerivedModel) -> dict[str, float]:
-    """'theta1=0.785398,theta2=pi/2-0.3' -> dict; every coordinate must be given (numbers or number expressions)."""
+def parse_set_point(text: str, model: DerivedModel, option: str = "--set-point") -> dict[str, float]:
+    """'theta1=0.785398,theta2=pi/2-0.3' -> dict; every coordinate must be given (numbers or number expressions).
+
+    option: the command-line option the text came from, named in errors."""
     out: dict[str, float] = {}
     names = [str(q) for q in model.coordinates]
     for part in text.split(","):
         if "=" not in part:
             raise ModelError(
                 "expected name=value pairs separated by commas",
-                field="--set-point",
+                field=option,
                 value=text,
                 hint=f"e.g. {names[0]}=0.5",
             )
         k, v = (x.strip() for x in part.split("=", 1))
         if k not in names:
-            raise ModelError(
-                "unknown coordinate", field="--set-point", value=k, hint=f"coordinates: {', '.join(names)}"
-            )
+            raise ModelError("unknown coordinate", field=option, value=k, hint=f"coordinates: {', '.join(names)}")
         try:
             out[k] = float(v)
         except ValueError:
             # an expression of numbers: pi/2 - 0.3, atan2(1, 2), …
-            value = parse_expression(v, {}, field=f"--set-point {k}")
+            value = parse_expression(v, {}, field=f"{option} {k}")
             if value.free_symbols or not value.is_real:
-                raise ModelError("value is not a real number", field=f"--set-point {k}", value=v) from None
+                raise ModelError("value is not a real number", field=f"{option} {k}", value=v) from None
             out[k] = float(value)
         if not math.isfinite(out[k]):
-            raise ModelError("value must be finite", field=f"--set-point {k}", value=v)
+            raise ModelError("value must be finite", field=f"{option} {k}", value=v)
     missing = [n for n in names if n not in out]
     if missing:
-        raise ModelError(f"missing coordinates {', '.join(missing)}", field="--set-point", value=text)
+        raise ModelError(f"missing coordinates {', '.join(missing)}", field=option, value=text)
     return out

@@ -388,6 +388,7 @@ def _point_label(name: str, point: Mapping[str, float]) -> str:
 
 
 def check_set_point(ctx: Context) -> CheckResult:
+    from underact.derive.setpoint import admissible_hint
     from underact.verify.properties.equilibria import admissible_set
     from underact.verify.properties.equilibria import check_set_point as one
 
@@ -400,7 +401,10 @@ def check_set_point(ctx: Context) -> CheckResult:
             + (
                 "admissible, holding torque u = " + ", ".join(f"{u:.4g}" for u in r.torque)
                 if r.admissible
-                else "NOT admissible, g2(q_d) = " + ", ".join(f"{g:.4g}" for g in r.g2) + " ≠ 0"
+                else "NOT admissible, g2(q_d) = "
+                + ", ".join(f"{g:.4g}" for g in r.g2)
+                + " ≠ 0; "
+                + admissible_hint(ctx.model, [r.point[str(q)] for q in ctx.model.coordinates])
             )
         )
     data = {"admissible_set": desc, "points": [r.__dict__ for r in results]}

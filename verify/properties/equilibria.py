@@ -1,8 +1,9 @@
 """Admissible set points (the zero-dynamics condition) and controllability of linearizations.
 
 A constant set point q_d can be held only if the unactuated rows balance at rest:
-g2(q_d) = 0 (EQUATIONS.md §1); the actuated torque then is u = g1(q_d). At such an
-equilibrium the linearization is
+g2(q_d) = 0 (the paper's Sec. 2; README "Paper errata" for its notation); the actuated
+torque then is u = g1(q_d) (:mod:`underact.derive.setpoint` finds such a point next to a
+pose). At such an equilibrium the linearization is
 
     A = [[0, I], [−H⁻¹ ∂G/∂q, −H⁻¹ ∂F/∂q']],   B = [[0], [H⁻¹ B]]
 
