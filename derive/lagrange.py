@@ -25,7 +25,7 @@ from sympy.polys.domains import QQ
 from underact.derive.errors import DerivationError
 from underact.derive.kinematics import chain_kinematics, dot, matvec, transpose
 from underact.derive.model import DerivedModel, Regressor
-from underact.derive.regressor import regressor_from_trigpoly, regressor_generic
+from underact.derive.regressor import TauTerm, regressor_from_trigpoly, regressor_generic
 from underact.derive.resolve import Resolved, resolve
 from underact.derive.spec import JointType, ModelSpec
 from underact.derive.trigpoly import NotTrigPolynomial, TrigPoly, TrigRing, find_atoms
@@ -114,17 +114,20 @@ def _christoffel(H: list[list[TrigPoly]], res: Resolved, R: TrigRing, progress: 
     for k in range(n):
         progress("Christoffel symbols", k + 1, n)
         dH.append([[H[i][j].diff(res.coordinates[k]) for j in range(n)] for i in range(n)])
-    vel = [R.poly.gens[R.gen_position(v)] for v in res.velocities]
-    C = [[R.zero() for _ in range(n)] for _ in range(n)]
-    for i in range(n):
-        for j in range(n):
-            acc = R.zero()
-            for k in range(n):
-                gamma = dH[k][i][j] + dH[j][i][k] - dH[i][j][k]
-                if not gamma.is_zero():
-                    acc = acc + gamma.scale(vel[k])
-            C[i][j] = _half(acc, R)
-    return C
+    vel = [R.gen_position(v) for v in res.velocities]
+    half = QQ(1, 2)
+    # C_ij = ½ Σ_k (∂H_ij/∂q_k + ∂H_ik/∂q_j − ∂H_jk/∂q_i) q'_k (Christoffel symbols of the first kind)
+    return [
+        [
+            R.combination(
+                (t, sign, vel[k])
+                for k in range(n)
+                for t, sign in ((dH[k][i][j], half), (dH[j][i][k], half), (dH[i][j][k], -half))
+            )
+            for j in range(n)
+        ]
+        for i in range(n)
+    ]
 
 
 def _half(t: TrigPoly, R: TrigRing) -> TrigPoly:
@@ -189,18 +192,16 @@ def derive_model(spec: ModelSpec | Resolved, progress: Progress | None = None) -
     Ct = _christoffel(Ht, res, R, progress)
     Gt = [Vt.diff(q) for q in res.coordinates]
     progress("regressor", 0, 1)
-    qdd = [R.poly.gens[R.gen_position(a)] for a in res.accelerations]
     qd = [R.poly.gens[R.gen_position(v)] for v in res.velocities]
-    tau = []
+    tau: list[list[TauTerm]] = []
     for i in range(n):
-        t = Gt[i]
+        row: list[TauTerm] = [(Gt[i], None)]
         for j in range(n):
-            t = t + Ht[i][j].scale(qdd[j]) + Ct[i][j].scale(qd[j])
-        visc = R.from_sympy(res.viscous[i]).scale(qd[i])
-        t = t + visc
+            row += [(Ht[i][j], R.gen_position(res.accelerations[j])), (Ct[i][j], R.gen_position(res.velocities[j]))]
+        row.append((R.from_sympy(res.viscous[i]), R.gen_position(res.velocities[i])))
         if with_signs:
-            t = t + R.from_sympy(res.coulomb[i]).scale(R.poly.gens[R.gen_position(signs[i])])
-        tau.append(t)
+            row.append((R.from_sympy(res.coulomb[i]), R.gen_position(signs[i])))
+        tau.append(row)
     reg = regressor_from_trigpoly(tau, R, param_pos)
     if with_signs:
         back = {s: sp.sign(v) for s, v in zip(signs, res.velocities)}

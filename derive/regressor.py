@@ -18,23 +18,49 @@ from sympy.polys.matrices import DomainMatrix
 from underact.derive.model import Regressor
 from underact.derive.trigpoly import TrigPoly, TrigRing
 
+TauTerm = tuple[TrigPoly, int | None]
+"""One term of τ_i: a TrigPoly times the ring generator at that index (a velocity, an acceleration), or times 1."""
 
-def regressor_from_trigpoly(tau: Sequence[TrigPoly], R: TrigRing, param_positions: Sequence[int]) -> Regressor:
+
+def regressor_from_trigpoly(tau: Sequence[Sequence[TauTerm]], R: TrigRing, param_positions: Sequence[int]) -> Regressor:
     """Split τ_i (TrigPoly, polynomial in parameters) into Y θ and compute base parameters.
 
-    tau: n expressions H q'' + C q' + G + F, in ring R.
+    tau: for each of the n rows of H q'' + C q' + G + F, its terms (t, g) meaning t · x_g
+    (x_g a generator of R: q''_j, q'_j) or t (g None): the products are formed here as
+    shifts of monomial exponents, never as polynomial multiplications.
     param_positions: generator indices of R that are parameters (or atoms made of them).
     """
     pset = set(param_positions)
     columns: dict[tuple[int, ...], list[dict]] = {}
     n = len(tau)
-    for i, t in enumerate(tau):
-        for key, coeff in t.items():
-            for monom, c in coeff.terms():
-                pm = tuple(e if g in pset else 0 for g, e in enumerate(monom))
-                rest = tuple(0 if g in pset else e for g, e in enumerate(monom))
-                rows = columns.setdefault(pm, [{} for _ in range(n)])
-                rows[i][(key, rest)] = rows[i].get((key, rest), 0) + c
+    # each monomial of the coefficient ring splits into its parameter part and the rest
+    # (parameters zeroed); memoized: a chain's equations repeat few distinct monomials
+    split: dict[tuple[tuple[int, ...], int | None], tuple[tuple[int, ...], tuple[int, ...]]] = {}
+    for i, row_terms in enumerate(tau):
+        for t, g in row_terms:
+            for key, coeff in t.items():
+                for monom, c in coeff.items():
+                    parts = split.get((monom, g))
+                    if parts is None:
+                        shifted = monom if g is None else (*monom[:g], monom[g] + 1, *monom[g + 1 :])
+                        parts = split[(monom, g)] = (
+                            tuple(e if k in pset else 0 for k, e in enumerate(shifted)),
+                            tuple(0 if k in pset else e for k, e in enumerate(shifted)),
+                        )
+                    pm, rest = parts
+                    rows = columns.get(pm)
+                    if rows is None:
+                        rows = columns[pm] = [{} for _ in range(n)]
+                    row = rows[i]
+                    known = row.get((key, rest))
+                    row[(key, rest)] = c if known is None else known + c
+    # terms that cancelled between H q'', C q', G and F: drop them, and columns left empty
+    for pm in list(columns):
+        rows = [{k: c for k, c in row.items() if c} for row in columns[pm]]
+        if any(rows):
+            columns[pm] = rows
+        else:
+            del columns[pm]
 
     def monom_expr(m: tuple[int, ...]) -> sp.Expr:
         return R.poly_to_sympy(R.poly.from_dict({m: QQ(1)}))
@@ -48,13 +74,13 @@ def regressor_from_trigpoly(tau: Sequence[TrigPoly], R: TrigRing, param_position
     for j, m in enumerate(order):
         col_exprs = []
         for i, row in enumerate(columns[m]):
-            terms: dict[Any, Any] = {}
+            terms: dict[Any, dict[tuple[int, ...], Any]] = {}
             for (key, rest), c in row.items():
                 b = basis.setdefault((i, key, rest), len(basis))
                 entries[(b, j)] = c
-                terms.setdefault(key, R.poly.zero)
-                terms[key] = terms[key] + R.poly.from_dict({rest: c})
-            col_exprs.append(TrigPoly(R, {k: v for k, v in terms.items() if v}).to_sympy())
+                terms.setdefault(key, {})[rest] = c
+            polys = {k: R.poly.from_dict(v) for k, v in terms.items()}
+            col_exprs.append(TrigPoly(R, {k: v for k, v in polys.items() if v}).to_sympy())
         Y_cols.append(col_exprs)
     p = len(order)
     Y = sp.Matrix(n, p, lambda i, j: Y_cols[j][i]) if p else sp.zeros(n, 0)

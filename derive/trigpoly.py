@@ -63,11 +63,13 @@ class TrigRing:
     _const_index: dict[sp.Expr, int] = field(init=False)
     _sqrt_rules: dict[int, object] = field(init=False)
     _factored: dict[frozenset[Any], sp.Expr] = field(init=False)
+    _harmonics: dict[Key, sp.Expr] = field(init=False)
 
     def __post_init__(self) -> None:
         # the sympy form of each coefficient polynomial, converted once: a model's H, C, G and regressor
         # repeat few distinct coefficients (planar nlink10: 411 distinct among 6316)
         self._factored = {}
+        self._harmonics = {}
         self._atom_symbols = tuple(sp.Dummy(f"atom{i}") for i in range(len(self.atoms)))
         symbols = tuple(self.gens) + self._atom_symbols
         if not symbols:
@@ -120,6 +122,26 @@ class TrigRing:
             return p
         return self.poly.from_dict({k: v for k, v in out.items() if v})
 
+    def combination(self, terms: Iterable[tuple[TrigPoly, Any, int | None]]) -> TrigPoly:
+        """Σ factor · t · x_g over ``terms`` (t, factor, g): factor a rational, x_g the generator at index g
+        (None: 1). Exactly the sum of ``t.scale(factor * x_g)``, formed by shifting monomial exponents instead
+        of multiplying polynomials (a generator x_g is no √-atom, so no reduction applies)."""
+        acc: dict[Key, dict[tuple[int, ...], Any]] = {}
+        for t, factor, g in terms:
+            for key, coeff in t.terms.items():
+                target = acc.setdefault(key, {})
+                for monom, c in coeff.items():
+                    if g is not None:
+                        monom = (*monom[:g], monom[g] + 1, *monom[g + 1 :])
+                    known = target.get(monom)
+                    target[monom] = c * factor if known is None else known + c * factor
+        out: dict[Key, PolyElement] = {}
+        for key, coeffs in acc.items():
+            p = self.poly.from_dict({m: c for m, c in coeffs.items() if c})
+            if p:
+                out[key] = p
+        return TrigPoly(self, out)
+
     def const(self, value: object) -> TrigPoly:
         """A constant (angle-free) TrigPoly from a number, generator or atom expression."""
         return self.from_sympy(sp.sympify(value) if not isinstance(value, sp.Basic) else value)
@@ -144,6 +166,14 @@ class TrigRing:
         expr = p.as_expr()
         if self.atoms:
             expr = expr.xreplace(dict(zip(self._atom_symbols, self.atoms)))
+        return expr
+
+    def harmonic(self, kind: int, f: tuple[int, ...]) -> sp.Expr:
+        """cos(f·θ) or sin(f·θ) (θ: the angles, then the constant angles) as sympy, built once per ring."""
+        expr = self._harmonics.get((kind, f))
+        if expr is None:
+            arg = sp.Add(*[fi * a for fi, a in zip(f, tuple(self.angles) + tuple(self.const_angles)) if fi])
+            expr = self._harmonics[(kind, f)] = sp.cos(arg) if kind == COS else sp.sin(arg)
         return expr
 
     def poly_to_sympy_factored(self, p: PolyElement) -> sp.Expr:
@@ -444,8 +474,7 @@ class TrigPoly:
             if not any(f):
                 parts.append(coeff)
                 continue
-            arg = sp.Add(*[fi * a for fi, a in zip(f, tuple(R.angles) + tuple(R.const_angles)) if fi])
-            parts.append(coeff * (sp.cos(arg) if kind == COS else sp.sin(arg)))
+            parts.append(coeff * R.harmonic(kind, f))
         return sp.Add(*parts)
 
     def __eq__(self, other: object) -> bool:

@@ -38,6 +38,9 @@ def _timed_mechanics(links: int, method: str, cap: float) -> tuple[float | None,
     return result
 
 
+TARGET_DERIVE_SECONDS = {10: 2.0}  # planar nlink N: H, C, G and the regressor derived within this many seconds
+
+
 def bench_derive(min_links: int = 2, max_links: int = 10, cap: float = 120.0) -> int:
     """Planar chains N = min…max: underact's H, C, G against LagrangesMethod and KanesMethod.
 
@@ -52,10 +55,15 @@ def bench_derive(min_links: int = 2, max_links: int = 10, cap: float = 120.0) ->
     print(header)
     print("-" * len(header))
     skip_lagrange = skip_kane = False
+    targets: list[str] = []
     for links in range(min_links, max_links + 1):
         t0 = time.perf_counter()
         model = derive_model(nlink(links))
         ours = time.perf_counter() - t0
+        if links in TARGET_DERIVE_SECONDS:
+            limit = TARGET_DERIVE_SECONDS[links]
+            met = "met" if ours <= limit else "NOT met"
+            targets.append(f"nlink{links} H, C, G and regressor derived in {ours:.2f} s (target <= {limit:g} s): {met}")
         ops = sum(sp.count_ops(e) for e in list(model.H) + list(model.C) + list(model.G))
         lag, _ = (None, None) if skip_lagrange else _timed_mechanics(links, "lagrange", cap)
         kane, kops = (None, None) if skip_kane else _timed_mechanics(links, "kane", cap)
@@ -72,6 +80,10 @@ def bench_derive(min_links: int = 2, max_links: int = 10, cap: float = 120.0) ->
             flush=True,
         )
     print("ratios: mechanics seconds / underact seconds, measured in this run (Kane gives M and forcing, no C matrix)")
+    if targets:
+        print("targets:")
+        for line in targets:
+            print("  " + line)
     return 0
 
 

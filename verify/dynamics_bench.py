@@ -42,6 +42,7 @@ STATES = 64
 AGREEMENT = 1e-8  # relative difference of state 0's q'' between the two sides that proves one model
 TARGET_RATIO = {6: 7.0, 8: 5.0, 10: 4.0}  # nlink N: forward dynamics at least this much faster than ABA
 TARGET_PENDUBOT_NS = 15.0
+TARGET_MACHINE_ABA_NS = 417.0  # Pinocchio's ABA on the Pendubot where the 15 ns target was set: scales it here
 TARGET_ERROR = {8: 1e-13, 10: 1e-12}  # nlink N: forward-dynamics relative error against 40 digits
 # a six-joint spatial arm from a URDF: the whole `generate` (derive included), a strict -O2 compile of
 # its dynamics C, that file's size, the forward dynamics against ABA, verify's exact structural checks
@@ -460,9 +461,13 @@ def _print_targets(rows: list[DynamicsRow]) -> None:
             lines.append(f"nlink{links} FD error {r.fd_error:.1e} (target <= {target:g}): {_met(r.fd_error <= target)}")
     r = by_name.get("pendubot")
     if r is not None:
-        lines.append(
-            f"pendubot FD {r.fd_ns:.1f} ns (target <= {TARGET_PENDUBOT_NS:g} ns): {_met(r.fd_ns <= TARGET_PENDUBOT_NS)}"
-        )
+        scaled = TARGET_PENDUBOT_NS * r.aba_ns / TARGET_MACHINE_ABA_NS
+        lines += [
+            f"pendubot FD {r.fd_ns:.1f} ns (target <= {TARGET_PENDUBOT_NS:g} ns): "
+            + _met(r.fd_ns <= TARGET_PENDUBOT_NS),
+            f"pendubot FD {r.fd_ns:.1f} ns (the target scaled by this run's ABA, {r.aba_ns:.0f} vs "
+            f"{TARGET_MACHINE_ABA_NS:g} ns where it was set: <= {scaled:.1f} ns): {_met(r.fd_ns <= scaled)}",
+        ]
     for r in rows:
         lines += _arm_targets(r)
     if lines:
