@@ -193,7 +193,7 @@ class _Scope:
 
 def _nominal(e: sp.Expr, values: Mapping[sp.Symbol, float]) -> float:
     """The value of ``e`` with ``values``; nan where it is not a finite real number (e.g. sqrt(-m1))."""
-    v = e.xreplace({k: sp.Float(v, 30) for k, v in values.items()}).evalf(30)
+    v = e.xreplace({k: sp.Float(values[k], 30) for k in e.free_symbols if k in values}).evalf(30)
     if not v.is_real or not v.is_finite:
         return math.nan
     f = float(v)

@@ -81,3 +81,25 @@ def test_not_trig_polynomial(bad: sp.Expr) -> None:
     R = ring()
     with pytest.raises(NotTrigPolynomial):
         R.from_sympy(bad)
+
+
+def test_poly_expr_is_exactly_what_sympy_builds() -> None:
+    """The fast canonical construction equals ``as_expr`` (same args, same order, same hash) on random polynomials."""
+    from sympy.polys.domains import QQ
+    from sympy.polys.rings import ring as poly_ring
+
+    from underact.derive.trigpoly import poly_expr
+
+    gens = sp.symbols("x0:7")
+    P = poly_ring(gens, QQ)[0]
+    rng = np.random.default_rng(7)
+    cases = [P.zero, P.one, P(QQ(-3, 4)), P.gens[2], -P.gens[0], P.gens[1] ** 5]
+    for _ in range(300):
+        terms = {}
+        for _ in range(int(rng.integers(1, 12))):
+            monom = tuple(int(e) for e in rng.integers(0, 3, len(gens)) * (rng.random(len(gens)) < 0.4))
+            terms[monom] = QQ(int(rng.integers(-9, 10)), int(rng.integers(1, 5)))
+        cases.append(P.from_dict({k: v for k, v in terms.items() if v}))
+    for p in cases:
+        ours, theirs = poly_expr(p), p.as_expr()
+        assert ours == theirs and sp.srepr(ours) == sp.srepr(theirs) and hash(ours) == hash(theirs), p
