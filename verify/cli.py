@@ -243,6 +243,28 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_tune(args: argparse.Namespace) -> int:
+    import json
+
+    from underact.derive.cache import write_atomic
+    from underact.verify.campaign.tune import print_report, tune, write_tuned
+
+    report, tuned = tune(args.scenario, args.candidates, args.samples, args.keep, args.validate_samples, args.scheduler)
+    stem = Path(args.scenario).stem if args.scenario.endswith(".toml") else args.scenario
+    out = Path(args.out) if args.out else Path(f"{stem}-tuned.toml")
+    write_tuned(report, tuned, report_source(args.scenario), out)
+    write_atomic(out.with_suffix(".json"), json.dumps(report.as_dict(), indent=2).encode())
+    print_report(report)
+    return 0
+
+
+def report_source(scenario: str) -> str:
+    """The scenario's source as load_scenario names it (a file path, or "scenario NAME")."""
+    from underact.verify.closedloop.scenario import load_scenario
+
+    return load_scenario(scenario)[1]
+
+
 def _margins(law: ControllerLaw) -> str:
     """The discrete LQR's closed-loop spectral radius and margins (of a DLQR or a hybrid's balance), or ''."""
     from underact.derive.controllers.law import DiscreteLQRSettings, HybridSettings
@@ -597,6 +619,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", help="output folder (default campaign-<name>)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler, e.g. tcp://127.0.0.1:8786")
     p.set_defaults(func=cmd_campaign)
+
+    p = sub.add_parser(
+        "tune",
+        help="choose a hybrid controller's swing-up and catch settings by campaigns",
+        description=(
+            "Search a hybrid scenario's swing-up gains (k_energy, kp, kd), energy offset, catch factor and "
+            "hysteresis: a seeded Latin hypercube of candidates around the scenario's settings runs --samples "
+            "campaign samples each on a tuning seed, the best --keep run three times as many on another, and the "
+            "winner and the original settings then run the scenario's own campaign side by side. Writes the tuned "
+            "scenario (TOML, the figures in its header) and the search (JSON)."
+        ),
+    )
+    p.add_argument("scenario", metavar="SCENARIO", help="built-in scenario name or scenario .toml (hybrid controller)")
+    p.add_argument("--candidates", type=integer(1, 1000), default=16, help="candidates besides the scenario's own")
+    p.add_argument("--samples", type=integer(1, 100_000), default=100, help="campaign samples per candidate")
+    p.add_argument("--keep", type=integer(1, 100), default=4, help="finalists re-run on a second tuning seed")
+    p.add_argument(
+        "--validate-samples", type=integer(1, 1_000_000), help="samples of the validation (default: the campaign's)"
+    )
+    p.add_argument("--out", metavar="FILE", help="the tuned scenario (default <scenario>-tuned.toml; .json beside)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler, e.g. tcp://127.0.0.1:8786")
+    p.set_defaults(func=cmd_tune)
 
     p = sub.add_parser(
         "generate",

@@ -12,13 +12,16 @@ import os
 import sys
 import time
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from underact.derive.errors import UnderactError
 from underact.verify.campaign.loop import LibraryBlob, SampleOutcome, build_library, c_sample, outcome
 from underact.verify.campaign.spec import CampaignSetup, LoopConfig, draw
+
+if TYPE_CHECKING:
+    from distributed import Client, LocalCluster
 
 WILSON_Z = 1.959963984540054  # the 95 % two-sided normal quantile
 
@@ -95,26 +98,39 @@ def _batches(total: int, workers: int) -> list[list[int]]:
     return [list(range(k, min(total, k + size))) for k in range(0, total, size)]
 
 
+def dask_client(scheduler: str | None = None) -> tuple[Client, LocalCluster | None]:
+    """A client of ``scheduler``, or of a new LocalCluster (one single-threaded worker process per core)."""
+    from distributed import Client, LocalCluster
+
+    try:
+        if scheduler:
+            return Client(scheduler, timeout="20s"), None
+        cluster = LocalCluster(
+            n_workers=os.cpu_count() or 1, threads_per_worker=1, processes=True, dashboard_address=":0"
+        )
+        return Client(cluster), cluster
+    except (OSError, TimeoutError) as err:
+        raise UnderactError(f"cannot reach the Dask scheduler {scheduler}: {err}") from err
+
+
 def run_campaign(
-    setup: CampaignSetup, scheduler: str | None = None, progress: bool | None = None, blob: LibraryBlob | None = None
+    setup: CampaignSetup,
+    scheduler: str | None = None,
+    progress: bool | None = None,
+    blob: LibraryBlob | None = None,
+    client: Client | None = None,
 ) -> CampaignResult:
-    """Run every sample of ``setup`` on Dask (a LocalCluster of one worker per core, or ``scheduler``)."""
-    from distributed import Client, LocalCluster, as_completed
+    """Run every sample of ``setup`` on Dask (a LocalCluster of one worker per core, or ``scheduler``, or the
+    given ``client``, which stays open)."""
+    from distributed import as_completed
 
     blob = blob or build_library(setup)
     total = setup.table.samples
     t0 = time.perf_counter()
+    own = client is None
     cluster = None
-    try:
-        if scheduler:
-            client = Client(scheduler, timeout="20s")
-        else:
-            cluster = LocalCluster(
-                n_workers=os.cpu_count() or 1, threads_per_worker=1, processes=True, dashboard_address=":0"
-            )
-            client = Client(cluster)
-    except (OSError, TimeoutError) as err:
-        raise UnderactError(f"cannot reach the Dask scheduler {scheduler}: {err}") from err
+    if client is None:
+        client, cluster = dask_client(scheduler)
     try:
         workers = len(client.scheduler_info()["workers"]) or 1
         shared = client.scatter(blob, broadcast=True)
@@ -129,8 +145,11 @@ def run_campaign(
                 outcomes += batch
                 bar.update(len(batch))
     finally:
-        client.close()
+        if own:
+            client.close()
         if cluster is not None:
             cluster.close()
     outcomes.sort(key=lambda o: o.index)
-    return CampaignResult(setup, outcomes, time.perf_counter() - t0, workers, scheduler or "LocalCluster")
+    return CampaignResult(
+        setup, outcomes, time.perf_counter() - t0, workers, scheduler or ("LocalCluster" if own else "client")
+    )

@@ -13,6 +13,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -134,11 +135,26 @@ def _names_known(table: Mapping[str, object], known: list[str], what: str, sourc
 def campaign_setup(scenario: str, samples: int | None = None, t_final: float | None = None) -> CampaignSetup:
     """The campaign of ``scenario`` (a built-in name or a TOML file with a ``[campaign]`` table); ``samples`` and
     ``t_final`` [s] override the file's."""
-    from underact.derive.models import load as load_model_source
-    from underact.verify.campaign.plant import MOTOR_PARAMETERS, plant_model
-    from underact.verify.closedloop.scenario import _derive, _vector, build_controller, load_scenario, model_source
+    from underact.verify.closedloop.scenario import load_scenario
 
     data, source = load_scenario(scenario)
+    return campaign_setup_data(data, source, samples, t_final)
+
+
+def campaign_setup_data(
+    data: Mapping[str, Any],
+    source: str,
+    samples: int | None = None,
+    t_final: float | None = None,
+    seed: int | None = None,
+) -> CampaignSetup:
+    """The campaign of a scenario's parsed ``data`` (``source``: its file or built-in name, for messages and
+    relative model paths); ``samples``, ``t_final`` [s] and ``seed`` override the data's."""
+    from underact.derive.models import load as load_model_source
+    from underact.verify.campaign.plant import MOTOR_PARAMETERS, plant_model
+    from underact.verify.closedloop.scenario import _derive, _vector, build_controller, model_source
+
+    data = dict(data)
     if t_final is not None:
         data = {**data, "t_final": t_final}
     checked = validate_scenario(data, source)
@@ -155,7 +171,12 @@ def campaign_setup(scenario: str, samples: int | None = None, t_final: float | N
             field="controller",
             source=source,
         )
-    table = checked.campaign if samples is None else checked.campaign.model_copy(update={"samples": samples})
+    overrides: dict[str, int] = {}
+    if samples is not None:
+        overrides["samples"] = samples
+    if seed is not None:
+        overrides["seed"] = seed
+    table = checked.campaign.model_copy(update=overrides)
     try:
         folder = Path(source).parent if Path(source).is_file() else None
         model = _derive(data, folder)

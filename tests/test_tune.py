@@ -1,0 +1,92 @@
+"""``underact tune``: the hybrid settings search (verify/campaign/tune.py).
+
+Judged by re-running what it claims: a candidate's tuning result is the campaign of its
+settings on the tuning seed, the validation is the written file's own campaign, and the
+file is a scenario the other commands take.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+from helpers import run
+from underact.derive.errors import ModelError, OutputRefused
+from underact.verify.campaign.run import run_campaign
+from underact.verify.campaign.spec import campaign_setup, campaign_setup_data
+from underact.verify.campaign.tune import HEADER, TUNING_SEED_OFFSETS, tune, write_tuned
+from underact.verify.closedloop.scenario import load_scenario
+
+pytestmark = pytest.mark.slow
+
+SCHEDULER = os.environ.get("UNDERACT_DASK_SCHEDULER")  # CI's scheduler; a LocalCluster otherwise
+
+SHORT = """extends = "acrobot-hybrid-campaign"
+t_final = 9.0
+
+[campaign]
+samples = 8
+seed = 5
+parameters = { m1 = 0.2, m2 = 0.2, I1 = 0.2, I2 = 0.2 }
+initial_state = { theta1 = [-0.2, 0.2], theta2 = [-0.2, 0.2] }
+sample_rate_hz = 1000.0
+delay_steps = 1
+success = { band = { theta1 = 0.05, theta2 = 0.1 }, within = 7.0, hold = 1.0 }
+"""
+
+
+@pytest.fixture(scope="module")
+def searched(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, object, dict[str, object], Path]:
+    folder = tmp_path_factory.mktemp("tune")
+    scenario = folder / "short.toml"
+    scenario.write_text(SHORT)
+    report, tuned = tune(str(scenario), candidates=2, samples=4, keep=2, validate_samples=6, scheduler=SCHEDULER)
+    out = write_tuned(report, tuned, str(scenario), folder / "sub" / "short-tuned.toml")
+    return scenario, report, tuned, out
+
+
+def test_the_incumbents_tuning_figure_is_its_campaign_on_the_tuning_seed(searched: tuple) -> None:
+    scenario, report, _, _ = searched
+    incumbent = report.candidates[0]
+    assert incumbent.incumbent
+    seed, successes, samples = incumbent.runs[0]
+    data, source = load_scenario(str(scenario))
+    assert seed == 5 + TUNING_SEED_OFFSETS[0] and samples == 4
+    again = run_campaign(campaign_setup_data(data, source, samples=4, seed=seed), scheduler=SCHEDULER, progress=False)
+    assert again.successes == successes
+
+
+def test_the_written_file_is_a_scenario_with_the_winners_settings_and_its_validation(searched: tuple) -> None:
+    _, report, _, out = searched
+    text = out.read_text()
+    assert text.splitlines()[0].startswith(HEADER)
+    setup = campaign_setup(str(out), samples=6)
+    controller = setup.data["controller"]
+    for name, value in report.best.settings.items():
+        node = controller
+        for key in name.split("."):
+            node = node[key]
+        assert node == pytest.approx(value, rel=1e-12), name
+    rerun = run_campaign(setup, scheduler=SCHEDULER, progress=False)
+    assert rerun.successes == report.validation_best["successes"] and report.validation_best["samples"] == 6
+    assert f"this file {rerun.successes}/6" in text
+
+
+def test_it_refuses_to_replace_a_file_it_did_not_write(searched: tuple, tmp_path: Path) -> None:
+    _, report, tuned, out = searched
+    foreign = tmp_path / "mine.toml"
+    foreign.write_text("# my notes\n")
+    with pytest.raises(OutputRefused, match="not written by underact tune"):
+        write_tuned(report, tuned, str(out), foreign)
+    assert foreign.read_text() == "# my notes\n"
+    write_tuned(report, tuned, str(out), out)  # its own file: replaced
+
+
+def test_only_a_hybrid_controller_is_tuned_and_the_cli_says_so(tmp_path: Path) -> None:
+    with pytest.raises(ModelError, match="tune searches a hybrid"):
+        tune("furuta-avsc-campaign", candidates=1, samples=1, keep=1, scheduler=SCHEDULER)
+    result = run("tune", "furuta-avsc-campaign", "--candidates", "1", "--samples", "1", cwd=tmp_path)
+    assert result.returncode != 0 and "Traceback" not in result.stderr
+    assert "tune searches a hybrid" in result.stderr
