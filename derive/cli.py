@@ -43,9 +43,14 @@ def derive_spec(spec: ModelSpec, *, use_cache: bool = True) -> DerivedModel:
     return model
 
 
-def derive_args(args: argparse.Namespace) -> DerivedModel:
-    """The model a command's MODEL, --links, --passive and --no-cache arguments name."""
-    return derive_spec(model_spec(args.model, args.links, args.passive), use_cache=not args.no_cache)
+def derive_args(args: argparse.Namespace, source: str | None = None) -> DerivedModel:
+    """The model a command's MODEL (or ``source``), --links, --passive, --parameter-set and --no-cache name."""
+    model = derive_spec(
+        model_spec(source if source is not None else args.model, args.links, args.passive),
+        use_cache=not args.no_cache,
+    )
+    name = getattr(args, "parameter_set", None)
+    return model.with_parameter_set(name) if name is not None else model
 
 
 def table(rows: Sequence[dict[str, object]]) -> str:
@@ -60,6 +65,15 @@ def table(rows: Sequence[dict[str, object]]) -> str:
     return "\n".join([line, sep, *body])
 
 
+def add_parameter_set_argument(p: argparse.ArgumentParser) -> None:
+    """--parameter-set NAME (read by :func:`derive_args`)."""
+    p.add_argument(
+        "--parameter-set",
+        metavar="NAME",
+        help="one of the model's named parameter sets (default: its default set; `underact derive` lists them)",
+    )
+
+
 def add_model_arguments(
     p: argparse.ArgumentParser, what: str = "built-in model name or path to a model file (.toml or .urdf)"
 ) -> None:
@@ -70,6 +84,7 @@ def add_model_arguments(
         "--passive",
         help="passive joints: nlink: numbers, e.g. 2,3 (default: the last); a URDF file: joint names, e.g. elbow",
     )
+    add_parameter_set_argument(p)
     p.add_argument(
         "--no-cache",
         action="store_true",

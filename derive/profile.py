@@ -218,6 +218,7 @@ class HybridDesign:
     integral: Mapping[str, float] | None = None  # {coordinate: weight}: integral action while balancing
     tight_q_weights: tuple[float, ...] | None = None  # a stiffer DLQR once the catch has settled
     tight_r_weight: float | None = None
+    parameter_set: str | None = None  # the model's parameter set the design is for (None: any)
 
     def law(self, model: DerivedModel, point: list[float] | None = None) -> ControllerLaw:
         """The hybrid law for ``model`` at ``point`` (default: the named set point), velocity estimate included."""
@@ -261,7 +262,10 @@ class EmitHybrid:
                 value=self.name,
                 hint='a scenario can give one: [controller] type = "hybrid" with u_max (see the README)',
             )
-        return [replace(profile.hybrid.law(model), name=self.name)]
+        design = profile.hybrid
+        if design.parameter_set is not None and model.parameter_set != design.parameter_set:
+            return []  # designed for another parameter set: not emitted here (requested_laws says why if asked)
+        return [replace(design.law(model), name=self.name)]
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import SEED, derived
+from helpers import SEED, derived, run
 from underact.derive import derive_model
 from underact.derive.controllers.hybrid import HybridMode, hybrid, saturation_level
 from underact.derive.controllers.law import (
@@ -23,6 +23,7 @@ from underact.derive.controllers.lqr import dlqr
 from underact.derive.errors import ModelError
 from underact.derive.model import DerivedModel
 from underact.derive.models.nlink import nlink
+from underact.derive.profile import HybridDesign
 from underact.verify.campaign.loop import build_library, c_sample, python_sample
 from underact.verify.campaign.run import run_batch
 from underact.verify.campaign.spec import campaign_setup, draw
@@ -238,9 +239,14 @@ def test_a_scenario_s_parameter_set_reaches_the_law(tmp_path: Path) -> None:
     The hybrid's energy is evaluated with the set the scenario chose (Pendubot: J2 ten times smaller)."""
     model = derived("pendubot-vertical")
     small = model.with_parameter_set("table1-j2-small")
+    design = HybridDesign(u_max=2.0, q_weights=(1.0,) * 4, velocity_filter_hz=None)  # the law reads x's velocities
+    law_small, law_default = design.law(small), design.law(model)
+    # a scenario's table reaches the same model: the profile's design (for table1-j2-small) there, a generic one
+    # with Table 1's J2
     spec = {"type": "hybrid", "u_max": 2.0}
-    law_small = build_controller(small, spec, UPRIGHT["pendubot-vertical"])
-    law_default = build_controller(model, spec, UPRIGHT["pendubot-vertical"])
+    profiled = build_controller(small, spec, UPRIGHT["pendubot-vertical"])
+    generic = build_controller(model, spec, UPRIGHT["pendubot-vertical"])
+    assert profiled.settings.swing.k_energy == 472.2 and generic.settings.swing.k_energy == SwingUpGains().k_energy
     x = np.array([0.3, -1.0, 2.0, -3.0])
     for law, m in ((law_small, small), (law_default, model)):
         E = CompiledLaw(law, UPRIGHT["pendubot-vertical"]).outputs(x, [0.0] * len(law.c))[2]
@@ -277,7 +283,10 @@ def test_the_compiled_hybrid_loop_equals_the_numpy_loop(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("scenario, within", [("furuta-hybrid-campaign", 6.0), ("acrobot-hybrid-campaign", 15.0)])
+@pytest.mark.parametrize(
+    "scenario, within",
+    [("furuta-hybrid-campaign", 6.0), ("acrobot-hybrid-campaign", 15.0), ("pendubot-vertical-hybrid-campaign", 15.0)],
+)
 def test_builtin_hybrid_campaigns_succeed_on_99_percent(scenario: str, within: float, tmp_path: Path) -> None:
     """1000 samples in the generated C (±20 % masses and inertias, 8192-count encoders, 50 Hz velocity filter,
     1 kHz, one sample of delay): at least 99 % inside the bands from t ≤ within for 2 s."""
@@ -307,3 +316,21 @@ def test_the_campaign_prints_the_balance_loop_margins() -> None:
     assert "spectral radius 0.99" in text and "modulus margin" in text and "phase ≥" in text
     assert _margins(dlqr(derived("acrobot"), UPRIGHT["acrobot"], 1e-3, 1)).startswith("discrete LQR at Ts = 0.001 s")
     assert _margins(build_controller(derived("acrobot"), {"type": "lqr"}, UPRIGHT["acrobot"])) == ""
+
+
+def test_a_design_for_one_parameter_set_is_emitted_only_with_it(tmp_path: Path) -> None:
+    """The vertical Pendubot's hybrid is designed for table1-j2-small (with Table 1's J2 no R keeps its catch
+    inside 2 N·m): its default C leaves it out, --parameter-set brings it in, asking for it otherwise says how."""
+    default = run("generate", "pendubot-vertical", "--out", str(tmp_path / "default"))
+    assert default.returncode == 0, default.stderr
+    assert "hybrid_step" not in (tmp_path / "default" / "pendubot_vertical_controllers.h").read_text()
+    small = run("generate", "pendubot-vertical", "--parameter-set", "table1-j2-small", "--out", str(tmp_path / "small"))
+    assert small.returncode == 0, small.stderr
+    header = (tmp_path / "small" / "pendubot_vertical_controllers.h").read_text()
+    assert "pendubot_vertical_hybrid_step" in header
+    assert "(0.0001785)" in (tmp_path / "small" / "pendubot_vertical_params.h").read_text()
+    asked = run("generate", "pendubot-vertical", "--controller", "hybrid", "--out", str(tmp_path / "asked"))
+    assert asked.returncode != 0 and "Traceback" not in asked.stderr
+    assert "--parameter-set table1-j2-small" in asked.stderr
+    unknown = run("generate", "pendubot-vertical", "--parameter-set", "nope", "--out", str(tmp_path / "nope"))
+    assert unknown.returncode != 0 and "unknown parameter set" in unknown.stderr and "table1-j2-small" in unknown.stderr

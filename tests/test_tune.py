@@ -16,7 +16,7 @@ from helpers import run
 from underact.derive.errors import ModelError, OutputRefused
 from underact.verify.campaign.run import run_campaign
 from underact.verify.campaign.spec import campaign_setup, campaign_setup_data
-from underact.verify.campaign.tune import HEADER, TUNING_SEED_OFFSETS, tune, write_tuned
+from underact.verify.campaign.tune import HEADER, TUNING_SEED_OFFSETS, tune, tuning_seeds, write_tuned
 from underact.verify.closedloop.scenario import load_scenario
 
 pytestmark = pytest.mark.slow
@@ -72,6 +72,13 @@ def test_the_written_file_is_a_scenario_with_the_winners_settings_and_its_valida
     rerun = run_campaign(setup, scheduler=SCHEDULER, progress=False)
     assert rerun.successes == report.validation_best["successes"] and report.validation_best["samples"] == 6
     assert f"this file {rerun.successes}/6" in text
+
+
+def test_a_second_round_tunes_on_new_seeds(searched: tuple) -> None:
+    scenario, report, _, out = searched
+    assert report.seeds == (5 + TUNING_SEED_OFFSETS[0], 5 + TUNING_SEED_OFFSETS[1])
+    assert tuning_seeds(str(scenario), 5) == report.seeds  # a file tune did not write: the campaign's seed
+    assert tuning_seeds(str(out), 5) == (report.seeds[1] + 1, report.seeds[1] + 2)  # its own: the seeds after
 
 
 def test_it_refuses_to_replace_a_file_it_did_not_write(searched: tuple, tmp_path: Path) -> None:

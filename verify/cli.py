@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from underact.derive.cli import add_commands as add_derive_commands
-from underact.derive.cli import add_model_arguments, derive_args, derive_spec, model_spec, table
+from underact.derive.cli import add_model_arguments, add_parameter_set_argument, derive_args, derive_spec, table
 from underact.derive.cliargs import LINK_LIST, LINKS, SAMPLES, SEED, Parser, integer, real
 from underact.derive.errors import UnderactError
 from underact.derive.models import BUILTINS, get
@@ -175,14 +175,14 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.sample is not None:
         return replay_sample(args.scenario, args.sample, out)
     if _is_scenario(args.scenario):
-        if args.controller or args.set_point:
+        if args.controller or args.set_point or args.parameter_set:
             raise UnderactError(
-                f"{args.scenario} is a scenario: its [controller] and set_point decide (--controller and "
-                "--set-point are for simulating a model)"
+                f"{args.scenario} is a scenario: its [controller], set_point and parameter_set decide (--controller, "
+                "--set-point and --parameter-set are for simulating a model)"
             )
         run = run_scenario(args.scenario, out)
     else:
-        model = derive_spec(model_spec(args.scenario, args.links, args.passive), use_cache=not args.no_cache)
+        model = derive_args(args, args.scenario)
         law = chosen_laws(model, args)[0] if (args.controller or args.set_point) else _default_law(model)
         data = model_scenario(model, args.scenario, law, args.offset, args.t_final)
         run = run_scenario_data(data, "command line", data["name"], out, law=law, model=model)
@@ -249,7 +249,15 @@ def cmd_tune(args: argparse.Namespace) -> int:
     from underact.derive.cache import write_atomic
     from underact.verify.campaign.tune import print_report, tune, write_tuned
 
-    report, tuned = tune(args.scenario, args.candidates, args.samples, args.keep, args.validate_samples, args.scheduler)
+    report, tuned = tune(
+        args.scenario,
+        args.candidates,
+        args.samples,
+        args.keep,
+        args.validate_samples,
+        args.scheduler,
+        tuning_seed=args.tuning_seed,
+    )
     stem = Path(args.scenario).stem if args.scenario.endswith(".toml") else args.scenario
     out = Path(args.out) if args.out else Path(f"{stem}-tuned.toml")
     write_tuned(report, tuned, report_source(args.scenario), out)
@@ -374,7 +382,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
     if not names or names == [None]:
         raise UnderactError("give a MODEL or --all")
     for name in names:
-        model = derive_spec(model_spec(name, args.links, args.passive), use_cache=not args.no_cache)
+        model = derive_args(args, name)
         base = Path(args.out) if args.out else Path("generated")
         out = base / c_name(model.name) if (args.all or not args.out) else base
         laws = chosen_laws(model, args)
@@ -590,6 +598,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--links", type=LINKS, help="MODEL nlink: number of links (2…10)")
     p.add_argument("--passive", help="MODEL: passive joints (nlink: numbers; a URDF: joint names)")
+    add_parameter_set_argument(p)
     p.add_argument(
         "--no-cache",
         action="store_true",
@@ -638,6 +647,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--validate-samples", type=integer(1, 1_000_000), help="samples of the validation (default: the campaign's)"
     )
+    p.add_argument(
+        "--tuning-seed",
+        type=integer(0, 2**31),
+        help="seed of the first stage, the next one for the second (default: the campaign's seed + 1000 and + 2000, "
+        "or for a file tune wrote, the seeds after its own)",
+    )
     p.add_argument("--out", metavar="FILE", help="the tuned scenario (default <scenario>-tuned.toml; .json beside)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler, e.g. tcp://127.0.0.1:8786")
     p.set_defaults(func=cmd_tune)
@@ -672,6 +687,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--links", type=LINKS, help="nlink: number of links (2…10)")
     p.add_argument("--passive", help="nlink: comma-separated passive joint numbers")
+    add_parameter_set_argument(p)
     p.add_argument(
         "--no-cache",
         action="store_true",

@@ -76,6 +76,15 @@ def requested_laws(model: DerivedModel, request: ControllerRequest) -> list[Cont
         raise ModelError(
             "the AVSC needs a passive joint", field="--controller", value=name, hint="this model is fully actuated"
         )
+    design = profile.hybrid
+    wanted_set = design.parameter_set if design is not None else None
+    if isinstance(recipe, EmitHybrid) and design is not None and wanted_set not in (None, model.parameter_set):
+        raise ModelError(
+            f"this model's hybrid design is for its parameter set {wanted_set}, not {model.parameter_set}",
+            field="--controller",
+            value=name,
+            hint=f"add --parameter-set {wanted_set}",
+        )
     laws = recipe.build(model, profile)
     if not laws:
         raise ModelError(

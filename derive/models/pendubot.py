@@ -3,11 +3,20 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 from underact.derive.controllers.avsc import AVSCOptions, BoundingBasis
-from underact.derive.controllers.law import Switching
+from underact.derive.controllers.law import SwingUpGains, Switching
 from underact.derive.models.links import planar_link
-from underact.derive.profile import AVSCDesign, DynamicsReference, EmitAVSC, EmitLQR, ModelProfile
+from underact.derive.profile import (
+    AVSCDesign,
+    DynamicsReference,
+    EmitAVSC,
+    EmitHybrid,
+    EmitLQR,
+    HybridDesign,
+    ModelProfile,
+)
 from underact.derive.spec import ChainModel, Joint, Origin, Parameter
 
 TABLE1 = [
@@ -46,6 +55,30 @@ PROFILE = ModelProfile(
     emit=(EmitAVSC("avsc"), EmitAVSC("avsc_bl", Switching.SAT, 0.05), EmitLQR()),
     reference=DynamicsReference.RNEA,
     loop_reference=DynamicsReference.PENDUBOT_PAPER,
+)
+
+
+# The vertical twin's hybrid controller: Spong's swing-up by collocated PFL with the whole chain's energy, a
+# latched catch on the 1 kHz DLQR's cost-to-go (one sample of delay, velocities from 50 Hz-filtered angle
+# differences), |u| <= 2 N·m. Chosen by `underact tune` (three rounds, tuning seeds 1002 and 2002 of the
+# pendubot-vertical-hybrid-campaign, parameter set table1-j2-small) and judged on seeds 2, 3, 4 (README).
+HYBRID_VERTICAL = HybridDesign(
+    u_max=2.0,
+    q_weights=(10.0, 10.0, 1.0, 1.0),
+    r_weight=3.081,
+    catch_box={"theta1": 0.1439, "theta2": 0.147, "theta1_dot": 2.706, "theta2_dot": 2.104},
+    swing=SwingUpGains(
+        k_energy=472.2, kp=659.0, kd=8.317, k_brake=0.01, speed_limit=40.0, brake_energy=0.01, energy_target=0.04205
+    ),
+    catch_factor=3.454,
+    hysteresis=1.999,
+    set_point="upright",
+    parameter_set="table1-j2-small",  # with Table 1's J2 as printed no R keeps this catch within 2 N·m
+)
+PROFILE_VERTICAL = replace(
+    PROFILE,
+    emit=(EmitHybrid(), *PROFILE.emit),
+    hybrid=HYBRID_VERTICAL,
 )
 
 
@@ -128,5 +161,5 @@ def pendubot_vertical() -> ChainModel:
             "hanging": {"theta1": -math.pi / 2, "theta2": 0.0},
             "paper": {"theta1": math.pi / 4, "theta2": 0.0},
         },
-        profile=PROFILE,
+        profile=PROFILE_VERTICAL,
     )

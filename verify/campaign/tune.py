@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import copy
 import math
+import re
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -105,6 +106,7 @@ class TuneReport:
     validation_best: dict[str, Any]
     validation_incumbent: dict[str, Any]
     seconds: float
+    seeds: tuple[int, int] = (0, 0)
     written: Path | None = None
 
     def as_dict(self) -> dict[str, Any]:
@@ -115,6 +117,7 @@ class TuneReport:
             "best": self.best.as_dict(),
             "validation": {"best": self.validation_best, "incumbent": self.validation_incumbent},
             "seconds": self.seconds,
+            "tuning_seeds": list(self.seeds),
             "written": str(self.written) if self.written else None,
         }
 
@@ -133,8 +136,9 @@ def _set(table: dict[str, Any], path: Sequence[str], value: float) -> None:
     table[path[-1]] = value
 
 
-def default_knobs(setup: CampaignSetup) -> tuple[list[Knob], dict[str, float]]:
-    """The searched ranges around the scenario's hybrid design, and the design's current values (the incumbent)."""
+def default_knobs(setup: CampaignSetup) -> tuple[list[Knob], dict[str, float], dict[str, dict[str, float]]]:
+    """The searched ranges around the scenario's hybrid design, the design's current values (the incumbent), and
+    the tables a candidate's ``[controller]`` must hold whole (the catch box: a table there replaces the design's)."""
     from underact.verify.closedloop.scenario import hybrid_design
 
     controller = setup.data.get("controller")
@@ -156,6 +160,7 @@ def default_knobs(setup: CampaignSetup) -> tuple[list[Knob], dict[str, float]]:
         "catch_factor": design.catch_factor,
         "hysteresis": design.hysteresis,
         "gains.energy_target": swing.energy_target,
+        "r_weight": design.r_weight,
     }
     knobs = [
         Knob(("gains", "k_energy"), swing.k_energy / 4, swing.k_energy * 4),
@@ -169,8 +174,15 @@ def default_knobs(setup: CampaignSetup) -> tuple[list[Knob], dict[str, float]]:
             swing.energy_target + 0.1 * span,
             log=False,
         ),
+        Knob(("r_weight",), design.r_weight / 10, design.r_weight * 10),
     ]
-    return knobs, current
+    tables: dict[str, dict[str, float]] = {}
+    if design.catch_box:  # the box the catch is designed for (R is raised until it is caught inside u_max)
+        tables["catch"] = {k: float(v) for k, v in design.catch_box.items()}
+        for name, value in design.catch_box.items():
+            knobs.append(Knob(("catch", name), value / 2, value * 2))
+            current[f"catch.{name}"] = float(value)
+    return knobs, current, tables
 
 
 def _energy_span(setup: CampaignSetup) -> float:
@@ -185,9 +197,32 @@ def _energy_span(setup: CampaignSetup) -> float:
     return span if span > 0 else 1.0
 
 
-def _candidate_data(data: Mapping[str, Any], settings: Mapping[str, float], knobs: Sequence[Knob]) -> dict[str, Any]:
+def tuning_seeds(source: str, seed: int) -> tuple[int, int]:
+    """The seeds of the two stages: the campaign's seed plus TUNING_SEED_OFFSETS, or, for a file this module
+    wrote, the seeds after the ones its search used (a second round must not re-select on the first's samples)."""
+    path = Path(source)
+    if path.is_file():
+        with path.open("r", encoding="utf-8", errors="replace") as f:
+            head = [f.readline() for _ in range(8)]
+        if head and head[0].startswith(HEADER):
+            for line in head:
+                match = re.match(r"# tuning seeds (\d+), (\d+)", line)
+                if match:
+                    last = max(int(match.group(1)), int(match.group(2)))
+                    return last + 1, last + 2
+    return seed + TUNING_SEED_OFFSETS[0], seed + TUNING_SEED_OFFSETS[1]
+
+
+def _candidate_data(
+    data: Mapping[str, Any],
+    settings: Mapping[str, float],
+    knobs: Sequence[Knob],
+    tables: Mapping[str, Mapping[str, float]],
+) -> dict[str, Any]:
     out = copy.deepcopy(dict(data))
     controller = out["controller"]
+    for name, table in tables.items():
+        controller.setdefault(name, dict(table))
     for knob in knobs:
         _set(controller, knob.path, settings[knob.name])
     return out
@@ -208,9 +243,11 @@ def tune(
     validate_samples: int | None = None,
     scheduler: str | None = None,
     say: Callable[[str], None] = print,
+    tuning_seed: int | None = None,
 ) -> tuple[TuneReport, dict[str, Any]]:
     """Search the hybrid settings of ``scenario`` (see the module docstring); returns the report and the tuned
-    scenario's data (the scenario with the winner's ``[controller]`` settings)."""
+    scenario's data (the scenario with the winner's ``[controller]`` settings). ``tuning_seed``: the stage-1 seed
+    (stage 2: the next one); default :func:`tuning_seeds`."""
     from scipy.stats import qmc
 
     from underact.verify.closedloop.scenario import load_scenario
@@ -220,18 +257,22 @@ def tune(
     t0 = time.perf_counter()
     data, source = load_scenario(scenario)
     base = campaign_setup_data(data, source)
-    knobs, current = default_knobs(base)
+    knobs, current, tables = default_knobs(base)
     seed = base.table.seed
     points = qmc.LatinHypercube(d=len(knobs), seed=seed).random(candidates)
     pool = [CandidateScore({k.name: current[k.name] for k in knobs}, incumbent=True)]
     pool += [CandidateScore({k.name: k.value(float(u)) for k, u in zip(knobs, row)}) for row in points]
     client, cluster = dask_client(scheduler)
+
+    def trial(settings: Mapping[str, float], n: int, trial_seed: int) -> CampaignResult:
+        return _evaluate(_candidate_data(data, settings, knobs, tables), source, n, trial_seed, client)[1]
+
     try:
-        stage1_seed = seed + TUNING_SEED_OFFSETS[0]
+        stage1_seed, stage2_seed = tuning_seeds(source, seed) if tuning_seed is None else (tuning_seed, tuning_seed + 1)
         say(f"tune {base.name}: {len(pool)} candidates × {samples} samples (seed {stage1_seed})")
         for k, cand in enumerate(pool):
             try:
-                _, result = _evaluate(_candidate_data(data, cand.settings, knobs), source, samples, stage1_seed, client)
+                result = trial(cand.settings, samples, stage1_seed)
             except ModelError as err:  # a candidate the design refuses (e.g. a catch level it cannot meet)
                 say(f"  candidate {k}: refused ({err})")
                 cand.runs.append((stage1_seed, 0, samples))
@@ -239,27 +280,32 @@ def tune(
             cand.runs.append((stage1_seed, result.successes, samples))
             say(f"  candidate {k}{' (incumbent)' if cand.incumbent else ''}: {result.successes}/{samples}")
         finalists = sorted(pool, key=lambda c: -c.rate)[: min(keep, len(pool))]
-        stage2_seed, stage2_samples = seed + TUNING_SEED_OFFSETS[1], STAGE2_FACTOR * samples
+        stage2_samples = STAGE2_FACTOR * samples
         say(f"finalists: {len(finalists)} × {stage2_samples} samples (seed {stage2_seed})")
         for cand in finalists:
-            _, result = _evaluate(
-                _candidate_data(data, cand.settings, knobs), source, stage2_samples, stage2_seed, client
-            )
+            result = trial(cand.settings, stage2_samples, stage2_seed)
             cand.runs.append((stage2_seed, result.successes, stage2_samples))
             say(f"  {_settings_text(cand.settings)}: pooled {cand.successes}/{cand.samples} = {cand.rate:.1%}")
         best = max(finalists, key=lambda c: (c.rate, c.incumbent))
         incumbent = pool[0]
         n_validate = validate_samples or base.table.samples
         say(f"validation on the scenario's own campaign (seed {seed}, {n_validate} samples): winner and incumbent")
-        _, best_result = _evaluate(_candidate_data(data, best.settings, knobs), source, n_validate, seed, client)
-        _, inc_result = _evaluate(_candidate_data(data, incumbent.settings, knobs), source, n_validate, seed, client)
+        best_result = trial(best.settings, n_validate, seed)
+        inc_result = trial(incumbent.settings, n_validate, seed)
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
-    tuned = _candidate_data(data, best.settings, knobs)
+    tuned = _candidate_data(data, best.settings, knobs, tables)
     report = TuneReport(
-        base.name, knobs, pool, best, best_result.totals(), inc_result.totals(), time.perf_counter() - t0
+        base.name,
+        knobs,
+        pool,
+        best,
+        best_result.totals(),
+        inc_result.totals(),
+        time.perf_counter() - t0,
+        (stage1_seed, stage2_seed),
     )
     return report, tuned
 
@@ -287,7 +333,7 @@ def write_tuned(report: TuneReport, tuned: Mapping[str, Any], source: str, out: 
             first = out.open("r", encoding="utf-8").readline().rstrip("\n")
         except (OSError, UnicodeDecodeError):
             first = ""
-        if first != HEADER:
+        if not first.startswith(HEADER):
             raise OutputRefused(f"{out} exists and was not written by underact tune", hint="give --out a new file name")
     data = dict(tuned)
     model = data.get("model")
@@ -305,7 +351,8 @@ def write_tuned(report: TuneReport, tuned: Mapping[str, Any], source: str, out: 
         f"({vi['success_rate']:.1%}).\n"
         f"settings: {_settings_text(report.best.settings)}"
     )
-    text = f"{HEADER} — edit freely, rerun `underact tune` to search again\n{_comment(summary)}\n\n"
+    seeds = f"# tuning seeds {report.seeds[0]}, {report.seeds[1]}\n"
+    text = f"{HEADER} — edit freely, rerun `underact tune` to search again\n{_comment(summary)}\n{seeds}\n"
     text += tomli_w.dumps(data)
     write_atomic(out, text.encode("utf-8"))
     report.written = out

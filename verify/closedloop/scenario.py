@@ -151,8 +151,11 @@ def build_controller(
 
 def hybrid_design(model: DerivedModel, spec: Mapping[str, Any], where: str = "controller") -> HybridDesign:
     """The hybrid design a ``[controller]`` table of type hybrid gives: the model profile's design with the
-    table's keys replacing its fields (without a profile design, u_max is required)."""
+    table's keys replacing its fields (without a profile design, or with one for another parameter set than the
+    model's, u_max is required)."""
     base = model.profile.hybrid
+    if base is not None and base.parameter_set not in (None, model.parameter_set):
+        base = None  # designed for another parameter set
     if base is None:
         if spec.get("u_max") is None:
             raise ModelError(
