@@ -16,7 +16,14 @@ from helpers import run
 from underact.derive.errors import ModelError, OutputRefused
 from underact.verify.campaign.run import run_campaign
 from underact.verify.campaign.spec import campaign_setup, campaign_setup_data
-from underact.verify.campaign.tune import HEADER, TUNING_SEED_OFFSETS, tune, tuning_seeds, write_tuned
+from underact.verify.campaign.tune import (
+    HEADER,
+    TUNING_SEED_OFFSETS,
+    tune,
+    tuning_seeds,
+    write_search,
+    write_tuned,
+)
 from underact.verify.closedloop.scenario import load_scenario
 
 pytestmark = pytest.mark.slow
@@ -89,6 +96,19 @@ def test_it_refuses_to_replace_a_file_it_did_not_write(searched: tuple, tmp_path
         write_tuned(report, tuned, str(out), foreign)
     assert foreign.read_text() == "# my notes\n"
     write_tuned(report, tuned, str(out), out)  # its own file: replaced
+    notes = tmp_path / "mine.json"
+    notes.write_text('{"my": "data"}')
+    with pytest.raises(OutputRefused, match="not written by underact tune"):
+        write_search(report, notes)
+    assert notes.read_text() == '{"my": "data"}'
+    write_search(report, tmp_path / "search.json")
+    write_search(report, tmp_path / "search.json")  # its own: replaced
+    # the command refuses before it spends minutes on campaigns
+    (tmp_path / "fresh.json").write_text("[]")  # a JSON beside a new scenario name that is not a search
+    for name, named in (("mine.toml", "mine.toml"), ("fresh.toml", "fresh.json")):
+        result = run("tune", "acrobot-hybrid-campaign", "--out", str(tmp_path / name), cwd=tmp_path, timeout=60)
+        assert result.returncode != 0 and "Traceback" not in result.stderr and named in result.stderr
+    assert (tmp_path / "fresh.json").read_text() == "[]" and not (tmp_path / "fresh.toml").exists()
 
 
 def test_only_a_hybrid_controller_is_tuned_and_the_cli_says_so(tmp_path: Path) -> None:

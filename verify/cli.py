@@ -244,11 +244,11 @@ def cmd_campaign(args: argparse.Namespace) -> int:
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
-    import json
+    from underact.verify.campaign.tune import check_outputs, print_report, tune, write_search, write_tuned
 
-    from underact.derive.cache import write_atomic
-    from underact.verify.campaign.tune import print_report, tune, write_tuned
-
+    stem = Path(args.scenario).stem if args.scenario.endswith(".toml") else args.scenario
+    out = Path(args.out) if args.out else Path(f"{stem}-tuned.toml")
+    check_outputs(out)  # before minutes of campaigns, not after
     report, tuned = tune(
         args.scenario,
         args.candidates,
@@ -258,10 +258,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
         args.scheduler,
         tuning_seed=args.tuning_seed,
     )
-    stem = Path(args.scenario).stem if args.scenario.endswith(".toml") else args.scenario
-    out = Path(args.out) if args.out else Path(f"{stem}-tuned.toml")
+    write_search(report, out.with_suffix(".json"))
     write_tuned(report, tuned, report_source(args.scenario), out)
-    write_atomic(out.with_suffix(".json"), json.dumps(report.as_dict(), indent=2).encode())
     print_report(report)
     return 0
 
