@@ -5,6 +5,8 @@ The producer side of underact: a manipulator described in Python or TOML becomes
 matrix, the actuated/unactuated partition and the linear-in-parameters regressor.
 """
 
+# first, before anything imports NumPy: OpenBLAS's kernels pinned, the generated C the same on every x86-64 CPU
+from underact.derive.determinism import BLAS_CORETYPE
 from underact.derive.errors import ExpressionError, ModelError, UnderactError
 from underact.derive.lagrange import derive_model
 from underact.derive.model import DerivedModel
@@ -12,6 +14,7 @@ from underact.derive.spec import ChainModel, EnergyModel, Joint, Link, Origin, P
 from underact.derive.version import __version__
 
 __all__ = [
+    "BLAS_CORETYPE",
     "ChainModel",
     "DerivedModel",
     "EnergyModel",

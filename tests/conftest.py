@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import os
 
+# the BLAS kernels of underact.derive.determinism, before NumPy loads (generated/ is the same on every CPU)
+os.environ.setdefault("OPENBLAS_CORETYPE", "Haswell")
+
 import numpy as np
 import pytest
 

@@ -317,3 +317,21 @@ def test_cmake_build_records_its_precision(tmp_path: Path) -> None:
         r = subprocess.run(cmd, capture_output=True, text=True, check=False)
         assert r.returncode == 0, r.stdout + r.stderr
     assert "#define FURUTA_LIBRARY_REAL float" in (build / "furuta_library.h").read_text()
+
+
+def test_importing_underact_pins_the_blas_kernels_before_numpy_loads() -> None:
+    """generated/ is reproducible across CPUs only if OpenBLAS runs the same kernels (derive.determinism)."""
+    import os
+    import subprocess
+    import sys
+
+    from underact.derive import BLAS_CORETYPE
+
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_CORETYPE"}
+    probe = "import underact.verify.cli, os, sys; print(os.environ.get('OPENBLAS_CORETYPE'), 'numpy' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", probe], check=False, env=env, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == [BLAS_CORETYPE, "True"]  # pinned, and NumPy loaded after that
+    mine = {**env, "OPENBLAS_CORETYPE": "Prescott"}
+    chosen = subprocess.run([sys.executable, "-c", probe], check=True, env=mine, capture_output=True, text=True)
+    assert chosen.stdout.split()[0] == "Prescott"  # a user's own choice stands
