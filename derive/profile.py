@@ -273,7 +273,7 @@ class EmitASMC:
     """Emit the adaptive sliding-mode balance law (``derive.controllers.asmc``) as controller ``name`` at the
     named ``set_point`` or the coordinates ``point`` (both None: the model's first set point). Its surface
     comes from the LQR with Q = diag(q_weights) (None: I), R = r_weight·I; k [1/s], epsilon, gamma (Γ_1, Γ_2),
-    gamma_xi, leakage [1/s] and sigma_star are the law's; |u| ≤ u_max. parameter_box: the relative ± per
+    gamma_xi, leakage [1/s], sigma_star and pole_scale are the law's; |u| ≤ u_max. parameter_box: the relative ± per
     parameter the design claims to hold for, which ``underact verify`` certifies sigma_star over (empty: ±the
     verify option on every parameter); ``underact campaign`` certifies it over the campaign's box."""
 
@@ -289,6 +289,7 @@ class EmitASMC:
     gamma_xi: float = 0.1
     leakage: float = 0.01
     sigma_star: float = 0.3
+    pole_scale: float = 1.0
     parameter_box: tuple[tuple[str, float], ...] = ()
 
     def build(self, model: DerivedModel, profile: ModelProfile) -> list[ControllerLaw]:
@@ -312,7 +313,7 @@ class EmitASMC:
         law = asmc(
             model, point, Q, np.eye(model.m) * design.r_weight, k=design.k, epsilon=design.epsilon,
             gamma=design.gamma, gamma_xi=design.gamma_xi, leakage=design.leakage, sigma_star=design.sigma_star,
-            u_max=design.u_max,
+            u_max=design.u_max, pole_scale=design.pole_scale,
         )  # fmt: skip
         return [law if self.name == "asmc" else replace(law, name=self.name)]
 

@@ -13,6 +13,7 @@ from helpers import SEED, derived
 from underact.derive.controllers.asmc import ackermann_surface, asmc, sliding_poles
 from underact.derive.controllers.estimator import with_velocity_estimate
 from underact.derive.controllers.law import ASMCSettings, ControllerFamily
+from underact.derive.errors import ModelError
 from underact.derive.numeric import linearization
 from underact.verify.campaign.loop import build_library, c_sample, errors
 from underact.verify.campaign.run import run_batch
@@ -72,16 +73,26 @@ def test_the_reference_equals_the_symbolic_law(estimate: bool) -> None:
         np.testing.assert_allclose(c_ref[k], want, rtol=1e-9, atol=1e-12)
 
 
-def test_the_certificate_holds_on_sampled_plants_and_states() -> None:
+CERTIFIED = {
+    # model: (Q, R, pole scale κ, parameter box, certificate cells and splits)
+    "furuta": (np.diag([1, 10, 0.1, 0.1]), np.eye(1) * 1000.0, 1.0, {"I0": 0.1, "m2": 0.1, "J1": 0.1}, (3, 2)),
+    "acrobot": (np.eye(4), np.eye(1), 0.3, {"m1": 0.2, "m2": 0.2, "I1": 0.2, "I2": 0.2}, (6, 4)),
+}
+
+
+@pytest.mark.parametrize("name", list(CERTIFIED))
+def test_the_certificate_holds_on_sampled_plants_and_states(name: str) -> None:
     """|α| ≤ δ*_1 + δ*_2 q'ᵀq' and |β| ≤ σ* for random parameters in the box and states in the region, computed
-    from the independent reference dynamics (not from the expressions the certificate enclosed)."""
-    model = derived("furuta")
-    law = asmc(model, POINTS["furuta"], np.diag([1, 10, 0.1, 0.1]), np.eye(1) * 1000.0, sigma_star=0.9)
-    box = {"I0": 0.1, "m2": 0.1, "J1": 0.1}
-    cert = certify_asmc(law, box, angle_error=0.3, cells=3, splits=2)
+    from the independent reference dynamics (not from the expressions the certificate enclosed); and the
+    certificate is not vacuous: the sampled β reaches a good part of the bound."""
+    Q, R, kappa, box, (cells, splits) = CERTIFIED[name]
+    model = derived(name)
+    law = asmc(model, POINTS[name], Q, R, sigma_star=0.9, pole_scale=kappa)
+    cert = certify_asmc(law, box, angle_error=0.3, cells=cells, splits=splits)
     assert cert.valid and cert.sigma_star < 0.9 and cert.box == box
     c = np.array(law.settings.surface)  # type: ignore[union-attr]
     nominal = {str(k): v for k, v in model.parameter_values().items()}
+    e_u = np.eye(2)[model.actuated[0]]
     rng = np.random.default_rng(SEED)
 
     def a_b(values: dict[str, float], q: np.ndarray, qd: np.ndarray) -> tuple[float, float]:
@@ -89,19 +100,40 @@ def test_the_certificate_holds_on_sampled_plants_and_states() -> None:
         ref = reference_for(m)
         H = ref.mass_matrix(q)
         bias = ref.rnea(q, qd, np.zeros(2))
-        return float(c[:2] @ qd - c[2:] @ np.linalg.solve(H, bias)), float(c[2:] @ np.linalg.solve(H, [1.0, 0.0]))
+        return float(c[:2] @ qd - c[2:] @ np.linalg.solve(H, bias)), float(c[2:] @ np.linalg.solve(H, e_u))
 
     worst_alpha = worst_beta = 0.0
     for _ in range(300):
         values = {k: v * (1 + box[k] * rng.uniform(-1, 1)) if k in box else v for k, v in nominal.items()}
-        q = np.array(POINTS["furuta"]) + rng.uniform(-0.3, 0.3, 2)
+        q = np.array(POINTS[name]) + rng.uniform(-0.3, 0.3, 2)
         qd = rng.normal(0, 3.0, 2)
         a_t, b_t = a_b(values, q, qd)
         a_n, b_n = a_b(nominal, q, qd)
         worst_alpha = max(worst_alpha, abs(a_t - a_n) / (cert.delta_star[0] + cert.delta_star[1] * float(qd @ qd)))
         worst_beta = max(worst_beta, abs(b_t / b_n - 1) / cert.sigma_star)
     assert worst_alpha <= 1.0 and worst_beta <= 1.0
-    assert worst_beta > 0.3  # and not vacuous: the sampled β reaches a good part of the bound
+    assert worst_beta > 0.3
+
+
+def test_slower_sliding_poles_make_the_input_gain_robust_enough_to_certify() -> None:
+    """pole_scale κ multiplies the LQR's sliding poles (the motion on s = 0 has exactly κ·p_i). On the acrobot
+    the LQR's own poles make b = c_v H⁻¹B a small difference of large terms: ±20 % on the masses and inertias
+    certifies nothing at κ = 1 and σ* < 1 at κ = 0.3. The perturbation form is what makes κ = 0.3 certify."""
+    model = derived("acrobot")
+    box = CERTIFIED["acrobot"][3]
+    fast = asmc(model, POINTS["acrobot"], sigma_star=0.9)
+    slow = asmc(model, POINTS["acrobot"], sigma_star=0.9, pole_scale=0.3)
+    np.testing.assert_allclose(slow.settings.poles, 0.3 * np.array(fast.settings.poles), rtol=1e-9)  # type: ignore[union-attr]
+    A, B, _ = linearization(model, POINTS["acrobot"])
+    c = np.array(slow.settings.surface)  # type: ignore[union-attr]
+    sliding = np.linalg.eigvals((np.eye(4) - np.outer(B[:, 0], c)) @ A)
+    want = sorted([*slow.settings.poles, 0j], key=lambda p: p.real)  # type: ignore[union-attr]
+    np.testing.assert_allclose(sorted(sliding, key=lambda p: p.real), want, atol=1e-6)
+    assert not certify_asmc(fast, box).valid
+    cert = certify_asmc(slow, box)
+    assert cert.valid and cert.sigma_star < 0.7
+    with pytest.raises(ModelError, match="pole_scale"):
+        asmc(model, POINTS["acrobot"], pole_scale=1.5)
 
 
 @pytest.mark.slow
@@ -162,3 +194,30 @@ def test_a_batch_of_boxes_encloses_as_each_box_alone() -> None:
         values = g(rng.uniform(lo[k, 0], hi[k, 0], 200), rng.uniform(lo[k, 1], hi[k, 1], 200))
         assert np.all(alone.lo <= values) and np.all(values <= alone.hi)
         assert np.all(batch.lo[k] <= values) and np.all(values <= batch.hi[k])
+
+
+def test_the_slow_acrobot_surface_is_certified_but_its_static_line_hugs_the_balance_curve() -> None:
+    """tests/data/scenarios/acrobot-asmc-campaign.toml (README: why the acrobot's sliding-mode law fails): its
+    certificate over the campaign's box is valid, but slowing the poles turns the surface's static line
+    (c_q·e = 0, zero velocities) towards the curve where gravity on the passive joint vanishes: along it the
+    torque that pulls the sliding motion back to the top is a third of the LQR surface's (independent reference
+    dynamics), and the measured trajectories hover 0.3–0.9 rad from the top."""
+    from helpers import ROOT
+
+    setup = campaign_setup(str(ROOT / "tests" / "data" / "scenarios" / "acrobot-asmc-campaign.toml"))
+    cert = certify_asmc(setup.law, {"m1": 0.2, "m2": 0.2, "I1": 0.2, "I2": 0.2})
+    assert cert.valid and cert.sigma_star <= setup.law.gains["sigma_star"]
+    ref = reference_for(setup.model)
+    top = np.array(POINTS["acrobot"])
+
+    def pull(c: np.ndarray) -> float:
+        """max over the static line within 0.4 rad of |passive gravity| / |actuated gravity|."""
+        ratios = []
+        for e1 in np.linspace(-0.4, 0.4, 40):
+            g = ref.rnea(top + np.array([e1, -c[0] / c[1] * e1]), np.zeros(2), np.zeros(2))
+            ratios.append(abs(g[0] / g[1]))
+        return max(ratios)
+
+    slow = pull(np.array(setup.law.settings.surface))  # type: ignore[union-attr]
+    lqr = pull(np.array(asmc(setup.model, POINTS["acrobot"]).settings.surface))  # type: ignore[union-attr]
+    assert slow < lqr / 3

@@ -211,3 +211,25 @@ def test_coulomb_friction_sticks_and_slips_and_the_run_converges() -> None:
         assert abs(holding(k)) <= c * (1 + 1e-6), (tr.t[k], holding(k))
     assert abs(holding(release)) == pytest.approx(c, rel=1e-2)  # it breaks away where static friction runs out
     assert (~at_rest[release + 1 :]).all()
+
+
+def test_a_sampled_law_is_simulated_at_its_sample_rate() -> None:
+    """A law that estimates its velocities every Ts is stepped as the firmware steps it (zero-order hold, plant
+    RK4 between samples), not by an adaptive solver restarted at every sample (that took over 15 min for one
+    10 s run); the run equals simulate_zoh's, balances from off the set point, and its convergence rerun refines
+    the plant's steps."""
+    from underact.verify.closedloop.scenario import ZOH_REFINE, ZOH_SUBSTEPS, load_scenario, run_scenario_data
+
+    data, source = load_scenario("furuta-asmc-campaign")
+    start = {**data["initial_state"], "theta2": 0.05}
+    claim = {"text": "up", "kind": "settles", "coordinate": "theta2", "target": 0.0, "band": 0.02, "within": 5.0}
+    data = {**data, "t_final": 5.0, "initial_state": start, "claims": [claim]}
+    data.pop("campaign")
+    said: list[str] = []
+    run = run_scenario_data(data, source, say=said.append)
+    assert any("zero-order hold" in line for line in said)
+    assert [v.status for v in run.verdicts] == ["pass"] and run.verdicts[0].converged
+    x0 = [start[str(s)] for s in (*run.model.coordinates, *run.model.velocities)]
+    loop = ClosedLoop(PlantFunctions(run.model), CompiledLaw(run.law, list(run.law.reference)))
+    zoh = simulate_zoh(loop, x0, run.law.initial_state(), 5.0, 1e-3, ZOH_SUBSTEPS * ZOH_REFINE)  # the reported run
+    np.testing.assert_allclose(run.trajectory.x[-1], zoh.x[-1], rtol=0, atol=1e-9)

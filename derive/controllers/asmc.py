@@ -28,6 +28,13 @@ in the boundary layer s stays O(ε). On s = 0 the linearized motion has the stab
 so the equilibrium is locally asymptotically stable (practically, to O(ε), with the boundary layer and
 with leakage λ > 0, which keeps the estimates bounded under noise at the price of an O(λ) residual).
 The region of validity is the certified state region; nothing is claimed outside it.
+
+Choosing the poles. With cB = 1 fixed, the sliding polynomial's coefficients are linear in c (for n = 2,
+c_vᵀg = 1 and −c_vᵀ adj(K₂₁) g = the coefficient of s, g = H⁻¹B, K₂₁ = −H⁻¹∂G/∂q at the set point): fast
+sliding poles make c_v long and nearly orthogonal to g, so b = c_v H⁻¹B is a small difference of large
+terms and its relative error β under parameter errors grows. ``pole_scale`` κ multiplies the LQR's poles:
+on the acrobot (±20 % masses and inertias, angle errors ≤ 0.3 rad, sampled) max |β| is 0.83 at κ = 1 and
+0.24 at κ = 0.3, the floor set by H's own uncertainty; the price is a slower motion on the surface.
 """
 
 from __future__ import annotations
@@ -87,18 +94,27 @@ def asmc(
     leakage: float = 0.01,
     sigma_star: float = 0.3,
     u_max: float | None = None,
+    pole_scale: float = 1.0,
 ) -> ControllerLaw:
     """The adaptive sliding-mode balance law at (q_eq, 0) (module docstring); Q, R: the LQR whose closed-loop
     poles give the sliding poles; k [1/s], epsilon [surface units], gamma (Γ_1, Γ_2), gamma_xi, leakage λ [1/s],
-    sigma_star σ* ∈ [0, 1): the certified bound of the relative input-gain error."""
+    sigma_star σ* ∈ [0, 1): the certified bound of the relative input-gain error; pole_scale κ ∈ (0, 1]: the
+    sliding poles are κ times the LQR's (module docstring, "Choosing the poles")."""
     if model.m != 1:
         raise ModelError("the adaptive sliding-mode law is written for one input", field="model", value=model.name)
     if not 0 <= sigma_star < 1:
         raise ModelError("sigma_star must be in [0, 1)", field="controller.gains.sigma_star", value=sigma_star)
+    if not (math.isfinite(pole_scale) and 0 < pole_scale <= 1):
+        raise ModelError(
+            "pole_scale must be in (0, 1]",
+            field="controller.pole_scale",
+            value=pole_scale,
+            hint="1 keeps the LQR's poles; smaller values slow the sliding motion and make the input gain robust",
+        )
     _check_equilibrium(model, q_eq)
     A, B, _ = linearization(model, q_eq)
     K, _ = lqr_gain(model, q_eq, Q, R)
-    poles = sliding_poles(np.linalg.eigvals(A - B @ K))
+    poles = pole_scale * sliding_poles(np.linalg.eigvals(A - B @ K))
     c_num = ackermann_surface(A, B, poles)
     n, n2 = model.n, 2 * model.n
     x = list(model.coordinates) + list(model.velocities)
@@ -165,6 +181,7 @@ def asmc(
             surface=tuple(float(v) for v in c_num),
             poles=tuple(complex(p) for p in poles),
             sigma_star=sigma_star,
+            pole_scale=pole_scale,
         ),
         reference=tuple(float(v) for v in q_eq),
     )

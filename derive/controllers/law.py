@@ -138,12 +138,14 @@ class HybridSettings:
 @dataclass(frozen=True)
 class ASMCSettings:
     """q_eq [rad or m] (n,); surface: c (2n) of s = c·x̃, cB = 1; poles: the 2n − 1 eigenvalues of the motion on
-    s = 0 [1/s]; sigma_star: the bound of the relative input-gain error the law was built with."""
+    s = 0 [1/s]; sigma_star: the bound of the relative input-gain error the law was built with; pole_scale: the
+    factor κ on the LQR's poles that gave ``poles``."""
 
     q_eq: tuple[float, ...]
     surface: tuple[float, ...]
     poles: tuple[complex, ...]
     sigma_star: float
+    pole_scale: float = 1.0
 
 
 @dataclass(frozen=True)

@@ -164,9 +164,11 @@ ASMC_DEFAULTS = {"k_s": 5.0, "epsilon": 0.05, "Gamma_1": 1.0, "Gamma_2": 0.1, "g
 
 
 def _asmc_knobs(setup: CampaignSetup, controller: Mapping[str, Any]) -> tuple[list[Knob], dict[str, float], Tables]:
-    """k_s, ε ×¼…×4; Γ₁, Γ₂, γ_ξ ×⅒…×10; σ* 0.05…0.95; R ×1/100…×100 and each Q weight ×⅒…×10 (the surface)."""
+    """k_s, ε ×¼…×4; Γ₁, Γ₂, γ_ξ ×⅒…×10; σ* 0.05…0.95; the surface: R ×1/100…×100, each Q weight ×⅒…×10 and
+    the pole scale κ 0.1…1."""
     gains = {**ASMC_DEFAULTS, **{k: float(v) for k, v in dict(controller.get("gains", {})).items()}}
     r = float(controller.get("r_weight", 1.0))
+    kappa = float(controller.get("pole_scale", 1.0))
     q = [float(v) for v in controller.get("q_weights", [1.0] * (2 * setup.model.n))]
     knobs = [
         Knob(("gains", "k_s"), gains["k_s"] / 4, gains["k_s"] * 4),
@@ -176,9 +178,10 @@ def _asmc_knobs(setup: CampaignSetup, controller: Mapping[str, Any]) -> tuple[li
         Knob(("gains", "gamma_xi"), gains["gamma_xi"] / 10, gains["gamma_xi"] * 10),
         Knob(("gains", "sigma_star"), 0.05, 0.95, log=False),
         Knob(("r_weight",), r / 100, r * 100),
+        Knob(("pole_scale",), 0.1, 1.0),
         *(Knob(("q_weights", i), w / 10, w * 10) for i, w in enumerate(q)),
     ]
-    current = {f"gains.{k}": gains[k] for k in ASMC_DEFAULTS} | {"r_weight": r}
+    current = {f"gains.{k}": gains[k] for k in ASMC_DEFAULTS} | {"r_weight": r, "pole_scale": kappa}
     current |= {f"q_weights.{i}": w for i, w in enumerate(q)}
     return knobs, current, {"q_weights": q}
 

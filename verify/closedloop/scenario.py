@@ -62,6 +62,10 @@ from underact.verify.closedloop.simulate import (
 )
 from underact.verify.status import Status
 
+ZOH_SUBSTEPS = 4
+ZOH_REFINE = 4
+"""RK4 steps of the plant per sample when a scenario's law is sampled, and the factor of the convergence rerun."""
+
 
 def builtin_scenarios() -> list[str]:
     return sorted(
@@ -243,6 +247,7 @@ def _build_controller(
             k=g.get("k_s", 5.0), epsilon=g.get("epsilon", 0.05),
             gamma=(g.get("Gamma_1", 1.0), g.get("Gamma_2", 0.1)), gamma_xi=g.get("gamma_xi", 0.1),
             leakage=g.get("leakage", 0.01), sigma_star=g.get("sigma_star", 0.3), u_max=spec.get("u_max"),
+            pole_scale=float(spec.get("pole_scale", 1.0)),
         )  # fmt: skip
     if kind == "dlqr":
         n2 = 2 * model.n
@@ -518,18 +523,30 @@ def run_scenario_data(
             f"supervisor: balance while |{coords[sup.passive_index]} − {sup.upright:g}| ≤ {sup.threshold:g} rad, "
             f"hysteresis {sup.hysteresis:g} rad"
         )
-    choices.append(
-        f"solver: {solver.method}, rtol {solver.rtol:g}, atol {solver.atol:g}, max step {solver.max_step:g} s, t_final "
-        f"{t_final:g} s; convergence rerun with tolerances / {solver.convergence_factor:g}"
-    )
+    sampled = law.velocity_estimate
+    if sampled is not None:
+        choices.append(
+            f"solver: the law is sampled (it estimates velocities every Ts = {sampled.Ts:g} s): zero-order hold at "
+            f"that rate, plant RK4 with {ZOH_SUBSTEPS} steps per sample, t_final {t_final:g} s; convergence rerun "
+            f"with {ZOH_SUBSTEPS * ZOH_REFINE}"
+        )
+    else:
+        choices.append(
+            f"solver: {solver.method}, rtol {solver.rtol:g}, atol {solver.atol:g}, max step {solver.max_step:g} s, "
+            f"t_final {t_final:g} s; convergence rerun with tolerances / {solver.convergence_factor:g}"
+        )
     for c in choices:
         say(c)
 
-    tr = simulate(loop, x0, c0, t_final, solver)
-    fine_cfg = replace(
-        solver, rtol=solver.rtol / solver.convergence_factor, atol=solver.atol / solver.convergence_factor
-    )
-    fine = simulate(loop, x0, c0, t_final, fine_cfg)
+    if sampled is not None:  # the loop the firmware runs; an adaptive solver would restart at every sample
+        tr = simulate_zoh(loop, x0, c0, t_final, sampled.Ts, ZOH_SUBSTEPS)
+        fine = simulate_zoh(loop, x0, c0, t_final, sampled.Ts, ZOH_SUBSTEPS * ZOH_REFINE)
+    else:
+        tr = simulate(loop, x0, c0, t_final, solver)
+        fine_cfg = replace(
+            solver, rtol=solver.rtol / solver.convergence_factor, atol=solver.atol / solver.convergence_factor
+        )
+        fine = simulate(loop, x0, c0, t_final, fine_cfg)
     conv = convergence_check(tr, fine, model.n)
     if fine.diverged_at is not None:
         say(f"the loop DIVERGED: |q'| passed {DIVERGED_SPEED:g} at t = {fine.diverged_at:.4g} s; the run stops there")

@@ -42,7 +42,7 @@ CONTROLLER_KEYS: dict[str, frozenset[str]] = {
         {"type", "q_weights", "r_weight", "u_max", "Ts", "delay_steps", "catch", "velocity_filter_hz", "gains"}
         | {"catch_factor", "hysteresis", "energy", "integral", "tight_q_weights", "tight_r_weight"}
     ),
-    "asmc": frozenset({"type", "q_weights", "r_weight", "u_max", "gains", "velocity_filter_hz", "Ts"}),
+    "asmc": frozenset({"type", "q_weights", "r_weight", "u_max", "gains", "velocity_filter_hz", "Ts", "pole_scale"}),
     "bangbang": frozenset({"type", "gains"}),
     "energy": frozenset({"type", "gains", "upright", "u_max"}),
     "pfl": frozenset({"type", "gains"}),
@@ -74,6 +74,8 @@ class ControllerTable(Table):
     # hybrid: a stiffer DLQR (these weights) that takes over once the catch has settled inside its saturation level
     tight_q_weights: Annotated[list[NonNegative], Field(max_length=2 * 64)] | None = None
     tight_r_weight: Positive | None = None
+    # asmc: the sliding poles are pole_scale times the LQR's (slower poles, a more robust input gain)
+    pole_scale: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)] = 1.0
 
     @model_validator(mode="before")
     @classmethod

@@ -15,6 +15,13 @@ region
 
 The law needs σ* < 1 and its own σ* ≥ the certified one; δ* it estimates online (δ̂), the certificate
 shows the bound it estimates exists. Models with friction are not covered (refused).
+
+Perturbation form. α_G, Γ and β vanish at the nominal parameters for every q. Enclosed as written (the
+difference of two ratios), interval arithmetic loses that: each ratio's enclosure is wide, and so is their
+difference, however small the parameter box. So each parameter p is written p₀ + δ_p and each term as one
+fraction whose numerator is expanded in the deviations δ: its zero-order part cancels symbolically and what is
+enclosed is O(δ). On the acrobot's sliding-mode law (κ = 0.3, ±5 % on the masses and inertias, 0.3 rad) this
+takes σ* from 1.73 to the order of the sampled maximum (README, the sliding-mode section).
 """
 
 from __future__ import annotations
@@ -23,7 +30,7 @@ import itertools
 import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import Any, TypeAlias
 
 import numpy as np
 import sympy as sp
@@ -73,30 +80,55 @@ ANGLE_ERROR = 0.3  # [rad or m]: the state region's default half width about the
 MAX_CELLS = 20_000  # boxes enclosed at once (arrays of this length per subexpression)
 
 
+Fraction: TypeAlias = tuple[sp.Expr, sp.Expr]
+"""(numerator, denominator) of one term; the numerator expanded in the parameters' deviations."""
+
+
 @dataclass
 class _SurfaceTerms:
-    """α's gravity part, the Coriolis coefficients Γ_jk and β of one law, symbolic in q and the parameters
-    (module docstring), with their derivatives as they are asked for."""
+    """α's gravity part, the Coriolis coefficients Γ_jk and β of one law as fractions, symbolic in q and in the
+    deviations δ_p = p − p₀ of the perturbed parameters from their nominal values (module docstring,
+    "Perturbation form"), with their derivatives as they are asked for."""
 
     law: ControllerLaw
-    alpha_G: sp.Expr
-    gamma: list[sp.Expr]
-    beta: sp.Expr
+    deviations: dict[sp.Symbol, sp.Symbol]  # perturbed parameter -> its deviation symbol δ_p
+    alpha_G: Fraction
+    gamma: list[Fraction]
+    beta: Fraction
     derivatives: dict[tuple[int, sp.Symbol], sp.Expr]
 
-    def derivative(self, f: sp.Expr, z: sp.Symbol) -> sp.Expr:
-        key = (id(f), z)
+    def derivative(self, f: Fraction, z: sp.Symbol) -> sp.Expr:
+        """∂(N/D)/∂z = (N_z D − N D_z)/D²: differentiating the fraction's parts, not the quotient's tree."""
+        key = (id(f[0]), z)
         if key not in self.derivatives:
-            self.derivatives[key] = sp.diff(f, z)
+            N, D = f
+            self.derivatives[key] = sp.diff(N, z) / D - N * sp.diff(D, z) / D**2
         return self.derivatives[key]
 
 
-_TERMS: dict[int, _SurfaceTerms] = {}  # by the law's id (the law is kept in the entry, so the id stays its own)
+_TERMS: dict[tuple[int, frozenset[str]], _SurfaceTerms] = {}
+"""By the law's id and the perturbed parameters (the law is kept in the entry, so the id stays its own)."""
 
 
-def _surface_terms(law: ControllerLaw) -> _SurfaceTerms:
-    """The law's surface terms, derived once per law (a bisection over boxes certifies the same law often)."""
-    cached = _TERMS.get(id(law))
+def _in_deviations(expr: sp.Expr, deviations: list[sp.Symbol]) -> sp.Expr:
+    """``expr`` expanded and collected as Σ_k coefficient_k(q) δ^k: the zero-order part in the deviations
+    cancels symbolically, and each monomial's coefficient is enclosed as one (tighter than term by term)."""
+    if not deviations:
+        return sp.expand(expr)
+    return sp.Poly(sp.expand(expr), *deviations).as_expr()
+
+
+def _difference(nominal: Fraction, true: Fraction, deviations: list[sp.Symbol]) -> Fraction:
+    """n₀/d₀ − n/d as one fraction whose numerator n₀d − n d₀ is collected in the deviations, so that its
+    zero-order part, which is 0 for every q, cancels instead of being enclosed twice."""
+    (n0, d0), (nt, dt) = nominal, true
+    return _in_deviations(n0 * dt - nt * d0, deviations), d0 * dt
+
+
+def _surface_terms(law: ControllerLaw, perturbed: frozenset[str]) -> _SurfaceTerms:
+    """The law's surface terms for these perturbed parameters, derived once (a bisection over boxes certifies
+    the same law often)."""
+    cached = _TERMS.get((id(law), perturbed))
     if cached is not None and cached.law is law:
         return cached
     settings = law.settings
@@ -105,26 +137,36 @@ def _surface_terms(law: ControllerLaw) -> _SurfaceTerms:
     n = model.n
     qd = list(model.velocities)
     nominal = {p: exact(v) for p, v in model.parameter_values().items()}
+    deviations = {p: sp.Symbol(f"delta_{p}") for p in nominal if str(p) in perturbed}
+    true = {p: nominal[p] + deviations[p] if p in deviations else nominal[p] for p in nominal}
+    ds = list(deviations.values())
     c = [exact(v) for v in settings.surface]
     B = sp.Matrix([1 if i == model.actuated[0] else 0 for i in range(n)])
     Cqd = model.C * sp.Matrix(qd)
 
     def along_surface(v: sp.Matrix) -> sp.Expr:
-        return sum((c[n + j] * v[j] for j in range(n)), sp.Integer(0))
+        return sp.expand(sum((c[n + j] * v[j] for j in range(n)), sp.Integer(0)))
 
-    H_t, H_n = model.H, model.H.xreplace(nominal)
-    alpha_G = along_surface(_inverse_times(H_n, model.G.xreplace(nominal))) - along_surface(
-        _inverse_times(H_t, model.G)
+    H_t, H_n = model.H.xreplace(true), model.H.xreplace(nominal)
+    adj_t, adj_n = H_t.adjugate(), H_n.adjugate()
+    det_t, det_n = sp.expand(H_t.det()), sp.expand(H_n.det())
+    # α_G = c_v (H₀⁻¹G₀ − H⁻¹G)
+    alpha_G = _difference(
+        (along_surface(adj_n * model.G.xreplace(nominal)), det_n),
+        (along_surface(adj_t * model.G.xreplace(true)), det_t),
+        ds,
     )
     coriolis = sp.expand(
-        along_surface(_inverse_times(H_n, Cqd.xreplace(nominal))) - along_surface(_inverse_times(H_t, Cqd))
+        along_surface(adj_n * Cqd.xreplace(nominal)) * det_t - along_surface(adj_t * Cqd.xreplace(true)) * det_n
     )
-    gamma = sp.Poly(coriolis, *qd).coeffs()  # Γ_jk: the coefficients of q_j' q_k' (functions of q and parameters)
-    beta = along_surface(_inverse_times(H_t, B)) / along_surface(_inverse_times(H_n, B)) - 1
-    terms = _SurfaceTerms(law, alpha_G, gamma, beta, {})
+    # Γ_jk: the coefficients of q_j' q_k' (functions of q and the deviations)
+    gamma = [(_in_deviations(coef, ds), det_n * det_t) for coef in sp.Poly(coriolis, *qd).coeffs() if coef != 0]
+    b_t, b_n = along_surface(adj_t * B), along_surface(adj_n * B)
+    beta = (_in_deviations(b_t * det_n - b_n * det_t, ds), b_n * det_t)  # b_t/b − 1 = (b_t d₀ − b d)/(b d)
+    terms = _SurfaceTerms(law, deviations, alpha_G, gamma, beta, {})
     if len(_TERMS) > 8:
         _TERMS.clear()
-    _TERMS[id(law)] = terms
+    _TERMS[(id(law), perturbed)] = terms
     return terms
 
 
@@ -153,30 +195,28 @@ def certify_asmc(
     n = model.n
     q = list(model.coordinates)
     values = model.parameter_values()
-    terms = _surface_terms(law)
+    terms = _surface_terms(law, frozenset(str(p) for p in values if box.get(str(p), 0.0) > 0))
     alpha_G, gamma, beta = terms.alpha_G, terms.gamma, terms.beta
     # subdivide only the coordinates the expressions depend on (the Furuta's arm angle enters none)
-    used = [i for i in range(n) if any(e.has(q[i]) for e in (alpha_G, beta, *gamma))]
-    perturbed = sum(1 for p in values if box.get(str(p), 0.0) > 0)
+    used = [i for i in range(n) if any(part.has(q[i]) for f in (alpha_G, beta, *gamma) for part in f)]
+    perturbed = len(terms.deviations)
     budget = max_cells / cells ** len(used)
     while perturbed and splits > 1 and splits**perturbed > budget:
         splits -= 1
     pieces: list[list[tuple[sp.Symbol, Interval]]] = []
-    for p, v in values.items():
-        rel = box.get(str(p), 0.0)
-        ends = sorted((v * (1 - rel), v * (1 + rel)))
-        k = splits if rel > 0 else 1
-        grid = np.linspace(ends[0], ends[1], k + 1)
-        pieces.append([(p, Interval(float(grid[i]), float(grid[i + 1]))) for i in range(k)])
+    for p in terms.deviations:  # deviations δ_p ∈ ±rel·|p₀|, split in `splits`
+        rel = box[str(p)]
+        grid = np.linspace(-abs(values[p]) * rel, abs(values[p]) * rel, splits + 1)
+        pieces.append([(p, Interval(float(grid[i]), float(grid[i + 1]))) for i in range(splits)])
     edges = [
         np.linspace(r - angle_error, r + angle_error, (cells if i in used else 1) + 1)
         for i, r in enumerate(settings.q_eq)
     ]
     angle_cells = list(itertools.product(*[range(cells if i in used else 1) for i in range(n)]))
-    varying = [p for p in values if box.get(str(p), 0.0) > 0] + q
+    varying = list(terms.deviations.values()) + q
 
-    def with_gradient(f: sp.Expr) -> tuple[sp.Expr, list[tuple[sp.Symbol, sp.Expr]]]:
-        return f, [(z, terms.derivative(f, z)) for z in varying if f.has(z)]
+    def with_gradient(f: Fraction) -> tuple[sp.Expr, list[tuple[sp.Symbol, sp.Expr]]]:
+        return f[0] / f[1], [(z, terms.derivative(f, z)) for z in varying if f[0].has(z) or f[1].has(z)]
 
     # every (parameter sub-box, angle cell) pair at once: each symbol's interval is an array over them
     pairs = list(itertools.product(itertools.product(*pieces), angle_cells))
@@ -185,8 +225,10 @@ def certify_asmc(
         lo = np.array([edges[i][index[i]] for _, index in pairs])
         hi = np.array([edges[i][index[i] + 1] for _, index in pairs])
         cell[q[i]] = Interval(lo, hi)
-    for k, p in enumerate(values):  # pieces[k] holds parameter p's sub-intervals
-        cell[p] = Interval(np.array([sub[k][1].lo for sub, _ in pairs]), np.array([sub[k][1].hi for sub, _ in pairs]))
+    for k, p in enumerate(terms.deviations):  # pieces[k] holds parameter p's deviation's sub-intervals
+        cell[terms.deviations[p]] = Interval(
+            np.array([sub[k][1].lo for sub, _ in pairs]), np.array([sub[k][1].hi for sub, _ in pairs])
+        )
     try:
         d1 = float(np.max(_mean_value_abs(*with_gradient(alpha_G), cell)))
         coriolis = [_mean_value_abs(*with_gradient(g), cell) for g in gamma]
