@@ -59,15 +59,30 @@ class ASMCCertificate:
         return asdict(self)
 
 
-def _mean_value_abs(f: sp.Expr, grads: list[tuple[sp.Symbol, sp.Expr]], cell: Mapping[sp.Symbol, Interval]) -> Any:
-    """max |f| over ``cell`` (per cell of a batch) by the mean-value form: |f(m)| + Σ_i max|∂f/∂z_i| ·
-    (half width of z_i), m the cell's centre (f(m) itself enclosed, so rounding is covered); tighter than
-    enclosing f directly when the cell is small: the overestimation moves into the derivative, times the width."""
-    centre = {z: Interval.point((iv.lo + iv.hi) / 2) for z, iv in cell.items()}
-    total = enclose(f, centre).abs_max()
+@dataclass
+class _Cells:
+    """The batch of cells, their centres, and the enclosures of subexpressions met on each (shared by every
+    term: the same cos(q), the same determinant are enclosed once)."""
+
+    cell: Mapping[sp.Symbol, Interval]
+    centre: Mapping[sp.Symbol, Interval]
+    on_cell: dict[sp.Basic, Interval]
+    on_centre: dict[sp.Basic, Interval]
+
+    @staticmethod
+    def of(cell: Mapping[sp.Symbol, Interval]) -> _Cells:
+        centre = {z: Interval.point((iv.lo + iv.hi) / 2) for z, iv in cell.items()}
+        return _Cells(cell, centre, {}, {})
+
+
+def _mean_value_abs(f: sp.Expr, grads: list[tuple[sp.Symbol, sp.Expr]], cells: _Cells) -> Any:
+    """max |f| over each cell of a batch by the mean-value form: |f(m)| + Σ_i max|∂f/∂z_i| · (half width of
+    z_i), m the cell's centre (f(m) itself enclosed, so rounding is covered); tighter than enclosing f directly
+    when the cell is small: the overestimation moves into the derivative, times the width."""
+    total = enclose(f, cells.centre, cells.on_centre).abs_max()
     for z, df in grads:
-        iv = cell[z]
-        total += enclose(df, cell).abs_max() * (iv.hi - iv.lo) / 2
+        iv = cells.cell[z]
+        total += enclose(df, cells.cell, cells.on_cell).abs_max() * (iv.hi - iv.lo) / 2
     return total
 
 
@@ -230,10 +245,11 @@ def certify_asmc(
             np.array([sub[k][1].lo for sub, _ in pairs]), np.array([sub[k][1].hi for sub, _ in pairs])
         )
     try:
-        d1 = float(np.max(_mean_value_abs(*with_gradient(alpha_G), cell)))
-        coriolis = [_mean_value_abs(*with_gradient(g), cell) for g in gamma]
+        cells_ = _Cells.of(cell)
+        d1 = float(np.max(_mean_value_abs(*with_gradient(alpha_G), cells_)))
+        coriolis = [_mean_value_abs(*with_gradient(g), cells_) for g in gamma]
         d2 = float(np.max(np.sqrt(sum((np.asarray(b) ** 2 for b in coriolis), np.zeros(len(pairs))))))
-        sig = float(np.max(_mean_value_abs(*with_gradient(beta), cell)))
+        sig = float(np.max(_mean_value_abs(*with_gradient(beta), cells_)))
     except ZeroDivisionError:  # det H or b reaches 0 in the enclosure of some cell: no certificate
         d1 = d2 = sig = math.inf
     box_used = {str(p): float(box.get(str(p), 0.0)) for p in values if box.get(str(p), 0.0) > 0}

@@ -112,27 +112,39 @@ def _sin(x: Interval) -> Interval:
     return _cos(Interval(x.lo - math.pi / 2, x.hi - math.pi / 2))
 
 
-def enclose(expr: sp.Expr, box: Mapping[sp.Symbol, Interval]) -> Interval:
-    """An interval containing expr(x) for every x in ``box`` (symbols missing from box: error)."""
-    e = expr
+def enclose(expr: sp.Expr, box: Mapping[sp.Symbol, Interval], memo: dict[sp.Basic, Interval] | None = None) -> Interval:
+    """An interval containing expr(x) for every x in ``box`` (symbols missing from box: error). memo: the
+    enclosures of subexpressions already met on this same box (a repeated cos(q), a repeated product is
+    enclosed once; pass one dict to several calls on one box to share them)."""
+    return _enclose(expr, box, {} if memo is None else memo)
+
+
+def _enclose(e: sp.Expr, box: Mapping[sp.Symbol, Interval], memo: dict[sp.Basic, Interval]) -> Interval:
     if e.is_Number:
         return Interval.point(float(e))
     if e.is_Symbol:
         if e not in box:
             raise KeyError(f"no interval for symbol {e}")
         return box[e]  # type: ignore[index]
+    known = memo.get(e)
+    if known is None:
+        known = memo[e] = _enclose_node(e, box, memo)
+    return known
+
+
+def _enclose_node(e: sp.Expr, box: Mapping[sp.Symbol, Interval], memo: dict[sp.Basic, Interval]) -> Interval:
     if e.is_Add:
-        acc = enclose(e.args[0], box)
+        acc = _enclose(e.args[0], box, memo)
         for a in e.args[1:]:
-            acc = acc + enclose(a, box)
+            acc = acc + _enclose(a, box, memo)
         return acc
     if e.is_Mul:
-        acc = enclose(e.args[0], box)
+        acc = _enclose(e.args[0], box, memo)
         for a in e.args[1:]:
-            acc = acc * enclose(a, box)
+            acc = acc * _enclose(a, box, memo)
         return acc
     if e.is_Pow:
-        base = enclose(e.base, box)
+        base = _enclose(e.base, box, memo)
         if e.exp.is_Integer:
             return base ** int(e.exp)
         if e.exp == sp.S.Half:
@@ -144,11 +156,11 @@ def enclose(expr: sp.Expr, box: Mapping[sp.Symbol, Interval]) -> Interval:
                 raise ValueError("sqrt of an interval reaching below 0")
             return _pad(math.sqrt(base.lo), math.sqrt(base.hi))
         if e.exp == -sp.S.Half:
-            return enclose(sp.sqrt(e.base), box).reciprocal()
+            return _enclose(sp.sqrt(e.base), box, memo).reciprocal()
     if isinstance(e, sp.cos):
-        return _cos(enclose(e.args[0], box))
+        return _cos(_enclose(e.args[0], box, memo))
     if isinstance(e, sp.sin):
-        return _sin(enclose(e.args[0], box))
+        return _sin(_enclose(e.args[0], box, memo))
     if e.is_number:
         return Interval.point(float(e))
     raise ValueError(f"no interval rule for {type(e).__name__}: {e}")
