@@ -34,7 +34,9 @@ c_vᵀg = 1 and −c_vᵀ adj(K₂₁) g = the coefficient of s, g = H⁻¹B, K�
 sliding poles make c_v long and nearly orthogonal to g, so b = c_v H⁻¹B is a small difference of large
 terms and its relative error β under parameter errors grows. ``pole_scale`` κ multiplies the LQR's poles:
 on the acrobot (±20 % masses and inertias, angle errors ≤ 0.3 rad, sampled) max |β| is 0.83 at κ = 1 and
-0.24 at κ = 0.3, the floor set by H's own uncertainty; the price is a slower motion on the surface.
+0.24 at κ = 0.3, the floor set by H's own uncertainty. The price: a slower motion on the surface,
+whose static line c_q·e = 0 turns towards the curve where gravity on the passive joint vanishes (README,
+the acrobot's sliding-mode results: certified at κ = 0.3, and failing there).
 """
 
 from __future__ import annotations

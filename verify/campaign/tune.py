@@ -12,7 +12,7 @@ search does what one would do by hand, on seeds the scenario's own campaign does
    the hysteresis 1.2…20, the energy offset up to 10 % of the energy between the start and
    the set point (never negative), the DLQR's R ×⅒…×10 and each entry of the catch box
    ×½…×2; for a sliding mode, k_s and ε ×¼…×4, the adaptation gains ×⅒…×10, σ* 0.05…0.95,
-   R ×1/100…×100 and each Q weight ×⅒…×10;
+   R ×1/100…×100, each Q weight ×⅒…×10 and the pole scale κ 0.1…1;
 2. each candidate runs ``samples`` campaign samples (the scenario's uncertainty, sensor and
    timing) on a tuning seed (:func:`tuning_seeds`); the best ``keep`` run ``3 × samples``
    more on the next seed and are ranked by their pooled success rate;

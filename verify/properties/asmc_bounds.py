@@ -86,11 +86,6 @@ def _mean_value_abs(f: sp.Expr, grads: list[tuple[sp.Symbol, sp.Expr]], cells: _
     return total
 
 
-def _inverse_times(H: sp.Matrix, v: sp.Matrix) -> sp.Matrix:
-    """H⁻¹ v as adj(H) v / det(H) (one division, which interval arithmetic takes if det H excludes 0)."""
-    return H.adjugate() * v / H.det()
-
-
 ANGLE_ERROR = 0.3  # [rad or m]: the state region's default half width about the set point
 MAX_CELLS = 20_000  # boxes enclosed at once (arrays of this length per subexpression)
 
@@ -110,11 +105,11 @@ class _SurfaceTerms:
     alpha_G: Fraction
     gamma: list[Fraction]
     beta: Fraction
-    derivatives: dict[tuple[int, sp.Symbol], sp.Expr]
+    derivatives: dict[tuple[int, int, sp.Symbol], sp.Expr]
 
     def derivative(self, f: Fraction, z: sp.Symbol) -> sp.Expr:
-        """∂(N/D)/∂z = (N_z D − N D_z)/D²: differentiating the fraction's parts, not the quotient's tree."""
-        key = (id(f[0]), z)
+        """∂(N/D)/∂z = N_z/D − N D_z/D²: differentiating the fraction's parts, not the quotient's tree."""
+        key = (id(f[0]), id(f[1]), z)
         if key not in self.derivatives:
             N, D = f
             self.derivatives[key] = sp.diff(N, z) / D - N * sp.diff(D, z) / D**2
