@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import os
 
-# the BLAS kernels of underact.derive.determinism, before NumPy loads (generated/ is the same on every CPU)
-os.environ.setdefault("OPENBLAS_CORETYPE", "Haswell")
+# isort: off
+import underact.derive.determinism  # noqa: F401  pins OpenBLAS's kernels before NumPy loads (generated/ on any CPU)
 
+# isort: on
 import numpy as np
 import pytest
 
