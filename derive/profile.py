@@ -21,6 +21,7 @@ from underact.derive.errors import ModelError
 if TYPE_CHECKING:
     import numpy as np
 
+    from underact.derive.controllers.estimator import ObserverDesign
     from underact.derive.model import DerivedModel
 
 
@@ -275,7 +276,8 @@ class EmitASMC:
     comes from the LQR with Q = diag(q_weights) (None: I), R = r_weight·I; k [1/s], epsilon, gamma (Γ_1, Γ_2),
     gamma_xi, leakage [1/s], sigma_star and pole_scale are the law's; |u| ≤ u_max. parameter_box: the relative ± per
     parameter the design claims to hold for, which ``underact verify`` certifies sigma_star over (empty: ±the
-    verify option on every parameter); ``underact campaign`` certifies it over the campaign's box."""
+    verify option on every parameter); ``underact campaign`` certifies it over the campaign's box. observer: the
+    state estimated in the controller from the angles (None: the law reads the measured state)."""
 
     name: str = "asmc"
     set_point: str | None = None
@@ -291,6 +293,7 @@ class EmitASMC:
     sigma_star: float = 0.3
     pole_scale: float = 1.0
     parameter_box: tuple[tuple[str, float], ...] = ()
+    observer: ObserverDesign | None = None
 
     def build(self, model: DerivedModel, profile: ModelProfile) -> list[ControllerLaw]:
         import numpy as np
@@ -315,6 +318,8 @@ class EmitASMC:
             gamma=design.gamma, gamma_xi=design.gamma_xi, leakage=design.leakage, sigma_star=design.sigma_star,
             u_max=design.u_max, pole_scale=design.pole_scale,
         )  # fmt: skip
+        if design.observer is not None:
+            law = design.observer.apply(law)
         return [law if self.name == "asmc" else replace(law, name=self.name)]
 
 

@@ -11,7 +11,7 @@ import sympy as sp
 
 from helpers import SEED, derived
 from underact.derive.controllers.asmc import ackermann_surface, asmc, sliding_poles
-from underact.derive.controllers.estimator import with_velocity_estimate
+from underact.derive.controllers.estimator import with_state_observer, with_velocity_estimate
 from underact.derive.controllers.law import ASMCSettings, ControllerFamily
 from underact.derive.errors import ModelError
 from underact.derive.numeric import linearization
@@ -50,20 +50,27 @@ def test_the_motion_on_the_surface_has_the_chosen_stable_poles(name: str) -> Non
     assert len(sliding_poles(np.array([-1.0, -5.0, -2 + 1j, -2 - 1j]))) == 3
 
 
-@pytest.mark.parametrize("estimate", [False, True])
-def test_the_reference_equals_the_symbolic_law(estimate: bool) -> None:
+@pytest.mark.parametrize("estimate", ["none", "filter", "observer"])
+def test_the_reference_equals_the_symbolic_law(estimate: str) -> None:
     model = derived("furuta")
     law = asmc(model, POINTS["furuta"], np.diag([1, 10, 0.1, 0.1]), np.eye(1) * 1000.0, u_max=0.1)
-    if estimate:
+    if estimate == "filter":
         law = with_velocity_estimate(law, 50.0, 1e-3)
+    if estimate == "observer":
+        law = with_state_observer(law, 1e-3, 2, 2.2e-4, 0.01)
     rng = np.random.default_rng(SEED)
     N = 100
     x = np.hstack([np.array(POINTS["furuta"]) + rng.normal(0, 0.2, (N, 2)), rng.normal(0, 1.0, (N, 2))])
     r = np.tile(POINTS["furuta"], (N, 1))
     c = np.abs(rng.normal(0, 0.1, (N, len(law.c))))
-    if estimate:
+    if estimate == "filter":
         c[:, 3:5] = x[:, :2] - 1e-3 * x[:, 2:]
         c[:, -1] = 1.0
+    if estimate == "observer":  # estimates near the state, commands in the line of both signs, some first steps
+        assert len(law.c) == 3 + 4 + 3 + 1
+        c[:, 3:7] = x - np.hstack([r, np.zeros((N, 2))]) + rng.normal(0, 0.01, (N, 4))
+        c[:, 7:10] = rng.uniform(-0.15, 0.15, (N, 3))
+        c[:, -1] = (rng.uniform(size=N) < 0.8).astype(float)
     gains = dict(zip(law.gain_names, law.gain_vector()))
     u_ref, c_ref = law_reference(law, reference_for(model)).step(x, r, c, gains, 1e-3)
     compiled = CompiledLaw(law, r[0])
@@ -197,14 +204,14 @@ def test_a_batch_of_boxes_encloses_as_each_box_alone() -> None:
 
 
 def test_the_slow_acrobot_surface_is_certified_but_its_static_line_hugs_the_balance_curve() -> None:
-    """tests/data/scenarios/acrobot-asmc-campaign.toml (README: why the acrobot's sliding-mode law fails): its
+    """tests/data/scenarios/acrobot-asmc-slow-surface.toml (README: why the acrobot's sliding-mode law fails): its
     certificate over the campaign's box is valid, but slowing the poles turns the surface's static line
     (c_q·e = 0, zero velocities) towards the curve where gravity on the passive joint vanishes: along it the
     torque that pulls the sliding motion back to the top is a third of the LQR surface's (independent reference
     dynamics), and the measured trajectories hover 0.3–0.9 rad from the top."""
     from helpers import ROOT
 
-    setup = campaign_setup(str(ROOT / "tests" / "data" / "scenarios" / "acrobot-asmc-campaign.toml"))
+    setup = campaign_setup(str(ROOT / "tests" / "data" / "scenarios" / "acrobot-asmc-slow-surface.toml"))
     cert = certify_asmc(setup.law, {"m1": 0.2, "m2": 0.2, "I1": 0.2, "I2": 0.2})
     assert cert.valid and cert.sigma_star <= setup.law.gains["sigma_star"]
     ref = reference_for(setup.model)

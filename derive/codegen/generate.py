@@ -30,7 +30,7 @@ from underact.derive.codegen.ctext import Verbatim, check_identifier, comment_te
 from underact.derive.codegen.functions import c_name, controller_function, model_functions
 from underact.derive.codegen.kernel_docs import document_header, kernel_comment
 from underact.derive.controllers.hybrid import HybridMode
-from underact.derive.controllers.law import ControllerLaw, HybridSettings
+from underact.derive.controllers.law import ControllerLaw, HybridSettings, StateObserver
 from underact.derive.errors import CodegenError, ModelError, OutputRefused, TemplatesMissing
 from underact.derive.model import DerivedModel
 
@@ -106,7 +106,12 @@ def template_environment() -> jinja2.Environment:
 def _step_notes(law: ControllerLaw) -> list[str]:
     """Lines the step function's comment adds for ``law``: velocity estimate, the meaning of a mode state."""
     notes = []
-    if law.velocity_estimate is not None:
+    if isinstance(law.velocity_estimate, StateObserver):
+        notes.append(
+            "Only q is read: the whole state is estimated inside by an observer from q and the commands it sent "
+            "(pass q' = 0); step every Ts."
+        )
+    elif law.velocity_estimate is not None:
         notes.append("Only q is read: velocities are estimated inside from successive q (pass q' = 0); step every Ts.")
     if isinstance(law.settings, HybridSettings):
         modes = ", ".join(f"{m.value} {m.name}" for m in HybridMode)

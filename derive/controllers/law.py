@@ -158,6 +158,29 @@ class VelocityEstimate:
 
 
 @dataclass(frozen=True)
+class StateObserver:
+    """The whole state estimated in the controller from the angles and its own commands: a steady-state
+    Kalman filter on the linearization at the set point (derive.controllers.estimator), stepped every Ts [s].
+
+    Ts [s]; delay: samples between a command and its application; q_eq [rad or m] (n,) and u_eq (m,): the
+    equilibrium it linearizes at; Ad (2n, 2n), Bd (2n, m): the zero-order-hold model of x̃ = (e, q') per
+    sample; gain M (2n, n): x̂ = x̂⁻ + M (y − x̂⁻_q); measurement_noise [rad or m]: the angles' standard
+    deviation it assumes; process_torque [N·m or N]: the standard deviation of the unmodelled generalized
+    force per joint; poles: the eigenvalues of its error dynamics (I − M C) Ad, inside the unit circle."""
+
+    Ts: float
+    delay: int
+    q_eq: tuple[float, ...]
+    u_eq: tuple[float, ...]
+    Ad: tuple[tuple[float, ...], ...]
+    Bd: tuple[tuple[float, ...], ...]
+    gain: tuple[tuple[float, ...], ...]
+    measurement_noise: float
+    process_torque: float
+    poles: tuple[complex, ...]
+
+
+@dataclass(frozen=True)
 class NoSettings:
     """A law whose behaviour is fixed by its gains alone."""
 
@@ -199,7 +222,8 @@ class ControllerLaw:
     surfaces: list[sp.Expr] = field(default_factory=list)  # the law switches where one changes sign
     settings: LawSettings = NoSettings()  # the law's choices, typed by family
     reference: tuple[float, ...] = ()  # default set point r [rad or m], shape (n,); () = default_reference(model)
-    velocity_estimate: VelocityEstimate | None = None  # set: the law reads estimated velocities, not x's
+    # set: the law reads estimated velocities (a filter) or an estimated state (an observer), not x's
+    velocity_estimate: VelocityEstimate | StateObserver | None = None
 
     def __post_init__(self) -> None:
         if not self.reference:

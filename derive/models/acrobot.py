@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import math
 
+from underact.derive.controllers.estimator import ObserverDesign
 from underact.derive.controllers.law import SwingUpGains
 from underact.derive.models.links import planar_link
-from underact.derive.profile import EmitHybrid, EmitLQR, HybridDesign, ModelProfile
+from underact.derive.profile import EmitASMC, EmitHybrid, EmitLQR, HybridDesign, ModelProfile
 from underact.derive.spec import ChainModel, Joint, Origin, Parameter
 
 # Spong's swing-up through the elbow (total energy, PFL gains of Drake's acrobot example) with a latched catch on
@@ -20,7 +21,26 @@ HYBRID = HybridDesign(
     hysteresis=10.0,
     set_point="upright",
 )
-PROFILE = ModelProfile(emit=(EmitHybrid(), EmitLQR()), hybrid=HYBRID)
+# The sliding-mode balance design of the acrobot-asmc-campaign scenario: surface and gains chosen by
+# `underact tune` on that scenario's conditions (tuning seeds), σ* = 0.5 certified over ±10 % on the masses and
+# inertias (σ* ≤ 0.472 there), the state from a Kalman observer on the encoders (2π/8192/√12 rad) and the
+# commands, for 1 kHz and one sample of delay (README, "An adaptive sliding-mode balance controller that balances").
+ASMC = EmitASMC(
+    set_point="upright",
+    q_weights=(0.04235, 0.2307, 2.446, 1.771),
+    r_weight=4.062,
+    pole_scale=0.9202,
+    u_max=50.0,
+    k=49.43,
+    epsilon=0.05882,
+    gamma=(2.061, 0.1105),
+    gamma_xi=0.006741,
+    leakage=0.01,
+    sigma_star=0.5,
+    parameter_box=(("m1", 0.1), ("m2", 0.1), ("I1", 0.1), ("I2", 0.1)),
+    observer=ObserverDesign(measurement_noise=2.214e-4, process_torque=1.0, delay=1, Ts=1e-3),
+)
+PROFILE = ModelProfile(emit=(EmitHybrid(), EmitLQR()), hybrid=HYBRID, asmc=ASMC)
 
 
 def acrobot() -> ChainModel:

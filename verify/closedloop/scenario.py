@@ -28,7 +28,7 @@ from underact.derive.controllers.avsc import (
     avsc_furuta,
     avsc_pendubot,
 )
-from underact.derive.controllers.estimator import with_velocity_estimate
+from underact.derive.controllers.estimator import with_state_observer, with_velocity_estimate
 from underact.derive.controllers.law import (
     AVSCSettings,
     ControllerFamily,
@@ -146,8 +146,22 @@ def build_controller(
     model: DerivedModel, spec: Mapping[str, Any], set_point: list[float], where: str = "controller"
 ) -> ControllerLaw:
     """The law a scenario's ``[controller]`` (or ``[swing_up]``) table describes; with ``velocity_filter_hz``,
-    its velocities are estimated in the controller from the angles (derive.controllers.estimator)."""
+    its velocities are estimated in the controller from the angles, with ``observer`` its whole state
+    (derive.controllers.estimator)."""
     law = _build_controller(model, spec, set_point, where)
+    observer = spec.get("observer")
+    if observer is not None:
+        if spec.get("velocity_filter_hz") is not None:
+            raise ModelError(
+                "a controller estimates its velocities one way: velocity_filter_hz or observer, not both",
+                field=f"{where}.observer",
+                hint="remove velocity_filter_hz (the observer estimates the velocities) or the observer table",
+            )
+        delay = observer.get("delay_steps", spec.get("delay_steps", 0))
+        return with_state_observer(
+            law, float(spec.get("Ts", 1e-3)), int(delay), float(observer["measurement_noise"]),
+            float(observer["process_torque"]),
+        )  # fmt: skip
     if spec.get("velocity_filter_hz") is not None and law.velocity_estimate is None:
         law = with_velocity_estimate(law, float(spec["velocity_filter_hz"]), float(spec.get("Ts", 1e-3)))
     return law
@@ -526,7 +540,8 @@ def run_scenario_data(
     sampled = law.velocity_estimate
     if sampled is not None:
         choices.append(
-            f"solver: the law is sampled (it estimates velocities every Ts = {sampled.Ts:g} s): zero-order hold at "
+            f"solver: the law is sampled (it estimates its velocities or state every Ts = {sampled.Ts:g} s): "
+            "zero-order hold at "
             f"that rate, plant RK4 with {ZOH_SUBSTEPS} steps per sample, t_final {t_final:g} s; convergence rerun "
             f"with {ZOH_SUBSTEPS * ZOH_REFINE}"
         )

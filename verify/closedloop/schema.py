@@ -36,17 +36,33 @@ CONTROLLER_KEYS: dict[str, frozenset[str]] = {
     "avsc": frozenset({"type", "gains", "options", "basis", "initial_state"}),
     "avsc-pendubot": frozenset({"type", "gains", "options", "initial_state"}),
     "avsc-furuta": frozenset({"type", "gains", "options", "initial_state"}),
-    "lqr": frozenset({"type", "q_weights", "r_weight", "u_max", "velocity_filter_hz", "Ts"}),
-    "dlqr": frozenset({"type", "q_weights", "r_weight", "u_max", "Ts", "delay_steps", "catch", "velocity_filter_hz"}),
+    "lqr": frozenset({"type", "q_weights", "r_weight", "u_max", "velocity_filter_hz", "Ts", "observer"}),
+    "dlqr": frozenset(
+        {"type", "q_weights", "r_weight", "u_max", "Ts", "delay_steps", "catch", "velocity_filter_hz", "observer"}
+    ),
     "hybrid": frozenset(
         {"type", "q_weights", "r_weight", "u_max", "Ts", "delay_steps", "catch", "velocity_filter_hz", "gains"}
         | {"catch_factor", "hysteresis", "energy", "integral", "tight_q_weights", "tight_r_weight"}
     ),
-    "asmc": frozenset({"type", "q_weights", "r_weight", "u_max", "gains", "velocity_filter_hz", "Ts", "pole_scale"}),
+    "asmc": frozenset(
+        {"type", "q_weights", "r_weight", "u_max", "gains", "velocity_filter_hz", "Ts", "pole_scale", "observer"}
+    ),
     "bangbang": frozenset({"type", "gains"}),
     "energy": frozenset({"type", "gains", "upright", "u_max"}),
     "pfl": frozenset({"type", "gains"}),
 }
+
+
+class ObserverTable(Table):
+    """``[controller.observer]``: the whole state estimated in the controller by a steady-state Kalman filter on
+    the linearization at the set point (derive.controllers.estimator.with_state_observer), stepped every Ts.
+    measurement_noise: the angles' standard deviation [rad or m] (an encoder of step Δ: Δ/√12); process_torque:
+    the standard deviation of the unmodelled generalized force per joint and sample [N·m or N]; delay_steps:
+    samples between a command and its application (default: the controller's own delay_steps, else 0)."""
+
+    measurement_noise: Positive
+    process_torque: Positive
+    delay_steps: Annotated[int, Field(ge=0, le=100)] | None = None
 
 
 class ControllerTable(Table):
@@ -76,6 +92,8 @@ class ControllerTable(Table):
     tight_r_weight: Positive | None = None
     # asmc: the sliding poles are pole_scale times the LQR's (slower poles, a more robust input gain)
     pole_scale: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)] = 1.0
+    # lqr, dlqr, asmc: the state from a Kalman observer instead of filtered differences
+    observer: ObserverTable | None = None
 
     @model_validator(mode="before")
     @classmethod

@@ -25,6 +25,7 @@ from underact.derive.controllers.law import (
     DiscreteLQRSettings,
     EnergyShaping,
     HybridSettings,
+    StateObserver,
     Switching,
 )
 from underact.derive.errors import ReferenceUnavailable
@@ -434,6 +435,46 @@ class EstimatedReference:
         return u, np.hstack([own_next, tail])
 
 
+@dataclass
+class ObservedReference:
+    """A family reference fed the state a steady-state Kalman observer estimates from the angles and the commands
+    sent (derive.controllers.estimator.with_state_observer), from the observer's matrices alone:
+
+        x̂⁻ = Ad x̂ + Bd (w_{d+1} − u_eq),  x̂ = x̂⁻ + M (y − x̂⁻_q),  y = q − r wrapped  (first step: x̂ = (y, 0)),
+
+    the law sees (r + x̂_q, x̂_q'), its command clipped to ±u_max enters the line w; the observer's states
+    (x̂, w, started) follow the law's own in c."""
+
+    inner: LawReference
+    observer: StateObserver
+    joint_types: list[JointType]
+    u_max: float | None
+
+    def step(
+        self, x: np.ndarray, r: np.ndarray, c: np.ndarray, k: Mapping[str, float], dt: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        o = self.observer
+        n = r.shape[1]
+        Ad, Bd, M = (np.asarray(X, float) for X in (o.Ad, o.Bd, o.gain))
+        m = Bd.shape[1]
+        line_size = m * (o.delay + 1)
+        base = c.shape[1] - 2 * n - line_size - 1
+        own, x_hat = c[:, :base], c[:, base : base + 2 * n]
+        line, started = c[:, base + 2 * n : base + 2 * n + line_size], c[:, -1:]
+        y = _wrapped_error(x, r, self.joint_types)[:, :n]
+        predicted = x_hat @ Ad.T + (line[:, m * o.delay :] - np.asarray(o.u_eq, float)) @ Bd.T
+        corrected = predicted + (y - predicted[:, :n]) @ M.T
+        first = np.hstack([y, np.zeros_like(y)])
+        estimate = started * corrected + (1 - started) * first
+        u, own_next = self.inner.step(np.hstack([r + estimate[:, :n], estimate[:, n:]]), r, own, k, dt)
+        shifted = np.hstack([_clip(u, self.u_max), line[:, : m * o.delay]])
+        ratio = dt / o.Ts  # the law's states step c + dt·c' with c' = (new − old)/Ts: exact at dt = Ts
+        tail = np.hstack(
+            [x_hat + ratio * (estimate - x_hat), line + ratio * (shifted - line), started + ratio * (1 - started)]
+        )
+        return u, np.hstack([own_next, tail])
+
+
 FAMILY_REFERENCES: dict[ControllerFamily, Callable[[ControllerLaw, DynamicsModel], LawReference]] = {
     ControllerFamily.AVSC: _avsc,
     ControllerFamily.LQR: _lqr,
@@ -455,4 +496,6 @@ def law_reference(law: ControllerLaw, dynamics: DynamicsModel) -> LawReference:
         )
     reference = make(law, dynamics)
     estimate = law.velocity_estimate
+    if isinstance(estimate, StateObserver):
+        return ObservedReference(reference, estimate, list(law.model.joint_types), law.u_max)
     return reference if estimate is None else EstimatedReference(reference, estimate.cutoff_hz, estimate.Ts)
