@@ -294,6 +294,7 @@ class EmitASMC:
     pole_scale: float = 1.0
     parameter_box: tuple[tuple[str, float], ...] = ()
     observer: ObserverDesign | None = None
+    poles: tuple[float, ...] | None = None  # the sliding poles given directly [1/s] (then Q, R, κ are not used)
 
     def build(self, model: DerivedModel, profile: ModelProfile) -> list[ControllerLaw]:
         import numpy as np
@@ -316,7 +317,7 @@ class EmitASMC:
         law = asmc(
             model, point, Q, np.eye(model.m) * design.r_weight, k=design.k, epsilon=design.epsilon,
             gamma=design.gamma, gamma_xi=design.gamma_xi, leakage=design.leakage, sigma_star=design.sigma_star,
-            u_max=design.u_max, pole_scale=design.pole_scale,
+            u_max=design.u_max, pole_scale=design.pole_scale, poles=design.poles,
         )  # fmt: skip
         if design.observer is not None:
             law = design.observer.apply(law)

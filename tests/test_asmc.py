@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import replace
 
@@ -228,3 +229,61 @@ def test_the_slow_acrobot_surface_is_certified_but_its_static_line_hugs_the_bala
     slow = pull(np.array(setup.law.settings.surface))  # type: ignore[union-attr]
     lqr = pull(np.array(asmc(setup.model, POINTS["acrobot"]).settings.surface))  # type: ignore[union-attr]
     assert slow < lqr / 3
+
+
+def test_sliding_poles_given_directly_are_placed_and_checked() -> None:
+    model = derived("acrobot")
+    law = asmc(model, POINTS["acrobot"], poles=[-3.0, -2.0, -1.5])
+    A, B, _ = linearization(model, POINTS["acrobot"])
+    c = np.array(law.settings.surface)  # type: ignore[union-attr]
+    sliding = np.linalg.eigvals((np.eye(4) - np.outer(B[:, 0], c)) @ A)
+    np.testing.assert_allclose(sorted(sliding.real), [-3.0, -2.0, -1.5, 0.0], atol=1e-6)
+    for bad in ([-3.0, -2.0], [-3.0, -2.0, 0.5], [-3.0, -2.0, math.nan]):
+        with pytest.raises(ModelError) as err:
+            asmc(model, POINTS["acrobot"], poles=bad)
+        assert err.value.field == "controller.sliding_poles"
+
+
+def _slowest_corner_pole(model, c: np.ndarray, box: dict[str, float]) -> float:  # type: ignore[no-untyped-def]
+    """The largest real part of the motion on s = c·x̃ = 0 (equivalent control) over the corners of ``box``,
+    each plant linearized from the independent reference dynamics by central differences."""
+    nominal = {str(k): v for k, v in model.parameter_values().items()}
+    top = np.array(POINTS["acrobot"])
+    worst = -math.inf
+    for signs in itertools.product((-1.0, 1.0), repeat=len(box)):
+        values = dict(nominal)
+        for s, key in zip(signs, box):
+            values[key] = nominal[key] * (1 + s * box[key])
+        ref = reference_for(replace(model, parameter_sets={**model.parameter_sets, "x": values}, active_set="x"))
+        H = ref.mass_matrix(top)
+        h = 1e-6
+        dG = np.column_stack(
+            [
+                (ref.rnea(top + h * e, np.zeros(2), np.zeros(2)) - ref.rnea(top - h * e, np.zeros(2), np.zeros(2)))
+                / (2 * h)
+                for e in np.eye(2)
+            ]
+        )
+        A = np.block([[np.zeros((2, 2)), np.eye(2)], [-np.linalg.solve(H, dG), np.zeros((2, 2))]])
+        B = np.concatenate([np.zeros(2), np.linalg.solve(H, np.eye(2)[model.actuated[0]])])
+        motion = np.linalg.eigvals((np.eye(4) - np.outer(B, c) / (c @ B)) @ A)
+        motion = motion[np.argsort(np.abs(motion))][1:]  # drop the 0 across the surface
+        worst = max(worst, float(np.max(motion.real)))
+    return worst
+
+
+def test_the_acrobot_profile_poles_keep_the_sliding_motion_fast_at_the_parameter_corners() -> None:
+    """README, the acrobot's sliding-mode results: on the LQR-derived surface `underact tune` found, the motion on
+    s = 0 slows to about −0.7 /s at a corner of ±10 % on the masses and inertias (light first link, heavy second:
+    where its campaign failures were); the profile's poles (−3, −3, −3) keep every corner faster than −1.2 /s."""
+    model = derived("acrobot")
+    box = {"m1": 0.1, "m2": 0.1, "I1": 0.1, "I2": 0.1}
+    (profile_law,) = model.profile.asmc.build(model, model.profile)  # type: ignore[union-attr]
+    tuned = asmc(
+        model, POINTS["acrobot"], np.diag([0.04235, 0.2307, 2.446, 1.771]), np.eye(1) * 4.062, pole_scale=0.9202
+    )
+    assert min(p.real for p in tuned.settings.poles) < -2.0  # type: ignore[union-attr]  # nominally fast
+    slow_tuned = _slowest_corner_pole(model, np.array(tuned.settings.surface), box)  # type: ignore[union-attr]
+    slow_profile = _slowest_corner_pole(model, np.array(profile_law.settings.surface), box)  # type: ignore[union-attr]
+    assert -0.8 < slow_tuned < -0.5
+    assert slow_profile < -1.2

@@ -97,11 +97,14 @@ def asmc(
     sigma_star: float = 0.3,
     u_max: float | None = None,
     pole_scale: float = 1.0,
+    poles: Sequence[float] | None = None,
 ) -> ControllerLaw:
     """The adaptive sliding-mode balance law at (q_eq, 0) (module docstring); Q, R: the LQR whose closed-loop
     poles give the sliding poles; k [1/s], epsilon [surface units], gamma (Γ_1, Γ_2), gamma_xi, leakage λ [1/s],
     sigma_star σ* ∈ [0, 1): the certified bound of the relative input-gain error; pole_scale κ ∈ (0, 1]: the
-    sliding poles are κ times the LQR's (module docstring, "Choosing the poles")."""
+    sliding poles are κ times the LQR's (module docstring, "Choosing the poles"); poles: the 2n − 1 sliding poles
+    [1/s] given directly (real, < 0; Q, R and pole_scale are then not used), e.g. chosen so that the motion on the
+    surface stays fast at every corner of a parameter box (README, the acrobot's sliding-mode results)."""
     if model.m != 1:
         raise ModelError("the adaptive sliding-mode law is written for one input", field="model", value=model.name)
     if not 0 <= sigma_star < 1:
@@ -116,8 +119,17 @@ def asmc(
     _check_equilibrium(model, q_eq)
     A, B, _ = linearization(model, q_eq)
     K, _ = lqr_gain(model, q_eq, Q, R)
-    poles = pole_scale * sliding_poles(np.linalg.eigvals(A - B @ K))
-    c_num = ackermann_surface(A, B, poles)
+    if poles is not None:
+        if len(poles) != 2 * model.n - 1 or not all(math.isfinite(p) and p < 0 for p in poles):
+            raise ModelError(
+                f"sliding poles must be {2 * model.n - 1} real numbers < 0 [1/s]",
+                field="controller.sliding_poles",
+                value=list(poles),
+            )
+        chosen = np.array([complex(p) for p in poles])
+    else:
+        chosen = pole_scale * sliding_poles(np.linalg.eigvals(A - B @ K))
+    c_num = ackermann_surface(A, B, chosen)
     n, n2 = model.n, 2 * model.n
     x = list(model.coordinates) + list(model.velocities)
     r = reference_symbols(model)
@@ -176,12 +188,12 @@ def asmc(
         outputs={"s": s, "rho": rho},
         description=(
             f"adaptive sliding mode at q = {list(q_eq)}: s = c·x̃ with sliding poles "
-            f"{', '.join(f'{p.real:.3g}{p.imag:+.3g}j' for p in poles)}, σ* = {sigma_star:g}"
+            f"{', '.join(f'{p.real:.3g}{p.imag:+.3g}j' for p in chosen)}, σ* = {sigma_star:g}"
         ),
         settings=ASMCSettings(
             q_eq=tuple(float(v) for v in q_eq),
             surface=tuple(float(v) for v in c_num),
-            poles=tuple(complex(p) for p in poles),
+            poles=tuple(complex(p) for p in chosen),
             sigma_star=sigma_star,
             pole_scale=pole_scale,
         ),

@@ -21,22 +21,22 @@ HYBRID = HybridDesign(
     hysteresis=10.0,
     set_point="upright",
 )
-# The sliding-mode balance design of the acrobot-asmc-campaign scenario: surface and gains chosen by
-# `underact tune` on that scenario's conditions (tuning seeds), σ* = 0.5 certified over ±10 % on the masses and
-# inertias (σ* ≤ 0.472 there), the state from a Kalman observer on the encoders (2π/8192/√12 rad) and the
-# commands, for 1 kHz and one sample of delay (README, "An adaptive sliding-mode balance controller that balances").
+# The sliding-mode balance design of the acrobot-asmc-campaign scenario: sliding poles (−3, −3, −3) chosen so
+# that the motion on the surface stays fast at every corner of ±10 % on the masses and inertias (the slowest
+# corner's pole −1.31 /s, against −0.66 for the LQR-derived surface `underact tune` found), σ* = 0.7 certified
+# over that box (σ* ≤ 0.592 there), gains from `underact tune` on that scenario's conditions, the whole state
+# from a Kalman observer on the encoders (2π/8192/√12 rad) and the commands, for 1 kHz and one sample of delay
+# (README, "An adaptive sliding-mode balance controller that balances").
 ASMC = EmitASMC(
     set_point="upright",
-    q_weights=(0.04235, 0.2307, 2.446, 1.771),
-    r_weight=4.062,
-    pole_scale=0.9202,
+    poles=(-3.0, -3.0, -3.0),
     u_max=50.0,
     k=49.43,
     epsilon=0.05882,
     gamma=(2.061, 0.1105),
     gamma_xi=0.006741,
     leakage=0.01,
-    sigma_star=0.5,
+    sigma_star=0.7,
     parameter_box=(("m1", 0.1), ("m2", 0.1), ("I1", 0.1), ("I2", 0.1)),
     observer=ObserverDesign(measurement_noise=2.214e-4, process_torque=1.0, delay=1, Ts=1e-3),
 )

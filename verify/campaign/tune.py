@@ -165,7 +165,7 @@ ASMC_DEFAULTS = {"k_s": 5.0, "epsilon": 0.05, "Gamma_1": 1.0, "Gamma_2": 0.1, "g
 
 def _asmc_knobs(setup: CampaignSetup, controller: Mapping[str, Any]) -> tuple[list[Knob], dict[str, float], Tables]:
     """k_s, ε ×¼…×4; Γ₁, Γ₂, γ_ξ ×⅒…×10; σ* 0.05…0.95; the surface: R ×1/100…×100, each Q weight ×⅒…×10 and
-    the pole scale κ 0.1…1."""
+    the pole scale κ 0.1…1, or, for a table that gives ``sliding_poles``, each pole ×⅓…×3."""
     gains = {**ASMC_DEFAULTS, **{k: float(v) for k, v in dict(controller.get("gains", {})).items()}}
     r = float(controller.get("r_weight", 1.0))
     kappa = float(controller.get("pole_scale", 1.0))
@@ -177,12 +177,19 @@ def _asmc_knobs(setup: CampaignSetup, controller: Mapping[str, Any]) -> tuple[li
         Knob(("gains", "Gamma_2"), gains["Gamma_2"] / 10, gains["Gamma_2"] * 10),
         Knob(("gains", "gamma_xi"), gains["gamma_xi"] / 10, gains["gamma_xi"] * 10),
         Knob(("gains", "sigma_star"), 0.05, 0.95, log=False),
+    ]
+    current = {f"gains.{k}": gains[k] for k in ASMC_DEFAULTS}
+    if controller.get("sliding_poles") is not None:
+        poles = [float(v) for v in controller["sliding_poles"]]
+        knobs += [Knob(("sliding_poles", i), 3 * p, p / 3, log=False) for i, p in enumerate(poles)]
+        current |= {f"sliding_poles.{i}": p for i, p in enumerate(poles)}
+        return knobs, current, {"sliding_poles": poles}
+    knobs += [
         Knob(("r_weight",), r / 100, r * 100),
         Knob(("pole_scale",), 0.1, 1.0),
         *(Knob(("q_weights", i), w / 10, w * 10) for i, w in enumerate(q)),
     ]
-    current = {f"gains.{k}": gains[k] for k in ASMC_DEFAULTS} | {"r_weight": r, "pole_scale": kappa}
-    current |= {f"q_weights.{i}": w for i, w in enumerate(q)}
+    current |= {"r_weight": r, "pole_scale": kappa} | {f"q_weights.{i}": w for i, w in enumerate(q)}
     return knobs, current, {"q_weights": q}
 
 

@@ -262,6 +262,7 @@ def _build_controller(
             gamma=(g.get("Gamma_1", 1.0), g.get("Gamma_2", 0.1)), gamma_xi=g.get("gamma_xi", 0.1),
             leakage=g.get("leakage", 0.01), sigma_star=g.get("sigma_star", 0.3), u_max=spec.get("u_max"),
             pole_scale=float(spec.get("pole_scale", 1.0)),
+            poles=[float(v) for v in spec["sliding_poles"]] if spec.get("sliding_poles") is not None else None,
         )  # fmt: skip
     if kind == "dlqr":
         n2 = 2 * model.n

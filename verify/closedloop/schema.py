@@ -46,11 +46,15 @@ CONTROLLER_KEYS: dict[str, frozenset[str]] = {
     ),
     "asmc": frozenset(
         {"type", "q_weights", "r_weight", "u_max", "gains", "velocity_filter_hz", "Ts", "pole_scale", "observer"}
+        | {"sliding_poles"}
     ),
     "bangbang": frozenset({"type", "gains"}),
     "energy": frozenset({"type", "gains", "upright", "u_max"}),
     "pfl": frozenset({"type", "gains"}),
 }
+
+
+Pole = Annotated[float, Field(lt=0, ge=-1e6, allow_inf_nan=False)]  # a real sliding pole [1/s]
 
 
 class ObserverTable(Table):
@@ -92,6 +96,8 @@ class ControllerTable(Table):
     tight_r_weight: Positive | None = None
     # asmc: the sliding poles are pole_scale times the LQR's (slower poles, a more robust input gain)
     pole_scale: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)] = 1.0
+    # asmc: the 2n − 1 sliding poles given directly [1/s] (real, < 0) instead of from the LQR
+    sliding_poles: Annotated[list[Pole], Field(max_length=127)] | None = None
     # lqr, dlqr, asmc: the state from a Kalman observer instead of filtered differences
     observer: ObserverTable | None = None
 
