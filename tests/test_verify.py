@@ -251,7 +251,8 @@ def test_structural_bound_refuses_a_modified_H() -> None:
 
 @pytest.mark.slow
 def test_verify_certifies_the_sliding_mode_law_over_its_design_box() -> None:
-    """The Furuta design states ±10 % on I0, m2, J1: certified (σ* below the law's 0.5). The vertical Pendubot's
+    """The Furuta design states ±10 % on I0, m2, J1: certified (σ* below the law's 0.5), the acrobot's ±10 % on its
+    masses and inertias: certified (below 0.7). The vertical Pendubot's
     default design over ±20 % of every parameter is not, and the fraction of the box the check reports as
     certifying does certify."""
     from underact.derive.controllers.request import ControllerRequest, requested_laws
@@ -263,6 +264,10 @@ def test_verify_certifies_the_sliding_mode_law_over_its_design_box() -> None:
     cert = furuta.data["certificate"]
     assert furuta.status == "pass" and cert["valid"], furuta.detail
     assert cert["box"] == {"I0": 0.1, "m2": 0.1, "J1": 0.1} and cert["sigma_star"] <= cert["law_sigma_star"] == 0.5
+    acrobot = asmc["acrobot"]["asmc_bounds"].data["certificate"]  # its profile: ±10 % on the masses and inertias
+    assert asmc["acrobot"]["asmc_bounds"].status == "pass" and acrobot["valid"]
+    assert acrobot["box"] == {"m1": 0.1, "m2": 0.1, "I1": 0.1, "I2": 0.1}
+    assert acrobot["sigma_star"] <= acrobot["law_sigma_star"] == 0.7
     vertical = asmc["pendubot-vertical"]["asmc_bounds"]
     assert vertical.status == "warn" and "NOT valid" in vertical.detail
     fraction = vertical.data["valid_fraction"]

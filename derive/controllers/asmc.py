@@ -36,7 +36,11 @@ terms and its relative error β under parameter errors grows. ``pole_scale`` κ 
 on the acrobot (±20 % masses and inertias, angle errors ≤ 0.3 rad, sampled) max |β| is 0.83 at κ = 1 and
 0.24 at κ = 0.3, the floor set by H's own uncertainty. The price: a slower motion on the surface,
 whose static line c_q·e = 0 turns towards the curve where gravity on the passive joint vanishes (README,
-the acrobot's sliding-mode results: certified at κ = 0.3, and failing there).
+the acrobot's sliding-mode results: certified at κ = 0.3, and failing there). The motion on s = 0 is the true
+plant's: fixed c, perturbed A. Nominally fast LQR poles can slow at a corner of the parameter box (the acrobot's
+tuned surface: −2.03 → −0.66 /s at light first and heavy second links), so ``poles`` may also be given directly,
+chosen for the slowest corner (the acrobot's profile: (−3, −3, −3), every corner of ±10 % at −1.31 /s or faster,
+σ* still certified).
 """
 
 from __future__ import annotations
