@@ -5,13 +5,14 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
 import sympy as sp
 
 from helpers import SEED, derived
-from underact.derive.controllers.asmc import ackermann_surface, asmc, sliding_poles
+from underact.derive.controllers.asmc import ackermann_surface, asmc, corner_poles, sliding_poles
 from underact.derive.controllers.estimator import with_state_observer, with_velocity_estimate
 from underact.derive.controllers.law import ASMCSettings, ControllerFamily
 from underact.derive.errors import ModelError
@@ -287,3 +288,45 @@ def test_the_acrobot_profile_poles_keep_the_sliding_motion_fast_at_the_parameter
     slow_profile = _slowest_corner_pole(model, np.array(profile_law.settings.surface), box)  # type: ignore[union-attr]
     assert -0.8 < slow_tuned < -0.5
     assert slow_profile < -1.2
+
+
+def test_corner_poles_are_judged_at_every_corner_as_the_reference_dynamics_judge_them() -> None:
+    """corner_poles on the acrobot (±10 % masses and inertias): the reported slowest corner pole equals the one
+    computed from the independent reference dynamics for its surface; the input-gain spread is within the limit;
+    a tighter limit gives slower corners (the trade-off), and the chosen tuple beats the profile's rounded one."""
+    model = derived("acrobot")
+    box = {"m1": 0.1, "m2": 0.1, "I1": 0.1, "I2": 0.1}
+    chosen = corner_poles(model, POINTS["acrobot"], box, spread_limit=0.5)
+    assert chosen.corners == 16 and len(chosen.poles) == 3 and chosen.input_gain_spread <= 0.5
+    law = asmc(model, POINTS["acrobot"], poles=list(chosen.poles))
+    c = np.array(law.settings.surface)  # type: ignore[union-attr]
+    assert _slowest_corner_pole(model, c, box) == pytest.approx(chosen.slowest, abs=1e-5)
+    tighter = corner_poles(model, POINTS["acrobot"], box, spread_limit=0.4)
+    assert tighter.input_gain_spread <= 0.4 and tighter.slowest > chosen.slowest
+    profile = asmc(model, POINTS["acrobot"], poles=[-3.0, -3.0, -3.0])
+    assert chosen.slowest <= _slowest_corner_pole(model, np.array(profile.settings.surface), box) + 1e-9  # type: ignore[union-attr]
+
+
+def test_corner_pole_requests_are_checked(tmp_path: Path) -> None:
+    model = derived("acrobot")
+    for box, limit, field in (
+        ({"m3": 0.1}, 0.5, "controller.sliding_poles.box.m3"),
+        ({"m1": 1.5}, 0.5, "controller.sliding_poles.box.m1"),
+        ({"m1": 0.5, "m2": 0.5, "I1": 0.5, "I2": 0.5}, 0.05, "controller.sliding_poles.spread_limit"),
+    ):
+        with pytest.raises(ModelError) as err:
+            corner_poles(model, POINTS["acrobot"], box, spread_limit=limit)
+        assert err.value.field == field
+    from helpers import ROOT
+
+    text = (ROOT / "verify" / "closedloop" / "scenarios" / "acrobot-asmc-campaign.toml").read_text()
+    table = "sliding_poles = { box = { m1 = 0.1, m2 = 0.1, I1 = 0.1, I2 = 0.1 }, spread_limit = 0.5 }"
+    corners = text.replace("sliding_poles = [-3.0, -3.0, -3.0]", table)
+    assert corners != text
+    (tmp_path / "corners.toml").write_text(corners)
+    law = campaign_setup(str(tmp_path / "corners.toml")).law
+    assert "16 corners" in law.description and "slowest corner pole -1.39" in law.description
+    (tmp_path / "bad.toml").write_text(corners.replace("I2 = 0.1 }", "I2 = 1.5 }"))
+    with pytest.raises(ModelError) as err:
+        campaign_setup(str(tmp_path / "bad.toml"))
+    assert "sliding_poles" in str(err.value) and "bad.toml" in str(err.value)

@@ -45,8 +45,10 @@ chosen for the slowest corner (the acrobot's profile: (−3, −3, −3), every 
 
 from __future__ import annotations
 
+import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
 
 import numpy as np
 import sympy as sp
@@ -86,6 +88,96 @@ def ackermann_surface(A: np.ndarray, B: np.ndarray, poles: Sequence[complex] | n
     if abs(cB) < 1e-12:
         raise ModelError("the sliding surface is parallel to the input (cB = 0)", field="q_eq")
     return c / cB
+
+
+@dataclass(frozen=True)
+class CornerPoles:
+    """Real sliding poles chosen for the corners of a parameter box (:func:`corner_poles`).
+
+    poles [1/s] (2n − 1); slowest: the largest real part of the motion on s = 0 over the corners [1/s];
+    input_gain_spread: max |c·B_t − 1| over the corners at the set point (cB = 1 nominally); corners: how many.
+    """
+
+    poles: tuple[float, ...]
+    slowest: float
+    input_gain_spread: float
+    corners: int
+
+
+CORNER_POLE_FACTORS = (0.25, 0.35, 0.5, 0.7, 1.0, 1.4, 2.0, 2.8, 4.0)  # × the fastest open-loop pole's rate
+MAX_BOX_CORNERS = 1024  # 10 perturbed parameters
+
+
+def _sliding_motion(A: np.ndarray, B: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """The 2n − 1 eigenvalues of the motion on c·x̃ = 0 with the equivalent control: the roots of
+    det(λI − (I − B c/(cB)) A) / λ (the factor λ is the direction across the surface)."""
+    motion = (np.eye(A.shape[0]) - np.outer(B[:, 0], c) / float(c @ B[:, 0])) @ A
+    return np.roots(np.poly(motion)[:-1])
+
+
+def corner_poles(
+    model: DerivedModel,
+    q_eq: Sequence[float],
+    box: Mapping[str, float],
+    spread_limit: float = 0.5,
+    factors: Sequence[float] = CORNER_POLE_FACTORS,
+) -> CornerPoles:
+    """Real sliding poles for which the motion on the surface stays fastest at the worst corner of ``box``.
+
+    The motion on s = c·x̃ = 0 is the true plant's (c fixed, A and B perturbed), so nominal poles can slow at a
+    corner (module docstring). Over every non-increasing (2n − 1)-tuple of −f·ω, f in ``factors``, ω the fastest
+    unstable open-loop rate at (q_eq, 0) [1/s], the surface c of those poles (nominal model) is judged at the
+    2^k corners of box {parameter: relative ±}: the slowest corner pole (the largest real part), and the spread of
+    the input gain c·B_t (the σ* a certificate will need is at least this); the tuple with the fastest slowest
+    pole among those whose spread is ≤ spread_limit wins (ties: the smaller spread).
+    """
+    _check_equilibrium(model, q_eq)
+    nominal = {str(k): float(v) for k, v in model.parameter_values().items()}
+    for name, rel in box.items():
+        if name not in nominal or not (math.isfinite(rel) and 0 < rel < 1):
+            raise ModelError(
+                "a corner box names the model's parameters with a relative ± in (0, 1)",
+                field=f"controller.sliding_poles.box.{name}",
+                value=rel,
+                hint=", ".join(nominal),
+            )
+    if not box or 2 ** len(box) > MAX_BOX_CORNERS:
+        raise ModelError(
+            f"a corner box perturbs 1 to {int(math.log2(MAX_BOX_CORNERS))} parameters",
+            field="controller.sliding_poles.box",
+            value=sorted(box),
+        )
+    A0, B0, _ = linearization(model, q_eq)
+    corners = []
+    for signs in itertools.product((-1.0, 1.0), repeat=len(box)):
+        values = dict(nominal)
+        for s, (name, rel) in zip(signs, box.items()):
+            values[name] = nominal[name] * (1 + s * rel)
+        corner = replace(model, parameter_sets={**model.parameter_sets, "corner": values}, active_set="corner")
+        A, B, _ = linearization(corner, q_eq)
+        corners.append((A, B))
+    rate = max(float(np.max(np.linalg.eigvals(A0).real)), 1e-3)
+    best: CornerPoles | None = None
+    for combo in itertools.combinations_with_replacement(sorted(factors), 2 * model.n - 1):
+        poles = tuple(-f * rate for f in combo)
+        try:
+            c = ackermann_surface(A0, B0, poles)
+        except ModelError:
+            continue
+        spread = max(abs(float(c @ B[:, 0]) - 1) for _, B in corners)
+        slowest = max(float(np.max(_sliding_motion(A, B, c).real)) for A, B in corners)
+        if spread > spread_limit:
+            continue
+        if best is None or (slowest, spread) < (best.slowest, best.input_gain_spread):
+            best = CornerPoles(poles, slowest, spread, len(corners))
+    if best is None:
+        raise ModelError(
+            f"no sliding poles keep the input gain's spread over the box's corners within {spread_limit:g}",
+            field="controller.sliding_poles.spread_limit",
+            value=spread_limit,
+            hint="a smaller box, or a larger spread_limit (below 1: the certificate needs σ* < 1)",
+        )
+    return best
 
 
 def asmc(

@@ -165,7 +165,8 @@ ASMC_DEFAULTS = {"k_s": 5.0, "epsilon": 0.05, "Gamma_1": 1.0, "Gamma_2": 0.1, "g
 
 def _asmc_knobs(setup: CampaignSetup, controller: Mapping[str, Any]) -> tuple[list[Knob], dict[str, float], Tables]:
     """k_s, ε ×¼…×4; Γ₁, Γ₂, γ_ξ ×⅒…×10; σ* 0.05…0.95; the surface: R ×1/100…×100, each Q weight ×⅒…×10 and
-    the pole scale κ 0.1…1, or, for a table that gives ``sliding_poles``, each pole ×⅓…×3."""
+    the pole scale κ 0.1…1, or, for a table that lists ``sliding_poles``, each pole ×⅓…×3 (poles chosen for a
+    box's corners stay as chosen)."""
     gains = {**ASMC_DEFAULTS, **{k: float(v) for k, v in dict(controller.get("gains", {})).items()}}
     r = float(controller.get("r_weight", 1.0))
     kappa = float(controller.get("pole_scale", 1.0))
@@ -179,6 +180,8 @@ def _asmc_knobs(setup: CampaignSetup, controller: Mapping[str, Any]) -> tuple[li
         Knob(("gains", "sigma_star"), 0.05, 0.95, log=False),
     ]
     current = {f"gains.{k}": gains[k] for k in ASMC_DEFAULTS}
+    if isinstance(controller.get("sliding_poles"), Mapping):  # poles chosen for a box's corners: gains only
+        return knobs, current, {}
     if controller.get("sliding_poles") is not None:
         poles = [float(v) for v in controller["sliding_poles"]]
         knobs += [Knob(("sliding_poles", i), 3 * p, p / 3, log=False) for i, p in enumerate(poles)]

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from underact.derive.controllers.asmc import asmc
+from underact.derive.controllers.asmc import asmc, corner_poles
 from underact.derive.controllers.avsc import (
     AVSCOptions,
     BoundingBasis,
@@ -256,14 +256,28 @@ def _build_controller(
             if key not in known:
                 raise ModelError("unknown gain", field=f"{where}.gains.{key}", hint=", ".join(sorted(known)))
         g = {key: float(v) for key, v in gains.items()}
-        return asmc(
+        poles, corners = spec.get("sliding_poles"), None
+        if isinstance(poles, Mapping):
+            box = {str(k): float(v) for k, v in poles["box"].items()}
+            corners = corner_poles(model, set_point, box, float(poles.get("spread_limit", 0.5)))
+            poles = corners.poles
+        law = asmc(
             model, set_point, np.diag(qw), np.eye(model.m) * float(spec.get("r_weight", 1.0)),
             k=g.get("k_s", 5.0), epsilon=g.get("epsilon", 0.05),
             gamma=(g.get("Gamma_1", 1.0), g.get("Gamma_2", 0.1)), gamma_xi=g.get("gamma_xi", 0.1),
             leakage=g.get("leakage", 0.01), sigma_star=g.get("sigma_star", 0.3), u_max=spec.get("u_max"),
             pole_scale=float(spec.get("pole_scale", 1.0)),
-            poles=[float(v) for v in spec["sliding_poles"]] if spec.get("sliding_poles") is not None else None,
+            poles=[float(v) for v in poles] if poles is not None else None,
         )  # fmt: skip
+        if corners is None:
+            return law
+        return replace(
+            law,
+            description=(
+                f"{law.description}; poles chosen for the {corners.corners} corners of ±{box}: slowest corner pole "
+                f"{corners.slowest:.3g} /s, input-gain spread {corners.input_gain_spread:.3g}"
+            ),
+        )
     if kind == "dlqr":
         n2 = 2 * model.n
         qw = spec.get("q_weights", [1.0] * n2)

@@ -57,6 +57,14 @@ CONTROLLER_KEYS: dict[str, frozenset[str]] = {
 Pole = Annotated[float, Field(lt=0, ge=-1e6, allow_inf_nan=False)]  # a real sliding pole [1/s]
 
 
+class CornerPolesTable(Table):
+    """``sliding_poles = { box = { m1 = 0.1, … }, spread_limit = 0.5 }``: the poles chosen so that the motion on
+    the surface stays fastest at the worst corner of that parameter box (derive.controllers.asmc.corner_poles)."""
+
+    box: Annotated[dict[Name, Annotated[float, Field(gt=0, lt=1, allow_inf_nan=False)]], Field(min_length=1)]
+    spread_limit: Annotated[float, Field(gt=0, lt=1, allow_inf_nan=False)] = 0.5
+
+
 class ObserverTable(Table):
     """``[controller.observer]``: the whole state estimated in the controller by a steady-state Kalman filter on
     the linearization at the set point (derive.controllers.estimator.with_state_observer), stepped every Ts.
@@ -96,8 +104,9 @@ class ControllerTable(Table):
     tight_r_weight: Positive | None = None
     # asmc: the sliding poles are pole_scale times the LQR's (slower poles, a more robust input gain)
     pole_scale: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)] = 1.0
-    # asmc: the 2n − 1 sliding poles given directly [1/s] (real, < 0) instead of from the LQR
-    sliding_poles: Annotated[list[Pole], Field(max_length=127)] | None = None
+    # asmc: the 2n − 1 sliding poles given directly [1/s] (real, < 0) or chosen for a parameter box's corners,
+    # instead of from the LQR
+    sliding_poles: Annotated[list[Pole], Field(max_length=127)] | CornerPolesTable | None = None
     # lqr, dlqr, asmc: the state from a Kalman observer instead of filtered differences
     observer: ObserverTable | None = None
 
