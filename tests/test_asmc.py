@@ -330,3 +330,19 @@ def test_corner_pole_requests_are_checked(tmp_path: Path) -> None:
     with pytest.raises(ModelError) as err:
         campaign_setup(str(tmp_path / "bad.toml"))
     assert "sliding_poles" in str(err.value) and "bad.toml" in str(err.value)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scenario", ["acrobot-asmc-campaign", "pendubot-vertical-asmc-campaign"])
+def test_the_builtin_sliding_mode_campaigns_balance_inside_their_certified_box(scenario: str) -> None:
+    """README's table: each built-in sliding-mode campaign's law is certified over the campaign's own parameter
+    box (σ* below the law's), and on 200 of its samples (the README's figures are 1000: 100 %) it balances at
+    least 98 %."""
+    from underact.verify.campaign.run import run_campaign
+
+    setup = campaign_setup(scenario, samples=200)
+    box = {n: r for n, r in zip(setup.config.parameter_names, setup.config.relative) if r > 0}
+    assert set(box) <= {str(p) for p in setup.model.parameter_symbols} and box
+    cert = certify_asmc(setup.law, box)
+    assert cert.valid and cert.sigma_star <= setup.law.gains["sigma_star"]
+    assert run_campaign(setup, progress=False).success_rate >= 0.98

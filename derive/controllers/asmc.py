@@ -159,7 +159,7 @@ def corner_poles(
     rate = max(float(np.max(np.linalg.eigvals(A0).real)), 1e-3)
     best: CornerPoles | None = None
     for combo in itertools.combinations_with_replacement(sorted(factors), 2 * model.n - 1):
-        poles = tuple(-f * rate for f in combo)
+        poles = tuple(-float(f) * rate for f in combo)
         try:
             c = ackermann_surface(A0, B0, poles)
         except ModelError:
