@@ -152,7 +152,7 @@ def test_the_tight_loop_takes_over_inside_its_level_and_is_latched() -> None:
     ref = law_reference(law, reference_for(model))
     gains = dict(zip(law.gain_names, law.gain_vector()))
     rho_t, rho_tr = gains["rho_tight"], gains["rho_tight_release"]
-    assert rho_tr == pytest.approx(10 * rho_t)  # the design's hysteresis
+    assert rho_tr == pytest.approx(model.profile.hybrid.hysteresis * rho_t)  # type: ignore[union-attr]  # the design's hysteresis
     up = np.array(UPRIGHT["furuta"])
     n = model.n
 

@@ -46,26 +46,29 @@ DESIGN = AVSCDesign(BoundingBasis.PAPER, PAPER_GAINS, AVSCOptions(k5_term=K5Term
 # furuta-rigid's C carries the paper's AVSC (exact sgn and a boundary layer), the LQR and the bang-bang swing-up;
 # furuta's carries the hybrid controller and the LQR, and the AVSC by name (``--controller avsc``)
 EMIT = (EmitAVSC("avsc"), EmitAVSC("avsc_bl", Switching.SAT, 0.05), EmitLQR(), EmitBangBang())
-# Åström–Furuta pumping of the pendulum's energy through the arm's acceleration (PFL), aiming 3 mJ above the
+# Åström–Furuta pumping of the pendulum's energy through the arm's acceleration (PFL), aiming 4.4 mJ above the
 # upright energy so that it passes the top slowly; latched catch on the discrete LQR's cost-to-go, R raised until
-# the box |θ1| ≤ 0.2, |θ2| ≤ 0.1 rad, |θ'| ≤ 1 rad/s is caught within 0.1 N·m; 1 kHz, one sample of delay,
-# velocities from 50 Hz-filtered differences. Chosen by campaigns on seed 1, judged on seed 2 (README).
+# the box |θ1| ≤ 0.2, |θ2| ≤ 0.105 rad, |θ1'| ≤ 1.9, |θ2'| ≤ 1.36 rad/s is caught within 0.1 N·m; 1 kHz, one
+# sample of delay, velocities from 50 Hz-filtered differences. Swing-up gains, catch box, catch factor, hysteresis
+# and R chosen by `underact tune` on tuning seeds 1002 and 2002 (the hand-made design before it: 99.2 % on seed 2,
+# 98.3 % on seed 3); judged on seeds 2, 3, 4 (README).
 HYBRID = HybridDesign(
     u_max=0.1,
     q_weights=(1.0, 10.0, 0.1, 0.1),
-    catch_box={"theta1": 0.2, "theta2": 0.1, "theta1_dot": 1.0, "theta2_dot": 1.0},
+    r_weight=1.438,
+    catch_box={"theta1": 0.1988, "theta2": 0.1047, "theta1_dot": 1.9, "theta2_dot": 1.36},
     swing=SwingUpGains(
-        k_energy=3e6,
-        kp=2.0,
-        kd=1.0,
+        k_energy=6.076e6,
+        kp=1.451,
+        kd=1.363,
         k_brake=0.005,
         speed_limit=40.0,
         brake_energy=0.002,
-        energy_target=0.003,
+        energy_target=0.004384,
         energy=EnergyShaping.PASSIVE,
     ),
-    catch_factor=0.5,
-    hysteresis=10.0,
+    catch_factor=0.5637,
+    hysteresis=11.84,
     set_point="paper",
     # the catch needs R raised 13 400× (a soft arm loop that Coulomb friction of 0.5 mN·m holds off its band);
     # once the catch has settled a stiffer loop takes over: arm friction 0.5 mN·m 0 % -> 96.1 % (README)
