@@ -117,3 +117,22 @@ def test_only_a_hybrid_controller_is_tuned_and_the_cli_says_so(tmp_path: Path) -
     result = run("tune", "furuta-avsc-campaign", "--candidates", "1", "--samples", "1", cwd=tmp_path)
     assert result.returncode != 0 and "Traceback" not in result.stderr
     assert "tune searches a hybrid" in result.stderr
+
+
+def test_sliding_mode_knobs_follow_how_the_surface_is_given() -> None:
+    """An asmc table that lists its sliding poles is searched on those poles (×⅓…×3, still negative) instead of
+    Q, R and κ; one whose poles are chosen for a box's corners is searched on the gains only."""
+    from underact.verify.campaign.tune import default_knobs
+
+    listed = campaign_setup("acrobot-asmc-campaign", samples=2)
+    knobs, current, tables = default_knobs(listed)
+    names = {k.name for k in knobs}
+    assert {"sliding_poles.0", "sliding_poles.1", "sliding_poles.2"} <= names
+    assert not any(n.startswith(("q_weights", "r_weight", "pole_scale")) for n in names)
+    assert tables == {"sliding_poles": [-3.0, -3.0, -3.0]} and current["sliding_poles.0"] == -3.0
+    for k in knobs:
+        if k.name.startswith("sliding_poles"):
+            assert k.low == -9.0 and k.high == -1.0 and not k.log and k.value(0.0) < k.value(1.0) < 0
+    corners = campaign_setup("pendubot-vertical-asmc-campaign", samples=2)
+    knobs, current, tables = default_knobs(corners)
+    assert all(k.name.startswith("gains.") for k in knobs) and tables == {}
