@@ -130,7 +130,11 @@ def test_each_kernel_is_its_cheapest_candidate() -> None:
 
 def test_an_energy_model_keeps_the_closed_form() -> None:
     fs = model_functions(derive_model(load("furuta")))
-    assert all(c.algorithm is Algorithm.CLOSED_FORM and len(c.instructions) == 1 for c in fs.choices)
+    assert all(c.algorithm is Algorithm.CLOSED_FORM for c in fs.choices)
+    # no recursive candidate at all (no chain to trace); the forward dynamics chooses between two LDLᵀ orders
+    assert all(all("closed form" in label for label in c.instructions) for c in fs.choices)
+    fd = next(c for c in fs.choices if c.kernel == "forward_dynamics")
+    assert len(fd.instructions) == 2 and sum("tip first" in label for label in fd.instructions) == 1
 
 
 def _forward_dynamics_error(links: int, samples: int) -> float:
@@ -168,3 +172,30 @@ def test_the_backward_error_judges_every_state_and_catches_an_unstable_solve() -
     qr = ca.Function("qr_fd", [q, qd, u], [qr_solve(H, rhs)])
     theirs = judge_forward_dynamics(model, lambda a, b, c: qr(a, b, c).full(), 40, SEED)
     assert not theirs.passed, theirs
+
+
+def test_the_tip_first_ldl_solves_like_the_root_first_one() -> None:
+    """Both LDLᵀ orders solve H x = b on seeded positive definite matrices up to condition 1e8 with a backward
+    error of a few units of rounding; on the Pendubot the tip-first order is chosen and divides once (the tip's
+    diagonal entry is a constant: its pivot's reciprocal is a number)."""
+    rng = np.random.default_rng(SEED)
+    Hs, bs = ca.SX.sym("H", 4, 4), ca.SX.sym("b", 4)
+    solvers = {
+        name: ca.Function(name, [Hs, bs], [f(Hs, bs)])
+        for name, f in (("root", recursive.ldl_solve), ("tip", recursive.ldl_solve_tip_first))
+    }
+    for k in range(40):
+        Q, _ = np.linalg.qr(rng.normal(size=(4, 4)))
+        H = Q @ np.diag(np.geomspace(1.0, 10.0 ** (8 * k / 39), 4)) @ Q.T
+        H = (H + H.T) / 2
+        b = rng.normal(size=4)
+        for name, f in solvers.items():
+            x = np.asarray(f(H, b)).ravel()
+            backward = np.linalg.norm(H @ x - b) / (np.linalg.norm(H, 2) * np.linalg.norm(x) + np.linalg.norm(b))
+            assert backward <= 20 * np.finfo(float).eps, (name, k, backward)
+    fs = model_functions(derive_model(load("pendubot")))
+    fd = next(f for f in fs.functions if f.name() == "pendubot_forward_dynamics")
+    choice = next(c for c in fs.choices if c.kernel == "forward_dynamics")
+    assert choice.method.startswith("LDL^T tip first")
+    divisions = [fd.instruction_id(k) for k in range(fd.n_instructions())].count(ca.OP_DIV)
+    assert divisions == 1

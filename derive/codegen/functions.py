@@ -173,6 +173,10 @@ def model_functions(model: DerivedModel, symbolic_parameters: bool = False) -> F
         else Algorithm.CLOSED_FORM
     )
     fd_candidates[solve_label] = (algorithm, recursive.ldl_solve(H_best, Bu - bias_best - F))
+    fd_candidates[solve_label.replace("LDL^T", "LDL^T tip first", 1)] = (
+        algorithm,
+        recursive.ldl_solve_tip_first(H_best, Bu - bias_best - F),
+    )
     fd_choice = choose.kernel("forward_dynamics", fd_candidates)
     H, G, acc = choose.value(H_choice), choose.value(G_choice), choose.value(fd_choice)
     tau = choose.value(tau_choice) + F

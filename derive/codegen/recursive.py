@@ -303,3 +303,14 @@ def ldl_solve(H: ca.SX, b: ca.SX) -> ca.SX:
     for i in reversed(range(n)):  # Lᵀ x = D⁻¹ z
         x[i] = z[i] * inv_d[i] - sum((L[k][i] * x[k] for k in range(i + 1, n)), ca.SX(0))
     return ca.vertcat(*x)
+
+
+def ldl_solve_tip_first(H: ca.SX, b: ca.SX) -> ca.SX:
+    """:func:`ldl_solve` on the joints in reverse order (P H Pᵀ, P the reversal): the factorization pivots on
+    the chain's tip first, as Featherstone's LTDL does. Equally backward stable on a positive definite H, and
+    cheaper where the tip's entries are simpler: a planar chain's last diagonal entry I_n + m_n c_n² is a
+    constant, so its pivot's reciprocal folds into a number (the Pendubot: one division instead of three)."""
+    n = H.shape[0]
+    order = list(reversed(range(n)))
+    x = ldl_solve(H[order, order], b[order])
+    return x[order]
