@@ -29,6 +29,7 @@ from underact.derive.cache import cache_dir
 from underact.derive.codegen.ctext import Verbatim
 from underact.derive.codegen.functions import c_name, model_functions
 from underact.derive.codegen.generate import generate, template_environment
+from underact.derive.codegen.inputs import hoist_input_tests
 from underact.derive.errors import BuildError, ToolchainMissing, UnderactError
 from underact.derive.lagrange import derive_model
 from underact.derive.model import DerivedModel
@@ -283,6 +284,8 @@ def underact_side(model: DerivedModel, work: Path, states: Path, iters: int) -> 
     for f in (fd, idyn, H):
         cg.add(f)
     cg.generate(str(work) + os.sep)
+    kernels_path = work / f"{pre}_bench_kernels.c"  # the input tests as `underact generate` writes them
+    kernels_path.write_text(hoist_input_tests(kernels_path.read_text()))
     generate_seconds = time.perf_counter() - t0
     kernels = [
         {"name": "fd", "function": fd.name(), "args": ["q", "v", "u"], "n_out": model.n, **_sizes(fd)},

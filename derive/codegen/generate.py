@@ -28,16 +28,17 @@ import sympy as sp
 from underact.derive import outdir
 from underact.derive.codegen.ctext import Verbatim, check_identifier, comment_text, interpolated
 from underact.derive.codegen.functions import c_name, controller_function, model_functions
+from underact.derive.codegen.inputs import hoist_input_tests
 from underact.derive.codegen.kernel_docs import document_header, kernel_comment
 from underact.derive.controllers.hybrid import HybridMode
 from underact.derive.controllers.law import ControllerLaw, HybridSettings, StateObserver
 from underact.derive.errors import CodegenError, ModelError, OutputRefused, TemplatesMissing
 from underact.derive.model import DerivedModel
 
-GENERATOR_VERSION = 9  # 2: precision guard; 3: library.h.in; 4: bit-pattern guard; 5: one settings check; 6: modes;
+GENERATOR_VERSION = 10  # 2: precision guard; 3: library.h.in; 4: bit-pattern guard; 5: one settings check; 6: modes;
 # 7: kernels chosen by operation count among the closed form and the recursive algorithms, LDLᵀ solves;
 # 8: the RK4 step calls a forward-dynamics kernel of more than 1000 instructions instead of inlining four copies;
-# 9: a tip-first LDLᵀ among the forward-dynamics candidates
+# 9: a tip-first LDLᵀ among the forward-dynamics candidates; 10: one input test per kernel entry
 CASADI_VERSION: str = ca.CasadiMeta.version()  # the casadi package's own version (pinned: it shapes the C)
 FLOAT_FUNCTIONS = [
     "sin",
@@ -328,7 +329,7 @@ def generate(
                 if name.endswith(".c")
                 else ""
             )
-            body = document_header(p.read_text(), docs) if name.endswith(".h") else p.read_text()
+            body = document_header(p.read_text(), docs) if name.endswith(".h") else hoist_input_tests(p.read_text())
             guard = f'#include "{pre}_precision.h"\n'  # the entry points' symbols carry casadi_real
             p.write_text(preamble + "\n" + pragma + guard + body)
         files = sorted(p.name for p in tmp.iterdir() if p.name != outdir.OWNER)
