@@ -346,3 +346,39 @@ def test_the_builtin_sliding_mode_campaigns_balance_inside_their_certified_box(s
     cert = certify_asmc(setup.law, box)
     assert cert.valid and cert.sigma_star <= setup.law.gains["sigma_star"]
     assert run_campaign(setup, progress=False).success_rate >= 0.98
+
+
+@pytest.mark.slow
+def test_a_campaign_of_a_sliding_mode_law_the_certificate_cannot_cover_still_reports(tmp_path: Path) -> None:
+    """A newcomer's model file with joint friction (tests/data/corpus/acrobot.toml), an asmc with corner poles and
+    an observer: the campaign runs and writes its report; the certificate says why it does not apply (friction)
+    instead of failing the command after the campaign."""
+    from helpers import ROOT, run
+
+    (tmp_path / "acrobot.toml").write_text((ROOT / "tests" / "data" / "corpus" / "acrobot.toml").read_text())
+    (tmp_path / "asmc.toml").write_text(
+        """name = "my-acrobot-asmc"
+model = "acrobot.toml"
+t_final = 2.0
+set_point = { shoulder = 1.5707963267948966, elbow = 0.0 }
+initial_state = { shoulder = 1.60, elbow = 0.02, shoulder_dot = 0.0, elbow_dot = 0.0 }
+
+[controller]
+type = "asmc"
+sliding_poles = { box = { m1 = 0.1, m2 = 0.1 }, spread_limit = 0.5 }
+u_max = 50.0
+observer = { measurement_noise = 2.214e-4, process_torque = 1.0, delay_steps = 1 }
+
+[campaign]
+samples = 4
+seed = 1
+parameters = { m1 = 0.1, m2 = 0.1 }
+sample_rate_hz = 1000.0
+delay_steps = 1
+success = { band = { shoulder = 0.05, elbow = 0.05 }, within = 1.5, hold = 0.5 }
+"""
+    )
+    result = run("campaign", "asmc.toml", "--out", "out", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert "no certificate for this law" in result.stdout and "friction" in result.stdout
+    assert (tmp_path / "out" / "campaign.json").is_file() and not (tmp_path / "out" / "certificate.json").exists()

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 from underact.derive.cli import add_commands as add_derive_commands
 from underact.derive.cli import add_model_arguments, add_parameter_set_argument, derive_args, derive_spec, table
 from underact.derive.cliargs import LINK_LIST, LINKS, SAMPLES, SEED, Parser, integer, real
-from underact.derive.errors import UnderactError
+from underact.derive.errors import ModelError, UnderactError
 from underact.derive.models import BUILTINS, get
 from underact.derive.progress import TerminalProgress
 from underact.derive.version import __version__
@@ -302,7 +302,11 @@ def _asmc_certificate(setup: Any, out: Path) -> list[Path]:
         return []
     own = {str(p) for p in setup.model.parameter_symbols}
     box = {n: r for n, r in zip(setup.config.parameter_names, setup.config.relative) if r > 0 and n in own}
-    cert = certify_asmc(setup.law, box)
+    try:
+        cert = certify_asmc(setup.law, box)
+    except ModelError as err:  # the campaign's figures stand; the proof does not reach this model
+        print(f"no certificate for this law: {err}")
+        return []
     print(
         f"certified over ±{box} and angle errors ≤ {ANGLE_ERROR} rad: δ* = ({cert.delta_star[0]:.3g}, "
         f"{cert.delta_star[1]:.3g}), σ* = {cert.sigma_star:.3g} (the law's σ* = {cert.law_sigma_star:g}): "
