@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import control
@@ -13,7 +14,7 @@ from helpers import ROOT, derived
 from underact.derive.controllers.estimator import observer_design, with_state_observer, with_velocity_estimate
 from underact.derive.controllers.law import StateObserver
 from underact.derive.errors import ModelError
-from underact.derive.numeric import PlantFunctions
+from underact.derive.numeric import PlantFunctions, linearization
 from underact.verify.campaign.spec import campaign_setup
 from underact.verify.closedloop.simulate import CompiledLaw
 
@@ -31,8 +32,7 @@ def _acrobot_law():  # type: ignore[no-untyped-def]
 def test_the_observer_gain_is_python_controls_kalman_filter_in_current_form() -> None:
     """M corrects the prediction with the present measurement: Ad M equals control.dlqe's predictor gain L for
     the same model and covariances, and the error dynamics (I − M C) Ad are stable."""
-    model = derived("acrobot")
-    _, law = _acrobot_law()
+    model, law = _acrobot_law()
     design = law.velocity_estimate
     assert isinstance(design, StateObserver) and design.delay == 1 and design.q_eq == tuple(TOP)
     Ad, Bd, M = (np.array(X) for X in (design.Ad, design.Bd, design.gain))
@@ -40,22 +40,17 @@ def test_the_observer_gain_is_python_controls_kalman_filter_in_current_form() ->
     H = PlantFunctions(model).mass_matrix(TOP)
     C = np.hstack([np.eye(2), np.zeros((2, 2))])
     force = np.vstack([np.zeros((2, 2)), np.linalg.inv(H)])  # a generalized force on every joint
-    Gd = np.asarray(control.c2d(control.ss(_continuous_A(model), force, np.eye(4), 0), 1e-3).B)
+    A = linearization(model, TOP)[0]
+    Gd = np.asarray(control.c2d(control.ss(A, force, np.eye(4), 0), 1e-3).B)
     L, _, E = control.dlqe(Ad, Gd, C, np.eye(2) * design.process_torque**2, np.eye(2) * design.measurement_noise**2)
     np.testing.assert_allclose(Ad @ M, np.asarray(L), rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(sorted(np.abs(design.poles)), sorted(np.abs(E)), rtol=1e-9)
     assert max(abs(p) for p in design.poles) < 1
 
 
-def _continuous_A(model):  # type: ignore[no-untyped-def]
-    from underact.derive.numeric import linearization
-
-    return linearization(model, TOP)[0]
-
-
 def _closed_loop(law, model, seconds: float, quantized: bool = True):  # type: ignore[no-untyped-def]
     """The firmware's loop at 1 kHz on the nominal plant (RK4, 4 steps per sample), one sample of delay, an
-    8192-count encoder: (t, true states (N, 4), the measured angles (N, 2), the controller states (N, nc))."""
+    8192-count encoder: (true states (N, 4), the measured angles (N, 2), the controller states (N, nc))."""
     plant = PlantFunctions(model)
     compiled = CompiledLaw(law, TOP)
     Ts, h = 1e-3, 0.25e-3
@@ -109,9 +104,8 @@ def test_with_exact_angles_the_estimate_converges_to_the_state() -> None:
     """Exact angles (no encoder): the estimate's error decays to what the linear model misses, far below an
     encoder count and 0.01 rad/s, within a second."""
     model = derived("acrobot")
-    from underact.derive.controllers.asmc import asmc
-
-    inner = asmc(model, TOP, np.diag([0.04235, 0.2307, 2.446, 1.771]), np.eye(1) * 4.062, k=49.43, u_max=50.0)
+    design = replace(model.profile.asmc, observer=None)  # type: ignore[arg-type]  # the profile's law, no observer
+    (inner,) = design.build(model, model.profile)
     observed = with_state_observer(inner, 1e-3, 1, 2.214e-4, 1.0)
     X, _, Cs = _closed_loop(observed, model, 1.5, quantized=False)
     names = observed.state_names
