@@ -131,10 +131,12 @@ def test_each_kernel_is_its_cheapest_candidate() -> None:
 def test_an_energy_model_keeps_the_closed_form() -> None:
     fs = model_functions(derive_model(load("furuta")))
     assert all(c.algorithm is Algorithm.CLOSED_FORM for c in fs.choices)
-    # no recursive candidate at all (no chain to trace); the forward dynamics chooses between two LDLᵀ orders
+    # no recursive candidate at all (no chain to trace); the forward dynamics chooses between two traced LDLᵀ
+    # orders and the tip-first one factored exactly (derive.codegen.expanded)
     assert all(all("closed form" in label for label in c.instructions) for c in fs.choices)
     fd = next(c for c in fs.choices if c.kernel == "forward_dynamics")
-    assert len(fd.instructions) == 2 and sum("tip first" in label for label in fd.instructions) == 1
+    assert len(fd.instructions) == 3 and sum("tip first" in label for label in fd.instructions) == 2
+    assert sum(label.startswith("exact") for label in fd.instructions) == 1
 
 
 def _forward_dynamics_error(links: int, samples: int) -> float:
@@ -196,6 +198,6 @@ def test_the_tip_first_ldl_solves_like_the_root_first_one() -> None:
     fs = model_functions(derive_model(load("pendubot")))
     fd = next(f for f in fs.functions if f.name() == "pendubot_forward_dynamics")
     choice = next(c for c in fs.choices if c.kernel == "forward_dynamics")
-    assert choice.method.startswith("LDL^T tip first")
+    assert "LDL^T tip first" in choice.method  # traced, or factored exactly (derive.codegen.expanded)
     divisions = [fd.instruction_id(k) for k in range(fd.n_instructions())].count(ca.OP_DIV)
     assert divisions == 1

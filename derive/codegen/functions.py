@@ -17,6 +17,8 @@ import sympy as sp
 
 from underact.derive.codegen import recursive
 from underact.derive.codegen.casadi_bridge import to_casadi, to_casadi_matrix
+from underact.derive.codegen.cost import operation_cost
+from underact.derive.codegen.expanded import ExpandedClosedForm, expand_closed_form
 from underact.derive.controllers.law import ControllerLaw
 from underact.derive.model import DerivedModel
 from underact.derive.resolve import Resolved, exact
@@ -56,26 +58,6 @@ class KernelChoice:
             "instructions": dict(self.instructions),
             "cost": dict(self.cost),
         }
-
-
-# Relative cost of one CasADi operation, in additions: a libm call (sin, cos, …) costs about as much
-# as twenty arithmetic operations on a desktop core and more on a Cortex-M4F; a division or a square
-# root about four. Inputs, outputs and constants are free. Only the ranking of candidates uses these.
-_LIBM_OPS = frozenset(
-    getattr(ca, f"OP_{name}")
-    for name in ("SIN", "COS", "TAN", "EXP", "LOG", "POW", "CONSTPOW", "ASIN", "ACOS", "ATAN", "ATAN2", "TANH")
-)
-_SLOW_OPS = frozenset((ca.OP_DIV, ca.OP_SQRT))
-_FREE_OPS = frozenset((ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_CONST))
-
-
-def operation_cost(f: ca.Function) -> int:
-    """Estimated cost of one call of SX Function ``f``, in additions (libm call 20, division 4, other 1)."""
-    total = 0
-    for k in range(f.n_instructions()):
-        op = f.instruction_id(k)
-        total += 0 if op in _FREE_OPS else 20 if op in _LIBM_OPS else 4 if op in _SLOW_OPS else 1
-    return total
 
 
 @dataclass
@@ -142,6 +124,25 @@ def model_functions(model: DerivedModel, symbolic_parameters: bool = False) -> F
     tau_choice = choose.kernel(
         "inverse_dynamics", {"closed form H q'' + C q' + G": (Algorithm.CLOSED_FORM, ca.mtimes(H, qdd) + closed_bias)}
     )
+    expanded = None if symbolic_parameters else _expanded(model, values)
+    if expanded is not None:
+        expanded_H, expanded_bias = to_casadi_matrix(expanded.H, sub), to_casadi_matrix(expanded.bias, sub)
+        H_choice = choose.kernel(
+            "mass_matrix", {SINGLE_ANGLE.format("H"): (Algorithm.CLOSED_FORM, expanded_H)}, H_choice
+        )
+        G_choice = choose.kernel(
+            "gravity", {SINGLE_ANGLE.format("G"): (Algorithm.CLOSED_FORM, to_casadi_matrix(expanded.G, sub))}, G_choice
+        )
+        tau_choice = choose.kernel(
+            "inverse_dynamics",
+            {
+                SINGLE_ANGLE.format("H q'' + C q' + G"): (
+                    Algorithm.CLOSED_FORM,
+                    ca.mtimes(expanded_H, qdd) + expanded_bias,
+                )
+            },
+            tau_choice,
+        )
     chain = _traced_chain(model, sub_p, None if symbolic_parameters else values)
     fd_candidates: dict[str, tuple[Algorithm, ca.SX]] = {}
     if chain is not None:
@@ -165,6 +166,10 @@ def model_functions(model: DerivedModel, symbolic_parameters: bool = False) -> F
         fd_candidates["ABA"] = (Algorithm.RECURSIVE, recursive.aba(chain, q, qd, Bu - F))
     else:
         bias_choice = choose.kernel("bias", {"closed form C q' + G": (Algorithm.CLOSED_FORM, closed_bias)})
+    if expanded is not None:
+        bias_choice = choose.kernel(
+            "bias", {SINGLE_ANGLE.format("C q' + G"): (Algorithm.CLOSED_FORM, expanded_bias)}, bias_choice
+        )
     H_best, bias_best = choose.value(H_choice), choose.value(bias_choice)
     solve_label = f"LDL^T of {H_choice.method} with {bias_choice.method}"
     algorithm = (
@@ -177,6 +182,12 @@ def model_functions(model: DerivedModel, symbolic_parameters: bool = False) -> F
         algorithm,
         recursive.ldl_solve_tip_first(H_best, Bu - bias_best - F),
     )
+    if expanded is not None:
+        lower = [[to_casadi([e], sub)[0] for e in row] for row in expanded.lower]
+        fd_candidates[f"exact LDL^T tip first of {SINGLE_ANGLE.format('H')} with {bias_choice.method}"] = (
+            algorithm,
+            recursive.ldl_substitute_tip_first(lower, _pivots(expanded.pivots, sub), Bu - bias_best - F),
+        )
     fd_choice = choose.kernel("forward_dynamics", fd_candidates)
     H, G, acc = choose.value(H_choice), choose.value(G_choice), choose.value(fd_choice)
     tau = choose.value(tau_choice) + F
@@ -232,6 +243,28 @@ def _rk4_step(pre: str, fd: ca.Function, n: int, m: int, extra_in: list[ca.SX]) 
         ["x_next"],
     )
     return _dense(step) if inline else step
+
+
+SINGLE_ANGLE = "closed form {}, single angles"  # a candidate from derive.codegen.expanded
+
+
+def _expanded(model: DerivedModel, values: dict[sp.Symbol, sp.Expr]) -> ExpandedClosedForm | None:
+    """The model's closed form in single angles with H's exact factors (parameters folded), where it is small."""
+    fold = {**values}
+    return expand_closed_form(
+        model.H.xreplace(fold), model.C.xreplace(fold), model.G.xreplace(fold), sp.Matrix(model.velocities)
+    )
+
+
+def _pivots(pivots: list[sp.Expr], sub: dict[sp.Symbol, ca.SX]) -> list[recursive.Pivot]:
+    """Exact pivots for the substitution: a constant one as its reciprocal (a product in C), the others divided
+    by (each is used once: the factors are already formed)."""
+    return [
+        recursive.Pivot(ca.SX(float(1 / d)), reciprocal=True)
+        if d.is_Number
+        else recursive.Pivot(to_casadi([d], sub)[0], reciprocal=False)
+        for d in pivots
+    ]
 
 
 def _traced_chain(

@@ -35,10 +35,11 @@ from underact.derive.controllers.law import ControllerLaw, HybridSettings, State
 from underact.derive.errors import CodegenError, ModelError, OutputRefused, TemplatesMissing
 from underact.derive.model import DerivedModel
 
-GENERATOR_VERSION = 10  # 2: precision guard; 3: library.h.in; 4: bit-pattern guard; 5: one settings check; 6: modes;
+GENERATOR_VERSION = 11  # 2: precision guard; 3: library.h.in; 4: bit-pattern guard; 5: one settings check; 6: modes;
 # 7: kernels chosen by operation count among the closed form and the recursive algorithms, LDLᵀ solves;
 # 8: the RK4 step calls a forward-dynamics kernel of more than 1000 instructions instead of inlining four copies;
-# 9: a tip-first LDLᵀ among the forward-dynamics candidates; 10: one input test per kernel entry
+# 9: a tip-first LDLᵀ among the forward-dynamics candidates; 10: one input test per kernel entry;
+# 11: single-angle closed-form candidates and H's exact tip-first LDLᵀ factors (derive.codegen.expanded)
 CASADI_VERSION: str = ca.CasadiMeta.version()  # the casadi package's own version (pinned: it shapes the C)
 FLOAT_FUNCTIONS = [
     "sin",

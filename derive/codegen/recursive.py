@@ -286,6 +286,24 @@ def ldl_solve(H: ca.SX, b: ca.SX) -> ca.SX:
     (n(n+1)/2 divisions traced for a dense H); here each 1/d_j is formed once, n divisions in all,
     which matters on a Cortex-M4F where a division costs 14 cycles and a multiplication one.
     """
+    return ldl_substitute(*ldl_factor(H), b)
+
+
+@dataclass(frozen=True)
+class Pivot:
+    """One pivot D_j of an LDLᵀ as the back substitution applies it: z · value when ``reciprocal`` (value is
+    1/D_j, formed once and shared), else z / value (value is D_j: one division where 1/D_j has no other use)."""
+
+    value: ca.SX
+    reciprocal: bool
+
+    def apply(self, z: ca.SX) -> ca.SX:
+        return z * self.value if self.reciprocal else z / self.value
+
+
+def ldl_factor(H: ca.SX) -> tuple[list[list[ca.SX]], list[Pivot]]:
+    """H = L D Lᵀ of a symmetric positive definite H (n, n), no pivoting: (L, pivots), L[i][j] for i > j the
+    strictly lower entries (the rest unused), each pivot's reciprocal formed once (the factorization uses it too)."""
     n = H.shape[0]
     L = [[ca.SX(0)] * n for _ in range(n)]
     d: list[ca.SX] = []
@@ -296,12 +314,18 @@ def ldl_solve(H: ca.SX, b: ca.SX) -> ca.SX:
         inv_d.append(1 / dj)
         for i in range(j + 1, n):
             L[i][j] = (H[i, j] - sum((L[i][k] * L[j][k] * d[k] for k in range(j)), ca.SX(0))) * inv_d[j]
+    return L, [Pivot(v, reciprocal=True) for v in inv_d]
+
+
+def ldl_substitute(L: list[list[ca.SX]], pivots: list[Pivot], b: ca.SX) -> ca.SX:
+    """x with L D Lᵀ x = b (n, 1), from :func:`ldl_factor`'s (L, pivots): L z = b, then Lᵀ x = D⁻¹ z."""
+    n = len(pivots)
     z: list[ca.SX] = []
     for i in range(n):  # L z = b
         z.append(b[i] - sum((L[i][k] * z[k] for k in range(i)), ca.SX(0)))
     x: list[ca.SX] = [ca.SX(0)] * n
     for i in reversed(range(n)):  # Lᵀ x = D⁻¹ z
-        x[i] = z[i] * inv_d[i] - sum((L[k][i] * x[k] for k in range(i + 1, n)), ca.SX(0))
+        x[i] = pivots[i].apply(z[i]) - sum((L[k][i] * x[k] for k in range(i + 1, n)), ca.SX(0))
     return ca.vertcat(*x)
 
 
@@ -314,3 +338,10 @@ def ldl_solve_tip_first(H: ca.SX, b: ca.SX) -> ca.SX:
     order = list(reversed(range(n)))
     x = ldl_solve(H[order, order], b[order])
     return x[order]
+
+
+def ldl_substitute_tip_first(L: list[list[ca.SX]], pivots: list[Pivot], b: ca.SX) -> ca.SX:
+    """x with H x = b (n, 1) from the factors (L, pivots) of P H Pᵀ, P the joint order reversed (the factors
+    :func:`ldl_solve_tip_first` forms, here given: ``derive.codegen.expanded`` forms them exactly)."""
+    order = list(reversed(range(len(pivots))))
+    return ldl_substitute(L, pivots, b[order])[order]
