@@ -41,6 +41,7 @@ def _folded(model: DerivedModel) -> tuple[sp.Matrix, sp.Matrix, sp.Matrix]:
 def _models(tmp: Path) -> list[DerivedModel]:
     """Built-ins, a newcomer's TOML and URDF files, and a seeded spatial chain with decimal joint rotations."""
     models = [derive_model(load(name)) for name in ("pendubot", "furuta", "acrobot", "cartpole")]
+    models.append(derive_model(nlink(3)))
     for name in ("acrobot.toml", "three_link.toml", "rotary_pendulum.urdf", "planar_urdf_arm.urdf"):
         models.append(derive_model(load(str(ROOT / "tests/data/corpus" / name))))
     path = tmp / "spatial3.urdf"
@@ -63,6 +64,11 @@ def test_every_candidate_solves_the_same_dynamics(tmp_path: Path) -> None:
         single_H = sp.lambdify(model.coordinates, single.H, "numpy")
         single_bias = sp.lambdify(symbols, single.bias, "numpy")
         k = _kernels(model)
+        fd = k["forward_dynamics"]
+        constants = [
+            abs(fd.instruction_constant(i)) for i in range(fd.n_instructions()) if fd.instruction_id(i) == ca.OP_CONST
+        ]
+        assert all(c == 0 or 1e-30 <= c <= 1e30 for c in constants), model.name  # a float build keeps every one
         B = np.array(model.B.tolist(), float)
         for _ in range(20):
             q, qd = rng.uniform(-3, 3, model.n), rng.uniform(-2, 2, model.n)
@@ -161,4 +167,7 @@ def test_bounds_keep_the_candidate_out_of_large_models(monkeypatch: pytest.Monke
     monkeypatch.undo()
     q = sp.Symbol("q")
     assert expanded.tip_first_factors(sp.Matrix([[sp.sqrt(2) + sp.cos(q), 0], [0, 1]])) is None
+    # a pivot's coefficient past float's range (the field's integer-sized coefficients once reached 1e51)
+    assert expanded.tip_first_factors(sp.Matrix([[10**40 + sp.cos(q), 0], [0, 1]])) is None
+    assert expanded.tip_first_factors(sp.Matrix([[3 + sp.cos(q), 1], [1, 2]])) is not None
     assert expanded.tip_first_factors(sp.Matrix([[2, 1], [1, 3]])) is None  # constant: the traced solve folds it

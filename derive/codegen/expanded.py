@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 from dataclasses import dataclass
+from typing import cast
 
 import sympy as sp
 from sympy.polys.domains import QQ
@@ -33,6 +34,7 @@ from underact.derive.codegen.cost import expression_cost
 # joints (nlink 4) they take 6 s and cost 878 against the recursive kernels' 410.
 EXPAND_MAX_JOINTS = 3
 EXPAND_MAX_TERMS = 400  # terms of one expanded entry (or of a factor's numerator); beyond it: not offered
+COEFFICIENT_RANGE = (1e-30, 1e30)  # a factor's coefficients, well inside float's 1.2e-38 … 3.4e38
 
 
 @dataclass(frozen=True)
@@ -80,13 +82,20 @@ def _matrix(M: sp.Matrix) -> sp.Matrix | None:
     return sp.Matrix(M.rows, M.cols, [compact(e) for e in entries])
 
 
-def _expression(e: FracElement, back: dict[sp.Symbol, sp.Expr]) -> sp.Expr:
+def _expression(e: FracElement, back: dict[sp.Symbol, sp.Expr]) -> sp.Expr | None:
     """A factor's entry for code: a polynomial in the sines and cosines with rational coefficients, or a ratio of
-    two, each in its cheapest form (:func:`compact`)."""
-    numerator = e.numer.as_expr().xreplace(back)
-    if e.denom.is_ground:
-        return compact(sp.expand(numerator / e.denom.as_expr()))
-    return compact(numerator) / compact(e.denom.as_expr().xreplace(back))
+    two scaled so that the denominator's largest coefficient is ±1 (the field keeps integer-sized coefficients
+    that can pass 1e50), each in its cheapest form (:func:`compact`); None if a coefficient is outside
+    COEFFICIENT_RANGE (it would overflow or vanish in float)."""
+    scale = max(abs(c) for c in e.denom.coeffs())
+    numerator, denominator = e.numer.quo_ground(scale), e.denom.quo_ground(scale)
+    coefficients = [abs(float(c)) for c in (*numerator.coeffs(), *denominator.coeffs()) if c]
+    low, high = COEFFICIENT_RANGE
+    if any(not low <= c <= high for c in coefficients):
+        return None
+    if denominator.is_ground:
+        return compact(sp.expand(numerator.as_expr().xreplace(back) / denominator.as_expr()))
+    return compact(numerator.as_expr().xreplace(back)) / compact(denominator.as_expr().xreplace(back))
 
 
 def tip_first_factors(H: sp.Matrix) -> tuple[list[list[sp.Expr]], list[sp.Expr]] | None:
@@ -94,7 +103,7 @@ def tip_first_factors(H: sp.Matrix) -> tuple[list[list[sp.Expr]], list[sp.Expr]]
 
     Formed in the field of rational functions over QQ in H's sines, cosines and other symbols (each a generator:
     the arithmetic cancels common factors as it goes, far faster than ``sympy.cancel`` on expressions); None if H
-    has a coefficient outside QQ or an entry passes the term budget."""
+    has a coefficient outside QQ, an entry passes the term budget or a coefficient COEFFICIENT_RANGE."""
     n = H.rows
     atoms = sorted(set().union(*(e.atoms(sp.sin, sp.cos) | e.free_symbols for e in H)), key=sp.default_sort_key)
     generators = [sp.Dummy(f"g{k}") for k in range(len(atoms))]
@@ -116,10 +125,11 @@ def tip_first_factors(H: sp.Matrix) -> tuple[list[list[sp.Expr]], list[sp.Expr]]
     entries = pivots + [lower[i][j] for i in range(n) for j in range(i)]
     if any(len(e.numer.terms()) > EXPAND_MAX_TERMS for e in entries):
         return None
-    return (
-        [[_expression(lower[i][j], back) if i > j else sp.S.Zero for j in range(n)] for i in range(n)],
-        [_expression(d, back) for d in pivots],
-    )
+    exact_pivots = [_expression(d, back) for d in pivots]
+    exact_lower = [[_expression(lower[i][j], back) if i > j else sp.S.Zero for j in range(n)] for i in range(n)]
+    if any(d is None for d in exact_pivots) or any(e is None for row in exact_lower for e in row):
+        return None
+    return cast(list[list[sp.Expr]], exact_lower), cast(list[sp.Expr], exact_pivots)
 
 
 def expand_closed_form(H: sp.Matrix, C: sp.Matrix, G: sp.Matrix, qd: sp.Matrix) -> ExpandedClosedForm | None:
