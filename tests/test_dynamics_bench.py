@@ -5,6 +5,7 @@ the generated side compiles, times its kernels and returns what the kernels comp
 
 from __future__ import annotations
 
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -94,6 +95,8 @@ def test_the_generated_side_compiles_times_and_computes_the_kernels(tmp_path: Pa
     expected = side.fd(X[0, :n], X[0, n : 2 * n], B.T @ X[0, 2 * n :]).full().ravel()
     np.testing.assert_allclose(side.qdd0, expected, rtol=1e-14, atol=1e-14)
     assert side.c_bytes > 0 and side.compile_seconds > 0
+    again = subprocess.run(side.command, check=True, capture_output=True, text=True, timeout=60).stdout
+    assert {line.split()[0] for line in again.splitlines()} == {"fd", "id", "h", "qdd"}  # what bench_model reruns
 
 
 def test_the_benchmark_says_what_is_missing_instead_of_a_traceback(tmp_path: Path) -> None:

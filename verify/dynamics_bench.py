@@ -40,6 +40,11 @@ from underact.verify.properties.checks import Context, run_checks
 from underact.verify.reference.precise import forward_dynamics_error
 
 STATES = 64
+# Each side's timing program runs ROUNDS times, the two alternating, and each figure keeps its best: a
+# neighbour's burst on the shared machine slows one run of one side, not the ratio (one run each gave
+# Pendubot FD 14.5–25.4 ns in six runs of a few seconds).
+ROUNDS = 3
+TIMED = ("aba", "rnea", "crba")  # the Pinocchio program's timings (its "qdd" line is state 0's q'')
 AGREEMENT = 1e-8  # relative difference of state 0's q'' between the two sides that proves one model
 TARGET_RATIO = {6: 7.0, 8: 5.0, 10: 4.0}  # nlink N: forward dynamics at least this much faster than ABA
 TARGET_PENDUBOT_NS = 15.0
@@ -270,6 +275,7 @@ class UnderactSide:
     qdd0: np.ndarray  # (n,) forward dynamics at state 0
     fd_method: str
     fd: ca.Function
+    command: list[str]  # the timing program with its arguments (bench_model runs it again, alternating sides)
 
 
 def underact_side(model: DerivedModel, work: Path, states: Path, iters: int) -> UnderactSide:
@@ -322,6 +328,7 @@ def underact_side(model: DerivedModel, work: Path, states: Path, iters: int) -> 
         np.array(out["qdd"]),
         choice.method,
         fd,
+        [str(binary), str(states), str(iters)],
     )
 
 
@@ -358,7 +365,14 @@ def bench_model(spec: BenchModel, pinocchio: Path, iters: int, folder: Path, see
     Xp[:, 2 * n :] = (B @ (B.T @ X[:, 2 * n :].T)).T - friction
     write_states(work / "states_pin.txt", Xp)
     (work / "chain.txt").write_text(chain_text(model))
-    theirs = _run([str(pinocchio), str(work / "chain.txt"), str(work / "states_pin.txt"), str(iters)])
+    pin_command = [str(pinocchio), str(work / "chain.txt"), str(work / "states_pin.txt"), str(iters)]
+    theirs = _run(pin_command)
+    ns = dict(ours.ns)
+    for _ in range(ROUNDS - 1):  # alternate the two programs so that both see the machine's same moments
+        again = _run(ours.command)
+        ns = {k: min(v, again[k][0]) for k, v in ns.items()}
+        pin_again = _run(pin_command)
+        theirs = {k: [min(v[0], pin_again[k][0])] if k in TIMED else v for k, v in theirs.items()}
     b = np.array(theirs["qdd"])
     if np.max(np.abs(ours.qdd0 - b)) > AGREEMENT * max(1.0, float(np.max(np.abs(b)))):
         raise UnderactError(
@@ -379,9 +393,9 @@ def bench_model(spec: BenchModel, pinocchio: Path, iters: int, folder: Path, see
         generate_seconds=ours.generate_seconds,
         c_bytes=ours.c_bytes,
         compile_seconds=ours.compile_seconds,
-        fd_ns=ours.ns["fd"],
-        id_ns=ours.ns["id"],
-        h_ns=ours.ns["h"],
+        fd_ns=ns["fd"],
+        id_ns=ns["id"],
+        h_ns=ns["h"],
         aba_ns=theirs["aba"][0],
         rnea_ns=theirs["rnea"][0],
         crba_ns=theirs["crba"][0],
@@ -399,8 +413,9 @@ def bench_dynamics(models: Sequence[BenchModel], iters: int = 200_000) -> int:
     pinocchio = pinocchio_harness()
     version = _pinocchio_paths()[0]
     print(
-        f"dynamics benchmark: CPU ns per call, best of 5 × {iters} calls cycling over {STATES} seeded states; "
-        f"generated C at gcc -O2, Pinocchio {version} from its headers at -O3 -march=native"
+        f"dynamics benchmark: CPU ns per call, best of {ROUNDS} alternating runs per side, each of 5 × {iters} "
+        f"calls cycling over {STATES} seeded states; generated C at gcc -O2, Pinocchio {version} from its "
+        "headers at -O3 -march=native"
     )
     header = (
         f"{'model':24} {'n':>2} {'derive s':>8} {'gen s':>6} {'C KB':>7} {'gcc s':>6} {'FD ns':>8} {'ABA ns':>8} "
