@@ -14,7 +14,8 @@ polynomials (or ratios of them), each rounded to double once.
 
 Both are candidates beside the others, chosen by operation cost (``derive.codegen.functions``),
 and offered only where they stay small and quick to form: numeric parameters, at most
-EXPAND_MAX_JOINTS joints, every expanded entry within EXPAND_MAX_TERMS terms.
+EXPAND_MAX_JOINTS joints, every expanded entry within EXPAND_MAX_TERMS terms, and every coefficient of
+the factors within COEFFICIENT_RANGE (a float build must hold it).
 """
 
 from __future__ import annotations
@@ -29,9 +30,9 @@ from sympy.polys.fields import FracElement, field
 
 from underact.derive.codegen.cost import expression_cost
 
-# Measured with the built-ins and the planar chains: at three joints the exact factors take 0.2 s and are
-# the cheapest forward dynamics of the 3-DOF spatial URDF arm (operation cost 337 against 381); at four
-# joints (nlink 4) they take 6 s and cost 878 against the recursive kernels' 410.
+# Measured with the built-ins, the planar chains and seeded spatial chains: at three joints the exact factors
+# take 0.05–0.6 s and are the cheapest forward dynamics of nlink 3 (operation cost 235 against 239 traced); at
+# four joints (nlink 4) they take 6 s and cost 878 against the recursive kernels' 410.
 EXPAND_MAX_JOINTS = 3
 EXPAND_MAX_TERMS = 400  # terms of one expanded entry (or of a factor's numerator); beyond it: not offered
 COEFFICIENT_RANGE = (1e-30, 1e30)  # a factor's coefficients, well inside float's 1.2e-38 … 3.4e38
@@ -103,7 +104,7 @@ def tip_first_factors(H: sp.Matrix) -> tuple[list[list[sp.Expr]], list[sp.Expr]]
 
     Formed in the field of rational functions over QQ in H's sines, cosines and other symbols (each a generator:
     the arithmetic cancels common factors as it goes, far faster than ``sympy.cancel`` on expressions); None if H
-    has a coefficient outside QQ, an entry passes the term budget or a coefficient COEFFICIENT_RANGE."""
+    has a coefficient outside QQ, an entry passes the term budget or a coefficient leaves COEFFICIENT_RANGE."""
     n = H.rows
     atoms = sorted(set().union(*(e.atoms(sp.sin, sp.cos) | e.free_symbols for e in H)), key=sp.default_sort_key)
     generators = [sp.Dummy(f"g{k}") for k in range(len(atoms))]

@@ -250,9 +250,8 @@ SINGLE_ANGLE = "closed form {}, single angles"  # a candidate from derive.codege
 
 def _expanded(model: DerivedModel, values: dict[sp.Symbol, sp.Expr]) -> ExpandedClosedForm | None:
     """The model's closed form in single angles with H's exact factors (parameters folded), where it is small."""
-    fold = {**values}
     return expand_closed_form(
-        model.H.xreplace(fold), model.C.xreplace(fold), model.G.xreplace(fold), sp.Matrix(model.velocities)
+        model.H.xreplace(values), model.C.xreplace(values), model.G.xreplace(values), sp.Matrix(model.velocities)
     )
 
 
