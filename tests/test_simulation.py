@@ -162,6 +162,49 @@ def test_scenarios_run_the_general_avsc_on_any_model(tmp_path) -> None:  # type:
     assert run.law.gains["k1"] == 2.0 and np.all(np.isfinite(run.trajectory.x))
 
 
+def _as_lqr(text: str) -> str:
+    """GENERAL_AVSC's scenario with the model's LQR instead of the AVSC (a campaign runs an emittable law)."""
+    avsc = 'type = "avsc"\ngains = { k1 = 2.0, k2 = 2.0, k3 = 1.0 }\noptions = { switching = "sat", epsilon = 0.1 }\n'
+    assert text.count(avsc) == 1
+    return text.replace(avsc, 'type = "lqr"\n')
+
+
+def test_a_scenario_names_one_of_its_models_set_points(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """``set_point = "upright"`` is the model's [set_points.upright], in simulate and in a campaign; an unknown name
+    is refused naming the field, the value and the model's names; a newcomer's file's own names work too."""
+    from underact.derive.errors import ModelError
+    from underact.verify.campaign.spec import campaign_setup
+    from underact.verify.closedloop.scenario import run_scenario
+
+    table = "set_point = { theta1 = 3.141592653589793, theta2 = 0.0 }"
+    assert GENERAL_AVSC.count(table) == 1
+    named = GENERAL_AVSC.replace(table, 'set_point = "upright"')
+    by_table, by_name = tmp_path / "table.toml", tmp_path / "name.toml"
+    by_table.write_text(GENERAL_AVSC)
+    by_name.write_text(named)
+    a, b = (run_scenario(str(p), None, say=lambda s: None) for p in (by_table, by_name))
+    assert a.law.reference == b.law.reference == (math.pi, 0.0)
+    np.testing.assert_array_equal(a.trajectory.x, b.trajectory.x)
+    campaign = _as_lqr(named) + "[campaign]\nsamples = 4\nsuccess = { band = { theta2 = 0.1 }, within = 0.5 }\n"
+    (tmp_path / "campaign.toml").write_text(campaign)
+    setup = campaign_setup(str(tmp_path / "campaign.toml"))
+    assert setup.set_point == [math.pi, 0.0] and setup.config.target == (math.pi, 0.0)
+    by_name.write_text(GENERAL_AVSC.replace(table, 'set_point = "uprite"'))
+    with pytest.raises(ModelError, match=r"set_point = 'uprite': unknown set point of model acrobot") as err:
+        run_scenario(str(by_name), None, say=lambda s: None)
+    assert "upright, hanging" in str(err.value) and str(by_name) in str(err.value)
+    start = "initial_state = { theta1 = 3.0, theta2 = 0.1, theta1_dot = 0.0, theta2_dot = 0.0 }"
+    user = (
+        _as_lqr(GENERAL_AVSC)
+        .replace('model = "acrobot"', f'model = "{ROOT / "tests/data/corpus/three_link.toml"}"')
+        .replace(table, 'set_point = "bent"')
+        .replace(start, "initial_state = { q1 = 1.2, q2 = 0.37, q3 = 0.0, q1_dot = 0.0, q2_dot = 0.0, q3_dot = 0.0 }")
+    )
+    (tmp_path / "user.toml").write_text(user)
+    run = run_scenario(str(tmp_path / "user.toml"), None, say=lambda s: None)
+    assert run.law.reference == (1.2, 0.3707963267948966, 0.0)  # the file's [set_points.bent]
+
+
 @pytest.mark.parametrize(
     "change, match",
     [

@@ -152,7 +152,7 @@ def campaign_setup_data(
     relative model paths); ``samples``, ``t_final`` [s] and ``seed`` override the data's."""
     from underact.derive.models import load as load_model_source
     from underact.verify.campaign.plant import MOTOR_PARAMETERS, plant_model
-    from underact.verify.closedloop.scenario import _derive, _vector, build_controller, model_source
+    from underact.verify.closedloop.scenario import _derive, _vector, build_controller, model_source, set_point_vector
 
     data = dict(data)
     if t_final is not None:
@@ -183,7 +183,7 @@ def campaign_setup_data(
         coords = [str(q) for q in model.coordinates]
         names = coords + [str(v) for v in model.velocities]
         x0 = _vector(model, data.get("initial_state", {}), names, "initial_state")
-        set_point = _vector(model, data.get("set_point", {}), coords, "set_point")
+        set_point = set_point_vector(model, data.get("set_point", {}))
         law = build_controller(model, data["controller"], set_point)  # type: ignore[arg-type]
     except ModelError as err:
         raise err.with_source(source) from None

@@ -317,6 +317,22 @@ class ScenarioRun:
     files: list[str] = field(default_factory=list)
 
 
+def set_point_vector(model: DerivedModel, raw: Mapping[str, Any] | str) -> list[float]:
+    """A scenario's ``set_point`` (n,) [rad or m]: its table {coordinate: value}, or the name of one of the
+    model's own set points (``[set_points.NAME]`` in a model file, ``underact models`` for the built-ins)."""
+    if isinstance(raw, str):
+        if raw not in model.set_points:
+            known = ", ".join(model.set_points) or "none"
+            raise ModelError(
+                f"unknown set point of model {model.name}",
+                field="set_point",
+                value=raw,
+                hint=f"the model's set points: {known}; or give the table {{ coordinate = value, … }}",
+            )
+        raw = model.set_points[raw]
+    return _vector(model, raw, [str(q) for q in model.coordinates], "set_point")
+
+
 def _vector(model: DerivedModel, raw: Mapping[str, Any], names: list[str], field_: str) -> list[float]:
     out = []
     for n in names:
@@ -509,7 +525,7 @@ def run_scenario_data(
         coords = [str(q) for q in model.coordinates]
         state_names = coords + [str(v) for v in model.velocities]
         x0 = _vector(model, data.get("initial_state", {}), state_names, "initial_state")
-        set_point = _vector(model, data.get("set_point", {}), coords, "set_point")
+        set_point = set_point_vector(model, data.get("set_point", {}))
         cspec = data.get("controller", {})
         law = law if law is not None else build_controller(model, cspec, set_point)
         c0 = law.initial_state(cspec.get("initial_state", {}))

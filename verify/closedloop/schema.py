@@ -272,7 +272,7 @@ class ScenarioFile(Table):
     parameter_set: Name | None = None
     t_final: Seconds = 10.0
     initial_state: dict[Name, State] = Field(default_factory=dict)
-    set_point: dict[Name, State] = Field(default_factory=dict)
+    set_point: dict[Name, State] | Name = Field(default_factory=dict)  # a table, or one of the model's names
     controller: ControllerTable | None = None
     swing_up: ControllerTable | None = None
     supervisor: SupervisorTable = SupervisorTable()
