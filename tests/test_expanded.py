@@ -171,3 +171,30 @@ def test_bounds_keep_the_candidate_out_of_large_models(monkeypatch: pytest.Monke
     assert expanded.tip_first_factors(sp.Matrix([[10**40 + sp.cos(q), 0], [0, 1]])) is None
     assert expanded.tip_first_factors(sp.Matrix([[3 + sp.cos(q), 1], [1, 2]])) is not None
     assert expanded.tip_first_factors(sp.Matrix([[2, 1], [1, 3]])) is None  # constant: the traced solve folds it
+
+
+_Q = sp.Symbol("q")
+
+
+@pytest.mark.parametrize(
+    "extra",
+    [
+        sp.sqrt(_Q**2 + 1),
+        sp.exp(_Q),
+        sp.tanh(_Q),
+        sp.Abs(_Q),
+        sp.pi * sp.cos(_Q),
+        sp.sqrt(sp.cos(_Q)),
+        sp.Piecewise((1, _Q > 0), (2, True)),
+    ],
+    ids=str,
+)
+def test_a_model_outside_the_algebra_is_left_to_the_other_candidates(extra: sp.Expr) -> None:
+    """An energy model's H or G may hold what is no polynomial in sines and cosines over QQ: the candidate is
+    not offered (None), nothing raises, and an expression that is one still factors."""
+    q, p = _Q, sp.Symbol("p")
+    H = sp.Matrix([[3 + extra, 1], [1, 2 + sp.cos(p)]])
+    velocities = sp.Matrix(sp.symbols("v1 v2"))
+    assert expanded.expand_closed_form(H, sp.zeros(2, 2), sp.Matrix([extra, 0]), velocities) is None
+    plain = sp.Matrix([[3 + 1 / (q**2 + 1), 1], [1, 2 + sp.cos(p)]])
+    assert expanded.expand_closed_form(plain, sp.zeros(2, 2), sp.Matrix([sp.sin(q), 0]), velocities) is not None
