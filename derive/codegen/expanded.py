@@ -30,9 +30,9 @@ from sympy.polys.fields import FracElement, field
 
 from underact.derive.codegen.cost import expression_cost
 
-# Measured with the built-ins, the planar chains and seeded spatial chains: at three joints the exact factors
-# take 0.05–0.6 s and are the cheapest forward dynamics of nlink 3 (operation cost 235 against 239 traced); at
-# four joints (nlink 4) they take 6 s and cost 878 against the recursive kernels' 410.
+# Measured with the built-ins, the planar chains and 24 seeded spatial chains: at three joints the single-angle
+# form with the exact factors takes 0.3–2.5 s and is the cheapest forward dynamics of nlink 3 (operation cost 233
+# against 239 traced); at four joints (nlink 4) it takes 6 s and costs 878 against the recursive kernels' 410.
 EXPAND_MAX_JOINTS = 3
 EXPAND_MAX_TERMS = 400  # terms of one expanded entry (or of a factor's numerator); beyond it: not offered
 COEFFICIENT_RANGE = (1e-30, 1e30)  # a factor's coefficients, well inside float's 1.2e-38 … 3.4e38
