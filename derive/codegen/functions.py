@@ -31,7 +31,7 @@ def c_name(name: str) -> str:
 class Algorithm(Enum):
     """How a dynamics kernel is computed (chosen per kernel by operation count, :func:`model_functions`)."""
 
-    CLOSED_FORM = "closed form"  # the derived H, C, G translated to CasADi
+    CLOSED_FORM = "closed form"  # the derived H, C, G translated to CasADi (or in single angles: codegen.expanded)
     RECURSIVE = "recursive"  # RNEA / CRBA / ABA traced on the chain (derive.codegen.recursive)
 
 
