@@ -7,11 +7,13 @@ validate; ``derive`` never imports ``verify``.
 from __future__ import annotations
 
 import argparse
+import math
 from collections.abc import Sequence
 from pathlib import Path
 
 from underact.derive.cache import cached_derive, write_atomic
 from underact.derive.cliargs import LINKS
+from underact.derive.errors import ModelError
 from underact.derive.lagrange import derive_model
 from underact.derive.model import DerivedModel
 from underact.derive.models import BUILTINS, load, summary
@@ -29,9 +31,33 @@ def parse_passive(text: str | None) -> list[str] | None:
     return [x.strip() for x in text.split(",") if x.strip()]
 
 
-def model_spec(source: str, links: int | None = None, passive: str | None = None) -> ModelSpec:
-    """The spec of a built-in model or a model file, with the nlink options of the command line."""
-    return load(source, links, parse_passive(passive))
+def parse_lock(items: Sequence[str] | None) -> dict[str, float] | None:
+    """``--lock J=0.02 --lock K=0`` (or ``--lock J=0.02,K=0``) -> {"J": 0.02, "K": 0.0}; a bad item: a ModelError."""
+    if not items:
+        return None
+    out: dict[str, float] = {}
+    for item in (part.strip() for text in items for part in text.split(",")):
+        name, sep, value = item.partition("=")
+        try:
+            number = float(value)
+        except ValueError:
+            number = math.nan
+        if not sep or not name.strip() or not math.isfinite(number):
+            raise ModelError(
+                "expected JOINT=VALUE (a finite position in rad or m)",
+                field="--lock",
+                value=item,
+                hint="e.g. --lock panda_finger_joint1=0.02",
+            )
+        out[name.strip()] = number
+    return out
+
+
+def model_spec(
+    source: str, links: int | None = None, passive: str | None = None, lock: Sequence[str] | None = None
+) -> ModelSpec:
+    """The spec of a built-in model or a model file, with the nlink and URDF options of the command line."""
+    return load(source, links, parse_passive(passive), parse_lock(lock))
 
 
 def derive_spec(spec: ModelSpec, *, use_cache: bool = True) -> DerivedModel:
@@ -46,7 +72,7 @@ def derive_spec(spec: ModelSpec, *, use_cache: bool = True) -> DerivedModel:
 def derive_args(args: argparse.Namespace, source: str | None = None) -> DerivedModel:
     """The model a command's MODEL (or ``source``), --links, --passive, --parameter-set and --no-cache name."""
     model = derive_spec(
-        model_spec(source if source is not None else args.model, args.links, args.passive),
+        model_spec(source if source is not None else args.model, args.links, args.passive, getattr(args, "lock", None)),
         use_cache=not args.no_cache,
     )
     name = getattr(args, "parameter_set", None)
@@ -74,6 +100,17 @@ def add_parameter_set_argument(p: argparse.ArgumentParser) -> None:
     )
 
 
+def add_lock_argument(p: argparse.ArgumentParser) -> None:
+    """--lock JOINT=VALUE, repeatable (read by :func:`derive_args`)."""
+    p.add_argument(
+        "--lock",
+        action="append",
+        metavar="JOINT=VALUE",
+        help="a URDF file: hold a joint at a position [rad or m], e.g. a gripper: --lock panda_finger_joint1=0.02 "
+        "(a mimic joint follows its leader; repeat for more joints)",
+    )
+
+
 def add_model_arguments(
     p: argparse.ArgumentParser, what: str = "built-in model name or path to a model file (.toml or .urdf)"
 ) -> None:
@@ -84,6 +121,7 @@ def add_model_arguments(
         "--passive",
         help="passive joints: nlink: numbers, e.g. 2,3 (default: the last); a URDF file: joint names, e.g. elbow",
     )
+    add_lock_argument(p)
     add_parameter_set_argument(p)
     p.add_argument(
         "--no-cache",

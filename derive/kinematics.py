@@ -81,13 +81,15 @@ def _axis_rotation(R: TrigRing, u: Vec, angle: sp.Symbol) -> Mat:
 
 
 def chain_kinematics(res: Resolved, R: TrigRing) -> list[LinkKinematics]:
-    """World-frame COM position, rotation and joint axis of every link of ``res``."""
+    """World-frame COM position, rotation and joint axis of every link of ``res`` (a chain or a tree)."""
     one, zero = R.const(1), R.zero()
-    rot: Mat = [[one if i == j else zero for j in range(3)] for i in range(3)]
-    pos: Vec = [zero, zero, zero]
+    base_rot: Mat = [[one if i == j else zero for j in range(3)] for i in range(3)]
+    base_pos: Vec = [zero, zero, zero]
     out: list[LinkKinematics] = []
+    frames: list[tuple[Mat, Vec]] = []  # link k's frame: rotation world <- k, origin in the world
     for k, j in enumerate(res.joints):
         q = res.coordinates[k]
+        rot, pos = (base_rot, base_pos) if j.parent < 0 else frames[j.parent]
         pos = vadd(pos, matvec(rot, _const_vec(R, j.xyz)))
         rot = matmul(rot, _const_mat(R, j.rotation))
         u = _const_vec(R, j.axis)
@@ -98,5 +100,6 @@ def chain_kinematics(res: Resolved, R: TrigRing) -> list[LinkKinematics]:
             dq = R.gen(q)
             pos = vadd(pos, [a * dq for a in axis_world])
         com = vadd(pos, matvec(rot, _const_vec(R, j.com)))
+        frames.append((rot, pos))
         out.append(LinkKinematics(com, rot, axis_world))
     return out

@@ -53,7 +53,8 @@ def _ring(
 
 
 def _chain_energy(res: Resolved, R: TrigRing, progress: Progress) -> tuple[list[list[TrigPoly]], TrigPoly]:
-    """H (n×n TrigPoly) and V from the chain's kinematics."""
+    """H (n×n TrigPoly) and V from the kinematics of the chain (or tree): link k contributes through the
+    joints on its path to the base only."""
     n = res.n
     kin = chain_kinematics(res, R)
     H = [[R.zero() for _ in range(n)] for _ in range(n)]
@@ -67,8 +68,9 @@ def _chain_energy(res: Resolved, R: TrigRing, progress: Progress) -> tuple[list[
         Jv = [[lk.com[r].diff(res.coordinates[c]) for c in range(k + 1)] for r in range(3)]
         Rt = transpose(lk.rotation)
         Jw: list[list[TrigPoly]] = []  # columns: link-frame angular velocity per joint rate
+        path = set(res.support(k))
         for c in range(k + 1):
-            if res.joint_types[c] is JointType.REVOLUTE:
+            if res.joint_types[c] is JointType.REVOLUTE and c in path:
                 Jw.append(matvec(Rt, kin[c].axis_world))
             else:
                 Jw.append([R.zero(), R.zero(), R.zero()])

@@ -36,9 +36,21 @@ MATH_MODULES: list[object] = [
 ]
 
 
+_FLOAT_RANGE = 10**300
+
+
+def float_safe(e: sp.Expr) -> sp.Expr:
+    """``e`` with no integer beyond a double's range: exact rotations of spatial chains and trees give
+    rational coefficients whose sympy form can be a tiny rational times a sum of integers above 1e308
+    (``c·(a·q + b)``), which overflow as Python floats; distributing the products makes each
+    coefficient the exact, moderate number it is."""
+    huge = any(abs(a.p) > _FLOAT_RANGE or a.q > _FLOAT_RANGE for a in e.atoms(sp.Rational))
+    return sp.expand_mul(e) if huge else e
+
+
 def scalar_function(args: Sequence[sp.Symbol], exprs: Sequence[sp.Expr]) -> Callable[..., list[float]]:
     """Lambdify ``exprs`` for scalar float arguments (math module: fast per call)."""
-    f = sp.lambdify(list(args), list(exprs), modules=MATH_MODULES, cse=True)
+    f = sp.lambdify(list(args), [float_safe(sp.sympify(e)) for e in exprs], modules=MATH_MODULES, cse=True)
     return f  # type: ignore[no-any-return]
 
 

@@ -54,6 +54,8 @@ def to_json(model: DerivedModel) -> str:
 def to_text(model: DerivedModel) -> str:
     """A readable listing of the equations of motion, entry by entry."""
     lines = [f"model {model.name}: n = {model.n} coordinates ({', '.join(_names(model.coordinates))})"]
+    if model.description:
+        lines.append(model.description)
     act = ", ".join(str(model.coordinates[i]) for i in model.actuated)
     pas = ", ".join(str(model.coordinates[i]) for i in model.passive)
     if model.fully_actuated:

@@ -21,6 +21,7 @@ from underact.derive.errors import ModelError
 from underact.derive.expr import RESERVED, parse_expression
 from underact.derive.rotation import exact_rotation, exact_unit_vector
 from underact.derive.spec import (
+    BASE,
     ChainModel,
     Coordinate,
     EnergyModel,
@@ -52,6 +53,7 @@ class ResolvedJoint:
     mass: sp.Expr
     com: sp.Matrix  # (3, 1)
     inertia: sp.Matrix  # (3, 3) about COM, joint frame
+    parent: int = -1  # index of the joint this one is mounted on (λ(k) < k); −1: the base
 
 
 @dataclass
@@ -85,6 +87,19 @@ class Resolved:
     def n(self) -> int:
         return len(self.coordinates)
 
+    @property
+    def parents(self) -> list[int]:
+        """λ: the index of each joint's parent joint (−1: the base), λ(k) < k; a chain's is k − 1."""
+        return [j.parent for j in self.joints]
+
+    def support(self, k: int) -> list[int]:
+        """The joints that move link ``k``: k and its ancestors, from k towards the base (Featherstone's κ)."""
+        out = []
+        while k >= 0:
+            out.append(k)
+            k = self.joints[k].parent
+        return out
+
     def fingerprint(self) -> str:
         """A stable text of everything that determines the derivation (for cache keys)."""
         parts = [
@@ -99,7 +114,9 @@ class Resolved:
         parts.append(repr(sorted((k, sorted(v.items())) for k, v in self.parameter_sets.items())))
         parts.append(repr(self.profile))
         parts += [sp.srepr(e) for e in self.viscous + self.coulomb]
-        for j in self.joints:
+        for k, j in enumerate(self.joints):
+            if j.parent != k - 1:  # a branch of a tree (a chain's texts, and so its cache keys, stay as they were)
+                parts.append(f"parent={j.parent}")
             parts += [j.name, j.type.value] + [
                 sp.srepr(x) for x in (j.axis, j.xyz, j.rotation, j.mass, j.com, j.inertia)
             ]
@@ -439,6 +456,30 @@ def _profile(spec: ModelSpec) -> ModelProfile | None:
     return profile
 
 
+def _parent(joint: Joint, k: int, names: list[str], fieldpath: str) -> int:
+    """The index of ``joint``'s parent (−1: the base); a parent must be listed before its children."""
+    if joint.parent is None:
+        return k - 1
+    if joint.parent == BASE:
+        return -1
+    if not isinstance(joint.parent, str) or joint.parent not in names:
+        raise ModelError(
+            "unknown parent joint",
+            field=f"{fieldpath}.parent",
+            value=joint.parent,
+            hint=f'name a joint listed before it ({", ".join(names[:k]) or "none"}), or "" for the base',
+        )
+    index = names.index(joint.parent)
+    if index >= k:
+        raise ModelError(
+            "a parent joint must be listed before its children",
+            field=f"{fieldpath}.parent",
+            value=joint.parent,
+            hint=f"move joint {joint.parent} above joint {names[k]} (joints go from the base outwards)",
+        )
+    return index
+
+
 def resolve(spec: ModelSpec) -> Resolved:
     """Validate ``spec`` and return exact sympy data; raise ModelError naming the field."""
     if not isinstance(spec, (ChainModel, EnergyModel)):
@@ -585,7 +626,8 @@ def resolve(spec: ModelSpec) -> Resolved:
             _check_inertia(I, sym_sets, f"{fp}.link.inertia")
             rotation, deviation = exact_rotation(rpy)
             res.rotation_deviation = max(res.rotation_deviation, deviation)
-            res.joints.append(ResolvedJoint(j.name, types[k], axis, xyz, rotation, rpy, mass, com, I))
+            parent = _parent(j, k, coord_names, fp)
+            res.joints.append(ResolvedJoint(j.name, types[k], axis, xyz, rotation, rpy, mass, com, I, parent))
     else:
         escope = _Scope({**pnames, **{str(c): c for c in coords}, **{str(v): v for v in vels}})
         res.kinetic = escope.expr(spec.kinetic, "energy.kinetic")

@@ -54,7 +54,7 @@ def exact_angle(theta: sp.Expr) -> ExactAngle:
             return ExactAngle(sp.cos(angle), sp.sin(angle), float(abs(value - snapped)))
         quarter = int(mpmath.nint(value / (mpmath.pi / 2)))
         phi = value - quarter * mpmath.pi / 2
-        t = Fraction(str(mpmath.nstr(mpmath.tan(phi / 2), 35))).limit_denominator(_DENOMINATOR)
+        t = _rational_near(mpmath.tan(phi / 2))
         tq = sp.Rational(t.numerator, t.denominator)
         cphi, sphi = (1 - tq**2) / (1 + tq**2), 2 * tq / (1 + tq**2)
         encoded = quarter * mpmath.pi / 2 + 2 * mpmath.atan(mpmath.mpf(t.numerator) / t.denominator)
@@ -63,6 +63,16 @@ def exact_angle(theta: sp.Expr) -> ExactAngle:
     for _ in range(quarter % 4):
         cphi, sphi = -sphi, cphi
     return ExactAngle(cphi, sphi, deviation)
+
+
+def _rational_near(x: mpmath.mpf) -> Fraction:
+    """The rational nearest ``x`` with a denominator up to 10¹⁰ (within about 1e-20); for a tangent below
+    1e-9 (an angle a few 1e-12 rad off a quarter turn, as in ``1.57079632679``), which that bound would
+    round to 0 — a rotation 5e-12 rad off the file's —, the nearest with a denominator up to 10²⁰."""
+    exact_text = Fraction(str(mpmath.nstr(x, 35)))
+    if abs(x) < 1e-9:
+        return exact_text.limit_denominator(_DENOMINATOR**2)
+    return exact_text.limit_denominator(_DENOMINATOR)
 
 
 def exact_rotation(rpy: sp.Matrix) -> tuple[sp.Matrix, float]:

@@ -95,9 +95,19 @@ class Limits:
     upper: float
 
 
+BASE = ""
+"""``Joint.parent`` of a joint mounted on the base (the fixed root link)."""
+
+
 @dataclass(frozen=True)
 class Joint:
-    """One joint of a serial chain and the link that moves with it."""
+    """One joint of a kinematic tree and the link that moves with it.
+
+    parent: the name of the joint whose link this joint is mounted on; :data:`BASE` (``""``)
+        for the base; None (the default): the joint listed just before it (the base for the
+        first), which makes a plain list of joints a serial chain. A parent is listed before
+        its children, so the joints are in topological order (Featherstone's λ(i) < i).
+    """
 
     name: str
     type: JointType | str
@@ -107,6 +117,7 @@ class Joint:
     friction: Friction = Friction()
     limits: Limits | None = None
     description: str = ""
+    parent: str | None = None
 
 
 @dataclass(frozen=True)
@@ -122,9 +133,10 @@ class Coordinate:
 
 @dataclass(frozen=True)
 class ChainModel:
-    """A serial chain of rigid links (see the module docstring).
+    """A chain (or tree) of rigid links (see the module docstring).
 
-    joints: from the base outwards.
+    joints: from the base outwards; a joint's ``parent`` (default: the joint before it)
+        makes branches (a gripper's two fingers) — a kinematic tree.
     actuated: names of the joints that have an actuator; the others are passive.
     gravity: gravity acceleration vector in the base frame [m/s²], e.g. (0, "-g", 0).
     default_set: name of the parameter set formed by the parameters' own values.

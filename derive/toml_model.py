@@ -80,7 +80,7 @@ _TOP_ENERGY = {
     "set_points",
     "controllers",
 }
-_TOP_URDF = {"name", "kind", "description", "file", "passive", "symbolic", "set_points", "controllers"}
+_TOP_URDF = {"name", "kind", "description", "file", "passive", "symbolic", "lock", "set_points", "controllers"}
 
 
 def _table(value: Any, fieldpath: str) -> Mapping[str, Any]:
@@ -318,6 +318,17 @@ def _profile(data: Mapping[str, Any], kind: str) -> Any:
     return ModelProfile(emit=emit, reference=profile_for(kind).reference)
 
 
+def _lock_value(value: object, fieldpath: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ModelError(
+            "a locked joint's position must be a finite number [rad or m]",
+            field=fieldpath,
+            value=value,
+            hint="e.g. lock = { panda_finger_joint1 = 0.02 }",
+        )
+    return float(value)
+
+
 def _urdf(data: Mapping[str, Any], folder: Path) -> ModelSpec:
     from dataclasses import replace
 
@@ -335,6 +346,7 @@ def _urdf(data: Mapping[str, Any], folder: Path) -> ModelSpec:
             k: _table(v, f"set_points.{k}") for k, v in _table(data.get("set_points", {}), "set_points").items()
         },
         name=_str(data["name"], "name") if "name" in data else None,
+        lock={k: _lock_value(v, f"lock.{k}") for k, v in _table(data.get("lock", {}), "lock").items()},
     )
     if "description" in data:
         spec = replace(spec, description=_str(data["description"], "description"))

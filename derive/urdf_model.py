@@ -1,16 +1,23 @@
-"""URDF files as model sources: a serial chain of moving joints becomes a :class:`ChainModel`.
+"""URDF files as model sources: the tree of moving joints becomes a :class:`ChainModel`.
 
 Parsed with yourdfpy (no mesh is loaded). What real files hold is supported:
 
 - ``revolute`` and ``continuous`` joints (revolute), ``prismatic`` joints, with their limits;
 - ``fixed`` joints: the child link is merged into its parent body (mass, COM and inertia by
   the parallel-axis theorem) and the fixed transform is folded into the next joint's origin;
+- kinematic trees (a gripper's two fingers): each joint names its parent joint
+  (``Joint.parent``), parents before children;
+- locked joints (``lock``: joint -> position): held at that position, merged like a fixed
+  joint — the common way to drop a gripper; a ``<mimic>`` joint whose leader is locked is
+  held at ``multiplier·q + offset`` with it;
+- an undeclared root link (``world``, as Pinocchio and Drake accept it);
 - inertial origins with rpy (the inertia tensor is rotated into the link frame);
 - ``<dynamics damping friction>`` -> viscous and Coulomb friction of the joint;
 - gravity g = 9.81 m/s² along −z of the root link (parameter ``g``).
 
-Floating, planar and mimic joints and trees that are not chains get a ModelError. The
-coordinates are the moving joints in chain order from the root; actuated are all but
+Floating and planar joints (a free base), closed loops (a link with two parent joints) and
+mimic joints whose leader moves get a ModelError naming the joint and the fix. The
+coordinates are the moving joints from the root, parents first; actuated are all but
 ``passive``. Numbers stay numbers (exact decimals) unless their link is named in
 ``symbolic``: then its mass, COM and inertia become parameters ``m_<link>``,
 ``cx_<link>``…, ``Ixx_<link>``… with the file's values, so that the regressor and the
@@ -24,6 +31,7 @@ import logging
 import math
 import re
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -33,7 +41,7 @@ import sympy as sp
 from underact.derive.datafile import read_text
 from underact.derive.errors import ModelError
 from underact.derive.resolve import exact
-from underact.derive.spec import ChainModel, Friction, Joint, Limits, Link, Origin, Parameter
+from underact.derive.spec import BASE, ChainModel, Friction, Joint, Limits, Link, Origin, Parameter
 
 _MOVING = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic"}
 _INERTIA_NAMES = (("Ixx", 0, 0), ("Ixy", 0, 1), ("Ixz", 0, 2), ("Iyy", 1, 1), ("Iyz", 1, 2), ("Izz", 2, 2))
@@ -122,8 +130,14 @@ def load_urdf(
     symbolic: Sequence[str] = (),
     set_points: Mapping[str, Mapping[str, float]] | None = None,
     name: str | None = None,
+    lock: Mapping[str, float] | None = None,
 ) -> ChainModel:
-    """The serial chain of the URDF file ``path`` (see the module docstring)."""
+    """The kinematic tree of the URDF file ``path`` (see the module docstring).
+
+    passive: URDF names of the moving joints that have no actuator.
+    symbolic: URDF names of links whose mass, COM and inertia become parameters.
+    lock: URDF joint name -> position [rad or m] at which that joint is held (a fixed joint there).
+    """
     import yourdfpy
 
     source = str(path)
@@ -143,113 +157,120 @@ def load_urdf(
         raise ModelError(f"not a valid URDF file: {type(err).__name__}: {err}", source=source) from None
     robot = urdf.robot
     try:
-        return _chain(robot, passive, symbolic, set_points or {}, name)
+        return _tree(robot, passive, symbolic, set_points or {}, name, dict(lock or {}))
     except ModelError as err:
         raise err.with_source(source) from None
 
 
-def _chain(
-    robot: Any,
-    passive: Sequence[str],
-    symbolic: Sequence[str],
-    set_points: Mapping[str, Mapping[str, float]],
-    name: str | None,
-) -> ChainModel:
-    links = {link.name: link for link in robot.links}
-    children: dict[str, list[Any]] = {n: [] for n in links}
-    parents = set()
+def _check_joints(robot: Any, links: Mapping[str, Any]) -> str | None:
+    """Refuse what underact does not model, naming the joint; return an undeclared root link's name (``world``)."""
+    undeclared: set[str] = set()
+    child_of: dict[str, str] = {}
     for j in robot.joints:
-        if j.parent not in links or j.child not in links:
+        if j.type in ("floating", "planar"):
             raise ModelError(
-                "joint names a link the file does not define", field=f"joint {j.name}", value=f"{j.parent} -> {j.child}"
-            )
-        if j.mimic is not None:
-            raise ModelError(
-                "mimic joints are not supported",
-                field=f"joint {j.name}.mimic",
-                value=j.mimic.joint,
-                hint="model the coupled joints as one coordinate",
+                f"{j.type} joints are not supported: underact models fixed-base manipulators",
+                field=f"joint {j.name}.type",
+                value=j.type,
+                hint=f"fix the base: make joint {j.name} `fixed` (or remove it and start the file at the robot's base)",
             )
         if j.type not in _MOVING and j.type != "fixed":
             raise ModelError(
                 f"{j.type} joints are not supported",
                 field=f"joint {j.name}.type",
                 value=j.type,
-                hint="underact models serial chains of revolute, continuous, prismatic and fixed joints",
+                hint="underact models revolute, continuous, prismatic and fixed joints",
             )
+        if j.child not in links:
+            raise ModelError(
+                "joint names a child link the file does not define", field=f"joint {j.name}.child", value=j.child
+            )
+        if j.child in child_of:
+            raise ModelError(
+                f"link {j.child} is the child of two joints ({child_of[j.child]} and {j.name}): a closed kinematic "
+                "loop, which a URDF tree cannot describe",
+                field=f"joint {j.name}.child",
+                value=j.child,
+                hint="open the loop: keep one of the two joints (underact models trees of rigid links)",
+            )
+        child_of[j.child] = j.name
+        if j.parent not in links:
+            undeclared.add(j.parent)
+    if len(undeclared) > 1:
+        raise ModelError(
+            "joints name parent links the file does not define",
+            field="joints",
+            value=sorted(undeclared),
+            hint="declare the links (one undeclared root, such as `world`, is accepted)",
+        )
+    return next(iter(undeclared), None)
+
+
+def _tree(
+    robot: Any,
+    passive: Sequence[str],
+    symbolic: Sequence[str],
+    set_points: Mapping[str, Mapping[str, float]],
+    name: str | None,
+    lock: dict[str, float],
+) -> ChainModel:
+    links = {link.name: link for link in robot.links}
+    world = _check_joints(robot, links)
+    by_name = {j.name: j for j in robot.joints}
+    locked = _locked_positions(robot, by_name, lock)
+    children: dict[str, list[Any]] = {n: [] for n in [*links, *([world] if world else [])]}
+    for j in robot.joints:
         children[j.parent].append(j)
-        parents.add(j.child)
-    roots = [n for n in links if n not in parents]
+    child_links = {j.child for j in robot.joints}
+    roots = [n for n in children if n not in child_links]
     if len(roots) != 1:
-        raise ModelError("a chain needs exactly one root link", field="links", value=roots)
+        raise ModelError(
+            "a robot needs exactly one root link (the base)",
+            field="links",
+            value=roots,
+            hint="connect every link to the base by a joint",
+        )
     symbolic_set = set(symbolic)
     unknown = symbolic_set - set(links)
     if unknown:
         raise ModelError("unknown link", field="symbolic", value=sorted(unknown), hint=f"links: {', '.join(links)}")
 
     parameters: list[Parameter] = [Parameter("g", 9.81, "m/s^2", "gravitational acceleration")]
+    inertial = _Inertials(symbolic_set, parameters)
     joints: list[Joint] = []
+    # grow the tree from the root, depth first (siblings in the file's order): a body collects its link and the
+    # links fixed (or locked) to it; each moving joint leaving it moves a child body. Parents precede children.
+    order = {j.name: k for k, j in enumerate(robot.joints)}
 
-    def inertial_of(link: Any) -> tuple[sp.Expr, sp.Matrix, sp.Matrix]:
-        """(mass, COM, inertia about the COM) in the link frame."""
-        inertial = link.inertial
-        if inertial is None:
-            return sp.Integer(0), sp.zeros(3, 1), sp.zeros(3, 3)
-        T = np.eye(4) if inertial.origin is None else np.asarray(inertial.origin, float)
-        I_frame = np.asarray(inertial.inertia if inertial.inertia is not None else np.zeros((3, 3)), float)
-        R = _mat(T[:3, :3])
-        I_exact = R * _mat(I_frame) * R.T  # exactly symmetric
-        com_num, I_num = T[:3, 3], np.array(I_exact.tolist(), float)
-        if link.name not in symbolic_set:
-            return _num(inertial.mass or 0.0), _mat(com_num.reshape(3, 1)), I_exact
-        tag = identifier(link.name)
-        m = sp.Symbol(f"m_{tag}")
-        parameters.append(Parameter(str(m), float(inertial.mass or 0.0), "kg", f"mass of link {link.name}"))
-        com = []
-        for axis, value in zip("xyz", com_num):
-            s = sp.Symbol(f"c{axis}_{tag}")
-            parameters.append(Parameter(str(s), float(value), "m", f"COM of link {link.name} along {axis}"))
-            com.append(s)
-        I = sp.zeros(3, 3)
-        for label, a, b in _INERTIA_NAMES:
-            s = sp.Symbol(f"{label}_{tag}")
-            parameters.append(Parameter(str(s), float(I_num[a, b]), "kg*m^2", f"inertia of link {link.name}"))
-            I[a, b] = I[b, a] = s
-        return m, sp.Matrix(com), I
-
-    # walk the chain: a body collects its link and the links fixed to it; one moving joint continues it
-    body = _Body()
-    frontier: list[tuple[Any, np.ndarray]] = [(links[roots[0]], np.eye(4))]
-    moving: list[tuple[Any, np.ndarray]] = []
-    while True:
+    def body_of(first: str) -> tuple[_Body, list[tuple[Any, np.ndarray]]]:
+        body = _Body()
+        frontier: list[tuple[str, np.ndarray]] = [(first, np.eye(4))]
+        leaving: list[tuple[Any, np.ndarray]] = []
         while frontier:
-            link, T = frontier.pop()
-            m, c, I = inertial_of(link)
-            R, p = _mat(T[:3, :3]), _mat(T[:3, 3].reshape(3, 1))
-            body.add(m, R * c + p, R * I * R.T)
-            for j in children[link.name]:
+            link_name, T = frontier.pop()
+            if link_name in links:
+                m, c, I = inertial.of(links[link_name])
+                R, p = _mat(T[:3, :3]), _mat(T[:3, 3].reshape(3, 1))
+                body.add(m, R * c + p, R * I * R.T)
+            for j in children[link_name]:
                 T_j = T @ (np.eye(4) if j.origin is None else np.asarray(j.origin, float))
                 if j.type == "fixed":
-                    frontier.append((links[j.child], T_j))
+                    frontier.append((j.child, T_j))
+                elif j.name in locked:
+                    frontier.append((j.child, T_j @ _motion(j, locked[j.name])))
                 else:
-                    moving.append((j, T_j))
-        if joints:
-            joints[-1] = _with_link(joints[-1], body.link())
-        if not moving:
-            break
-        if len(moving) > 1:
-            raise ModelError(
-                "the moving joints do not form a chain: a body has several",
-                field="joints",
-                value=[j.name for j, _ in moving],
-                hint="underact models serial chains",
-            )
-        j, T = moving.pop()
-        joints.append(_joint(j, T))
-        body = _Body()
-        frontier = [(links[j.child], np.eye(4))]
+                    leaving.append((j, T_j))
+        return body, sorted(leaving, key=lambda item: order[item[0].name])
+
+    _, leaving = body_of(roots[0])  # the base: fixed, its mass bears on nothing
+    stack = [(j, T, BASE) for j, T in reversed(leaving)]
+    while stack:
+        j, T, parent = stack.pop()
+        body, leaving = body_of(j.child)
+        joints.append(replace(_joint(j, T, parent), link=body.link()))
+        stack += [(jj, TT, joints[-1].name) for jj, TT in reversed(leaving)]
     if not joints:
-        raise ModelError("the file has no moving joint", field="joints")
+        raise ModelError("the file has no moving joint", field="joints", hint="lock fewer joints")
     coordinate_names = [jt.name for jt in joints]
     by_urdf = {j.name: identifier(j.name) for j in robot.joints}
     passive_ids = []
@@ -261,18 +282,139 @@ def _chain(
         passive_ids.append(by_urdf[p])
     if joints[0].link.mass == 0 and len(joints) == 1:
         raise ModelError("the only moving link has no mass", field="links")
+    described = f"URDF robot {robot.name}" + (f", locked: {_lock_text(locked)}" if locked else "")
     return ChainModel(
         name=name or identifier(robot.name),
         joints=joints,
         actuated=[n for n in coordinate_names if n not in passive_ids],
         parameters=parameters,
         gravity=(0, 0, "-g"),
-        description=f"URDF robot {robot.name}",
+        description=described,
         set_points={k: dict(v) for k, v in set_points.items()},
     )
 
 
-def _joint(j: Any, T: np.ndarray) -> Joint:
+def _lock_text(locked: Mapping[str, float]) -> str:
+    return ", ".join(f"{k}={v:g}" for k, v in locked.items())
+
+
+def _locked_positions(robot: Any, by_name: Mapping[str, Any], lock: Mapping[str, float]) -> dict[str, float]:
+    """URDF joint name -> held position, for the joints ``lock`` names and the mimic joints that follow them.
+
+    A mimic joint (``<mimic joint="J" multiplier="k" offset="c"/>``) sits at k·q_J + c: locked with J. A
+    mimic joint whose leader moves is refused with the fix (lock the leader).
+    """
+    moving = [j.name for j in robot.joints if j.type in _MOVING]
+    out: dict[str, float] = {}
+    for joint_name, value in lock.items():
+        if joint_name not in by_name or by_name[joint_name].type not in _MOVING:
+            raise ModelError(
+                "unknown moving joint",
+                field="lock",
+                value=joint_name,
+                hint=f"moving joints: {', '.join(moving)}",
+            )
+        if by_name[joint_name].mimic is not None:
+            raise ModelError(
+                "a mimic joint follows its leader: lock the leader instead",
+                field="lock",
+                value=joint_name,
+                hint=f"lock {by_name[joint_name].mimic.joint}",
+            )
+        if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+            raise ModelError(
+                "a locked joint's position must be a finite number", field=f"lock.{joint_name}", value=value
+            )
+        out[joint_name] = _within_limits(by_name[joint_name], float(value), f"lock.{joint_name}")
+    for j in robot.joints:
+        if j.mimic is None or j.type not in _MOVING:
+            continue
+        leader = j.mimic.joint
+        if leader not in by_name or by_name[leader].type not in _MOVING:
+            raise ModelError(
+                "a mimic joint must follow a moving joint of the file",
+                field=f"joint {j.name}.mimic",
+                value=leader,
+                hint=f"moving joints: {', '.join(moving)}",
+            )
+        if leader not in out:
+            raise ModelError(
+                f"joint {j.name} mimics joint {leader}, which moves: coupled coordinates are not supported yet",
+                field=f"joint {j.name}.mimic",
+                value=leader,
+                hint=f"hold both at a position: --lock {leader}=VALUE (or `lock = {{ {leader} = VALUE }}` in a model "
+                "file), the common way to drop a gripper",
+            )
+        multiplier = 1.0 if j.mimic.multiplier is None else float(j.mimic.multiplier)
+        offset = 0.0 if j.mimic.offset is None else float(j.mimic.offset)
+        out[j.name] = multiplier * out[leader] + offset
+    return out
+
+
+def _within_limits(j: Any, value: float, fieldpath: str) -> float:
+    if j.type != "continuous" and j.limit is not None and None not in (j.limit.lower, j.limit.upper):
+        lower, upper = float(j.limit.lower), float(j.limit.upper)
+        if lower < upper and not lower - 1e-12 <= value <= upper + 1e-12:
+            raise ModelError(
+                "the locked position is outside the joint's limits",
+                field=fieldpath,
+                value=value,
+                hint=f"give a value in [{lower:g}, {upper:g}]",
+            )
+    return value
+
+
+def _motion(j: Any, value: float) -> np.ndarray:
+    """The 4×4 transform of joint ``j``'s motion by ``value`` about/along its axis (in its own frame)."""
+    axis = np.asarray(j.axis if j.axis is not None else (1.0, 0.0, 0.0), float)
+    norm = float(np.linalg.norm(axis))
+    if not norm > 0:
+        raise ModelError("axis has zero length", field=f"joint {j.name}.axis", value=axis.tolist())
+    u = axis / norm
+    T = np.eye(4)
+    if _MOVING[j.type] == "prismatic":
+        T[:3, 3] = u * value
+    else:
+        K = np.array([[0, -u[2], u[1]], [u[2], 0, -u[0]], [-u[1], u[0], 0]])
+        T[:3, :3] = np.eye(3) + math.sin(value) * K + (1 - math.cos(value)) * (K @ K)
+    return T
+
+
+class _Inertials:
+    """Each link's (mass, COM, inertia about the COM) in its frame; symbolic links as parameters."""
+
+    def __init__(self, symbolic: set[str], parameters: list[Parameter]) -> None:
+        self.symbolic = symbolic
+        self.parameters = parameters
+
+    def of(self, link: Any) -> tuple[sp.Expr, sp.Matrix, sp.Matrix]:
+        inertial = link.inertial
+        if inertial is None:
+            return sp.Integer(0), sp.zeros(3, 1), sp.zeros(3, 3)
+        T = np.eye(4) if inertial.origin is None else np.asarray(inertial.origin, float)
+        I_frame = np.asarray(inertial.inertia if inertial.inertia is not None else np.zeros((3, 3)), float)
+        R = _mat(T[:3, :3])
+        I_exact = R * _mat(I_frame) * R.T  # exactly symmetric
+        com_num, I_num = T[:3, 3], np.array(I_exact.tolist(), float)
+        if link.name not in self.symbolic:
+            return _num(inertial.mass or 0.0), _mat(com_num.reshape(3, 1)), I_exact
+        tag = identifier(link.name)
+        m = sp.Symbol(f"m_{tag}")
+        self.parameters.append(Parameter(str(m), float(inertial.mass or 0.0), "kg", f"mass of link {link.name}"))
+        com = []
+        for axis, value in zip("xyz", com_num):
+            s = sp.Symbol(f"c{axis}_{tag}")
+            self.parameters.append(Parameter(str(s), float(value), "m", f"COM of link {link.name} along {axis}"))
+            com.append(s)
+        I = sp.zeros(3, 3)
+        for label, a, b in _INERTIA_NAMES:
+            s = sp.Symbol(f"{label}_{tag}")
+            self.parameters.append(Parameter(str(s), float(I_num[a, b]), "kg*m^2", f"inertia of link {link.name}"))
+            I[a, b] = I[b, a] = s
+        return m, sp.Matrix(com), I
+
+
+def _joint(j: Any, T: np.ndarray, parent: str) -> Joint:
     kind = _MOVING[j.type]
     axis = np.asarray(j.axis if j.axis is not None else (1.0, 0.0, 0.0), float)
     if not np.linalg.norm(axis) > 0:
@@ -294,10 +436,5 @@ def _joint(j: Any, T: np.ndarray) -> Joint:
         friction=friction,
         limits=limits,
         description=f"URDF joint {j.name} ({j.type}), moves link {j.child}",
+        parent=parent,
     )
-
-
-def _with_link(joint: Joint, link: Link) -> Joint:
-    from dataclasses import replace
-
-    return replace(joint, link=link)

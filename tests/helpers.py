@@ -98,3 +98,60 @@ def random_chain_urdf(seed: int, joints: int, planar: bool) -> str:
             )
     parts.append("</robot>")
     return "\n".join(parts)
+
+
+def random_tree_urdf(seed: int, branch: int, world: bool = True) -> str:
+    """A seeded random spatial tree: a trunk joint carrying two branches of ``branch`` joints each (a gripper's
+    fingers, a two-armed torso), mounted on a root link ``world`` (declared unless ``world`` is False, as in
+    Drake's files; Pinocchio's URDF parser needs it declared)."""
+    rng = np.random.default_rng(seed)
+    parts = [f'<robot name="tree{seed}"><link name="base"/>' + ('<link name="world"/>' if world else "")]
+    parts.append('<joint name="mount" type="fixed"><parent link="world"/><child link="base"/></joint>')
+
+    def joint(name: str, parent: str, child: str, kind: str) -> None:
+        axis = " ".join(_f(v) for v in rng.normal(size=3))
+        xyz = " ".join(_f(v) for v in (rng.uniform(0.05, 0.4), *rng.uniform(-0.1, 0.1, 2)))
+        rpy = " ".join(_f(v) for v in rng.uniform(-math.pi, math.pi, 3))
+        parts.append(
+            f'<link name="{child}"><inertial><origin xyz="{_f(rng.uniform(0, 0.2))} {_f(rng.uniform(-0.05, 0.05))} '
+            f'{_f(rng.uniform(-0.05, 0.05))}"/><mass value="{_f(rng.uniform(0.2, 2.0))}"/>{_inertia_xml(rng)}'
+            "</inertial></link>"
+        )
+        parts.append(
+            f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
+            f'<origin xyz="{xyz}" rpy="{rpy}"/><axis xyz="{axis}"/>'
+            '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint>'
+        )
+
+    joint("trunk", "base", "torso", "revolute")
+    for side in ("left", "right"):
+        parent = "torso"
+        for k in range(branch):
+            kind = "prismatic" if (side == "right" and k == branch - 1) else "revolute"
+            joint(f"{side}{k}", parent, f"{side}_link{k}", kind)
+            parent = f"{side}_link{k}"
+    parts.append("</robot>")
+    return "\n".join(parts)
+
+
+ROBOT_DATA = "example-robot-data"  # the test extra's package of public robot descriptions (BSD-3-Clause)
+
+
+def public_robot(relative: str) -> Path:
+    """A file of the ``example-robot-data`` package, unedited (e.g. ``panda_description/urdf/panda.urdf``).
+
+    The package (PyPI, the test extra) installs the robots' descriptions with their licences under
+    ``cmeel.prefix/share/example-robot-data/robots``; a test that needs one is skipped without it.
+    """
+    import importlib.metadata
+
+    import pytest
+
+    try:
+        dist = importlib.metadata.distribution(ROBOT_DATA)
+    except importlib.metadata.PackageNotFoundError:
+        pytest.skip(f"the {ROBOT_DATA} package (test extra) is not installed")
+    path = Path(str(dist.locate_file(f"cmeel.prefix/share/example-robot-data/robots/{relative}")))
+    if not path.is_file():
+        pytest.fail(f"{ROBOT_DATA} {dist.version} has no {relative}")
+    return path

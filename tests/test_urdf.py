@@ -68,8 +68,10 @@ def test_urdf_dynamics_equal_the_rnea_reference_and_derive_fast() -> None:
             '<joint name="j1" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>'
             '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint>'
             '<joint name="j2" type="revolute"><parent link="a"/><child link="c"/><axis xyz="0 0 1"/>'
+            '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint>'
+            '<joint name="j3" type="revolute"><parent link="b"/><child link="c"/><axis xyz="0 0 1"/>'
             '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>',
-            "do not form a chain",
+            "closed kinematic loop",
         ),
         ('<robot name="r"><link name="a"/></robot>', "no moving joint"),
         ("<robot name=", "not well-formed XML"),

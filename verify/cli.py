@@ -16,7 +16,14 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from underact.derive.cli import add_commands as add_derive_commands
-from underact.derive.cli import add_model_arguments, add_parameter_set_argument, derive_args, derive_spec, table
+from underact.derive.cli import (
+    add_lock_argument,
+    add_model_arguments,
+    add_parameter_set_argument,
+    derive_args,
+    derive_spec,
+    table,
+)
 from underact.derive.cliargs import LINK_LIST, LINKS, SAMPLES, SEED, Parser, integer, real
 from underact.derive.errors import ModelError, UnderactError
 from underact.derive.models import BUILTINS, get
@@ -363,6 +370,8 @@ def regenerate_command(args: argparse.Namespace) -> str:
         parts += ["--links", str(args.links)]
     if args.passive is not None:
         parts += ["--passive", shlex.quote(args.passive)]
+    for item in getattr(args, "lock", None) or ():
+        parts += ["--lock", shlex.quote(item)]
     if args.precision != "double":
         parts += ["--precision", args.precision]
     if args.symbolic_parameters:
@@ -600,6 +609,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--links", type=LINKS, help="MODEL nlink: number of links (2…10)")
     p.add_argument("--passive", help="MODEL: passive joints (nlink: numbers; a URDF: joint names)")
+    add_lock_argument(p)
     add_parameter_set_argument(p)
     p.add_argument(
         "--no-cache",
@@ -688,7 +698,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="keep parameters as an input vector p instead of folding nominal values in",
     )
     p.add_argument("--links", type=LINKS, help="nlink: number of links (2…10)")
-    p.add_argument("--passive", help="nlink: comma-separated passive joint numbers")
+    p.add_argument("--passive", help="passive joints: nlink: numbers, e.g. 2,3; a URDF file: joint names, e.g. elbow")
+    add_lock_argument(p)
     add_parameter_set_argument(p)
     p.add_argument(
         "--no-cache",

@@ -50,11 +50,13 @@ class TracedJoint:
     mass: ca.SX
     com: ca.SX
     inertia: ca.SX
+    parent: int = -1  # λ(k): the joint this one is mounted on, −1 for the base
 
 
 @dataclass(frozen=True)
 class TracedChain:
-    """A serial chain's joints and gravity [m/s²] (3, 1) as CasADi values."""
+    """A chain's (or tree's) joints and gravity [m/s²] (3, 1) as CasADi values; joint k's parent
+    λ(k) < k (a serial chain: λ(k) = k − 1)."""
 
     joints: tuple[TracedJoint, ...]
     gravity: ca.SX
@@ -62,6 +64,10 @@ class TracedChain:
     @property
     def n(self) -> int:
         return len(self.joints)
+
+    @property
+    def parents(self) -> list[int]:
+        return [j.parent for j in self.joints]
 
 
 def trace_chain(res: Resolved, sub: Mapping[sp.Symbol, ca.SX], values: Mapping[sp.Symbol, sp.Expr]) -> TracedChain:
@@ -90,6 +96,7 @@ def trace_chain(res: Resolved, sub: Mapping[sp.Symbol, ca.SX], values: Mapping[s
                 mass=conv(sp.Matrix([j.mass])),
                 com=conv(j.com),
                 inertia=conv(j.inertia),
+                parent=j.parent,
             )
         )
     return TracedChain(tuple(joints), conv(res.gravity))
@@ -139,11 +146,11 @@ def rnea(chain: TracedChain, q: ca.SX, qd: ca.SX, qdd: ca.SX, gravity: bool = Tr
     acceleration of the base (a_0 = −g), dropped when ``gravity`` is False.
     """
     links = _placements(chain, q)
-    w = ca.SX.zeros(3, 1)
-    dw = ca.SX.zeros(3, 1)
-    a = -chain.gravity if gravity else ca.SX.zeros(3, 1)
+    base = (ca.SX.zeros(3, 1), ca.SX.zeros(3, 1), -chain.gravity if gravity else ca.SX.zeros(3, 1))
+    motion: list[tuple[ca.SX, ca.SX, ca.SX]] = []  # (ω, ω', a) of each link, in its frame
     forces = []
     for k, (j, L) in enumerate(zip(chain.joints, links)):
+        w, dw, a = base if j.parent < 0 else motion[j.parent]
         Et = L.E.T
         w_in = ca.mtimes(Et, w)
         a = ca.mtimes(Et, a + ca.cross(dw, L.p) + ca.cross(w, ca.cross(w, L.p)))
@@ -154,26 +161,20 @@ def rnea(chain: TracedChain, q: ca.SX, qd: ca.SX, qdd: ca.SX, gravity: bool = Tr
         else:
             w = w_in
             a = a + 2 * ca.cross(w_in, L.s_v * qd[k]) + L.s_v * qdd[k]
+        motion.append((w, dw, a))
         a_com = a + ca.cross(dw, j.com) + ca.cross(w, ca.cross(w, j.com))
         f_c = j.mass * a_com
         n_c = ca.mtimes(j.inertia, dw) + ca.cross(w, ca.mtimes(j.inertia, w))
-        forces.append((f_c, n_c))
+        forces.append((f_c, n_c + ca.cross(j.com, f_c)))  # about frame k's origin; children add theirs
     tau = [ca.SX(0)] * chain.n
-    f_next = ca.SX.zeros(3, 1)
-    n_next = ca.SX.zeros(3, 1)
     for k in reversed(range(chain.n)):
         j, L = chain.joints[k], links[k]
-        f_c, n_c = forces[k]
-        if k + 1 < chain.n:
-            L1 = links[k + 1]
-            f_child = ca.mtimes(L1.E, f_next)
-            n_child = ca.mtimes(L1.E, n_next) + ca.cross(L1.p, f_child)
-        else:
-            f_child = n_child = ca.SX.zeros(3, 1)
-        f = f_c + f_child
-        n = n_c + ca.cross(j.com, f_c) + n_child
+        f, n = forces[k]
         tau[k] = ca.dot(L.s_w, n) + ca.dot(L.s_v, f)
-        f_next, n_next = f, n
+        if j.parent >= 0:
+            f_parent = ca.mtimes(L.E, f)
+            fp, np_ = forces[j.parent]
+            forces[j.parent] = (fp + f_parent, np_ + (ca.mtimes(L.E, n) + ca.cross(L.p, f_parent)))
     return ca.vertcat(*tau)
 
 
@@ -207,15 +208,19 @@ def crba(chain: TracedChain, q: ca.SX) -> ca.SX:
     n = chain.n
     X = [_motion_transform(L) for L in links]
     S = [_motion_subspace(L) for L in links]
+    parent = chain.parents
     Ic = [_spatial_inertia(j) for j in chain.joints]
-    for k in reversed(range(1, n)):
-        Ic[k - 1] = Ic[k - 1] + ca.mtimes([X[k].T, Ic[k], X[k]])
+    for k in reversed(range(n)):
+        if parent[k] >= 0:
+            Ic[parent[k]] = Ic[parent[k]] + ca.mtimes([X[k].T, Ic[k], X[k]])
     H = ca.SX(n, n)
     for i in range(n):
         F = ca.mtimes(Ic[i], S[i])
         H[i, i] = ca.dot(S[i], F)
-        for j in reversed(range(i)):
-            F = ca.mtimes(X[j + 1].T, F)
+        j = i
+        while parent[j] >= 0:  # up the path to the base; joints off it couple with i through nothing
+            F = ca.mtimes(X[j].T, F)
+            j = parent[j]
             H[i, j] = ca.dot(F, S[j])
             H[j, i] = H[i, j]
     return H
@@ -228,12 +233,13 @@ def aba(chain: TracedChain, q: ca.SX, qd: ca.SX, tau: ca.SX) -> ca.SX:
     n = chain.n
     X = [_motion_transform(L) for L in links]
     S = [_motion_subspace(L) for L in links]
-    v = []
+    v: list[ca.SX] = []
     c = []
     IA = []
     pA = []
-    v_prev = ca.SX.zeros(6, 1)
+    parent = chain.parents
     for k in range(n):
+        v_prev = ca.SX.zeros(6, 1) if parent[k] < 0 else v[parent[k]]
         vJ = S[k] * qd[k]
         vk = ca.mtimes(X[k], v_prev) + vJ
         v.append(vk)
@@ -241,7 +247,6 @@ def aba(chain: TracedChain, q: ca.SX, qd: ca.SX, tau: ca.SX) -> ca.SX:
         Ik = _spatial_inertia(chain.joints[k])
         IA.append(Ik)
         pA.append(_crf(vk, ca.mtimes(Ik, vk)))
-        v_prev = vk
     U = [ca.SX.zeros(6, 1)] * n  # filled from the tip down
     d = [ca.SX(0)] * n
     u = [ca.SX(0)] * n
@@ -249,17 +254,18 @@ def aba(chain: TracedChain, q: ca.SX, qd: ca.SX, tau: ca.SX) -> ca.SX:
         U[k] = ca.mtimes(IA[k], S[k])
         d[k] = ca.dot(S[k], U[k])
         u[k] = tau[k] - ca.dot(S[k], pA[k])
-        if k > 0:
+        if parent[k] >= 0:
             Ia = IA[k] - ca.mtimes(U[k], U[k].T) / d[k]
             pa = pA[k] + ca.mtimes(Ia, c[k]) + U[k] * u[k] / d[k]
-            IA[k - 1] = IA[k - 1] + ca.mtimes([X[k].T, Ia, X[k]])
-            pA[k - 1] = pA[k - 1] + ca.mtimes(X[k].T, pa)
-    a_prev = ca.vertcat(ca.SX.zeros(3, 1), -chain.gravity)
+            IA[parent[k]] = IA[parent[k]] + ca.mtimes([X[k].T, Ia, X[k]])
+            pA[parent[k]] = pA[parent[k]] + ca.mtimes(X[k].T, pa)
+    a_base = ca.vertcat(ca.SX.zeros(3, 1), -chain.gravity)
+    acc: list[ca.SX] = []
     qdd = [ca.SX(0)] * n
     for k in range(n):
-        a_k = ca.mtimes(X[k], a_prev) + c[k]
+        a_k = ca.mtimes(X[k], a_base if parent[k] < 0 else acc[parent[k]]) + c[k]
         qdd[k] = (u[k] - ca.dot(U[k], a_k)) / d[k]
-        a_prev = a_k + S[k] * qdd[k]
+        acc.append(a_k + S[k] * qdd[k])
     return ca.vertcat(*qdd)
 
 

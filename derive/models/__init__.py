@@ -6,7 +6,7 @@ knows about it besides its mechanics). :func:`load` turns what a user typed into
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 from underact.derive.errors import ModelError
@@ -60,11 +60,25 @@ def is_model_file(source: str) -> bool:
         return False
 
 
-def load(source: str, links: int | None = None, passive: Sequence[str] | None = None) -> ModelSpec:
+def load(
+    source: str,
+    links: int | None = None,
+    passive: Sequence[str] | None = None,
+    lock: Mapping[str, float] | None = None,
+) -> ModelSpec:
     """A built-in model by name, or a model file by path: TOML (``.toml``) or URDF (``.urdf``).
 
     passive: nlink: joint numbers (1-based); a URDF: names of the moving joints without an actuator.
+    lock: a URDF: joint name -> the position [rad or m] it is held at (a gripper dropped; see
+        :func:`underact.derive.urdf_model.load_urdf`).
     """
+    if lock and not (is_model_file(source) and source.endswith(".urdf")):
+        raise ModelError(
+            "--lock applies to URDF files",
+            field="--lock",
+            value=",".join(lock),
+            hint='a model file of kind "urdf" takes `lock = { joint = value }`; a chain lists only its moving joints',
+        )
     if is_model_file(source):
         if links is not None:
             raise ModelError(
@@ -76,7 +90,7 @@ def load(source: str, links: int | None = None, passive: Sequence[str] | None = 
         if source.endswith(".urdf"):
             from underact.derive.urdf_model import load_urdf
 
-            return load_urdf(source, passive=list(passive or ()))
+            return load_urdf(source, passive=list(passive or ()), lock=lock)
         if passive is not None:
             raise ModelError(
                 "--passive applies to nlink and URDF files",

@@ -65,6 +65,7 @@ class ChainReference:
     viscous: np.ndarray
     coulomb: np.ndarray
     actuated: list[int]
+    parents: list[int] | None = None  # λ(k), −1 for the base; None: a serial chain (k − 1)
 
     @staticmethod
     def from_resolved(res: Resolved, values: Mapping[object, float], dtype: type = np.float64) -> ChainReference:
@@ -92,11 +93,16 @@ class ChainReference:
             viscous=vec(res.viscous),
             coulomb=vec(res.coulomb),
             actuated=list(res.actuated),
+            parents=[j.parent for j in J],
         )
 
     @property
     def n(self) -> int:
         return len(self.types)
+
+    @property
+    def parent(self) -> list[int]:
+        return list(range(-1, self.n - 1)) if self.parents is None else list(self.parents)
 
     def rnea(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, gravity: bool = True) -> np.ndarray:
         """τ = H q'' + C q' + G (no friction) by Newton–Euler in each link frame.
@@ -109,11 +115,18 @@ class ChainReference:
         dtype = np.result_type(q, qd, qdd, float)
         mv = lambda R, v: (R @ v[..., None])[..., 0]  # noqa: E731  (batched R v; matmul is much faster than einsum here)
         mtv = lambda R, v: (np.swapaxes(R, -1, -2) @ v[..., None])[..., 0]  # noqa: E731
-        w = np.zeros((N, 3), dtype)
-        dw = np.zeros((N, 3), dtype)
-        a = np.tile(-self.gravity if gravity else np.zeros(3), (N, 1)).astype(dtype)  # base acceleration: gravity trick
+        base = (
+            np.zeros((N, 3), dtype),
+            np.zeros((N, 3), dtype),
+            np.tile(-self.gravity if gravity else np.zeros(3), (N, 1)).astype(
+                dtype
+            ),  # base acceleration: gravity trick
+        )
+        parent = self.parent
         Rs, ps, f_list, n_list = [], [], [], []
+        motion: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         for k in range(n):
+            w, dw, a = base if parent[k] < 0 else motion[parent[k]]
             Rf = np.broadcast_to(self.R0[k], (N, 3, 3))
             z = self.axes[k]
             if self.types[k] is JointType.REVOLUTE:
@@ -133,6 +146,7 @@ class ChainReference:
                 w = w_in
                 dw = mtv(R, dw)
                 a = mtv(R, a_origin) + z[None, :] * qdd[:, k : k + 1] + 2 * _cross(w, z[None, :] * qd[:, k : k + 1])
+            motion.append((w, dw, a))
             c = self.com[k][None, :]
             ac = a + _cross(dw, c) + _cross(w, _cross(w, c))
             F = self.mass[k] * ac
@@ -143,17 +157,13 @@ class ChainReference:
             f_list.append(F)
             n_list.append(Nn + _cross(c, F))
         tau = np.zeros((N, n), dtype)
-        f_child = np.zeros((N, 3), dtype)
-        n_child = np.zeros((N, 3), dtype)
-        for k in reversed(range(n)):
-            if k + 1 < n:
-                fc = mv(Rs[k + 1], f_child)
-                f_tot = f_list[k] + fc
-                n_tot = n_list[k] + mv(Rs[k + 1], n_child) + _cross(ps[k + 1], fc)
-            else:
-                f_tot, n_tot = f_list[k], n_list[k]
+        for k in reversed(range(n)):  # children (k > λ(k)) pass their totals on before their parent is read
+            f_tot, n_tot = f_list[k], n_list[k]
             tau[:, k] = (n_tot if self.types[k] is JointType.REVOLUTE else f_tot) @ self.axes[k]
-            f_child, n_child = f_tot, n_tot
+            if parent[k] >= 0:
+                fc = mv(Rs[k], f_tot)
+                f_list[parent[k]] = f_list[parent[k]] + fc
+                n_list[parent[k]] = n_list[parent[k]] + mv(Rs[k], n_tot) + _cross(ps[k], fc)
         return tau[0] if single else tau
 
     def gravity_vector(self, q: np.ndarray) -> np.ndarray:
@@ -210,16 +220,18 @@ class ChainReference:
         """World positions of the link COMs by forward kinematics: n arrays of shape (N, 3)."""
         q2 = np.atleast_2d(q)
         N = q2.shape[0]
-        R = np.tile(np.eye(3), (N, 1, 1))
-        p = np.zeros((N, 3))
+        parent = self.parent
+        frames: list[tuple[np.ndarray, np.ndarray]] = []
         out = []
         for k in range(self.n):
+            R, p = (np.tile(np.eye(3), (N, 1, 1)), np.zeros((N, 3))) if parent[k] < 0 else frames[parent[k]]
             p = p + np.einsum("nij,j->ni", R, self.xyz[k])
             R = R @ self.R0[k]
             if self.types[k] is JointType.REVOLUTE:
                 R = np.einsum("nij,njk->nik", R, _axis_rot_batch(self.axes[k], q2[:, k]))
             else:
                 p = p + np.einsum("nij,nj->ni", R, self.axes[k][None, :] * q2[:, k : k + 1])
+            frames.append((R, p))
             out.append(p + np.einsum("nij,j->ni", R, self.com[k]))
         return out
 

@@ -44,11 +44,12 @@ def mechanics_chain(res: Resolved, method: Literal["kane", "lagrange"] = "kane")
     N = me.ReferenceFrame("N")
     O = me.Point("O")
     O.set_vel(N, 0)
-    parent_frame, parent_point = N, O
     bodies, loads = [], []
     assert res.gravity is not None  # a chain always has one
     g_vec = res.gravity[0] * N.x + res.gravity[1] * N.y + res.gravity[2] * N.z
+    placed: list[tuple[me.ReferenceFrame, me.Point]] = []  # each link's frame and origin
     for k, j in enumerate(res.joints):
+        parent_frame, parent_point = (N, O) if j.parent < 0 else placed[j.parent]
         pre = me.ReferenceFrame(f"P{k}")
         yaw, pitch, roll = j.rpy[2], j.rpy[1], j.rpy[0]
         # URDF rpy: parent_R_pre = Rz(yaw) Ry(pitch) Rx(roll) = body-fixed Z-Y-X rotation
@@ -71,7 +72,7 @@ def mechanics_chain(res: Resolved, method: Literal["kane", "lagrange"] = "kane")
         body = me.RigidBody(f"body{k}", com, body_frame, j.mass, (dyad, com))
         bodies.append(body)
         loads.append((com, j.mass * g_vec))
-        parent_frame, parent_point = body_frame, origin
+        placed.append((body_frame, origin))
 
     qs = [sp.Symbol(f"_q{k}") for k in range(n)]
     us = [sp.Symbol(f"_u{k}") for k in range(n)]
