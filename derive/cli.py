@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from underact.derive.cache import cached_derive, write_atomic
-from underact.derive.cliargs import LINKS
+from underact.derive.cliargs import LINKS, real
 from underact.derive.errors import ModelError
 from underact.derive.lagrange import derive_model
 from underact.derive.model import DerivedModel
@@ -60,11 +60,17 @@ def model_spec(
     return load(source, links, parse_passive(passive), parse_lock(lock))
 
 
-def derive_spec(spec: ModelSpec, *, use_cache: bool = True) -> DerivedModel:
-    """Derive (or read from the cache) with a progress line on a terminal."""
+CLOSED_FORM_LIMIT = 60.0  # [s] the command line's default: a closed form estimated to take longer is refused
+
+
+def derive_spec(
+    spec: ModelSpec, *, use_cache: bool = True, time_limit: float | None = CLOSED_FORM_LIMIT
+) -> DerivedModel:
+    """Derive (or read from the cache) with a progress line on a terminal; a chain whose closed form is
+    estimated to take more than ``time_limit`` seconds is refused before any expansion (None: no limit)."""
     res = resolve(spec)
     progress = TerminalProgress(f"deriving {res.name}")
-    model, _ = cached_derive(res, lambda r: derive_model(r, progress), use_cache=use_cache)
+    model, _ = cached_derive(res, lambda r: derive_model(r, progress, time_limit), use_cache=use_cache)
     progress.done()
     return model
 
@@ -74,6 +80,7 @@ def derive_args(args: argparse.Namespace, source: str | None = None) -> DerivedM
     model = derive_spec(
         model_spec(source if source is not None else args.model, args.links, args.passive, getattr(args, "lock", None)),
         use_cache=not args.no_cache,
+        time_limit=getattr(args, "closed_form_limit", CLOSED_FORM_LIMIT),
     )
     name = getattr(args, "parameter_set", None)
     return model.with_parameter_set(name) if name is not None else model
@@ -100,6 +107,18 @@ def add_parameter_set_argument(p: argparse.ArgumentParser) -> None:
     )
 
 
+def add_closed_form_limit_argument(p: argparse.ArgumentParser) -> None:
+    """--closed-form-limit SECONDS (read by :func:`derive_args`)."""
+    p.add_argument(
+        "--closed-form-limit",
+        type=real(0, 1e7, open_low=True),
+        default=CLOSED_FORM_LIMIT,
+        metavar="S",
+        help=f"refuse a model whose closed-form derivation is estimated (before it starts) to take longer "
+        f"(default: {CLOSED_FORM_LIMIT:g} s; a derived model is cached and costs nothing the next time)",
+    )
+
+
 def add_lock_argument(p: argparse.ArgumentParser) -> None:
     """--lock JOINT=VALUE, repeatable (read by :func:`derive_args`)."""
     p.add_argument(
@@ -123,6 +142,7 @@ def add_model_arguments(
     )
     add_lock_argument(p)
     add_parameter_set_argument(p)
+    add_closed_form_limit_argument(p)
     p.add_argument(
         "--no-cache",
         action="store_true",

@@ -7,6 +7,7 @@ joint, translation along ``axis`` by d_k for a prismatic one).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import sympy as sp
@@ -80,8 +81,13 @@ def _axis_rotation(R: TrigRing, u: Vec, angle: sp.Symbol) -> Mat:
     return out
 
 
-def chain_kinematics(res: Resolved, R: TrigRing) -> list[LinkKinematics]:
-    """World-frame COM position, rotation and joint axis of every link of ``res`` (a chain or a tree)."""
+def chain_kinematics(
+    res: Resolved, R: TrigRing, on_link: Callable[[int, LinkKinematics], None] | None = None
+) -> list[LinkKinematics]:
+    """World-frame COM position, rotation and joint axis of every link of ``res`` (a chain or a tree).
+
+    on_link: called with each link's index and kinematics as soon as they are known (it may raise to stop).
+    """
     one, zero = R.const(1), R.zero()
     base_rot: Mat = [[one if i == j else zero for j in range(3)] for i in range(3)]
     base_pos: Vec = [zero, zero, zero]
@@ -102,4 +108,6 @@ def chain_kinematics(res: Resolved, R: TrigRing) -> list[LinkKinematics]:
         com = vadd(pos, matvec(rot, _const_vec(R, j.com)))
         frames.append((rot, pos))
         out.append(LinkKinematics(com, rot, axis_world))
+        if on_link is not None:
+            on_link(k, out[-1])
     return out

@@ -166,13 +166,18 @@ def _constants(res: Resolved) -> list[sp.Expr]:
     return exprs + list(res.viscous) + list(res.coulomb)
 
 
-def derive_model(spec: ModelSpec | Resolved, progress: Progress | None = None) -> DerivedModel:
+def derive_model(
+    spec: ModelSpec | Resolved, progress: Progress | None = None, time_limit: float | None = None
+) -> DerivedModel:
     """Derive H, C, G, F, B, T, V and the regressor of ``spec``.
 
     Parameters
     ----------
     spec: a ChainModel or EnergyModel (validated here) or an already resolved model.
     progress: optional callback ``(stage, k, total)`` for long derivations.
+    time_limit: [s] refuse a chain whose closed form is estimated to take longer
+        (:mod:`derive.closed_form_cost`, before any expansion) with a DerivationError that
+        says what it would cost and what to do; None: no limit.
     """
     t0 = time.perf_counter()
     progress = progress or _no_progress
@@ -182,6 +187,8 @@ def derive_model(spec: ModelSpec | Resolved, progress: Progress | None = None) -
     method = "trigpoly"
     try:
         R, param_pos, signs = _ring(res, _constants(res), with_signs)
+        if res.kind == "chain" and time_limit is not None:
+            _check_cost(res, R, time_limit)
         if res.kind == "chain":
             Ht, Vt = _chain_energy(res, R, progress)
         else:
@@ -215,6 +222,20 @@ def derive_model(spec: ModelSpec | Resolved, progress: Progress | None = None) -
     G = sp.Matrix([g.to_sympy() for g in Gt])
     T = _kinetic_trig(Ht, qd, R).to_sympy() if res.kind == "chain" else res.kinetic
     return _assemble(res, H, C, G, _friction(res), T, Vt.to_sympy(), reg, method, t0)
+
+
+def _check_cost(res: Resolved, R: TrigRing, time_limit: float) -> None:
+    from underact.derive.closed_form_cost import estimate
+
+    cost = estimate(res, R, limit=time_limit)
+    if cost.seconds > time_limit:
+        raise DerivationError(
+            f"model {res.name}: its closed-form H, C, G would take {cost.describe()} to derive, over the "
+            f"limit of {time_limit:g} s (estimated in {cost.kinematics_seconds:.2g} s from the kinematics, before any "
+            "expansion; a spatial arm of 6 or 7 joints with its axes crossing grows this way). Fix: --lock the joints "
+            "the task does not move (a 5-joint spatial arm takes seconds), or raise the limit with "
+            "--closed-form-limit SECONDS; the recursive path without a closed form is not yet available"
+        )
 
 
 def shell_model(res: Resolved) -> DerivedModel:

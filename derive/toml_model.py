@@ -176,7 +176,7 @@ def _joint(raw: Any, k: int) -> Joint:
     t = _table(raw, fp)
     check_keys(
         t,
-        {"name", "type", "axis", "origin", "friction", "limits", "link", "description"},
+        {"name", "type", "axis", "origin", "friction", "limits", "link", "description", "parent"},
         fp,
         required=("name", "type", "link"),
     )
@@ -200,6 +200,7 @@ def _joint(raw: Any, k: int) -> Joint:
         friction=_friction(t.get("friction", {}), f"{fp}.friction"),
         limits=_limits(t.get("limits"), f"{fp}.limits"),
         description=_str(t.get("description", ""), f"{fp}.description"),
+        parent=_str(t["parent"], f"{fp}.parent") if "parent" in t else None,
     )
 
 

@@ -364,3 +364,28 @@ def test_lock_on_the_command_line_and_in_a_model_file(tmp_path: Path) -> None:
     (tmp_path / "bad.toml").write_text('kind = "urdf"\nfile = "gripper.urdf"\nlock = { slide_a = "open" }\n')
     r = run("derive", str(tmp_path / "bad.toml"), cache=tmp_path / "cache")
     assert r.returncode == 2 and "lock.slide_a = 'open'" in r.stderr
+
+
+def test_a_toml_chain_with_a_parent_is_a_tree_and_bad_parents_are_named(tmp_path: Path) -> None:
+    from underact.derive.toml_model import load_model
+
+    link = "link = { mass = 1.0, com = [0.2, 0, 0], inertia = { ixx = 0.01, iyy = 0.01, izz = 0.01 } }"
+    text = (
+        'name = "two_fingers"\nactuated = ["palm", "left"]\ngravity = [0, 0, "-g"]\n'
+        '[parameters]\ng = { value = 9.81, unit = "m/s^2" }\n'
+        f'[[joints]]\nname = "palm"\ntype = "revolute"\naxis = [0, 1, 0]\n{link}\n'
+        f'[[joints]]\nname = "left"\ntype = "revolute"\naxis = [0, 1, 0]\norigin = {{ xyz = [0.4, 0, 0.05] }}\n{link}\n'
+        f'[[joints]]\nname = "right"\ntype = "revolute"\nparent = "palm"\naxis = [0, 1, 0]\n'
+        f"origin = {{ xyz = [0.4, 0, -0.05] }}\n{link}\n"
+    )
+    (tmp_path / "tree.toml").write_text(text)
+    res = resolve(load_model(tmp_path / "tree.toml"))
+    assert res.parents == [-1, 0, 0]
+    model = derive_model(res)
+    assert model.H[1, 2] == 0 and model.H[0, 1] != 0
+    (tmp_path / "bad.toml").write_text(text.replace('parent = "palm"', 'parent = "thumb"'))
+    with pytest.raises(ModelError, match=r"joints\[2\].parent = 'thumb': unknown parent joint.*palm, left"):
+        resolve(load_model(tmp_path / "bad.toml"))
+    (tmp_path / "order.toml").write_text(text.replace('parent = "palm"', 'parent = "right"'))
+    with pytest.raises(ModelError, match="a parent joint must be listed before its children"):
+        resolve(load_model(tmp_path / "order.toml"))

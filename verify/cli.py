@@ -15,8 +15,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from underact.derive.cli import add_commands as add_derive_commands
 from underact.derive.cli import (
+    add_closed_form_limit_argument,
     add_lock_argument,
     add_model_arguments,
     add_parameter_set_argument,
@@ -24,6 +24,7 @@ from underact.derive.cli import (
     derive_spec,
     table,
 )
+from underact.derive.cli import add_commands as add_derive_commands
 from underact.derive.cliargs import LINK_LIST, LINKS, SAMPLES, SEED, Parser, integer, real
 from underact.derive.errors import ModelError, UnderactError
 from underact.derive.models import BUILTINS, get
@@ -611,6 +612,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--passive", help="MODEL: passive joints (nlink: numbers; a URDF: joint names)")
     add_lock_argument(p)
     add_parameter_set_argument(p)
+    add_closed_form_limit_argument(p)
     p.add_argument(
         "--no-cache",
         action="store_true",
@@ -701,6 +703,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--passive", help="passive joints: nlink: numbers, e.g. 2,3; a URDF file: joint names, e.g. elbow")
     add_lock_argument(p)
     add_parameter_set_argument(p)
+    add_closed_form_limit_argument(p)
     p.add_argument(
         "--no-cache",
         action="store_true",
