@@ -63,6 +63,7 @@ def test_locking_two_joints_brings_the_panda_within_reach() -> None:
     assert res.n == 5 and cost.complete and cost.seconds < 60.0, cost
 
 
+@pytest.mark.slow
 def test_the_command_line_refuses_with_one_line_and_takes_a_limit(tmp_path: Path) -> None:
     arm = str(public_robot(XARM))
     r = run("derive", arm, "--passive", "joint4", cache=tmp_path / "cache", timeout=120)

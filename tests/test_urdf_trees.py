@@ -344,6 +344,7 @@ def test_an_undeclared_world_root_is_the_base(tmp_path: Path) -> None:
     assert max(worst.values()) <= RELATIVE, worst
 
 
+@pytest.mark.slow
 def test_lock_on_the_command_line_and_in_a_model_file(tmp_path: Path) -> None:
     from helpers import run
 
@@ -389,3 +390,13 @@ def test_a_toml_chain_with_a_parent_is_a_tree_and_bad_parents_are_named(tmp_path
     (tmp_path / "order.toml").write_text(text.replace('parent = "palm"', 'parent = "right"'))
     with pytest.raises(ModelError, match="a parent joint must be listed before its children"):
         resolve(load_model(tmp_path / "order.toml"))
+
+
+def test_the_dynamics_bench_refuses_a_tree_it_cannot_feed_pinocchio(tmp_path: Path) -> None:
+    from underact.derive.errors import UnderactError
+    from underact.verify.dynamics_bench import chain_text
+
+    path = tmp_path / "tree.urdf"
+    path.write_text(random_tree_urdf(SEED, 1))
+    with pytest.raises(UnderactError, match="is a kinematic tree: the benchmark's Pinocchio harness reads serial"):
+        chain_text(derive_model(load_urdf(path, passive=["right0"])))

@@ -235,6 +235,11 @@ def chain_text(model: DerivedModel) -> str:
             f"model {model.name} is given by its energies, not as a chain of links: Pinocchio needs links; "
             "benchmark a chain model (a built-in chain, a TOML chain or a URDF)"
         )
+    if res.parents != list(range(-1, res.n - 1)):
+        raise UnderactError(
+            f"model {model.name} is a kinematic tree: the benchmark's Pinocchio harness reads serial chains; "
+            "benchmark one branch (--lock the joints of the others)"
+        )
     values = model.parameter_values()
     lines = [str(model.n)]
     for j in res.joints:
