@@ -23,6 +23,7 @@ the holding torque and how many open-loop eigenvalues are unstable, and gives th
 from __future__ import annotations
 
 import enum
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -32,7 +33,9 @@ from underact.derive.errors import ModelError
 from underact.derive.model import DerivedModel
 from underact.derive.numeric import linearization, scalar_function
 from underact.derive.resolve import exact
+from underact.derive.spec import JointType
 
+MAX_STEP = 0.5  # [rad or m] the largest Newton step on any coordinate
 MAX_ITERATIONS = 60
 RESIDUAL_TOLERANCE = 1e-12
 """Converged when max |g2(q)| ≤ RESIDUAL_TOLERANCE · max(1, max |G|) (verify admits 1e-9 of that scale)."""
@@ -142,6 +145,9 @@ def nearest_admissible(model: DerivedModel, guess: Mapping[str, float], hold: Ho
         else:
             # the constraint linearized at q: g2(q) + J (p − q) = 0; p nearest q_g on it
             step = q_g - np.linalg.lstsq(J, r + J @ (q_g - q), rcond=None)[0] - q
+        largest = float(np.max(np.abs(step)))
+        if largest > MAX_STEP:  # a trust region: near a pose where g2 is extremal, J is small and Newton overshoots
+            step *= MAX_STEP / largest
         t, r0 = 1.0, float(np.linalg.norm(r))
         while True:  # backtracking on ‖g2‖ (a full step when it already decreases)
             trial = q + t * step
@@ -161,6 +167,10 @@ def nearest_admissible(model: DerivedModel, guess: Mapping[str, float], hold: Ho
             value=guess_text(guess),
             hint="start closer to where the passive joints can balance (hanging or upright)",
         )
+    # an angle is the turn nearest the guess (a Newton iterate may have wound a revolute joint round)
+    revolute = np.array([t is JointType.REVOLUTE for t in model.joint_types])
+    wound = revolute & (np.abs(q - q_g) > math.pi)
+    q = np.where(wound, q_g + (q - q_g + math.pi) % (2 * math.pi) - math.pi, q)
     A, _, _ = linearization(model, list(q))
     unstable = int(np.sum(np.linalg.eigvals(A).real > 1e-9))
     G = gravity.value(q)

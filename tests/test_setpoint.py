@@ -141,3 +141,15 @@ def test_the_six_joint_arm_balances_its_failed_elbow_where_pinocchio_says() -> N
     assert abs(data["point"]["elbow_joint"]) > 1e-3  # the zero pose was not admissible: it moved
     actuated = [i for i in range(len(names)) if i != elbow]
     assert np.allclose(data["holding_torque"], g[actuated], rtol=1e-9, atol=1e-9)
+
+
+def test_newton_stays_on_the_turn_of_the_guess_where_gravity_is_extremal() -> None:
+    """The UR5's elbow horizontal (every joint at 0): ∂g2/∂q is nearly 0 there, and an unbounded Newton step
+    wound the elbow 14 turns round (89.52 rad); bounded steps and wrapping give the rest point next to the pose."""
+    model = derive_spec(model_spec(str(ARM), passive="elbow_joint"))
+    zero = dict.fromkeys(_names(model), 0.0)
+    found = nearest_admissible(model, zero)
+    elbow = found.point["elbow_joint"]
+    assert -math.pi < elbow <= math.pi and abs(elbow) > 1.0  # the elbow stands up (or hangs), within a turn
+    assert check_set_point(model, found.point).admissible
+    assert all(found.point[k] == 0.0 for k in zero if k != "elbow_joint")  # the actuated joints are held

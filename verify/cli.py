@@ -724,7 +724,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_model_arguments(p)
     p.add_argument("--precision", choices=["double", "float", "both"], default="both")
-    p.add_argument("--samples", type=SAMPLES, default=100_000)
+    p.add_argument(
+        "--samples",
+        type=SAMPLES,
+        help="seeded states per function (default: 100 000 for n ≤ 2, fewer as n³ grows: 6 944 for six joints, "
+        "4 373 for seven; at least 2 000)",
+    )
     p.add_argument("--seed", type=SEED, default=0)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_validate)

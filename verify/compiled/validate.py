@@ -293,7 +293,36 @@ def _inputs(model: DerivedModel, rng: np.random.Generator, N: int) -> dict[str, 
     }
 
 
-def _term_scales(ref: DynamicsModel, I: dict[str, np.ndarray], pre: str) -> dict[str, np.ndarray]:
+REFERENCE_CHUNK = 2_000  # samples per reference batch: memory stays bounded whatever --samples asks
+
+
+def default_samples(n: int) -> int:
+    """Seeded samples per function when none are asked for: 100 000 for the built-ins' n ≤ 2, fewer as the
+    reference's Coriolis matrix (complex steps of H: n² Newton–Euler passes per sample) grows as n³, so
+    that a six- or seven-joint arm validates in about a minute; at least 2 000."""
+    return max(2_000, min(100_000, 1_500_000 // n**3))
+
+
+def _reference(
+    ref: DynamicsModel, I: dict[str, np.ndarray], pre: str
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """The reference's outputs of every dynamics kernel at the inputs I (flattened as the kernels write them)
+    and, per sample, the size of the terms it sums where they cancel; in chunks of REFERENCE_CHUNK samples."""
+    N = next(iter(I.values())).shape[0]
+    values: list[dict[str, np.ndarray]] = []
+    scales: list[dict[str, np.ndarray]] = []
+    for start in range(0, N, REFERENCE_CHUNK):
+        chunk = {k: v[start : start + REFERENCE_CHUNK] for k, v in I.items()}
+        dH = ref.mass_matrix_derivatives(chunk["q"]) if hasattr(ref, "mass_matrix_derivatives") else None
+        values.append(_dynamics_values(ref, chunk, pre, dH))
+        scales.append(_term_scales(ref, chunk, pre, dH))
+    join = lambda parts: {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}  # noqa: E731
+    return join(values), join(scales)
+
+
+def _term_scales(
+    ref: DynamicsModel, I: dict[str, np.ndarray], pre: str, dH: np.ndarray | None
+) -> dict[str, np.ndarray]:
     """Per sample (N,), the size of the terms the reference sums where they cancel (C's Christoffel
     terms, V's link terms): its rounding is relative to them, not to the (maybe exactly 0) result."""
     q, qd = I["q"], I["qd"]
@@ -302,21 +331,25 @@ def _term_scales(ref: DynamicsModel, I: dict[str, np.ndarray], pre: str) -> dict
     # C from complex steps through RNEA: its intermediates are momenta, of the size of H q'
     momenta = np.max(H, axis=(1, 2)) * np.max(np.abs(qd), axis=1)
     out[f"{pre}_coriolis"] = (
-        np.maximum(ref.coriolis_terms(q, qd), momenta) if hasattr(ref, "coriolis_terms") else momenta
+        np.maximum(ref.coriolis_terms(q, qd, dH), momenta) if hasattr(ref, "coriolis_terms") else momenta
     )
     T = 0.5 * np.einsum("ni,nij,nj->n", np.abs(qd), H, np.abs(qd))
     out[f"{pre}_energy"] = T + ref.potential_terms(q)
     return out
 
 
-def _dynamics_values(ref: DynamicsModel, I: dict[str, np.ndarray], pre: str) -> dict[str, np.ndarray]:
-    """The reference's outputs of every dynamics kernel at the inputs I, flattened as the kernels write them."""
+def _dynamics_values(
+    ref: DynamicsModel, I: dict[str, np.ndarray], pre: str, dH: np.ndarray | None
+) -> dict[str, np.ndarray]:
+    """The reference's outputs of every dynamics kernel at the inputs I, flattened as the kernels write them
+    (dH: ∂H/∂q at I's q when the reference computes it, shared with the term scales)."""
     R = ReferenceDynamics(ref)
     q, qd, qdd, u = I["q"], I["qd"], I["qdd"], I["u"]
     col = lambda M: M.transpose(0, 2, 1).reshape(M.shape[0], -1)  # column-major, as CasADi writes  # noqa: E731
+    C = ref.coriolis_matrix(q, qd, dH) if dH is not None else ref.coriolis_matrix(q, qd)  # type: ignore[call-arg]
     return {
         f"{pre}_mass_matrix": col(ref.mass_matrix(q)),
-        f"{pre}_coriolis": col(ref.coriolis_matrix(q, qd)),
+        f"{pre}_coriolis": col(C),
         f"{pre}_gravity": ref.gravity_vector(q),
         f"{pre}_forward_dynamics": R.forward_dynamics(q, qd, u),
         f"{pre}_inverse_dynamics": R.inverse_dynamics(q, qd, qdd),
@@ -326,10 +359,16 @@ def _dynamics_values(ref: DynamicsModel, I: dict[str, np.ndarray], pre: str) -> 
 
 
 def validate(
-    model: DerivedModel, precision: str = "double", samples: int = 100_000, seed: int = 0, folder: Path | None = None
+    model: DerivedModel,
+    precision: str = "double",
+    samples: int | None = None,
+    seed: int = 0,
+    folder: Path | None = None,
 ) -> ValidationReport:
-    """Compile, run and compare every generated function."""
+    """Compile, run and compare every generated function on ``samples`` seeded states
+    (None: :func:`default_samples` of the model's size)."""
     t0 = time.perf_counter()
+    samples = default_samples(model.n) if samples is None else samples
     # before compiling: a model without a reference fails fast; in extended precision, so that
     # its own rounding is negligible beside the kernel's (REFERENCE_DTYPE)
     ref = reference_for(model, dtype=REFERENCE_DTYPE)
@@ -344,9 +383,8 @@ def validate(
         I = {k: v.astype(np.float32).astype(np.float64) for k, v in I.items()}
     n, pre = model.n, c_name(model.name)
     wide_inputs: dict[str, np.ndarray] = {k: v.astype(REFERENCE_DTYPE) for k, v in I.items()}
-    wide = _dynamics_values(ref, wide_inputs, pre)
-    scales = _term_scales(ref, wide_inputs, pre)
-    narrow = _dynamics_values(ref_double, I, pre)
+    wide, scales = _reference(ref, wide_inputs, pre)
+    narrow, _ = _reference(ref_double, I, pre)
     q, qd, qdd, u, dt = (I[k] for k in ("q", "qd", "qdd", "u", "dt"))
     cond = np.linalg.cond(wide[f"{pre}_mass_matrix"].reshape(-1, n, n).astype(np.float64))
     well = cond <= WELL_CONDITIONED[precision]

@@ -195,19 +195,21 @@ class ChainReference:
             columns.append(self.mass_matrix(qc).imag.reshape(q2.shape[0], n, n) / h)
         return np.stack(columns, axis=1)
 
-    def coriolis_matrix(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-        """Christoffel C from complex-step derivatives of H: exact to rounding. Batched like H."""
+    def coriolis_matrix(self, q: np.ndarray, qd: np.ndarray, dH: np.ndarray | None = None) -> np.ndarray:
+        """Christoffel C from complex-step derivatives of H: exact to rounding. Batched like H.
+
+        dH: :meth:`mass_matrix_derivatives` at ``q`` when the caller has it already."""
         qd2 = np.atleast_2d(qd)
-        dH = self.mass_matrix_derivatives(q)  # (N, k, i, j)
+        dH = self.mass_matrix_derivatives(q) if dH is None else dH  # (N, k, i, j)
         C = 0.5 * (
             np.einsum("nkij,nk->nij", dH, qd2) + np.einsum("njik,nk->nij", dH, qd2) - np.einsum("nijk,nk->nij", dH, qd2)
         )
         return C if np.ndim(q) > 1 else C[0]
 
-    def coriolis_terms(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    def coriolis_terms(self, q: np.ndarray, qd: np.ndarray, dH: np.ndarray | None = None) -> np.ndarray:
         """max_ij ½ Σ_k (|∂_k H_ij| + |∂_j H_ik| + |∂_i H_jk|)|q'_k|: the size of C's cancelling terms, (N,)."""
         qd2 = np.abs(np.atleast_2d(qd))
-        dH = np.abs(self.mass_matrix_derivatives(q))
+        dH = np.abs(self.mass_matrix_derivatives(q) if dH is None else dH)
         T = 0.5 * (
             np.einsum("nkij,nk->nij", dH, qd2) + np.einsum("njik,nk->nij", dH, qd2) + np.einsum("nijk,nk->nij", dH, qd2)
         )

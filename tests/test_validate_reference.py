@@ -1,0 +1,32 @@
+"""validate's reference: evaluated in bounded chunks (the same numbers as one batch), samples scaled to the model."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from helpers import SEED, derived
+from underact.verify.compiled import validate as V
+from underact.verify.reference.dynamics import reference_for
+
+
+def test_the_reference_in_chunks_equals_one_batch(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    model = derived("nlink", links=3)
+    ref = reference_for(model, dtype=np.longdouble)
+    I = V._inputs(model, np.random.default_rng(SEED), 50)
+    wide = {k: v.astype(np.longdouble) for k, v in I.items()}
+    whole, whole_scales = V._reference(ref, wide, "x")
+    monkeypatch.setattr(V, "REFERENCE_CHUNK", 7)
+    parts, parts_scales = V._reference(ref, wide, "x")
+    assert set(whole) == set(parts) and "x_coriolis" in whole
+    for k in whole:
+        assert parts[k].shape == whole[k].shape
+        np.testing.assert_allclose(parts[k], whole[k], rtol=1e-17, atol=1e-17)
+    for k in whole_scales:
+        np.testing.assert_allclose(parts_scales[k], whole_scales[k], rtol=1e-17, atol=0)
+
+
+def test_default_samples_keep_the_built_ins_and_bound_large_arms() -> None:
+    assert V.default_samples(2) == 100_000  # every two-joint built-in as before
+    counts = [V.default_samples(n) for n in range(2, 13)]
+    assert counts == sorted(counts, reverse=True) and min(counts) == 2_000
+    assert all(V.default_samples(n) * n**3 <= 1_600_000 for n in range(3, 10))  # the reference's work, bounded
