@@ -347,6 +347,8 @@ def test_an_undeclared_world_root_is_the_base(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_lock_on_the_command_line_and_in_a_model_file(tmp_path: Path) -> None:
     from helpers import run
+    from underact.derive.cli import parse_lock
+    from underact.derive.toml_model import load_model
 
     path = tmp_path / "gripper.urdf"
     path.write_text(GRIPPER)
@@ -356,15 +358,17 @@ def test_lock_on_the_command_line_and_in_a_model_file(tmp_path: Path) -> None:
     bad = run("derive", str(path), "--lock", "slide_a", cache=tmp_path / "cache")
     assert bad.returncode == 2 and "--lock = 'slide_a': expected JOINT=VALUE" in bad.stderr
     assert "Traceback" not in bad.stderr
+    assert parse_lock(["a=0.5,b=-1", "c=2"]) == {"a": 0.5, "b": -1.0, "c": 2.0}
+    for text in ("a=inf", "=1", "a=one"):
+        with pytest.raises(ModelError, match="expected JOINT=VALUE"):
+            parse_lock([text])
     (tmp_path / "gripper.toml").write_text(
         'name = "my_gripper"\nkind = "urdf"\nfile = "gripper.urdf"\npassive = ["wrist"]\nlock = { slide_a = 0.02 }\n'
     )
-    r = run("derive", str(tmp_path / "gripper.toml"), cache=tmp_path / "cache")
-    assert r.returncode == 0, r.stderr
-    assert "locked: slide_a=0.02" in r.stdout
+    assert "locked: slide_a=0.02" in load_model(tmp_path / "gripper.toml").description
     (tmp_path / "bad.toml").write_text('kind = "urdf"\nfile = "gripper.urdf"\nlock = { slide_a = "open" }\n')
-    r = run("derive", str(tmp_path / "bad.toml"), cache=tmp_path / "cache")
-    assert r.returncode == 2 and "lock.slide_a = 'open'" in r.stderr
+    with pytest.raises(ModelError, match=r"lock\.slide_a = 'open'"):
+        load_model(tmp_path / "bad.toml")
 
 
 def test_a_toml_chain_with_a_parent_is_a_tree_and_bad_parents_are_named(tmp_path: Path) -> None:
@@ -400,3 +404,74 @@ def test_the_dynamics_bench_refuses_a_tree_it_cannot_feed_pinocchio(tmp_path: Pa
     path.write_text(random_tree_urdf(SEED, 1))
     with pytest.raises(UnderactError, match="is a kinematic tree: the benchmark's Pinocchio harness reads serial"):
         chain_text(derive_model(load_urdf(path, passive=["right0"])))
+
+
+# --- public files through the compiled C and every command
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "relative, passive",
+    [("ur_description/urdf/ur10_robot.urdf", "elbow_joint"), ("ur_description/urdf/ur5_robot.urdf", "wrist_1_joint")],
+)
+def test_the_generated_c_of_public_arms_equals_pinocchio(relative: str, passive: str, tmp_path: Path) -> None:
+    """FD, ID and H of the compiled C (double) against Pinocchio's ABA, RNEA and CRBA on 1000 states within the
+    file's joint limits, to 1e-12 relative."""
+    pin = pytest.importorskip("pinocchio")
+    from underact.verify.compiled.validate import build, call_batch
+
+    path = public_robot(relative)
+    model = derive_model(load_urdf(path, passive=[passive]))
+    res = model.source
+    assert isinstance(res, Resolved)
+    L = build(model, "double", tmp_path)
+    pre = identifier(model.name)
+    pmodel = pin.buildModelFromUrdf(str(path))
+    pdata = pmodel.createData()
+    state = _PinState(pmodel, [str(c) for c in model.coordinates])
+    n, m = model.n, model.m
+    q, qd, qdd = _states(res, np.random.default_rng(SEED), SAMPLES)
+    u = np.random.default_rng(SEED + 1).uniform(-5, 5, (SAMPLES, m))
+    H_c = call_batch(L, f"{pre}_mass_matrix", q).reshape(SAMPLES, n, n).transpose(0, 2, 1)
+    tau_c = call_batch(L, f"{pre}_inverse_dynamics", np.hstack([q, qd, qdd]))
+    qdd_c = call_batch(L, f"{pre}_forward_dynamics", np.hstack([q, qd, u]))
+    B = np.array(model.B.tolist(), float)
+    assert all(f == 0 for f in model.F)  # these files declare no friction: Pinocchio's ABA sees the same plant
+    worst = {"H": 0.0, "ID": 0.0, "FD": 0.0}
+    idx = [j.idx_v for j in state.joints]
+    for k in range(SAMPLES):
+        qp, vp = state.q(q[k]), state.v(qd[k])
+        H = pin.crba(pmodel, pdata, qp)
+        H = (np.triu(H) + np.triu(H, 1).T)[np.ix_(idx, idx)]
+        worst["H"] = max(worst["H"], _relative(H_c[k], H))
+        worst["ID"] = max(
+            worst["ID"], _relative(tau_c[k], state.back(pin.rnea(pmodel, pdata, qp, vp, state.v(qdd[k]))))
+        )
+        fd = state.back(pin.aba(pmodel, pdata, qp, vp, state.v(B @ u[k])))
+        worst["FD"] = max(worst["FD"], _relative(qdd_c[k], fd))
+    assert max(worst.values()) <= RELATIVE, worst
+
+
+@pytest.mark.slow
+def test_a_public_double_pendulum_goes_through_every_command(tmp_path: Path) -> None:
+    """example-robot-data's double pendulum, unedited, as an acrobot: verify (deriving it), setpoint, generate (an
+    LQR at the set point found), validate in both precisions, and the float firmware when the toolchain is there."""
+    from helpers import run
+    from underact.verify.compiled.firmware import toolchain_available
+
+    path = str(public_robot("double_pendulum_description/urdf/double_pendulum.urdf"))
+    cache = tmp_path / "cache"
+    model = ["--passive", "joint2"]
+    r = run("verify", path, *model, "--samples", "10000", cache=cache)  # derives it first
+    assert r.returncode == 0 and "[PASS] positive_definite" in r.stdout and "[PASS] skew_symmetry" in r.stdout, r
+    r = run("setpoint", path, *model, "--near", "joint1=3.1,joint2=0.1", cache=cache)
+    assert r.returncode == 0, r.stderr
+    set_point = r.stdout.split("use: --set-point '")[1].split("'")[0]
+    laws = ["--controller", "lqr", "--set-point", set_point]
+    r = run("generate", path, *model, *laws, "--out", str(tmp_path / "c"), cache=cache)
+    assert r.returncode == 0, r.stderr
+    r = run("validate", path, *model, "--samples", "5000", cache=cache, timeout=600)
+    assert r.returncode == 0 and "FAIL" not in r.stdout, r.stdout[-3000:]
+    if toolchain_available():
+        fw = run("firmware", path, *model, *laws, "--precision", "float", "--out", str(tmp_path / "fw"), cache=cache)
+        assert fw.returncode == 0 and "passed True" in fw.stdout, fw.stdout[-2000:] + fw.stderr[-2000:]
