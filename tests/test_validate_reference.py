@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from helpers import SEED, derived
 from underact.verify.compiled import validate as V
@@ -30,3 +31,14 @@ def test_default_samples_keep_the_built_ins_and_bound_large_arms() -> None:
     counts = [V.default_samples(n) for n in range(2, 13)]
     assert counts == sorted(counts, reverse=True) and min(counts) == 2_000
     assert all(V.default_samples(n) * n**3 <= 1_600_000 for n in range(3, 10))  # the reference's work, bounded
+
+
+@pytest.mark.slow
+def test_validate_tells_its_progress_stage_by_stage(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    heard: list[tuple[str, int, int]] = []
+    report = V.validate(derived("pendubot"), "double", 500, folder=tmp_path, progress=lambda *a: heard.append(a))
+    assert report.passed and report.samples == 500
+    stages = list(dict.fromkeys(stage for stage, _, _ in heard))
+    assert stages == ["compile", "reference", "compare", "forward dynamics at 40 digits"]
+    compare = [k for stage, k, _ in heard if stage == "compare"]
+    assert compare == list(range(len(compare))) and len(compare) == 7  # one step per dynamics kernel

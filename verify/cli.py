@@ -420,7 +420,9 @@ def cmd_validate(args: argparse.Namespace) -> int:
     ok = True
     reports = []
     for precision in ["double", "float"] if args.precision == "both" else [args.precision]:
-        r = validate(model, precision, args.samples, args.seed)
+        progress = TerminalProgress(f"validating {model.name} [{precision}]")
+        r = validate(model, precision, args.samples, args.seed, progress=progress)
+        progress.done()
         reports.append(r)
         ok &= r.passed
         if not args.json:

@@ -22,7 +22,7 @@ import shutil
 import subprocess
 import tempfile
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -364,11 +364,14 @@ def validate(
     samples: int | None = None,
     seed: int = 0,
     folder: Path | None = None,
+    progress: Callable[[str, int, int], None] | None = None,
 ) -> ValidationReport:
     """Compile, run and compare every generated function on ``samples`` seeded states
-    (None: :func:`default_samples` of the model's size)."""
+    (None: :func:`default_samples` of the model's size); ``progress(stage, k, total)`` hears of each step."""
     t0 = time.perf_counter()
     samples = default_samples(model.n) if samples is None else samples
+    step = progress or (lambda stage, k, total: None)
+    step("compile", 0, 1)
     # before compiling: a model without a reference fails fast; in extended precision, so that
     # its own rounding is negligible beside the kernel's (REFERENCE_DTYPE)
     ref = reference_for(model, dtype=REFERENCE_DTYPE)
@@ -383,7 +386,9 @@ def validate(
         I = {k: v.astype(np.float32).astype(np.float64) for k, v in I.items()}
     n, pre = model.n, c_name(model.name)
     wide_inputs: dict[str, np.ndarray] = {k: v.astype(REFERENCE_DTYPE) for k, v in I.items()}
+    step("reference", 0, 2)
     wide, scales = _reference(ref, wide_inputs, pre)
+    step("reference", 1, 2)
     narrow, _ = _reference(ref_double, I, pre)
     q, qd, qdd, u, dt = (I[k] for k in ("q", "qd", "qdd", "u", "dt"))
     cond = np.linalg.cond(wide[f"{pre}_mass_matrix"].reshape(-1, n, n).astype(np.float64))
@@ -398,7 +403,8 @@ def validate(
         f"{pre}_rk4_step": np.hstack([q, qd, u, dt]),
     }
     reports = []
-    for name, X in inputs.items():
+    for k, (name, X) in enumerate(inputs.items()):
+        step("compare", k, len(inputs) + 1 + len(L.controllers))
         t1 = time.perf_counter()
         got = call_batch(L, name, X)
         bound, seconds = running_bound(L.funcs[name]["function"], X, precision), time.perf_counter() - t1
@@ -437,6 +443,7 @@ def validate(
         reports.append(_controller_report(L, c, model, (ref, ref_double), rng, samples, precision))
     libm = _libm_only(L.undefined, precision, L.funcs)
     # every state judged, however ill-conditioned: the compiled forward dynamics' backward error at 40 digits
+    step("forward dynamics at 40 digits", 0, 1)
     fd_name = f"{pre}_forward_dynamics"
     precise = judge_forward_dynamics(
         model,
