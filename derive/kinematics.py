@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
+from underact.derive.errors import DerivationError
 from underact.derive.resolve import Resolved
 from underact.derive.spec import JointType
 from underact.derive.trigpoly import TrigPoly, TrigRing
@@ -94,16 +95,27 @@ def chain_kinematics(
     out: list[LinkKinematics] = []
     frames: list[tuple[Mat, Vec]] = []  # link k's frame: rotation world <- k, origin in the world
     for k, j in enumerate(res.joints):
-        q = res.coordinates[k]
+        q = res.coordinates[j.coordinate]
         rot, pos = (base_rot, base_pos) if j.parent < 0 else frames[j.parent]
         pos = vadd(pos, matvec(rot, _const_vec(R, j.xyz)))
         rot = matmul(rot, _const_mat(R, j.rotation))
         u = _const_vec(R, j.axis)
         axis_world = matvec(rot, u)
         if j.type is JointType.REVOLUTE:
+            if j.mimics:  # k·q + o: in the algebra of sin q, cos q only for k = ±1 and no offset
+                if j.offset != 0 or abs(j.multiplier) != 1:
+                    raise DerivationError(
+                        f"model {res.name}: joint {j.name} turns by {j.multiplier}·{q} + {j.offset}: the closed form "
+                        "takes revolute mimic joints with a multiplier of ±1 and no offset (fix: lock its leader "
+                        f"{q} with --lock, or describe the coupling as one joint)"
+                    )
+                if j.multiplier == -1:
+                    u = [-a for a in u]
             rot = matmul(rot, _axis_rotation(R, u, q))
         else:
             dq = R.gen(q)
+            if j.mimics:
+                dq = dq * R.const(j.multiplier) + R.const(j.offset)
             pos = vadd(pos, [a * dq for a in axis_world])
         com = vadd(pos, matvec(rot, _const_vec(R, j.com)))
         frames.append((rot, pos))

@@ -23,7 +23,7 @@ import sympy as sp
 from sympy.polys.domains import QQ
 
 from underact.derive.errors import DerivationError
-from underact.derive.kinematics import chain_kinematics, dot, matvec, transpose
+from underact.derive.kinematics import chain_kinematics, dot, matvec, transpose, vadd
 from underact.derive.model import DerivedModel, Regressor
 from underact.derive.regressor import TauTerm, regressor_from_trigpoly, regressor_generic
 from underact.derive.resolve import Resolved, resolve
@@ -62,23 +62,29 @@ def _chain_energy(res: Resolved, R: TrigRing, progress: Progress) -> tuple[list[
     assert res.gravity is not None  # resolve() gives every chain one
     g = [R.from_sympy(res.gravity[i]) for i in range(3)]
     for k, (j, lk) in enumerate(zip(res.joints, kin)):
-        progress("mass matrix", k + 1, n)
+        progress("mass matrix", k + 1, len(res.joints))
         m = R.from_sympy(j.mass)
         I = [[R.from_sympy(j.inertia[a, b]) for b in range(3)] for a in range(3)]
-        Jv = [[lk.com[r].diff(res.coordinates[c]) for c in range(k + 1)] for r in range(3)]
+        path = res.support(k)
+        # the coordinates that move link k (a chain's: 0…k); a mimic joint's motion is its leader's
+        cols = sorted({res.joints[p].coordinate for p in path})
+        Jv = [[lk.com[r].diff(res.coordinates[c]) for c in cols] for r in range(3)]
         Rt = transpose(lk.rotation)
-        Jw: list[list[TrigPoly]] = []  # columns: link-frame angular velocity per joint rate
-        path = set(res.support(k))
-        for c in range(k + 1):
-            if res.joint_types[c] is JointType.REVOLUTE and c in path:
-                Jw.append(matvec(Rt, kin[c].axis_world))
-            else:
-                Jw.append([R.zero(), R.zero(), R.zero()])
+        Jw: list[list[TrigPoly]] = []  # columns: link-frame angular velocity per coordinate rate
+        for c in cols:
+            col = [R.zero(), R.zero(), R.zero()]
+            for p in path:
+                joint = res.joints[p]
+                if joint.coordinate == c and joint.type is JointType.REVOLUTE:
+                    w = matvec(Rt, kin[p].axis_world)
+                    col = vadd(col, w if not joint.mimics else [x * R.const(joint.multiplier) for x in w])
+            Jw.append(col)
         IJw = [matvec(I, col) for col in Jw]
-        for a in range(k + 1):
-            for b in range(a, k + 1):
+        for a, ca_ in enumerate(cols):
+            for b in range(a, len(cols)):
+                cb = cols[b]
                 e = m * (Jv[0][a] * Jv[0][b] + Jv[1][a] * Jv[1][b] + Jv[2][a] * Jv[2][b]) + dot(Jw[a], IJw[b])
-                H[a][b] = H[a][b] + e
+                H[ca_][cb] = H[ca_][cb] + e
         V = V - m * dot(g, lk.com)
     for a in range(n):
         for b in range(a):

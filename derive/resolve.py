@@ -29,6 +29,7 @@ from underact.derive.spec import (
     Joint,
     JointType,
     Limits,
+    Mimic,
     ModelSpec,
     Parameter,
 )
@@ -54,6 +55,13 @@ class ResolvedJoint:
     com: sp.Matrix  # (3, 1)
     inertia: sp.Matrix  # (3, 3) about COM, joint frame
     parent: int = -1  # index of the joint this one is mounted on (λ(k) < k); −1: the base
+    coordinate: int = -1  # the coordinate that moves it (its own, or a mimic joint's leader's)
+    multiplier: sp.Expr = sp.S.One  # joint position = multiplier · q[coordinate] + offset
+    offset: sp.Expr = sp.S.Zero
+
+    @property
+    def mimics(self) -> bool:
+        return not (self.multiplier == 1 and self.offset == 0)
 
 
 @dataclass
@@ -92,6 +100,11 @@ class Resolved:
         """λ: the index of each joint's parent joint (−1: the base), λ(k) < k; a chain's is k − 1."""
         return [j.parent for j in self.joints]
 
+    @property
+    def has_mimic(self) -> bool:
+        """Some joint moves with another's coordinate (joints and coordinates are then not one to one)."""
+        return any(j.mimics or j.coordinate != k for k, j in enumerate(self.joints))
+
     def support(self, k: int) -> list[int]:
         """The joints that move link ``k``: k and its ancestors, from k towards the base (Featherstone's κ)."""
         out = []
@@ -117,6 +130,8 @@ class Resolved:
         for k, j in enumerate(self.joints):
             if j.parent != k - 1:  # a branch of a tree (a chain's texts, and so its cache keys, stay as they were)
                 parts.append(f"parent={j.parent}")
+            if j.coordinate != k or j.mimics:  # a mimic joint (or a joint after one)
+                parts.append(f"coordinate={j.coordinate} {sp.srepr(j.multiplier)} {sp.srepr(j.offset)}")
             parts += [j.name, j.type.value] + [
                 sp.srepr(x) for x in (j.axis, j.xyz, j.rotation, j.mass, j.com, j.inertia)
             ]
@@ -456,6 +471,59 @@ def _profile(spec: ModelSpec) -> ModelProfile | None:
     return profile
 
 
+def _coordinate_of(
+    joint: Joint,
+    jtype: JointType,
+    res: Resolved,
+    scope: _Scope,
+    sets: Mapping[str, Mapping[sp.Symbol, float]],
+    fieldpath: str,
+) -> tuple[int, sp.Expr, sp.Expr]:
+    """(coordinate index, multiplier, offset) of ``joint``; a mimic joint's friction is added to its leader's
+    (viscous b·k², Coulomb c·|k|: the forces its motion k·q' takes, projected on q')."""
+    names = [str(c) for c in res.coordinates]
+    if joint.mimic is None:
+        return names.index(joint.name), sp.Integer(1), sp.Integer(0)
+    mimic = joint.mimic
+    if not isinstance(mimic, Mimic) or mimic.leader not in names:
+        raise ModelError(
+            "a mimic joint must follow a joint with a coordinate",
+            field=f"{fieldpath}.mimic",
+            value=getattr(mimic, "leader", mimic),
+            hint=f"name one of: {', '.join(names)}",
+        )
+    c = names.index(mimic.leader)
+    if res.joint_types[c] is not jtype:
+        raise ModelError(
+            f"a {jtype.value} joint cannot mimic a {res.joint_types[c].value} one",
+            field=f"{fieldpath}.mimic",
+            value=mimic.leader,
+            hint="mimic a joint of the same type",
+        )
+    k_, o_ = (
+        _number(v, f"{fieldpath}.mimic.{label}")
+        for v, label in ((mimic.multiplier, "multiplier"), (mimic.offset, "offset"))
+    )
+    if k_ == 0:
+        raise ModelError(
+            "a mimic multiplier of 0 is a fixed joint",
+            field=f"{fieldpath}.mimic.multiplier",
+            value=0,
+            hint="make the joint fixed",
+        )
+    k, o = exact(k_), exact(o_)
+    fr = joint.friction
+    if isinstance(fr, Friction):
+        for label, e in (("viscous", fr.viscous), ("coulomb", fr.coulomb)):
+            value = scope.expr(e, f"{fieldpath}.friction.{label}")
+            _physical(value, sets, f"{fieldpath}.friction.{label}", "friction coefficient")
+            if label == "viscous":
+                res.viscous[c] = res.viscous[c] + k**2 * value
+            else:
+                res.coulomb[c] = res.coulomb[c] + abs(k) * value
+    return c, k, o
+
+
 def _parent(joint: Joint, k: int, names: list[str], fieldpath: str) -> int:
     """The index of ``joint``'s parent (−1: the base); a parent must be listed before its children."""
     if joint.parent is None:
@@ -493,16 +561,21 @@ def resolve(spec: ModelSpec) -> Resolved:
     what = "joints" if isinstance(spec, ChainModel) else "coordinates"
     if isinstance(items, (str, bytes)) or not isinstance(items, Sequence) or not items:
         raise ModelError(f"a model needs at least one entry in {what}", field=what, value=items)
+    all_joints = list(items)
+    if isinstance(spec, ChainModel):  # a mimic joint has no coordinate of its own
+        items = [j for j in spec.joints if getattr(j, "mimic", None) is None]
+        if not items:
+            raise ModelError("every joint mimics another: no coordinate is left", field="joints")
     if len(items) > MAX_JOINTS:
         raise ModelError(
             f"{len(items)} {what}; the symbolic derivation takes at most {MAX_JOINTS}",
             field=what,
             hint="split the machine, or lock joints that do not move as fixed",
         )
-    coord_names: list[str] = []
-    for k, j in enumerate(items):
+    joint_names: list[str] = []
+    for k, j in enumerate(all_joints):
         name = _check_name(getattr(j, "name", None), f"{what}[{k}].name", "coordinate")
-        if name in coord_names:
+        if name in joint_names:
             raise ModelError(
                 f"duplicate name: two {what} have it",
                 field=f"{what}[{k}].name",
@@ -516,7 +589,9 @@ def resolve(spec: ModelSpec) -> Resolved:
                 value=name,
                 hint="rename the joint or the parameter",
             )
-        coord_names.append(name)
+        joint_names.append(name)
+    positions = [k for k, j in enumerate(all_joints) if getattr(j, "mimic", None) is None]  # items in all_joints
+    coord_names = [joint_names[k] for k in positions]
     for name in coord_names:
         for suffix in ("_dot", "_ddot"):
             if name + suffix in pnames or name + suffix in coord_names:
@@ -533,7 +608,7 @@ def resolve(spec: ModelSpec) -> Resolved:
     coulomb: list[sp.Expr] = []
     limits: list[tuple[float, float] | None] = []
     for k, j in enumerate(items):
-        fp = f"{what}[{k}]"
+        fp = f"{what}[{positions[k]}]"
         types.append(_joint_type(j.type, f"{fp}.type"))
         fr = j.friction
         if not isinstance(fr, Friction):
@@ -626,8 +701,14 @@ def resolve(spec: ModelSpec) -> Resolved:
             _check_inertia(I, sym_sets, f"{fp}.link.inertia")
             rotation, deviation = exact_rotation(rpy)
             res.rotation_deviation = max(res.rotation_deviation, deviation)
-            parent = _parent(j, k, coord_names, fp)
-            res.joints.append(ResolvedJoint(j.name, types[k], axis, xyz, rotation, rpy, mass, com, I, parent))
+            parent = _parent(j, k, joint_names, fp)
+            jtype = _joint_type(j.type, f"{fp}.type")
+            coordinate, multiplier, offset = _coordinate_of(j, jtype, res, pscope, sym_sets, fp)
+            res.joints.append(
+                ResolvedJoint(
+                    j.name, jtype, axis, xyz, rotation, rpy, mass, com, I, parent, coordinate, multiplier, offset
+                )
+            )
     else:
         escope = _Scope({**pnames, **{str(c): c for c in coords}, **{str(v): v for v in vels}})
         res.kinetic = escope.expr(spec.kinetic, "energy.kinetic")

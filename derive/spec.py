@@ -100,6 +100,16 @@ BASE = ""
 
 
 @dataclass(frozen=True)
+class Mimic:
+    """A joint that moves with another: its position is ``multiplier · q_leader + offset`` [rad or m] (URDF's
+    ``<mimic>``). It is no coordinate of its own; its link's inertia acts on the leader's coordinate."""
+
+    leader: str
+    multiplier: float = 1.0
+    offset: float = 0.0
+
+
+@dataclass(frozen=True)
 class Joint:
     """One joint of a kinematic tree and the link that moves with it.
 
@@ -107,6 +117,7 @@ class Joint:
         for the base; None (the default): the joint listed just before it (the base for the
         first), which makes a plain list of joints a serial chain. A parent is listed before
         its children, so the joints are in topological order (Featherstone's λ(i) < i).
+    mimic: the joint moves with another (:class:`Mimic`) instead of having a coordinate of its own.
     """
 
     name: str
@@ -118,6 +129,7 @@ class Joint:
     limits: Limits | None = None
     description: str = ""
     parent: str | None = None
+    mimic: Mimic | None = None
 
 
 @dataclass(frozen=True)

@@ -15,8 +15,11 @@ Parsed with yourdfpy (no mesh is loaded). What real files hold is supported:
 - ``<dynamics damping friction>`` -> viscous and Coulomb friction of the joint;
 - gravity g = 9.81 m/s² along −z of the root link (parameter ``g``).
 
-Floating and planar joints (a free base), closed loops (a link with two parent joints) and
-mimic joints whose leader moves get a ModelError naming the joint and the fix. The
+- ``<mimic>`` joints whose leader moves: no coordinate of their own (:class:`Mimic`), their
+  links move at ``multiplier·q_leader + offset``, as Pinocchio's ``mimic=True`` reads them.
+
+Floating and planar joints (a free base) and closed loops (a link with two parent joints)
+get a ModelError naming the joint and the fix. The
 coordinates are the moving joints from the root, parents first; actuated are all but
 ``passive``. Numbers stay numbers (exact decimals) unless their link is named in
 ``symbolic``: then its mass, COM and inertia become parameters ``m_<link>``,
@@ -41,7 +44,7 @@ import sympy as sp
 from underact.derive.datafile import read_text
 from underact.derive.errors import ModelError
 from underact.derive.resolve import exact
-from underact.derive.spec import BASE, ChainModel, Friction, Joint, Limits, Link, Origin, Parameter
+from underact.derive.spec import BASE, ChainModel, Friction, Joint, Limits, Link, Mimic, Origin, Parameter
 
 _MOVING = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic"}
 _INERTIA_NAMES = (("Ixx", 0, 0), ("Ixy", 0, 1), ("Ixz", 0, 2), ("Iyy", 1, 1), ("Iyz", 1, 2), ("Izz", 2, 2))
@@ -271,7 +274,7 @@ def _tree(
         stack += [(jj, TT, joints[-1].name) for jj, TT in reversed(leaving)]
     if not joints:
         raise ModelError("the file has no moving joint", field="joints", hint="lock fewer joints")
-    coordinate_names = [jt.name for jt in joints]
+    coordinate_names = [jt.name for jt in joints if jt.mimic is None]
     by_urdf = {j.name: identifier(j.name) for j in robot.joints}
     passive_ids = []
     for p in passive:
@@ -337,18 +340,23 @@ def _locked_positions(robot: Any, by_name: Mapping[str, Any], lock: Mapping[str,
                 value=leader,
                 hint=f"moving joints: {', '.join(moving)}",
             )
-        if leader not in out:
+        if by_name[leader].mimic is not None:
             raise ModelError(
-                f"joint {j.name} mimics joint {leader}, which moves: coupled coordinates are not supported yet",
+                f"joint {j.name} mimics joint {leader}, which mimics another",
                 field=f"joint {j.name}.mimic",
                 value=leader,
-                hint=f"hold both at a position: --lock {leader}=VALUE (or `lock = {{ {leader} = VALUE }}` in a model "
-                "file), the common way to drop a gripper",
+                hint=f"let {j.name} mimic {by_name[leader].mimic.joint} directly",
             )
-        multiplier = 1.0 if j.mimic.multiplier is None else float(j.mimic.multiplier)
-        offset = 0.0 if j.mimic.offset is None else float(j.mimic.offset)
-        out[j.name] = multiplier * out[leader] + offset
+        if leader in out:  # a locked leader holds its follower too; a moving one makes it a Mimic (_joint)
+            multiplier, offset = _mimic_numbers(j)
+            out[j.name] = multiplier * out[leader] + offset
     return out
+
+
+def _mimic_numbers(j: Any) -> tuple[float, float]:
+    multiplier = 1.0 if j.mimic.multiplier is None else float(j.mimic.multiplier)
+    offset = 0.0 if j.mimic.offset is None else float(j.mimic.offset)
+    return multiplier, offset
 
 
 def _within_limits(j: Any, value: float, fieldpath: str) -> float:
@@ -427,6 +435,10 @@ def _joint(j: Any, T: np.ndarray, parent: str) -> Joint:
     if j.dynamics is not None:
         friction = Friction(viscous=float(j.dynamics.damping or 0.0), coulomb=float(j.dynamics.friction or 0.0))
     roll, pitch, yaw = _rpy_of(T[:3, :3])
+    mimic = None
+    if j.mimic is not None:
+        multiplier, offset = _mimic_numbers(j)
+        mimic = Mimic(identifier(j.mimic.joint), multiplier, offset)
     return Joint(
         identifier(j.name),
         kind,
@@ -435,6 +447,8 @@ def _joint(j: Any, T: np.ndarray, parent: str) -> Joint:
         origin=Origin(xyz=tuple(float(v) for v in T[:3, 3]), rpy=(roll, pitch, yaw)),
         friction=friction,
         limits=limits,
-        description=f"URDF joint {j.name} ({j.type}), moves link {j.child}",
+        description=f"URDF joint {j.name} ({j.type}), moves link {j.child}"
+        + (f", mimics {j.mimic.joint}" if mimic else ""),
         parent=parent,
+        mimic=mimic,
     )

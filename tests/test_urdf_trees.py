@@ -23,7 +23,7 @@ from underact.derive.codegen import recursive
 from underact.derive.errors import ModelError
 from underact.derive.numeric import PlantFunctions
 from underact.derive.resolve import Resolved, exact, resolve
-from underact.derive.spec import BASE, JointType
+from underact.derive.spec import BASE, JointType, Mimic
 from underact.derive.urdf_model import identifier, load_urdf
 from underact.verify.reference.dynamics import ChainReference
 
@@ -35,6 +35,7 @@ RELATIVE = 1e-12
 ALLEGRO_LOCKS = {f"joint_{k}.0": 0.3 + 0.05 * (k % 3) for k in (4, 5, 6, 7, 8, 9, 10, 11, 12, 13)}
 PUBLIC = {
     "panda": ("panda_description/urdf/panda.urdf", "panda_joint4", {"panda_finger_joint1": 0.02}),
+    "panda with its gripper": ("panda_description/urdf/panda.urdf", "panda_joint4", {}),  # a mimic finger
     "ur5": ("ur_description/urdf/ur5_robot.urdf", "elbow_joint", {}),
     "ur10": ("ur_description/urdf/ur10_robot.urdf", "wrist_2_joint", {}),
     "xarm7": ("xarm_description/urdf/xarm7.urdf", "joint4", {}),
@@ -48,14 +49,14 @@ PUBLIC = {
 
 
 def _pinocchio(path: Path, lock: dict[str, float]):  # type: ignore[no-untyped-def]
-    """Pinocchio's model of ``path``; joints in ``lock`` (and mimic joints following them, read from the file
-    here with yourdfpy) held by ``buildReducedModel`` at their positions."""
+    """Pinocchio's model of ``path`` (mimic joints as Pinocchio's ``mimic=True`` reads them); joints in ``lock``
+    (and mimic joints following them, read from the file here with yourdfpy) held by ``buildReducedModel``."""
     pin = pytest.importorskip("pinocchio")
     import yourdfpy
 
-    model = pin.buildModelFromUrdf(str(path))
     if not lock:
-        return model
+        return pin.buildModelFromUrdf(str(path), mimic=True)
+    model = pin.buildModelFromUrdf(str(path))
     held = dict(lock)
     robot = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False).robot
     for j in robot.joints:
@@ -74,7 +75,7 @@ class _PinState:
 
     def __init__(self, pmodel, names: list[str]) -> None:  # type: ignore[no-untyped-def]
         by_id = {identifier(pmodel.names[i]): i for i in range(1, pmodel.njoints)}
-        assert sorted(by_id) == sorted(names), (sorted(by_id), sorted(names))
+        assert set(names) <= set(by_id) and len(names) == pmodel.nv, (sorted(by_id), sorted(names))
         self.joints = [pmodel.joints[by_id[n]] for n in names]
         self.nq, self.nv = pmodel.nq, pmodel.nv
 
@@ -110,10 +111,14 @@ def _traced(res: Resolved) -> dict[str, ca.Function]:
     chain = recursive.trace_chain(res, {}, values)
     n = res.n
     q, qd, x = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("x", n)
+    if chain.has_mimic:  # no articulated-body recursion for coupled joints: H q'' = τ − RNEA(q, q', 0)
+        fd = recursive.ldl_solve(recursive.crba(chain, q), x - recursive.rnea(chain, q, qd, ca.SX.zeros(n, 1)))
+    else:
+        fd = recursive.aba(chain, q, qd, x)
     return {
         "H": ca.Function("H", [q], [recursive.crba(chain, q)]).map(SAMPLES),
         "ID": ca.Function("ID", [q, qd, x], [recursive.rnea(chain, q, qd, x)]).map(SAMPLES),
-        "FD": ca.Function("FD", [q, qd, x], [recursive.aba(chain, q, qd, x)]).map(SAMPLES),
+        "FD": ca.Function("FD", [q, qd, x], [fd]).map(SAMPLES),
     }
 
 
@@ -150,7 +155,11 @@ def _compare(path: Path, passive: list[str], lock: dict[str, float]) -> dict[str
         theirs = {
             "H": H[np.ix_(idx, idx)],
             "ID": state.back(pin.rnea(pmodel, pdata, qp, vp, state.v(qdd[k]))),
-            "FD": state.back(pin.aba(pmodel, pdata, qp, vp, state.v(tau[k]))),
+            "FD": (
+                np.linalg.solve(H[np.ix_(idx, idx)], tau[k] - state.back(pin.rnea(pmodel, pdata, qp, vp, 0 * vp)))
+                if res.has_mimic  # Pinocchio's ABA has no mimic joints: its CRBA and RNEA, solved
+                else state.back(pin.aba(pmodel, pdata, qp, vp, state.v(tau[k])))
+            ),
         }
         for label, values in ours.items():
             worst[label] = max(worst[label], _relative(values[k], theirs[label.split()[0]]))
@@ -177,8 +186,13 @@ def test_the_panda_is_a_tree_of_seven_joints_once_its_gripper_is_locked() -> Non
     carried = ["panda_link7", "panda_link8", "panda_hand", "panda_hand_tcp", "panda_leftfinger", "panda_rightfinger"]
     mass = sum(links[n].inertial.mass for n in carried if links[n].inertial is not None)
     assert float(sp.sympify(spec.joints[-1].link.mass)) == pytest.approx(mass, rel=1e-15)
-    with pytest.raises(ModelError, match=r"mimics joint panda_finger_joint1, which moves.*--lock panda_finger_joint1="):
-        load_urdf(path, passive=["panda_joint4"])
+    unlocked = load_urdf(path, passive=["panda_joint4"])  # the second finger follows the first: 8 coordinates
+    assert [j.name for j in unlocked.joints][7:] == ["panda_finger_joint1", "panda_finger_joint2"]
+    assert (
+        unlocked.joints[8].mimic == Mimic("panda_finger_joint1", 1.0, 0.0)
+        and unlocked.joints[8].parent == "panda_joint7"
+    )
+    assert resolve(unlocked).n == 8
 
 
 def test_trees_keep_parents_first_and_derive_the_closed_form_pinocchio_has(tmp_path: Path) -> None:
@@ -275,7 +289,6 @@ def test_a_locked_gripper_equals_the_same_arm_with_its_fingers_fixed_there(tmp_p
         ({"slide_b": 0.02}, "a mimic joint follows its leader: lock the leader instead.*fix: lock slide_a"),
         ({"slide_a": 0.05}, r"lock.slide_a = 0.05: the locked position is outside the joint's limits.*\[0, 0.04\]"),
         ({"elbow": 0.0}, "lock = 'elbow': unknown moving joint.*moving joints: shoulder, wrist, slide_a, slide_b"),
-        ({}, "joint slide_b mimics joint slide_a, which moves"),
     ],
 )
 def test_bad_locks_and_moving_mimic_leaders_are_named(lock: dict[str, float], match: str, tmp_path: Path) -> None:
@@ -402,7 +415,7 @@ def test_the_dynamics_bench_refuses_a_tree_it_cannot_feed_pinocchio(tmp_path: Pa
 
     path = tmp_path / "tree.urdf"
     path.write_text(random_tree_urdf(SEED, 1))
-    with pytest.raises(UnderactError, match="is a kinematic tree: the benchmark's Pinocchio harness reads serial"):
+    with pytest.raises(UnderactError, match="is a kinematic tree or has mimic joints: the benchmark"):
         chain_text(derive_model(load_urdf(path, passive=["right0"])))
 
 
@@ -475,3 +488,90 @@ def test_a_public_double_pendulum_goes_through_every_command(tmp_path: Path) -> 
     if toolchain_available():
         fw = run("firmware", path, *model, *laws, "--precision", "float", "--out", str(tmp_path / "fw"), cache=cache)
         assert fw.returncode == 0 and "passed True" in fw.stdout, fw.stdout[-2000:] + fw.stderr[-2000:]
+
+
+# --- mimic joints as one coordinate
+
+
+def test_a_mimic_gripper_derives_in_closed_form_and_equals_pinocchios_mimic_model(tmp_path: Path) -> None:
+    """slide_b = 2·slide_a + 0.01: one coordinate; the closed form, the numpy reference and the traced kernels
+    against Pinocchio's ``mimic=True`` model."""
+    pin = pytest.importorskip("pinocchio")
+    path = tmp_path / "gripper.urdf"
+    path.write_text(GRIPPER)
+    spec = load_urdf(path, passive=["wrist"])
+    assert [str(c) for c in resolve(spec).coordinates] == ["shoulder", "wrist", "slide_a"]
+    worst = _compare(path, ["wrist"], {})
+    assert max(worst.values()) <= RELATIVE, worst
+    model = derive_model(spec)
+    plant = PlantFunctions(model)
+    pmodel = pin.buildModelFromUrdf(str(path), mimic=True)
+    pdata = pmodel.createData()
+    state = _PinState(pmodel, [str(c) for c in model.coordinates])
+    rng = np.random.default_rng(SEED + 2)
+    B = np.array(model.B.tolist(), float)
+    for _ in range(50):
+        q, qd, u = rng.uniform([-1, -1, 0], [1, 1, 0.035]), rng.uniform(-2, 2, 3), rng.uniform(-1, 1, 2)
+        H = pin.crba(pmodel, pdata, state.q(q))
+        np.testing.assert_allclose(plant.mass_matrix(q), np.triu(H) + np.triu(H, 1).T, rtol=1e-12, atol=1e-14)
+        nle = state.back(pin.rnea(pmodel, pdata, state.q(q), state.v(qd), np.zeros(pmodel.nv)))
+        qdd = np.linalg.solve(np.triu(H) + np.triu(H, 1).T, B @ u - nle)  # Pinocchio's ABA has no mimic joints
+        np.testing.assert_allclose(plant.xdot(np.concatenate([q, qd]), u)[3:], qdd, rtol=1e-10, atol=1e-10)
+
+
+def test_a_revolute_mimic_with_another_ratio_is_exact_in_the_recursive_kernels_only(tmp_path: Path) -> None:
+    from underact.derive.errors import DerivationError
+
+    coupled = GRIPPER.replace(
+        'type="prismatic"><parent link="palm"/><child link="finger_b"/>',
+        'type="revolute"><parent link="palm"/><child link="finger_b"/>',
+    )
+    coupled = coupled.replace(
+        'type="prismatic"><parent link="palm"/><child link="finger_a"/>',
+        'type="revolute"><parent link="palm"/><child link="finger_a"/>',
+    )
+    path = tmp_path / "coupled.urdf"
+    path.write_text(coupled.replace('multiplier="2" offset="0.01"', 'multiplier="-0.5" offset="0.2"'))
+    worst = _compare(path, ["wrist"], {})
+    assert max(worst.values()) <= RELATIVE, worst
+    with pytest.raises(DerivationError, match="turns by -1/2·slide_a \\+ 1/5: the closed form takes revolute mimic"):
+        derive_model(load_urdf(path, passive=["wrist"]))
+    path.write_text(coupled.replace('multiplier="2" offset="0.01"', 'multiplier="-1" offset="0"'))
+    model = derive_model(load_urdf(path, passive=["wrist"]))  # −1: sin(−q), cos(−q) stay in the algebra
+    worst = _compare(path, ["wrist"], {})
+    assert max(worst.values()) <= RELATIVE, worst
+    ref = ChainReference.from_resolved(model.source, model.source.parameters)  # type: ignore[arg-type]
+    q = np.random.default_rng(SEED).uniform(-1, 1, (20, 3))
+    np.testing.assert_allclose(
+        np.array([PlantFunctions(model).mass_matrix(x) for x in q]), ref.mass_matrix(q), rtol=1e-12, atol=1e-15
+    )
+
+
+@pytest.mark.slow
+def test_the_generated_c_of_a_mimic_gripper_equals_pinocchio_and_validates(tmp_path: Path) -> None:
+    """The forward dynamics kernel of the gripper (slide_b = 2·slide_a + 0.01), compiled, against Pinocchio's
+    mimic model (its CRBA and RNEA, solved: its ABA has no mimic joints); then `underact validate` on the file."""
+    pin = pytest.importorskip("pinocchio")
+    from helpers import run
+    from underact.verify.compiled.validate import build, call_batch
+
+    path = tmp_path / "gripper.urdf"
+    path.write_text(GRIPPER)
+    model = derive_model(load_urdf(path, passive=["wrist"]))
+    L = build(model, "double", tmp_path / "build")
+    pmodel = pin.buildModelFromUrdf(str(path), mimic=True)
+    pdata = pmodel.createData()
+    state = _PinState(pmodel, [str(c) for c in model.coordinates])
+    rng = np.random.default_rng(SEED + 3)
+    N = 200
+    q = rng.uniform([-1, -1, 0], [1, 1, 0.035], (N, 3))
+    qd, u = rng.uniform(-2, 2, (N, 3)), rng.uniform(-1, 1, (N, 2))
+    qdd_c = call_batch(L, "gripper_forward_dynamics", np.hstack([q, qd, u]))
+    B = np.array(model.B.tolist(), float)
+    for k in range(N):
+        H = pin.crba(pmodel, pdata, state.q(q[k]))
+        nle = pin.rnea(pmodel, pdata, state.q(q[k]), state.v(qd[k]), np.zeros(3))
+        expected = np.linalg.solve(np.triu(H) + np.triu(H, 1).T, B @ u[k] - nle)
+        assert _relative(qdd_c[k], expected) <= RELATIVE
+    r = run("validate", str(path), "--passive", "wrist", "--samples", "3000", cache=tmp_path / "cache", timeout=600)
+    assert r.returncode == 0 and "stable" in r.stdout, r.stdout[-2000:] + r.stderr[-2000:]

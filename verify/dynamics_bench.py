@@ -235,10 +235,10 @@ def chain_text(model: DerivedModel) -> str:
             f"model {model.name} is given by its energies, not as a chain of links: Pinocchio needs links; "
             "benchmark a chain model (a built-in chain, a TOML chain or a URDF)"
         )
-    if res.parents != list(range(-1, res.n - 1)):
+    if res.parents != list(range(-1, len(res.joints) - 1)) or res.has_mimic:
         raise UnderactError(
-            f"model {model.name} is a kinematic tree: the benchmark's Pinocchio harness reads serial chains; "
-            "benchmark one branch (--lock the joints of the others)"
+            f"model {model.name} is a kinematic tree or has mimic joints: the benchmark's Pinocchio harness reads "
+            "serial chains; benchmark one branch (--lock the joints of the others and the mimic joints' leaders)"
         )
     values = model.parameter_values()
     lines = [str(model.n)]

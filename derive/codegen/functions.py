@@ -163,7 +163,8 @@ def model_functions(model: DerivedModel, symbolic_parameters: bool = False) -> F
                 "RNEA(q, q', 0)": (Algorithm.RECURSIVE, rnea_bias),
             },
         )
-        fd_candidates["ABA"] = (Algorithm.RECURSIVE, recursive.aba(chain, q, qd, Bu - F))
+        if not chain.has_mimic:  # the articulated-body recursion has no coupled joints
+            fd_candidates["ABA"] = (Algorithm.RECURSIVE, recursive.aba(chain, q, qd, Bu - F))
     else:
         bias_choice = choose.kernel("bias", {"closed form C q' + G": (Algorithm.CLOSED_FORM, closed_bias)})
     if expanded is not None:

@@ -51,19 +51,44 @@ class TracedJoint:
     com: ca.SX
     inertia: ca.SX
     parent: int = -1  # λ(k): the joint this one is mounted on, −1 for the base
+    coordinate: int = -1  # the coordinate that moves it: its position is multiplier · q[coordinate] + offset
+    multiplier: float = 1.0
+    offset: float = 0.0
+
+    @property
+    def mimics(self) -> bool:
+        return not (self.multiplier == 1 and self.offset == 0)
 
 
 @dataclass(frozen=True)
 class TracedChain:
     """A chain's (or tree's) joints and gravity [m/s²] (3, 1) as CasADi values; joint k's parent
-    λ(k) < k (a serial chain: λ(k) = k − 1)."""
+    λ(k) < k (a serial chain: λ(k) = k − 1). ``coordinates``: how many (fewer than the joints where
+    some joint mimics another)."""
 
     joints: tuple[TracedJoint, ...]
     gravity: ca.SX
+    coordinates: int = -1  # −1: one per joint
 
     @property
     def n(self) -> int:
-        return len(self.joints)
+        return len(self.joints) if self.coordinates < 0 else self.coordinates
+
+    @property
+    def has_mimic(self) -> bool:
+        return any(j.mimics or j.coordinate != k for k, j in enumerate(self.joints))
+
+    def joint_values(self, x: ca.SX, position: bool) -> list[ca.SX]:
+        """Each joint's position (``position``: k·x + o) or rate (k·x) from coordinate values x (n, 1)."""
+        out = []
+        for j in self.joints:
+            v = x[j.coordinate]
+            if j.multiplier != 1:
+                v = j.multiplier * v
+            if position and j.offset != 0:
+                v = v + j.offset
+            out.append(v)
+        return out
 
     @property
     def parents(self) -> list[int]:
@@ -97,9 +122,12 @@ def trace_chain(res: Resolved, sub: Mapping[sp.Symbol, ca.SX], values: Mapping[s
                 com=conv(j.com),
                 inertia=conv(j.inertia),
                 parent=j.parent,
+                coordinate=j.coordinate,
+                multiplier=float(j.multiplier),
+                offset=float(j.offset),
             )
         )
-    return TracedChain(tuple(joints), conv(res.gravity))
+    return TracedChain(tuple(joints), conv(res.gravity), res.n)
 
 
 def _skew(v: ca.SX) -> ca.SX:
@@ -129,12 +157,12 @@ class _Link:
 def _placements(chain: TracedChain, q: ca.SX) -> list[_Link]:
     out = []
     zero = ca.SX.zeros(3, 1)
-    for k, j in enumerate(chain.joints):
+    for j, qk in zip(chain.joints, chain.joint_values(q, position=True)):
         if j.revolute:
-            E = ca.mtimes(j.rotation, _rodrigues(j.axis, q[k]))
+            E = ca.mtimes(j.rotation, _rodrigues(j.axis, qk))
             out.append(_Link(E, j.xyz, j.axis, zero))
         else:
-            p = j.xyz + ca.mtimes(j.rotation, j.axis) * q[k]
+            p = j.xyz + ca.mtimes(j.rotation, j.axis) * qk
             out.append(_Link(j.rotation, p, zero, j.axis))
     return out
 
@@ -146,6 +174,7 @@ def rnea(chain: TracedChain, q: ca.SX, qd: ca.SX, qdd: ca.SX, gravity: bool = Tr
     acceleration of the base (a_0 = −g), dropped when ``gravity`` is False.
     """
     links = _placements(chain, q)
+    qd_j, qdd_j = chain.joint_values(qd, position=False), chain.joint_values(qdd, position=False)  # per joint
     base = (ca.SX.zeros(3, 1), ca.SX.zeros(3, 1), -chain.gravity if gravity else ca.SX.zeros(3, 1))
     motion: list[tuple[ca.SX, ca.SX, ca.SX]] = []  # (ω, ω', a) of each link, in its frame
     forces = []
@@ -156,26 +185,30 @@ def rnea(chain: TracedChain, q: ca.SX, qd: ca.SX, qdd: ca.SX, gravity: bool = Tr
         a = ca.mtimes(Et, a + ca.cross(dw, L.p) + ca.cross(w, ca.cross(w, L.p)))
         dw = ca.mtimes(Et, dw)
         if j.revolute:
-            w = w_in + L.s_w * qd[k]
-            dw = dw + ca.cross(w_in, L.s_w * qd[k]) + L.s_w * qdd[k]
+            w = w_in + L.s_w * qd_j[k]
+            dw = dw + ca.cross(w_in, L.s_w * qd_j[k]) + L.s_w * qdd_j[k]
         else:
             w = w_in
-            a = a + 2 * ca.cross(w_in, L.s_v * qd[k]) + L.s_v * qdd[k]
+            a = a + 2 * ca.cross(w_in, L.s_v * qd_j[k]) + L.s_v * qdd_j[k]
         motion.append((w, dw, a))
         a_com = a + ca.cross(dw, j.com) + ca.cross(w, ca.cross(w, j.com))
         f_c = j.mass * a_com
         n_c = ca.mtimes(j.inertia, dw) + ca.cross(w, ca.mtimes(j.inertia, w))
         forces.append((f_c, n_c + ca.cross(j.com, f_c)))  # about frame k's origin; children add theirs
-    tau = [ca.SX(0)] * chain.n
-    for k in reversed(range(chain.n)):
+    tau: list[ca.SX | None] = [None] * chain.n
+    for k in reversed(range(len(chain.joints))):
         j, L = chain.joints[k], links[k]
         f, n = forces[k]
-        tau[k] = ca.dot(L.s_w, n) + ca.dot(L.s_v, f)
+        tau_k = ca.dot(L.s_w, n) + ca.dot(L.s_v, f)
+        if j.multiplier != 1:
+            tau_k = j.multiplier * tau_k  # a mimic joint's force, projected on its leader's coordinate
+        c, earlier = j.coordinate, tau[j.coordinate]
+        tau[c] = tau_k if earlier is None else earlier + tau_k
         if j.parent >= 0:
             f_parent = ca.mtimes(L.E, f)
             fp, np_ = forces[j.parent]
             forces[j.parent] = (fp + f_parent, np_ + (ca.mtimes(L.E, n) + ca.cross(L.p, f_parent)))
-    return ca.vertcat(*tau)
+    return ca.vertcat(*[ca.SX(0) if t is None else t for t in tau])
 
 
 # --- spatial algebra (Featherstone): motion vectors (ω, v), force vectors (n, f), 6 × 1
@@ -205,7 +238,7 @@ def _motion_subspace(L: _Link) -> ca.SX:
 def crba(chain: TracedChain, q: ca.SX) -> ca.SX:
     """Mass matrix H(q), (n, n), by the composite-rigid-body algorithm (Featherstone, table 6.2)."""
     links = _placements(chain, q)
-    n = chain.n
+    n = len(chain.joints)
     X = [_motion_transform(L) for L in links]
     S = [_motion_subspace(L) for L in links]
     parent = chain.parents
@@ -223,12 +256,21 @@ def crba(chain: TracedChain, q: ca.SX) -> ca.SX:
             j = parent[j]
             H[i, j] = ca.dot(F, S[j])
             H[j, i] = H[i, j]
-    return H
+    if not chain.has_mimic:
+        return H
+    # joints -> coordinates: joint k moves by multiplier_k · q'[coordinate_k], so H = Gᵀ H_joints G
+    G = ca.DM.zeros(n, chain.n)
+    for k, jt in enumerate(chain.joints):
+        G[k, jt.coordinate] = jt.multiplier
+    return ca.mtimes([G.T, H, G])
 
 
 def aba(chain: TracedChain, q: ca.SX, qd: ca.SX, tau: ca.SX) -> ca.SX:
     """Forward dynamics without friction, q'' of H q'' + C q' + G = τ, (n, 1): the articulated-body
-    algorithm (Featherstone, table 7.1), O(n)."""
+    algorithm (Featherstone, table 7.1), O(n). Not for a chain with mimic joints (their coupling is no joint
+    of the articulated-body recursion): solve with CRBA and RNEA there."""
+    if chain.has_mimic:
+        raise CodegenError("the articulated-body algorithm has no mimic joints: use CRBA and RNEA")
     links = _placements(chain, q)
     n = chain.n
     X = [_motion_transform(L) for L in links]

@@ -23,6 +23,7 @@ from underact.derive.controllers.law import ASMCSettings, ControllerLaw
 from underact.derive.errors import ModelError, UnderactError
 from underact.derive.model import DerivedModel
 from underact.derive.resolve import exact
+from underact.derive.spec import JointType
 from underact.verify.properties.identity import EXACT, time_derivative, zero_tests
 from underact.verify.status import Status
 
@@ -337,13 +338,22 @@ def check_underactuation(ctx: Context) -> CheckResult:
     blocks = model.partition()
     h12 = blocks["h12"]
     values = {k: exact(v) for k, v in model.parameter_values().items()}
-    angles = [a for a in ctx.angles if a in h12.free_symbols]
+    # the coordinates h12 depends on: angles over a turn, displacements over their limits (±1 m without)
+    angles = [a for a in model.coordinates if a in h12.free_symbols]
+    span = []
+    for a in angles:
+        i = model.coordinates.index(a)
+        if model.joint_types[i] is JointType.REVOLUTE:
+            span.append((-math.pi, math.pi))
+        else:
+            span.append(model.limits[i] or (-1.0, 1.0))
+    lo, hi = np.array([s[0] for s in span]), np.array([s[1] for s in span])
     f = sp.lambdify(angles, h12.xreplace(values), "numpy")
     if angles:
         if len(angles) == 1:
-            pts = np.linspace(-math.pi, math.pi, 3601)[None, :]
+            pts = np.linspace(lo[0], hi[0], 3601)[None, :]
         else:
-            pts = np.random.default_rng(ctx.seed).uniform(-math.pi, math.pi, (len(angles), 20000))
+            pts = np.random.default_rng(ctx.seed).uniform(lo[:, None], hi[:, None], (len(angles), 20000))
         vals = []
         for k in range(pts.shape[1]):
             M = np.array(f(*pts[:, k]), dtype=float).reshape(h12.shape)

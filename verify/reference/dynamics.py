@@ -66,6 +66,8 @@ class ChainReference:
     coulomb: np.ndarray
     actuated: list[int]
     parents: list[int] | None = None  # λ(k), −1 for the base; None: a serial chain (k − 1)
+    # joint k sits at multiplier[k]·q[coordinate[k]] + offset[k] (a mimic joint); None: joint k is coordinate k
+    coupling: tuple[list[int], np.ndarray, np.ndarray] | None = None
 
     @staticmethod
     def from_resolved(res: Resolved, values: Mapping[object, float], dtype: type = np.float64) -> ChainReference:
@@ -94,15 +96,21 @@ class ChainReference:
             coulomb=vec(res.coulomb),
             actuated=list(res.actuated),
             parents=[j.parent for j in J],
+            coupling=(
+                ([j.coordinate for j in J], vec([j.multiplier for j in J]), vec([j.offset for j in J]))
+                if res.has_mimic
+                else None
+            ),
         )
 
     @property
     def n(self) -> int:
-        return len(self.types)
+        """The number of coordinates (the joints' less their mimic joints)."""
+        return len(self.viscous)
 
     @property
     def parent(self) -> list[int]:
-        return list(range(-1, self.n - 1)) if self.parents is None else list(self.parents)
+        return list(range(-1, len(self.types) - 1)) if self.parents is None else list(self.parents)
 
     def rnea(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, gravity: bool = True) -> np.ndarray:
         """τ = H q'' + C q' + G (no friction) by Newton–Euler in each link frame.
@@ -111,6 +119,8 @@ class ChainReference:
         """
         single = np.ndim(q) == 1
         q, qd, qdd = np.atleast_2d(q), np.atleast_2d(qd), np.atleast_2d(qdd)
+        if self.coupling is not None:  # coordinates -> joints; the joints' forces are projected back below
+            q, qd, qdd = self._joint_values(q, True), self._joint_values(qd, False), self._joint_values(qdd, False)
         N, n = q.shape
         dtype = np.result_type(q, qd, qdd, float)
         mv = lambda R, v: (R @ v[..., None])[..., 0]  # noqa: E731  (batched R v; matmul is much faster than einsum here)
@@ -164,7 +174,20 @@ class ChainReference:
                 fc = mv(Rs[k], f_tot)
                 f_list[parent[k]] = f_list[parent[k]] + fc
                 n_list[parent[k]] = n_list[parent[k]] + mv(Rs[k], n_tot) + _cross(ps[k], fc)
+        if self.coupling is not None:
+            coordinate, multiplier, _ = self.coupling
+            out = np.zeros((N, max(coordinate) + 1), dtype)
+            for k, ci in enumerate(coordinate):
+                out[:, ci] += multiplier[k] * tau[:, k]
+            tau = out
         return tau[0] if single else tau
+
+    def _joint_values(self, x: np.ndarray, position: bool) -> np.ndarray:
+        """Each joint's position (k·x + o) or rate (k·x), shape (N, joints), from coordinate values x (N, n)."""
+        assert self.coupling is not None
+        coordinate, multiplier, offset = self.coupling
+        out = x[:, coordinate] * multiplier[None, :]
+        return out + offset[None, :] if position else out
 
     def gravity_vector(self, q: np.ndarray) -> np.ndarray:
         q2 = np.atleast_2d(q)
@@ -221,11 +244,13 @@ class ChainReference:
     def com_positions(self, q: np.ndarray) -> list[np.ndarray]:
         """World positions of the link COMs by forward kinematics: n arrays of shape (N, 3)."""
         q2 = np.atleast_2d(q)
+        if self.coupling is not None:
+            q2 = self._joint_values(q2, True)
         N = q2.shape[0]
         parent = self.parent
         frames: list[tuple[np.ndarray, np.ndarray]] = []
         out = []
-        for k in range(self.n):
+        for k in range(len(self.types)):
             R, p = (np.tile(np.eye(3), (N, 1, 1)), np.zeros((N, 3))) if parent[k] < 0 else frames[parent[k]]
             p = p + np.einsum("nij,j->ni", R, self.xyz[k])
             R = R @ self.R0[k]

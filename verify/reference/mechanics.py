@@ -60,11 +60,11 @@ def mechanics_chain(res: Resolved, method: Literal["kane", "lagrange"] = "kane")
         axis = j.axis[0] * pre.x + j.axis[1] * pre.y + j.axis[2] * pre.z
         body_frame = me.ReferenceFrame(f"B{k}")
         if j.type is JointType.REVOLUTE:
-            body_frame.orient_axis(pre, axis, q[k])
+            body_frame.orient_axis(pre, axis, j.multiplier * q[j.coordinate] + j.offset)
             origin = joint_point
         else:
             body_frame.orient_axis(pre, pre.z, 0)
-            origin = joint_point.locatenew(f"D{k}", q[k] * axis)
+            origin = joint_point.locatenew(f"D{k}", (j.multiplier * q[j.coordinate] + j.offset) * axis)
         com = origin.locatenew(f"G{k}", j.com[0] * body_frame.x + j.com[1] * body_frame.y + j.com[2] * body_frame.z)
         com.set_vel(N, com.pos_from(O).dt(N))
         I = j.inertia
