@@ -10,10 +10,11 @@ from underact.derive.determinism import BLAS_CORETYPE
 from underact.derive.errors import ExpressionError, ModelError, UnderactError
 from underact.derive.lagrange import derive_model
 from underact.derive.model import DerivedModel
-from underact.derive.spec import ChainModel, EnergyModel, Joint, Link, Origin, Parameter
+from underact.derive.spec import BASE, ChainModel, EnergyModel, Joint, Link, Mimic, Origin, Parameter
 from underact.derive.version import __version__
 
 __all__ = [
+    "BASE",
     "BLAS_CORETYPE",
     "ChainModel",
     "DerivedModel",
@@ -21,6 +22,7 @@ __all__ = [
     "ExpressionError",
     "Joint",
     "Link",
+    "Mimic",
     "ModelError",
     "Origin",
     "Parameter",

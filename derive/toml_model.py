@@ -49,6 +49,7 @@ from underact.derive.spec import (
     Joint,
     Limits,
     Link,
+    Mimic,
     ModelSpec,
     Origin,
     Parameter,
@@ -176,7 +177,7 @@ def _joint(raw: Any, k: int) -> Joint:
     t = _table(raw, fp)
     check_keys(
         t,
-        {"name", "type", "axis", "origin", "friction", "limits", "link", "description", "parent"},
+        {"name", "type", "axis", "origin", "friction", "limits", "link", "description", "parent", "mimic"},
         fp,
         required=("name", "type", "link"),
     )
@@ -201,7 +202,23 @@ def _joint(raw: Any, k: int) -> Joint:
         limits=_limits(t.get("limits"), f"{fp}.limits"),
         description=_str(t.get("description", ""), f"{fp}.description"),
         parent=_str(t["parent"], f"{fp}.parent") if "parent" in t else None,
+        mimic=_mimic(t["mimic"], f"{fp}.mimic") if "mimic" in t else None,
     )
+
+
+def _mimic(raw: Any, fieldpath: str) -> Mimic:
+    """``mimic = { leader = "q1", multiplier = 1, offset = 0 }``: the joint moves at multiplier·q1 + offset."""
+    t = _table(raw, fieldpath)
+    check_keys(t, {"leader", "multiplier", "offset"}, fieldpath, required=("leader",))
+    numbers = {}
+    for key, default in (("multiplier", 1.0), ("offset", 0.0)):
+        value = t.get(key, default)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ModelError(
+                "expected a finite number", field=f"{fieldpath}.{key}", value=value, hint="e.g. multiplier = -1"
+            )
+        numbers[key] = float(value)
+    return Mimic(_str(t["leader"], f"{fieldpath}.leader"), numbers["multiplier"], numbers["offset"])
 
 
 def _coordinate(raw: Any, k: int) -> Coordinate:

@@ -575,3 +575,36 @@ def test_the_generated_c_of_a_mimic_gripper_equals_pinocchio_and_validates(tmp_p
         assert _relative(qdd_c[k], expected) <= RELATIVE
     r = run("validate", str(path), "--passive", "wrist", "--samples", "3000", cache=tmp_path / "cache", timeout=600)
     assert r.returncode == 0 and "stable" in r.stdout, r.stdout[-2000:] + r.stderr[-2000:]
+
+
+def test_a_toml_chain_takes_mimic_joints(tmp_path: Path) -> None:
+    from underact.derive.toml_model import load_model
+
+    link = "link = { mass = 0.5, com = [0.05, 0, 0], inertia = { ixx = 0.001, iyy = 0.001, izz = 0.001 } }"
+    text = (
+        'name = "pinch"\nactuated = ["arm"]\ngravity = [0, 0, "-g"]\n[parameters]\ng = { value = 9.81 }\n'
+        f'[[joints]]\nname = "arm"\ntype = "revolute"\naxis = [0, 1, 0]\n{link}\n'
+        f'[[joints]]\nname = "a"\ntype = "prismatic"\naxis = [0, 0, 1]\norigin = {{ xyz = [0.3, 0, 0] }}\n'
+        f"friction = {{ viscous = 0.5 }}\n{link}\n"
+        f'[[joints]]\nname = "b"\ntype = "prismatic"\nparent = "arm"\naxis = [0, 0, -1]\n'
+        f'origin = {{ xyz = [0.3, 0, 0] }}\nmimic = {{ leader = "a", multiplier = 3 }}\n'
+        f"friction = {{ viscous = 0.1 }}\n{link}\n"
+    )
+    (tmp_path / "pinch.toml").write_text(text)
+    res = resolve(load_model(tmp_path / "pinch.toml"))
+    assert [str(c) for c in res.coordinates] == ["arm", "a"] and res.parents == [-1, 0, 0]
+    assert res.viscous[1] == sp.Rational(1, 2) + 9 * sp.Rational(1, 10)  # b's friction, times 3², on a
+    model = derive_model(res)
+    ref = ChainReference.from_resolved(res, res.parameters)
+    q = np.random.default_rng(SEED).uniform(-1, 1, (20, 2))
+    np.testing.assert_allclose(
+        np.array([PlantFunctions(model).mass_matrix(x) for x in q]), ref.mass_matrix(q), rtol=1e-12, atol=1e-15
+    )
+    for bad, match in (
+        ('leader = "a", multiplier = 3', 'leader = "nobody"'),
+        ('leader = "a", multiplier = 3', 'leader = "a", multiplier = 0'),
+        ('leader = "a", multiplier = 3', 'leader = "arm"'),
+    ):
+        (tmp_path / "bad.toml").write_text(text.replace(bad, match))
+        with pytest.raises(ModelError, match=r"joints\[2\]\.mimic"):
+            resolve(load_model(tmp_path / "bad.toml"))
