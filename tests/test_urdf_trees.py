@@ -384,17 +384,25 @@ def test_lock_on_the_command_line_and_in_a_model_file(tmp_path: Path) -> None:
         load_model(tmp_path / "bad.toml")
 
 
+def _chain_toml(name: str, actuated: list[str], com: float, joints: list[str]) -> str:
+    """A TOML chain under gravity −z whose joints (their tables' lines) each carry one like link."""
+    link = f"link = {{ mass = 0.5, com = [{com}, 0, 0], inertia = {{ ixx = 0.001, iyy = 0.001, izz = 0.001 }} }}"
+    head = f'name = "{name}"\nactuated = {actuated!r}\ngravity = [0, 0, "-g"]\n[parameters]\ng = {{ value = 9.81 }}\n'
+    return head.replace("'", '"') + "".join(f"[[joints]]\n{j}\n{link}\n" for j in joints)
+
+
 def test_a_toml_chain_with_a_parent_is_a_tree_and_bad_parents_are_named(tmp_path: Path) -> None:
     from underact.derive.toml_model import load_model
 
-    link = "link = { mass = 1.0, com = [0.2, 0, 0], inertia = { ixx = 0.01, iyy = 0.01, izz = 0.01 } }"
-    text = (
-        'name = "two_fingers"\nactuated = ["palm", "left"]\ngravity = [0, 0, "-g"]\n'
-        '[parameters]\ng = { value = 9.81, unit = "m/s^2" }\n'
-        f'[[joints]]\nname = "palm"\ntype = "revolute"\naxis = [0, 1, 0]\n{link}\n'
-        f'[[joints]]\nname = "left"\ntype = "revolute"\naxis = [0, 1, 0]\norigin = {{ xyz = [0.4, 0, 0.05] }}\n{link}\n'
-        f'[[joints]]\nname = "right"\ntype = "revolute"\nparent = "palm"\naxis = [0, 1, 0]\n'
-        f"origin = {{ xyz = [0.4, 0, -0.05] }}\n{link}\n"
+    text = _chain_toml(
+        "two_fingers",
+        ["palm", "left"],
+        0.2,
+        [
+            'name = "palm"\ntype = "revolute"\naxis = [0, 1, 0]',
+            'name = "left"\ntype = "revolute"\naxis = [0, 1, 0]\norigin = { xyz = [0.4, 0, 0.05] }',
+            'name = "right"\ntype = "revolute"\nparent = "palm"\naxis = [0, 1, 0]\norigin = { xyz = [0.4, 0, -0.05] }',
+        ],
     )
     (tmp_path / "tree.toml").write_text(text)
     res = resolve(load_model(tmp_path / "tree.toml"))
@@ -580,15 +588,17 @@ def test_the_generated_c_of_a_mimic_gripper_equals_pinocchio_and_validates(tmp_p
 def test_a_toml_chain_takes_mimic_joints(tmp_path: Path) -> None:
     from underact.derive.toml_model import load_model
 
-    link = "link = { mass = 0.5, com = [0.05, 0, 0], inertia = { ixx = 0.001, iyy = 0.001, izz = 0.001 } }"
-    text = (
-        'name = "pinch"\nactuated = ["arm"]\ngravity = [0, 0, "-g"]\n[parameters]\ng = { value = 9.81 }\n'
-        f'[[joints]]\nname = "arm"\ntype = "revolute"\naxis = [0, 1, 0]\n{link}\n'
-        f'[[joints]]\nname = "a"\ntype = "prismatic"\naxis = [0, 0, 1]\norigin = {{ xyz = [0.3, 0, 0] }}\n'
-        f"friction = {{ viscous = 0.5 }}\n{link}\n"
-        f'[[joints]]\nname = "b"\ntype = "prismatic"\nparent = "arm"\naxis = [0, 0, -1]\n'
-        f'origin = {{ xyz = [0.3, 0, 0] }}\nmimic = {{ leader = "a", multiplier = 3 }}\n'
-        f"friction = {{ viscous = 0.1 }}\n{link}\n"
+    text = _chain_toml(
+        "pinch",
+        ["arm"],
+        0.05,
+        [
+            'name = "arm"\ntype = "revolute"\naxis = [0, 1, 0]',
+            'name = "a"\ntype = "prismatic"\naxis = [0, 0, 1]\norigin = { xyz = [0.3, 0, 0] }\n'
+            "friction = { viscous = 0.5 }",
+            'name = "b"\ntype = "prismatic"\nparent = "arm"\naxis = [0, 0, -1]\norigin = { xyz = [0.3, 0, 0] }\n'
+            'mimic = { leader = "a", multiplier = 3 }\nfriction = { viscous = 0.1 }',
+        ],
     )
     (tmp_path / "pinch.toml").write_text(text)
     res = resolve(load_model(tmp_path / "pinch.toml"))
