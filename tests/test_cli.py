@@ -113,7 +113,8 @@ def test_bad_model_file_error_names_file_and_field(tmp_path: Path) -> None:
 def test_build_prints_summary_table(tmp_path: Path) -> None:
     from underact.derive.models import BUILTINS
 
-    r = run("build", "--samples", "2000", "--validate-samples", "1000", "--skip-simulate", cache=tmp_path)
+    # 92 s alone on a quiet 2-core machine; beside the other xdist worker on a loaded one it passed 300 s
+    r = run("build", "--samples", "2000", "--validate-samples", "1000", "--skip-simulate", cache=tmp_path, timeout=900)
     assert r.returncode == 0, r.stderr + r.stdout[-3000:]
     assert "== verify" in r.stdout and "== generate + validate" in r.stdout
     for name in BUILTINS:
