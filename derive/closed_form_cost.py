@@ -45,6 +45,7 @@ class ClosedFormEstimate:
     seconds: float
     complete: bool
     kinematics_seconds: float
+    kinematics: tuple[LinkKinematics, ...] = ()  # every link's, when complete: the derivation reuses them
 
     def describe(self) -> str:
         bound = "" if self.complete else "more than "
@@ -77,12 +78,13 @@ def estimate(res: Resolved, ring: TrigRing, limit: float | None = None) -> Close
         if limit is not None and seconds_of(products) > limit:
             raise _OverLimit
 
+    links: list[LinkKinematics] = []
     try:
-        chain_kinematics(res, ring, on_link=add)
+        links = chain_kinematics(res, ring, on_link=add)
         complete = True
     except _OverLimit:
         complete = False
-    return ClosedFormEstimate(products, seconds_of(products), complete, time.perf_counter() - t0)
+    return ClosedFormEstimate(products, seconds_of(products), complete, time.perf_counter() - t0, tuple(links))
 
 
 def _duration(seconds: float) -> str:

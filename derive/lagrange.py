@@ -23,7 +23,7 @@ import sympy as sp
 from sympy.polys.domains import QQ
 
 from underact.derive.errors import DerivationError
-from underact.derive.kinematics import chain_kinematics, dot, matvec, transpose, vadd
+from underact.derive.kinematics import LinkKinematics, chain_kinematics, dot, matvec, transpose, vadd
 from underact.derive.model import DerivedModel, Regressor
 from underact.derive.regressor import TauTerm, regressor_from_trigpoly, regressor_generic
 from underact.derive.resolve import Resolved, resolve
@@ -52,11 +52,13 @@ def _ring(
     return R, param_pos, signs
 
 
-def _chain_energy(res: Resolved, R: TrigRing, progress: Progress) -> tuple[list[list[TrigPoly]], TrigPoly]:
+def _chain_energy(
+    res: Resolved, R: TrigRing, progress: Progress, kin: Sequence[LinkKinematics] = ()
+) -> tuple[list[list[TrigPoly]], TrigPoly]:
     """H (n×n TrigPoly) and V from the kinematics of the chain (or tree): link k contributes through the
     joints on its path to the base only."""
     n = res.n
-    kin = chain_kinematics(res, R)
+    kin = list(kin) or chain_kinematics(res, R)  # the cost estimate's, when it ran
     H = [[R.zero() for _ in range(n)] for _ in range(n)]
     V = R.zero()
     assert res.gravity is not None  # resolve() gives every chain one
@@ -193,10 +195,11 @@ def derive_model(
     method = "trigpoly"
     try:
         R, param_pos, signs = _ring(res, _constants(res), with_signs)
+        kin: tuple[LinkKinematics, ...] = ()
         if res.kind == "chain" and time_limit is not None:
-            _check_cost(res, R, time_limit)
+            kin = _check_cost(res, R, time_limit)
         if res.kind == "chain":
-            Ht, Vt = _chain_energy(res, R, progress)
+            Ht, Vt = _chain_energy(res, R, progress, kin)
         else:
             Ht, Vt = _energy_trig(res, R)
     except NotTrigPolynomial:
@@ -230,7 +233,8 @@ def derive_model(
     return _assemble(res, H, C, G, _friction(res), T, Vt.to_sympy(), reg, method, t0)
 
 
-def _check_cost(res: Resolved, R: TrigRing, time_limit: float) -> None:
+def _check_cost(res: Resolved, R: TrigRing, time_limit: float) -> tuple[LinkKinematics, ...]:
+    """The links' kinematics, computed for the estimate; a DerivationError when it is over ``time_limit``."""
     from underact.derive.closed_form_cost import estimate
 
     cost = estimate(res, R, limit=time_limit)
@@ -242,6 +246,7 @@ def _check_cost(res: Resolved, R: TrigRing, time_limit: float) -> None:
             "the task does not move (a 5-joint spatial arm takes seconds), or raise the limit with "
             "--closed-form-limit SECONDS; the recursive path without a closed form is not yet available"
         )
+    return cost.kinematics
 
 
 def shell_model(res: Resolved) -> DerivedModel:

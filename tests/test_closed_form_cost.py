@@ -73,3 +73,9 @@ def test_the_command_line_refuses_with_one_line_and_takes_a_limit(tmp_path: Path
     ur5 = str(ROOT / "tests" / "data" / "robots" / "ur5_failed_elbow.urdf")
     r = run("derive", ur5, "--passive", "elbow_joint", "--closed-form-limit", "0.01", cache=tmp_path / "cache")
     assert r.returncode == 2 and "over the limit of 0.01 s" in r.stderr, r.stderr
+
+
+def test_the_estimates_kinematics_are_reused_and_give_the_same_model() -> None:
+    res = resolve(load(str(ROOT / "tests" / "data" / "robots" / "arm3.toml")))
+    limited, plain = derive_model(res, time_limit=60.0), derive_model(res)
+    assert limited.H == plain.H and limited.G == plain.G and limited.C == plain.C
