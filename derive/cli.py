@@ -8,14 +8,15 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 from underact.derive.cache import cached_derive, write_atomic
 from underact.derive.cliargs import LINKS, real
-from underact.derive.errors import ModelError
-from underact.derive.lagrange import derive_model
-from underact.derive.model import DerivedModel
+from underact.derive.errors import ClosedFormTooCostly, ModelError
+from underact.derive.lagrange import derive_model, recursive_model
+from underact.derive.model import Model
 from underact.derive.models import BUILTINS, load, summary
 from underact.derive.output import to_json, to_latex, to_text
 from underact.derive.progress import TerminalProgress
@@ -63,19 +64,28 @@ def model_spec(
 CLOSED_FORM_LIMIT = 60.0  # [s] the command line's default: a closed form estimated to take longer is refused
 
 
-def derive_spec(
-    spec: ModelSpec, *, use_cache: bool = True, time_limit: float | None = CLOSED_FORM_LIMIT
-) -> DerivedModel:
+def derive_spec(spec: ModelSpec, *, use_cache: bool = True, time_limit: float | None = CLOSED_FORM_LIMIT) -> Model:
     """Derive (or read from the cache) with a progress line on a terminal; a chain whose closed form is
-    estimated to take more than ``time_limit`` seconds is refused before any expansion (None: no limit)."""
+    estimated to take more than ``time_limit`` seconds (None: no limit) is not expanded: its
+    :class:`RecursiveModel` is returned, and a note on stderr says so."""
     res = resolve(spec)
     progress = TerminalProgress(f"deriving {res.name}")
-    model, _ = cached_derive(res, lambda r: derive_model(r, progress, time_limit), use_cache=use_cache)
+    try:
+        model, _ = cached_derive(res, lambda r: derive_model(r, progress, time_limit), use_cache=use_cache)
+    except ClosedFormTooCostly as err:
+        progress.done()
+        why = f"closed form estimated at {err.cost}, over the limit of {time_limit:g} s"
+        print(
+            f"underact: note: model {res.name}: {why}; using its recursive model (CRBA, RNEA, ABA traced in CasADi). "
+            "--closed-form-limit SECONDS derives the closed form instead",
+            file=sys.stderr,
+        )
+        return recursive_model(res, why)
     progress.done()
     return model
 
 
-def derive_args(args: argparse.Namespace, source: str | None = None) -> DerivedModel:
+def derive_args(args: argparse.Namespace, source: str | None = None) -> Model:
     """The model a command's MODEL (or ``source``), --links, --passive, --parameter-set and --no-cache name."""
     model = derive_spec(
         model_spec(source if source is not None else args.model, args.links, args.passive, getattr(args, "lock", None)),

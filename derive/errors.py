@@ -59,6 +59,17 @@ class DerivationError(UnderactError, ValueError):
     """A model is well-formed but the Lagrangian derivation cannot proceed (e.g. T not quadratic)."""
 
 
+class ClosedFormTooCostly(DerivationError):
+    """A chain's closed form is estimated to take longer than allowed; ``seconds`` is the estimate [s]
+    and ``cost`` says it in words. :func:`underact.derive.lagrange.model_for` answers it with the
+    recursive model."""
+
+    def __init__(self, message: str, *, seconds: float, cost: str) -> None:
+        super().__init__(message)
+        self.seconds = seconds
+        self.cost = cost
+
+
 class CodegenError(UnderactError, RuntimeError):
     """Code generation could not produce or read back its output (a CasADi or template defect)."""
 

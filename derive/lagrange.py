@@ -22,9 +22,9 @@ from typing import Any
 import sympy as sp
 from sympy.polys.domains import QQ
 
-from underact.derive.errors import DerivationError
+from underact.derive.errors import ClosedFormTooCostly, DerivationError
 from underact.derive.kinematics import LinkKinematics, chain_kinematics, dot, matvec, transpose, vadd
-from underact.derive.model import DerivedModel, Regressor
+from underact.derive.model import DerivedModel, Model, RecursiveModel, Regressor
 from underact.derive.regressor import TauTerm, regressor_from_trigpoly, regressor_generic
 from underact.derive.resolve import Resolved, resolve
 from underact.derive.spec import JointType, ModelSpec
@@ -239,14 +239,65 @@ def _check_cost(res: Resolved, R: TrigRing, time_limit: float) -> tuple[LinkKine
 
     cost = estimate(res, R, limit=time_limit)
     if cost.seconds > time_limit:
-        raise DerivationError(
+        raise ClosedFormTooCostly(
             f"model {res.name}: its closed-form H, C, G would take {cost.describe()} to derive, over the "
             f"limit of {time_limit:g} s (estimated in {cost.kinematics_seconds:.2g} s from the kinematics, before any "
-            "expansion; a spatial arm of 6 or 7 joints with its axes crossing grows this way). Fix: --lock the joints "
-            "the task does not move (a 5-joint spatial arm takes seconds), or raise the limit with "
-            "--closed-form-limit SECONDS; the recursive path without a closed form is not yet available"
+            "expansion; a spatial arm of 6 or 7 joints with its axes crossing grows this way). Fix: use the recursive "
+            "model (every command but those needing the closed form takes it), --lock the joints the task does not "
+            "move (a 5-joint spatial arm takes seconds), or raise the limit with --closed-form-limit SECONDS",
+            seconds=cost.seconds,
+            cost=cost.describe(),
         )
     return cost.kinematics
+
+
+def model_for(spec: ModelSpec | Resolved, progress: Progress | None = None, time_limit: float | None = None) -> Model:
+    """The closed-form model of ``spec`` where its estimate is within ``time_limit`` seconds, else (a chain
+    whose closed form would take longer) the :class:`RecursiveModel`, made in milliseconds."""
+    res = spec if isinstance(spec, Resolved) else resolve(spec)
+    try:
+        return derive_model(res, progress, time_limit)
+    except ClosedFormTooCostly as err:
+        return recursive_model(res, f"closed form estimated at {err.cost}, over the limit of {time_limit:g} s")
+
+
+def recursive_model(spec: ModelSpec | Resolved, why: str = "asked for") -> RecursiveModel:
+    """The model of chain ``spec`` without its closed form: H, C, G by the recursive algorithms.
+
+    why: the reason it has no closed form, kept in ``closed_form_cost`` (printed by ``derive``).
+    DerivationError for a model given by its energies (it has no links to recurse over).
+    """
+    from underact.derive.profile import profile_for
+
+    t0 = time.perf_counter()
+    res = spec if isinstance(spec, Resolved) else resolve(spec)
+    if res.kind != "chain" or res.gravity is None:
+        raise DerivationError(
+            f"model {res.name}: a model given by its energies has no recursive form (it has no links); "
+            "it is derived in closed form"
+        )
+    return RecursiveModel(
+        name=res.name,
+        description=res.description,
+        kind=res.kind,
+        coordinates=res.coordinates,
+        velocities=res.velocities,
+        accelerations=res.accelerations,
+        joint_types=res.joint_types,
+        parameter_symbols=tuple(res.parameters),
+        parameter_sets=res.parameter_sets,
+        default_set=res.default_set,
+        actuated=res.actuated,
+        F=_friction(res),
+        B=_input_matrix(res),
+        limits=res.limits,
+        source=res,
+        closed_form_cost=why,
+        parameter_units={k: p.unit for k, p in res.parameter_info.items()},
+        set_points=res.set_points,
+        seconds=time.perf_counter() - t0,
+        profile=res.profile if res.profile is not None else profile_for(res.kind),
+    )
 
 
 def shell_model(res: Resolved) -> DerivedModel:

@@ -1,9 +1,16 @@
-"""The derived Lagrangian model: what every other part of underact consumes."""
+"""The model every other part of underact consumes: derived in closed form, or recursive.
+
+A :class:`DerivedModel` carries the symbolic H, C, G, T, V and the regressor; a
+:class:`RecursiveModel` (a spatial arm whose closed form would take too long to derive) carries
+the chain alone, and its dynamics are computed by the recursive algorithms (RNEA, CRBA, ABA,
+traced in CasADi: ``derive.codegen.recursive``). Code that needs the closed form takes a
+DerivedModel; code that works from the mechanics takes a :data:`Model`.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, Self
 
 import sympy as sp
 
@@ -32,8 +39,100 @@ class Regressor:
     method: str
 
 
+class ModelMechanics:
+    """What every model knows without its closed form: coordinates, the actuated / passive partition,
+    the parameter sets, B, friction, limits and set points (the fields of :class:`DerivedModel` and
+    :class:`RecursiveModel`, which inherit these methods)."""
+
+    name: str
+    kind: str
+    coordinates: list[sp.Symbol]
+    velocities: list[sp.Symbol]
+    accelerations: list[sp.Symbol]
+    joint_types: list[JointType]
+    parameter_symbols: tuple[sp.Symbol, ...]
+    parameter_sets: dict[str, dict[str, float]]
+    default_set: str
+    actuated: list[int]
+    active_set: str
+    profile: ModelProfile
+
+    def __post_init__(self) -> None:
+        if self.profile is None:  # a model built without one knows what its contents tell
+            from underact.derive.profile import profile_for
+
+            object.__setattr__(self, "profile", profile_for(self.kind))
+
+    @property
+    def has_closed_form(self) -> bool:
+        """True for a :class:`DerivedModel` (symbolic H, C, G), False for a :class:`RecursiveModel`."""
+        return isinstance(self, DerivedModel)
+
+    @property
+    def n(self) -> int:
+        return len(self.coordinates)
+
+    @property
+    def m(self) -> int:
+        return len(self.actuated)
+
+    @property
+    def passive(self) -> list[int]:
+        return [i for i in range(self.n) if i not in self.actuated]
+
+    @property
+    def permutation(self) -> list[int]:
+        return list(self.actuated) + self.passive
+
+    @property
+    def fully_actuated(self) -> bool:
+        return not self.passive
+
+    @property
+    def parameter_set(self) -> str:
+        """The name of the parameter set whose values this model uses."""
+        return self.active_set or self.default_set
+
+    @property
+    def parameters(self) -> dict[sp.Symbol, float]:
+        """Symbol -> value in the active parameter set."""
+        return self.parameter_values()
+
+    def with_parameter_set(self, name: str) -> Self:
+        """The same model using the values of parameter set ``name`` everywhere."""
+        self.parameter_values(name)  # names the sets if ``name`` is not one
+        return replace(self, active_set=name)  # type: ignore[type-var]
+
+    def parameter_values(self, parameter_set: str | None = None) -> dict[sp.Symbol, float]:
+        """Symbol -> value for a named parameter set (default: the active set)."""
+        name = parameter_set or self.parameter_set
+        if name not in self.parameter_sets:
+            raise ModelError(
+                "unknown parameter set",
+                field="parameter_set",
+                value=name,
+                hint=f"model {self.name} has: {', '.join(self.parameter_sets)}",
+            )
+        by_name = self.parameter_sets[name]
+        return {s: by_name[str(s)] for s in self.parameter_symbols}
+
+    def revolute(self) -> list[sp.Symbol]:
+        """The revolute coordinates (angles on the torus)."""
+        return [q for q, t in zip(self.coordinates, self.joint_types) if t is JointType.REVOLUTE]
+
+    def state_symbols(self) -> list[sp.Symbol]:
+        """x = (q, q'), shape (2n,)."""
+        return list(self.coordinates) + list(self.velocities)
+
+    def symbols_by_name(self) -> dict[str, sp.Symbol]:
+        """Every name an expression of this model may use -> its symbol."""
+        out = {str(s): s for s in self.parameter_symbols}
+        out.update({str(s): s for s in self.coordinates + self.velocities + self.accelerations})
+        return out
+
+
 @dataclass(frozen=True)
-class DerivedModel:
+class DerivedModel(ModelMechanics):
     """H(q) q'' + C(q, q') q' + G(q) + F(q') = B u, with everything symbolic.
 
     coordinates, velocities, accelerations: n symbols each (velocities ``<q>_dot``).
@@ -79,32 +178,6 @@ class DerivedModel:
     profile: ModelProfile = None  # type: ignore[assignment]  # None: the profile of the contents (__post_init__)
     active_set: str = ""  # "" = default_set
 
-    def __post_init__(self) -> None:
-        if self.profile is None:  # a model built without one knows what its contents tell
-            from underact.derive.profile import profile_for
-
-            object.__setattr__(self, "profile", profile_for(self.kind))
-
-    @property
-    def n(self) -> int:
-        return len(self.coordinates)
-
-    @property
-    def m(self) -> int:
-        return len(self.actuated)
-
-    @property
-    def passive(self) -> list[int]:
-        return [i for i in range(self.n) if i not in self.actuated]
-
-    @property
-    def permutation(self) -> list[int]:
-        return list(self.actuated) + self.passive
-
-    @property
-    def fully_actuated(self) -> bool:
-        return not self.passive
-
     def partition(self) -> dict[str, sp.Matrix]:
         """Blocks of the paper's (2.5) with actuated joints first: h11 (m×m), h12, h21, h22, c1.., g1, g2."""
         a, p = list(self.actuated), self.passive
@@ -121,48 +194,6 @@ class DerivedModel:
             "g2": self.G.extract(p, [0]),
         }
 
-    @property
-    def parameter_set(self) -> str:
-        """The name of the parameter set whose values this model uses."""
-        return self.active_set or self.default_set
-
-    @property
-    def parameters(self) -> dict[sp.Symbol, float]:
-        """Symbol -> value in the active parameter set."""
-        return self.parameter_values()
-
-    def with_parameter_set(self, name: str) -> DerivedModel:
-        """The same model using the values of parameter set ``name`` everywhere."""
-        self.parameter_values(name)  # names the sets if ``name`` is not one
-        return replace(self, active_set=name)
-
-    def parameter_values(self, parameter_set: str | None = None) -> dict[sp.Symbol, float]:
-        """Symbol -> value for a named parameter set (default: the active set)."""
-        name = parameter_set or self.parameter_set
-        if name not in self.parameter_sets:
-            raise ModelError(
-                "unknown parameter set",
-                field="parameter_set",
-                value=name,
-                hint=f"model {self.name} has: {', '.join(self.parameter_sets)}",
-            )
-        by_name = self.parameter_sets[name]
-        return {s: by_name[str(s)] for s in self.parameter_symbols}
-
-    def revolute(self) -> list[sp.Symbol]:
-        """The revolute coordinates (angles on the torus)."""
-        return [q for q, t in zip(self.coordinates, self.joint_types) if t is JointType.REVOLUTE]
-
-    def state_symbols(self) -> list[sp.Symbol]:
-        """x = (q, q'), shape (2n,)."""
-        return list(self.coordinates) + list(self.velocities)
-
-    def symbols_by_name(self) -> dict[str, sp.Symbol]:
-        """Every name an expression of this model may use -> its symbol."""
-        out = {str(s): s for s in self.parameter_symbols}
-        out.update({str(s): s for s in self.coordinates + self.velocities + self.accelerations})
-        return out
-
     def summary_row(self) -> dict[str, object]:
         ops = sum(sp.count_ops(e) for e in list(self.H) + list(self.C) + list(self.G))
         return {
@@ -175,3 +206,66 @@ class DerivedModel:
             "ops(H,C,G)": ops,
             "seconds": round(self.seconds, 3),
         }
+
+
+@dataclass(frozen=True)
+class RecursiveModel(ModelMechanics):
+    """A chain's model without its closed form: H(q) q'' + C(q, q') q' + G(q) + F(q') = B u, where H, C, G
+    are computed by the recursive algorithms on ``source`` (a resolved chain) rather than written out.
+
+    The fields mean what :class:`DerivedModel`'s do; F (n, 1) and B (n, m) are symbolic (they are small
+    whatever the chain). closed_form_cost: why the closed form was not derived (the estimate, in words).
+    """
+
+    name: str
+    description: str
+    kind: str
+    coordinates: list[sp.Symbol]
+    velocities: list[sp.Symbol]
+    accelerations: list[sp.Symbol]
+    joint_types: list[JointType]
+    parameter_symbols: tuple[sp.Symbol, ...]
+    parameter_sets: dict[str, dict[str, float]]
+    default_set: str
+    actuated: list[int]
+    F: sp.Matrix
+    B: sp.Matrix
+    limits: list[tuple[float, float] | None]
+    source: Any  # the resolved chain (derive.resolve.Resolved) the algorithms run on
+    closed_form_cost: str = ""
+    parameter_units: dict[str, str] = field(default_factory=dict)
+    set_points: dict[str, dict[str, float]] = field(default_factory=dict)
+    seconds: float = 0.0
+    profile: ModelProfile = None  # type: ignore[assignment]  # None: the profile of the contents
+    active_set: str = ""
+
+    method = "recursive"
+
+    def summary_row(self) -> dict[str, object]:
+        return {
+            "model": self.name,
+            "n": self.n,
+            "actuated": ",".join(str(self.coordinates[i]) for i in self.actuated),
+            "passive": ",".join(str(self.coordinates[i]) for i in self.passive) or "(fully actuated)",
+            "params": len(self.parameter_symbols),
+            "base_params": "-",
+            "ops(H,C,G)": "recursive",
+            "seconds": round(self.seconds, 3),
+        }
+
+
+Model = DerivedModel | RecursiveModel
+"""Either kind of model: what code that works from the mechanics alone accepts."""
+
+
+def require_closed_form(model: Model, what: str) -> DerivedModel:
+    """``model`` itself if it has its closed form; else a ModelError saying that ``what`` needs one and how to get it."""
+    if isinstance(model, DerivedModel):
+        return model
+    raise ModelError(
+        f"{what} needs the closed form H, C, G, which model {model.name} does not have ({model.closed_form_cost})",
+        field="model",
+        value=model.name,
+        hint="derive the closed form: --lock the joints the task does not move, or raise --closed-form-limit SECONDS "
+        "(generate, validate, firmware, setpoint, verify and an LQR work without it)",
+    )

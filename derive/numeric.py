@@ -13,7 +13,7 @@ from typing import TypeAlias
 import numpy as np
 import sympy as sp
 
-from underact.derive.model import DerivedModel
+from underact.derive.model import DerivedModel, Model, RecursiveModel
 from underact.derive.resolve import exact
 
 Vector: TypeAlias = Sequence[float] | np.ndarray
@@ -151,13 +151,19 @@ class PlantFunctions:
 
 
 def linearization(
-    model: DerivedModel, q_eq: Sequence[float], parameter_set: str | None = None
+    model: Model, q_eq: Sequence[float], parameter_set: str | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(A, B, u_eq) of x' = f(x, u) at the rest point (q_eq, 0) holding u_eq = g1(q_eq).
 
     A = [[0, I], [−H⁻¹ ∂G/∂q, −H⁻¹ ∂F_viscous/∂q']], B = [[0], [H⁻¹ B]] (C q' is quadratic
     in q' and drops out; Coulomb friction is left out at rest). Requires g2(q_eq) = 0.
+    A model without its closed form is linearized by algorithmic differentiation of its
+    traced recursive dynamics (:class:`underact.derive.traced.TracedDynamics`).
     """
+    if isinstance(model, RecursiveModel):
+        from underact.derive.traced import TracedDynamics
+
+        return TracedDynamics(model, parameter_set).linearization(q_eq)
     n = model.n
     values = {k: exact(v) for k, v in model.parameter_values(parameter_set).items()}
     point = {q: sp.Float(v, 30) for q, v in zip(model.coordinates, q_eq)}
@@ -177,6 +183,15 @@ def linearization(
     B = np.vstack([np.zeros((n, Bm.shape[1])), Hinv @ Bm])
     u_eq, *_ = np.linalg.lstsq(Bm, G, rcond=None)
     return A, B, u_eq
+
+
+def mass_matrix_at(model: Model, q: Sequence[float], parameter_set: str | None = None) -> np.ndarray:
+    """H(q), (n, n), at the model's active (or the given) parameter set: its closed form, or the traced CRBA."""
+    if isinstance(model, RecursiveModel):
+        from underact.derive.traced import TracedDynamics
+
+        return TracedDynamics(model, parameter_set).mass_matrix(q)
+    return PlantFunctions(model, parameter_set).mass_matrix(q)
 
 
 def wrap_angle(a: float) -> float:

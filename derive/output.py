@@ -7,7 +7,8 @@ from typing import Any
 
 import sympy as sp
 
-from underact.derive.model import DerivedModel
+from underact.derive.errors import ModelError
+from underact.derive.model import Model, RecursiveModel
 
 
 def _names(xs: list[sp.Symbol]) -> list[str]:
@@ -19,8 +20,7 @@ def matrix_strings(M: sp.Matrix) -> list[list[str]]:
     return [[sp.sstr(M[i, j]) for j in range(M.shape[1])] for i in range(M.shape[0])]
 
 
-def to_json_dict(model: DerivedModel) -> dict[str, Any]:
-    reg = model.regressor
+def _common(model: Model) -> dict[str, Any]:
     return {
         "model": model.name,
         "coordinates": _names(model.coordinates),
@@ -33,26 +33,86 @@ def to_json_dict(model: DerivedModel) -> dict[str, Any]:
         "passive": [str(model.coordinates[i]) for i in model.passive],
         "fully_actuated": model.fully_actuated,
         "permutation": [str(model.coordinates[i]) for i in model.permutation],
+        "F": [sp.sstr(f) for f in model.F],
+        "B": matrix_strings(model.B),
+        "method": model.method,
+    }
+
+
+def to_json_dict(model: Model) -> dict[str, Any]:
+    """The model as JSON-ready data: expression strings; a recursive model: its kernels instead of H, C, G."""
+    if isinstance(model, RecursiveModel):
+        return {**_common(model), "closed_form": None, "closed_form_cost": model.closed_form_cost,
+                "kernels": [c.as_dict() for c in _kernels(model)]}  # fmt: skip
+    reg = model.regressor
+    return {
+        **_common(model),
         "H": matrix_strings(model.H),
         "C": matrix_strings(model.C),
         "G": [sp.sstr(g) for g in model.G],
-        "F": [sp.sstr(f) for f in model.F],
-        "B": matrix_strings(model.B),
         "T": sp.sstr(model.T),
         "V": sp.sstr(model.V),
         "regressor": {"Y": matrix_strings(reg.Y), "theta": [sp.sstr(t) for t in reg.theta], "method": reg.method},
         "base_parameters": [sp.sstr(t) for t in reg.theta_base],
         "base_regressor": matrix_strings(reg.Y_base),
-        "method": model.method,
     }
 
 
-def to_json(model: DerivedModel) -> str:
+def _kernels(model: RecursiveModel) -> list[Any]:
+    """The recursive kernels ``generate`` would emit and their sizes (a fraction of a second to build)."""
+    from underact.derive.codegen.functions import recursive_functions
+
+    return list(recursive_functions(model).choices)
+
+
+def to_json(model: Model) -> str:
     return json.dumps(to_json_dict(model), indent=2)
 
 
-def to_text(model: DerivedModel) -> str:
-    """A readable listing of the equations of motion, entry by entry."""
+def to_text(model: Model) -> str:
+    """A readable listing of the equations of motion, entry by entry (a recursive model: what computes them)."""
+    lines = _heading(model)
+    if isinstance(model, RecursiveModel):
+        return "\n".join(lines + _recursive_text(model))
+    for name, M in (("H", model.H), ("C", model.C)):
+        for i in range(model.n):
+            for j in range(model.n):
+                if name == "H" and j < i:
+                    continue
+                lines.append(f"  {name}[{i + 1},{j + 1}] = {sp.sstr(M[i, j])}")
+    for i in range(model.n):
+        lines.append(f"  G[{i + 1}] = {sp.sstr(model.G[i])}")
+    lines += _friction_lines(model)
+    reg = model.regressor
+    lines.append(f"base parameters ({len(reg.theta_base)} of {len(reg.theta)} parameter monomials):")
+    for k, t in enumerate(reg.theta_base):
+        lines.append(f"  theta_b{k + 1} = {sp.sstr(t)}")
+    lines.append("nominal parameters: " + ", ".join(f"{k} = {v:g}" for k, v in model.parameters.items()))
+    return "\n".join(lines)
+
+
+def _recursive_text(model: RecursiveModel) -> list[str]:
+    lines = [
+        f"no closed form: {model.closed_form_cost}.",
+        "H, C, G are computed by the recursive algorithms; the kernels `underact generate` emits:",
+    ]
+    for c in _kernels(model):
+        lines.append(f"  {c.kernel}: {c.method} ({c.instructions[c.method]} CasADi instructions)")
+    lines.append(
+        "  coriolis: the Christoffel C of the CRBA's H by algorithmic differentiation; energy: ½ q'ᵀ H q' + V; "
+        "regressor: every link's 10 standard parameters"
+    )
+    lines += _friction_lines(model)
+    lines.append("nominal parameters: " + ", ".join(f"{k} = {v:g}" for k, v in model.parameters.items()))
+    return lines
+
+
+def _friction_lines(model: Model) -> list[str]:
+    lines = [f"  F[{i + 1}] = {sp.sstr(model.F[i])}" for i in range(model.n) if model.F[i] != 0]
+    return lines + [f"  B = {matrix_strings(model.B)}"]
+
+
+def _heading(model: Model) -> list[str]:
     lines = [f"model {model.name}: n = {model.n} coordinates ({', '.join(_names(model.coordinates))})"]
     if model.description:
         lines.append(model.description)
@@ -63,28 +123,17 @@ def to_text(model: DerivedModel) -> str:
     else:
         lines.append(f"actuated: {act}; passive: {pas}")
     lines.append("H(q) q'' + C(q, q') q' + G(q) + F(q') = B u")
-    for name, M in (("H", model.H), ("C", model.C)):
-        for i in range(model.n):
-            for j in range(model.n):
-                if name == "H" and j < i:
-                    continue
-                lines.append(f"  {name}[{i + 1},{j + 1}] = {sp.sstr(M[i, j])}")
-    for i in range(model.n):
-        lines.append(f"  G[{i + 1}] = {sp.sstr(model.G[i])}")
-    for i in range(model.n):
-        if model.F[i] != 0:
-            lines.append(f"  F[{i + 1}] = {sp.sstr(model.F[i])}")
-    lines.append(f"  B = {matrix_strings(model.B)}")
-    reg = model.regressor
-    lines.append(f"base parameters ({len(reg.theta_base)} of {len(reg.theta)} parameter monomials):")
-    for k, t in enumerate(reg.theta_base):
-        lines.append(f"  theta_b{k + 1} = {sp.sstr(t)}")
-    lines.append("nominal parameters: " + ", ".join(f"{k} = {v:g}" for k, v in model.parameters.items()))
-    return "\n".join(lines)
+    return lines
 
 
-def to_latex(model: DerivedModel) -> str:
-    """A small LaTeX document body with H, C, G, B and the base parameters."""
+def to_latex(model: Model) -> str:
+    """A small LaTeX document body with H, C, G, B and the base parameters (a ModelError for a recursive model)."""
+    if isinstance(model, RecursiveModel):
+        raise ModelError(
+            f"model {model.name} has no closed form to write ({model.closed_form_cost})",
+            field="--latex",
+            hint="derive the closed form first: --lock joints the task does not move, or raise --closed-form-limit",
+        )
     names = {s: sp.Symbol(_latex_name(str(s))) for s in model.coordinates + model.velocities}
     sub = lambda M: M.xreplace(names)  # noqa: E731
     parts = [

@@ -22,7 +22,7 @@ if TYPE_CHECKING:
     import numpy as np
 
     from underact.derive.controllers.estimator import ObserverDesign
-    from underact.derive.model import DerivedModel
+    from underact.derive.model import DerivedModel, Model
 
 
 class DynamicsReference(enum.Enum):
@@ -63,7 +63,7 @@ class AVSCDesign:
         return float(self.gains.get("k1", 1.0)), float(self.gains.get("k2", 1.0))
 
 
-def state_box(model: DerivedModel, box: Mapping[str, float] | None, field: str) -> list[float] | None:
+def state_box(model: Model, box: Mapping[str, float] | None, field: str) -> list[float] | None:
     """A per-state table (names of q and q') as a vector in the state order, missing entries 0 (None: no table);
     ModelError naming ``field``.NAME for a name that is no state."""
     if not box:
@@ -80,7 +80,7 @@ def c_identifier(label: str) -> str:
     return re.sub(r"\W", "_", label, flags=re.ASCII) or "_"
 
 
-def state_weights(model: DerivedModel, weights: Sequence[float] | None, where: str) -> np.ndarray | None:
+def state_weights(model: Model, weights: Sequence[float] | None, where: str) -> np.ndarray | None:
     """Q = diag(weights), (2n, 2n), for the state (q, q'); None for None; a ModelError at ``where`` otherwise."""
     import numpy as np
 
@@ -91,7 +91,7 @@ def state_weights(model: DerivedModel, weights: Sequence[float] | None, where: s
     return np.diag(np.asarray(weights, float))
 
 
-def _named_point(model: DerivedModel, name: str, what: str) -> list[float]:
+def _named_point(model: Model, name: str, what: str) -> list[float]:
     if name not in model.set_points:
         raise ModelError(
             "unknown set point",
@@ -148,7 +148,7 @@ class EmitLQR:
     u_max: float | None = None
     point: tuple[float, ...] | None = None
 
-    def build(self, model: DerivedModel, profile: ModelProfile) -> list[ControllerLaw]:
+    def build(self, model: Model, profile: ModelProfile) -> list[ControllerLaw]:
         import numpy as np
 
         from underact.derive.controllers.lqr import lqr
@@ -346,8 +346,13 @@ class ModelProfile:
     reference: DynamicsReference = DynamicsReference.RNEA
     loop_reference: DynamicsReference | None = None
 
-    def controllers(self, model: DerivedModel) -> list[ControllerLaw]:
-        """The laws emitted to C for ``model``, in the order of ``emit``."""
+    def controllers(self, model: Model) -> list[ControllerLaw]:
+        """The laws emitted to C for ``model``, in the order of ``emit``; for a model without its closed form
+        (:class:`~underact.derive.model.RecursiveModel`) the LQRs only (the other laws are built from H, C, G)."""
+        from underact.derive.model import RecursiveModel
+
+        if isinstance(model, RecursiveModel):
+            return [law for recipe in self.emit if isinstance(recipe, EmitLQR) for law in recipe.build(model, self)]
         return [law for recipe in self.emit for law in recipe.build(model, self)]
 
     @property

@@ -26,14 +26,18 @@ import enum
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from underact.derive.errors import ModelError
-from underact.derive.model import DerivedModel
+from underact.derive.model import DerivedModel, Model, RecursiveModel
 from underact.derive.numeric import linearization, scalar_function
 from underact.derive.resolve import exact
 from underact.derive.spec import JointType
+
+if TYPE_CHECKING:
+    from underact.derive.traced import TracedDynamics
 
 MAX_STEP = 0.5  # [rad or m] the largest Newton step on any coordinate
 MAX_ITERATIONS = 60
@@ -86,7 +90,7 @@ class AdmissiblePoint:
         }
 
 
-class _Gravity:
+class _ClosedFormGravity:
     """Numeric G(q), shape (n,), and ∂G/∂q, shape (n, n), at the model's active parameters."""
 
     def __init__(self, model: DerivedModel) -> None:
@@ -103,7 +107,16 @@ class _Gravity:
         return np.array(self._dG(*q), dtype=float).reshape(self.n, self.n)
 
 
-def nearest_admissible(model: DerivedModel, guess: Mapping[str, float], hold: Hold = Hold.ACTUATED) -> AdmissiblePoint:
+def _gravity(model: Model) -> _ClosedFormGravity | TracedDynamics:
+    """G and ∂G/∂q: lambdified from the closed form, or (no closed form) the traced RNEA differentiated by CasADi."""
+    if isinstance(model, RecursiveModel):
+        from underact.derive.traced import TracedDynamics
+
+        return TracedDynamics(model)
+    return _ClosedFormGravity(model)
+
+
+def nearest_admissible(model: Model, guess: Mapping[str, float], hold: Hold = Hold.ACTUATED) -> AdmissiblePoint:
     """The admissible set point next to ``guess`` (every coordinate named), found as :class:`Hold` says.
 
     ModelError when the model has no passive joint, when g2 does not depend on the joints
@@ -117,7 +130,7 @@ def nearest_admissible(model: DerivedModel, guess: Mapping[str, float], hold: Ho
     if not model.passive:
         raise ModelError("every joint is actuated: every pose is a set point", field="--near", hint="nothing to solve")
     q_g = np.array([float(guess[k]) for k in names])
-    gravity = _Gravity(model)
+    gravity = _gravity(model)
     passive = list(model.passive)
     free = passive if hold is Hold.ACTUATED else list(range(model.n))
     scale = max(1.0, float(np.max(np.abs(gravity.value(q_g)))))
@@ -196,7 +209,7 @@ def guess_text(guess: Mapping[str, float]) -> str:
     return ",".join(f"{k}={v:.6g}" for k, v in guess.items())
 
 
-def admissible_hint(model: DerivedModel, q: Sequence[float]) -> str:
+def admissible_hint(model: Model, q: Sequence[float]) -> str:
     """The fix for an inadmissible set point q: the admissible one with the actuated joints held, as --set-point."""
     try:
         found = nearest_admissible(model, {str(c): float(v) for c, v in zip(model.coordinates, q)})

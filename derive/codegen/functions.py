@@ -20,7 +20,7 @@ from underact.derive.codegen.casadi_bridge import to_casadi, to_casadi_matrix
 from underact.derive.codegen.cost import operation_cost
 from underact.derive.codegen.expanded import ExpandedClosedForm, expand_closed_form
 from underact.derive.controllers.law import ControllerLaw
-from underact.derive.model import DerivedModel
+from underact.derive.model import DerivedModel, Model, RecursiveModel
 from underact.derive.resolve import Resolved, exact
 
 
@@ -82,8 +82,14 @@ def _dense(f: ca.Function) -> ca.Function:
     return ca.Function(f.name(), ins, outs, f.name_in(), f.name_out())
 
 
-def model_functions(model: DerivedModel, symbolic_parameters: bool = False) -> FunctionSet:
-    """mass_matrix, coriolis, gravity, forward_dynamics, inverse_dynamics, energy, regressor, rk4_step."""
+def model_functions(model: Model, symbolic_parameters: bool = False) -> FunctionSet:
+    """mass_matrix, coriolis, gravity, forward_dynamics, inverse_dynamics, energy, regressor, rk4_step.
+
+    A model without its closed form (:class:`~underact.derive.model.RecursiveModel`) gets the same
+    functions from the recursive algorithms alone (:func:`recursive_functions`).
+    """
+    if isinstance(model, RecursiveModel):
+        return recursive_functions(model, symbolic_parameters)
     pre = c_name(model.name)
     n, m = model.n, model.m
     q, sub_q = _sym([str(s) for s in model.coordinates], "q")
@@ -211,6 +217,88 @@ def model_functions(model: DerivedModel, symbolic_parameters: bool = False) -> F
     )
     fns = [_dense(fn) for fn in f]
     fns.append(_rk4_step(pre, next(g for g in fns if g.name() == fd.name()), n, m, extra_in))
+    return FunctionSet(pre, fns, [H_choice, G_choice, tau_choice, fd_choice])
+
+
+def recursive_functions(model: RecursiveModel, symbolic_parameters: bool = False) -> FunctionSet:
+    """The functions of :func:`model_functions` for a chain without its closed form, every one recursive:
+
+    H by CRBA; G = RNEA(q, 0, 0); τ = RNEA + F; C the Christoffel matrix of the CRBA's H by CasADi's
+    algorithmic differentiation (:func:`~underact.derive.codegen.recursive.christoffel`: Ḣ − 2C skew by
+    construction); forward dynamics the cheapest of ABA and the LDLᵀ solves of CRBA with RNEA; energy
+    ½ q'ᵀ H q' + V by forward kinematics; the regressor Y θ = τ over every link's ten standard parameters
+    (:func:`~underact.derive.codegen.recursive.regressor`; not reduced to base parameters), then each
+    coordinate's viscous and Coulomb coefficients.
+    """
+    pre = c_name(model.name)
+    n, m = model.n, model.m
+    q, sub_q = _sym([str(s) for s in model.coordinates], "q")
+    qd, sub_qd = _sym([str(s) for s in model.velocities], "qd")
+    qdd, _ = _sym([str(s) for s in model.accelerations], "qdd")
+    u = ca.SX.sym("u", m)
+    if symbolic_parameters:
+        p, sub_p = _sym([str(s) for s in model.parameters], "p")
+        extra_in, extra_names = [p], ["p"]
+        values: dict[sp.Symbol, sp.Expr] = {}
+    else:
+        values = {k: exact(v) for k, v in model.parameter_values().items()}
+        sub_p = {}
+        extra_in, extra_names = [], []
+    chain = recursive.trace_chain(model.source, sub_p, values)
+    F = to_casadi_matrix(model.F.xreplace(values), {**sub_q, **sub_qd, **sub_p})
+    B = ca.DM([[float(v) for v in row] for row in model.B.tolist()]) if m else ca.DM(n, 0)
+    Bu = ca.mtimes(B, u)
+    zero = ca.SX.zeros(n, 1)
+    choose = _Chooser([q, qd, qdd, u] + extra_in)
+    H_choice = choose.kernel("mass_matrix", {"CRBA": (Algorithm.RECURSIVE, recursive.crba(chain, q))})
+    G_choice = choose.kernel("gravity", {"RNEA(q, 0, 0)": (Algorithm.RECURSIVE, recursive.rnea(chain, q, zero, zero))})
+    tau_choice = choose.kernel("inverse_dynamics", {"RNEA": (Algorithm.RECURSIVE, recursive.rnea(chain, q, qd, qdd))})
+    bias_choice = choose.kernel("bias", {"RNEA(q, q', 0)": (Algorithm.RECURSIVE, recursive.rnea(chain, q, qd, zero))})
+    H, bias = choose.value(H_choice), choose.value(bias_choice)
+    fd_candidates: dict[str, tuple[Algorithm, ca.SX]] = {}
+    if not chain.has_mimic:
+        fd_candidates["ABA"] = (Algorithm.RECURSIVE, recursive.aba(chain, q, qd, Bu - F))
+    fd_candidates["LDL^T of CRBA with RNEA(q, q', 0)"] = (Algorithm.RECURSIVE, recursive.ldl_solve(H, Bu - bias - F))
+    fd_candidates["LDL^T tip first of CRBA with RNEA(q, q', 0)"] = (
+        Algorithm.RECURSIVE,
+        recursive.ldl_solve_tip_first(H, Bu - bias - F),
+    )
+    fd_choice = choose.kernel("forward_dynamics", fd_candidates)
+    C = ca.cse(recursive.christoffel(H, q, qd))
+    E = 0.5 * ca.dot(qd, ca.mtimes(H, qd)) + recursive.potential(chain, q)
+    Y, theta = recursive.regressor(chain, q, qd, qdd)
+    # friction: τ_F = diag(q') b + diag(sgn q') c, its coefficients last in θ
+    sub_all = {**sub_q, **sub_qd, **sub_p}
+    res = model.source
+    Y = ca.horzcat(Y, ca.diag(qd), ca.diag(ca.sign(qd)))
+    theta = ca.vertcat(
+        theta,
+        to_casadi_matrix(sp.Matrix(res.viscous).xreplace(values), sub_all),
+        to_casadi_matrix(sp.Matrix(res.coulomb).xreplace(values), sub_all),
+    )
+    tau = choose.value(tau_choice) + F
+    f = [
+        ca.Function(f"{pre}_mass_matrix", [q] + extra_in, [H], ["q"] + extra_names, ["H"]),
+        ca.Function(f"{pre}_coriolis", [q, qd] + extra_in, [C], ["q", "qd"] + extra_names, ["C"]),
+        ca.Function(f"{pre}_gravity", [q] + extra_in, [choose.value(G_choice)], ["q"] + extra_names, ["G"]),
+        ca.Function(
+            f"{pre}_forward_dynamics",
+            [q, qd, u] + extra_in,
+            [choose.value(fd_choice)],
+            ["q", "qd", "u"] + extra_names,
+            ["qdd"],
+        ),
+        ca.Function(
+            f"{pre}_inverse_dynamics", [q, qd, qdd] + extra_in, [tau], ["q", "qd", "qdd"] + extra_names, ["tau"]
+        ),
+        ca.Function(f"{pre}_energy", [q, qd] + extra_in, [E], ["q", "qd"] + extra_names, ["E"]),
+        ca.Function(
+            f"{pre}_regressor", [q, qd, qdd] + extra_in, [Y, theta], ["q", "qd", "qdd"] + extra_names, ["Y", "theta"]
+        ),
+    ]
+    fns = [_dense(fn) for fn in f]
+    fd = next(g for g in fns if g.name() == f"{pre}_forward_dynamics")
+    fns.append(_rk4_step(pre, fd, n, m, extra_in))
     return FunctionSet(pre, fns, [H_choice, G_choice, tau_choice, fd_choice])
 
 

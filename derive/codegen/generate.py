@@ -33,7 +33,7 @@ from underact.derive.codegen.kernel_docs import document_header, kernel_comment
 from underact.derive.controllers.hybrid import HybridMode
 from underact.derive.controllers.law import ControllerLaw, HybridSettings, StateObserver
 from underact.derive.errors import CodegenError, ModelError, OutputRefused, TemplatesMissing
-from underact.derive.model import DerivedModel
+from underact.derive.model import DerivedModel, Model
 
 GENERATOR_VERSION = 11  # 2: precision guard; 3: library.h.in; 4: bit-pattern guard; 5: one settings check; 6: modes;
 # 7: kernels chosen by operation count among the closed form and the recursive algorithms, LDLᵀ solves;
@@ -122,7 +122,7 @@ def _step_notes(law: ControllerLaw) -> list[str]:
     return notes
 
 
-def default_controllers(model: DerivedModel) -> list[ControllerLaw]:
+def default_controllers(model: Model) -> list[ControllerLaw]:
     """The controllers generated for a model: those its profile emits.
 
     See :class:`~underact.derive.profile.ModelProfile`.
@@ -149,7 +149,7 @@ class Generated:
     manifest: dict[str, Any]
 
 
-def _inputs_hash(model: DerivedModel, laws: list[ControllerLaw], options: dict[str, Any]) -> str:
+def _inputs_hash(model: Model, laws: list[ControllerLaw], options: dict[str, Any]) -> str:
     from underact.derive.version import __version__
 
     h = hashlib.sha256()
@@ -159,9 +159,11 @@ def _inputs_hash(model: DerivedModel, laws: list[ControllerLaw], options: dict[s
         f"casadi={CASADI_VERSION}",
         f"sympy={sp.__version__}",
         json.dumps(options, sort_keys=True),
-        sp.srepr(model.H),
-        sp.srepr(model.C),
-        sp.srepr(model.G),
+        *(
+            [sp.srepr(model.H), sp.srepr(model.C), sp.srepr(model.G)]
+            if isinstance(model, DerivedModel)
+            else ["recursive", model.source.fingerprint()]
+        ),
         sp.srepr(model.F),
         json.dumps(sorted((str(k), v) for k, v in model.parameters.items())),
     ]
@@ -183,7 +185,7 @@ def _inputs_hash(model: DerivedModel, laws: list[ControllerLaw], options: dict[s
 
 
 def generate(
-    model: DerivedModel,
+    model: Model,
     out: Path,
     precision: str = "double",
     symbolic_parameters: bool = False,

@@ -13,11 +13,11 @@ import casadi as ca
 from underact.derive.codegen.ctext import comment_text
 from underact.derive.codegen.functions import KernelChoice
 from underact.derive.controllers.law import ControllerLaw
-from underact.derive.model import DerivedModel
+from underact.derive.model import Model, RecursiveModel
 from underact.derive.spec import JointType
 
 
-def _per_joint(model: DerivedModel, revolute: str, prismatic: str) -> str:
+def _per_joint(model: Model, revolute: str, prismatic: str) -> str:
     kinds = set(model.joint_types)
     if kinds == {JointType.REVOLUTE}:
         return revolute
@@ -26,7 +26,7 @@ def _per_joint(model: DerivedModel, revolute: str, prismatic: str) -> str:
     return f"{revolute} for revolute, {prismatic} for prismatic joints"
 
 
-def _meanings(model: DerivedModel, law: ControllerLaw | None) -> dict[str, str]:
+def _meanings(model: Model, law: ControllerLaw | None) -> dict[str, str]:
     coords = ", ".join(str(q) for q in model.coordinates)
     actuated = ", ".join(str(model.coordinates[i]) for i in model.actuated)
     out = {
@@ -43,6 +43,16 @@ def _meanings(model: DerivedModel, law: ControllerLaw | None) -> dict[str, str]:
         "E": "total energy T + V [J]",
         "Y": "base regressor Y_b(q, q', q''): Y_b theta_b = tau",
         "theta": "base parameters theta_b (nominal values)",
+        **(
+            {
+                "Y": "regressor Y(q, q', q''): Y theta = tau; columns: each link's 10 standard parameters, then "
+                "each coordinate's viscous and Coulomb friction",
+                "theta": "per link: m, m*c (3), inertia about the joint frame (xx, xy, xz, yy, yz, zz); then the "
+                "viscous and the Coulomb coefficients (nominal values)",
+            }
+            if isinstance(model, RecursiveModel)
+            else {}
+        ),
         "x": f"state (q, q') = ({coords}, their velocities)",
         "x_next": "state after one classical RK4 step of length dt with u held",
         "dt": "time step [s]",
@@ -63,7 +73,7 @@ def _shape(rows: int, cols: int) -> str:
 
 
 def kernel_comment(
-    f: ca.Function, model: DerivedModel, law: ControllerLaw | None = None, choice: KernelChoice | None = None
+    f: ca.Function, model: Model, law: ControllerLaw | None = None, choice: KernelChoice | None = None
 ) -> str:
     """The doc comment of kernel ``f``: what it computes (and by which algorithm, ``choice``), each
     argument, the calling convention."""

@@ -167,17 +167,12 @@ def _placements(chain: TracedChain, q: ca.SX) -> list[_Link]:
     return out
 
 
-def rnea(chain: TracedChain, q: ca.SX, qd: ca.SX, qdd: ca.SX, gravity: bool = True) -> ca.SX:
-    """Inverse dynamics without friction: τ = H(q) q'' + C(q, q') q' + G(q), shape (n, 1) [N·m or N].
-
-    Recursive Newton–Euler in link frames (Luh–Walker–Paul); gravity enters as an upward
-    acceleration of the base (a_0 = −g), dropped when ``gravity`` is False.
-    """
-    links = _placements(chain, q)
-    qd_j, qdd_j = chain.joint_values(qd, position=False), chain.joint_values(qdd, position=False)  # per joint
+def _motions(
+    chain: TracedChain, links: list[_Link], qd_j: list[ca.SX], qdd_j: list[ca.SX], gravity: bool
+) -> list[tuple[ca.SX, ca.SX, ca.SX]]:
+    """Each link's (ω, ω', a), in its own frame: the RNEA's forward pass (a includes −g at the base)."""
     base = (ca.SX.zeros(3, 1), ca.SX.zeros(3, 1), -chain.gravity if gravity else ca.SX.zeros(3, 1))
-    motion: list[tuple[ca.SX, ca.SX, ca.SX]] = []  # (ω, ω', a) of each link, in its frame
-    forces = []
+    motion: list[tuple[ca.SX, ca.SX, ca.SX]] = []
     for k, (j, L) in enumerate(zip(chain.joints, links)):
         w, dw, a = base if j.parent < 0 else motion[j.parent]
         Et = L.E.T
@@ -191,10 +186,12 @@ def rnea(chain: TracedChain, q: ca.SX, qd: ca.SX, qdd: ca.SX, gravity: bool = Tr
             w = w_in
             a = a + 2 * ca.cross(w_in, L.s_v * qd_j[k]) + L.s_v * qdd_j[k]
         motion.append((w, dw, a))
-        a_com = a + ca.cross(dw, j.com) + ca.cross(w, ca.cross(w, j.com))
-        f_c = j.mass * a_com
-        n_c = ca.mtimes(j.inertia, dw) + ca.cross(w, ca.mtimes(j.inertia, w))
-        forces.append((f_c, n_c + ca.cross(j.com, f_c)))  # about frame k's origin; children add theirs
+    return motion
+
+
+def _joint_forces(chain: TracedChain, links: list[_Link], forces: list[tuple[ca.SX, ca.SX]]) -> ca.SX:
+    """τ (n, 1) from each link's own (f, n) about its frame's origin: the RNEA's backward pass."""
+    forces = list(forces)
     tau: list[ca.SX | None] = [None] * chain.n
     for k in reversed(range(len(chain.joints))):
         j, L = chain.joints[k], links[k]
@@ -209,6 +206,95 @@ def rnea(chain: TracedChain, q: ca.SX, qd: ca.SX, qdd: ca.SX, gravity: bool = Tr
             fp, np_ = forces[j.parent]
             forces[j.parent] = (fp + f_parent, np_ + (ca.mtimes(L.E, n) + ca.cross(L.p, f_parent)))
     return ca.vertcat(*[ca.SX(0) if t is None else t for t in tau])
+
+
+def rnea(chain: TracedChain, q: ca.SX, qd: ca.SX, qdd: ca.SX, gravity: bool = True) -> ca.SX:
+    """Inverse dynamics without friction: τ = H(q) q'' + C(q, q') q' + G(q), shape (n, 1) [N·m or N].
+
+    Recursive Newton–Euler in link frames (Luh–Walker–Paul); gravity enters as an upward
+    acceleration of the base (a_0 = −g), dropped when ``gravity`` is False.
+    """
+    links = _placements(chain, q)
+    qd_j, qdd_j = chain.joint_values(qd, position=False), chain.joint_values(qdd, position=False)  # per joint
+    motion = _motions(chain, links, qd_j, qdd_j, gravity)
+    forces = []
+    for j, (w, dw, a) in zip(chain.joints, motion):
+        a_com = a + ca.cross(dw, j.com) + ca.cross(w, ca.cross(w, j.com))
+        f_c = j.mass * a_com
+        n_c = ca.mtimes(j.inertia, dw) + ca.cross(w, ca.mtimes(j.inertia, w))
+        forces.append((f_c, n_c + ca.cross(j.com, f_c)))  # about frame k's origin; children add theirs
+    return _joint_forces(chain, links, forces)
+
+
+INERTIAL_PARAMETERS = ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz")
+"""Each link's standard (barycentric) parameters, in this order: mass [kg], first moment m·c [kg·m] and inertia
+about its frame's origin [kg·m²] (Atkeson, An, Hollerbach 1986; the order Pinocchio's ``dynamicParameters`` uses
+for the inertia is xx, xy, yy, xz, yz, zz — here xx, xy, xz, yy, yz, zz)."""
+
+
+def inertial_parameters(chain: TracedChain) -> ca.SX:
+    """θ: the joints' links' standard parameters (:data:`INERTIAL_PARAMETERS`), shape (10·joints, 1)."""
+    out = []
+    for j in chain.joints:
+        c = j.com
+        I_o = j.inertia + j.mass * (ca.dot(c, c) * ca.SX.eye(3) - ca.mtimes(c, c.T))  # parallel axes
+        out += [j.mass, j.mass * c, I_o[0, 0], I_o[0, 1], I_o[0, 2], I_o[1, 1], I_o[1, 2], I_o[2, 2]]
+    return ca.vertcat(*out)
+
+
+def regressor(chain: TracedChain, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """(Y, θ): Y(q, q', q'') (n, 10·joints) with τ = Y θ (no friction), θ = :func:`inertial_parameters`.
+
+    The Newton–Euler equations of a link are linear in its standard parameters: f = m a + ω' × h + ω × (ω × h),
+    n_o = I_o ω' + ω × I_o ω + h × a (h = m c, a: the frame origin's acceleration, gravity included), so Y is the
+    Jacobian of that RNEA in θ, free of θ. Columns of massless links or of parameters that do not act stay
+    (θ is every link's; the base parameters are the closed form's, not this).
+    """
+    links = _placements(chain, q)
+    qd_j, qdd_j = chain.joint_values(qd, position=False), chain.joint_values(qdd, position=False)
+    motion = _motions(chain, links, qd_j, qdd_j, True)
+    pi = ca.SX.sym("pi", 10 * len(chain.joints))
+    forces = []
+    for k, (w, dw, a) in enumerate(motion):
+        m, h, P = pi[10 * k], pi[10 * k + 1 : 10 * k + 4], pi[10 * k + 4 : 10 * k + 10]
+        I_o = ca.vertcat(
+            ca.horzcat(P[0], P[1], P[2]),
+            ca.horzcat(P[1], P[3], P[4]),
+            ca.horzcat(P[2], P[4], P[5]),
+        )
+        f = m * a + ca.cross(dw, h) + ca.cross(w, ca.cross(w, h))
+        n = ca.mtimes(I_o, dw) + ca.cross(w, ca.mtimes(I_o, w)) + ca.cross(h, a)
+        forces.append((f, n))
+    tau = _joint_forces(chain, links, forces)
+    Y = ca.substitute(ca.jacobian(tau, pi), pi, ca.DM.zeros(pi.shape))  # τ is linear in π: Y is free of it
+    return Y, inertial_parameters(chain)
+
+
+def christoffel(H: ca.SX, q: ca.SX, qd: ca.SX) -> ca.SX:
+    """The Christoffel Coriolis matrix of H(q), (n, n): C_ij = ½ Σ_k (∂_k H_ij + ∂_j H_ik − ∂_i H_jk) q'_k.
+
+    With A = ∂(H q')/∂q (q' held), C = ½ (Ḣ + A − Aᵀ), Ḣ = Σ_k ∂_k H q'_k: so Ḣ − 2C = Aᵀ − A is skew by
+    construction, whatever rounding the kernel does. Derivatives by CasADi's algorithmic differentiation of
+    the traced H (exact: no finite differences).
+    """
+    n = q.numel()
+    Hdot = ca.reshape(ca.mtimes(ca.jacobian(ca.vec(H), q), qd), n, n)
+    A = ca.jacobian(ca.mtimes(H, qd), q)
+    return 0.5 * (Hdot + A - A.T)
+
+
+def potential(chain: TracedChain, q: ca.SX) -> ca.SX:
+    """V(q) = −Σ_k m_k gᵀ r_k [J], r_k: link k's COM in the base frame (forward kinematics)."""
+    links = _placements(chain, q)
+    frames: list[tuple[ca.SX, ca.SX]] = []
+    V = ca.SX(0)
+    for j, L in zip(chain.joints, links):
+        R, o = (ca.SX.eye(3), ca.SX.zeros(3, 1)) if j.parent < 0 else frames[j.parent]
+        o = o + ca.mtimes(R, L.p)
+        R = ca.mtimes(R, L.E)
+        frames.append((R, o))
+        V = V - j.mass * ca.dot(chain.gravity, o + ca.mtimes(R, j.com))
+    return V
 
 
 # --- spatial algebra (Featherstone): motion vectors (ω, v), force vectors (n, f), 6 × 1

@@ -12,7 +12,7 @@ import sympy as sp
 from underact.derive.controllers.law import ControllerLaw, StateObserver, VelocityEstimate
 from underact.derive.controllers.lqr import _check_equilibrium, state_error
 from underact.derive.errors import ModelError
-from underact.derive.numeric import PlantFunctions, linearization
+from underact.derive.numeric import linearization, mass_matrix_at
 from underact.derive.resolve import exact
 
 
@@ -100,7 +100,7 @@ def observer_design(
     q_eq = list(law.reference)
     _check_equilibrium(model, q_eq)
     A, B, u_eq = linearization(model, q_eq)
-    H = PlantFunctions(model).mass_matrix(q_eq)
+    H = mass_matrix_at(model, q_eq)
     Gc = np.vstack([np.zeros((n, n)), np.linalg.inv(H)])
     sysd = control.c2d(control.ss(A, np.hstack([B, Gc]), np.eye(2 * n), np.zeros((2 * n, m + n))), Ts, method="zoh")
     Ad, BG = np.asarray(sysd.A), np.asarray(sysd.B)

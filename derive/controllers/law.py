@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, TypeAlias
 
 import sympy as sp
 
-from underact.derive.model import DerivedModel
+from underact.derive.model import Model
 
 if TYPE_CHECKING:
     from underact.derive.controllers.avsc import AVSCOptions, BoundingBasis
@@ -188,7 +188,7 @@ class NoSettings:
 LawSettings: TypeAlias = AVSCSettings | LQRSettings | DiscreteLQRSettings | HybridSettings | ASMCSettings | NoSettings
 
 
-def default_reference(model: DerivedModel) -> tuple[float, ...]:
+def default_reference(model: Model) -> tuple[float, ...]:
     """The set point a law runs to unless told otherwise: the model's first named set point, else q = 0."""
     point = next(iter(model.set_points.values()), None)
     return tuple(float(point[str(q)]) for q in model.coordinates) if point else (0.0,) * model.n
@@ -206,7 +206,7 @@ class ControllerLaw:
 
     name: str
     family: ControllerFamily
-    model: DerivedModel
+    model: Model
     x: list[sp.Symbol]
     r: list[sp.Symbol]
     c: list[sp.Symbol]
@@ -264,7 +264,7 @@ def _override(defaults: dict[str, float], overrides: dict[str, float] | None, wh
     return out
 
 
-def reference_symbols(model: DerivedModel) -> list[sp.Symbol]:
+def reference_symbols(model: Model) -> list[sp.Symbol]:
     """Set-point symbols ``<q>_d``."""
     return [sp.Symbol(f"{q}_d") for q in model.coordinates]
 

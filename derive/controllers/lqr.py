@@ -17,7 +17,7 @@ from underact.derive.controllers.law import (
     reference_symbols,
 )
 from underact.derive.errors import ModelError
-from underact.derive.model import DerivedModel
+from underact.derive.model import Model, RecursiveModel
 from underact.derive.numeric import linearization
 from underact.derive.resolve import exact
 from underact.derive.setpoint import admissible_hint
@@ -25,7 +25,7 @@ from underact.derive.spec import JointType
 
 
 def lqr_gain(
-    model: DerivedModel, q_eq: Sequence[float], Q: np.ndarray | None = None, R: np.ndarray | None = None
+    model: Model, q_eq: Sequence[float], Q: np.ndarray | None = None, R: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """(K, u_eq): python-control's ``lqr`` on the linearization at (q_eq, 0)."""
     A, B, u_eq = linearization(model, q_eq)
@@ -46,22 +46,31 @@ def lqr_gain(
     return K, u_eq
 
 
-def _check_equilibrium(model: DerivedModel, q_eq: Sequence[float]) -> None:
-    """ModelError unless (q_eq, 0) is an equilibrium: g2(q_eq) = 0."""
-    G = np.array(
+def gravity_at(model: Model, q: Sequence[float]) -> np.ndarray:
+    """G(q), shape (n,), at the model's active parameters (closed form, or the traced RNEA)."""
+    if isinstance(model, RecursiveModel):
+        from underact.derive.traced import TracedDynamics
+
+        return TracedDynamics(model).gravity(q)
+    return np.array(
         model.G.xreplace({k: sp.Float(v) for k, v in model.parameter_values().items()})
-        .xreplace(dict(zip(model.coordinates, q_eq)))
+        .xreplace(dict(zip(model.coordinates, q)))
         .evalf()
         .tolist(),
         float,
     ).ravel()
+
+
+def _check_equilibrium(model: Model, q_eq: Sequence[float]) -> None:
+    """ModelError unless (q_eq, 0) is an equilibrium: g2(q_eq) = 0."""
+    G = gravity_at(model, q_eq)
     if np.max(np.abs(G[model.passive]), initial=0.0) > 1e-9 * max(1.0, float(np.max(np.abs(G)))):
         raise ModelError(
             "LQR needs an equilibrium: g2(q_eq) ≠ 0", field="q_eq", value=list(q_eq), hint=admissible_hint(model, q_eq)
         )
 
 
-def state_error(model: DerivedModel, r: Sequence[sp.Expr]) -> list[sp.Expr]:
+def state_error(model: Model, r: Sequence[sp.Expr]) -> list[sp.Expr]:
     """x̃ = (wrap(q − r), q'), shape (2n,): revolute errors wrapped to (−π, π] by atan2(sin, cos)."""
     x_err: list[sp.Expr] = []
     for q, ref, t in zip(model.coordinates, r, model.joint_types):
@@ -70,22 +79,28 @@ def state_error(model: DerivedModel, r: Sequence[sp.Expr]) -> list[sp.Expr]:
     return x_err + list(model.velocities)
 
 
-def _state_feedback(model: DerivedModel) -> tuple[list[sp.Symbol], list[sp.Symbol], list[list[sp.Symbol]], sp.Matrix]:
-    """(x, r, K symbols (m, 2n), u = g1(r) − K x̃) with x̃ = (wrap(q − r), q'), angles wrapped to (−π, π]."""
+def _state_feedback(
+    model: Model, q_eq: Sequence[float]
+) -> tuple[list[sp.Symbol], list[sp.Symbol], list[list[sp.Symbol]], sp.Matrix]:
+    """(x, r, K symbols (m, 2n), u = g1(r) − K x̃) with x̃ = (wrap(q − r), q'), angles wrapped to (−π, π];
+    a model without its closed form holds the constant g1(q_eq) instead of g1(r)."""
     n, m = model.n, model.m
     x = list(model.coordinates) + list(model.velocities)
     r = reference_symbols(model)
     Ks = [[sp.Symbol(f"K_{i + 1}_{j + 1}") for j in range(2 * n)] for i in range(m)]
     x_err = state_error(model, r)
     # the holding torque g1(r) at the reference: u_eq at r = q_eq, and the equilibrium's torque wherever ref moves
-    values = {k: exact(v) for k, v in model.parameter_values().items()}
-    holding = model.G.xreplace(values).xreplace(dict(zip(model.coordinates, r)))
+    if isinstance(model, RecursiveModel):  # no symbolic G: the holding torque at the design point
+        holding = sp.Matrix([sp.Float(float(g), 17) for g in gravity_at(model, q_eq)])
+    else:
+        values = {k: exact(v) for k, v in model.parameter_values().items()}
+        holding = model.G.xreplace(values).xreplace(dict(zip(model.coordinates, r)))
     u = sp.Matrix([holding[a] - sum(Ks[i][j] * x_err[j] for j in range(2 * n)) for i, a in enumerate(model.actuated)])
     return x, r, Ks, u
 
 
 def lqr(
-    model: DerivedModel,
+    model: Model,
     q_eq: Sequence[float],
     Q: np.ndarray | None = None,
     R: np.ndarray | None = None,
@@ -95,7 +110,8 @@ def lqr(
 
     The reference r (the firmware struct's ``ref``, default q_eq) is honoured: the law holds the
     equilibrium at r with its holding torque g1(r); K stays the gain designed at q_eq, so r
-    should stay near it (and be an equilibrium: g2(r) = 0).
+    should stay near it (and be an equilibrium: g2(r) = 0). A model without its closed form
+    (:class:`~underact.derive.model.RecursiveModel`) holds g1(q_eq) whatever r: keep r = q_eq.
 
     Raises ModelError if (q_eq, 0) is not an equilibrium (g2(q_eq) ≠ 0) or the pair (A, B)
     is not stabilizable (python-control then fails).
@@ -111,7 +127,7 @@ def lqr(
             hint="check `underact verify` controllability",
         ) from err
     n, m = model.n, model.m
-    x, r, Ks, u = _state_feedback(model)
+    x, r, Ks, u = _state_feedback(model, q_eq)
     gains = {str(Ks[i][j]): float(K[i, j]) for i in range(m) for j in range(2 * n)}
     return ControllerLaw(
         name="lqr",
@@ -159,7 +175,7 @@ def _discrete_margins(
 
 
 def dlqr(
-    model: DerivedModel,
+    model: Model,
     q_eq: Sequence[float],
     Ts: float,
     delay: int = 0,
@@ -270,7 +286,7 @@ def dlqr(
             field="r_weight",
             hint="weights this extreme are beyond the Riccati solver: a smaller catch box or a larger u_max",
         )
-    x, r, Ks, u_x = _state_feedback(model)
+    x, r, Ks, u_x = _state_feedback(model, q_eq)
     gains = {str(Ks[i][j]): float(K[i, j]) for i in range(m) for j in range(n2)}
     w = [sp.Symbol(f"w_{j + 1}_{i + 1}") for j in range(delay) for i in range(m)]  # command j samples ago, input i
     Kw = [[sp.Symbol(f"Kw_{i + 1}_{j + 1}") for j in range(m * delay)] for i in range(m)]

@@ -13,7 +13,7 @@ from dataclasses import dataclass, replace
 from underact.derive.controllers.law import ControllerLaw, Switching
 from underact.derive.errors import ModelError
 from underact.derive.expr import parse_expression
-from underact.derive.model import DerivedModel
+from underact.derive.model import Model, RecursiveModel, require_closed_form
 from underact.derive.profile import AVSCDesign, Emit, EmitASMC, EmitAVSC, EmitBangBang, EmitHybrid, EmitLQR
 
 # controller kinds that any model can ask for, besides the names its profile emits
@@ -44,7 +44,7 @@ def _emitted_name(recipe: Emit) -> str:
     return "bangbang" if isinstance(recipe, EmitBangBang) else recipe.name
 
 
-def requested_laws(model: DerivedModel, request: ControllerRequest) -> list[ControllerLaw]:
+def requested_laws(model: Model, request: ControllerRequest) -> list[ControllerLaw]:
     """The laws a request selects for ``model`` (ModelError naming the option and the choices otherwise)."""
     profile = model.profile
     if request.empty:
@@ -58,6 +58,15 @@ def requested_laws(model: DerivedModel, request: ControllerRequest) -> list[Cont
             field="--controller",
             value=name,
             hint=f"this model's profile emits {', '.join(own) or 'none'}; any model: {', '.join(KINDS)}",
+        )
+    if isinstance(model, RecursiveModel) and not isinstance(recipe, EmitLQR):
+        raise ModelError(
+            f"controller {name} is built from the model's closed form H, C, G, which this model does not have "
+            f"({model.closed_form_cost})",
+            field="--controller",
+            value=name,
+            hint="--controller lqr (designed from the recursive dynamics) works on it; for the others derive the "
+            "closed form: --lock joints the task does not move, or raise --closed-form-limit",
         )
     if isinstance(recipe, EmitAVSC) and recipe.design is None and profile.avsc is None:
         # the general AVSC (2.11)–(2.16) for a model without an AVSC design: the general basis, unit gains
@@ -85,7 +94,11 @@ def requested_laws(model: DerivedModel, request: ControllerRequest) -> list[Cont
             value=name,
             hint=f"add --parameter-set {wanted_set}",
         )
-    laws = recipe.build(model, profile)
+    laws = (
+        recipe.build(model, profile)
+        if isinstance(recipe, EmitLQR)
+        else recipe.build(require_closed_form(model, f"controller {name}"), profile)
+    )
     if not laws:
         raise ModelError(
             "no controller of this kind applies",
@@ -97,7 +110,7 @@ def requested_laws(model: DerivedModel, request: ControllerRequest) -> list[Cont
     return wanted or laws[:1]
 
 
-def parse_set_point(text: str, model: DerivedModel, option: str = "--set-point") -> dict[str, float]:
+def parse_set_point(text: str, model: Model, option: str = "--set-point") -> dict[str, float]:
     """'theta1=0.785398,theta2=pi/2-0.3' -> dict; every coordinate must be given (numbers or number expressions).
 
     option: the command-line option the text came from, named in errors."""

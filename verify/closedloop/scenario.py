@@ -329,7 +329,8 @@ def set_point_vector(model: DerivedModel, raw: Mapping[str, Any] | str) -> list[
                 value=raw,
                 hint=f"the model's set points: {known}; or give the table {{ coordinate = value, … }}",
             )
-        raw = model.set_points[raw]
+        named: Mapping[str, Any] = model.set_points[raw]
+        return _vector(model, named, [str(q) for q in model.coordinates], "set_point")
     return _vector(model, raw, [str(q) for q in model.coordinates], "set_point")
 
 

@@ -37,6 +37,7 @@ import sympy as sp
 
 from underact.derive.controllers.law import ASMCSettings, ControllerLaw
 from underact.derive.errors import ModelError
+from underact.derive.model import require_closed_form
 from underact.derive.resolve import exact
 from underact.verify.properties.interval import Interval, enclose
 
@@ -143,7 +144,7 @@ def _surface_terms(law: ControllerLaw, perturbed: frozenset[str]) -> _SurfaceTer
         return cached
     settings = law.settings
     assert isinstance(settings, ASMCSettings)
-    model = law.model
+    model = require_closed_form(law.model, "the sliding-mode law's uncertainty bounds")
     n = model.n
     qd = list(model.velocities)
     nominal = {p: exact(v) for p, v in model.parameter_values().items()}

@@ -32,7 +32,7 @@ import sympy as sp
 from underact.derive.controllers.avsc import error_symbols
 from underact.derive.controllers.law import ControllerLaw
 from underact.derive.errors import ModelError
-from underact.derive.model import DerivedModel
+from underact.derive.model import DerivedModel, require_closed_form
 from underact.derive.resolve import exact
 from underact.derive.spec import JointType
 from underact.derive.trigpoly import TrigRing, find_atoms
@@ -394,7 +394,7 @@ def certify_avsc(law: ControllerLaw) -> None:
 
     if not isinstance(law.settings, AVSCSettings):
         return
-    model = law.model
+    model = require_closed_form(law.model, "the AVSC's uncertainty bounds")
     point = {str(q): v for q, v in zip(model.coordinates, law.reference)}
     k1, k2 = float(law.gains.get("k1", 1.0)), float(law.gains.get("k2", 1.0))
     W = w_phi(model, k1, k2, point)
