@@ -259,7 +259,7 @@ Model = DerivedModel | RecursiveModel
 
 
 def require_closed_form(model: Model, what: str) -> DerivedModel:
-    """``model`` itself if it has its closed form; else a ModelError saying that ``what`` needs one and how to get it."""
+    """``model`` itself if it has its closed form; else a ModelError saying that ``what`` needs one and how."""
     if isinstance(model, DerivedModel):
         return model
     raise ModelError(

@@ -185,6 +185,21 @@ def linearization(
     return A, B, u_eq
 
 
+def gravity_at(model: Model, q: Sequence[float]) -> np.ndarray:
+    """G(q), shape (n,), at the model's active parameters (closed form, or the traced RNEA)."""
+    if isinstance(model, RecursiveModel):
+        from underact.derive.traced import TracedDynamics
+
+        return TracedDynamics(model).gravity(q)
+    return np.array(
+        model.G.xreplace({k: sp.Float(v) for k, v in model.parameter_values().items()})
+        .xreplace(dict(zip(model.coordinates, q)))
+        .evalf()
+        .tolist(),
+        float,
+    ).ravel()
+
+
 def mass_matrix_at(model: Model, q: Sequence[float], parameter_set: str | None = None) -> np.ndarray:
     """H(q), (n, n), at the model's active (or the given) parameter set: its closed form, or the traced CRBA."""
     if isinstance(model, RecursiveModel):

@@ -27,6 +27,7 @@ from underact.derive.cli import (
 from underact.derive.cli import add_commands as add_derive_commands
 from underact.derive.cliargs import LINK_LIST, LINKS, SAMPLES, SEED, Parser, integer, real
 from underact.derive.errors import ModelError, UnderactError
+from underact.derive.model import Model, require_closed_form
 from underact.derive.models import BUILTINS, get
 from underact.derive.progress import TerminalProgress
 from underact.derive.version import __version__
@@ -134,9 +135,9 @@ def cmd_verify(args: argparse.Namespace) -> int:
         ctx.set_points = {"given": parse_set_point(args.set_point, model)}
         ctx.explicit_set_point = True
     if args.coriolis:
-        ctx.coriolis = load_coriolis(args.coriolis, model)
+        ctx.coriolis = load_coriolis(args.coriolis, require_closed_form(model, "--coriolis"))
     if args.bounds:
-        ctx.basis = load_basis(args.bounds, model)
+        ctx.basis = load_basis(args.bounds, require_closed_form(model, "--bounds"))
     progress = TerminalProgress(f"verifying {model.name}")
     results = run_checks(ctx, only=only, progress=progress)
     progress.done()
@@ -190,7 +191,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             )
         run = run_scenario(args.scenario, out)
     else:
-        model = derive_args(args, args.scenario)
+        model = require_closed_form(derive_args(args, args.scenario), "simulate (its plant is the closed form)")
         law = chosen_laws(model, args)[0] if (args.controller or args.set_point) else _default_law(model)
         data = model_scenario(model, args.scenario, law, args.offset, args.t_final)
         run = run_scenario_data(data, "command line", data["name"], out, law=law, model=model)
@@ -353,7 +354,7 @@ def add_controller_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def chosen_laws(model: DerivedModel, args: argparse.Namespace) -> list[ControllerLaw]:
+def chosen_laws(model: Model, args: argparse.Namespace) -> list[ControllerLaw]:
     """The controllers a command emits: the request's (or the profile's), each AVSC's bounding basis certified."""
     from underact.derive.controllers.request import ControllerRequest, requested_laws
     from underact.verify.properties.bounds import certify_avsc

@@ -18,7 +18,7 @@ from underact.derive.controllers.law import (
 )
 from underact.derive.errors import ModelError
 from underact.derive.model import Model, RecursiveModel
-from underact.derive.numeric import linearization
+from underact.derive.numeric import gravity_at, linearization
 from underact.derive.resolve import exact
 from underact.derive.setpoint import admissible_hint
 from underact.derive.spec import JointType
@@ -44,21 +44,6 @@ def lqr_gain(
             hint="check `underact verify` controllability",
         )
     return K, u_eq
-
-
-def gravity_at(model: Model, q: Sequence[float]) -> np.ndarray:
-    """G(q), shape (n,), at the model's active parameters (closed form, or the traced RNEA)."""
-    if isinstance(model, RecursiveModel):
-        from underact.derive.traced import TracedDynamics
-
-        return TracedDynamics(model).gravity(q)
-    return np.array(
-        model.G.xreplace({k: sp.Float(v) for k, v in model.parameter_values().items()})
-        .xreplace(dict(zip(model.coordinates, q)))
-        .evalf()
-        .tolist(),
-        float,
-    ).ravel()
 
 
 def _check_equilibrium(model: Model, q_eq: Sequence[float]) -> None:

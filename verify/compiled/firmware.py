@@ -27,7 +27,7 @@ from underact.derive.codegen.functions import c_name, model_functions
 from underact.derive.codegen.generate import default_controllers, float_build_flags, generate, template_environment
 from underact.derive.controllers.law import AVSCSettings, ControllerFamily, ControllerLaw, Switching
 from underact.derive.errors import BuildError, ModelError, ToolchainMissing
-from underact.derive.model import DerivedModel
+from underact.derive.model import Model
 from underact.derive.outdir import results_folder
 from underact.verify.compiled.validate import reference_loop
 from underact.verify.reference.controllers import law_reference
@@ -120,7 +120,7 @@ def _fmt(v: float) -> str:
 
 
 def firmware(
-    model: DerivedModel,
+    model: Model,
     out: Path,
     controller: str | None = None,
     precision: str = "float",

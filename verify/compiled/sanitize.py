@@ -18,7 +18,7 @@ from typing import Any
 from underact.derive.codegen.ctext import Verbatim
 from underact.derive.codegen.functions import c_name
 from underact.derive.codegen.generate import template_environment
-from underact.derive.model import DerivedModel
+from underact.derive.model import Model
 from underact.verify.compiled.validate import build, run_tool
 
 
@@ -36,7 +36,7 @@ class SanitizerReport:
         return asdict(self)
 
 
-def sanitize(model: DerivedModel, samples: int = 20_000, folder: Path | None = None) -> SanitizerReport:
+def sanitize(model: Model, samples: int = 20_000, folder: Path | None = None) -> SanitizerReport:
     """Build the model's C with ASan + UBSan, run it on random and extreme inputs (NaN, ±Inf, ±1e300, denormals)."""
     folder = folder or Path(tempfile.mkdtemp(prefix="underact-san-"))
     L = build(model, "double", folder, sanitize=True)

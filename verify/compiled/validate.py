@@ -41,7 +41,7 @@ from underact.derive.codegen.generate import (
 )
 from underact.derive.controllers.law import ControllerLaw
 from underact.derive.errors import BuildError, ToolchainMissing
-from underact.derive.model import DerivedModel
+from underact.derive.model import Model
 from underact.derive.outdir import results_folder
 from underact.verify.compiled.roundoff import Precision, running_bound
 from underact.verify.reference.controllers import law_reference
@@ -111,7 +111,7 @@ def run_tool(cmd: list[str], cwd: Path) -> None:
 
 
 def build(
-    model: DerivedModel,
+    model: Model,
     precision: str = "double",
     folder: Path | None = None,
     sanitize: bool = False,
@@ -281,7 +281,7 @@ def _error_to_bound(got: np.ndarray, want: np.ndarray, bound: np.ndarray) -> np.
         return np.where(np.isinf(bound), 0.0, np.where(bound > 0, err / bound, np.where(err == 0, 0.0, np.inf)))
 
 
-def _inputs(model: DerivedModel, rng: np.random.Generator, N: int) -> dict[str, np.ndarray]:
+def _inputs(model: Model, rng: np.random.Generator, N: int) -> dict[str, np.ndarray]:
     n, m = model.n, model.m
     q = rng.uniform(-math.pi, math.pi, (N, n))
     return {
@@ -359,7 +359,7 @@ def _dynamics_values(
 
 
 def validate(
-    model: DerivedModel,
+    model: Model,
     precision: str = "double",
     samples: int | None = None,
     seed: int = 0,
@@ -538,7 +538,7 @@ def _report(
 def _controller_report(
     L: Library,
     c: dict[str, Any],
-    model: DerivedModel,
+    model: Model,
     refs: tuple[DynamicsModel, DynamicsModel],
     rng: np.random.Generator,
     N: int,
@@ -579,7 +579,7 @@ def _controller_report(
 
 
 def closed_loop_parity(
-    model: DerivedModel,
+    model: Model,
     controller: str = "avsc_bl",
     t_final: float = 20.0,
     dt: float = 1e-3,
@@ -625,7 +625,7 @@ def closed_loop_parity(
 
 
 def reference_loop(
-    model: DerivedModel, law: ControllerLaw, x0: np.ndarray, c0: np.ndarray, dt: float, steps: int
+    model: Model, law: ControllerLaw, x0: np.ndarray, c0: np.ndarray, dt: float, steps: int
 ) -> tuple[np.ndarray, float]:
     """The sampled closed loop on the references: rows (x_k, u_k), shape (steps, 2n + m), and its wall time [s].
 

@@ -21,7 +21,7 @@ import sympy as sp
 
 from underact.derive.controllers.law import ASMCSettings, ControllerLaw
 from underact.derive.errors import ModelError, UnderactError
-from underact.derive.model import DerivedModel
+from underact.derive.model import DerivedModel, Model, RecursiveModel, require_closed_form
 from underact.derive.resolve import exact
 from underact.derive.spec import JointType
 from underact.verify.properties.identity import EXACT, time_derivative, zero_tests
@@ -59,7 +59,7 @@ class Context:
     basis: (W1 basis, W2 basis) for the uncertainty bounds; default: the model's profile's bounding basis.
     """
 
-    model: DerivedModel
+    model: Model
     set_points: dict[str, dict[str, float]] = field(default_factory=dict)
     explicit_set_point: bool = False
     k1: float | None = None
@@ -88,12 +88,17 @@ class Context:
         return self.model.revolute()
 
 
+def _closed(ctx: Context) -> DerivedModel:
+    """The model of a check that proves its identity on the closed form (a RecursiveModel has its own checks)."""
+    return require_closed_form(ctx.model, "this check")
+
+
 def _entry(i: int, j: int) -> str:
     return f"({i + 1},{j + 1})"
 
 
 def check_symmetry(ctx: Context) -> CheckResult:
-    H = ctx.model.H
+    H = _closed(ctx).H
     n = ctx.model.n
     pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
     tests = zero_tests([H[i, j] - H[j, i] for i, j in pairs], ctx.angles)
@@ -114,7 +119,7 @@ def check_symmetry(ctx: Context) -> CheckResult:
 def check_positive_definite(ctx: Context) -> CheckResult:
     from underact.verify.properties.definiteness import UnboundedDomain, eigen_bounds
 
-    model = ctx.model
+    model = _closed(ctx)
     try:
         coords = [q for q in model.coordinates if q in model.H.free_symbols]
         d = len(coords)
@@ -189,14 +194,14 @@ def check_positive_definite(ctx: Context) -> CheckResult:
 
 
 def _coriolis_products_equal(ctx: Context, C_user: sp.Matrix) -> list[tuple[int, Any]]:
-    model = ctx.model
+    model = _closed(ctx)
     qd = sp.Matrix(model.velocities)
     tests = zero_tests(list(C_user * qd - model.C * qd), ctx.angles)
     return [(i, t) for i, t in enumerate(tests) if not t.is_zero]
 
 
 def check_skew_symmetry(ctx: Context) -> CheckResult:
-    model = ctx.model
+    model = _closed(ctx)
     n = model.n
     C = ctx.coriolis if ctx.coriolis is not None else model.C
     which = "user-supplied C" if ctx.coriolis is not None else "derived C (Christoffel)"
@@ -235,7 +240,7 @@ def check_skew_symmetry(ctx: Context) -> CheckResult:
 
 
 def check_energy_balance(ctx: Context) -> CheckResult:
-    model = ctx.model
+    model = _closed(ctx)
     q, qd, qdd = model.coordinates, model.velocities, model.accelerations
     E = model.T + model.V
     dE = time_derivative(E, q, qd, qdd)
@@ -261,7 +266,7 @@ def check_energy_balance(ctx: Context) -> CheckResult:
 
 
 def check_regressor(ctx: Context) -> CheckResult:
-    model = ctx.model
+    model = _closed(ctx)
     reg = model.regressor
     qd, qdd = sp.Matrix(model.velocities), sp.Matrix(model.accelerations)
     tau = model.H * qdd + model.C * qd + model.G + model.F
@@ -312,7 +317,7 @@ def check_regressor(ctx: Context) -> CheckResult:
 
 
 def check_underactuation(ctx: Context) -> CheckResult:
-    model = ctx.model
+    model = _closed(ctx)
     n = model.n
     rankB = int(np.linalg.matrix_rank(np.array(model.B.tolist(), dtype=float)))
     if rankB == n:
@@ -423,9 +428,8 @@ def check_set_point(ctx: Context) -> CheckResult:
         status = PASS
     else:
         status = FAIL if ctx.explicit_set_point else WARN
-    return CheckResult(
-        "set_point", status, "exact condition g2(q_d) = 0, evaluated at 30 digits", "; ".join(parts), data=data
-    )
+    how = "evaluated at 30 digits" if isinstance(ctx.model, DerivedModel) else "the traced RNEA, in double"
+    return CheckResult("set_point", status, f"exact condition g2(q_d) = 0, {how}", "; ".join(parts), data=data)
 
 
 def check_controllability(ctx: Context) -> CheckResult:
@@ -482,7 +486,7 @@ def check_uncertainty_bounds(ctx: Context) -> CheckResult:
     k1, k2 = ctx.gains
     results = ctx.cache.get("set_points")
     point = next((r.point for r in (results or []) if r.admissible), None) or next(iter(ctx.set_points.values()))
-    rep = uncertainty_report(ctx.model, k1, k2, point, ctx.basis, ctx.parameter_box, ctx.samples, ctx.seed)
+    rep = uncertainty_report(_closed(ctx), k1, k2, point, ctx.basis, ctx.parameter_box, ctx.samples, ctx.seed)
     parts, status = [], PASS
     for g, letter in (("W1phi1", "δ"), ("W2phi2", "σ")):
         if g not in rep:
@@ -527,7 +531,7 @@ def check_asmc_bounds(ctx: Context) -> CheckResult:
     from underact.derive.profile import EmitASMC
     from underact.verify.properties.asmc_bounds import ANGLE_ERROR, certify_asmc
 
-    model = ctx.model
+    model = _closed(ctx)
     method = (
         f"interval arithmetic (outward-rounded, mean-value form) on cells of angle errors ≤ {ANGLE_ERROR} and "
         "sub-boxes of the parameters"
@@ -612,7 +616,13 @@ def run_checks(
 ) -> list[CheckResult]:
     """Run every check (or those named in ``only``) on ``ctx``; each result carries its time."""
     out = []
-    todo = [(n, f) for n, f in CHECKS if not only or n in only]
+    if isinstance(ctx.model, RecursiveModel):  # no closed form: the sampled checks of the generated kernels
+        from underact.verify.properties import recursive_checks
+
+        catalogue = recursive_checks.checks()
+    else:
+        catalogue = CHECKS
+    todo = [(n, f) for n, f in catalogue if not only or n in only]
     for k, (name, fn) in enumerate(todo):
         if progress:
             progress(name, k, len(todo))

@@ -22,8 +22,8 @@ import control
 import numpy as np
 import sympy as sp
 
-from underact.derive.model import DerivedModel
-from underact.derive.numeric import linearization
+from underact.derive.model import DerivedModel, Model, RecursiveModel
+from underact.derive.numeric import gravity_at, linearization
 from underact.derive.resolve import exact
 
 
@@ -59,8 +59,12 @@ def _numeric(model: DerivedModel, expr: sp.Expr | sp.Matrix, point: Mapping[str,
     return np.array(sp.Matrix(expr).xreplace(values).evalf(30).tolist(), dtype=float)
 
 
-def check_set_point(model: DerivedModel, point: Mapping[str, float], name: str = "") -> SetPointResult:
-    G = _numeric(model, model.G, point).ravel()
+def check_set_point(model: Model, point: Mapping[str, float], name: str = "") -> SetPointResult:
+    """g2 at ``point``: from the closed form at 30 digits, or (a model without it) the traced RNEA in double."""
+    if isinstance(model, RecursiveModel):
+        G = gravity_at(model, [point[str(q)] for q in model.coordinates])
+    else:
+        G = _numeric(model, model.G, point).ravel()
     g2 = [float(G[i]) for i in model.passive]
     # scale: size of the gravity terms over the configuration space (|G| at a few points)
     scale = max(1.0, float(np.max(np.abs(G))) if G.size else 1.0)
@@ -68,8 +72,10 @@ def check_set_point(model: DerivedModel, point: Mapping[str, float], name: str =
     return SetPointResult(name, dict(point), admissible, g2, [float(G[i]) for i in model.actuated])
 
 
-def admissible_set(model: DerivedModel, timeout: float = 5.0) -> str:
+def admissible_set(model: Model, timeout: float = 5.0) -> str:
     """A description of {q : g2(q) = 0}."""
+    if isinstance(model, RecursiveModel):
+        return "where g2(q) = 0 (no closed form to write it with; `underact setpoint MODEL --near …` finds one)"
     g2 = [model.G[i] for i in model.passive]
     if all(sp.expand(g) == 0 for g in g2):
         return "every configuration (g2 ≡ 0: no gravity on the unactuated joints)"
@@ -92,7 +98,7 @@ def admissible_set(model: DerivedModel, timeout: float = 5.0) -> str:
     return "where " + " = 0 and ".join(sp.sstr(g) for g in g2) + " = 0"
 
 
-def linearize(model: DerivedModel, point: Mapping[str, float]) -> Linearization:
+def linearize(model: Model, point: Mapping[str, float]) -> Linearization:
     n = model.n
     A, B, _ = linearization(model, [point[str(q)] for q in model.coordinates])
     Wc = np.asarray(control.ctrb(A, B))

@@ -15,11 +15,12 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Union
 
+import mpmath as mp
 import numpy as np
 import sympy as sp
 
 from underact.derive.errors import ReferenceUnavailable
-from underact.derive.model import DerivedModel
+from underact.derive.model import Model
 from underact.derive.numeric import Vector
 from underact.derive.profile import DynamicsReference
 from underact.derive.resolve import Resolved, exact
@@ -27,15 +28,28 @@ from underact.derive.rotation import exact_rotation
 from underact.derive.spec import JointType
 from underact.verify.reference.linalg import solve
 
+DIGITS = 50  # the digits a parameter is written with before it is rounded to the reference's type
+
 
 def scalar(value: float, dtype: type = np.float64) -> np.floating:
     """The exact rational a parameter's decimal denotes (0.1 -> 1/10), rounded once to ``dtype``."""
-    return dtype(str(sp.Float(exact(value), 30)))  # type: ignore[no-any-return]
+    return dtype(str(sp.Float(exact(value), DIGITS)))  # type: ignore[no-any-return]
 
 
 def _num(e: object, values: Mapping[object, float], dtype: type = np.float64) -> np.floating:
+    """An expression of the parameters at ``values``, rounded once to ``dtype`` (mpmath.mpf: at mpmath's precision,
+    for a reference of 40 digits)."""
     expr = sp.sympify(e).xreplace({k: exact(v) for k, v in values.items()})
-    return dtype(str(sp.Float(expr.evalf(30), 30)))  # type: ignore[no-any-return]
+    return dtype(str(sp.Float(expr.evalf(DIGITS), DIGITS)))  # type: ignore[no-any-return]
+
+
+def _sin(a: np.ndarray) -> np.ndarray:
+    """sin elementwise, for float, complex or mpmath (object) arrays."""
+    return np.frompyfunc(mp.sin, 1, 1)(a) if np.asarray(a).dtype == object else np.sin(a)
+
+
+def _cos(a: np.ndarray) -> np.ndarray:
+    return np.frompyfunc(mp.cos, 1, 1)(a) if np.asarray(a).dtype == object else np.cos(a)
 
 
 def _origin_rotation(rpy: object, values: Mapping[object, float], dtype: type) -> np.ndarray:
@@ -83,7 +97,7 @@ class ChainReference:
         axes = [vec(j.axis) for j in J]
         return ChainReference(
             types=[j.type for j in J],
-            axes=[a / np.sqrt(np.sum(a * a)) for a in axes],
+            axes=[a / (mp.sqrt(np.sum(a * a)) if a.dtype == object else np.sqrt(np.sum(a * a))) for a in axes],
             xyz=[vec(j.xyz) for j in J],
             R0=[_origin_rotation(j.rpy, values, dtype) for j in J],
             mass=[_num(j.mass, values, dtype) for j in J],  # type: ignore[misc]
@@ -287,7 +301,7 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def _axis_rot_batch(u: np.ndarray, a: np.ndarray) -> np.ndarray:
     """Rotations by angles a (N,) about the unit axis u: shape (N, 3, 3)."""
     K = np.array([[0, -u[2], u[1]], [u[2], 0, -u[0]], [-u[1], u[0], 0]])
-    s, c = np.sin(a)[:, None, None], np.cos(a)[:, None, None]
+    s, c = _sin(a)[:, None, None], _cos(a)[:, None, None]
     return np.eye(3)[None] + s * K[None] + (1 - c) * (K @ K)[None]
 
 
@@ -382,7 +396,7 @@ class ClosedFormPendubot:
 DynamicsModel = Union["ChainReference", "ClosedFormFuruta"]
 
 
-def reference_for(model: DerivedModel, parameter_set: str | None = None, dtype: type = np.float64) -> DynamicsModel:
+def reference_for(model: Model, parameter_set: str | None = None, dtype: type = np.float64) -> DynamicsModel:
     """The independent reference the model's profile names, at its active (or the given) parameter set.
 
     dtype: the precision it computes in; np.longdouble (x86-64: 64-bit mantissa) for judging
@@ -403,7 +417,7 @@ def reference_for(model: DerivedModel, parameter_set: str | None = None, dtype: 
     )
 
 
-def loop_step(model: DerivedModel, dt: float) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+def loop_step(model: Model, dt: float) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
     """x_next = RK4(x, u, dt) on the profile's closed-loop reference; x (2n,), u (m,)."""
     profile = model.profile
     if profile.closed_loop_reference is DynamicsReference.PENDUBOT_PAPER:

@@ -1,6 +1,7 @@
 """A 40-digit reference for the forward dynamics: how far a compiled kernel is from the truth.
 
-The model's exact symbolic H, C, G, F are evaluated in mpmath at 40 significant digits and the
+The model's exact symbolic H, C, G, F are evaluated in mpmath at 40 significant digits (a model
+without its closed form: the numpy reference's Newton–Euler, run on mpmath numbers) and the
 system H q'' = B u − C q' − G − F solved there (LU with partial pivoting at 40 digits), so the
 reference's own rounding (~1e-38 relative) is far below what is judged. States are drawn at
 random, and every second one has its links nearly folded or stretched (relative angles near 0
@@ -27,7 +28,7 @@ import mpmath as mp
 import numpy as np
 import sympy as sp
 
-from underact.derive.model import DerivedModel
+from underact.derive.model import Model, RecursiveModel
 from underact.derive.resolve import exact
 
 ForwardDynamics = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]  # (q, q', u) -> q'', shapes (n,)
@@ -57,7 +58,7 @@ class PreciseJudgement:
         return {**self.__dict__, "passed": self.passed}
 
 
-def precise_states(model: DerivedModel, samples: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def precise_states(model: Model, samples: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(q, q', u) of shapes (samples, n), (samples, n), (samples, m): q uniform in [−π, π] (odd samples:
     joints 2…n within 1e-3 rad of 0 or π), q' in [−2, 2], u in [−1, 1] (model units)."""
     rng = np.random.default_rng(seed)
@@ -72,8 +73,36 @@ def precise_states(model: DerivedModel, samples: int, seed: int) -> tuple[np.nda
     return q, qd, u
 
 
+def _exact_dynamics(model: Model) -> tuple[Callable[[np.ndarray], mp.matrix], Callable[[np.ndarray], mp.matrix]]:
+    """(H(q), C q' + G + F at (q, q')) at DIGITS digits: the closed form lambdified in mpmath, or (a model without it)
+    the numpy reference's Newton–Euler run on mpmath numbers (verify.reference.dynamics, independent of derive)."""
+    vals = {k: exact(v) for k, v in model.parameter_values().items()}
+    if isinstance(model, RecursiveModel):
+        from underact.verify.reference.dynamics import ChainReference
+
+        ref = ChainReference.from_resolved(model.source, model.parameter_values(), mp.mpf)
+        mpf = np.frompyfunc(mp.mpf, 1, 1)
+
+        def H_ref(q: np.ndarray) -> mp.matrix:
+            return mp.matrix(ref.mass_matrix(mpf(q)).tolist())
+
+        def bias_ref(x: np.ndarray) -> mp.matrix:
+            q, qd = mpf(x[: model.n]), mpf(x[model.n :])
+            b = ref.rnea(q, qd, np.zeros(model.n, object) + mp.mpf(0)) + ref.friction(qd)
+            return mp.matrix(list(b))
+
+        return H_ref, bias_ref
+    H = sp.lambdify(model.coordinates, model.H.xreplace(vals), "mpmath")
+    bias = sp.lambdify(
+        list(model.coordinates) + list(model.velocities),
+        (model.C * sp.Matrix(model.velocities) + model.G + model.F).xreplace(vals),
+        "mpmath",
+    )
+    return (lambda q: mp.matrix(H(*map(mp.mpf, q)))), (lambda x: mp.matrix(bias(*map(mp.mpf, x))))
+
+
 def judge_forward_dynamics(
-    model: DerivedModel,
+    model: Model,
     fd: ForwardDynamics,
     samples: int = 40,
     seed: int = 0,
@@ -85,7 +114,6 @@ def judge_forward_dynamics(
     single_precision_inputs: round the states to float first (a float kernel sees those), so
     that the judgement measures its arithmetic, not the rounding of its inputs.
     """
-    vals = {k: exact(v) for k, v in model.parameter_values().items()}
     q, qd, u = precise_states(model, samples, seed)
     if single_precision_inputs:
         q, qd, u = (a.astype(np.float32).astype(np.float64) for a in (q, qd, u))
@@ -93,16 +121,11 @@ def judge_forward_dynamics(
     worst_rel = worst_eta = 0.0
     worst_cond = 1.0
     with mp.workdps(DIGITS):
-        H = sp.lambdify(model.coordinates, model.H.xreplace(vals), "mpmath")
-        bias = sp.lambdify(
-            list(model.coordinates) + list(model.velocities),
-            (model.C * sp.Matrix(model.velocities) + model.G + model.F).xreplace(vals),
-            "mpmath",
-        )
+        H, bias = _exact_dynamics(model)
         for s in range(samples):
-            Hm = mp.matrix(H(*map(mp.mpf, q[s])))
+            Hm = H(q[s])
             Bu = mp.matrix([mp.mpf(float(v)) for v in B @ u[s]])
-            b = mp.matrix(bias(*map(mp.mpf, np.concatenate([q[s], qd[s]]))))
+            b = bias(np.concatenate([q[s], qd[s]]))
             rhs = Bu - b
             truth = mp.lu_solve(Hm, rhs)
             got = np.asarray(fd(q[s], qd[s], u[s]), float).ravel()
@@ -119,6 +142,6 @@ def judge_forward_dynamics(
     return PreciseJudgement(samples, worst_rel, worst_eta, BACKWARD_STABLE * model.n * unit_roundoff, worst_cond)
 
 
-def forward_dynamics_error(model: DerivedModel, fd: ForwardDynamics, samples: int = 40, seed: int = 0) -> float:
+def forward_dynamics_error(model: Model, fd: ForwardDynamics, samples: int = 40, seed: int = 0) -> float:
     """Largest relative error max|q''_fd − q''_ref| / max|q''_ref| of ``fd`` over ``samples`` seeded states."""
     return judge_forward_dynamics(model, fd, samples, seed).max_rel_error
