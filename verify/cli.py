@@ -340,7 +340,7 @@ def _default_law(model: DerivedModel) -> ControllerLaw:
 
 
 def add_controller_arguments(p: argparse.ArgumentParser) -> None:
-    """--controller and --set-point, the same on generate, firmware and simulate."""
+    """--controller and --set-point, the same on generate, validate, firmware and simulate."""
     p.add_argument(
         "--controller",
         metavar="NAME",
@@ -418,11 +418,12 @@ def cmd_validate(args: argparse.Namespace) -> int:
     from underact.verify.compiled.validate import WELL_CONDITIONED, validate
 
     model = derive_args(args)
+    laws = chosen_laws(model, args)
     ok = True
     reports = []
     for precision in ["double", "float"] if args.precision == "both" else [args.precision]:
         progress = TerminalProgress(f"validating {model.name} [{precision}]")
-        r = validate(model, precision, args.samples, args.seed, progress=progress)
+        r = validate(model, precision, args.samples, args.seed, progress=progress, laws=laws)
         progress.done()
         reports.append(r)
         ok &= r.passed
@@ -726,6 +727,7 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     add_model_arguments(p)
+    add_controller_arguments(p)
     p.add_argument("--precision", choices=["double", "float", "both"], default="both")
     p.add_argument(
         "--samples",

@@ -116,16 +116,18 @@ def build(
     folder: Path | None = None,
     sanitize: bool = False,
     cc: str = "gcc",
-    extra_laws: list | None = None,
-) -> Library:  # type: ignore[type-arg]
+    extra_laws: list | None = None,  # type: ignore[type-arg]
+    laws: list[ControllerLaw] | None = None,
+) -> Library:
     """Generate, compile strictly and load the model's code with the host harness.
 
-    extra_laws: controllers emitted besides the default ones (e.g. a variant under test).
+    laws: the controllers to emit (None: the model's default ones); extra_laws: emitted besides them (e.g. a
+    variant under test).
     """
     folder = results_folder(folder or Path(tempfile.mkdtemp(prefix=f"underact-{c_name(model.name)}-")))
     pre = c_name(model.name)
     gen_dir = folder / pre
-    laws = default_controllers(model) + list(extra_laws or [])
+    laws = (default_controllers(model) if laws is None else list(laws)) + list(extra_laws or [])
     generate(model, gen_dir, precision="double", laws=laws, force=True)  # a subfolder of a results folder of ours
     fs = model_functions(model)
     ctrl_funcs = [controller_function(l) for l in laws]
@@ -365,9 +367,11 @@ def validate(
     seed: int = 0,
     folder: Path | None = None,
     progress: Callable[[str, int, int], None] | None = None,
+    laws: list[ControllerLaw] | None = None,
 ) -> ValidationReport:
     """Compile, run and compare every generated function on ``samples`` seeded states
-    (None: :func:`default_samples` of the model's size); ``progress(stage, k, total)`` hears of each step."""
+    (None: :func:`default_samples` of the model's size); ``progress(stage, k, total)`` hears of each step.
+    laws: the controllers to emit and judge (None: the model's default ones)."""
     t0 = time.perf_counter()
     samples = default_samples(model.n) if samples is None else samples
     step = progress or (lambda stage, k, total: None)
@@ -375,7 +379,7 @@ def validate(
     # before compiling: a model without a reference fails fast; in extended precision, so that
     # its own rounding is negligible beside the kernel's (REFERENCE_DTYPE)
     ref = reference_for(model, dtype=REFERENCE_DTYPE)
-    L = build(model, precision, folder)
+    L = build(model, precision, folder, laws=laws)
     build_s = time.perf_counter() - t0
     ref_double = reference_for(model)  # the same reference in double: its rounding, scaled, is the wide one's
     rng = np.random.default_rng(seed)

@@ -289,7 +289,7 @@ def try_to_break(
     angles = model.revolute()
     state = list(model.velocities) + error_symbols(model)
     vars_ = list(angles) + list(state) + params
-    f_rows = sp.lambdify(vars_, list(rows), "numpy")
+    f_rows = sp.lambdify(vars_, list(rows), "numpy", cse=True)  # common subexpressions: the rows share most terms
     rhs_expr = sum((exact(c) * Q for c, Q in zip(constants, basis)), sp.Integer(0))
     f_rhs = sp.lambdify(state, rhs_expr, "numpy")
     n = model.n
