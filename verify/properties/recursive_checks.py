@@ -32,8 +32,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from underact.derive.codegen.functions import c_name, recursive_functions
 from underact.derive.codegen.casadi_bridge import to_casadi_matrix
+from underact.derive.codegen.functions import c_name, recursive_functions
 from underact.derive.model import RecursiveModel
 from underact.derive.resolve import exact
 from underact.derive.spec import JointType
