@@ -1,9 +1,11 @@
-"""The closed form's cost is estimated before any expansion: small models pass, 7-joint spatial arms are refused
-in bounded time with what to do, and locking joints brings an arm back within reach."""
+"""The closed form's cost is estimated before any expansion: small models pass, 7-joint spatial arms are not
+expanded (the recursive model answers in bounded time, and says why), and locking joints brings an arm back
+within reach of the closed form."""
 
 from __future__ import annotations
 
 import glob
+import time
 from pathlib import Path
 
 import pytest
@@ -12,7 +14,8 @@ from helpers import ROOT, public_robot, run
 from underact.derive import derive_model
 from underact.derive.closed_form_cost import estimate
 from underact.derive.errors import DerivationError
-from underact.derive.lagrange import _constants, _ring
+from underact.derive.lagrange import _constants, _ring, model_for
+from underact.derive.model import RecursiveModel
 from underact.derive.models import BUILTINS, get, load
 from underact.derive.resolve import Resolved, resolve
 from underact.derive.urdf_model import load_urdf
@@ -52,8 +55,14 @@ def test_seven_joint_spatial_arms_are_refused_before_any_expansion(relative: str
     assert full.complete and full.seconds > 3600, full  # hours: the xArm 7 ran past 15 minutes unbounded
     stopped = _estimate(res, limit=60.0)
     assert not stopped.complete and 60.0 < stopped.seconds <= full.seconds  # the kinematics stopped early
-    with pytest.raises(DerivationError, match=r"over the limit of 60 s.*Fix: --lock the joints.*--closed-form-limit"):
+    with pytest.raises(
+        DerivationError, match=r"over the limit of 60 s.*Fix: use the recursive model.*--lock the joints.*--closed-form"
+    ):
         derive_model(res, time_limit=60.0)
+    t0 = time.perf_counter()
+    model = model_for(res, time_limit=60.0)
+    assert isinstance(model, RecursiveModel) and time.perf_counter() - t0 < 30.0
+    assert "over the limit of 60 s" in model.closed_form_cost and model.n == res.n
 
 
 def test_locking_two_joints_brings_the_panda_within_reach() -> None:
@@ -64,15 +73,21 @@ def test_locking_two_joints_brings_the_panda_within_reach() -> None:
 
 
 @pytest.mark.slow
-def test_the_command_line_refuses_with_one_line_and_takes_a_limit(tmp_path: Path) -> None:
+def test_the_command_line_offers_the_recursive_model_with_one_note_and_takes_a_limit(tmp_path: Path) -> None:
     arm = str(public_robot(XARM))
     r = run("derive", arm, "--passive", "joint4", cache=tmp_path / "cache", timeout=120)
-    assert r.returncode == 2, r.stderr
-    assert "would take more than about" in r.stderr and "Traceback" not in r.stderr
-    assert len(r.stderr.strip().splitlines()) == 1
+    assert r.returncode == 0, r.stderr
+    assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert "over the limit of 60 s" in r.stderr and "recursive model" in r.stderr
+    assert "no closed form" in r.stdout and "forward_dynamics: " in r.stdout, r.stdout
     ur5 = str(ROOT / "tests" / "data" / "robots" / "ur5_failed_elbow.urdf")
     r = run("derive", ur5, "--passive", "elbow_joint", "--closed-form-limit", "0.01", cache=tmp_path / "cache")
-    assert r.returncode == 2 and "over the limit of 0.01 s" in r.stderr, r.stderr
+    assert r.returncode == 0 and "over the limit of 0.01 s" in r.stderr, r.stderr
+    r = run(
+        "derive", ur5, "--passive", "elbow_joint", "--closed-form-limit", "0.01", "--latex", str(tmp_path / "x"),
+        cache=tmp_path / "cache",
+    )  # fmt: skip
+    assert r.returncode == 2 and "no closed form to write" in r.stderr and not (tmp_path / "x").exists(), r.stderr
 
 
 def test_the_estimates_kinematics_are_reused_and_give_the_same_model() -> None:

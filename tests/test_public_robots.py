@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.helpers import ROOT, SEED, run
+from helpers import ROOT, SEED, run
 from underact.derive.codegen.functions import model_functions
 from underact.derive.lagrange import model_for
 from underact.derive.model import DerivedModel, Model, RecursiveModel
