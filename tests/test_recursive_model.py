@@ -23,6 +23,7 @@ from underact.derive.lagrange import derive_model, recursive_model
 from underact.derive.model import DerivedModel, RecursiveModel, require_closed_form
 from underact.derive.models import get, load
 from underact.derive.output import to_json_dict, to_latex, to_text
+from underact.derive.resolve import exact
 from underact.derive.setpoint import nearest_admissible
 from underact.verify.properties.checks import Context, run_checks
 from underact.verify.status import Status
@@ -101,7 +102,7 @@ def test_symbolic_parameters_and_parameter_sets_reach_the_recursive_kernels() ->
 
 def test_the_christoffel_matrix_is_skew_by_construction_and_matches_newton_euler() -> None:
     _, rec = _pair("rotary_pendulum.urdf")
-    chain = recursive.trace_chain(rec.source, {}, {k: v for k, v in rec.parameter_values().items()})
+    chain = recursive.trace_chain(rec.source, {}, {k: exact(v) for k, v in rec.parameter_values().items()})
     q, qd = ca.SX.sym("q", rec.n), ca.SX.sym("qd", rec.n)
     H = recursive.crba(chain, q)
     C = recursive.christoffel(H, q, qd)
