@@ -104,6 +104,8 @@ def lqr(
     _check_equilibrium(model, q_eq)
     try:
         K, _ = lqr_gain(model, q_eq, Q, R)
+    except ModelError:
+        raise
     except Exception as err:  # python-control raises several types for a non-stabilizable pair
         raise ModelError(
             f"LQR design failed at this equilibrium: {err}",
