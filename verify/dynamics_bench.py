@@ -26,13 +26,14 @@ import numpy as np
 import sympy as sp
 
 from underact.derive.cache import cache_dir
+from underact.derive.cli import CLOSED_FORM_LIMIT
 from underact.derive.codegen.ctext import Verbatim
 from underact.derive.codegen.functions import c_name, model_functions
 from underact.derive.codegen.generate import generate, template_environment
 from underact.derive.codegen.inputs import hoist_input_tests
 from underact.derive.errors import BuildError, ToolchainMissing, UnderactError
-from underact.derive.lagrange import derive_model
-from underact.derive.model import DerivedModel
+from underact.derive.lagrange import model_for
+from underact.derive.model import Model
 from underact.derive.models import load, nlink
 from underact.derive.resolve import Resolved
 from underact.derive.spec import JointType, ModelSpec
@@ -72,8 +73,9 @@ class BenchModel:
             return nlink(self.links)
         return load(self.source, passive=list(self.passive) or None)
 
-    def derive(self) -> DerivedModel:
-        return derive_model(self.spec())
+    def derive(self) -> Model:
+        """The closed form, or (estimated over the command line's limit) the recursive model."""
+        return model_for(self.spec(), time_limit=CLOSED_FORM_LIMIT)
 
     @property
     def is_file(self) -> bool:
@@ -127,7 +129,7 @@ class PipelineFigures:
 def pipeline_figures(spec: ModelSpec, work: Path) -> PipelineFigures:
     """Derive ``spec`` afresh, generate its folder into ``work``, compile its dynamics, run the structural checks."""
     t0 = time.perf_counter()
-    model = derive_model(spec)
+    model = model_for(spec, time_limit=CLOSED_FORM_LIMIT)
     out = work / "generated"
     generate(model, out)
     generate_seconds = time.perf_counter() - t0
@@ -227,7 +229,7 @@ def _f(e: sp.Expr, values: dict[sp.Symbol, float]) -> float:
     return float(sp.N(sp.sympify(sp.sympify(e).xreplace(values)), 20))  # a bare symbol is replaced by a float
 
 
-def chain_text(model: DerivedModel) -> str:
+def chain_text(model: Model) -> str:
     """The chain file the Pinocchio side reads (its format is in the harness's header comment)."""
     res = model.source
     if not isinstance(res, Resolved) or res.kind != "chain" or res.gravity is None:
@@ -283,7 +285,7 @@ class UnderactSide:
     command: list[str]  # the timing program with its arguments (bench_model runs it again, alternating sides)
 
 
-def underact_side(model: DerivedModel, work: Path, states: Path, iters: int) -> UnderactSide:
+def underact_side(model: Model, work: Path, states: Path, iters: int) -> UnderactSide:
     """Generate FD, ID and H of ``model`` into ``work``, compile them at -O2 with the timing harness and run it."""
     pre = c_name(model.name)
     t0 = time.perf_counter()
