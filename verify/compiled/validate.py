@@ -45,7 +45,13 @@ from underact.derive.model import Model
 from underact.derive.outdir import results_folder
 from underact.verify.compiled.roundoff import Precision, running_bound
 from underact.verify.reference.controllers import law_reference
-from underact.verify.reference.dynamics import DynamicsModel, ReferenceDynamics, loop_step, reference_for
+from underact.verify.reference.dynamics import (
+    ChainReference,
+    DynamicsModel,
+    ReferenceDynamics,
+    loop_step,
+    reference_for,
+)
 from underact.verify.reference.precise import PreciseJudgement, judge_forward_dynamics
 
 PRECISE_SAMPLES = 40  # states judged at 40 digits (half nearly singular: see verify.reference.precise)
@@ -299,9 +305,9 @@ REFERENCE_CHUNK = 2_000  # samples per reference batch: memory stays bounded wha
 
 
 def default_samples(n: int) -> int:
-    """Seeded samples per function when none are asked for: 100 000 for the built-ins' n ≤ 2, fewer as the
-    reference's Coriolis matrix (complex steps of H: n² Newton–Euler passes per sample) grows as n³, so
-    that a six- or seven-joint arm validates in about a minute; at least 2 000."""
+    """Seeded samples per function when none are asked for: 100 000 for the built-ins' n ≤ 2, fewer as n grows
+    (the reference's Coriolis matrix takes 2n Newton–Euler passes of O(n) per sample, the kernels up to O(n³)), so
+    that a seven- or eight-joint arm validates both precisions in well under a minute; at least 2 000."""
     return max(2_000, min(100_000, 1_500_000 // n**3))
 
 
@@ -315,15 +321,26 @@ def _reference(
     scales: list[dict[str, np.ndarray]] = []
     for start in range(0, N, REFERENCE_CHUNK):
         chunk = {k: v[start : start + REFERENCE_CHUNK] for k, v in I.items()}
-        dH = ref.mass_matrix_derivatives(chunk["q"]) if hasattr(ref, "mass_matrix_derivatives") else None
-        values.append(_dynamics_values(ref, chunk, pre, dH))
-        scales.append(_term_scales(ref, chunk, pre, dH))
+        coriolis = _coriolis(ref, chunk["q"], chunk["qd"])
+        values.append(_dynamics_values(ref, chunk, pre, coriolis[0]))
+        scales.append(_term_scales(ref, chunk, pre, coriolis[1]))
     join = lambda parts: {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}  # noqa: E731
     return join(values), join(scales)
 
 
+def _coriolis(ref: DynamicsModel, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """The reference's C (N, n, n) and the size of the terms its entries sum (N,) (None where it has no such
+    figure: a closed form): for a chain, from Ḣ and A = ∂(H q')/∂q (:meth:`ChainReference.coriolis_parts`),
+    C = ½ (Ḣ + A − Aᵀ) and terms max_ij ½ (|Ḣ| + |A| + |Aᵀ|)_ij."""
+    if not isinstance(ref, ChainReference):
+        return ref.coriolis_matrix(q, qd), None
+    Hdot, A = ref.coriolis_parts(q, qd)
+    At = np.swapaxes(A, 1, 2)
+    return 0.5 * (Hdot + A - At), np.max(0.5 * (np.abs(Hdot) + np.abs(A) + np.abs(At)), axis=(1, 2))
+
+
 def _term_scales(
-    ref: DynamicsModel, I: dict[str, np.ndarray], pre: str, dH: np.ndarray | None
+    ref: DynamicsModel, I: dict[str, np.ndarray], pre: str, coriolis_terms: np.ndarray | None
 ) -> dict[str, np.ndarray]:
     """Per sample (N,), the size of the terms the reference sums where they cancel (C's Christoffel
     terms, V's link terms): its rounding is relative to them, not to the (maybe exactly 0) result."""
@@ -332,23 +349,18 @@ def _term_scales(
     H = np.abs(ref.mass_matrix(q))
     # C from complex steps through RNEA: its intermediates are momenta, of the size of H q'
     momenta = np.max(H, axis=(1, 2)) * np.max(np.abs(qd), axis=1)
-    out[f"{pre}_coriolis"] = (
-        np.maximum(ref.coriolis_terms(q, qd, dH), momenta) if hasattr(ref, "coriolis_terms") else momenta
-    )
+    out[f"{pre}_coriolis"] = np.maximum(coriolis_terms, momenta) if coriolis_terms is not None else momenta
     T = 0.5 * np.einsum("ni,nij,nj->n", np.abs(qd), H, np.abs(qd))
     out[f"{pre}_energy"] = T + ref.potential_terms(q)
     return out
 
 
-def _dynamics_values(
-    ref: DynamicsModel, I: dict[str, np.ndarray], pre: str, dH: np.ndarray | None
-) -> dict[str, np.ndarray]:
+def _dynamics_values(ref: DynamicsModel, I: dict[str, np.ndarray], pre: str, C: np.ndarray) -> dict[str, np.ndarray]:
     """The reference's outputs of every dynamics kernel at the inputs I, flattened as the kernels write them
-    (dH: ∂H/∂q at I's q when the reference computes it, shared with the term scales)."""
+    (C: the reference's Coriolis matrix at I's q, q', shared with the term scales)."""
     R = ReferenceDynamics(ref)
     q, qd, qdd, u = I["q"], I["qd"], I["qdd"], I["u"]
     col = lambda M: M.transpose(0, 2, 1).reshape(M.shape[0], -1)  # column-major, as CasADi writes  # noqa: E731
-    C = ref.coriolis_matrix(q, qd, dH) if dH is not None else ref.coriolis_matrix(q, qd)  # type: ignore[call-arg]
     return {
         f"{pre}_mass_matrix": col(ref.mass_matrix(q)),
         f"{pre}_coriolis": col(C),

@@ -232,25 +232,27 @@ class ChainReference:
             columns.append(self.mass_matrix(qc).imag.reshape(q2.shape[0], n, n) / h)
         return np.stack(columns, axis=1)
 
-    def coriolis_matrix(self, q: np.ndarray, qd: np.ndarray, dH: np.ndarray | None = None) -> np.ndarray:
-        """Christoffel C from complex-step derivatives of H: exact to rounding. Batched like H.
+    def coriolis_parts(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(Ḣ, A), each (N, n, n): Ḣ = Σ_k ∂_k H q'_k and A = ∂(H q')/∂q (q' held), by complex steps (exact to
+        rounding): one step of H along q' and one of H q' = RNEA(q, 0, q') per coordinate, 2n Newton–Euler
+        passes per state where the n derivatives of H take n². The Christoffel C is ½ (Ḣ + A − Aᵀ)."""
+        q2, qd2 = np.atleast_2d(q), np.atleast_2d(qd)
+        N, n = q2.shape
+        h = 1e-30
+        cplx = np.result_type(q2.dtype, np.complex64)
+        Hdot = self.mass_matrix(q2.astype(cplx) + 1j * h * qd2).imag.reshape(N, n, n) / h
+        qs = np.repeat(q2, n, axis=0).astype(cplx)  # state s·n + k steps coordinate k
+        qs[np.arange(N * n), np.tile(np.arange(n), N)] += 1j * h
+        vel = np.repeat(qd2, n, axis=0)
+        Hqd = self.rnea(qs, np.zeros_like(vel), vel, gravity=False).imag / h  # (N·n, i): ∂_k (H q')_i
+        A = np.swapaxes(Hqd.reshape(N, n, n), 1, 2)  # (N, i, k)
+        return Hdot, A
 
-        dH: :meth:`mass_matrix_derivatives` at ``q`` when the caller has it already."""
-        qd2 = np.atleast_2d(qd)
-        dH = self.mass_matrix_derivatives(q) if dH is None else dH  # (N, k, i, j)
-        C = 0.5 * (
-            np.einsum("nkij,nk->nij", dH, qd2) + np.einsum("njik,nk->nij", dH, qd2) - np.einsum("nijk,nk->nij", dH, qd2)
-        )
+    def coriolis_matrix(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """The Christoffel C = ½ (Ḣ + A − Aᵀ) from :meth:`coriolis_parts`: exact to rounding. Batched like H."""
+        Hdot, A = self.coriolis_parts(q, qd)
+        C = 0.5 * (Hdot + A - np.swapaxes(A, 1, 2))
         return C if np.ndim(q) > 1 else C[0]
-
-    def coriolis_terms(self, q: np.ndarray, qd: np.ndarray, dH: np.ndarray | None = None) -> np.ndarray:
-        """max_ij ½ Σ_k (|∂_k H_ij| + |∂_j H_ik| + |∂_i H_jk|)|q'_k|: the size of C's cancelling terms, (N,)."""
-        qd2 = np.abs(np.atleast_2d(qd))
-        dH = np.abs(self.mass_matrix_derivatives(q) if dH is None else dH)
-        T = 0.5 * (
-            np.einsum("nkij,nk->nij", dH, qd2) + np.einsum("njik,nk->nij", dH, qd2) + np.einsum("nijk,nk->nij", dH, qd2)
-        )
-        return np.max(T, axis=(1, 2))
 
     def friction(self, qd: np.ndarray) -> np.ndarray:
         return self.viscous * qd + self.coulomb * np.sign(qd)
