@@ -126,10 +126,11 @@ class ChainReference:
     def parent(self) -> list[int]:
         return list(range(-1, len(self.types) - 1)) if self.parents is None else list(self.parents)
 
-    def rnea(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, gravity: bool = True) -> np.ndarray:
+    def rnea(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, gravity: bool | np.ndarray = True) -> np.ndarray:
         """τ = H q'' + C q' + G (no friction) by Newton–Euler in each link frame.
 
         q, qd, qdd: shape (n,) or (N, n) (a batch); complex q is allowed (complex step).
+        gravity: with G or not, for the whole batch or per state (a boolean array (N,)).
         """
         single = np.ndim(q) == 1
         q, qd, qdd = np.atleast_2d(q), np.atleast_2d(qd), np.atleast_2d(qdd)
@@ -142,9 +143,8 @@ class ChainReference:
         base = (
             np.zeros((N, 3), dtype),
             np.zeros((N, 3), dtype),
-            np.tile(-self.gravity if gravity else np.zeros(3), (N, 1)).astype(
-                dtype
-            ),  # base acceleration: gravity trick
+            # base acceleration: the gravity trick, on the states that have gravity
+            (-(np.asarray(gravity, bool).reshape(-1, 1) * self.gravity[None, :]) * np.ones((N, 1))).astype(dtype),
         )
         parent = self.parent
         Rs, ps, f_list, n_list = [], [], [], []
@@ -219,6 +219,24 @@ class ChainReference:
         cols = self.rnea(qs, np.zeros_like(unit), unit, gravity=False).reshape(N, n, n)  # (N, j, i)
         H = np.swapaxes(cols, 1, 2)
         return H if np.ndim(q) > 1 else H[0]
+
+    def mass_matrix_and_bias(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(H(q), RNEA(q, q', 0)) of a batch (N, n) in one Newton–Euler call of N·(n + 1) states: for the
+        sequential loops of a simulation, where each call's overhead, not its arithmetic, is the cost."""
+        q2, qd2 = np.atleast_2d(q), np.atleast_2d(qd)
+        N, n = q2.shape
+        qs = np.repeat(q2, n + 1, axis=0)
+        vel = np.zeros_like(qs, dtype=np.result_type(qs, qd2))
+        acc = np.zeros_like(vel)
+        last = np.arange(N) * (n + 1) + n  # state s·(n + 1) + j: q'' = e_j (j < n), then (q', 0) with gravity
+        rows = np.setdiff1d(np.arange(N * (n + 1)), last)
+        acc[rows, np.tile(np.arange(n), N)] = 1.0
+        vel[last] = qd2
+        gravity = np.zeros(N * (n + 1), bool)
+        gravity[last] = True
+        out = self.rnea(qs, vel, acc, gravity)
+        H = np.swapaxes(out[rows].reshape(N, n, n), 1, 2)
+        return H, out[last]
 
     def mass_matrix_derivatives(self, q: np.ndarray) -> np.ndarray:
         """∂H_ij/∂q_k by complex steps (exact to rounding): shape (N, k, i, j) for q of shape (N, n) or (n,)."""
@@ -443,6 +461,11 @@ class ReferenceDynamics:
         return self.ref.rnea(q, qd, np.zeros_like(q)) + self.ref.friction(qd)
 
     def forward_dynamics(self, q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> np.ndarray:
+        if isinstance(self.ref, ChainReference):  # H and the bias in one Newton–Euler call
+            H, bias = self.ref.mass_matrix_and_bias(q, qd)
+            rhs = np.einsum("ij,...j->...i", self.B, u) - bias - self.ref.friction(qd)
+            out = solve(H, rhs)
+            return out if np.ndim(q) > 1 else out.reshape(-1)
         rhs = np.einsum("ij,...j->...i", self.B, u) - self.bias(q, qd)
         return solve(self.ref.mass_matrix(q), rhs)
 
