@@ -399,6 +399,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
         base = Path(args.out) if args.out else Path("generated")
         out = base / c_name(model.name) if (args.all or not args.out) else base
         laws = chosen_laws(model, args)
+        progress = TerminalProgress(f"generating {model.name}")
         g = generate(
             model,
             out,
@@ -407,7 +408,9 @@ def cmd_generate(args: argparse.Namespace) -> int:
             source=regenerate_command(args),
             laws=laws,
             force=args.force,
+            progress=progress,
         )
+        progress.done()
         print(f"{model.name}: wrote {len(g.files)} files to {g.out} (inputs hash {g.manifest['inputs_hash'][:16]})")
     return 0
 
@@ -477,7 +480,11 @@ def cmd_firmware(args: argparse.Namespace) -> int:
         out = Path(args.out) / precision if args.precision == "both" else Path(args.out)
         laws = chosen_laws(model, args)
         asked = laws[0].name if (args.controller or args.set_point) else None  # None: firmware's default choice
-        r = firmware(model, out, asked, precision, args.board, loop_offset=args.loop_offset, laws=laws)
+        progress = TerminalProgress(f"firmware {model.name} [{precision}]")
+        r = firmware(
+            model, out, asked, precision, args.board, loop_offset=args.loop_offset, laws=laws, progress=progress
+        )
+        progress.done()
         ok &= r.passed
         print(f"{model.name} {r.controller} [{precision}] on {r.board} (QEMU):")
         print(

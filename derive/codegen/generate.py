@@ -17,6 +17,7 @@ import hashlib
 import json
 import os
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -192,13 +193,16 @@ def generate(
     source: str = "",
     laws: list[ControllerLaw] | None = None,
     force: bool = False,
+    progress: Callable[[str, int, int], None] | None = None,
 ) -> Generated:
     """Write the folder for ``model`` to ``out`` atomically (a failure leaves the old folder intact).
 
     laws: the controllers to emit (default: :func:`default_controllers`).
     force: replace ``out`` even if it holds files that no previous ``generate`` wrote
     (without it such a folder, or a file at ``out``, is refused: see :mod:`derive.outdir`).
+    progress: ``(stage, k, total)`` hears of each stage (the dynamics kernels, the controllers, the files).
     """
+    step = progress or (lambda stage, k, total: None)
     if precision not in ("double", "float"):
         raise ModelError("precision must be double or float", field="--precision", value=precision)
     from underact.derive.version import __version__
@@ -235,11 +239,13 @@ def generate(
     except OSError as err:
         raise OutputRefused(f"cannot write beside {target}: {err.strerror}", hint="choose a writable --out") from err
     try:
+        step("dynamics kernels", 0, 3)
         fs = model_functions(model, symbolic_parameters)
         cg = ca.CodeGenerator(f"{pre}_dynamics.c", cg_opts)
         for f in fs.functions:
             cg.add(f)
         cg.generate(str(tmp) + os.sep)
+        step("controllers", 1, 3)
         ctrl_funcs = [controller_function(law) for law in laws]
         cg2 = ca.CodeGenerator(f"{pre}_controllers.c", cg_opts)
         for f in ctrl_funcs:
@@ -319,6 +325,7 @@ def generate(
         rendered["Makefile"] = env.get_template("build/Makefile.jinja").render(
             **common, sources=sources, float_flags=float_build_flags(pre)
         )
+        step("files", 2, 3)
         for name, text in rendered.items():
             (tmp / name).write_text(text)
         by_kernel = {f"{pre}_{c.kernel}": c for c in fs.choices}

@@ -15,6 +15,7 @@ import math
 import re
 import shutil
 import subprocess
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -130,12 +131,15 @@ def firmware(
     seed: int = 0,
     loop_offset: float | None = None,
     laws: list[ControllerLaw] | None = None,
+    progress: Callable[[str, int, int], None] | None = None,
 ) -> FirmwareReport:
     """Cross-compile, run under QEMU and measure; returns (and writes out/report.json) the figures.
 
     loop_offset: the closed loop starts this far [rad or m] from the law's set point (+ on the first
     coordinate, − on the others); None: 0.05, or from rest for an AVSC (the paper's scenario).
+    progress: ``(stage, k, total)`` hears of each stage (generate, reference loop, cross-compile, QEMU).
     """
+    step = progress or (lambda stage, k, total: None)
     if board not in BOARDS:
         raise ModelError("unknown board", field="--board", value=board, hint=f"known: {', '.join(BOARDS)}")
     pre = c_name(model.name)
@@ -169,6 +173,7 @@ def firmware(
         )
     out = results_folder(out)
     src = out / "src"
+    step("generate", 0, 4)
     generate(model, src, laws=chosen, force=True)  # src lies in a results folder of ours: its build products go too
     n, m = model.n, model.m
     rng = np.random.default_rng(seed)
@@ -205,6 +210,7 @@ def firmware(
     )
     steps = round(loop_seconds / dt)
     stride = 10
+    step("reference loop", 1, 4)
     host = reference_loop(model, law, x0, c0, dt, steps)[0][:, : 2 * n]
     bad = np.nonzero(~np.all(np.isfinite(host), axis=1) | (np.max(np.abs(host[:, :n] - ref), axis=1) > 50.0))[0]
     if bad.size:
@@ -253,6 +259,7 @@ def firmware(
     kflags = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fstack-usage", "-ffunction-sections"]
     if precision == "float":
         kflags += float_build_flags(pre)
+    step("cross-compile", 2, 4)
     objs = []
     for s in (f"{pre}_dynamics.c", f"{pre}_controllers.c", f"{pre}_controller.c"):
         o = s[:-2] + ".o"
@@ -306,6 +313,7 @@ def firmware(
     chain = [k for k in su if k.endswith((f"{name}_ctl_step_{precision}", f"{pre}_{name}_step_{precision}"))]
     kernels = [k for k in su if k.startswith("casadi_f")]
     stack_su = sum(su[k] for k in chain) + (max(su[k] for k in kernels) if kernels else 0)
+    step("QEMU", 3, 4)
     r = subprocess.run(
         [
             "timeout",
