@@ -526,6 +526,15 @@ def cmd_bench(args: argparse.Namespace) -> int:
         from underact.verify.bench import bench_campaign
 
         return bench_campaign()
+    if args.what == "pipeline":
+        from underact.verify.pipeline_bench import bench_pipeline
+
+        if not args.model or len(args.model) != 1:
+            raise UnderactError("bench pipeline takes one --model FILE (with its --passive and --lock options)")
+        extra = ["--passive", ",".join(args.passive)] if args.passive else []
+        for item in args.lock or ():
+            extra += ["--lock", item]
+        return bench_pipeline([args.model[0], *extra], near=args.near)
     if args.what == "dynamics":
         from underact.verify.dynamics_bench import BenchModel, bench_dynamics
 
@@ -804,12 +813,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "what",
-        choices=["derive", "verify", "codegen", "campaign", "dynamics"],
+        choices=["derive", "verify", "codegen", "campaign", "dynamics", "pipeline"],
         help=(
             "derive: planar chains N = 2…10 against sympy.physics.mechanics; verify: time of every check per model; "
             "codegen: ns per call of the generated C vs the numpy reference; campaign: 1000 samples × 10 s of the "
             "generated closed loop on Dask vs the numpy loop; dynamics: generated FD, ID, H vs Pinocchio's ABA, RNEA, "
-            "CRBA (the bench extra) on the Pendubot, planar chains and the models given with --model"
+            "CRBA (the bench extra) on the Pendubot, planar chains and the models given with --model; pipeline: every "
+            "command a new user runs (derive, setpoint, verify, generate, validate, firmware) on one --model, each "
+            "one's seconds and peak memory against the targets (60 s, 4 GiB)"
         ),
     )
     p.add_argument(
@@ -822,6 +833,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--model", action="append", default=[], metavar="FILE", help="dynamics: also a model file (URDF or TOML)"
     )
     p.add_argument("--passive", action="append", metavar="JOINT", help="dynamics: a passive joint of a URDF --model")
+    add_lock_argument(p)
+    p.add_argument("--near", metavar="Q", help="pipeline: the pose `setpoint --near` starts from (default: zero)")
     p.add_argument("--iters", type=integer(1000, 100_000_000), default=200_000, help="dynamics: calls per measurement")
     p.add_argument("--min-links", type=LINKS, default=2)
     p.add_argument("--max-links", type=LINKS, default=10)
