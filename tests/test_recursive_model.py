@@ -8,6 +8,7 @@ models whose closed form is small too, so that the two paths judge each other.
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -213,3 +214,14 @@ def test_a_seven_joint_arm_is_recursive_in_seconds_and_its_kernels_are_pinocchio
         want = pin.aba(pm, pd, q, qd, tau)
         got = np.array(fs["forward_dynamics"](q, qd, u)).ravel()
         assert np.max(np.abs(got - want)) <= 1e-12 * max(1.0, float(np.max(np.abs(want))))
+
+
+def test_the_pipeline_benchmark_measures_a_command_in_its_own_process(tmp_path: Path) -> None:
+    import os
+
+    from underact.verify.pipeline_bench import _timed
+
+    fig, out = _timed(["models"], dict(os.environ))
+    assert fig.returncode == 0 and "pendubot" in out and fig.seconds > 0 and 20 < fig.peak_mib < 4096, fig
+    bad, _ = _timed(["derive", str(tmp_path / "missing.urdf")], dict(os.environ))
+    assert bad.returncode == 2 and not bad.met and "missing.urdf" in bad.last_line, bad
