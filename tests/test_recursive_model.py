@@ -166,7 +166,9 @@ def test_the_sampled_checks_pass_on_a_sound_model_and_skip_what_needs_the_closed
     results = {r.name: r for r in run_checks(Context(rec, samples=500))}
     for name in ("symmetry", "skew_symmetry", "energy_balance", "regressor"):
         assert results[name].status is Status.PASS, results[name].detail
-    assert results["positive_definite"].status is Status.WARN and "NOT certified" in results["positive_definite"].detail
+    pd = results["positive_definite"]
+    assert pd.status is Status.PASS and 0 < pd.data["Q1"] <= pd.data["lambda_min_sampled"], pd.detail
+    assert pd.data["Q2"] >= pd.data["lambda_max_sampled"], pd.detail
     for name in ("uncertainty_bounds", "asmc_bounds"):
         assert results[name].status is Status.WARN and results[name].method == "skipped"
 
@@ -225,3 +227,29 @@ def test_the_pipeline_benchmark_measures_a_command_in_its_own_process(tmp_path: 
     assert fig.returncode == 0 and "pendubot" in out and fig.seconds > 0 and 20 < fig.peak_mib < 4096, fig
     bad, _ = _timed(["derive", str(tmp_path / "missing.urdf")], dict(os.environ))
     assert bad.returncode == 2 and not bad.met and "missing.urdf" in bad.last_line, bad
+
+
+@pytest.mark.parametrize(
+    "path, lock, certified",
+    [
+        ("iiwa14_no_collision.urdf", {}, True),
+        ("panda.urdf", {"panda_finger_joint1": 0.02}, True),  # a tree: the hand on the wrist
+        ("panda.urdf", {}, False),  # the fingers' mimic pair: coordinates are not joints, no structural bound
+    ],
+)
+def test_the_structural_bounds_enclose_every_sampled_eigenvalue(
+    path: str, lock: dict[str, float], certified: bool
+) -> None:
+    from underact.verify.properties.definiteness import structural_bounds
+
+    rec = recursive_model(load(str(ROOT / "tests" / "data" / "robots" / "public" / path), None, None, lock))
+    H = _functions(rec)["mass_matrix"]
+    bounds = structural_bounds(rec, lambda q: np.array(H(q), float))
+    assert (bounds is not None) is certified
+    if bounds is None:
+        return
+    rng = np.random.default_rng(SEED)
+    lam = np.array([np.linalg.eigvalsh(np.array(H(rng.uniform(-np.pi, np.pi, rec.n)))) for _ in range(2000)])
+    assert 0 < bounds[0] <= lam[:, 0].min() and lam[:, -1].max() <= bounds[1], (bounds, lam.min(), lam.max())
+    # a mass matrix that is not the chain's is never certified
+    assert structural_bounds(rec, lambda q: 0.5 * np.array(H(q), float)) is None

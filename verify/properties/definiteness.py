@@ -25,7 +25,7 @@ import numpy as np
 import scipy.optimize
 import sympy as sp
 
-from underact.derive.model import DerivedModel
+from underact.derive.model import DerivedModel, Model
 from underact.derive.spec import JointType
 from underact.verify.properties.interval import Interval, enclose
 
@@ -203,39 +203,61 @@ def _refine(
     return x0, best
 
 
-def chain_lower_bound(model: DerivedModel, checks: int = 50, seed: int = 0) -> tuple[float, str] | None:
-    """A q-independent certified lower bound on λmin(H) for serial chains, from their structure.
+STRUCTURAL = "structural bound for chains and trees (block-triangular link Jacobians, back-substitution)"
 
-    2T = Σ_k ‖M_k^½ J_k q'‖² with J_k the body-frame Jacobian of link k (angular; COM linear)
-    and M_k = diag(I_k, m_k·1). Column k of J_k, d_k = (a_k, a_k × c_k) (revolute) or (0, a_k)
-    (prismatic), does not depend on q; columns j < k have ‖N_kj‖ ≤ √(1 + D_kj²) with D_kj the
-    distance bound from joint j's origin to link k's COM along the chain. Back-substitution
-    gives |q'_k| ≤ (|y_k| + Σ_j β_kj |q'_j|)/σ_k, β_kj = √λmax(M_k)·√(1 + D_kj²),
-    σ_k = ‖M_k^½ d_k‖, so ‖q'‖ ≤ ‖G‖₂ ‖y‖ and λmin(H) ≥ 1/‖G‖₂² everywhere. Conservative but
-    exact. Returns None unless the model is a chain whose H equals the spec's composite-rigid-body
-    H (checked at ``checks`` random configurations), so that a modified H is never certified.
-    """
+
+def chain_lower_bound(model: DerivedModel, checks: int = 50, seed: int = 0) -> tuple[float, str] | None:
+    """A q-independent certified lower bound on λmin(H) for chains and trees, from their structure
+    (:func:`structural_bounds`); None unless the model's closed-form H equals the spec's composite-rigid-body
+    H at ``checks`` random configurations, so that a modified H is never certified."""
     import sympy as sp
 
     from underact.derive.resolve import Resolved
-    from underact.verify.reference.dynamics import ChainReference
 
     res = model.source
     if not isinstance(res, Resolved) or res.kind != "chain":
         return None
     values = model.parameter_values()
-    ref = ChainReference.from_resolved(res, values)
     f = sp.lambdify(model.coordinates, numeric_matrix(model.H, values), "numpy")
+    bounds = structural_bounds(model, lambda q: np.array(f(*q), dtype=float), checks, seed)
+    return None if bounds is None else (bounds[0], STRUCTURAL)
+
+
+def structural_bounds(
+    model: Model, mass_matrix: Callable[[np.ndarray], np.ndarray], checks: int = 50, seed: int = 0
+) -> tuple[float, float] | None:
+    """(Q1, Q2) with Q1 ≤ λmin(H(q)) and λmax(H(q)) ≤ Q2 for every q, from the chain's structure alone.
+
+    2T = Σ_k ‖M_k^½ J_k q'‖² with J_k the body-frame Jacobian of link k (angular; COM linear)
+    and M_k = diag(I_k, m_k·1). Column k of J_k, d_k = (a_k, a_k × c_k) (revolute) or (0, a_k)
+    (prismatic), does not depend on q; the columns of the joints j on its path to the base have
+    ‖N_kj‖ ≤ √(1 + D_kj²) with D_kj the distance bound from joint j's origin to link k's COM along the
+    path, the others are zero. Back-substitution (parents before children) gives
+    |q'_k| ≤ (|y_k| + Σ_j β_kj |q'_j|)/σ_k, β_kj = √λmax(M_k)·√(1 + D_kj²), σ_k = ‖M_k^½ d_k‖, so
+    ‖q'‖ ≤ ‖G‖₂ ‖y‖ and λmin(H) ≥ 1/‖G‖₂² everywhere; and 2T ≤ Σ_k λmax(M_k) ‖J_k‖_F² ‖q'‖² gives
+    λmax(H) ≤ Σ_k λmax(M_k) Σ_j (1 + D_kj²). Conservative but exact. ``mass_matrix(q)`` (n, n) is the H
+    judged: None unless it equals the spec's composite-rigid-body H at ``checks`` random configurations
+    (so that a modified H is never certified), or for mimic joints (coordinates are not joints) and
+    prismatic joints without limits between a joint and a link (no distance bound).
+    """
+    from underact.derive.resolve import Resolved
+    from underact.verify.reference.dynamics import ChainReference
+
+    res = model.source
+    if not isinstance(res, Resolved) or res.kind != "chain" or res.has_mimic:
+        return None
+    ref = ChainReference.from_resolved(res, model.parameter_values())
     rng = np.random.default_rng(seed)
     for _ in range(checks):
         q = rng.uniform(-math.pi, math.pi, model.n)
-        Hm = np.array(f(*q), dtype=float)
-        Hr = ref.mass_matrix(q)
+        Hm, Hr = mass_matrix(q), ref.mass_matrix(q)
         if np.max(np.abs(Hm - Hr)) > 1e-10 * max(1.0, float(np.max(np.abs(Hr)))):
             return None
     n = model.n
+    parent = ref.parent
     sigma = np.zeros(n)
     beta = np.zeros((n, n))
+    upper = 0.0
     for k in range(n):
         I = ref.inertia[k]
         Mk = np.block([[I, np.zeros((3, 3))], [np.zeros((3, 3)), ref.mass[k] * np.eye(3)]])
@@ -250,22 +272,25 @@ def chain_lower_bound(model: DerivedModel, checks: int = 50, seed: int = 0) -> t
         sigma[k] = float(np.linalg.norm(half @ d))
         if sigma[k] <= 0:
             return None
-        for j in range(k):
-            reach = sum(float(np.linalg.norm(ref.xyz[i])) for i in range(j + 1, k + 1)) + float(
-                np.linalg.norm(ref.com[k])
-            )
-            reach += (
-                sum(abs(lim) for i in range(j + 1, k + 1) for lim in (model.limits[i] or (0.0, 0.0)))
-                if any(ref.types[i] is JointType.PRISMATIC for i in range(j + 1, k + 1))
-                else 0.0
-            )
-            if any(ref.types[i] is JointType.PRISMATIC and model.limits[i] is None for i in range(j + 1, k + 1)):
+        top = max(float(w.max()), 0.0)
+        upper += top * float(np.dot(d, d))
+        path = [k]  # k, λ(k), λ(λ(k)), …: the joints link k's velocity depends on
+        while parent[path[-1]] >= 0:
+            path.append(parent[path[-1]])
+        for pos, j in enumerate(path[1:], start=1):
+            between = path[:pos]  # the joints after j on the way to link k
+            if any(ref.types[i] is JointType.PRISMATIC and model.limits[i] is None for i in between):
                 return None  # an unbounded prismatic joint between them: no distance bound
-            beta[k, j] = math.sqrt(max(w.max(), 0.0)) * math.sqrt(1.0 + reach**2)
+            reach = sum(float(np.linalg.norm(ref.xyz[i])) for i in between) + float(np.linalg.norm(ref.com[k]))
+            reach += sum(
+                abs(v) for i in between if ref.types[i] is JointType.PRISMATIC for v in (model.limits[i] or (0.0, 0.0))
+            )
+            beta[k, j] = math.sqrt(top) * math.sqrt(1.0 + reach**2)
+            upper += top * (1.0 + reach**2)
     G = np.zeros((n, n))
     for k in range(n):
         G[k, k] = 1.0 / sigma[k]
         for i in range(k):
             G[k, i] = sum(beta[k, j] * G[j, i] for j in range(i, k)) / sigma[k]
-    bound = 1.0 / float(np.linalg.norm(G, 2)) ** 2
-    return bound * (1 - 1e-9), "structural bound for serial chains (block-triangular link Jacobians, back-substitution)"
+    lower = 1.0 / float(np.linalg.norm(G, 2)) ** 2
+    return lower * (1 - 1e-9), upper * (1 + 1e-9)

@@ -78,6 +78,12 @@ class _Kernels:
         self.n, self.N = n, N
         self.theta = np.array(ca.Function("theta", [q, qd, qdd], [theta])(0, 0, 0), float).ravel()
 
+    @staticmethod
+    def mass_matrix_function(model: RecursiveModel) -> ca.Function:
+        """The generated H(q) kernel alone."""
+        pre = c_name(model.name) + "_"
+        return next(f for f in recursive_functions(model).functions if f.name() == f"{pre}mass_matrix")
+
 
 def _states(model: RecursiveModel, N: int, seed: int) -> _Samples:
     """N seeded states: q within each joint's limits (revolute without limits: [−π, π]), q' in ±2, q'' in ±5."""
@@ -165,32 +171,41 @@ def check_symmetry(ctx: Context) -> CheckResult:
 
 
 def check_positive_definite(ctx: Context) -> CheckResult:
+    from underact.verify.properties.definiteness import STRUCTURAL, structural_bounds
+
     model = _model(ctx)
     ev = _evaluate(ctx, model)
     lam = np.linalg.eigvalsh(ev.H)
     k_min, k_max = int(np.argmin(lam[:, 0])), int(np.argmax(lam[:, -1]))
     lo, hi = float(lam[k_min, 0]), float(lam[k_max, -1])
-    data = {
+    data: dict[str, Any] = {
         "lambda_min_sampled": lo,
         "lambda_max_sampled": hi,
         "q_at_lambda_min": {str(c): float(v) for c, v in zip(model.coordinates, ev.S.q[k_min])},
         "samples": len(lam),
     }
+    sampled = SAMPLED.format(N=len(lam))
     if lo <= 0:
+        return CheckResult("positive_definite", FAIL, sampled, f"H is not positive definite: λ = {lo:.4g}", data=data)
+    H = _Kernels.mass_matrix_function(model)
+    bounds = structural_bounds(model, lambda q: np.array(H(q), float))
+    if bounds is not None and bounds[0] > 0:
+        data.update({"Q1": bounds[0], "Q2": bounds[1], "Q1_method": STRUCTURAL})
         return CheckResult(
             "positive_definite",
-            FAIL,
-            SAMPLED.format(N=len(lam)),
-            f"H is not positive definite: λ = {lo:.4g}",
+            PASS,
+            f"{STRUCTURAL}; {sampled}",
+            f"certified {bounds[0]:.4g} ≤ λmin(H) and λmax(H) ≤ {bounds[1]:.4g} for every q (exact but "
+            f"conservative); sampled λ(H) within [{lo:.4g}, {hi:.4g}]",
             data=data,
         )
     return CheckResult(
         "positive_definite",
         WARN,
-        SAMPLED.format(N=len(lam)),
+        sampled,
         f"λ(H) within [{lo:.4g}, {hi:.4g}] at every sample: positive definite there, NOT certified over the "
-        f"configuration space (bounds Q1, Q2 need the closed form's interval branch and bound; over {model.n} "
-        "coordinates of a spatial arm it is out of reach)",
+        "configuration space (no structural bound: mimic joints, or a prismatic joint without limits; the "
+        "closed form's interval branch and bound needs the closed form)",
         data=data,
     )
 
