@@ -145,7 +145,10 @@ def test_the_generated_kernels_equal_pinocchio_on_the_unedited_file(name: str) -
         fd = np.array(fs["forward_dynamics"](q, qd, u)).ravel()
         rhs = np.zeros(pm.nv)
         rhs[index] = B @ u - viscous * qd
-        fd_p = np.linalg.solve(Hp, rhs - pin.nonLinearEffects(pm, pd, qp, vp))[index]
+        if model.source.has_mimic:  # Pinocchio's ABA refuses mimic joints: its CRBA and RNEA, solved
+            fd_p = np.linalg.solve(Hp, rhs - pin.nonLinearEffects(pm, pd, qp, vp))[index]
+        else:
+            fd_p = pin.aba(pm, pd, qp, vp, rhs)[index]
         for key, got, want in (("H", H, Hp[np.ix_(index, index)]), ("ID", tau, tau_p), ("FD", fd, fd_p)):
             worst[key] = max(worst[key], float(np.max(np.abs(got - want)) / max(1.0, float(np.max(np.abs(want))))))
     assert max(worst.values()) <= AGREEMENT, worst
