@@ -34,8 +34,8 @@ from typing import Any
 
 import sympy as sp
 
-from underact.derive.lagrange import shell_model
-from underact.derive.model import DerivedModel, Regressor
+from underact.derive.lagrange import derive_model, recursive_model, shell_model
+from underact.derive.model import DerivedModel, Model, Regressor
 from underact.derive.resolve import Resolved, resolve
 from underact.derive.spec import ModelSpec
 
@@ -262,6 +262,26 @@ def loads_entry(data: bytes, key: str, res: Resolved, template: DerivedModel | N
     if template is None:
         raise EntryRejected("no model to fill")
     return replace(template, regressor=reg, **products)
+
+
+def load_model(
+    spec: ModelSpec | Resolved,
+    *,
+    use_cache: bool = True,
+    time_limit: float | None = 60.0,
+    progress: Callable[[str, int, int], None] | None = None,
+) -> Model:
+    """The model of ``spec``: its closed form from the cache, or derived (and cached) where its estimate is within
+    ``time_limit`` seconds (None: no limit), else its :class:`~underact.derive.model.RecursiveModel` (whose
+    ``closed_form_cost`` says why). Prints nothing; ``progress(stage, k, total)`` hears of a derivation's steps."""
+    from underact.derive.errors import ClosedFormTooCostly
+
+    res = spec if isinstance(spec, Resolved) else resolve(spec)
+    try:
+        model, _ = cached_derive(res, lambda r: derive_model(r, progress, time_limit), use_cache=use_cache)
+    except ClosedFormTooCostly as err:
+        return recursive_model(res, f"closed form estimated at {err.cost}, over the limit of {time_limit:g} s")
+    return model
 
 
 def cached_derive(

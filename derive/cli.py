@@ -12,11 +12,10 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from underact.derive.cache import cached_derive, write_atomic
+from underact.derive.cache import load_model, write_atomic
 from underact.derive.cliargs import LINKS, real
-from underact.derive.errors import ClosedFormTooCostly, ModelError
-from underact.derive.lagrange import derive_model, recursive_model
-from underact.derive.model import Model
+from underact.derive.errors import ModelError
+from underact.derive.model import Model, RecursiveModel
 from underact.derive.models import BUILTINS, load, summary
 from underact.derive.output import to_json, to_latex, to_text
 from underact.derive.progress import TerminalProgress
@@ -70,18 +69,14 @@ def derive_spec(spec: ModelSpec, *, use_cache: bool = True, time_limit: float | 
     :class:`RecursiveModel` is returned, and a note on stderr says so."""
     res = resolve(spec)
     progress = TerminalProgress(f"deriving {res.name}")
-    try:
-        model, _ = cached_derive(res, lambda r: derive_model(r, progress, time_limit), use_cache=use_cache)
-    except ClosedFormTooCostly as err:
-        progress.done()
-        why = f"closed form estimated at {err.cost}, over the limit of {time_limit:g} s"
+    model = load_model(res, use_cache=use_cache, time_limit=time_limit, progress=progress)
+    progress.done()
+    if isinstance(model, RecursiveModel):
         print(
-            f"underact: note: model {res.name}: {why}; using its recursive model (CRBA, RNEA, ABA traced in CasADi). "
-            "--closed-form-limit SECONDS derives the closed form instead",
+            f"underact: note: model {res.name}: {model.closed_form_cost}; using its recursive model (CRBA, RNEA, ABA "
+            "traced in CasADi). --closed-form-limit SECONDS derives the closed form instead",
             file=sys.stderr,
         )
-        return recursive_model(res, why)
-    progress.done()
     return model
 
 

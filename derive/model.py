@@ -9,15 +9,19 @@ DerivedModel; code that works from the mechanics takes a :data:`Model`.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any, Self
 
+import numpy as np
 import sympy as sp
 
 from underact.derive.errors import ModelError
 from underact.derive.spec import JointType
 
 if TYPE_CHECKING:
+    import control
+
     from underact.derive.profile import ModelProfile
 
 
@@ -56,6 +60,7 @@ class ModelMechanics:
     actuated: list[int]
     active_set: str
     profile: ModelProfile
+    set_points: dict[str, dict[str, float]]
 
     def __post_init__(self) -> None:
         if self.profile is None:  # a model built without one knows what its contents tell
@@ -115,6 +120,53 @@ class ModelMechanics:
             )
         by_name = self.parameter_sets[name]
         return {s: by_name[str(s)] for s in self.parameter_symbols}
+
+    def point(self, set_point: str | Mapping[str, float] | Sequence[float]) -> list[float]:
+        """A set point as coordinates (n,) [rad or m]: a named set point of the model, {coordinate: value}
+        naming every coordinate, or the n values in coordinate order; a ModelError otherwise."""
+        names = [str(q) for q in self.coordinates]
+        if isinstance(set_point, str):
+            if set_point not in self.set_points:
+                raise ModelError(
+                    "unknown set point", field="set_point", value=set_point, hint=", ".join(self.set_points) or "none"
+                )
+            set_point = self.set_points[set_point]
+        if isinstance(set_point, Mapping):
+            missing = [k for k in names if k not in set_point]
+            if missing or len(set_point) != len(names):
+                raise ModelError(
+                    "a set point names every coordinate",
+                    field="set_point",
+                    value=dict(set_point),
+                    hint=", ".join(names),
+                )
+            return [float(set_point[k]) for k in names]
+        values = [float(v) for v in set_point]
+        if len(values) != len(names):
+            raise ModelError(f"a set point has {len(names)} values", field="set_point", value=values)
+        return values
+
+    def linearize(self, set_point: str | Mapping[str, float] | Sequence[float]) -> control.StateSpace:
+        """The linearization at the rest point (q*, 0) as a python-control StateSpace.
+
+        States x = (q − q*, q'), shape (2n,); inputs the actuated joints' u − u*, (m,); outputs the
+        states (C = I, D = 0). ``holding_input`` (m,) [N·m or N] is u* = g1(q*), the input that holds
+        q* (an attribute of the returned system). A ModelError if (q*, 0) is no equilibrium (g2(q*) ≠ 0).
+        """
+        import control
+
+        from underact.derive.controllers.lqr import _check_equilibrium
+        from underact.derive.numeric import linearization
+
+        q_eq = self.point(set_point)
+        _check_equilibrium(self, q_eq)  # type: ignore[arg-type]
+        A, B, u_eq = linearization(self, q_eq)  # type: ignore[arg-type]
+        names = [str(q) for q in self.coordinates] + [str(v) for v in self.velocities]
+        inputs = [str(self.coordinates[i]) for i in self.actuated]
+        sys = control.ss(A, B, np.eye(A.shape[0]), np.zeros((A.shape[0], B.shape[1])), states=names,
+                         inputs=[f"u_{k}" for k in inputs], outputs=names, name=self.name)  # fmt: skip
+        sys.holding_input = np.asarray(u_eq, float)
+        return sys
 
     def revolute(self) -> list[sp.Symbol]:
         """The revolute coordinates (angles on the torus)."""
@@ -194,6 +246,9 @@ class DerivedModel(ModelMechanics):
             "g2": self.G.extract(p, [0]),
         }
 
+    def __repr__(self) -> str:
+        return _short_repr(self, f"closed form, {self.method}")
+
     def summary_row(self) -> dict[str, object]:
         ops = sum(sp.count_ops(e) for e in list(self.H) + list(self.C) + list(self.G))
         return {
@@ -241,6 +296,9 @@ class RecursiveModel(ModelMechanics):
 
     method = "recursive"
 
+    def __repr__(self) -> str:
+        return _short_repr(self, "recursive: no closed form")
+
     def summary_row(self) -> dict[str, object]:
         return {
             "model": self.name,
@@ -252,6 +310,15 @@ class RecursiveModel(ModelMechanics):
             "ops(H,C,G)": "recursive",
             "seconds": round(self.seconds, 3),
         }
+
+
+def _short_repr(model: ModelMechanics, how: str) -> str:
+    """One line: the name, the coordinates, which are passive, the parameter set and how the dynamics are known."""
+    passive = ", ".join(str(model.coordinates[i]) for i in model.passive) or "none"
+    return (
+        f"<{type(model).__name__} {model.name}: n = {model.n} ({', '.join(map(str, model.coordinates))}), "
+        f"passive {passive}, parameter set {model.parameter_set}, {how}>"
+    )
 
 
 Model = DerivedModel | RecursiveModel

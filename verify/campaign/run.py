@@ -98,15 +98,17 @@ def _batches(total: int, workers: int) -> list[list[int]]:
     return [list(range(k, min(total, k + size))) for k in range(0, total, size)]
 
 
-def dask_client(scheduler: str | None = None) -> tuple[Client, LocalCluster | None]:
-    """A client of ``scheduler``, or of a new LocalCluster (one single-threaded worker process per core)."""
+def dask_client(scheduler: str | None = None, processes: bool = True) -> tuple[Client, LocalCluster | None]:
+    """A client of ``scheduler``, or of a new LocalCluster: one single-threaded worker process per core, or
+    (``processes`` False: what a script without a ``__main__`` guard needs, since worker processes re-import
+    the main module) one worker thread per core, the C loop releasing the GIL in its ctypes calls."""
     from distributed import Client, LocalCluster
 
     try:
         if scheduler:
             return Client(scheduler, timeout="20s"), None
         cluster = LocalCluster(
-            n_workers=os.cpu_count() or 1, threads_per_worker=1, processes=True, dashboard_address=":0"
+            n_workers=os.cpu_count() or 1, threads_per_worker=1, processes=processes, dashboard_address=":0"
         )
         return Client(cluster), cluster
     except (OSError, TimeoutError) as err:
@@ -119,6 +121,7 @@ def run_campaign(
     progress: bool | None = None,
     blob: LibraryBlob | None = None,
     client: Client | None = None,
+    processes: bool = True,
 ) -> CampaignResult:
     """Run every sample of ``setup`` on Dask (a LocalCluster of one worker per core, or ``scheduler``, or the
     given ``client``, which stays open)."""
@@ -130,7 +133,7 @@ def run_campaign(
     own = client is None
     cluster = None
     if client is None:
-        client, cluster = dask_client(scheduler)
+        client, cluster = dask_client(scheduler, processes)
     try:
         workers = len(client.scheduler_info()["workers"]) or 1
         shared = client.scatter(blob, broadcast=True)

@@ -19,7 +19,7 @@ import numpy as np
 
 from underact.derive.controllers.law import ControllerFamily, ControllerLaw
 from underact.derive.errors import ModelError
-from underact.derive.model import DerivedModel
+from underact.derive.model import DerivedModel, require_closed_form
 from underact.derive.spec import JointType
 from underact.verify.closedloop.schema import CampaignTable, validate_scenario
 
@@ -147,9 +147,12 @@ def campaign_setup_data(
     samples: int | None = None,
     t_final: float | None = None,
     seed: int | None = None,
+    law: ControllerLaw | None = None,
 ) -> CampaignSetup:
     """The campaign of a scenario's parsed ``data`` (``source``: its file or built-in name, for messages and
-    relative model paths); ``samples``, ``t_final`` [s] and ``seed`` override the data's."""
+    relative model paths); ``samples``, ``t_final`` [s] and ``seed`` override the data's. law: run this law
+    instead of the scenario's ``[controller]``, on its own model (whose parameters the campaign perturbs; the
+    scenario's ``parameter_set`` is then not used), to the scenario's set point (default: the law's)."""
     from underact.derive.models import load as load_model_source
     from underact.verify.campaign.plant import MOTOR_PARAMETERS, plant_model
     from underact.verify.closedloop.scenario import _derive, _vector, build_controller, model_source, set_point_vector
@@ -164,7 +167,7 @@ def campaign_setup_data(
             source=source,
             hint="add [campaign] with samples, parameters, initial_state, sensor and success (see the README)",
         )
-    if checked.controller is None or "swing_up" in data:
+    if (checked.controller is None and law is None) or "swing_up" in data:
         raise ModelError(
             "a campaign runs one generated controller ([controller]); swing-up with a supervisor is not in the "
             "generated C yet",
@@ -179,12 +182,16 @@ def campaign_setup_data(
     table = checked.campaign.model_copy(update=overrides)
     try:
         folder = Path(source).parent if Path(source).is_file() else None
-        model = _derive(data, folder)
+        model = _derive(data, folder) if law is None else require_closed_form(law.model, "a campaign")
         coords = [str(q) for q in model.coordinates]
         names = coords + [str(v) for v in model.velocities]
         x0 = _vector(model, data.get("initial_state", {}), names, "initial_state")
-        set_point = set_point_vector(model, data.get("set_point", {}))
-        law = build_controller(model, data["controller"], set_point)  # type: ignore[arg-type]
+        if law is None or "set_point" in data:
+            set_point = set_point_vector(model, data.get("set_point", {}))
+        else:
+            set_point = [float(v) for v in law.reference]
+        if law is None:
+            law = build_controller(model, data["controller"], set_point)  # type: ignore[arg-type]
     except ModelError as err:
         raise err.with_source(source) from None
     if law.family not in EMITTABLE:

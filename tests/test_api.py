@@ -1,0 +1,90 @@
+"""The library: ``import underact as ua`` scripts the whole pipeline, prints nothing, and says what is wrong.
+
+The first test is the README's script, run as written (the README block is extracted and executed, so the
+two cannot drift apart).
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import control
+import numpy as np
+import pytest
+
+import underact as ua
+from helpers import ROOT
+from underact.derive.errors import ModelError
+
+
+def _readme_script() -> str:
+    text = (ROOT / "README.md").read_text()
+    match = re.search(r"## Python API\n.*?```python\n(.*?)```", text, re.S)
+    assert match, "the README has a '## Python API' section with a python block"
+    return match.group(1)
+
+
+@pytest.mark.slow
+def test_the_readme_script_runs_the_pipeline_silently(tmp_path: Path, capfd: pytest.CaptureFixture[str]) -> None:
+    script = _readme_script()
+    assert len(script.strip().splitlines()) <= 15, "the README promises a script of at most 15 lines"
+    scope: dict[str, object] = {"__name__": "readme"}
+    import os
+
+    cwd = os.getcwd()
+    os.chdir(tmp_path)
+    try:
+        exec(compile(script, "README.md", "exec"), scope)
+    finally:
+        os.chdir(cwd)
+    out, err = capfd.readouterr()
+    # nothing in the API prints: the one line is the script's own print
+    assert len(out.strip().splitlines()) == 1 and out.startswith("VerifyReport(") and err == "", (out, err)
+    report, sys, law, run, check, result = (scope[k] for k in ("report", "sys", "law", "run", "check", "result"))
+    assert report.passed and report["set_point"].status.value == "pass"  # type: ignore[attr-defined]
+    assert isinstance(sys, control.StateSpace) and sys.nstates == 4 and sys.ninputs == 1
+    K = np.array([law.gains[str(k)] for k in law.k])  # type: ignore[attr-defined]
+    K_ct, _, _ = control.lqr(sys, np.eye(4), np.eye(1))
+    assert np.allclose(K, np.asarray(K_ct).ravel(), rtol=1e-6)  # the law's LQR is python-control's on that system
+    assert float(run.final_error().max()) < 0.005  # type: ignore[attr-defined]  # 0.01 rad off at t = 0: converging
+    assert check.passed  # type: ignore[attr-defined]
+    assert (tmp_path / "pendubot_c" / "manifest.json").is_file()
+    assert len(result.outcomes) == 50 and 0.0 <= result.success_rate <= 1.0  # type: ignore[attr-defined]
+
+
+def test_models_have_a_short_repr_and_a_state_space() -> None:
+    model = ua.load("acrobot")
+    assert len(repr(model)) < 200 and "acrobot" in repr(model)
+    sys = model.linearize({"theta1": np.pi, "theta2": 0.0})
+    assert sys.state_labels == ["theta1", "theta2", "theta1_dot", "theta2_dot"] and sys.input_labels == ["u_theta2"]
+    assert np.max(np.linalg.eigvals(sys.A).real) > 0  # upright: unstable open loop
+    assert sys.holding_input.shape == (1,)
+
+
+def test_bad_input_gets_a_model_error_naming_it() -> None:
+    model = ua.load("acrobot")
+    with pytest.raises(ModelError, match="set point names every coordinate"):
+        model.linearize({"theta1": 0.0})
+    with pytest.raises(ModelError, match="unknown set point"):
+        ua.controller(model, "lqr", set_point="nowhere")
+    with pytest.raises(ModelError, match=r"g2\(q_eq\) ≠ 0"):
+        model.linearize([0.3, 0.0])  # not an equilibrium
+    with pytest.raises(ModelError, match="unknown built-in model"):
+        ua.load("acrobat")
+
+
+def test_the_recursive_path_through_the_library() -> None:
+    model = ua.load(
+        ROOT / "tests" / "data" / "robots" / "public" / "iiwa14_no_collision.urdf", passive=["iiwa_joint_4"]
+    )
+    assert isinstance(model, ua.RecursiveModel)
+    report = ua.verify(model, only=["skew_symmetry", "energy_balance"], samples=300)
+    assert report.passed and "pass" in repr(report)
+    from underact.derive.setpoint import nearest_admissible
+
+    point = nearest_admissible(model, {str(q): 0.0 for q in model.coordinates}).point
+    law = ua.controller(model, "lqr", set_point=point)
+    assert law.model is model and len(law.reference) == 7
+    with pytest.raises(ModelError, match="simulate.*needs the closed form"):
+        ua.simulate(model, law)
