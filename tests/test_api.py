@@ -86,5 +86,5 @@ def test_the_recursive_path_through_the_library() -> None:
     point = nearest_admissible(model, {str(q): 0.0 for q in model.coordinates}).point
     law = ua.controller(model, "lqr", set_point=point)
     assert law.model is model and len(law.reference) == 7
-    with pytest.raises(ModelError, match="simulate.*needs the closed form"):
+    with pytest.raises(ModelError, match=r"simulate.*needs the closed form"):
         ua.simulate(model, law)
