@@ -267,8 +267,6 @@ def recursive_model(spec: ModelSpec | Resolved, why: str = "asked for") -> Recur
     why: the reason it has no closed form, kept in ``closed_form_cost`` (printed by ``derive``).
     DerivationError for a model given by its energies (it has no links to recurse over).
     """
-    from underact.derive.profile import profile_for
-
     t0 = time.perf_counter()
     res = spec if isinstance(spec, Resolved) else resolve(spec)
     if res.kind != "chain" or res.gravity is None:
@@ -276,28 +274,7 @@ def recursive_model(spec: ModelSpec | Resolved, why: str = "asked for") -> Recur
             f"model {res.name}: a model given by its energies has no recursive form (it has no links); "
             "it is derived in closed form"
         )
-    return RecursiveModel(
-        name=res.name,
-        description=res.description,
-        kind=res.kind,
-        coordinates=res.coordinates,
-        velocities=res.velocities,
-        accelerations=res.accelerations,
-        joint_types=res.joint_types,
-        parameter_symbols=tuple(res.parameters),
-        parameter_sets=res.parameter_sets,
-        default_set=res.default_set,
-        actuated=res.actuated,
-        F=_friction(res),
-        B=_input_matrix(res),
-        limits=res.limits,
-        source=res,
-        closed_form_cost=why,
-        parameter_units={k: p.unit for k, p in res.parameter_info.items()},
-        set_points=res.set_points,
-        seconds=time.perf_counter() - t0,
-        profile=res.profile if res.profile is not None else profile_for(res.kind),
-    )
+    return RecursiveModel(**_mechanics(res), closed_form_cost=why, seconds=time.perf_counter() - t0)
 
 
 def shell_model(res: Resolved) -> DerivedModel:
@@ -322,36 +299,43 @@ def _assemble(
     method: str,
     t0: float,
 ) -> DerivedModel:
-    from underact.derive.profile import profile_for  # profile imports the controllers, which import the model
-
     return DerivedModel(
-        name=res.name,
-        description=res.description,
-        kind=res.kind,
-        coordinates=res.coordinates,
-        velocities=res.velocities,
-        accelerations=res.accelerations,
-        joint_types=res.joint_types,
-        parameter_symbols=tuple(res.parameters),
-        parameter_sets=res.parameter_sets,
-        default_set=res.default_set,
-        actuated=res.actuated,
+        **{**_mechanics(res), "F": F},
         H=H,
         C=C,
         G=G,
-        F=F,
-        B=_input_matrix(res),
         T=T,
         V=V,
         regressor=reg,
-        limits=res.limits,
-        parameter_units={k: p.unit for k, p in res.parameter_info.items()},
-        set_points=res.set_points,
         method=method,
         seconds=time.perf_counter() - t0,
-        source=res,
-        profile=res.profile if res.profile is not None else profile_for(res.kind),
     )
+
+
+def _mechanics(res: Resolved) -> dict[str, Any]:
+    """The fields every model of ``res`` has (:class:`~underact.derive.model.ModelMechanics`), as keywords."""
+    from underact.derive.profile import profile_for  # profile imports the controllers, which import the model
+
+    return {
+        "name": res.name,
+        "description": res.description,
+        "kind": res.kind,
+        "coordinates": res.coordinates,
+        "velocities": res.velocities,
+        "accelerations": res.accelerations,
+        "joint_types": res.joint_types,
+        "parameter_symbols": tuple(res.parameters),
+        "parameter_sets": res.parameter_sets,
+        "default_set": res.default_set,
+        "actuated": res.actuated,
+        "F": _friction(res),
+        "B": _input_matrix(res),
+        "limits": res.limits,
+        "parameter_units": {k: p.unit for k, p in res.parameter_info.items()},
+        "set_points": res.set_points,
+        "source": res,
+        "profile": res.profile if res.profile is not None else profile_for(res.kind),
+    }
 
 
 def _kinetic_trig(H: list[list[TrigPoly]], qd: Sequence[Any], R: TrigRing) -> TrigPoly:

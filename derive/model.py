@@ -43,12 +43,21 @@ class Regressor:
     method: str
 
 
+@dataclass(frozen=True)
 class ModelMechanics:
-    """What every model knows without its closed form: coordinates, the actuated / passive partition,
-    the parameter sets, B, friction, limits and set points (the fields of :class:`DerivedModel` and
-    :class:`RecursiveModel`, which inherit these methods)."""
+    """What every model knows without its closed form — the fields :class:`DerivedModel` and
+    :class:`RecursiveModel` share, and the methods on them.
+
+    coordinates, velocities, accelerations: n symbols each (velocities ``<q>_dot``); joint_types (n);
+    actuated / passive: coordinate indices; F: (n, 1) friction, viscous·q' + Coulomb·sign(q'); B: (n, m)
+    input matrix, column k the unit vector of the k-th actuated joint; limits: per coordinate (lo, hi) or
+    None; parameter_symbols: the model's parameters, their values from the parameter set ``active_set``
+    ("" = ``default_set``) of ``parameter_sets``; source: the validated spec (derive.resolve.Resolved);
+    profile: what the project knows about the model besides its mechanics (None: from its contents).
+    """
 
     name: str
+    description: str
     kind: str
     coordinates: list[sp.Symbol]
     velocities: list[sp.Symbol]
@@ -58,9 +67,15 @@ class ModelMechanics:
     parameter_sets: dict[str, dict[str, float]]
     default_set: str
     actuated: list[int]
-    active_set: str
-    profile: ModelProfile
-    set_points: dict[str, dict[str, float]]
+    F: sp.Matrix
+    B: sp.Matrix
+    limits: list[tuple[float, float] | None]
+    parameter_units: dict[str, str] = field(default_factory=dict)
+    set_points: dict[str, dict[str, float]] = field(default_factory=dict)
+    seconds: float = 0.0
+    source: Any = None  # the validated spec (derive.resolve.Resolved) the model was derived from
+    profile: ModelProfile = None  # type: ignore[assignment]  # None: the profile of the contents (__post_init__)
+    active_set: str = ""  # "" = default_set
 
     def __post_init__(self) -> None:
         if self.profile is None:  # a model built without one knows what its contents tell
@@ -106,7 +121,7 @@ class ModelMechanics:
     def with_parameter_set(self, name: str) -> Self:
         """The same model using the values of parameter set ``name`` everywhere."""
         self.parameter_values(name)  # names the sets if ``name`` is not one
-        return replace(self, active_set=name)  # type: ignore[type-var]
+        return replace(self, active_set=name)
 
     def parameter_values(self, parameter_set: str | None = None) -> dict[sp.Symbol, float]:
         """Symbol -> value for a named parameter set (default: the active set)."""
@@ -176,6 +191,19 @@ class ModelMechanics:
         """x = (q, q'), shape (2n,)."""
         return list(self.coordinates) + list(self.velocities)
 
+    def _row(self, base_params: object, ops: object) -> dict[str, object]:
+        """The model's row of the build's summary table (``summary_row``)."""
+        return {
+            "model": self.name,
+            "n": self.n,
+            "actuated": ",".join(str(self.coordinates[i]) for i in self.actuated),
+            "passive": ",".join(str(self.coordinates[i]) for i in self.passive) or "(fully actuated)",
+            "params": len(self.parameter_symbols),
+            "base_params": base_params,
+            "ops(H,C,G)": ops,
+            "seconds": round(self.seconds, 3),
+        }
+
     def symbols_by_name(self) -> dict[str, sp.Symbol]:
         """Every name an expression of this model may use -> its symbol."""
         out = {str(s): s for s in self.parameter_symbols}
@@ -183,7 +211,7 @@ class ModelMechanics:
         return out
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class DerivedModel(ModelMechanics):
     """H(q) q'' + C(q, q') q' + G(q) + F(q') = B u, with everything symbolic.
 
@@ -202,33 +230,13 @@ class DerivedModel(ModelMechanics):
     Frozen: a model with other parameter values is a new model (:meth:`with_parameter_set`).
     """
 
-    name: str
-    description: str
-    kind: str
-    coordinates: list[sp.Symbol]
-    velocities: list[sp.Symbol]
-    accelerations: list[sp.Symbol]
-    joint_types: list[JointType]
-    parameter_symbols: tuple[sp.Symbol, ...]
-    parameter_sets: dict[str, dict[str, float]]
-    default_set: str
-    actuated: list[int]
     H: sp.Matrix
     C: sp.Matrix
     G: sp.Matrix
-    F: sp.Matrix
-    B: sp.Matrix
     T: sp.Expr
     V: sp.Expr
     regressor: Regressor
-    limits: list[tuple[float, float] | None]
-    parameter_units: dict[str, str] = field(default_factory=dict)
-    set_points: dict[str, dict[str, float]] = field(default_factory=dict)
     method: str = "trigpoly"
-    seconds: float = 0.0
-    source: object = None  # the validated spec (derive.resolve.Resolved) the model was derived from
-    profile: ModelProfile = None  # type: ignore[assignment]  # None: the profile of the contents (__post_init__)
-    active_set: str = ""  # "" = default_set
 
     def partition(self) -> dict[str, sp.Matrix]:
         """Blocks of the paper's (2.5) with actuated joints first: h11 (m×m), h12, h21, h22, c1.., g1, g2."""
@@ -251,19 +259,10 @@ class DerivedModel(ModelMechanics):
 
     def summary_row(self) -> dict[str, object]:
         ops = sum(sp.count_ops(e) for e in list(self.H) + list(self.C) + list(self.G))
-        return {
-            "model": self.name,
-            "n": self.n,
-            "actuated": ",".join(str(self.coordinates[i]) for i in self.actuated),
-            "passive": ",".join(str(self.coordinates[i]) for i in self.passive) or "(fully actuated)",
-            "params": len(self.parameter_symbols),
-            "base_params": len(self.regressor.theta_base),
-            "ops(H,C,G)": ops,
-            "seconds": round(self.seconds, 3),
-        }
+        return self._row(len(self.regressor.theta_base), ops)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class RecursiveModel(ModelMechanics):
     """A chain's model without its closed form: H(q) q'' + C(q, q') q' + G(q) + F(q') = B u, where H, C, G
     are computed by the recursive algorithms on ``source`` (a resolved chain) rather than written out.
@@ -272,27 +271,7 @@ class RecursiveModel(ModelMechanics):
     whatever the chain). closed_form_cost: why the closed form was not derived (the estimate, in words).
     """
 
-    name: str
-    description: str
-    kind: str
-    coordinates: list[sp.Symbol]
-    velocities: list[sp.Symbol]
-    accelerations: list[sp.Symbol]
-    joint_types: list[JointType]
-    parameter_symbols: tuple[sp.Symbol, ...]
-    parameter_sets: dict[str, dict[str, float]]
-    default_set: str
-    actuated: list[int]
-    F: sp.Matrix
-    B: sp.Matrix
-    limits: list[tuple[float, float] | None]
-    source: Any  # the resolved chain (derive.resolve.Resolved) the algorithms run on
     closed_form_cost: str = ""
-    parameter_units: dict[str, str] = field(default_factory=dict)
-    set_points: dict[str, dict[str, float]] = field(default_factory=dict)
-    seconds: float = 0.0
-    profile: ModelProfile = None  # type: ignore[assignment]  # None: the profile of the contents
-    active_set: str = ""
 
     method = "recursive"
 
@@ -300,16 +279,7 @@ class RecursiveModel(ModelMechanics):
         return _short_repr(self, "recursive: no closed form")
 
     def summary_row(self) -> dict[str, object]:
-        return {
-            "model": self.name,
-            "n": self.n,
-            "actuated": ",".join(str(self.coordinates[i]) for i in self.actuated),
-            "passive": ",".join(str(self.coordinates[i]) for i in self.passive) or "(fully actuated)",
-            "params": len(self.parameter_symbols),
-            "base_params": "-",
-            "ops(H,C,G)": "recursive",
-            "seconds": round(self.seconds, 3),
-        }
+        return self._row("-", "recursive")
 
 
 def _short_repr(model: ModelMechanics, how: str) -> str:

@@ -82,6 +82,30 @@ def _dense(f: ca.Function) -> ca.Function:
     return ca.Function(f.name(), ins, outs, f.name_in(), f.name_out())
 
 
+KernelInputs = tuple[
+    ca.SX, ca.SX, ca.SX, ca.SX, dict[sp.Symbol, ca.SX], dict[sp.Symbol, ca.SX], dict[sp.Symbol, sp.Expr], list[ca.SX],
+    list[str],
+]  # fmt: skip
+
+
+def _kernel_inputs(model: Model, symbolic_parameters: bool) -> KernelInputs:
+    """(q, q', q'', u, sub, sub_p, values, extra_in, extra_names): the kernels' SX inputs (n, n, n, m); sub: model
+    symbol -> SX of the state and (symbolic parameters) the parameters; values: the folded parameters' exact
+    values ({} when symbolic); extra_in / extra_names: the parameter vector input p, if symbolic."""
+    q, sub_q = _sym([str(s) for s in model.coordinates], "q")
+    qd, sub_qd = _sym([str(s) for s in model.velocities], "qd")
+    qdd, sub_qdd = _sym([str(s) for s in model.accelerations], "qdd")
+    u = ca.SX.sym("u", model.m)
+    values: dict[sp.Symbol, sp.Expr] = {}
+    if symbolic_parameters:
+        p, sub_p = _sym([str(s) for s in model.parameters], "p")
+        extra_in, extra_names = [p], ["p"]
+    else:
+        values = {k: exact(v) for k, v in model.parameter_values().items()}
+        sub_p, extra_in, extra_names = {}, [], []
+    return q, qd, qdd, u, {**sub_q, **sub_qd, **sub_qdd, **sub_p}, sub_p, values, extra_in, extra_names
+
+
 def model_functions(model: Model, symbolic_parameters: bool = False) -> FunctionSet:
     """mass_matrix, coriolis, gravity, forward_dynamics, inverse_dynamics, energy, regressor, rk4_step.
 
@@ -92,19 +116,7 @@ def model_functions(model: Model, symbolic_parameters: bool = False) -> Function
         return recursive_functions(model, symbolic_parameters)
     pre = c_name(model.name)
     n, m = model.n, model.m
-    q, sub_q = _sym([str(s) for s in model.coordinates], "q")
-    qd, sub_qd = _sym([str(s) for s in model.velocities], "qd")
-    qdd, sub_qdd = _sym([str(s) for s in model.accelerations], "qdd")
-    u = ca.SX.sym("u", m)
-    params = list(model.parameters)
-    if symbolic_parameters:
-        p, sub_p = _sym([str(s) for s in params], "p")
-        extra_in, extra_names = [p], ["p"]
-    else:
-        values = {k: exact(v) for k, v in model.parameter_values().items()}
-        sub_p = {}
-        extra_in, extra_names = [], []
-    sub = {**sub_q, **sub_qd, **sub_qdd, **sub_p}
+    q, qd, qdd, u, sub, sub_p, values, extra_in, extra_names = _kernel_inputs(model, symbolic_parameters)
 
     def fold(M: sp.Matrix) -> sp.Matrix:
         return M if symbolic_parameters else M.xreplace(values)
@@ -232,20 +244,9 @@ def recursive_functions(model: RecursiveModel, symbolic_parameters: bool = False
     """
     pre = c_name(model.name)
     n, m = model.n, model.m
-    q, sub_q = _sym([str(s) for s in model.coordinates], "q")
-    qd, sub_qd = _sym([str(s) for s in model.velocities], "qd")
-    qdd, _ = _sym([str(s) for s in model.accelerations], "qdd")
-    u = ca.SX.sym("u", m)
-    if symbolic_parameters:
-        p, sub_p = _sym([str(s) for s in model.parameters], "p")
-        extra_in, extra_names = [p], ["p"]
-        values: dict[sp.Symbol, sp.Expr] = {}
-    else:
-        values = {k: exact(v) for k, v in model.parameter_values().items()}
-        sub_p = {}
-        extra_in, extra_names = [], []
+    q, qd, qdd, u, sub, sub_p, values, extra_in, extra_names = _kernel_inputs(model, symbolic_parameters)
     chain = recursive.trace_chain(model.source, sub_p, values)
-    F = to_casadi_matrix(model.F.xreplace(values), {**sub_q, **sub_qd, **sub_p})
+    F = to_casadi_matrix(model.F.xreplace(values), sub)
     B = ca.DM([[float(v) for v in row] for row in model.B.tolist()]) if m else ca.DM(n, 0)
     Bu = ca.mtimes(B, u)
     zero = ca.SX.zeros(n, 1)
@@ -268,13 +269,12 @@ def recursive_functions(model: RecursiveModel, symbolic_parameters: bool = False
     E = 0.5 * ca.dot(qd, ca.mtimes(H, qd)) + recursive.potential(chain, q)
     Y, theta = recursive.regressor(chain, q, qd, qdd)
     # friction: τ_F = diag(q') b + diag(sgn q') c, its coefficients last in θ
-    sub_all = {**sub_q, **sub_qd, **sub_p}
     res = model.source
     Y = ca.horzcat(Y, ca.diag(qd), ca.diag(ca.sign(qd)))
     theta = ca.vertcat(
         theta,
-        to_casadi_matrix(sp.Matrix(res.viscous).xreplace(values), sub_all),
-        to_casadi_matrix(sp.Matrix(res.coulomb).xreplace(values), sub_all),
+        to_casadi_matrix(sp.Matrix(res.viscous).xreplace(values), sub),
+        to_casadi_matrix(sp.Matrix(res.coulomb).xreplace(values), sub),
     )
     tau = choose.value(tau_choice) + F
     f = [

@@ -316,18 +316,26 @@ def check_regressor(ctx: Context) -> CheckResult:
     )
 
 
+def input_rank(model: Model) -> tuple[int, CheckResult | None]:
+    """(rank B, the underactuation check's WARN for a fully actuated model, else None)."""
+    rankB = int(np.linalg.matrix_rank(np.array(model.B.tolist(), dtype=float)))
+    if rankB < model.n:
+        return rankB, None
+    return rankB, CheckResult(
+        "underactuation",
+        WARN,
+        "exact",
+        f"rank B = {rankB} = n: the model is fully actuated; the underactuated scheme does not apply",
+        data={"rank_B": rankB},
+    )
+
+
 def check_underactuation(ctx: Context) -> CheckResult:
     model = _closed(ctx)
     n = model.n
-    rankB = int(np.linalg.matrix_rank(np.array(model.B.tolist(), dtype=float)))
-    if rankB == n:
-        return CheckResult(
-            "underactuation",
-            WARN,
-            "exact",
-            f"rank B = {rankB} = n: the model is fully actuated; the underactuated scheme does not apply",
-            data={"rank_B": rankB},
-        )
+    rankB, full = input_rank(model)
+    if full is not None:
+        return full
     eig = ctx.cache.get("eigen")
     parts = [f"rank B = {rankB} < n = {n}"]
     data: dict[str, Any] = {"rank_B": rankB}

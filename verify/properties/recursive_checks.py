@@ -37,7 +37,7 @@ from underact.derive.codegen.functions import c_name, recursive_functions
 from underact.derive.model import RecursiveModel
 from underact.derive.resolve import exact
 from underact.derive.spec import JointType
-from underact.verify.properties.checks import FAIL, PASS, WARN, CheckResult, Context
+from underact.verify.properties.checks import FAIL, PASS, WARN, CheckResult, Context, input_rank
 
 SAMPLED_STATES = 2_000  # states per sampled check (at most ctx.samples)
 TOLERANCE = 1e-11  # relative to the size of the terms an identity sums (double rounding: ~1e-16 per operation)
@@ -284,15 +284,9 @@ def _theta(ctx: Context, model: RecursiveModel) -> np.ndarray:
 def check_underactuation(ctx: Context) -> CheckResult:
     model = _model(ctx)
     n = model.n
-    rankB = int(np.linalg.matrix_rank(np.array(model.B.tolist(), dtype=float)))
-    if rankB == n:
-        return CheckResult(
-            "underactuation",
-            WARN,
-            "exact",
-            f"rank B = {rankB} = n: the model is fully actuated; the underactuated scheme does not apply",
-            data={"rank_B": rankB},
-        )
+    rankB, full = input_rank(model)
+    if full is not None:
+        return full
     ev = _evaluate(ctx, model)
     a, p = model.actuated, model.passive
     h22 = ev.H[:, p][:, :, p]
@@ -337,18 +331,19 @@ def _model(ctx: Context) -> RecursiveModel:
 
 
 def checks() -> list[tuple[str, Callable[[Context], CheckResult]]]:
-    """The checks, under the closed-form checks' names and in their order."""
-    from underact.verify.properties.checks import check_controllability, check_set_point
+    """The checks, under the closed-form checks' names and in their order: this module's where the closed form's
+    proves an identity symbolically, the closed form's own where it works from numbers (set point,
+    controllability), skipped where it needs the closed form."""
+    from underact.verify.properties.checks import CHECKS
 
-    return [
-        ("symmetry", check_symmetry),
-        ("positive_definite", check_positive_definite),
-        ("skew_symmetry", check_skew_symmetry),
-        ("energy_balance", check_energy_balance),
-        ("regressor", check_regressor),
-        ("underactuation", check_underactuation),
-        ("set_point", check_set_point),
-        ("controllability", check_controllability),
-        ("uncertainty_bounds", _skipped("uncertainty_bounds", "the AVSC's uncertainty bound (P4)")),
-        ("asmc_bounds", _skipped("asmc_bounds", "the sliding-mode law's δ*, σ*")),
-    ]
+    own: dict[str, Callable[[Context], CheckResult]] = {
+        "symmetry": check_symmetry,
+        "positive_definite": check_positive_definite,
+        "skew_symmetry": check_skew_symmetry,
+        "energy_balance": check_energy_balance,
+        "regressor": check_regressor,
+        "underactuation": check_underactuation,
+        "uncertainty_bounds": _skipped("uncertainty_bounds", "the AVSC's uncertainty bound (P4)"),
+        "asmc_bounds": _skipped("asmc_bounds", "the sliding-mode law's δ*, σ*"),
+    }
+    return [(name, own.get(name, check)) for name, check in CHECKS]
