@@ -191,6 +191,23 @@ class ModelMechanics:
         """x = (q, q'), shape (2n,)."""
         return list(self.coordinates) + list(self.velocities)
 
+    def _repr_html_(self) -> str:
+        """A small table for notebooks: the coordinates (actuated or passive, revolute or prismatic, limits),
+        the parameter set and how the dynamics are known; every string escaped."""
+        import html
+
+        rows = "".join(
+            f"<tr><td>{html.escape(str(q))}</td><td>{'actuated' if i in self.actuated else 'passive'}</td>"
+            f"<td>{t.value}</td><td>{html.escape(str(self.limits[i]) if self.limits[i] else '—')}</td></tr>"
+            for i, (q, t) in enumerate(zip(self.coordinates, self.joint_types))
+        )
+        how = "closed form" if self.has_closed_form else "recursive (no closed form)"
+        return (
+            f"<b>{html.escape(type(self).__name__)} {html.escape(self.name)}</b>: n = {self.n}, parameter set "
+            f"{html.escape(self.parameter_set)}, {how}<table><tr><th>coordinate</th><th>joint</th><th>type</th>"
+            f"<th>limits</th></tr>{rows}</table>"
+        )
+
     def _row(self, base_params: object, ops: object) -> dict[str, object]:
         """The model's row of the build's summary table (``summary_row``)."""
         return {

@@ -62,6 +62,16 @@ def test_models_have_a_short_repr_and_a_state_space() -> None:
     assert sys.holding_input.shape == (1,)
 
 
+def test_notebook_tables_escape_what_they_show() -> None:
+    model = ua.load("acrobot")
+    page = model._repr_html_()
+    assert page.count("<tr>") == 1 + model.n and "passive" in page and "actuated" in page
+    report = ua.verify(model, only=["symmetry", "set_point"])
+    table = report._repr_html_()
+    assert table.count("<tr>") == 3 and "PASS" in table and "<script" not in table
+    assert "&lt;" in ua.VerifyReport("x<y", report.checks)._repr_html_()
+
+
 def test_bad_input_gets_a_model_error_naming_it() -> None:
     model = ua.load("acrobot")
     with pytest.raises(ModelError, match="set point names every coordinate"):

@@ -99,6 +99,20 @@ class VerifyReport:
     def as_dict(self) -> dict[str, Any]:
         return {"model": self.model, "passed": self.passed, "checks": [c.as_dict() for c in self.checks]}
 
+    def _repr_html_(self) -> str:
+        """The checks as a table for notebooks (status, method, detail; escaped)."""
+        import html
+
+        rows = "".join(
+            f"<tr><td>{html.escape(c.name)}</td><td>{c.status.value.upper()}</td><td>{html.escape(c.method)}</td>"
+            f"<td>{html.escape(c.detail)}</td></tr>"
+            for c in self.checks
+        )
+        return (
+            f"<b>verify {html.escape(self.model)}</b><table><tr><th>check</th><th>status</th><th>method</th>"
+            f"<th>detail</th></tr>{rows}</table>"
+        )
+
     def __repr__(self) -> str:
         counts = {s.value: sum(c.status is s for c in self.checks) for s in Status}
         return f"VerifyReport({self.model}: " + ", ".join(f"{v} {k}" for k, v in counts.items() if v) + ")"

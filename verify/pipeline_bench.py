@@ -1,4 +1,4 @@
-"""``underact bench pipeline MODEL …``: what a new user waits for, command by command, on their own model.
+"""``underact bench pipeline --model FILE …``: what a new user waits for, command by command, on their own model.
 
 Runs the commands a user runs on a new robot — derive, setpoint, verify (at the set point found),
 generate (an LQR there), validate (both precisions), firmware (float, on the emulated Cortex-M4F when
