@@ -82,6 +82,11 @@ class ModelMechanics:
             from underact.derive.profile import profile_for
 
             object.__setattr__(self, "profile", profile_for(self.kind))
+        # frozen means frozen: the matrices too (``model.H[1, 1] = 0`` raises instead of changing the model)
+        for name in ("H", "C", "G", "F", "B"):
+            value = getattr(self, name, None)
+            if isinstance(value, sp.MatrixBase) and not isinstance(value, sp.ImmutableMatrix):
+                object.__setattr__(self, name, sp.ImmutableMatrix(value))
 
     @property
     def has_closed_form(self) -> bool:

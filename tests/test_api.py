@@ -62,6 +62,16 @@ def test_models_have_a_short_repr_and_a_state_space() -> None:
     assert sys.holding_input.shape == (1,)
 
 
+def test_a_model_is_frozen_down_to_its_matrices() -> None:
+    model = ua.load("acrobot")
+    before = model.H[1, 1]
+    with pytest.raises(TypeError):
+        model.H[1, 1] = 123
+    with pytest.raises(TypeError):
+        model.B[0, 0] = 5
+    assert model.H[1, 1] == before
+
+
 def test_notebook_tables_escape_what_they_show() -> None:
     model = ua.load("acrobot")
     page = model._repr_html_()

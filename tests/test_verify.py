@@ -132,7 +132,7 @@ def test_non_christoffel_C_with_same_Cqdot_fails_skew() -> None:
 
 def test_asymmetric_H_fails_symmetry() -> None:
     m = derived("pendubot")
-    H = m.H.copy()
+    H = sp.Matrix(m.H)  # a mutable copy: the model's own matrices are immutable
     H[0, 1] += sp.Symbol("m2") * sp.Symbol("l1") ** 2
     r = results(dataclasses.replace(m, H=H), only=["symmetry"])["symmetry"]
     assert r.status == "fail" and "(1,2)" in r.detail
@@ -140,7 +140,7 @@ def test_asymmetric_H_fails_symmetry() -> None:
 
 def test_sign_error_in_G_fails_energy_balance() -> None:
     m = derived("pendubot-vertical")
-    G = m.G.copy()
+    G = sp.Matrix(m.G)
     G[1] = -G[1]
     r = results(dataclasses.replace(m, G=G), only=["energy_balance"])["energy_balance"]
     assert r.status == "fail" and "dE/dt" in r.detail

@@ -161,11 +161,12 @@ def _inputs_hash(model: Model, laws: list[ControllerLaw], options: dict[str, Any
         f"sympy={sp.__version__}",
         json.dumps(options, sort_keys=True),
         *(
-            [sp.srepr(model.H), sp.srepr(model.C), sp.srepr(model.G)]
+            # as mutable matrices: the hash (and so the generated text) does not depend on the matrices' class
+            [sp.srepr(sp.Matrix(model.H)), sp.srepr(sp.Matrix(model.C)), sp.srepr(sp.Matrix(model.G))]
             if isinstance(model, DerivedModel)
             else ["recursive", model.source.fingerprint()]
         ),
-        sp.srepr(model.F),
+        sp.srepr(sp.Matrix(model.F)),
         json.dumps(sorted((str(k), v) for k, v in model.parameters.items())),
     ]
     for law in laws:
