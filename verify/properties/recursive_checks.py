@@ -78,12 +78,6 @@ class _Kernels:
         self.n, self.N = n, N
         self.theta = np.array(ca.Function("theta", [q, qd, qdd], [theta])(0, 0, 0), float).ravel()
 
-    @staticmethod
-    def mass_matrix_function(model: RecursiveModel) -> ca.Function:
-        """The generated H(q) kernel alone."""
-        pre = c_name(model.name) + "_"
-        return next(f for f in recursive_functions(model).functions if f.name() == f"{pre}mass_matrix")
-
 
 def _states(model: RecursiveModel, N: int, seed: int) -> _Samples:
     """N seeded states: q within each joint's limits (revolute without limits: [−π, π]), q' in ±2, q'' in ±5."""
@@ -116,6 +110,8 @@ class _Evaluation:
     friction: np.ndarray
     bias: np.ndarray  # RNEA(q, q', 0) + F
     Y: np.ndarray  # (N, n, p)
+    theta: np.ndarray  # (p,) the regressor's parameter values
+    mass_matrix: ca.Function  # the generated H(q) kernel
 
 
 def _evaluate(ctx: Context, model: RecursiveModel) -> _Evaluation:
@@ -135,7 +131,9 @@ def _evaluate(ctx: Context, model: RecursiveModel) -> _Evaluation:
     bias = arr(K.tau(qT, qdT, np.zeros_like(qddT))).T
     square = lambda M: M.T.reshape(N, n, n).transpose(0, 2, 1)  # noqa: E731  (column-major vec -> (N, i, j))
     Y = arr(K.Y(qT, qdT, qddT)).T.reshape(N, -1, n).transpose(0, 2, 1)
-    out = _Evaluation(S, square(H), square(C), G.T, square(Hdot), dE.ravel(), Yt.T, tau, F.T, bias, Y)
+    out = _Evaluation(
+        S, square(H), square(C), G.T, square(Hdot), dE.ravel(), Yt.T, tau, F.T, bias, Y, K.theta, K.f["mass_matrix"]
+    )
     ctx.cache["recursive"] = out
     return out
 
@@ -187,7 +185,7 @@ def check_positive_definite(ctx: Context) -> CheckResult:
     sampled = SAMPLED.format(N=len(lam))
     if lo <= 0:
         return CheckResult("positive_definite", FAIL, sampled, f"H is not positive definite: λ = {lo:.4g}", data=data)
-    H = _Kernels.mass_matrix_function(model)
+    H = ev.mass_matrix
     bounds = structural_bounds(model, lambda q: np.array(H(q), float))
     if bounds is not None and bounds[0] > 0:
         data.update({"Q1": bounds[0], "Q2": bounds[1], "Q1_method": STRUCTURAL})
@@ -259,7 +257,7 @@ def check_regressor(ctx: Context) -> CheckResult:
     model = _model(ctx)
     ev = _evaluate(ctx, model)
     Yt = ev.Ytheta
-    scale = np.max(np.abs(ev.Y), axis=(1, 2)) * np.max(np.abs(_theta(ctx, model))) * ev.Y.shape[2]
+    scale = np.max(np.abs(ev.Y), axis=(1, 2)) * np.max(np.abs(ev.theta)) * ev.Y.shape[2]
     rel, k = _worst(np.max(np.abs(Yt - ev.tau), axis=1), np.maximum(scale, np.max(np.abs(ev.tau), axis=1)))
     stacked = ev.Y.reshape(-1, ev.Y.shape[2])
     rank = int(np.linalg.matrix_rank(stacked))
@@ -273,12 +271,6 @@ def check_regressor(ctx: Context) -> CheckResult:
         "the closed form)",
         data={"relative_residual": rel, "parameters": int(ev.Y.shape[2]), "rank": rank, "worst_at": _at(ev, model, k)},
     )
-
-
-def _theta(ctx: Context, model: RecursiveModel) -> np.ndarray:
-    if "theta" not in ctx.cache:
-        ctx.cache["theta"] = _Kernels(model, 1).theta
-    return ctx.cache["theta"]  # type: ignore[no-any-return]
 
 
 def check_underactuation(ctx: Context) -> CheckResult:
