@@ -14,7 +14,6 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
-import subprocess
 import tempfile
 import time
 from collections.abc import Sequence
@@ -31,12 +30,13 @@ from underact.derive.codegen.ctext import Verbatim
 from underact.derive.codegen.functions import c_name, model_functions
 from underact.derive.codegen.generate import generate, template_environment
 from underact.derive.codegen.inputs import hoist_input_tests
-from underact.derive.errors import BuildError, ToolchainMissing, UnderactError
+from underact.derive.errors import ToolchainMissing, UnderactError
 from underact.derive.lagrange import model_for
 from underact.derive.model import Model
 from underact.derive.models import load, nlink
 from underact.derive.resolve import Resolved
 from underact.derive.spec import JointType, ModelSpec
+from underact.verify.compiled import toolchain
 from underact.verify.properties.checks import Context, run_checks
 from underact.verify.reference.precise import forward_dynamics_error
 
@@ -135,19 +135,7 @@ def pipeline_figures(spec: ModelSpec, work: Path) -> PipelineFigures:
     generate_seconds = time.perf_counter() - t0
     dynamics = out / f"{c_name(model.name)}_dynamics.c"
     compile_seconds = _compile(
-        [
-            "gcc",
-            "-std=c99",
-            "-O2",
-            "-Wall",
-            "-Wextra",
-            "-Werror",
-            "-pedantic",
-            "-c",
-            str(dynamics),
-            "-o",
-            str(work / "dynamics.o"),
-        ],
+        ["gcc", *toolchain.STRICT_C, "-c", str(dynamics), "-o", str(work / "dynamics.o")],
         f"the generated dynamics of {model.name}",
     )
     results = run_checks(Context(model), only=STRUCTURAL_CHECKS)
@@ -181,13 +169,9 @@ def _pinocchio_paths() -> tuple[str, Path, Path]:
 
 
 def _compile(cmd: list[str], what: str) -> float:
+    """[s] the wall time of one compiler run (a C++ build of Pinocchio's headers takes minutes: 30 allowed)."""
     t0 = time.perf_counter()
-    try:
-        r = subprocess.run(cmd, check=False, capture_output=True, text=True, timeout=1800)
-    except FileNotFoundError as err:
-        raise ToolchainMissing(f"{cmd[0]} not found: it compiles {what}; install gcc and g++") from err
-    if r.returncode != 0:
-        raise BuildError(f"compiling {what} failed:\n{r.stderr[-3000:]}")
+    toolchain.run(cmd, what=f"compiling {what}", timeout=1800)
     return time.perf_counter() - t0
 
 
@@ -261,9 +245,7 @@ def _sizes(f: ca.Function) -> dict[str, int]:
 
 
 def _run(cmd: list[str]) -> dict[str, list[float]]:
-    r = subprocess.run(cmd, check=False, capture_output=True, text=True, timeout=3600)
-    if r.returncode != 0:
-        raise UnderactError(f"benchmark program {cmd[0]} failed: {r.stderr.strip()[-2000:]}")
+    r = toolchain.run(cmd, what=f"benchmark program {Path(cmd[0]).name}", timeout=3600)
     out: dict[str, list[float]] = {}
     for line in r.stdout.splitlines():
         key, *vals = line.split()

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from underact.derive.errors import UnderactError
+from underact.verify.compiled import toolchain
 
 TARGET_SECONDS = 60.0
 TARGET_GIB = 4.0
@@ -83,7 +84,7 @@ def bench_pipeline(model_args: Sequence[str], near: str | None = None, cache: Pa
             ["generate", *model_args, *law, "--out", str(work / "generated")],
             ["validate", *model_args, *law],
         ]
-        if shutil.which("arm-none-eabi-gcc") and shutil.which("qemu-system-arm"):
+        if toolchain.cross_toolchain_available():
             runs.append(["firmware", *model_args, *law, "--precision", "float", "--out", str(work / "firmware")])
         for args in runs:
             fig, _ = _timed(args, env)

@@ -14,7 +14,6 @@ import ctypes
 import hashlib
 import math
 import os
-import subprocess
 import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -25,12 +24,11 @@ import numpy as np
 from underact.derive.codegen.ctext import Verbatim
 from underact.derive.codegen.functions import c_name, model_functions
 from underact.derive.codegen.generate import generate, template_environment
-from underact.derive.errors import BuildError, ToolchainMissing
+from underact.derive.errors import BuildError
 from underact.derive.outdir import results_folder
 from underact.verify.campaign.plant import Motor
 from underact.verify.campaign.spec import CampaignSetup, LoopConfig, SampleDraw, perturbed_model
-
-CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fPIC", "-shared"]
+from underact.verify.compiled import toolchain
 
 
 @dataclass(frozen=True)
@@ -75,13 +73,14 @@ def build_library(setup: CampaignSetup, folder: Path | None = None) -> LibraryBl
     (src / "campaign.c").write_text(driver)
     lib = folder / f"lib{pre}_campaign.so"
     sources = [dynamics, src / f"{pre}_controllers.c", src / f"{pre}_controller.c", src / "campaign.c"]
-    cmd = ["gcc", *CFLAGS, f"-I{src}", *map(str, sources), "-o", str(lib), "-lm"]
-    try:
-        r = subprocess.run(cmd, capture_output=True, text=True, check=False, timeout=600)
-    except FileNotFoundError as err:
-        raise ToolchainMissing("campaigns compile the generated C with gcc (Debian: gcc)") from err
-    if r.returncode != 0:
-        raise BuildError(f"the campaign library of {model.name} did not compile:\n{r.stderr[-3000:]}")
+    toolchain.compile_c(
+        sources,
+        lib,
+        [*toolchain.STRICT_C, "-shared", f"-I{src}"],
+        cwd=None,
+        link=["-lm"],
+        what=f"the campaign library of {model.name}",
+    )
     return LibraryBlob(lib.read_bytes(), f"{pre}_campaign_sample")
 
 
@@ -97,7 +96,7 @@ def _function(blob: LibraryBlob) -> Any:
             with os.fdopen(fd, "wb") as f:
                 f.write(blob.data)
             os.replace(tmp, path)
-        fn = getattr(ctypes.CDLL(str(path)), blob.symbol)
+        fn = getattr(toolchain.load_library(path), blob.symbol)
         dp, ip = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int)
         fn.argtypes = [dp, dp, ctypes.c_int, ctypes.c_int, ctypes.c_double, ctypes.c_int, dp, dp, ctypes.c_double]
         fn.argtypes += [ctypes.c_int, ctypes.c_double, dp, dp, ip, ip, dp]

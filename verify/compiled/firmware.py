@@ -13,8 +13,6 @@ from __future__ import annotations
 import json
 import math
 import re
-import shutil
-import subprocess
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -27,14 +25,14 @@ from underact.derive.codegen.ctext import Verbatim
 from underact.derive.codegen.functions import c_name, model_functions
 from underact.derive.codegen.generate import default_controllers, float_build_flags, generate, template_environment
 from underact.derive.controllers.law import AVSCSettings, ControllerFamily, ControllerLaw, Switching
-from underact.derive.errors import BuildError, ModelError, ToolchainMissing
+from underact.derive.errors import BuildError, ModelError
 from underact.derive.model import Model
 from underact.derive.outdir import results_folder
+from underact.verify.compiled import toolchain
 from underact.verify.compiled.validate import reference_loop
 from underact.verify.reference.controllers import law_reference
 from underact.verify.reference.dynamics import ReferenceDynamics, reference_for
 
-CPU = ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16"]
 BOARDS = {"mps2-an386": {"flash": 0x0, "flash_size": 0x400000, "ram": 0x20000000, "ram_size": 0x400000}}
 SOFT_DOUBLE = re.compile(
     r"^(__aeabi_d\w+|__aeabi_[fi]2d|__aeabi_d2\w+|sin|cos|tan|exp|log|sqrt|fabs|fmax|fmin|pow|tanh|atan|atan2|sincos)$"
@@ -104,16 +102,8 @@ class FirmwareReport:
 
 
 def toolchain_available() -> bool:
-    return all(
-        shutil.which(t) for t in ("arm-none-eabi-gcc", "arm-none-eabi-size", "arm-none-eabi-nm", "qemu-system-arm")
-    )
-
-
-def _run(cmd: list[str], cwd: Path, timeout: float = 120) -> str:
-    r = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=timeout, check=False)
-    if r.returncode != 0:
-        raise BuildError(f"{' '.join(cmd)} failed ({r.returncode}):\n{r.stdout[-2000:]}\n{r.stderr[-3000:]}")
-    return r.stdout
+    """arm-none-eabi-gcc, -size, -nm and qemu-system-arm are installed."""
+    return toolchain.cross_toolchain_available()
 
 
 def _fmt(v: float) -> str:
@@ -166,11 +156,7 @@ def firmware(
     law = by_name[name]
     dyn = reference_for(model)
     reference = law_reference(law, dyn)
-    if not toolchain_available():
-        raise ToolchainMissing(
-            "needs arm-none-eabi-gcc, arm-none-eabi-size/nm and qemu-system-arm "
-            "(Debian: gcc-arm-none-eabi picolibc-arm-none-eabi qemu-system-arm)"
-        )
+    toolchain.require(*toolchain.CROSS, purpose="underact firmware cross-compiles and emulates the Cortex-M4F")
     out = results_folder(out)
     src = out / "src"
     step("generate", 0, 4)
@@ -255,54 +241,25 @@ def firmware(
     )
     (src / "fw_main.c").write_text(main)
     b = BOARDS[board]
-    common = [*CPU, "-O2", "--specs=picolibc.specs"]
-    kflags = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fstack-usage", "-ffunction-sections"]
+    common = [*toolchain.CORTEX_M4F, "-O2", "--specs=picolibc.specs"]
+    kflags = list(toolchain.FIRMWARE_C)
     if precision == "float":
         kflags += float_build_flags(pre)
     step("cross-compile", 2, 4)
+    arm = toolchain.Tool.ARM_GCC.value
     objs = []
     for s in (f"{pre}_dynamics.c", f"{pre}_controllers.c", f"{pre}_controller.c"):
         o = s[:-2] + ".o"
-        _run(["arm-none-eabi-gcc", *common, *kflags, "-c", s, "-o", o], src)
+        toolchain.compile_c([s], o, [*common, *kflags, "-c"], cwd=src, compiler=arm)
         objs.append(o)
-    _run(
-        [
-            "arm-none-eabi-gcc",
-            *common,
-            "-std=c99",
-            *(["-Dcasadi_real=float"] if precision == "float" else []),
-            "-c",
-            "fw_main.c",
-            "-o",
-            "fw_main.o",
-        ],
-        src,
-    )
-    ld = [
-        f"-Wl,--defsym=__flash={b['flash']:#x},--defsym=__flash_size={b['flash_size']:#x},--defsym=__ram={b['ram']:#x},--defsym=__ram_size={b['ram_size']:#x}",
-        "-Wl,--gc-sections",
-    ]
-    _run(
-        [
-            "arm-none-eabi-gcc",
-            *common,
-            "--oslib=semihost",
-            "--crt0=semihost",
-            *ld,
-            "-o",
-            "image.elf",
-            "fw_main.o",
-            *objs,
-            "-lm",
-        ],
-        src,
-    )
-    sizes = {}
-    for f in objs + ["image.elf"]:
-        columns = _run(["arm-none-eabi-size", f], src).splitlines()[1].split()
-        sizes[f] = {"text_bytes": int(columns[0]), "data_bytes": int(columns[1]), "bss_bytes": int(columns[2])}
-    undef = {o: _run(["arm-none-eabi-nm", "-u", o], src).split() for o in objs}
-    undef = {o: [s for s in syms if s != "U"] for o, syms in undef.items()}
+    main_flags = [*common, "-std=c99", *(["-Dcasadi_real=float"] if precision == "float" else []), "-c"]
+    toolchain.compile_c(["fw_main.c"], "fw_main.o", main_flags, cwd=src, compiler=arm)
+    memory = f"--defsym=__flash={b['flash']:#x},--defsym=__flash_size={b['flash_size']:#x}"
+    memory += f",--defsym=__ram={b['ram']:#x},--defsym=__ram_size={b['ram_size']:#x}"
+    link = [*common, "--oslib=semihost", "--crt0=semihost", f"-Wl,{memory}", "-Wl,--gc-sections"]
+    toolchain.compile_c(["fw_main.o", *objs], "image.elf", link, cwd=src, compiler=arm, link=["-lm"])
+    sizes = {f: asdict(toolchain.section_sizes(f, cwd=src)) for f in [*objs, "image.elf"]}
+    undef = {o: toolchain.undefined_symbols(o, cwd=src, nm=toolchain.Tool.ARM_NM.value) for o in objs}
     soft = any(SOFT_DOUBLE.match(s) for syms in undef.values() for s in syms) if precision == "float" else None
     su = {}
     for f in (f"{pre}_controllers.su", f"{pre}_controller.su", f"{pre}_dynamics.su"):
@@ -314,30 +271,7 @@ def firmware(
     kernels = [k for k in su if k.startswith("casadi_f")]
     stack_su = sum(su[k] for k in chain) + (max(su[k] for k in kernels) if kernels else 0)
     step("QEMU", 3, 4)
-    r = subprocess.run(
-        [
-            "timeout",
-            "120",
-            "qemu-system-arm",
-            "-M",
-            board,
-            "-cpu",
-            "cortex-m4",
-            "-nographic",
-            "-monitor",
-            "none",
-            "-semihosting-config",
-            "enable=on,target=native",
-            "-icount",
-            "shift=0",
-            "-kernel",
-            "image.elf",
-        ],
-        cwd=src,
-        capture_output=True,
-        text=True,
-        check=False,
-    )
+    r = toolchain.emulate("image.elf", board=board, cwd=src, timeout=120.0)
     vals: dict[str, list[str]] = {}
     for line in (r.stdout + "\n" + r.stderr).splitlines():  # semihosting writes to QEMU's stdio
         parts = line.split()

@@ -8,8 +8,6 @@ non-finite torque leaves it. Sanitizers halt on the first finding.
 
 from __future__ import annotations
 
-import os
-import subprocess
 import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -19,7 +17,8 @@ from underact.derive.codegen.ctext import Verbatim
 from underact.derive.codegen.functions import c_name
 from underact.derive.codegen.generate import template_environment
 from underact.derive.model import Model
-from underact.verify.compiled.validate import build, run_tool
+from underact.verify.compiled import toolchain
+from underact.verify.compiled.validate import build
 
 
 @dataclass
@@ -53,19 +52,15 @@ def sanitize(model: Model, samples: int = 20_000, folder: Path | None = None) ->
     )
     d = L.folder
     (d / f"{pre}_sanitize_main.c").write_text(main)
-    flags = [
-        "-std=c99",
-        "-g",
-        "-O1",
-        "-fsanitize=address,undefined",
-        "-fno-sanitize-recover=undefined",
-        "-fno-omit-frame-pointer",
-    ]
     objs = [f"{pre}_dynamics.o", f"{pre}_controllers.o", f"{pre}_controller.o", f"{pre}_harness.o"]
-    run_tool(["gcc", *flags, "-o", f"{pre}_sanitize", f"{pre}_sanitize_main.c", *objs, "-lm"], d)
-    envv = dict(
-        os.environ, ASAN_OPTIONS="detect_leaks=1:abort_on_error=1", UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
+    program = f"{pre}_sanitize"
+    toolchain.compile_c(
+        [f"{pre}_sanitize_main.c", *objs], program, ["-std=c99", *toolchain.SANITIZERS], cwd=d, link=["-lm"]
     )
-    r = subprocess.run([str(d / f"{pre}_sanitize")], capture_output=True, text=True, env=envv, timeout=600, check=False)
+    sanitizer_options = {
+        "ASAN_OPTIONS": "detect_leaks=1:abort_on_error=1",
+        "UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1",
+    }
+    r = toolchain.run([d / program], cwd=d, what="the sanitized harness", env=sanitizer_options, check=False)
     clean = r.returncode == 0 and "sanitizers: clean" in r.stdout
     return SanitizerReport(model.name, r.returncode, r.stdout, r.stderr[-3000:], clean)

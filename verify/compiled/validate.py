@@ -18,8 +18,6 @@ from __future__ import annotations
 
 import ctypes
 import math
-import shutil
-import subprocess
 import tempfile
 import time
 from collections.abc import Callable, Iterable
@@ -40,9 +38,9 @@ from underact.derive.codegen.generate import (
     template_environment,
 )
 from underact.derive.controllers.law import ControllerLaw
-from underact.derive.errors import BuildError, ToolchainMissing
 from underact.derive.model import Model
 from underact.derive.outdir import results_folder
+from underact.verify.compiled import toolchain
 from underact.verify.compiled.roundoff import Precision, running_bound
 from underact.verify.reference.controllers import law_reference
 from underact.verify.reference.dynamics import (
@@ -55,7 +53,6 @@ from underact.verify.reference.dynamics import (
 from underact.verify.reference.precise import PreciseJudgement, judge_forward_dynamics
 
 PRECISE_SAMPLES = 40  # states judged at 40 digits (half nearly singular: see verify.reference.precise)
-STRICT = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fPIC"]
 # the libm routines generated code may call: those the float build maps to their f forms, and sincos
 LIBM_DOUBLE = {*FLOAT_FUNCTIONS, "sincos"}
 LIBM_FLOAT = {f + "f" for f in LIBM_DOUBLE}
@@ -105,17 +102,6 @@ def _sizes(f: ca.Function) -> dict[str, Any]:
     }
 
 
-def run_tool(cmd: list[str], cwd: Path) -> None:
-    """Run a build tool in ``cwd``; a missing tool or a failure is the project's own error."""
-    if shutil.which(cmd[0]) is None:
-        raise ToolchainMissing(
-            f"{cmd[0]} is not installed: the generated C cannot be compiled (Debian: apt-get install gcc)"
-        )
-    r = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, check=False)
-    if r.returncode != 0:
-        raise BuildError(f"{' '.join(cmd)} failed:\n{r.stderr[-4000:]}")
-
-
 def build(
     model: Model,
     precision: str = "double",
@@ -131,10 +117,25 @@ def build(
     variant under test).
     """
     folder = results_folder(folder or Path(tempfile.mkdtemp(prefix=f"underact-{c_name(model.name)}-")))
-    pre = c_name(model.name)
-    gen_dir = folder / pre
+    gen_dir = folder / c_name(model.name)
     laws = (default_controllers(model) if laws is None else list(laws)) + list(extra_laws or [])
     generate(model, gen_dir, precision="double", laws=laws, force=True)  # a subfolder of a results folder of ours
+    return compile_folder(model, laws, gen_dir, precision, sanitize=sanitize, cc=cc)
+
+
+def compile_folder(
+    model: Model,
+    laws: list[ControllerLaw],
+    gen_dir: Path,
+    precision: str = "double",
+    *,
+    sanitize: bool = False,
+    cc: str = "gcc",
+) -> Library:
+    """Compile a generated folder of ``model`` and ``laws`` strictly in place, with the host harness, and load it.
+
+    gen_dir: a folder of the project's (its objects and the library are written there)."""
+    pre = c_name(model.name)
     fs = model_functions(model)
     ctrl_funcs = [controller_function(l) for l in laws]
     funcs = {f.name(): _sizes(f) for f in fs.functions + ctrl_funcs}
@@ -149,40 +150,29 @@ def build(
         controllers=ctrls,
     )
     (gen_dir / f"{pre}_harness.c").write_text(harness)
-    kflags = list(STRICT)
-    hflags = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-fPIC"]
+    kflags = list(toolchain.STRICT_C)
+    hflags = list(toolchain.HARNESS_C)
     if precision == "float":
         kflags += float_build_flags(pre)
         hflags += ["-Dcasadi_real=float"]
     if sanitize:
-        san = [
-            "-fsanitize=address,undefined",
-            "-fno-sanitize-recover=undefined",
-            "-fno-omit-frame-pointer",
-            "-g",
-            "-O1",
-        ]
-        kflags += san
-        hflags += san
+        kflags += toolchain.SANITIZERS
+        hflags += toolchain.SANITIZERS
+    toolchain.require(cc, purpose="the generated C cannot be compiled")
     objs = []
     undefined: dict[str, list[str]] = {}
     for src in (f"{pre}_dynamics.c", f"{pre}_controllers.c", f"{pre}_controller.c"):
         obj = src[:-2] + ".o"
-        run_tool([cc, *kflags, "-c", src, "-o", obj], gen_dir)
+        toolchain.compile_c([src], obj, [*kflags, "-c"], cwd=gen_dir, compiler=cc)
         objs.append(obj)
-        if shutil.which("nm") is None:
-            raise ToolchainMissing(
-                "nm is not installed: cannot list the kernels' undefined symbols (Debian: apt-get install binutils)"
-            )
-        r = subprocess.run(["nm", "-u", obj], cwd=gen_dir, capture_output=True, text=True, check=False)
-        undefined[src] = sorted(line.split()[-1] for line in r.stdout.splitlines() if line.strip())
-    run_tool([cc, *hflags, "-c", f"{pre}_harness.c", "-o", f"{pre}_harness.o"], gen_dir)
+        undefined[src] = toolchain.undefined_symbols(obj, cwd=gen_dir)
+    toolchain.compile_c([f"{pre}_harness.c"], f"{pre}_harness.o", [*hflags, "-c"], cwd=gen_dir, compiler=cc)
     so = gen_dir / f"lib{pre}_validate.so"
     if not sanitize:
-        run_tool([cc, "-shared", "-o", so.name, *objs, f"{pre}_harness.o", "-lm"], gen_dir)
+        toolchain.compile_c([*objs, f"{pre}_harness.o"], so.name, ["-shared"], cwd=gen_dir, compiler=cc, link=["-lm"])
     # a sanitized library cannot be loaded into this (unsanitized) process;
     # underact.verify.compiled.sanitize links an executable instead
-    lib = None if sanitize else ctypes.CDLL(str(so))
+    lib = None if sanitize else toolchain.load_library(so)
     return Library(lib, gen_dir, precision, undefined, funcs, ctrls)  # type: ignore[arg-type]
 
 
