@@ -10,6 +10,7 @@ import argparse
 import math
 import sys
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 
 from underact.derive.cache import load_model, write_atomic
@@ -17,6 +18,7 @@ from underact.derive.cliargs import LINKS, real
 from underact.derive.errors import ModelError
 from underact.derive.model import Model, RecursiveModel
 from underact.derive.models import BUILTINS, load, summary
+from underact.derive.origin import ModelOrigin
 from underact.derive.output import to_json, to_latex, to_text
 from underact.derive.progress import TerminalProgress
 from underact.derive.resolve import resolve
@@ -82,11 +84,14 @@ def derive_spec(spec: ModelSpec, *, use_cache: bool = True, time_limit: float | 
 
 def derive_args(args: argparse.Namespace, source: str | None = None) -> Model:
     """The model a command's MODEL (or ``source``), --links, --passive, --parameter-set and --no-cache name."""
+    text = source if source is not None else args.model
+    lock = getattr(args, "lock", None)
     model = derive_spec(
-        model_spec(source if source is not None else args.model, args.links, args.passive, getattr(args, "lock", None)),
+        model_spec(text, args.links, args.passive, lock),
         use_cache=not args.no_cache,
         time_limit=getattr(args, "closed_form_limit", CLOSED_FORM_LIMIT),
     )
+    model = replace(model, origin=ModelOrigin.of(text, args.links, parse_passive(args.passive), parse_lock(lock)))
     name = getattr(args, "parameter_set", None)
     return model.with_parameter_set(name) if name is not None else model
 
@@ -136,10 +141,13 @@ def add_lock_argument(p: argparse.ArgumentParser) -> None:
 
 
 def add_model_arguments(
-    p: argparse.ArgumentParser, what: str = "built-in model name or path to a model file (.toml or .urdf)"
+    p: argparse.ArgumentParser,
+    what: str = "built-in model name or path to a model file (.toml or .urdf)",
+    *,
+    optional: bool = False,
 ) -> None:
-    """MODEL, --links, --passive, --no-cache."""
-    p.add_argument("model", help=what)
+    """MODEL (optional: may be left out), --links, --passive, --no-cache."""
+    p.add_argument("model", help=what, nargs="?" if optional else None)
     p.add_argument("--links", type=LINKS, help="nlink: number of links (2…10)")
     p.add_argument(
         "--passive",

@@ -17,6 +17,7 @@ import numpy as np
 import sympy as sp
 
 from underact.derive.errors import ModelError
+from underact.derive.origin import ModelOrigin
 from underact.derive.spec import JointType
 
 if TYPE_CHECKING:
@@ -53,7 +54,8 @@ class ModelMechanics:
     input matrix, column k the unit vector of the k-th actuated joint; limits: per coordinate (lo, hi) or
     None; parameter_symbols: the model's parameters, their values from the parameter set ``active_set``
     ("" = ``default_set``) of ``parameter_sets``; source: the validated spec (derive.resolve.Resolved);
-    profile: what the project knows about the model besides its mechanics (None: from its contents).
+    profile: what the project knows about the model besides its mechanics (None: from its contents);
+    origin: how it was loaded, to load it again (None: built in code).
     """
 
     name: str
@@ -76,6 +78,7 @@ class ModelMechanics:
     source: Any = None  # the validated spec (derive.resolve.Resolved) the model was derived from
     profile: ModelProfile = None  # type: ignore[assignment]  # None: the profile of the contents (__post_init__)
     active_set: str = ""  # "" = default_set
+    origin: ModelOrigin | None = None  # how it was loaded (a generated folder's manifest records it)
 
     def __post_init__(self) -> None:
         if self.profile is None:  # a model built without one knows what its contents tell

@@ -7,6 +7,7 @@ import difflib
 import math
 import re
 import shlex
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +18,7 @@ from underact.derive import derive_model
 from underact.derive.codegen.functions import c_name
 from underact.derive.codegen.generate import default_controllers, generate
 from underact.derive.models import BUILTINS
+from underact.derive.origin import ModelOrigin
 from underact.verify.compiled.validate import FREESTANDING_RUNTIME, LIBM_FLOAT, build, validate
 
 REFRESH = "underact generate --all --out generated"
@@ -24,7 +26,7 @@ REFRESH = "underact generate --all --out generated"
 
 @pytest.mark.parametrize("name", list(BUILTINS))
 def test_generated_folder_is_up_to_date(name: str, tmp_path: Path) -> None:
-    model = derived(name)
+    model = replace(derived(name), origin=ModelOrigin.of(name))  # as `generate --all` loads it
     committed = ROOT / "generated" / c_name(model.name)
     fresh = generate(model, tmp_path / c_name(model.name), source=REFRESH).out
     assert committed.is_dir(), f"generated/{c_name(model.name)} is missing: run `{REFRESH}`"

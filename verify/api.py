@@ -21,7 +21,7 @@ Example (the vertical Pendubot)::
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -32,6 +32,7 @@ from underact.derive.controllers.law import ControllerLaw
 from underact.derive.errors import ModelError
 from underact.derive.model import Model, require_closed_form
 from underact.derive.models import load as load_spec
+from underact.derive.origin import ModelOrigin
 from underact.verify.properties.checks import CheckResult
 from underact.verify.status import Status
 
@@ -73,8 +74,12 @@ def load(
     -------
     A :class:`~underact.derive.model.DerivedModel` (symbolic H, C, G) or a RecursiveModel.
     """
-    spec = load_spec(str(source), links, list(passive) if passive is not None else None, dict(lock) if lock else None)
-    model = load_model(spec, use_cache=cache, time_limit=closed_form_limit)
+    passive_names = [str(p) for p in passive] if passive is not None else None
+    spec = load_spec(str(source), links, passive_names, dict(lock) if lock else None)
+    model = replace(
+        load_model(spec, use_cache=cache, time_limit=closed_form_limit),
+        origin=ModelOrigin.of(source, links, passive_names, lock),
+    )
     return model.with_parameter_set(parameter_set) if parameter_set is not None else model
 
 
@@ -257,18 +262,39 @@ def generate(
 
 
 def validate(
-    model: Model,
+    target: Model | str | Path,
     laws: Sequence[ControllerLaw] | None = None,
     *,
-    precision: str = "double",
+    model: Model | None = None,
+    precision: str | None = None,
     samples: int | None = None,
     seed: int = 0,
 ) -> ValidationReport:
-    """Compile the generated C strictly and compare every function with the independent numpy reference
-    (``underact validate``); ``report.passed`` when every one is within its running rounding bound."""
+    """Compile generated C strictly and compare every function with the independent numpy reference
+    (``underact validate``).
+
+    Parameters
+    ----------
+    target : a model (its C is generated afresh for ``laws``) or a generated folder (its own C is compiled
+        as it is, in a build folder of the project's; its model and laws are rebuilt from its manifest).
+    laws : the controllers (a model: None emits its profile's; a folder: None rebuilds the manifest's).
+    model : for a folder whose model was built in code: the model it was generated from.
+    precision : "double" or "float" (default: double for a model, the folder's own for a folder).
+    samples, seed : seeded states per function (None: ``default_samples(n)``) and their seed.
+
+    Returns
+    -------
+    A :class:`~underact.verify.compiled.validate.ValidationReport`: ``passed`` when every function is within
+    its running rounding bound at every sample, calls only libm, and the forward dynamics is backward stable
+    at 40 digits; a folder's ``edited_files`` lists the files changed since generation.
+    """
+    from underact.verify.compiled.folder import validate_folder
     from underact.verify.compiled.validate import validate as run
 
-    return run(model, precision, samples, seed, laws=list(laws) if laws is not None else None)
+    chosen = list(laws) if laws is not None else None
+    if isinstance(target, (str, Path)):
+        return validate_folder(target, model=model, laws=chosen, precision=precision, samples=samples, seed=seed)
+    return run(target, precision or "double", samples, seed, laws=chosen)
 
 
 def campaign(

@@ -346,6 +346,10 @@ def generate(
         files = sorted(p.name for p in tmp.iterdir() if p.name != outdir.OWNER)
         manifest = {
             "model": model.name,
+            # how to load the model again (None: built in code) and the parameter set its values are from
+            "origin": model.origin.as_dict() if model.origin is not None else None,
+            "parameter_set": model.parameter_set,
+            "closed_form": model.has_closed_form,  # False: the recursive kernels (CRBA, RNEA, ABA)
             "inputs_hash": digest,
             "tools": {
                 "underact": __version__,
@@ -361,8 +365,10 @@ def generate(
                     "function": c["function"],
                     "states": c["states"],
                     "gains": dict(zip(c["gains"], map(float, c["k0"]))),
+                    # what builds the law again (None: one of the profile's own laws)
+                    "request": law.request.as_dict() if law.request is not None else None,
                 }
-                for c in ctx_ctrl
+                for c, law in zip(ctx_ctrl, laws)
             },
             "files": {name: hashlib.sha256((tmp / name).read_bytes()).hexdigest() for name in files},
             "written_by": outdir.WRITER,

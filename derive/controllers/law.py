@@ -194,6 +194,26 @@ def default_reference(model: Model) -> tuple[float, ...]:
     return tuple(float(point[str(q)]) for q in model.coordinates) if point else (0.0,) * model.n
 
 
+@dataclass(frozen=True)
+class ControllerRequest:
+    """What a command asks of a model's controllers (``--controller``, ``--set-point``), recorded on the laws it
+    gives so that a generated folder can be judged again from its manifest.
+
+    controller: a name the model's profile emits (``avsc_bl``, ``lqr_hanging``) or a kind any model can ask for
+    (lqr, avsc, …); set_point: a named set point of the model or ``q1=…,q2=…`` (numbers or number expressions).
+    """
+
+    controller: str | None = None
+    set_point: str | None = None
+
+    @property
+    def empty(self) -> bool:
+        return self.controller is None and self.set_point is None
+
+    def as_dict(self) -> dict[str, str | None]:
+        return {"controller": self.controller, "set_point": self.set_point}
+
+
 @dataclass
 class ControllerLaw:
     """u = sat(u_raw(x, r, c, k)), c' = dc(x, r, c, k), c kept within ``clamps``.
@@ -224,6 +244,8 @@ class ControllerLaw:
     reference: tuple[float, ...] = ()  # default set point r [rad or m], shape (n,); () = default_reference(model)
     # set: the law reads estimated velocities (a filter) or an estimated state (an observer), not x's
     velocity_estimate: VelocityEstimate | StateObserver | None = None
+    # what builds it again (None: a law of the model's profile, rebuilt by its name)
+    request: ControllerRequest | None = None
 
     def __post_init__(self) -> None:
         if not self.reference:

@@ -8,9 +8,9 @@ profile decides (:meth:`~underact.derive.profile.ModelProfile.controllers`).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
-from underact.derive.controllers.law import ControllerLaw, Switching
+from underact.derive.controllers.law import ControllerLaw, ControllerRequest, Switching
 from underact.derive.errors import ModelError
 from underact.derive.expr import parse_expression
 from underact.derive.model import Model, RecursiveModel, require_closed_form
@@ -25,19 +25,6 @@ KINDS: dict[str, Emit] = {
     "hybrid": EmitHybrid(),  # the profile's hybrid design (swing-up, catch, balance)
     "asmc": EmitASMC(),  # the adaptive sliding-mode balance law (the profile's design, else its defaults)
 }
-
-
-@dataclass(frozen=True)
-class ControllerRequest:
-    """controller: a name the model's profile emits (``avsc_bl``, ``lqr_hanging``) or a kind of KINDS;
-    set_point: a named set point of the model or ``q1=…,q2=…`` (numbers or number expressions)."""
-
-    controller: str | None = None
-    set_point: str | None = None
-
-    @property
-    def empty(self) -> bool:
-        return self.controller is None and self.set_point is None
 
 
 def _emitted_name(recipe: Emit) -> str:
@@ -106,8 +93,9 @@ def requested_laws(model: Model, request: ControllerRequest) -> list[ControllerL
             value=name,
             hint="an LQR needs a set point that is a stabilizable equilibrium: give one with --set-point",
         )
-    wanted = [law for law in laws if law.name == name]
-    return wanted or laws[:1]
+    wanted = [law for law in laws if law.name == name] or laws[:1]
+    asked = ControllerRequest(name, request.set_point)
+    return [replace(law, request=asked) for law in wanted]
 
 
 def parse_set_point(text: str, model: Model, option: str = "--set-point") -> dict[str, float]:

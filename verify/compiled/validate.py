@@ -21,7 +21,7 @@ import math
 import tempfile
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -217,7 +217,8 @@ class ValidationReport:
     """``underact validate`` for one model and precision; ``as_dict()`` is its JSON.
 
     libm_only: the objects call nothing but libm (in the build's precision) and
-    :data:`FREESTANDING_RUNTIME`.
+    :data:`FREESTANDING_RUNTIME`. source_folder: the generated folder judged as it is
+    (:func:`underact.verify.compiled.folder.validate_folder`), with ``edited_files`` those changed by hand.
     """
 
     model: str
@@ -231,6 +232,8 @@ class ValidationReport:
     seconds: float
     folder: str
     forward_dynamics_40_digits: PreciseJudgement | None = None
+    source_folder: str | None = None  # a generated folder judged as it is (None: generated for this run)
+    edited_files: list[str] = field(default_factory=list)  # its files changed since generation
 
     def as_dict(self) -> dict[str, Any]:
         out = dict(self.__dict__)
@@ -371,19 +374,43 @@ def validate(
     progress: Callable[[str, int, int], None] | None = None,
     laws: list[ControllerLaw] | None = None,
 ) -> ValidationReport:
-    """Compile, run and compare every generated function on ``samples`` seeded states
+    """Generate, compile, run and compare every function on ``samples`` seeded states
     (None: :func:`default_samples` of the model's size); ``progress(stage, k, total)`` hears of each step.
     laws: the controllers to emit and judge (None: the model's default ones)."""
     t0 = time.perf_counter()
-    samples = default_samples(model.n) if samples is None else samples
     step = progress or (lambda stage, k, total: None)
     step("compile", 0, 1)
-    # before compiling: a model without a reference fails fast; in extended precision, so that
-    # its own rounding is negligible beside the kernel's (REFERENCE_DTYPE)
-    ref = reference_for(model, dtype=REFERENCE_DTYPE)
+    # before compiling: a model without a reference fails fast
+    references = _references(model)
     L = build(model, precision, folder, laws=laws)
+    return judge_library(model, L, samples, seed, progress=progress, started=t0, references=references)
+
+
+def _references(model: Model) -> tuple[DynamicsModel, DynamicsModel]:
+    """The model's reference in extended precision (its own rounding negligible beside the kernel's:
+    REFERENCE_DTYPE) and in double (whose rounding, scaled, is the wide one's)."""
+    return reference_for(model, dtype=REFERENCE_DTYPE), reference_for(model)
+
+
+def judge_library(
+    model: Model,
+    L: Library,
+    samples: int | None = None,
+    seed: int = 0,
+    *,
+    progress: Callable[[str, int, int], None] | None = None,
+    started: float | None = None,
+    references: tuple[DynamicsModel, DynamicsModel] | None = None,
+) -> ValidationReport:
+    """Judge a compiled library (:func:`compile_folder`) of ``model`` in its precision: every kernel and
+    controller on ``samples`` seeded states against the reference, the symbols it calls, the forward
+    dynamics at 40 digits. started: [s] perf_counter when the build began (its time is reported)."""
+    t0 = time.perf_counter() if started is None else started
     build_s = time.perf_counter() - t0
-    ref_double = reference_for(model)  # the same reference in double: its rounding, scaled, is the wide one's
+    precision = L.precision
+    samples = default_samples(model.n) if samples is None else samples
+    step = progress or (lambda stage, k, total: None)
+    ref, ref_double = references or _references(model)
     rng = np.random.default_rng(seed)
     I = _inputs(model, rng, samples)
     if precision == "float":
@@ -415,36 +442,9 @@ def validate(
         got = call_batch(L, name, X)
         bound, seconds = running_bound(L.funcs[name]["function"], X, precision), time.perf_counter() - t1
         reports.append(_report(name, got, wide[name], narrow[name], bound, X, cond, well, seconds, scales.get(name)))
-    # regressor: Y_b θ_b must reproduce the inverse dynamics
-    t1 = time.perf_counter()
-    X = inputs[f"{pre}_inverse_dynamics"]
-    meta = L.funcs[f"{pre}_regressor"]
-    YT = call_batch(L, f"{pre}_regressor", X)
-    nb = meta["out_sizes"][1]
-    Y = YT[:, : n * nb].reshape(-1, nb, n).transpose(0, 2, 1)
-    th = YT[:, n * nb :]
-    eYT = running_bound(meta["function"], X, precision)
-    eY = eYT[:, : n * nb].reshape(-1, nb, n).transpose(0, 2, 1)
-    eth = eYT[:, n * nb :]
-    # the product Y θ, formed here in double from the kernel's (rounded) Y and θ
-    prod = (
-        np.einsum("nij,nj->ni", np.abs(Y), eth)
-        + np.einsum("nij,nj->ni", eY, np.abs(th) + eth)
-        + nb * UNIT_ROUNDOFF["double"] * np.einsum("nij,nj->ni", np.abs(Y), np.abs(th))
-    )
-    reports.append(
-        _report(
-            f"{pre}_regressor (Y θ)",
-            np.einsum("nij,nj->ni", Y, th),
-            wide[f"{pre}_inverse_dynamics"],
-            narrow[f"{pre}_inverse_dynamics"],
-            prod,
-            X,
-            cond,
-            well,
-            time.perf_counter() - t1,
-        )
-    )
+    identity = f"{pre}_inverse_dynamics"
+    tau = (wide[identity], narrow[identity])
+    reports.append(_regressor_report(L, f"{pre}_regressor", inputs[identity], tau, cond, well))
     for c in L.controllers:
         reports.append(_controller_report(L, c, model, (ref, ref_double), rng, samples, precision))
     libm = _libm_only(L.undefined, precision, L.funcs)
@@ -472,6 +472,30 @@ def validate(
         str(L.folder),
         precise,
     )
+
+
+def _regressor_report(
+    L: Library, name: str, X: np.ndarray, tau: tuple[np.ndarray, np.ndarray], cond: np.ndarray, well: np.ndarray
+) -> FunctionReport:
+    """Y_b θ_b, formed here in double from the compiled regressor ``name``'s (rounded) Y and θ at the inverse
+    dynamics' inputs X, must reproduce the reference's τ (``tau``: wide and double)."""
+    t1 = time.perf_counter()
+    meta = L.funcs[name]
+    n = len(tau[0][0])
+    YT = call_batch(L, name, X)
+    nb = meta["out_sizes"][1]
+    Y = YT[:, : n * nb].reshape(-1, nb, n).transpose(0, 2, 1)
+    th = YT[:, n * nb :]
+    eYT = running_bound(meta["function"], X, L.precision)
+    eY = eYT[:, : n * nb].reshape(-1, nb, n).transpose(0, 2, 1)
+    eth = eYT[:, n * nb :]
+    prod = (
+        np.einsum("nij,nj->ni", np.abs(Y), eth)
+        + np.einsum("nij,nj->ni", eY, np.abs(th) + eth)
+        + nb * UNIT_ROUNDOFF["double"] * np.einsum("nij,nj->ni", np.abs(Y), np.abs(th))
+    )
+    got = np.einsum("nij,nj->ni", Y, th)
+    return _report(f"{name} (Y θ)", got, tau[0], tau[1], prod, X, cond, well, time.perf_counter() - t1)
 
 
 def _libm_only(undef: dict[str, list[str]], precision: str, functions: Iterable[str]) -> bool:
