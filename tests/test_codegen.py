@@ -337,3 +337,43 @@ def test_importing_underact_pins_the_blas_kernels_before_numpy_loads() -> None:
     mine = {**env, "OPENBLAS_CORETYPE": "Prescott"}
     chosen = subprocess.run([sys.executable, "-c", probe], check=True, env=mine, capture_output=True, text=True)
     assert chosen.stdout.split()[0] == "Prescott"  # a user's own choice stands
+
+
+_GENERATE_PROBE = """
+import sys, warnings
+if sys.argv[1] == "numpy-first":
+    import numpy  # noqa: F401  OpenBLAS chooses its kernels by this CPU
+import underact as ua
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    manifest = ua.generate(ua.load("furuta"), None, sys.argv[2])
+print(sorted({w.category.__name__ for w in caught}), manifest.get("design_blas"))
+print(*(w.message for w in caught), file=sys.stderr)
+"""
+
+
+@pytest.mark.parametrize("order", ["underact-first", "numpy-first"])
+def test_generate_says_when_its_design_numerics_ran_on_other_kernels(order: str, tmp_path: Path) -> None:
+    """The pin works only before NumPy loads: after it, generate reads the kernels actually loaded, warns, and
+    records them in the manifest (where the CPU picks the pinned ones anyway, nothing is said)."""
+    import os
+    import subprocess
+    import sys
+
+    from underact.derive.determinism import BLAS_CORETYPE
+
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_CORETYPE"}
+    # the kernels NumPy picks on this CPU by itself
+    native = "import numpy; from threadpoolctl import threadpool_info as t; print(t()[0].get('architecture'))"
+    own = subprocess.run([sys.executable, "-c", native], check=True, env=env, capture_output=True, text=True)
+    out = subprocess.run(
+        [sys.executable, "-c", _GENERATE_PROBE, order, str(tmp_path / "f")],
+        check=False, env=env, capture_output=True, text=True,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    warned, _, recorded = out.stdout.partition(" ")
+    if order == "underact-first" or own.stdout.strip() == BLAS_CORETYPE:
+        assert warned == "[]" and recorded.startswith("None"), out.stdout
+    else:
+        assert warned == "['DesignNotReproducible']" and "NumPy was imported before underact" in out.stderr
+        assert f"'pinned': '{BLAS_CORETYPE}'" in recorded and own.stdout.strip() in recorded

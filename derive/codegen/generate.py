@@ -17,6 +17,7 @@ import hashlib
 import json
 import os
 import re
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,6 +34,7 @@ from underact.derive.codegen.inputs import hoist_input_tests
 from underact.derive.codegen.kernel_docs import document_header, kernel_comment
 from underact.derive.controllers.hybrid import HybridMode
 from underact.derive.controllers.law import ControllerLaw, HybridSettings, StateObserver
+from underact.derive.determinism import BLAS_CORETYPE, DesignNotReproducible, design_kernels
 from underact.derive.errors import CodegenError, ModelError, OutputRefused, TemplatesMissing
 from underact.derive.model import DerivedModel, Model
 
@@ -374,6 +376,10 @@ def generate(
             "written_by": outdir.WRITER,
             "regenerate": origin,
         }
+        kernels = design_kernels()
+        if not kernels.reproducible:  # recorded only then: a pinned run's manifest is the same on every machine
+            warnings.warn(DesignNotReproducible(kernels.explain()), stacklevel=2)
+            manifest["design_blas"] = {"kernels": list(kernels.families), "pinned": BLAS_CORETYPE}
         (tmp / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
         outdir.swap_in(tmp, target)
     except jinja2.TemplateError as err:
