@@ -310,7 +310,7 @@ def test_the_stiffer_loop_holds_the_arm_against_friction_the_design_does_not_kno
 
 
 def test_the_campaign_prints_the_balance_loop_margins() -> None:
-    from underact.verify.cli import _margins
+    from underact.verify.commands.campaign import _margins
 
     text = _margins(_profile_law("furuta"))
     assert "spectral radius 0.99" in text and "modulus margin" in text and "phase ≥" in text

@@ -1,0 +1,11 @@
+"""The command line, one module per command: each ``register``s its parser and ``run``s it as a thin layer
+over the library (:mod:`underact.verify.api` and the modules it documents)."""
+
+from __future__ import annotations
+
+from types import ModuleType
+
+from underact.verify.commands import bench, build, campaign, firmware, generate, simulate, tune, validate, verify
+
+COMMANDS: tuple[ModuleType, ...] = (verify, simulate, campaign, tune, generate, validate, firmware, build, bench)
+"""In the order ``underact --help`` lists them (after ``models`` and ``derive``)."""

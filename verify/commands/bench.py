@@ -1,0 +1,93 @@
+"""``underact bench``: benchmarks printing their figures side by side with a baseline."""
+
+from __future__ import annotations
+
+import argparse
+from typing import TYPE_CHECKING
+
+from underact.derive.cli import (
+    add_lock_argument,
+)
+from underact.derive.cliargs import LINK_LIST, LINKS, integer, real
+from underact.derive.errors import UnderactError
+
+if TYPE_CHECKING:
+    pass
+
+
+SubParsers = argparse._SubParsersAction  # type: ignore[type-arg]
+
+
+def register(sub: SubParsers) -> None:
+    """Add ``underact bench`` and its options to the command line."""
+    p = sub.add_parser(
+        "bench",
+        help="run a benchmark and print its figures",
+        description="Benchmarks printing figures measured side by side.",
+    )
+    p.add_argument(
+        "what",
+        choices=["derive", "verify", "codegen", "campaign", "dynamics", "pipeline"],
+        help=(
+            "derive: planar chains N = 2…10 against sympy.physics.mechanics; verify: time of every check per model; "
+            "codegen: ns per call of the generated C vs the numpy reference; campaign: 1000 samples × 10 s of the "
+            "generated closed loop on Dask vs the numpy loop; dynamics: generated FD, ID, H vs Pinocchio's ABA, RNEA, "
+            "CRBA (the bench extra) on the Pendubot, planar chains and the models given with --model; pipeline: every "
+            "command a new user runs (derive, setpoint, verify, generate, validate, firmware) on one --model, each "
+            "one's seconds and peak memory against the targets (60 s, 4 GiB)"
+        ),
+    )
+    p.add_argument(
+        "--links",
+        type=LINK_LIST,
+        default=[2, 4, 6, 8, 10],
+        help="dynamics: planar chain sizes, comma-separated (default 2,4,6,8,10)",
+    )
+    p.add_argument(
+        "--model", action="append", default=[], metavar="FILE", help="dynamics: also a model file (URDF or TOML)"
+    )
+    p.add_argument("--passive", action="append", metavar="JOINT", help="dynamics: a passive joint of a URDF --model")
+    add_lock_argument(p)
+    p.add_argument("--near", metavar="Q", help="pipeline: the pose `setpoint --near` starts from (default: zero)")
+    p.add_argument("--iters", type=integer(1000, 100_000_000), default=200_000, help="dynamics: calls per measurement")
+    p.add_argument("--min-links", type=LINKS, default=2)
+    p.add_argument("--max-links", type=LINKS, default=10)
+    p.add_argument(
+        "--cap", type=real(0, 86400, open_low=True), default=120.0, help="time cap per sympy.physics.mechanics run [s]"
+    )
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from underact.verify.bench import bench_derive
+
+    if args.what == "derive":
+        return bench_derive(max_links=args.max_links, cap=args.cap, min_links=args.min_links)
+    if args.what == "verify":
+        from underact.verify.bench import bench_verify
+
+        return bench_verify()
+    if args.what == "codegen":
+        from underact.verify.bench import bench_codegen
+
+        return bench_codegen()
+    if args.what == "campaign":
+        from underact.verify.bench import bench_campaign
+
+        return bench_campaign()
+    if args.what == "pipeline":
+        from underact.verify.pipeline_bench import bench_pipeline
+
+        if not args.model or len(args.model) != 1:
+            raise UnderactError("bench pipeline takes one --model FILE (with its --passive and --lock options)")
+        extra = ["--passive", ",".join(args.passive)] if args.passive else []
+        for item in args.lock or ():
+            extra += ["--lock", item]
+        return bench_pipeline([args.model[0], *extra], near=args.near)
+    if args.what == "dynamics":
+        from underact.verify.dynamics_bench import BenchModel, bench_dynamics
+
+        models = [BenchModel("pendubot")] + [BenchModel(f"nlink{k}", links=k) for k in args.links]
+        models += [BenchModel(path, tuple(args.passive or ())) for path in args.model]
+        return bench_dynamics(models, iters=args.iters)
+    raise UnderactError(f"unknown benchmark {args.what!r}")  # argparse's choices keep this unreachable

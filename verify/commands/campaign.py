@@ -1,0 +1,112 @@
+"""``underact campaign``: a Monte Carlo campaign of the generated C closed loop on Dask."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from underact.derive.cliargs import integer
+from underact.derive.errors import ModelError
+
+if TYPE_CHECKING:
+    from underact.derive.controllers.law import ControllerLaw
+
+
+SubParsers = argparse._SubParsersAction  # type: ignore[type-arg]
+
+
+def register(sub: SubParsers) -> None:
+    """Add ``underact campaign`` and its options to the command line."""
+    p = sub.add_parser(
+        "campaign",
+        help="judge a controller over a Monte Carlo campaign of the generated C closed loop (Dask)",
+        description=(
+            "Run a scenario's [campaign]: every sample perturbs the plant's parameters, the initial state, the sensor "
+            "(noise, quantization, filtered velocities) and the timing (sample rate, delay) and runs the generated "
+            "controller and plant in C. Samples run on a Dask LocalCluster (one worker per core) or on --scheduler. "
+            "Writes campaign.json (per sample and totals: success rate with a 95 %% Wilson interval), plots and "
+            "report.html."
+        ),
+    )
+    p.add_argument("scenario", metavar="SCENARIO", help="built-in scenario name or scenario .toml with a [campaign]")
+    p.add_argument("--samples", type=integer(1, 1_000_000), help="override the campaign's number of samples")
+    p.add_argument("--out", metavar="DIR", help="output folder (default campaign-<name>)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler, e.g. tcp://127.0.0.1:8786")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from underact.derive.outdir import results_folder
+    from underact.verify.campaign.loop import build_library, c_sample
+    from underact.verify.campaign.report import write_report
+    from underact.verify.campaign.run import run_campaign
+    from underact.verify.campaign.spec import campaign_setup, draw
+
+    setup = campaign_setup(args.scenario, args.samples)
+    out = results_folder(Path(args.out or f"campaign-{setup.name}"))
+    blob = build_library(setup, out / "build")
+    result = run_campaign(setup, args.scheduler, progress=None, blob=blob)
+    worst = result.worst()
+    files = write_report(result, out, c_sample(blob, setup.config, draw(setup.config, worst.index)))
+    t = result.totals()
+    low, high = t["success_rate_wilson95"]
+    print(
+        f"campaign {setup.name}: {t['successes']}/{t['samples']} succeeded = {100 * t['success_rate']:.1f} % "
+        f"(95 % Wilson {100 * low:.1f}–{100 * high:.1f} %), diverged {t['diverged']}, settle-time percentiles "
+        f"{t['settle_time_percentiles_s']}, {t['seconds']:.1f} s on {t['workers']} workers ({t['scheduler']})"
+    )
+    print(f"worst sample {worst.index}: replay with underact simulate {args.scenario} --sample {worst.index}")
+    margins = _margins(setup.law)
+    if margins:
+        print(margins)
+    files += _asmc_certificate(setup, out)
+    print("wrote " + ", ".join(map(str, files)))
+    return 0
+
+
+def _margins(law: ControllerLaw) -> str:
+    """The discrete LQR's closed-loop spectral radius and margins (of a DLQR or a hybrid's balance), or ''."""
+    from underact.derive.controllers.law import DiscreteLQRSettings, HybridSettings
+
+    settings = law.settings.balance if isinstance(law.settings, HybridSettings) else law.settings
+    if not isinstance(settings, DiscreteLQRSettings):
+        return ""
+    m = dict(settings.margins)
+    text = (
+        f"discrete LQR at Ts = {settings.Ts:g} s, delay {settings.delay}: spectral radius "
+        f"{settings.spectral_radius:.6f}, R × {settings.r_scale:.3g}"
+    )
+    if m:
+        text += (
+            f"; modulus margin {m['modulus_margin']:.3f} (gain {m['gain_low']:.3g}…{m['gain_high']:.3g}, "
+            f"phase ≥ {m['phase_margin_deg_at_least']:.1f}°)"
+        )
+    return text
+
+
+def _asmc_certificate(setup: Any, out: Path) -> list[Path]:
+    """For an adaptive sliding-mode law: its δ*, σ* certified over the campaign's parameter box (printed,
+    certificate.json); nothing for other laws."""
+    from underact.derive.cache import write_atomic
+    from underact.derive.controllers.law import ASMCSettings
+    from underact.verify.properties.asmc_bounds import ANGLE_ERROR, certify_asmc
+
+    if not isinstance(setup.law.settings, ASMCSettings):
+        return []
+    own = {str(p) for p in setup.model.parameter_symbols}
+    box = {n: r for n, r in zip(setup.config.parameter_names, setup.config.relative) if r > 0 and n in own}
+    try:
+        cert = certify_asmc(setup.law, box)
+    except ModelError as err:  # the campaign's figures stand; the proof does not reach this model
+        print(f"no certificate for this law: {err}")
+        return []
+    print(
+        f"certified over ±{box} and angle errors ≤ {ANGLE_ERROR} rad: δ* = ({cert.delta_star[0]:.3g}, "
+        f"{cert.delta_star[1]:.3g}), σ* = {cert.sigma_star:.3g} (the law's σ* = {cert.law_sigma_star:g}): "
+        + ("valid" if cert.valid else "NOT valid: the proof does not cover this box")
+    )
+    path = out / "certificate.json"
+    write_atomic(path, (json.dumps(cert.as_dict(), indent=1) + "\n").encode())
+    return [path]

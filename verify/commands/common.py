@@ -1,0 +1,59 @@
+"""What several commands share: the controller options and the laws they select."""
+
+from __future__ import annotations
+
+import argparse
+from typing import TYPE_CHECKING
+
+from underact.derive.errors import UnderactError
+from underact.derive.model import Model
+
+if TYPE_CHECKING:
+    from underact.derive.controllers.law import ControllerLaw
+    from underact.derive.model import DerivedModel
+
+
+def add_controller_arguments(p: argparse.ArgumentParser) -> None:
+    """--controller and --set-point, the same on generate, validate, firmware and simulate."""
+    p.add_argument(
+        "--controller",
+        metavar="NAME",
+        help="a controller the model's profile emits (e.g. avsc_bl, lqr_hanging) or any of lqr, avsc, avsc_bl, "
+        "bangbang (default: the profile's)",
+    )
+    p.add_argument(
+        "--set-point",
+        metavar="NAME|q1=…,q2=…",
+        help="a named set point of the model, or every coordinate's value (numbers or expressions: pi/2-0.3)",
+    )
+
+
+def chosen_laws(model: Model, args: argparse.Namespace) -> list[ControllerLaw]:
+    """The controllers a command emits: the request's (or the profile's), each AVSC's bounding basis certified."""
+    from underact.derive.controllers.request import ControllerRequest, requested_laws
+    from underact.verify.properties.bounds import certify_avsc
+
+    laws = requested_laws(model, ControllerRequest(args.controller, args.set_point))
+    for law in laws:
+        certify_avsc(law)
+    return laws
+
+
+def default_law(model: DerivedModel) -> ControllerLaw:
+    """What ``simulate MODEL`` runs without --controller: the profile's first LQR, else its first controller."""
+    from underact.derive.controllers.law import ControllerFamily
+
+    laws = chosen_laws(model, argparse.Namespace(controller=None, set_point=None))
+    if not laws:
+        raise UnderactError(
+            f"model {model.name} carries no controller: give --controller lqr --set-point NAME|q1=…, or a named set "
+            "point that is a stabilizable equilibrium"
+        )
+    return next((law for law in laws if law.family is ControllerFamily.LQR), laws[0])
+
+
+def report_source(scenario: str) -> str:
+    """The scenario's source as load_scenario names it (a file path, or "scenario NAME")."""
+    from underact.verify.closedloop.scenario import load_scenario
+
+    return load_scenario(scenario)[1]

@@ -1,0 +1,88 @@
+"""``underact firmware``: cross-compile the controller for the Cortex-M4F and run it under QEMU."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from underact.derive.cli import (
+    add_model_arguments,
+    derive_args,
+)
+from underact.derive.cliargs import real
+from underact.derive.progress import TerminalProgress
+from underact.verify.commands.common import add_controller_arguments, chosen_laws
+
+if TYPE_CHECKING:
+    pass
+
+
+SubParsers = argparse._SubParsersAction  # type: ignore[type-arg]
+
+
+def register(sub: SubParsers) -> None:
+    """Add ``underact firmware`` and its options to the command line."""
+    p = sub.add_parser(
+        "firmware",
+        help="cross-compile the controller for Cortex-M4F and run it under QEMU",
+        description=(
+            "Cross-compile the generated controller and dynamics with arm-none-eabi-gcc (Cortex-M4F, hard float), run "
+            "a test image on "
+            "qemu-system-arm with semihosting: reference vectors, a closed loop, stack and instruction counts; writes "
+            "DIR/report.json."
+        ),
+    )
+    add_model_arguments(p)
+    add_controller_arguments(p)
+    p.add_argument("--precision", choices=["float", "double", "both"], default="float")
+    p.add_argument("--board", default="mps2-an386", choices=["mps2-an386"])
+    p.add_argument(
+        "--loop-offset",
+        type=real(-10, 10),
+        metavar="RAD",
+        help="start the 2 s closed loop this far from the set point (default 0.05; an AVSC: from rest)",
+    )
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+
+    from underact.verify.compiled.firmware import firmware
+
+    model = derive_args(args)
+    ok = True
+    for precision in ["float", "double"] if args.precision == "both" else [args.precision]:
+        out = Path(args.out) / precision if args.precision == "both" else Path(args.out)
+        laws = chosen_laws(model, args)
+        asked = laws[0].name if (args.controller or args.set_point) else None  # None: firmware's default choice
+        progress = TerminalProgress(f"firmware {model.name} [{precision}]")
+        r = firmware(
+            model, out, asked, precision, args.board, loop_offset=args.loop_offset, laws=laws, progress=progress
+        )
+        progress.done()
+        ok &= r.passed
+        print(f"{model.name} {r.controller} [{precision}] on {r.board} (QEMU):")
+        print(
+            f"  text_bytes {r.text_bytes}  data_bytes {r.data_bytes}  bss_bytes {r.bss_bytes}  "
+            f"(controller + dynamics objects); image {r.image}"
+        )
+        print(f"  stack_bytes painted {r.stack_bytes.painted}, -fstack-usage chain {r.stack_bytes.stack_usage_su}")
+        print(
+            f"  instructions_per_step {r.instructions_per_step}  forward_dynamics {r.forward_dynamics_instructions} "
+            f"instructions per call  soft_double {r.soft_double}"
+        )
+        loop = r.closed_loop
+        print(
+            f"  max_rel_error {r.max_rel_error:.3g} (vectors vs host double reference); "
+            f"closed loop {loop.seconds:g} s: max angle difference {loop.max_angle_difference_rad:.3g} rad "
+            f"(tolerance {loop.tolerance_rad:g}), max velocity difference {loop.max_velocity_difference:.3g} "
+            f"rad/s (tolerance {loop.velocity_tolerance:g})"
+        )
+        print(f"  passed {r.passed}  (report: {out / 'report.json'})")
+        if args.json:
+            print(json.dumps(r.as_dict(), indent=2))
+    return 0 if ok else 1

@@ -1,0 +1,68 @@
+"""``underact tune``: choose a hybrid controller's swing-up and catch settings by campaigns."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from underact.derive.cliargs import integer
+from underact.verify.commands.common import report_source
+
+if TYPE_CHECKING:
+    pass
+
+
+SubParsers = argparse._SubParsersAction  # type: ignore[type-arg]
+
+
+def register(sub: SubParsers) -> None:
+    """Add ``underact tune`` and its options to the command line."""
+    p = sub.add_parser(
+        "tune",
+        help="choose a hybrid controller's swing-up and catch settings by campaigns",
+        description=(
+            "Search a hybrid scenario's swing-up gains (k_energy, kp, kd), energy offset, catch factor and "
+            "hysteresis: a seeded Latin hypercube of candidates around the scenario's settings runs --samples "
+            "campaign samples each on a tuning seed, the best --keep run three times as many on another, and the "
+            "winner and the original settings then run the scenario's own campaign side by side. Writes the tuned "
+            "scenario (TOML, the figures in its header) and the search (JSON)."
+        ),
+    )
+    p.add_argument("scenario", metavar="SCENARIO", help="built-in scenario name or scenario .toml (hybrid controller)")
+    p.add_argument("--candidates", type=integer(1, 1000), default=16, help="candidates besides the scenario's own")
+    p.add_argument("--samples", type=integer(1, 100_000), default=100, help="campaign samples per candidate")
+    p.add_argument("--keep", type=integer(1, 100), default=4, help="finalists re-run on a second tuning seed")
+    p.add_argument(
+        "--validate-samples", type=integer(1, 1_000_000), help="samples of the validation (default: the campaign's)"
+    )
+    p.add_argument(
+        "--tuning-seed",
+        type=integer(0, 2**31),
+        help="seed of the first stage, the next one for the second (default: the campaign's seed + 1000 and + 2000, "
+        "or for a file tune wrote, the seeds after its own)",
+    )
+    p.add_argument("--out", metavar="FILE", help="the tuned scenario (default <scenario>-tuned.toml; .json beside)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler, e.g. tcp://127.0.0.1:8786")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from underact.verify.campaign.tune import check_outputs, print_report, tune, write_search, write_tuned
+
+    stem = Path(args.scenario).stem if args.scenario.endswith(".toml") else args.scenario
+    out = Path(args.out) if args.out else Path(f"{stem}-tuned.toml")
+    check_outputs(out)  # before minutes of campaigns, not after
+    report, tuned = tune(
+        args.scenario,
+        args.candidates,
+        args.samples,
+        args.keep,
+        args.validate_samples,
+        args.scheduler,
+        tuning_seed=args.tuning_seed,
+    )
+    write_search(report, out.with_suffix(".json"))
+    write_tuned(report, tuned, report_source(args.scenario), out)
+    print_report(report)
+    return 0
