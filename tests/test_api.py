@@ -108,3 +108,28 @@ def test_the_recursive_path_through_the_library() -> None:
     assert law.model is model and len(law.reference) == 7
     with pytest.raises(ModelError, match=r"simulate.*needs the closed form"):
         ua.simulate(model, law)
+
+
+def test_the_main_job_is_a_function_that_prints_nothing(tmp_path: Path, capfd: pytest.CaptureFixture[str]) -> None:
+    report = ua.build(["cartpole", ua.load("acrobot")], stages=ua.Stage.CODEGEN, out=tmp_path, validate_samples=2000)
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""
+    assert report.passed and [m.name for m in report.models] == ["cartpole", "acrobot"]
+    assert [(r.model, r.precision) for r in report.validations] == [
+        ("cartpole", "double"), ("cartpole", "float"), ("acrobot", "double"), ("acrobot", "float"),
+    ]  # fmt: skip
+    assert (tmp_path / "generated" / "cartpole" / "manifest.json").is_file() and not report.checks
+    assert "2 models" in repr(report) and "passed" in repr(report)
+
+
+def test_a_failed_required_check_fails_the_job() -> None:
+    from dataclasses import replace
+
+    import sympy as sp
+
+    good = ua.load("acrobot")
+    H = sp.Matrix(good.H)
+    H[0, 1] = H[0, 1] + sp.sin(good.coordinates[1]) / 10  # no longer symmetric
+    broken = replace(good, H=H)
+    report = ua.build([broken], stages=ua.Stage.VERIFY, samples=2000)
+    assert not report.passed and any(f.startswith("verify acrobot: ") for f in report.failures), report.failures

@@ -18,7 +18,6 @@ from underact.derive.errors import UnderactError
 from underact.derive.version import __version__
 from underact.verify.commands import COMMANDS
 
-
 DESCRIPTION = (
     "underact — symbolic models, property certificates, controllers and firmware-ready C for underactuated "
     "manipulators. `underact COMMAND --help` shows a command's options; `underact build` runs the main job."

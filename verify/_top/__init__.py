@@ -19,14 +19,18 @@ from underact.verify.api import (
     validate,
     verify,
 )
+from underact.verify.pipeline import BuildReport, Stage, build
 
 __all__ = [
+    "BuildReport",
     "DerivedModel",
     "Model",
     "RecursiveModel",
     "Simulation",
+    "Stage",
     "VerifyReport",
     "__version__",
+    "build",
     "campaign",
     "controller",
     "firmware",

@@ -3,18 +3,15 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 from typing import TYPE_CHECKING
 
-from underact.derive.cli import (
-    derive_spec,
-    table,
-)
+from underact.derive.cli import table
 from underact.derive.cliargs import SAMPLES
-from underact.derive.models import BUILTINS, get
+from underact.derive.progress import TerminalProgress
+from underact.verify.pipeline import BuildReport, Stage, build
 
 if TYPE_CHECKING:
-    pass
+    from underact.verify.compiled.validate import ValidationReport
 
 
 SubParsers = argparse._SubParsersAction  # type: ignore[type-arg]
@@ -51,84 +48,69 @@ def register(sub: SubParsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """derive → verify → simulate for the built-ins; non-zero exit if a step fails."""
-    from underact.verify.closedloop.scenario import builtin_scenarios, run_scenario
-    from underact.verify.properties.checks import FAIL, Context, run_checks
-
-    failed: list[str] = []
-    rows: list[dict[str, object]] = []
-    models = {}
-    for name in BUILTINS:
-        model = derive_spec(get(name), use_cache=not args.no_cache)
-        models[name] = model
-        rows.append(model.summary_row())
-    print("== derive")
-    print(table(rows))
-    if not args.skip_verify:
-        vrows = []
-        for model in models.values():
-            results = run_checks(Context(model, samples=args.samples))
-            row: dict[str, object] = {"model": model.name}
-            row.update({r.name: r.status for r in results})
-            row["seconds"] = f"{sum(r.seconds for r in results):.1f}"
-            vrows.append(row)
-            failed += [f"verify {model.name}: {r.name}" for r in results if r.status == FAIL]
-        print("\n== verify (pass/warn/fail; details: underact verify MODEL)")
-        print(table(vrows))
-    if not args.skip_codegen:
-        import tempfile
-
-        from underact.derive.codegen.functions import c_name
-        from underact.derive.codegen.generate import generate
-        from underact.verify.compiled.validate import validate
-
-        base = Path(args.out) / "generated" if args.out else Path(tempfile.mkdtemp(prefix="underact-build-"))
-        crows: list[dict[str, object]] = []
-        for model in models.values():
-            generate(model, base / c_name(model.name))
-            for precision in ("double", "float"):
-                r = validate(model, precision, args.validate_samples, folder=base / f"validate-{precision}")
-                worst = r.worst()
-                crows.append(
-                    {
-                        "model": model.name,
-                        "precision": precision,
-                        "functions": len(r.functions),
-                        "worst error/bound": f"{worst.max_error_to_bound:.3f}",
-                        "worst function": worst.name,
-                        "libm only": "yes" if r.libm_only else "NO",
-                        "ok": "yes" if r.passed else "NO",
-                    }
-                )
-                if not r.passed:
-                    failed += [
-                        f"validate {model.name} [{precision}]: {f.name}" for f in r.functions if not f.passed
-                    ] or [f"validate {model.name} [{precision}]: nm -u"]
-        print(
-            f"\n== generate + validate (C in {base}; {args.validate_samples} samples per function; full runs: underact "
-            "validate MODEL)"
-        )
-        print(table(crows))
-    if not args.skip_simulate:
-        srows: list[dict[str, object]] = []
-        for scn in builtin_scenarios():
-            out = Path(args.out) / scn if args.out else None
-            run = run_scenario(scn, out, say=lambda s: None)
-            for v in run.verdicts:
-                srows.append(
-                    {
-                        "scenario": scn,
-                        "claim": v.claim,
-                        "verdict": v.status,
-                        "converged": "yes" if v.converged else "NO",
-                    }
-                )
-                if not v.converged:
-                    failed.append(f"simulate {scn}: '{v.claim}' not converged")
-        print("\n== simulate: the paper's claims, measured (details: underact simulate SCENARIO --out DIR)")
-        print(table(srows))
-    if failed:
-        print("\nFAILED: " + "; ".join(failed))
+    """:func:`underact.verify.pipeline.build` with a progress line, then its tables; exit 1 if a step failed."""
+    stages = Stage.ALL
+    for skipped, stage in (
+        (args.skip_verify, Stage.VERIFY),
+        (args.skip_codegen, Stage.CODEGEN),
+        (args.skip_simulate, Stage.SIMULATE),
+    ):
+        if skipped:
+            stages &= ~stage
+    progress = TerminalProgress("build")
+    report = build(
+        stages=stages,
+        out=args.out,
+        samples=args.samples,
+        validate_samples=args.validate_samples,
+        use_cache=not args.no_cache,
+        progress=progress,
+    )
+    progress.done()
+    print_build(report, args.validate_samples)
+    if report.failures:
+        print("\nFAILED: " + "; ".join(report.failures))
         return 1
     print("\nbuild OK (a claim that fails is a finding about the paper, not a build failure)")
     return 0
+
+
+def print_build(report: BuildReport, validate_samples: int) -> None:
+    """The job's tables, one per stage that ran."""
+    print("== derive")
+    print(table([model.summary_row() for model in report.models]))
+    if report.checks:
+        rows: list[dict[str, object]] = []
+        for name, results in report.checks.items():
+            row: dict[str, object] = {"model": name, **{r.name: r.status for r in results}}
+            row["seconds"] = f"{sum(r.seconds for r in results):.1f}"
+            rows.append(row)
+        print("\n== verify (pass/warn/fail; details: underact verify MODEL)")
+        print(table(rows))
+    if report.generated is not None:
+        print(
+            f"\n== generate + validate (C in {report.generated}; {validate_samples} samples per function; full runs: "
+            "underact validate MODEL)"
+        )
+        print(table([_validation_row(r) for r in report.validations]))
+    if report.scenarios:
+        print("\n== simulate: the paper's claims, measured (details: underact simulate SCENARIO --out DIR)")
+        rows = [
+            {"scenario": name, "claim": v.claim, "verdict": v.status, "converged": "yes" if v.converged else "NO"}
+            for name, run in report.scenarios.items()
+            for v in run.verdicts
+        ]
+        print(table(rows))
+
+
+def _validation_row(r: ValidationReport) -> dict[str, object]:
+    worst = r.worst()
+    return {
+        "model": r.model,
+        "precision": r.precision,
+        "functions": len(r.functions),
+        "worst error/bound": f"{worst.max_error_to_bound:.3f}",
+        "worst function": worst.name,
+        "libm only": "yes" if r.libm_only else "NO",
+        "ok": "yes" if r.passed else "NO",
+    }
