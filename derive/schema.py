@@ -10,6 +10,7 @@ naming the field, the value and the fix (an unknown key gets the nearest valid o
 from __future__ import annotations
 
 import difflib
+import typing
 from collections.abc import Mapping
 from typing import Annotated, Any, TypeVar
 
@@ -35,56 +36,74 @@ class Table(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
 
 
-def _where(loc: tuple[int | str, ...]) -> str:
-    out = ""
-    for part in loc:
-        if isinstance(part, int):
-            out += f"[{part}]"
-        elif part in ("function-after", "function-before", "function-wrap") or str(part).startswith("literal["):
-            continue
-        else:
-            out += f".{part}" if out else str(part)
-    return out
+def _models_in(annotation: Any) -> list[type[BaseModel]]:
+    """The tables an annotation holds (a table, an optional one, a union of them, a list or map of them)."""
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return [annotation]
+    found: list[type[BaseModel]] = []
+    for arg in typing.get_args(annotation):
+        found += [m for m in _models_in(arg) if m not in found]
+    return found
 
 
-def _fields_at(schema: type[BaseModel], loc: tuple[int | str, ...]) -> list[str]:
-    """The keys the schema allows at the table that holds ``loc``'s last key."""
-    table: Any = schema
-    for part in loc[:-1]:
+def _tags(model: type[BaseModel]) -> tuple[Any, ...]:
+    """The values of a union member's ``type`` (its discriminator), if it is a Literal."""
+    field = model.model_fields.get("type")
+    return typing.get_args(field.annotation) if field is not None else ()
+
+
+def _walk(schema: type[BaseModel], loc: tuple[int | str, ...]) -> tuple[str, list[str]]:
+    """``loc`` as the user's path (``controller.r_weight``: without pydantic's validator steps and union tags),
+    and the keys the schema allows at the table holding its last key."""
+    tables: list[type[BaseModel]] = [schema]
+    shown = ""
+    for k, part in enumerate(loc):
         if isinstance(part, int):
+            shown += f"[{part}]"
             continue
-        field = table.model_fields.get(part) if isinstance(table, type) and issubclass(table, BaseModel) else None
-        if field is None:
-            return []
-        inner = field.annotation
-        for candidate in getattr(inner, "__args__", ()) or (inner,):
-            if isinstance(candidate, type) and issubclass(candidate, BaseModel):
-                inner = candidate
-                break
-            for sub in getattr(candidate, "__args__", ()):
-                if isinstance(sub, type) and issubclass(sub, BaseModel):
-                    inner = sub
-        table = inner
-    return list(table.model_fields) if isinstance(table, type) and issubclass(table, BaseModel) else []
+        if part in ("function-after", "function-before", "function-wrap") or str(part).startswith("literal["):
+            continue
+        chosen = [t for t in tables if part in _tags(t)] if len(tables) > 1 else []
+        if chosen:  # a discriminated union's tag: the member it picks
+            tables = chosen
+            continue
+        shown += f".{part}" if shown else str(part)
+        if k == len(loc) - 1:
+            break
+        inner: list[type[BaseModel]] = []
+        for table in tables:
+            field = table.model_fields.get(str(part))
+            if field is not None:
+                inner += _models_in(field.annotation)
+        tables = inner
+    allowed = [key for table in tables[:1] for key in table.model_fields]
+    return shown, allowed
 
 
 def model_error(err: ValidationError, schema: type[BaseModel], source: str) -> ModelError:
     """The first violation as a ModelError naming the field; an unknown key gets the nearest valid one."""
     first = err.errors(include_url=False)[0]
     loc = tuple(first["loc"])
-    where = _where(loc) or "(top level)"
+    where, allowed = _walk(schema, loc)
+    where = where or "(top level)"
     value = first.get("input")
     shown = value if isinstance(value, (int, float, str, bool)) and len(repr(value)) < 80 else None
     if first["type"] in ("extra_forbidden", UNKNOWN_KEY):
         context = first.get("ctx") or {}
         if first["type"] == UNKNOWN_KEY:
             loc, allowed = (*loc, context["key"]), list(context["allowed"])
-            where = _where(loc)
-        else:
-            allowed = _fields_at(schema, loc)
+            where = _walk(schema, loc)[0]
         near = difflib.get_close_matches(str(loc[-1]), allowed, n=1, cutoff=0.6)
         hint = f"did you mean {near[0]!r}? " if near else ""
         return ModelError("unknown key", field=where, source=source, hint=hint + f"allowed here: {', '.join(allowed)}")
+    if first["type"] in ("union_tag_invalid", "union_tag_not_found"):  # a table whose ``type`` picks its schema
+        context = first.get("ctx") or {}
+        key = f"{where}.{str(context.get('discriminator', 'type')).strip(chr(39))}"
+        if first["type"] == "union_tag_not_found":
+            return ModelError("required key is missing", field=key, source=source)
+        return ModelError(
+            f"Input should be {context.get('expected_tags', '')}", field=key, value=context.get("tag"), source=source
+        )
     if first["type"] == "missing":
         return ModelError("required key is missing", field=where, source=source)
     message = str(first["msg"]).removeprefix("Value error, ")

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import csv
 import json
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
@@ -18,37 +18,21 @@ from typing import Any
 
 import numpy as np
 
-from underact.derive.controllers.asmc import asmc, corner_poles
-from underact.derive.controllers.avsc import (
-    AVSCOptions,
-    BoundingBasis,
-    K5Term,
-    SigmaLaw,
-    avsc,
-    avsc_furuta,
-    avsc_pendubot,
-)
-from underact.derive.controllers.estimator import with_state_observer, with_velocity_estimate
 from underact.derive.controllers.law import (
     AVSCSettings,
     ControllerFamily,
     ControllerLaw,
-    EnergyShaping,
-    SwingUpGains,
-    Switching,
 )
-from underact.derive.controllers.lqr import dlqr, lqr
 from underact.derive.controllers.supervisor import BALANCE, Supervisor
-from underact.derive.controllers.swingup import bang_bang, energy_swingup, spong_pfl
+from underact.derive.controllers.tables import AVSCTable, FamilyTable, HybridTable, controller_table
 from underact.derive.datafile import parse_toml, read_text
 from underact.derive.errors import ModelError
 from underact.derive.model import DerivedModel
 from underact.derive.models import load as load_model_source
 from underact.derive.numeric import PlantFunctions
-from underact.derive.profile import AVSCDesign, HybridDesign, state_box
-from underact.derive.toml_model import check_keys
+from underact.derive.profile import HybridDesign
 from underact.verify.closedloop.claims import ClaimKind, Verdict, agree, measure
-from underact.verify.closedloop.schema import CONTROLLER_KEYS, validate_scenario
+from underact.verify.closedloop.schema import ScenarioFile, validate_scenario
 from underact.verify.closedloop.simulate import (
     DIVERGED_SPEED,
     ClosedLoop,
@@ -115,191 +99,24 @@ def _extended(data: dict[str, Any], source: str) -> dict[str, Any]:
     return {**base, **{k: v for k, v in data.items() if k != "extends"}}
 
 
-def _options(raw: Mapping[str, Any], default: AVSCOptions) -> AVSCOptions:
-    conv: dict[str, type[SigmaLaw] | type[K5Term] | type[Switching]] = {
-        "sigma_law": SigmaLaw,
-        "k5_term": K5Term,
-        "switching": Switching,
-    }
-    kw: dict[str, Any] = {}
-    for k, v in raw.items():
-        if k not in AVSCOptions.__dataclass_fields__:
-            raise ModelError(
-                "unknown AVSC option",
-                field=f"controller.options.{k}",
-                value=v,
-                hint=f"options: {', '.join(AVSCOptions.__dataclass_fields__)}",
-            )
-        try:
-            kw[k] = conv[k](v) if k in conv else v
-        except ValueError:
-            raise ModelError(
-                "invalid value",
-                field=f"controller.options.{k}",
-                value=v,
-                hint=f"one of {[member.value for member in conv[k]]}",
-            ) from None
-    return replace(default, **kw)
-
-
 def build_controller(
-    model: DerivedModel, spec: Mapping[str, Any], set_point: list[float], where: str = "controller"
+    model: DerivedModel, spec: Mapping[str, Any] | FamilyTable, set_point: list[float], where: str = "controller"
 ) -> ControllerLaw:
-    """The law a scenario's ``[controller]`` (or ``[swing_up]``) table describes; with ``velocity_filter_hz``,
-    its velocities are estimated in the controller from the angles, with ``observer`` its whole state
-    (derive.controllers.estimator)."""
-    law = _build_controller(model, spec, set_point, where)
-    observer = spec.get("observer")
-    if observer is not None:
-        if spec.get("velocity_filter_hz") is not None:
-            raise ModelError(
-                "a controller estimates its velocities one way: velocity_filter_hz or observer, not both",
-                field=f"{where}.observer",
-                hint="remove velocity_filter_hz (the observer estimates the velocities) or the observer table",
-            )
-        delay = observer.get("delay_steps", spec.get("delay_steps", 0))
-        return with_state_observer(
-            law, float(spec.get("Ts", 1e-3)), int(delay), float(observer["measurement_noise"]),
-            float(observer["process_torque"]),
-        )  # fmt: skip
-    if spec.get("velocity_filter_hz") is not None and law.velocity_estimate is None:
-        law = with_velocity_estimate(law, float(spec["velocity_filter_hz"]), float(spec.get("Ts", 1e-3)))
-    return law
+    """The law a scenario's ``[controller]`` (or ``[swing_up]``) table describes (its family's table,
+    :mod:`underact.derive.controllers.tables`, checked first if given as parsed data)."""
+    table = spec if isinstance(spec, FamilyTable) else controller_table(spec, "scenario", where)
+    return table.build(model, set_point, where)
 
 
-def hybrid_design(model: DerivedModel, spec: Mapping[str, Any], where: str = "controller") -> HybridDesign:
+def hybrid_design(
+    model: DerivedModel, spec: Mapping[str, Any] | HybridTable, where: str = "controller"
+) -> HybridDesign:
     """The hybrid design a ``[controller]`` table of type hybrid gives: the model profile's design with the
-    table's keys replacing its fields (without a profile design, or with one for another parameter set than the
-    model's, u_max is required)."""
-    base = model.profile.hybrid
-    if base is not None and base.parameter_set not in (None, model.parameter_set):
-        base = None  # designed for another parameter set
-    if base is None:
-        if spec.get("u_max") is None:
-            raise ModelError(
-                "a hybrid controller needs the actuator limit (this model's profile has no hybrid design)",
-                field=f"{where}.u_max",
-                hint="u_max = … [N·m or N]",
-            )
-        base = HybridDesign(u_max=float(spec["u_max"]), q_weights=(1.0,) * (2 * model.n), velocity_filter_hz=None)
-    gains = dict(spec.get("gains", {}))
-    known = set(SwingUpGains.__dataclass_fields__) - {"energy"}
-    for key in gains:
-        if key not in known:
-            raise ModelError(
-                "unknown swing-up gain", field=f"{where}.gains.{key}", hint=f"gains: {', '.join(sorted(known))}"
-            )
-    numbers: dict[str, Any] = {k: float(v) for k, v in gains.items()}
-    swing = replace(base.swing, **numbers)
-    if "energy" in spec:
-        swing = replace(swing, energy=EnergyShaping(spec["energy"]))
-    changes: dict[str, Any] = {"swing": swing}
-    for key, name, kind in (
-        ("u_max", "u_max", float),
-        ("r_weight", "r_weight", float),
-        ("catch_factor", "catch_factor", float),
-        ("hysteresis", "hysteresis", float),
-        ("Ts", "Ts", float),
-        ("delay_steps", "delay", int),
-        ("velocity_filter_hz", "velocity_filter_hz", float),
-    ):
-        if key in spec:
-            changes[name] = kind(spec[key])
-    if "q_weights" in spec:
-        changes["q_weights"] = tuple(float(v) for v in spec["q_weights"])
-    if "catch" in spec:
-        changes["catch_box"] = {str(k): float(v) for k, v in spec["catch"].items()}
-    if "integral" in spec:
-        changes["integral"] = {str(k): float(v) for k, v in spec["integral"].items()}
-    if "tight_q_weights" in spec:
-        changes["tight_q_weights"] = tuple(float(v) for v in spec["tight_q_weights"])
-    if "tight_r_weight" in spec:
-        changes["tight_r_weight"] = float(spec["tight_r_weight"])
-    return replace(base, **changes)
-
-
-def _build_controller(
-    model: DerivedModel, spec: Mapping[str, Any], set_point: list[float], where: str = "controller"
-) -> ControllerLaw:
-    kind = spec.get("type")
-    if kind not in CONTROLLER_KEYS:
-        raise ModelError("unknown controller type", field=f"{where}.type", value=kind, hint=", ".join(CONTROLLER_KEYS))
-    check_keys(spec, CONTROLLER_KEYS[kind], where, required=("type",))
-    gains = dict(spec.get("gains", {}))
-    if kind == "avsc":
-        # the general AVSC (2.11)–(2.16) for any model with passive joints: the model's design, else the general basis
-        design = model.profile.avsc or AVSCDesign()
-        basis = BoundingBasis(spec["basis"]) if "basis" in spec else design.basis
-        options = _options(spec.get("options", {}), design.options)
-        return avsc(model, basis, options, {**design.gains, **gains})
-    if kind == "avsc-pendubot":
-        return avsc_pendubot(model, _options(spec.get("options", {}), AVSCOptions()), gains)
-    if kind == "avsc-furuta":
-        return avsc_furuta(model, _options(spec.get("options", {}), AVSCOptions(k5_term=K5Term.S2)), gains)
-    if kind == "lqr":
-        n2 = 2 * model.n
-        qw = spec.get("q_weights", [1.0] * n2)
-        Q = np.diag(np.asarray(qw, float)) if len(qw) == n2 else None
-        if Q is None:
-            raise ModelError(f"q_weights needs {n2} entries", field=f"{where}.q_weights", value=qw)
-        R = np.eye(model.m) * float(spec.get("r_weight", 1.0))
-        return lqr(model, set_point, Q, R, spec.get("u_max"))
-    if kind == "hybrid":
-        return hybrid_design(model, spec, where).law(model, set_point)
-    if kind == "asmc":
-        n2 = 2 * model.n
-        qw = spec.get("q_weights", [1.0] * n2)
-        if len(qw) != n2:
-            raise ModelError(f"q_weights needs {n2} entries", field=f"{where}.q_weights", value=qw)
-        known = {"k_s", "epsilon", "Gamma_1", "Gamma_2", "gamma_xi", "leakage", "sigma_star"}
-        for key in gains:
-            if key not in known:
-                raise ModelError("unknown gain", field=f"{where}.gains.{key}", hint=", ".join(sorted(known)))
-        g = {key: float(v) for key, v in gains.items()}
-        poles, corners = spec.get("sliding_poles"), None
-        if isinstance(poles, Mapping):
-            box = {str(k): float(v) for k, v in poles["box"].items()}
-            corners = corner_poles(model, set_point, box, float(poles.get("spread_limit", 0.5)))
-            poles = corners.poles
-        law = asmc(
-            model, set_point, np.diag(qw), np.eye(model.m) * float(spec.get("r_weight", 1.0)),
-            k=g.get("k_s", 5.0), epsilon=g.get("epsilon", 0.05),
-            gamma=(g.get("Gamma_1", 1.0), g.get("Gamma_2", 0.1)), gamma_xi=g.get("gamma_xi", 0.1),
-            leakage=g.get("leakage", 0.01), sigma_star=g.get("sigma_star", 0.3), u_max=spec.get("u_max"),
-            pole_scale=float(spec.get("pole_scale", 1.0)),
-            poles=[float(v) for v in poles] if poles is not None else None,
-        )  # fmt: skip
-        if corners is None:
-            return law
-        return replace(
-            law,
-            description=(
-                f"{law.description}; poles chosen for the {corners.corners} corners of ±{box}: slowest corner pole "
-                f"{corners.slowest:.3g} /s, input-gain spread {corners.input_gain_spread:.3g}"
-            ),
-        )
-    if kind == "dlqr":
-        n2 = 2 * model.n
-        qw = spec.get("q_weights", [1.0] * n2)
-        if len(qw) != n2:
-            raise ModelError(f"q_weights needs {n2} entries", field=f"{where}.q_weights", value=qw)
-        R = np.eye(model.m) * float(spec.get("r_weight", 1.0))
-        catch = state_box(model, spec.get("catch"), f"{where}.catch")
-        Ts, delay = float(spec.get("Ts", 1e-3)), int(spec.get("delay_steps", 0))
-        return dlqr(model, set_point, Ts, delay, np.diag(qw), R, spec.get("u_max"), catch)
-    if kind == "bangbang":
-        return bang_bang(model, **{k.replace("_swing", ""): v for k, v in gains.items()})
-    if kind == "energy":
-        up = spec.get("upright") or {str(q): v for q, v in zip(model.coordinates, set_point)}
-        return energy_swingup(model, up, gains.get("k_energy", 1.0), spec.get("u_max", 0.1))
-    if kind == "pfl":
-        return spong_pfl(model, **gains)
-    raise ModelError(
-        "unknown controller type",
-        field=f"{where}.type",
-        value=kind,
-        hint=", ".join(CONTROLLER_KEYS),
-    )
+    table's keys replacing its fields (:meth:`HybridTable.design`)."""
+    table = spec if isinstance(spec, HybridTable) else controller_table(spec, "scenario", where)
+    if not isinstance(table, HybridTable):
+        raise ModelError("not a hybrid controller", field=f"{where}.type", value=spec.get("type"))  # type: ignore[union-attr]
+    return table.design(model, where)  # type: ignore[no-any-return]
 
 
 @dataclass
@@ -514,91 +331,21 @@ def run_scenario_data(
 ) -> ScenarioRun:
     """Run a scenario given as data (a parsed scenario file); law: the balance controller, instead of
     the one ``[controller]`` describes; model: the derived model, instead of the one ``model`` names
-    (e.g. a URDF with its passive joints from the command line)."""
+    (e.g. a URDF with its passive joints from the command line). ``say`` hears every line of the account."""
     if out is not None:
         from underact.derive.outdir import results_folder
 
         out = results_folder(out)  # refused before the run, not after it
-    try:
-        validate_scenario(data, source)  # keys, types, ranges and sizes (verify.closedloop.schema)
-        if model is None:
-            model = _derive(data, Path(source).parent if Path(source).is_file() else None)
-        coords = [str(q) for q in model.coordinates]
-        state_names = coords + [str(v) for v in model.velocities]
-        x0 = _vector(model, data.get("initial_state", {}), state_names, "initial_state")
-        set_point = set_point_vector(model, data.get("set_point", {}))
-        cspec = data.get("controller", {})
-        law = law if law is not None else build_controller(model, cspec, set_point)
-        c0 = law.initial_state(cspec.get("initial_state", {}))
-        swing = sup = None
-        if "swing_up" in data:
-            swing = build_controller(model, data["swing_up"], set_point, "swing_up")
-            sv = data.get("supervisor", {})
-            watch = sv.get("watch", str(model.coordinates[model.passive[0]]))
-            if watch not in coords:
-                raise ModelError("unknown coordinate", field="supervisor.watch", value=watch)
-            sup = Supervisor(
-                coords.index(watch),
-                float(sv.get("upright", 0.0)),
-                float(sv.get("threshold", 0.8)),
-                float(sv.get("hysteresis", 0.0)),
-            )
-        solver = SolverConfig(**data.get("solver", {}))
-    except (KeyError, TypeError) as err:
-        raise ModelError(f"malformed scenario: {err}", source=source) from err
-    except ModelError as err:
-        raise err.with_source(source) from None
-    t_final = float(data.get("t_final", 10.0))
-    plant = PlantFunctions(model)
-    loop = ClosedLoop(plant, CompiledLaw(law, set_point), CompiledLaw(swing, set_point) if swing else None, sup)
-
-    choices = [
-        f"scenario {data.get('name', name)} ({source}): {data.get('description', '')}",
-        f"model {model.name}, parameter set {model.parameter_set}",
-        f"initial state {dict(zip(state_names, x0))}; set point {dict(zip(coords, set_point))}",
-        f"controller: {law.description}",
-        "gains: " + ", ".join(f"{k} = {v:g}" for k, v in zip(law.gain_names, law.gain_vector())),
-        "initial controller state: " + (", ".join(f"{k} = {v:g}" for k, v in zip(law.state_names, c0)) or "none"),
-    ]
-    if swing is not None and sup is not None:
-        choices.append(
-            f"swing-up: {swing.description}; gains "
-            + ", ".join(f"{k} = {v:g}" for k, v in zip(swing.gain_names, swing.gain_vector()))
-        )
-        choices.append(
-            f"supervisor: balance while |{coords[sup.passive_index]} − {sup.upright:g}| ≤ {sup.threshold:g} rad, "
-            f"hysteresis {sup.hysteresis:g} rad"
-        )
-    sampled = law.velocity_estimate
-    if sampled is not None:
-        choices.append(
-            f"solver: the law is sampled (it estimates its velocities or state every Ts = {sampled.Ts:g} s): "
-            "zero-order hold at "
-            f"that rate, plant RK4 with {ZOH_SUBSTEPS} steps per sample, t_final {t_final:g} s; convergence rerun "
-            f"with {ZOH_SUBSTEPS * ZOH_REFINE}"
-        )
-    else:
-        choices.append(
-            f"solver: {solver.method}, rtol {solver.rtol:g}, atol {solver.atol:g}, max step {solver.max_step:g} s, "
-            f"t_final {t_final:g} s; convergence rerun with tolerances / {solver.convergence_factor:g}"
-        )
+    checked = validate_scenario(data, source)  # keys, types, ranges and sizes (verify.closedloop.schema)
+    setup = _setup(checked, data, source, law, model)
+    choices = _choices(setup, data, name, source)
     for c in choices:
         say(c)
-
-    if sampled is not None:  # the loop the firmware runs; an adaptive solver would restart at every sample
-        tr = simulate_zoh(loop, x0, c0, t_final, sampled.Ts, ZOH_SUBSTEPS)
-        fine = simulate_zoh(loop, x0, c0, t_final, sampled.Ts, ZOH_SUBSTEPS * ZOH_REFINE)
-    else:
-        tr = simulate(loop, x0, c0, t_final, solver)
-        fine_cfg = replace(
-            solver, rtol=solver.rtol / solver.convergence_factor, atol=solver.atol / solver.convergence_factor
-        )
-        fine = simulate(loop, x0, c0, t_final, fine_cfg)
-    conv = convergence_check(tr, fine, model.n)
+    tr, fine, conv = _integrate(setup)
     if fine.diverged_at is not None:
         say(f"the loop DIVERGED: |q'| passed {DIVERGED_SPEED:g} at t = {fine.diverged_at:.4g} s; the run stops there")
     say(
-        f"simulated {float(tr.t[-1]):g} s of {t_final:g} s in {tr.seconds:.2f} s ({tr.steps} steps); "
+        f"simulated {float(tr.t[-1]):g} s of {setup.t_final:g} s in {tr.seconds:.2f} s ({tr.steps} steps); "
         "rerun at tighter tolerance moved angles by "
         f"{conv.max_angle_change:.2e} rad, controller states by {conv.max_state_change:.2e} (relative): "
         + (
@@ -607,13 +354,152 @@ def run_scenario_data(
             else "trajectory NOT converged to 1e-3 rad (each claim says whether its measurement is)"
         )
     )
-    estimates = [s for s in law.state_names if s.endswith("_hat")]
+    model, law = setup.model, setup.law
     run = ScenarioRun(data.get("name", name), choices, model, law, fine, fine, conv, [], None)
-    run.V = lyapunov(model, law, fine, set_point)
-    for k, claim in enumerate(data.get("claims", [])):
+    run.V = lyapunov(model, law, fine, setup.set_point)
+    _judge_claims(run, setup, data.get("claims", []), tr, source, say)
+    if checked.firmware is not None:
+        _firmware_rate(run, setup, checked, data.get("claims", []), say)
+    if out is not None:
+        run.files = write_outputs(run, out, setup.state_names, setup.set_point, data)
+    return run
+
+
+@dataclass(frozen=True)
+class _ScenarioSetup:
+    """What a scenario runs, read once from its checked tables."""
+
+    model: DerivedModel
+    table: FamilyTable | None  # [controller] (None: the law was given)
+    law: ControllerLaw
+    x0: list[float]
+    c0: list[float]
+    set_point: list[float]
+    state_names: list[str]
+    loop: ClosedLoop
+    solver: SolverConfig
+    t_final: float
+
+    @property
+    def coordinates(self) -> list[str]:
+        return self.state_names[: self.model.n]
+
+
+def _setup(
+    checked: ScenarioFile,
+    data: Mapping[str, Any],
+    source: str,
+    law: ControllerLaw | None,
+    model: DerivedModel | None,
+) -> _ScenarioSetup:
+    try:
+        if model is None:
+            model = _derive(data, Path(source).parent if Path(source).is_file() else None)
+        coords = [str(q) for q in model.coordinates]
+        state_names = coords + [str(v) for v in model.velocities]
+        x0 = _vector(model, checked.initial_state, state_names, "initial_state")
+        set_point = set_point_vector(model, checked.set_point)
+        table = checked.controller
+        if law is None:
+            if table is None:
+                raise ModelError(
+                    "the scenario has no [controller]", field="controller", hint="add one (see the README)"
+                )
+            law = table.build(model, set_point)
+        c0 = law.initial_state(dict(getattr(table, "initial_state", None) or {}))
+        swing = sup = None
+        if checked.swing_up is not None:
+            swing = checked.swing_up.build(model, set_point, "swing_up")
+            sup = _supervisor(model, checked)
+        solver = SolverConfig(**checked.solver.model_dump())
+    except ModelError as err:
+        raise err.with_source(source) from None
+    plant = PlantFunctions(model)
+    loop = ClosedLoop(plant, CompiledLaw(law, set_point), CompiledLaw(swing, set_point) if swing else None, sup)
+    return _ScenarioSetup(model, table, law, x0, c0, set_point, state_names, loop, solver, checked.t_final)
+
+
+def _supervisor(model: DerivedModel, checked: ScenarioFile) -> Supervisor:
+    """The switch from the swing-up to the balance law (``[supervisor]``)."""
+    coords = [str(q) for q in model.coordinates]
+    sv = checked.supervisor
+    watch = sv.watch if sv.watch is not None else coords[model.passive[0]]
+    if watch not in coords:
+        raise ModelError("unknown coordinate", field="supervisor.watch", value=watch, hint=", ".join(coords))
+    return Supervisor(
+        coords.index(watch),
+        sv.upright if sv.upright is not None else 0.0,
+        sv.threshold if sv.threshold is not None else 0.8,
+        sv.hysteresis if sv.hysteresis is not None else 0.0,
+    )
+
+
+def _choices(setup: _ScenarioSetup, data: Mapping[str, Any], name: str, source: str) -> list[str]:
+    """Every choice the run makes, in words (the account's first lines and the report's)."""
+    law, model, coords = setup.law, setup.model, setup.coordinates
+    choices = [
+        f"scenario {data.get('name', name)} ({source}): {data.get('description', '')}",
+        f"model {model.name}, parameter set {model.parameter_set}",
+        f"initial state {dict(zip(setup.state_names, setup.x0))}; set point {dict(zip(coords, setup.set_point))}",
+        f"controller: {law.description}",
+        "gains: " + ", ".join(f"{k} = {v:g}" for k, v in zip(law.gain_names, law.gain_vector())),
+        "initial controller state: " + (", ".join(f"{k} = {v:g}" for k, v in zip(law.state_names, setup.c0)) or "none"),
+    ]
+    swing, sup = setup.loop.swing, setup.loop.supervisor
+    if swing is not None and sup is not None:
+        choices.append(
+            f"swing-up: {swing.law.description}; gains "
+            + ", ".join(f"{k} = {v:g}" for k, v in zip(swing.law.gain_names, swing.law.gain_vector()))
+        )
+        choices.append(
+            f"supervisor: balance while |{coords[sup.passive_index]} − {sup.upright:g}| ≤ {sup.threshold:g} rad, "
+            f"hysteresis {sup.hysteresis:g} rad"
+        )
+    sampled, solver = law.velocity_estimate, setup.solver
+    if sampled is not None:
+        choices.append(
+            f"solver: the law is sampled (it estimates its velocities or state every Ts = {sampled.Ts:g} s): "
+            "zero-order hold at "
+            f"that rate, plant RK4 with {ZOH_SUBSTEPS} steps per sample, t_final {setup.t_final:g} s; convergence "
+            f"rerun with {ZOH_SUBSTEPS * ZOH_REFINE}"
+        )
+    else:
+        choices.append(
+            f"solver: {solver.method}, rtol {solver.rtol:g}, atol {solver.atol:g}, max step {solver.max_step:g} s, "
+            f"t_final {setup.t_final:g} s; convergence rerun with tolerances / {solver.convergence_factor:g}"
+        )
+    return choices
+
+
+def _integrate(setup: _ScenarioSetup) -> tuple[Trajectory, Trajectory, Convergence]:
+    """The run and its rerun at tighter tolerance (a sampled law: at a finer plant step), and their agreement."""
+    loop, x0, c0, t_final, solver = setup.loop, setup.x0, setup.c0, setup.t_final, setup.solver
+    sampled = setup.law.velocity_estimate
+    if sampled is not None:  # the loop the firmware runs; an adaptive solver would restart at every sample
+        tr = simulate_zoh(loop, x0, c0, t_final, sampled.Ts, ZOH_SUBSTEPS)
+        fine = simulate_zoh(loop, x0, c0, t_final, sampled.Ts, ZOH_SUBSTEPS * ZOH_REFINE)
+    else:
+        tr = simulate(loop, x0, c0, t_final, solver)
+        factor = solver.convergence_factor
+        fine = simulate(loop, x0, c0, t_final, replace(solver, rtol=solver.rtol / factor, atol=solver.atol / factor))
+    return tr, fine, convergence_check(tr, fine, setup.model.n)
+
+
+def _judge_claims(
+    run: ScenarioRun,
+    setup: _ScenarioSetup,
+    claims: Sequence[Mapping[str, Any]],
+    coarse: Trajectory,
+    source: str,
+    say: Callable[[str], None],
+) -> None:
+    """Each claim measured on the run and its rerun (converged when both agree), with why it fails."""
+    fine = run.fine
+    estimates = [s for s in setup.law.state_names if s.endswith("_hat")]
+    for k, claim in enumerate(claims):
         try:
-            coarse_v = measure(claim, tr, state_names, estimates, True)
-            v = measure(claim, fine, state_names, estimates, True)
+            coarse_v = measure(claim, coarse, setup.state_names, estimates, True)
+            v = measure(claim, fine, setup.state_names, estimates, True)
         except ModelError as err:
             raise err.under(f"claims[{k}]").with_source(source) from None
         v.converged = agree(coarse_v, v)
@@ -621,52 +507,61 @@ def run_scenario_data(
             v.status = Status.FAIL
             v.why = f"the loop diverged: |q'| passed {DIVERGED_SPEED:g} at t = {fine.diverged_at:.4g} s"
         else:
-            v.why = _explain(run, v, set_point, loop) if v.status is Status.FAIL else ""
+            v.why = _explain(run, v, setup.set_point, setup.loop) if v.status is Status.FAIL else ""
         run.verdicts.append(v)
         say(
             f"[{v.status.upper()}] {v.claim}: {json.dumps(v.measured, default=float)}"
             + ("" if v.converged else " (measurement NOT converged: it moved in the tighter rerun)")
             + (f" — why: {v.why}" if v.why else "")
         )
-    if "firmware" in data:
-        fw = data["firmware"]
-        Ts = float(fw.get("Ts", 1e-3))
-        fw_law = law
-        if fw.get("switching") and law.family is ControllerFamily.AVSC:
-            fw_law = build_controller(
-                model, {**cspec, "options": {**cspec.get("options", {}), "switching": fw["switching"]}}, set_point
-            )
-        fw_loop = ClosedLoop(plant, CompiledLaw(fw_law, set_point), loop.swing, sup)
-        ztr = simulate_zoh(fw_loop, x0, c0, t_final, Ts)
-        run.firmware = {
-            "Ts": Ts,
-            "switching": fw.get("switching", "as controller"),
-            "diverged_at_s": ztr.diverged_at,
-            "final_state": dict(zip(state_names, map(float, ztr.x[-1]))),
-        }
-        if ztr.diverged_at is not None:
-            run.firmware["verdicts"] = [
-                {
-                    "claim": c.get("text", c["kind"]),
-                    "status": Status.FAIL,
-                    "why": f"the sampled loop diverged at t = {ztr.diverged_at:.4g} s",
-                }
-                for c in data.get("claims", [])
-            ]
-            say(
-                f"firmware-rate run (ZOH, Ts = {Ts:g} s, {run.firmware['switching']}): DIVERGED at t = "
-                f"{ztr.diverged_at:.4g} s (last state {run.firmware['final_state']})"
-            )
-        else:
-            fw_verdicts = [measure(c, ztr, state_names, estimates, True) for c in data.get("claims", [])]
-            run.firmware["verdicts"] = [v.as_dict() for v in fw_verdicts]
-            say(
-                f"firmware-rate run (ZOH, Ts = {Ts:g} s, {run.firmware['switching']}): "
-                + "; ".join(f"{v.claim}: {v.status}" for v in fw_verdicts)
-            )
-    if out is not None:
-        run.files = write_outputs(run, out, state_names, set_point, data)
-    return run
+
+
+def _firmware_rate(
+    run: ScenarioRun,
+    setup: _ScenarioSetup,
+    checked: ScenarioFile,
+    claims: Sequence[Mapping[str, Any]],
+    say: Callable[[str], None],
+) -> None:
+    """``[firmware]``: the loop sampled at the firmware's Ts (zero-order hold), its claims judged again."""
+    fw = checked.firmware
+    assert fw is not None
+    fw_law, table = setup.law, setup.table
+    switching = fw.switching if "switching" in fw.model_fields_set else None
+    if switching is not None and isinstance(table, AVSCTable) and setup.law.family is ControllerFamily.AVSC:
+        options = table.options.model_copy(update={"switching": switching.value})
+        fw_law = table.model_copy(update={"options": options}).build(setup.model, setup.set_point)
+    loop = setup.loop
+    fw_loop = ClosedLoop(loop.plant, CompiledLaw(fw_law, setup.set_point), loop.swing, loop.supervisor)
+    ztr = simulate_zoh(fw_loop, setup.x0, setup.c0, setup.t_final, fw.Ts)
+    names = setup.state_names
+    run.firmware = {
+        "Ts": fw.Ts,
+        "switching": switching.value if switching is not None else "as controller",
+        "diverged_at_s": ztr.diverged_at,
+        "final_state": dict(zip(names, map(float, ztr.x[-1]))),
+    }
+    if ztr.diverged_at is not None:
+        run.firmware["verdicts"] = [
+            {
+                "claim": c.get("text", c["kind"]),
+                "status": Status.FAIL,
+                "why": f"the sampled loop diverged at t = {ztr.diverged_at:.4g} s",
+            }
+            for c in claims
+        ]
+        say(
+            f"firmware-rate run (ZOH, Ts = {fw.Ts:g} s, {run.firmware['switching']}): DIVERGED at t = "
+            f"{ztr.diverged_at:.4g} s (last state {run.firmware['final_state']})"
+        )
+        return
+    estimates = [s for s in setup.law.state_names if s.endswith("_hat")]
+    fw_verdicts = [measure(c, ztr, names, estimates, True) for c in claims]
+    run.firmware["verdicts"] = [v.as_dict() for v in fw_verdicts]
+    say(
+        f"firmware-rate run (ZOH, Ts = {fw.Ts:g} s, {run.firmware['switching']}): "
+        + "; ".join(f"{v.claim}: {v.status}" for v in fw_verdicts)
+    )
 
 
 def model_source(data: Mapping[str, Any], folder: Path | None = None) -> str:

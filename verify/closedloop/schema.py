@@ -15,114 +15,19 @@ from collections.abc import Mapping
 from typing import Annotated, Any, Literal
 
 from pydantic import Field, model_validator
-from pydantic_core import PydanticCustomError
 
 from underact.derive.controllers.law import Switching
-from underact.derive.schema import UNKNOWN_KEY, Finite, Name, NonNegative, Positive, Table, Text, validate
+from underact.derive.controllers.tables import ControllerTable
+from underact.derive.schema import Finite, Name, NonNegative, Positive, Table, Text, validate
 from underact.verify.closedloop.claims import ClaimKind
 
 MAX_T_FINAL = 3600.0  # [s]
 MAX_SAMPLES = 10_000_000  # per simulation: output samples, firmware steps
 MAX_STATE = 1e3  # |q|, |q'| of an initial state or set point [rad, m, rad/s, m/s]
-MAX_GAINS = 256
 MAX_CAMPAIGN_STEPS = 1e11  # loop steps of all a campaign's samples together
 
 State = Annotated[float, Field(ge=-MAX_STATE, le=MAX_STATE, allow_inf_nan=False)]
 Seconds = Annotated[float, Field(gt=0, le=MAX_T_FINAL, allow_inf_nan=False)]
-
-
-# keys each controller type reads (besides ``type``)
-CONTROLLER_KEYS: dict[str, frozenset[str]] = {
-    "avsc": frozenset({"type", "gains", "options", "basis", "initial_state"}),
-    "avsc-pendubot": frozenset({"type", "gains", "options", "initial_state"}),
-    "avsc-furuta": frozenset({"type", "gains", "options", "initial_state"}),
-    "lqr": frozenset({"type", "q_weights", "r_weight", "u_max", "velocity_filter_hz", "Ts", "observer"}),
-    "dlqr": frozenset(
-        {"type", "q_weights", "r_weight", "u_max", "Ts", "delay_steps", "catch", "velocity_filter_hz", "observer"}
-    ),
-    "hybrid": frozenset(
-        {"type", "q_weights", "r_weight", "u_max", "Ts", "delay_steps", "catch", "velocity_filter_hz", "gains"}
-        | {"catch_factor", "hysteresis", "energy", "integral", "tight_q_weights", "tight_r_weight"}
-    ),
-    "asmc": frozenset(
-        {"type", "q_weights", "r_weight", "u_max", "gains", "velocity_filter_hz", "Ts", "pole_scale", "observer"}
-        | {"sliding_poles"}
-    ),
-    "bangbang": frozenset({"type", "gains"}),
-    "energy": frozenset({"type", "gains", "upright", "u_max"}),
-    "pfl": frozenset({"type", "gains"}),
-}
-
-
-Pole = Annotated[float, Field(lt=0, ge=-1e6, allow_inf_nan=False)]  # a real sliding pole [1/s]
-
-
-class CornerPolesTable(Table):
-    """``sliding_poles = { box = { m1 = 0.1, … }, spread_limit = 0.5 }``: the poles chosen so that the motion on
-    the surface stays fastest at the worst corner of that parameter box (derive.controllers.asmc.corner_poles)."""
-
-    box: Annotated[dict[Name, Annotated[float, Field(gt=0, lt=1, allow_inf_nan=False)]], Field(min_length=1)]
-    spread_limit: Annotated[float, Field(gt=0, lt=1, allow_inf_nan=False)] = 0.5
-
-
-class ObserverTable(Table):
-    """``[controller.observer]``: the whole state estimated in the controller by a steady-state Kalman filter on
-    the linearization at the set point (derive.controllers.estimator.with_state_observer), stepped every Ts.
-    measurement_noise: the angles' standard deviation [rad or m] (an encoder of step Δ: Δ/√12); process_torque:
-    the standard deviation of the unmodelled generalized force per joint and sample [N·m or N]; delay_steps:
-    samples between a command and its application (default: the controller's own delay_steps, else 0)."""
-
-    measurement_noise: Positive
-    process_torque: Positive
-    delay_steps: Annotated[int, Field(ge=0, le=100)] | None = None
-
-
-class ControllerTable(Table):
-    """``[controller]`` / ``[swing_up]``: gains are dimensionless or SI; u_max [N·m or N]."""
-
-    type: Literal["avsc", "avsc-pendubot", "avsc-furuta", "lqr", "dlqr", "hybrid", "asmc", "bangbang", "energy", "pfl"]
-    gains: Annotated[dict[Name, NonNegative], Field(default_factory=dict, max_length=MAX_GAINS)]
-    options: dict[Name, Any] = Field(default_factory=dict)
-    basis: Literal["general", "paper"] | None = None
-    initial_state: dict[Name, Finite] = Field(default_factory=dict)
-    q_weights: Annotated[list[NonNegative], Field(max_length=2 * 64)] | None = None
-    r_weight: Positive = 1.0
-    u_max: Positive | None = None
-    upright: dict[Name, State] | None = None
-    Ts: Annotated[float, Field(ge=1e-5, le=1.0, allow_inf_nan=False)] = 1e-3  # dlqr: its sample time [s]
-    delay_steps: Annotated[int, Field(ge=0, le=100)] = 0  # dlqr: samples between a command and its application
-    catch: dict[Name, NonNegative] | None = None  # dlqr: largest |x̃| per state caught within u_max [rad, m, /s]
-    # lqr, dlqr: velocities estimated in the controller from the angles (low-pass cutoff [Hz], stepped every Ts)
-    velocity_filter_hz: Annotated[float, Field(gt=0, le=1e5, allow_inf_nan=False)] | None = None
-    # hybrid: catch at x̃ᵀSx̃ < catch_factor·ρ_sat, release beyond hysteresis·(catch level)
-    catch_factor: Annotated[float, Field(gt=0, le=1e6, allow_inf_nan=False)] = 1.0
-    hysteresis: Annotated[float, Field(ge=1, le=1e6, allow_inf_nan=False)] = 2.0
-    energy: Literal["total", "passive"] = "total"  # hybrid: the energy its swing-up pumps
-    integral: dict[Name, Positive] | None = None  # hybrid: integral action on these coordinates (weight)
-    # hybrid: a stiffer DLQR (these weights) that takes over once the catch has settled inside its saturation level
-    tight_q_weights: Annotated[list[NonNegative], Field(max_length=2 * 64)] | None = None
-    tight_r_weight: Positive | None = None
-    # asmc: the sliding poles are pole_scale times the LQR's (slower poles, a more robust input gain)
-    pole_scale: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)] = 1.0
-    # asmc: the 2n − 1 sliding poles given directly [1/s] (real, < 0) or chosen for a parameter box's corners,
-    # instead of from the LQR
-    sliding_poles: Annotated[list[Pole], Field(max_length=127)] | CornerPolesTable | None = None
-    # lqr, dlqr, asmc: the state from a Kalman observer instead of filtered differences
-    observer: ObserverTable | None = None
-
-    @model_validator(mode="before")
-    @classmethod
-    def _keys_of_type(cls, data: Any) -> Any:
-        if isinstance(data, Mapping) and isinstance(data.get("type"), str) and data["type"] in CONTROLLER_KEYS:
-            allowed = CONTROLLER_KEYS[data["type"]]
-            for key in data:
-                if key not in allowed:
-                    raise PydanticCustomError(
-                        UNKNOWN_KEY,
-                        "key {key} does not apply to a controller of type {kind}",
-                        {"key": str(key), "kind": data["type"], "allowed": sorted(allowed)},
-                    )
-        return data
 
 
 class SupervisorTable(Table):
