@@ -12,7 +12,7 @@ import enum
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, TypeAlias
+from typing import TYPE_CHECKING, Any, TypeAlias
 
 from underact.derive.controllers.avsc import AVSCOptions, BoundingBasis, avsc
 from underact.derive.controllers.law import ControllerLaw, SwingUpGains, Switching
@@ -181,6 +181,25 @@ class EmitLQR:
 
 
 @dataclass(frozen=True)
+class EmitTable:
+    """Emit the law a controller table describes (:mod:`underact.derive.controllers.tables`: a model file's
+    ``[controllers.NAME]`` of a family without its own recipe) as controller ``name``, at the named
+    ``set_point`` (None: the model's first)."""
+
+    name: str
+    table: Any  # a FamilyTable
+    set_point: str | None = None
+
+    def build(self, model: DerivedModel, profile: ModelProfile) -> list[ControllerLaw]:
+        where = f"controllers.{self.name}"
+        label = self.set_point or next(iter(model.set_points), None)
+        if label is None:
+            raise ModelError("the controller needs a set point", field=where, hint="add [set_points.NAME]")
+        law = self.table.build(model, _named_point(model, label, where), where)
+        return [replace(law, name=self.name)]
+
+
+@dataclass(frozen=True)
 class EmitBangBang:
     """Emit the paper's bang-bang swing-up (4.4) with levels c1, c2 [N·m]."""
 
@@ -324,7 +343,7 @@ class EmitASMC:
         return [law if self.name == "asmc" else replace(law, name=self.name)]
 
 
-Emit: TypeAlias = EmitAVSC | EmitLQR | EmitBangBang | EmitHybrid | EmitASMC
+Emit: TypeAlias = EmitAVSC | EmitLQR | EmitBangBang | EmitHybrid | EmitASMC | EmitTable
 
 
 @dataclass(frozen=True)

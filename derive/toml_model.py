@@ -234,26 +234,6 @@ def _coordinate(raw: Any, k: int) -> Coordinate:
     )
 
 
-_CONTROLLER_KEYS = {
-    "lqr": {"type", "set_point", "q_weights", "r_weight", "u_max"},
-    "avsc": {
-        "type",
-        "set_point",
-        "basis",
-        "gains",
-        "switching",
-        "epsilon",
-        "n_root",
-        "sigma_law",
-        "k5_term",
-        "u_max",
-        "leakage",
-        "projection_max",
-    },
-    "bangbang": {"type", "c1", "c2"},
-}
-
-
 def _number(value: Any, fieldpath: str, *, low: float | None = None, strict: bool = False) -> float:
     """A finite number (``low``: its least value, ``strict``: excluded), else a ModelError naming the field."""
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
@@ -274,21 +254,16 @@ def _enum(cls: Any, value: Any, fieldpath: str) -> Any:
 
 
 def _controller(name: str, raw: Any, set_points: Mapping[str, Any]) -> Any:
-    """One ``[controllers.NAME]`` table -> the profile's recipe for it."""
-    from underact.derive.controllers.avsc import AVSCOptions, BoundingBasis, K5Term, SigmaLaw
-    from underact.derive.controllers.law import Switching
-    from underact.derive.profile import AVSCDesign, EmitAVSC, EmitBangBang, EmitLQR
+    """One ``[controllers.NAME]`` table -> the profile's recipe for it: its family's table
+    (:mod:`underact.derive.controllers.tables`, the one scenarios use) and ``set_point``, the name of one of the
+    file's ``[set_points.NAME]`` (default: the first it is an equilibrium at, for an LQR every one)."""
+    from underact.derive.controllers.tables import AVSCTable, BangBangTable, LQRTable, controller_table
+    from underact.derive.profile import AVSCDesign, EmitAVSC, EmitBangBang, EmitLQR, EmitTable
 
     fp = f"controllers.{name}"
-    t = _table(raw, fp)
-    kind = t.get("type")
-    if kind not in _CONTROLLER_KEYS:
-        raise ModelError(
-            "unknown controller type", field=f"{fp}.type", value=kind, hint=f"one of: {', '.join(_CONTROLLER_KEYS)}"
-        )
-    check_keys(t, _CONTROLLER_KEYS[kind], fp, required=("type",))
+    t = dict(_table(raw, fp))
     check_identifier(name, "a controller name (it names C functions)", fp)
-    set_point = _str(t["set_point"], f"{fp}.set_point") if "set_point" in t else None
+    set_point = _str(t.pop("set_point"), f"{fp}.set_point") if "set_point" in t else None
     if set_point is not None and set_point not in set_points:
         raise ModelError(
             "unknown set point",
@@ -296,33 +271,19 @@ def _controller(name: str, raw: Any, set_points: Mapping[str, Any]) -> Any:
             value=set_point,
             hint=f"the file's [set_points.NAME]: {', '.join(set_points) or 'none'}",
         )
-    u_max = _number(t["u_max"], f"{fp}.u_max", low=0, strict=True) if "u_max" in t else None
-    if kind == "lqr":
-        weights = t.get("q_weights")
-        q_weights = (
-            tuple(_number(w, f"{fp}.q_weights", low=0) for w in _list(weights, f"{fp}.q_weights"))
-            if weights is not None
-            else None
-        )
-        r_weight = _number(t.get("r_weight", 1.0), f"{fp}.r_weight", low=0, strict=True)
-        return EmitLQR(name, set_point, q_weights, r_weight, u_max)
-    if kind == "bangbang":
-        return EmitBangBang(_number(t.get("c1", 0.05), f"{fp}.c1"), _number(t.get("c2", 0.05), f"{fp}.c2"))
-    switching = _enum(Switching, t.get("switching", "sign"), f"{fp}.switching")
-    options = AVSCOptions(
-        n_root=int(_number(t.get("n_root", 1), f"{fp}.n_root", low=1)),
-        sigma_law=_enum(SigmaLaw, t.get("sigma_law", "s2"), f"{fp}.sigma_law"),
-        k5_term=_enum(K5Term, t.get("k5_term", "sgn_s1_norm_s2"), f"{fp}.k5_term"),
-        u_max=u_max,
-        leakage=_number(t.get("leakage", 0.0), f"{fp}.leakage", low=0),
-        projection_max=(
-            _number(t["projection_max"], f"{fp}.projection_max", low=0, strict=True) if "projection_max" in t else None
-        ),
-    )
-    gains = {k: _number(v, f"{fp}.gains.{k}", low=0) for k, v in _table(t.get("gains", {}), f"{fp}.gains").items()}
-    design = AVSCDesign(_enum(BoundingBasis, t.get("basis", "general"), f"{fp}.basis"), gains, options)
-    epsilon = _number(t.get("epsilon", 0.05), f"{fp}.epsilon", low=0, strict=True)
-    return EmitAVSC(name, switching, epsilon, design, set_point)
+    table = controller_table(t, "", fp)
+    if isinstance(table, LQRTable) and table.observer is None and table.velocity_filter_hz is None:
+        weights = tuple(table.q_weights) if table.q_weights is not None else None
+        return EmitLQR(name, set_point, weights, table.r_weight, table.u_max)
+    if isinstance(table, BangBangTable):
+        return EmitBangBang(table.gains.get("c1_swing", 0.05), table.gains.get("c2_swing", 0.05))
+    if isinstance(table, AVSCTable) and table.type == "avsc":
+        from underact.derive.controllers.avsc import AVSCOptions, BoundingBasis
+
+        options = table.options.applied_to(AVSCOptions())
+        design = AVSCDesign(BoundingBasis(table.basis or "general"), dict(table.gains), options)
+        return EmitAVSC(name, options.switching, options.epsilon, design, set_point)
+    return EmitTable(name, table, set_point)
 
 
 def _profile(data: Mapping[str, Any], kind: str) -> Any:

@@ -220,7 +220,10 @@ def test_model_file_wraps_a_urdf_with_set_points_and_controllers() -> None:
         ('[controllers.x]\ntype = "pid"\n', "controllers.x.type = 'pid': unknown controller type"),
         ('[controllers.x]\ntype = "lqr"\nset_point = "nowhere"\n', "set_point = 'nowhere': unknown set point"),
         ('[controllers.x]\ntype = "lqr"\nq_weight = [1]\n', "controllers.x.q_weight: unknown key"),
-        ('[controllers.x]\ntype = "avsc"\nswitching = "smooth"\n', "controllers.x.switching = 'smooth': invalid value"),
+        (
+            '[controllers.x]\ntype = "avsc"\noptions = { switching = "smooth" }\n',
+            "controllers.x.options.switching = 'smooth': Input should be 'sign', 'sat' or 'tanh'",
+        ),
     ],
 )
 def test_bad_controller_tables_are_named(table: str, match: str, tmp_path: Path) -> None:

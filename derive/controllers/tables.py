@@ -261,7 +261,15 @@ class HybridTable(FamilyTable):
         return changes
 
 
-ASMC_GAINS = frozenset({"k_s", "epsilon", "Gamma_1", "Gamma_2", "gamma_xi", "leakage", "sigma_star"})
+# the gains of an ASMC table, by the names the law's C carries, and the design function's argument for each
+ASMC_GAINS = {
+    "k_s": "k",
+    "epsilon": "epsilon",
+    "gamma_xi": "gamma_xi",
+    "leakage": "leakage",
+    "sigma_star": "sigma_star",
+}
+ASMC_GAINS |= {"Gamma_1": "gamma", "Gamma_2": "gamma"}
 
 
 class ASMCTable(FamilyTable):
@@ -281,6 +289,18 @@ class ASMCTable(FamilyTable):
     sliding_poles: Annotated[list[Pole], Field(max_length=127)] | CornerPolesTable | None = None
     observer: ObserverTable | None = None
 
+    def _gains(self) -> dict[str, Any]:
+        """The given gains as the design function's arguments (the others keep its defaults: one place)."""
+        import inspect
+
+        from underact.derive.controllers.asmc import asmc
+
+        kw: dict[str, Any] = {ASMC_GAINS[k]: float(v) for k, v in self.gains.items() if not k.startswith("Gamma")}
+        if "Gamma_1" in self.gains or "Gamma_2" in self.gains:
+            default = inspect.signature(asmc).parameters["gamma"].default
+            kw["gamma"] = (float(self.gains.get("Gamma_1", default[0])), float(self.gains.get("Gamma_2", default[1])))
+        return kw
+
     def _law(self, model: DerivedModel, set_point: list[float], where: str) -> ControllerLaw:
         from underact.derive.controllers.asmc import asmc, corner_poles
 
@@ -288,7 +308,6 @@ class ASMCTable(FamilyTable):
         for key in self.gains:
             if key not in ASMC_GAINS:
                 raise ModelError("unknown gain", field=f"{where}.gains.{key}", hint=", ".join(sorted(ASMC_GAINS)))
-        g = {key: float(v) for key, v in self.gains.items()}
         given, corners = self.sliding_poles, None
         poles: list[float] | None = None
         if isinstance(given, CornerPolesTable):
@@ -296,13 +315,8 @@ class ASMCTable(FamilyTable):
             poles = [float(v) for v in corners.poles]
         elif given is not None:
             poles = [float(v) for v in given]
-        law = asmc(
-            model, set_point, Q, np.eye(model.m) * self.r_weight,
-            k=g.get("k_s", 5.0), epsilon=g.get("epsilon", 0.05),
-            gamma=(g.get("Gamma_1", 1.0), g.get("Gamma_2", 0.1)), gamma_xi=g.get("gamma_xi", 0.1),
-            leakage=g.get("leakage", 0.01), sigma_star=g.get("sigma_star", 0.3), u_max=self.u_max,
-            pole_scale=self.pole_scale, poles=poles,
-        )  # fmt: skip
+        R = np.eye(model.m) * self.r_weight
+        law = asmc(model, set_point, Q, R, u_max=self.u_max, pole_scale=self.pole_scale, poles=poles, **self._gains())
         if corners is None:
             return law
         box = dict(self.sliding_poles.box) if isinstance(self.sliding_poles, CornerPolesTable) else {}
