@@ -9,13 +9,16 @@ its own contents. Every consumer asks ``model.profile``, never the model's name.
 from __future__ import annotations
 
 import enum
+import inspect
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any, TypeAlias
 
+from underact.derive.controllers.asmc import asmc
 from underact.derive.controllers.avsc import AVSCOptions, BoundingBasis, avsc
 from underact.derive.controllers.law import ControllerLaw, SwingUpGains, Switching
+from underact.derive.controllers.swingup import bang_bang
 from underact.derive.errors import ModelError
 
 if TYPE_CHECKING:
@@ -180,6 +183,11 @@ class EmitLQR:
         return laws
 
 
+def _default(function: Any, argument: str) -> Any:
+    """A design function's default for ``argument``: a recipe's defaults are its builder's, written once."""
+    return inspect.signature(function).parameters[argument].default
+
+
 @dataclass(frozen=True)
 class EmitTable:
     """Emit the law a controller table describes (:mod:`underact.derive.controllers.tables`: a model file's
@@ -203,8 +211,8 @@ class EmitTable:
 class EmitBangBang:
     """Emit the paper's bang-bang swing-up (4.4) with levels c1, c2 [N·m]."""
 
-    c1: float = 0.05
-    c2: float = 0.05
+    c1: float = _default(bang_bang, "c1")
+    c2: float = _default(bang_bang, "c2")
 
     def build(self, model: DerivedModel, profile: ModelProfile) -> list[ControllerLaw]:
         from underact.derive.controllers.swingup import bang_bang
@@ -304,13 +312,13 @@ class EmitASMC:
     q_weights: tuple[float, ...] | None = None
     r_weight: float = 1.0
     u_max: float | None = None
-    k: float = 5.0
-    epsilon: float = 0.05
-    gamma: tuple[float, float] = (1.0, 0.1)
-    gamma_xi: float = 0.1
-    leakage: float = 0.01
-    sigma_star: float = 0.3
-    pole_scale: float = 1.0
+    k: float = _default(asmc, "k")
+    epsilon: float = _default(asmc, "epsilon")
+    gamma: tuple[float, float] = _default(asmc, "gamma")
+    gamma_xi: float = _default(asmc, "gamma_xi")
+    leakage: float = _default(asmc, "leakage")
+    sigma_star: float = _default(asmc, "sigma_star")
+    pole_scale: float = _default(asmc, "pole_scale")
     parameter_box: tuple[tuple[str, float], ...] = ()
     observer: ObserverDesign | None = None
     poles: tuple[float, ...] | None = None  # the sliding poles given directly [1/s] (then Q, R, κ are not used)

@@ -276,7 +276,7 @@ def _controller(name: str, raw: Any, set_points: Mapping[str, Any]) -> Any:
         weights = tuple(table.q_weights) if table.q_weights is not None else None
         return EmitLQR(name, set_point, weights, table.r_weight, table.u_max)
     if isinstance(table, BangBangTable):
-        return EmitBangBang(table.gains.get("c1_swing", 0.05), table.gains.get("c2_swing", 0.05))
+        return EmitBangBang(**{k.removesuffix("_swing"): v for k, v in table.gains.items()})
     if isinstance(table, AVSCTable) and table.type == "avsc":
         from underact.derive.controllers.avsc import AVSCOptions, BoundingBasis
 

@@ -338,7 +338,7 @@ class BangBangTable(FamilyTable):
     def _law(self, model: DerivedModel, set_point: list[float], where: str) -> ControllerLaw:
         from underact.derive.controllers.swingup import bang_bang
 
-        return bang_bang(model, **{k.replace("_swing", ""): v for k, v in self.gains.items()})
+        return bang_bang(model, **{k.removesuffix("_swing"): v for k, v in self.gains.items()})
 
 
 class EnergyTable(FamilyTable):
