@@ -171,8 +171,11 @@ def test_law_settings_carry_the_options() -> None:
     )
     assert law.family is ControllerFamily.AVSC
     assert law.settings == AVSCSettings(
-        AVSCOptions(n_root=2, k5_term=K5Term.S2, switching=Switching.TANH, epsilon=0.3), BoundingBasis.PAPER
+        AVSCOptions(n_root=2, k5_term=K5Term.S2, switching=Switching.TANH, epsilon=0.3), BoundingBasis.PAPER, 3, 3
     )
     assert law.settings.epsilon == 0.3
+    # the adaptive estimates are named by the law, not guessed from its states' names
+    assert law.adaptive_states == tuple(law.state_names[:6]) and law.state_names[6] == "z"
     lq = lqr(derived("furuta"), [0.4, 0.0])
+    assert lq.adaptive_states == ()
     assert lq.family is ControllerFamily.LQR and lq.settings == LQRSettings((0.4, 0.0)) and lq.reference == (0.4, 0.0)

@@ -183,3 +183,13 @@ def test_the_filter_wrapper_is_unchanged_by_the_observer() -> None:
         "u_sent_1_1", "u_sent_2_1", "u_sent_3_1", "observer_started",
     ]  # fmt: skip
     assert o.initial_state() == [0.0] * len(o.c)
+
+
+def test_an_observer_s_state_estimates_are_not_adaptive_estimates() -> None:
+    """estimates_converge watches the law's adaptive estimates (δ̂, σ̂), never an observer's x̂."""
+    from helpers import derived
+    from underact.derive.controllers.estimator import with_state_observer
+    from underact.derive.controllers.lqr import lqr
+
+    law = with_state_observer(lqr(derived("acrobot"), [3.141592653589793, 0.0]), 1e-3, 0, 1e-4, 1e-2)
+    assert any(s.endswith("_hat") for s in law.state_names) and law.adaptive_states == ()

@@ -279,6 +279,7 @@ def asmc(
         dc=dc,
         gains=gains,
         c0={"delta1_hat": 0.0, "delta2_hat": 0.0, "xi": 0.0},
+        adaptive_states=("delta1_hat", "delta2_hat"),
         clamps=[Clamp(0, 0.0, None), Clamp(1, 0.0, None), Clamp(2, 0.0, None)],
         u_max=u_max,
         outputs={"s": s, "rho": rho},

@@ -180,7 +180,8 @@ def avsc(
         clamps=clamps,
         u_max=options.u_max,
         outputs=outputs,
-        settings=AVSCSettings(options, basis),
+        settings=AVSCSettings(options, basis, len(delta), len(sigma)),
+        adaptive_states=tuple(str(v) for v in delta + sigma),
         description=f"AVSC (2.11)–(2.16), n = {n}, σ-law ‖{options.sigma_law.value}‖, last term "
         f"{options.k5_term.value}, "
         f"switching {options.switching.value}"

@@ -63,11 +63,14 @@ class Clamp:
 class AVSCSettings:
     """The choices an AVSC law was built with (see :class:`~underact.derive.controllers.avsc.AVSCOptions`).
 
-    basis: the bounding functions' form; epsilon: boundary-layer width (1 for exact sgn).
+    basis: the bounding functions' form; epsilon: boundary-layer width (1 for exact sgn); deltas, sigmas: how
+    many estimates δ̂ (of the actuated rows' bound) and σ̂ (the passive rows') the law's state begins with.
     """
 
     options: AVSCOptions
     basis: BoundingBasis
+    deltas: int = 0  # the controller states δ̂_1… (first), then σ̂_1… (sigmas of them), then z
+    sigmas: int = 0
 
     @property
     def epsilon(self) -> float:
@@ -246,6 +249,8 @@ class ControllerLaw:
     velocity_estimate: VelocityEstimate | StateObserver | None = None
     # what builds it again (None: a law of the model's profile, rebuilt by its name)
     request: ControllerRequest | None = None
+    # the controller states that are adaptive estimates (δ̂, σ̂, …): what an estimates_converge claim watches
+    adaptive_states: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if not self.reference:

@@ -265,11 +265,12 @@ class HybridTable(FamilyTable):
 ASMC_GAINS = {
     "k_s": "k",
     "epsilon": "epsilon",
+    "Gamma_1": "gamma",
+    "Gamma_2": "gamma",
     "gamma_xi": "gamma_xi",
     "leakage": "leakage",
     "sigma_star": "sigma_star",
 }
-ASMC_GAINS |= {"Gamma_1": "gamma", "Gamma_2": "gamma"}
 
 
 class ASMCTable(FamilyTable):
@@ -288,6 +289,18 @@ class ASMCTable(FamilyTable):
     pole_scale: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)] = 1.0
     sliding_poles: Annotated[list[Pole], Field(max_length=127)] | CornerPolesTable | None = None
     observer: ObserverTable | None = None
+
+    @staticmethod
+    def default_gains() -> dict[str, float]:
+        """Every gain's default, by its table name: the design function's (``asmc``'s signature)."""
+        import inspect
+
+        from underact.derive.controllers.asmc import asmc
+
+        defaults = inspect.signature(asmc).parameters
+        gamma = defaults["gamma"].default
+        pick = {"Gamma_1": gamma[0], "Gamma_2": gamma[1]}
+        return {k: float(pick[k] if k in pick else defaults[v].default) for k, v in ASMC_GAINS.items()}
 
     def _gains(self) -> dict[str, Any]:
         """The given gains as the design function's arguments (the others keep its defaults: one place)."""

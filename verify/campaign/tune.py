@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from underact.derive.controllers.law import ControllerFamily
+from underact.derive.controllers.tables import ASMCTable
 from underact.derive.errors import ModelError, OutputRefused
 from underact.verify.campaign.run import CampaignResult, dask_client, run_campaign, wilson
 from underact.verify.campaign.spec import CampaignSetup, campaign_setup_data
@@ -159,8 +160,8 @@ def default_knobs(setup: CampaignSetup) -> tuple[list[Knob], dict[str, float], T
     )
 
 
-ASMC_DEFAULTS = {"k_s": 5.0, "epsilon": 0.05, "Gamma_1": 1.0, "Gamma_2": 0.1, "gamma_xi": 0.1, "sigma_star": 0.3}
-"""The sliding-mode gains a scenario's ``[controller]`` table leaves out (verify.closedloop.scenario)."""
+ASMC_DEFAULTS = {k: v for k, v in ASMCTable.default_gains().items() if k != "leakage"}
+"""The sliding-mode gains a scenario's ``[controller]`` table leaves out, as tuning moves them (the leakage stays)."""
 
 
 def _asmc_knobs(setup: CampaignSetup, controller: Mapping[str, Any]) -> tuple[list[Knob], dict[str, float], Tables]:

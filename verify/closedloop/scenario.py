@@ -174,8 +174,7 @@ def lyapunov(model: DerivedModel, law: ControllerLaw, tr: Trajectory, set_point:
     sp_map = {str(q): v for q, v in zip(model.coordinates, set_point)}
     W = w_phi(model, k1, k2, sp_map)
     values = model.parameter_values()
-    nd = sum(1 for s in law.state_names if s.startswith("delta"))
-    ns = sum(1 for s in law.state_names if s.startswith("sigma"))
+    nd, ns = law.settings.deltas, law.settings.sigmas
     B1, B2 = law.settings.basis.functions(model)
     d_star = certify_group("W1", [W[i] for i in model.actuated], B1, model, values).constants
     s_star = certify_group("W2", [W[i] for i in model.passive], B2, model, values).constants
@@ -495,7 +494,7 @@ def _judge_claims(
 ) -> None:
     """Each claim measured on the run and its rerun (converged when both agree), with why it fails."""
     fine = run.fine
-    estimates = [s for s in setup.law.state_names if s.endswith("_hat")]
+    estimates = list(setup.law.adaptive_states)
     for k, claim in enumerate(claims):
         try:
             coarse_v = measure(claim, coarse, setup.state_names, estimates, True)
@@ -555,7 +554,7 @@ def _firmware_rate(
             f"{ztr.diverged_at:.4g} s (last state {run.firmware['final_state']})"
         )
         return
-    estimates = [s for s in setup.law.state_names if s.endswith("_hat")]
+    estimates = list(setup.law.adaptive_states)
     fw_verdicts = [measure(c, ztr, names, estimates, True) for c in claims]
     run.firmware["verdicts"] = [v.as_dict() for v in fw_verdicts]
     say(
@@ -616,7 +615,7 @@ def write_outputs(
     csv.writer(buf, lineterminator="\n").writerows(rows)
     write_atomic(out / "trajectory.csv", buf.getvalue().encode())
     coords = [str(q) for q in run.model.coordinates]
-    estimates = [s for s in run.law.state_names if s.endswith("_hat")]
+    estimates = list(run.law.adaptive_states)
     bands: dict[str, list[ClaimBand]] = {}
     for claim, verdict in zip(data.get("claims", []), run.verdicts):
         if claim.get("kind") in ("settles", "converges") and claim.get("coordinate") in coords:
