@@ -185,13 +185,14 @@ def campaign_setup_data(
         model = _derive(data, folder) if law is None else require_closed_form(law.model, "a campaign")
         coords = [str(q) for q in model.coordinates]
         names = coords + [str(v) for v in model.velocities]
-        x0 = _vector(model, data.get("initial_state", {}), names, "initial_state")
-        if law is None or "set_point" in data:
-            set_point = set_point_vector(model, data.get("set_point", {}))
+        x0 = _vector(model, checked.initial_state, names, "initial_state")
+        if law is None or "set_point" in checked.model_fields_set:
+            set_point = set_point_vector(model, checked.set_point)
         else:
             set_point = [float(v) for v in law.reference]
         if law is None:
-            law = build_controller(model, data["controller"], set_point)  # type: ignore[arg-type]
+            assert checked.controller is not None  # refused above otherwise
+            law = build_controller(model, checked.controller, set_point)
     except ModelError as err:
         raise err.with_source(source) from None
     if law.family not in EMITTABLE:
