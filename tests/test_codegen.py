@@ -149,11 +149,11 @@ def test_closed_loop_parity_lqr_20s_double() -> None:
 def test_closed_loop_parity_boundary_layer_avsc_20s_double() -> None:
     """The paper's Pendubot scenario with a boundary-layer AVSC (sat(s/ε), ε = 1 rad/s, wide enough for the
     10 kHz sampled loop not to chatter): C firmware API + C RK4 vs the numpy reference, 20 s, equal to 1e-9."""
-    from underact.derive.controllers import AVSCOptions, Switching, avsc_pendubot
+    from underact.derive.controllers import AVSCOptions, Switching, designed_avsc
     from underact.verify.compiled.validate import closed_loop_parity
 
     model = derived("pendubot")
-    law = avsc_pendubot(model, AVSCOptions(switching=Switching.SAT, epsilon=1.0), name="avsc_parity")
+    law = designed_avsc(model, AVSCOptions(switching=Switching.SAT, epsilon=1.0), name="avsc_parity")
     r = closed_loop_parity(model, controller="avsc_parity", t_final=20.0, dt=1e-4, law=law)
     assert r.steps == 200_000
     assert r.max_abs_difference <= 1e-9, r

@@ -99,11 +99,7 @@ def test_a_bad_table_names_the_file_the_key_and_the_fix(table: str, message: str
 def test_every_family_has_one_table_and_the_scenario_schema_is_their_union() -> None:
     from underact.verify.closedloop.schema import ScenarioFile
 
-    assert set(FAMILY_TABLES) == {"avsc", "avsc-pendubot", "avsc-furuta", "lqr", "dlqr", "hybrid", "asmc"} | {
-        "bangbang",
-        "energy",
-        "pfl",
-    }
+    assert set(FAMILY_TABLES) == {"avsc", "lqr", "dlqr", "hybrid", "asmc", "bangbang", "energy", "pfl"}
     annotation = str(ScenarioFile.model_fields["controller"].annotation)
     assert all(t.__name__ in annotation for t in set(FAMILY_TABLES.values()))
     with pytest.raises(ModelError, match=r"scenario: controller\.type = 'nope'"):

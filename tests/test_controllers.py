@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from helpers import derived
-from underact.derive.controllers import AVSCOptions, K5Term, SigmaLaw, Switching, avsc_furuta, avsc_pendubot
+from underact.derive.controllers import AVSCOptions, K5Term, SigmaLaw, Switching, designed_avsc
 from underact.derive.controllers.avsc import BoundingBasis
 from underact.derive.controllers.law import AVSCSettings, ControllerFamily, LQRSettings
 from underact.derive.controllers.lqr import lqr
@@ -63,7 +63,7 @@ def hand_avsc(x, ref, c, g, *, k5_term="sgn", sigma_law="s2", switching="sign", 
     ids=["paper", "sigma-s1", "k5-s2", "sat", "tanh", "n2", "leakage"],
 )
 def test_avsc_pendubot_matches_hand_computation(options: AVSCOptions, hand: dict) -> None:  # type: ignore[type-arg]
-    law = CompiledLaw(avsc_pendubot(derived("pendubot"), options), REF)
+    law = CompiledLaw(designed_avsc(derived("pendubot"), options), REF)
     u_ref, dc_ref = hand_avsc(X, REF, C, PAPER, **hand)
     assert law.torque(X, C)[0] == pytest.approx(u_ref, rel=1e-12, abs=1e-15)
     assert law.state_rate(X, C) == pytest.approx(dc_ref, rel=1e-12, abs=1e-15)
@@ -71,7 +71,7 @@ def test_avsc_pendubot_matches_hand_computation(options: AVSCOptions, hand: dict
 
 def test_avsc_furuta_instance_uses_minus_k5_s2() -> None:
     model = derived("furuta")
-    law = CompiledLaw(avsc_furuta(model), [0.4, 0.0])
+    law = CompiledLaw(designed_avsc(model), [0.4, 0.0])
     g = {"k1": 1.0, "k2": 0.5, "k3": 10.0, "k4": 1.0, "k5": 1.0, "Ga": (0.01,) * 3, "Gb": (0.01,) * 3}
     u_ref, dc_ref = hand_avsc(X, [0.4, 0.0], C, g, k5_term="s2")
     assert law.torque(X, C)[0] == pytest.approx(u_ref, rel=1e-12)
@@ -79,7 +79,7 @@ def test_avsc_furuta_instance_uses_minus_k5_s2() -> None:
 
 
 def test_actuator_saturation_and_projection() -> None:
-    law = CompiledLaw(avsc_pendubot(derived("pendubot"), AVSCOptions(u_max=0.01, projection_max=0.25)), REF)
+    law = CompiledLaw(designed_avsc(derived("pendubot"), AVSCOptions(u_max=0.01, projection_max=0.25)), REF)
     u_ref, _ = hand_avsc(X, REF, C, PAPER)
     assert abs(u_ref) > 0.01 and law.torque(X, C)[0] == pytest.approx(math.copysign(0.01, u_ref))
     clamped = law.clamp(np.array(C) + 1.0)
@@ -89,7 +89,7 @@ def test_actuator_saturation_and_projection() -> None:
 
 def test_z_law_is_xi_law_exactly() -> None:
     """z = ξ^(2n/(2n+1)): z' = (2n/(2n+1)) ξ^(−1/(2n+1)) ξ' with ξ' from (2.12)."""
-    law = CompiledLaw(avsc_pendubot(derived("pendubot"), AVSCOptions(n_root=2)), REF)
+    law = CompiledLaw(designed_avsc(derived("pendubot"), AVSCOptions(n_root=2)), REF)
     _, dc = hand_avsc(X, REF, C, PAPER, n=2)
     z = C[6]
     xi = z ** (5 / 4)
@@ -166,7 +166,7 @@ def test_supervisor_with_hysteresis() -> None:
 
 def test_law_settings_carry_the_options() -> None:
     """Consumers (reference, validation, V of (2.17)) read the options from settings, not from the description text."""
-    law = avsc_pendubot(
+    law = designed_avsc(
         derived("pendubot"), AVSCOptions(n_root=2, k5_term=K5Term.S2, switching=Switching.TANH, epsilon=0.3)
     )
     assert law.family is ControllerFamily.AVSC

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from helpers import ROOT, derived
-from underact.derive.controllers import AVSCOptions, Switching, avsc_pendubot
+from underact.derive.controllers import AVSCOptions, Switching, designed_avsc
 from underact.derive.controllers.swingup import energy_swingup, passive_energy
 from underact.derive.iosys import model_iosys
 from underact.derive.numeric import PlantFunctions, linearization
@@ -25,7 +25,7 @@ from underact.verify.closedloop.simulate import (
 
 def _pendubot_loop(eps: float = 0.01):  # type: ignore[no-untyped-def]
     model = derived("pendubot")
-    law = avsc_pendubot(model, AVSCOptions(switching=Switching.SAT, epsilon=eps))
+    law = designed_avsc(model, AVSCOptions(switching=Switching.SAT, epsilon=eps))
     return model, law, ClosedLoop(PlantFunctions(model), CompiledLaw(law, [math.pi / 4, 0.0]))
 
 
@@ -211,7 +211,7 @@ def test_a_scenario_names_one_of_its_models_set_points(tmp_path) -> None:  # typ
         (("[solver]", "[solver]\nrtoll = 1e-6"), "solver.rtoll: unknown key"),
         (('type = "avsc"', 'type = "avsc"\nq_weight = [1]'), "controller.q_weight: unknown key"),
         (("t_final = 0.5", "t_finale = 0.5"), "t_finale: unknown key"),
-        (('type = "avsc"', 'type = "avsc2"'), "controller.type = 'avsc2': Input should be 'avsc', 'avsc-pendubot'"),
+        (('type = "avsc"', 'type = "avsc2"'), "controller.type = 'avsc2': Input should be 'avsc', 'lqr'"),
     ],
 )
 def test_scenario_files_reject_misspelled_keys(change, match, tmp_path) -> None:  # type: ignore[no-untyped-def]

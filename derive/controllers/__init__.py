@@ -12,8 +12,7 @@ from underact.derive.controllers.avsc import (
     K5Term,
     SigmaLaw,
     avsc,
-    avsc_furuta,
-    avsc_pendubot,
+    designed_avsc,
 )
 from underact.derive.controllers.law import ControllerFamily, ControllerLaw, Switching
 
@@ -26,6 +25,5 @@ __all__ = [
     "SigmaLaw",
     "Switching",
     "avsc",
-    "avsc_furuta",
-    "avsc_pendubot",
+    "designed_avsc",
 ]

@@ -189,39 +189,19 @@ def avsc(
     )
 
 
-def _check_two_link(model: DerivedModel, what: str) -> None:
-    if model.n != 2 or model.m != 1:
-        raise ModelError(
-            f"the {what} instance is for a 2-DOF model with one actuated joint", field="model", value=model.name
-        )
-
-
-def _design_gains(model: DerivedModel, gains: Mapping[str, float] | None) -> dict[str, float]:
-    """The model's own AVSC design gains (its profile), with ``gains`` applied on top."""
-    design = model.profile.avsc
-    return {**(dict(design.gains) if design is not None else {}), **(gains or {})}
-
-
-def avsc_pendubot(
+def designed_avsc(
     model: DerivedModel,
-    options: AVSCOptions = AVSCOptions(),
+    options: AVSCOptions | None = None,
     gains: Mapping[str, float] | None = None,
     name: str = "avsc",
 ) -> ControllerLaw:
-    """(3.9)–(3.17): the paper's basis and last term −k5 sgn(s1)‖s2‖.
+    """The model's own AVSC: its profile's design (basis, gains, options: for the Pendubot and the Furuta
+    pendulum the paper's, (3.9)–(3.17) and (4.5)–(4.7)), else the general basis with unit gains.
 
-    gains: the model's AVSC design (its profile), else 1; ``gains`` override them.
+    options: replace the design's options whole (None: the design's); gains: applied over the design's.
     """
-    _check_two_link(model, "Pendubot")
-    return avsc(model, BoundingBasis.PAPER, options, _design_gains(model, gains), name=name)
-
-
-def avsc_furuta(
-    model: DerivedModel,
-    options: AVSCOptions = AVSCOptions(k5_term=K5Term.S2),
-    gains: Mapping[str, float] | None = None,
-    name: str = "avsc",
-) -> ControllerLaw:
-    """(4.5)–(4.7): the paper's basis and last term −k5 s2; gains: the model's design (its profile), else 1."""
-    _check_two_link(model, "Furuta")
-    return avsc(model, BoundingBasis.PAPER, options, _design_gains(model, gains), name=name)
+    design = model.profile.avsc
+    basis = design.basis if design is not None else BoundingBasis.GENERAL
+    chosen = options if options is not None else (design.options if design is not None else AVSCOptions())
+    designed = dict(design.gains) if design is not None else {}
+    return avsc(model, basis, chosen, {**designed, **(gains or {})}, name=name)

@@ -14,7 +14,7 @@ from dataclasses import replace
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import Field, model_validator
+from pydantic import Field
 
 from underact.derive.controllers.law import ControllerLaw, EnergyShaping
 from underact.derive.errors import ModelError
@@ -112,37 +112,21 @@ class AVSCOptionsTable(Table):
 
 
 class AVSCTable(FamilyTable):
-    """``type = "avsc"``: the general AVSC (2.11)–(2.16) — the model's AVSC design, else the general basis with
-    unit gains; ``avsc-pendubot`` / ``avsc-furuta``: the paper's own AVSCs of those two models (paper basis).
-    gains: k1…k5, Gamma_a…, Gamma_b… over the design's; initial_state: the estimates' initial values."""
+    """``type = "avsc"``: the AVSC (2.11)–(2.16) with the model's AVSC design (for the Pendubot and the Furuta
+    pendulum the paper's: its basis, gains and last term), else the general basis with unit gains; basis,
+    options and gains (k1…k5, Gamma_a…, Gamma_b…) replace the design's; initial_state: the estimates' initial
+    values."""
 
-    type: Literal["avsc", "avsc-pendubot", "avsc-furuta"]
+    type: Literal["avsc"]
     gains: Annotated[dict[Name, NonNegative], Field(default_factory=dict, max_length=MAX_GAINS)]
     options: AVSCOptionsTable = AVSCOptionsTable()
     basis: Literal["general", "paper"] | None = None
     initial_state: dict[Name, Finite] = Field(default_factory=dict)
 
-    @model_validator(mode="after")
-    def _paper_basis_only(self) -> AVSCTable:
-        if self.type != "avsc" and self.basis is not None:
-            raise ValueError(f"a {self.type} controller has the paper's basis: basis does not apply")
-        return self
-
     def _law(self, model: DerivedModel, set_point: list[float], where: str) -> ControllerLaw:
-        from underact.derive.controllers.avsc import (
-            AVSCOptions,
-            BoundingBasis,
-            K5Term,
-            avsc,
-            avsc_furuta,
-            avsc_pendubot,
-        )
+        from underact.derive.controllers.avsc import BoundingBasis, avsc
         from underact.derive.profile import AVSCDesign
 
-        if self.type == "avsc-pendubot":
-            return avsc_pendubot(model, self.options.applied_to(AVSCOptions()), dict(self.gains))
-        if self.type == "avsc-furuta":
-            return avsc_furuta(model, self.options.applied_to(AVSCOptions(k5_term=K5Term.S2)), dict(self.gains))
         design = model.profile.avsc or AVSCDesign()
         basis = BoundingBasis(self.basis) if self.basis is not None else design.basis
         return avsc(model, basis, self.options.applied_to(design.options), {**design.gains, **self.gains})
@@ -393,8 +377,6 @@ ControllerTable = Annotated[
 
 FAMILY_TABLES: dict[str, type[FamilyTable]] = {
     "avsc": AVSCTable,
-    "avsc-pendubot": AVSCTable,
-    "avsc-furuta": AVSCTable,
     "lqr": LQRTable,
     "dlqr": DLQRTable,
     "hybrid": HybridTable,
