@@ -132,7 +132,30 @@ def firmware(
     step = progress or (lambda stage, k, total: None)
     if board not in BOARDS:
         raise ModelError("unknown board", field="--board", value=board, hint=f"known: {', '.join(BOARDS)}")
-    pre = c_name(model.name)
+    chosen, law = _chosen_law(model, controller, laws)
+    toolchain.require(*toolchain.CROSS, purpose="underact firmware cross-compiles and emulates the Cortex-M4F")
+    out = results_folder(out)
+    src = out / "src"
+    step("generate", 0, 4)
+    generate(model, src, laws=chosen, force=True)  # src lies in a results folder of ours: its build products go too
+    vectors = _test_vectors(model, law, precision, seed, dt)
+    step("reference loop", 1, 4)
+    loop = _host_loop(model, law, loop_offset, loop_seconds, dt)
+    _write_image_source(src, model, law, board, dt, vectors, loop)
+    step("cross-compile", 2, 4)
+    build = _cross_compile(src, c_name(model.name), law.name, precision, board)
+    step("QEMU", 3, 4)
+    vals = _emulate(src, board)
+    report = _report(model, law, precision, board, build, vals, loop, loop_seconds, dt)
+    write_atomic(out / "report.json", json.dumps(report.as_dict(), indent=2).encode())
+    return report
+
+
+def _chosen_law(
+    model: Model, controller: str | None, laws: list[ControllerLaw] | None
+) -> tuple[list[ControllerLaw], ControllerLaw]:
+    """The laws the image's C carries and the one it runs (default: an AVSC with a boundary layer, what a
+    sampled loop can run, else the first)."""
     chosen = default_controllers(model) if laws is None else laws
     by_name = {law.name: law for law in chosen}
     if not by_name:
@@ -142,7 +165,6 @@ def firmware(
             value=model.name,
             hint="give the model a named set point that is a stabilizable equilibrium (an LQR is emitted there)",
         )
-    # default: an AVSC with a boundary layer (what a sampled loop can run), else the first law the C carries
     sampled = [
         law.name
         for law in by_name.values()
@@ -153,15 +175,26 @@ def firmware(
         raise ModelError(
             "unknown controller", field="--controller", value=name, hint=f"the model's C carries: {', '.join(by_name)}"
         )
-    law = by_name[name]
-    dyn = reference_for(model)
-    reference = law_reference(law, dyn)
-    toolchain.require(*toolchain.CROSS, purpose="underact firmware cross-compiles and emulates the Cortex-M4F")
-    out = results_folder(out)
-    src = out / "src"
-    step("generate", 0, 4)
-    generate(model, src, laws=chosen, force=True)  # src lies in a results folder of ours: its build products go too
+    return chosen, by_name[name]
+
+
+@dataclass(frozen=True)
+class _Vectors:
+    """Reference vectors the image checks itself against: forward dynamics and controller steps, inputs rounded
+    to the build's precision, outputs from the host reference."""
+
+    fd_in: np.ndarray
+    fd_out: np.ndarray
+    ctl_in: np.ndarray
+    ctl_out: np.ndarray
+
+
+VECTORS = 64  # reference vectors per kernel in the image
+
+
+def _test_vectors(model: Model, law: ControllerLaw, precision: str, seed: int, dt: float) -> _Vectors:
     n, m = model.n, model.m
+    dyn = reference_for(model)
     rng = np.random.default_rng(seed)
     R = ReferenceDynamics(dyn)
     quant = (
@@ -169,89 +202,101 @@ def firmware(
         if precision == "float"
         else (lambda a: np.asarray(a, np.float64))
     )
-    nvec = 64
-    fd_in = quant(
-        np.hstack(
-            [
-                rng.uniform(-math.pi, math.pi, (nvec, n)),
-                rng.uniform(-2, 2, (nvec, n)),
-                rng.uniform(-0.02, 0.02, (nvec, m)),
-            ]
-        )
-    )
+    q = rng.uniform(-math.pi, math.pi, (VECTORS, n))
+    fd_in = quant(np.hstack([q, rng.uniform(-2, 2, (VECTORS, n)), rng.uniform(-0.02, 0.02, (VECTORS, m))]))
     fd_out = R.forward_dynamics(fd_in[:, :n], fd_in[:, n : 2 * n], fd_in[:, 2 * n :])
     ref = np.array(law.reference, float)
-    ctl_in = quant(np.hstack([ref + rng.uniform(-0.3, 0.3, (nvec, n)), rng.uniform(-1, 1, (nvec, n))]))
+    ctl_in = quant(np.hstack([ref + rng.uniform(-0.3, 0.3, (VECTORS, n)), rng.uniform(-1, 1, (VECTORS, n))]))
     gains = dict(zip(law.gain_names, [float(quant(v)) for v in law.gain_vector()]))
-    c_init = np.tile(np.array(law.initial_state(), float), (nvec, 1))
-    ctl_out, _ = reference.step(ctl_in, np.tile(quant(ref), (nvec, 1)), c_init, gains, dt)
+    c_init = np.tile(np.array(law.initial_state(), float), (VECTORS, 1))
+    ctl_out, _ = law_reference(law, dyn).step(ctl_in, np.tile(quant(ref), (VECTORS, 1)), c_init, gains, dt)
+    return _Vectors(fd_in, fd_out, ctl_in, ctl_out)
+
+
+@dataclass(frozen=True)
+class _HostLoop:
+    """The closed loop on the host reference: its start (x0, c0) and states (steps + 1, 2n)."""
+
+    x0: np.ndarray
+    c0: np.ndarray
+    states: np.ndarray
+    steps: int
+
+
+def _host_loop(
+    model: Model, law: ControllerLaw, loop_offset: float | None, loop_seconds: float, dt: float
+) -> _HostLoop:
+    """The reference closed loop the image must reproduce; a ModelError if it diverges (nothing to compare)."""
+    n = model.n
+    ref = np.array(law.reference, float)
     c0 = np.array(law.initial_state({"z": 1.0} if "z" in law.state_names else None), float)
     # the AVSC runs the paper's scenario from rest; a balance law starts loop_offset from its set point
-    x0 = (
-        np.zeros(2 * n)
-        if law.family is ControllerFamily.AVSC and loop_offset is None
-        else np.concatenate(
-            [ref + (0.05 if loop_offset is None else loop_offset) * np.array([1.0] + [-1.0] * (n - 1)), np.zeros(n)]
-        )
-    )
+    offset = (0.05 if loop_offset is None else loop_offset) * np.array([1.0] + [-1.0] * (n - 1))
+    from_rest = law.family is ControllerFamily.AVSC and loop_offset is None
+    x0 = np.zeros(2 * n) if from_rest else np.concatenate([ref + offset, np.zeros(n)])
     steps = round(loop_seconds / dt)
-    stride = 10
-    step("reference loop", 1, 4)
     host = reference_loop(model, law, x0, c0, dt, steps)[0][:, : 2 * n]
     bad = np.nonzero(~np.all(np.isfinite(host), axis=1) | (np.max(np.abs(host[:, :n] - ref), axis=1) > 50.0))[0]
     if bad.size:
         raise ModelError(
-            f"the reference closed loop of {name} diverges from x0 = {[round(float(v), 6) for v in x0]} "
+            f"the reference closed loop of {law.name} diverges from x0 = {[round(float(v), 6) for v in x0]} "
             f"(|q − ref| > 50 rad or not finite at t = {bad[0] * dt:.4g} s): "
             "a comparison of a diverging loop shows nothing",
             field="--loop-offset",
             value=loop_offset,
             hint="start nearer the set point (e.g. --loop-offset 0.001) or give a controller that holds it",
         )
+    return _HostLoop(x0, c0, host, steps)
+
+
+LOOP_STRIDE = 10  # the image compares every 10th step of the loop with the host's
+
+
+def _write_image_source(
+    src: Path, model: Model, law: ControllerLaw, board: str, dt: float, v: _Vectors, loop: _HostLoop
+) -> None:
+    """fw_main.c: the test image (reference vectors, the loop to reproduce, the timing runs)."""
+    pre = c_name(model.name)
     fs = {f.name(): f for f in model_functions(model).functions}
     fd, rk = fs[f"{pre}_forward_dynamics"], fs[f"{pre}_rk4_step"]
-    env = template_environment()
-    main = env.get_template("harness/firmware_main.c.jinja").render(
+    rows = lambda a: [[_fmt(x) for x in r] for r in a]  # noqa: E731
+    sizes = {f"{tag}_sz_{what}": getattr(f, f"sz_{what}")() for tag, f in (("fd", fd), ("rk", rk)) for what in _SZ}
+    main = template_environment().get_template("harness/firmware_main.c.jinja").render(
         preamble=Verbatim("/* underact firmware test image (generated per run) */"),
-        board=board,
-        prefix=pre,
-        n=n,
-        m=m,
-        controller=name,
-        dt=_fmt(dt),
-        nvec=nvec,
-        fd_in=[[_fmt(v) for v in r] for r in fd_in],
-        fd_out=[[_fmt(v) for v in r] for r in fd_out],
-        ctl_in=[[_fmt(v) for v in r] for r in ctl_in],
-        ctl_out=[[_fmt(v) for v in r] for r in ctl_out],
-        loop_ref=[[_fmt(v) for v in r] for r in host[::stride]],
-        loop_rows=len(host[::stride]),
-        stride=stride,
-        loop_steps=steps,
-        x0=[_fmt(v) for v in x0],
-        c0=[_fmt(v) for v in c0],
-        fd_sz_arg=fd.sz_arg(),
-        fd_sz_res=fd.sz_res(),
-        fd_sz_iw=fd.sz_iw(),
-        fd_sz_w=fd.sz_w(),
-        rk_sz_arg=rk.sz_arg(),
-        rk_sz_res=rk.sz_res(),
-        rk_sz_iw=rk.sz_iw(),
-        rk_sz_w=rk.sz_w(),
-    )
+        board=board, prefix=pre, n=model.n, m=model.m, controller=law.name, dt=_fmt(dt), nvec=VECTORS,
+        fd_in=rows(v.fd_in), fd_out=rows(v.fd_out), ctl_in=rows(v.ctl_in), ctl_out=rows(v.ctl_out),
+        loop_ref=rows(loop.states[::LOOP_STRIDE]), loop_rows=len(loop.states[::LOOP_STRIDE]), stride=LOOP_STRIDE,
+        loop_steps=loop.steps, x0=[_fmt(x) for x in loop.x0], c0=[_fmt(x) for x in loop.c0], **sizes,
+    )  # fmt: skip
     (src / "fw_main.c").write_text(main)
+
+
+_SZ = ("arg", "res", "iw", "w")
+
+
+@dataclass(frozen=True)
+class _CrossBuild:
+    """The cross-compiled objects and image: sizes [bytes], undefined symbols, soft-double calls, stack use."""
+
+    objects: list[str]
+    sizes: dict[str, dict[str, int]]
+    undefined: dict[str, list[str]]
+    soft_double: bool | None
+    stack_su: int  # [bytes] the -fstack-usage chain of one controller step
+    frames: dict[str, int]  # [bytes] the frames it sums
+
+
+def _cross_compile(src: Path, pre: str, name: str, precision: str, board: str) -> _CrossBuild:
+    """The kernels strictly for the M4F (float: with the float mapping), the image linked for ``board``."""
     b = BOARDS[board]
     common = [*toolchain.CORTEX_M4F, "-O2", "--specs=picolibc.specs"]
-    kflags = list(toolchain.FIRMWARE_C)
-    if precision == "float":
-        kflags += float_build_flags(pre)
-    step("cross-compile", 2, 4)
+    kflags = list(toolchain.FIRMWARE_C) + (float_build_flags(pre) if precision == "float" else [])
     arm = toolchain.Tool.ARM_GCC.value
     objs = []
-    for s in (f"{pre}_dynamics.c", f"{pre}_controllers.c", f"{pre}_controller.c"):
-        o = s[:-2] + ".o"
-        toolchain.compile_c([s], o, [*common, *kflags, "-c"], cwd=src, compiler=arm)
-        objs.append(o)
+    for source in (f"{pre}_dynamics.c", f"{pre}_controllers.c", f"{pre}_controller.c"):
+        obj = source[:-2] + ".o"
+        toolchain.compile_c([source], obj, [*common, *kflags, "-c"], cwd=src, compiler=arm)
+        objs.append(obj)
     main_flags = [*common, "-std=c99", *(["-Dcasadi_real=float"] if precision == "float" else []), "-c"]
     toolchain.compile_c(["fw_main.c"], "fw_main.o", main_flags, cwd=src, compiler=arm)
     memory = f"--defsym=__flash={b['flash']:#x},--defsym=__flash_size={b['flash_size']:#x}"
@@ -261,7 +306,7 @@ def firmware(
     sizes = {f: asdict(toolchain.section_sizes(f, cwd=src)) for f in [*objs, "image.elf"]}
     undef = {o: toolchain.undefined_symbols(o, cwd=src, nm=toolchain.Tool.ARM_NM.value) for o in objs}
     soft = any(SOFT_DOUBLE.match(s) for syms in undef.values() for s in syms) if precision == "float" else None
-    su = {}
+    su: dict[str, int] = {}
     for f in (f"{pre}_controllers.su", f"{pre}_controller.su", f"{pre}_dynamics.su"):
         for line in (src / f).read_text().splitlines():
             parts = line.split("\t")
@@ -270,7 +315,11 @@ def firmware(
     chain = [k for k in su if k.endswith((f"{name}_ctl_step_{precision}", f"{pre}_{name}_step_{precision}"))]
     kernels = [k for k in su if k.startswith("casadi_f")]
     stack_su = sum(su[k] for k in chain) + (max(su[k] for k in kernels) if kernels else 0)
-    step("QEMU", 3, 4)
+    return _CrossBuild(objs, sizes, undef, soft, stack_su, {k: su[k] for k in chain + kernels})
+
+
+def _emulate(src: Path, board: str) -> dict[str, list[str]]:
+    """Run the image under QEMU; what it printed, by the first word of each line (BuildError if it did not end)."""
     r = toolchain.emulate("image.elf", board=board, cwd=src, timeout=120.0)
     vals: dict[str, list[str]] = {}
     for line in (r.stdout + "\n" + r.stderr).splitlines():  # semihosting writes to QEMU's stdio
@@ -281,16 +330,31 @@ def firmware(
         raise BuildError(
             f"the image did not finish under QEMU (exit {r.returncode}):\n{r.stdout[-2000:]}\n{r.stderr[-2000:]}"
         )
+    return vals
+
+
+def _report(
+    model: Model,
+    law: ControllerLaw,
+    precision: str,
+    board: str,
+    build: _CrossBuild,
+    vals: dict[str, list[str]],
+    loop: _HostLoop,
+    loop_seconds: float,
+    dt: float,
+) -> FirmwareReport:
+    """The figures of the run and its verdict: vectors within VECTOR_TOL, the loop within LOOP_TOL, no soft double."""
+    objs, sizes = build.objects, build.sizes
     cal_instr = 10000 * 12  # 10 nops + subs + bne per iteration (the loop that -O2 emits)
     instr = float(vals["STEP_TICKS_200"][0]) / 200 * cal_instr / float(vals["CAL_TICKS"][0])
     fd_instr = float(vals["FD_TICKS_200"][0]) / 200 * cal_instr / float(vals["CAL_TICKS"][0])
-    kernel_bytes = sum(sizes[o]["text_bytes"] + sizes[o]["data_bytes"] for o in objs)
     max_rel = max(float(vals["FD_MAX_REL_ERROR"][0]), float(vals["CTL_MAX_REL_ERROR"][0]))
     loop_diff = float(vals["LOOP_MAX_ANGLE_DIFF"][0])
     velocity_diff = float(vals["LOOP_MAX_VELOCITY_DIFF"][0])
-    report = FirmwareReport(
+    return FirmwareReport(
         model=model.name,
-        controller=name,
+        controller=law.name,
         precision=precision,
         board=board,
         text_bytes=sum(sizes[o]["text_bytes"] for o in objs),
@@ -298,13 +362,13 @@ def firmware(
         bss_bytes=sum(sizes[o]["bss_bytes"] for o in objs),
         image=sizes["image.elf"],
         objects={o: sizes[o] for o in objs},
-        stack_bytes=StackUse(int(vals["STACK_PAINTED"][0]), stack_su, {k: su[k] for k in chain + kernels}),
+        stack_bytes=StackUse(int(vals["STACK_PAINTED"][0]), build.stack_su, build.frames),
         instructions_per_step=round(instr, 1),
         forward_dynamics_instructions=round(fd_instr, 1),
         instruction_count_method="QEMU -icount shift=0, SysTick around 200 steps, calibrated in the same run by "
         "10 000 iterations of a 12-instruction loop",
-        soft_double=soft,
-        nm_undefined=undef,
+        soft_double=build.soft_double,
+        nm_undefined=build.undefined,
         max_rel_error=max_rel,
         forward_dynamics_max_rel_error=float(vals["FD_MAX_REL_ERROR"][0]),
         controller_max_rel_error=float(vals["CTL_MAX_REL_ERROR"][0]),
@@ -316,15 +380,13 @@ def firmware(
             max_velocity_difference=velocity_diff,
             velocity_tolerance=LOOP_VELOCITY_TOL[precision],
             final_state_target=[float(v) for v in vals["LOOP_FINAL"]],
-            final_state_host=host[-1].tolist(),
+            final_state_host=loop.states[-1].tolist(),
         ),
-        code_bytes=kernel_bytes,
+        code_bytes=sum(sizes[o]["text_bytes"] + sizes[o]["data_bytes"] for o in objs),
         passed=bool(
             max_rel <= VECTOR_TOL[precision]
             and loop_diff <= LOOP_TOL[precision]
             and velocity_diff <= LOOP_VELOCITY_TOL[precision]
-            and not soft
+            and not build.soft_double
         ),
     )
-    write_atomic(out / "report.json", json.dumps(report.as_dict(), indent=2).encode())
-    return report
