@@ -194,6 +194,46 @@ def dlqr(
     _check_equilibrium(model, q_eq)
     A, B, u_eq = linearization(model, q_eq)
     n2, m = A.shape[0], B.shape[1]
+    integrated = sorted((integral or {}).items())
+    Az, Bz = _augmented(A, B, Ts, delay, integrated)
+    Qz = np.diag(
+        np.concatenate(
+            [
+                np.diag(np.eye(n2) if Q is None else np.asarray(Q, float)),
+                np.full(m * delay, 1e-6),
+                [float(weight) for _, weight in integrated],
+            ]
+        )
+    )
+    R0 = np.eye(m) if R is None else np.asarray(R, float)
+    rho = _catch_scale(Az, Bz, Qz, R0, q_eq, catch, u_max) if catch is not None and u_max is not None else 1.0
+    K, S = _riccati(Az, Bz, Qz, rho * R0, q_eq)
+    radius = float(np.max(np.abs(np.linalg.eigvals(Az - Bz @ K))))
+    if not radius < 1:
+        raise ModelError(
+            f"the discrete LQR closed loop is not stable (spectral radius {radius:.6f}) with R × {rho:.3g}",
+            field="r_weight",
+            hint="weights this extreme are beyond the Riccati solver: a smaller catch box or a larger u_max",
+        )
+    settings = DiscreteLQRSettings(
+        tuple(float(v) for v in q_eq),
+        Ts,
+        delay,
+        radius,
+        _discrete_margins(Az, Bz, K),
+        rho,
+        tuple(tuple(float(v) for v in row) for row in S[:n2, :n2]),
+        tuple(index for index, _ in integrated),
+    )
+    return _discrete_law(model, q_eq, K, u_eq, settings, u_max)
+
+
+def _augmented(
+    A: np.ndarray, B: np.ndarray, Ts: float, delay: int, integrated: list[tuple[int, float]]
+) -> tuple[np.ndarray, np.ndarray]:
+    """The ZOH discretization of (A, B) at Ts with its delay line of ``delay`` commands and the integrators of
+    the ``integrated`` coordinates: z = (x̃, w_1 … w_d, ζ)."""
+    n2, m = A.shape[0], B.shape[1]
     sysd = control.c2d(control.ss(A, B, np.eye(n2), np.zeros((n2, m))), Ts, method="zoh")
     Ad, Bd = np.asarray(sysd.A), np.asarray(sysd.B)
     nz = n2 + m * delay
@@ -206,80 +246,86 @@ def dlqr(
             Az[n2 + m * j : n2 + m * (j + 1), n2 + m * (j - 1) : n2 + m * j] = np.eye(m)
     else:
         Bz = Bd
-    integrated = sorted((integral or {}).items())
     if integrated:
         base = nz
-        nz += len(integrated)
         Az = np.pad(Az, ((0, len(integrated)), (0, len(integrated))))
         Bz = np.pad(Bz, ((0, len(integrated)), (0, 0)))
         for j, (index, _) in enumerate(integrated):
             Az[base + j, index] = Ts
             Az[base + j, base + j] = 1.0
-    Qz = np.diag(
-        np.concatenate(
-            [
-                np.diag(np.eye(n2) if Q is None else np.asarray(Q, float)),
-                np.full(m * delay, 1e-6),
-                [float(weight) for _, weight in integrated],
-            ]
-        )
-    )
-    R0 = np.eye(m) if R is None else np.asarray(R, float)
+    return Az, Bz
 
-    def design(rho: float) -> np.ndarray:
-        return riccati(rho)[0]
 
-    def riccati(rho: float) -> tuple[np.ndarray, np.ndarray]:
-        try:
-            K, S, _ = control.dlqr(Az, Bz, Qz, rho * R0)
-        except Exception as err:  # python-control raises several types for a non-stabilizable pair
-            raise ModelError(
-                f"discrete LQR design failed at this equilibrium: {err}",
-                field="q_eq",
-                value=list(q_eq),
-                hint="check `underact verify` controllability and the sample rate",
-            ) from err
-        return np.asarray(K, float), np.asarray(S, float)
-
-    rho = 1.0
-    K = design(rho)
-    if catch is not None and u_max is not None:
-        corners = np.array(np.meshgrid(*[[-c, c] for c in catch])).reshape(n2, -1)
-
-        def peak(Kr: np.ndarray) -> float:
-            return float(np.max(np.abs(Kr[:, :n2] @ corners)))
-
-        if peak(K) > u_max:
-            low, high = 1.0, 2.0
-            while peak(design(high)) > u_max:
-                low, high = high, high * 4
-                if high > 1e6:
-                    raise ModelError(
-                        f"no R keeps the catch inside the torque limit u_max = {u_max:g}: the least peak |K x̃| "
-                        f"over the box is {peak(design(high)):.3g} (R × {high:.3g}; the unstable modes need it)",
-                        field="catch",
-                        value=list(catch),
-                        hint="a smaller catch box or a larger u_max",
-                    )
-            while high / low > 1.01:
-                mid = math.sqrt(low * high)
-                low, high = (mid, high) if peak(design(mid)) > u_max else (low, mid)
-            rho = high
-    K, S = riccati(rho)
-    radius = float(np.max(np.abs(np.linalg.eigvals(Az - Bz @ K))))
-    if not radius < 1:
+def _riccati(
+    Az: np.ndarray, Bz: np.ndarray, Qz: np.ndarray, R: np.ndarray, q_eq: Sequence[float]
+) -> tuple[np.ndarray, np.ndarray]:
+    """python-control's discrete LQR: the gain K and the cost-to-go S (ModelError if the pair is not stabilizable)."""
+    try:
+        K, S, _ = control.dlqr(Az, Bz, Qz, R)
+    except Exception as err:  # python-control raises several types for a non-stabilizable pair
         raise ModelError(
-            f"the discrete LQR closed loop is not stable (spectral radius {radius:.6f}) with R × {rho:.3g}",
-            field="r_weight",
-            hint="weights this extreme are beyond the Riccati solver: a smaller catch box or a larger u_max",
-        )
+            f"discrete LQR design failed at this equilibrium: {err}",
+            field="q_eq",
+            value=list(q_eq),
+            hint="check `underact verify` controllability and the sample rate",
+        ) from err
+    return np.asarray(K, float), np.asarray(S, float)
+
+
+def _catch_scale(
+    Az: np.ndarray,
+    Bz: np.ndarray,
+    Qz: np.ndarray,
+    R0: np.ndarray,
+    q_eq: Sequence[float],
+    catch: Sequence[float],
+    u_max: float,
+) -> float:
+    """The least ρ ≥ 1 (to 1 %) for which R = ρ R0 keeps max |K_x x̃| over the corners of the catch box ≤ u_max."""
+    n2 = len(catch)
+    corners = np.array(np.meshgrid(*[[-c, c] for c in catch])).reshape(n2, -1)
+
+    def peak(rho: float) -> float:
+        return float(np.max(np.abs(_riccati(Az, Bz, Qz, rho * R0, q_eq)[0][:, :n2] @ corners)))
+
+    if peak(1.0) <= u_max:
+        return 1.0
+    low, high = 1.0, 2.0
+    while peak(high) > u_max:
+        low, high = high, high * 4
+        if high > 1e6:
+            raise ModelError(
+                f"no R keeps the catch inside the torque limit u_max = {u_max:g}: the least peak |K x̃| "
+                f"over the box is {peak(high):.3g} (R × {high:.3g}; the unstable modes need it)",
+                field="catch",
+                value=list(catch),
+                hint="a smaller catch box or a larger u_max",
+            )
+    while high / low > 1.01:
+        mid = math.sqrt(low * high)
+        low, high = (mid, high) if peak(mid) > u_max else (low, mid)
+    return high
+
+
+def _discrete_law(
+    model: Model,
+    q_eq: Sequence[float],
+    K: np.ndarray,
+    u_eq: np.ndarray,
+    settings: DiscreteLQRSettings,
+    u_max: float | None,
+) -> ControllerLaw:
+    """The law u = g1(r) − K_x x̃ − K_w (w − u_eq) − K_ζ ζ with its delay line w and integrators ζ as state."""
+    Ts, delay = settings.Ts, settings.delay
+    integrated = list(settings.integral)
+    n2, m = 2 * model.n, K.shape[0]
     x, r, Ks, u_x = _state_feedback(model, q_eq)
     gains = {str(Ks[i][j]): float(K[i, j]) for i in range(m) for j in range(n2)}
     w = [sp.Symbol(f"w_{j + 1}_{i + 1}") for j in range(delay) for i in range(m)]  # command j samples ago, input i
     Kw = [[sp.Symbol(f"Kw_{i + 1}_{j + 1}") for j in range(m * delay)] for i in range(m)]
     gains.update({str(Kw[i][j]): float(K[i, n2 + j]) for i in range(m) for j in range(m * delay)})
     u = sp.Matrix([u_x[i] - sum(Kw[i][j] * (w[j] - float(u_eq[j % m])) for j in range(m * delay)) for i in range(m)])
-    zeta = [sp.Symbol(f"integral_{model.coordinates[index]}") for index, _ in integrated]
+    zeta = [sp.Symbol(f"integral_{model.coordinates[index]}") for index in integrated]
     Kz: list[list[sp.Symbol]] = []
     if zeta:
         Kz = [[sp.Symbol(f"Kz_{i + 1}_{j + 1}") for j in range(len(zeta))] for i in range(m)]
@@ -288,18 +334,8 @@ def dlqr(
     shifted = list(u) + w[: m * (delay - 1)]  # the line records the whole command
     rates = [(new - old) / exact(Ts) for new, old in zip(shifted, w)]
     x_err = state_error(model, r)
-    rates += [x_err[index] for index, _ in integrated]
+    rates += [x_err[index] for index in integrated]
     dc = sp.Matrix(rates) if rates else sp.zeros(0, 1)
-    settings = DiscreteLQRSettings(
-        tuple(float(v) for v in q_eq),
-        Ts,
-        delay,
-        radius,
-        _discrete_margins(Az, Bz, K),
-        rho,
-        tuple(tuple(float(v) for v in row) for row in S[:n2, :n2]),
-        tuple(index for index, _ in integrated),
-    )
     return ControllerLaw(
         name="dlqr",
         family=ControllerFamily.DLQR,
@@ -317,6 +353,6 @@ def dlqr(
         reference=tuple(float(v) for v in q_eq),
         description=(
             f"discrete LQR at q = {list(q_eq)} for Ts = {Ts:g} s and {delay} sample(s) of delay (python-control "
-            f"c2d + dlqr, R × {rho:.3g}; closed-loop spectral radius {radius:.4f})"
+            f"c2d + dlqr, R × {settings.r_scale:.3g}; closed-loop spectral radius {settings.spectral_radius:.4f})"
         ),
     )
