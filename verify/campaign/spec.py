@@ -21,7 +21,7 @@ from underact.derive.controllers.law import ControllerFamily, ControllerLaw
 from underact.derive.errors import ModelError
 from underact.derive.model import DerivedModel, require_closed_form
 from underact.derive.spec import JointType
-from underact.verify.closedloop.schema import CampaignTable, validate_scenario
+from underact.verify.closedloop.schema import CampaignTable, ScenarioFile, validate_scenario
 
 EMITTABLE = (
     ControllerFamily.LQR,
@@ -155,11 +155,9 @@ def campaign_setup_data(
     scenario's ``parameter_set`` is then not used), to the scenario's set point (default: the law's)."""
     from underact.derive.models import load as load_model_source
     from underact.verify.campaign.plant import MOTOR_PARAMETERS, plant_model
-    from underact.verify.closedloop.scenario import _derive, _vector, build_controller, model_source, set_point_vector
+    from underact.verify.closedloop.scenario import model_source
 
-    data = dict(data)
-    if t_final is not None:
-        data = {**data, "t_final": t_final}
+    data = dict(data) if t_final is None else {**data, "t_final": t_final}
     checked = validate_scenario(data, source)
     if checked.campaign is None:
         raise ModelError(
@@ -167,31 +165,59 @@ def campaign_setup_data(
             source=source,
             hint="add [campaign] with samples, parameters, initial_state, sensor and success (see the README)",
         )
-    if (checked.controller is None and law is None) or "swing_up" in data:
+    if (checked.controller is None and law is None) or checked.swing_up is not None:
         raise ModelError(
             "a campaign runs one generated controller ([controller]); swing-up with a supervisor is not in the "
             "generated C yet",
             field="controller",
             source=source,
         )
-    overrides: dict[str, int] = {}
-    if samples is not None:
-        overrides["samples"] = samples
-    if seed is not None:
-        overrides["seed"] = seed
+    overrides = {k: v for k, v in (("samples", samples), ("seed", seed)) if v is not None}
     table = checked.campaign.model_copy(update=overrides)
+    folder = Path(source).parent if Path(source).is_file() else None
+    model, law, x0, set_point = _campaign_law(checked, data, source, folder, law)
     try:
-        folder = Path(source).parent if Path(source).is_file() else None
+        plant = plant_model(model, load_model_source(model_source(data, folder)), table.plant, source)
+    except ModelError as err:
+        raise err.with_source(source) from None
+    motor = table.plant.motor
+    pnames = [str(s) for s in plant.parameter_symbols] + (list(MOTOR_PARAMETERS) if motor else [])
+    coords = [str(q) for q in model.coordinates]
+    names = coords + [str(v) for v in model.velocities]
+    _names_known(table.parameters, pnames, "parameter", source, wildcard=True)
+    _names_known(table.initial_state, names, "initial_state", source)
+    _names_known(table.sensor.quantization, coords, "sensor.quantization", source)
+    _names_known(table.sensor.noise_std, names, "sensor.noise_std", source)
+    _names_known(table.success.band, coords, "success.band", source)
+    values = {str(k): v for k, v in plant.parameter_values().items()}
+    if motor:
+        values.update({"motor_resistance": motor.resistance, "motor_torque_constant": motor.torque_constant})
+    name = checked.name or Path(source).stem
+    plant_parameters = len(plant.parameter_symbols)
+    config = _loop_config(name, table, model, law, (pnames, values, plant_parameters), x0, set_point, checked.t_final)
+    return CampaignSetup(config.name, source, model, law, set_point, table, config, dict(data), plant)
+
+
+def _campaign_law(
+    checked: ScenarioFile,
+    data: Mapping[str, Any],
+    source: str,
+    folder: Path | None,
+    law: ControllerLaw | None,
+) -> tuple[DerivedModel, ControllerLaw, list[float], list[float]]:
+    """The model, the law (the given one, or the scenario's [controller] built), x0 and the set point."""
+    from underact.verify.closedloop.scenario import _derive, _vector, build_controller, set_point_vector
+
+    try:
         model = _derive(data, folder) if law is None else require_closed_form(law.model, "a campaign")
-        coords = [str(q) for q in model.coordinates]
-        names = coords + [str(v) for v in model.velocities]
+        names = [str(q) for q in model.coordinates] + [str(v) for v in model.velocities]
         x0 = _vector(model, checked.initial_state, names, "initial_state")
         if law is None or "set_point" in checked.model_fields_set:
             set_point = set_point_vector(model, checked.set_point)
         else:
             set_point = [float(v) for v in law.reference]
         if law is None:
-            assert checked.controller is not None  # refused above otherwise
+            assert checked.controller is not None  # refused before otherwise
             law = build_controller(model, checked.controller, set_point)
     except ModelError as err:
         raise err.with_source(source) from None
@@ -202,26 +228,33 @@ def campaign_setup_data(
             value=law.family.value,
             source=source,
         )
-    try:
-        plant = plant_model(model, load_model_source(model_source(data, folder)), table.plant, source)
-    except ModelError as err:
-        raise err.with_source(source) from None
+    return model, law, x0, set_point
+
+
+def _loop_config(
+    name: str,
+    table: CampaignTable,
+    model: DerivedModel,
+    law: ControllerLaw,
+    parameters: tuple[list[str], Mapping[str, float], int],
+    x0: list[float],
+    set_point: list[float],
+    t_final: float,
+) -> LoopConfig:
+    """What every sample's loop shares: the nominal parameters and their boxes, the sensor, timing, success rule.
+
+    parameters: the perturbed parameters' names, their nominal values, and how many of them are the plant's
+    (the motor's follow)."""
+    pnames, values, plant_parameters = parameters
+    coords = [str(q) for q in model.coordinates]
+    names = coords + [str(v) for v in model.velocities]
     motor = table.plant.motor
-    pnames = [str(s) for s in plant.parameter_symbols] + (list(MOTOR_PARAMETERS) if motor else [])
-    _names_known(table.parameters, pnames, "parameter", source, wildcard=True)
-    _names_known(table.initial_state, names, "initial_state", source)
-    _names_known(table.sensor.quantization, coords, "sensor.quantization", source)
-    _names_known(table.sensor.noise_std, names, "sensor.noise_std", source)
-    _names_known(table.success.band, coords, "success.band", source)
-    values = {str(k): v for k, v in plant.parameter_values().items()}
-    if motor:
-        values.update({"motor_resistance": motor.resistance, "motor_torque_constant": motor.torque_constant})
     Ts = 1.0 / table.sample_rate_hz
     f = table.sensor.velocity_filter_hz
     low = [table.initial_state[s][0] if s in table.initial_state else v for s, v in zip(names, x0)]
     high = [table.initial_state[s][1] if s in table.initial_state else v for s, v in zip(names, x0)]
-    config = LoopConfig(
-        name=checked.name or Path(source).stem,
+    return LoopConfig(
+        name=name,
         seed=table.seed,
         parameter_names=tuple(pnames),
         parameters=tuple(float(values[s]) for s in pnames),
@@ -235,7 +268,7 @@ def campaign_setup_data(
         filter_a=math.exp(-2 * math.pi * f * Ts) if f > 0 else 0.0,
         Ts=Ts,
         substeps=table.substeps,
-        steps=round(checked.t_final / Ts),
+        steps=round(t_final / Ts),
         delay=table.delay_steps,
         u_max=float(table.u_max or 0.0),
         u_limit=float(table.u_max or law.u_max or 0.0),
@@ -247,11 +280,10 @@ def campaign_setup_data(
         wrap=tuple(table.success.wrap and t is JointType.REVOLUTE for t in model.joint_types),
         within=table.success.within,
         hold=table.success.hold,
-        plant_parameters=len(plant.parameter_symbols),
+        plant_parameters=plant_parameters,
         motor=(motor.resistance, motor.torque_constant, motor.gear, motor.voltage_max) if motor else (),
         actuated=tuple(model.actuated),
     )
-    return CampaignSetup(config.name, source, model, law, set_point, table, config, dict(data), plant)
 
 
 def perturbed_model(model: DerivedModel, config: LoopConfig, sample: SampleDraw) -> DerivedModel:
