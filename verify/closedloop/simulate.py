@@ -194,53 +194,9 @@ def simulate(
                 f"more than {MAX_FRICTION_EVENTS} stick/slip transitions by t = {t:.6g} s: the loop chatters on "
                 "Coulomb friction; simulate it at the firmware rate (mode zoh) or with less friction"
             )
-        events: list[Callable[..., float]] = []
-        n = loop.plant.n
-
-        def runaway(_t: float, yy: np.ndarray, n: int = n) -> float:
-            return float(np.max(np.abs(yy[n : 2 * n]))) - DIVERGED_SPEED
-
-        runaway.terminal = True  # type: ignore[attr-defined]
-        if sup is not None and loop.swing is not None:
-            limit = sup.threshold + (sup.hysteresis if mode == BALANCE else 0.0)
-
-            def ev(_t: float, yy: np.ndarray, limit: float = limit) -> float:
-                return sup.distance(yy[sup.passive_index]) - limit
-
-            ev.terminal = True  # type: ignore[attr-defined]
-            ev.direction = 1.0 if mode == BALANCE else -1.0  # type: ignore[attr-defined]
-            events.append(ev)
         law_now = loop.swing if (mode == SWING and loop.swing is not None) else loop.balance
-        n2 = 2 * loop.plant.n
-        friction_events: list[tuple[int, bool]] = []  # (joint, stuck now): which event is which
-        for i in (int(k) for k in np.flatnonzero(loop.plant.coulomb > 0)):
-            if i in stuck:
-                # static friction runs out: |λ_i| reaches c_i, the joint breaks away
-                def brk(_t: float, yy: np.ndarray, i: int = i, mode: int = mode, st: frozenset[int] = stuck) -> float:
-                    return abs(loop.holding_force(yy, mode, st, i)) - float(loop.plant.coulomb[i])
-
-                brk.terminal = True  # type: ignore[attr-defined]
-                brk.direction = 1.0  # type: ignore[attr-defined]
-                events.append(brk)
-            else:
-                # the velocity reaches 0: the joint sticks or reverses
-                def rest(_t: float, yy: np.ndarray, at: int = n + i) -> float:
-                    return float(yy[at])
-
-                rest.terminal = True  # type: ignore[attr-defined]
-                events.append(rest)
-            friction_events.append((i, i in stuck))
-        first_friction = len(events) - len(friction_events)
-        events.append(runaway)  # last
+        events, friction_events, first_friction = _events(loop, mode, stuck, law_now)
         direction = loop.slip_directions(y, mode, stuck)
-        for j in range(len(law_now.law.surfaces)):
-            # the law switches on this surface: stop there and restart, so that no step straddles it
-            def sv(_t: float, yy: np.ndarray, j: int = j, law_now: CompiledLaw = law_now, n2: int = n2) -> float:
-                return law_now.surfaces(yy[:n2], yy[n2:] if law_now.nc else [])[j]
-
-            sv.terminal = True  # type: ignore[attr-defined]
-            events.insert(first_friction, sv)
-            first_friction += 1
         seg = grid[(grid >= t - 1e-12) & (grid <= t_final + 1e-12)]
         sol = scipy.integrate.solve_ivp(
             lambda _t, yy, mode=mode, stuck=stuck, direction=direction: loop.rhs(yy, mode, stuck, direction),
@@ -276,22 +232,9 @@ def simulate(
             if sup is not None and loop.swing is not None and 0 in fired:
                 mode = BALANCE if mode == SWING else SWING
                 switches.append(t)
-            elif friction:
-                for joint, was_stuck in friction:
-                    y[n + joint] = 0.0
-                    if was_stuck:
-                        stuck = stuck - {joint}
-                    elif abs(loop.holding_force(y, mode, stuck, joint)) <= loop.plant.coulomb[joint]:
-                        stuck = stuck | {joint}
-                # leave the surface (breakaway or reversal; a stuck joint stays)
-                y = y + 1e-9 * loop.rhs(y, mode, stuck, loop.slip_directions(y, mode, stuck))
-                t = t + 1e-9
-                friction_changes += 1
             else:
-                # step just past the surface with one explicit Euler step of 1e-9 s, so the law's new branch applies
-                # (in the same friction state: a stuck joint stays at rest)
-                y = y + 1e-9 * loop.rhs(y, mode, stuck, direction)
-                t = t + 1e-9
+                y, t, stuck = _past_surface(loop, y, t, mode, stuck, direction, friction)
+                friction_changes += 1 if friction else 0
             grid = grid[grid > t + 1e-12]
     if not ts:  # diverged before the first output time
         ts, ys, ms = [np.array([t])], [y[None, :]], [np.array([mode])]
@@ -302,6 +245,85 @@ def simulate(
     tr = _fill(loop, T[keep], Y[keep], M[keep], time.perf_counter() - t0, steps, switches)
     tr.diverged_at = diverged
     return tr
+
+
+def _events(
+    loop: ClosedLoop, mode: int, stuck: frozenset[int], law_now: CompiledLaw
+) -> tuple[list[Callable[..., float]], list[tuple[int, bool]], int]:
+    """The solver's terminal events for one segment, in this order: the supervisor's switch (if any), the law's
+    switching surfaces, the friction events (a stuck joint breaking away, a sliding one coming to rest), and
+    the runaway last. Returns them, which joint each friction event is (joint, stuck now), and where those begin."""
+    n = loop.plant.n
+    n2 = 2 * n
+    sup = loop.supervisor
+    events: list[Callable[..., float]] = []
+
+    def runaway(_t: float, yy: np.ndarray, n: int = n) -> float:
+        return float(np.max(np.abs(yy[n : 2 * n]))) - DIVERGED_SPEED
+
+    runaway.terminal = True  # type: ignore[attr-defined]
+    if sup is not None and loop.swing is not None:
+        limit = sup.threshold + (sup.hysteresis if mode == BALANCE else 0.0)
+
+        def ev(_t: float, yy: np.ndarray, limit: float = limit) -> float:
+            return sup.distance(yy[sup.passive_index]) - limit
+
+        ev.terminal = True  # type: ignore[attr-defined]
+        ev.direction = 1.0 if mode == BALANCE else -1.0  # type: ignore[attr-defined]
+        events.append(ev)
+    friction_events: list[tuple[int, bool]] = []  # (joint, stuck now): which event is which
+    for i in (int(k) for k in np.flatnonzero(loop.plant.coulomb > 0)):
+        if i in stuck:
+            # static friction runs out: |λ_i| reaches c_i, the joint breaks away
+            def brk(_t: float, yy: np.ndarray, i: int = i, mode: int = mode, st: frozenset[int] = stuck) -> float:
+                return abs(loop.holding_force(yy, mode, st, i)) - float(loop.plant.coulomb[i])
+
+            brk.terminal = True  # type: ignore[attr-defined]
+            brk.direction = 1.0  # type: ignore[attr-defined]
+            events.append(brk)
+        else:
+            # the velocity reaches 0: the joint sticks or reverses
+            def rest(_t: float, yy: np.ndarray, at: int = n + i) -> float:
+                return float(yy[at])
+
+            rest.terminal = True  # type: ignore[attr-defined]
+            events.append(rest)
+        friction_events.append((i, i in stuck))
+    first_friction = len(events) - len(friction_events)
+    events.append(runaway)  # last
+    for j in range(len(law_now.law.surfaces)):
+        # the law switches on this surface: stop there and restart, so that no step straddles it
+        def sv(_t: float, yy: np.ndarray, j: int = j, law_now: CompiledLaw = law_now, n2: int = n2) -> float:
+            return law_now.surfaces(yy[:n2], yy[n2:] if law_now.nc else [])[j]
+
+        sv.terminal = True  # type: ignore[attr-defined]
+        events.insert(first_friction, sv)
+        first_friction += 1
+    return events, friction_events, first_friction
+
+
+def _past_surface(
+    loop: ClosedLoop,
+    y: np.ndarray,
+    t: float,
+    mode: int,
+    stuck: frozenset[int],
+    direction: Mapping[int, float],
+    friction: list[tuple[int, bool]],
+) -> tuple[np.ndarray, float, frozenset[int]]:
+    """The state 1e-9 s past a switching surface (one explicit Euler step, so that the new branch applies) or a
+    friction event (the joints that stick or break away updated first; a stuck joint stays at rest)."""
+    n = loop.plant.n
+    if friction:
+        for joint, was_stuck in friction:
+            y[n + joint] = 0.0
+            if was_stuck:
+                stuck = stuck - {joint}
+            elif abs(loop.holding_force(y, mode, stuck, joint)) <= loop.plant.coulomb[joint]:
+                stuck = stuck | {joint}
+        # leave the surface (breakaway or reversal; a stuck joint stays)
+        return y + 1e-9 * loop.rhs(y, mode, stuck, loop.slip_directions(y, mode, stuck)), t + 1e-9, stuck
+    return y + 1e-9 * loop.rhs(y, mode, stuck, direction), t + 1e-9, stuck
 
 
 def simulate_zoh(
