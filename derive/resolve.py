@@ -556,7 +556,49 @@ def resolve(spec: ModelSpec) -> Resolved:
     check_identifier(c_prefix, "the model's name (with - read as _)", "name")  # it prefixes every C symbol
     pnames, pinfo, sets = _parameters(spec)
     sym_sets = {s: {pnames[k]: v for k, v in vals.items()} for s, vals in sets.items()}
+    items, joint_names, positions, what = _entries(spec, pnames)
+    coord_names = [joint_names[k] for k in positions]
+    coords = [sp.Symbol(n) for n in coord_names]
+    vels = [sp.Symbol(f"{n}_dot") for n in coord_names]
+    accs = [sp.Symbol(f"{n}_ddot") for n in coord_names]
+    pscope = _Scope(pnames)
+    types, viscous, coulomb, limits = _coordinate_data(items, positions, what, pscope, sym_sets)
+    res = Resolved(
+        name=spec.name,
+        kind="chain" if isinstance(spec, ChainModel) else "energy",
+        description=spec.description,
+        coordinates=coords,
+        joint_types=types,
+        velocities=vels,
+        accelerations=accs,
+        parameters={pnames[k]: v for k, v in sets[spec.default_set].items()},
+        parameter_info=pinfo,
+        parameter_sets=sets,
+        default_set=spec.default_set,
+        actuated=_actuated(spec, coord_names),
+        viscous=viscous,
+        coulomb=coulomb,
+        limits=limits,
+    )
+    res.set_points = _set_points(spec, coord_names)
+    res.profile = _profile(spec)
+    if isinstance(spec, ChainModel):
+        res.gravity = pscope.vector(spec.gravity, "gravity")
+        for i, g in enumerate(res.gravity):
+            _physical(g, sym_sets, f"gravity[{i}]", "gravity")
+        for k, j in enumerate(spec.joints):
+            res.joints.append(_chain_joint(j, k, res, pscope, sym_sets, joint_names))
+    else:
+        _energies(spec, res, pnames, sym_sets)
+    return res
 
+
+def _entries(
+    spec: ModelSpec, pnames: Mapping[str, sp.Symbol]
+) -> tuple[list[Joint | Coordinate], list[str], list[int], str]:
+    """The entries that are coordinates (a chain's joints without the mimic ones, or an energy model's
+    coordinates), every entry's name (checked unique and free of clashes), the coordinates' positions among
+    the entries, and what the entries are called in the file."""
     items: Sequence[Joint | Coordinate] = spec.joints if isinstance(spec, ChainModel) else spec.coordinates
     what = "joints" if isinstance(spec, ChainModel) else "coordinates"
     if isinstance(items, (str, bytes)) or not isinstance(items, Sequence) or not items:
@@ -599,10 +641,17 @@ def resolve(spec: ModelSpec) -> Resolved:
                     f"name clashes with the velocity/acceleration of {name}", field="parameters", value=name + suffix
                 )
 
-    coords = [sp.Symbol(n) for n in coord_names]
-    vels = [sp.Symbol(f"{n}_dot") for n in coord_names]
-    accs = [sp.Symbol(f"{n}_ddot") for n in coord_names]
-    pscope = _Scope(pnames)
+    return list(items), joint_names, positions, what
+
+
+def _coordinate_data(
+    items: Sequence[Joint | Coordinate],
+    positions: list[int],
+    what: str,
+    pscope: _Scope,
+    sym_sets: Mapping[str, Mapping[sp.Symbol, float]],
+) -> tuple[list[JointType], list[sp.Expr], list[sp.Expr], list[tuple[float, float] | None]]:
+    """Each coordinate's joint type, viscous and Coulomb friction (non-negative in every parameter set), limits."""
     types: list[JointType] = []
     viscous: list[sp.Expr] = []
     coulomb: list[sp.Expr] = []
@@ -626,100 +675,85 @@ def resolve(spec: ModelSpec) -> Resolved:
                     )
         limits.append(_limits(j.limits, f"{fp}.limits"))
 
-    res = Resolved(
-        name=spec.name,
-        kind="chain" if isinstance(spec, ChainModel) else "energy",
-        description=spec.description,
-        coordinates=coords,
-        joint_types=types,
-        velocities=vels,
-        accelerations=accs,
-        parameters={pnames[k]: v for k, v in sets[spec.default_set].items()},
-        parameter_info=pinfo,
-        parameter_sets=sets,
-        default_set=spec.default_set,
-        actuated=_actuated(spec, coord_names),
-        viscous=viscous,
-        coulomb=coulomb,
-        limits=limits,
-    )
+    return types, viscous, coulomb, limits
 
-    res.set_points = _set_points(spec, coord_names)
-    res.profile = _profile(spec)
-    if isinstance(spec, ChainModel):
-        res.gravity = pscope.vector(spec.gravity, "gravity")
-        for i, g in enumerate(res.gravity):
-            _physical(g, sym_sets, f"gravity[{i}]", "gravity")
-        for k, j in enumerate(spec.joints):
-            fp = f"joints[{k}]"
-            axis = pscope.vector(j.axis, f"{fp}.axis")
-            if axis.free_symbols:
-                raise ModelError("axis must be given by numbers", field=f"{fp}.axis", value=[str(a) for a in axis])
-            norm2 = sp.nsimplify(sum(a**2 for a in axis))
-            if norm2 == 0:
-                raise ModelError(
-                    "axis has zero length",
-                    field=f"{fp}.axis",
-                    value=list(j.axis),
-                    hint="give a non-zero direction, e.g. [0, 0, 1]",
-                )
-            axis, deviation = exact_unit_vector(axis, norm2)
-            res.rotation_deviation = max(res.rotation_deviation, deviation)
-            origin = j.origin
-            xyz = pscope.vector(origin.xyz, f"{fp}.origin.xyz")
-            rpy = pscope.vector(origin.rpy, f"{fp}.origin.rpy")
-            for i, e in enumerate(xyz):
-                _physical(e, sym_sets, f"{fp}.origin.xyz[{i}]", "a joint offset")
-            for i, e in enumerate(rpy):
-                _physical(e, sym_sets, f"{fp}.origin.rpy[{i}]", "a joint angle")
-            link = j.link
-            mass = pscope.expr(link.mass, f"{fp}.link.mass")
-            _physical(mass, sym_sets, f"{fp}.link.mass", "the mass")
-            for set_name, vals in sym_sets.items():
-                mv = _nominal(mass, vals)
-                if not mv > 0:
-                    raise ModelError(
-                        f"mass must be positive, is {mv:g} with parameter set '{set_name}'",
-                        field=f"{fp}.link.mass",
-                        value=link.mass if not isinstance(link.mass, sp.Basic) else str(link.mass),
-                        hint="give the link's mass in kg (> 0)",
-                    )
-            com = pscope.vector(link.com, f"{fp}.link.com")
-            for i, e in enumerate(com):
-                _physical(e, sym_sets, f"{fp}.link.com[{i}]", "the centre of mass")
-            inertia_rows = link.inertia
-            if (
-                isinstance(inertia_rows, (str, bytes))
-                or not isinstance(inertia_rows, Sequence)
-                or len(inertia_rows) != 3
-            ):
-                raise ModelError("inertia must be a 3×3 matrix", field=f"{fp}.link.inertia", value=inertia_rows)
-            I = sp.Matrix([list(pscope.vector(r, f"{fp}.link.inertia[{i}]")) for i, r in enumerate(inertia_rows)])
-            for i in range(3):
-                for c in range(3):
-                    _physical(I[i, c], sym_sets, f"{fp}.link.inertia[{i}][{c}]", "an inertia entry")
-            _check_inertia(I, sym_sets, f"{fp}.link.inertia")
-            rotation, deviation = exact_rotation(rpy)
-            res.rotation_deviation = max(res.rotation_deviation, deviation)
-            parent = _parent(j, k, joint_names, fp)
-            jtype = _joint_type(j.type, f"{fp}.type")
-            coordinate, multiplier, offset = _coordinate_of(j, jtype, res, pscope, sym_sets, fp)
-            res.joints.append(
-                ResolvedJoint(
-                    j.name, jtype, axis, xyz, rotation, rpy, mass, com, I, parent, coordinate, multiplier, offset
-                )
-            )
-    else:
-        escope = _Scope({**pnames, **{str(c): c for c in coords}, **{str(v): v for v in vels}})
-        res.kinetic = escope.expr(spec.kinetic, "energy.kinetic")
-        res.potential = escope.expr(spec.potential, "energy.potential")
-        _check_kinetic(res.kinetic, coords, vels, sym_sets)
-        bad = res.potential.free_symbols & set(vels)
-        if bad:
+
+def _chain_joint(
+    j: Joint,
+    k: int,
+    res: Resolved,
+    pscope: _Scope,
+    sym_sets: Mapping[str, Mapping[sp.Symbol, float]],
+    joint_names: list[str],
+) -> ResolvedJoint:
+    """Joint ``k`` of a chain, exact and checked: its axis, origin, link (positive mass, a physical inertia),
+    parent and the coordinate that moves it (``res.rotation_deviation`` records its rotations' rounding)."""
+    fp = f"joints[{k}]"
+    axis = pscope.vector(j.axis, f"{fp}.axis")
+    if axis.free_symbols:
+        raise ModelError("axis must be given by numbers", field=f"{fp}.axis", value=[str(a) for a in axis])
+    norm2 = sp.nsimplify(sum(a**2 for a in axis))
+    if norm2 == 0:
+        raise ModelError(
+            "axis has zero length",
+            field=f"{fp}.axis",
+            value=list(j.axis),
+            hint="give a non-zero direction, e.g. [0, 0, 1]",
+        )
+    axis, deviation = exact_unit_vector(axis, norm2)
+    res.rotation_deviation = max(res.rotation_deviation, deviation)
+    origin = j.origin
+    xyz = pscope.vector(origin.xyz, f"{fp}.origin.xyz")
+    rpy = pscope.vector(origin.rpy, f"{fp}.origin.rpy")
+    for i, e in enumerate(xyz):
+        _physical(e, sym_sets, f"{fp}.origin.xyz[{i}]", "a joint offset")
+    for i, e in enumerate(rpy):
+        _physical(e, sym_sets, f"{fp}.origin.rpy[{i}]", "a joint angle")
+    link = j.link
+    mass = pscope.expr(link.mass, f"{fp}.link.mass")
+    _physical(mass, sym_sets, f"{fp}.link.mass", "the mass")
+    for set_name, vals in sym_sets.items():
+        mv = _nominal(mass, vals)
+        if not mv > 0:
             raise ModelError(
-                "potential energy depends on velocities",
-                field="energy.potential",
-                value=str(spec.potential),
-                hint="V must be a function of the coordinates only",
+                f"mass must be positive, is {mv:g} with parameter set '{set_name}'",
+                field=f"{fp}.link.mass",
+                value=link.mass if not isinstance(link.mass, sp.Basic) else str(link.mass),
+                hint="give the link's mass in kg (> 0)",
             )
-    return res
+    com = pscope.vector(link.com, f"{fp}.link.com")
+    for i, e in enumerate(com):
+        _physical(e, sym_sets, f"{fp}.link.com[{i}]", "the centre of mass")
+    inertia_rows = link.inertia
+    if isinstance(inertia_rows, (str, bytes)) or not isinstance(inertia_rows, Sequence) or len(inertia_rows) != 3:
+        raise ModelError("inertia must be a 3×3 matrix", field=f"{fp}.link.inertia", value=inertia_rows)
+    I = sp.Matrix([list(pscope.vector(r, f"{fp}.link.inertia[{i}]")) for i, r in enumerate(inertia_rows)])
+    for i in range(3):
+        for c in range(3):
+            _physical(I[i, c], sym_sets, f"{fp}.link.inertia[{i}][{c}]", "an inertia entry")
+    _check_inertia(I, sym_sets, f"{fp}.link.inertia")
+    rotation, deviation = exact_rotation(rpy)
+    res.rotation_deviation = max(res.rotation_deviation, deviation)
+    parent = _parent(j, k, joint_names, fp)
+    jtype = _joint_type(j.type, f"{fp}.type")
+    coordinate, multiplier, offset = _coordinate_of(j, jtype, res, pscope, sym_sets, fp)
+    return ResolvedJoint(j.name, jtype, axis, xyz, rotation, rpy, mass, com, I, parent, coordinate, multiplier, offset)
+
+
+def _energies(
+    spec: EnergyModel, res: Resolved, pnames: Mapping[str, sp.Symbol], sym_sets: Mapping[str, Mapping[sp.Symbol, float]]
+) -> None:
+    """An energy model's T and V, parsed in the coordinates, velocities and parameters and checked."""
+    coords, vels = res.coordinates, res.velocities
+    escope = _Scope({**pnames, **{str(c): c for c in coords}, **{str(v): v for v in vels}})
+    res.kinetic = escope.expr(spec.kinetic, "energy.kinetic")
+    res.potential = escope.expr(spec.potential, "energy.potential")
+    _check_kinetic(res.kinetic, coords, vels, sym_sets)
+    bad = res.potential.free_symbols & set(vels)
+    if bad:
+        raise ModelError(
+            "potential energy depends on velocities",
+            field="energy.potential",
+            value=str(spec.potential),
+            hint="V must be a function of the coordinates only",
+        )
