@@ -189,6 +189,25 @@ def model_functions(model: Model, symbolic_parameters: bool = False) -> Function
         bias_choice = choose.kernel(
             "bias", {SINGLE_ANGLE.format("C q' + G"): (Algorithm.CLOSED_FORM, expanded_bias)}, bias_choice
         )
+    fd_candidates.update(_solve_candidates(choose, H_choice, bias_choice, (Bu, F), expanded, sub))
+    fd_choice = choose.kernel("forward_dynamics", fd_candidates)
+    H, G, acc = choose.value(H_choice), choose.value(G_choice), choose.value(fd_choice)
+    tau = choose.value(tau_choice) + F
+    fns = _closed_form_functions(pre, (q, qd, qdd, u), (extra_in, extra_names), (H, C, G, acc, tau, E, Y, theta))
+    return FunctionSet(pre, fns, [H_choice, G_choice, tau_choice, fd_choice])
+
+
+def _solve_candidates(
+    choose: _Chooser,
+    H_choice: KernelChoice,
+    bias_choice: KernelChoice,
+    forces: tuple[ca.SX, ca.SX],
+    expanded: Any,
+    sub: Any,
+) -> dict[str, tuple[Algorithm, ca.SX]]:
+    """q'' from solves with the chosen H and bias: LDLᵀ root first, tip first, and (single angles known) the
+    exact factors tip first; ``forces`` = (B u, F), the right side B u − bias − F."""
+    Bu, F = forces
     H_best, bias_best = choose.value(H_choice), choose.value(bias_choice)
     solve_label = f"LDL^T of {H_choice.method} with {bias_choice.method}"
     algorithm = (
@@ -196,40 +215,47 @@ def model_functions(model: Model, symbolic_parameters: bool = False) -> Function
         if Algorithm.RECURSIVE in (H_choice.algorithm, bias_choice.algorithm)
         else Algorithm.CLOSED_FORM
     )
-    fd_candidates[solve_label] = (algorithm, recursive.ldl_solve(H_best, Bu - bias_best - F))
-    fd_candidates[solve_label.replace("LDL^T", "LDL^T tip first", 1)] = (
+    candidates = {solve_label: (algorithm, recursive.ldl_solve(H_best, Bu - bias_best - F))}
+    candidates[solve_label.replace("LDL^T", "LDL^T tip first", 1)] = (
         algorithm,
         recursive.ldl_solve_tip_first(H_best, Bu - bias_best - F),
     )
     if expanded is not None:
         lower = [[to_casadi([e], sub)[0] for e in row] for row in expanded.lower]
-        fd_candidates[f"exact LDL^T tip first of {SINGLE_ANGLE.format('H')} with {bias_choice.method}"] = (
+        candidates[f"exact LDL^T tip first of {SINGLE_ANGLE.format('H')} with {bias_choice.method}"] = (
             algorithm,
             recursive.ldl_substitute_tip_first(lower, _pivots(expanded.pivots, sub), Bu - bias_best - F),
         )
-    fd_choice = choose.kernel("forward_dynamics", fd_candidates)
-    H, G, acc = choose.value(H_choice), choose.value(G_choice), choose.value(fd_choice)
-    tau = choose.value(tau_choice) + F
-    f = []
-    f.append(ca.Function(f"{pre}_mass_matrix", [q] + extra_in, [H], ["q"] + extra_names, ["H"]))
-    f.append(ca.Function(f"{pre}_coriolis", [q, qd] + extra_in, [C], ["q", "qd"] + extra_names, ["C"]))
-    f.append(ca.Function(f"{pre}_gravity", [q] + extra_in, [G], ["q"] + extra_names, ["G"]))
-    fd = ca.Function(f"{pre}_forward_dynamics", [q, qd, u] + extra_in, [acc], ["q", "qd", "u"] + extra_names, ["qdd"])
-    f.append(fd)
-    f.append(
+    return candidates
+
+
+def _closed_form_functions(
+    pre: str,
+    inputs: tuple[ca.SX, ca.SX, ca.SX, ca.SX],
+    extra: tuple[list[ca.SX], list[str]],
+    outputs: tuple[ca.SX, ...],
+) -> list[ca.Function]:
+    """The kernels as CasADi Functions (dense outputs), the RK4 step of the forward dynamics last."""
+    q, qd, qdd, u = inputs
+    extra_in, extra_names = extra
+    H, C, G, acc, tau, E, Y, theta = outputs
+    n, m = q.shape[0], u.shape[0]
+    f = [
+        ca.Function(f"{pre}_mass_matrix", [q] + extra_in, [H], ["q"] + extra_names, ["H"]),
+        ca.Function(f"{pre}_coriolis", [q, qd] + extra_in, [C], ["q", "qd"] + extra_names, ["C"]),
+        ca.Function(f"{pre}_gravity", [q] + extra_in, [G], ["q"] + extra_names, ["G"]),
+        ca.Function(f"{pre}_forward_dynamics", [q, qd, u] + extra_in, [acc], ["q", "qd", "u"] + extra_names, ["qdd"]),
         ca.Function(
             f"{pre}_inverse_dynamics", [q, qd, qdd] + extra_in, [tau], ["q", "qd", "qdd"] + extra_names, ["tau"]
-        )
-    )
-    f.append(ca.Function(f"{pre}_energy", [q, qd] + extra_in, [E], ["q", "qd"] + extra_names, ["E"]))
-    f.append(
+        ),
+        ca.Function(f"{pre}_energy", [q, qd] + extra_in, [E], ["q", "qd"] + extra_names, ["E"]),
         ca.Function(
             f"{pre}_regressor", [q, qd, qdd] + extra_in, [Y, theta], ["q", "qd", "qdd"] + extra_names, ["Y", "theta"]
-        )
-    )
+        ),
+    ]
     fns = [_dense(fn) for fn in f]
-    fns.append(_rk4_step(pre, next(g for g in fns if g.name() == fd.name()), n, m, extra_in))
-    return FunctionSet(pre, fns, [H_choice, G_choice, tau_choice, fd_choice])
+    fns.append(_rk4_step(pre, fns[3], n, m, extra_in))
+    return fns
 
 
 def recursive_functions(model: RecursiveModel, symbolic_parameters: bool = False) -> FunctionSet:
