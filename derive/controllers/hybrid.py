@@ -111,7 +111,7 @@ def hybrid(
     balance = dlqr(model, q_up, Ts, delay, Q, R, u_max, catch_box, integral)
     settings = balance.settings
     assert isinstance(settings, DiscreteLQRSettings)
-    n, n2 = model.n, 2 * model.n
+    n2 = 2 * model.n
     S = np.array(settings.cost_to_go, float)
     K = np.array([[balance.gains[f"K_1_{j + 1}"] for j in range(n2)]])
     rho_sat = saturation_level(K, S, u_max)
@@ -131,13 +131,7 @@ def hybrid(
         K_t = np.array([[tight.gains[f"K_1_{j + 1}"] for j in range(2 * model.n)]])
         rho_tight = saturation_level(K_t, S_t, u_max)
 
-    q, qd = list(model.coordinates), list(model.velocities)
-    values = {k: exact(v) for k, v in model.parameter_values().items()}
-    H = model.H.xreplace(values)
-    nvec = (model.C * sp.Matrix(qd) + model.G + model.F).xreplace(values)
-    V = model.V.xreplace(values)
-    up = dict(zip(q, (exact(float(v)) for v in q_up)))
-
+    qd = list(model.velocities)
     mode = sp.Symbol("mode")
     kE, kp, kd, kb, w_max, rc, rr, e_drop, e_ref = sp.symbols(
         "k_energy kp kd k_brake speed_limit rho_catch rho_release brake_energy energy_target"
@@ -145,41 +139,16 @@ def hybrid(
     x_err = state_error(model, balance.r)
     Sx = [[exact(float(S[i, j])) for j in range(n2)] for i in range(n2)]
     cost = sum((x_err[i] * Sx[i][j] * x_err[j] for i in range(n2) for j in range(n2)), sp.Integer(0))
-    posture = state_error(model, [exact(float(q_up[i])) if i == a else q[i] for i in range(n)])[a]
-    v = -kp * posture - kd * qd[a]
-    if swing.energy is EnergyShaping.TOTAL:
-        energy = (sp.Matrix(qd).T * H * sp.Matrix(qd))[0, 0] / 2 + V - V.xreplace(up) - e_ref
-    else:
-        energy = H[p, p] * qd[p] ** 2 / 2 + V - V.xreplace(up) - e_ref
-        v = v + kE * energy * H[p, a] * qd[p]
-    tau_pfl = collocated_torque(H, nvec, a, p, v)
-    u_swing = tau_pfl - kE * energy * qd[a] if swing.energy is EnergyShaping.TOTAL else tau_pfl
-
-    was_balancing = sp.Or(sp.And(mode > sp.Rational(1, 2), mode < sp.Rational(3, 2)), mode > sp.Rational(5, 2))
-    was_braking = sp.And(mode > sp.Rational(3, 2), mode < sp.Rational(5, 2))
-    balancing = sp.Or(cost < rc, sp.And(was_balancing, cost < rr))
-    released = sp.And(was_balancing, sp.Not(balancing))
-    # max_i |q_i'| > ω as a disjunction (sympy's Max simplifies for seconds, and xreplace rebuilds it)
-    too_fast = sp.Or(*[sp.Abs(v) > w_max for v in qd])
-    still_fast = sp.Or(*[sp.Abs(v) > w_max / 2 for v in qd])
-    braking = sp.Or(too_fast, released, sp.And(was_braking, sp.Or(still_fast, energy > -e_drop)))
-    tight_cases: list[tuple[sp.Expr, sp.Expr]] = []
-    tight_modes: list[tuple[sp.Expr, sp.Expr]] = []
+    energy, u_swing = _swing_up(model, q_up, swing, (a, p), (kE, kp, kd, e_ref))
+    rt, rtr = sp.symbols("rho_tight rho_tight_release")
+    tight_cost = None
     if tight is not None:
-        rt, rtr = sp.symbols("rho_tight rho_tight_release")
         Stx = [[exact(float(S_t[i, j])) for j in range(n2)] for i in range(n2)]
         cost_t = sum((x_err[i] * Stx[i][j] * x_err[j] for i in range(n2) for j in range(n2)), sp.Integer(0))
-        was_tight = mode > sp.Rational(5, 2)
-        tight_on = sp.And(balancing, sp.Or(cost_t < rt, sp.And(was_tight, cost_t < rtr)))
-        tight_cases = [(tight_u, tight_on)]
-        tight_modes = [(int(HybridMode.BALANCE_TIGHT), tight_on)]
-    mode_next = sp.Piecewise(
-        *tight_modes,
-        (int(HybridMode.BALANCE), balancing),
-        (int(HybridMode.BRAKE), braking),
-        (int(HybridMode.SWING), True),
+        tight_cost = (cost_t, tight_u)
+    balancing, mode_next, u = _modes(
+        mode, (cost, energy), qd, (w_max, rc, rr, e_drop, rt, rtr), (balance.u[0], -kb * qd[a], u_swing), tight_cost
     )
-    u = sp.Piecewise(*tight_cases, (balance.u[0], balancing), (-kb * qd[a], braking), (u_swing, True))
     T = exact(Ts)
     limit = exact(u_max)
     applied = sp.Piecewise((limit, u > limit), (-limit, u < -limit), (u, True))
@@ -189,20 +158,7 @@ def hybrid(
     dc = [(mode_next - mode) / T] + [(new - old) / T for new, old in zip(shifted, line)]
     # the integrators run while balancing and are reset otherwise (no wind-up during the swing-up)
     dc += [sp.Piecewise((rate, balancing), (-z / T, True)) for z, rate in zip(balance.c[delay:], balance.dc[delay:])]
-    gains = dict(balance.gains)
-    gains.update(
-        {
-            "k_energy": swing.k_energy,
-            "kp": swing.kp,
-            "kd": swing.kd,
-            "k_brake": swing.k_brake,
-            "speed_limit": swing.speed_limit,
-            "rho_catch": rho_catch,
-            "rho_release": rho_release,
-            "brake_energy": swing.brake_energy,
-            "energy_target": swing.energy_target,
-        }
-    )
+    gains = {**balance.gains, **_swing_gains(swing), "rho_catch": rho_catch, "rho_release": rho_release}
     extra_k: list[sp.Symbol] = []
     if tight is not None:
         gains.update({f"tight_{g}": v for g, v in tight.gains.items()})
@@ -238,3 +194,81 @@ def hybrid(
         ),
         reference=tuple(float(v) for v in q_up),
     )
+
+
+def _modes(
+    mode: sp.Symbol,
+    measures: tuple[sp.Expr, sp.Expr],
+    qd: list[sp.Symbol],
+    levels: tuple[sp.Symbol, ...],
+    torques: tuple[sp.Expr, sp.Expr, sp.Expr],
+    tight: tuple[sp.Expr, sp.Expr] | None,
+) -> tuple[sp.Expr, sp.Expr, sp.Expr]:
+    """The supervisor: balance while the cost-to-go x̃ᵀSx̃ is under ρ_catch (or, once balancing, under
+    ρ_release), brake above the speed limit or after a release until slow and Ẽ < −brake_energy, else swing;
+    with a tight balance law, it takes over inside its own level. measures: (cost-to-go, Ẽ); levels:
+    (ω_max, ρ_catch, ρ_release, brake_energy, ρ_tight, ρ_tight_release); torques: (balance, brake, swing);
+    tight: (its cost-to-go, its torque). Returns (balancing, the next mode, the torque)."""
+    cost, energy = measures
+    w_max, rc, rr, e_drop, rt, rtr = levels
+    u_balance, u_brake, u_swing = torques
+    was_balancing = sp.Or(sp.And(mode > sp.Rational(1, 2), mode < sp.Rational(3, 2)), mode > sp.Rational(5, 2))
+    was_braking = sp.And(mode > sp.Rational(3, 2), mode < sp.Rational(5, 2))
+    balancing = sp.Or(cost < rc, sp.And(was_balancing, cost < rr))
+    released = sp.And(was_balancing, sp.Not(balancing))
+    # max_i |q_i'| > ω as a disjunction (sympy's Max simplifies for seconds, and xreplace rebuilds it)
+    too_fast = sp.Or(*[sp.Abs(v) > w_max for v in qd])
+    still_fast = sp.Or(*[sp.Abs(v) > w_max / 2 for v in qd])
+    braking = sp.Or(too_fast, released, sp.And(was_braking, sp.Or(still_fast, energy > -e_drop)))
+    tight_cases: list[tuple[sp.Expr, sp.Expr]] = []
+    tight_modes: list[tuple[sp.Expr, sp.Expr]] = []
+    if tight is not None:
+        cost_t, tight_u = tight
+        was_tight = mode > sp.Rational(5, 2)
+        tight_on = sp.And(balancing, sp.Or(cost_t < rt, sp.And(was_tight, cost_t < rtr)))
+        tight_cases = [(tight_u, tight_on)]
+        tight_modes = [(int(HybridMode.BALANCE_TIGHT), tight_on)]
+    mode_next = sp.Piecewise(
+        *tight_modes,
+        (int(HybridMode.BALANCE), balancing),
+        (int(HybridMode.BRAKE), braking),
+        (int(HybridMode.SWING), True),
+    )
+    u = sp.Piecewise(*tight_cases, (u_balance, balancing), (u_brake, braking), (u_swing, True))
+    return balancing, mode_next, u
+
+
+def _swing_gains(swing: SwingUpGains) -> dict[str, float]:
+    """The swing-up's and the brake's gains by the names the law's C carries."""
+    names = ("k_energy", "kp", "kd", "k_brake", "speed_limit", "brake_energy", "energy_target")
+    return {name: getattr(swing, name) for name in names}
+
+
+def _swing_up(
+    model: DerivedModel,
+    q_up: Sequence[float],
+    swing: SwingUpGains,
+    joints: tuple[int, int],
+    gains: tuple[sp.Symbol, sp.Symbol, sp.Symbol, sp.Symbol],
+) -> tuple[sp.Expr, sp.Expr]:
+    """The energy Ẽ the swing-up pumps (relative to the upright at rest, less energy_target) and its torque:
+    the collocated PFL of the actuated joint a towards its upright posture, with the energy term (total energy:
+    −k_E Ẽ q_a'; the passive link's: inside the PFL's acceleration)."""
+    a, p = joints
+    kE, kp, kd, e_ref = gains
+    q, qd = list(model.coordinates), list(model.velocities)
+    values = {k: exact(v) for k, v in model.parameter_values().items()}
+    H = model.H.xreplace(values)
+    nvec = (model.C * sp.Matrix(qd) + model.G + model.F).xreplace(values)
+    V = model.V.xreplace(values)
+    up = dict(zip(q, (exact(float(v)) for v in q_up)))
+    posture = state_error(model, [exact(float(q_up[i])) if i == a else q[i] for i in range(model.n)])[a]
+    v = -kp * posture - kd * qd[a]
+    if swing.energy is EnergyShaping.TOTAL:
+        energy = (sp.Matrix(qd).T * H * sp.Matrix(qd))[0, 0] / 2 + V - V.xreplace(up) - e_ref
+    else:
+        energy = H[p, p] * qd[p] ** 2 / 2 + V - V.xreplace(up) - e_ref
+        v = v + kE * energy * H[p, a] * qd[p]
+    tau_pfl = collocated_torque(H, nvec, a, p, v)
+    u_swing = tau_pfl - kE * energy * qd[a] if swing.energy is EnergyShaping.TOTAL else tau_pfl
+    return energy, u_swing
