@@ -104,21 +104,20 @@ def bench_derive(min_links: int = 2, max_links: int = 10, cap: float = 120.0) ->
 
 def bench_verify(samples: int = 100_000) -> int:
     """All checks on every built-in 2-DOF model and on nlink --links 6, with times per check."""
-    from underact.derive.models import get
+    from underact.derive.models import BUILTINS, get
     from underact.verify.properties.checks import Context, run_checks
 
-    cases: list[tuple[str, dict[str, object]]] = [
-        (n, {}) for n in ("pendubot", "pendubot-vertical", "furuta", "furuta-rigid", "acrobot", "cartpole")
-    ] + [("nlink", {"links": 6})]
+    # the built-ins with two coordinates (by their specs, not their names), then the planar chain of six
+    specs = [get(name) for name in BUILTINS]
+    models = [derive_model(spec) for spec in specs if len(resolve(spec).coordinates) == 2] + [derive_model(nlink(6))]
     names: list[str] = []
     rows = []
     total_2dof = 0.0
-    for name, opts in cases:
-        model = derive_model(get(name, **opts))
+    for model in models:
         res = run_checks(Context(model, samples=samples))
         names = [r.name for r in res]
         seconds = [r.seconds for r in res]
-        if name != "nlink":
+        if model.n == 2:
             total_2dof += sum(seconds)
         rows.append((model.name, seconds, [r.status for r in res]))
     print(f"verify benchmark: seconds per check ({samples} samples for the uncertainty bounds)")
