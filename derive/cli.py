@@ -146,8 +146,13 @@ def add_model_arguments(
     *,
     optional: bool = False,
 ) -> None:
-    """MODEL (optional: may be left out), --links, --passive, --no-cache."""
+    """MODEL (optional: may be left out) and :func:`add_model_options`."""
     p.add_argument("model", help=what, nargs="?" if optional else None)
+    add_model_options(p)
+
+
+def add_model_options(p: argparse.ArgumentParser) -> None:
+    """--links, --passive, --lock, --parameter-set, --closed-form-limit, --no-cache: how MODEL is loaded."""
     p.add_argument("--links", type=LINKS, help="nlink: number of links (2…10)")
     p.add_argument(
         "--passive",

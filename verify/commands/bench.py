@@ -3,19 +3,13 @@
 from __future__ import annotations
 
 import argparse
-from typing import TYPE_CHECKING
 
 from underact.derive.cli import (
     add_lock_argument,
 )
 from underact.derive.cliargs import LINK_LIST, LINKS, integer, real
 from underact.derive.errors import UnderactError
-
-if TYPE_CHECKING:
-    pass
-
-
-SubParsers = argparse._SubParsersAction  # type: ignore[type-arg]
+from underact.verify.commands.common import SubParsers
 
 
 def register(sub: SubParsers) -> None:

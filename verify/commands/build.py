@@ -8,13 +8,11 @@ from typing import TYPE_CHECKING
 from underact.derive.cli import table
 from underact.derive.cliargs import SAMPLES
 from underact.derive.progress import TerminalProgress
+from underact.verify.commands.common import SubParsers
 from underact.verify.pipeline import BuildReport, Stage, build
 
 if TYPE_CHECKING:
     from underact.verify.compiled.validate import ValidationReport
-
-
-SubParsers = argparse._SubParsersAction  # type: ignore[type-arg]
 
 
 def register(sub: SubParsers) -> None:

@@ -9,12 +9,10 @@ from typing import TYPE_CHECKING, Any
 
 from underact.derive.cliargs import integer
 from underact.derive.errors import ModelError
+from underact.verify.commands.common import SubParsers
 
 if TYPE_CHECKING:
     from underact.derive.controllers.law import ControllerLaw
-
-
-SubParsers = argparse._SubParsersAction  # type: ignore[type-arg]
 
 
 def register(sub: SubParsers) -> None:

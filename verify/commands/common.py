@@ -8,6 +8,9 @@ from typing import TYPE_CHECKING
 from underact.derive.errors import UnderactError
 from underact.derive.model import Model
 
+SubParsers = argparse._SubParsersAction  # type: ignore[type-arg]
+"""The ``underact`` parser's subcommand collection each command module registers on."""
+
 if TYPE_CHECKING:
     from underact.derive.controllers.law import ControllerLaw
     from underact.derive.model import DerivedModel

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from underact.derive.cli import (
     add_model_arguments,
@@ -13,13 +12,7 @@ from underact.derive.cli import (
 )
 from underact.derive.cliargs import real
 from underact.derive.progress import TerminalProgress
-from underact.verify.commands.common import add_controller_arguments, chosen_laws
-
-if TYPE_CHECKING:
-    pass
-
-
-SubParsers = argparse._SubParsersAction  # type: ignore[type-arg]
+from underact.verify.commands.common import SubParsers, add_controller_arguments, chosen_laws
 
 
 def register(sub: SubParsers) -> None:

@@ -5,25 +5,15 @@ from __future__ import annotations
 import argparse
 import shlex
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from underact.derive.cli import (
-    add_closed_form_limit_argument,
-    add_lock_argument,
-    add_parameter_set_argument,
+    add_model_options,
     derive_args,
 )
-from underact.derive.cliargs import LINKS
 from underact.derive.errors import UnderactError
 from underact.derive.models import BUILTINS
 from underact.derive.progress import TerminalProgress
-from underact.verify.commands.common import add_controller_arguments, chosen_laws
-
-if TYPE_CHECKING:
-    pass
-
-
-SubParsers = argparse._SubParsersAction  # type: ignore[type-arg]
+from underact.verify.commands.common import SubParsers, add_controller_arguments, chosen_laws
 
 
 def register(sub: SubParsers) -> None:
@@ -56,16 +46,7 @@ def register(sub: SubParsers) -> None:
         action="store_true",
         help="keep parameters as an input vector p instead of folding nominal values in",
     )
-    p.add_argument("--links", type=LINKS, help="nlink: number of links (2…10)")
-    p.add_argument("--passive", help="passive joints: nlink: numbers, e.g. 2,3; a URDF file: joint names, e.g. elbow")
-    add_lock_argument(p)
-    add_parameter_set_argument(p)
-    add_closed_form_limit_argument(p)
-    p.add_argument(
-        "--no-cache",
-        action="store_true",
-        help="derive again instead of reading the on-disk cache (the entry is refreshed)",
-    )
+    add_model_options(p)
     add_controller_arguments(p)
     p.set_defaults(func=run)
 

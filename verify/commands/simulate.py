@@ -4,25 +4,16 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from underact.derive.cli import (
-    add_closed_form_limit_argument,
-    add_lock_argument,
-    add_parameter_set_argument,
+    add_model_options,
     derive_args,
 )
-from underact.derive.cliargs import LINKS, integer, real
+from underact.derive.cliargs import integer, real
 from underact.derive.errors import UnderactError
 from underact.derive.model import require_closed_form
 from underact.verify.closedloop.schema import MAX_T_FINAL
-from underact.verify.commands.common import add_controller_arguments, chosen_laws, default_law
-
-if TYPE_CHECKING:
-    pass
-
-
-SubParsers = argparse._SubParsersAction  # type: ignore[type-arg]
+from underact.verify.commands.common import SubParsers, add_controller_arguments, chosen_laws, default_law
 
 
 def register(sub: SubParsers) -> None:
@@ -54,16 +45,7 @@ def register(sub: SubParsers) -> None:
         metavar="S",
         help="MODEL: simulated time [s]",
     )
-    p.add_argument("--links", type=LINKS, help="MODEL nlink: number of links (2…10)")
-    p.add_argument("--passive", help="MODEL: passive joints (nlink: numbers; a URDF: joint names)")
-    add_lock_argument(p)
-    add_parameter_set_argument(p)
-    add_closed_form_limit_argument(p)
-    p.add_argument(
-        "--no-cache",
-        action="store_true",
-        help="derive again instead of reading the on-disk cache (the entry is refreshed)",
-    )
+    add_model_options(p)
     p.add_argument(
         "--sample",
         type=integer(0, 999_999),

@@ -4,16 +4,9 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from underact.derive.cliargs import integer
-from underact.verify.commands.common import report_source
-
-if TYPE_CHECKING:
-    pass
-
-
-SubParsers = argparse._SubParsersAction  # type: ignore[type-arg]
+from underact.verify.commands.common import SubParsers, report_source
 
 
 def register(sub: SubParsers) -> None:

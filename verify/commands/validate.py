@@ -15,13 +15,10 @@ from underact.derive.cli import (
 from underact.derive.cliargs import SAMPLES, SEED
 from underact.derive.errors import UnderactError
 from underact.derive.progress import TerminalProgress
-from underact.verify.commands.common import add_controller_arguments, chosen_laws
+from underact.verify.commands.common import SubParsers, add_controller_arguments, chosen_laws
 
 if TYPE_CHECKING:
     from underact.verify.compiled.validate import ValidationReport
-
-
-SubParsers = argparse._SubParsersAction  # type: ignore[type-arg]
 
 
 def register(sub: SubParsers) -> None:

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import argparse
 import json
-from typing import TYPE_CHECKING
 
 from underact.derive.cli import (
     add_model_arguments,
@@ -15,12 +14,7 @@ from underact.derive.cli import (
 from underact.derive.cliargs import SAMPLES, SEED, real
 from underact.derive.model import require_closed_form
 from underact.derive.progress import TerminalProgress
-
-if TYPE_CHECKING:
-    pass
-
-
-SubParsers = argparse._SubParsersAction  # type: ignore[type-arg]
+from underact.verify.commands.common import SubParsers
 
 
 def register(sub: SubParsers) -> None:
