@@ -228,6 +228,23 @@ def test_only_the_underact_namespace_is_installed(tmp_path: Path) -> None:
     assert r.stdout.splitlines()[1] == "[True, True, True]"
 
 
+def test_every_package_folder_is_installed() -> None:
+    """A non-editable install (what CI and users get) holds only the packages pyproject.toml lists: every folder
+    of derive/ and verify/ with an __init__.py must be among them."""
+    import tomllib
+
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    prefixes = {"derive": "underact.derive", "verify": "underact.verify"}
+    found = {"underact"}
+    for top, package in prefixes.items():
+        for init in (ROOT / top).rglob("__init__.py"):
+            parts = init.parent.relative_to(ROOT / top).parts
+            if parts and parts[0] == "_top":
+                continue  # verify/_top is the `underact` package itself
+            found.add(".".join([package, *parts]))
+    assert found - listed == set(), f"add to [tool.setuptools] packages: {sorted(found - listed)}"
+
+
 def test_no_module_imports_the_folders_by_their_bare_names() -> None:
     offenders = []
     for path in [*ROOT.glob("derive/**/*.py"), *ROOT.glob("verify/**/*.py"), *ROOT.glob("tests/*.py")]:
