@@ -355,6 +355,21 @@ Emit: TypeAlias = EmitAVSC | EmitLQR | EmitBangBang | EmitHybrid | EmitASMC | Em
 
 
 @dataclass(frozen=True)
+class BenchTargets:
+    """What ``underact bench dynamics`` holds the model's generated forward dynamics to (None: no target).
+
+    forward_dynamics_ns: [ns per call], set on a machine where Pinocchio's ABA took ``aba_ns_where_set`` [ns]
+    (the bench also reports it scaled by this run's ABA); fd_vs_aba: at least this many times faster than
+    Pinocchio's ABA; fd_error: its relative error against 40 digits at most this.
+    """
+
+    forward_dynamics_ns: float | None = None
+    aba_ns_where_set: float | None = None
+    fd_vs_aba: float | None = None
+    fd_error: float | None = None
+
+
+@dataclass(frozen=True)
 class ModelProfile:
     """Everything known about a model besides its mechanics.
 
@@ -364,6 +379,7 @@ class ModelProfile:
     emit: the controllers its generated C carries, in order.
     reference: the independent reference for validating the generated dynamics.
     loop_reference: the reference for long closed loops (None: ``reference``).
+    bench: the benchmark's targets for it.
     """
 
     avsc: AVSCDesign | None = None
@@ -372,6 +388,7 @@ class ModelProfile:
     asmc: EmitASMC | None = None
     reference: DynamicsReference = DynamicsReference.RNEA
     loop_reference: DynamicsReference | None = None
+    bench: BenchTargets = field(default_factory=BenchTargets)
 
     def controllers(self, model: Model) -> list[ControllerLaw]:
         """The laws emitted to C for ``model``, in the order of ``emit``; for a model without its closed form

@@ -104,3 +104,24 @@ def test_the_benchmark_says_what_is_missing_instead_of_a_traceback(tmp_path: Pat
     assert r.returncode == 2 and "Traceback" not in r.stderr and "--links" in r.stderr
     r = run("bench", "dynamics", "--model", str(tmp_path / "missing.urdf"), "--links", "2", cache=tmp_path)
     assert r.returncode != 0 and "Traceback" not in r.stderr
+
+
+def test_the_targets_come_from_the_models_profiles() -> None:
+    """The Pendubot's 15 ns and the long chains' ratios are their profiles' data, judged per row."""
+    from underact.derive.models import get
+    from underact.verify.dynamics_bench import DynamicsRow, _profile_targets
+
+    def row(name: str, targets: object, fd_ns: float, aba_ns: float, fd_error: float | None = None) -> DynamicsRow:
+        return DynamicsRow(name, 2, 0, 0, 0, 0, fd_ns, 0, 0, aba_ns, 0, 0, "", fd_error, targets=targets)  # type: ignore[arg-type]
+
+    pendubot = get("pendubot").profile.bench  # type: ignore[union-attr]
+    lines = _profile_targets(row("pendubot", pendubot, fd_ns=14.0, aba_ns=834.0))
+    assert lines[0] == "pendubot FD 14.0 ns (target <= 15 ns): met"
+    assert "<= 30.0 ns): met" in lines[1]  # scaled by this run's ABA, twice as slow as where it was set
+    chain = nlink(8).profile.bench  # type: ignore[union-attr]
+    lines = _profile_targets(row("nlink8", chain, fd_ns=100.0, aba_ns=400.0, fd_error=1e-12))
+    assert lines == [
+        "nlink8 FD vs ABA 4.0x (target >= 5x): NOT met",
+        "nlink8 FD error 1.0e-12 (target <= 1e-13): NOT met",
+    ]
+    assert _profile_targets(row("nlink3", nlink(3).profile.bench, 1.0, 2.0)) == []  # type: ignore[union-attr]

@@ -17,7 +17,7 @@ import shutil
 import tempfile
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import casadi as ca
@@ -34,6 +34,7 @@ from underact.derive.errors import ToolchainMissing, UnderactError
 from underact.derive.lagrange import model_for
 from underact.derive.model import Model
 from underact.derive.models import load, nlink
+from underact.derive.profile import BenchTargets
 from underact.derive.resolve import Resolved
 from underact.derive.spec import JointType, ModelSpec
 from underact.verify.compiled import toolchain
@@ -47,10 +48,7 @@ STATES = 64
 ROUNDS = 3
 TIMED = ("aba", "rnea", "crba")  # the Pinocchio program's timings (its "qdd" line is state 0's q'')
 AGREEMENT = 1e-8  # relative difference of state 0's q'' between the two sides that proves one model
-TARGET_RATIO = {6: 7.0, 8: 5.0, 10: 4.0}  # nlink N: forward dynamics at least this much faster than ABA
-TARGET_PENDUBOT_NS = 15.0
-TARGET_MACHINE_ABA_NS = 417.0  # Pinocchio's ABA on the Pendubot where the 15 ns target was set: scales it here
-TARGET_ERROR = {8: 1e-13, 10: 1e-12}  # nlink N: forward-dynamics relative error against 40 digits
+# a model's own targets are its profile's (derive.profile.BenchTargets); a six-joint arm's are the bench's:
 # a six-joint spatial arm from a URDF: the whole `generate` (derive included), a strict -O2 compile of
 # its dynamics C, that file's size, the forward dynamics against ABA, verify's exact structural checks
 TARGET_ARM = {"generate_seconds": 30.0, "compile_seconds": 10.0, "c_kilobytes": 200.0, "fd_ratio": 4.0}
@@ -103,6 +101,7 @@ class DynamicsRow:
     fd_error: float | None  # against 40 digits (nlink family only: its closed form is cheap to evaluate)
     pipeline: PipelineFigures | None = None  # a model file's whole generate / compile / verify
     from_urdf: bool = False
+    targets: BenchTargets = field(default_factory=BenchTargets)  # the model profile's
 
     def as_dict(self) -> dict[str, object]:
         out = dict(self.__dict__)
@@ -392,6 +391,7 @@ def bench_model(spec: BenchModel, pinocchio: Path, iters: int, folder: Path, see
         fd_error=fd_error,
         pipeline=pipeline,
         from_urdf=spec.source.lower().endswith(".urdf"),
+        targets=model.profile.bench,
     )
 
 
@@ -455,32 +455,37 @@ def _print_pipelines(rows: list[DynamicsRow]) -> None:
 
 
 def _print_targets(rows: list[DynamicsRow]) -> None:
-    by_name = {r.model: r for r in rows}
     lines = []
-    for links, target in TARGET_RATIO.items():
-        r = by_name.get(f"nlink{links}")
-        if r is not None:
-            ratio = r.aba_ns / r.fd_ns
-            lines.append(f"nlink{links} FD vs ABA {ratio:.1f}x (target >= {target:g}x): {_met(ratio >= target)}")
-    for links, target in TARGET_ERROR.items():
-        r = by_name.get(f"nlink{links}")
-        if r is not None and r.fd_error is not None:
-            lines.append(f"nlink{links} FD error {r.fd_error:.1e} (target <= {target:g}): {_met(r.fd_error <= target)}")
-    r = by_name.get("pendubot")
-    if r is not None:
-        scaled = TARGET_PENDUBOT_NS * r.aba_ns / TARGET_MACHINE_ABA_NS
-        lines += [
-            f"pendubot FD {r.fd_ns:.1f} ns (target <= {TARGET_PENDUBOT_NS:g} ns): "
-            + _met(r.fd_ns <= TARGET_PENDUBOT_NS),
-            f"pendubot FD {r.fd_ns:.1f} ns (the target scaled by this run's ABA, {r.aba_ns:.0f} vs "
-            f"{TARGET_MACHINE_ABA_NS:g} ns where it was set: <= {scaled:.1f} ns): {_met(r.fd_ns <= scaled)}",
-        ]
+    for r in rows:
+        lines += _profile_targets(r)
     for r in rows:
         lines += _arm_targets(r)
     if lines:
         print("targets:")
         for line in lines:
             print("  " + line)
+
+
+def _profile_targets(r: DynamicsRow) -> list[str]:
+    """The targets the model's profile sets (derive.profile.BenchTargets), met or not."""
+    t, lines = r.targets, []
+    if t.fd_vs_aba is not None:
+        ratio = r.aba_ns / r.fd_ns
+        lines.append(f"{r.model} FD vs ABA {ratio:.1f}x (target >= {t.fd_vs_aba:g}x): {_met(ratio >= t.fd_vs_aba)}")
+    if t.fd_error is not None and r.fd_error is not None:
+        lines.append(
+            f"{r.model} FD error {r.fd_error:.1e} (target <= {t.fd_error:g}): {_met(r.fd_error <= t.fd_error)}"
+        )
+    if t.forward_dynamics_ns is not None:
+        target = t.forward_dynamics_ns
+        lines.append(f"{r.model} FD {r.fd_ns:.1f} ns (target <= {target:g} ns): " + _met(r.fd_ns <= target))
+        if t.aba_ns_where_set is not None:
+            scaled = target * r.aba_ns / t.aba_ns_where_set
+            lines.append(
+                f"{r.model} FD {r.fd_ns:.1f} ns (the target scaled by this run's ABA, {r.aba_ns:.0f} vs "
+                f"{t.aba_ns_where_set:g} ns where it was set: <= {scaled:.1f} ns): {_met(r.fd_ns <= scaled)}"
+            )
+    return lines
 
 
 def _arm_targets(r: DynamicsRow) -> list[str]:

@@ -6,7 +6,13 @@ from collections.abc import Sequence
 
 from underact.derive.errors import ModelError
 from underact.derive.models.links import planar_link
+from underact.derive.profile import BenchTargets, ModelProfile
 from underact.derive.spec import ChainModel, Joint, Origin, Parameter
+
+# the benchmark's targets for the longer chains (issue 14): forward dynamics this many times faster than
+# Pinocchio's ABA, and at most this relative error against 40 digits
+FD_VS_ABA = {6: 7.0, 8: 5.0, 10: 4.0}
+FD_ERROR = {8: 1e-13, 10: 1e-12}
 
 
 def nlink(links: int = 3, passive: Sequence[int] | None = None) -> ChainModel:
@@ -51,4 +57,5 @@ def nlink(links: int = 3, passive: Sequence[int] | None = None) -> ChainModel:
         gravity=(0, "-g", 0),
         description=(nlink.__doc__ or "").strip().splitlines()[0],
         set_points={"upright": {f"theta{i}": 0.0 for i in range(1, links + 1)}},
+        profile=ModelProfile(bench=BenchTargets(fd_vs_aba=FD_VS_ABA.get(links), fd_error=FD_ERROR.get(links))),
     )

@@ -10,6 +10,7 @@ from underact.derive.controllers.law import SwingUpGains, Switching
 from underact.derive.models.links import planar_link
 from underact.derive.profile import (
     AVSCDesign,
+    BenchTargets,
     DynamicsReference,
     EmitAVSC,
     EmitHybrid,
@@ -55,6 +56,8 @@ PROFILE = ModelProfile(
     emit=(EmitAVSC("avsc"), EmitAVSC("avsc_bl", Switching.SAT, 0.05), EmitLQR()),
     reference=DynamicsReference.RNEA,
     loop_reference=DynamicsReference.PENDUBOT_PAPER,
+    # generated FD ≤ 15 ns per call, set where Pinocchio's ABA took 417 ns (issue 14)
+    bench=BenchTargets(forward_dynamics_ns=15.0, aba_ns_where_set=417.0),
 )
 
 
