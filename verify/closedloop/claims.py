@@ -14,6 +14,7 @@ from underact.derive.errors import ModelError
 from underact.verify.status import Status
 
 if TYPE_CHECKING:  # scipy's integrators load only where a simulation runs
+    from underact.verify.closedloop.schema import ClaimTable
     from underact.verify.closedloop.simulate import Trajectory
 
 
@@ -51,8 +52,8 @@ class Verdict:
         }
 
 
-def _signal(tr: Trajectory, names: list[str], claim: Mapping[str, Any]) -> np.ndarray:
-    name = claim.get("coordinate") or claim.get("signal")
+def _signal(tr: Trajectory, names: list[str], claim: ClaimTable) -> np.ndarray:
+    name = claim.coordinate or claim.signal
     if name in names:
         y = tr.x[:, names.index(name)]
     elif name in tr.outputs:
@@ -72,75 +73,79 @@ def _error(y: np.ndarray, target: float, wrap: bool) -> np.ndarray:
     return np.arctan2(np.sin(d), np.cos(d)) if wrap else d
 
 
+def checked_claim(claim: Mapping[str, Any] | ClaimTable) -> ClaimTable:
+    """A ``[[claims]]`` entry as its schema's object (verify.closedloop.schema.ClaimTable), checked if given
+    as parsed data."""
+    from underact.verify.closedloop.schema import ClaimTable
+
+    if isinstance(claim, ClaimTable):
+        return claim
+    from underact.derive.schema import validate
+
+    return validate(ClaimTable, claim, "claim")
+
+
 def measure(
-    claim: Mapping[str, Any], tr: Trajectory, state_names: list[str], estimate_names: list[str], converged: bool
+    claim: Mapping[str, Any] | ClaimTable,
+    tr: Trajectory,
+    state_names: list[str],
+    estimate_names: list[str],
+    converged: bool,
 ) -> Verdict:
-    """Evaluate one claim (kinds: settles, converges, estimates_converge, peak)."""
-    try:
-        kind = ClaimKind(claim["kind"])
-    except ValueError:
-        raise ModelError(
-            "unknown claim kind",
-            field="claims.kind",
-            value=claim["kind"],
-            hint=f"one of: {', '.join(k.value for k in ClaimKind)}",
-        ) from None
-    text = claim.get("text", kind.value)
-    t = tr.t
+    """Evaluate one claim (kinds: settles, converges, estimates_converge, peak); its keys are its table's."""
+    c = checked_claim(claim)
+    kind, text, t = c.kind, c.text or c.kind.value, tr.t
+    if kind in (ClaimKind.SETTLES, ClaimKind.CONVERGES):
+        assert c.target is not None and c.band is not None  # the schema requires them
+        e = np.abs(_error(_signal(tr, state_names, c), c.target, c.wrap))
     if kind is ClaimKind.SETTLES:
-        e = np.abs(_error(_signal(tr, state_names, claim), float(claim["target"]), bool(claim.get("wrap", False))))
-        band = float(claim["band"])
-        outside = np.nonzero(e > band)[0]
+        assert c.within is not None
+        outside = np.nonzero(e > c.band)[0]
         settle = 0.0 if outside.size == 0 else (math.inf if outside[-1] == t.size - 1 else float(t[outside[-1] + 1]))
-        hold = float(claim.get("hold", DEFAULT_HOLD))
+        hold = c.hold if c.hold is not None else DEFAULT_HOLD
         held = float(t[-1]) - settle  # inside the band from settle to the end of the run
-        ok = settle <= float(claim["within"]) and held >= hold
+        ok = settle <= c.within and held >= hold
         m: dict[str, Any] = {
             "settling_time_s": settle,
             "final_error": float(e[-1]),
-            "band": band,
-            "within_s": float(claim["within"]),
+            "band": c.band,
+            "within_s": c.within,
             "held_s": held if math.isfinite(held) else 0.0,
             "hold_s": hold,
         }
-        if claim.get("wrap"):
-            m["final_value_unwrapped"] = float(_signal(tr, state_names, claim)[-1])
+        if c.wrap:
+            m["final_value_unwrapped"] = float(_signal(tr, state_names, c)[-1])
         return Verdict(text, kind, m, Status.PASS if ok else Status.FAIL, converged)
     if kind is ClaimKind.CONVERGES:
-        e = np.abs(_error(_signal(tr, state_names, claim), float(claim["target"]), bool(claim.get("wrap", False))))
-        w = t >= t[-1] - float(claim.get("window", 2.0))
-        m = {"final_error": float(e[-1]), "max_error_final_window": float(e[w].max()), "band": float(claim["band"])}
+        w = t >= t[-1] - (c.window if c.window is not None else 2.0)
+        m = {"final_error": float(e[-1]), "max_error_final_window": float(e[w].max()), "band": c.band}
         ok = m["max_error_final_window"] <= m["band"]
         return Verdict(text, kind, m, Status.PASS if ok else Status.FAIL, converged)
     if kind is ClaimKind.ESTIMATES_CONVERGE:
-        window = float(claim.get("window", 4.0))
+        assert c.rel_change is not None
+        window = c.window if c.window is not None else 4.0
         i0 = int(np.searchsorted(t, t[-1] - window))
         rel: dict[str, float] = {}
         for k, name in enumerate(estimate_names):
-            c = tr.c[:, k]
-            scale = max(abs(c[-1]), 1e-12)
-            rel[name] = float(abs(c[-1] - c[i0]) / scale)
+            series = tr.c[:, k]
+            scale = max(abs(series[-1]), 1e-12)
+            rel[name] = float(abs(series[-1] - series[i0]) / scale)
         worst = max(rel, key=lambda s: rel[s]) if rel else ""
-        ok = all(v <= float(claim["rel_change"]) for v in rel.values())
-        m = {
-            "relative_change_last_window": rel,
-            "window_s": window,
-            "worst": worst,
-            "threshold": float(claim["rel_change"]),
-        }
+        ok = all(v <= c.rel_change for v in rel.values())
+        m = {"relative_change_last_window": rel, "window_s": window, "worst": worst, "threshold": c.rel_change}
         return Verdict(text, kind, m, Status.PASS if ok else Status.FAIL, converged)
     if kind is ClaimKind.PEAK:
-        y = _signal(tr, state_names, claim)
+        assert c.value is not None and c.rel_tol is not None
+        y = _signal(tr, state_names, c)
         k = int(np.argmax(y))
-        value, rel_tol = float(claim["value"]), float(claim["rel_tol"])
-        ok = abs(y[k] - value) <= rel_tol * abs(value)
+        ok = abs(y[k] - c.value) <= c.rel_tol * abs(c.value)
         m = {
             "max": float(y[k]),
             "at_s": float(t[k]),
             "initial": float(y[0]),
             "final": float(y[-1]),
-            "expected": value,
-            "rel_tol": rel_tol,
+            "expected": c.value,
+            "rel_tol": c.rel_tol,
         }
         return Verdict(text, kind, m, Status.PASS if ok else Status.FAIL, converged)
     raise AssertionError(kind)

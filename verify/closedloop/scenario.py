@@ -31,8 +31,8 @@ from underact.derive.model import DerivedModel
 from underact.derive.models import load as load_model_source
 from underact.derive.numeric import PlantFunctions
 from underact.derive.profile import HybridDesign
-from underact.verify.closedloop.claims import ClaimKind, Verdict, agree, measure
-from underact.verify.closedloop.schema import ScenarioFile, validate_scenario
+from underact.verify.closedloop.claims import ClaimKind, Verdict, agree, checked_claim, measure
+from underact.verify.closedloop.schema import ClaimTable, ScenarioFile, validate_scenario
 from underact.verify.closedloop.simulate import (
     DIVERGED_SPEED,
     ClosedLoop,
@@ -356,9 +356,9 @@ def run_scenario_data(
     model, law = setup.model, setup.law
     run = ScenarioRun(data.get("name", name), choices, model, law, fine, fine, conv, [], None)
     run.V = lyapunov(model, law, fine, setup.set_point)
-    _judge_claims(run, setup, data.get("claims", []), tr, source, say)
+    _judge_claims(run, setup, checked.claims, tr, source, say)
     if checked.firmware is not None:
-        _firmware_rate(run, setup, checked, data.get("claims", []), say)
+        _firmware_rate(run, setup, checked, say)
     if out is not None:
         run.files = write_outputs(run, out, setup.state_names, setup.set_point, data)
     return run
@@ -487,7 +487,7 @@ def _integrate(setup: _ScenarioSetup) -> tuple[Trajectory, Trajectory, Convergen
 def _judge_claims(
     run: ScenarioRun,
     setup: _ScenarioSetup,
-    claims: Sequence[Mapping[str, Any]],
+    claims: Sequence[ClaimTable],
     coarse: Trajectory,
     source: str,
     say: Callable[[str], None],
@@ -519,11 +519,10 @@ def _firmware_rate(
     run: ScenarioRun,
     setup: _ScenarioSetup,
     checked: ScenarioFile,
-    claims: Sequence[Mapping[str, Any]],
     say: Callable[[str], None],
 ) -> None:
     """``[firmware]``: the loop sampled at the firmware's Ts (zero-order hold), its claims judged again."""
-    fw = checked.firmware
+    fw, claims = checked.firmware, checked.claims
     assert fw is not None
     fw_law, table = setup.law, setup.table
     switching = fw.switching if "switching" in fw.model_fields_set else None
@@ -543,7 +542,7 @@ def _firmware_rate(
     if ztr.diverged_at is not None:
         run.firmware["verdicts"] = [
             {
-                "claim": c.get("text", c["kind"]),
+                "claim": c.text or c.kind.value,
                 "status": Status.FAIL,
                 "why": f"the sampled loop diverged at t = {ztr.diverged_at:.4g} s",
             }
@@ -617,10 +616,11 @@ def write_outputs(
     coords = [str(q) for q in run.model.coordinates]
     estimates = list(run.law.adaptive_states)
     bands: dict[str, list[ClaimBand]] = {}
-    for claim, verdict in zip(data.get("claims", []), run.verdicts):
-        if claim.get("kind") in ("settles", "converges") and claim.get("coordinate") in coords:
-            bands.setdefault(claim["coordinate"], []).append(
-                ClaimBand(float(claim["target"]), float(claim["band"]), verdict.claim, verdict.status == Status.PASS)
+    for claim, verdict in zip((checked_claim(c) for c in data.get("claims", [])), run.verdicts):
+        banded = claim.kind in (ClaimKind.SETTLES, ClaimKind.CONVERGES)
+        if banded and claim.coordinate in coords and claim.target is not None and claim.band is not None:
+            bands.setdefault(claim.coordinate, []).append(
+                ClaimBand(claim.target, claim.band, verdict.claim, verdict.status == Status.PASS)
             )
     angles = [t is JointType.REVOLUTE for t in run.model.joint_types]
     plots = write_plots(tr, out, coords, set_point, estimates, run.V, run.name, angles=angles, bands=bands)
