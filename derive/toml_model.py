@@ -282,7 +282,7 @@ def _controller(name: str, raw: Any, set_points: Mapping[str, Any]) -> Any:
 
         options = table.options.applied_to(AVSCOptions())
         design = AVSCDesign(BoundingBasis(table.basis or "general"), dict(table.gains), options)
-        return EmitAVSC(name, options.switching, options.epsilon, design, set_point)
+        return EmitAVSC(name, design=design, set_point=set_point)  # its switching is in the design's options
     return EmitTable(name, table, set_point)
 
 

@@ -119,6 +119,8 @@ def test_the_main_job_is_a_function_that_prints_nothing(tmp_path: Path, capfd: p
         ("cartpole", "double"), ("cartpole", "float"), ("acrobot", "double"), ("acrobot", "float"),
     ]  # fmt: skip
     assert (tmp_path / "generated" / "cartpole" / "manifest.json").is_file() and not report.checks
+    # a built-in's folder names its model: it can be judged again as it is
+    assert ua.validate(tmp_path / "generated" / "cartpole", precision="double", samples=2000).passed
     assert "2 models" in repr(report) and "passed" in repr(report)
 
 

@@ -120,3 +120,13 @@ def test_the_command_line_judges_a_folder(user_folder: tuple[Path, Path], tmp_pa
     assert f"the folder {folder}" in ok.stdout and "user_cart_pendulum_lqr_step" in ok.stdout
     bad = _validate_cli("--folder", str(tmp_path / "nothing"))
     assert bad.returncode == 2 and "no such folder" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_the_command_line_with_the_model_keeps_the_folder_s_own_laws(tmp_path: Path) -> None:
+    """MODEL given beside --folder (no --controller): the laws are still the manifest's, here an LQR at a set
+    point none of the file's names."""
+    model_file = CORPUS / "cart_pendulum.toml"
+    model = ua.load(model_file)
+    ua.generate(model, [ua.controller(model, "lqr", set_point=[0.2, 1.5707963267948966])], tmp_path / "c")
+    ok = _validate_cli(str(model_file), "--folder", str(tmp_path / "c"), "--samples", "2000", "--precision", "double")
+    assert ok.returncode == 0, ok.stderr

@@ -12,7 +12,7 @@ from __future__ import annotations
 import enum
 import tempfile
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -20,6 +20,7 @@ from underact.derive.cache import load_model
 from underact.derive.codegen.functions import c_name
 from underact.derive.model import Model
 from underact.derive.models import BUILTINS, get
+from underact.derive.origin import ModelOrigin
 from underact.verify.properties.checks import FAIL, CheckResult, Context, run_checks
 
 if TYPE_CHECKING:
@@ -96,7 +97,9 @@ def build(
     names = list(models) if models is not None else list(BUILTINS)
     for k, entry in enumerate(names):
         step("derive", k, len(names))
-        report.models.append(entry if not isinstance(entry, str) else load_model(get(entry), use_cache=use_cache))
+        if isinstance(entry, str):  # a built-in: its generated folder's manifest can name it again
+            entry = replace(load_model(get(entry), use_cache=use_cache), origin=ModelOrigin.of(entry))
+        report.models.append(entry)
     if Stage.VERIFY in stages:
         _verify(report, samples, step)
     if Stage.CODEGEN in stages:

@@ -61,7 +61,9 @@ def run(args: argparse.Namespace) -> int:
     if args.folder is None and args.model is None:
         raise UnderactError("give a MODEL, or --folder DIR (a folder underact generate wrote)")
     model = derive_args(args) if args.model is not None else None
-    laws = chosen_laws(model, args) if model is not None else None
+    # with --folder, the folder's manifest says which laws it carries unless --controller / --set-point do
+    asked = args.folder is None or args.controller is not None or args.set_point is not None
+    laws = chosen_laws(model, args) if model is not None and asked else None
     if args.folder is not None:
         folder = open_folder(args.folder, model=model, laws=laws, use_cache=not args.no_cache)
         model, laws = folder.model, list(folder.laws)
