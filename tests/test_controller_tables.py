@@ -104,3 +104,63 @@ def test_every_family_has_one_table_and_the_scenario_schema_is_their_union() -> 
     assert all(t.__name__ in annotation for t in set(FAMILY_TABLES.values()))
     with pytest.raises(ModelError, match=r"scenario: controller\.type = 'nope'"):
         controller_table({"type": "nope"}, "scenario")
+
+
+@pytest.mark.parametrize("family", list(TABLES))
+def test_settings_given_to_ua_controller_and_the_cli_build_the_model_file_s_law(family: str, tmp_path: Path) -> None:
+    """``ua.controller(model, family, **settings)`` and ``--setting KEY=VALUE`` read the same table as a model file."""
+    import tomllib
+
+    from underact.derive.controllers.request import parse_settings, requested_laws, settings_request
+
+    model = ua.load(_model_file(tmp_path, family, TABLES[family]), cache=False)
+    (from_file,) = model.profile.controllers(model)
+    settings = {k: v for k, v in tomllib.loads(TABLES[family]).items() if k != "type"}
+    from_api = ua.controller(model, family, set_point="upright", **settings)
+    texts = [f"{key}={value}" for key, value in (line.split(" = ", 1) for line in TABLES[family].splitlines()[1:])]
+    (from_cli,) = requested_laws(model, settings_request(family, "upright", parse_settings(texts)))
+    for law in (from_api, from_cli):
+        assert law.family is from_file.family and law.state_names == from_file.state_names
+        assert law.gains == pytest.approx(from_file.gains, rel=1e-12, abs=1e-12)
+        assert law.request is not None and law.request.table == settings
+
+
+def test_a_setting_changes_the_design_it_names() -> None:
+    """r_weight = 10 gives python-control's LQR gain for R = 10 (not the default R = 1)."""
+    import control as ct
+
+    model = ua.load("cartpole")
+    law = ua.controller(model, "lqr", r_weight=10.0, q_weights=[10.0, 10.0, 1.0, 1.0])
+    sys = model.linearize(law.reference)
+    K, _, _ = ct.lqr(sys.A, sys.B, np.diag([10.0, 10.0, 1.0, 1.0]), 10.0 * np.eye(1))
+    ours = np.array([law.gains[f"K_1_{j + 1}"] for j in range(4)])
+    assert ours == pytest.approx(np.asarray(K)[0], rel=1e-8)
+    default = ua.controller(model, "lqr")
+    assert np.array([default.gains[f"K_1_{j + 1}"] for j in range(4)]) != pytest.approx(ours, rel=1e-3)
+
+
+@pytest.mark.parametrize(
+    ("call", "message"),
+    [
+        (lambda m: ua.controller(m, "asmc", gains={"kk": 1.0}), "settings.gains.kk: unknown gain"),
+        (lambda m: ua.controller(m, "asmc", r_weight=-1.0), "settings.r_weight = -1"),
+        (lambda m: ua.controller(m, "avsc_bl", r_weight=1.0), "ask for its family"),
+        (lambda m: ua.controller(m, "lqr", r_weight=object()), "must be numbers, strings, lists or tables"),
+        (lambda m: ua.controller(m, "lqr", type="dlqr"), "the family is --controller's"),
+    ],
+)
+def test_bad_settings_name_the_key_and_the_fix(call: object, message: str) -> None:
+    with pytest.raises(ModelError, match=message.replace("(", r"\(").replace(".", r"\.")):
+        call(ua.load("furuta"))  # type: ignore[operator]
+
+
+@pytest.mark.parametrize(
+    ("texts", "message"),
+    [(["x"], "expected KEY=VALUE"), (["a..b=1"], "names joined by dots"), (["a=[1,"], "not a TOML value"),
+     (["a=1", "a=2"], "given twice")],
+)  # fmt: skip
+def test_bad_setting_text_is_refused(texts: list[str], message: str) -> None:
+    from underact.derive.controllers.request import parse_settings
+
+    with pytest.raises(ModelError, match=message):
+        parse_settings(texts)

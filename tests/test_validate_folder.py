@@ -7,6 +7,7 @@ a folder whose inputs changed, or that is not ours, gets an error naming the fil
 
 from __future__ import annotations
 
+import json
 import re
 import shutil
 import subprocess
@@ -130,3 +131,20 @@ def test_the_command_line_with_the_model_keeps_the_folder_s_own_laws(tmp_path: P
     ua.generate(model, [ua.controller(model, "lqr", set_point=[0.2, 1.5707963267948966])], tmp_path / "c")
     ok = _validate_cli(str(model_file), "--folder", str(tmp_path / "c"), "--samples", "2000", "--precision", "double")
     assert ok.returncode == 0, ok.stderr
+
+
+def test_a_law_built_from_settings_is_rebuilt_from_them(tmp_path: Path) -> None:
+    """``generate --controller asmc --setting …`` on a model file: the manifest records the settings, and the
+    folder validates from them (the adaptive sliding-mode step against its long-double reference)."""
+    folder = tmp_path / "c"
+    cmd = [sys.executable, "-m", "underact.verify.cli", "generate", str(CORPUS / "acrobot.toml"), "--out", str(folder)]
+    settings = ["--controller", "asmc", "--setting", "gains.k_s=3.0", "--setting", "r_weight=100"]
+    done = subprocess.run([*cmd, *settings], capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stderr
+    report = ua.validate(folder, samples=SAMPLES)
+    assert report.passed, report
+    (step,) = [f for f in report.functions if f.name.endswith("_asmc_step")]
+    assert step.passed
+    manifest = json.loads((folder / "manifest.json").read_text())
+    asked = manifest["controllers"]["asmc"]["request"]
+    assert asked == {"controller": "asmc", "set_point": None, "settings": {"gains": {"k_s": 3.0}, "r_weight": 100}}

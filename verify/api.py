@@ -157,11 +157,29 @@ def verify(
     return VerifyReport(model.name, tuple(run_checks(ctx, only=chosen)))
 
 
-def controller(model: Model, family: str = "lqr", *, set_point: SetPoint | None = None) -> ControllerLaw:
-    """A controller law for ``model``: ``family`` one of the model's own (its profile's, e.g. ``avsc_bl``) or
-    lqr, avsc, avsc_bl, bangbang, hybrid, asmc, at ``set_point`` (default: the model's first). An AVSC is
-    certified here (its bounding basis must bound the model's uncertainty: NotCertified otherwise)."""
-    from underact.derive.controllers.request import ControllerRequest, requested_laws
+def controller(
+    model: Model, family: str = "lqr", *, set_point: SetPoint | None = None, **settings: object
+) -> ControllerLaw:
+    """A controller law for ``model``, certified where its family has a certificate.
+
+    Parameters
+    ----------
+    model : from :func:`load`.
+    family : one of the model's own laws (its profile's or its file's ``[controllers.NAME]``, e.g. ``avsc_bl``),
+        or a family any model can ask for: lqr, dlqr, avsc, avsc_bl, bangbang, hybrid, asmc, energy, pfl.
+    set_point : a named set point, {coordinate: value} or the n values [rad or m]; default: the family's
+        (the model's first named set point; a hybrid design's own).
+    **settings : keys of the family's controller table, as a model file's ``[controllers.NAME]`` writes them
+        (e.g. ``r_weight=10.0``, ``q_weights=[10, 10, 1, 1]``, ``gains={"k_s": 2.0}``, ``u_max=0.1``); given,
+        the law is built from that table (absent keys keep the table's defaults, a hybrid table the model's
+        design) and the settings are recorded in the generated folder's manifest.
+
+    Returns
+    -------
+    The :class:`~underact.derive.controllers.law.ControllerLaw`; an AVSC's bounding basis is certified to bound
+    the model's uncertainty (NotCertified otherwise). Bad settings raise ModelError naming the key and the fix.
+    """
+    from underact.derive.controllers.request import requested_laws, settings_request
     from underact.verify.properties.bounds import certify_avsc
 
     if set_point is None or (isinstance(set_point, str) and set_point in model.set_points):
@@ -169,7 +187,7 @@ def controller(model: Model, family: str = "lqr", *, set_point: SetPoint | None 
     else:  # a point (a name that is none of the model's is refused here, naming them)
         point = model.point(set_point)
         text = ",".join(f"{q}={v!r}" for q, v in zip(model.coordinates, point))
-    laws = requested_laws(model, ControllerRequest(family, text))
+    laws = requested_laws(model, settings_request(family, text, settings, source="ua.controller settings"))
     for law in laws:
         certify_avsc(law)
     return laws[0]

@@ -199,22 +199,34 @@ def default_reference(model: Model) -> tuple[float, ...]:
 
 @dataclass(frozen=True)
 class ControllerRequest:
-    """What a command asks of a model's controllers (``--controller``, ``--set-point``), recorded on the laws it
-    gives so that a generated folder can be judged again from its manifest.
+    """What a command asks of a model's controllers (``--controller``, ``--set-point``, ``--setting``), recorded
+    on the laws it gives so that a generated folder can be judged again from its manifest.
 
     controller: a name the model's profile emits (``avsc_bl``, ``lqr_hanging``) or a kind any model can ask for
-    (lqr, avsc, …); set_point: a named set point of the model or ``q1=…,q2=…`` (numbers or number expressions).
+    (lqr, avsc, …); set_point: a named set point of the model or ``q1=…,q2=…`` (numbers or number expressions);
+    settings: keys of the family's controller table (the names a model file's ``[controllers.NAME]`` uses:
+    ``r_weight``, ``gains = {k_s = …}``, …) as sorted (key, JSON value) pairs; non-empty: the law is built from
+    that table (derive.controllers.tables) instead of the profile's recipe.
     """
 
     controller: str | None = None
     set_point: str | None = None
+    settings: tuple[tuple[str, object], ...] = ()
 
     @property
     def empty(self) -> bool:
-        return self.controller is None and self.set_point is None
+        return self.controller is None and self.set_point is None and not self.settings
 
-    def as_dict(self) -> dict[str, str | None]:
-        return {"controller": self.controller, "set_point": self.set_point}
+    @property
+    def table(self) -> dict[str, object]:
+        """The settings as the table they extend (a fresh dict)."""
+        return dict(self.settings)
+
+    def as_dict(self) -> dict[str, object]:
+        out: dict[str, object] = {"controller": self.controller, "set_point": self.set_point}
+        if self.settings:
+            out["settings"] = self.table
+        return out
 
 
 @dataclass

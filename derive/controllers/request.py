@@ -7,7 +7,11 @@ profile decides (:meth:`~underact.derive.profile.ModelProfile.controllers`).
 
 from __future__ import annotations
 
+import json
 import math
+import re
+import tomllib
+from collections.abc import Mapping, Sequence
 from dataclasses import replace
 
 from underact.derive.controllers.law import ControllerLaw, ControllerRequest, Switching
@@ -36,6 +40,8 @@ def requested_laws(model: Model, request: ControllerRequest) -> list[ControllerL
     profile = model.profile
     if request.empty:
         return profile.controllers(model)
+    if request.settings:
+        return [replace(law, request=request) for law in _table_laws(model, request)]
     own = {_emitted_name(r): r for r in profile.emit}
     name = request.controller or next(iter(own), "lqr")
     recipe = own.get(name) or KINDS.get(name)
@@ -96,6 +102,96 @@ def requested_laws(model: Model, request: ControllerRequest) -> list[ControllerL
     wanted = [law for law in laws if law.name == name] or laws[:1]
     asked = ControllerRequest(name, request.set_point)
     return [replace(law, request=asked) for law in wanted]
+
+
+def settings_request(
+    controller: str | None, set_point: str | None, settings: Mapping[str, object], source: str = "--setting"
+) -> ControllerRequest:
+    """A request whose law is built from ``controller``'s family table with ``settings`` (nested keys as a model
+    file's ``[controllers.NAME]`` writes them); the values must be JSON data (numbers, strings, lists, tables).
+
+    source: where the settings came from, named in errors."""
+    try:
+        canonical = json.loads(json.dumps(dict(settings), sort_keys=True, allow_nan=False))
+    except (TypeError, ValueError) as err:
+        raise ModelError(
+            f"controller settings must be numbers, strings, lists or tables: {err}",
+            field=source,
+            value=repr(dict(settings))[:200],
+            hint="pass plain values, e.g. r_weight=10.0, gains={'k_s': 2.0}, q_weights=[10, 10, 1, 1]",
+        ) from None
+    return ControllerRequest(controller, set_point, tuple(sorted(canonical.items())))
+
+
+def parse_settings(texts: Sequence[str], option: str = "--setting") -> dict[str, object]:
+    """``["r_weight=10", "gains.k_s=2", "q_weights=[10,10,1,1]", "options.switching=sat"]`` -> a nested table.
+
+    Each value is a TOML value (a bare word is taken as a string); dotted keys name nested tables, as in a
+    model file's ``[controllers.NAME]``."""
+    out: dict[str, object] = {}
+    for text in texts:
+        key, sep, value = text.partition("=")
+        key, value = key.strip(), value.strip()
+        if not sep or not key or not value:
+            raise ModelError("expected KEY=VALUE", field=option, value=text, hint="e.g. --setting gains.k_s=2.0")
+        if not _KEY.fullmatch(key):
+            raise ModelError(
+                "a setting's key is names joined by dots", field=option, value=key, hint="e.g. gains.k_s, r_weight"
+            )
+        if _WORD.fullmatch(value) and value not in ("true", "false", "inf", "nan"):
+            value = f'"{value}"'
+        try:
+            parsed = tomllib.loads(f"{key} = {value}")
+        except tomllib.TOMLDecodeError as err:
+            raise ModelError(
+                f"not a TOML value: {err}", field=f"{option} {key}", value=value, hint='numbers, [lists], "strings"'
+            ) from None
+        _merge(out, parsed, f"{option} {key}")
+    return out
+
+
+_KEY = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*")
+_WORD = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+def _merge(into: dict[str, object], new: Mapping[str, object], field: str) -> None:
+    for k, v in new.items():
+        old = into.get(k)
+        if isinstance(old, dict) and isinstance(v, Mapping):
+            _merge(old, v, field)
+        elif k in into:
+            raise ModelError("a setting given twice", field=field, value=k, hint="give each key once")
+        else:
+            into[k] = v
+
+
+def _table_laws(model: Model, request: ControllerRequest) -> list[ControllerLaw]:
+    """The law of the requested family's table with the request's settings, at its set point."""
+    from underact.derive.controllers.tables import FAMILY_TABLES, controller_table
+
+    family = request.controller or "lqr"
+    if family not in FAMILY_TABLES:
+        raise ModelError(
+            "settings build a controller family's table, and this is none",
+            field="--controller",
+            value=family,
+            hint=f"families: {', '.join(FAMILY_TABLES)} (a profile's own law, e.g. avsc_bl, keeps its design: "
+            "ask for its family, e.g. --controller avsc --setting options.switching=sat)",
+        )
+    if "type" in request.table:
+        raise ModelError("the family is --controller's", field="--setting type", hint=f"--controller {family}")
+    table = controller_table({"type": family, **request.table}, "the controller settings", "settings")
+    label = request.set_point or table.default_set_point(model)
+    if label is None:
+        raise ModelError(f"controller {family} needs a set point", field="--set-point", hint="name one, or q1=…,q2=…")
+    if label in model.set_points:
+        point = [float(model.set_points[label][str(q)]) for q in model.coordinates]
+    else:
+        values = parse_set_point(label, model)
+        point = [values[str(q)] for q in model.coordinates]
+    if table.needs_closed_form:
+        model = require_closed_form(model, f"controller {family}")
+    return [table.build(model, point, "settings")]  # type: ignore[arg-type]
 
 
 def parse_set_point(text: str, model: Model, option: str = "--set-point") -> dict[str, float]:

@@ -11,14 +11,14 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import replace
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, ClassVar, Literal
 
 import numpy as np
 from pydantic import Field
 
 from underact.derive.controllers.law import ControllerLaw, EnergyShaping
 from underact.derive.errors import ModelError
-from underact.derive.model import DerivedModel
+from underact.derive.model import DerivedModel, Model
 from underact.derive.schema import Finite, Name, NonNegative, Positive, Table
 
 MAX_GAINS = 256
@@ -51,7 +51,15 @@ class CornerPolesTable(Table):
 
 
 class FamilyTable(Table):
-    """What every family's table shares: the velocities estimated from the angles, or the state observed."""
+    """What every family's table shares: the velocities estimated from the angles, or the state observed.
+
+    needs_closed_form: the family's design reads the closed-form H, C, G (False: the recursive dynamics do)."""
+
+    needs_closed_form: ClassVar[bool] = True
+
+    def default_set_point(self, model: Model) -> str | None:
+        """The named set point the law runs to when none is asked for: the model's first (None: it has none)."""
+        return next(iter(model.set_points), None)
 
     def build(self, model: DerivedModel, set_point: list[float], where: str = "controller") -> ControllerLaw:
         """The law this table describes for ``model`` at ``set_point`` (n,) [rad or m]; ``where`` names the table
@@ -136,6 +144,8 @@ class LQRTable(FamilyTable):
     """``type = "lqr"``: continuous LQR at the set point, Q = diag(q_weights) (default I), R = r_weight·I,
     |u| ≤ u_max [N·m or N]; velocity_filter_hz / observer with Ts [s]: the state estimated in the controller."""
 
+    needs_closed_form: ClassVar[bool] = False
+
     type: Literal["lqr"]
     q_weights: Weights | None = None
     r_weight: Positive = 1.0
@@ -154,6 +164,8 @@ class LQRTable(FamilyTable):
 class DLQRTable(FamilyTable):
     """``type = "dlqr"``: discrete LQR for a loop of sample time Ts [s] with delay_steps samples of delay;
     catch: the largest |x̃| per state [rad, m, /s] caught within u_max (R raised for it)."""
+
+    needs_closed_form: ClassVar[bool] = False
 
     type: Literal["dlqr"]
     q_weights: Weights | None = None
@@ -196,6 +208,13 @@ class HybridTable(FamilyTable):
     integral: dict[Name, Positive] | None = None
     tight_q_weights: Weights | None = None
     tight_r_weight: Positive | None = None
+
+    def default_set_point(self, model: Model) -> str | None:
+        """The profile's hybrid design's set point (the model's first without a design)."""
+        design = model.profile.hybrid
+        if design is not None and design.set_point in model.set_points:
+            return design.set_point
+        return super().default_set_point(model)
 
     def build(self, model: DerivedModel, set_point: list[float], where: str = "controller") -> ControllerLaw:
         # the hybrid design estimates its own velocities (its velocity_filter_hz)

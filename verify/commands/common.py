@@ -25,6 +25,14 @@ def add_controller_arguments(p: argparse.ArgumentParser) -> None:
         "bangbang (default: the profile's)",
     )
     p.add_argument(
+        "--setting",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a key of the controller family's table, as a model file's [controllers.NAME] writes it (repeat: "
+        "--setting r_weight=10 --setting gains.k_s=2 --setting q_weights=[10,10,1,1]); values are TOML values",
+    )
+    p.add_argument(
         "--set-point",
         metavar="NAME|q1=…,q2=…",
         help="a named set point of the model, or every coordinate's value (numbers or expressions: pi/2-0.3)",
@@ -33,10 +41,11 @@ def add_controller_arguments(p: argparse.ArgumentParser) -> None:
 
 def chosen_laws(model: Model, args: argparse.Namespace) -> list[ControllerLaw]:
     """The controllers a command emits: the request's (or the profile's), each AVSC's bounding basis certified."""
-    from underact.derive.controllers.request import ControllerRequest, requested_laws
+    from underact.derive.controllers.request import parse_settings, requested_laws, settings_request
     from underact.verify.properties.bounds import certify_avsc
 
-    laws = requested_laws(model, ControllerRequest(args.controller, args.set_point))
+    settings = parse_settings(getattr(args, "setting", None) or [])
+    laws = requested_laws(model, settings_request(args.controller, args.set_point, settings))
     for law in laws:
         certify_avsc(law)
     return laws
@@ -46,7 +55,7 @@ def default_law(model: DerivedModel) -> ControllerLaw:
     """What ``simulate MODEL`` runs without --controller: the profile's first LQR, else its first controller."""
     from underact.derive.controllers.law import ControllerFamily
 
-    laws = chosen_laws(model, argparse.Namespace(controller=None, set_point=None))
+    laws = chosen_laws(model, argparse.Namespace(controller=None, set_point=None, setting=[]))
     if not laws:
         raise UnderactError(
             f"model {model.name} carries no controller: give --controller lqr --set-point NAME|q1=…, or a named set "

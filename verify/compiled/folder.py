@@ -23,8 +23,8 @@ from typing import Any
 from underact.derive.cache import load_model
 from underact.derive.codegen.functions import c_name
 from underact.derive.codegen.generate import _inputs_hash
-from underact.derive.controllers.law import ControllerLaw, ControllerRequest
-from underact.derive.controllers.request import requested_laws
+from underact.derive.controllers.law import ControllerLaw
+from underact.derive.controllers.request import requested_laws, settings_request
 from underact.derive.errors import ModelError
 from underact.derive.lagrange import recursive_model
 from underact.derive.model import Model
@@ -145,15 +145,15 @@ def _laws_from(manifest: dict[str, Any], model: Model, where: str) -> tuple[Cont
             continue
         if not isinstance(asked, dict):
             raise ModelError("not a controller request", source=where, field=f"controllers.{name}.request", value=asked)
-        request = ControllerRequest(asked.get("controller"), asked.get("set_point"))
         try:
+            request = settings_request(asked.get("controller"), asked.get("set_point"), asked.get("settings") or {})
             rebuilt = requested_laws(model, request)
         except ModelError as err:
             raise ModelError(
                 f"controller {name} cannot be rebuilt from the manifest: {err.reason}",
                 source=where,
                 field=f"controllers.{name}.request",
-                value=request.as_dict(),
+                value=asked,
                 hint="pass the laws: ua.validate(folder, laws=[…])",
             ) from None
         laws += [law for law in rebuilt if law.name == name] or rebuilt[:1]

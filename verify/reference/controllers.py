@@ -31,6 +31,7 @@ from underact.derive.controllers.law import (
 from underact.derive.errors import ReferenceUnavailable
 from underact.derive.spec import JointType
 from underact.verify.reference.dynamics import DynamicsModel
+from underact.verify.reference.linalg import solve
 
 
 class LawReference(Protocol):
@@ -345,8 +346,8 @@ class ASMCReference:
         bias = np.atleast_2d(self.dynamics.rnea(q, qd, np.zeros_like(q))) + self.dynamics.friction(qd)
         B = np.zeros(n)
         B[self.actuated] = 1.0
-        a = qd @ cs[:n] - np.einsum("j,nj->n", cs[n:], np.linalg.solve(H, bias[..., None])[..., 0])
-        b = np.einsum("j,nj->n", cs[n:], np.linalg.solve(H, np.tile(B, (len(x), 1))[..., None])[..., 0])
+        a = qd @ cs[:n] - np.einsum("j,nj->n", cs[n:], solve(H, bias))  # in the state's precision
+        b = np.einsum("j,nj->n", cs[n:], solve(H, np.tile(B, (len(x), 1)).astype(x.dtype)))
         Q2 = np.sum(qd * qd, axis=1)
         d1, d2, xi = c[:, 0], c[:, 1], c[:, 2]
         sig = k["sigma_star"]
