@@ -15,7 +15,6 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any, TypeAlias
 
-from underact.derive.controllers.asmc import asmc
 from underact.derive.controllers.avsc import AVSCOptions, BoundingBasis, avsc
 from underact.derive.controllers.law import ControllerLaw, SwingUpGains, Switching
 from underact.derive.controllers.swingup import bang_bang
@@ -24,7 +23,6 @@ from underact.derive.errors import ModelError
 if TYPE_CHECKING:
     import numpy as np
 
-    from underact.derive.controllers.estimator import ObserverDesign
     from underact.derive.model import DerivedModel, Model
 
 
@@ -191,18 +189,24 @@ def _default(function: Any, argument: str) -> Any:
 @dataclass(frozen=True)
 class EmitTable:
     """Emit the law a controller table describes (:mod:`underact.derive.controllers.tables`: a model file's
-    ``[controllers.NAME]`` of a family without its own recipe) as controller ``name``, at the named
-    ``set_point`` (None: the model's first)."""
+    ``[controllers.NAME]`` of a family without its own recipe, a built-in model's sliding-mode design) as
+    controller ``name``, at the coordinates ``point`` [rad or m], else the named ``set_point``, else the
+    table's default (the model's first)."""
 
     name: str
     table: Any  # a FamilyTable
     set_point: str | None = None
+    point: tuple[float, ...] | None = None
 
     def build(self, model: DerivedModel, profile: ModelProfile) -> list[ControllerLaw]:
         where = f"controllers.{self.name}"
-        label = self.set_point or next(iter(model.set_points), None)
+        if self.point is not None:
+            return [replace(self.table.build(model, [float(v) for v in self.point], where), name=self.name)]
+        label = self.set_point or self.table.default_set_point(model)
         if label is None:
-            raise ModelError("the controller needs a set point", field=where, hint="add [set_points.NAME]")
+            raise ModelError(
+                "the controller needs a set point", field=where, hint="add [set_points.NAME], or --set-point q1=…"
+            )
         law = self.table.build(model, _named_point(model, label, where), where)
         return [replace(law, name=self.name)]
 
@@ -296,62 +300,7 @@ class EmitHybrid:
         return [replace(design.law(model), name=self.name)]
 
 
-@dataclass(frozen=True)
-class EmitASMC:
-    """Emit the adaptive sliding-mode balance law (``derive.controllers.asmc``) as controller ``name`` at the
-    named ``set_point`` or the coordinates ``point`` (both None: the model's first set point). Its surface
-    comes from the LQR with Q = diag(q_weights) (None: I), R = r_weight·I; k [1/s], epsilon, gamma (Γ_1, Γ_2),
-    gamma_xi, leakage [1/s], sigma_star and pole_scale are the law's; |u| ≤ u_max. parameter_box: the relative ± per
-    parameter the design claims to hold for, which ``underact verify`` certifies sigma_star over (empty: ±the
-    verify option on every parameter); ``underact campaign`` certifies it over the campaign's box. observer: the
-    state estimated in the controller from the angles (None: the law reads the measured state)."""
-
-    name: str = "asmc"
-    set_point: str | None = None
-    point: tuple[float, ...] | None = None
-    q_weights: tuple[float, ...] | None = None
-    r_weight: float = 1.0
-    u_max: float | None = None
-    k: float = _default(asmc, "k")
-    epsilon: float = _default(asmc, "epsilon")
-    gamma: tuple[float, float] = _default(asmc, "gamma")
-    gamma_xi: float = _default(asmc, "gamma_xi")
-    leakage: float = _default(asmc, "leakage")
-    sigma_star: float = _default(asmc, "sigma_star")
-    pole_scale: float = _default(asmc, "pole_scale")
-    parameter_box: tuple[tuple[str, float], ...] = ()
-    observer: ObserverDesign | None = None
-    poles: tuple[float, ...] | None = None  # the sliding poles given directly [1/s] (then Q, R, κ are not used)
-
-    def build(self, model: DerivedModel, profile: ModelProfile) -> list[ControllerLaw]:
-        import numpy as np
-
-        from underact.derive.controllers.asmc import asmc
-
-        design = profile.asmc if profile.asmc is not None and self == EmitASMC() else self
-        where = f"controllers.{design.name}"
-        if design.point is not None:
-            point = [float(v) for v in design.point]
-        elif design.set_point is not None:
-            point = _named_point(model, design.set_point, where)
-        elif model.set_points:
-            point = _named_point(model, next(iter(model.set_points)), where)
-        else:
-            raise ModelError(
-                "the sliding-mode balance law needs a set point", field="--set-point", hint="name one, or q1=…,q2=…"
-            )
-        Q = state_weights(model, design.q_weights, f"{where}.q_weights")
-        law = asmc(
-            model, point, Q, np.eye(model.m) * design.r_weight, k=design.k, epsilon=design.epsilon,
-            gamma=design.gamma, gamma_xi=design.gamma_xi, leakage=design.leakage, sigma_star=design.sigma_star,
-            u_max=design.u_max, pole_scale=design.pole_scale, poles=design.poles,
-        )  # fmt: skip
-        if design.observer is not None:
-            law = design.observer.apply(law)
-        return [law if self.name == "asmc" else replace(law, name=self.name)]
-
-
-Emit: TypeAlias = EmitAVSC | EmitLQR | EmitBangBang | EmitHybrid | EmitASMC | EmitTable
+Emit: TypeAlias = EmitAVSC | EmitLQR | EmitBangBang | EmitHybrid | EmitTable
 
 
 @dataclass(frozen=True)
@@ -375,7 +324,8 @@ class ModelProfile:
 
     avsc: the AVSC design (None: the general basis and unit gains, and no AVSC in the C).
     hybrid: the hybrid swing-up/balance design (None: none is known; a scenario can give one).
-    asmc: the sliding-mode balance design ``--controller asmc`` builds (None: EmitASMC's defaults).
+    asmc: the sliding-mode balance design ``--controller asmc`` builds and ``verify`` certifies: an
+    :class:`EmitTable` of an ASMC table (derive.controllers.tables.ASMCTable; None: that table's defaults).
     emit: the controllers its generated C carries, in order.
     reference: the independent reference for validating the generated dynamics.
     loop_reference: the reference for long closed loops (None: ``reference``).
@@ -385,7 +335,7 @@ class ModelProfile:
     avsc: AVSCDesign | None = None
     emit: tuple[Emit, ...] = (EmitLQR(),)
     hybrid: HybridDesign | None = None
-    asmc: EmitASMC | None = None
+    asmc: EmitTable | None = None
     reference: DynamicsReference = DynamicsReference.RNEA
     loop_reference: DynamicsReference | None = None
     bench: BenchTargets = field(default_factory=BenchTargets)
@@ -398,6 +348,13 @@ class ModelProfile:
         if isinstance(model, RecursiveModel):
             return [law for recipe in self.emit if isinstance(recipe, EmitLQR) for law in recipe.build(model, self)]
         return [law for recipe in self.emit for law in recipe.build(model, self)]
+
+    @property
+    def sliding_mode(self) -> EmitTable:
+        """The sliding-mode balance design: ``asmc``, else the ASMC table's defaults."""
+        from underact.derive.controllers.tables import ASMCTable
+
+        return self.asmc if self.asmc is not None else EmitTable("asmc", ASMCTable(type="asmc"))
 
     @property
     def sliding_gains(self) -> tuple[float, float]:

@@ -293,8 +293,13 @@ def _profile(data: Mapping[str, Any], kind: str) -> Any:
     if "controllers" not in data:
         return None
     set_points = _table(data.get("set_points", {}), "set_points")
+    from underact.derive.controllers.tables import ASMCTable
+    from underact.derive.profile import EmitTable
+
     emit = tuple(_controller(n, c, set_points) for n, c in _table(data["controllers"], "controllers").items())
-    return ModelProfile(emit=emit, reference=profile_for(kind).reference)
+    # the file's first sliding-mode table is the design ``--controller asmc`` builds and ``verify`` certifies
+    asmc = next((e for e in emit if isinstance(e, EmitTable) and isinstance(e.table, ASMCTable)), None)
+    return ModelProfile(emit=emit, reference=profile_for(kind).reference, asmc=asmc)
 
 
 def _lock_value(value: object, fieldpath: str) -> float:

@@ -279,7 +279,7 @@ def test_the_acrobot_profile_poles_keep_the_sliding_motion_fast_at_the_parameter
     where its campaign failures were); the profile's poles (−3, −3, −3) keep every corner faster than −1.2 /s."""
     model = derived("acrobot")
     box = {"m1": 0.1, "m2": 0.1, "I1": 0.1, "I2": 0.1}
-    (profile_law,) = model.profile.asmc.build(model, model.profile)  # type: ignore[union-attr]
+    (profile_law,) = model.profile.sliding_mode.build(model, model.profile)
     tuned = asmc(
         model, POINTS["acrobot"], np.diag([0.04235, 0.2307, 2.446, 1.771]), np.eye(1) * 4.062, pole_scale=0.9202
     )

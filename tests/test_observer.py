@@ -25,7 +25,7 @@ TOP = [math.pi, 0.0]
 
 def _acrobot_law():  # type: ignore[no-untyped-def]
     model = derived("acrobot")
-    (law,) = model.profile.asmc.build(model, model.profile)  # type: ignore[union-attr]
+    (law,) = model.profile.sliding_mode.build(model, model.profile)
     return model, law
 
 
@@ -104,7 +104,8 @@ def test_with_exact_angles_the_estimate_converges_to_the_state() -> None:
     """Exact angles (no encoder): the estimate's error decays to what the linear model misses, far below an
     encoder count and 0.01 rad/s, within a second."""
     model = derived("acrobot")
-    design = replace(model.profile.asmc, observer=None)  # type: ignore[arg-type]  # the profile's law, no observer
+    profile_design = model.profile.sliding_mode  # the profile's law, without its observer
+    design = replace(profile_design, table=profile_design.table.model_copy(update={"observer": None}))
     (inner,) = design.build(model, model.profile)
     observed = with_state_observer(inner, 1e-3, 1, 2.214e-4, 1.0)
     X, _, Cs = _closed_loop(observed, model, 1.5, quantized=False)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import control
 import numpy as np
@@ -14,20 +14,6 @@ from underact.derive.controllers.lqr import _check_equilibrium, state_error
 from underact.derive.errors import ModelError
 from underact.derive.numeric import linearization, mass_matrix_at
 from underact.derive.resolve import exact
-
-
-@dataclass(frozen=True)
-class ObserverDesign:
-    """A model profile's choice of :func:`with_state_observer`: measurement_noise [rad or m] (an encoder of
-    step Δ: Δ/√12), process_torque [N·m or N], delay [samples] between a command and its application, Ts [s]."""
-
-    measurement_noise: float
-    process_torque: float
-    delay: int = 1
-    Ts: float = 1e-3
-
-    def apply(self, law: ControllerLaw) -> ControllerLaw:
-        return with_state_observer(law, self.Ts, self.delay, self.measurement_noise, self.process_torque)
 
 
 def with_velocity_estimate(law: ControllerLaw, cutoff_hz: float, Ts: float) -> ControllerLaw:

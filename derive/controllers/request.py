@@ -15,10 +15,11 @@ from collections.abc import Mapping, Sequence
 from dataclasses import replace
 
 from underact.derive.controllers.law import ControllerLaw, ControllerRequest, Switching
+from underact.derive.controllers.tables import ASMCTable
 from underact.derive.errors import ModelError
 from underact.derive.expr import parse_expression
 from underact.derive.model import Model, RecursiveModel, require_closed_form
-from underact.derive.profile import AVSCDesign, Emit, EmitASMC, EmitAVSC, EmitBangBang, EmitHybrid, EmitLQR
+from underact.derive.profile import AVSCDesign, Emit, EmitAVSC, EmitBangBang, EmitHybrid, EmitLQR, EmitTable
 
 # controller kinds that any model can ask for, besides the names its profile emits
 KINDS: dict[str, Emit] = {
@@ -27,7 +28,7 @@ KINDS: dict[str, Emit] = {
     "avsc_bl": EmitAVSC(name="avsc_bl", switching=Switching.SAT, epsilon=0.05),
     "bangbang": EmitBangBang(),
     "hybrid": EmitHybrid(),  # the profile's hybrid design (swing-up, catch, balance)
-    "asmc": EmitASMC(),  # the adaptive sliding-mode balance law (the profile's design, else its defaults)
+    "asmc": EmitTable("asmc", ASMCTable(type="asmc")),  # the adaptive sliding-mode balance law's defaults
 }
 
 
@@ -44,7 +45,7 @@ def requested_laws(model: Model, request: ControllerRequest) -> list[ControllerL
         return [replace(law, request=request) for law in _table_laws(model, request)]
     own = {_emitted_name(r): r for r in profile.emit}
     name = request.controller or next(iter(own), "lqr")
-    recipe = own.get(name) or KINDS.get(name)
+    recipe = own.get(name) or (profile.sliding_mode if name == "asmc" else KINDS.get(name))
     if recipe is None:
         raise ModelError(
             "unknown controller",
@@ -64,9 +65,7 @@ def requested_laws(model: Model, request: ControllerRequest) -> list[ControllerL
     if isinstance(recipe, EmitAVSC) and recipe.design is None and profile.avsc is None:
         # the general AVSC (2.11)–(2.16) for a model without an AVSC design: the general basis, unit gains
         recipe = replace(recipe, design=AVSCDesign())
-    if isinstance(recipe, EmitASMC) and request.set_point is not None:
-        recipe = profile.asmc or recipe  # keep the profile's design, at the requested point
-    if isinstance(recipe, (EmitAVSC, EmitLQR, EmitASMC)) and request.set_point is not None:
+    if isinstance(recipe, (EmitAVSC, EmitLQR, EmitTable)) and request.set_point is not None:
         if request.set_point in model.set_points:
             recipe = replace(recipe, set_point=request.set_point, point=None)
         else:

@@ -126,7 +126,7 @@ class AVSCTable(FamilyTable):
     values."""
 
     type: Literal["avsc"]
-    gains: Annotated[dict[Name, NonNegative], Field(default_factory=dict, max_length=MAX_GAINS)]
+    gains: dict[Name, NonNegative] = Field(default_factory=dict, max_length=MAX_GAINS)
     options: AVSCOptionsTable = AVSCOptionsTable()
     basis: Literal["general", "paper"] | None = None
     initial_state: dict[Name, Finite] = Field(default_factory=dict)
@@ -201,7 +201,7 @@ class HybridTable(FamilyTable):
     delay_steps: DelaySteps | None = None
     catch: dict[Name, NonNegative] | None = None
     velocity_filter_hz: FilterHz | None = None
-    gains: Annotated[dict[Name, NonNegative], Field(default_factory=dict, max_length=MAX_GAINS)]
+    gains: dict[Name, NonNegative] = Field(default_factory=dict, max_length=MAX_GAINS)
     catch_factor: Annotated[float, Field(gt=0, le=1e6, allow_inf_nan=False)] | None = None
     hysteresis: Annotated[float, Field(ge=1, le=1e6, allow_inf_nan=False)] | None = None
     energy: Literal["total", "passive"] | None = None
@@ -280,18 +280,20 @@ class ASMCTable(FamilyTable):
     """``type = "asmc"``: the adaptive sliding-mode balance law; its surface from the LQR with
     Q = diag(q_weights), R = r_weight·I, poles scaled by pole_scale, or given (sliding_poles: 2n − 1 real poles
     [1/s], or chosen for a parameter box's corners). gains: k_s [1/s], epsilon, Gamma_1, Gamma_2, gamma_xi,
-    leakage [1/s], sigma_star."""
+    leakage [1/s], sigma_star. parameter_box: the relative ± per parameter the design claims to hold for, over
+    which ``underact verify`` certifies sigma_star (empty: ±the verify option on every parameter)."""
 
     type: Literal["asmc"]
     q_weights: Weights | None = None
     r_weight: Positive = 1.0
     u_max: Positive | None = None
-    gains: Annotated[dict[Name, NonNegative], Field(default_factory=dict, max_length=MAX_GAINS)]
+    gains: dict[Name, NonNegative] = Field(default_factory=dict, max_length=MAX_GAINS)
     velocity_filter_hz: FilterHz | None = None
     Ts: SampleTime = 1e-3
     pole_scale: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)] = 1.0
     sliding_poles: Annotated[list[Pole], Field(max_length=127)] | CornerPolesTable | None = None
     observer: ObserverTable | None = None
+    parameter_box: dict[Name, Fraction] = Field(default_factory=dict, max_length=MAX_GAINS)
 
     @staticmethod
     def default_gains() -> dict[str, float]:

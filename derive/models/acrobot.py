@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import math
 
-from underact.derive.controllers.estimator import ObserverDesign
 from underact.derive.controllers.law import SwingUpGains
+from underact.derive.controllers.tables import ASMCTable, ObserverTable
 from underact.derive.models.links import planar_link
-from underact.derive.profile import EmitASMC, EmitHybrid, EmitLQR, HybridDesign, ModelProfile
+from underact.derive.profile import EmitHybrid, EmitLQR, EmitTable, HybridDesign, ModelProfile
 from underact.derive.spec import ChainModel, Joint, Origin, Parameter
 
 # Spong's swing-up through the elbow (total energy, PFL gains of Drake's acrobot example) with a latched catch on
@@ -27,19 +27,22 @@ HYBRID = HybridDesign(
 # over that box (σ* ≤ 0.592 there), gains from `underact tune` on that scenario's conditions, the whole state
 # from a Kalman observer on the encoders (2π/8192/√12 rad) and the commands, for 1 kHz and one sample of delay
 # (README, "An adaptive sliding-mode balance controller that balances").
-ASMC = EmitASMC(
+ASMC = EmitTable(
+    "asmc",
+    ASMCTable(
+        type="asmc",
+        sliding_poles=[-3.0, -3.0, -3.0],
+        u_max=50.0,
+        gains={
+            "k_s": 49.43, "epsilon": 0.05882, "Gamma_1": 2.061, "Gamma_2": 0.1105, "gamma_xi": 0.006741,
+            "leakage": 0.01, "sigma_star": 0.7,
+        },
+        parameter_box={"m1": 0.1, "m2": 0.1, "I1": 0.1, "I2": 0.1},
+        Ts=1e-3,
+        observer=ObserverTable(measurement_noise=2.214e-4, process_torque=1.0, delay_steps=1),
+    ),
     set_point="upright",
-    poles=(-3.0, -3.0, -3.0),
-    u_max=50.0,
-    k=49.43,
-    epsilon=0.05882,
-    gamma=(2.061, 0.1105),
-    gamma_xi=0.006741,
-    leakage=0.01,
-    sigma_star=0.7,
-    parameter_box=(("m1", 0.1), ("m2", 0.1), ("I1", 0.1), ("I2", 0.1)),
-    observer=ObserverDesign(measurement_noise=2.214e-4, process_torque=1.0, delay=1, Ts=1e-3),
-)
+)  # fmt: skip
 PROFILE = ModelProfile(emit=(EmitHybrid(), EmitLQR()), hybrid=HYBRID, asmc=ASMC)
 
 

@@ -4,14 +4,15 @@ from __future__ import annotations
 
 from underact.derive.controllers.avsc import AVSCOptions, BoundingBasis, K5Term
 from underact.derive.controllers.law import EnergyShaping, SwingUpGains, Switching
+from underact.derive.controllers.tables import ASMCTable
 from underact.derive.profile import (
     AVSCDesign,
     DynamicsReference,
-    EmitASMC,
     EmitAVSC,
     EmitBangBang,
     EmitHybrid,
     EmitLQR,
+    EmitTable,
     HybridDesign,
     ModelProfile,
 )
@@ -80,13 +81,17 @@ SET_POINTS = {"paper": {"theta1": 0.4, "theta2": 0.0}, "hanging": {"theta1": 0.0
 
 # the sliding-mode balance design of the furuta-asmc-campaign scenario: σ* = 0.5 is certified there over
 # ±10 % on I0, m2, J1 (README, "An adaptive sliding-mode balance controller that balances")
-ASMC = EmitASMC(
+ASMC = EmitTable(
+    "asmc",
+    ASMCTable(
+        type="asmc",
+        q_weights=[1.0, 10.0, 0.1, 0.1],
+        r_weight=1000.0,
+        u_max=0.1,
+        gains={"sigma_star": 0.5},
+        parameter_box={"I0": 0.1, "m2": 0.1, "J1": 0.1},  # ±10 % on the masses and inertias
+    ),
     set_point="paper",
-    q_weights=(1.0, 10.0, 0.1, 0.1),
-    r_weight=1000.0,
-    u_max=0.1,
-    sigma_star=0.5,
-    parameter_box=(("I0", 0.1), ("m2", 0.1), ("J1", 0.1)),  # ±10 % on the masses and inertias
 )
 
 _SKETCH = """

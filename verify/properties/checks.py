@@ -536,7 +536,6 @@ def check_asmc_bounds(ctx: Context) -> CheckResult:
     """The adaptive sliding-mode balance law's δ*, σ* certified over its design's parameter box (or ±the
     option on every parameter): PASS when its σ* covers the certified one and σ* < 1, WARN when not (with the
     largest fraction of the box that certifies) or when the model has no such law."""
-    from underact.derive.profile import EmitASMC
     from underact.verify.properties.asmc_bounds import ANGLE_ERROR, certify_asmc
 
     model = _closed(ctx)
@@ -544,8 +543,8 @@ def check_asmc_bounds(ctx: Context) -> CheckResult:
         f"interval arithmetic (outward-rounded, mean-value form) on cells of angle errors ≤ {ANGLE_ERROR} and "
         "sub-boxes of the parameters"
     )
-    design = model.profile.asmc or EmitASMC()
-    box = dict(design.parameter_box) or {str(p): ctx.parameter_box for p in model.parameter_symbols}
+    design = model.profile.sliding_mode
+    box = dict(design.table.parameter_box) or {str(p): ctx.parameter_box for p in model.parameter_symbols}
     try:  # no one-input law at a set point, joint friction, a box naming no parameter: nothing certified
         law = design.build(model, model.profile)[0]
         cert = certify_asmc(law, box)
