@@ -228,10 +228,11 @@ class EmitBangBang:
 class HybridDesign:
     """A model's hybrid controller (derive.controllers.hybrid): swing-up, latched catch, DLQR balance, brake.
 
-    set_point: the named set point it balances at; Ts [s] and delay [samples]: the loop it is designed for;
+    set_point: the named set point it balances at; Ts [s] and delay_steps [samples]: the loop it is designed for;
     u_max [N·m or N]; q_weights: (2n) DLQR state weights (q then q'), r_weight: R = r_weight·I;
-    catch_box: the largest |x̃| per state name [rad, m, rad/s, m/s] caught inside u_max (R is raised for it,
+    catch: the largest |x̃| per state name [rad, m, rad/s, m/s] caught inside u_max (R is raised for it,
     and the catch ellipsoid is kept inside it); catch_factor, hysteresis: ρ_catch and ρ_release;
+    (The names are the hybrid controller table's, derive.controllers.tables.HybridTable.)
     velocity_filter_hz: the controller estimates velocities from the angles (None: it reads x's);
     integral: {coordinate: weight} integral action on those errors while balancing (reset in the other modes).
     """
@@ -239,12 +240,12 @@ class HybridDesign:
     u_max: float
     q_weights: tuple[float, ...]
     r_weight: float = 1.0
-    catch_box: Mapping[str, float] | None = None
+    catch: Mapping[str, float] | None = None
     swing: SwingUpGains = field(default_factory=SwingUpGains)
     catch_factor: float = 1.0
     hysteresis: float = 2.0
     Ts: float = 1e-3
-    delay: int = 1
+    delay_steps: int = 1
     velocity_filter_hz: float | None = 50.0
     set_point: str = "upright"
     integral: Mapping[str, float] | None = None  # {coordinate: weight}: integral action while balancing
@@ -260,7 +261,7 @@ class HybridDesign:
         from underact.derive.controllers.hybrid import hybrid
 
         Q = state_weights(model, self.q_weights, "controller.q_weights")
-        box = state_box(model, self.catch_box, "controller.catch")
+        box = state_box(model, self.catch, "controller.catch")
         q_up = point if point is not None else _named_point(model, self.set_point, "controller")
         coords = [str(q) for q in model.coordinates]
         for name in self.integral or {}:
@@ -270,7 +271,7 @@ class HybridDesign:
                 )
         integral = {coords.index(k): float(v) for k, v in (self.integral or {}).items()}
         law = hybrid(
-            model, q_up, self.Ts, self.u_max, self.delay, Q, np.eye(model.m) * self.r_weight,
+            model, q_up, self.Ts, self.u_max, self.delay_steps, Q, np.eye(model.m) * self.r_weight,
             box, self.swing, self.catch_factor, self.hysteresis, integral,
             state_weights(model, self.tight_q_weights, "controller.tight_q_weights") if self.tight_q_weights else None,
             np.eye(model.m) * self.tight_r_weight if self.tight_r_weight is not None else None,

@@ -250,15 +250,14 @@ class HybridTable(FamilyTable):
 
     def _design_changes(self) -> dict[str, Any]:
         given = self.model_fields_set
-        renamed = {"delay_steps": "delay", "catch": "catch_box"}
         plain = ("u_max", "r_weight", "catch_factor", "hysteresis", "Ts", "delay_steps", "velocity_filter_hz")
-        changes: dict[str, Any] = {renamed.get(k, k): getattr(self, k) for k in plain if k in given}
+        changes: dict[str, Any] = {k: getattr(self, k) for k in plain if k in given}
         for key in ("q_weights", "tight_q_weights"):
             if key in given and getattr(self, key) is not None:
                 changes[key] = tuple(float(v) for v in getattr(self, key))
         for key in ("catch", "integral"):
             if key in given and getattr(self, key) is not None:
-                changes[renamed.get(key, key)] = {str(k): float(v) for k, v in getattr(self, key).items()}
+                changes[key] = {str(k): float(v) for k, v in getattr(self, key).items()}
         if "tight_r_weight" in given:
             changes["tight_r_weight"] = self.tight_r_weight
         return changes

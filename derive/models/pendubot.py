@@ -69,7 +69,7 @@ HYBRID_VERTICAL = HybridDesign(
     u_max=2.0,
     q_weights=(10.0, 10.0, 1.0, 1.0),
     r_weight=3.081,
-    catch_box={"theta1": 0.1439, "theta2": 0.147, "theta1_dot": 2.706, "theta2_dot": 2.104},
+    catch={"theta1": 0.1439, "theta2": 0.147, "theta1_dot": 2.706, "theta2_dot": 2.104},
     swing=SwingUpGains(
         k_energy=472.2, kp=659.0, kd=8.317, k_brake=0.01, speed_limit=40.0, brake_energy=0.01, energy_target=0.04205
     ),

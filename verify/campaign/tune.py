@@ -228,9 +228,9 @@ def _hybrid_knobs(setup: CampaignSetup, controller: Mapping[str, Any]) -> tuple[
         Knob(("r_weight",), design.r_weight / 10, design.r_weight * 10),
     ]
     tables: Tables = {}
-    if design.catch_box:  # the box the catch is designed for (R is raised until it is caught inside u_max)
-        tables["catch"] = {k: float(v) for k, v in design.catch_box.items()}
-        for name, value in design.catch_box.items():
+    if design.catch:  # the box the catch is designed for (R is raised until it is caught inside u_max)
+        tables["catch"] = {k: float(v) for k, v in design.catch.items()}
+        for name, value in design.catch.items():
             knobs.append(Knob(("catch", name), value / 2, value * 2))
             current[f"catch.{name}"] = float(value)
     return knobs, current, tables
