@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
+
+import underact as ua
 
 from helpers import SEED, derived
 from underact.verify.compiled import validate as V
@@ -42,3 +46,43 @@ def test_validate_tells_its_progress_stage_by_stage(tmp_path) -> None:  # type: 
     assert stages == ["compile", "reference", "compare", "forward dynamics at 40 digits"]
     compare = [k for stage, k, _ in heard if stage == "compare"]
     assert compare == list(range(len(compare))) and len(compare) == 7  # one step per dynamics kernel
+
+
+def test_every_reference_a_profile_can_name_has_its_code(tmp_path: Path) -> None:
+    """A profile names its references by enum (derive cannot import verify); each one but NONE maps to code here,
+    and NONE is refused with the reason, not silently judged by another reference."""
+    from underact.derive.errors import ReferenceUnavailable
+    from underact.derive.profile import DynamicsReference
+    from underact.verify.reference.dynamics import DYNAMICS_REFERENCES, LOOP_REFERENCES, reference_for
+
+    for member in DynamicsReference:
+        assert (member in DYNAMICS_REFERENCES or member in LOOP_REFERENCES) == (member is not DynamicsReference.NONE)
+    path = tmp_path / "energy_cart.toml"
+    path.write_text(ENERGY_CART)
+    energy_model = ua.load(path, cache=False)
+    assert energy_model.profile.reference is DynamicsReference.NONE
+    with pytest.raises(ReferenceUnavailable, match="no independent reference"):
+        reference_for(energy_model)
+
+
+ENERGY_CART = """name = "energy_cart"
+kind = "energy"
+actuated = ["x"]
+
+[parameters]
+M = 1.0
+m = 0.2
+l = 0.5
+g = 9.81
+
+[[coordinates]]
+name = "x"
+type = "prismatic"
+
+[[coordinates]]
+name = "theta"
+
+[energy]
+kinetic = "(M + m)/2*x_dot**2 + m*l*cos(theta)*x_dot*theta_dot + m*l**2/2*theta_dot**2"
+potential = "m*g*l*cos(theta)"
+"""

@@ -422,27 +422,52 @@ def reference_for(model: Model, parameter_set: str | None = None, dtype: type = 
     dtype: the precision it computes in; np.longdouble (x86-64: 64-bit mantissa) for judging
     double kernels, so that its own rounding does not count against them.
     """
-    profile = model.profile
+    reference = model.profile.reference
+    build = DYNAMICS_REFERENCES.get(reference)
+    if build is None:
+        raise ReferenceUnavailable(
+            f"model {model.name}: no independent reference for its dynamics (profile reference {reference.value}); "
+            "an energy model's generated C cannot be judged against RNEA — give the model as a chain of joints and "
+            "links"
+        )
     floats = {str(k): v for k, v in model.parameter_values(parameter_set).items()}
+    return build(model, floats, dtype)
+
+
+def _rnea(model: Model, floats: dict[str, float], dtype: type) -> DynamicsModel:
     res = model.source
-    if profile.reference is DynamicsReference.RNEA:
-        if not isinstance(res, Resolved) or res.kind != "chain":
-            raise ReferenceUnavailable(f"model {model.name}: recursive Newton–Euler needs the spec of a chain")
-        return ChainReference.from_resolved(res, {sp.Symbol(k): v for k, v in floats.items()}, dtype)
-    if profile.reference is DynamicsReference.FURUTA_PAPER:
-        return ClosedFormFuruta({k: scalar(v, dtype) for k, v in floats.items()})
-    raise ReferenceUnavailable(
-        f"model {model.name}: no independent reference for its dynamics (profile reference {profile.reference.value}); "
-        "an energy model's generated C cannot be judged against RNEA — give the model as a chain of joints and links"
-    )
+    if not isinstance(res, Resolved) or res.kind != "chain":
+        raise ReferenceUnavailable(f"model {model.name}: recursive Newton–Euler needs the spec of a chain")
+    return ChainReference.from_resolved(res, {sp.Symbol(k): v for k, v in floats.items()}, dtype)
+
+
+def _furuta_paper(model: Model, floats: dict[str, float], dtype: type) -> DynamicsModel:
+    return ClosedFormFuruta({k: scalar(v, dtype) for k, v in floats.items()})
+
+
+DYNAMICS_REFERENCES: dict[DynamicsReference, Callable[[Model, dict[str, float], type], DynamicsModel]] = {
+    DynamicsReference.RNEA: _rnea,
+    DynamicsReference.FURUTA_PAPER: _furuta_paper,
+}
+"""The code of each reference a profile can name for judging the generated dynamics (NONE: none)."""
+
+
+def _pendubot_loop(model: Model, dt: float) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    fast = ClosedFormPendubot({str(k): v for k, v in model.parameter_values().items()})
+    return lambda x, u: np.array(fast.rk4_step(x, float(u[0]), dt))
+
+
+LOOP_REFERENCES: dict[DynamicsReference, Callable[[Model, float], Callable[[np.ndarray, np.ndarray], np.ndarray]]] = {
+    DynamicsReference.PENDUBOT_PAPER: _pendubot_loop,
+}
+"""Scalar references a profile can name for long closed loops (others: :func:`reference_for`'s, batched)."""
 
 
 def loop_step(model: Model, dt: float) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
     """x_next = RK4(x, u, dt) on the profile's closed-loop reference; x (2n,), u (m,)."""
-    profile = model.profile
-    if profile.closed_loop_reference is DynamicsReference.PENDUBOT_PAPER:
-        fast = ClosedFormPendubot({str(k): v for k, v in model.parameter_values().items()})
-        return lambda x, u: np.array(fast.rk4_step(x, float(u[0]), dt))
+    fast = LOOP_REFERENCES.get(model.profile.closed_loop_reference)
+    if fast is not None:
+        return fast(model, dt)
     R = ReferenceDynamics(reference_for(model))
     return lambda x, u: R.rk4_step(x, np.asarray(u, float), dt)
 
