@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 import underact as ua
-
 from helpers import SEED, derived
 from underact.verify.compiled import validate as V
 from underact.verify.reference.dynamics import reference_for
