@@ -310,13 +310,15 @@ class BenchTargets:
 
     forward_dynamics_ns: [ns per call], set on a machine where Pinocchio's ABA took ``aba_ns_where_set`` [ns]
     (the bench also reports it scaled by this run's ABA); fd_vs_aba: at least this many times faster than
-    Pinocchio's ABA; fd_error: its relative error against 40 digits at most this.
+    Pinocchio's ABA; fd_error: its relative error against 40 digits at most this. codegen: the model is one of
+    ``underact bench codegen``'s default models.
     """
 
     forward_dynamics_ns: float | None = None
     aba_ns_where_set: float | None = None
     fd_vs_aba: float | None = None
     fd_error: float | None = None
+    codegen: bool = False
 
 
 @dataclass(frozen=True)

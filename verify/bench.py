@@ -4,14 +4,18 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
+import numpy as np
 import sympy as sp
 
+from underact.derive.controllers.law import ControllerLaw
 from underact.derive.lagrange import derive_model
+from underact.derive.model import Model, require_closed_form
 from underact.derive.models import nlink
 from underact.derive.resolve import resolve
+from underact.verify.reference.dynamics import ReferenceDynamics, reference_for
 
 
 def _mechanics_worker(links: int, method: str, conn: Any) -> None:
@@ -130,34 +134,36 @@ def bench_verify(samples: int = 100_000) -> int:
     return 0
 
 
-def bench_codegen(models: tuple[str, ...] = ("pendubot", "furuta"), iters: int = 1_000_000) -> int:
+def codegen_models() -> tuple[str, ...]:
+    """The built-ins ``underact bench codegen`` measures by default: those whose profile asks for it."""
+    from underact.derive.models import BUILTINS, FACTORY_OPTIONS, get
+
+    chosen = []
+    for name in BUILTINS:
+        profile = None if name in FACTORY_OPTIONS else get(name).profile
+        if profile is not None and profile.bench.codegen:
+            chosen.append(name)
+    return tuple(chosen)
+
+
+def bench_codegen(models: Sequence[str] = (), iters: int = 1_000_000) -> int:
     """ns per call of each generated function (C loop of ``iters`` calls) next to the numpy
-    reference's per-call time, a 20 s closed loop at 10 kHz in C vs numpy, and validation times."""
-    for name in models:
-        _bench_codegen_model(name, iters)
+    reference's per-call time, a 20 s closed loop at 10 kHz in C vs numpy, and validation times.
+
+    models: built-in names or model files (default: :func:`codegen_models`)."""
+    for source in models or codegen_models():
+        _bench_codegen_model(source, iters)
     return 0
 
 
-def _bench_codegen_model(name: str, iters: int) -> None:
-    import ctypes
-
-    import numpy as np
-
+def _dynamics_calls(model: Model, R: ReferenceDynamics, rng: np.random.Generator) -> dict[str, _Call]:
+    """Every generated dynamics function's input and its reference's call, at one seeded state."""
     from underact.derive.codegen.functions import c_name
-    from underact.derive.controllers.law import AVSCSettings, Switching
-    from underact.derive.models import get
-    from underact.verify.compiled.validate import build, closed_loop_parity, validate
-    from underact.verify.reference.controllers import law_reference
-    from underact.verify.reference.dynamics import ReferenceDynamics, reference_for
 
-    model = derive_model(get(name))
-    L = build(model, "double")
-    pre = c_name(model.name)
-    R = ReferenceDynamics(reference_for(model))
-    rng = np.random.default_rng(0)
-    n = model.n
-    q, qd, qdd, u = rng.uniform(-1, 1, n), rng.uniform(-1, 1, n), rng.uniform(-1, 1, n), np.array([0.01])
-    refs: dict[str, tuple[np.ndarray, Callable[[], object]]] = {
+    pre, n, m = c_name(model.name), model.n, model.m
+    q, qd, qdd = rng.uniform(-1, 1, n), rng.uniform(-1, 1, n), rng.uniform(-1, 1, n)
+    u = np.full(m, 0.01)
+    return {
         f"{pre}_mass_matrix": (np.concatenate([q]), lambda: R.ref.mass_matrix(q)),
         f"{pre}_coriolis": (np.concatenate([q, qd]), lambda: R.ref.coriolis_matrix(q, qd)),
         f"{pre}_gravity": (q, lambda: R.ref.gravity_vector(q)),
@@ -166,24 +172,49 @@ def _bench_codegen_model(name: str, iters: int) -> None:
         f"{pre}_energy": (np.concatenate([q, qd]), lambda: R.energy(q, qd)),
         f"{pre}_rk4_step": (np.concatenate([q, qd, u, [1e-3]]), lambda: R.rk4_step(np.concatenate([q, qd]), u, 1e-3)),
     }
-    # the paper's law with exact sgn
-    law = next(
-        c["law"]
-        for c in L.controllers
-        if isinstance(c["law"].settings, AVSCSettings) and c["law"].settings.options.switching is Switching.SIGN
-    )
+
+
+def _law_call(law: ControllerLaw, R: ReferenceDynamics, xs: np.ndarray) -> _Call | None:
+    """The law's generated step's input and its reference's call (None: the law has no reference)."""
+    from underact.derive.errors import ReferenceUnavailable
+    from underact.verify.reference.controllers import law_reference
+
+    try:
+        reference = law_reference(law, R.ref)
+    except ReferenceUnavailable:
+        return None
     gains = dict(zip(law.gain_names, law.gain_vector()))
-    xs = np.concatenate([q, qd])
-    c0 = np.linspace(0.1, 0.7, len(law.c))
-    refp = np.array([0.5] * n)
-    avsc_ref = law_reference(law, R.ref)
-    refs[f"{pre}_{law.name}_step"] = (
-        np.concatenate([xs, refp, c0, law.gain_vector(), [1e-3]]),
-        lambda: avsc_ref.step(xs[None, :], refp[None, :], c0[None, :], gains, 1e-3),
+    c0 = np.array(law.exercised_state(), float)
+    r = np.array(law.reference, float)
+    return (
+        np.concatenate([xs, r, c0, law.gain_vector(), [1e-3]]),
+        lambda: reference.step(xs[None, :], r[None, :], c0[None, :], gains, 1e-3),
     )
+
+
+def _bench_codegen_model(source: str, iters: int) -> None:
+    import ctypes
+
+    from underact.derive.codegen.functions import c_name
+    from underact.verify.api import load
+    from underact.verify.compiled.validate import build, closed_loop_parity, validate
+
+    model = require_closed_form(load(source), "bench codegen")
+    L = build(model, "double")
+    pre = c_name(model.name)
+    R = ReferenceDynamics(reference_for(model))
+    rng = np.random.default_rng(0)
+    calls = _dynamics_calls(model, R, rng)
+    xs = np.concatenate([rng.uniform(-1, 1, model.n), rng.uniform(-1, 1, model.n)])
+    laws = [c["law"] for c in L.controllers]
+    for law in laws:
+        call = _law_call(law, R, xs)
+        if call is not None:
+            calls[f"{pre}_{law.name}_step"] = call
     print(f"\n{model.name}: ns per call, generated C ({iters} calls, -O2 double) vs the numpy reference (2000 calls)")
     print(f"{'function':34} {'C ns':>10} {'numpy ns':>12} {'ratio':>9}")
-    for fname, (inp, ref_fn) in refs.items():
+    numpy_ns: dict[str, float] = {}
+    for fname, (inp, ref_fn) in calls.items():
         fn = getattr(L.lib, f"{fname}_ns_per_call")
         fn.argtypes = [ctypes.c_long, ctypes.c_void_p]
         fn.restype = ctypes.c_double
@@ -192,18 +223,24 @@ def _bench_codegen_model(name: str, iters: int) -> None:
         t0 = time.perf_counter()
         for _ in range(2000):
             ref_fn()
-        py_ns = (time.perf_counter() - t0) / 2000 * 1e9
+        py_ns = numpy_ns[fname] = (time.perf_counter() - t0) / 2000 * 1e9
         print(f"{fname:34} {c_ns:>10.1f} {py_ns:>12.0f} {py_ns / c_ns:>8.0f}x")
-    api = getattr(L.lib, f"{pre}_{law.name}_api_ns_per_call")
-    api.argtypes = [ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double]
-    api.restype = ctypes.c_double
-    api_ns = min(api(iters, xs.ctypes.data, c0.ctypes.data, 1e-3) for _ in range(3))
-    print(f"{pre}_{law.name}_ctl_step (firmware API, incl. NaN guard): {api_ns:.1f} ns")
-    par = closed_loop_parity(model, "avsc_bl", t_final=20.0, dt=1e-4)
-    print(
-        f"closed loop 20 s at 10 kHz (avsc_bl + RK4): C {par.c_seconds * 1e3:.1f} ms, numpy {par.numpy_seconds:.2f} s, "
-        f"ratio {par.numpy_seconds / par.c_seconds:.0f}x"
-    )
+    for law in laws:
+        api = getattr(L.lib, f"{pre}_{law.name}_api_ns_per_call")
+        api.argtypes = [ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double]
+        api.restype = ctypes.c_double
+        c0 = np.array(law.exercised_state(), float)
+        api_ns = min(api(iters, xs.ctypes.data, c0.ctypes.data, 1e-3) for _ in range(3))
+        print(f"{pre}_{law.name}_ctl_step (firmware API, incl. NaN guard): {api_ns:.1f} ns")
+    if laws:
+        # 20 s at 10 kHz, shortened so that the numpy loop (RK4 + the law's step per sample) stays near a minute
+        per_step = (numpy_ns[f"{pre}_rk4_step"] + numpy_ns.get(f"{pre}_{laws[0].name}_step", 0.0)) * 1e-9
+        t_final = float(min(20.0, max(0.1, round(LOOP_NUMPY_SECONDS / (per_step * 1e4), 1))))
+        par = closed_loop_parity(model, laws[0].name, t_final=t_final, dt=1e-4)
+        print(
+            f"closed loop {t_final:g} s at 10 kHz ({laws[0].name} + RK4): C {par.c_seconds * 1e3:.1f} ms, numpy "
+            f"{par.numpy_seconds:.2f} s, ratio {par.numpy_seconds / par.c_seconds:.0f}x"
+        )
     t0 = time.perf_counter()
     rep = validate(model, "double", 100_000)
     per = {f.name: f.seconds for f in rep.functions}
@@ -212,6 +249,10 @@ def _bench_codegen_model(name: str, iters: int) -> None:
         f"{rep.build_seconds:.1f} s); "
         "per function " + ", ".join(f"{k.replace(pre + '_', '')} {v:.2f}" for k, v in per.items())
     )
+
+
+_Call = tuple[np.ndarray, Callable[[], object]]
+LOOP_NUMPY_SECONDS = 60.0  # [s] the numpy side of the codegen bench's closed loop, about
 
 
 def bench_campaign(samples: int = 1000, t_final: float = 10.0, scenario: str = "acrobot-lqr-campaign") -> int:

@@ -201,50 +201,16 @@ def asmc(
     sliding poles are κ times the LQR's (module docstring, "Choosing the poles"); poles: the 2n − 1 sliding poles
     [1/s] given directly (real, < 0; Q, R and pole_scale are then not used), e.g. chosen so that the motion on the
     surface stays fast at every corner of a parameter box (README, the acrobot's sliding-mode results)."""
-    if model.m != 1:
-        raise ModelError("the adaptive sliding-mode law is written for one input", field="model", value=model.name)
-    if not 0 <= sigma_star < 1:
-        raise ModelError("sigma_star must be in [0, 1)", field="controller.gains.sigma_star", value=sigma_star)
-    if not (math.isfinite(pole_scale) and 0 < pole_scale <= 1):
-        raise ModelError(
-            "pole_scale must be in (0, 1]",
-            field="controller.pole_scale",
-            value=pole_scale,
-            hint="1 keeps the LQR's poles; smaller values slow the sliding motion and make the input gain robust",
-        )
-    _check_equilibrium(model, q_eq)
-    A, B, _ = linearization(model, q_eq)
-    K, _ = lqr_gain(model, q_eq, Q, R)
-    if poles is not None:
-        if len(poles) != 2 * model.n - 1 or not all(math.isfinite(p) and p < 0 for p in poles):
-            raise ModelError(
-                f"sliding poles must be {2 * model.n - 1} real numbers < 0 [1/s]",
-                field="controller.sliding_poles",
-                value=list(poles),
-            )
-        chosen = np.array([complex(p) for p in poles])
-    else:
-        chosen = pole_scale * sliding_poles(np.linalg.eigvals(A - B @ K))
-    c_num = ackermann_surface(A, B, chosen)
-    n, n2 = model.n, 2 * model.n
+    _check_settings(model, sigma_star, pole_scale)
+    c_num, chosen = _surface(model, q_eq, Q, R, poles, pole_scale)
+    n2 = 2 * model.n
+    point = tuple(float(v) for v in q_eq)
     x = list(model.coordinates) + list(model.velocities)
     r = reference_symbols(model)
     cs = [sp.Symbol(f"c_{j + 1}") for j in range(n2)]
     ks, eps, g1, g2, gx, lam, sig = sp.symbols("k_s epsilon Gamma_1 Gamma_2 gamma_xi leakage sigma_star")
     d1, d2, xi = sp.symbols("delta1_hat delta2_hat xi")
-    values = {p: exact(v) for p, v in model.parameter_values().items()}
-    H = model.H.xreplace(values)
-    nvec = (model.C * sp.Matrix(model.velocities) + model.G + model.F).xreplace(values)
-    Bvec = sp.Matrix([1 if i == model.actuated[0] else 0 for i in range(n)])
-    Hinv = H.inv() if n == 2 else H.adjugate() / H.det()
-    drift = -(Hinv * nvec)
-    gain = Hinv * Bvec
-    e = state_error(model, r)
-    s = sum((cs[j] * e[j] for j in range(n2)), sp.Integer(0))
-    a = sum((cs[j] * model.velocities[j] for j in range(n)), sp.Integer(0)) + sum(
-        (cs[n + j] * drift[j] for j in range(n)), sp.Integer(0)
-    )
-    b = sum((cs[n + j] * gain[j] for j in range(n)), sp.Integer(0))
+    s, a, b = _surface_terms(model, cs, r)
     basis = [sp.Integer(1), sum((v**2 for v in model.velocities), sp.Integer(0))]
     rho = (d1 * basis[0] + d2 * basis[1] + sig * sp.Abs(a + ks * s)) / (1 - sig) + xi
     sat = sp.Piecewise((1, s > eps), (-1, s < -eps), (s / eps, True))
@@ -253,17 +219,8 @@ def asmc(
         [g1 * sp.Abs(s) * basis[0] - lam * d1, g2 * sp.Abs(s) * basis[1] - lam * d2, gx * sp.Abs(s) - lam * xi]
     )
     gains = {str(cs[j]): float(c_num[j]) for j in range(n2)}
-    gains.update(
-        {
-            "k_s": k,
-            "epsilon": epsilon,
-            "Gamma_1": gamma[0],
-            "Gamma_2": gamma[1],
-            "gamma_xi": gamma_xi,
-            "leakage": leakage,
-            "sigma_star": sigma_star,
-        }
-    )
+    named = (k, epsilon, gamma[0], gamma[1], gamma_xi, leakage, sigma_star)
+    gains.update(dict(zip(("k_s", "epsilon", "Gamma_1", "Gamma_2", "gamma_xi", "leakage", "sigma_star"), named)))
     for name, v in gains.items():
         if not math.isfinite(v) or (name in ("k_s", "epsilon") and v <= 0):
             raise ModelError("gain must be finite (k_s, epsilon > 0)", field=f"controller.gains.{name}", value=v)
@@ -288,11 +245,68 @@ def asmc(
             f"{', '.join(f'{p.real:.3g}{p.imag:+.3g}j' for p in chosen)}, σ* = {sigma_star:g}"
         ),
         settings=ASMCSettings(
-            q_eq=tuple(float(v) for v in q_eq),
-            surface=tuple(float(v) for v in c_num),
-            poles=tuple(complex(p) for p in chosen),
-            sigma_star=sigma_star,
-            pole_scale=pole_scale,
+            point, tuple(float(v) for v in c_num), tuple(complex(p) for p in chosen), sigma_star, pole_scale
         ),
-        reference=tuple(float(v) for v in q_eq),
+        reference=point,
     )
+
+
+def _check_settings(model: DerivedModel, sigma_star: float, pole_scale: float) -> None:
+    if model.m != 1:
+        raise ModelError("the adaptive sliding-mode law is written for one input", field="model", value=model.name)
+    if not 0 <= sigma_star < 1:
+        raise ModelError("sigma_star must be in [0, 1)", field="controller.gains.sigma_star", value=sigma_star)
+    if not (math.isfinite(pole_scale) and 0 < pole_scale <= 1):
+        raise ModelError(
+            "pole_scale must be in (0, 1]",
+            field="controller.pole_scale",
+            value=pole_scale,
+            hint="1 keeps the LQR's poles; smaller values slow the sliding motion and make the input gain robust",
+        )
+
+
+def _surface(
+    model: DerivedModel,
+    q_eq: Sequence[float],
+    Q: np.ndarray | None,
+    R: np.ndarray | None,
+    poles: Sequence[float] | None,
+    pole_scale: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(c (2n,), the 2n − 1 sliding poles): given, or κ times the LQR's closed-loop poles'; cB = 1."""
+    _check_equilibrium(model, q_eq)
+    A, B, _ = linearization(model, q_eq)
+    K, _ = lqr_gain(model, q_eq, Q, R)
+    if poles is not None:
+        if len(poles) != 2 * model.n - 1 or not all(math.isfinite(p) and p < 0 for p in poles):
+            raise ModelError(
+                f"sliding poles must be {2 * model.n - 1} real numbers < 0 [1/s]",
+                field="controller.sliding_poles",
+                value=list(poles),
+            )
+        chosen = np.array([complex(p) for p in poles])
+    else:
+        chosen = pole_scale * sliding_poles(np.linalg.eigvals(A - B @ K))
+    return ackermann_surface(A, B, chosen), chosen
+
+
+def _surface_terms(
+    model: DerivedModel, cs: Sequence[sp.Symbol], r: Sequence[sp.Symbol]
+) -> tuple[sp.Expr, sp.Expr, sp.Expr]:
+    """(s, a, b) with s = c·x̃ and s' = a + b u on the model at its parameter values: a = c_q q' − c_v H⁻¹ n,
+    b = c_v H⁻¹ B."""
+    n, n2 = model.n, 2 * model.n
+    values = {p: exact(v) for p, v in model.parameter_values().items()}
+    H = model.H.xreplace(values)
+    nvec = (model.C * sp.Matrix(model.velocities) + model.G + model.F).xreplace(values)
+    Bvec = sp.Matrix([1 if i == model.actuated[0] else 0 for i in range(n)])
+    Hinv = H.inv() if n == 2 else H.adjugate() / H.det()
+    drift = -(Hinv * nvec)
+    gain = Hinv * Bvec
+    e = state_error(model, r)
+    s = sum((cs[j] * e[j] for j in range(n2)), sp.Integer(0))
+    a = sum((cs[j] * model.velocities[j] for j in range(n)), sp.Integer(0)) + sum(
+        (cs[n + j] * drift[j] for j in range(n)), sp.Integer(0)
+    )
+    b = sum((cs[n + j] * gain[j] for j in range(n)), sp.Integer(0))
+    return s, a, b

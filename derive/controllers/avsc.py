@@ -182,6 +182,7 @@ def avsc(
         outputs=outputs,
         settings=AVSCSettings(options, basis, len(delta), len(sigma)),
         adaptive_states=tuple(str(v) for v in delta + sigma),
+        exercised_c0={str(z): 1.0},  # ξ = 1: off the root's kink at z = 0
         description=f"AVSC (2.11)–(2.16), n = {n}, σ-law ‖{options.sigma_law.value}‖, last term "
         f"{options.k5_term.value}, "
         f"switching {options.switching.value}"

@@ -40,6 +40,7 @@ from __future__ import annotations
 import enum
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import sympy as sp
@@ -100,14 +101,7 @@ def hybrid(
     ρ_catch = catch_factor · ρ_sat, ρ_release = hysteresis · ρ_catch (module docstring).
     """
     a, p = one_passive(model, "the hybrid swing-up")
-    if not (u_max > 0 and math.isfinite(u_max)):
-        raise ModelError("the hybrid controller needs a torque limit u_max > 0", field="controller.u_max", value=u_max)
-    if not (catch_factor > 0 and hysteresis >= 1):
-        raise ModelError(
-            "catch_factor must be > 0 and hysteresis ≥ 1",
-            field="controller.hysteresis" if hysteresis < 1 else "controller.catch_factor",
-            value=hysteresis if hysteresis < 1 else catch_factor,
-        )
+    _check_levels(u_max, catch_factor, hysteresis)
     balance = dlqr(model, q_up, Ts, delay, Q, R, u_max, catch_box, integral)
     settings = balance.settings
     assert isinstance(settings, DiscreteLQRSettings)
@@ -117,53 +111,29 @@ def hybrid(
     rho_sat = saturation_level(K, S, u_max)
     rho_catch = catch_factor * rho_sat
     rho_release = hysteresis * rho_catch
-
-    tight = None
-    tight_settings: DiscreteLQRSettings | None = None
-    if tight_Q is not None:
-        # a stiffer DLQR (same delay line and integrators) that takes over inside its own saturation level
-        tight = dlqr(model, q_up, Ts, delay, tight_Q, tight_R if tight_R is not None else R, u_max, None, integral)
-        renamed = {g: sp.Symbol(f"tight_{g}") for g in tight.k}
-        tight_u = tight.u[0].xreplace(renamed)
-        assert isinstance(tight.settings, DiscreteLQRSettings)
-        tight_settings = tight.settings
-        S_t = np.array(tight_settings.cost_to_go, float)
-        K_t = np.array([[tight.gains[f"K_1_{j + 1}"] for j in range(2 * model.n)]])
-        rho_tight = saturation_level(K_t, S_t, u_max)
+    x_err = state_error(model, balance.r)
+    tight = (
+        _tight_balance(model, q_up, Ts, delay, (tight_Q, tight_R if tight_R is not None else R), u_max, integral, x_err)
+        if tight_Q is not None
+        else None
+    )
 
     qd = list(model.velocities)
     mode = sp.Symbol("mode")
     kE, kp, kd, kb, w_max, rc, rr, e_drop, e_ref = sp.symbols(
         "k_energy kp kd k_brake speed_limit rho_catch rho_release brake_energy energy_target"
     )
-    x_err = state_error(model, balance.r)
-    Sx = [[exact(float(S[i, j])) for j in range(n2)] for i in range(n2)]
-    cost = sum((x_err[i] * Sx[i][j] * x_err[j] for i in range(n2) for j in range(n2)), sp.Integer(0))
+    cost = _quadratic_form(x_err, S)
     energy, u_swing = _swing_up(model, q_up, swing, (a, p), (kE, kp, kd, e_ref))
     rt, rtr = sp.symbols("rho_tight rho_tight_release")
-    tight_cost = None
-    if tight is not None:
-        Stx = [[exact(float(S_t[i, j])) for j in range(n2)] for i in range(n2)]
-        cost_t = sum((x_err[i] * Stx[i][j] * x_err[j] for i in range(n2) for j in range(n2)), sp.Integer(0))
-        tight_cost = (cost_t, tight_u)
-    balancing, mode_next, u = _modes(
-        mode, (cost, energy), qd, (w_max, rc, rr, e_drop, rt, rtr), (balance.u[0], -kb * qd[a], u_swing), tight_cost
-    )
-    T = exact(Ts)
-    limit = exact(u_max)
-    applied = sp.Piecewise((limit, u > limit), (-limit, u < -limit), (u, True))
-    # the LQR's delay line records the command applied in every mode, so that a catch starts from the truth
-    line = balance.c[:delay]  # the delay line (m = 1), then the integrators of the balance loop
-    shifted = [applied] + list(line[: max(delay - 1, 0)])
-    dc = [(mode_next - mode) / T] + [(new - old) / T for new, old in zip(shifted, line)]
-    # the integrators run while balancing and are reset otherwise (no wind-up during the swing-up)
-    dc += [sp.Piecewise((rate, balancing), (-z / T, True)) for z, rate in zip(balance.c[delay:], balance.dc[delay:])]
+    tight_law = (tight.cost, tight.u) if tight is not None else None
+    levels = (w_max, rc, rr, e_drop, rt, rtr)
+    balancing, mode_next, u = _modes(mode, (cost, energy), qd, levels, (balance.u[0], -kb * qd[a], u_swing), tight_law)
+    dc = _rates(balance, mode, mode_next, balancing, u, Ts, u_max, delay)
     gains = {**balance.gains, **_swing_gains(swing), "rho_catch": rho_catch, "rho_release": rho_release}
-    extra_k: list[sp.Symbol] = []
-    if tight is not None:
-        gains.update({f"tight_{g}": v for g, v in tight.gains.items()})
-        gains.update({"rho_tight": rho_tight, "rho_tight_release": hysteresis * rho_tight})
-        extra_k = [*renamed.values(), rt, rtr]
+    gains.update(tight.gains(hysteresis) if tight is not None else {})
+    extra_k = [*tight.renamed.values(), rt, rtr] if tight is not None else []
+    upright, tight_settings = tuple(float(v) for v in q_up), tight.settings if tight is not None else None
     return ControllerLaw(
         name="hybrid",
         family=ControllerFamily.HYBRID,
@@ -183,17 +153,92 @@ def hybrid(
             f"discrete LQR balance at q = {list(q_up)} (Ts = {Ts:g} s, delay {delay}), brake above "
             f"{swing.speed_limit:g} rad/s; |u| ≤ {u_max:g}"
         ),
-        settings=HybridSettings(
-            balance=settings,
-            upright=tuple(float(v) for v in q_up),
-            swing=swing,
-            rho_sat=rho_sat,
-            rho_catch=rho_catch,
-            rho_release=rho_release,
-            tight=tight_settings,
-        ),
-        reference=tuple(float(v) for v in q_up),
+        settings=HybridSettings(settings, upright, swing, rho_sat, rho_catch, rho_release, tight_settings),
+        reference=upright,
     )
+
+
+def _check_levels(u_max: float, catch_factor: float, hysteresis: float) -> None:
+    if not (u_max > 0 and math.isfinite(u_max)):
+        raise ModelError("the hybrid controller needs a torque limit u_max > 0", field="controller.u_max", value=u_max)
+    if not (catch_factor > 0 and hysteresis >= 1):
+        raise ModelError(
+            "catch_factor must be > 0 and hysteresis ≥ 1",
+            field="controller.hysteresis" if hysteresis < 1 else "controller.catch_factor",
+            value=hysteresis if hysteresis < 1 else catch_factor,
+        )
+
+
+def _quadratic_form(x_err: Sequence[sp.Expr], S: np.ndarray) -> sp.Expr:
+    """x̃ᵀ S x̃ with S's entries as exact rationals."""
+    n2 = len(x_err)
+    Sx = [[exact(float(S[i, j])) for j in range(n2)] for i in range(n2)]
+    return sum((x_err[i] * Sx[i][j] * x_err[j] for i in range(n2) for j in range(n2)), sp.Integer(0))
+
+
+@dataclass(frozen=True)
+class _Tight:
+    """A stiffer DLQR (same delay line and integrators) that takes over inside its own saturation level:
+    its law, its gains renamed tight_*, its command and cost-to-go in those names, and ρ_sat."""
+
+    law: ControllerLaw
+    renamed: dict[sp.Symbol, sp.Symbol]
+    u: sp.Expr
+    cost: sp.Expr
+    settings: DiscreteLQRSettings
+    rho: float
+
+    def gains(self, hysteresis: float) -> dict[str, float]:
+        """Its gains as the hybrid law carries them (tight_*, ρ_tight and its release level)."""
+        return {
+            **{f"tight_{g}": v for g, v in self.law.gains.items()},
+            "rho_tight": self.rho,
+            "rho_tight_release": hysteresis * self.rho,
+        }
+
+
+def _tight_balance(
+    model: DerivedModel,
+    q_up: Sequence[float],
+    Ts: float,
+    delay: int,
+    weights: tuple[np.ndarray, np.ndarray | None],
+    u_max: float,
+    integral: Mapping[int, float] | None,
+    x_err: Sequence[sp.Expr],
+) -> _Tight:
+    tight = dlqr(model, q_up, Ts, delay, weights[0], weights[1], u_max, None, integral)
+    renamed = {g: sp.Symbol(f"tight_{g}") for g in tight.k}
+    assert isinstance(tight.settings, DiscreteLQRSettings)
+    S_t = np.array(tight.settings.cost_to_go, float)
+    K_t = np.array([[tight.gains[f"K_1_{j + 1}"] for j in range(2 * model.n)]])
+    return _Tight(
+        tight, renamed, tight.u[0].xreplace(renamed), _quadratic_form(x_err, S_t), tight.settings,
+        saturation_level(K_t, S_t, u_max),
+    )  # fmt: skip
+
+
+def _rates(
+    balance: ControllerLaw,
+    mode: sp.Symbol,
+    mode_next: sp.Expr,
+    balancing: sp.Expr,
+    u: sp.Expr,
+    Ts: float,
+    u_max: float,
+    delay: int,
+) -> list[sp.Expr]:
+    """The controller states' rates: the mode, the delay line, the balance loop's integrators."""
+    T = exact(Ts)
+    limit = exact(u_max)
+    applied = sp.Piecewise((limit, u > limit), (-limit, u < -limit), (u, True))
+    # the LQR's delay line records the command applied in every mode, so that a catch starts from the truth
+    line = balance.c[:delay]  # the delay line (m = 1), then the integrators of the balance loop
+    shifted = [applied] + list(line[: max(delay - 1, 0)])
+    dc = [(mode_next - mode) / T] + [(new - old) / T for new, old in zip(shifted, line)]
+    # the integrators run while balancing and are reset otherwise (no wind-up during the swing-up)
+    dc += [sp.Piecewise((rate, balancing), (-z / T, True)) for z, rate in zip(balance.c[delay:], balance.dc[delay:])]
+    return dc
 
 
 def _modes(

@@ -263,6 +263,9 @@ class ControllerLaw:
     request: ControllerRequest | None = None
     # the controller states that are adaptive estimates (δ̂, σ̂, …): what an estimates_converge claim watches
     adaptive_states: tuple[str, ...] = ()
+    # controller states a comparison of two implementations starts from instead of c0 (a state away from the
+    # law's kinks, e.g. the AVSC's ξ = z^((2n+1)/2n) off its root at 0, so the step's every term is exercised)
+    exercised_c0: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if not self.reference:
@@ -285,6 +288,11 @@ class ControllerLaw:
         """Controller state in the order of ``c``: the defaults, with ``overrides`` applied."""
         c = _override(self.c0, overrides, "controller_state", self.name)
         return [c[n] for n in self.state_names]
+
+    def exercised_state(self) -> list[float]:
+        """The controller state (nc,) comparisons of the generated C with a reference start from: ``c0`` with
+        ``exercised_c0`` applied."""
+        return self.initial_state(self.exercised_c0)
 
 
 def _override(defaults: dict[str, float], overrides: dict[str, float] | None, what: str, law: str) -> dict[str, float]:

@@ -7,6 +7,7 @@ from underact.derive.controllers.law import EnergyShaping, SwingUpGains, Switchi
 from underact.derive.controllers.tables import ASMCTable
 from underact.derive.profile import (
     AVSCDesign,
+    BenchTargets,
     DynamicsReference,
     EmitAVSC,
     EmitBangBang,
@@ -143,6 +144,7 @@ def furuta() -> EnergyModel:
             reference=DynamicsReference.FURUTA_PAPER,
             hybrid=HYBRID,
             asmc=ASMC,
+            bench=BenchTargets(codegen=True),
         ),
     )
 

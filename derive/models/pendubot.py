@@ -57,7 +57,7 @@ PROFILE = ModelProfile(
     reference=DynamicsReference.RNEA,
     loop_reference=DynamicsReference.PENDUBOT_PAPER,
     # generated FD ≤ 15 ns per call, set where Pinocchio's ABA took 417 ns (issue 14)
-    bench=BenchTargets(forward_dynamics_ns=15.0, aba_ns_where_set=417.0),
+    bench=BenchTargets(forward_dynamics_ns=15.0, aba_ns_where_set=417.0, codegen=True),
 )
 
 

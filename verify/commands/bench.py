@@ -38,7 +38,12 @@ def register(sub: SubParsers) -> None:
         help="dynamics: planar chain sizes, comma-separated (default 2,4,6,8,10)",
     )
     p.add_argument(
-        "--model", action="append", default=[], metavar="FILE", help="dynamics: also a model file (URDF or TOML)"
+        "--model",
+        action="append",
+        default=[],
+        metavar="FILE",
+        help="dynamics: also a model file (URDF or TOML); codegen: the models measured (built-in names or files; "
+        "default: the built-ins whose profile asks for it)",
     )
     p.add_argument("--passive", action="append", metavar="JOINT", help="dynamics: a passive joint of a URDF --model")
     add_lock_argument(p)
@@ -64,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
     if args.what == "codegen":
         from underact.verify.bench import bench_codegen
 
-        return bench_codegen()
+        return bench_codegen(args.model)
     if args.what == "campaign":
         from underact.verify.bench import bench_campaign
 

@@ -229,7 +229,7 @@ def _host_loop(
     """The reference closed loop the image must reproduce; a ModelError if it diverges (nothing to compare)."""
     n = model.n
     ref = np.array(law.reference, float)
-    c0 = np.array(law.initial_state({"z": 1.0} if "z" in law.state_names else None), float)
+    c0 = np.array(law.exercised_state(), float)
     # the AVSC runs the paper's scenario from rest; a balance law starts loop_offset from its set point
     offset = (0.05 if loop_offset is None else loop_offset) * np.array([1.0] + [-1.0] * (n - 1))
     from_rest = law.family is ControllerFamily.AVSC and loop_offset is None

@@ -629,7 +629,7 @@ def closed_loop_parity(
     n, m, pre = model.n, model.m, c_name(model.name)
     steps = round(t_final / dt)
     X0 = np.array(x0 or [0.0] * (2 * n), float)
-    c0 = np.array(law.initial_state({"z": 1.0} if "z" in law.state_names else None), float)
+    c0 = np.array(law.exercised_state(), float)
     traj = np.zeros((steps, 2 * n + m))
     fn = getattr(L.lib, f"{pre}_{controller}_closed_loop")
     fn.argtypes = [ctypes.c_int, ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
