@@ -11,9 +11,12 @@ has chosen a core type. The request only takes effect before NumPy is first impo
 command line and the test suite make it first thing. On other architectures OpenBLAS ignores it.
 
 A script or notebook that imported NumPy before underact runs whatever kernels OpenBLAS chose:
-:func:`design_kernels` reads the ones actually loaded (threadpoolctl), and ``generate`` warns
-(:class:`DesignNotReproducible`) and records them in the manifest when they are not the pinned ones —
-the folder is then right, but not necessarily the same text as another machine's.
+:func:`design_kernels` reads the ones actually loaded (threadpoolctl). ``ua.generate`` (and ``ua.build``) then
+write the folder from a child process on the pinned kernels, rebuilding the model and laws from their origin
+and requests (underact.verify.compiled.pinned); only a model or law built in code, which cannot be rebuilt
+there, is generated in the caller's process, and this module's ``generate`` warns
+(:class:`DesignNotReproducible`) and records the kernels in the manifest — the folder is then right, but not
+necessarily the same text as another machine's.
 """
 
 from __future__ import annotations

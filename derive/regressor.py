@@ -8,7 +8,7 @@ reduction of their canonical trigonometric-polynomial coefficients.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import sympy as sp
@@ -30,37 +30,8 @@ def regressor_from_trigpoly(tau: Sequence[Sequence[TauTerm]], R: TrigRing, param
     shifts of monomial exponents, never as polynomial multiplications.
     param_positions: generator indices of R that are parameters (or atoms made of them).
     """
-    pset = set(param_positions)
-    columns: dict[tuple[int, ...], list[dict]] = {}
+    columns = _parameter_columns(tau, set(param_positions))
     n = len(tau)
-    # each monomial of the coefficient ring splits into its parameter part and the rest
-    # (parameters zeroed); memoized: a chain's equations repeat few distinct monomials
-    split: dict[tuple[tuple[int, ...], int | None], tuple[tuple[int, ...], tuple[int, ...]]] = {}
-    for i, row_terms in enumerate(tau):
-        for t, g in row_terms:
-            for key, coeff in t.items():
-                for monom, c in coeff.items():
-                    parts = split.get((monom, g))
-                    if parts is None:
-                        shifted = monom if g is None else (*monom[:g], monom[g] + 1, *monom[g + 1 :])
-                        parts = split[(monom, g)] = (
-                            tuple(e if k in pset else 0 for k, e in enumerate(shifted)),
-                            tuple(0 if k in pset else e for k, e in enumerate(shifted)),
-                        )
-                    pm, rest = parts
-                    rows = columns.get(pm)
-                    if rows is None:
-                        rows = columns[pm] = [{} for _ in range(n)]
-                    row = rows[i]
-                    known = row.get((key, rest))
-                    row[(key, rest)] = c if known is None else known + c
-    # terms that cancelled between H q'', C q', G and F: drop them, and columns left empty
-    for pm in list(columns):
-        rows = [{k: c for k, c in row.items() if c} for row in columns[pm]]
-        if any(rows):
-            columns[pm] = rows
-        else:
-            del columns[pm]
 
     def monom_expr(m: tuple[int, ...]) -> sp.Expr:
         return R.poly_to_sympy(R.poly.from_dict({m: QQ(1)}))
@@ -92,11 +63,54 @@ def regressor_from_trigpoly(tau: Sequence[Sequence[TauTerm]], R: TrigRing, param
         variables = sorted(Y.free_symbols, key=str)
         Y_num, theta_num = numeric_base(Y, theta, variables)
         return Regressor(Y, theta, Y_num, theta_num, "numeric")
+    theta_base, pivots = _rational_base(entries, (len(basis), p), theta)
+    return Regressor(Y, theta, Y.extract(list(range(n)), list(pivots)), theta_base, "exact")
+
+
+def _parameter_columns(tau: Sequence[Sequence[TauTerm]], pset: set[int]) -> dict[tuple[int, ...], list[dict]]:  # type: ignore[type-arg]
+    """{parameter monomial: per row {(trig key, rest monomial): coefficient}}, cancelled terms dropped."""
+    columns: dict[tuple[int, ...], list[dict]] = {}  # type: ignore[type-arg]
+    n = len(tau)
+    # each monomial of the coefficient ring splits into its parameter part and the rest
+    # (parameters zeroed); memoized: a chain's equations repeat few distinct monomials
+    split: dict[tuple[tuple[int, ...], int | None], tuple[tuple[int, ...], tuple[int, ...]]] = {}
+    for i, row_terms in enumerate(tau):
+        for t, g in row_terms:
+            for key, coeff in t.items():
+                for monom, c in coeff.items():
+                    parts = split.get((monom, g))
+                    if parts is None:
+                        shifted = monom if g is None else (*monom[:g], monom[g] + 1, *monom[g + 1 :])
+                        parts = split[(monom, g)] = (
+                            tuple(e if k in pset else 0 for k, e in enumerate(shifted)),
+                            tuple(0 if k in pset else e for k, e in enumerate(shifted)),
+                        )
+                    pm, rest = parts
+                    rows = columns.get(pm)
+                    if rows is None:
+                        rows = columns[pm] = [{} for _ in range(n)]
+                    row = rows[i]
+                    known = row.get((key, rest))
+                    row[(key, rest)] = c if known is None else known + c
+    # terms that cancelled between H q'', C q', G and F: drop them, and columns left empty
+    for pm in list(columns):
+        rows = [{k: c for k, c in row.items() if c} for row in columns[pm]]
+        if any(rows):
+            columns[pm] = rows
+        else:
+            del columns[pm]
+    return columns
+
+
+def _rational_base(
+    entries: Mapping[tuple[int, int], object], shape: tuple[int, int], theta: Sequence[sp.Expr]
+) -> tuple[list[sp.Expr], tuple[int, ...]]:
+    """The base parameters (rational combinations of θ) by an exact row reduction of the regressor's
+    coefficient matrix (entries {(basis row, column): coefficient}, its shape), and the pivot columns."""
     sparse: dict[int, dict[int, object]] = {}
     for (b, j), c in entries.items():
         sparse.setdefault(b, {})[j] = c
-    A = DomainMatrix(sparse, (len(basis), p), QQ)
-    rref, pivots = A.rref()
+    rref, pivots = DomainMatrix(sparse, shape, QQ).rref()
     rref_d = rref.to_sdm()
     theta_base: list[sp.Expr] = []
     for r, pc in enumerate(pivots):
@@ -106,8 +120,7 @@ def regressor_from_trigpoly(tau: Sequence[Sequence[TauTerm]], R: TrigRing, param
             if c != pc:
                 combo = combo + sp.Rational(int(v.numerator), int(v.denominator)) * theta[c]
         theta_base.append(combo)
-    Y_base = Y.extract(list(range(n)), list(pivots))
-    return Regressor(Y, theta, Y_base, theta_base, "exact")
+    return theta_base, tuple(pivots)
 
 
 def numeric_base(

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import enum
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -116,6 +116,30 @@ def _gravity(model: Model) -> _ClosedFormGravity | TracedDynamics:
     return _ClosedFormGravity(model)
 
 
+def _damped_step(
+    g2: Callable[[np.ndarray], np.ndarray], q: np.ndarray, r: np.ndarray, step: np.ndarray, tolerance: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """(q + t·step, g2 there): the step limited to MAX_STEP (a trust region: near a pose where g2 is extremal,
+    J is small and Newton overshoots), then halved until ‖g2‖ decreases (a full step when it already does)."""
+    largest = float(np.max(np.abs(step)))
+    if largest > MAX_STEP:
+        step = step * (MAX_STEP / largest)
+    t, r0 = 1.0, float(np.linalg.norm(r))
+    while True:
+        trial = q + t * step
+        r_trial = g2(trial)
+        if float(np.linalg.norm(r_trial)) <= max(r0 * (1 - 1e-4 * t), tolerance) or t < 1e-6:
+            return trial, r_trial
+        t *= 0.5
+
+
+def _unwound(model: Model, q: np.ndarray, q_g: np.ndarray) -> np.ndarray:
+    """q with each angle the turn nearest the guess (a Newton iterate may have wound a revolute joint round)."""
+    revolute = np.array([t is JointType.REVOLUTE for t in model.joint_types])
+    wound = revolute & (np.abs(q - q_g) > math.pi)
+    return np.where(wound, q_g + (q - q_g + math.pi) % (2 * math.pi) - math.pi, q)
+
+
 def nearest_admissible(model: Model, guess: Mapping[str, float], hold: Hold = Hold.ACTUATED) -> AdmissiblePoint:
     """The admissible set point next to ``guess`` (every coordinate named), found as :class:`Hold` says.
 
@@ -158,16 +182,7 @@ def nearest_admissible(model: Model, guess: Mapping[str, float], hold: Hold = Ho
         else:
             # the constraint linearized at q: g2(q) + J (p − q) = 0; p nearest q_g on it
             step = q_g - np.linalg.lstsq(J, r + J @ (q_g - q), rcond=None)[0] - q
-        largest = float(np.max(np.abs(step)))
-        if largest > MAX_STEP:  # a trust region: near a pose where g2 is extremal, J is small and Newton overshoots
-            step *= MAX_STEP / largest
-        t, r0 = 1.0, float(np.linalg.norm(r))
-        while True:  # backtracking on ‖g2‖ (a full step when it already decreases)
-            trial = q + t * step
-            r_trial = g2(trial)
-            if float(np.linalg.norm(r_trial)) <= max(r0 * (1 - 1e-4 * t), tolerance) or t < 1e-6:
-                break
-            t *= 0.5
+        trial, r_trial = _damped_step(g2, q, r, step, tolerance)
         moved = float(np.max(np.abs(trial - q)))
         q, r = trial, r_trial
         if float(np.max(np.abs(r))) <= tolerance and moved <= 1e-12 * (1 + np.abs(q).max()):
@@ -180,10 +195,7 @@ def nearest_admissible(model: Model, guess: Mapping[str, float], hold: Hold = Ho
             value=guess_text(guess),
             hint="start closer to where the passive joints can balance (hanging or upright)",
         )
-    # an angle is the turn nearest the guess (a Newton iterate may have wound a revolute joint round)
-    revolute = np.array([t is JointType.REVOLUTE for t in model.joint_types])
-    wound = revolute & (np.abs(q - q_g) > math.pi)
-    q = np.where(wound, q_g + (q - q_g + math.pi) % (2 * math.pi) - math.pi, q)
+    q = _unwound(model, q, q_g)
     A, _, _ = linearization(model, list(q))
     unstable = int(np.sum(np.linalg.eigvals(A).real > 1e-9))
     G = gravity.value(q)

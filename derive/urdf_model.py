@@ -209,6 +209,33 @@ def _check_joints(robot: Any, links: Mapping[str, Any]) -> str | None:
     return next(iter(undeclared), None)
 
 
+def _root(robot: Any, children: Mapping[str, list[Any]]) -> str:
+    """The one link no joint moves (the base); ModelError otherwise."""
+    child_links = {j.child for j in robot.joints}
+    roots = [n for n in children if n not in child_links]
+    if len(roots) != 1:
+        raise ModelError(
+            "a robot needs exactly one root link (the base)",
+            field="links",
+            value=roots,
+            hint="connect every link to the base by a joint",
+        )
+    return roots[0]
+
+
+def _passive_ids(robot: Any, passive: Sequence[str], coordinate_names: Sequence[str]) -> list[str]:
+    """The model's names of the URDF joints given as passive (each must be a moving joint)."""
+    by_urdf = {j.name: identifier(j.name) for j in robot.joints}
+    out = []
+    for p in passive:
+        if p not in by_urdf or by_urdf[p] not in coordinate_names:
+            raise ModelError(
+                "unknown moving joint", field="passive", value=p, hint=f"moving joints: {', '.join(coordinate_names)}"
+            )
+        out.append(by_urdf[p])
+    return out
+
+
 def _tree(
     robot: Any,
     passive: Sequence[str],
@@ -224,15 +251,7 @@ def _tree(
     children: dict[str, list[Any]] = {n: [] for n in [*links, *([world] if world else [])]}
     for j in robot.joints:
         children[j.parent].append(j)
-    child_links = {j.child for j in robot.joints}
-    roots = [n for n in children if n not in child_links]
-    if len(roots) != 1:
-        raise ModelError(
-            "a robot needs exactly one root link (the base)",
-            field="links",
-            value=roots,
-            hint="connect every link to the base by a joint",
-        )
+    root = _root(robot, children)
     symbolic_set = set(symbolic)
     unknown = symbolic_set - set(links)
     if unknown:
@@ -265,7 +284,7 @@ def _tree(
                     leaving.append((j, T_j))
         return body, sorted(leaving, key=lambda item: order[item[0].name])
 
-    _, leaving = body_of(roots[0])  # the base: fixed, its mass bears on nothing
+    _, leaving = body_of(root)  # the base: fixed, its mass bears on nothing
     stack = [(j, T, BASE) for j, T in reversed(leaving)]
     while stack:
         j, T, parent = stack.pop()
@@ -275,14 +294,7 @@ def _tree(
     if not joints:
         raise ModelError("the file has no moving joint", field="joints", hint="lock fewer joints")
     coordinate_names = [jt.name for jt in joints if jt.mimic is None]
-    by_urdf = {j.name: identifier(j.name) for j in robot.joints}
-    passive_ids = []
-    for p in passive:
-        if p not in by_urdf or by_urdf[p] not in coordinate_names:
-            raise ModelError(
-                "unknown moving joint", field="passive", value=p, hint=f"moving joints: {', '.join(coordinate_names)}"
-            )
-        passive_ids.append(by_urdf[p])
+    passive_ids = _passive_ids(robot, passive, coordinate_names)
     if joints[0].link.mass == 0 and len(joints) == 1:
         raise ModelError("the only moving link has no mass", field="links")
     described = f"URDF robot {robot.name}" + (f", locked: {_lock_text(locked)}" if locked else "")

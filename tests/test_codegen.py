@@ -344,36 +344,75 @@ import sys, warnings
 if sys.argv[1] == "numpy-first":
     import numpy  # noqa: F401  OpenBLAS chooses its kernels by this CPU
 import underact as ua
+model = ua.load(sys.argv[4])
+if sys.argv[3] == "settings":
+    laws = [ua.controller(model, "dlqr", Ts=0.002, delay_steps=1, r_weight=10.0)]
+elif sys.argv[3] == "in-code":  # built by its design function: the profile's law of its name is another one
+    import numpy as np
+    from underact.derive.controllers.lqr import lqr
+    laws = [lqr(model, [0.4, 0.0], np.diag([10.0, 1.0, 1.0, 1.0]))]
+else:
+    laws = None
 with warnings.catch_warnings(record=True) as caught:
     warnings.simplefilter("always")
-    manifest = ua.generate(ua.load("furuta"), None, sys.argv[2])
+    manifest = ua.generate(model, laws, sys.argv[2])
 print(sorted({w.category.__name__ for w in caught}), manifest.get("design_blas"))
 print(*(w.message for w in caught), file=sys.stderr)
 """
 
 
-@pytest.mark.parametrize("order", ["underact-first", "numpy-first"])
-def test_generate_says_when_its_design_numerics_ran_on_other_kernels(order: str, tmp_path: Path) -> None:
-    """The pin works only before NumPy loads: after it, generate reads the kernels actually loaded, warns, and
-    records them in the manifest (where the CPU picks the pinned ones anyway, nothing is said)."""
+def _generate_in_child(order: str, out: Path, laws: str, model: str = "furuta") -> tuple[str, str, str]:
     import os
     import subprocess
     import sys
 
-    from underact.derive.determinism import BLAS_CORETYPE
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_CORETYPE"}
+    probe = [sys.executable, "-c", _GENERATE_PROBE, order, str(out), laws, model]
+    done = subprocess.run(probe, check=False, env=env, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    warned, _, recorded = done.stdout.partition(" ")
+    return warned, recorded, done.stderr
+
+
+def _native_kernels() -> str:
+    """The kernels NumPy picks on this CPU by itself."""
+    import os
+    import subprocess
+    import sys
 
     env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_CORETYPE"}
-    # the kernels NumPy picks on this CPU by itself
     native = "import numpy; from threadpoolctl import threadpool_info as t; print(t()[0].get('architecture'))"
-    own = subprocess.run([sys.executable, "-c", native], check=True, env=env, capture_output=True, text=True)
-    out = subprocess.run(
-        [sys.executable, "-c", _GENERATE_PROBE, order, str(tmp_path / "f")],
-        check=False, env=env, capture_output=True, text=True,
-    )  # fmt: skip
-    assert out.returncode == 0, out.stderr
-    warned, _, recorded = out.stdout.partition(" ")
-    if order == "underact-first" or own.stdout.strip() == BLAS_CORETYPE:
-        assert warned == "[]" and recorded.startswith("None"), out.stdout
+    return subprocess.run([sys.executable, "-c", native], check=True, env=env, capture_output=True, text=True).stdout
+
+
+def test_generate_writes_the_same_c_whichever_was_imported_first(tmp_path: Path) -> None:
+    """NumPy imported before underact runs the CPU's own BLAS kernels (the Furuta pendulum's designs then differ in
+    their last digits on an AVX-512 machine); ua.generate writes the folder on the pinned kernels anyway (a child
+    process rebuilds the model and laws from their origin): the same bytes as with underact imported first, and
+    nothing to warn about."""
+    user_file = str(Path(__file__).parent / "data" / "corpus" / "cart_pendulum.toml")
+    for model, laws in (("furuta", "profile"), (user_file, "settings")):
+        for order in ("underact-first", "numpy-first"):
+            warned, recorded, _ = _generate_in_child(order, tmp_path / laws / order, laws, model)
+            assert warned == "[]" and recorded.startswith("None"), (order, warned, recorded)
+        first, second = (_listing(tmp_path / laws / o) for o in ("underact-first", "numpy-first"))
+        assert first.keys() == second.keys() and first == second
+
+
+def test_a_law_built_in_code_is_generated_here_and_said_not_reproducible(tmp_path: Path) -> None:
+    """A law from a design function has no request a child could rebuild it from (the profile's law of its name
+    has other gains, which the child detects): generated in the caller's process, with the warning and the
+    kernels recorded when they are not the pinned ones."""
+    from underact.derive.determinism import BLAS_CORETYPE
+
+    own = _native_kernels().strip()
+    warned, recorded, stderr = _generate_in_child("numpy-first", tmp_path / "f", "in-code")
+    if own == BLAS_CORETYPE:
+        assert warned == "[]" and recorded.startswith("None")
     else:
-        assert warned == "['DesignNotReproducible']" and "NumPy was imported before underact" in out.stderr
-        assert f"'pinned': '{BLAS_CORETYPE}'" in recorded and own.stdout.strip() in recorded
+        assert warned == "['DesignNotReproducible']" and "NumPy was imported before underact" in stderr
+        assert f"'pinned': '{BLAS_CORETYPE}'" in recorded and own in recorded
+
+
+def _listing(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}

@@ -273,10 +273,15 @@ def generate(
     force: bool = False,
 ) -> dict[str, Any]:
     """Write the C folder (kernels, controllers, firmware API) for ``model`` and ``laws`` (None: the profile's)
-    to ``out`` atomically; returns its manifest (files, their hashes, kernels chosen, controllers)."""
-    from underact.derive.codegen.generate import generate as write
+    to ``out`` atomically; returns its manifest (files, their hashes, kernels chosen, controllers).
 
-    return write(model, Path(out), precision, laws=list(laws) if laws is not None else None, force=force).manifest
+    The same text as ``underact generate`` on every x86-64 machine, also when NumPy was imported before
+    underact: the folder is then written by a child process on the pinned BLAS kernels, from the model's origin
+    and the laws' requests (:mod:`underact.verify.compiled.pinned`); a model or law built in code is generated
+    here, with a DesignNotReproducible warning."""
+    from underact.verify.compiled.pinned import generate_reproducibly
+
+    return generate_reproducibly(model, laws, Path(out), precision, force)
 
 
 def validate(

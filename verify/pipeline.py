@@ -119,13 +119,13 @@ def _verify(report: BuildReport, samples: int, step: Progress) -> None:
 
 
 def _generate_and_validate(report: BuildReport, base: Path, samples: int, step: Progress) -> None:
-    from underact.derive.codegen.generate import generate
+    from underact.verify.compiled.pinned import generate_reproducibly
     from underact.verify.compiled.validate import validate
 
     report.generated = base
     for k, model in enumerate(report.models):
         step("generate + validate", k, len(report.models))
-        generate(model, base / c_name(model.name))
+        generate_reproducibly(model, None, base / c_name(model.name))
         for precision in ("double", "float"):
             r = validate(model, precision, samples, folder=base / f"validate-{precision}")
             report.validations.append(r)

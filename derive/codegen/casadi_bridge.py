@@ -94,63 +94,33 @@ def _representable(c: sp.Rational) -> bool:
     return bool(sp.Rational(1, 10**150) < magnitude < 10**150)
 
 
-def _node(e: sp.Basic, tr: Callable[[sp.Basic], ca.SX], symbols: Mapping[sp.Symbol, ca.SX]) -> ca.SX:
-    if e.is_Symbol:
-        if e not in symbols:
-            raise NotTranslatable(f"symbol {e} has no CasADi counterpart")
-        return symbols[e]  # type: ignore[index]
-    if (
-        e.is_Number
-        or e is sp.pi
-        or e is sp.E
-        or (e.is_number and not e.free_symbols and not isinstance(e, sp.Piecewise))
-    ):
-        return ca.SX(float(e))
-    if e.is_Add:
-        acc = tr(e.args[0])
-        for a in e.args[1:]:
-            acc = acc + tr(a)
-        return acc
-    if e.is_Mul:
-        coeff, rest = e.as_coeff_Mul()
-        factors = list(rest.args) if rest.is_Mul else [rest]
-        sums = [f for f in factors if f.is_Add]
-        if coeff.is_Rational and coeff != 0 and not _representable(coeff) and sums:
-            # c·(Σ a_i t_i)·… with c outside the double range and huge a_i (exact rational data
-            # from a file): distribute c exactly into the sum, so that no factor rounds to 0 or inf
-            first = sums[0]
-            others = [f for f in factors if f is not first]
-            return tr(sp.Mul(sp.Add(*[coeff * term for term in first.args]), *others))
-        # keep a leading −1 as negation, and divisions as divisions
-        num, den = [], []
-        for a in e.args:
-            if a.is_Pow and a.exp.is_Integer and a.exp < 0:
-                den.append(_pow(tr(a.base), -a.exp))
-            else:
-                num.append(tr(a))
-        acc = num[0] if num else ca.SX(1.0)
-        for a in num[1:]:
-            acc = acc * a
-        for d in den:
-            acc = acc / d
-        return acc
-    if e.is_Pow:
-        return _pow(tr(e.base), e.exp)
-    for f, g in _UNARY.items():
-        if isinstance(e, f):
-            return g(tr(e.args[0]))
-    if isinstance(e, sp.atan2):
-        return ca.atan2(tr(e.args[0]), tr(e.args[1]))
-    if isinstance(e, sp.Max):
-        acc = tr(e.args[0])
-        for a in e.args[1:]:
-            acc = ca.fmax(acc, tr(a))
-        return acc
-    if isinstance(e, sp.Min):
-        acc = tr(e.args[0])
-        for a in e.args[1:]:
-            acc = ca.fmin(acc, tr(a))
-        return acc
+def _product(e: sp.Mul, tr: Callable[[sp.Basic], ca.SX]) -> ca.SX:
+    coeff, rest = e.as_coeff_Mul()
+    factors = list(rest.args) if rest.is_Mul else [rest]
+    sums = [f for f in factors if f.is_Add]
+    if coeff.is_Rational and coeff != 0 and not _representable(coeff) and sums:
+        # c·(Σ a_i t_i)·… with c outside the double range and huge a_i (exact rational data
+        # from a file): distribute c exactly into the sum, so that no factor rounds to 0 or inf
+        first = sums[0]
+        others = [f for f in factors if f is not first]
+        return tr(sp.Mul(sp.Add(*[coeff * term for term in first.args]), *others))
+    # keep a leading −1 as negation, and divisions as divisions
+    num, den = [], []
+    for a in e.args:
+        if a.is_Pow and a.exp.is_Integer and a.exp < 0:
+            den.append(_pow(tr(a.base), -a.exp))
+        else:
+            num.append(tr(a))
+    acc = num[0] if num else ca.SX(1.0)
+    for a in num[1:]:
+        acc = acc * a
+    for d in den:
+        acc = acc / d
+    return acc
+
+
+def _logical(e: sp.Basic, tr: Callable[[sp.Basic], ca.SX]) -> ca.SX | None:
+    """Piecewise, ITE, true/false, relations and And/Or/Not as CasADi's if_else and logic (None: none of them)."""
     if isinstance(e, sp.Piecewise):
         out: ca.SX | None = None
         for expr, cond in reversed(e.args):
@@ -176,4 +146,46 @@ def _node(e: sp.Basic, tr: Callable[[sp.Basic], ca.SX], symbols: Mapping[sp.Symb
         for a in args[1:]:
             acc = ca.logic_and(acc, a) if isinstance(e, sp.And) else ca.logic_or(acc, a)
         return acc
+    return None
+
+
+def _node(e: sp.Basic, tr: Callable[[sp.Basic], ca.SX], symbols: Mapping[sp.Symbol, ca.SX]) -> ca.SX:
+    if e.is_Symbol:
+        if e not in symbols:
+            raise NotTranslatable(f"symbol {e} has no CasADi counterpart")
+        return symbols[e]  # type: ignore[index]
+    if (
+        e.is_Number
+        or e is sp.pi
+        or e is sp.E
+        or (e.is_number and not e.free_symbols and not isinstance(e, sp.Piecewise))
+    ):
+        return ca.SX(float(e))
+    if e.is_Add:
+        acc = tr(e.args[0])
+        for a in e.args[1:]:
+            acc = acc + tr(a)
+        return acc
+    if e.is_Mul:
+        return _product(e, tr)
+    if e.is_Pow:
+        return _pow(tr(e.base), e.exp)
+    for f, g in _UNARY.items():
+        if isinstance(e, f):
+            return g(tr(e.args[0]))
+    if isinstance(e, sp.atan2):
+        return ca.atan2(tr(e.args[0]), tr(e.args[1]))
+    if isinstance(e, sp.Max):
+        acc = tr(e.args[0])
+        for a in e.args[1:]:
+            acc = ca.fmax(acc, tr(a))
+        return acc
+    if isinstance(e, sp.Min):
+        acc = tr(e.args[0])
+        for a in e.args[1:]:
+            acc = ca.fmin(acc, tr(a))
+        return acc
+    logical = _logical(e, tr)
+    if logical is not None:
+        return logical
     raise NotTranslatable(f"no CasADi rule for {type(e).__name__}: {e}")

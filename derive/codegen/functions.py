@@ -106,6 +106,20 @@ def _kernel_inputs(model: Model, symbolic_parameters: bool) -> KernelInputs:
     return q, qd, qdd, u, {**sub_q, **sub_qd, **sub_qdd, **sub_p}, sub_p, values, extra_in, extra_names
 
 
+def _expanded_choices(
+    choose: _Chooser, choices: tuple[KernelChoice, KernelChoice, KernelChoice], H: ca.SX, G: ca.SX, tau: ca.SX
+) -> tuple[KernelChoice, KernelChoice, KernelChoice]:
+    """The mass matrix, gravity and inverse-dynamics choices with the single-angle expansion as a candidate."""
+    H_choice, G_choice, tau_choice = choices
+    return (
+        choose.kernel("mass_matrix", {SINGLE_ANGLE.format("H"): (Algorithm.CLOSED_FORM, H)}, H_choice),
+        choose.kernel("gravity", {SINGLE_ANGLE.format("G"): (Algorithm.CLOSED_FORM, G)}, G_choice),
+        choose.kernel(
+            "inverse_dynamics", {SINGLE_ANGLE.format("H q'' + C q' + G"): (Algorithm.CLOSED_FORM, tau)}, tau_choice
+        ),
+    )
+
+
 def model_functions(model: Model, symbolic_parameters: bool = False) -> FunctionSet:
     """mass_matrix, coriolis, gravity, forward_dynamics, inverse_dynamics, energy, regressor, rk4_step.
 
@@ -143,24 +157,13 @@ def model_functions(model: Model, symbolic_parameters: bool = False) -> Function
         "inverse_dynamics", {"closed form H q'' + C q' + G": (Algorithm.CLOSED_FORM, ca.mtimes(H, qdd) + closed_bias)}
     )
     expanded = None if symbolic_parameters else _expanded(model, values)
+    expanded_bias = None
     if expanded is not None:
         expanded_H, expanded_bias = to_casadi_matrix(expanded.H, sub), to_casadi_matrix(expanded.bias, sub)
-        H_choice = choose.kernel(
-            "mass_matrix", {SINGLE_ANGLE.format("H"): (Algorithm.CLOSED_FORM, expanded_H)}, H_choice
-        )
-        G_choice = choose.kernel(
-            "gravity", {SINGLE_ANGLE.format("G"): (Algorithm.CLOSED_FORM, to_casadi_matrix(expanded.G, sub))}, G_choice
-        )
-        tau_choice = choose.kernel(
-            "inverse_dynamics",
-            {
-                SINGLE_ANGLE.format("H q'' + C q' + G"): (
-                    Algorithm.CLOSED_FORM,
-                    ca.mtimes(expanded_H, qdd) + expanded_bias,
-                )
-            },
-            tau_choice,
-        )
+        H_choice, G_choice, tau_choice = _expanded_choices(
+            choose, (H_choice, G_choice, tau_choice), expanded_H, to_casadi_matrix(expanded.G, sub),
+            ca.mtimes(expanded_H, qdd) + expanded_bias,
+        )  # fmt: skip
     chain = _traced_chain(model, sub_p, None if symbolic_parameters else values)
     fd_candidates: dict[str, tuple[Algorithm, ca.SX]] = {}
     if chain is not None:
@@ -185,7 +188,7 @@ def model_functions(model: Model, symbolic_parameters: bool = False) -> Function
             fd_candidates["ABA"] = (Algorithm.RECURSIVE, recursive.aba(chain, q, qd, Bu - F))
     else:
         bias_choice = choose.kernel("bias", {"closed form C q' + G": (Algorithm.CLOSED_FORM, closed_bias)})
-    if expanded is not None:
+    if expanded_bias is not None:
         bias_choice = choose.kernel(
             "bias", {SINGLE_ANGLE.format("C q' + G"): (Algorithm.CLOSED_FORM, expanded_bias)}, bias_choice
         )

@@ -96,6 +96,21 @@ class AVSCOptions:
     projection_max: float | None = None
 
 
+def _check_options(model: DerivedModel, options: AVSCOptions) -> None:
+    if model.fully_actuated:
+        raise ModelError("the AVSC needs at least one passive joint", field="model", value=model.name)
+    if not isinstance(options.n_root, int) or options.n_root < 1:
+        raise ModelError("n must be a positive integer", field="options.n_root", value=options.n_root)
+    if options.switching is not Switching.SIGN and not options.epsilon > 0:
+        raise ModelError("boundary-layer width must be positive", field="options.epsilon", value=options.epsilon)
+    if options.k5_term is K5Term.S2 and len(model.actuated) != len(model.passive):
+        raise ModelError(
+            "the −k5 s2 term needs as many actuated as passive joints",
+            field="options.k5_term",
+            value=options.k5_term.value,
+        )
+
+
 def avsc(
     model: DerivedModel,
     basis: BoundingBasis = BoundingBasis.GENERAL,
@@ -109,19 +124,8 @@ def avsc(
     gains: defaults for k1…k5, Gamma_a1…, Gamma_b1… (missing ones default to 1).
     """
     basis_w1, basis_w2 = basis.functions(model)
-    if model.fully_actuated:
-        raise ModelError("the AVSC needs at least one passive joint", field="model", value=model.name)
-    if not isinstance(options.n_root, int) or options.n_root < 1:
-        raise ModelError("n must be a positive integer", field="options.n_root", value=options.n_root)
-    if options.switching is not Switching.SIGN and not options.epsilon > 0:
-        raise ModelError("boundary-layer width must be positive", field="options.epsilon", value=options.epsilon)
+    _check_options(model, options)
     a, p = list(model.actuated), model.passive
-    if options.k5_term is K5Term.S2 and len(a) != len(p):
-        raise ModelError(
-            "the −k5 s2 term needs as many actuated as passive joints",
-            field="options.k5_term",
-            value=options.k5_term.value,
-        )
     q, qd = model.coordinates, model.velocities
     ref = reference_symbols(model)
     e = [qi - ri for qi, ri in zip(q, ref)]

@@ -34,6 +34,37 @@ def _save(fig: plt.Figure, path: Path) -> Path:
     return path
 
 
+def _angle_plot(
+    tr: Trajectory,
+    i: int,
+    q: str,
+    target: float,
+    wrapped: bool,
+    bands: Sequence[ClaimBand],
+    title: str,
+    out: Path,
+) -> Path:
+    """Coordinate ``i`` (named ``q``) against time in degrees, with its set point and its claims' bands."""
+    fig, ax = plt.subplots(figsize=(6, 3.2))
+    y = tr.x[:, i]
+    if wrapped:
+        d = y - target
+        turns = int(np.round((d[-1] - np.arctan2(np.sin(d[-1]), np.cos(d[-1]))) / (2 * np.pi)))
+        y = target + np.arctan2(np.sin(d), np.cos(d))
+        y[1:][np.abs(np.diff(y)) > np.pi] = np.nan  # no line across a wrap
+    ax.plot(tr.t, np.degrees(y), label=f"{q} (wrapped; {turns:+d} turns at the end)" if wrapped else q)
+    ax.axhline(np.degrees(target), ls="--", c="k", lw=0.8, label="set point")
+    for b in bands:
+        color = "tab:green" if b.passed else "tab:red"
+        lo, hi = np.degrees(b.target - b.band), np.degrees(b.target + b.band)
+        ax.axhspan(lo, hi, color=color, alpha=0.15, label=f"{'PASS' if b.passed else 'FAIL'}: {b.text}"[:70])
+    ax.set_xlabel("Time (s)")
+    ax.set_ylabel(f"{q} (deg)")
+    ax.set_title(title)
+    ax.legend(loc="best", fontsize=7)
+    return _save(fig, out / f"angle_{q}.png")
+
+
 def write_plots(
     tr: Trajectory,
     out: Path,
@@ -55,25 +86,9 @@ def write_plots(
     labels = figure_labels or {}
     paths = []
     for i, q in enumerate(coordinates):
-        fig, ax = plt.subplots(figsize=(6, 3.2))
-        y = tr.x[:, i]
         wrapped = angles is not None and angles[i]
-        if wrapped:
-            d = y - set_point[i]
-            turns = int(np.round((d[-1] - np.arctan2(np.sin(d[-1]), np.cos(d[-1]))) / (2 * np.pi)))
-            y = set_point[i] + np.arctan2(np.sin(d), np.cos(d))
-            y[1:][np.abs(np.diff(y)) > np.pi] = np.nan  # no line across a wrap
-        ax.plot(tr.t, np.degrees(y), label=f"{q} (wrapped; {turns:+d} turns at the end)" if wrapped else q)
-        ax.axhline(np.degrees(set_point[i]), ls="--", c="k", lw=0.8, label="set point")
-        for b in (bands or {}).get(q, []):
-            color = "tab:green" if b.passed else "tab:red"
-            lo, hi = np.degrees(b.target - b.band), np.degrees(b.target + b.band)
-            ax.axhspan(lo, hi, color=color, alpha=0.15, label=f"{'PASS' if b.passed else 'FAIL'}: {b.text}"[:70])
-        ax.set_xlabel("Time (s)")
-        ax.set_ylabel(f"{q} (deg)")
-        ax.set_title(f"{title}: {q} {labels.get(q, '')}".strip())
-        ax.legend(loc="best", fontsize=7)
-        paths.append(_save(fig, out / f"angle_{q}.png"))
+        title_i = f"{title}: {q} {labels.get(q, '')}".strip()
+        paths.append(_angle_plot(tr, i, q, set_point[i], wrapped, (bands or {}).get(q, []), title_i, out))
     if estimates:
         fig, ax = plt.subplots(figsize=(6, 3.2))
         for k, name in enumerate(estimates):
