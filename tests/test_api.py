@@ -135,3 +135,31 @@ def test_a_failed_required_check_fails_the_job() -> None:
     broken = replace(good, H=H)
     report = ua.build([broken], stages=ua.Stage.VERIFY, samples=2000)
     assert not report.passed and any(f.startswith("verify acrobot: ") for f in report.failures), report.failures
+
+
+def test_a_campaign_from_a_model_file_a_law_and_a_rig(tmp_path: Path) -> None:
+    """``ua.campaign(rig, law=…)``: the rig alone (no model, no [controller]); the plant is the law's model
+    loaded again from its file. A DLQR designed for one sample of delay holds the cart-pendulum on ±10 % on
+    every parameter from pendulum starts within ±0.07 rad (24 seeded samples, each its own plant)."""
+    import dataclasses
+
+    model = ua.load(ROOT / "tests" / "data" / "corpus" / "cart_pendulum.toml")
+    law = ua.controller(model, "dlqr", Ts=0.001, delay_steps=1, set_point="upright")
+    up = model.set_points["upright"]["pendulum"]
+    rig = {
+        "campaign": {
+            "samples": 24, "seed": 5, "parameters": {"*": 0.1}, "delay_steps": 1,
+            "initial_state": {"pendulum": [up - 0.07, up + 0.07]},
+            "success": {"band": {"pendulum": 0.05}, "within": 2.0},
+        }
+    }  # fmt: skip
+    result = ua.campaign(rig, law=law, t_final=3.0)
+    assert len(result.outcomes) == 24 and result.success_rate == 1.0
+    assert all(up - 0.07 <= o.x0[1] <= up + 0.07 for o in result.outcomes)
+    assert len({o.parameters["mp"] for o in result.outcomes}) == 24  # every sample its own plant
+    assert len(repr(result)) < 200 and "24/24" in repr(result)
+    in_code = dataclasses.replace(law, model=dataclasses.replace(model, origin=None))
+    with pytest.raises(ModelError, match="built in code"):
+        ua.campaign(rig, law=in_code)
+    with pytest.raises(ModelError, match="needs the controller it judges"):
+        ua.campaign(rig)

@@ -334,9 +334,10 @@ def campaign(
     Parameters
     ----------
     scenario : a built-in scenario's name, a scenario file with a ``[campaign]`` table, or such a scenario
-        as data (a dict as the TOML file reads).
-    law : run this law on its own model instead of the scenario's ``[controller]`` (the rig — parameter box,
-        sensors, rate, delay, success criterion — stays the scenario's).
+        as data (a dict as the TOML file reads); with ``law``, just the rig: ``{"campaign": {…}}`` (parameter
+        box, sensors, rate, delay, success criterion), no ``model`` or ``[controller]`` needed.
+    law : run this law on its own model instead of the scenario's ``[controller]`` (its model loaded with
+        :func:`load`, whose origin gives the plant; the rig stays the scenario's).
     samples, t_final [s], seed : override the scenario's.
     scheduler : a Dask scheduler's address (default: a LocalCluster of one worker per core, closed after).
 

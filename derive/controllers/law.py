@@ -271,6 +271,13 @@ class ControllerLaw:
         if not self.reference:
             self.reference = default_reference(self.model)
 
+    def __repr__(self) -> str:
+        limit = f", |u| ≤ {self.u_max:g}" if self.u_max is not None else ""
+        return (
+            f"ControllerLaw({self.name}: {self.family.value} on {self.model.name} at {list(self.reference)}, "
+            f"{len(self.c)} states, {len(self.k)} gains{limit})"
+        )
+
     @property
     def state_names(self) -> list[str]:
         return [str(s) for s in self.c]

@@ -56,6 +56,14 @@ class CampaignResult:
     workers: int
     scheduler: str
 
+    def __repr__(self) -> str:
+        n = len(self.outcomes)
+        return (
+            f"CampaignResult({self.setup.name}: {self.setup.law.name} on {self.setup.model.name}, "
+            f"{self.successes}/{n} succeeded ({self.success_rate:.1%}), {self.seconds:.1f} s on {self.workers} "
+            "workers)"
+        )
+
     @property
     def successes(self) -> int:
         return sum(o.success for o in self.outcomes)

@@ -152,7 +152,8 @@ def campaign_setup_data(
     """The campaign of a scenario's parsed ``data`` (``source``: its file or built-in name, for messages and
     relative model paths); ``samples``, ``t_final`` [s] and ``seed`` override the data's. law: run this law
     instead of the scenario's ``[controller]``, on its own model (whose parameters the campaign perturbs; the
-    scenario's ``parameter_set`` is then not used), to the scenario's set point (default: the law's)."""
+    scenario's ``model`` may be left out and its ``parameter_set`` is not used), to the scenario's set point
+    (default: the law's)."""
     from underact.derive.models import load as load_model_source
     from underact.verify.campaign.plant import MOTOR_PARAMETERS, plant_model
     from underact.verify.closedloop.scenario import model_source
@@ -165,7 +166,14 @@ def campaign_setup_data(
             source=source,
             hint="add [campaign] with samples, parameters, initial_state, sensor and success (see the README)",
         )
-    if (checked.controller is None and law is None) or checked.swing_up is not None:
+    if checked.controller is None and law is None:
+        raise ModelError(
+            "a campaign needs the controller it judges",
+            field="controller",
+            source=source,
+            hint="add a [controller] table to the scenario, or give the law: ua.campaign(rig, law=…)",
+        )
+    if checked.swing_up is not None:
         raise ModelError(
             "a campaign runs one generated controller ([controller]); swing-up with a supervisor is not in the "
             "generated C yet",
@@ -175,9 +183,11 @@ def campaign_setup_data(
     overrides = {k: v for k, v in (("samples", samples), ("seed", seed)) if v is not None}
     table = checked.campaign.model_copy(update=overrides)
     folder = Path(source).parent if Path(source).is_file() else None
+    given_law = law is not None
     model, law, x0, set_point = _campaign_law(checked, data, source, folder, law)
     try:
-        plant = plant_model(model, load_model_source(model_source(data, folder)), table.plant, source)
+        spec = _law_spec(law, source) if given_law else load_model_source(model_source(data, folder))
+        plant = plant_model(model, spec, table.plant, source)
     except ModelError as err:
         raise err.with_source(source) from None
     motor = table.plant.motor
@@ -198,6 +208,21 @@ def campaign_setup_data(
     return CampaignSetup(config.name, source, model, law, set_point, table, config, dict(data), plant)
 
 
+def _law_spec(law: ControllerLaw, source: str) -> Any:
+    """The spec of the given law's model (the plant the campaign perturbs), loaded again from its origin."""
+    from underact.derive.models import load as load_spec
+
+    origin = law.model.origin
+    if origin is None:
+        raise ModelError(
+            f"law {law.name}'s model was built in code: the campaign's plant is built from the model's source",
+            source=source,
+            field="law",
+            hint="load the model with ua.load(NAME or FILE), then build the law on it",
+        )
+    return load_spec(origin.source, origin.links, origin.passive, dict(origin.lock) or None)
+
+
 def _campaign_law(
     checked: ScenarioFile,
     data: Mapping[str, Any],
@@ -211,11 +236,14 @@ def _campaign_law(
     try:
         model = _derive(data, folder) if law is None else require_closed_form(law.model, "a campaign")
         names = [str(q) for q in model.coordinates] + [str(v) for v in model.velocities]
-        x0 = _vector(model, checked.initial_state, names, "initial_state")
         if law is None or "set_point" in checked.model_fields_set:
             set_point = set_point_vector(model, checked.set_point)
         else:
             set_point = [float(v) for v in law.reference]
+        if law is not None and not checked.initial_state:  # a rig for a given law: start at its set point, at rest
+            x0 = [*set_point, *([0.0] * model.n)]
+        else:
+            x0 = _vector(model, checked.initial_state, names, "initial_state")
         if law is None:
             assert checked.controller is not None  # refused before otherwise
             law = build_controller(model, checked.controller, set_point)

@@ -173,7 +173,7 @@ class ScenarioFile(Table):
 
     name: Name | None = None
     description: Text = ""
-    model: Name
+    model: Name | None = None  # required unless the campaign is given its law (ua.campaign(rig, law=…))
     parameter_set: Name | None = None
     t_final: Seconds = 10.0
     initial_state: dict[Name, State] = Field(default_factory=dict)
