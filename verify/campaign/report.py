@@ -92,6 +92,25 @@ def _plots(result: CampaignResult, worst: SampleTrace, out: Path) -> list[str]:
     return files
 
 
+def _margins_html(data: dict[str, Any]) -> str:
+    """The robustness margins' table (empty without them)."""
+    margins = data.get("margins")
+    if not margins:
+        return ""
+    esc = html.escape
+    rows = "".join(
+        f"<tr><td>{esc(m['quantity'])}</td><td>{m['rig_value']:.4g}</td><td>{esc(m['text'])}</td></tr>"
+        for m in margins["quantities"]
+    )
+    head = f"<h2>robustness margins</h2><p>{esc(margins['method'])}</p>"
+    if not rows:
+        return head
+    return (
+        f'{head}<table border="1"><tr><th>quantity</th><th>rig</th><th>largest range at ≥ {margins["target"]:.0%}'
+        f"</th></tr>{rows}</table>"
+    )
+
+
 def _html(data: dict[str, Any], images: list[str]) -> str:
     t = data["totals"]
     low, high = t["success_rate_wilson95"]
@@ -112,16 +131,21 @@ def _html(data: dict[str, Any], images: list[str]) -> str:
         f"(95 % Wilson interval {100 * low:.1f}–{100 * high:.1f} %); diverged {t['diverged']}; "
         f"settle-time percentiles {esc(json.dumps(t['settle_time_percentiles_s']))}; "
         f"{t['seconds']:.1f} s on {t['workers']} workers ({esc(t['scheduler'])}).</p>"
-        f"{imgs}<h2>failed samples</h2><p>replay one: <code>{esc(data['replay'])}</code></p>"
+        f"{imgs}{_margins_html(data)}<h2>failed samples</h2><p>replay one: <code>{esc(data['replay'])}</code></p>"
         '<table border="1"><tr><th>sample</th><th>success</th><th>settle [s]</th><th>peak |u|</th>'
         f"<th>parameters</th></tr>{rows}</table></body></html>\n"
     )
 
 
-def write_report(result: CampaignResult, out: Path, worst: SampleTrace) -> list[Path]:
-    """campaign.json, the plots and report.html in ``out`` (a results folder)."""
+def write_report(
+    result: CampaignResult, out: Path, worst: SampleTrace, margins: dict[str, Any] | None = None
+) -> list[Path]:
+    """campaign.json, the plots and report.html in ``out`` (a results folder); margins: the robustness
+    margins (:func:`underact.verify.campaign.margins.margins_data`), in both when given."""
     out = results_folder(out)
     data = as_dict(result)
+    if margins is not None:
+        data["margins"] = margins
     write_atomic(out / "campaign.json", (json.dumps(data, indent=1) + "\n").encode())
     images = _plots(result, worst, out)
     write_atomic(out / "report.html", _html(data, images).encode())

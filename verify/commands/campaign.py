@@ -32,6 +32,16 @@ def register(sub: SubParsers) -> None:
     p.add_argument("--samples", type=integer(1, 1_000_000), help="override the campaign's number of samples")
     p.add_argument("--out", metavar="DIR", help="output folder (default campaign-<name>)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler, e.g. tcp://127.0.0.1:8786")
+    p.add_argument(
+        "--margins",
+        action="store_true",
+        help="also bisect, for each uncertain quantity (every parameter, each joint's Coulomb friction, sensor "
+        "noise, initial velocities, delay), the largest range at which the design still reaches 99 %% (printed, "
+        "in campaign.json and report.html)",
+    )
+    p.add_argument(
+        "--margin-samples", type=integer(10, 100_000), default=200, help="samples per margin campaign (default 200)"
+    )
     p.set_defaults(func=run)
 
 
@@ -47,7 +57,8 @@ def run(args: argparse.Namespace) -> int:
     blob = build_library(setup, out / "build")
     result = run_campaign(setup, args.scheduler, progress=None, blob=blob)
     worst = result.worst()
-    files = write_report(result, out, c_sample(blob, setup.config, draw(setup.config, worst.index)))
+    margins = _robustness(setup, args, result.success_rate) if args.margins else None
+    files = write_report(result, out, c_sample(blob, setup.config, draw(setup.config, worst.index)), margins)
     t = result.totals()
     low, high = t["success_rate_wilson95"]
     print(
@@ -56,12 +67,59 @@ def run(args: argparse.Namespace) -> int:
         f"{t['settle_time_percentiles_s']}, {t['seconds']:.1f} s on {t['workers']} workers ({t['scheduler']})"
     )
     print(f"worst sample {worst.index}: replay with underact simulate {args.scenario} --sample {worst.index}")
-    margins = _margins(setup.law)
-    if margins:
-        print(margins)
+    lqr_margins = _margins(setup.law)
+    if lqr_margins:
+        print(lqr_margins)
+    if margins is not None:
+        print(margins["table"])
     files += _asmc_certificate(setup, out)
     print("wrote " + ", ".join(map(str, files)))
     return 0
+
+
+def _robustness(setup: Any, args: argparse.Namespace, rig_rate: float) -> dict[str, Any]:
+    """The robustness margins of the setup's design (margins_data, plus the printed table under "table"); none
+    when the design misses the target on the rig itself (every quantity is widened beyond the rig's values)."""
+    import sys
+
+    from tqdm import tqdm
+
+    from underact.verify.campaign.margins import (
+        BISECTIONS,
+        TARGET,
+        design_margins,
+        margins_data,
+        margins_table,
+        rig_quantities,
+    )
+    from underact.verify.campaign.run import dask_client
+
+    if rig_rate < TARGET:
+        text = (
+            f"robustness margins: not computed — the design reaches {rig_rate:.1%} on the rig itself, below "
+            f"{TARGET:.0%}, and each margin widens one quantity beyond the rig's values"
+        )
+        return {"method": text, "target": TARGET, "samples": args.margin_samples, "quantities": [], "table": text}
+
+    quantities = rig_quantities(setup)
+    client, cluster = dask_client(args.scheduler)
+    bar = tqdm(
+        total=len(quantities) * (BISECTIONS + 1), desc="margins", unit="campaign", disable=not sys.stderr.isatty()
+    )
+    try:
+
+        def step(label: str) -> None:
+            bar.set_postfix_str(label[:40])
+            bar.update(1)
+
+        found = design_margins(setup, args.margin_samples, client, quantities, progress=step)
+    finally:
+        bar.close()
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    data = margins_data(found, args.margin_samples)
+    return {**data, "table": margins_table(found, args.margin_samples)}
 
 
 def _margins(law: ControllerLaw) -> str:
