@@ -151,12 +151,14 @@ def default_knobs(setup: CampaignSetup) -> tuple[list[Knob], dict[str, float], T
         return _hybrid_knobs(setup, controller)
     if isinstance(controller, Mapping) and family is ControllerFamily.ASMC:
         return _asmc_knobs(setup, controller)
+    if isinstance(controller, Mapping) and family is ControllerFamily.DLQR:
+        return _dlqr_knobs(setup, controller)
     raise ModelError(
-        "tune searches a hybrid or sliding-mode controller's settings",
+        "tune searches a hybrid, sliding-mode or discrete LQR controller's settings",
         field="controller.type",
         value=family.value,
         source=setup.source,
-        hint='give the scenario [controller] type = "hybrid" or "asmc"',
+        hint='give the scenario [controller] type = "hybrid", "asmc" or "dlqr"',
     )
 
 
@@ -195,6 +197,17 @@ def _asmc_knobs(setup: CampaignSetup, controller: Mapping[str, Any]) -> tuple[li
     ]
     current |= {"r_weight": r, "pole_scale": kappa} | {f"q_weights.{i}": w for i, w in enumerate(q)}
     return knobs, current, {"q_weights": q}
+
+
+def _dlqr_knobs(setup: CampaignSetup, controller: Mapping[str, Any]) -> tuple[list[Knob], dict[str, float], Tables]:
+    """R ×1/100…×100 and each Q weight ×⅒…×10 of a discrete LQR (Q = I where the table gives none)."""
+    n2 = 2 * setup.model.n
+    weights = [float(w) for w in controller.get("q_weights") or [1.0] * n2]
+    r = float(controller.get("r_weight", 1.0))
+    knobs = [Knob(("r_weight",), r / 100, r * 100)]
+    knobs += [Knob(("q_weights", j), w / 10, w * 10) for j, w in enumerate(weights)]
+    current = {"r_weight": r, **{f"q_weights.{j}": w for j, w in enumerate(weights)}}
+    return knobs, current, {"q_weights": weights}
 
 
 def _hybrid_knobs(setup: CampaignSetup, controller: Mapping[str, Any]) -> tuple[list[Knob], dict[str, float], Tables]:

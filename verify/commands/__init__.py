@@ -5,7 +5,29 @@ from __future__ import annotations
 
 from types import ModuleType
 
-from underact.verify.commands import bench, build, campaign, firmware, generate, simulate, tune, validate, verify
+from underact.verify.commands import (
+    bench,
+    build,
+    campaign,
+    design,
+    firmware,
+    generate,
+    simulate,
+    tune,
+    validate,
+    verify,
+)
 
-COMMANDS: tuple[ModuleType, ...] = (verify, simulate, campaign, tune, generate, validate, firmware, build, bench)
+COMMANDS: tuple[ModuleType, ...] = (
+    verify,
+    simulate,
+    campaign,
+    tune,
+    design,
+    generate,
+    validate,
+    firmware,
+    build,
+    bench,
+)
 """In the order ``underact --help`` lists them (after ``models`` and ``derive``)."""

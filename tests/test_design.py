@@ -1,0 +1,108 @@
+"""``underact design`` (verify.design): whether a set point can be held, the family, the typical rig, and the
+whole path (tuning, selection and acceptance on disjoint seeds, the C, the report) on a newcomer's model file."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import underact as ua
+from underact.derive.errors import ModelError
+from underact.verify.design import Family, choose_family, design, feasibility, rest_state, typical_rig
+
+CORPUS = Path(__file__).parent / "data" / "corpus"
+
+
+def test_an_uncontrollable_set_point_gets_that_answer_with_its_rank(tmp_path: Path) -> None:
+    """The horizontal Pendubot: gravity does not act in its plane, so its linearization at rest has rank 2 of 4."""
+    model = ua.load("pendubot")
+    report = design(model, "paper", tmp_path / "d", model_source="pendubot", u_max=1.0)
+    assert report.feasibility.rank == 2 and report.feasibility.states == 4
+    assert report.verdict.startswith("cannot be held: the linearization at the set point is not controllable")
+    assert report.family is None and report.files == []
+
+
+def test_too_little_torque_is_named_with_the_holding_torque() -> None:
+    model = ua.load(CORPUS / "three_link.toml")
+    point = list(model.point("bent"))
+    needed = abs(feasibility(model, point, 1e9).holding_torque[0])
+    assert needed > 0.1
+    f = feasibility(model, point, 0.5 * needed)
+    assert f.reason is not None and f"{needed:.4g}" in f.reason
+    assert feasibility(model, point, 2 * needed).reason is None
+
+
+def test_the_rest_state_is_where_the_passive_joint_hangs() -> None:
+    """The acrobot file's shoulder is passive: with the elbow at the upright's 0, it hangs at −π/2 (mod 2π) —
+    the minimum of the potential energy, where gravity on it vanishes."""
+    model = ua.load(CORPUS / "acrobot.toml")
+    up = list(model.point("upright"))
+    rest = rest_state(model, up)
+    assert rest[1] == up[1]
+    assert math.isclose(math.cos(rest[0] - up[0]), -1.0, abs_tol=1e-6)  # half a turn from the upright
+
+
+@pytest.mark.parametrize(
+    "source", ["acrobot.toml", "reaction_wheel.toml", "rotary_pendulum.toml", "cart_pendulum.toml"]
+)
+def test_an_upright_far_from_rest_gets_the_hybrid_and_a_rest_point_the_dlqr(source: str) -> None:
+    model = ua.load(CORPUS / source)
+    up = list(model.point("upright"))
+    family, why, rest = choose_family(model, up, 5.0, 1e-3, 1)
+    assert family is Family.HYBRID and "outside the DLQR's saturation-free level" in why
+    # at the rest state itself the balance law needs no swing-up
+    family, why, at = choose_family(model, rest, 5.0, 1e-3, 1)
+    assert family is Family.DLQR and "inside" in why and np.allclose(at, rest, atol=1e-6)
+
+
+def test_the_typical_rig_perturbs_by_unit_and_models_the_sensors_and_friction() -> None:
+    model = ua.load(CORPUS / "acrobot.toml")
+    rig = typical_rig(model, 4.0)
+    units = model.parameter_units
+    for name, rel in rig["parameters"].items():
+        assert rel == {"kg": 0.2, "kg*m^2": 0.2, "m": 0.1}[units[name]]
+    assert "g" not in rig["parameters"]  # gravity is exact
+    assert set(rig["parameters"]) == {n for n, u in units.items() if u != "m/s^2"}
+    assert all(math.isclose(v, 2 * math.pi / 8192) for v in rig["sensor"]["quantization"].values())
+    assert all(f["coulomb"] == 0.04 for f in rig["plant"]["friction"].values())  # 1 % of the limit
+    assert rig["sample_rate_hz"] == 1000.0 and rig["delay_steps"] == 1
+
+
+def test_a_design_without_a_torque_limit_is_refused_naming_the_option(tmp_path: Path) -> None:
+    with pytest.raises(ModelError, match="torque limit") as err:
+        design(ua.load(CORPUS / "acrobot.toml"), "upright", tmp_path, model_source=str(CORPUS / "acrobot.toml"))
+    assert err.value.field == "--u-max"
+
+
+@pytest.mark.slow
+def test_the_command_designs_a_model_file_end_to_end(tmp_path: Path) -> None:
+    """A reaction-wheel pendulum's hanging rest point (DLQR, no swing-up), through the command: tuning,
+    selection and acceptance on three disjoint seeds, the validated C, the report and design.json."""
+    source = CORPUS / "reaction_wheel.toml"
+    base = ua.load(source)
+    rest = rest_state(base, list(base.point("upright")))
+    hanging = "\n".join(f"{q} = {v!r}" for q, v in zip(base.coordinates, rest))
+    model_file = tmp_path / "wheel.toml"
+    text = source.read_text().replace(
+        "[set_points.upright]", f"[set_points.hanging]\n{hanging}\n\n[set_points.upright]"
+    )
+    model_file.write_text(text)
+    out = tmp_path / "design"
+    cmd = [sys.executable, "-m", "underact.verify.cli", "design", str(model_file), "--set-point", "hanging",
+           "--u-max", "0.5", "--candidates", "2", "--samples", "20", "--acceptance-samples", "100",
+           "--out", str(out)]  # fmt: skip
+    done = subprocess.run(cmd, capture_output=True, text=True, check=False, timeout=1200)
+    assert done.returncode == 0, done.stderr
+    report = json.loads((out / "design.json").read_text())
+    assert report["family"] == "dlqr"
+    seeds = {*report["tuning"]["tuning_seeds"], report["rig"]["seed"], report["acceptance"]["seed"]}
+    assert len(seeds) == 4  # tuning (two stages), selection and acceptance: disjoint
+    assert report["acceptance"]["samples"] == 100
+    assert (out / "c" / "manifest.json").is_file() and (out / "campaign" / "report.html").is_file()
+    assert any("validation passed" in n for n in report["notes"]), report["notes"]

@@ -1,0 +1,322 @@
+"""A working controller for any model from one command (``underact design MODEL --set-point NAME``).
+
+1. **Can the set point be held?** Its linearization must be controllable and its holding torque inside the
+   actuator limit; otherwise the answer is that, with the numbers (:class:`Feasibility`).
+2. **Which family.** The discrete LQR at the loop's rate and delay is designed first. The rest state is where
+   the passive joints hang (the minimum of the potential energy over them, the actuated joints at the set
+   point). If the rest state lies inside the DLQR's saturation-free level set (x̃ᵀ S x̃ ≤ ρ_sat: the balance
+   law reaches the set point from rest without saturating), the DLQR, with a Kalman observer of the encoder
+   angles, is the design; otherwise the hybrid controller (energy swing-up from rest, latched catch, the same
+   DLQR balance) — which needs one actuated and one passive joint.
+3. **Tune on the rig** (``underact tune``'s search, on its tuning seeds): the rig is ``--rig RIG.toml`` (a
+   ``[campaign]`` table) or the typical rig (:func:`typical_rig`).
+4. **Accept on fresh seeds**: the winner's campaign of ``acceptance_samples`` on a seed neither tuning nor
+   selection used (the figure to believe); then the generated C, its validation, the firmware check on the
+   emulated Cortex-M4F (when the toolchain is installed) and the campaign report are written to ``out``.
+
+Tuning (the search's two stages), selection (tune's validation on the rig's seed) and acceptance (this
+module's campaign) run on disjoint seeds; :class:`DesignReport` names each.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from underact.derive.errors import ModelError
+from underact.derive.model import DerivedModel, Model
+from underact.derive.spec import JointType
+
+ENCODER_COUNTS = 8192  # the typical rig's encoders [counts per turn]
+LINEAR_ENCODER_STEP = 1e-5  # [m] the typical rig's linear encoders
+COULOMB_FRACTION = 0.01  # the typical rig's joint Coulomb friction, as a fraction of the torque limit
+ACCEPTANCE_SEED_OFFSET = 5000  # acceptance runs on the rig's seed + this (tune: + 1000, + 2000; selection: + 0)
+RIG_SEED = 11
+RELATIVE_BY_UNIT = {"kg": 0.2, "kg*m^2": 0.2, "m": 0.1, "": 0.1}
+"""The typical rig's relative ± per parameter unit: masses and inertias ±20 %, lengths (COM positions) ±10 %,
+parameters the model gives without a unit ±10 %; every other unit (g, damping coefficients) exact."""
+
+
+class Family(enum.Enum):
+    """The designed family: the discrete LQR with a state observer, or the hybrid swing-up/catch/balance."""
+
+    DLQR = "dlqr"
+    HYBRID = "hybrid"
+
+
+@dataclass(frozen=True)
+class Feasibility:
+    """Whether (q*, 0) can be held: controllability rank of the linearization (of 2n), holding torque u* (m,)
+    against the limit u_max [N·m or N]; ``reason`` says why not (None: it can)."""
+
+    rank: int
+    states: int
+    holding_torque: tuple[float, ...]
+    u_max: float
+    unstable_modes: int
+
+    @property
+    def reason(self) -> str | None:
+        if self.rank < self.states:
+            return (
+                f"the linearization at the set point is not controllable (rank {self.rank} of {self.states}): no "
+                "controller holds it from small deviations"
+            )
+        worst = max((abs(u) for u in self.holding_torque), default=0.0)
+        if worst >= self.u_max:
+            return f"holding the set point needs |u| = {worst:.4g}, at or above the torque limit {self.u_max:.4g}"
+        return None
+
+
+@dataclass
+class DesignReport:
+    """What ``design`` did: feasibility, the family and why, the rig, tuning / selection / acceptance figures
+    (each with its seeds) and the files written."""
+
+    model: str
+    set_point: dict[str, float]
+    feasibility: Feasibility
+    family: Family | None = None
+    why: str = ""
+    rig: dict[str, Any] = field(default_factory=dict)
+    tuning: dict[str, Any] | None = None
+    acceptance: dict[str, Any] | None = None
+    files: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def verdict(self) -> str:
+        if self.feasibility.reason is not None:
+            return f"cannot be held: {self.feasibility.reason}"
+        if self.acceptance is None:
+            return "not accepted (no acceptance campaign ran)"
+        rate = self.acceptance["success_rate"]
+        return f"{self.family.value if self.family else '?'}: {rate:.1%} on the acceptance campaign" + (
+            "" if rate >= 0.99 else " — below 99 %"
+        )
+
+    def as_dict(self) -> dict[str, Any]:
+        f = self.feasibility
+        return {
+            "writer": "underact design",
+            "model": self.model,
+            "set_point": self.set_point,
+            "feasibility": {
+                "controllability_rank": f.rank,
+                "states": f.states,
+                "holding_torque": list(f.holding_torque),
+                "u_max": f.u_max,
+                "unstable_modes": f.unstable_modes,
+                "reason": f.reason,
+            },
+            "family": self.family.value if self.family else None,
+            "why": self.why,
+            "rig": self.rig,
+            "tuning": self.tuning,
+            "acceptance": self.acceptance,
+            "verdict": self.verdict,
+            "files": self.files,
+            "notes": self.notes,
+        }
+
+
+def feasibility(model: Model, point: list[float], u_max: float) -> Feasibility:
+    """The controllability rank and holding torque at (``point``, 0) (module docstring, step 1)."""
+    import control
+
+    from underact.derive.controllers.lqr import _check_equilibrium
+    from underact.derive.numeric import linearization
+
+    _check_equilibrium(model, point)
+    A, B, u_eq = linearization(model, point)
+    rank = int(np.linalg.matrix_rank(control.ctrb(A, B)))
+    unstable = int(np.sum(np.linalg.eigvals(A).real > 1e-9))
+    return Feasibility(rank, A.shape[0], tuple(float(u) for u in np.atleast_1d(u_eq)), u_max, unstable)
+
+
+def rest_state(model: DerivedModel, point: list[float]) -> list[float]:
+    """Where the passive joints hang with the actuated ones at ``point``: the minimum of the potential energy
+    over the passive coordinates (scipy, from the set point and from each passive angle turned by π)."""
+    import sympy as sp
+    from scipy.optimize import minimize
+
+    V = sp.lambdify(model.coordinates, model.V.xreplace(dict(model.parameter_values())), "numpy")
+    passive = list(model.passive)
+
+    def energy(z: np.ndarray) -> float:
+        q = list(point)
+        for i, v in zip(passive, z):
+            q[i] = float(v)
+        return float(V(*q))
+
+    starts = [np.array([point[i] for i in passive])]
+    for k, i in enumerate(passive):
+        if model.joint_types[i] is JointType.REVOLUTE:
+            turned = starts[0].copy()
+            turned[k] += math.pi
+            starts.append(turned)
+    best = min((minimize(energy, s, method="BFGS") for s in starts), key=lambda r: float(r.fun))
+    q = list(point)
+    for i, v in zip(passive, best.x):
+        q[i] = float(v)
+    return q
+
+
+def choose_family(
+    model: Model, point: list[float], u_max: float, Ts: float, delay: int
+) -> tuple[Family, str, list[float]]:
+    """(family, why, rest state) by the rule of the module docstring (step 2)."""
+    from underact.derive.controllers.hybrid import saturation_level
+    from underact.derive.controllers.law import DiscreteLQRSettings
+    from underact.derive.controllers.lqr import dlqr
+
+    law = dlqr(model, point, Ts, delay, None, None, u_max)
+    settings = law.settings
+    assert isinstance(settings, DiscreteLQRSettings)
+    S = np.array(settings.cost_to_go, float)
+    n2 = 2 * model.n
+    K = np.array([[law.gains[f"K_{i + 1}_{j + 1}"] for j in range(n2)] for i in range(model.m)])
+    rho_sat = saturation_level(K, S[:n2, :n2], u_max)
+    if not model.passive or not isinstance(model, DerivedModel):
+        return Family.DLQR, "the model has no passive joint or no closed form: the balance law alone", list(point)
+    rest = rest_state(model, point)
+    e = np.array([_wrapped(r - p, t) for r, p, t in zip(rest, point, model.joint_types)] + [0.0] * model.n)
+    cost = float(e @ S[:n2, :n2] @ e)
+    if cost <= rho_sat:
+        why = f"the rest state lies inside the DLQR's saturation-free level (x̃ᵀSx̃ = {cost:.3g} ≤ ρ_sat {rho_sat:.3g})"
+        return Family.DLQR, why, rest
+    why = (
+        f"the rest state {[round(v, 4) for v in rest]} lies outside the DLQR's saturation-free level "
+        f"(x̃ᵀSx̃ = {cost:.3g} > ρ_sat {rho_sat:.3g}): a swing-up brings it there"
+    )
+    return Family.HYBRID, why, rest
+
+
+def _wrapped(d: float, joint: JointType) -> float:
+    return math.atan2(math.sin(d), math.cos(d)) if joint is JointType.REVOLUTE else d
+
+
+def typical_rig(model: Model, u_max: float, success_band: float = 0.05, within: float = 6.0) -> dict[str, Any]:
+    """The typical rig as a ``[campaign]`` table: parameters ± by unit (:data:`RELATIVE_BY_UNIT`), 8192-count
+    encoders (10 µm on prismatic joints), 1 kHz, one sample of delay, Coulomb friction 1 % of the torque limit
+    on every joint; success: every coordinate within ``success_band`` [rad or m] from ``within`` [s] for 1 s."""
+    parameters = {}
+    for p in model.parameter_symbols:
+        unit = model.parameter_units.get(str(p), "")
+        rel = RELATIVE_BY_UNIT.get(unit.replace(" ", ""))
+        if rel is not None and float(model.parameter_values()[p]) != 0:
+            parameters[str(p)] = rel
+    coords = [str(q) for q in model.coordinates]
+    steps = {
+        c: (2 * math.pi / ENCODER_COUNTS if t is JointType.REVOLUTE else LINEAR_ENCODER_STEP)
+        for c, t in zip(coords, model.joint_types)
+    }
+    return {
+        "samples": 1000,
+        "seed": RIG_SEED,
+        "parameters": parameters,
+        "sample_rate_hz": 1000.0,
+        "delay_steps": 1,
+        "sensor": {"quantization": steps},
+        "plant": {"friction": {c: {"coulomb": COULOMB_FRACTION * u_max} for c in coords}},
+        "success": {"band": dict.fromkeys(coords, success_band), "within": within, "hold": 1.0},
+    }
+
+
+def scenario_data(
+    model: Model,
+    model_source: str,
+    family: Family,
+    point: list[float],
+    rest: list[float],
+    u_max: float,
+    rig: Mapping[str, Any],
+) -> dict[str, Any]:
+    """The scenario ``underact tune`` and ``campaign`` run: the model, the set point, the start (the rest
+    state for a swing-up, the set point otherwise, at rest; the rig's initial_state ranges apply), the family's
+    table and the rig."""
+    coords = [str(q) for q in model.coordinates]
+    Ts = 1.0 / float(rig.get("sample_rate_hz", 1000.0))
+    delay = int(rig.get("delay_steps", 0))
+    start = rest if family is Family.HYBRID else point
+    steps = rig.get("sensor", {}).get("quantization", {})
+    if family is Family.HYBRID:
+        controller: dict[str, Any] = {"type": "hybrid", "u_max": u_max, "Ts": Ts, "delay_steps": delay}
+    else:
+        noise = max((float(v) for v in steps.values()), default=1e-4) / math.sqrt(12) or 1e-5
+        controller = {
+            "type": "dlqr",
+            "u_max": u_max,
+            "Ts": Ts,
+            "delay_steps": delay,
+            "observer": {"measurement_noise": noise, "process_torque": COULOMB_FRACTION * u_max},
+        }
+    within = float(rig.get("success", {}).get("within", 6.0))
+    velocities = [str(v) for v in model.velocities]
+    return {
+        "name": f"design-{model.name}",
+        "model": model_source,
+        "t_final": within + 2.0,
+        "set_point": dict(zip(coords, point)),
+        "initial_state": {**dict(zip(coords, start)), **dict.fromkeys(velocities, 0.0)},
+        "controller": controller,
+        "campaign": dict(rig),
+    }
+
+
+def design(
+    model: Model,
+    set_point: str,
+    out: Path,
+    *,
+    model_source: str,
+    u_max: float | None = None,
+    rig: Mapping[str, Any] | None = None,
+    candidates: int = 12,
+    samples: int = 100,
+    acceptance_samples: int = 1000,
+    say: Callable[[str], None] = lambda text: None,
+) -> DesignReport:
+    """Design, tune, accept and emit a controller for ``model`` at its named ``set_point`` (module docstring).
+
+    Parameters
+    ----------
+    model : from :func:`underact.load`; model_source : the name or file a scenario names it by.
+    out : the folder for scenario.toml, design.json, the tuning search, the C, the firmware check, the report.
+    u_max : the actuator limit [N·m or N] (default: the rig's ``u_max``).
+    rig : a ``[campaign]`` table (default :func:`typical_rig`).
+    candidates, samples : the search's size (tune's stage 1); acceptance_samples : the acceptance campaign's.
+    say : hears each step's line (the CLI prints them).
+    """
+    limit = u_max if u_max is not None else (rig or {}).get("u_max")
+    if limit is None or not (float(limit) > 0 and math.isfinite(float(limit))):
+        raise ModelError(
+            "a design needs the actuator's torque limit",
+            field="--u-max",
+            value=limit,
+            hint="give --u-max N·m (or u_max in the rig's [campaign] table)",
+        )
+    limit = float(limit)
+    point = [float(v) for v in model.point(set_point)]
+    names = [str(q) for q in model.coordinates]
+    report = DesignReport(model.name, dict(zip(names, point)), feasibility(model, point, limit))
+    if report.feasibility.reason is not None:
+        say(f"{model.name} at {set_point}: {report.verdict}")
+        return report
+    table = dict(rig) if rig is not None else typical_rig(model, limit)
+    Ts, delay = 1.0 / float(table.get("sample_rate_hz", 1000.0)), int(table.get("delay_steps", 0))
+    family, why, rest = choose_family(model, point, limit, Ts, delay)
+    report.family, report.why, report.rig = family, why, table
+    say(f"{model.name} at {set_point}: {family.value} — {why}")
+    from underact.verify.design_run import accept_and_emit, tune_on_rig
+
+    data = scenario_data(model, model_source, family, point, rest, limit, table)
+    tuned = tune_on_rig(report, data, out, candidates, samples, say)
+    accept_and_emit(report, tuned, out, acceptance_samples, say)
+    return report
