@@ -56,7 +56,7 @@ def test_every_reference_a_profile_can_name_has_its_code(tmp_path: Path) -> None
 
     for member in DynamicsReference:
         assert (member in DYNAMICS_REFERENCES or member in LOOP_REFERENCES) == (member is not DynamicsReference.NONE)
-    path = tmp_path / "energy_cart.toml"
+    path = tmp_path / "energy_wheel.toml"
     path.write_text(ENERGY_CART)
     energy_model = ua.load(path, cache=False)
     assert energy_model.profile.reference is DynamicsReference.NONE
@@ -64,24 +64,24 @@ def test_every_reference_a_profile_can_name_has_its_code(tmp_path: Path) -> None
         reference_for(energy_model)
 
 
-ENERGY_CART = """name = "energy_cart"
+ENERGY_CART = """name = "energy_wheel"
 kind = "energy"
-actuated = ["x"]
+actuated = ["wheel"]
 
 [parameters]
-M = 1.0
-m = 0.2
-l = 0.5
+J = 0.01
+j = 0.002
+m = 0.3
+l = 0.2
 g = 9.81
 
 [[coordinates]]
-name = "x"
-type = "prismatic"
+name = "body"
 
 [[coordinates]]
-name = "theta"
+name = "wheel"
 
 [energy]
-kinetic = "(M + m)/2*x_dot**2 + m*l*cos(theta)*x_dot*theta_dot + m*l**2/2*theta_dot**2"
-potential = "m*g*l*cos(theta)"
+kinetic = "J/2*body_dot**2 + j/2*(body_dot + wheel_dot)**2"
+potential = "m*g*l*cos(body)"
 """
