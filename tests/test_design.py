@@ -106,3 +106,25 @@ def test_the_command_designs_a_model_file_end_to_end(tmp_path: Path) -> None:
     assert report["acceptance"]["samples"] == 100
     assert (out / "c" / "manifest.json").is_file() and (out / "campaign" / "report.html").is_file()
     assert any("validation passed" in n for n in report["notes"]), report["notes"]
+
+
+def test_model_scaled_swing_up_gains_swing_the_rotary_pendulum_up_and_catch_it() -> None:
+    """The passive-shaping gains scaled from the model (no tuning) bring the corpus's rotary pendulum from 0.05 rad
+    off its bottom to its upright and the catch holds it there (no friction, exact state): the design's starting
+    point works where the table's fixed defaults (k_E = 5) leave the energy unchanged."""
+    from underact.verify.design import scaled_swing, swing_scales
+
+    model = ua.load(CORPUS / "rotary_pendulum.toml")
+    up = list(model.point("upright"))
+    rest = rest_state(model, up)
+    swing = scaled_swing(swing_scales(model, up, rest), 0.5, "passive")
+    coords, vels = [str(q) for q in model.coordinates], [str(v) for v in model.velocities]
+    catch = {**{c: swing["catch_box_angle"] for c in coords}, **{v: swing["catch_box_velocity"] for v in vels}}
+    law = ua.controller(
+        model, "hybrid", set_point="upright", u_max=0.5, energy="passive", gains=swing["gains"], catch=catch
+    )
+    x0 = [rest[0], rest[1] - 0.05, 0.0, 0.0]
+    run = ua.simulate(model, law, x0=x0, t_final=6.0)
+    error = np.arctan2(np.sin(run.q[-1] - np.array(up)), np.cos(run.q[-1] - np.array(up)))
+    assert np.all(np.abs(error) < 0.05), error
+    assert run.c[-1, 0] == 1.0  # balancing (mode 1) at the end

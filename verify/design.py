@@ -38,6 +38,8 @@ LINEAR_ENCODER_STEP = 1e-5  # [m] the typical rig's linear encoders
 COULOMB_FRACTION = 0.01  # the typical rig's joint Coulomb friction, as a fraction of the torque limit
 ACCEPTANCE_SEED_OFFSET = 5000  # acceptance runs on the rig's seed + this (tune: + 1000, + 2000; selection: + 0)
 RIG_SEED = 11
+START_ANGLE = 0.05  # [rad or m] a rig without initial_state ranges starts within ± this of the start …
+START_VELOCITY = 0.1  # [rad/s or m/s] … moving at up to this
 RELATIVE_BY_UNIT = {"kg": 0.2, "kg*m^2": 0.2, "m": 0.1, "": 0.1}
 """The typical rig's relative ± per parameter unit: masses and inertias ±20 %, lengths (COM positions) ±10 %,
 parameters the model gives without a unit ±10 %; every other unit (g, damping coefficients) exact."""
@@ -198,6 +200,57 @@ def choose_family(
     return Family.HYBRID, why, rest
 
 
+@dataclass(frozen=True)
+class SwingScales:
+    """The scales a swing-up's gains come from: the energy to pump ΔE [J] (V at the set point minus V at rest),
+    the passive joint's small-swing frequency ω_p [rad/s] at rest, the coupling H_pa and the actuated joint's
+    reduced inertia H̄_aa = H_aa − H_ap²/H_pp there."""
+
+    energy_gap: float
+    omega_p: float
+    h_pa: float
+    h_aa_reduced: float
+
+
+def swing_scales(model: DerivedModel, point: list[float], rest: list[float]) -> SwingScales:
+    """:class:`SwingScales` of ``model`` swinging from ``rest`` to ``point`` (one actuated, one passive joint)."""
+    import sympy as sp
+
+    values = dict(model.parameter_values())
+    a, p = model.actuated[0], model.passive[0]
+    at_rest = {**values, **dict(zip(model.coordinates, rest))}
+    H = np.array(model.H.xreplace(at_rest).evalf(), float)
+    V = model.V.xreplace(values)
+    gap = abs(float(V.xreplace(dict(zip(model.coordinates, point)))) - float(V.xreplace(at_rest)))
+    stiffness = abs(float(sp.diff(V, model.coordinates[p], 2).xreplace(at_rest)))
+    return SwingScales(gap, math.sqrt(stiffness / H[p, p]), float(H[p, a]), float(H[a, a] - H[a, p] ** 2 / H[p, p]))
+
+
+def scaled_swing(scales: SwingScales, u_max: float, shaping: str) -> dict[str, Any]:
+    """A hybrid table's swing-up gains and catch box from the model's scales, for energy shaping ``shaping``
+    ("passive": pumping through the PFL's acceleration, "total": through −k_E Ẽ q_a').
+
+    passive: k_E = 4 a₀ / (ΔE |H_pa| ω_p) with a₀ = u_max / H̄_aa (the energy term asks about the acceleration
+    the limit gives at the start), a posture loop of ω_p / 4 (kp = ω², kd = ω); total: k_E = 10 u_max / (ΔE ω_p),
+    a posture loop of 3 ω_p (kp = ω², kd = 0.7 ω). Energy target 1 % of ΔE; catch box 0.15 rad on the angles and
+    0.2 ω_p on the velocities. (The factors were fitted by hand on the corpus's rotary pendulum and checked
+    against the tuned built-in designs: Furuta k_E 3.0e6 against its tuned 6.1e6, acrobot 4.5 against 5,
+    vertical Pendubot 79 against 472 — a starting point for the search, not a tuned design.)"""
+    w = scales.omega_p
+    if shaping == "passive":
+        k_energy = 4 * (u_max / scales.h_aa_reduced) / (scales.energy_gap * abs(scales.h_pa) * w)
+        wa, kd = w / 4, w / 4
+    else:
+        k_energy = 10 * u_max / (scales.energy_gap * w)
+        wa, kd = 3 * w, 0.7 * 3 * w
+    return {
+        "energy": shaping,
+        "gains": {"k_energy": k_energy, "kp": wa**2, "kd": kd, "energy_target": 0.01 * scales.energy_gap},
+        "catch_box_angle": 0.15,
+        "catch_box_velocity": 0.2 * w,
+    }
+
+
 def _wrapped(d: float, joint: JointType) -> float:
     return math.atan2(math.sin(d), math.cos(d)) if joint is JointType.REVOLUTE else d
 
@@ -237,10 +290,11 @@ def scenario_data(
     rest: list[float],
     u_max: float,
     rig: Mapping[str, Any],
+    swing: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """The scenario ``underact tune`` and ``campaign`` run: the model, the set point, the start (the rest
-    state for a swing-up, the set point otherwise, at rest; the rig's initial_state ranges apply), the family's
-    table and the rig."""
+    """The scenario ``underact tune`` and ``campaign`` run: the model, the set point, the start (the rest state
+    for a swing-up, the set point otherwise, at rest; the rig's initial_state ranges apply), the family's table
+    (a hybrid's swing-up gains, shaping and catch box from ``swing``, :func:`scaled_swing`) and the rig."""
     coords = [str(q) for q in model.coordinates]
     Ts = 1.0 / float(rig.get("sample_rate_hz", 1000.0))
     delay = int(rig.get("delay_steps", 0))
@@ -248,6 +302,13 @@ def scenario_data(
     steps = rig.get("sensor", {}).get("quantization", {})
     if family is Family.HYBRID:
         controller: dict[str, Any] = {"type": "hybrid", "u_max": u_max, "Ts": Ts, "delay_steps": delay}
+        if swing is not None:
+            controller["energy"] = swing["energy"]
+            controller["gains"] = dict(swing["gains"])
+            controller["catch"] = {
+                **dict.fromkeys(coords, swing["catch_box_angle"]),
+                **{str(v): swing["catch_box_velocity"] for v in model.velocities},
+            }
     else:
         noise = max((float(v) for v in steps.values()), default=1e-4) / math.sqrt(12) or 1e-5
         controller = {
@@ -259,6 +320,12 @@ def scenario_data(
         }
     within = float(rig.get("success", {}).get("within", 6.0))
     velocities = [str(v) for v in model.velocities]
+    campaign = dict(rig)
+    if "initial_state" not in campaign:  # moving starts around the start (a swing-up cannot pump from exact rest)
+        campaign["initial_state"] = {
+            **{c: [v - START_ANGLE, v + START_ANGLE] for c, v in zip(coords, start)},
+            **{v: [-START_VELOCITY, START_VELOCITY] for v in velocities},
+        }
     return {
         "name": f"design-{model.name}",
         "model": model_source,
@@ -266,7 +333,7 @@ def scenario_data(
         "set_point": dict(zip(coords, point)),
         "initial_state": {**dict(zip(coords, start)), **dict.fromkeys(velocities, 0.0)},
         "controller": controller,
-        "campaign": dict(rig),
+        "campaign": campaign,
     }
 
 
@@ -316,7 +383,18 @@ def design(
     say(f"{model.name} at {set_point}: {family.value} — {why}")
     from underact.verify.design_run import accept_and_emit, tune_on_rig
 
-    data = scenario_data(model, model_source, family, point, rest, limit, table)
+    if family is Family.HYBRID:
+        from underact.verify.design_run import choose_shaping
+
+        assert isinstance(model, DerivedModel)
+        scales = swing_scales(model, point, rest)
+        shapings = {s: scaled_swing(scales, limit, s) for s in ("passive", "total")}
+        variants = {
+            s: scenario_data(model, model_source, family, point, rest, limit, table, w) for s, w in shapings.items()
+        }
+        data = choose_shaping(report, variants, out, samples, say)
+    else:
+        data = scenario_data(model, model_source, family, point, rest, limit, table)
     tuned = tune_on_rig(report, data, out, candidates, samples, say)
     accept_and_emit(report, tuned, out, acceptance_samples, say)
     return report

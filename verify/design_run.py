@@ -32,6 +32,33 @@ def write_scenario(data: Mapping[str, Any], path: Path, comment: str) -> Path:
     return path
 
 
+def choose_shaping(
+    report: DesignReport, variants: Mapping[str, dict[str, Any]], out: Path, samples: int, say: Callable[[str], None]
+) -> dict[str, Any]:
+    """The hybrid scenario whose energy shaping (model-scaled gains, verify.design.scaled_swing) succeeds most
+    often on ``samples`` of the first tuning seed (part of tuning: the selection and acceptance seeds stay
+    unseen)."""
+    from underact.verify.campaign.run import run_campaign
+    from underact.verify.campaign.spec import campaign_setup_data
+    from underact.verify.campaign.tune import TUNING_SEED_OFFSETS
+
+    rates: dict[str, float] = {}
+    for shaping, data in variants.items():
+        seed = int(data["campaign"].get("seed", 0)) + TUNING_SEED_OFFSETS[0]
+        scenario = write_scenario(data, out / "scenario.toml", f"energy shaping {shaping}, before tuning")
+        setup = campaign_setup_data(data, str(scenario), samples=samples, seed=seed)
+        result = run_campaign(setup, progress=False)
+        rates[shaping] = result.success_rate
+        say(f"swing-up with {shaping} energy shaping (model-scaled gains): {result.successes}/{samples} (seed {seed})")
+    best = max(rates, key=lambda s: rates[s])
+    report.notes.append(
+        "energy shaping chosen on the first tuning seed: "
+        + ", ".join(f"{s} {r:.0%}" for s, r in rates.items())
+        + f" -> {best}"
+    )
+    return dict(variants[best])
+
+
 def tune_on_rig(
     report: DesignReport, data: dict[str, Any], out: Path, candidates: int, samples: int, say: Callable[[str], None]
 ) -> dict[str, Any]:
