@@ -119,7 +119,7 @@ def test_model_scaled_swing_up_gains_swing_the_rotary_pendulum_up_and_catch_it()
     rest = rest_state(model, up)
     swing = scaled_swing(swing_scales(model, up, rest), 0.5, "passive")
     coords, vels = [str(q) for q in model.coordinates], [str(v) for v in model.velocities]
-    catch = {**{c: swing["catch_box_angle"] for c in coords}, **{v: swing["catch_box_velocity"] for v in vels}}
+    catch = {**dict.fromkeys(coords, swing["catch_box_angle"]), **dict.fromkeys(vels, swing["catch_box_velocity"])}
     law = ua.controller(
         model, "hybrid", set_point="upright", u_max=0.5, energy="passive", gains=swing["gains"], catch=catch
     )
