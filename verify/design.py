@@ -233,9 +233,12 @@ def scaled_swing(scales: SwingScales, u_max: float, shaping: str) -> dict[str, A
     passive: k_E = 4 a₀ / (ΔE |H_pa| ω_p) with a₀ = u_max / H̄_aa (the energy term asks about the acceleration
     the limit gives at the start), a posture loop of ω_p / 4 (kp = ω², kd = ω); total: k_E = 10 u_max / (ΔE ω_p),
     a posture loop of 3 ω_p (kp = ω², kd = 0.7 ω). Energy target 1 % of ΔE; catch box 0.15 rad on the angles and
-    0.2 ω_p on the velocities. (The factors were fitted by hand on the corpus's rotary pendulum and checked
-    against the tuned built-in designs: Furuta k_E 3.0e6 against its tuned 6.1e6, acrobot 4.5 against 5,
-    vertical Pendubot 79 against 472 — a starting point for the search, not a tuned design.)"""
+    0.2 ω_p on the velocities; once caught, a stiffer loop (Q 100 on the actuated angles, 10 on the passive ones,
+    0.1 on the velocities, R = 30 (0.5 N·m / u_max)²) that joint friction does not hold off the band (the
+    catch's R is raised for the box, which leaves the actuated joint soft). (The factors were fitted by hand on
+    the corpus's rotary pendulum and checked against the tuned built-in designs: Furuta k_E 3.0e6 against its
+    tuned 6.1e6, acrobot 4.5 against 5, vertical Pendubot 79 against 472 — a starting point for the search, not
+    a tuned design.)"""
     w = scales.omega_p
     if shaping == "passive":
         k_energy = 4 * (u_max / scales.h_aa_reduced) / (scales.energy_gap * abs(scales.h_pa) * w)
@@ -248,6 +251,7 @@ def scaled_swing(scales: SwingScales, u_max: float, shaping: str) -> dict[str, A
         "gains": {"k_energy": k_energy, "kp": wa**2, "kd": kd, "energy_target": 0.01 * scales.energy_gap},
         "catch_box_angle": 0.15,
         "catch_box_velocity": 0.2 * w,
+        "tight_r_weight": 30.0 * (0.5 / u_max) ** 2,
     }
 
 
@@ -309,6 +313,10 @@ def scenario_data(
                 **dict.fromkeys(coords, swing["catch_box_angle"]),
                 **{str(v): swing["catch_box_velocity"] for v in model.velocities},
             }
+            actuated = set(model.actuated)
+            tight = [100.0 if i in actuated else 10.0 for i in range(model.n)] + [0.1] * model.n
+            controller["tight_q_weights"] = tight
+            controller["tight_r_weight"] = swing["tight_r_weight"]
     else:
         noise = max((float(v) for v in steps.values()), default=1e-4) / math.sqrt(12) or 1e-5
         controller = {
