@@ -152,6 +152,21 @@ class Generated:
     manifest: dict[str, Any]
 
 
+def model_parts(model: Model) -> list[str]:
+    """What the generated kernels read of a model, as text: its equations (or its recursive spec), friction and
+    parameter values — hashed into the inputs hash and compared by a pinned regeneration."""
+    return [
+        # as mutable matrices: the hash (and so the generated text) does not depend on the matrices' class
+        *(
+            [sp.srepr(sp.Matrix(model.H)), sp.srepr(sp.Matrix(model.C)), sp.srepr(sp.Matrix(model.G))]
+            if isinstance(model, DerivedModel)
+            else ["recursive", model.source.fingerprint()]
+        ),
+        sp.srepr(sp.Matrix(model.F)),
+        json.dumps(sorted((str(k), v) for k, v in model.parameters.items())),
+    ]
+
+
 def _inputs_hash(model: Model, laws: list[ControllerLaw], options: dict[str, Any]) -> str:
     from underact.derive.version import __version__
 
@@ -162,14 +177,7 @@ def _inputs_hash(model: Model, laws: list[ControllerLaw], options: dict[str, Any
         f"casadi={CASADI_VERSION}",
         f"sympy={sp.__version__}",
         json.dumps(options, sort_keys=True),
-        *(
-            # as mutable matrices: the hash (and so the generated text) does not depend on the matrices' class
-            [sp.srepr(sp.Matrix(model.H)), sp.srepr(sp.Matrix(model.C)), sp.srepr(sp.Matrix(model.G))]
-            if isinstance(model, DerivedModel)
-            else ["recursive", model.source.fingerprint()]
-        ),
-        sp.srepr(sp.Matrix(model.F)),
-        json.dumps(sorted((str(k), v) for k, v in model.parameters.items())),
+        *model_parts(model),
     ]
     for law in laws:
         parts += [

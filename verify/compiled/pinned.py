@@ -104,16 +104,10 @@ def _spec(
 
 
 def model_fingerprint(model: Model) -> str:
-    """A digest of the model's equations, friction and parameter values (what its generated kernels read)."""
-    import sympy as sp
+    """A digest of what the model's generated kernels read (derive.codegen.generate.model_parts)."""
+    from underact.derive.codegen.generate import model_parts
 
-    parts = (
-        [sp.srepr(sp.Matrix(model.H)), sp.srepr(sp.Matrix(model.C)), sp.srepr(sp.Matrix(model.G))]
-        if isinstance(model, DerivedModel)
-        else [model.source.fingerprint()]
-    )
-    parts += [sp.srepr(sp.Matrix(model.F)), json.dumps(sorted((str(k), v) for k, v in model.parameters.items()))]
-    return hashlib.sha256("\0".join(parts).encode()).hexdigest()
+    return hashlib.sha256("\0".join(model_parts(model)).encode()).hexdigest()
 
 
 def law_numbers(law: ControllerLaw) -> dict[str, Any]:
