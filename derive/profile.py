@@ -293,7 +293,7 @@ class EmitHybrid:
                 "this model's profile has no hybrid design",
                 field="--controller",
                 value=self.name,
-                hint='a scenario can give one: [controller] type = "hybrid" with u_max (see the README)',
+                hint='a scenario can give one: [controller] type = "hybrid" with u_max (docs/campaigns.md)',
             )
         design = profile.hybrid
         if design.parameter_set is not None and model.parameter_set != design.parameter_set:

@@ -75,7 +75,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             traceback.print_exc()
         print(
             f"underact: error: the input needs more {'memory' if isinstance(err, MemoryError) else 'recursion'} than "
-            "underact allows; simplify it (see the README's limits), or rerun with --debug and report it",
+            "underact allows; simplify it (docs/commands.md, limits), or rerun with --debug and report it",
             file=sys.stderr,
         )
         return 3

@@ -164,7 +164,7 @@ def campaign_setup_data(
         raise ModelError(
             "scenario has no [campaign] table",
             source=source,
-            hint="add [campaign] with samples, parameters, initial_state, sensor and success (see the README)",
+            hint="add [campaign] with samples, parameters, initial_state, sensor and success (docs/campaigns.md)",
         )
     if checked.controller is None and law is None:
         raise ModelError(

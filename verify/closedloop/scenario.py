@@ -402,7 +402,7 @@ def _setup(
         if law is None:
             if table is None:
                 raise ModelError(
-                    "the scenario has no [controller]", field="controller", hint="add one (see the README)"
+                    "the scenario has no [controller]", field="controller", hint="add one (docs/campaigns.md)"
                 )
             law = table.build(model, set_point)
         c0 = law.initial_state(dict(getattr(table, "initial_state", None) or {}))

@@ -144,7 +144,7 @@ class PlantTable(Table):
 
 
 class CampaignTable(Table):
-    """``[campaign]``: the uncertainty a controller is judged under (see the README's campaign section)."""
+    """``[campaign]``: the uncertainty a controller is judged under (docs/campaigns.md)."""
 
     samples: Annotated[int, Field(ge=1, le=1_000_000)] = 100
     seed: Annotated[int, Field(ge=0, le=2**63 - 1)] = 0
@@ -169,7 +169,7 @@ class CampaignTable(Table):
 
 
 class ScenarioFile(Table):
-    """A scenario file (see the README's scenario table)."""
+    """A scenario file (docs/commands.md, docs/campaigns.md)."""
 
     name: Name | None = None
     description: Text = ""

@@ -51,7 +51,10 @@ def _rig(path: str | None) -> dict[str, Any] | None:
     table = data.get("campaign")
     if not isinstance(table, dict):
         raise ModelError(
-            "a rig file holds a [campaign] table", source=path, field="campaign", hint="see the README's campaigns"
+            "a rig file holds a [campaign] table",
+            source=path,
+            field="campaign",
+            hint="docs/campaigns.md describes the table",
         )
     return table
 
