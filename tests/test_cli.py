@@ -258,3 +258,15 @@ def test_a_defect_is_reported_in_one_line(monkeypatch: pytest.MonkeyPatch, capsy
     assert err.startswith("underact: internal error: ZeroDivisionError: a bug") and "Traceback" not in err
     with pytest.raises(ZeroDivisionError):
         main(["--debug", "models"])
+
+
+def test_a_command_run_in_process_leaves_the_address_space_limit_as_it_was(capsys) -> None:  # type: ignore[no-untyped-def]
+    """main() caps RLIMIT_AS for its command and restores it after: a test or notebook that runs commands in its
+    own process is not left capped (AddressSanitizer children then failed to map their shadow memory)."""
+    import resource
+
+    from underact.verify.cli import main
+
+    before = resource.getrlimit(resource.RLIMIT_AS)
+    assert main(["models"]) == 0
+    assert resource.getrlimit(resource.RLIMIT_AS) == before

@@ -41,9 +41,11 @@ def build_parser() -> argparse.ArgumentParser:
 MEMORY_LIMIT_GIB = 8.0  # address space of a command (and the compilers it runs); UNDERACT_MEMORY_GIB overrides
 
 
-def limit_memory() -> None:
+def limit_memory() -> tuple[int, int]:
     """Cap the address space so that an input that slipped past the limits ends in MemoryError, not a swapping
-    machine. Only lowers an unlimited soft limit; UNDERACT_MEMORY_GIB=0 leaves it alone."""
+    machine. Only lowers an unlimited soft limit; UNDERACT_MEMORY_GIB=0 leaves it alone. Returns the limits it
+    found, for :func:`main` to restore (a caller running commands in its own process, a test or a notebook, is
+    not left capped: AddressSanitizer's shadow memory alone needs more)."""
     import os
     import resource
 
@@ -52,6 +54,7 @@ def limit_memory() -> None:
     if gib > 0 and soft == resource.RLIM_INFINITY:
         cap = int(gib * 2**30)
         resource.setrlimit(resource.RLIMIT_AS, (cap if hard == resource.RLIM_INFINITY else min(cap, hard), hard))
+    return soft, hard
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -59,7 +62,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     3 (a defect of underact: one line, the traceback with --debug), 130 (interrupted)."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    limit_memory()
+    previous = limit_memory()
     try:
         return int(args.func(args))
     except UnderactError as err:
@@ -88,6 +91,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 3
+    finally:
+        import resource
+
+        resource.setrlimit(resource.RLIMIT_AS, previous)
 
 
 def run() -> None:
