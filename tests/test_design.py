@@ -70,7 +70,8 @@ def test_the_typical_rig_perturbs_by_unit_and_models_the_sensors_and_friction() 
     assert "g" not in rig["parameters"]  # gravity is exact
     assert set(rig["parameters"]) == {n for n, u in units.items() if u != "m/s^2"}
     assert all(math.isclose(v, 2 * math.pi / 8192) for v in rig["sensor"]["quantization"].values())
-    assert all(f["coulomb"] == 0.04 for f in rig["plant"]["friction"].values())  # 1 % of the limit
+    friction = {joint: f["coulomb"] for joint, f in rig["plant"]["friction"].items()}
+    assert friction == {"elbow": 0.04, "shoulder": 0.004}  # 1 % of the limit (the motor), 0.1 % (the bearing)
     assert rig["sample_rate_hz"] == 1000.0 and rig["delay_steps"] == 1
 
 
@@ -128,3 +129,52 @@ def test_model_scaled_swing_up_gains_swing_the_rotary_pendulum_up_and_catch_it()
     error = np.arctan2(np.sin(run.q[-1] - np.array(up)), np.cos(run.q[-1] - np.array(up)))
     assert np.all(np.abs(error) < 0.05), error
     assert run.c[-1, 0] == 1.0  # balancing (mode 1) at the end
+
+
+@pytest.mark.parametrize("kick", [False, True])
+def test_the_breakaway_kick_starts_a_passive_joint_held_by_stiction(kick: bool) -> None:
+    """The corpus's reaction-wheel pendulum has Coulomb friction 2 mN·m on its pendulum bearing: 4 mrad off its
+    bottom, at rest, gravity (1.6 mN·m) cannot break it away and the swing-up, which pumps through q_p', commands
+    nothing. With the design's breakaway kick the wheel pushes the pendulum off and the swing-up starts (the
+    generated C at 1 kHz on the nominal plant, exact sensors, 4 starts; how often the untuned catch then holds
+    is the campaigns' business, not this test's)."""
+    from underact.verify.design import scaled_swing, swing_scales
+
+    model = ua.load(CORPUS / "reaction_wheel.toml")
+    up = list(model.point("upright"))
+    rest = rest_state(model, up)
+    swing = scaled_swing(swing_scales(model, up, rest), 0.5, "passive")
+    gains = dict(swing["gains"]) if kick else {**swing["gains"], "kick": 0.0}
+    law = ua.controller(model, "hybrid", set_point="upright", u_max=0.5, energy="passive", gains=gains)
+    assert ("kick" in law.gains) is kick
+    rig = {
+        "campaign": {
+            "samples": 4, "seed": 3, "delay_steps": 1,
+            "initial_state": {"pendulum": [rest[0] + 0.003, rest[0] + 0.004], "wheel": [0.0, 0.0]},
+            "success": {"band": {"pendulum": 0.05}, "within": 5.0, "hold": 1.0},
+        }
+    }  # fmt: skip
+    result = ua.campaign(rig, law=law, t_final=6.0)
+    stuck = [abs(o.final_error[0] - math.pi) < 0.005 for o in result.outcomes]
+    if kick:
+        assert result.successes >= 1 and not any(stuck), [o.final_error for o in result.outcomes]
+    else:
+        assert result.success_rate == 0.0 and all(stuck), [o.final_error for o in result.outcomes]
+
+
+def test_the_kick_in_the_generated_c_matches_the_numpy_reference(tmp_path: Path) -> None:
+    """``generate --controller hybrid --setting gains.kick=…`` on a model file, then ``validate``: the hybrid step
+    with the breakaway kick agrees with its independent numpy reference (RNEA gravity, its own sign and fade)."""
+    folder = tmp_path / "c"
+    settings = ["--setting", "u_max=0.5", "--setting", 'energy="passive"']
+    settings += ["--setting", "gains.kick=500.0", "--setting", "gains.kick_speed=0.8"]
+    cmd = [sys.executable, "-m", "underact.verify.cli", "generate", str(CORPUS / "reaction_wheel.toml")]
+    done = subprocess.run(
+        [*cmd, "--out", str(folder), "--controller", "hybrid", *settings], capture_output=True, text=True, check=False
+    )
+    assert done.returncode == 0, done.stderr
+    manifest = json.loads((folder / "manifest.json").read_text())
+    assert manifest["controllers"]["hybrid"]["request"]["settings"]["gains"]["kick"] == 500.0
+    report = ua.validate(folder, samples=300)
+    (step,) = [f for f in report.functions if f.name.endswith("_hybrid_step")]
+    assert step.passed and report.passed, report

@@ -35,11 +35,14 @@ from underact.derive.spec import JointType
 
 ENCODER_COUNTS = 8192  # the typical rig's encoders [counts per turn]
 LINEAR_ENCODER_STEP = 1e-5  # [m] the typical rig's linear encoders
-COULOMB_FRACTION = 0.01  # the typical rig's joint Coulomb friction, as a fraction of the torque limit
+COULOMB_FRACTION = 0.01  # the typical rig's Coulomb friction on the actuated joints, as a fraction of the torque limit
+BEARING_FRACTION = 0.001  # … and on the passive joints (bearings, not gearboxes), as a fraction of the torque limit
 ACCEPTANCE_SEED_OFFSET = 5000  # acceptance runs on the rig's seed + this (tune: + 1000, + 2000; selection: + 0)
 RIG_SEED = 11
 START_ANGLE = 0.05  # [rad or m] a rig without initial_state ranges starts within ± this of the start …
 START_VELOCITY = 0.1  # [rad/s or m/s] … moving at up to this
+KICK_FRACTION = 0.2  # the breakaway kick's acceleration: this fraction of u_max over the reduced inertia H̄_aa
+KICK_ANGLE = 0.1  # [rad] the kick acts while the passive speed is under ω_p × this (a swing smaller than it)
 RELATIVE_BY_UNIT = {"kg": 0.2, "kg*m^2": 0.2, "m": 0.1, "": 0.1}
 """The typical rig's relative ± per parameter unit: masses and inertias ±20 %, lengths (COM positions) ±10 %,
 parameters the model gives without a unit ±10 %; every other unit (g, damping coefficients) exact."""
@@ -204,12 +207,13 @@ def choose_family(
 class SwingScales:
     """The scales a swing-up's gains come from: the energy to pump ΔE [J] (V at the set point minus V at rest),
     the passive joint's small-swing frequency ω_p [rad/s] at rest, the coupling H_pa and the actuated joint's
-    reduced inertia H̄_aa = H_aa − H_ap²/H_pp there."""
+    reduced inertia H̄_aa = H_aa − H_ap²/H_pp there, the passive inertia H_pp there [kg·m² or kg]."""
 
     energy_gap: float
     omega_p: float
     h_pa: float
     h_aa_reduced: float
+    h_pp: float
 
 
 def swing_scales(model: DerivedModel, point: list[float], rest: list[float]) -> SwingScales:
@@ -223,7 +227,8 @@ def swing_scales(model: DerivedModel, point: list[float], rest: list[float]) -> 
     V = model.V.xreplace(values)
     gap = abs(float(V.xreplace(dict(zip(model.coordinates, point)))) - float(V.xreplace(at_rest)))
     stiffness = abs(float(sp.diff(V, model.coordinates[p], 2).xreplace(at_rest)))
-    return SwingScales(gap, math.sqrt(stiffness / H[p, p]), float(H[p, a]), float(H[a, a] - H[a, p] ** 2 / H[p, p]))
+    reduced = float(H[a, a] - H[a, p] ** 2 / H[p, p])
+    return SwingScales(gap, math.sqrt(stiffness / H[p, p]), float(H[p, a]), reduced, float(H[p, p]))
 
 
 def scaled_swing(scales: SwingScales, u_max: float, shaping: str) -> dict[str, Any]:
@@ -233,13 +238,18 @@ def scaled_swing(scales: SwingScales, u_max: float, shaping: str) -> dict[str, A
     passive: k_E = 4 a₀ / (ΔE |H_pa| ω_p) with a₀ = u_max / H̄_aa (the energy term asks about the acceleration
     the limit gives at the start), a posture loop of ω_p / 4 (kp = ω², kd = ω); total: k_E = 10 u_max / (ΔE ω_p),
     a posture loop of 3 ω_p (kp = ω², kd = 0.7 ω). Energy target 1 % of ΔE; catch box 0.15 rad on the angles and
-    0.2 ω_p on the velocities; once caught, a stiffer loop (Q 100 on the actuated angles, 10 on the passive ones,
-    0.1 on the velocities, R = 30 (0.5 N·m / u_max)²) that joint friction does not hold off the band (the
-    catch's R is raised for the box, which leaves the actuated joint soft). (The factors were fitted by hand on
+    0.2 ω_p on the velocities; a breakaway kick (0.2 u_max / H̄_aa: the PFL's torque for it is a fifth of the
+    limit, many times a typical bearing's stiction) while the passive speed is under 0.1 ω_p; the brake above
+    4 √(2 ΔE / min(H_pp, H̄_aa)) (four times the speed with all of ΔE in the lighter joint; a reaction wheel spins
+    fast), k_brake saturating at half that speed, until half of ΔE is gone; once caught, a stiffer loop (Q 100
+    on the actuated angles, 10 on the passive ones, 0.1 on the velocities, R = 30 (0.5 N·m / u_max)²) that joint
+    friction does not hold off the band (the catch's R is raised for the box, which leaves the actuated joint
+    soft). :func:`fitted_catch` shrinks the box for a weak actuator. (The factors were fitted by hand on
     the corpus's rotary pendulum and checked against the tuned built-in designs: Furuta k_E 3.0e6 against its
     tuned 6.1e6, acrobot 4.5 against 5, vertical Pendubot 79 against 472 — a starting point for the search, not
     a tuned design.)"""
     w = scales.omega_p
+    speed_limit = 4 * math.sqrt(2 * scales.energy_gap / min(scales.h_pp, scales.h_aa_reduced))
     if shaping == "passive":
         k_energy = 4 * (u_max / scales.h_aa_reduced) / (scales.energy_gap * abs(scales.h_pa) * w)
         wa, kd = w / 4, w / 4
@@ -248,21 +258,76 @@ def scaled_swing(scales: SwingScales, u_max: float, shaping: str) -> dict[str, A
         wa, kd = 3 * w, 0.7 * 3 * w
     return {
         "energy": shaping,
-        "gains": {"k_energy": k_energy, "kp": wa**2, "kd": kd, "energy_target": 0.01 * scales.energy_gap},
+        "gains": {
+            "k_energy": k_energy,
+            "kp": wa**2,
+            "kd": kd,
+            "energy_target": 0.01 * scales.energy_gap,
+            "kick": KICK_FRACTION * u_max / scales.h_aa_reduced,
+            "speed_limit": speed_limit,
+            "k_brake": 2 * u_max / speed_limit,
+            "brake_energy": 0.5 * scales.energy_gap,
+            "kick_speed": KICK_ANGLE * w,
+        },
         "catch_box_angle": 0.15,
         "catch_box_velocity": 0.2 * w,
         "tight_r_weight": 30.0 * (0.5 / u_max) ** 2,
     }
 
 
+CATCH_SHRINK = 0.5  # the catch box is halved until the discrete LQR can catch inside it without saturating …
+CATCH_TRIES = 8  # … at most this many times (1/256 of the scaled box)
+
+
+def fitted_catch(
+    model: DerivedModel, point: list[float], swing: dict[str, Any], u_max: float, Ts: float, delay: int
+) -> dict[str, Any]:
+    """``swing`` with its catch box halved until some R keeps the DLQR's command over the box inside u_max (the
+    scaled box, 0.15 rad and 0.2 ω_p, asks too much of a weak actuator); ModelError naming the box if none does."""
+    from underact.derive.controllers.lqr import dlqr
+
+    box = dict(swing)
+    for _ in range(CATCH_TRIES):
+        corners = [box["catch_box_angle"]] * model.n + [box["catch_box_velocity"]] * model.n
+        try:
+            dlqr(model, point, Ts, delay, None, None, u_max, corners)
+            return box
+        except ModelError as err:
+            if err.field != "catch":
+                raise
+        box["catch_box_angle"] *= CATCH_SHRINK
+        box["catch_box_velocity"] *= CATCH_SHRINK
+    raise ModelError(
+        f"no catch box down to {box['catch_box_angle']:.2g} rad, {box['catch_box_velocity']:.2g} rad/s keeps the "
+        f"balance law inside u_max = {u_max:g}",
+        field="--u-max",
+        value=u_max,
+        hint="a larger actuator limit",
+    )
+
+
 def _wrapped(d: float, joint: JointType) -> float:
     return math.atan2(math.sin(d), math.cos(d)) if joint is JointType.REVOLUTE else d
+
+
+def cyclic_coordinates(model: Model) -> set[Any]:
+    """The coordinates neither H(q) nor V(q) depends on (a reaction wheel's angle): where they come to rest does
+    not matter, so the typical rig does not judge them (their velocities still settle with the others)."""
+    if not isinstance(model, DerivedModel):  # a recursive model has no symbolic H, V to read
+        return set()
+    depends = model.H.free_symbols | model.V.free_symbols
+    return {q for q in model.coordinates if q not in depends}
+
+
+def _coulomb_fraction(model: Model, joint: int) -> float:
+    return COULOMB_FRACTION if joint in model.actuated else BEARING_FRACTION
 
 
 def typical_rig(model: Model, u_max: float, success_band: float = 0.05, within: float = 6.0) -> dict[str, Any]:
     """The typical rig as a ``[campaign]`` table: parameters ± by unit (:data:`RELATIVE_BY_UNIT`), 8192-count
     encoders (10 µm on prismatic joints), 1 kHz, one sample of delay, Coulomb friction 1 % of the torque limit
-    on every joint; success: every coordinate within ``success_band`` [rad or m] from ``within`` [s] for 1 s."""
+    on the actuated joints and 0.1 % on the passive ones (bearings); success: every coordinate but the cyclic ones
+    (:func:`cyclic_coordinates`) within ``success_band`` [rad or m] from ``within`` [s] for 1 s."""
     parameters = {}
     for p in model.parameter_symbols:
         unit = model.parameter_units.get(str(p), "")
@@ -270,6 +335,7 @@ def typical_rig(model: Model, u_max: float, success_band: float = 0.05, within: 
         if rel is not None and float(model.parameter_values()[p]) != 0:
             parameters[str(p)] = rel
     coords = [str(q) for q in model.coordinates]
+    judged = [c for c, q in zip(coords, model.coordinates) if q not in cyclic_coordinates(model)]
     steps = {
         c: (2 * math.pi / ENCODER_COUNTS if t is JointType.REVOLUTE else LINEAR_ENCODER_STEP)
         for c, t in zip(coords, model.joint_types)
@@ -281,8 +347,8 @@ def typical_rig(model: Model, u_max: float, success_band: float = 0.05, within: 
         "sample_rate_hz": 1000.0,
         "delay_steps": 1,
         "sensor": {"quantization": steps},
-        "plant": {"friction": {c: {"coulomb": COULOMB_FRACTION * u_max} for c in coords}},
-        "success": {"band": dict.fromkeys(coords, success_band), "within": within, "hold": 1.0},
+        "plant": {"friction": {c: {"coulomb": _coulomb_fraction(model, i) * u_max} for i, c in enumerate(coords)}},
+        "success": {"band": dict.fromkeys(judged, success_band), "within": within, "hold": 1.0},
     }
 
 
@@ -396,7 +462,10 @@ def design(
 
         assert isinstance(model, DerivedModel)
         scales = swing_scales(model, point, rest)
-        shapings = {s: scaled_swing(scales, limit, s) for s in ("passive", "total")}
+        shapings = {
+            s: fitted_catch(model, point, scaled_swing(scales, limit, s), limit, Ts, delay)
+            for s in ("passive", "total")
+        }
         variants = {
             s: scenario_data(model, model_source, family, point, rest, limit, table, w) for s, w in shapings.items()
         }

@@ -20,6 +20,12 @@ Modes (:class:`HybridMode`), decided every sample from the state x and the previ
   Ẽ < 0 and takes energy out once Ẽ > 0: the energy stop (after a missed catch the swing-up does not keep
   accelerating the chain). The PFL part keeps the actuated joint near its upright posture.
 
+  Pumping needs the passive joint to move: one held by stiction (q_p' = 0) gets no command. With kick > 0,
+  while |q_p'| < kick_speed the acceleration gets the breakaway kick v += −kick · sgn(G_p(q) h_pa(q)) (+ at 0)
+  · (1 − |q_p'| / kick_speed):
+  through the passive row h_pp q_p'' = −G_p − h_pa v − … it pushes the link away from its rest, against
+  gravity, until it moves fast enough to pump.
+
 The catch level is ρ_catch = catch_factor · ρ_sat, ρ_sat = u_max² / (K_x S_xx⁻¹ K_xᵀ) the largest level set
 of x̃ᵀ S_xx x̃ on which the LQR's command stays inside the torque limit: for the linearized loop that
 ellipsoid is invariant and every trajectory in it converges. It is a region-of-attraction estimate of the
@@ -124,7 +130,8 @@ def hybrid(
         "k_energy kp kd k_brake speed_limit rho_catch rho_release brake_energy energy_target"
     )
     cost = _quadratic_form(x_err, S)
-    energy, u_swing = _swing_up(model, q_up, swing, (a, p), (kE, kp, kd, e_ref))
+    kick = sp.symbols("kick kick_speed") if swing.kick > 0 else None
+    energy, u_swing = _swing_up(model, q_up, swing, (a, p), (kE, kp, kd, e_ref), kick)
     rt, rtr = sp.symbols("rho_tight rho_tight_release")
     tight_law = (tight.cost, tight.u) if tight is not None else None
     levels = (w_max, rc, rr, e_drop, rt, rtr)
@@ -133,6 +140,7 @@ def hybrid(
     gains = {**balance.gains, **_swing_gains(swing), "rho_catch": rho_catch, "rho_release": rho_release}
     gains.update(tight.gains(hysteresis) if tight is not None else {})
     extra_k = [*tight.renamed.values(), rt, rtr] if tight is not None else []
+    extra_k += list(kick) if kick is not None else []
     upright, tight_settings = tuple(float(v) for v in q_up), tight.settings if tight is not None else None
     return ControllerLaw(
         name="hybrid",
@@ -285,7 +293,8 @@ def _modes(
 
 def _swing_gains(swing: SwingUpGains) -> dict[str, float]:
     """The swing-up's and the brake's gains by the names the law's C carries."""
-    names = ("k_energy", "kp", "kd", "k_brake", "speed_limit", "brake_energy", "energy_target")
+    names: tuple[str, ...] = ("k_energy", "kp", "kd", "k_brake", "speed_limit", "brake_energy", "energy_target")
+    names += ("kick", "kick_speed") if swing.kick > 0 else ()
     return {name: getattr(swing, name) for name in names}
 
 
@@ -295,10 +304,12 @@ def _swing_up(
     swing: SwingUpGains,
     joints: tuple[int, int],
     gains: tuple[sp.Symbol, sp.Symbol, sp.Symbol, sp.Symbol],
+    kick: tuple[sp.Symbol, sp.Symbol] | None = None,
 ) -> tuple[sp.Expr, sp.Expr]:
     """The energy Ẽ the swing-up pumps (relative to the upright at rest, less energy_target) and its torque:
     the collocated PFL of the actuated joint a towards its upright posture, with the energy term (total energy:
-    −k_E Ẽ q_a'; the passive link's: inside the PFL's acceleration)."""
+    −k_E Ẽ q_a'; the passive link's: inside the PFL's acceleration), and the breakaway kick (kick, kick_speed)
+    when given."""
     a, p = joints
     kE, kp, kd, e_ref = gains
     q, qd = list(model.coordinates), list(model.velocities)
@@ -314,6 +325,12 @@ def _swing_up(
     else:
         energy = H[p, p] * qd[p] ** 2 / 2 + V - V.xreplace(up) - e_ref
         v = v + kE * energy * H[p, a] * qd[p]
+    if kick is not None:
+        a_kick, kick_speed = kick
+        away = model.G[p].xreplace(values) * H[p, a]  # v's direction that pushes the link against gravity: −sgn
+        push = sp.Piecewise((-a_kick, away >= 0), (a_kick, True))
+        fade = sp.Piecewise((1 - sp.Abs(qd[p]) / kick_speed, sp.Abs(qd[p]) < kick_speed), (0, True))
+        v = v + push * fade  # fading out with the passive speed (continuous in q_p': no chattering on a threshold)
     tau_pfl = collocated_torque(H, nvec, a, p, v)
     u_swing = tau_pfl - kE * energy * qd[a] if swing.energy is EnergyShaping.TOTAL else tau_pfl
     return energy, u_swing

@@ -110,7 +110,8 @@ class EnergyShaping(str, enum.Enum):
 @dataclass(frozen=True)
 class SwingUpGains:
     """k_energy [N·m·s/(rad·J)]: the energy term's gain; kp [1/s²], kd [1/s]: the PFL
-    posture loop of the actuated joint; k_brake [N·m·s/rad]: the brake; speed_limit ω_max [rad/s]."""
+    posture loop of the actuated joint; k_brake [N·m·s/rad]: the brake; speed_limit ω_max [rad/s];
+    kick, kick_speed: the breakaway kick that starts a passive joint held by stiction (kick = 0: none)."""
 
     k_energy: float = 5.0
     kp: float = 50.0
@@ -120,6 +121,8 @@ class SwingUpGains:
     brake_energy: float = 1.0  # [J]: after a failed catch, brake until Ẽ < −brake_energy
     energy_target: float = 0.0  # [J]: Ẽ = E − E(upright at rest) − energy_target; > 0 passes over the top slowly
     energy: EnergyShaping = EnergyShaping.TOTAL
+    kick: float = 0.0  # [rad/s² or m/s²]: the breakaway kick's actuated acceleration, |q_p'| < kick_speed (0: none)
+    kick_speed: float = 0.0  # [rad/s or m/s]: the passive speed under which the kick acts
 
 
 @dataclass(frozen=True)

@@ -251,7 +251,8 @@ class HybridReference:
 
     V = x̃ᵀ S x̃; BALANCE if V < ρ_catch or (was BALANCE and V < ρ_release); else BRAKE if max|q'| > ω_max, or
     BALANCE was just left, or (was BRAKE and (max|q'| > ω_max/2 or Ẽ > −E_brake)); else SWING.
-    SWING: u = τ_PFL(v) (− k_E Ẽ q_a' for the total energy); BALANCE: the discrete LQR; BRAKE: −k_b q_a'.
+    SWING: u = τ_PFL(v) (− k_E Ẽ q_a' for the total energy; v += −kick sgn(G_p h_pa) (1 − |q_p'| / kick_speed)⁺
+    when the law has a kick); BALANCE: the discrete LQR; BRAKE: −k_b q_a'.
     The delay line records the saturated command of every mode; the integrators run in BALANCE and are reset
     (ζ − dt·ζ/Ts) otherwise.
     """
@@ -309,6 +310,10 @@ class HybridReference:
         v = -k["kp"] * posture - k["kd"] * qd[:, a]
         if self.settings.swing.energy is EnergyShaping.PASSIVE:
             v = v + k["k_energy"] * E * H[:, p, a] * qd[:, p]
+        if "kick" in k:  # the breakaway kick: −kick sgn(G_p h_pa) (+ at 0) while the passive joint is slow
+            gravity = np.atleast_2d(self.dynamics.rnea(q, np.zeros_like(q), np.zeros_like(q)))[:, p]
+            push = np.where(gravity * H[:, p, a] >= 0, -k["kick"], k["kick"])
+            v = v + push * np.maximum(0.0, 1.0 - np.abs(qd[:, p]) / k["kick_speed"])
         coupling = H[:, a, p] / H[:, p, p]
         tau = (H[:, a, a] - coupling * H[:, p, a]) * v + bias[:, a] - coupling * bias[:, p]
         if self.settings.swing.energy is EnergyShaping.TOTAL:
