@@ -413,7 +413,7 @@ def scenario_data(
 
 def design(
     model: Model,
-    set_point: str,
+    set_point: str | Mapping[str, float],
     out: Path,
     *,
     model_source: str,
@@ -424,7 +424,8 @@ def design(
     acceptance_samples: int = 1000,
     say: Callable[[str], None] = lambda text: None,
 ) -> DesignReport:
-    """Design, tune, accept and emit a controller for ``model`` at its named ``set_point`` (module docstring).
+    """Design, tune, accept and emit a controller for ``model`` at ``set_point`` (a name of the model's, or
+    {coordinate: value}) (module docstring).
 
     Parameters
     ----------
@@ -446,15 +447,16 @@ def design(
     limit = float(limit)
     point = [float(v) for v in model.point(set_point)]
     names = [str(q) for q in model.coordinates]
+    label = set_point if isinstance(set_point, str) else ",".join(f"{k}={v:g}" for k, v in set_point.items())
     report = DesignReport(model.name, dict(zip(names, point)), feasibility(model, point, limit))
     if report.feasibility.reason is not None:
-        say(f"{model.name} at {set_point}: {report.verdict}")
+        say(f"{model.name} at {label}: {report.verdict}")
         return report
     table = dict(rig) if rig is not None else typical_rig(model, limit)
     Ts, delay = 1.0 / float(table.get("sample_rate_hz", 1000.0)), int(table.get("delay_steps", 0))
     family, why, rest = choose_family(model, point, limit, Ts, delay)
     report.family, report.why, report.rig = family, why, table
-    say(f"{model.name} at {set_point}: {family.value} — {why}")
+    say(f"{model.name} at {label}: {family.value} — {why}")
     from underact.verify.design_run import accept_and_emit, tune_on_rig
 
     if family is Family.HYBRID:

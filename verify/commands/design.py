@@ -23,12 +23,18 @@ def register(sub: SubParsers) -> None:
             "discrete LQR with an observer when the rest state is inside its saturation-free level set, else the "
             "hybrid swing-up, catch and balance), tune it by campaigns on the rig (default: the typical rig — "
             "±20 %% masses and inertias, ±10 %% lengths, 8192-count encoders, 1 kHz, one sample of delay, Coulomb "
-            "friction 1 %% of the torque limit), accept it on a fresh seed and write the scenario, the search, the "
-            "generated C, the firmware check and the campaign report to --out."
+            "friction 1 %% of the torque limit on the actuated joints, 0.1 %% on the passive bearings), accept it "
+            "on a fresh seed and write the scenario, the search, the generated C, the firmware check and the "
+            "campaign report to --out."
         ),
     )
     p.add_argument("model", help="built-in model name or model file (.toml or .urdf)")
-    p.add_argument("--set-point", required=True, metavar="NAME", help="a named set point of the model")
+    p.add_argument(
+        "--set-point",
+        required=True,
+        metavar="NAME",
+        help="a named set point of the model, or every coordinate's value (a URDF names none): shoulder=pi,elbow=0",
+    )
     p.add_argument("--u-max", type=real(0, 1e6, open_low=True), help="the actuator's torque limit [N·m or N]")
     p.add_argument("--rig", metavar="RIG.toml", help="a file with the rig's [campaign] table (default: typical)")
     p.add_argument("--out", metavar="DIR", help="output folder (default design-<model>)")
@@ -101,9 +107,13 @@ def run(args: argparse.Namespace) -> int:
     model = derive_args(args)
     out = results_folder(Path(args.out or f"design-{model.name}"))
     source = _model_source(args, out)
+    from underact.derive.controllers.request import parse_set_point
+
+    # a named set point, or the coordinates' values (a URDF names none): shoulder=3.14159,elbow=0
+    set_point = parse_set_point(args.set_point, model) if "=" in args.set_point else args.set_point
     report = design(
         model,
-        args.set_point,
+        set_point,
         out,
         model_source=source,
         u_max=args.u_max,
