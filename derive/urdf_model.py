@@ -22,9 +22,9 @@ Floating and planar joints (a free base) and closed loops (a link with two paren
 get a ModelError naming the joint and the fix. The
 coordinates are the moving joints from the root, parents first; actuated are all but
 ``passive``. Numbers stay numbers (exact decimals) unless their link is named in
-``symbolic``: then its mass, COM and inertia become parameters ``m_<link>``,
-``cx_<link>``…, ``Ixx_<link>``… with the file's values, so that the regressor and the
-uncertainty bounds apply.
+``symbolic`` (``"*"``: every link with a mass but the root): then its mass, COM and inertia become
+parameters ``m_<link>``, ``cx_<link>``…, ``Ixx_<link>``… with the file's values, so that the regressor,
+the uncertainty bounds and a campaign's parameter spread apply.
 """
 
 from __future__ import annotations
@@ -138,7 +138,8 @@ def load_urdf(
     """The kinematic tree of the URDF file ``path`` (see the module docstring).
 
     passive: URDF names of the moving joints that have no actuator.
-    symbolic: URDF names of links whose mass, COM and inertia become parameters.
+    symbolic: URDF names of links whose mass, COM and inertia become parameters ("*": every link with a mass
+    but the root).
     lock: URDF joint name -> position [rad or m] at which that joint is held (a fixed joint there).
     """
     import yourdfpy
@@ -253,6 +254,8 @@ def _tree(
         children[j.parent].append(j)
     root = _root(robot, children)
     symbolic_set = set(symbolic)
+    if "*" in symbolic_set:  # every link with a mass but the root (fixed to the world, its inertia never acts)
+        symbolic_set = {n for n, link in links.items() if n != root and link.inertial is not None and link.inertial.mass}
     unknown = symbolic_set - set(links)
     if unknown:
         raise ModelError("unknown link", field="symbolic", value=sorted(unknown), hint=f"links: {', '.join(links)}")

@@ -11,8 +11,10 @@
 3. **Tune on the rig** (``underact tune``'s search, on its tuning seeds): the rig is ``--rig RIG.toml`` (a
    ``[campaign]`` table) or the typical rig (:func:`typical_rig`).
 4. **Accept on fresh seeds**: the winner's campaign of ``acceptance_samples`` on a seed neither tuning nor
-   selection used (the figure to believe); then the generated C, its validation, the firmware check on the
-   emulated Cortex-M4F (when the toolchain is installed) and the campaign report are written to ``out``.
+   selection used (the figure to believe), and the same on a held-out condition (twice the actuated joints'
+   Coulomb friction, the next seed; reported, not a gate); then the generated C, its validation, the firmware
+   check on the emulated Cortex-M4F (when the toolchain is installed) and the campaign report are written to
+   ``out``.
 
 Tuning (the search's two stages), selection (tune's validation on the rig's seed) and acceptance (this
 module's campaign) run on disjoint seeds; :class:`DesignReport` names each.
@@ -36,6 +38,7 @@ from underact.derive.spec import JointType
 ENCODER_COUNTS = 8192  # the typical rig's encoders [counts per turn]
 LINEAR_ENCODER_STEP = 1e-5  # [m] the typical rig's linear encoders
 COULOMB_FRACTION = 0.01  # the typical rig's Coulomb friction on the actuated joints, as a fraction of the torque limit
+HELD_OUT_COULOMB = 0.02  # the acceptance's held-out condition: this fraction of u_max on the actuated joints
 BEARING_FRACTION = 0.001  # … and on the passive joints (bearings, not gearboxes), as a fraction of the torque limit
 ACCEPTANCE_SEED_OFFSET = 5000  # acceptance runs on the rig's seed + this (tune: + 1000, + 2000; selection: + 0)
 RIG_SEED = 11
@@ -82,7 +85,7 @@ class Feasibility:
 @dataclass
 class DesignReport:
     """What ``design`` did: feasibility, the family and why, the rig, tuning / selection / acceptance figures
-    (each with its seeds) and the files written."""
+    (each with its seeds), the files written and the campaign samples run."""
 
     model: str
     set_point: dict[str, float]
@@ -92,8 +95,10 @@ class DesignReport:
     rig: dict[str, Any] = field(default_factory=dict)
     tuning: dict[str, Any] | None = None
     acceptance: dict[str, Any] | None = None
+    held_out: dict[str, Any] | None = None  # the accepted design under a condition no stage saw (not a gate)
     files: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    campaign_samples: int = 0  # the campaign samples run (all stages; the progress bar's count)
 
     @property
     def verdict(self) -> str:
@@ -125,9 +130,11 @@ class DesignReport:
             "rig": self.rig,
             "tuning": self.tuning,
             "acceptance": self.acceptance,
+            "held_out": self.held_out,
             "verdict": self.verdict,
             "files": self.files,
             "notes": self.notes,
+            "campaign_samples": self.campaign_samples,
         }
 
 
@@ -457,8 +464,55 @@ def design(
     family, why, rest = choose_family(model, point, limit, Ts, delay)
     report.family, report.why, report.rig = family, why, table
     say(f"{model.name} at {label}: {family.value} — {why}")
+    from underact.verify.design_run import DesignProgress
+
+    budget = design_budget(family, candidates, samples, acceptance_samples)
+    if not table.get("parameters"):
+        report.notes.append(
+            "the rig spreads no parameter (the model's masses and inertias are numbers: a URDF without symbolic "
+            "links, or a rig without [campaign.parameters]): the design is judged on the nominal plant"
+        )
+    with DesignProgress(f"design {model.name}", budget, say, report) as progress:
+        _design_run(report, model, (family, point, rest, limit, table), out, model_source, candidates, samples,
+                    acceptance_samples, progress.say)  # fmt: skip
+    return report
+
+
+def design_budget(family: Family, candidates: int, samples: int, acceptance_samples: int) -> int:
+    """The most campaign samples a design runs (the progress bar's length): the two shapings (hybrid), tune's
+    candidates and incumbent, its finalists (up to three, ×3 samples), its selection campaigns on the winner and
+    the incumbent, the acceptance campaign and its held-out twin. Fewer run when tune refuses a candidate or the
+    incumbent wins."""
+    from underact.verify.campaign.tune import STAGE2_FACTOR
+    from underact.verify.design_run import selection_samples
+
+    shaping = 2 * samples if family is Family.HYBRID else 0
+    return (
+        shaping
+        + (candidates + 1) * samples
+        + min(3, candidates + 1) * STAGE2_FACTOR * samples
+        + 2 * selection_samples(samples)
+        + 2 * acceptance_samples
+    )
+
+
+def _design_run(
+    report: DesignReport,
+    model: Model,
+    where: tuple[Family, list[float], list[float], float, dict[str, Any]],
+    out: Path,
+    model_source: str,
+    candidates: int,
+    samples: int,
+    acceptance_samples: int,
+    say: Callable[[str], None],
+) -> None:
     from underact.verify.design_run import accept_and_emit, tune_on_rig
 
+    """Shaping (hybrid), tuning, acceptance and the emitted files; where: (family, set point, rest state, u_max,
+    the rig's table)."""
+    family, point, rest, limit, table = where
+    Ts, delay = 1.0 / float(table.get("sample_rate_hz", 1000.0)), int(table.get("delay_steps", 0))
     if family is Family.HYBRID:
         from underact.verify.design_run import choose_shaping
 
@@ -476,4 +530,3 @@ def design(
         data = scenario_data(model, model_source, family, point, rest, limit, table)
     tuned = tune_on_rig(report, data, out, candidates, samples, say)
     accept_and_emit(report, tuned, out, acceptance_samples, say)
-    return report

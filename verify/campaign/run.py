@@ -11,6 +11,9 @@ import math
 import os
 import sys
 import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -123,6 +126,20 @@ def dask_client(scheduler: str | None = None, processes: bool = True) -> tuple[C
         raise UnderactError(f"cannot reach the Dask scheduler {scheduler}: {err}") from err
 
 
+_ON_SAMPLES: ContextVar[Callable[[int], None] | None] = ContextVar("underact_campaign_samples", default=None)
+
+
+@contextmanager
+def counting_samples(tick: Callable[[int], None]) -> Iterator[None]:
+    """Within the block every campaign calls ``tick(k)`` as k more of its samples finish (in the caller's thread):
+    one progress bar over work made of many campaigns (``underact design``)."""
+    token = _ON_SAMPLES.set(tick)
+    try:
+        yield
+    finally:
+        _ON_SAMPLES.reset(token)
+
+
 def run_campaign(
     setup: CampaignSetup,
     scheduler: str | None = None,
@@ -155,6 +172,8 @@ def run_campaign(
                 batch = fut.result()
                 outcomes += batch
                 bar.update(len(batch))
+                if (tick := _ON_SAMPLES.get()) is not None:
+                    tick(len(batch))
     finally:
         if own:
             client.close()
