@@ -298,14 +298,27 @@ def test_builtin_hybrid_campaigns_succeed_on_99_percent(scenario: str, within: f
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("scenario", ["furuta-typical-rig-campaign", "furuta-typical-rig-coulomb2-campaign"])
+def test_the_furuta_design_holds_on_the_typical_rig_and_at_twice_its_friction(scenario: str, tmp_path: Path) -> None:
+    """The issue's targets on seeds no design stage saw (21, 22), 1000 samples in the generated C: the pendulum
+    upright within 6 s in ≥ 99 % on the typical rig (±20 % masses and inertias, ±10 % lengths, arm Coulomb 1 % of
+    the torque limit, pendulum bearing 0.1 %, moving starts) and with the arm's Coulomb friction doubled."""
+    setup = campaign_setup(scenario)
+    assert setup.table.samples == 1000 and setup.config.within == 6.0
+    outcomes = run_batch(build_library(setup, tmp_path / "lib"), setup.config, list(range(setup.table.samples)))
+    assert sum(o.success for o in outcomes) / len(outcomes) >= 0.99
+    assert not any(o.diverged or o.faults for o in outcomes)
+
+
+@pytest.mark.slow
 def test_the_stiffer_loop_holds_the_arm_against_friction_the_design_does_not_know(tmp_path: Path) -> None:
     """furuta-hybrid-friction-campaign (arm Coulomb 0.5 mN·m, viscous 2e-4 N·m·s/rad in the plant only): the
-    first 200 of its samples in the generated C balance in ≥ 90 % (the soft catch loop alone: 0 %; README has
-    the 1000-sample figure)."""
+    first 200 of its samples in the generated C balance in ≥ 99 %, arm and pendulum in their bands (the soft catch
+    loop alone: 0 %; docs/campaigns.md has the 1000-sample figure)."""
     setup = campaign_setup("furuta-hybrid-friction-campaign", samples=200)
     blob = build_library(setup, tmp_path / "lib")
     outcomes = run_batch(blob, setup.config, list(range(200)))
-    assert sum(o.success for o in outcomes) / len(outcomes) >= 0.9
+    assert sum(o.success for o in outcomes) / len(outcomes) >= 0.99
     assert not any(o.diverged or o.faults for o in outcomes)
 
 

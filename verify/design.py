@@ -286,29 +286,30 @@ CATCH_SHRINK = 0.5  # the catch box is halved until the discrete LQR can catch i
 CATCH_TRIES = 8  # … at most this many times (1/256 of the scaled box)
 
 
-def fitted_catch(
-    model: DerivedModel, point: list[float], swing: dict[str, Any], u_max: float, Ts: float, delay: int
-) -> dict[str, Any]:
-    """``swing`` with its catch box halved until some R keeps the DLQR's command over the box inside u_max (the
-    scaled box, 0.15 rad and 0.2 ω_p, asks too much of a weak actuator); ModelError naming the box if none does."""
-    from underact.derive.controllers.lqr import dlqr
+def fitted_catch(model: DerivedModel, data: dict[str, Any]) -> dict[str, Any]:
+    """The scenario ``data`` with its hybrid controller's catch box halved until the law builds, i.e. some R keeps
+    the DLQR's command over the box inside u_max (the scaled box, 0.15 rad and 0.2 ω_p, asks too much of a weak
+    actuator); the law is built as the campaigns build it (the model profile's design under the table's keys).
+    ModelError naming the box and the limit if none of :data:`CATCH_TRIES` halvings does."""
+    import copy
 
-    box = dict(swing)
+    from underact.verify.closedloop.scenario import build_controller
+
+    fitted = copy.deepcopy(data)
+    controller = fitted["controller"]
+    point = [float(fitted["set_point"][str(q)]) for q in model.coordinates]
     for _ in range(CATCH_TRIES):
-        corners = [box["catch_box_angle"]] * model.n + [box["catch_box_velocity"]] * model.n
         try:
-            dlqr(model, point, Ts, delay, None, None, u_max, corners)
-            return box
+            build_controller(model, controller, point)
+            return fitted
         except ModelError as err:
-            if err.field != "catch":
+            if not str(err.field or "").endswith("catch"):
                 raise
-        box["catch_box_angle"] *= CATCH_SHRINK
-        box["catch_box_velocity"] *= CATCH_SHRINK
+        controller["catch"] = {k: v * CATCH_SHRINK for k, v in controller["catch"].items()}
     raise ModelError(
-        f"no catch box down to {box['catch_box_angle']:.2g} rad, {box['catch_box_velocity']:.2g} rad/s keeps the "
-        f"balance law inside u_max = {u_max:g}",
+        f"no catch box down to {controller['catch']} keeps the balance law inside u_max = {controller['u_max']:g}",
         field="--u-max",
-        value=u_max,
+        value=controller["u_max"],
         hint="a larger actuator limit",
     )
 
@@ -407,9 +408,11 @@ def scenario_data(
             **{c: [v - START_ANGLE, v + START_ANGLE] for c, v in zip(coords, start)},
             **{v: [-START_VELOCITY, START_VELOCITY] for v in velocities},
         }
+    named = {"parameter_set": model.parameter_set} if model.parameter_set else {}  # the set the design is for
     return {
         "name": f"design-{model.name}",
         "model": model_source,
+        **named,
         "t_final": within + 2.0,
         "set_point": dict(zip(coords, point)),
         "initial_state": {**dict(zip(coords, start)), **dict.fromkeys(velocities, 0.0)},
@@ -466,7 +469,7 @@ def design(
     say(f"{model.name} at {label}: {family.value} — {why}")
     from underact.verify.design_run import DesignProgress
 
-    budget = design_budget(family, candidates, samples, acceptance_samples)
+    budget = design_budget(family, candidates, samples, acceptance_samples, 3 if own_hybrid(model) else 2)
     if not table.get("parameters"):
         report.notes.append(
             "the rig spreads no parameter (the model's masses and inertias are numbers: a URDF without symbolic "
@@ -478,15 +481,23 @@ def design(
     return report
 
 
-def design_budget(family: Family, candidates: int, samples: int, acceptance_samples: int) -> int:
-    """The most campaign samples a design runs (the progress bar's length): the two shapings (hybrid), tune's
+def own_hybrid(model: Model) -> bool:
+    """Whether the model's profile carries a hybrid design for its parameter set (a built-in's): a third starting
+    point beside the two model-scaled shapings."""
+    own = model.profile.hybrid
+    return own is not None and own.parameter_set in (None, model.parameter_set)
+
+
+def design_budget(family: Family, candidates: int, samples: int, acceptance_samples: int, starts: int = 2) -> int:
+    """The most campaign samples a design runs (the progress bar's length): the ``starts`` starting points of a
+    hybrid (the two shapings, the profile's own design), tune's
     candidates and incumbent, its finalists (up to three, ×3 samples), its selection campaigns on the winner and
     the incumbent, the acceptance campaign and its held-out twin. Fewer run when tune refuses a candidate or the
     incumbent wins."""
     from underact.verify.campaign.tune import STAGE2_FACTOR
     from underact.verify.design_run import selection_samples
 
-    shaping = 2 * samples if family is Family.HYBRID else 0
+    shaping = starts * samples if family is Family.HYBRID else 0
     return (
         shaping
         + (candidates + 1) * samples
@@ -512,19 +523,18 @@ def _design_run(
     """Shaping (hybrid), tuning, acceptance and the emitted files; where: (family, set point, rest state, u_max,
     the rig's table)."""
     family, point, rest, limit, table = where
-    Ts, delay = 1.0 / float(table.get("sample_rate_hz", 1000.0)), int(table.get("delay_steps", 0))
     if family is Family.HYBRID:
         from underact.verify.design_run import choose_shaping
 
         assert isinstance(model, DerivedModel)
         scales = swing_scales(model, point, rest)
-        shapings = {
-            s: fitted_catch(model, point, scaled_swing(scales, limit, s), limit, Ts, delay)
-            for s in ("passive", "total")
-        }
+        shapings = {s: scaled_swing(scales, limit, s) for s in ("passive", "total")}
         variants = {
-            s: scenario_data(model, model_source, family, point, rest, limit, table, w) for s, w in shapings.items()
+            s: fitted_catch(model, scenario_data(model, model_source, family, point, rest, limit, table, w))
+            for s, w in shapings.items()
         }
+        if own_hybrid(model):
+            variants["profile"] = scenario_data(model, model_source, family, point, rest, limit, table)
         data = choose_shaping(report, variants, out, samples, say)
     else:
         data = scenario_data(model, model_source, family, point, rest, limit, table)

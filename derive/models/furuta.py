@@ -48,34 +48,37 @@ DESIGN = AVSCDesign(BoundingBasis.PAPER, PAPER_GAINS, AVSCOptions(k5_term=K5Term
 # furuta-rigid's C carries the paper's AVSC (exact sgn and a boundary layer), the LQR and the bang-bang swing-up;
 # furuta's carries the hybrid controller and the LQR, and the AVSC by name (``--controller avsc``)
 EMIT = (EmitAVSC("avsc"), EmitAVSC("avsc_bl", Switching.SAT, 0.05), EmitLQR(), EmitBangBang())
-# Åström–Furuta pumping of the pendulum's energy through the arm's acceleration (PFL), aiming 4.4 mJ above the
-# upright energy so that it passes the top slowly; latched catch on the discrete LQR's cost-to-go, R raised until
-# the box |θ1| ≤ 0.2, |θ2| ≤ 0.105 rad, |θ1'| ≤ 1.9, |θ2'| ≤ 1.36 rad/s is caught within 0.1 N·m; 1 kHz, one
-# sample of delay, velocities from 50 Hz-filtered differences. Swing-up gains, catch box, catch factor, hysteresis
-# and R chosen by `underact tune` on tuning seeds 1002 and 2002 (the hand-made design before it: 99.2 % on seed 2,
-# 98.3 % on seed 3); judged on seeds 2, 3, 4 (README).
+# Åström–Furuta pumping of the pendulum's energy through the arm's acceleration (PFL), aiming 1.8 mJ above the
+# upright energy, with a breakaway kick (10.6 rad/s² while |θ2'| < 0.74 rad/s) for a pendulum held by its
+# bearing's stiction; latched catch on the discrete LQR's cost-to-go, R raised until the box |θ1| ≤ 0.041,
+# |θ2| ≤ 0.128 rad, |θ1'| ≤ 0.47, |θ2'| ≤ 1.29 rad/s is caught within 0.1 N·m; once caught a stiffer loop
+# (Q 100/10/0.1/0.1, R 750) that arm friction does not hold off; 1 kHz, one sample of delay, velocities from
+# 50 Hz-filtered differences. Designed by `underact design furuta --set-point paper --u-max 0.1` on the typical
+# rig (±20 % masses and inertias, ±10 % lengths, 8192-count encoders, arm Coulomb 1 mN·m, pendulum bearing
+# 0.1 mN·m, moving starts): tuned on seeds 1011 and 2011, selected on seed 11, accepted on seed 5011 (99.9 % of
+# 1000) and held out at arm Coulomb 2 mN·m on seed 5012 (100 % of 1000); docs/campaigns.md has the figures.
 HYBRID = HybridDesign(
     u_max=0.1,
     q_weights=(1.0, 10.0, 0.1, 0.1),
-    r_weight=1.438,
-    catch={"theta1": 0.1988, "theta2": 0.1047, "theta1_dot": 1.9, "theta2_dot": 1.36},
+    r_weight=1.368,
+    catch={"theta1": 0.04059, "theta2": 0.1277, "theta1_dot": 0.4679, "theta2_dot": 1.293},
     swing=SwingUpGains(
-        k_energy=6.076e6,
-        kp=1.451,
-        kd=1.363,
-        k_brake=0.005,
-        speed_limit=40.0,
-        brake_energy=0.002,
-        energy_target=0.004384,
+        k_energy=5.783e6,
+        kp=1.873,
+        kd=0.7934,
+        k_brake=0.0034,
+        speed_limit=58.83,
+        brake_energy=0.01727,
+        energy_target=0.001788,
         energy=EnergyShaping.PASSIVE,
+        kick=10.62,
+        kick_speed=0.7353,
     ),
-    catch_factor=0.5637,
-    hysteresis=11.84,
+    catch_factor=0.7678,
+    hysteresis=9.575,
     set_point="paper",
-    # the catch needs R raised 13 400× (a soft arm loop that Coulomb friction of 0.5 mN·m holds off its band);
-    # once the catch has settled a stiffer loop takes over: arm friction 0.5 mN·m 0 % -> 96.1 % (README)
     tight_q_weights=(100.0, 10.0, 0.1, 0.1),
-    tight_r_weight=300.0,
+    tight_r_weight=750.0,
 )
 
 SET_POINTS = {"paper": {"theta1": 0.4, "theta2": 0.0}, "hanging": {"theta1": 0.0, "theta2": 3.141592653589793}}
