@@ -255,7 +255,9 @@ def _tree(
     root = _root(robot, children)
     symbolic_set = set(symbolic)
     if "*" in symbolic_set:  # every link with a mass but the root (fixed to the world, its inertia never acts)
-        symbolic_set = {n for n, link in links.items() if n != root and link.inertial is not None and link.inertial.mass}
+        symbolic_set = {
+            n for n, link in links.items() if n != root and link.inertial is not None and link.inertial.mass
+        }
     unknown = symbolic_set - set(links)
     if unknown:
         raise ModelError("unknown link", field="symbolic", value=sorted(unknown), hint=f"links: {', '.join(links)}")

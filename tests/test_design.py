@@ -80,7 +80,9 @@ def test_the_typical_rig_perturbs_by_unit_and_models_the_sensors_and_friction() 
     assert set(rig["parameters"]) == {n for n, u in units.items() if u != "m/s^2"}
     assert all(math.isclose(v, 2 * math.pi / 8192) for v in rig["sensor"]["quantization"].values())
     friction = {joint: f["coulomb"] for joint, f in rig["plant"]["friction"].items()}
-    assert friction == {"elbow": 0.04, "shoulder": 0.004}  # 1 % of the limit (the motor), 0.1 % (the bearing)
+    # the motor: 1 % of the limit; the shoulder's bearing: 1 % of its peak gravity torque, the arm stretched out
+    # horizontally, (m1 lc1 + m2 (l1 + lc2)) g = 19.62 N·m
+    assert friction == {"elbow": 0.04, "shoulder": 0.196}
     assert rig["sample_rate_hz"] == 1000.0 and rig["delay_steps"] == 1
 
 

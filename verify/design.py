@@ -39,7 +39,9 @@ ENCODER_COUNTS = 8192  # the typical rig's encoders [counts per turn]
 LINEAR_ENCODER_STEP = 1e-5  # [m] the typical rig's linear encoders
 COULOMB_FRACTION = 0.01  # the typical rig's Coulomb friction on the actuated joints, as a fraction of the torque limit
 HELD_OUT_COULOMB = 0.02  # the acceptance's held-out condition: this fraction of u_max on the actuated joints
-BEARING_FRACTION = 0.001  # … and on the passive joints (bearings, not gearboxes), as a fraction of the torque limit
+BEARING_FRACTION = 0.01  # … and on the passive joints (bearings): of the joint's peak gravity torque max_q |G_p(q)|
+BEARING_FRACTION_OF_LIMIT = 0.001  # … or of the torque limit, for a passive joint gravity does not load
+GRAVITY_SAMPLES = 512  # configurations the peak gravity torque is taken over (seeded)
 ACCEPTANCE_SEED_OFFSET = 5000  # acceptance runs on the rig's seed + this (tune: + 1000, + 2000; selection: + 0)
 RIG_SEED = 11
 START_ANGLE = 0.05  # [rad or m] a rig without initial_state ranges starts within ± this of the start …
@@ -327,15 +329,38 @@ def cyclic_coordinates(model: Model) -> set[Any]:
     return {q for q in model.coordinates if q not in depends}
 
 
-def _coulomb_fraction(model: Model, joint: int) -> float:
-    return COULOMB_FRACTION if joint in model.actuated else BEARING_FRACTION
+def joint_coulomb(model: Model, joint: int, u_max: float) -> float:
+    """The typical rig's Coulomb friction on ``joint`` [N·m or N]: 1 % of u_max on an actuated joint (a motor and
+    its gearbox); on a passive one (a bearing) 1 % of its peak gravity torque max_q |G_p(q)| (a dead band of about
+    0.01 rad where gravity loads it most), or 0.1 % of u_max where gravity does not load it."""
+    if joint in model.actuated:
+        return COULOMB_FRACTION * u_max
+    peak = peak_gravity_torque(model, joint)
+    return float(f"{BEARING_FRACTION * peak if peak > 0 else BEARING_FRACTION_OF_LIMIT * u_max:.3g}")
+
+
+def peak_gravity_torque(model: Model, joint: int) -> float:
+    """max |G_joint(q)| over :data:`GRAVITY_SAMPLES` seeded configurations (angles over a turn, prismatic
+    coordinates within ±1 m) at the nominal parameters [N·m or N]; 0 for a model without symbolic G."""
+    if not isinstance(model, DerivedModel):
+        return 0.0
+    import sympy as sp
+
+    values = dict(model.parameter_values())
+    G = sp.lambdify(model.coordinates, model.G[joint].xreplace(values), "numpy")
+    rng = np.random.default_rng(0)
+    half = [math.pi if t is JointType.REVOLUTE else 1.0 for t in model.joint_types]
+    q = rng.uniform(-1, 1, (GRAVITY_SAMPLES, model.n)) * np.array(half)
+    torque = np.broadcast_to(np.asarray(G(*q.T), float), (GRAVITY_SAMPLES,))
+    return float(np.max(np.abs(torque)))
 
 
 def typical_rig(model: Model, u_max: float, success_band: float = 0.05, within: float = 6.0) -> dict[str, Any]:
     """The typical rig as a ``[campaign]`` table: parameters ± by unit (:data:`RELATIVE_BY_UNIT`), 8192-count
-    encoders (10 µm on prismatic joints), 1 kHz, one sample of delay, Coulomb friction 1 % of the torque limit
-    on the actuated joints and 0.1 % on the passive ones (bearings); success: every coordinate but the cyclic ones
-    (:func:`cyclic_coordinates`) within ``success_band`` [rad or m] from ``within`` [s] for 1 s."""
+    encoders (10 µm on prismatic joints), 1 kHz, one sample of delay, Coulomb friction (:func:`joint_coulomb`) of
+    1 % of the torque limit on the actuated joints and 1 % of their peak gravity torque on the passive ones;
+    success: every coordinate but the cyclic ones (:func:`cyclic_coordinates`) within ``success_band`` [rad or m]
+    from ``within`` [s] for 1 s."""
     parameters = {}
     for p in model.parameter_symbols:
         unit = model.parameter_units.get(str(p), "")
@@ -355,7 +380,7 @@ def typical_rig(model: Model, u_max: float, success_band: float = 0.05, within: 
         "sample_rate_hz": 1000.0,
         "delay_steps": 1,
         "sensor": {"quantization": steps},
-        "plant": {"friction": {c: {"coulomb": _coulomb_fraction(model, i) * u_max} for i, c in enumerate(coords)}},
+        "plant": {"friction": {c: {"coulomb": joint_coulomb(model, i, u_max)} for i, c in enumerate(coords)}},
         "success": {"band": dict.fromkeys(judged, success_band), "within": within, "hold": 1.0},
     }
 

@@ -56,7 +56,8 @@ EMIT = (EmitAVSC("avsc"), EmitAVSC("avsc_bl", Switching.SAT, 0.05), EmitLQR(), E
 # 50 Hz-filtered differences. Designed by `underact design furuta --set-point paper --u-max 0.1` on the typical
 # rig (±20 % masses and inertias, ±10 % lengths, 8192-count encoders, arm Coulomb 1 mN·m, pendulum bearing
 # 0.1 mN·m, moving starts): tuned on seeds 1011 and 2011, selected on seed 11, accepted on seed 5011 (99.9 % of
-# 1000) and held out at arm Coulomb 2 mN·m on seed 5012 (100 % of 1000); docs/campaigns.md has the figures.
+# 1000), held out at arm Coulomb 2 mN·m on seed 5012 (100 % of 1000); the typical rig's bearing is 1 % of the
+# pendulum's peak gravity torque (0.173 mN·m) since, where it holds 100 % too (docs/campaigns.md).
 HYBRID = HybridDesign(
     u_max=0.1,
     q_weights=(1.0, 10.0, 0.1, 0.1),
