@@ -16,6 +16,7 @@ import underact as ua
 from underact.derive.errors import ModelError
 from underact.verify.design import (
     Family,
+    SearchSizes,
     choose_family,
     design,
     design_budget,
@@ -121,7 +122,7 @@ def test_the_command_designs_a_model_file_end_to_end(tmp_path: Path) -> None:
     assert "coulomb = 0.01" in held  # 2 % of u_max = 0.5 on the wheel
     assert report["acceptance"]["samples"] == 100
     # the progress bar's count: every stage's samples, within the bar's length
-    assert 100 + 3 * 20 <= report["campaign_samples"] <= design_budget(Family.DLQR, 2, 20, 100)
+    assert 100 + 3 * 20 <= report["campaign_samples"] <= design_budget(Family.DLQR, SearchSizes(2, 20, 3, 100))
     assert (out / "c" / "manifest.json").is_file() and (out / "campaign" / "report.html").is_file()
     assert any("validation passed" in n for n in report["notes"]), report["notes"]
 
@@ -218,4 +219,4 @@ def test_the_command_designs_an_unedited_public_urdf(tmp_path: Path) -> None:
     spread = report["rig"]["parameters"]
     assert spread["m_upper_link"] == 0.2 and spread["Iyy_lower_link"] == 0.2 and spread["cz_lower_link"] == 0.1
     assert "cx_lower_link" not in spread  # a zero offset stays zero
-    assert 20 + 2 * 10 <= report["campaign_samples"] <= design_budget(Family.HYBRID, 1, 10, 20)
+    assert 20 + 2 * 10 <= report["campaign_samples"] <= design_budget(Family.HYBRID, SearchSizes(1, 10, 3, 20))

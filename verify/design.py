@@ -457,6 +457,7 @@ def design(
     candidates: int = 12,
     samples: int = 100,
     acceptance_samples: int = 1000,
+    rounds: int = 3,
     say: Callable[[str], None] = lambda text: None,
 ) -> DesignReport:
     """Design, tune, accept and emit a controller for ``model`` at ``set_point`` (a name of the model's, or
@@ -469,6 +470,7 @@ def design(
     u_max : the actuator limit [N·m or N] (default: the rig's ``u_max``).
     rig : a ``[campaign]`` table (default :func:`typical_rig`).
     candidates, samples : the search's size (tune's stage 1); acceptance_samples : the acceptance campaign's.
+    rounds : tuning rounds at most (each from the last winner, on fresh tuning seeds, until one reaches 99.5 %).
     say : hears each step's line (the CLI prints them).
     """
     limit = u_max if u_max is not None else (rig or {}).get("u_max")
@@ -494,15 +496,15 @@ def design(
     say(f"{model.name} at {label}: {family.value} — {why}")
     from underact.verify.design_run import DesignProgress
 
-    budget = design_budget(family, candidates, samples, acceptance_samples, 3 if own_hybrid(model) else 2)
+    sizes = SearchSizes(candidates, samples, rounds, acceptance_samples)
+    budget = design_budget(family, sizes, 3 if own_hybrid(model) else 2)
     if not table.get("parameters"):
         report.notes.append(
             "the rig spreads no parameter (the model's masses and inertias are numbers: a URDF without symbolic "
             "links, or a rig without [campaign.parameters]): the design is judged on the nominal plant"
         )
     with DesignProgress(f"design {model.name}", budget, say, report) as progress:
-        _design_run(report, model, (family, point, rest, limit, table), out, model_source, candidates, samples,
-                    acceptance_samples, progress.say)  # fmt: skip
+        _design_run(report, model, (family, point, rest, limit, table), out, model_source, sizes, progress.say)
     return report
 
 
@@ -513,23 +515,29 @@ def own_hybrid(model: Model) -> bool:
     return own is not None and own.parameter_set in (None, model.parameter_set)
 
 
-def design_budget(family: Family, candidates: int, samples: int, acceptance_samples: int, starts: int = 2) -> int:
+@dataclass(frozen=True)
+class SearchSizes:
+    """A design's search: tune's candidates and samples per candidate, its rounds at most, the acceptance's size."""
+
+    candidates: int = 12
+    samples: int = 100
+    rounds: int = 3
+    acceptance_samples: int = 1000
+
+
+def design_budget(family: Family, sizes: SearchSizes, starts: int = 2) -> int:
     """The most campaign samples a design runs (the progress bar's length): the ``starts`` starting points of a
-    hybrid (the two shapings, the profile's own design), tune's
-    candidates and incumbent, its finalists (up to three, ×3 samples), its selection campaigns on the winner and
-    the incumbent, the acceptance campaign and its held-out twin. Fewer run when tune refuses a candidate or the
-    incumbent wins."""
+    hybrid (the two shapings, the profile's own design), tune's candidates and incumbent, its finalists (up to
+    three, ×3 samples), its selection campaigns on the winner and the incumbent, in each of the rounds, the
+    acceptance campaign and its held-out twin. Fewer run when tune refuses a candidate, the incumbent wins or a
+    round reaches its target."""
     from underact.verify.campaign.tune import STAGE2_FACTOR
     from underact.verify.design_run import selection_samples
 
-    shaping = starts * samples if family is Family.HYBRID else 0
-    return (
-        shaping
-        + (candidates + 1) * samples
-        + min(3, candidates + 1) * STAGE2_FACTOR * samples
-        + 2 * selection_samples(samples)
-        + 2 * acceptance_samples
-    )
+    n = sizes.samples
+    shaping = starts * n if family is Family.HYBRID else 0
+    one_round = (sizes.candidates + 1) * n + min(3, sizes.candidates + 1) * STAGE2_FACTOR * n + 2 * selection_samples(n)
+    return shaping + sizes.rounds * one_round + 2 * sizes.acceptance_samples
 
 
 def _design_run(
@@ -538,15 +546,13 @@ def _design_run(
     where: tuple[Family, list[float], list[float], float, dict[str, Any]],
     out: Path,
     model_source: str,
-    candidates: int,
-    samples: int,
-    acceptance_samples: int,
+    sizes: SearchSizes,
     say: Callable[[str], None],
 ) -> None:
+    """Starting points (hybrid), tuning, acceptance and the emitted files; where: (family, set point, rest state,
+    u_max, the rig's table)."""
     from underact.verify.design_run import accept_and_emit, tune_on_rig
 
-    """Shaping (hybrid), tuning, acceptance and the emitted files; where: (family, set point, rest state, u_max,
-    the rig's table)."""
     family, point, rest, limit, table = where
     if family is Family.HYBRID:
         from underact.verify.design_run import choose_shaping
@@ -560,8 +566,8 @@ def _design_run(
         }
         if own_hybrid(model):
             variants["profile"] = scenario_data(model, model_source, family, point, rest, limit, table)
-        data = choose_shaping(report, variants, out, samples, say)
+        data = choose_shaping(report, variants, out, sizes.samples, say)
     else:
         data = scenario_data(model, model_source, family, point, rest, limit, table)
-    tuned = tune_on_rig(report, data, out, candidates, samples, say)
-    accept_and_emit(report, tuned, out, acceptance_samples, say)
+    tuned = tune_on_rig(report, data, out, (sizes.candidates, sizes.samples, sizes.rounds), say)
+    accept_and_emit(report, tuned, out, sizes.acceptance_samples, say)

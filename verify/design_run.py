@@ -115,22 +115,47 @@ def choose_shaping(
     return dict(variants[best])
 
 
+ROUND_SEED_OFFSET = 4000  # round r ≥ 1 tunes on the rig's seed + 4000 + 2 (r − 1) and the next
+ROUND_TARGET = 0.995  # no further round once the winner's pooled tuning figure reaches this
+
+
 def tune_on_rig(
-    report: DesignReport, data: dict[str, Any], out: Path, candidates: int, samples: int, say: Callable[[str], None]
+    report: DesignReport,
+    data: dict[str, Any],
+    out: Path,
+    sizes: tuple[int, int, int],
+    say: Callable[[str], None],
 ) -> dict[str, Any]:
-    """The scenario with the search's winner (``underact tune`` on the rig's tuning seeds); the search's summary
-    goes to ``report.tuning`` and ``out/tune-search.json``."""
+    """The scenario with the search's winner: ``underact tune`` on the rig's tuning seeds, then (up to ``rounds``
+    in all, while the winner's pooled tuning figure is under :data:`ROUND_TARGET`) further rounds from the last
+    winner on fresh tuning seeds; sizes: (candidates, samples, rounds). The searches' summary goes to
+    ``report.tuning`` and ``out/tune-search.json`` (the last round's)."""
     from underact.verify.campaign.tune import tune, write_search
 
-    scenario = write_scenario(data, out / "scenario.toml", "the design's rig and its untuned controller")
+    candidates, samples, rounds = sizes
     selection = selection_samples(samples)
-    found, tuned = tune(str(scenario), candidates, samples, 3, selection, say=say)
+    rig_seed = int(data["campaign"].get("seed", 0))
+    scenario = write_scenario(data, out / "scenario.toml", "the design's rig and its untuned controller")
+    history: list[dict[str, Any]] = []
+    seeds: list[int] = []
+    tuned = data
+    for r in range(rounds):
+        first = None if r == 0 else rig_seed + ROUND_SEED_OFFSET + 2 * (r - 1)
+        if r:
+            scenario = write_scenario(tuned, out / "scenario.toml", f"the design's rig, round {r} of tuning")
+            say(f"round {r + 1}: from the last winner, tuning seeds {first}, {first + 1}")  # type: ignore[operator]
+        found, tuned = tune(str(scenario), candidates, samples, 3, selection, say=say, tuning_seed=first)
+        seeds += list(found.seeds)
+        history.append({"seeds": list(found.seeds), "best": found.best.as_dict(), "selection": found.validation_best})
+        if found.best.rate >= ROUND_TARGET:
+            break
     write_search(found, out / "tune-search.json")
     report.tuning = {
         "candidates": len(found.candidates),
-        "tuning_seeds": list(found.seeds),
+        "tuning_seeds": seeds,
+        "rounds": history,
         "best": found.best.as_dict(),
-        "selection": {"seed": found.validation_best.get("seed", data["campaign"].get("seed")), **found.validation_best},
+        "selection": {"seed": found.validation_best.get("seed", rig_seed), **found.validation_best},
         "incumbent_on_selection": found.validation_incumbent,
         "seconds": found.seconds,
     }
@@ -204,7 +229,8 @@ def accept_and_emit(
     )
     _held_out(report, accepted, setup, out, say)
     settings = {k: v for k, v in tuned["controller"].items() if k != "type"}
-    model = ua.load(tuned["model"])  # loaded by its name or file: the folder records its origin
+    # loaded by its name or file (the folder records its origin), at the parameter set the design is for
+    model = ua.load(tuned["model"], parameter_set=tuned.get("parameter_set"))
     law = ua.controller(model, tuned["controller"]["type"], set_point=setup.set_point, **settings)
     ua.generate(model, [law], out / "c")
     check = ua.validate(out / "c", samples=2000)

@@ -10,8 +10,9 @@ search does what one would do by hand, on seeds the scenario's own campaign does
    Latin hypercube (scipy.stats.qmc, seeded) over :class:`Knob` ranges around them, chosen
    by the law's family: for a hybrid, gains ×¼…×4 on a log scale, the catch factor ×½…×2,
    the hysteresis 1.2…20, the energy offset up to 10 % of the energy between the start and
-   the set point (never negative), the DLQR's R ×⅒…×10 and each entry of the catch box
-   ×½…×2; for a sliding mode, k_s and ε ×¼…×4, the adaptation gains ×⅒…×10, σ* 0.05…0.95,
+   the set point (never negative), the DLQR's R ×⅒…×10, each entry of the catch box ×½…×2,
+   the stiffer loop's R ×⅒…×10 and the breakaway kick ×¼…×4 (when the design has them); for a
+   sliding mode, k_s and ε ×¼…×4, the adaptation gains ×⅒…×10, σ* 0.05…0.95,
    R ×1/100…×100, each Q weight ×⅒…×10 and the pole scale κ 0.1…1;
 2. each candidate runs ``samples`` campaign samples (the scenario's uncertainty, sensor and
    timing) on a tuning seed (:func:`tuning_seeds`); the best ``keep`` run ``3 × samples``
@@ -240,6 +241,12 @@ def _hybrid_knobs(setup: CampaignSetup, controller: Mapping[str, Any]) -> tuple[
         ),
         Knob(("r_weight",), design.r_weight / 10, design.r_weight * 10),
     ]
+    if design.tight_q_weights is not None and design.tight_r_weight is not None:  # the stiffer loop after a catch
+        knobs.append(Knob(("tight_r_weight",), design.tight_r_weight / 10, design.tight_r_weight * 10))
+        current["tight_r_weight"] = design.tight_r_weight
+    if design.swing.kick > 0:  # the breakaway kick's strength
+        knobs.append(Knob(("gains", "kick"), design.swing.kick / 4, design.swing.kick * 4))
+        current["gains.kick"] = design.swing.kick
     tables: Tables = {}
     if design.catch:  # the box the catch is designed for (R is raised until it is caught inside u_max)
         tables["catch"] = {k: float(v) for k, v in design.catch.items()}

@@ -43,6 +43,12 @@ def register(sub: SubParsers) -> None:
     p.add_argument(
         "--acceptance-samples", type=integer(10, 1_000_000), default=1000, help="acceptance campaign (default 1000)"
     )
+    p.add_argument(
+        "--rounds",
+        type=integer(1, 20),
+        default=3,
+        help="tuning rounds at most, each from the last winner on fresh seeds, until one reaches 99.5 %% (default 3)",
+    )
     add_model_options(p)
     p.set_defaults(func=run)
 
@@ -142,6 +148,7 @@ def run(args: argparse.Namespace) -> int:
         candidates=args.candidates,
         samples=args.samples,
         acceptance_samples=args.acceptance_samples,
+        rounds=args.rounds,
         say=lambda text: print(text, flush=True),
     )
     print(f"design {model.name} at {args.set_point}: {report.verdict}")
