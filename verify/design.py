@@ -355,12 +355,22 @@ def peak_gravity_torque(model: Model, joint: int) -> float:
     return float(np.max(np.abs(torque)))
 
 
+SWING_PERIODS = 6  # a swing-up is judged from max(6 s, this many small-swing periods of the passive joint)
+
+
+def swing_window(scales: SwingScales) -> float:
+    """The time [s] from which the typical rig judges a swing-up: max(6 s, :data:`SWING_PERIODS` periods 2π/ω_p of
+    the passive joint's small swing at rest) — 6 s for the Furuta pendulum (ω_p 7.4 rad/s), 16 s for Spong's
+    acrobot (2.3 rad/s), whose energy takes more swings to pump."""
+    return round(max(6.0, SWING_PERIODS * 2 * math.pi / scales.omega_p), 1)
+
+
 def typical_rig(model: Model, u_max: float, success_band: float = 0.05, within: float = 6.0) -> dict[str, Any]:
     """The typical rig as a ``[campaign]`` table: parameters ± by unit (:data:`RELATIVE_BY_UNIT`), 8192-count
     encoders (10 µm on prismatic joints), 1 kHz, one sample of delay, Coulomb friction (:func:`joint_coulomb`) of
     1 % of the torque limit on the actuated joints and 1 % of their peak gravity torque on the passive ones;
     success: every coordinate but the cyclic ones (:func:`cyclic_coordinates`) within ``success_band`` [rad or m]
-    from ``within`` [s] for 1 s."""
+    from ``within`` [s] for 1 s (:func:`design` widens it to :func:`swing_window` for a swing-up)."""
     parameters = {}
     for p in model.parameter_symbols:
         unit = model.parameter_units.get(str(p), "")
@@ -492,6 +502,8 @@ def design(
     table = dict(rig) if rig is not None else typical_rig(model, limit)
     Ts, delay = 1.0 / float(table.get("sample_rate_hz", 1000.0)), int(table.get("delay_steps", 0))
     family, why, rest = choose_family(model, point, limit, Ts, delay)
+    if rig is None and family is Family.HYBRID and isinstance(model, DerivedModel):  # the swing-up's time scale
+        table["success"] = {**table["success"], "within": swing_window(swing_scales(model, point, rest))}
     report.family, report.why, report.rig = family, why, table
     say(f"{model.name} at {label}: {family.value} — {why}")
     from underact.verify.design_run import DesignProgress
