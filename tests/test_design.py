@@ -220,3 +220,31 @@ def test_the_command_designs_an_unedited_public_urdf(tmp_path: Path) -> None:
     assert spread["m_upper_link"] == 0.2 and spread["Iyy_lower_link"] == 0.2 and spread["cz_lower_link"] == 0.1
     assert "cx_lower_link" not in spread  # a zero offset stays zero
     assert 20 + 2 * 10 <= report["campaign_samples"] <= design_budget(Family.HYBRID, SearchSizes(1, 10, 3, 20))
+
+
+def test_a_hybrid_with_two_actuated_joints_matches_its_numpy_reference(tmp_path: Path) -> None:
+    """The corpus's three-link arm (joints 1 and 3 driven, 2 passive): the hybrid law's collocated PFL, energy
+    term, kick and brake act on both actuated joints and its delay line carries both commands. Its generated C
+    agrees with the independent numpy reference (its own vectorized PFL) step by step at validate's random states
+    (mostly the balance and brake modes) and over 0.3 s of the closed loop from the rest state (the swing-up: C
+    and numpy each on their own plant model)."""
+    from underact.verify.compiled.validate import closed_loop_parity
+    from underact.verify.design import scaled_swing, swing_scales
+
+    model = ua.load(CORPUS / "three_link.toml")
+    up = list(model.point("upright"))
+    rest = rest_state(model, up)
+    swing = scaled_swing(swing_scales(model, up, rest), 5.0, "passive")
+    law = ua.controller(model, "hybrid", set_point="upright", u_max=5.0, energy="passive", gains=swing["gains"])
+    assert law.u.shape == (2, 1) and "kick" in law.gains
+    assert [str(c) for c in law.c[1:3]] == ["w_1_1", "w_1_2"]  # one sample of delay, two commands
+    ua.generate(model, [law], tmp_path / "c")
+    report = ua.validate(tmp_path / "c", samples=300)
+    (step,) = [f for f in report.functions if f.name.endswith("_hybrid_step")]
+    assert step.passed and report.passed, report
+    x0 = [rest[0], rest[1] + 0.05, rest[2], 0.0, 0.0, 0.0]
+    parity = closed_loop_parity(model, "hybrid", t_final=0.3, x0=x0, folder=tmp_path / "loop", law=law)
+    # 300 steps of the swing-up (kick and PFL) alike to 1e-9 (later a switching instant decided by a last-digit
+    # difference lets the two loops part, as any switched loop's do)
+    assert parity.max_abs_difference_states <= 1e-9, parity
+    assert abs(parity.final_state_c[4] - 0.0) > 0.1  # the passive joint moves: the kick and the PFL acted

@@ -265,8 +265,8 @@ def test_hybrid_tables_are_checked(tmp_path: Path) -> None:
     with pytest.raises(ModelError, match="unknown swing-up gain") as err:
         build_controller(derived("acrobot"), {"type": "hybrid", "gains": {"k_engery": 1.0}}, UPRIGHT["acrobot"])
     assert "controller.gains.k_engery" in str(err.value) and "k_energy" in str(err.value)
-    with pytest.raises(ModelError, match="one actuated and one passive"):
-        hybrid(derive_model(nlink(3, passive=[3])), [0.0, 0.0, 0.0], 1e-3, 1.0)
+    with pytest.raises(ModelError, match="one passive joint"):  # two actuated joints are fine, two passive not
+        hybrid(derive_model(nlink(3, passive=[2, 3])), [0.0, 0.0, 0.0], 1e-3, 1.0)
 
 
 @pytest.mark.slow

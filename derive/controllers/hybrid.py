@@ -60,7 +60,7 @@ from underact.derive.controllers.law import (
     SwingUpGains,
 )
 from underact.derive.controllers.lqr import dlqr, state_error
-from underact.derive.controllers.swingup import collocated_torque, one_passive
+from underact.derive.controllers.swingup import collocated_torques, single_passive
 from underact.derive.errors import ModelError
 from underact.derive.model import DerivedModel
 from underact.derive.resolve import exact
@@ -106,14 +106,15 @@ def hybrid(
 
     ρ_catch = catch_factor · ρ_sat, ρ_release = hysteresis · ρ_catch (module docstring).
     """
-    a, p = one_passive(model, "the hybrid swing-up")
+    actuated, p = single_passive(model, "the hybrid swing-up")
+    m = len(actuated)
     _check_levels(u_max, catch_factor, hysteresis)
     balance = dlqr(model, q_up, Ts, delay, Q, R, u_max, catch_box, integral)
     settings = balance.settings
     assert isinstance(settings, DiscreteLQRSettings)
     n2 = 2 * model.n
     S = np.array(settings.cost_to_go, float)
-    K = np.array([[balance.gains[f"K_1_{j + 1}"] for j in range(n2)]])
+    K = np.array([[balance.gains[f"K_{i + 1}_{j + 1}"] for j in range(n2)] for i in range(m)])
     rho_sat = saturation_level(K, S, u_max)
     rho_catch = catch_factor * rho_sat
     rho_release = hysteresis * rho_catch
@@ -131,11 +132,12 @@ def hybrid(
     )
     cost = _quadratic_form(x_err, S)
     kick = sp.symbols("kick kick_speed") if swing.kick > 0 else None
-    energy, u_swing = _swing_up(model, q_up, swing, (a, p), (kE, kp, kd, e_ref), kick)
+    energy, u_swing = _swing_up(model, q_up, swing, (actuated, p), (kE, kp, kd, e_ref), kick)
     rt, rtr = sp.symbols("rho_tight rho_tight_release")
     tight_law = (tight.cost, tight.u) if tight is not None else None
     levels = (w_max, rc, rr, e_drop, rt, rtr)
-    balancing, mode_next, u = _modes(mode, (cost, energy), qd, levels, (balance.u[0], -kb * qd[a], u_swing), tight_law)
+    u_brake = [-kb * qd[a] for a in actuated]
+    balancing, mode_next, u = _modes(mode, (cost, energy), qd, levels, (list(balance.u), u_brake, u_swing), tight_law)
     dc = _rates(balance, mode, mode_next, balancing, u, Ts, u_max, delay)
     gains = {**balance.gains, **_swing_gains(swing), "rho_catch": rho_catch, "rho_release": rho_release}
     gains.update(tight.gains(hysteresis) if tight is not None else {})
@@ -150,7 +152,7 @@ def hybrid(
         r=list(balance.r),
         c=[mode, *balance.c],
         k=[*balance.k, kE, kp, kd, kb, w_max, rc, rr, e_drop, e_ref, *extra_k],
-        u=sp.Matrix([u]),
+        u=sp.Matrix(u),
         dc=sp.Matrix(dc),
         gains=gains,
         c0={"mode": float(HybridMode.SWING), **balance.c0},
@@ -191,7 +193,7 @@ class _Tight:
 
     law: ControllerLaw
     renamed: dict[sp.Symbol, sp.Symbol]
-    u: sp.Expr
+    u: list[sp.Expr]
     cost: sp.Expr
     settings: DiscreteLQRSettings
     rho: float
@@ -219,9 +221,10 @@ def _tight_balance(
     renamed = {g: sp.Symbol(f"tight_{g}") for g in tight.k}
     assert isinstance(tight.settings, DiscreteLQRSettings)
     S_t = np.array(tight.settings.cost_to_go, float)
-    K_t = np.array([[tight.gains[f"K_1_{j + 1}"] for j in range(2 * model.n)]])
+    m = len(model.actuated)
+    K_t = np.array([[tight.gains[f"K_{i + 1}_{j + 1}"] for j in range(2 * model.n)] for i in range(m)])
     return _Tight(
-        tight, renamed, tight.u[0].xreplace(renamed), _quadratic_form(x_err, S_t), tight.settings,
+        tight, renamed, [ui.xreplace(renamed) for ui in tight.u], _quadratic_form(x_err, S_t), tight.settings,
         saturation_level(K_t, S_t, u_max),
     )  # fmt: skip
 
@@ -231,21 +234,24 @@ def _rates(
     mode: sp.Symbol,
     mode_next: sp.Expr,
     balancing: sp.Expr,
-    u: sp.Expr,
+    u: list[sp.Expr],
     Ts: float,
     u_max: float,
     delay: int,
 ) -> list[sp.Expr]:
-    """The controller states' rates: the mode, the delay line, the balance loop's integrators."""
+    """The controller states' rates: the mode, the delay line (m commands per sample), the balance loop's
+    integrators."""
     T = exact(Ts)
     limit = exact(u_max)
-    applied = sp.Piecewise((limit, u > limit), (-limit, u < -limit), (u, True))
+    applied = [sp.Piecewise((limit, ui > limit), (-limit, ui < -limit), (ui, True)) for ui in u]
     # the LQR's delay line records the command applied in every mode, so that a catch starts from the truth
-    line = balance.c[:delay]  # the delay line (m = 1), then the integrators of the balance loop
-    shifted = [applied] + list(line[: max(delay - 1, 0)])
+    m = len(u)
+    line = balance.c[: m * delay]  # the delay line, newest command first, then the integrators of the balance loop
+    shifted = applied + list(line[: max(m * (delay - 1), 0)])
     dc = [(mode_next - mode) / T] + [(new - old) / T for new, old in zip(shifted, line)]
     # the integrators run while balancing and are reset otherwise (no wind-up during the swing-up)
-    dc += [sp.Piecewise((rate, balancing), (-z / T, True)) for z, rate in zip(balance.c[delay:], balance.dc[delay:])]
+    integrators = zip(balance.c[m * delay :], balance.dc[m * delay :])
+    dc += [sp.Piecewise((rate, balancing), (-z / T, True)) for z, rate in integrators]
     return dc
 
 
@@ -254,14 +260,14 @@ def _modes(
     measures: tuple[sp.Expr, sp.Expr],
     qd: list[sp.Symbol],
     levels: tuple[sp.Symbol, ...],
-    torques: tuple[sp.Expr, sp.Expr, sp.Expr],
-    tight: tuple[sp.Expr, sp.Expr] | None,
-) -> tuple[sp.Expr, sp.Expr, sp.Expr]:
+    torques: tuple[list[sp.Expr], list[sp.Expr], list[sp.Expr]],
+    tight: tuple[sp.Expr, list[sp.Expr]] | None,
+) -> tuple[sp.Expr, sp.Expr, list[sp.Expr]]:
     """The supervisor: balance while the cost-to-go x̃ᵀSx̃ is under ρ_catch (or, once balancing, under
     ρ_release), brake above the speed limit or after a release until slow and Ẽ < −brake_energy, else swing;
     with a tight balance law, it takes over inside its own level. measures: (cost-to-go, Ẽ); levels:
-    (ω_max, ρ_catch, ρ_release, brake_energy, ρ_tight, ρ_tight_release); torques: (balance, brake, swing);
-    tight: (its cost-to-go, its torque). Returns (balancing, the next mode, the torque)."""
+    (ω_max, ρ_catch, ρ_release, brake_energy, ρ_tight, ρ_tight_release); torques: (balance, brake, swing), each
+    (m,); tight: (its cost-to-go, its torques). Returns (balancing, the next mode, the torques (m,))."""
     cost, energy = measures
     w_max, rc, rr, e_drop, rt, rtr = levels
     u_balance, u_brake, u_swing = torques
@@ -273,13 +279,13 @@ def _modes(
     too_fast = sp.Or(*[sp.Abs(v) > w_max for v in qd])
     still_fast = sp.Or(*[sp.Abs(v) > w_max / 2 for v in qd])
     braking = sp.Or(too_fast, released, sp.And(was_braking, sp.Or(still_fast, energy > -e_drop)))
-    tight_cases: list[tuple[sp.Expr, sp.Expr]] = []
+    tight_cases: list[list[tuple[sp.Expr, sp.Expr]]] = [[] for _ in u_balance]
     tight_modes: list[tuple[sp.Expr, sp.Expr]] = []
     if tight is not None:
         cost_t, tight_u = tight
         was_tight = mode > sp.Rational(5, 2)
         tight_on = sp.And(balancing, sp.Or(cost_t < rt, sp.And(was_tight, cost_t < rtr)))
-        tight_cases = [(tight_u, tight_on)]
+        tight_cases = [[(ti, tight_on)] for ti in tight_u]
         tight_modes = [(int(HybridMode.BALANCE_TIGHT), tight_on)]
     mode_next = sp.Piecewise(
         *tight_modes,
@@ -287,7 +293,10 @@ def _modes(
         (int(HybridMode.BRAKE), braking),
         (int(HybridMode.SWING), True),
     )
-    u = sp.Piecewise(*tight_cases, (u_balance, balancing), (u_brake, braking), (u_swing, True))
+    u = [
+        sp.Piecewise(*cases, (ub, balancing), (ubr, braking), (us, True))
+        for cases, ub, ubr, us in zip(tight_cases, u_balance, u_brake, u_swing)
+    ]
     return balancing, mode_next, u
 
 
@@ -302,15 +311,15 @@ def _swing_up(
     model: DerivedModel,
     q_up: Sequence[float],
     swing: SwingUpGains,
-    joints: tuple[int, int],
+    joints: tuple[list[int], int],
     gains: tuple[sp.Symbol, sp.Symbol, sp.Symbol, sp.Symbol],
     kick: tuple[sp.Symbol, sp.Symbol] | None = None,
-) -> tuple[sp.Expr, sp.Expr]:
-    """The energy Ẽ the swing-up pumps (relative to the upright at rest, less energy_target) and its torque:
-    the collocated PFL of the actuated joint a towards its upright posture, with the energy term (total energy:
-    −k_E Ẽ q_a'; the passive link's: inside the PFL's acceleration), and the breakaway kick (kick, kick_speed)
-    when given."""
-    a, p = joints
+) -> tuple[sp.Expr, list[sp.Expr]]:
+    """The energy Ẽ the swing-up pumps (relative to the upright at rest, less energy_target) and its torques (m,):
+    the collocated PFL of the actuated joints towards their upright posture, with the energy term (total energy:
+    −k_E Ẽ q_a'; the passive link's: inside the PFL's accelerations, +k_E Ẽ h_pa q_p' on each), and the breakaway
+    kick (kick, kick_speed) when given: on each actuated joint, −kick sgn(G_p h_pa) while the passive is slow."""
+    actuated, p = joints
     kE, kp, kd, e_ref = gains
     q, qd = list(model.coordinates), list(model.velocities)
     values = {k: exact(v) for k, v in model.parameter_values().items()}
@@ -318,19 +327,21 @@ def _swing_up(
     nvec = (model.C * sp.Matrix(qd) + model.G + model.F).xreplace(values)
     V = model.V.xreplace(values)
     up = dict(zip(q, (exact(float(v)) for v in q_up)))
-    posture = state_error(model, [exact(float(q_up[i])) if i == a else q[i] for i in range(model.n)])[a]
-    v = -kp * posture - kd * qd[a]
+    posture = state_error(model, [exact(float(q_up[i])) if i in actuated else q[i] for i in range(model.n)])
+    v = [-kp * posture[a] - kd * qd[a] for a in actuated]
     if swing.energy is EnergyShaping.TOTAL:
         energy = (sp.Matrix(qd).T * H * sp.Matrix(qd))[0, 0] / 2 + V - V.xreplace(up) - e_ref
     else:
         energy = H[p, p] * qd[p] ** 2 / 2 + V - V.xreplace(up) - e_ref
-        v = v + kE * energy * H[p, a] * qd[p]
+        v = [vi + kE * energy * H[p, a] * qd[p] for vi, a in zip(v, actuated)]
     if kick is not None:
         a_kick, kick_speed = kick
-        away = model.G[p].xreplace(values) * H[p, a]  # v's direction that pushes the link against gravity: −sgn
-        push = sp.Piecewise((-a_kick, away >= 0), (a_kick, True))
+        G_p = model.G[p].xreplace(values)
         fade = sp.Piecewise((1 - sp.Abs(qd[p]) / kick_speed, sp.Abs(qd[p]) < kick_speed), (0, True))
-        v = v + push * fade  # fading out with the passive speed (continuous in q_p': no chattering on a threshold)
-    tau_pfl = collocated_torque(H, nvec, a, p, v)
-    u_swing = tau_pfl - kE * energy * qd[a] if swing.energy is EnergyShaping.TOTAL else tau_pfl
-    return energy, u_swing
+        # each actuated joint's direction that pushes the link against gravity is −sgn(G_p h_pa); fading out with
+        # the passive speed (continuous in q_p': no chattering on a threshold)
+        v = [vi + sp.Piecewise((-a_kick, G_p * H[p, a] >= 0), (a_kick, True)) * fade for vi, a in zip(v, actuated)]
+    tau = collocated_torques(H, nvec, actuated, p, v)
+    if swing.energy is EnergyShaping.TOTAL:
+        tau = [ti - kE * energy * qd[a] for ti, a in zip(tau, actuated)]
+    return energy, tau

@@ -27,6 +27,32 @@ def one_passive(model: DerivedModel, what: str) -> tuple[int, int]:
     return model.actuated[0], model.passive[0]
 
 
+def single_passive(model: DerivedModel, what: str) -> tuple[list[int], int]:
+    """(actuated indices, the passive index); ModelError unless the model has exactly one passive joint."""
+    if len(model.passive) != 1:
+        raise ModelError(
+            f"{what} is defined for one passive joint",
+            field="model",
+            value=model.name,
+            hint=f"this model has {len(model.passive)} passive joints",
+        )
+    return list(model.actuated), model.passive[0]
+
+
+def collocated_torques(H: sp.Matrix, nvec: sp.Matrix, actuated: list[int], p: int, v: list[sp.Expr]) -> list[sp.Expr]:
+    """The torques that give the actuated joints the accelerations v (collocated PFL, m actuated, one passive):
+    τ_i = Σ_j (h_{a_i a_j} − h_{a_i p} h_{p a_j} / h_pp) v_j + n_{a_i} − h_{a_i p} n_p / h_pp
+    (for m = 1 the expression of :func:`collocated_torque`)."""
+    if len(actuated) == 1:
+        return [collocated_torque(H, nvec, actuated[0], p, v[0])]
+    return [
+        sum(((H[a, b] - H[a, p] * H[p, b] / H[p, p]) * vb for b, vb in zip(actuated, v)), sp.Integer(0))
+        + nvec[a]
+        - H[a, p] / H[p, p] * nvec[p]
+        for a in actuated
+    ]
+
+
 def collocated_torque(H: sp.Matrix, nvec: sp.Matrix, a: int, p: int, v: sp.Expr) -> sp.Expr:
     """The torque that gives the actuated joint the acceleration v (collocated PFL): the passive row
     h_pa q_a'' + h_pp q_p'' + n_p = 0 eliminates q_p'', τ = (h_aa − h_ap h_pa / h_pp) v + n_a − h_ap n_p / h_pp."""

@@ -261,7 +261,7 @@ class HybridReference:
     settings: HybridSettings
     balance: DiscreteLQRReference
     joint_types: list[JointType]
-    actuated: int
+    actuated: list[int]
     passive: int
     u_max: float
     Ts: float
@@ -304,24 +304,29 @@ class HybridReference:
             tight_on = balancing & ((k["rho_tight"] > V_t) | ((mode > 2.5) & (k["rho_tight_release"] > V_t)))
         H = np.asarray(self.dynamics.mass_matrix(q)).reshape(-1, n, n)
         bias = np.atleast_2d(self.dynamics.rnea(q, qd, np.zeros_like(q))) + self.dynamics.friction(qd)
-        posture = q[:, a] - self.settings.upright[a]
-        if self.joint_types[a] is JointType.REVOLUTE:
-            posture = np.arctan2(np.sin(posture), np.cos(posture))
-        v = -k["kp"] * posture - k["kd"] * qd[:, a]
+        up = np.asarray(self.settings.upright, float)
+        posture = q[:, a] - up[a]
+        revolute = np.array([self.joint_types[i] is JointType.REVOLUTE for i in a])
+        posture = np.where(revolute, np.arctan2(np.sin(posture), np.cos(posture)), posture)
+        v = -k["kp"] * posture - k["kd"] * qd[:, a]  # (N, m)
+        h_pa = H[:, p, a]  # (N, m)
         if self.settings.swing.energy is EnergyShaping.PASSIVE:
-            v = v + k["k_energy"] * E * H[:, p, a] * qd[:, p]
-        if "kick" in k:  # the breakaway kick: −kick sgn(G_p h_pa) (+ at 0) while the passive joint is slow
+            v = v + k["k_energy"] * (E * qd[:, p])[:, None] * h_pa
+        if "kick" in k:  # the breakaway kick: −kick sgn(G_p h_pa) (+ at 0) · (1 − |q_p'| / kick_speed)⁺
             gravity = np.atleast_2d(self.dynamics.rnea(q, np.zeros_like(q), np.zeros_like(q)))[:, p]
-            push = np.where(gravity * H[:, p, a] >= 0, -k["kick"], k["kick"])
-            v = v + push * np.maximum(0.0, 1.0 - np.abs(qd[:, p]) / k["kick_speed"])
-        coupling = H[:, a, p] / H[:, p, p]
-        tau = (H[:, a, a] - coupling * H[:, p, a]) * v + bias[:, a] - coupling * bias[:, p]
+            push = np.where(gravity[:, None] * h_pa >= 0, -k["kick"], k["kick"])
+            v = v + push * np.maximum(0.0, 1.0 - np.abs(qd[:, p]) / k["kick_speed"])[:, None]
+        # collocated PFL: τ = (H_aa − H_ap H_pa / h_pp) v + n_a − H_ap n_p / h_pp
+        h_ap = H[:, a, p]  # (N, m)
+        reduced = H[:, a][:, :, a] - h_ap[:, :, None] * h_pa[:, None, :] / H[:, p, p][:, None, None]
+        tau = np.einsum("nij,nj->ni", reduced, v) + bias[:, a] - h_ap * (bias[:, p] / H[:, p, p])[:, None]
         if self.settings.swing.energy is EnergyShaping.TOTAL:
-            tau = tau - k["k_energy"] * E * qd[:, a]
-        u_balance = self.balance.command(x, r, w, k)[:, 0]
+            tau = tau - k["k_energy"] * E[:, None] * qd[:, a]
+        u_balance = self.balance.command(x, r, w, k)
         if self.tight is not None:
-            u_balance = np.where(tight_on, self.tight.command(x, r, w, k)[:, 0], u_balance)
-        u = np.where(balancing, u_balance, np.where(braking, -k["k_brake"] * qd[:, a], tau))[:, None]
+            u_balance = np.where(tight_on[:, None], self.tight.command(x, r, w, k), u_balance)
+        u_brake = -k["k_brake"] * qd[:, a]
+        u = np.where(balancing[:, None], u_balance, np.where(braking[:, None], u_brake, tau))
         applied = _clip(u, self.u_max)
         mode_next = np.where(tight_on, 3.0, np.where(balancing, 1.0, np.where(braking, 2.0, 0.0)))[:, None]
         _, zeta = self.balance.split(w)
@@ -404,7 +409,7 @@ def _hybrid(law: ControllerLaw, dynamics: DynamicsModel) -> LawReference:
         settings,
         balance,
         list(model.joint_types),
-        model.actuated[0],
+        list(model.actuated),
         model.passive[0],
         law.u_max,
         settings.balance.Ts,
