@@ -7,7 +7,7 @@
    point). If the rest state lies inside the DLQR's saturation-free level set (x̃ᵀ S x̃ ≤ ρ_sat: the balance
    law reaches the set point from rest without saturating), the DLQR, with a Kalman observer of the encoder
    angles, is the design; otherwise the hybrid controller (energy swing-up from rest, latched catch, the same
-   DLQR balance) — which needs one actuated and one passive joint.
+   DLQR balance) — which needs one passive joint (any number of actuated ones).
 3. **Tune on the rig** (``underact tune``'s search, on its tuning seeds): the rig is ``--rig RIG.toml`` (a
    ``[campaign]`` table) or the typical rig (:func:`typical_rig`).
 4. **Accept on fresh seeds**: the winner's campaign of ``acceptance_samples`` on a seed neither tuning nor
@@ -209,14 +209,22 @@ def choose_family(
         f"the rest state {[round(v, 4) for v in rest]} lies outside the DLQR's saturation-free level "
         f"(x̃ᵀSx̃ = {cost:.3g} > ρ_sat {rho_sat:.3g}): a swing-up brings it there"
     )
+    if len(model.passive) != 1:
+        raise ModelError(
+            f"{why}, but the swing-up is designed for one passive joint and this model has {len(model.passive)}",
+            field="--set-point",
+            value=[round(v, 4) for v in point],
+            hint="a set point the balance law reaches from rest, or lock all passive joints but one",
+        )
     return Family.HYBRID, why, rest
 
 
 @dataclass(frozen=True)
 class SwingScales:
     """The scales a swing-up's gains come from: the energy to pump ΔE [J] (V at the set point minus V at rest),
-    the passive joint's small-swing frequency ω_p [rad/s] at rest, the coupling H_pa and the actuated joint's
-    reduced inertia H̄_aa = H_aa − H_ap²/H_pp there, the passive inertia H_pp there [kg·m² or kg]."""
+    the passive joint's small-swing frequency ω_p [rad/s] at rest, the coupling H_pa and the actuated joints'
+    reduced inertia H̄_aa = H_aa − H_ap H_pa/H_pp there (several actuated joints: see :func:`swing_scales`), the
+    passive inertia H_pp there [kg·m² or kg]."""
 
     energy_gap: float
     omega_p: float
@@ -226,18 +234,26 @@ class SwingScales:
 
 
 def swing_scales(model: DerivedModel, point: list[float], rest: list[float]) -> SwingScales:
-    """:class:`SwingScales` of ``model`` swinging from ``rest`` to ``point`` (one actuated, one passive joint)."""
+    """:class:`SwingScales` of ``model`` swinging from ``rest`` to ``point`` (one passive joint; with several
+    actuated ones, H_pa is the norm of the coupling row and H̄_aa the reduced inertia along it)."""
     import sympy as sp
 
     values = dict(model.parameter_values())
-    a, p = model.actuated[0], model.passive[0]
+    a, p = list(model.actuated), model.passive[0]
     at_rest = {**values, **dict(zip(model.coordinates, rest))}
     H = np.array(model.H.xreplace(at_rest).evalf(), float)
     V = model.V.xreplace(values)
     gap = abs(float(V.xreplace(dict(zip(model.coordinates, point)))) - float(V.xreplace(at_rest)))
     stiffness = abs(float(sp.diff(V, model.coordinates[p], 2).xreplace(at_rest)))
-    reduced = float(H[a, a] - H[a, p] ** 2 / H[p, p])
-    return SwingScales(gap, math.sqrt(stiffness / H[p, p]), float(H[p, a]), reduced, float(H[p, p]))
+    h_pa = H[p, a]  # (m,)
+    reduced_matrix = H[np.ix_(a, a)] - np.outer(H[a, p], h_pa) / H[p, p]
+    if len(a) == 1:
+        coupling, reduced = float(h_pa[0]), float(reduced_matrix[0, 0])
+    else:  # along the coupling's direction, the one the energy term and the kick push in
+        coupling = float(np.linalg.norm(h_pa))
+        d = h_pa / coupling
+        reduced = float(d @ reduced_matrix @ d)
+    return SwingScales(gap, math.sqrt(stiffness / H[p, p]), coupling, reduced, float(H[p, p]))
 
 
 def scaled_swing(scales: SwingScales, u_max: float, shaping: str) -> dict[str, Any]:
