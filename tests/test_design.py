@@ -248,3 +248,33 @@ def test_a_hybrid_with_two_actuated_joints_matches_its_numpy_reference(tmp_path:
     # difference lets the two loops part, as any switched loop's do)
     assert parity.max_abs_difference_states <= 1e-9, parity
     assert abs(parity.final_state_c[4] - 0.0) > 0.1  # the passive joint moves: the kick and the PFL acted
+
+
+def test_the_typical_rig_leaves_a_cyclic_coordinate_unjudged_and_loads_the_bearing_by_gravity() -> None:
+    """The reaction wheel's angle enters neither H nor V: where the wheel stops is not judged (its speed still
+    settles with the rest). The pendulum's bearing gets 1 % of its peak gravity torque, (mp lp + mw L) g =
+    0.3924 N·m, not a fraction of the wheel motor's limit; the wheel's motor 1 % of that limit."""
+    from underact.verify.design import cyclic_coordinates
+
+    model = ua.load(CORPUS / "reaction_wheel.toml")
+    assert {str(q) for q in cyclic_coordinates(model)} == {"wheel"}
+    rig = typical_rig(model, 0.5)
+    assert set(rig["success"]["band"]) == {"pendulum"}
+    friction = rig["plant"]["friction"]
+    assert friction["pendulum"]["coulomb"] == pytest.approx(0.003924, rel=2e-3)  # to three digits
+    assert friction["wheel"]["coulomb"] == 0.005
+
+
+def test_a_swing_up_is_judged_over_its_own_time_scale() -> None:
+    """max(6 s, six small-swing periods of the passive joint at rest): Spong's acrobot (ω_p = 2.29 rad/s) gets
+    16.4 s, the Furuta pendulum (ω_p ≈ 7 rad/s) 6 s."""
+    from underact.verify.design import swing_scales, swing_window
+
+    windows = {}
+    for name, point in (("acrobot", "upright"), ("furuta", "paper")):
+        model = ua.load(name)
+        up = list(model.point(point))
+        scales = swing_scales(model, up, rest_state(model, up))
+        windows[name] = (swing_window(scales), scales.omega_p)
+    assert windows["acrobot"][0] == pytest.approx(6 * 2 * math.pi / windows["acrobot"][1], abs=0.05)
+    assert windows["acrobot"][0] > 16 and windows["furuta"][0] == 6.0
