@@ -140,10 +140,11 @@ def tune_on_rig(
     seeds: list[int] = []
     tuned = data
     for r in range(rounds):
-        first = None if r == 0 else rig_seed + ROUND_SEED_OFFSET + 2 * (r - 1)
+        first: int | None = None  # round 1: tune's own seeds
         if r:
+            first = rig_seed + ROUND_SEED_OFFSET + 2 * (r - 1)
             scenario = write_scenario(tuned, out / "scenario.toml", f"the design's rig, round {r} of tuning")
-            say(f"round {r + 1}: from the last winner, tuning seeds {first}, {first + 1}")  # type: ignore[operator]
+            say(f"round {r + 1}: from the last winner, tuning seeds {first}, {first + 1}")
         found, tuned = tune(str(scenario), candidates, samples, 3, selection, say=say, tuning_seed=first)
         seeds += list(found.seeds)
         history.append({"seeds": list(found.seeds), "best": found.best.as_dict(), "selection": found.validation_best})
