@@ -96,7 +96,8 @@ def test_a_design_without_a_torque_limit_is_refused_naming_the_option(tmp_path: 
 @pytest.mark.slow
 def test_the_command_designs_a_model_file_end_to_end(tmp_path: Path) -> None:
     """A reaction-wheel pendulum's hanging rest point (DLQR, no swing-up), through the command: tuning,
-    selection and acceptance on three disjoint seeds, the validated C, the report and design.json."""
+    selection, acceptance and the held-out check on disjoint seeds, the robustness margins, the validated C, the
+    report and design.json."""
     source = CORPUS / "reaction_wheel.toml"
     base = ua.load(source)
     rest = rest_state(base, list(base.point("upright")))
@@ -109,11 +110,18 @@ def test_the_command_designs_a_model_file_end_to_end(tmp_path: Path) -> None:
     out = tmp_path / "design"
     cmd = [sys.executable, "-m", "underact.verify.cli", "design", str(model_file), "--set-point", "hanging",
            "--u-max", "0.5", "--candidates", "2", "--samples", "20", "--acceptance-samples", "100",
-           "--out", str(out)]  # fmt: skip
+           "--margins", "--margin-samples", "10", "--out", str(out)]  # fmt: skip
     done = subprocess.run(cmd, capture_output=True, text=True, check=False, timeout=1200)
     assert done.returncode == 0, done.stderr
     report = json.loads((out / "design.json").read_text())
     assert report["family"] == "dlqr"
+    # the accepted design's robustness margins: in design.json, the campaign's JSON and report, on seeds of
+    # their own (the margins' fresh seeds start at the acceptance seed + 3000)
+    quantities = {q["quantity"] for q in report["margins"]["quantities"]}
+    assert {"delay [samples]", "coulomb friction wheel [N·m]", "parameter mp [±]"} <= quantities, quantities
+    assert "margins" in json.loads((out / "campaign" / "campaign.json").read_text())
+    assert "largest range" in (out / "campaign" / "report.html").read_text()
+    assert "robustness margins" in done.stdout
     seeds = {*report["tuning"]["tuning_seeds"], report["rig"]["seed"], report["acceptance"]["seed"]}
     seeds.add(report["held_out"]["seed"])
     assert len(seeds) == 5  # tuning (two stages), selection, acceptance and the held-out condition: disjoint
@@ -122,7 +130,8 @@ def test_the_command_designs_a_model_file_end_to_end(tmp_path: Path) -> None:
     assert "coulomb = 0.01" in held  # 2 % of u_max = 0.5 on the wheel
     assert report["acceptance"]["samples"] == 100
     # the progress bar's count: every stage's samples, within the bar's length
-    assert 100 + 3 * 20 <= report["campaign_samples"] <= design_budget(Family.DLQR, SearchSizes(2, 20, 3, 100))
+    budget = design_budget(Family.DLQR, SearchSizes(2, 20, 3, 100, 10), margin_quantities=2 * 5 + 7 + 1)
+    assert 100 + 3 * 20 <= report["campaign_samples"] <= budget
     assert (out / "c" / "manifest.json").is_file() and (out / "campaign" / "report.html").is_file()
     assert any("validation passed" in n for n in report["notes"]), report["notes"]
 

@@ -98,6 +98,7 @@ class DesignReport:
     tuning: dict[str, Any] | None = None
     acceptance: dict[str, Any] | None = None
     held_out: dict[str, Any] | None = None  # the accepted design under a condition no stage saw (not a gate)
+    margins: dict[str, Any] | None = None  # the robustness margins on the acceptance rig (when asked for)
     files: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     campaign_samples: int = 0  # the campaign samples run (all stages; the progress bar's count)
@@ -133,6 +134,7 @@ class DesignReport:
             "tuning": self.tuning,
             "acceptance": self.acceptance,
             "held_out": self.held_out,
+            "margins": self.margins,
             "verdict": self.verdict,
             "files": self.files,
             "notes": self.notes,
@@ -484,6 +486,7 @@ def design(
     samples: int = 100,
     acceptance_samples: int = 1000,
     rounds: int = 3,
+    margin_samples: int = 0,
     say: Callable[[str], None] = lambda text: None,
 ) -> DesignReport:
     """Design, tune, accept and emit a controller for ``model`` at ``set_point`` (a name of the model's, or
@@ -497,6 +500,8 @@ def design(
     rig : a ``[campaign]`` table (default :func:`typical_rig`).
     candidates, samples : the search's size (tune's stage 1); acceptance_samples : the acceptance campaign's.
     rounds : tuning rounds at most (each from the last winner, on fresh tuning seeds, until one reaches 99.5 %).
+    margin_samples : > 0: the accepted design's robustness margins (each uncertain quantity's largest range at
+        99 %), this many samples per bisection campaign, in the campaign report and design.json.
     say : hears each step's line (the CLI prints them).
     """
     limit = u_max if u_max is not None else (rig or {}).get("u_max")
@@ -524,8 +529,11 @@ def design(
     say(f"{model.name} at {label}: {family.value} — {why}")
     from underact.verify.design_run import DesignProgress
 
-    sizes = SearchSizes(candidates, samples, rounds, acceptance_samples)
-    budget = design_budget(family, sizes, 3 if own_hybrid(model) else 2)
+    sizes = SearchSizes(candidates, samples, rounds, acceptance_samples, margin_samples)
+    # the margins' quantities at most: every parameter, the rig's two friction parameters per joint, and per
+    # coordinate its Coulomb friction, noise and start velocity, and the delay
+    quantities = len(model.parameter_symbols) + 5 * model.n + 1
+    budget = design_budget(family, sizes, 3 if own_hybrid(model) else 2, quantities)
     if not table.get("parameters"):
         report.notes.append(
             "the rig spreads no parameter (the model's masses and inertias are numbers: a URDF without symbolic "
@@ -545,27 +553,32 @@ def own_hybrid(model: Model) -> bool:
 
 @dataclass(frozen=True)
 class SearchSizes:
-    """A design's search: tune's candidates and samples per candidate, its rounds at most, the acceptance's size."""
+    """A design's search: tune's candidates and samples per candidate, its rounds at most, the acceptance's size,
+    the margins' samples per campaign (0: no margins)."""
 
     candidates: int = 12
     samples: int = 100
     rounds: int = 3
     acceptance_samples: int = 1000
+    margin_samples: int = 0  # > 0: the robustness margins' samples per bisection campaign
 
 
-def design_budget(family: Family, sizes: SearchSizes, starts: int = 2) -> int:
+def design_budget(family: Family, sizes: SearchSizes, starts: int = 2, margin_quantities: int = 0) -> int:
     """The most campaign samples a design runs (the progress bar's length): the ``starts`` starting points of a
     hybrid (the two shapings, the profile's own design), tune's candidates and incumbent, its finalists (up to
     three, ×3 samples), its selection campaigns on the winner and the incumbent, in each of the rounds, the
-    acceptance campaign and its held-out twin. Fewer run when tune refuses a candidate, the incumbent wins or a
-    round reaches its target."""
+    acceptance campaign and its held-out twin, the margins' bisections (``margin_quantities`` at most, each
+    BISECTIONS + 1 campaigns). Fewer run when tune refuses a candidate, the incumbent wins or a round reaches its
+    target."""
+    from underact.verify.campaign.margins import BISECTIONS
     from underact.verify.campaign.tune import STAGE2_FACTOR
     from underact.verify.design_run import selection_samples
 
     n = sizes.samples
     shaping = starts * n if family is Family.HYBRID else 0
+    margin_budget = margin_quantities * (BISECTIONS + 1) * sizes.margin_samples
     one_round = (sizes.candidates + 1) * n + min(3, sizes.candidates + 1) * STAGE2_FACTOR * n + 2 * selection_samples(n)
-    return shaping + sizes.rounds * one_round + 2 * sizes.acceptance_samples
+    return shaping + sizes.rounds * one_round + 2 * sizes.acceptance_samples + margin_budget
 
 
 def _design_run(
@@ -598,4 +611,4 @@ def _design_run(
     else:
         data = scenario_data(model, model_source, family, point, rest, limit, table)
     tuned = tune_on_rig(report, data, out, (sizes.candidates, sizes.samples, sizes.rounds), say)
-    accept_and_emit(report, tuned, out, sizes.acceptance_samples, say)
+    accept_and_emit(report, tuned, out, sizes.acceptance_samples, say, sizes.margin_samples)

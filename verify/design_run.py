@@ -200,10 +200,17 @@ def _held_out(
 
 
 def accept_and_emit(
-    report: DesignReport, tuned: dict[str, Any], out: Path, samples: int, say: Callable[[str], None]
+    report: DesignReport,
+    tuned: dict[str, Any],
+    out: Path,
+    samples: int,
+    say: Callable[[str], None],
+    margin_samples: int = 0,
 ) -> None:
-    """The acceptance campaign on a fresh seed (its report in ``out/campaign``), then the winner's generated C
-    (``out/c``, validated), the firmware check (``out/firmware``) and ``out/design.json``."""
+    """The acceptance campaign on a fresh seed (its report in ``out/campaign``, with the design's robustness
+    margins when ``margin_samples`` > 0: :func:`underact.verify.campaign.margins.robustness` on the acceptance
+    rig, seeds of their own), then the winner's generated C (``out/c``, validated), the firmware check
+    (``out/firmware``) and ``out/design.json``."""
     from underact.derive.cache import write_atomic
     from underact.verify import api as ua
     from underact.verify.campaign.loop import build_library, c_sample
@@ -219,15 +226,20 @@ def accept_and_emit(
     blob = build_library(setup, out / "build")
     result = run_campaign(setup, progress=False, blob=blob)  # the design's own bar counts its samples
     worst = result.worst()
-    report.files += [
-        str(p)
-        for p in write_report(result, out / "campaign", c_sample(blob, setup.config, draw(setup.config, worst.index)))
-    ]
     report.acceptance = {"seed": seed, **result.totals()}
     say(
         f"acceptance (seed {seed}, {samples} samples): {result.successes}/{len(result.outcomes)} = "
         f"{result.success_rate:.1%}"
     )
+    margins = None
+    if margin_samples > 0:
+        from underact.verify.campaign.margins import robustness
+
+        margins = robustness(setup, margin_samples, result.success_rate)
+        report.margins = {k: v for k, v in margins.items() if k != "table"}
+        say(str(margins["table"]))
+    trace = c_sample(blob, setup.config, draw(setup.config, worst.index))
+    report.files += [str(p) for p in write_report(result, out / "campaign", trace, margins)]
     _held_out(report, accepted, setup, out, say)
     settings = {k: v for k, v in tuned["controller"].items() if k != "type"}
     # loaded by its name or file (the folder records its origin), at the parameter set the design is for

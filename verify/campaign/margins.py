@@ -235,3 +235,46 @@ def margins_data(margins: list[Margin], samples: int) -> dict[str, Any]:
         "samples": samples,
         "quantities": [{**m.as_dict(), "text": m.text()} for m in margins],
     }
+
+
+def robustness(
+    setup: CampaignSetup, samples: int, rig_rate: float, scheduler: str | None = None, client: Client | None = None
+) -> dict[str, Any]:
+    """The robustness margins of the setup's design: :func:`margins_data` plus the printed table under
+    ``"table"``, a progress bar on a terminal; none when the design misses :data:`TARGET` on the rig itself
+    (``rig_rate``: every quantity is widened beyond the rig's values). ``client``: a Dask client to use (else
+    one on ``scheduler`` or a LocalCluster, closed after)."""
+    import sys
+
+    from tqdm import tqdm
+
+    from underact.verify.campaign.run import dask_client
+
+    if rig_rate < TARGET:
+        text = (
+            f"robustness margins: not computed — the design reaches {rig_rate:.1%} on the rig itself, below "
+            f"{TARGET:.0%}, and each margin widens one quantity beyond the rig's values"
+        )
+        return {"method": text, "target": TARGET, "samples": samples, "quantities": [], "table": text}
+    quantities = rig_quantities(setup)
+    own = client is None
+    cluster = None
+    if client is None:
+        client, cluster = dask_client(scheduler)
+    bar = tqdm(
+        total=len(quantities) * (BISECTIONS + 1), desc="margins", unit="campaign", disable=not sys.stderr.isatty()
+    )
+    try:
+
+        def step(label: str) -> None:
+            bar.set_postfix_str(label[:40])
+            bar.update(1)
+
+        found = design_margins(setup, samples, client, quantities, progress=step)
+    finally:
+        bar.close()
+        if own:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    return {**margins_data(found, samples), "table": margins_table(found, samples)}

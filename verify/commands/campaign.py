@@ -78,48 +78,11 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _robustness(setup: Any, args: argparse.Namespace, rig_rate: float) -> dict[str, Any]:
-    """The robustness margins of the setup's design (margins_data, plus the printed table under "table"); none
-    when the design misses the target on the rig itself (every quantity is widened beyond the rig's values)."""
-    import sys
+    """The robustness margins of the setup's design, with a progress bar on a terminal
+    (:func:`underact.verify.campaign.margins.robustness`)."""
+    from underact.verify.campaign.margins import robustness
 
-    from tqdm import tqdm
-
-    from underact.verify.campaign.margins import (
-        BISECTIONS,
-        TARGET,
-        design_margins,
-        margins_data,
-        margins_table,
-        rig_quantities,
-    )
-    from underact.verify.campaign.run import dask_client
-
-    if rig_rate < TARGET:
-        text = (
-            f"robustness margins: not computed — the design reaches {rig_rate:.1%} on the rig itself, below "
-            f"{TARGET:.0%}, and each margin widens one quantity beyond the rig's values"
-        )
-        return {"method": text, "target": TARGET, "samples": args.margin_samples, "quantities": [], "table": text}
-
-    quantities = rig_quantities(setup)
-    client, cluster = dask_client(args.scheduler)
-    bar = tqdm(
-        total=len(quantities) * (BISECTIONS + 1), desc="margins", unit="campaign", disable=not sys.stderr.isatty()
-    )
-    try:
-
-        def step(label: str) -> None:
-            bar.set_postfix_str(label[:40])
-            bar.update(1)
-
-        found = design_margins(setup, args.margin_samples, client, quantities, progress=step)
-    finally:
-        bar.close()
-        client.close()
-        if cluster is not None:
-            cluster.close()
-    data = margins_data(found, args.margin_samples)
-    return {**data, "table": margins_table(found, args.margin_samples)}
+    return robustness(setup, args.margin_samples, rig_rate, args.scheduler)
 
 
 def _margins(law: ControllerLaw) -> str:

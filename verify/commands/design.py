@@ -49,6 +49,15 @@ def register(sub: SubParsers) -> None:
         default=3,
         help="tuning rounds at most, each from the last winner on fresh seeds, until one reaches 99.5 %% (default 3)",
     )
+    p.add_argument(
+        "--margins",
+        action="store_true",
+        help="also bisect the accepted design's robustness margins on its rig (each uncertain quantity's largest "
+        "range at 99 %%; in the campaign report and design.json)",
+    )
+    p.add_argument(
+        "--margin-samples", type=integer(10, 100_000), default=200, help="samples per margin campaign (default 200)"
+    )
     add_model_options(p)
     p.set_defaults(func=run)
 
@@ -149,6 +158,7 @@ def run(args: argparse.Namespace) -> int:
         samples=args.samples,
         acceptance_samples=args.acceptance_samples,
         rounds=args.rounds,
+        margin_samples=args.margin_samples if args.margins else 0,
         say=lambda text: print(text, flush=True),
     )
     print(f"design {model.name} at {args.set_point}: {report.verdict}")
