@@ -287,3 +287,23 @@ def test_a_swing_up_is_judged_over_its_own_time_scale() -> None:
         windows[name] = (swing_window(scales), scales.omega_p)
     assert windows["acrobot"][0] == pytest.approx(6 * 2 * math.pi / windows["acrobot"][1], abs=0.05)
     assert windows["acrobot"][0] > 16 and windows["furuta"][0] == 6.0
+
+
+def test_the_design_never_replaces_a_file_it_did_not_write(tmp_path: Path) -> None:
+    """A file of the user's where the design would write its URDF wrapper (in a folder underact marked as its
+    own): refused with the path and the fix, the file unchanged, nothing run."""
+    from underact.derive.outdir import RESULTS_MARK
+
+    out = tmp_path / "design"
+    out.mkdir()
+    (out / RESULTS_MARK).write_text("results written by underact; the folder may be reused by it\n")
+    mine = out / "Acrobot.model.toml"
+    mine.write_text("# my own notes\n")
+    urdf = ROOT / "tests" / "data" / "robots" / "public" / "Acrobot.urdf"
+    cmd = [sys.executable, "-m", "underact.verify.cli", "design", str(urdf), "--passive", "shoulder",
+           "--set-point", "shoulder=pi,elbow=0", "--u-max", "50", "--out", str(out)]  # fmt: skip
+    done = subprocess.run(cmd, capture_output=True, text=True, check=False, timeout=300)
+    assert done.returncode != 0 and "Traceback" not in done.stderr
+    assert "was not written by underact design" in done.stderr and str(mine) in done.stderr, done.stderr
+    assert mine.read_text() == "# my own notes\n"
+    assert not (out / "scenario.toml").exists()

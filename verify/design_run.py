@@ -69,6 +69,15 @@ def write_scenario(data: Mapping[str, Any], path: Path, comment: str) -> Path:
     import tomli_w
 
     from underact.derive.cache import write_atomic
+
+    refuse_foreign(path)
+    text = f"{HEADER} — {comment}\n" + tomli_w.dumps(dict(data))
+    write_atomic(path, text.encode("utf-8"))
+    return path
+
+
+def refuse_foreign(path: Path) -> None:
+    """OutputRefused if ``path`` exists and underact design did not write it (its first line is not HEADER)."""
     from underact.derive.errors import OutputRefused
 
     if path.exists():
@@ -77,9 +86,6 @@ def write_scenario(data: Mapping[str, Any], path: Path, comment: str) -> Path:
                 raise OutputRefused(
                     f"{path} exists and was not written by underact design", hint="choose another --out"
                 )
-    text = f"{HEADER} — {comment}\n" + tomli_w.dumps(dict(data))
-    write_atomic(path, text.encode("utf-8"))
-    return path
 
 
 def choose_shaping(

@@ -26,6 +26,10 @@ Modes (:class:`HybridMode`), decided every sample from the state x and the previ
   through the passive row h_pp q_p'' = −G_p − h_pa v − … it pushes the link away from its rest, against
   gravity, until it moves fast enough to pump.
 
+With several actuated joints (one passive) q_a, v and τ are vectors: τ_PFL(v) = (H_aa − H_ap H_pa / h_pp) v
++ n_a − H_ap n_p / h_pp, the posture loop, energy term, kick and brake act on every actuated joint, and the
+delay line carries all m commands of each sample.
+
 The catch level is ρ_catch = catch_factor · ρ_sat, ρ_sat = u_max² / (K_x S_xx⁻¹ K_xᵀ) the largest level set
 of x̃ᵀ S_xx x̃ on which the LQR's command stays inside the torque limit: for the linearized loop that
 ellipsoid is invariant and every trajectory in it converges. It is a region-of-attraction estimate of the
