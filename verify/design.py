@@ -523,8 +523,12 @@ def design(
     table = dict(rig) if rig is not None else typical_rig(model, limit)
     Ts, delay = 1.0 / float(table.get("sample_rate_hz", 1000.0)), int(table.get("delay_steps", 0))
     family, why, rest = choose_family(model, point, limit, Ts, delay)
-    if rig is None and family is Family.HYBRID and isinstance(model, DerivedModel):  # the swing-up's time scale
-        table["success"] = {**table["success"], "within": swing_window(swing_scales(model, point, rest))}
+    scales = None
+    if family is Family.HYBRID:  # choose_family gives a swing-up to closed-form models only
+        assert isinstance(model, DerivedModel)
+        scales = swing_scales(model, point, rest)
+        if rig is None:  # the typical rig judges a swing-up over its own time scale
+            table["success"] = {**table["success"], "within": swing_window(scales)}
     report.family, report.why, report.rig = family, why, table
     say(f"{model.name} at {label}: {family.value} — {why}")
     from underact.verify.design_run import DesignProgress
@@ -540,7 +544,7 @@ def design(
             "links, or a rig without [campaign.parameters]): the design is judged on the nominal plant"
         )
     with DesignProgress(f"design {model.name}", budget, say, report) as progress:
-        _design_run(report, model, (family, point, rest, limit, table), out, model_source, sizes, progress.say)
+        _design_run(report, model, (family, point, rest, limit, table, scales), out, model_source, sizes, progress.say)
     return report
 
 
@@ -584,22 +588,21 @@ def design_budget(family: Family, sizes: SearchSizes, starts: int = 2, margin_qu
 def _design_run(
     report: DesignReport,
     model: Model,
-    where: tuple[Family, list[float], list[float], float, dict[str, Any]],
+    where: tuple[Family, list[float], list[float], float, dict[str, Any], SwingScales | None],
     out: Path,
     model_source: str,
     sizes: SearchSizes,
     say: Callable[[str], None],
 ) -> None:
     """Starting points (hybrid), tuning, acceptance and the emitted files; where: (family, set point, rest state,
-    u_max, the rig's table)."""
+    u_max, the rig's table, the swing scales of a hybrid)."""
     from underact.verify.design_run import accept_and_emit, tune_on_rig
 
-    family, point, rest, limit, table = where
-    if family is Family.HYBRID:
+    family, point, rest, limit, table, scales = where
+    if scales is not None:
         from underact.verify.design_run import choose_shaping
 
         assert isinstance(model, DerivedModel)
-        scales = swing_scales(model, point, rest)
         shapings = {s: scaled_swing(scales, limit, s) for s in ("passive", "total")}
         variants = {
             s: fitted_catch(model, scenario_data(model, model_source, family, point, rest, limit, table, w))

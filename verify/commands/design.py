@@ -23,9 +23,10 @@ def register(sub: SubParsers) -> None:
             "discrete LQR with an observer when the rest state is inside its saturation-free level set, else the "
             "hybrid swing-up, catch and balance), tune it by campaigns on the rig (default: the typical rig — "
             "±20 %% masses and inertias, ±10 %% lengths, 8192-count encoders, 1 kHz, one sample of delay, Coulomb "
-            "friction 1 %% of the torque limit on the actuated joints, 0.1 %% on the passive bearings), accept it "
-            "on a fresh seed and write the scenario, the search, the generated C, the firmware check and the "
-            "campaign report to --out."
+            "friction 1 %% of the torque limit on the actuated joints, 1 %% of the peak gravity torque on the passive "
+            "bearings; up to --rounds rounds), accept it on a fresh seed, check it at twice the Coulomb friction, "
+            "and write the scenario, the search, the generated C, the firmware check and the campaign report to "
+            "--out."
         ),
     )
     p.add_argument("model", help="built-in model name or model file (.toml or .urdf)")
