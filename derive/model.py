@@ -150,8 +150,13 @@ class ModelMechanics:
         names = [str(q) for q in self.coordinates]
         if isinstance(set_point, str):
             if set_point not in self.set_points:
+                named = f"named set points: {', '.join(self.set_points)}" if self.set_points else "it names none"
+                every = ",".join(f"{q}=…" for q in names)
                 raise ModelError(
-                    "unknown set point", field="set_point", value=set_point, hint=", ".join(self.set_points) or "none"
+                    "unknown set point",
+                    field="set_point",
+                    value=set_point,
+                    hint=f"{named}; or give every coordinate's value ({every} on the command line)",
                 )
             set_point = self.set_points[set_point]
         if isinstance(set_point, Mapping):

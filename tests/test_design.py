@@ -307,3 +307,11 @@ def test_the_design_never_replaces_a_file_it_did_not_write(tmp_path: Path) -> No
     assert "was not written by underact design" in done.stderr and str(mine) in done.stderr, done.stderr
     assert mine.read_text() == "# my own notes\n"
     assert not (out / "scenario.toml").exists()
+
+
+def test_a_model_without_set_points_is_told_how_to_give_one() -> None:
+    """The corpus's telescope names no set point: asking for one by name says so and shows the values' form."""
+    model = ua.load(CORPUS / "telescope.toml")
+    with pytest.raises(ModelError, match="unknown set point") as err:
+        model.point("upright")
+    assert "it names none" in str(err.value) and "swing=…,extension=…" in str(err.value)
