@@ -228,6 +228,10 @@ def test_the_command_designs_an_unedited_public_urdf(tmp_path: Path) -> None:
     spread = report["rig"]["parameters"]
     assert spread["m_upper_link"] == 0.2 and spread["Iyy_lower_link"] == 0.2 and spread["cz_lower_link"] == 0.1
     assert "cx_lower_link" not in spread  # a zero offset stays zero
+    # the shoulder's bearing: the damping no linear balance holds, and the note that says what that means here
+    (limit,) = report["bearings"]["limits"]
+    assert limit["joint"] == "shoulder" and 1.5 < limit["critical_damping"] < 3.5 and limit["pbh_residual"] < 1e-9
+    assert any("no linear balance law holds the set point" in n for n in report["notes"]), report["notes"]
     assert 20 + 2 * 10 <= report["campaign_samples"] <= design_budget(Family.HYBRID, SearchSizes(1, 10, 3, 20))
 
 

@@ -99,6 +99,7 @@ class DesignReport:
     acceptance: dict[str, Any] | None = None
     held_out: dict[str, Any] | None = None  # the accepted design under a condition no stage saw (not a gate)
     margins: dict[str, Any] | None = None  # the robustness margins on the acceptance rig (when asked for)
+    bearings: dict[str, Any] | None = None  # the passive bearings' limits (underact.verify.bearing_limit)
     files: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     campaign_samples: int = 0  # the campaign samples run (all stages; the progress bar's count)
@@ -135,6 +136,7 @@ class DesignReport:
             "acceptance": self.acceptance,
             "held_out": self.held_out,
             "margins": self.margins,
+            "bearings": self.bearings,
             "verdict": self.verdict,
             "files": self.files,
             "notes": self.notes,

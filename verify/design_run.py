@@ -251,6 +251,12 @@ def accept_and_emit(
     # loaded by its name or file (the folder records its origin), at the parameter set the design is for
     model = ua.load(tuned["model"], parameter_set=tuned.get("parameter_set"))
     law = ua.controller(model, tuned["controller"]["type"], set_point=setup.set_point, **settings)
+    from underact.verify.bearing_limit import bearing_findings
+
+    report.bearings, bearing_notes = bearing_findings(
+        model, model.point(tuned["set_point"]), law, tuned["campaign"], tuned.get("parameter_set")
+    )
+    report.notes += bearing_notes
     ua.generate(model, [law], out / "c")
     check = ua.validate(out / "c", samples=2000)
     report.notes.append(f"generated C in {out / 'c'}: validation {'passed' if check.passed else 'FAILED'}")

@@ -1,0 +1,90 @@
+"""The bearing damping no linear balance law holds (verify/bearing_limit.py), checked against the linear algebra it
+rests on and against campaigns of the generated C."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import underact as ua
+from underact.derive.numeric import linearization
+from underact.verify.bearing_limit import _passive_column, balance_tolerances, bearing_limits
+
+ROOT = Path(__file__).resolve().parents[1]
+CORPUS = ROOT / "tests" / "data" / "corpus"
+
+
+def _damped(model: ua.Model, point: list[float], joint: int, c: float) -> tuple[np.ndarray, np.ndarray]:
+    """(A(c), B): the linearization with bearing damping c on ``joint``, built here from H and the input map."""
+    A, B, _ = linearization(model, point)
+    b_p = _passive_column(model, point, joint, None)
+    return A - c * np.outer(b_p, np.eye(2 * model.n)[model.n + joint]), B
+
+
+def _pbh(A: np.ndarray, B: np.ndarray, s: float) -> float:
+    return float(np.linalg.svd(np.hstack([A - s * np.eye(A.shape[0]), B]), compute_uv=False)[-1])
+
+
+@pytest.mark.parametrize("source", ["acrobot", str(CORPUS / "acrobot.toml")])
+def test_the_acrobot_has_a_bearing_damping_no_linear_law_holds(source: str) -> None:
+    """At c* the pole meets the zero: z is an eigenvalue of A(c*) and (A(c*), B) loses rank there (PBH), while 5 %
+    either side it does not — the crossing is a point, and the zero is the shoulder-held motion's."""
+    model = ua.load(source)
+    point = model.point("upright")
+    (limit,) = bearing_limits(model, point, {0: 0.245})
+    assert limit.damping is not None and 0.5 < limit.damping < 10
+    A, B = _damped(model, point, 0, limit.damping)
+    assert np.min(np.abs(np.linalg.eigvals(A) - limit.zero)) < 1e-6 * limit.zero
+    assert _pbh(A, B, limit.zero) < 1e-9
+    for factor in (0.95, 1.05):
+        A_off, _ = _damped(model, point, 0, factor * limit.damping)
+        assert _pbh(A_off, B, limit.zero) > 1e-4
+    # the zero is the elbow's motion with the shoulder held: H_12 q2'' = −∂G_1/∂q2 q2 (a second-order check)
+    H = np.linalg.inv(np.vstack([_passive_column(model, point, j, None)[model.n :] for j in range(2)]).T)
+    dG = -(H @ A[model.n :, : model.n])  # A's lower-left block is −H⁻¹ ∂G/∂q
+    assert limit.zero == pytest.approx(math.sqrt(-dG[0, 1] / H[0, 1]), rel=1e-6)
+    assert limit.speed == pytest.approx(4 * 0.245 / (math.pi * limit.damping), rel=1e-12)
+
+
+@pytest.mark.parametrize("name", ["rotary_pendulum.toml", "cart_pendulum.toml", "reaction_wheel.toml"])
+def test_models_whose_passive_joint_is_not_held_by_a_zero_have_no_limit(name: str) -> None:
+    model = ua.load(str(CORPUS / name))
+    assert bearing_limits(model, model.point("upright"), {}) == []
+
+
+def test_the_urdf_acrobot_has_the_same_limit_as_its_model_file() -> None:
+    """Drake's Acrobot.urdf, unedited, and the built-in share Spong's geometry: the same zero to 1e-3."""
+    urdf = ua.load(str(ROOT / "tests" / "data" / "robots" / "public" / "Acrobot.urdf"), passive=["shoulder"])
+    (u,) = bearing_limits(urdf, [math.pi, 0.0], {})
+    (b,) = bearing_limits(ua.load("acrobot"), [math.pi, 0.0], {})
+    assert u.zero == pytest.approx(b.zero, rel=2e-3)
+    assert u.speed is None  # no Coulomb friction given, no speed
+
+
+@pytest.mark.slow
+def test_the_predicted_limit_cycle_is_what_the_generated_c_does() -> None:
+    """The built-in acrobot's hybrid in its campaign with the typical rig's bearing on the shoulder (0.245 N·m):
+    the describing function says its balance holds bearing damping to ~1 N·m·s/rad only, so it ends in a limit
+    cycle of about ±0.13 rad, wider than the 0.05 rad band. Measured on 16 samples: most fail, their final shoulder
+    errors within a factor 3 of the estimate; without the bearing friction the same samples end in the band."""
+    from underact.verify.campaign.run import run_campaign
+    from underact.verify.campaign.spec import campaign_setup_data
+    from underact.verify.closedloop.scenario import load_scenario
+
+    model = ua.load("acrobot")
+    law = ua.controller(model, "hybrid")
+    (tolerance,) = balance_tolerances(model, law, {0: 0.245})["balance"]
+    assert tolerance.amplitude is not None and tolerance.amplitude > 0.05
+    data, source = load_scenario("acrobot-hybrid-campaign")
+    finals = {}
+    for f in (0.0, 0.245):
+        table = {**data, "campaign": {**data["campaign"], "plant": {"friction": {"theta1": {"coulomb": f}}}}}
+        result = run_campaign(campaign_setup_data(table, source, samples=16, seed=7001), progress=False)
+        finals[f] = np.array([abs(o.final_error[0]) for o in result.outcomes])
+    assert np.median(finals[0.0]) < 0.05
+    assert np.mean(finals[0.245] > 0.05) >= 0.5
+    failed = finals[0.245][finals[0.245] > 0.05]
+    assert tolerance.amplitude / 3 < np.median(failed) < 3 * tolerance.amplitude
