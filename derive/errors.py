@@ -89,6 +89,17 @@ class BuildError(UnderactError, RuntimeError):
     """Generated code did not compile or link with the flags it promises to build with."""
 
 
+class CampaignStopped(UnderactError, RuntimeError):
+    """A campaign stopped before its last sample (interrupted, its cluster gone, the disk full): ``finished`` of
+    ``total`` samples are in the checkpoint ``checkpoint`` (None: none was kept), which ``--resume`` reuses."""
+
+    def __init__(self, message: str, *, finished: int, total: int, checkpoint: str | None) -> None:
+        super().__init__(message)
+        self.finished = finished
+        self.total = total
+        self.checkpoint = checkpoint
+
+
 class ToolchainMissing(UnderactError, RuntimeError):
     """An external tool (gcc, arm-none-eabi-gcc, qemu-system-arm, …) is not installed: names it and the package."""
 

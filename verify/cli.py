@@ -57,12 +57,33 @@ def limit_memory() -> tuple[int, int]:
     return soft, hard
 
 
+DASK_LOGGERS = ("distributed", "tornado", "bokeh")
+
+
+def quiet_dask() -> None:
+    """Dask's own log lines (a lost scheduler's reconnection tracebacks, shutdown heartbeats) off a command's
+    output: underact says what happened in its own words; ``--debug`` keeps them. Worker processes the command
+    starts inherit it through Dask's configuration in the environment."""
+    import logging
+    import os
+
+    names = ("distributed", "distributed.client", "distributed.gc", "bokeh", "tornado", "tornado.application")
+    os.environ.setdefault("DASK_LOGGING", repr(dict.fromkeys(names, "critical")))
+    for name in list(logging.root.manager.loggerDict):
+        if name.split(".")[0] in DASK_LOGGERS:
+            logging.getLogger(name).setLevel(logging.CRITICAL)
+    for name in DASK_LOGGERS:
+        logging.getLogger(name).setLevel(logging.CRITICAL)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one command; exit 0 (done), 1 (a check or claim failed), 2 (a usage or input error, one line),
     3 (a defect of underact: one line, the traceback with --debug), 130 (interrupted)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     previous = limit_memory()
+    if not args.debug:
+        quiet_dask()
     try:
         return int(args.func(args))
     except UnderactError as err:

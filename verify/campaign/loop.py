@@ -33,20 +33,33 @@ from underact.verify.compiled import toolchain
 
 @dataclass(frozen=True)
 class LibraryBlob:
-    """The compiled campaign library as bytes (sent to every worker once) and the entry point's name."""
+    """The compiled campaign library as bytes (sent with the work to every worker), the entry point's name and the
+    SHA-256 of the bytes taken when they were built: every process checks it before it loads them."""
 
     data: bytes
     symbol: str
+    sha256: str
+
+    @classmethod
+    def of(cls, data: bytes, symbol: str) -> LibraryBlob:
+        return cls(data, symbol, hashlib.sha256(data).hexdigest())
 
     @property
     def digest(self) -> str:
-        return hashlib.sha256(self.data).hexdigest()
+        return self.sha256
 
 
 def build_library(setup: CampaignSetup, folder: Path | None = None) -> LibraryBlob:
-    """Generate and compile the campaign's C (controller API, plant RK4 with parameters, driver)."""
+    """Generate and compile the campaign's C (controller API, plant RK4 with parameters, driver) in ``folder``
+    (kept: the sources beside the report), or in a private temporary folder removed afterwards."""
+    if folder is not None:
+        return _build_in(setup, results_folder(folder))
+    with tempfile.TemporaryDirectory(prefix="underact-campaign-") as private:  # created 0700
+        return _build_in(setup, Path(private))
+
+
+def _build_in(setup: CampaignSetup, folder: Path) -> LibraryBlob:
     model, law = setup.model, setup.law
-    folder = results_folder(folder or Path(tempfile.mkdtemp(prefix="underact-campaign-")))
     pre = c_name(model.name)
     src = folder / pre
     generate(model, src, symbolic_parameters=True, laws=[law], force=True)
@@ -81,28 +94,51 @@ def build_library(setup: CampaignSetup, folder: Path | None = None) -> LibraryBl
         link=["-lm"],
         what=f"the campaign library of {model.name}",
     )
-    return LibraryBlob(lib.read_bytes(), f"{pre}_campaign_sample")
+    return LibraryBlob.of(lib.read_bytes(), f"{pre}_campaign_sample")
 
 
-_LOADED: dict[str, Any] = {}
+_LOADED: dict[str, tuple[Any, int | None]] = {}  # digest -> (entry point, the memory file kept open under it)
+
+
+def _load_private(data: bytes) -> tuple[ctypes.CDLL, int | None]:
+    """Load ``data`` (checked bytes) so that no other user can put code under the name loaded: from an anonymous
+    memory file where the system has them (Linux: nothing on disk; the descriptor stays open, so that its
+    /proc/self/fd name is never reused for another library), else from a file in a private (0700) folder,
+    removed once loaded. Returns (library, the memory file's descriptor or None)."""
+    if hasattr(os, "memfd_create"):
+        fd = os.memfd_create("underact-campaign", os.MFD_CLOEXEC)
+        try:
+            view = memoryview(data)
+            while view:
+                view = view[os.write(fd, view) :]
+            return toolchain.load_library(f"/proc/self/fd/{fd}"), fd
+        except BaseException:
+            os.close(fd)
+            raise
+    with tempfile.TemporaryDirectory(prefix="underact-campaign-") as private:
+        path = Path(private) / "campaign.so"
+        path.write_bytes(data)
+        return toolchain.load_library(path), None
 
 
 def _function(blob: LibraryBlob) -> Any:
-    """The driver's entry point, loaded once per process from the blob's bytes."""
-    if blob.digest not in _LOADED:
-        path = Path(tempfile.gettempdir()) / f"underact-campaign-{os.getuid()}-{blob.digest[:24]}.so"
-        if not path.exists():
-            fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".so")
-            with os.fdopen(fd, "wb") as f:
-                f.write(blob.data)
-            os.replace(tmp, path)
-        fn = getattr(toolchain.load_library(path), blob.symbol)
+    """The driver's entry point, loaded once per process from the blob's bytes after checking their digest."""
+    if blob.sha256 not in _LOADED:
+        actual = hashlib.sha256(blob.data).hexdigest()
+        if actual != blob.sha256:
+            raise BuildError(
+                f"the campaign library's bytes (SHA-256 {actual[:16]}…, {len(blob.data)} bytes) are not the ones "
+                f"built (SHA-256 {blob.sha256[:16]}…): not loaded (the library was damaged on its way to this "
+                "process; run the campaign again)"
+            )
+        lib, fd = _load_private(blob.data)
+        fn = getattr(lib, blob.symbol)
         dp, ip = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int)
         fn.argtypes = [dp, dp, ctypes.c_int, ctypes.c_int, ctypes.c_double, ctypes.c_int, dp, dp, ctypes.c_double]
         fn.argtypes += [ctypes.c_int, ctypes.c_double, dp, dp, ip, ip, dp]
         fn.restype = ctypes.c_int
-        _LOADED[blob.digest] = fn
-    return _LOADED[blob.digest]
+        _LOADED[blob.sha256] = (fn, fd)
+    return _LOADED[blob.sha256][0]
 
 
 @dataclass

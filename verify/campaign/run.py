@@ -1,12 +1,15 @@
 """Running a campaign on Dask: samples in batches on a LocalCluster, or on the scheduler given.
 
-Every worker receives the compiled library once (scattered with ``broadcast=True``) and
-the loop's numbers; it draws each of its samples from ``(seed, k)``, runs it in C and
-returns the outcomes. The result is the same on any cluster, in any order.
+Every worker receives the compiled library (a task's result the scheduler can recompute, so that workers that
+join after others were lost get it too; each checks its digest before loading it) and the loop's numbers; it
+draws each of its samples from ``(seed, k)``, runs it in C and returns the outcomes. The result is the same on any
+cluster, in any order. Batches lost with their worker run again; with a checkpoint every finished sample is on
+disk as it arrives, and a stopped campaign resumes from it.
 """
 
 from __future__ import annotations
 
+import errno
 import math
 import os
 import sys
@@ -15,11 +18,13 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from underact.derive.errors import UnderactError
+from underact.derive.errors import CampaignStopped, UnderactError
+from underact.verify.campaign.address import CONNECT_TIMEOUT, scheduler_address
 from underact.verify.campaign.loop import LibraryBlob, SampleOutcome, build_library, c_sample, outcome
 from underact.verify.campaign.spec import CampaignSetup, LoopConfig, draw
 
@@ -104,26 +109,69 @@ class CampaignResult:
         return max(self.outcomes, key=lambda o: o.settle_time or 0.0)
 
 
-def _batches(total: int, workers: int) -> list[list[int]]:
-    size = max(1, min(50, total // max(1, 4 * workers)))
-    return [list(range(k, min(total, k + size))) for k in range(0, total, size)]
+def _batches(indices: list[int], workers: int) -> list[list[int]]:
+    size = max(1, min(50, len(indices) // max(1, 4 * workers)))
+    return [indices[k : k + size] for k in range(0, len(indices), size)]
 
 
-def dask_client(scheduler: str | None = None, processes: bool = True) -> tuple[Client, LocalCluster | None]:
-    """A client of ``scheduler``, or of a new LocalCluster: one single-threaded worker process per core, or
-    (``processes`` False: what a script without a ``__main__`` guard needs, since worker processes re-import
-    the main module) one worker thread per core, the C loop releasing the GIL in its ctypes calls."""
+RETRIES = 3  # a batch lost with its worker (killed, out of memory) is run again up to this many times
+
+
+def _probe(address: str, timeout: float) -> None:
+    """Ask ``address`` who it is, on an event loop of its own, all within ``timeout`` [s] (Dask's Client waits
+    forever on a server that accepts and never answers): TimeoutError if it says nothing in time, ValueError if
+    it answers as something other than a Dask scheduler."""
+    import asyncio
+    import concurrent.futures
+
+    from distributed.comm import connect
+
+    async def ask() -> object:
+        comm = await connect(address, timeout=timeout)
+        try:
+            await comm.write({"op": "identity", "reply": True})
+            return await comm.read()
+        finally:
+            comm.abort()
+
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:
+        reply = pool.submit(lambda: asyncio.run(asyncio.wait_for(ask(), timeout))).result(timeout + 5)
+    if not (isinstance(reply, dict) and reply.get("type") == "Scheduler"):
+        raise ValueError(f"it answered, but not as a Dask scheduler ({str(reply)[:80]})")
+
+
+def dask_client(
+    scheduler: str | None = None, processes: bool = True, connect_timeout: float = CONNECT_TIMEOUT
+) -> tuple[Client, LocalCluster | None]:
+    """A client of ``scheduler`` (its handshake bounded by ``connect_timeout`` [s]), or of a new LocalCluster on
+    127.0.0.1 (its dashboard too): one single-threaded worker process per core, or (``processes`` False: what a
+    script without a ``__main__`` guard needs, since worker processes re-import the main module) one worker
+    thread per core, the C loop releasing the GIL in its ctypes calls."""
+    import dask
     from distributed import Client, LocalCluster
 
-    try:
-        if scheduler:
-            return Client(scheduler, timeout="20s"), None
-        cluster = LocalCluster(
-            n_workers=os.cpu_count() or 1, threads_per_worker=1, processes=processes, dashboard_address=":0"
-        )
-        return Client(cluster), cluster
-    except (OSError, TimeoutError) as err:
-        raise UnderactError(f"cannot reach the Dask scheduler {scheduler}: {err}") from err
+    if scheduler:
+        address = scheduler_address(scheduler)
+        bound = f"{connect_timeout}s"
+        try:
+            _probe(address, connect_timeout)
+            with dask.config.set({"distributed.comm.timeouts.connect": bound}):
+                return Client(address, timeout=bound), None
+        except Exception as err:  # refused, unreachable, silent, or not a Dask scheduler (an HTTP server)
+            reason = f"{type(err).__name__}: {str(err).splitlines()[0][:200]}" if str(err) else type(err).__name__
+            raise UnderactError(
+                f"cannot reach a Dask scheduler at {address} within {connect_timeout:g} s ({reason}) (fix: start one "
+                "with `dask scheduler` and give its tcp:// address, or --connect-timeout for a slow network)"
+            ) from None
+    where = {"host": "127.0.0.1"} if processes else {}  # threads: the scheduler is in-process (inproc://)
+    cluster = LocalCluster(
+        n_workers=os.cpu_count() or 1,
+        threads_per_worker=1,
+        processes=processes,
+        dashboard_address="127.0.0.1:0",
+        **where,
+    )
+    return Client(cluster), cluster
 
 
 _ON_SAMPLES: ContextVar[Callable[[int], None] | None] = ContextVar("underact_campaign_samples", default=None)
@@ -140,6 +188,12 @@ def counting_samples(tick: Callable[[int], None]) -> Iterator[None]:
         _ON_SAMPLES.reset(token)
 
 
+def _library(blob: LibraryBlob) -> LibraryBlob:
+    """A task that holds the library: the scheduler keeps its bytes, so a worker that joins after others were
+    lost gets them again (scattered data would be gone with its workers)."""
+    return blob
+
+
 def run_campaign(
     setup: CampaignSetup,
     scheduler: str | None = None,
@@ -147,39 +201,116 @@ def run_campaign(
     blob: LibraryBlob | None = None,
     client: Client | None = None,
     processes: bool = True,
+    checkpoint: Path | None = None,
+    resume: bool = False,
+    connect_timeout: float = CONNECT_TIMEOUT,
 ) -> CampaignResult:
     """Run every sample of ``setup`` on Dask (a LocalCluster of one worker per core, or ``scheduler``, or the
-    given ``client``, which stays open)."""
+    given ``client``, which stays open).
+
+    checkpoint : a file every finished sample is written to as it arrives
+        (:mod:`underact.verify.campaign.checkpoint`); with ``resume``, the samples it already holds are reused, bit
+        for bit, and only the others run. A campaign stopped early (interrupted, its cluster gone, the disk full)
+        raises :class:`CampaignStopped` naming what finished.
+    connect_timeout : [s] the bound on reaching ``scheduler``.
+    """
     from distributed import as_completed
 
+    from underact.verify.campaign.checkpoint import Checkpoint, fingerprint
+
+    if scheduler is not None:
+        scheduler_address(scheduler)  # an input error before anything is built
     blob = blob or build_library(setup)
     total = setup.table.samples
+    store = None
+    if checkpoint is not None:
+        store = Checkpoint.open(checkpoint, setup.name, fingerprint(setup, blob), total, resume)
+    outcomes: list[SampleOutcome] = list(store.finished.values()) if store is not None else []
+    todo = sorted(set(range(total)) - {o.index for o in outcomes})
     t0 = time.perf_counter()
     own = client is None
     cluster = None
-    if client is None:
-        client, cluster = dask_client(scheduler, processes)
-    try:
-        workers = len(client.scheduler_info()["workers"]) or 1
-        shared = client.scatter(blob, broadcast=True)
-        futures = [client.submit(run_batch, shared, setup.config, b, pure=False) for b in _batches(total, workers)]
-        outcomes: list[SampleOutcome] = []
-        show = sys.stderr.isatty() if progress is None else progress
-        from tqdm import tqdm
+    workers = 0
+    show = sys.stderr.isatty() if progress is None else progress
+    from tqdm import tqdm
 
-        with tqdm(total=total, desc=f"campaign {setup.name}", unit="sample", disable=not show) as bar:
+    bar = tqdm(total=total, initial=len(outcomes), desc=f"campaign {setup.name}", unit="sample", disable=not show)
+    if todo and client is None:
+        client, cluster = dask_client(scheduler, processes, connect_timeout)
+    try:
+        if todo:
+            assert client is not None
+            workers = len(client.scheduler_info()["workers"]) or 1
+            shared = client.submit(_library, blob, pure=False)
+            futures = [
+                client.submit(run_batch, shared, setup.config, b, pure=False, retries=RETRIES)
+                for b in _batches(todo, workers)
+            ]
             for fut in as_completed(futures):
                 batch = fut.result()
+                if store is not None:
+                    store.append(batch)
                 outcomes += batch
                 bar.update(len(batch))
                 if (tick := _ON_SAMPLES.get()) is not None:
                     tick(len(batch))
+    except UnderactError:
+        raise
+    except (Exception, KeyboardInterrupt) as err:
+        raise _stopped(setup.name, len(outcomes), total, store, err) from err
     finally:
-        if own:
-            client.close()
+        bar.close()
+        if store is not None:
+            store.close()
+        if own and client is not None:
+            _quietly(client.close)
         if cluster is not None:
-            cluster.close()
+            _quietly(cluster.close)
     outcomes.sort(key=lambda o: o.index)
     return CampaignResult(
         setup, outcomes, time.perf_counter() - t0, workers, scheduler or ("LocalCluster" if own else "client")
+    )
+
+
+def _quietly(close: Callable[[], object]) -> None:
+    """Close a client or cluster whose scheduler may be gone, without its shutdown noise."""
+    import logging
+
+    quiet = [logging.getLogger(n) for n in ("distributed", "tornado", "asyncio")]
+    levels = [q.level for q in quiet]
+    for q in quiet:
+        q.setLevel(logging.CRITICAL)
+    try:
+        close()
+    except Exception:  # nothing is left to save once the campaign has ended or stopped
+        pass
+    finally:
+        for q, level in zip(quiet, levels):
+            q.setLevel(level)
+
+
+def _stopped(name: str, finished: int, total: int, store: object, err: BaseException) -> CampaignStopped:
+    """The one-line answer to a campaign that stopped early: why, how much finished, where it is."""
+    from underact.verify.campaign.checkpoint import Checkpoint
+
+    if isinstance(err, KeyboardInterrupt):
+        why = "interrupted"
+    elif isinstance(err, MemoryError):
+        why = "out of memory"
+    elif isinstance(err, OSError) and err.errno == errno.ENOSPC:
+        why = "the disk is full"
+    else:
+        first = str(err).splitlines()[0][:160] if str(err) else ""
+        why = f"the Dask cluster failed or went away ({type(err).__name__}{': ' + first if first else ''})"
+    path = str(store.path) if isinstance(store, Checkpoint) else None
+    where = (
+        f"they are saved in {path}; run the same command with --resume to run the other {total - finished}"
+        if path
+        else "no checkpoint was kept (give --out to keep one)"
+    )
+    return CampaignStopped(
+        f"campaign {name} stopped after {finished} of {total} samples: {why}; {where}",
+        finished=finished,
+        total=total,
+        checkpoint=path,
     )

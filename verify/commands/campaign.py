@@ -4,15 +4,19 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from underact.derive.cliargs import integer
-from underact.derive.errors import ModelError
-from underact.verify.commands.common import SubParsers
+from underact.derive.cliargs import integer, real
+from underact.derive.errors import CampaignStopped, ModelError
+from underact.verify.campaign.address import CONNECT_TIMEOUT
+from underact.verify.commands.common import SCHEDULER_HELP, SubParsers, scheduler_argument
 
 if TYPE_CHECKING:
     from underact.derive.controllers.law import ControllerLaw
+
+CHECKPOINT = "samples.jsonl"  # in --out: every finished sample, written as it arrives (what --resume reads)
 
 
 def register(sub: SubParsers) -> None:
@@ -31,7 +35,20 @@ def register(sub: SubParsers) -> None:
     p.add_argument("scenario", metavar="SCENARIO", help="built-in scenario name or scenario .toml with a [campaign]")
     p.add_argument("--samples", type=integer(1, 1_000_000), help="override the campaign's number of samples")
     p.add_argument("--out", metavar="DIR", help="output folder (default campaign-<name>)")
-    p.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler, e.g. tcp://127.0.0.1:8786")
+    p.add_argument("--scheduler", metavar="ADDRESS", type=scheduler_argument, help=SCHEDULER_HELP)
+    p.add_argument(
+        "--connect-timeout",
+        type=real(0.1, 3600.0),
+        default=CONNECT_TIMEOUT,
+        metavar="SECONDS",
+        help=f"how long to wait for --scheduler's handshake (default {CONNECT_TIMEOUT:g} s)",
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="reuse every sample the checkpoint in --out already holds (a campaign stopped by Ctrl-C, a lost "
+        "cluster or a full disk), bit for bit, and run only the others",
+    )
     p.add_argument(
         "--margins",
         action="store_true",
@@ -55,7 +72,25 @@ def run(args: argparse.Namespace) -> int:
     setup = campaign_setup(args.scenario, args.samples)
     out = results_folder(Path(args.out or f"campaign-{setup.name}"))
     blob = build_library(setup, out / "build")
-    result = run_campaign(setup, args.scheduler, progress=None, blob=blob)
+    checkpoint = out / CHECKPOINT
+    if args.resume and not checkpoint.exists():
+        raise ModelError(
+            f"{checkpoint} does not exist: nothing to resume", field="--resume", hint="run without --resume first"
+        )
+    try:
+        result = run_campaign(
+            setup, args.scheduler, None, blob, checkpoint=checkpoint, resume=args.resume,
+            connect_timeout=args.connect_timeout,
+        )  # fmt: skip
+    except CampaignStopped as err:
+        if err.checkpoint is None:
+            raise
+        again = f"underact campaign {shlex.quote(args.scenario)} --out {shlex.quote(str(out))} --resume"
+        if args.samples:
+            again += f" --samples {args.samples}"
+        raise CampaignStopped(
+            f"{err} — {again}", finished=err.finished, total=err.total, checkpoint=err.checkpoint
+        ) from None
     worst = result.worst()
     margins = _robustness(setup, args, result.success_rate) if args.margins else None
     files = write_report(result, out, c_sample(blob, setup.config, draw(setup.config, worst.index)), margins)

@@ -69,3 +69,17 @@ def report_source(scenario: str) -> str:
     from underact.verify.closedloop.scenario import load_scenario
 
     return load_scenario(scenario)[1]
+
+
+def scheduler_argument(text: str) -> str:
+    """argparse type of ``--scheduler``: a Dask scheduler's tcp:// address, checked before anything runs."""
+    from underact.derive.errors import ModelError
+    from underact.verify.campaign.address import scheduler_address
+
+    try:
+        return scheduler_address(text)
+    except ModelError as err:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a Dask scheduler address (fix: {err.hint})") from None
+
+
+SCHEDULER_HELP = "a running Dask scheduler, tcp://HOST:PORT (e.g. tcp://127.0.0.1:8786; default: a LocalCluster)"

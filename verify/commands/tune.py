@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from underact.derive.cliargs import integer
-from underact.verify.commands.common import SubParsers, report_source
+from underact.verify.commands.common import SCHEDULER_HELP, SubParsers, report_source, scheduler_argument
 
 
 def register(sub: SubParsers) -> None:
@@ -36,7 +36,7 @@ def register(sub: SubParsers) -> None:
         "or for a file tune wrote, the seeds after its own)",
     )
     p.add_argument("--out", metavar="FILE", help="the tuned scenario (default <scenario>-tuned.toml; .json beside)")
-    p.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler, e.g. tcp://127.0.0.1:8786")
+    p.add_argument("--scheduler", metavar="ADDRESS", type=scheduler_argument, help=SCHEDULER_HELP)
     p.set_defaults(func=run)
 
 
