@@ -25,6 +25,7 @@ import hashlib
 import json
 import os
 import re
+import stat
 import sys
 import tempfile
 from collections.abc import Callable, Mapping
@@ -36,6 +37,7 @@ import sympy as sp
 
 from underact.derive.lagrange import derive_model, recursive_model, shell_model
 from underact.derive.model import DerivedModel, Model, Regressor
+from underact.derive.outdir import user_umask
 from underact.derive.resolve import Resolved, resolve
 from underact.derive.spec import ModelSpec
 
@@ -64,11 +66,34 @@ def entry_path(res: Resolved) -> Path:
     return cache_dir() / f"{name}-{cache_key(res)[:32]}.json"
 
 
+def read_regular(path: Path, limit: int) -> bytes:
+    """The bytes of ``path`` if it is a regular file (not a symlink, FIFO, device or folder) of at most ``limit``
+    bytes, read without blocking and never past the limit; OSError otherwise (a cache entry that is a link to
+    /dev/zero or a FIFO would otherwise fill the memory or hang)."""
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0))
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            raise OSError(f"{path} is not a regular file")
+        if info.st_size > limit:
+            raise OSError(f"{path} is larger than {limit} bytes")
+        chunks, size = [], 0
+        while chunk := os.read(fd, min(1 << 20, limit + 1 - size)):
+            chunks.append(chunk)
+            size += len(chunk)
+            if size > limit:
+                raise OSError(f"{path} grew past {limit} bytes")
+        return b"".join(chunks)
+    finally:
+        os.close(fd)
+
+
 def write_atomic(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` so that readers see the old or the new file, never a part."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name[:NAME_CHARS]}.", suffix=".tmp")
     try:
+        os.fchmod(fd, 0o666 & ~user_umask())  # what open() would have made (mkstemp's files are 0600)
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()
@@ -297,13 +322,13 @@ def cached_derive(
     path = entry_path(res)
     if use_cache:
         with contextlib.suppress(OSError, EntryRejected, RecursionError, MemoryError):
-            if path.stat().st_size <= MAX_ENTRY_BYTES:
-                limit = sys.getrecursionlimit()
-                try:
-                    sys.setrecursionlimit(max(limit, 20_000))
-                    return loads_entry(path.read_bytes(), key, res, shell_model(res)), True
-                finally:
-                    sys.setrecursionlimit(limit)
+            data = read_regular(path, MAX_ENTRY_BYTES)
+            limit = sys.getrecursionlimit()
+            try:
+                sys.setrecursionlimit(max(limit, 20_000))
+                return loads_entry(data, key, res, shell_model(res)), True
+            finally:
+                sys.setrecursionlimit(limit)
     model = derive(res)
     with contextlib.suppress(OSError):  # a read-only home must not stop a derivation
         write_atomic(path, dumps_entry(model, key))

@@ -25,9 +25,10 @@ must have at most MAX_EXPANDED_TERMS terms, estimated from the tree, never attem
 
 from __future__ import annotations
 
+import contextlib
 import math
 import re
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from fractions import Fraction
 
@@ -310,6 +311,15 @@ def parse_expression(text: str, names: Mapping[str, sp.Expr], *, field: str = ""
             value=text[:60],
             hint="no division by zero, no square root of a negative number",
         )
+    try:
+        _constants_finite(e)
+    except (OverflowError, ValueError, ZeroDivisionError) as err:
+        raise ExpressionError(
+            f"a constant in this expression is not a finite double ({err})",
+            field=field,
+            value=text[:60],
+            hint="values a model needs fit in a double (below 1e308); nest exp less deeply",
+        ) from None
     if expanded_terms(e) > MAX_EXPANDED_TERMS:
         raise ExpressionError(
             f"multiplied out, this expression would have more than {MAX_EXPANDED_TERMS} terms (its exponent and sums)",
@@ -318,6 +328,63 @@ def parse_expression(text: str, names: Mapping[str, sp.Expr], *, field: str = ""
             hint="lower the exponent or the number of terms; a physical model needs far fewer",
         )
     return e
+
+
+_FLOAT_FUNCTIONS: dict[type[sp.Basic], Callable[..., float]] = {
+    sp.sin: math.sin,
+    sp.cos: math.cos,
+    sp.tan: math.tan,
+    sp.exp: math.exp,
+    sp.log: math.log,
+    sp.asin: math.asin,
+    sp.acos: math.acos,
+    sp.atan: math.atan,
+    sp.atan2: math.atan2,
+}
+
+
+def float_value(e: sp.Basic, values: Mapping[sp.Symbol, float] | None = None) -> float:
+    """``e`` evaluated in doubles, bottom up, with ``values`` for its symbols: OverflowError, ValueError or
+    ZeroDivisionError where a double cannot hold a step (exp(exp(exp(100))) fails at once, where sympy's
+    arbitrary-precision evalf would work for minutes). Only the grammar's operations (KeyError otherwise)."""
+    if isinstance(e, sp.Symbol):
+        if values is None or e not in values:
+            raise KeyError(str(e))
+        return float(values[e])
+    if isinstance(e, sp.Rational):
+        return float(Fraction(int(e.p), int(e.q)))  # OverflowError past 1e308
+    if e is sp.pi:
+        return math.pi
+    if e is sp.E:
+        return math.e
+    if isinstance(e, sp.Float):
+        return float(e)
+    args = [float_value(a, values) for a in e.args]
+    if isinstance(e, sp.Add):
+        out = math.fsum(args)
+    elif isinstance(e, sp.Mul):
+        out = math.prod(args)
+    elif isinstance(e, sp.Pow):
+        out = math.pow(args[0], args[1])
+    elif type(e) in _FLOAT_FUNCTIONS:
+        out = _FLOAT_FUNCTIONS[type(e)](*args)
+    else:
+        raise KeyError(type(e).__name__)
+    if not math.isfinite(out):
+        raise OverflowError(f"{str(e)[:40]} overflows a double")
+    return out
+
+
+def _constants_finite(e: sp.Basic) -> None:
+    """Every symbol-free part of ``e`` holds in a double (float_value), else its error."""
+    if not e.args:
+        return
+    if not e.free_symbols:
+        with contextlib.suppress(KeyError):  # an operation outside the grammar: sympy's checks judge it
+            float_value(e)
+        return
+    for a in e.args:
+        _constants_finite(a)
 
 
 def _log10(r: sp.Rational) -> float:

@@ -19,6 +19,7 @@ of the process that made them and are removed once that process is gone.
 from __future__ import annotations
 
 import contextlib
+import errno
 import fnmatch
 import json
 import os
@@ -34,6 +35,17 @@ WRITER = "underact generate"
 BUILD_PRODUCTS = ("*_library.h", ".precision-*", "*.o", "*.a", "build", "CMakeFiles", "CMakeCache.txt")
 OWNER = ".underact-owner"  # inside a temporary folder: the PID of the process writing it
 SHOWN = 8  # files named in a refusal
+
+
+def user_umask() -> int:
+    """The process's umask, read without changing it where the system tells (Linux), else set and restored."""
+    with contextlib.suppress(OSError, ValueError):
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 def resolve_target(out: Path) -> Path:
@@ -175,22 +187,80 @@ def make_partial(target: Path) -> Path:
     target.parent.mkdir(parents=True, exist_ok=True)
     clean_leftovers(target)
     tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.partial-", dir=target.parent))
+    tmp.chmod(0o777 & ~user_umask())  # the output folder as mkdir would make it (mkdtemp's are 0700)
     (tmp / OWNER).write_text(str(os.getpid()))
     return tmp
 
 
-def swap_in(tmp: Path, target: Path) -> None:
-    """Replace ``target`` by ``tmp`` (made by :func:`make_partial`): readers see the old folder or the new one."""
+def swap_in(tmp: Path, target: Path, *, force: bool = False) -> None:
+    """Replace ``target`` by ``tmp`` (made by :func:`make_partial`): readers see the old folder or the new one.
+
+    What ``target`` holds is checked again at the swap (a file added while the output was being written is not
+    deleted: the swap is undone and refused, unless ``force``). A ``target`` that cannot be renamed — a mount
+    point, such as a container's volume — is written in place instead (:func:`write_in_place`)."""
     (tmp / OWNER).unlink()
+    if target.exists() and os.path.ismount(target):
+        write_in_place(tmp, target, force=force)
+        return
     old = None
     if target.exists():
         old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old-", dir=target.parent))
         (old / OWNER).write_text(str(os.getpid()))
         moved = old / "folder"
-        os.replace(target, moved)
+        try:
+            os.replace(target, moved)
+        except OSError as err:  # a bind mount os.path.ismount does not see: busy
+            shutil.rmtree(old, ignore_errors=True)
+            if err.errno not in (errno.EBUSY, errno.EXDEV):
+                raise
+            write_in_place(tmp, target, force=force)
+            return
+        foreign = [] if force else foreign_entries(moved)
+        if foreign:
+            os.replace(moved, target)  # undone: the folder is back as it was, with the newcomer
+            shutil.rmtree(old, ignore_errors=True)
+            raise OutputRefused(
+                f"{target} gained files while the output was being written ({', '.join(foreign[:SHOWN])}); "
+                "nothing was replaced",
+                hint="run again once nothing else writes there, or give another --out",
+            )
     os.replace(tmp, target)
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)
+
+
+def write_in_place(tmp: Path, target: Path, *, force: bool = False) -> None:
+    """Move ``tmp``'s files into the folder ``target`` one by one, each atomically (a rename within ``target``),
+    then remove what the previous output listed and this one does not; ``tmp`` goes. Used where ``target``
+    itself cannot be renamed (a mount point). Files the project did not write are refused first (``force``
+    keeps them: in place, nothing of the user's is deleted)."""
+    foreign = [] if force else foreign_entries(target)
+    if foreign:
+        raise OutputRefused(
+            f"{target} is not empty and is not a previous output of {WRITER} (would mix with: "
+            f"{', '.join(foreign[:SHOWN])})",
+            hint="give a new or empty folder",
+        )
+    previous = _previous_output(target) or set()
+    new = {p.name for p in tmp.iterdir()}
+    for name in sorted(new - {MANIFEST}) + [MANIFEST]:  # the manifest last: it lists a complete output
+        source = tmp / name
+        if source.is_dir():
+            staged = target / f".{name}.in-place-{os.getpid()}"
+            shutil.rmtree(staged, ignore_errors=True)
+            shutil.copytree(source, staged)
+            if (target / name).is_dir() and not (target / name).is_symlink():
+                shutil.rmtree(target / name)
+            os.replace(staged, target / name)
+        else:
+            staged = target / f".{name}.in-place-{os.getpid()}"
+            shutil.copyfile(source, staged)
+            os.replace(staged, target / name)
+    for name in sorted(previous - new):
+        stale = target / name
+        if stale.is_file() or stale.is_symlink():
+            stale.unlink()
+    shutil.rmtree(tmp, ignore_errors=True)
 
 
 def discard(tmp: Path) -> None:

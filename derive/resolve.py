@@ -18,7 +18,7 @@ import sympy as sp
 
 from underact.derive.codegen.ctext import IDENTIFIER, check_identifier
 from underact.derive.errors import ModelError
-from underact.derive.expr import RESERVED, parse_expression
+from underact.derive.expr import RESERVED, float_value, parse_expression
 from underact.derive.rotation import exact_rotation, exact_unit_vector
 from underact.derive.spec import (
     BASE,
@@ -224,7 +224,14 @@ class _Scope:
 
 
 def _nominal(e: sp.Expr, values: Mapping[sp.Symbol, float]) -> float:
-    """The value of ``e`` with ``values``; nan where it is not a finite real number (e.g. sqrt(-m1))."""
+    """The value of ``e`` with ``values``; nan where it is not a finite real number (e.g. sqrt(-m1)), found in
+    doubles first (exp(exp(exp(m1))) overflows at once, where 30-digit evalf would run for minutes)."""
+    try:
+        float_value(e, {k: float(values[k]) for k in e.free_symbols if k in values})
+    except (OverflowError, ValueError, ZeroDivisionError):
+        return math.nan
+    except KeyError:
+        pass  # an operation outside the grammar (a spec's own sympy): evalf alone judges it
     v = e.xreplace({k: sp.Float(values[k], 30) for k in e.free_symbols if k in values}).evalf(30)
     if not v.is_real or not v.is_finite:
         return math.nan

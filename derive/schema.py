@@ -10,6 +10,7 @@ naming the field, the value and the fix (an unknown key gets the nearest valid o
 from __future__ import annotations
 
 import difflib
+import re
 import typing
 from collections.abc import Mapping
 from typing import Annotated, Any, TypeVar
@@ -22,6 +23,10 @@ Finite = Annotated[float, Field(allow_inf_nan=False)]
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 Name = Annotated[str, Field(min_length=1, max_length=200, pattern=r"^[^\x00-\x1f\x7f]*$")]
+FILE_NAME = r"^[A-Za-z0-9]+([._-][A-Za-z0-9]+)*$"
+FileName = Annotated[str, Field(min_length=1, max_length=100, pattern=FILE_NAME)]
+"""A name that becomes part of a file or folder name (a scenario's ``campaign-<name>``): letters and digits, words
+joined by single ``.``, ``_`` or ``-`` — no separators, no ``..``, nothing hidden."""
 Text = Annotated[str, Field(max_length=2000, pattern=r"^[^\x00-\x1f\x7f]*$")]
 
 T = TypeVar("T", bound=BaseModel)
@@ -106,6 +111,15 @@ def model_error(err: ValidationError, schema: type[BaseModel], source: str) -> M
         )
     if first["type"] == "missing":
         return ModelError("required key is missing", field=where, source=source)
+    if first["type"] == "string_pattern_mismatch" and (first.get("ctx") or {}).get("pattern") == FILE_NAME:
+        tidy = "-".join(re.findall(r"[A-Za-z0-9]+", str(value))) or "my-scenario"
+        return ModelError(
+            "this name becomes part of a file or folder name, so it is letters and digits joined by single . _ or -",
+            field=where,
+            value=shown,
+            source=source,
+            hint=f"e.g. {tidy[:100]!r}",
+        )
     message = str(first["msg"]).removeprefix("Value error, ")
     return ModelError(message, field=where, value=shown, source=source)
 

@@ -304,7 +304,7 @@ def _tree(
         raise ModelError("the only moving link has no mass", field="links")
     described = f"URDF robot {robot.name}" + (f", locked: {_lock_text(locked)}" if locked else "")
     return ChainModel(
-        name=name or identifier(robot.name),
+        name=name or (re.sub(r"_+", "_", identifier(robot.name)).rstrip("_") or "robot"),
         joints=joints,
         actuated=[n for n in coordinate_names if n not in passive_ids],
         parameters=parameters,

@@ -43,6 +43,9 @@ def test_nan_guard_and_settings_checks_survive_fast_math(acrobot_c: Path, flags:
     assert r["u_nan"] == 0.0  # the safe torque (safe_u = 0), never NaN
     assert r["umax_nan"] == 2 and r["umax_neg"] == 2 and r["safe"] == 2 and r["gain"] == 2  # settings fault 2
     assert r["u_umax"] == 0.0
+    # u_max = 0 is a configuration fault, not "no limit"; no limit is the explicit flag, which init sets only for a
+    # law without a limit (the acrobot's LQR has none)
+    assert r["init_no_limit"] == 1 and r["umax_zero"] == 2 and r["no_limit"] == 0
     if flags != ["-O2"]:
         # the hazard is real: under these flags gcc folds a comparison-based finiteness test to "finite"
         assert r["naive"] == 1, "the compiler kept v - v == v - v; the test no longer shows the hazard"

@@ -95,6 +95,14 @@ def check_identifier(name: str, what: str, field: str = "name") -> str:
             value=name,
             hint="letters, digits and _, starting with a letter",
         )
+    if "__" in name or name.endswith("_"):
+        tidy = re.sub(r"_+", "_", name).rstrip("_") or "model"
+        raise ModelError(
+            f"{what} has a double or trailing underscore, which CasADi refuses in the C function names it prefixes",
+            field=field,
+            value=name,
+            hint=f"single underscores between words, none at the end (e.g. {tidy!r})",
+        )
     if len(name) > MAX_IDENTIFIER:
         raise ModelError(
             f"{what} is {len(name)} characters long; at most {MAX_IDENTIFIER}", field=field, value=name[:40] + "…"

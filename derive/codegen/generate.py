@@ -256,7 +256,7 @@ def generate(
             warnings.warn(DesignNotReproducible(kernels.explain()), stacklevel=2)
             manifest["design_blas"] = {"kernels": list(kernels.families), "pinned": BLAS_CORETYPE}
         (tmp / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
-        outdir.swap_in(tmp, target)
+        outdir.swap_in(tmp, target, force=force)
     except jinja2.TemplateError as err:
         outdir.discard(tmp)
         raise CodegenError(f"a code-generation template failed for model {model.name}: {err}") from err
@@ -307,6 +307,7 @@ def _controller_context(
                 "c0": [_fmt(v) for v in law.initial_state()],
                 "k0": [_fmt(v) for v in law.gain_vector()],
                 "u_max": _fmt(law.u_max or 0.0),
+                "limited": bool(law.u_max),
                 "sz_arg": sizes.get("sz_arg", 5),
                 "sz_res": sizes.get("sz_res", 2),
                 "sz_iw": sizes.get("sz_iw", 0),

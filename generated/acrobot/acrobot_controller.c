@@ -16,13 +16,15 @@ static int acrobot_finite(acrobot_real v) {
   return (bits.w64 & UINT64_C(0x7ff0000000000000)) != UINT64_C(0x7ff0000000000000);
 }
 
-/* The settings every controller struct carries: u_max finite and >= 0, safe_u finite and within it,
- * the set point (n) and the gains (nk) finite. Returns 0 or ACROBOT_FAULT_CONFIG. */
-static int acrobot_settings_check(acrobot_real u_max, acrobot_real safe_u, const acrobot_real* ref,
-                                       const acrobot_real* k, int nk) {
+/* The settings every controller struct carries: u_max finite and > 0 (any finite value >= 0 with no_limit set),
+ * safe_u finite and within it, the set point (n) and the gains (nk) finite.
+ * Returns 0 or ACROBOT_FAULT_CONFIG. */
+static int acrobot_settings_check(acrobot_real u_max, int no_limit, acrobot_real safe_u,
+                                       const acrobot_real* ref, const acrobot_real* k, int nk) {
   int i;
   if (!acrobot_finite(u_max) || u_max < 0 || !acrobot_finite(safe_u)) return ACROBOT_FAULT_CONFIG;
-  if (u_max > 0 && (safe_u > u_max || safe_u < -u_max)) return ACROBOT_FAULT_CONFIG;
+  if (!no_limit && !(u_max > 0)) return ACROBOT_FAULT_CONFIG;
+  if (!no_limit && (safe_u > u_max || safe_u < -u_max)) return ACROBOT_FAULT_CONFIG;
   for (i = 0; i < 2; ++i) if (!acrobot_finite(ref[i])) return ACROBOT_FAULT_CONFIG;
   for (i = 0; i < nk; ++i) if (!acrobot_finite(k[i])) return ACROBOT_FAULT_CONFIG;
   return 0;
@@ -37,13 +39,14 @@ int acrobot_hybrid_ctl_init(acrobot_hybrid_ctl_t* s) {
   for (i = 0; i < 7; ++i) s->c[i] = c0[i];
   for (i = 0; i < 14; ++i) s->k[i] = k0[i];
   s->u_max = 50.0;
+  s->no_limit = 0;
   s->safe_u = 0;
   s->fault = acrobot_hybrid_ctl_check(s);
   return s->fault;
 }
 
 int acrobot_hybrid_ctl_check(const acrobot_hybrid_ctl_t* s) {
-  return acrobot_settings_check(s->u_max, s->safe_u, s->ref, s->k, 14);
+  return acrobot_settings_check(s->u_max, s->no_limit, s->safe_u, s->ref, s->k, 14);
 }
 
 int acrobot_hybrid_ctl_step(acrobot_hybrid_ctl_t* s, const acrobot_real* x, acrobot_real dt, acrobot_real* u) {
@@ -56,7 +59,8 @@ int acrobot_hybrid_ctl_step(acrobot_hybrid_ctl_t* s, const acrobot_real* x, acro
   casadi_real dt_in = dt;
   int i, bad;
   if (acrobot_hybrid_ctl_check(s)) {
-    /* u_max, safe_u, ref or a gain was set to NaN, Inf or an inconsistent value: output 0, no state change */
+    /* u_max, safe_u, ref or a gain was set to NaN, Inf or an inconsistent value (u_max <= 0 without no_limit):
+     * output 0, no state change */
     for (i = 0; i < 1; ++i) u[i] = 0;
     s->fault = ACROBOT_FAULT_CONFIG;
     return ACROBOT_FAULT_CONFIG;
@@ -77,7 +81,7 @@ int acrobot_hybrid_ctl_step(acrobot_hybrid_ctl_t* s, const acrobot_real* x, acro
     return ACROBOT_FAULT_NONFINITE;
   }
   for (i = 0; i < 7; ++i) s->c[i] = c_next[i];
-  if (s->u_max > 0) {
+  if (!s->no_limit) {
     for (i = 0; i < 1; ++i) {
       if (u[i] > s->u_max) u[i] = s->u_max;
       if (u[i] < -s->u_max) u[i] = -s->u_max;
@@ -95,13 +99,14 @@ int acrobot_lqr_ctl_init(acrobot_lqr_ctl_t* s) {
   for (i = 0; i < 1; ++i) s->c[i] = c0[i];
   for (i = 0; i < 4; ++i) s->k[i] = k0[i];
   s->u_max = 0.0;
+  s->no_limit = 1;
   s->safe_u = 0;
   s->fault = acrobot_lqr_ctl_check(s);
   return s->fault;
 }
 
 int acrobot_lqr_ctl_check(const acrobot_lqr_ctl_t* s) {
-  return acrobot_settings_check(s->u_max, s->safe_u, s->ref, s->k, 4);
+  return acrobot_settings_check(s->u_max, s->no_limit, s->safe_u, s->ref, s->k, 4);
 }
 
 int acrobot_lqr_ctl_step(acrobot_lqr_ctl_t* s, const acrobot_real* x, acrobot_real dt, acrobot_real* u) {
@@ -114,7 +119,8 @@ int acrobot_lqr_ctl_step(acrobot_lqr_ctl_t* s, const acrobot_real* x, acrobot_re
   casadi_real dt_in = dt;
   int i, bad;
   if (acrobot_lqr_ctl_check(s)) {
-    /* u_max, safe_u, ref or a gain was set to NaN, Inf or an inconsistent value: output 0, no state change */
+    /* u_max, safe_u, ref or a gain was set to NaN, Inf or an inconsistent value (u_max <= 0 without no_limit):
+     * output 0, no state change */
     for (i = 0; i < 1; ++i) u[i] = 0;
     s->fault = ACROBOT_FAULT_CONFIG;
     return ACROBOT_FAULT_CONFIG;
@@ -135,7 +141,7 @@ int acrobot_lqr_ctl_step(acrobot_lqr_ctl_t* s, const acrobot_real* x, acrobot_re
     return ACROBOT_FAULT_NONFINITE;
   }
   for (i = 0; i < 0; ++i) s->c[i] = c_next[i];
-  if (s->u_max > 0) {
+  if (!s->no_limit) {
     for (i = 0; i < 1; ++i) {
       if (u[i] > s->u_max) u[i] = s->u_max;
       if (u[i] < -s->u_max) u[i] = -s->u_max;
@@ -153,13 +159,14 @@ int acrobot_lqr_hanging_ctl_init(acrobot_lqr_hanging_ctl_t* s) {
   for (i = 0; i < 1; ++i) s->c[i] = c0[i];
   for (i = 0; i < 4; ++i) s->k[i] = k0[i];
   s->u_max = 0.0;
+  s->no_limit = 1;
   s->safe_u = 0;
   s->fault = acrobot_lqr_hanging_ctl_check(s);
   return s->fault;
 }
 
 int acrobot_lqr_hanging_ctl_check(const acrobot_lqr_hanging_ctl_t* s) {
-  return acrobot_settings_check(s->u_max, s->safe_u, s->ref, s->k, 4);
+  return acrobot_settings_check(s->u_max, s->no_limit, s->safe_u, s->ref, s->k, 4);
 }
 
 int acrobot_lqr_hanging_ctl_step(acrobot_lqr_hanging_ctl_t* s, const acrobot_real* x, acrobot_real dt, acrobot_real* u) {
@@ -172,7 +179,8 @@ int acrobot_lqr_hanging_ctl_step(acrobot_lqr_hanging_ctl_t* s, const acrobot_rea
   casadi_real dt_in = dt;
   int i, bad;
   if (acrobot_lqr_hanging_ctl_check(s)) {
-    /* u_max, safe_u, ref or a gain was set to NaN, Inf or an inconsistent value: output 0, no state change */
+    /* u_max, safe_u, ref or a gain was set to NaN, Inf or an inconsistent value (u_max <= 0 without no_limit):
+     * output 0, no state change */
     for (i = 0; i < 1; ++i) u[i] = 0;
     s->fault = ACROBOT_FAULT_CONFIG;
     return ACROBOT_FAULT_CONFIG;
@@ -193,7 +201,7 @@ int acrobot_lqr_hanging_ctl_step(acrobot_lqr_hanging_ctl_t* s, const acrobot_rea
     return ACROBOT_FAULT_NONFINITE;
   }
   for (i = 0; i < 0; ++i) s->c[i] = c_next[i];
-  if (s->u_max > 0) {
+  if (!s->no_limit) {
     for (i = 0; i < 1; ++i) {
       if (u[i] > s->u_max) u[i] = s->u_max;
       if (u[i] < -s->u_max) u[i] = -s->u_max;

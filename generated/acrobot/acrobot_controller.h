@@ -22,14 +22,16 @@ typedef casadi_real acrobot_real;
 /* return codes of init / check / step, and the value of the struct's fault field */
 #define ACROBOT_FAULT_NONE 0
 #define ACROBOT_FAULT_NONFINITE 1 /* an input (x, dt) or output was NaN/Inf, or dt <= 0: u = safe_u */
-#define ACROBOT_FAULT_CONFIG 2    /* u_max, safe_u, ref or k is NaN/Inf, u_max < 0 or |safe_u| > u_max: u = 0 */
+#define ACROBOT_FAULT_CONFIG 2    /* u_max, safe_u, ref or k NaN/Inf, u_max < 0, u_max = 0 without no_limit,
+                                                   or |safe_u| > u_max: u = 0 */
 
 /* hybrid: energy/PFL swing-up, catch at x̃ᵀSx̃ < 9.431e+04 (release > 9.431e+05), discrete LQR balance at q = [3.141592653589793, 0.0] (Ts = 0.001 s, delay 1), brake above 30 rad/s; |u| ≤ 50; velocities estimated from the angles (50 Hz low-pass, Ts = 0.001 s) */
 typedef struct {
   acrobot_real ref[2];      /* set point q_d: theta1, theta2 */
   acrobot_real c[7];      /* controller state: mode, w_1_1, theta1_prev, theta2_prev, theta1_dot_est, theta2_dot_est, estimate_started */
   acrobot_real k[14];      /* gains: K_1_1, K_1_2, K_1_3, K_1_4, Kw_1_1, k_energy, kp, kd, k_brake, speed_limit, rho_catch, rho_release, brake_energy, energy_target */
-  acrobot_real u_max;      /* |u| <= u_max (applied after the kernel; <= 0: no limit) */
+  acrobot_real u_max;      /* |u| <= u_max [N·m or N], applied after the kernel; must be > 0 unless no_limit */
+  int no_limit;                 /* 1: no torque limit (u_max unused); set by init only for a law without one */
   acrobot_real safe_u;     /* torque output when an input or output is NaN/Inf (|safe_u| <= u_max) */
   int fault;                    /* the last fault code (ACROBOT_FAULT_*); cleared by init */
 } acrobot_hybrid_ctl_t;
@@ -49,7 +51,8 @@ typedef struct {
   acrobot_real ref[2];      /* set point q_d: theta1, theta2 */
   acrobot_real c[1];      /* controller state (none) */
   acrobot_real k[4];      /* gains: K_1_1, K_1_2, K_1_3, K_1_4 */
-  acrobot_real u_max;      /* |u| <= u_max (applied after the kernel; <= 0: no limit) */
+  acrobot_real u_max;      /* |u| <= u_max [N·m or N], applied after the kernel; must be > 0 unless no_limit */
+  int no_limit;                 /* 1: no torque limit (u_max unused); set by init only for a law without one */
   acrobot_real safe_u;     /* torque output when an input or output is NaN/Inf (|safe_u| <= u_max) */
   int fault;                    /* the last fault code (ACROBOT_FAULT_*); cleared by init */
 } acrobot_lqr_ctl_t;
@@ -67,7 +70,8 @@ typedef struct {
   acrobot_real ref[2];      /* set point q_d: theta1, theta2 */
   acrobot_real c[1];      /* controller state (none) */
   acrobot_real k[4];      /* gains: K_1_1, K_1_2, K_1_3, K_1_4 */
-  acrobot_real u_max;      /* |u| <= u_max (applied after the kernel; <= 0: no limit) */
+  acrobot_real u_max;      /* |u| <= u_max [N·m or N], applied after the kernel; must be > 0 unless no_limit */
+  int no_limit;                 /* 1: no torque limit (u_max unused); set by init only for a law without one */
   acrobot_real safe_u;     /* torque output when an input or output is NaN/Inf (|safe_u| <= u_max) */
   int fault;                    /* the last fault code (ACROBOT_FAULT_*); cleared by init */
 } acrobot_lqr_hanging_ctl_t;

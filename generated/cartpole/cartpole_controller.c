@@ -16,13 +16,15 @@ static int cartpole_finite(cartpole_real v) {
   return (bits.w64 & UINT64_C(0x7ff0000000000000)) != UINT64_C(0x7ff0000000000000);
 }
 
-/* The settings every controller struct carries: u_max finite and >= 0, safe_u finite and within it,
- * the set point (n) and the gains (nk) finite. Returns 0 or CARTPOLE_FAULT_CONFIG. */
-static int cartpole_settings_check(cartpole_real u_max, cartpole_real safe_u, const cartpole_real* ref,
-                                       const cartpole_real* k, int nk) {
+/* The settings every controller struct carries: u_max finite and > 0 (any finite value >= 0 with no_limit set),
+ * safe_u finite and within it, the set point (n) and the gains (nk) finite.
+ * Returns 0 or CARTPOLE_FAULT_CONFIG. */
+static int cartpole_settings_check(cartpole_real u_max, int no_limit, cartpole_real safe_u,
+                                       const cartpole_real* ref, const cartpole_real* k, int nk) {
   int i;
   if (!cartpole_finite(u_max) || u_max < 0 || !cartpole_finite(safe_u)) return CARTPOLE_FAULT_CONFIG;
-  if (u_max > 0 && (safe_u > u_max || safe_u < -u_max)) return CARTPOLE_FAULT_CONFIG;
+  if (!no_limit && !(u_max > 0)) return CARTPOLE_FAULT_CONFIG;
+  if (!no_limit && (safe_u > u_max || safe_u < -u_max)) return CARTPOLE_FAULT_CONFIG;
   for (i = 0; i < 2; ++i) if (!cartpole_finite(ref[i])) return CARTPOLE_FAULT_CONFIG;
   for (i = 0; i < nk; ++i) if (!cartpole_finite(k[i])) return CARTPOLE_FAULT_CONFIG;
   return 0;
@@ -37,13 +39,14 @@ int cartpole_lqr_ctl_init(cartpole_lqr_ctl_t* s) {
   for (i = 0; i < 1; ++i) s->c[i] = c0[i];
   for (i = 0; i < 4; ++i) s->k[i] = k0[i];
   s->u_max = 0.0;
+  s->no_limit = 1;
   s->safe_u = 0;
   s->fault = cartpole_lqr_ctl_check(s);
   return s->fault;
 }
 
 int cartpole_lqr_ctl_check(const cartpole_lqr_ctl_t* s) {
-  return cartpole_settings_check(s->u_max, s->safe_u, s->ref, s->k, 4);
+  return cartpole_settings_check(s->u_max, s->no_limit, s->safe_u, s->ref, s->k, 4);
 }
 
 int cartpole_lqr_ctl_step(cartpole_lqr_ctl_t* s, const cartpole_real* x, cartpole_real dt, cartpole_real* u) {
@@ -56,7 +59,8 @@ int cartpole_lqr_ctl_step(cartpole_lqr_ctl_t* s, const cartpole_real* x, cartpol
   casadi_real dt_in = dt;
   int i, bad;
   if (cartpole_lqr_ctl_check(s)) {
-    /* u_max, safe_u, ref or a gain was set to NaN, Inf or an inconsistent value: output 0, no state change */
+    /* u_max, safe_u, ref or a gain was set to NaN, Inf or an inconsistent value (u_max <= 0 without no_limit):
+     * output 0, no state change */
     for (i = 0; i < 1; ++i) u[i] = 0;
     s->fault = CARTPOLE_FAULT_CONFIG;
     return CARTPOLE_FAULT_CONFIG;
@@ -77,7 +81,7 @@ int cartpole_lqr_ctl_step(cartpole_lqr_ctl_t* s, const cartpole_real* x, cartpol
     return CARTPOLE_FAULT_NONFINITE;
   }
   for (i = 0; i < 0; ++i) s->c[i] = c_next[i];
-  if (s->u_max > 0) {
+  if (!s->no_limit) {
     for (i = 0; i < 1; ++i) {
       if (u[i] > s->u_max) u[i] = s->u_max;
       if (u[i] < -s->u_max) u[i] = -s->u_max;
@@ -95,13 +99,14 @@ int cartpole_lqr_hanging_ctl_init(cartpole_lqr_hanging_ctl_t* s) {
   for (i = 0; i < 1; ++i) s->c[i] = c0[i];
   for (i = 0; i < 4; ++i) s->k[i] = k0[i];
   s->u_max = 0.0;
+  s->no_limit = 1;
   s->safe_u = 0;
   s->fault = cartpole_lqr_hanging_ctl_check(s);
   return s->fault;
 }
 
 int cartpole_lqr_hanging_ctl_check(const cartpole_lqr_hanging_ctl_t* s) {
-  return cartpole_settings_check(s->u_max, s->safe_u, s->ref, s->k, 4);
+  return cartpole_settings_check(s->u_max, s->no_limit, s->safe_u, s->ref, s->k, 4);
 }
 
 int cartpole_lqr_hanging_ctl_step(cartpole_lqr_hanging_ctl_t* s, const cartpole_real* x, cartpole_real dt, cartpole_real* u) {
@@ -114,7 +119,8 @@ int cartpole_lqr_hanging_ctl_step(cartpole_lqr_hanging_ctl_t* s, const cartpole_
   casadi_real dt_in = dt;
   int i, bad;
   if (cartpole_lqr_hanging_ctl_check(s)) {
-    /* u_max, safe_u, ref or a gain was set to NaN, Inf or an inconsistent value: output 0, no state change */
+    /* u_max, safe_u, ref or a gain was set to NaN, Inf or an inconsistent value (u_max <= 0 without no_limit):
+     * output 0, no state change */
     for (i = 0; i < 1; ++i) u[i] = 0;
     s->fault = CARTPOLE_FAULT_CONFIG;
     return CARTPOLE_FAULT_CONFIG;
@@ -135,7 +141,7 @@ int cartpole_lqr_hanging_ctl_step(cartpole_lqr_hanging_ctl_t* s, const cartpole_
     return CARTPOLE_FAULT_NONFINITE;
   }
   for (i = 0; i < 0; ++i) s->c[i] = c_next[i];
-  if (s->u_max > 0) {
+  if (!s->no_limit) {
     for (i = 0; i < 1; ++i) {
       if (u[i] > s->u_max) u[i] = s->u_max;
       if (u[i] < -s->u_max) u[i] = -s->u_max;

@@ -22,14 +22,16 @@ typedef casadi_real cartpole_real;
 /* return codes of init / check / step, and the value of the struct's fault field */
 #define CARTPOLE_FAULT_NONE 0
 #define CARTPOLE_FAULT_NONFINITE 1 /* an input (x, dt) or output was NaN/Inf, or dt <= 0: u = safe_u */
-#define CARTPOLE_FAULT_CONFIG 2    /* u_max, safe_u, ref or k is NaN/Inf, u_max < 0 or |safe_u| > u_max: u = 0 */
+#define CARTPOLE_FAULT_CONFIG 2    /* u_max, safe_u, ref or k NaN/Inf, u_max < 0, u_max = 0 without no_limit,
+                                                   or |safe_u| > u_max: u = 0 */
 
 /* LQR at q = [0.0, 3.141592653589793] (python-control lqr, Q = I, R = I) */
 typedef struct {
   cartpole_real ref[2];      /* set point q_d: x, theta */
   cartpole_real c[1];      /* controller state (none) */
   cartpole_real k[4];      /* gains: K_1_1, K_1_2, K_1_3, K_1_4 */
-  cartpole_real u_max;      /* |u| <= u_max (applied after the kernel; <= 0: no limit) */
+  cartpole_real u_max;      /* |u| <= u_max [N·m or N], applied after the kernel; must be > 0 unless no_limit */
+  int no_limit;                 /* 1: no torque limit (u_max unused); set by init only for a law without one */
   cartpole_real safe_u;     /* torque output when an input or output is NaN/Inf (|safe_u| <= u_max) */
   int fault;                    /* the last fault code (CARTPOLE_FAULT_*); cleared by init */
 } cartpole_lqr_ctl_t;
@@ -47,7 +49,8 @@ typedef struct {
   cartpole_real ref[2];      /* set point q_d: x, theta */
   cartpole_real c[1];      /* controller state (none) */
   cartpole_real k[4];      /* gains: K_1_1, K_1_2, K_1_3, K_1_4 */
-  cartpole_real u_max;      /* |u| <= u_max (applied after the kernel; <= 0: no limit) */
+  cartpole_real u_max;      /* |u| <= u_max [N·m or N], applied after the kernel; must be > 0 unless no_limit */
+  int no_limit;                 /* 1: no torque limit (u_max unused); set by init only for a law without one */
   cartpole_real safe_u;     /* torque output when an input or output is NaN/Inf (|safe_u| <= u_max) */
   int fault;                    /* the last fault code (CARTPOLE_FAULT_*); cleared by init */
 } cartpole_lqr_hanging_ctl_t;

@@ -16,13 +16,15 @@ static int furuta_finite(furuta_real v) {
   return (bits.w64 & UINT64_C(0x7ff0000000000000)) != UINT64_C(0x7ff0000000000000);
 }
 
-/* The settings every controller struct carries: u_max finite and >= 0, safe_u finite and within it,
- * the set point (n) and the gains (nk) finite. Returns 0 or FURUTA_FAULT_CONFIG. */
-static int furuta_settings_check(furuta_real u_max, furuta_real safe_u, const furuta_real* ref,
-                                       const furuta_real* k, int nk) {
+/* The settings every controller struct carries: u_max finite and > 0 (any finite value >= 0 with no_limit set),
+ * safe_u finite and within it, the set point (n) and the gains (nk) finite.
+ * Returns 0 or FURUTA_FAULT_CONFIG. */
+static int furuta_settings_check(furuta_real u_max, int no_limit, furuta_real safe_u,
+                                       const furuta_real* ref, const furuta_real* k, int nk) {
   int i;
   if (!furuta_finite(u_max) || u_max < 0 || !furuta_finite(safe_u)) return FURUTA_FAULT_CONFIG;
-  if (u_max > 0 && (safe_u > u_max || safe_u < -u_max)) return FURUTA_FAULT_CONFIG;
+  if (!no_limit && !(u_max > 0)) return FURUTA_FAULT_CONFIG;
+  if (!no_limit && (safe_u > u_max || safe_u < -u_max)) return FURUTA_FAULT_CONFIG;
   for (i = 0; i < 2; ++i) if (!furuta_finite(ref[i])) return FURUTA_FAULT_CONFIG;
   for (i = 0; i < nk; ++i) if (!furuta_finite(k[i])) return FURUTA_FAULT_CONFIG;
   return 0;
@@ -37,13 +39,14 @@ int furuta_hybrid_ctl_init(furuta_hybrid_ctl_t* s) {
   for (i = 0; i < 7; ++i) s->c[i] = c0[i];
   for (i = 0; i < 23; ++i) s->k[i] = k0[i];
   s->u_max = 0.1;
+  s->no_limit = 0;
   s->safe_u = 0;
   s->fault = furuta_hybrid_ctl_check(s);
   return s->fault;
 }
 
 int furuta_hybrid_ctl_check(const furuta_hybrid_ctl_t* s) {
-  return furuta_settings_check(s->u_max, s->safe_u, s->ref, s->k, 23);
+  return furuta_settings_check(s->u_max, s->no_limit, s->safe_u, s->ref, s->k, 23);
 }
 
 int furuta_hybrid_ctl_step(furuta_hybrid_ctl_t* s, const furuta_real* x, furuta_real dt, furuta_real* u) {
@@ -56,7 +59,8 @@ int furuta_hybrid_ctl_step(furuta_hybrid_ctl_t* s, const furuta_real* x, furuta_
   casadi_real dt_in = dt;
   int i, bad;
   if (furuta_hybrid_ctl_check(s)) {
-    /* u_max, safe_u, ref or a gain was set to NaN, Inf or an inconsistent value: output 0, no state change */
+    /* u_max, safe_u, ref or a gain was set to NaN, Inf or an inconsistent value (u_max <= 0 without no_limit):
+     * output 0, no state change */
     for (i = 0; i < 1; ++i) u[i] = 0;
     s->fault = FURUTA_FAULT_CONFIG;
     return FURUTA_FAULT_CONFIG;
@@ -77,7 +81,7 @@ int furuta_hybrid_ctl_step(furuta_hybrid_ctl_t* s, const furuta_real* x, furuta_
     return FURUTA_FAULT_NONFINITE;
   }
   for (i = 0; i < 7; ++i) s->c[i] = c_next[i];
-  if (s->u_max > 0) {
+  if (!s->no_limit) {
     for (i = 0; i < 1; ++i) {
       if (u[i] > s->u_max) u[i] = s->u_max;
       if (u[i] < -s->u_max) u[i] = -s->u_max;
@@ -95,13 +99,14 @@ int furuta_lqr_ctl_init(furuta_lqr_ctl_t* s) {
   for (i = 0; i < 1; ++i) s->c[i] = c0[i];
   for (i = 0; i < 4; ++i) s->k[i] = k0[i];
   s->u_max = 0.0;
+  s->no_limit = 1;
   s->safe_u = 0;
   s->fault = furuta_lqr_ctl_check(s);
   return s->fault;
 }
 
 int furuta_lqr_ctl_check(const furuta_lqr_ctl_t* s) {
-  return furuta_settings_check(s->u_max, s->safe_u, s->ref, s->k, 4);
+  return furuta_settings_check(s->u_max, s->no_limit, s->safe_u, s->ref, s->k, 4);
 }
 
 int furuta_lqr_ctl_step(furuta_lqr_ctl_t* s, const furuta_real* x, furuta_real dt, furuta_real* u) {
@@ -114,7 +119,8 @@ int furuta_lqr_ctl_step(furuta_lqr_ctl_t* s, const furuta_real* x, furuta_real d
   casadi_real dt_in = dt;
   int i, bad;
   if (furuta_lqr_ctl_check(s)) {
-    /* u_max, safe_u, ref or a gain was set to NaN, Inf or an inconsistent value: output 0, no state change */
+    /* u_max, safe_u, ref or a gain was set to NaN, Inf or an inconsistent value (u_max <= 0 without no_limit):
+     * output 0, no state change */
     for (i = 0; i < 1; ++i) u[i] = 0;
     s->fault = FURUTA_FAULT_CONFIG;
     return FURUTA_FAULT_CONFIG;
@@ -135,7 +141,7 @@ int furuta_lqr_ctl_step(furuta_lqr_ctl_t* s, const furuta_real* x, furuta_real d
     return FURUTA_FAULT_NONFINITE;
   }
   for (i = 0; i < 0; ++i) s->c[i] = c_next[i];
-  if (s->u_max > 0) {
+  if (!s->no_limit) {
     for (i = 0; i < 1; ++i) {
       if (u[i] > s->u_max) u[i] = s->u_max;
       if (u[i] < -s->u_max) u[i] = -s->u_max;
@@ -153,13 +159,14 @@ int furuta_lqr_hanging_ctl_init(furuta_lqr_hanging_ctl_t* s) {
   for (i = 0; i < 1; ++i) s->c[i] = c0[i];
   for (i = 0; i < 4; ++i) s->k[i] = k0[i];
   s->u_max = 0.0;
+  s->no_limit = 1;
   s->safe_u = 0;
   s->fault = furuta_lqr_hanging_ctl_check(s);
   return s->fault;
 }
 
 int furuta_lqr_hanging_ctl_check(const furuta_lqr_hanging_ctl_t* s) {
-  return furuta_settings_check(s->u_max, s->safe_u, s->ref, s->k, 4);
+  return furuta_settings_check(s->u_max, s->no_limit, s->safe_u, s->ref, s->k, 4);
 }
 
 int furuta_lqr_hanging_ctl_step(furuta_lqr_hanging_ctl_t* s, const furuta_real* x, furuta_real dt, furuta_real* u) {
@@ -172,7 +179,8 @@ int furuta_lqr_hanging_ctl_step(furuta_lqr_hanging_ctl_t* s, const furuta_real* 
   casadi_real dt_in = dt;
   int i, bad;
   if (furuta_lqr_hanging_ctl_check(s)) {
-    /* u_max, safe_u, ref or a gain was set to NaN, Inf or an inconsistent value: output 0, no state change */
+    /* u_max, safe_u, ref or a gain was set to NaN, Inf or an inconsistent value (u_max <= 0 without no_limit):
+     * output 0, no state change */
     for (i = 0; i < 1; ++i) u[i] = 0;
     s->fault = FURUTA_FAULT_CONFIG;
     return FURUTA_FAULT_CONFIG;
@@ -193,7 +201,7 @@ int furuta_lqr_hanging_ctl_step(furuta_lqr_hanging_ctl_t* s, const furuta_real* 
     return FURUTA_FAULT_NONFINITE;
   }
   for (i = 0; i < 0; ++i) s->c[i] = c_next[i];
-  if (s->u_max > 0) {
+  if (!s->no_limit) {
     for (i = 0; i < 1; ++i) {
       if (u[i] > s->u_max) u[i] = s->u_max;
       if (u[i] < -s->u_max) u[i] = -s->u_max;

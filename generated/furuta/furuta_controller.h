@@ -22,14 +22,16 @@ typedef casadi_real furuta_real;
 /* return codes of init / check / step, and the value of the struct's fault field */
 #define FURUTA_FAULT_NONE 0
 #define FURUTA_FAULT_NONFINITE 1 /* an input (x, dt) or output was NaN/Inf, or dt <= 0: u = safe_u */
-#define FURUTA_FAULT_CONFIG 2    /* u_max, safe_u, ref or k is NaN/Inf, u_max < 0 or |safe_u| > u_max: u = 0 */
+#define FURUTA_FAULT_CONFIG 2    /* u_max, safe_u, ref or k NaN/Inf, u_max < 0, u_max = 0 without no_limit,
+                                                   or |safe_u| > u_max: u = 0 */
 
 /* hybrid: energy/PFL swing-up, catch at x̃ᵀSx̃ < 4.101e+04 (release > 3.927e+05), discrete LQR balance at q = [0.4, 0.0] (Ts = 0.001 s, delay 1), brake above 58.83 rad/s; |u| ≤ 0.1; velocities estimated from the angles (50 Hz low-pass, Ts = 0.001 s) */
 typedef struct {
   furuta_real ref[2];      /* set point q_d: theta1, theta2 */
   furuta_real c[7];      /* controller state: mode, w_1_1, theta1_prev, theta2_prev, theta1_dot_est, theta2_dot_est, estimate_started */
   furuta_real k[23];      /* gains: K_1_1, K_1_2, K_1_3, K_1_4, Kw_1_1, k_energy, kp, kd, k_brake, speed_limit, rho_catch, rho_release, brake_energy, energy_target, tight_K_1_1, tight_K_1_2, tight_K_1_3, tight_K_1_4, tight_Kw_1_1, rho_tight, rho_tight_release, kick, kick_speed */
-  furuta_real u_max;      /* |u| <= u_max (applied after the kernel; <= 0: no limit) */
+  furuta_real u_max;      /* |u| <= u_max [N·m or N], applied after the kernel; must be > 0 unless no_limit */
+  int no_limit;                 /* 1: no torque limit (u_max unused); set by init only for a law without one */
   furuta_real safe_u;     /* torque output when an input or output is NaN/Inf (|safe_u| <= u_max) */
   int fault;                    /* the last fault code (FURUTA_FAULT_*); cleared by init */
 } furuta_hybrid_ctl_t;
@@ -49,7 +51,8 @@ typedef struct {
   furuta_real ref[2];      /* set point q_d: theta1, theta2 */
   furuta_real c[1];      /* controller state (none) */
   furuta_real k[4];      /* gains: K_1_1, K_1_2, K_1_3, K_1_4 */
-  furuta_real u_max;      /* |u| <= u_max (applied after the kernel; <= 0: no limit) */
+  furuta_real u_max;      /* |u| <= u_max [N·m or N], applied after the kernel; must be > 0 unless no_limit */
+  int no_limit;                 /* 1: no torque limit (u_max unused); set by init only for a law without one */
   furuta_real safe_u;     /* torque output when an input or output is NaN/Inf (|safe_u| <= u_max) */
   int fault;                    /* the last fault code (FURUTA_FAULT_*); cleared by init */
 } furuta_lqr_ctl_t;
@@ -67,7 +70,8 @@ typedef struct {
   furuta_real ref[2];      /* set point q_d: theta1, theta2 */
   furuta_real c[1];      /* controller state (none) */
   furuta_real k[4];      /* gains: K_1_1, K_1_2, K_1_3, K_1_4 */
-  furuta_real u_max;      /* |u| <= u_max (applied after the kernel; <= 0: no limit) */
+  furuta_real u_max;      /* |u| <= u_max [N·m or N], applied after the kernel; must be > 0 unless no_limit */
+  int no_limit;                 /* 1: no torque limit (u_max unused); set by init only for a law without one */
   furuta_real safe_u;     /* torque output when an input or output is NaN/Inf (|safe_u| <= u_max) */
   int fault;                    /* the last fault code (FURUTA_FAULT_*); cleared by init */
 } furuta_lqr_hanging_ctl_t;

@@ -22,14 +22,16 @@ typedef casadi_real furuta_rigid_real;
 /* return codes of init / check / step, and the value of the struct's fault field */
 #define FURUTA_RIGID_FAULT_NONE 0
 #define FURUTA_RIGID_FAULT_NONFINITE 1 /* an input (x, dt) or output was NaN/Inf, or dt <= 0: u = safe_u */
-#define FURUTA_RIGID_FAULT_CONFIG 2    /* u_max, safe_u, ref or k is NaN/Inf, u_max < 0 or |safe_u| > u_max: u = 0 */
+#define FURUTA_RIGID_FAULT_CONFIG 2    /* u_max, safe_u, ref or k NaN/Inf, u_max < 0, u_max = 0 without no_limit,
+                                                   or |safe_u| > u_max: u = 0 */
 
 /* AVSC (2.11)–(2.16), n = 1, σ-law ‖s2‖, last term s2, switching sign */
 typedef struct {
   furuta_rigid_real ref[2];      /* set point q_d: theta1, theta2 */
   furuta_rigid_real c[7];      /* controller state: delta1_hat, delta2_hat, delta3_hat, sigma1_hat, sigma2_hat, sigma3_hat, z */
   furuta_rigid_real k[11];      /* gains: k1, k2, k3, k4, k5, Gamma_a1, Gamma_a2, Gamma_a3, Gamma_b1, Gamma_b2, Gamma_b3 */
-  furuta_rigid_real u_max;      /* |u| <= u_max (applied after the kernel; <= 0: no limit) */
+  furuta_rigid_real u_max;      /* |u| <= u_max [N·m or N], applied after the kernel; must be > 0 unless no_limit */
+  int no_limit;                 /* 1: no torque limit (u_max unused); set by init only for a law without one */
   furuta_rigid_real safe_u;     /* torque output when an input or output is NaN/Inf (|safe_u| <= u_max) */
   int fault;                    /* the last fault code (FURUTA_RIGID_FAULT_*); cleared by init */
 } furuta_rigid_avsc_ctl_t;
@@ -47,7 +49,8 @@ typedef struct {
   furuta_rigid_real ref[2];      /* set point q_d: theta1, theta2 */
   furuta_rigid_real c[7];      /* controller state: delta1_hat, delta2_hat, delta3_hat, sigma1_hat, sigma2_hat, sigma3_hat, z */
   furuta_rigid_real k[11];      /* gains: k1, k2, k3, k4, k5, Gamma_a1, Gamma_a2, Gamma_a3, Gamma_b1, Gamma_b2, Gamma_b3 */
-  furuta_rigid_real u_max;      /* |u| <= u_max (applied after the kernel; <= 0: no limit) */
+  furuta_rigid_real u_max;      /* |u| <= u_max [N·m or N], applied after the kernel; must be > 0 unless no_limit */
+  int no_limit;                 /* 1: no torque limit (u_max unused); set by init only for a law without one */
   furuta_rigid_real safe_u;     /* torque output when an input or output is NaN/Inf (|safe_u| <= u_max) */
   int fault;                    /* the last fault code (FURUTA_RIGID_FAULT_*); cleared by init */
 } furuta_rigid_avsc_bl_ctl_t;
@@ -65,7 +68,8 @@ typedef struct {
   furuta_rigid_real ref[2];      /* set point q_d: theta1, theta2 */
   furuta_rigid_real c[1];      /* controller state (none) */
   furuta_rigid_real k[4];      /* gains: K_1_1, K_1_2, K_1_3, K_1_4 */
-  furuta_rigid_real u_max;      /* |u| <= u_max (applied after the kernel; <= 0: no limit) */
+  furuta_rigid_real u_max;      /* |u| <= u_max [N·m or N], applied after the kernel; must be > 0 unless no_limit */
+  int no_limit;                 /* 1: no torque limit (u_max unused); set by init only for a law without one */
   furuta_rigid_real safe_u;     /* torque output when an input or output is NaN/Inf (|safe_u| <= u_max) */
   int fault;                    /* the last fault code (FURUTA_RIGID_FAULT_*); cleared by init */
 } furuta_rigid_lqr_ctl_t;
@@ -83,7 +87,8 @@ typedef struct {
   furuta_rigid_real ref[2];      /* set point q_d: theta1, theta2 */
   furuta_rigid_real c[1];      /* controller state (none) */
   furuta_rigid_real k[4];      /* gains: K_1_1, K_1_2, K_1_3, K_1_4 */
-  furuta_rigid_real u_max;      /* |u| <= u_max (applied after the kernel; <= 0: no limit) */
+  furuta_rigid_real u_max;      /* |u| <= u_max [N·m or N], applied after the kernel; must be > 0 unless no_limit */
+  int no_limit;                 /* 1: no torque limit (u_max unused); set by init only for a law without one */
   furuta_rigid_real safe_u;     /* torque output when an input or output is NaN/Inf (|safe_u| <= u_max) */
   int fault;                    /* the last fault code (FURUTA_RIGID_FAULT_*); cleared by init */
 } furuta_rigid_lqr_hanging_ctl_t;
@@ -101,7 +106,8 @@ typedef struct {
   furuta_rigid_real ref[2];      /* set point q_d: theta1, theta2 */
   furuta_rigid_real c[1];      /* controller state (none) */
   furuta_rigid_real k[2];      /* gains: c1_swing, c2_swing */
-  furuta_rigid_real u_max;      /* |u| <= u_max (applied after the kernel; <= 0: no limit) */
+  furuta_rigid_real u_max;      /* |u| <= u_max [N·m or N], applied after the kernel; must be > 0 unless no_limit */
+  int no_limit;                 /* 1: no torque limit (u_max unused); set by init only for a law without one */
   furuta_rigid_real safe_u;     /* torque output when an input or output is NaN/Inf (|safe_u| <= u_max) */
   int fault;                    /* the last fault code (FURUTA_RIGID_FAULT_*); cleared by init */
 } furuta_rigid_bangbang_ctl_t;

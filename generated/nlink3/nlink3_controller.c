@@ -16,13 +16,15 @@ static int nlink3_finite(nlink3_real v) {
   return (bits.w64 & UINT64_C(0x7ff0000000000000)) != UINT64_C(0x7ff0000000000000);
 }
 
-/* The settings every controller struct carries: u_max finite and >= 0, safe_u finite and within it,
- * the set point (n) and the gains (nk) finite. Returns 0 or NLINK3_FAULT_CONFIG. */
-static int nlink3_settings_check(nlink3_real u_max, nlink3_real safe_u, const nlink3_real* ref,
-                                       const nlink3_real* k, int nk) {
+/* The settings every controller struct carries: u_max finite and > 0 (any finite value >= 0 with no_limit set),
+ * safe_u finite and within it, the set point (n) and the gains (nk) finite.
+ * Returns 0 or NLINK3_FAULT_CONFIG. */
+static int nlink3_settings_check(nlink3_real u_max, int no_limit, nlink3_real safe_u,
+                                       const nlink3_real* ref, const nlink3_real* k, int nk) {
   int i;
   if (!nlink3_finite(u_max) || u_max < 0 || !nlink3_finite(safe_u)) return NLINK3_FAULT_CONFIG;
-  if (u_max > 0 && (safe_u > u_max || safe_u < -u_max)) return NLINK3_FAULT_CONFIG;
+  if (!no_limit && !(u_max > 0)) return NLINK3_FAULT_CONFIG;
+  if (!no_limit && (safe_u > u_max || safe_u < -u_max)) return NLINK3_FAULT_CONFIG;
   for (i = 0; i < 3; ++i) if (!nlink3_finite(ref[i])) return NLINK3_FAULT_CONFIG;
   for (i = 0; i < nk; ++i) if (!nlink3_finite(k[i])) return NLINK3_FAULT_CONFIG;
   return 0;
@@ -37,13 +39,14 @@ int nlink3_lqr_ctl_init(nlink3_lqr_ctl_t* s) {
   for (i = 0; i < 1; ++i) s->c[i] = c0[i];
   for (i = 0; i < 12; ++i) s->k[i] = k0[i];
   s->u_max = 0.0;
+  s->no_limit = 1;
   s->safe_u = 0;
   s->fault = nlink3_lqr_ctl_check(s);
   return s->fault;
 }
 
 int nlink3_lqr_ctl_check(const nlink3_lqr_ctl_t* s) {
-  return nlink3_settings_check(s->u_max, s->safe_u, s->ref, s->k, 12);
+  return nlink3_settings_check(s->u_max, s->no_limit, s->safe_u, s->ref, s->k, 12);
 }
 
 int nlink3_lqr_ctl_step(nlink3_lqr_ctl_t* s, const nlink3_real* x, nlink3_real dt, nlink3_real* u) {
@@ -56,7 +59,8 @@ int nlink3_lqr_ctl_step(nlink3_lqr_ctl_t* s, const nlink3_real* x, nlink3_real d
   casadi_real dt_in = dt;
   int i, bad;
   if (nlink3_lqr_ctl_check(s)) {
-    /* u_max, safe_u, ref or a gain was set to NaN, Inf or an inconsistent value: output 0, no state change */
+    /* u_max, safe_u, ref or a gain was set to NaN, Inf or an inconsistent value (u_max <= 0 without no_limit):
+     * output 0, no state change */
     for (i = 0; i < 2; ++i) u[i] = 0;
     s->fault = NLINK3_FAULT_CONFIG;
     return NLINK3_FAULT_CONFIG;
@@ -77,7 +81,7 @@ int nlink3_lqr_ctl_step(nlink3_lqr_ctl_t* s, const nlink3_real* x, nlink3_real d
     return NLINK3_FAULT_NONFINITE;
   }
   for (i = 0; i < 0; ++i) s->c[i] = c_next[i];
-  if (s->u_max > 0) {
+  if (!s->no_limit) {
     for (i = 0; i < 2; ++i) {
       if (u[i] > s->u_max) u[i] = s->u_max;
       if (u[i] < -s->u_max) u[i] = -s->u_max;

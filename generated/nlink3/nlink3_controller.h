@@ -22,14 +22,16 @@ typedef casadi_real nlink3_real;
 /* return codes of init / check / step, and the value of the struct's fault field */
 #define NLINK3_FAULT_NONE 0
 #define NLINK3_FAULT_NONFINITE 1 /* an input (x, dt) or output was NaN/Inf, or dt <= 0: u = safe_u */
-#define NLINK3_FAULT_CONFIG 2    /* u_max, safe_u, ref or k is NaN/Inf, u_max < 0 or |safe_u| > u_max: u = 0 */
+#define NLINK3_FAULT_CONFIG 2    /* u_max, safe_u, ref or k NaN/Inf, u_max < 0, u_max = 0 without no_limit,
+                                                   or |safe_u| > u_max: u = 0 */
 
 /* LQR at q = [0.0, 0.0, 0.0] (python-control lqr, Q = I, R = I) */
 typedef struct {
   nlink3_real ref[3];      /* set point q_d: theta1, theta2, theta3 */
   nlink3_real c[1];      /* controller state (none) */
   nlink3_real k[12];      /* gains: K_1_1, K_1_2, K_1_3, K_1_4, K_1_5, K_1_6, K_2_1, K_2_2, K_2_3, K_2_4, K_2_5, K_2_6 */
-  nlink3_real u_max;      /* |u| <= u_max (applied after the kernel; <= 0: no limit) */
+  nlink3_real u_max;      /* |u| <= u_max [N·m or N], applied after the kernel; must be > 0 unless no_limit */
+  int no_limit;                 /* 1: no torque limit (u_max unused); set by init only for a law without one */
   nlink3_real safe_u;     /* torque output when an input or output is NaN/Inf (|safe_u| <= u_max) */
   int fault;                    /* the last fault code (NLINK3_FAULT_*); cleared by init */
 } nlink3_lqr_ctl_t;

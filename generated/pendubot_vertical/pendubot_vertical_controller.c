@@ -16,13 +16,15 @@ static int pendubot_vertical_finite(pendubot_vertical_real v) {
   return (bits.w64 & UINT64_C(0x7ff0000000000000)) != UINT64_C(0x7ff0000000000000);
 }
 
-/* The settings every controller struct carries: u_max finite and >= 0, safe_u finite and within it,
- * the set point (n) and the gains (nk) finite. Returns 0 or PENDUBOT_VERTICAL_FAULT_CONFIG. */
-static int pendubot_vertical_settings_check(pendubot_vertical_real u_max, pendubot_vertical_real safe_u, const pendubot_vertical_real* ref,
-                                       const pendubot_vertical_real* k, int nk) {
+/* The settings every controller struct carries: u_max finite and > 0 (any finite value >= 0 with no_limit set),
+ * safe_u finite and within it, the set point (n) and the gains (nk) finite.
+ * Returns 0 or PENDUBOT_VERTICAL_FAULT_CONFIG. */
+static int pendubot_vertical_settings_check(pendubot_vertical_real u_max, int no_limit, pendubot_vertical_real safe_u,
+                                       const pendubot_vertical_real* ref, const pendubot_vertical_real* k, int nk) {
   int i;
   if (!pendubot_vertical_finite(u_max) || u_max < 0 || !pendubot_vertical_finite(safe_u)) return PENDUBOT_VERTICAL_FAULT_CONFIG;
-  if (u_max > 0 && (safe_u > u_max || safe_u < -u_max)) return PENDUBOT_VERTICAL_FAULT_CONFIG;
+  if (!no_limit && !(u_max > 0)) return PENDUBOT_VERTICAL_FAULT_CONFIG;
+  if (!no_limit && (safe_u > u_max || safe_u < -u_max)) return PENDUBOT_VERTICAL_FAULT_CONFIG;
   for (i = 0; i < 2; ++i) if (!pendubot_vertical_finite(ref[i])) return PENDUBOT_VERTICAL_FAULT_CONFIG;
   for (i = 0; i < nk; ++i) if (!pendubot_vertical_finite(k[i])) return PENDUBOT_VERTICAL_FAULT_CONFIG;
   return 0;
@@ -37,13 +39,14 @@ int pendubot_vertical_avsc_ctl_init(pendubot_vertical_avsc_ctl_t* s) {
   for (i = 0; i < 7; ++i) s->c[i] = c0[i];
   for (i = 0; i < 11; ++i) s->k[i] = k0[i];
   s->u_max = 0.0;
+  s->no_limit = 1;
   s->safe_u = 0;
   s->fault = pendubot_vertical_avsc_ctl_check(s);
   return s->fault;
 }
 
 int pendubot_vertical_avsc_ctl_check(const pendubot_vertical_avsc_ctl_t* s) {
-  return pendubot_vertical_settings_check(s->u_max, s->safe_u, s->ref, s->k, 11);
+  return pendubot_vertical_settings_check(s->u_max, s->no_limit, s->safe_u, s->ref, s->k, 11);
 }
 
 int pendubot_vertical_avsc_ctl_step(pendubot_vertical_avsc_ctl_t* s, const pendubot_vertical_real* x, pendubot_vertical_real dt, pendubot_vertical_real* u) {
@@ -56,7 +59,8 @@ int pendubot_vertical_avsc_ctl_step(pendubot_vertical_avsc_ctl_t* s, const pendu
   casadi_real dt_in = dt;
   int i, bad;
   if (pendubot_vertical_avsc_ctl_check(s)) {
-    /* u_max, safe_u, ref or a gain was set to NaN, Inf or an inconsistent value: output 0, no state change */
+    /* u_max, safe_u, ref or a gain was set to NaN, Inf or an inconsistent value (u_max <= 0 without no_limit):
+     * output 0, no state change */
     for (i = 0; i < 1; ++i) u[i] = 0;
     s->fault = PENDUBOT_VERTICAL_FAULT_CONFIG;
     return PENDUBOT_VERTICAL_FAULT_CONFIG;
@@ -77,7 +81,7 @@ int pendubot_vertical_avsc_ctl_step(pendubot_vertical_avsc_ctl_t* s, const pendu
     return PENDUBOT_VERTICAL_FAULT_NONFINITE;
   }
   for (i = 0; i < 7; ++i) s->c[i] = c_next[i];
-  if (s->u_max > 0) {
+  if (!s->no_limit) {
     for (i = 0; i < 1; ++i) {
       if (u[i] > s->u_max) u[i] = s->u_max;
       if (u[i] < -s->u_max) u[i] = -s->u_max;
@@ -95,13 +99,14 @@ int pendubot_vertical_avsc_bl_ctl_init(pendubot_vertical_avsc_bl_ctl_t* s) {
   for (i = 0; i < 7; ++i) s->c[i] = c0[i];
   for (i = 0; i < 11; ++i) s->k[i] = k0[i];
   s->u_max = 0.0;
+  s->no_limit = 1;
   s->safe_u = 0;
   s->fault = pendubot_vertical_avsc_bl_ctl_check(s);
   return s->fault;
 }
 
 int pendubot_vertical_avsc_bl_ctl_check(const pendubot_vertical_avsc_bl_ctl_t* s) {
-  return pendubot_vertical_settings_check(s->u_max, s->safe_u, s->ref, s->k, 11);
+  return pendubot_vertical_settings_check(s->u_max, s->no_limit, s->safe_u, s->ref, s->k, 11);
 }
 
 int pendubot_vertical_avsc_bl_ctl_step(pendubot_vertical_avsc_bl_ctl_t* s, const pendubot_vertical_real* x, pendubot_vertical_real dt, pendubot_vertical_real* u) {
@@ -114,7 +119,8 @@ int pendubot_vertical_avsc_bl_ctl_step(pendubot_vertical_avsc_bl_ctl_t* s, const
   casadi_real dt_in = dt;
   int i, bad;
   if (pendubot_vertical_avsc_bl_ctl_check(s)) {
-    /* u_max, safe_u, ref or a gain was set to NaN, Inf or an inconsistent value: output 0, no state change */
+    /* u_max, safe_u, ref or a gain was set to NaN, Inf or an inconsistent value (u_max <= 0 without no_limit):
+     * output 0, no state change */
     for (i = 0; i < 1; ++i) u[i] = 0;
     s->fault = PENDUBOT_VERTICAL_FAULT_CONFIG;
     return PENDUBOT_VERTICAL_FAULT_CONFIG;
@@ -135,7 +141,7 @@ int pendubot_vertical_avsc_bl_ctl_step(pendubot_vertical_avsc_bl_ctl_t* s, const
     return PENDUBOT_VERTICAL_FAULT_NONFINITE;
   }
   for (i = 0; i < 7; ++i) s->c[i] = c_next[i];
-  if (s->u_max > 0) {
+  if (!s->no_limit) {
     for (i = 0; i < 1; ++i) {
       if (u[i] > s->u_max) u[i] = s->u_max;
       if (u[i] < -s->u_max) u[i] = -s->u_max;
@@ -153,13 +159,14 @@ int pendubot_vertical_lqr_ctl_init(pendubot_vertical_lqr_ctl_t* s) {
   for (i = 0; i < 1; ++i) s->c[i] = c0[i];
   for (i = 0; i < 4; ++i) s->k[i] = k0[i];
   s->u_max = 0.0;
+  s->no_limit = 1;
   s->safe_u = 0;
   s->fault = pendubot_vertical_lqr_ctl_check(s);
   return s->fault;
 }
 
 int pendubot_vertical_lqr_ctl_check(const pendubot_vertical_lqr_ctl_t* s) {
-  return pendubot_vertical_settings_check(s->u_max, s->safe_u, s->ref, s->k, 4);
+  return pendubot_vertical_settings_check(s->u_max, s->no_limit, s->safe_u, s->ref, s->k, 4);
 }
 
 int pendubot_vertical_lqr_ctl_step(pendubot_vertical_lqr_ctl_t* s, const pendubot_vertical_real* x, pendubot_vertical_real dt, pendubot_vertical_real* u) {
@@ -172,7 +179,8 @@ int pendubot_vertical_lqr_ctl_step(pendubot_vertical_lqr_ctl_t* s, const pendubo
   casadi_real dt_in = dt;
   int i, bad;
   if (pendubot_vertical_lqr_ctl_check(s)) {
-    /* u_max, safe_u, ref or a gain was set to NaN, Inf or an inconsistent value: output 0, no state change */
+    /* u_max, safe_u, ref or a gain was set to NaN, Inf or an inconsistent value (u_max <= 0 without no_limit):
+     * output 0, no state change */
     for (i = 0; i < 1; ++i) u[i] = 0;
     s->fault = PENDUBOT_VERTICAL_FAULT_CONFIG;
     return PENDUBOT_VERTICAL_FAULT_CONFIG;
@@ -193,7 +201,7 @@ int pendubot_vertical_lqr_ctl_step(pendubot_vertical_lqr_ctl_t* s, const pendubo
     return PENDUBOT_VERTICAL_FAULT_NONFINITE;
   }
   for (i = 0; i < 0; ++i) s->c[i] = c_next[i];
-  if (s->u_max > 0) {
+  if (!s->no_limit) {
     for (i = 0; i < 1; ++i) {
       if (u[i] > s->u_max) u[i] = s->u_max;
       if (u[i] < -s->u_max) u[i] = -s->u_max;
@@ -211,13 +219,14 @@ int pendubot_vertical_lqr_hanging_ctl_init(pendubot_vertical_lqr_hanging_ctl_t* 
   for (i = 0; i < 1; ++i) s->c[i] = c0[i];
   for (i = 0; i < 4; ++i) s->k[i] = k0[i];
   s->u_max = 0.0;
+  s->no_limit = 1;
   s->safe_u = 0;
   s->fault = pendubot_vertical_lqr_hanging_ctl_check(s);
   return s->fault;
 }
 
 int pendubot_vertical_lqr_hanging_ctl_check(const pendubot_vertical_lqr_hanging_ctl_t* s) {
-  return pendubot_vertical_settings_check(s->u_max, s->safe_u, s->ref, s->k, 4);
+  return pendubot_vertical_settings_check(s->u_max, s->no_limit, s->safe_u, s->ref, s->k, 4);
 }
 
 int pendubot_vertical_lqr_hanging_ctl_step(pendubot_vertical_lqr_hanging_ctl_t* s, const pendubot_vertical_real* x, pendubot_vertical_real dt, pendubot_vertical_real* u) {
@@ -230,7 +239,8 @@ int pendubot_vertical_lqr_hanging_ctl_step(pendubot_vertical_lqr_hanging_ctl_t* 
   casadi_real dt_in = dt;
   int i, bad;
   if (pendubot_vertical_lqr_hanging_ctl_check(s)) {
-    /* u_max, safe_u, ref or a gain was set to NaN, Inf or an inconsistent value: output 0, no state change */
+    /* u_max, safe_u, ref or a gain was set to NaN, Inf or an inconsistent value (u_max <= 0 without no_limit):
+     * output 0, no state change */
     for (i = 0; i < 1; ++i) u[i] = 0;
     s->fault = PENDUBOT_VERTICAL_FAULT_CONFIG;
     return PENDUBOT_VERTICAL_FAULT_CONFIG;
@@ -251,7 +261,7 @@ int pendubot_vertical_lqr_hanging_ctl_step(pendubot_vertical_lqr_hanging_ctl_t* 
     return PENDUBOT_VERTICAL_FAULT_NONFINITE;
   }
   for (i = 0; i < 0; ++i) s->c[i] = c_next[i];
-  if (s->u_max > 0) {
+  if (!s->no_limit) {
     for (i = 0; i < 1; ++i) {
       if (u[i] > s->u_max) u[i] = s->u_max;
       if (u[i] < -s->u_max) u[i] = -s->u_max;

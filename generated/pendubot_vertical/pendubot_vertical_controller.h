@@ -22,14 +22,16 @@ typedef casadi_real pendubot_vertical_real;
 /* return codes of init / check / step, and the value of the struct's fault field */
 #define PENDUBOT_VERTICAL_FAULT_NONE 0
 #define PENDUBOT_VERTICAL_FAULT_NONFINITE 1 /* an input (x, dt) or output was NaN/Inf, or dt <= 0: u = safe_u */
-#define PENDUBOT_VERTICAL_FAULT_CONFIG 2    /* u_max, safe_u, ref or k is NaN/Inf, u_max < 0 or |safe_u| > u_max: u = 0 */
+#define PENDUBOT_VERTICAL_FAULT_CONFIG 2    /* u_max, safe_u, ref or k NaN/Inf, u_max < 0, u_max = 0 without no_limit,
+                                                   or |safe_u| > u_max: u = 0 */
 
 /* AVSC (2.11)–(2.16), n = 1, σ-law ‖s2‖, last term sgn_s1_norm_s2, switching sign */
 typedef struct {
   pendubot_vertical_real ref[2];      /* set point q_d: theta1, theta2 */
   pendubot_vertical_real c[7];      /* controller state: delta1_hat, delta2_hat, delta3_hat, sigma1_hat, sigma2_hat, sigma3_hat, z */
   pendubot_vertical_real k[11];      /* gains: k1, k2, k3, k4, k5, Gamma_a1, Gamma_a2, Gamma_a3, Gamma_b1, Gamma_b2, Gamma_b3 */
-  pendubot_vertical_real u_max;      /* |u| <= u_max (applied after the kernel; <= 0: no limit) */
+  pendubot_vertical_real u_max;      /* |u| <= u_max [N·m or N], applied after the kernel; must be > 0 unless no_limit */
+  int no_limit;                 /* 1: no torque limit (u_max unused); set by init only for a law without one */
   pendubot_vertical_real safe_u;     /* torque output when an input or output is NaN/Inf (|safe_u| <= u_max) */
   int fault;                    /* the last fault code (PENDUBOT_VERTICAL_FAULT_*); cleared by init */
 } pendubot_vertical_avsc_ctl_t;
@@ -47,7 +49,8 @@ typedef struct {
   pendubot_vertical_real ref[2];      /* set point q_d: theta1, theta2 */
   pendubot_vertical_real c[7];      /* controller state: delta1_hat, delta2_hat, delta3_hat, sigma1_hat, sigma2_hat, sigma3_hat, z */
   pendubot_vertical_real k[11];      /* gains: k1, k2, k3, k4, k5, Gamma_a1, Gamma_a2, Gamma_a3, Gamma_b1, Gamma_b2, Gamma_b3 */
-  pendubot_vertical_real u_max;      /* |u| <= u_max (applied after the kernel; <= 0: no limit) */
+  pendubot_vertical_real u_max;      /* |u| <= u_max [N·m or N], applied after the kernel; must be > 0 unless no_limit */
+  int no_limit;                 /* 1: no torque limit (u_max unused); set by init only for a law without one */
   pendubot_vertical_real safe_u;     /* torque output when an input or output is NaN/Inf (|safe_u| <= u_max) */
   int fault;                    /* the last fault code (PENDUBOT_VERTICAL_FAULT_*); cleared by init */
 } pendubot_vertical_avsc_bl_ctl_t;
@@ -65,7 +68,8 @@ typedef struct {
   pendubot_vertical_real ref[2];      /* set point q_d: theta1, theta2 */
   pendubot_vertical_real c[1];      /* controller state (none) */
   pendubot_vertical_real k[4];      /* gains: K_1_1, K_1_2, K_1_3, K_1_4 */
-  pendubot_vertical_real u_max;      /* |u| <= u_max (applied after the kernel; <= 0: no limit) */
+  pendubot_vertical_real u_max;      /* |u| <= u_max [N·m or N], applied after the kernel; must be > 0 unless no_limit */
+  int no_limit;                 /* 1: no torque limit (u_max unused); set by init only for a law without one */
   pendubot_vertical_real safe_u;     /* torque output when an input or output is NaN/Inf (|safe_u| <= u_max) */
   int fault;                    /* the last fault code (PENDUBOT_VERTICAL_FAULT_*); cleared by init */
 } pendubot_vertical_lqr_ctl_t;
@@ -83,7 +87,8 @@ typedef struct {
   pendubot_vertical_real ref[2];      /* set point q_d: theta1, theta2 */
   pendubot_vertical_real c[1];      /* controller state (none) */
   pendubot_vertical_real k[4];      /* gains: K_1_1, K_1_2, K_1_3, K_1_4 */
-  pendubot_vertical_real u_max;      /* |u| <= u_max (applied after the kernel; <= 0: no limit) */
+  pendubot_vertical_real u_max;      /* |u| <= u_max [N·m or N], applied after the kernel; must be > 0 unless no_limit */
+  int no_limit;                 /* 1: no torque limit (u_max unused); set by init only for a law without one */
   pendubot_vertical_real safe_u;     /* torque output when an input or output is NaN/Inf (|safe_u| <= u_max) */
   int fault;                    /* the last fault code (PENDUBOT_VERTICAL_FAULT_*); cleared by init */
 } pendubot_vertical_lqr_hanging_ctl_t;

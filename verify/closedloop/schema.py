@@ -18,7 +18,7 @@ from pydantic import Field, model_validator
 
 from underact.derive.controllers.law import Switching
 from underact.derive.controllers.tables import ControllerTable
-from underact.derive.schema import Finite, Name, NonNegative, Positive, Table, Text, validate
+from underact.derive.schema import FileName, Finite, Name, NonNegative, Positive, Table, Text, validate
 from underact.verify.closedloop.claims import ClaimKind
 
 MAX_T_FINAL = 3600.0  # [s]
@@ -171,7 +171,7 @@ class CampaignTable(Table):
 class ScenarioFile(Table):
     """A scenario file (docs/commands.md, docs/campaigns.md)."""
 
-    name: Name | None = None
+    name: FileName | None = None  # it names the default output folder, campaign-<name>
     description: Text = ""
     model: Name | None = None  # required unless the campaign is given its law (ua.campaign(rig, law=…))
     parameter_set: Name | None = None
