@@ -4,6 +4,7 @@ Every process and signal here is one the test started, on localhost."""
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import signal
@@ -18,7 +19,8 @@ from pathlib import Path
 
 import pytest
 
-from underact.derive.errors import BuildError, UnderactError
+from helpers import ROOT
+from underact.derive.errors import BuildError, CampaignStopped, UnderactError
 from underact.verify.campaign.checkpoint import Checkpoint, fingerprint
 from underact.verify.campaign.loop import LibraryBlob, build_library, c_sample
 from underact.verify.campaign.run import dask_client, run_batch, run_campaign
@@ -331,3 +333,54 @@ def test_the_local_cluster_and_its_dashboard_listen_on_localhost_only() -> None:
     finally:
         client.close()
         cluster.close()
+
+
+@pytest.mark.slow
+def test_a_large_campaign_fits_in_bounded_memory(tmp_path: Path) -> None:
+    """200 000 samples' result, totals and report (campaign.json streamed, the plots on a subset, the failed table
+    cut at 200 rows) cost under 1 KB a sample above the process's base — 10⁶ samples well under 1 GB (measured
+    once: 10⁶ in 655 MB peak, 199 MB of it the base; the objects kept before took about 6 KB a sample)."""
+    script = ROOT / "tests" / "data" / "scripts" / "campaign_memory.py"
+    n = 200_000
+    done = subprocess.run(
+        [sys.executable, str(script), str(n), str(tmp_path / "c"), "20121214"],
+        check=False, capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    figures = json.loads(done.stdout.splitlines()[-1])
+    assert figures["samples"] == n
+    per_sample_kb = (figures["peak_MB"] - figures["base_MB"]) * 1024 / n
+    assert per_sample_kb < 1.0, figures
+    html = (tmp_path / "c" / "report.html").read_text()
+    assert html.count("<tr><td>") <= 201 and "more failed samples" in html
+
+
+@pytest.mark.parametrize(
+    ("fault", "said"),
+    [(OSError(errno.ENOSPC, "No space left on device"), "the disk is full"), (MemoryError(), "out of memory")],
+)
+def test_a_full_disk_or_exhausted_memory_keeps_what_finished(
+    fault: BaseException, said: str, setup: CampaignSetup, blob: LibraryBlob, tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:  # fmt: skip
+    """The second batch cannot be written (ENOSPC) or kept (MemoryError): the campaign stops with one sentence
+    naming the cause, the count on disk and the resume path; --resume then completes it to the same samples."""
+    path = tmp_path / "samples.jsonl"
+    real_append = Checkpoint.append
+    calls = {"n": 0}
+
+    def failing(self: Checkpoint, outcomes: object) -> None:
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise fault
+        real_append(self, outcomes)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(Checkpoint, "append", failing)
+    with pytest.raises(CampaignStopped) as stopped:
+        run_campaign(setup, progress=False, blob=blob, processes=False, checkpoint=path)
+    lines = path.read_text().splitlines()[1:]
+    assert said in str(stopped.value) and f"after {stopped.value.finished} of 12" in str(stopped.value)
+    assert stopped.value.checkpoint == str(path) and len(lines) >= 1
+    monkeypatch.setattr(Checkpoint, "append", real_append)
+    resumed = run_campaign(setup, progress=False, blob=blob, processes=False, checkpoint=path, resume=True)
+    assert [asdict(o) for o in resumed.outcomes] == [asdict(o) for o in run_batch(blob, setup.config, list(range(12)))]

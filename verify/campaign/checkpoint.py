@@ -12,7 +12,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import asdict
 from pathlib import Path
 from typing import IO, Any
@@ -34,28 +34,37 @@ def fingerprint(setup: CampaignSetup, blob: LibraryBlob) -> str:
 
 class Checkpoint:
     """The checkpoint file of one campaign at ``path``: :meth:`open` it (fresh, or resumed), then
-    :meth:`append` each batch as it arrives; ``finished`` holds what a resumed file already had."""
+    :meth:`append` each batch as it arrives; ``resumed`` counts the lines a resumed file already had."""
 
-    def __init__(self, path: Path, handle: IO[str], finished: dict[int, SampleOutcome]) -> None:
+    def __init__(self, path: Path, handle: IO[str], resumed: int) -> None:
         self.path = path
         self._handle = handle
-        self.finished = finished
+        self.resumed = resumed
 
     @classmethod
-    def open(cls, path: Path, name: str, fingerprint: str, total: int, resume: bool) -> Checkpoint:
+    def open(
+        cls,
+        path: Path,
+        name: str,
+        fingerprint: str,
+        total: int,
+        resume: bool,
+        sink: Callable[[SampleOutcome], None] = lambda outcome: None,
+    ) -> Checkpoint:
         """A fresh checkpoint (any earlier file at ``path`` is replaced), or with ``resume`` the file's finished
-        samples, refused when it is another campaign's (its fingerprint differs)."""
+        samples, each handed to ``sink`` as it is read (nothing of the file is held here), refused when it is
+        another campaign's (its fingerprint differs)."""
         header = {"writer": WRITER, "campaign": name, "fingerprint": fingerprint, "samples": total}
         if resume and (path.exists() or path.is_symlink()):
-            finished, whole = _read(path, header)
+            resumed, whole = _read(path, header, sink)
             handle = path.open("a", encoding="utf-8")
             handle.truncate(whole)  # a line cut by a kill goes; appends start on a line of their own
-            return cls(path, handle, finished)
+            return cls(path, handle, resumed)
         tmp = path.with_name(f".{path.name}.tmp")
         with tmp.open("w", encoding="utf-8") as f:
             f.write(json.dumps(header) + "\n")
         os.replace(tmp, path)
-        return cls(path, path.open("a", encoding="utf-8"), {})
+        return cls(path, path.open("a", encoding="utf-8"), 0)
 
     def append(self, outcomes: Iterable[SampleOutcome]) -> None:
         """Write ``outcomes``, one line each, and push them to the disk."""
@@ -67,12 +76,13 @@ class Checkpoint:
         self._handle.close()
 
 
-def _read(path: Path, header: dict[str, Any]) -> tuple[dict[int, SampleOutcome], int]:
-    """The finished samples of the checkpoint at ``path`` (a regular file) and the length of its whole lines
-    [bytes], after checking that its header is ``header``'s campaign; a last line cut short is not counted."""
+def _read(path: Path, header: dict[str, Any], sink: Callable[[SampleOutcome], None]) -> tuple[int, int]:
+    """Each finished sample of the checkpoint at ``path`` (a regular file) to ``sink``, after checking that its
+    header is ``header``'s campaign; returns (lines read, the length of the whole lines [bytes]); a last line cut
+    short is not counted."""
     if path.is_symlink() or not path.is_file():
         raise UnderactError(f"{path}: not a regular file, so not a checkpoint to resume from (fix: a new --out)")
-    finished: dict[int, SampleOutcome] = {}
+    count = 0
     with path.open("rb") as f:
         first = f.readline(MAX_LINE)
         try:
@@ -95,7 +105,9 @@ def _read(path: Path, header: dict[str, Any]) -> tuple[dict[int, SampleOutcome],
                 outcome = SampleOutcome(**json.loads(line))
             except (json.JSONDecodeError, UnicodeDecodeError, TypeError) as err:
                 raise UnderactError(f"{path}: a damaged line ({err}): resume refused (fix: a new --out)") from err
-            if 0 <= outcome.index < header["samples"]:
-                finished[outcome.index] = outcome
+            if not 0 <= outcome.index < header["samples"]:
+                raise UnderactError(f"{path}: sample {outcome.index} is outside the campaign's {header['samples']}")
+            sink(outcome)
+            count += 1
             whole = f.tell()
-    return finished, whole
+    return count, whole

@@ -14,8 +14,12 @@ from underact.derive.outdir import results_folder
 from underact.verify.campaign.loop import SampleTrace, errors
 from underact.verify.campaign.run import CampaignResult
 
+FAILED_ROWS = 200  # failed samples listed in report.html (all are in campaign.json)
+PLOTTED = 20_000  # samples drawn in the success-by-parameter plot at most (an even subset beyond)
 
-def as_dict(result: CampaignResult) -> dict[str, Any]:
+
+def summary(result: CampaignResult) -> dict[str, Any]:
+    """campaign.json without its per-sample list: what the campaign was and its totals."""
     setup = result.setup
     return {
         "campaign": setup.name,
@@ -26,8 +30,38 @@ def as_dict(result: CampaignResult) -> dict[str, Any]:
         "table": setup.table.model_dump(mode="json"),
         "totals": result.totals(),
         "replay": f"underact simulate {setup.source if setup.source.endswith('.toml') else setup.name} --sample K",
-        "samples": [o.as_dict() for o in result.outcomes],
     }
+
+
+def as_dict(result: CampaignResult) -> dict[str, Any]:
+    """campaign.json as one dict (every sample in it: for small campaigns; :func:`write_report` streams)."""
+    return {**summary(result), "samples": [o.as_dict() for o in result.outcomes]}
+
+
+def _write_json_stream(path: Path, head: dict[str, Any], result: CampaignResult) -> None:
+    """campaign.json written sample by sample (bounded memory for 10⁶ samples), atomically: the ``head`` keys,
+    then ``samples``, one per line."""
+    import os
+    import tempfile
+
+    from underact.derive.outdir import user_umask
+
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        os.fchmod(fd, 0o666 & ~user_umask())
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            text = json.dumps(head, indent=1)
+            f.write(text[: text.rfind("}")].rstrip() + ',\n "samples": [\n')
+            for k, o in enumerate(result.outcomes):
+                f.write(("  " if k == 0 else ",\n  ") + json.dumps(o.as_dict()))
+            f.write("\n ]\n}\n")
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
 
 
 def _plots(result: CampaignResult, worst: SampleTrace, out: Path) -> list[str]:
@@ -43,10 +77,13 @@ def _plots(result: CampaignResult, worst: SampleTrace, out: Path) -> list[str]:
         cols = min(3, len(varied))
         rows = -(-len(varied) // cols)
         fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 2.6 * rows), squeeze=False)
-        ok = np.array([o.success for o in result.outcomes])
+        columns = result.outcomes
+        shown = columns.indices()
+        shown = shown[:: max(1, -(-shown.size // PLOTTED))]
+        ok = columns.success[shown]
         for ax, i in zip(axes.flat, varied):
             name = config.parameter_names[i]
-            rel = np.array([o.parameters[name] / config.parameters[i] - 1 for o in result.outcomes])
+            rel = columns.parameters[shown, i] / config.parameters[i] - 1
             ax.scatter(rel[ok], np.ones(ok.sum()), s=8, c="tab:green", label="success")
             ax.scatter(rel[~ok], np.zeros((~ok).sum()), s=8, c="tab:red", label="failure")
             ax.set_yticks([0, 1], ["fail", "ok"])
@@ -58,7 +95,7 @@ def _plots(result: CampaignResult, worst: SampleTrace, out: Path) -> list[str]:
         fig.savefig(out / "success_by_parameter.png", dpi=90)
         plt.close(fig)
         files.append("success_by_parameter.png")
-    settle = [o.settle_time for o in result.outcomes if o.settle_time is not None]
+    settle = [float(v) for v in result.outcomes.settle[~np.isnan(result.outcomes.settle)]]
     fig, ax = plt.subplots(figsize=(6, 3))
     ax.hist(settle or [0.0], bins=30, color="tab:blue")
     ax.set_xlabel("settle time [s]")
@@ -111,16 +148,20 @@ def _margins_html(data: dict[str, Any]) -> str:
     )
 
 
-def _html(data: dict[str, Any], images: list[str]) -> str:
+def _html(data: dict[str, Any], images: list[str], result: CampaignResult) -> str:
     t = data["totals"]
     low, high = t["success_rate_wilson95"]
     esc = html.escape
+    columns = result.outcomes
+    failed = columns.indices()[~columns.success[columns.indices()]]
     rows = "".join(
-        f"<tr><td>{o['index']}</td><td>{'yes' if o['success'] else 'no'}</td><td>{o['settle_time']}</td>"
-        f"<td>{o['peak_u']:.3g}</td><td>{esc(json.dumps(o['parameters']))[:300]}</td></tr>"
-        for o in data["samples"]
-        if not o["success"]
+        f"<tr><td>{o.index}</td><td>no</td><td>{'never' if o.settle_time is None else f'{o.settle_time:.3f}'}</td>"
+        f"<td>{o.peak_u:.3g}</td><td>{esc(json.dumps(o.parameters)[:300])}</td></tr>"
+        for o in (columns.outcome(int(k)) for k in failed[:FAILED_ROWS])
     )
+    if failed.size > FAILED_ROWS:
+        rows += f'<tr><td colspan="5">… and {failed.size - FAILED_ROWS} more failed samples (campaign.json)</td></tr>'
+
     imgs = "".join(f'<p><img src="{esc(name)}" alt="{esc(name)}"></p>' for name in images)
     return (
         '<!DOCTYPE html>\n<html><head><meta charset="utf-8">'
@@ -143,12 +184,12 @@ def write_report(
     """campaign.json, the plots and report.html in ``out`` (a results folder); margins: the robustness
     margins (:func:`underact.verify.campaign.margins.margins_data`), in both when given."""
     out = results_folder(out)
-    data = as_dict(result)
+    data = summary(result)
     if margins is not None:
         data["margins"] = margins
-    write_atomic(out / "campaign.json", (json.dumps(data, indent=1) + "\n").encode())
+    _write_json_stream(out / "campaign.json", data, result)
     images = _plots(result, worst, out)
-    write_atomic(out / "report.html", _html(data, images).encode())
+    write_atomic(out / "report.html", _html(data, images, result).encode())
     return [out / "campaign.json", out / "report.html", *(out / i for i in images)]
 
 

@@ -26,6 +26,7 @@ import numpy as np
 from underact.derive.errors import CampaignStopped, UnderactError
 from underact.verify.campaign.address import CONNECT_TIMEOUT, scheduler_address
 from underact.verify.campaign.loop import LibraryBlob, SampleOutcome, build_library, c_sample, outcome
+from underact.verify.campaign.outcomes import Outcomes
 from underact.verify.campaign.spec import CampaignSetup, LoopConfig, draw
 
 if TYPE_CHECKING:
@@ -56,10 +57,10 @@ def wilson(successes: int, total: int, z: float = WILSON_Z) -> tuple[float, floa
 
 @dataclass
 class CampaignResult:
-    """All samples' outcomes (by index) and the campaign's totals."""
+    """All samples' outcomes (by index, :class:`Outcomes`: in columns) and the campaign's totals."""
 
     setup: CampaignSetup
-    outcomes: list[SampleOutcome]
+    outcomes: Outcomes
     seconds: float
     workers: int
     scheduler: str
@@ -74,39 +75,48 @@ class CampaignResult:
 
     @property
     def successes(self) -> int:
-        return sum(o.success for o in self.outcomes)
+        return int(self.outcomes.success[self.outcomes.filled].sum())
 
     @property
     def success_rate(self) -> float:
-        return self.successes / len(self.outcomes) if self.outcomes else 0.0
+        n = len(self.outcomes)
+        return self.successes / n if n else 0.0
 
     def totals(self) -> dict[str, Any]:
-        settle = np.array([o.settle_time for o in self.outcomes if o.settle_time is not None])
-        low, high = wilson(self.successes, len(self.outcomes))
+        o = self.outcomes
+        done = o.filled
+        settle = o.settle[done & ~np.isnan(o.settle)]
+        n = int(done.sum())
+        low, high = wilson(self.successes, n)
         return {
-            "samples": len(self.outcomes),
+            "samples": n,
             "successes": self.successes,
             "success_rate": self.success_rate,
             "success_rate_wilson95": [low, high],
-            "diverged": sum(o.diverged for o in self.outcomes),
+            "diverged": int(o.diverged[done].sum()),
             "settle_time_percentiles_s": (
                 {f"p{q}": float(np.percentile(settle, q)) for q in (5, 50, 95)} if settle.size else None
             ),
-            "peak_u_max": max((o.peak_u for o in self.outcomes), default=0.0),
-            "saturation_fraction_mean": float(np.mean([o.saturation_fraction for o in self.outcomes]))
-            if self.outcomes
-            else 0.0,
+            "peak_u_max": float(np.max(o.peak_u[done], initial=0.0)),
+            "saturation_fraction_mean": float(np.mean(o.saturation[done])) if n else 0.0,
             "seconds": self.seconds,
             "workers": self.workers,
             "scheduler": self.scheduler,
         }
 
     def worst(self) -> SampleOutcome:
-        """The failed sample furthest from its bands, else the slowest to settle."""
-        failed = [o for o in self.outcomes if not o.success]
-        if failed:
-            return max(failed, key=lambda o: (o.diverged, max(o.final_error)))
-        return max(self.outcomes, key=lambda o: o.settle_time or 0.0)
+        """The failed sample furthest from its bands (a diverged one first), else the slowest to settle; the lowest
+        index among equals."""
+        o = self.outcomes
+        where = o.indices()
+        failed = where[~o.success[where]]
+        if failed.size:
+            diverged = o.diverged[failed]
+            pool = failed[diverged] if diverged.any() else failed
+            far = np.max(o.final_error[pool], axis=1, initial=-np.inf)
+            return o.outcome(int(pool[int(np.argmax(far))]))
+        settle = np.nan_to_num(o.settle[where], nan=0.0)
+        return o.outcome(int(where[int(np.argmax(settle))]))
 
 
 def _batches(indices: list[int], workers: int) -> list[list[int]]:
@@ -222,11 +232,12 @@ def run_campaign(
         scheduler_address(scheduler)  # an input error before anything is built
     blob = blob or build_library(setup)
     total = setup.table.samples
+    outcomes = Outcomes(total, setup.config.parameter_names, setup.config.n)
     store = None
     if checkpoint is not None:
-        store = Checkpoint.open(checkpoint, setup.name, fingerprint(setup, blob), total, resume)
-    outcomes: list[SampleOutcome] = list(store.finished.values()) if store is not None else []
-    todo = sorted(set(range(total)) - {o.index for o in outcomes})
+        sink = lambda o: outcomes.add([o])  # noqa: E731 — each resumed line straight into the columns
+        store = Checkpoint.open(checkpoint, setup.name, fingerprint(setup, blob), total, resume, sink)
+    todo = [int(k) for k in np.flatnonzero(~outcomes.filled)]
     t0 = time.perf_counter()
     own = client is None
     cluster = None
@@ -234,7 +245,7 @@ def run_campaign(
     show = sys.stderr.isatty() if progress is None else progress
     from tqdm import tqdm
 
-    bar = tqdm(total=total, initial=len(outcomes), desc=f"campaign {setup.name}", unit="sample", disable=not show)
+    bar = tqdm(total=total, initial=outcomes.finished, desc=f"campaign {setup.name}", unit="sample", disable=not show)
     if todo and client is None:
         client, cluster = dask_client(scheduler, processes, connect_timeout)
     try:
@@ -246,18 +257,21 @@ def run_campaign(
                 client.submit(run_batch, shared, setup.config, b, pure=False, retries=RETRIES)
                 for b in _batches(todo, workers)
             ]
-            for fut in as_completed(futures):
+            arriving = as_completed(futures)
+            del futures  # each batch's result is released on the cluster once it is read here
+            for fut in arriving:
                 batch = fut.result()
+                fut.release()
                 if store is not None:
                     store.append(batch)
-                outcomes += batch
+                outcomes.add(batch)
                 bar.update(len(batch))
                 if (tick := _ON_SAMPLES.get()) is not None:
                     tick(len(batch))
     except UnderactError:
         raise
     except (Exception, KeyboardInterrupt) as err:
-        raise _stopped(setup.name, len(outcomes), total, store, err) from err
+        raise _stopped(setup.name, outcomes.finished, total, store, err) from err
     finally:
         bar.close()
         if store is not None:
@@ -266,7 +280,6 @@ def run_campaign(
             _quietly(client.close)
         if cluster is not None:
             _quietly(cluster.close)
-    outcomes.sort(key=lambda o: o.index)
     return CampaignResult(
         setup, outcomes, time.perf_counter() - t0, workers, scheduler or ("LocalCluster" if own else "client")
     )
