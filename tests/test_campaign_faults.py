@@ -384,3 +384,16 @@ def test_a_full_disk_or_exhausted_memory_keeps_what_finished(
     monkeypatch.setattr(Checkpoint, "append", real_append)
     resumed = run_campaign(setup, progress=False, blob=blob, processes=False, checkpoint=path, resume=True)
     assert [asdict(o) for o in resumed.outcomes] == [asdict(o) for o in run_batch(blob, setup.config, list(range(12)))]
+
+
+@pytest.mark.slow
+def test_a_campaign_leaves_nothing_in_the_temporary_folder(tmp_path: Path) -> None:
+    """The build, the library and the Dask workers' scratch space (locks, spill) all go with the command."""
+    private = tmp_path / "tmp"
+    private.mkdir()
+    done = subprocess.run(
+        _cli("campaign", SCENARIO, "--samples", "8", "--out", str(tmp_path / "c")),
+        check=False, capture_output=True, text=True, timeout=300, env={**os.environ, "TMPDIR": str(private)},
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert sorted(str(p.relative_to(private)) for p in private.rglob("*")) == []

@@ -12,8 +12,11 @@ from __future__ import annotations
 import errno
 import math
 import os
+import shutil
 import sys
+import tempfile
 import time
+import weakref
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
@@ -174,13 +177,17 @@ def dask_client(
                 "with `dask scheduler` and give its tcp:// address, or --connect-timeout for a slow network)"
             ) from None
     where = {"host": "127.0.0.1"} if processes else {}  # threads: the scheduler is in-process (inproc://)
-    cluster = LocalCluster(
-        n_workers=os.cpu_count() or 1,
-        threads_per_worker=1,
-        processes=processes,
-        dashboard_address="127.0.0.1:0",
-        **where,
-    )
+    scratch = tempfile.mkdtemp(prefix="underact-dask-")  # the workers' scratch space, removed with the cluster
+    with dask.config.set({"temporary-directory": scratch}):
+        cluster = LocalCluster(
+            n_workers=os.cpu_count() or 1,
+            threads_per_worker=1,
+            processes=processes,
+            dashboard_address="127.0.0.1:0",
+            local_directory=scratch,
+            **where,
+        )
+    weakref.finalize(cluster, shutil.rmtree, scratch, ignore_errors=True)
     return Client(cluster), cluster
 
 
