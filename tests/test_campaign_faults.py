@@ -397,3 +397,12 @@ def test_a_campaign_leaves_nothing_in_the_temporary_folder(tmp_path: Path) -> No
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
     assert sorted(str(p.relative_to(private)) for p in private.rglob("*")) == []
+
+
+def test_the_python_api_checkpoints_and_resumes(tmp_path: Path) -> None:
+    import underact as ua
+
+    path = tmp_path / "s.jsonl"
+    first = ua.campaign(SCENARIO, samples=4, checkpoint=path)
+    again = ua.campaign(SCENARIO, samples=4, checkpoint=path, resume=True)  # nothing left to run
+    assert [asdict(o) for o in again.outcomes] == [asdict(o) for o in first.outcomes] and again.workers == 0

@@ -328,6 +328,9 @@ def campaign(
     t_final: float | None = None,
     seed: int | None = None,
     scheduler: str | None = None,
+    checkpoint: str | Path | None = None,
+    resume: bool = False,
+    connect_timeout: float = 30.0,
 ) -> CampaignResult:
     """A Monte Carlo campaign of the generated C closed loop on Dask (``underact campaign``).
 
@@ -339,7 +342,11 @@ def campaign(
     law : run this law on its own model instead of the scenario's ``[controller]`` (its model loaded with
         :func:`load`, whose origin gives the plant; the rig stays the scenario's).
     samples, t_final [s], seed : override the scenario's.
-    scheduler : a Dask scheduler's address (default: a LocalCluster of one worker per core, closed after).
+    scheduler : a Dask scheduler's address, ``tcp://HOST:PORT`` (default: a LocalCluster of one worker per core,
+        closed after); connect_timeout [s] bounds reaching it.
+    checkpoint : a file every finished sample is written to as it arrives; with ``resume``, the samples it holds
+        are reused bit for bit and only the others run. A campaign that stops early raises
+        :class:`~underact.derive.errors.CampaignStopped` naming what finished.
 
     Returns
     -------
@@ -355,7 +362,15 @@ def campaign(
         data, source = load_scenario(str(scenario))
     setup = campaign_setup_data(data, source, samples, t_final, seed, law=law)
     # worker threads, not processes: a script without a __main__ guard would be re-run by each worker process
-    return run_campaign(setup, scheduler=scheduler, progress=False, processes=False)
+    return run_campaign(
+        setup,
+        scheduler=scheduler,
+        progress=False,
+        processes=False,
+        checkpoint=Path(checkpoint) if checkpoint is not None else None,
+        resume=resume,
+        connect_timeout=connect_timeout,
+    )
 
 
 def firmware(
