@@ -16,7 +16,7 @@ from helpers import ROOT, SEED, random_chain_urdf, run
 from underact.derive import derive_model
 from underact.derive.models import load, nlink
 from underact.derive.urdf_model import load_urdf
-from underact.verify.dynamics_bench import chain_text, seeded_states, underact_side, write_states
+from underact.verify.dynamics_bench import agree, chain_text, seeded_states, underact_side, write_states
 
 
 def _pinocchio_model(text: str):  # type: ignore[no-untyped-def]
@@ -27,7 +27,9 @@ def _pinocchio_model(text: str):  # type: ignore[no-untyped-def]
     model = pin.Model()
     parent = 0
     for k in range(n):
-        v = [float(t) for t in rows[1 + k].split()]
+        tokens = rows[1 + k].split()
+        assert len(tokens) == 26, tokens  # the harness reads exactly these fields, in this order
+        v = [float(int(tokens[0])), *(float(t) for t in tokens[1:])]  # int(): the harness reads `int type`
         kind, axis, xyz, R = int(v[0]), np.array(v[1:4]), np.array(v[4:7]), np.array(v[7:16]).reshape(3, 3)
         mass, com, (xx, xy, xz, yy, yz, zz) = v[16], np.array(v[17:20]), v[20:26]
         inertia = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
@@ -125,3 +127,13 @@ def test_the_targets_come_from_the_models_profiles() -> None:
         "nlink8 FD error 1.0e-12 (target <= 1e-13): NOT met",
     ]
     assert _profile_targets(row("nlink3", nlink(3).profile.bench, 1.0, 2.0)) == []  # type: ignore[union-attr]
+
+
+def test_the_agreement_check_fails_on_nan_and_on_disagreement() -> None:
+    """The harness once printed `qdd -nan -nan` and `max|a − b| > tol` was False for NaN: every row passed."""
+    a = np.array([1.0, -2.0])
+    assert agree(a, a + 1e-12)
+    assert not agree(a, np.array([np.nan, np.nan]))
+    assert not agree(np.array([np.nan, 0.0]), a)
+    assert not agree(a, a + 1e-3)
+    assert not agree(a, np.array([1.0]))  # a short line is not agreement

@@ -212,6 +212,17 @@ def _f(e: sp.Expr, values: dict[sp.Symbol, float]) -> float:
     return float(sp.N(sp.sympify(sp.sympify(e).xreplace(values)), 20))  # a bare symbol is replaced by a float
 
 
+def agree(ours: np.ndarray, theirs: np.ndarray, tolerance: float | None = None) -> bool:
+    """Whether two sides' accelerations (n,) are the same numbers: same shape, all finite, and
+    max |a − b| ≤ tolerance · max(1, max |b|) (default AGREEMENT). NaN anywhere fails (a comparison with NaN is
+    False, so the test is written as "within", never as "not beyond")."""
+    tol = AGREEMENT if tolerance is None else tolerance
+    a, b = np.asarray(ours, float), np.asarray(theirs, float)
+    if a.shape != b.shape or a.size == 0 or not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+        return False
+    return bool(np.max(np.abs(a - b)) <= tol * max(1.0, float(np.max(np.abs(b)))))
+
+
 def chain_text(model: Model) -> str:
     """The chain file the Pinocchio side reads (its format is in the harness's header comment)."""
     res = model.source
@@ -229,11 +240,12 @@ def chain_text(model: Model) -> str:
     lines = [str(model.n)]
     for j in res.joints:
         axis = np.array([_f(a, values) for a in j.axis])
-        parts = [0 if j.type is JointType.REVOLUTE else 1, *(axis / np.linalg.norm(axis))]
+        kind = 0 if j.type is JointType.REVOLUTE else 1  # an integer: the harness reads `int type` first
+        parts = [*(axis / np.linalg.norm(axis))]
         parts += [_f(x, values) for x in j.xyz] + [_f(r, values) for r in j.rotation]
         parts += [_f(j.mass, values)] + [_f(c, values) for c in j.com]
         parts += [_f(j.inertia[a, b], values) for a, b in ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))]
-        lines.append(" ".join(repr(float(p)) for p in parts))
+        lines.append(" ".join([str(kind), *(repr(float(p)) for p in parts)]))
     lines.append(" ".join(repr(_f(g, values)) for g in res.gravity))
     return "\n".join(lines) + "\n"
 
@@ -362,7 +374,7 @@ def bench_model(spec: BenchModel, pinocchio: Path, iters: int, folder: Path, see
         pin_again = _run(pin_command)
         theirs = {k: [min(v[0], pin_again[k][0])] if k in TIMED else v for k, v in theirs.items()}
     b = np.array(theirs["qdd"])
-    if np.max(np.abs(ours.qdd0 - b)) > AGREEMENT * max(1.0, float(np.max(np.abs(b)))):
+    if not agree(ours.qdd0, b):
         raise UnderactError(
             f"model {model.name}: the generated forward dynamics and Pinocchio's ABA disagree at state 0 "
             f"({ours.qdd0} vs {b}): the two sides do not describe the same model"

@@ -26,10 +26,13 @@ MAX_LINE = 1 << 20  # [bytes] a sample's line is a few KB; a longer one is not o
 
 
 def fingerprint(setup: CampaignSetup, blob: LibraryBlob) -> str:
-    """What a sample's outcome depends on: the library's digest and the loop's numbers (seed, ranges, sensors,
-    timing, success rule)."""
+    """What a sample's outcome depends on: underact's version, the library's digest and the loop's numbers (seed,
+    ranges, sensors, timing, success rule)."""
+    from underact.derive.version import __version__
+
     config = json.dumps(asdict(setup.config), sort_keys=True, default=str)
-    return hashlib.sha256(f"{blob.sha256}\n{config}".encode()).hexdigest()
+    # the version too: the judging of a trace (settle time, errors) is Python and may change with it
+    return hashlib.sha256(f"{__version__}\n{blob.sha256}\n{config}".encode()).hexdigest()
 
 
 class Checkpoint:

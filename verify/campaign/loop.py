@@ -293,12 +293,12 @@ def outcome(config: LoopConfig, sample: SampleDraw, trace: SampleTrace) -> Sampl
     hold = round(config.hold / config.Ts)
     settle = None
     if not trace.diverged and inside.size:
-        # first k from which the next `hold` samples are all inside (a run of length hold + 1)
-        run = 0
-        for k in range(inside.size - 1, -1, -1):
-            run = run + 1 if inside[k] else 0
-            if run >= hold + 1 and k * config.Ts <= config.within:
-                settle = k * config.Ts
+        # the first k from which the next `hold` samples are all inside (a run of length hold + 1), k·Ts ≤ within
+        k = np.arange(inside.size)
+        next_out = np.minimum.accumulate(np.where(inside, inside.size, k)[::-1])[::-1]  # first outside at ≥ k
+        settled = np.flatnonzero((next_out - k >= hold + 1) & (k * config.Ts <= config.within))
+        if settled.size:
+            settle = int(settled[0]) * config.Ts
     u = np.abs(trace.u) if trace.u.size else np.zeros((1, config.m))
     u_limit = config.u_limit
     sat = float(np.mean(np.any(u >= u_limit * (1 - 1e-9), axis=1))) if u_limit > 0 else 0.0

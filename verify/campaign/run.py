@@ -67,6 +67,7 @@ class CampaignResult:
     seconds: float
     workers: int
     scheduler: str
+    resumed: int = 0  # samples taken from a checkpoint, not run
 
     def __repr__(self) -> str:
         n = len(self.outcomes)
@@ -244,6 +245,7 @@ def run_campaign(
     if checkpoint is not None:
         sink = lambda o: outcomes.add([o])  # noqa: E731 — each resumed line straight into the columns
         store = Checkpoint.open(checkpoint, setup.name, fingerprint(setup, blob), total, resume, sink)
+    resumed = outcomes.finished
     todo = [int(k) for k in np.flatnonzero(~outcomes.filled)]
     t0 = time.perf_counter()
     own = client is None
@@ -288,7 +290,7 @@ def run_campaign(
         if cluster is not None:
             _quietly(cluster.close)
     return CampaignResult(
-        setup, outcomes, time.perf_counter() - t0, workers, scheduler or ("LocalCluster" if own else "client")
+        setup, outcomes, time.perf_counter() - t0, workers, scheduler or ("LocalCluster" if own else "client"), resumed
     )
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import shlex
+import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -93,7 +94,11 @@ def run(args: argparse.Namespace) -> int:
         ) from None
     worst = result.worst()
     margins = _robustness(setup, args, result.success_rate) if args.margins else None
-    files = write_report(result, out, c_sample(blob, setup.config, draw(setup.config, worst.index)), margins)
+    worst_draw = draw(setup.config, worst.index)
+    t0 = time.perf_counter()
+    trace = c_sample(blob, setup.config, worst_draw)  # the C loop alone, timed on one sample
+    c_loop = time.perf_counter() - t0
+    files = write_report(result, out, trace, margins)
     t = result.totals()
     low, high = t["success_rate_wilson95"]
     print(
@@ -102,6 +107,14 @@ def run(args: argparse.Namespace) -> int:
         f"{t['settle_time_percentiles_s']}, {t['seconds']:.1f} s on {t['workers']} workers ({t['scheduler']})"
     )
     print(f"worst sample {worst.index}: replay with underact simulate {args.scenario} --sample {worst.index}")
+    ran = t["samples"] - result.resumed
+    if ran > 0 and t["workers"]:
+        bound = c_loop * ran / t["workers"]
+        print(
+            f"the C loop alone: {1e3 * c_loop:.2f} ms a sample (sample {worst.index} again, here): {ran} samples on "
+            f"{t['workers']} workers need at least {bound:.2f} s; the campaign took {t['seconds']:.2f} s = "
+            f"{t['seconds'] / bound:.1f}× that"
+        )
     lqr_margins = _margins(setup.law)
     if lqr_margins:
         print(lqr_margins)
