@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import html
 import json
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from underact.derive.cache import write_atomic
+from underact.derive.cache import write_atomic, write_atomic_chunks
 from underact.derive.outdir import results_folder
 from underact.verify.campaign.loop import SampleTrace, errors
 from underact.verify.campaign.run import CampaignResult
@@ -38,30 +39,14 @@ def as_dict(result: CampaignResult) -> dict[str, Any]:
     return {**summary(result), "samples": [o.as_dict() for o in result.outcomes]}
 
 
-def _write_json_stream(path: Path, head: dict[str, Any], result: CampaignResult) -> None:
-    """campaign.json written sample by sample (bounded memory for 10⁶ samples), atomically: the ``head`` keys,
-    then ``samples``, one per line."""
-    import os
-    import tempfile
-
-    from underact.derive.outdir import user_umask
-
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        os.fchmod(fd, 0o666 & ~user_umask())
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            text = json.dumps(head, indent=1)
-            f.write(text[: text.rfind("}")].rstrip() + ',\n "samples": [\n')
-            for k, o in enumerate(result.outcomes):
-                f.write(("  " if k == 0 else ",\n  ") + json.dumps(o.as_dict()))
-            f.write("\n ]\n}\n")
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+def _json_chunks(head: dict[str, Any], result: CampaignResult) -> Iterator[bytes]:
+    """campaign.json made sample by sample (bounded memory for 10⁶ samples): the ``head`` keys, then ``samples``,
+    one per line."""
+    text = json.dumps(head, indent=1)
+    yield (text[: text.rfind("}")].rstrip() + ',\n "samples": [\n').encode()
+    for k, o in enumerate(result.outcomes):
+        yield (("  " if k == 0 else ",\n  ") + json.dumps(o.as_dict())).encode()
+    yield b"\n ]\n}\n"
 
 
 def _plots(result: CampaignResult, worst: SampleTrace, out: Path) -> list[str]:
@@ -187,7 +172,7 @@ def write_report(
     data = summary(result)
     if margins is not None:
         data["margins"] = margins
-    _write_json_stream(out / "campaign.json", data, result)
+    write_atomic_chunks(out / "campaign.json", _json_chunks(data, result))
     images = _plots(result, worst, out)
     write_atomic(out / "report.html", _html(data, images, result).encode())
     return [out / "campaign.json", out / "report.html", *(out / i for i in images)]
