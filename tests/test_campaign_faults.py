@@ -41,7 +41,7 @@ def blob(setup: CampaignSetup) -> LibraryBlob:
     return build_library(setup)
 
 
-def _cli(*args: str, env: dict[str, str] | None = None) -> list[str]:
+def _cli(*args: str) -> list[str]:
     return [sys.executable, "-m", "underact.verify.cli", *args]
 
 

@@ -77,8 +77,8 @@ class BearingLimit:
 
 
 def _passive_column(model: Model, point: Sequence[float], p: int, parameter_set: str | None) -> np.ndarray:
-    """b_p = [0; H⁻¹ e_p] (2n,) at ``point``: H⁻¹ from the linearization's own input map when the model has a
-    closed form, else from the traced dynamics' mass matrix."""
+    """b_p = [0; H⁻¹ e_p] (2n,) at ``point``: H from the closed form at the parameter set, or from the traced
+    dynamics' mass matrix for a model without one."""
     from underact.derive.model import RecursiveModel
 
     n = model.n

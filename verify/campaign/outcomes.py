@@ -89,7 +89,7 @@ class Outcomes(Sequence[SampleOutcome]):
     def __getitem__(self, i: slice) -> list[SampleOutcome]: ...
 
     def __getitem__(self, i: int | slice) -> SampleOutcome | list[SampleOutcome]:
-        where = self.indices()
+        where = np.arange(self.total) if self.filled.all() else self.indices()  # complete: position = index
         if isinstance(i, slice):
             return [self.outcome(int(k)) for k in where[i]]
         return self.outcome(int(where[i]))
