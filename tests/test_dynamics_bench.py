@@ -137,3 +137,54 @@ def test_the_agreement_check_fails_on_nan_and_on_disagreement() -> None:
     assert not agree(np.array([np.nan, 0.0]), a)
     assert not agree(a, a + 1e-3)
     assert not agree(a, np.array([1.0]))  # a short line is not agreement
+
+
+def test_the_peer_is_timed_by_the_same_harness_on_every_joints_torque(tmp_path: Path) -> None:
+    """The harness half of the pinocchio-casadi peer, short of compiling Pinocchio (minutes, cached by the bench):
+    C named as the tracer writes it — pin_aba(q, v, τ), pin_rnea(q, v, q''), pin_crba(q) in pin_bench_kernels.c —
+    here from this project's own RNEA, CRBA and ABA, timed by the harness the generated side uses. It must report
+    the three kernels and state 0's q'' of τ = w (all joints: Pinocchio takes τ, not u)."""
+    import casadi as ca
+
+    from underact.derive.codegen import recursive
+    from underact.verify.dynamics_bench import time_peer
+    from underact.verify.pinocchio_build import TracedKernel
+
+    model = derive_model(nlink(3))
+    n = model.n
+    chain = recursive.trace_chain(model.source, {}, model.parameter_values())  # type: ignore[arg-type]
+    q, v, w = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("w", n)
+    functions = [
+        ca.Function("pin_aba", [q, v, w], [recursive.aba(chain, q, v, w)]),
+        ca.Function("pin_rnea", [q, v, w], [recursive.rnea(chain, q, v, w)]),
+        ca.Function("pin_crba", [q], [recursive.crba(chain, q)]),
+    ]
+    cg = ca.CodeGenerator("pin_bench_kernels.c", {"with_header": True, "casadi_real": "double", "casadi_int": "int"})
+    for f in functions:
+        cg.add(f)
+    work = tmp_path / "work"
+    work.mkdir()
+    cg.generate(str(work) + "/")
+    traced = {
+        f.name(): TracedKernel(f.name(), f.n_instructions(), f.sz_arg(), f.sz_res(), f.sz_iw(), f.sz_w())
+        for f in functions
+    }
+    X = seeded_states(n, SEED)
+    write_states(tmp_path / "states.txt", X)
+    peer = time_peer(model, work, traced, tmp_path / "states.txt", iters=2000)
+    assert set(peer.ns) == {"fd", "id", "h"} and all(0 < t < 1e6 for t in peer.ns.values())
+    assert peer.instructions == {"fd": traced["pin_aba"].instructions, "id": traced["pin_rnea"].instructions,
+                                 "h": traced["pin_crba"].instructions}  # fmt: skip
+    expected = functions[0](X[0, :n], X[0, n : 2 * n], X[0, 2 * n :]).full().ravel()
+    np.testing.assert_allclose(peer.qdd0, expected, rtol=1e-14, atol=1e-14)
+
+
+@pytest.mark.parametrize("template", ["bench/pinocchio_bench.cpp.jinja", "bench/pinocchio_casadi_trace.cpp.jinja"])
+def test_both_pinocchio_programs_read_the_one_chain_format(template: str) -> None:
+    """The chain reader is one included text: both programs render it once, with no template syntax left over."""
+    from underact.derive.codegen.ctext import Verbatim
+    from underact.derive.codegen.generate import template_environment
+
+    text = template_environment().get_template(template).render(preamble=Verbatim("// test"))
+    assert text.count("bool read_chain(") == 1 and "read_chain(argv[1], model)" in text
+    assert "{{" not in text and "{%" not in text

@@ -13,6 +13,7 @@ import sympy as sp
 from helpers import ROOT, SEED, random_chain_urdf
 from underact.derive import derive_model
 from underact.derive.codegen import recursive
+from underact.derive.codegen.casadi_bridge import shared, times_reciprocal
 from underact.derive.codegen.functions import Algorithm, model_functions, operation_cost
 from underact.derive.model import DerivedModel
 from underact.derive.models import load, nlink
@@ -201,3 +202,50 @@ def test_the_tip_first_ldl_solves_like_the_root_first_one() -> None:
     assert "LDL^T tip first" in choice.method  # traced, or factored exactly (derive.codegen.expanded)
     divisions = [fd.instruction_id(k) for k in range(fd.n_instructions())].count(ca.OP_DIV)
     assert divisions == 1
+
+
+def _operations(f: ca.Function) -> list[int]:
+    return [f.instruction_id(k) for k in range(f.n_instructions())]
+
+
+def test_the_ldl_solve_divides_once_per_pivot() -> None:
+    """A symbolic n × n H: n reciprocals, every other use a multiplication (CasADi's own simplification would
+    turn each z · (1/D) back into z / D: n(n+1)/2 divisions), and the same solution."""
+    n = 5
+    Hs, bs = ca.SX.sym("H", n, n), ca.SX.sym("b", n)
+    f = ca.Function("ldl", [Hs, bs], [shared(recursive.ldl_solve(Hs, bs))])
+    ops = _operations(f)
+    assert ops.count(ca.OP_DIV) + ops.count(ca.OP_INV) == n
+    rng = np.random.default_rng(SEED)
+    A = rng.normal(size=(n, n))
+    H = A @ A.T + n * np.eye(n)
+    b = rng.normal(size=n)
+    np.testing.assert_allclose(np.asarray(f(H, b)).ravel(), np.linalg.solve(H, b), rtol=1e-12)
+
+
+def test_a_reciprocal_keeps_its_products_and_still_folds_zeros_and_cancellations() -> None:
+    x = ca.SX.sym("x", 3)
+    r = 1 / x[2]
+    z = times_reciprocal(ca.vertcat(x[0], 0, 1, x[2]), r)
+    assert z[1].is_zero() and ca.is_equal(z[2], r) and z[3].is_one()  # 0 · r, 1 · r, d · (1/d)
+    assert z[0].op() == ca.OP_MUL  # not x0 / x2
+    assert times_reciprocal(x[0], ca.SX(0.5)).op() == ca.OP_MUL  # a number: an ordinary product
+
+
+@pytest.mark.parametrize("links", [4, 8])
+def test_the_articulated_body_algorithm_costs_fewer_operations_than_before(links: int) -> None:
+    """The factored transforms and one-triangle inertias: nlink 8's ABA traced in 864 CasADi instructions before
+    (issue 28; Pinocchio's traced in CasADi: 664; now 628), nlink 4's in 327 (now 252); the same q'' as RNEA's
+    inverse."""
+    model = derive_model(nlink(links))
+    values = {k: float(v) for k, v in model.parameter_values().items()}
+    rnea, _, aba = _traced(model, values)
+    n = model.n
+    q, qd, tau = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("t", n)
+    f = ca.Function("aba", [q, qd, tau], [shared(aba(q, qd, tau))])
+    budget = {4: 260, 8: 640}[links]
+    assert f.n_instructions() <= budget
+    rng = np.random.default_rng(SEED)
+    for _ in range(5):
+        x, v, a = rng.uniform(-np.pi, np.pi, n), rng.uniform(-2, 2, n), rng.uniform(-1, 1, n)
+        np.testing.assert_allclose(np.asarray(f(x, v, rnea(x, v, a))).ravel(), a, rtol=1e-10, atol=1e-10)

@@ -189,3 +189,49 @@ def _node(e: sp.Basic, tr: Callable[[sp.Basic], ca.SX], symbols: Mapping[sp.Symb
     if logical is not None:
         return logical
     raise NotTranslatable(f"no CasADi rule for {type(e).__name__}: {e}")
+
+
+class _Unsimplified:
+    """A block in which CasADi forms expressions as written (no on-the-fly simplification)."""
+
+    def __enter__(self) -> None:
+        self.before = ca.GlobalOptions.getSimplificationOnTheFly()
+        ca.GlobalOptions.setSimplificationOnTheFly(False)
+
+    def __exit__(self, *exc: object) -> None:
+        ca.GlobalOptions.setSimplificationOnTheFly(self.before)
+
+
+def times_reciprocal(z: ca.SX, r: ca.SX) -> ca.SX:
+    """z · r elementwise (z any shape, r = 1 / d a scalar), kept a multiplication.
+
+    CasADi's on-the-fly simplification rewrites z · (1/d) into z / d (``SXElem::binary``: OP_MUL with an OP_INV
+    operand), so a reciprocal formed once as ``1 / d`` becomes a division at every use again (ABA: 19 divisions
+    at n = 8 instead of 8; a division costs 4–20 multiplications, 14 cycles on a Cortex-M4F). Here each product
+    is formed without that rewrite; a zero or unit entry of z still folds. Keep the result through
+    :func:`shared`, which does not re-simplify."""
+    if r.is_constant() or not r.is_op(ca.OP_INV):  # a number (folds) or no reciprocal node: nothing to keep
+        return z * r
+    out = ca.SX(z.shape[0], z.shape[1])
+    for i in range(z.shape[0]):
+        for j in range(z.shape[1]):
+            e = z[i, j]
+            if e.is_zero():
+                continue
+            if e.is_one():
+                out[i, j] = r
+                continue
+            if ca.is_equal(e, r.dep(0), 1):  # d · (1/d): the cancellation z / d has (ABA: Ia S = 0 exactly)
+                out[i, j] = 1
+                continue
+            with _Unsimplified():
+                out[i, j] = e * r
+    return out
+
+
+def shared(expr: ca.SX) -> ca.SX:
+    """``ca.cse(expr)`` — each repeated sub-expression once — without CasADi re-simplifying the rebuilt graph
+    (which would turn :func:`times_reciprocal`'s products back into divisions). The expressions were simplified
+    as they were formed; the elimination only merges equal nodes."""
+    with _Unsimplified():
+        return ca.cse(expr)

@@ -16,7 +16,7 @@ import casadi as ca
 import sympy as sp
 
 from underact.derive.codegen import recursive
-from underact.derive.codegen.casadi_bridge import to_casadi, to_casadi_matrix
+from underact.derive.codegen.casadi_bridge import shared, to_casadi, to_casadi_matrix
 from underact.derive.codegen.cost import operation_cost
 from underact.derive.codegen.expanded import ExpandedClosedForm, expand_closed_form
 from underact.derive.controllers.law import ControllerLaw
@@ -294,7 +294,7 @@ def recursive_functions(model: RecursiveModel, symbolic_parameters: bool = False
         recursive.ldl_solve_tip_first(H, Bu - bias - F),
     )
     fd_choice = choose.kernel("forward_dynamics", fd_candidates)
-    C = ca.cse(recursive.christoffel(H, q, qd))
+    C = shared(recursive.christoffel(H, q, qd))
     E = 0.5 * ca.dot(qd, ca.mtimes(H, qd)) + recursive.potential(chain, q)
     Y, theta = recursive.regressor(chain, q, qd, qdd)
     # friction: τ_F = diag(q') b + diag(sgn q') c, its coefficients last in θ
@@ -408,7 +408,7 @@ class _Chooser:
         costs = dict(previous.cost) if previous is not None else {}
         algorithms = {previous.method: previous.algorithm} if previous is not None else {}
         for label, (algorithm, expr) in candidates.items():
-            expr = ca.cse(expr)
+            expr = shared(expr)
             self.values[(kernel, label)] = expr
             f = ca.Function("candidate", self.args, [expr])
             counts[label] = f.n_instructions()

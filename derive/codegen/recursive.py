@@ -22,13 +22,14 @@ Algorithms* (2008), chapters 6 and 7, for the CRBA and the articulated-body algo
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from functools import partial
 
 import casadi as ca
 import sympy as sp
 
-from underact.derive.codegen.casadi_bridge import to_casadi_matrix
+from underact.derive.codegen.casadi_bridge import times_reciprocal, to_casadi_matrix
 from underact.derive.errors import CodegenError
 from underact.derive.resolve import Resolved
 from underact.derive.spec import JointType
@@ -308,37 +309,23 @@ def _spatial_inertia(j: TracedJoint) -> ca.SX:
     return ca.vertcat(top, bottom)
 
 
-def _motion_transform(L: _Link) -> ca.SX:
-    """X: motion vectors from frame k−1 to frame k, (6, 6): [[Eᵀ, 0], [−Eᵀ[p]×, Eᵀ]]."""
-    Et = L.E.T
-    return ca.vertcat(
-        ca.horzcat(Et, ca.SX.zeros(3, 3)),
-        ca.horzcat(-ca.mtimes(Et, _skew(L.p)), Et),
-    )
-
-
-def _motion_subspace(L: _Link) -> ca.SX:
-    return ca.vertcat(L.s_w, L.s_v)
-
-
 def crba(chain: TracedChain, q: ca.SX) -> ca.SX:
     """Mass matrix H(q), (n, n), by the composite-rigid-body algorithm (Featherstone, table 6.2)."""
-    links = _placements(chain, q)
+    X = _joint_transforms(chain, q)
     n = len(chain.joints)
-    X = [_motion_transform(L) for L in links]
-    S = [_motion_subspace(L) for L in links]
+    S = [x.subspace for x in X]
     parent = chain.parents
     Ic = [_spatial_inertia(j) for j in chain.joints]
     for k in reversed(range(n)):
         if parent[k] >= 0:
-            Ic[parent[k]] = Ic[parent[k]] + ca.mtimes([X[k].T, Ic[k], X[k]])
+            Ic[parent[k]] = Ic[parent[k]] + X[k].inertia_to_parent(Ic[k])
     H = ca.SX(n, n)
     for i in range(n):
         F = ca.mtimes(Ic[i], S[i])
         H[i, i] = ca.dot(S[i], F)
         j = i
         while parent[j] >= 0:  # up the path to the base; joints off it couple with i through nothing
-            F = ca.mtimes(X[j].T, F)
+            F = X[j].force_to_parent(F)
             j = parent[j]
             H[i, j] = ca.dot(F, S[j])
             H[j, i] = H[i, j]
@@ -351,16 +338,58 @@ def crba(chain: TracedChain, q: ca.SX) -> ca.SX:
     return ca.mtimes([G.T, H, G])
 
 
+@dataclass(frozen=True)
+class _JointTransform:
+    """Motion vectors parent -> joint k as two factors, X = X_J(q) X_T: the tree's constant placement X_T
+    (rotation R, origin p) and the joint's own motion X_J (a rotation about its axis, or a slide along it).
+    Applied one after the other, each sparse factor costs less than their product, whose entries mix
+    q's sines with the placement's constants (Featherstone, section 4.1)."""
+
+    tree: ca.SX  # X_T (6, 6): [[Rᵀ, 0], [−Rᵀ[p]×, Rᵀ]]
+    joint: ca.SX  # X_J(q) (6, 6)
+    subspace: ca.SX  # S (6, 1) in frame k
+
+    def motion(self, m: ca.SX) -> ca.SX:
+        """X m of a motion vector m (6, 1) of the parent's frame."""
+        return ca.mtimes(self.joint, ca.mtimes(self.tree, m))
+
+    def force_to_parent(self, f: ca.SX) -> ca.SX:
+        """Xᵀ f of a force vector f (6, 1) of frame k."""
+        return ca.mtimes(self.tree.T, ca.mtimes(self.joint.T, f))
+
+    def inertia_to_parent(self, inertia: ca.SX) -> ca.SX:
+        """Xᵀ I X of a symmetric (6, 6) inertia of frame k, one triangle per factor."""
+        return _congruence(self.tree, _congruence(self.joint, inertia))
+
+
+def _joint_transforms(chain: TracedChain, q: ca.SX) -> list[_JointTransform]:
+    out = []
+    zero3 = ca.SX.zeros(3, 3)
+    for j, qk in zip(chain.joints, chain.joint_values(q, position=True)):
+        Rt = j.rotation.T
+        tree = ca.vertcat(ca.horzcat(Rt, zero3), ca.horzcat(-ca.mtimes(Rt, _skew(j.xyz)), Rt))
+        if j.revolute:
+            Jt = _rodrigues(j.axis, qk).T
+            joint = ca.vertcat(ca.horzcat(Jt, zero3), ca.horzcat(zero3, Jt))
+            S = ca.vertcat(j.axis, ca.SX.zeros(3, 1))
+        else:
+            eye = ca.SX.eye(3)
+            joint = ca.vertcat(ca.horzcat(eye, zero3), ca.horzcat(-_skew(j.axis * qk), eye))
+            S = ca.vertcat(ca.SX.zeros(3, 1), j.axis)
+        out.append(_JointTransform(tree, joint, S))
+    return out
+
+
 def aba(chain: TracedChain, q: ca.SX, qd: ca.SX, tau: ca.SX) -> ca.SX:
     """Forward dynamics without friction, q'' of H q'' + C q' + G = τ, (n, 1): the articulated-body
-    algorithm (Featherstone, table 7.1), O(n). Not for a chain with mimic joints (their coupling is no joint
+    algorithm (Featherstone, table 7.1), O(n), each joint's transform applied as its two factors and each
+    articulated inertia formed as one triangle. Not for a chain with mimic joints (their coupling is no joint
     of the articulated-body recursion): solve with CRBA and RNEA there."""
     if chain.has_mimic:
         raise CodegenError("the articulated-body algorithm has no mimic joints: use CRBA and RNEA")
-    links = _placements(chain, q)
+    X = _joint_transforms(chain, q)
     n = chain.n
-    X = [_motion_transform(L) for L in links]
-    S = [_motion_subspace(L) for L in links]
+    S = [x.subspace for x in X]
     v: list[ca.SX] = []
     c = []
     IA = []
@@ -369,7 +398,7 @@ def aba(chain: TracedChain, q: ca.SX, qd: ca.SX, tau: ca.SX) -> ca.SX:
     for k in range(n):
         v_prev = ca.SX.zeros(6, 1) if parent[k] < 0 else v[parent[k]]
         vJ = S[k] * qd[k]
-        vk = ca.mtimes(X[k], v_prev) + vJ
+        vk = X[k].motion(v_prev) + vJ
         v.append(vk)
         c.append(_crm(vk, vJ))
         Ik = _spatial_inertia(chain.joints[k])
@@ -383,18 +412,43 @@ def aba(chain: TracedChain, q: ca.SX, qd: ca.SX, tau: ca.SX) -> ca.SX:
         d[k] = ca.dot(S[k], U[k])
         u[k] = tau[k] - ca.dot(S[k], pA[k])
         if parent[k] >= 0:
-            Ia = IA[k] - ca.mtimes(U[k], U[k].T) / d[k]
-            pa = pA[k] + ca.mtimes(Ia, c[k]) + U[k] * u[k] / d[k]
-            IA[parent[k]] = IA[parent[k]] + ca.mtimes([X[k].T, Ia, X[k]])
-            pA[parent[k]] = pA[parent[k]] + ca.mtimes(X[k].T, pa)
+            # U / D, not U · (1/D): CasADi then cancels U_j / D where U_j is D (Ia S = 0 exactly), which saves
+            # more than the divisions cost (nlink 8: 693 instructions, 20 divisions; 856 with reciprocals, 7)
+            Ud = U[k] / d[k]
+            Ia = _symmetric(partial(_downdate, IA[k], U[k], Ud))  # IA − U Uᵀ / D, one triangle
+            pa = pA[k] + ca.mtimes(Ia, c[k]) + Ud * u[k]
+            IA[parent[k]] = IA[parent[k]] + X[k].inertia_to_parent(Ia)
+            pA[parent[k]] = pA[parent[k]] + X[k].force_to_parent(pa)
     a_base = ca.vertcat(ca.SX.zeros(3, 1), -chain.gravity)
     acc: list[ca.SX] = []
     qdd = [ca.SX(0)] * n
     for k in range(n):
-        a_k = ca.mtimes(X[k], a_base if parent[k] < 0 else acc[parent[k]]) + c[k]
+        a_k = X[k].motion(a_base if parent[k] < 0 else acc[parent[k]]) + c[k]
         qdd[k] = (u[k] - ca.dot(U[k], a_k)) / d[k]
         acc.append(a_k + S[k] * qdd[k])
     return ca.vertcat(*qdd)
+
+
+def _downdate(I: ca.SX, U: ca.SX, Ud: ca.SX, i: int, j: int) -> ca.SX:
+    """Entry (i, j) of I − U Udᵀ."""
+    return I[i, j] - U[i] * Ud[j]
+
+
+def _symmetric(entry: Callable[[int, int], ca.SX], size: int = 6) -> ca.SX:
+    """The symmetric (size, size) matrix whose upper triangle is ``entry(i, j)``, i <= j, formed once each
+    (the lower triangle refers to the same expressions: CasADi's CSE does not see that a·b is b·a)."""
+    M = ca.SX(size, size)
+    for i in range(size):
+        for j in range(i, size):
+            M[i, j] = entry(i, j)
+            M[j, i] = M[i, j]
+    return M
+
+
+def _congruence(X: ca.SX, I: ca.SX) -> ca.SX:
+    """Xᵀ I X (6, 6) of a symmetric I: the upper triangle only, mirrored."""
+    T = ca.mtimes(I, X)
+    return _symmetric(lambda i, j: ca.dot(X[:, i], T[:, j]))
 
 
 def _crm(v: ca.SX, m: ca.SX) -> ca.SX:
@@ -432,7 +486,7 @@ class Pivot:
     reciprocal: bool
 
     def apply(self, z: ca.SX) -> ca.SX:
-        return z * self.value if self.reciprocal else z / self.value
+        return times_reciprocal(z, self.value) if self.reciprocal else z / self.value
 
 
 def ldl_factor(H: ca.SX) -> tuple[list[list[ca.SX]], list[Pivot]]:
@@ -447,7 +501,7 @@ def ldl_factor(H: ca.SX) -> tuple[list[list[ca.SX]], list[Pivot]]:
         d.append(dj)
         inv_d.append(1 / dj)
         for i in range(j + 1, n):
-            L[i][j] = (H[i, j] - sum((L[i][k] * L[j][k] * d[k] for k in range(j)), ca.SX(0))) * inv_d[j]
+            L[i][j] = times_reciprocal(H[i, j] - sum((L[i][k] * L[j][k] * d[k] for k in range(j)), ca.SX(0)), inv_d[j])
     return L, [Pivot(v, reciprocal=True) for v in inv_d]
 
 

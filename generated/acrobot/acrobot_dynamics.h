@@ -21,7 +21,7 @@ extern "C" {
 #endif
 
 /* acrobot_mass_matrix: the mass matrix
- *   computed by: closed form H (11 CasADi instructions, cost 23; not chosen, cost: closed form H, single angles 23, CRBA 47)
+ *   computed by: closed form H (12 CasADi instructions, cost 23; not chosen, cost: closed form H, single angles 23, CRBA 24)
  *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
  *   res[0] out H[2x2]: mass matrix H(q) [kg*m^2]; column-major, entry (i, j) at [i + 2*j]
  * Call: acrobot_mass_matrix(arg, res, iw, w, 0) with arg/res arrays of acrobot_mass_matrix_SZ_ARG/_SZ_RES pointers, iw of
@@ -93,7 +93,7 @@ int acrobot_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_in
 #define acrobot_gravity_SZ_IW 0
 #define acrobot_gravity_SZ_W 0
 /* acrobot_forward_dynamics: forward dynamics
- *   computed by: exact LDL^T tip first of closed form H, single angles with closed form C q' + G (44 CasADi instructions, cost 110; not chosen, cost: ABA 138, LDL^T of closed form H with closed form C q' + G 118, LDL^T tip first of closed form H with closed form C q' + G 112)
+ *   computed by: exact LDL^T tip first of closed form H, single angles with closed form C q' + G (44 CasADi instructions, cost 110; not chosen, cost: ABA 133, LDL^T of closed form H with closed form C q' + G 117, LDL^T tip first of closed form H with closed form C q' + G 113)
  *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
  *   arg[1] in  qd[2]: joint velocities, same order [rad/s]
  *   arg[2] in  u[1]: actuator inputs of theta2 [N*m]
@@ -119,7 +119,7 @@ int acrobot_forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, 
 #define acrobot_forward_dynamics_SZ_IW 0
 #define acrobot_forward_dynamics_SZ_W 0
 /* acrobot_inverse_dynamics: inverse dynamics
- *   computed by: closed form H q'' + C q' + G (41 CasADi instructions, cost 105; not chosen, cost: closed form H q'' + C q' + G, single angles 108, RNEA 108)
+ *   computed by: closed form H q'' + C q' + G (42 CasADi instructions, cost 105; not chosen, cost: closed form H q'' + C q' + G, single angles 108, RNEA 108)
  *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
  *   arg[1] in  qd[2]: joint velocities, same order [rad/s]
  *   arg[2] in  qdd[2]: joint accelerations, same order [rad/s^2]

@@ -93,7 +93,7 @@ int cartpole_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define cartpole_gravity_SZ_IW 0
 #define cartpole_gravity_SZ_W 0
 /* cartpole_forward_dynamics: forward dynamics
- *   computed by: LDL^T of closed form H with closed form C q' + G (29 CasADi instructions, cost 59; not chosen, cost: ABA 95, LDL^T tip first of closed form H with closed form C q' + G 59, exact LDL^T tip first of closed form H, single angles with closed form C q' + G 59)
+ *   computed by: exact LDL^T tip first of closed form H, single angles with closed form C q' + G (29 CasADi instructions, cost 59; not chosen, cost: ABA 83, LDL^T of closed form H with closed form C q' + G 60, LDL^T tip first of closed form H with closed form C q' + G 60)
  *   arg[0] in  q[2]: joint positions (x, theta) [rad for revolute, m for prismatic joints]
  *   arg[1] in  qd[2]: joint velocities, same order [rad/s for revolute, m/s for prismatic joints]
  *   arg[2] in  u[1]: actuator inputs of x [N*m for revolute, N for prismatic joints]

@@ -93,7 +93,7 @@ int furuta_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int
 #define furuta_gravity_SZ_IW 0
 #define furuta_gravity_SZ_W 0
 /* furuta_forward_dynamics: forward dynamics
- *   computed by: exact LDL^T tip first of closed form H, single angles with closed form C q' + G, single angles (38 CasADi instructions, cost 66; not chosen, cost: LDL^T of closed form H, single angles with closed form C q' + G, single angles 76, LDL^T tip first of closed form H, single angles with closed form C q' + G, single angles 69)
+ *   computed by: exact LDL^T tip first of closed form H, single angles with closed form C q' + G, single angles (38 CasADi instructions, cost 66; not chosen, cost: LDL^T of closed form H, single angles with closed form C q' + G, single angles 75, LDL^T tip first of closed form H, single angles with closed form C q' + G, single angles 70)
  *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
  *   arg[1] in  qd[2]: joint velocities, same order [rad/s]
  *   arg[2] in  u[1]: actuator inputs of theta1 [N*m]

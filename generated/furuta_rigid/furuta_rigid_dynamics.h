@@ -21,7 +21,7 @@ extern "C" {
 #endif
 
 /* furuta_rigid_mass_matrix: the mass matrix
- *   computed by: closed form H, single angles (14 CasADi instructions, cost 24; not chosen, cost: closed form H 44, CRBA 53)
+ *   computed by: closed form H, single angles (14 CasADi instructions, cost 24; not chosen, cost: closed form H 44, CRBA 51)
  *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
  *   res[0] out H[2x2]: mass matrix H(q) [kg*m^2]; column-major, entry (i, j) at [i + 2*j]
  * Call: furuta_rigid_mass_matrix(arg, res, iw, w, 0) with arg/res arrays of furuta_rigid_mass_matrix_SZ_ARG/_SZ_RES pointers, iw of
@@ -93,7 +93,7 @@ int furuta_rigid_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casa
 #define furuta_rigid_gravity_SZ_IW 0
 #define furuta_rigid_gravity_SZ_W 0
 /* furuta_rigid_forward_dynamics: forward dynamics
- *   computed by: exact LDL^T tip first of closed form H, single angles with closed form C q' + G, single angles (42 CasADi instructions, cost 68; not chosen, cost: ABA 127, LDL^T of closed form H, single angles with closed form C q' + G, single angles 78, LDL^T tip first of closed form H, single angles with closed form C q' + G, single angles 71)
+ *   computed by: exact LDL^T tip first of closed form H, single angles with closed form C q' + G, single angles (42 CasADi instructions, cost 68; not chosen, cost: ABA 125, LDL^T of closed form H, single angles with closed form C q' + G, single angles 77, LDL^T tip first of closed form H, single angles with closed form C q' + G, single angles 72)
  *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
  *   arg[1] in  qd[2]: joint velocities, same order [rad/s]
  *   arg[2] in  u[1]: actuator inputs of theta1 [N*m]

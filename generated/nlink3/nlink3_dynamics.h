@@ -21,7 +21,7 @@ extern "C" {
 #endif
 
 /* nlink3_mass_matrix: the mass matrix
- *   computed by: closed form H (34 CasADi instructions, cost 74; not chosen, cost: closed form H, single angles 100, CRBA 118)
+ *   computed by: closed form H (34 CasADi instructions, cost 74; not chosen, cost: closed form H, single angles 100, CRBA 106)
  *   arg[0] in  q[3]: joint positions (theta1, theta2, theta3) [rad]
  *   res[0] out H[3x3]: mass matrix H(q) [kg*m^2]; column-major, entry (i, j) at [i + 3*j]
  * Call: nlink3_mass_matrix(arg, res, iw, w, 0) with arg/res arrays of nlink3_mass_matrix_SZ_ARG/_SZ_RES pointers, iw of
@@ -93,7 +93,7 @@ int nlink3_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int
 #define nlink3_gravity_SZ_IW 0
 #define nlink3_gravity_SZ_W 0
 /* nlink3_forward_dynamics: forward dynamics
- *   computed by: exact LDL^T tip first of closed form H, single angles with RNEA(q, q', 0) (136 CasADi instructions, cost 233; not chosen, cost: ABA 321, LDL^T of closed form H with RNEA(q, q', 0) 248, LDL^T tip first of closed form H with RNEA(q, q', 0) 239)
+ *   computed by: exact LDL^T tip first of closed form H, single angles with RNEA(q, q', 0) (136 CasADi instructions, cost 233; not chosen, cost: ABA 268, LDL^T of closed form H with RNEA(q, q', 0) 242, LDL^T tip first of closed form H with RNEA(q, q', 0) 238)
  *   arg[0] in  q[3]: joint positions (theta1, theta2, theta3) [rad]
  *   arg[1] in  qd[3]: joint velocities, same order [rad/s]
  *   arg[2] in  u[2]: actuator inputs of theta1, theta2 [N*m]

@@ -21,7 +21,7 @@ extern "C" {
 #endif
 
 /* pendubot_mass_matrix: the mass matrix
- *   computed by: closed form H (14 CasADi instructions, cost 24; not chosen, cost: closed form H, single angles 24, CRBA 52)
+ *   computed by: closed form H (14 CasADi instructions, cost 24; not chosen, cost: closed form H, single angles 24, CRBA 53)
  *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
  *   res[0] out H[2x2]: mass matrix H(q) [kg*m^2]; column-major, entry (i, j) at [i + 2*j]
  * Call: pendubot_mass_matrix(arg, res, iw, w, 0) with arg/res arrays of pendubot_mass_matrix_SZ_ARG/_SZ_RES pointers, iw of
@@ -93,7 +93,7 @@ int pendubot_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define pendubot_gravity_SZ_IW 0
 #define pendubot_gravity_SZ_W 0
 /* pendubot_forward_dynamics: forward dynamics
- *   computed by: exact LDL^T tip first of closed form H, single angles with closed form C q' + G, single angles (36 CasADi instructions, cost 64; not chosen, cost: ABA 90, LDL^T of closed form H with closed form C q' + G, single angles 73, LDL^T tip first of closed form H with closed form C q' + G, single angles 67)
+ *   computed by: exact LDL^T tip first of closed form H, single angles with closed form C q' + G, single angles (37 CasADi instructions, cost 64; not chosen, cost: ABA 89, LDL^T of closed form H with closed form C q' + G, single angles 72, LDL^T tip first of closed form H with closed form C q' + G, single angles 68)
  *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
  *   arg[1] in  qd[2]: joint velocities, same order [rad/s]
  *   arg[2] in  u[1]: actuator inputs of theta1 [N*m]
@@ -119,7 +119,7 @@ int pendubot_forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res,
 #define pendubot_forward_dynamics_SZ_IW 0
 #define pendubot_forward_dynamics_SZ_W 0
 /* pendubot_inverse_dynamics: inverse dynamics
- *   computed by: closed form H q'' + C q' + G, single angles (34 CasADi instructions, cost 60; not chosen, cost: closed form H q'' + C q' + G 63, RNEA 70)
+ *   computed by: closed form H q'' + C q' + G, single angles (35 CasADi instructions, cost 60; not chosen, cost: closed form H q'' + C q' + G 63, RNEA 70)
  *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
  *   arg[1] in  qd[2]: joint velocities, same order [rad/s]
  *   arg[2] in  qdd[2]: joint accelerations, same order [rad/s^2]

@@ -21,7 +21,7 @@ extern "C" {
 #endif
 
 /* pendubot_vertical_mass_matrix: the mass matrix
- *   computed by: closed form H (14 CasADi instructions, cost 24; not chosen, cost: closed form H, single angles 24, CRBA 52)
+ *   computed by: closed form H (14 CasADi instructions, cost 24; not chosen, cost: closed form H, single angles 24, CRBA 53)
  *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
  *   res[0] out H[2x2]: mass matrix H(q) [kg*m^2]; column-major, entry (i, j) at [i + 2*j]
  * Call: pendubot_vertical_mass_matrix(arg, res, iw, w, 0) with arg/res arrays of pendubot_vertical_mass_matrix_SZ_ARG/_SZ_RES pointers, iw of
@@ -93,7 +93,7 @@ int pendubot_vertical_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res,
 #define pendubot_vertical_gravity_SZ_IW 0
 #define pendubot_vertical_gravity_SZ_W 0
 /* pendubot_vertical_forward_dynamics: forward dynamics
- *   computed by: exact LDL^T tip first of closed form H, single angles with closed form C q' + G (50 CasADi instructions, cost 113; not chosen, cost: ABA 151, LDL^T of closed form H with closed form C q' + G 122, LDL^T tip first of closed form H with closed form C q' + G 116)
+ *   computed by: exact LDL^T tip first of closed form H, single angles with closed form C q' + G (50 CasADi instructions, cost 113; not chosen, cost: ABA 144, LDL^T of closed form H with closed form C q' + G 121, LDL^T tip first of closed form H with closed form C q' + G 117)
  *   arg[0] in  q[2]: joint positions (theta1, theta2) [rad]
  *   arg[1] in  qd[2]: joint velocities, same order [rad/s]
  *   arg[2] in  u[1]: actuator inputs of theta1 [N*m]

@@ -11,6 +11,9 @@ from underact.derive.cliargs import LINK_LIST, LINKS, integer, real
 from underact.derive.errors import UnderactError
 from underact.verify.commands.common import SubParsers
 
+# dynamics_bench.Against's values (that module imports the code generator: not at the command line's start)
+AGAINST = ("pinocchio", "pinocchio-casadi")
+
 
 def register(sub: SubParsers) -> None:
     """Add ``underact bench`` and its options to the command line."""
@@ -46,6 +49,14 @@ def register(sub: SubParsers) -> None:
         "default: the built-ins whose profile asks for it)",
     )
     p.add_argument("--passive", action="append", metavar="JOINT", help="dynamics: a passive joint of a URDF --model")
+    p.add_argument(
+        "--against",
+        choices=AGAINST,
+        default=AGAINST[0],
+        help="dynamics: the baseline: pinocchio (its header-only templated ABA, RNEA, CRBA; default) or "
+        "pinocchio-casadi (also the same traced in CasADi SX and emitted as C by CasADi, compiled like ours: "
+        "the peer a robotics user would pick; links against the casadi wheel's libcasadi)",
+    )
     add_lock_argument(p)
     p.add_argument("--near", metavar="Q", help="pipeline: the pose `setpoint --near` starts from (default: zero)")
     p.add_argument("--iters", type=integer(1000, 100_000_000), default=200_000, help="dynamics: calls per measurement")
@@ -84,9 +95,9 @@ def run(args: argparse.Namespace) -> int:
             extra += ["--lock", item]
         return bench_pipeline([args.model[0], *extra], near=args.near)
     if args.what == "dynamics":
-        from underact.verify.dynamics_bench import BenchModel, bench_dynamics
+        from underact.verify.dynamics_bench import Against, BenchModel, bench_dynamics
 
         models = [BenchModel("pendubot")] + [BenchModel(f"nlink{k}", links=k) for k in args.links]
         models += [BenchModel(path, tuple(args.passive or ())) for path in args.model]
-        return bench_dynamics(models, iters=args.iters)
+        return bench_dynamics(models, iters=args.iters, against=Against(args.against))
     raise UnderactError(f"unknown benchmark {args.what!r}")  # argparse's choices keep this unreachable
