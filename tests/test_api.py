@@ -163,3 +163,17 @@ def test_a_campaign_from_a_model_file_a_law_and_a_rig(tmp_path: Path) -> None:
         ua.campaign(rig, law=in_code)
     with pytest.raises(ModelError, match="needs the controller it judges"):
         ua.campaign(rig)
+
+
+@pytest.mark.slow
+def test_the_main_job_spread_over_processes_finds_what_one_process_finds() -> None:
+    """Two workers (spawned processes) and one: the same checks, statuses and figures, in the models' order."""
+    names = ["pendubot", "cartpole"]
+    one = ua.build(names, stages=ua.Stage.VERIFY, samples=1000, workers=1)
+    two = ua.build(names, stages=ua.Stage.VERIFY, samples=1000, workers=2)
+    assert list(one.checks) == list(two.checks) == names
+    for name in names:
+        assert [(r.name, r.status, r.detail) for r in one.checks[name]] == [
+            (r.name, r.status, r.detail) for r in two.checks[name]
+        ]
+    assert one.failures == two.failures

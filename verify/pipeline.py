@@ -10,9 +10,13 @@ generated C does not validate, or a simulation does not converge.
 from __future__ import annotations
 
 import enum
+import multiprocessing
+import os
 import tempfile
 from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field, replace
+from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -67,13 +71,21 @@ class BuildReport:
         )
 
 
+QUICK_SAMPLES = 20_000  # uncertainty-bound states per model by default (FULL_SAMPLES with full=True)
+FULL_SAMPLES = 100_000
+QUICK_VALIDATE_SAMPLES = 2_000  # seeded samples per generated function by default (FULL_… with full=True)
+FULL_VALIDATE_SAMPLES = 20_000
+
+
 def build(
     models: Sequence[str | Model] | None = None,
     *,
     stages: Stage = Stage.ALL,
     out: str | Path | None = None,
-    samples: int = 100_000,
-    validate_samples: int = 20_000,
+    samples: int | None = None,
+    validate_samples: int | None = None,
+    full: bool = False,
+    workers: int | None = None,
     use_cache: bool = True,
     progress: Progress | None = None,
 ) -> BuildReport:
@@ -85,14 +97,22 @@ def build(
     stages : which stages besides derive (:class:`Stage`).
     out : a folder for the outputs: the C in ``out/generated/<model>``, each scenario's in ``out/<scenario>``
         (None: the C in a temporary folder, the scenarios write nothing).
-    samples : random states the uncertainty-bound checks try; validate_samples : per generated function.
+    samples : random states the uncertainty-bound checks try; validate_samples : per generated function
+        (None: QUICK_SAMPLES and QUICK_VALIDATE_SAMPLES, or with ``full`` FULL_SAMPLES and FULL_VALIDATE_SAMPLES).
+    workers : processes the models and scenarios are spread over (None: one per core, at most one per job;
+        1: all in this process). Each model's verify, generate and validate run in one worker.
     use_cache : read and write the derivation cache.
 
     Returns
     -------
-    The :class:`BuildReport`; ``report.passed`` when no required step failed.
+    The :class:`BuildReport`; ``report.passed`` when no required step failed. Its contents do not depend on
+    ``workers``: the jobs are seeded and their results kept in the models' and scenarios' order.
     """
     step = progress or (lambda stage, k, total: None)
+    samples = samples if samples is not None else FULL_SAMPLES if full else QUICK_SAMPLES
+    validate_samples = (
+        validate_samples if validate_samples is not None else FULL_VALIDATE_SAMPLES if full else QUICK_VALIDATE_SAMPLES
+    )
     report = BuildReport()
     names = list(models) if models is not None else list(BUILTINS)
     for k, entry in enumerate(names):
@@ -100,46 +120,96 @@ def build(
         if isinstance(entry, str):  # a built-in: its generated folder's manifest can name it again
             entry = replace(load_model(get(entry), use_cache=use_cache), origin=ModelOrigin.of(entry))
         report.models.append(entry)
-    if Stage.VERIFY in stages:
-        _verify(report, samples, step)
+    base: Path | None = None
     if Stage.CODEGEN in stages:
         base = Path(out) / "generated" if out is not None else Path(tempfile.mkdtemp(prefix="underact-build-"))
-        _generate_and_validate(report, base, validate_samples, step)
+        report.generated = base
+    jobs: list[Callable[[], object]] = []
+    if stages & (Stage.VERIFY | Stage.CODEGEN):
+        jobs += [partial(_model_job, m, stages, samples, validate_samples, base) for m in report.models]
+    scenarios: list[str] = []
     if Stage.SIMULATE in stages:
-        _simulate(report, Path(out) if out is not None else None, step)
+        from underact.verify.closedloop.scenario import builtin_scenarios
+
+        scenarios = builtin_scenarios()
+        jobs += [partial(_scenario_job, name, Path(out) / name if out is not None else None) for name in scenarios]
+    results = _run_all(jobs, workers, lambda k: step(_stage_name(stages), k, len(jobs)))
+    model_results = results[: len(jobs) - len(scenarios)]
+    for model, result in zip(report.models, model_results):
+        assert isinstance(result, _ModelResult)
+        if result.checks is not None:
+            report.checks[model.name] = result.checks
+        report.validations += result.validations
+        report.failures += result.failures
+    for name, run in zip(scenarios, results[len(model_results) :]):
+        report.scenarios[name] = run  # type: ignore[assignment]
+        report.failures += [f"simulate {name}: '{v.claim}' not converged" for v in run.verdicts if not v.converged]  # type: ignore[attr-defined]
     return report
 
 
-def _verify(report: BuildReport, samples: int, step: Progress) -> None:
-    for k, model in enumerate(report.models):
-        step("verify", k, len(report.models))
-        results = tuple(run_checks(Context(model, samples=samples)))
-        report.checks[model.name] = results
-        report.failures += [f"verify {model.name}: {r.name}" for r in results if r.status == FAIL]
+def _stage_name(stages: Stage) -> str:
+    ran = [label for stage, label in ((Stage.VERIFY, "verify"), (Stage.CODEGEN, "generate + validate"),
+                                     (Stage.SIMULATE, "simulate")) if stage in stages]  # fmt: skip
+    return ", ".join(ran) or "derive"
 
 
-def _generate_and_validate(report: BuildReport, base: Path, samples: int, step: Progress) -> None:
-    from underact.verify.compiled.pinned import generate_reproducibly
-    from underact.verify.compiled.validate import validate
+@dataclass(frozen=True)
+class _ModelResult:
+    """One model's share of a :class:`BuildReport`."""
 
-    report.generated = base
-    for k, model in enumerate(report.models):
-        step("generate + validate", k, len(report.models))
+    checks: tuple[CheckResult, ...] | None
+    validations: list[ValidationReport]
+    failures: list[str]
+
+
+def _model_job(model: Model, stages: Stage, samples: int, validate_samples: int, base: Path | None) -> _ModelResult:
+    """Verify, generate and validate one model (the stages asked for), in whichever process runs it."""
+    checks = None
+    failures: list[str] = []
+    validations: list[ValidationReport] = []
+    if Stage.VERIFY in stages:
+        checks = tuple(run_checks(Context(model, samples=samples)))
+        failures += [f"verify {model.name}: {r.name}" for r in checks if r.status == FAIL]
+    if Stage.CODEGEN in stages and base is not None:
+        from underact.verify.compiled.pinned import generate_reproducibly
+        from underact.verify.compiled.validate import validate
+
         generate_reproducibly(model, None, base / c_name(model.name))
         for precision in ("double", "float"):
-            r = validate(model, precision, samples, folder=base / f"validate-{precision}")
-            report.validations.append(r)
+            r = validate(model, precision, validate_samples, folder=base / f"validate-{precision}" / c_name(model.name))
+            validations.append(r)
             if not r.passed:
                 failed = [f"validate {model.name} [{precision}]: {f.name}" for f in r.functions if not f.passed]
-                report.failures += failed or [f"validate {model.name} [{precision}]: nm -u / 40 digits"]
+                failures += failed or [f"validate {model.name} [{precision}]: nm -u / 40 digits"]
+    return _ModelResult(checks, validations, failures)
 
 
-def _simulate(report: BuildReport, out: Path | None, step: Progress) -> None:
-    from underact.verify.closedloop.scenario import builtin_scenarios, run_scenario
+def _scenario_job(name: str, out: Path | None) -> ScenarioRun:
+    from underact.verify.closedloop.scenario import run_scenario
 
-    scenarios = builtin_scenarios()
-    for k, name in enumerate(scenarios):
-        step("simulate", k, len(scenarios))
-        run = run_scenario(name, out / name if out is not None else None, say=lambda s: None)
-        report.scenarios[name] = run
-        report.failures += [f"simulate {name}: '{v.claim}' not converged" for v in run.verdicts if not v.converged]
+    return run_scenario(name, out, say=lambda s: None)
+
+
+def _call(job: Callable[[], object]) -> object:
+    return job()
+
+
+def _run_all(jobs: list[Callable[[], object]], workers: int | None, done: Callable[[int], None]) -> list[object]:
+    """Each job's result, in the jobs' order: in a pool of ``workers`` spawned processes (None: one per core, at
+    most one per job), or here when that is one. ``done(k)`` hears how many have finished."""
+    count = min(len(jobs), workers if workers is not None else os.cpu_count() or 1)
+    done(0)
+    if count <= 1:
+        results = []
+        for k, job in enumerate(jobs):
+            results.append(job())
+            done(k + 1)
+        return results
+    out: list[object] = [None] * len(jobs)
+    # spawned, not forked: the parent has BLAS and CasADi threads a fork would copy mid-flight
+    with ProcessPoolExecutor(max_workers=count, mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = {pool.submit(_call, job): k for k, job in enumerate(jobs)}
+        for finished, future in enumerate(as_completed(futures), 1):
+            out[futures[future]] = future.result()
+            done(finished)
+    return out

@@ -6,10 +6,18 @@ import argparse
 from typing import TYPE_CHECKING
 
 from underact.derive.cli import table
-from underact.derive.cliargs import SAMPLES
+from underact.derive.cliargs import SAMPLES, integer
 from underact.derive.progress import TerminalProgress
 from underact.verify.commands.common import SubParsers
-from underact.verify.pipeline import BuildReport, Stage, build
+from underact.verify.pipeline import (
+    FULL_SAMPLES,
+    FULL_VALIDATE_SAMPLES,
+    QUICK_SAMPLES,
+    QUICK_VALIDATE_SAMPLES,
+    BuildReport,
+    Stage,
+    build,
+)
 
 if TYPE_CHECKING:
     from underact.verify.compiled.validate import ValidationReport
@@ -32,12 +40,24 @@ def register(sub: SubParsers) -> None:
         help="derive again instead of reading the on-disk cache (the entry is refreshed)",
     )
     p.add_argument("--out", metavar="DIR", help="write each scenario's outputs to DIR/<scenario>")
-    p.add_argument("--samples", type=SAMPLES, default=100_000, help="random states for the uncertainty-bound checks")
+    p.add_argument(
+        "--full",
+        action="store_true",
+        help=f"the full sample counts ({FULL_SAMPLES} uncertainty-bound states per model, {FULL_VALIDATE_SAMPLES} "
+        f"validation samples per function) instead of the quick defaults ({QUICK_SAMPLES}, {QUICK_VALIDATE_SAMPLES})",
+    )
+    p.add_argument(
+        "--samples", type=SAMPLES, help=f"random states for the uncertainty-bound checks (default {QUICK_SAMPLES})"
+    )
     p.add_argument(
         "--validate-samples",
         type=SAMPLES,
-        default=20_000,
-        help="seeded samples per generated function in the validation step",
+        help=f"seeded samples per generated function in the validation step (default {QUICK_VALIDATE_SAMPLES})",
+    )
+    p.add_argument(
+        "--workers",
+        type=integer(1, 256),
+        help="processes the models and scenarios are spread over (default: one per core)",
     )
     p.add_argument("--skip-verify", action="store_true")
     p.add_argument("--skip-codegen", action="store_true")
@@ -61,11 +81,13 @@ def run(args: argparse.Namespace) -> int:
         out=args.out,
         samples=args.samples,
         validate_samples=args.validate_samples,
+        full=args.full,
+        workers=args.workers,
         use_cache=not args.no_cache,
         progress=progress,
     )
     progress.done()
-    print_build(report, args.validate_samples)
+    print_build(report)
     if report.failures:
         print("\nFAILED: " + "; ".join(report.failures))
         return 1
@@ -73,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def print_build(report: BuildReport, validate_samples: int) -> None:
+def print_build(report: BuildReport) -> None:
     """The job's tables, one per stage that ran."""
     print("== derive")
     print(table([model.summary_row() for model in report.models]))
@@ -87,8 +109,8 @@ def print_build(report: BuildReport, validate_samples: int) -> None:
         print(table(rows))
     if report.generated is not None:
         print(
-            f"\n== generate + validate (C in {report.generated}; {validate_samples} samples per function; full runs: "
-            "underact validate MODEL)"
+            f"\n== generate + validate (C in {report.generated}; {_samples(report)} samples per function; full runs: "
+            "underact build --full, underact validate MODEL)"
         )
         print(table([_validation_row(r) for r in report.validations]))
     if report.scenarios:
@@ -99,6 +121,11 @@ def print_build(report: BuildReport, validate_samples: int) -> None:
             for v in run.verdicts
         ]
         print(table(rows))
+
+
+def _samples(report: BuildReport) -> str:
+    counts = sorted({r.samples for r in report.validations})
+    return "/".join(str(c) for c in counts) or "no"
 
 
 def _validation_row(r: ValidationReport) -> dict[str, object]:
