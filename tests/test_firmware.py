@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -36,6 +37,10 @@ def test_firmware_image_runs_and_matches_host(
     r = firmware(derived(name), tmp_path, controller, precision)
     assert (tmp_path / "report.json").exists()
     assert r.passed, r
+    # the image carries only the kernels the chip runs: the plant's forward dynamics and RK4 step
+    text = (tmp_path / "src" / f"{name}_dynamics.c").read_text()
+    entries = set(re.findall(r"^(?:CASADI_SYMBOL_EXPORT )?int (\w+)\(const casadi_real\*\* arg", text, re.M))
+    assert entries == {f"{name}_forward_dynamics", f"{name}_rk4_step"}, entries
     assert r.max_rel_error <= (1e-4 if precision == "float" else 1e-9)
     assert r.closed_loop.max_angle_difference_rad <= r.closed_loop.tolerance_rad
     assert r.closed_loop.max_velocity_difference <= r.closed_loop.velocity_tolerance  # the whole state

@@ -18,8 +18,8 @@ import json
 import os
 import re
 import warnings
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Collection
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -43,6 +43,12 @@ GENERATOR_VERSION = 11  # 2: precision guard; 3: library.h.in; 4: bit-pattern gu
 # 8: the RK4 step calls a forward-dynamics kernel of more than 1000 instructions instead of inlining four copies;
 # 9: a tip-first LDLᵀ among the forward-dynamics candidates; 10: one input test per kernel entry;
 # 11: single-angle closed-form candidates and H's exact tip-first LDLᵀ factors (derive.codegen.expanded)
+# every dynamics kernel model_functions emits, by name (the C function is <model>_<kernel>)
+DYNAMICS_KERNELS = (
+    "mass_matrix", "coriolis", "gravity", "forward_dynamics", "inverse_dynamics", "energy", "regressor", "rk4_step",
+)  # fmt: skip
+# what a firmware image runs: the plant's forward dynamics and its RK4 step (the controllers are their own file)
+FIRMWARE_KERNELS = ("forward_dynamics", "rk4_step")
 CASADI_VERSION: str = ca.CasadiMeta.version()  # the casadi package's own version (pinned: it shapes the C)
 FLOAT_FUNCTIONS = [
     "sin",
@@ -205,10 +211,13 @@ def generate(
     laws: list[ControllerLaw] | None = None,
     force: bool = False,
     progress: Callable[[str, int, int], None] | None = None,
+    kernels: Collection[str] | None = None,
 ) -> Generated:
     """Write the folder for ``model`` to ``out`` atomically (a failure leaves the old folder intact).
 
     laws: the controllers to emit (default: :func:`default_controllers`).
+    kernels: the dynamics kernels to emit, by kernel name (``forward_dynamics``, ``rk4_step``, …; None: all of
+    :func:`model_functions`'): a firmware image carries only those its chip runs (FIRMWARE_KERNELS).
     force: replace ``out`` even if it holds files that no previous ``generate`` wrote
     (without it such a folder, or a file at ``out``, is refused: see :mod:`derive.outdir`).
     progress: ``(stage, k, total)`` hears of each stage (the dynamics kernels, the controllers, the files).
@@ -222,7 +231,15 @@ def generate(
     laws = default_controllers(model) if laws is None else laws
     for law in laws:
         check_identifier(law.name, "a controller's name", f"controllers.{law.name}")
-    options = {"precision": precision, "symbolic_parameters": symbolic_parameters}
+    options: dict[str, Any] = {"precision": precision, "symbolic_parameters": symbolic_parameters}
+    if kernels is not None:
+        unknown = sorted(set(kernels) - set(DYNAMICS_KERNELS))
+        if unknown:
+            raise ModelError(
+                "unknown dynamics kernel", field="kernels", value=", ".join(unknown),
+                hint=f"choose among {', '.join(DYNAMICS_KERNELS)}",
+            )  # fmt: skip
+        options["kernels"] = sorted(set(kernels))
     digest = _inputs_hash(model, laws, options)
     # the command that writes this folder again; embedded in C and Makefile comments, so made safe for both
     origin = comment_text(source or f"underact generate {model.name}")
@@ -241,6 +258,10 @@ def generate(
     try:
         step("dynamics kernels", 0, 3)
         fs = model_functions(model, symbolic_parameters)
+        if kernels is not None:
+            names = {f"{pre}_{k}" for k in kernels}
+            fs = replace(fs, functions=[f for f in fs.functions if f.name() in names],
+                         choices=[c for c in fs.choices if c.kernel in kernels])  # fmt: skip
         _write_casadi(tmp, f"{pre}_dynamics.c", fs.functions, precision)
         step("controllers", 1, 3)
         ctrl_funcs = [controller_function(law) for law in laws]
@@ -251,10 +272,10 @@ def generate(
         _finish_kernel_files(tmp, pre, model, laws, fs, ctrl_funcs, preamble)
         files = sorted(p.name for p in tmp.iterdir() if p.name != outdir.OWNER)
         manifest = _manifest(model, laws, digest, options, fs, ctrl_funcs, ctx_ctrl, tmp, files, origin)
-        kernels = design_kernels()
-        if not kernels.reproducible:  # recorded only then: a pinned run's manifest is the same on every machine
-            warnings.warn(DesignNotReproducible(kernels.explain()), stacklevel=2)
-            manifest["design_blas"] = {"kernels": list(kernels.families), "pinned": BLAS_CORETYPE}
+        blas = design_kernels()
+        if not blas.reproducible:  # recorded only then: a pinned run's manifest is the same on every machine
+            warnings.warn(DesignNotReproducible(blas.explain()), stacklevel=2)
+            manifest["design_blas"] = {"kernels": list(blas.families), "pinned": BLAS_CORETYPE}
         (tmp / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
         outdir.swap_in(tmp, target, force=force)
     except jinja2.TemplateError as err:

@@ -23,7 +23,13 @@ import numpy as np
 from underact.derive.cache import write_atomic
 from underact.derive.codegen.ctext import Verbatim
 from underact.derive.codegen.functions import c_name, model_functions
-from underact.derive.codegen.generate import default_controllers, float_build_flags, generate, template_environment
+from underact.derive.codegen.generate import (
+    FIRMWARE_KERNELS,
+    default_controllers,
+    float_build_flags,
+    generate,
+    template_environment,
+)
 from underact.derive.controllers.law import AVSCSettings, ControllerFamily, ControllerLaw, Switching
 from underact.derive.errors import BuildError, ModelError
 from underact.derive.model import Model
@@ -137,7 +143,8 @@ def firmware(
     out = results_folder(out)
     src = out / "src"
     step("generate", 0, 4)
-    generate(model, src, laws=chosen, force=True)  # src lies in a results folder of ours: its build products go too
+    # src lies in a results folder of ours (its build products go too); only the kernels the chip runs
+    generate(model, src, laws=chosen, force=True, kernels=FIRMWARE_KERNELS)
     vectors = _test_vectors(model, law, precision, seed, dt)
     step("reference loop", 1, 4)
     loop = _host_loop(model, law, loop_offset, loop_seconds, dt)
