@@ -411,6 +411,12 @@ def judge_library(
     samples = default_samples(model.n) if samples is None else samples
     step = progress or (lambda stage, k, total: None)
     ref, ref_double = references or _references(model)
+    wide_dtype: type = REFERENCE_DTYPE
+    if precision == "float":
+        # float's unit roundoff (6e-8) is 5e8 times double's: the double reference's own rounding, charged at its
+        # floor (REFERENCE_ROUNDINGS units of the size of what it sums), is negligible beside the float bound, so
+        # the double run is the wide one (no extended-precision run, which costs 3-4 times as much)
+        ref, wide_dtype = ref_double, np.float64
     rng = np.random.default_rng(seed)
     I = _inputs(model, rng, samples)
     if precision == "float":
@@ -418,11 +424,11 @@ def judge_library(
         # the figure measures the float arithmetic, not the rounding of the inputs
         I = {k: v.astype(np.float32).astype(np.float64) for k, v in I.items()}
     n, pre = model.n, c_name(model.name)
-    wide_inputs: dict[str, np.ndarray] = {k: v.astype(REFERENCE_DTYPE) for k, v in I.items()}
+    wide_inputs: dict[str, np.ndarray] = {k: v.astype(wide_dtype) for k, v in I.items()}
     step("reference", 0, 2)
     wide, scales = _reference(ref, wide_inputs, pre)
     step("reference", 1, 2)
-    narrow, _ = _reference(ref_double, I, pre)
+    narrow = wide if ref is ref_double else _reference(ref_double, I, pre)[0]
     q, qd, qdd, u, dt = (I[k] for k in ("q", "qd", "qdd", "u", "dt"))
     cond = np.linalg.cond(wide[f"{pre}_mass_matrix"].reshape(-1, n, n).astype(np.float64))
     well = cond <= WELL_CONDITIONED[precision]
@@ -446,7 +452,7 @@ def judge_library(
     tau = (wide[identity], narrow[identity])
     reports.append(_regressor_report(L, f"{pre}_regressor", inputs[identity], tau, cond, well))
     for c in L.controllers:
-        reports.append(_controller_report(L, c, model, (ref, ref_double), rng, samples, precision))
+        reports.append(_controller_report(L, c, model, (ref, ref_double), rng, samples, precision, wide_dtype))
     libm = _libm_only(L.undefined, precision, L.funcs)
     # every state judged, however ill-conditioned: the compiled forward dynamics' backward error at 40 digits
     step("forward dynamics at 40 digits", 0, 1)
@@ -573,8 +579,10 @@ def _controller_report(
     rng: np.random.Generator,
     N: int,
     precision: str,
+    wide_dtype: type = REFERENCE_DTYPE,
 ) -> FunctionReport:
-    """refs: the dynamics reference in the wide precision and in double."""
+    """refs: the dynamics reference in the wide precision (``wide_dtype``) and in double (the same object when
+    the wide precision is double)."""
     law: ControllerLaw = c["law"]
     t1 = time.perf_counter()
     n = model.n
@@ -590,11 +598,12 @@ def _controller_report(
     name = f"{c_name(model.name)}_{law.name}_step"
     X = np.hstack([x, r, cin, k, dt])
     got = call_batch(L, name, X)
-    xw: np.ndarray = x.astype(REFERENCE_DTYPE)
-    u, nxt = law_reference(law, refs[0]).step(
-        xw, r.astype(REFERENCE_DTYPE), cin.astype(REFERENCE_DTYPE), gains, dt[0, 0]
-    )
-    u_d, nxt_d = law_reference(law, refs[1]).step(x, r, cin, gains, float(dt[0, 0]))
+    xw: np.ndarray = x.astype(wide_dtype)
+    u, nxt = law_reference(law, refs[0]).step(xw, r.astype(wide_dtype), cin.astype(wide_dtype), gains, dt[0, 0])
+    if refs[0] is refs[1]:
+        u_d, nxt_d = u, nxt
+    else:
+        u_d, nxt_d = law_reference(law, refs[1]).step(x, r, cin, gains, float(dt[0, 0]))
     return _report(
         name,
         got,
