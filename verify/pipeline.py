@@ -129,9 +129,7 @@ def build(
         jobs += [partial(_model_job, m, stages, samples, validate_samples, base) for m in report.models]
     scenarios: list[str] = []
     if Stage.SIMULATE in stages:
-        from underact.verify.closedloop.scenario import builtin_scenarios
-
-        scenarios = builtin_scenarios()
+        scenarios = claimed_scenarios()
         jobs += [partial(_scenario_job, name, Path(out) / name if out is not None else None) for name in scenarios]
     results = _run_all(jobs, workers, lambda k: step(_stage_name(stages), k, len(jobs)))
     model_results = results[: len(jobs) - len(scenarios)]
@@ -145,6 +143,15 @@ def build(
         report.scenarios[name] = run  # type: ignore[assignment]
         report.failures += [f"simulate {name}: '{v.claim}' not converged" for v in run.verdicts if not v.converged]  # type: ignore[attr-defined]
     return report
+
+
+def claimed_scenarios() -> list[str]:
+    """The built-in scenarios that make claims (the paper's figures, the swing-up): those the simulate stage
+    judges. The campaign files make none: ``underact campaign`` judges them (their nominal run alone says
+    nothing, and the acrobot LQR's took 170 s of the job at its stiff solver's tolerances)."""
+    from underact.verify.closedloop.scenario import builtin_scenarios, load_scenario
+
+    return [name for name in builtin_scenarios() if load_scenario(name)[0].get("claims")]
 
 
 def _stage_name(stages: Stage) -> str:

@@ -29,8 +29,10 @@ def register(sub: SubParsers) -> None:
         "build",
         help="run the main job over every built-in model",
         description=(
-            "derive → verify → generate → validate → simulate for every built-in model and scenario; print summary "
-            "tables. Exits 1 if "
+            "derive → verify → generate → validate → simulate for every built-in model and every built-in scenario "
+            "that makes claims (the campaign files are judged by `underact campaign`); print summary tables. Quick "
+            "sample counts by default, --full for the full run; the models and scenarios spread over --workers "
+            "processes. Exits 1 if "
             "a required check fails, generated code does not validate, or a simulation does not converge."
         ),
     )
