@@ -110,6 +110,7 @@ def test_the_recursive_path_through_the_library() -> None:
         ua.simulate(model, law)
 
 
+@pytest.mark.slow
 def test_the_main_job_is_a_function_that_prints_nothing(tmp_path: Path, capfd: pytest.CaptureFixture[str]) -> None:
     report = ua.build(["cartpole", ua.load("acrobot")], stages=ua.Stage.CODEGEN, out=tmp_path, validate_samples=2000)
     out, err = capfd.readouterr()
@@ -124,6 +125,7 @@ def test_the_main_job_is_a_function_that_prints_nothing(tmp_path: Path, capfd: p
     assert "2 models" in repr(report) and "passed" in repr(report)
 
 
+@pytest.mark.slow
 def test_a_failed_required_check_fails_the_job() -> None:
     from dataclasses import replace
 

@@ -52,7 +52,7 @@ def test_the_motion_on_the_surface_has_the_chosen_stable_poles(name: str) -> Non
     assert len(sliding_poles(np.array([-1.0, -5.0, -2 + 1j, -2 - 1j]))) == 3
 
 
-@pytest.mark.parametrize("estimate", ["none", "filter", "observer"])
+@pytest.mark.parametrize("estimate", ["none", "filter", pytest.param("observer", marks=pytest.mark.slow)])
 def test_the_reference_equals_the_symbolic_law(estimate: str) -> None:
     model = derived("furuta")
     law = asmc(model, POINTS["furuta"], np.diag([1, 10, 0.1, 0.1]), np.eye(1) * 1000.0, u_max=0.1)
@@ -90,6 +90,7 @@ CERTIFIED = {
 
 
 @pytest.mark.parametrize("name", list(CERTIFIED))
+@pytest.mark.slow
 def test_the_certificate_holds_on_sampled_plants_and_states(name: str) -> None:
     """|α| ≤ δ*_1 + δ*_2 q'ᵀq' and |β| ≤ σ* for random parameters in the box and states in the region, computed
     from the independent reference dynamics (not from the expressions the certificate enclosed); and the
@@ -273,6 +274,7 @@ def _slowest_corner_pole(model, c: np.ndarray, box: dict[str, float]) -> float: 
     return worst
 
 
+@pytest.mark.slow
 def test_the_acrobot_profile_poles_keep_the_sliding_motion_fast_at_the_parameter_corners() -> None:
     """README, the acrobot's sliding-mode results: on the LQR-derived surface `underact tune` found, the motion on
     s = 0 slows to about −0.7 /s at a corner of ±10 % on the masses and inertias (light first link, heavy second:
@@ -307,6 +309,7 @@ def test_corner_poles_are_judged_at_every_corner_as_the_reference_dynamics_judge
     assert chosen.slowest <= _slowest_corner_pole(model, np.array(profile.settings.surface), box) + 1e-9  # type: ignore[union-attr]
 
 
+@pytest.mark.slow
 def test_corner_pole_requests_are_checked(tmp_path: Path) -> None:
     model = derived("acrobot")
     for box, limit, field in (

@@ -64,6 +64,7 @@ def _hostile_model(tmp_path: Path) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_strings_from_a_model_and_the_command_line_cannot_inject_code(tmp_path: Path) -> None:
     """A unit that closes the comment, a set name with a directive, an --out path with a newline and */ in it:
     the C compiles strictly, defines nothing the model did not, and the Makefile holds no injected rule."""
@@ -91,7 +92,12 @@ def test_strings_from_a_model_and_the_command_line_cannot_inject_code(tmp_path: 
 
 @pytest.mark.parametrize(
     ("name", "why"),
-    [("casadi", "CasADi"), ("int", "keyword"), ("x" * 65, "at most 64"), ("tête", "not an identifier")],
+    [
+        pytest.param("casadi", "CasADi", marks=pytest.mark.slow),
+        pytest.param("int", "keyword", marks=pytest.mark.slow),
+        ("x" * 65, "at most 64"),
+        ("tête", "not an identifier"),
+    ],
 )
 def test_model_names_that_would_break_the_c_are_refused(tmp_path: Path, name: str, why: str) -> None:
     from helpers import run

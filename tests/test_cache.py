@@ -63,6 +63,7 @@ def test_entry_round_trip_is_exact_for_every_builtin(cache: Path) -> None:
         assert again.parameters == fresh.parameters and again.profile == fresh.profile
 
 
+@pytest.mark.slow
 def test_every_kind_of_damage_is_rebuilt(cache: Path) -> None:
     """Truncation, flipped bytes anywhere (seeded), a hand edit, an empty file: each entry is derived again."""
     good, _ = cached_derive(pendubot(), derive_model)

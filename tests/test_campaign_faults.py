@@ -300,6 +300,7 @@ def _server(reply: bytes | None) -> tuple[socket.socket, threading.Event]:
 
 
 @pytest.mark.parametrize("reply", [None, b"HTTP/1.1 200 OK\r\nContent-Length: 2\r\n\r\nok"])
+@pytest.mark.slow
 def test_a_scheduler_that_never_answers_is_given_up_in_bounded_time(reply: bytes | None, tmp_path: Path) -> None:
     server, stop = _server(reply)
     port = server.getsockname()[1]

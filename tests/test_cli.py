@@ -78,6 +78,7 @@ def test_derive_nlink_options(tmp_path: Path) -> None:
     assert data["actuated"] == ["theta1", "theta4"] and data["passive"] == ["theta2", "theta3"]
 
 
+@pytest.mark.slow
 def test_derive_model_file(tmp_path: Path) -> None:
     r = run("derive", str(ROOT / "derive" / "models" / "pendubot.toml"), "--json", cache=tmp_path)
     assert r.returncode == 0, r.stderr
@@ -236,6 +237,7 @@ def test_user_mistakes_and_missing_tools_end_in_one_clear_error(case: str, tmp_p
     assert expected in r.stderr, r.stderr
 
 
+@pytest.mark.slow
 def test_debug_shows_the_traceback_and_plain_runs_do_not(tmp_path: Path) -> None:
     plain = run("derive", "tricycle", cache=tmp_path)
     debug = run("--debug", "derive", "tricycle", cache=tmp_path)

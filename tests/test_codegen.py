@@ -197,6 +197,7 @@ def test_a_model_file_without_a_controller_generates_and_builds(tmp_path: Path) 
     assert "carries no controller" in header
 
 
+@pytest.mark.slow
 def test_regenerate_hint_reproduces_the_folder(tmp_path: Path) -> None:
     """The command written into the files (and the manifest) rebuilds the same folder, options included."""
     import json
@@ -385,6 +386,7 @@ def _native_kernels() -> str:
     return subprocess.run([sys.executable, "-c", native], check=True, env=env, capture_output=True, text=True).stdout
 
 
+@pytest.mark.slow
 def test_generate_writes_the_same_c_whichever_was_imported_first(tmp_path: Path) -> None:
     """NumPy imported before underact runs the CPU's own BLAS kernels (the Furuta pendulum's designs then differ in
     their last digits on an AVX-512 machine); ua.generate writes the folder on the pinned kernels anyway (a child
@@ -399,6 +401,7 @@ def test_generate_writes_the_same_c_whichever_was_imported_first(tmp_path: Path)
         assert first.keys() == second.keys() and first == second
 
 
+@pytest.mark.slow
 def test_a_law_built_in_code_is_generated_here_and_said_not_reproducible(tmp_path: Path) -> None:
     """A law from a design function has no request a child could rebuild it from (the profile's law of its name
     has other gains, which the child detects): generated in the caller's process, with the warning and the

@@ -189,6 +189,7 @@ def test_the_breakaway_kick_starts_a_passive_joint_held_by_stiction(kick: bool) 
         assert result.success_rate == 0.0 and all(stuck), [o.final_error for o in result.outcomes]
 
 
+@pytest.mark.slow
 def test_the_kick_in_the_generated_c_matches_the_numpy_reference(tmp_path: Path) -> None:
     """``generate --controller hybrid --setting gains.kick=…`` on a model file, then ``validate``: the hybrid step
     with the breakaway kick agrees with its independent numpy reference (RNEA gravity, its own sign and fade)."""
@@ -235,6 +236,7 @@ def test_the_command_designs_an_unedited_public_urdf(tmp_path: Path) -> None:
     assert 20 + 2 * 10 <= report["campaign_samples"] <= design_budget(Family.HYBRID, SearchSizes(1, 10, 3, 20))
 
 
+@pytest.mark.slow
 def test_a_hybrid_with_two_actuated_joints_matches_its_numpy_reference(tmp_path: Path) -> None:
     """The corpus's three-link arm (joints 1 and 3 driven, 2 passive): the hybrid law's collocated PFL, energy
     term, kick and brake act on both actuated joints and its delay line carries both commands. Its generated C

@@ -101,6 +101,7 @@ def test_the_generated_side_compiles_times_and_computes_the_kernels(tmp_path: Pa
     assert {line.split()[0] for line in again.splitlines()} == {"fd", "id", "h", "qdd"}  # what bench_model reruns
 
 
+@pytest.mark.slow
 def test_the_benchmark_says_what_is_missing_instead_of_a_traceback(tmp_path: Path) -> None:
     r = run("bench", "dynamics", "--links", "2,11", cache=tmp_path)
     assert r.returncode == 2 and "Traceback" not in r.stderr and "--links" in r.stderr

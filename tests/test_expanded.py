@@ -50,6 +50,7 @@ def _models(tmp: Path) -> list[DerivedModel]:
     return models
 
 
+@pytest.mark.slow
 def test_every_candidate_solves_the_same_dynamics(tmp_path: Path) -> None:
     """On each model the single-angle H and bias equal the closed form's (relative 1e-12), and the generated forward
     and inverse dynamics (whichever candidates won) solve its H q'' = B u − b − F at seeded states."""

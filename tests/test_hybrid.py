@@ -331,6 +331,7 @@ def test_the_campaign_prints_the_balance_loop_margins() -> None:
     assert _margins(build_controller(derived("acrobot"), {"type": "lqr"}, UPRIGHT["acrobot"])) == ""
 
 
+@pytest.mark.slow
 def test_a_design_for_one_parameter_set_is_emitted_only_with_it(tmp_path: Path) -> None:
     """The vertical Pendubot's hybrid is designed for table1-j2-small (with Table 1's J2 no R keeps its catch
     inside 2 N·m): its default C leaves it out, --parameter-set brings it in, asking for it otherwise says how."""

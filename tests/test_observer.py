@@ -29,6 +29,7 @@ def _acrobot_law():  # type: ignore[no-untyped-def]
     return model, law
 
 
+@pytest.mark.slow
 def test_the_observer_gain_is_python_controls_kalman_filter_in_current_form() -> None:
     """M corrects the prediction with the present measurement: Ad M equals control.dlqe's predictor gain L for
     the same model and covariances, and the error dynamics (I − M C) Ad are stable."""
@@ -76,6 +77,7 @@ def _closed_loop(law, model, seconds: float, quantized: bool = True):  # type: i
     return np.array(X), np.array(Y), np.array(Cs)
 
 
+@pytest.mark.slow
 def test_the_observer_tracks_the_velocities_far_better_than_filtered_differences() -> None:
     """On the acrobot balanced by its sliding-mode law, with an 8192-count encoder, 1 kHz and one sample of delay:
     the observer's velocity estimate (the law's own states) is within a few percent of the true velocities, and
@@ -100,6 +102,7 @@ def test_the_observer_tracks_the_velocities_far_better_than_filtered_differences
     assert np.max(np.abs(X[-1, :2] - TOP)) < 0.02
 
 
+@pytest.mark.slow
 def test_with_exact_angles_the_estimate_converges_to_the_state() -> None:
     """Exact angles (no encoder): the estimate's error decays to what the linear model misses, far below an
     encoder count and 0.01 rad/s, within a second."""
@@ -116,6 +119,7 @@ def test_with_exact_angles_the_estimate_converges_to_the_state() -> None:
     assert np.max(np.abs(hat[late, 2:] - X[late, 2:])) < 0.01
 
 
+@pytest.mark.slow
 def test_observer_settings_are_checked() -> None:
     _, law = _acrobot_law()
     for kwargs, field in (

@@ -42,6 +42,7 @@ def test_foreign_file_added_to_a_previous_output_is_refused(tmp_path: Path) -> N
     assert (out / "my_notes.txt").read_text() == "keep me"
 
 
+@pytest.mark.slow
 def test_previous_output_is_replaced_and_force_replaces_a_foreign_folder(tmp_path: Path) -> None:
     out = tmp_path / "acrobot"
     generate(derived("acrobot"), out)
@@ -104,6 +105,7 @@ def test_leftovers_of_a_killed_run_are_cleaned_and_an_interrupted_swap_is_undone
     assert (out / "kept.txt").read_text().startswith("the folder")
 
 
+@pytest.mark.slow
 def test_cli_refuses_dot_and_prints_no_traceback(tmp_path: Path) -> None:
     (tmp_path / "notes.txt").write_text("x")
     r = run("generate", "acrobot", "--out", ".", cwd=tmp_path)
@@ -112,6 +114,7 @@ def test_cli_refuses_dot_and_prints_no_traceback(tmp_path: Path) -> None:
     assert (tmp_path / "notes.txt").read_text() == "x"
 
 
+@pytest.mark.slow
 def test_cli_generate_into_previous_output_twice(tmp_path: Path) -> None:
     r1 = run("generate", "acrobot", "--out", str(tmp_path / "g"))
     r2 = run("generate", "acrobot", "--out", str(tmp_path / "g"))

@@ -52,6 +52,7 @@ def _chains(tmp: Path) -> list[DerivedModel]:
     return models
 
 
+@pytest.mark.slow
 def test_recursive_algorithms_equal_the_closed_form_and_the_reference(tmp_path: Path) -> None:
     rng = np.random.default_rng(SEED)
     for model in _chains(tmp_path):

@@ -218,6 +218,7 @@ def test_a_seven_joint_arm_is_recursive_in_seconds_and_its_kernels_are_pinocchio
         assert np.max(np.abs(got - want)) <= 1e-12 * max(1.0, float(np.max(np.abs(want))))
 
 
+@pytest.mark.slow
 def test_the_pipeline_benchmark_measures_a_command_in_its_own_process(tmp_path: Path) -> None:
     import os
 

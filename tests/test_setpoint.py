@@ -95,6 +95,7 @@ def test_a_fully_actuated_model_has_nothing_to_solve() -> None:
         nearest_admissible(model, {"theta1": 0.0, "theta2": 0.0})
 
 
+@pytest.mark.slow
 def test_the_lqr_error_names_an_admissible_set_point_that_works() -> None:
     bad = run("simulate", "pendubot-vertical", "--controller", "lqr", "--set-point", "theta1=1.4,theta2=0.3")
     assert bad.returncode != 0 and "Traceback" not in bad.stderr
@@ -106,6 +107,7 @@ def test_the_lqr_error_names_an_admissible_set_point_that_works() -> None:
     assert good.returncode == 0, good.stderr
 
 
+@pytest.mark.slow
 def test_the_command_prints_the_set_point_text_and_refuses_a_partial_pose() -> None:
     out = run("setpoint", "pendubot-vertical", "--near", "theta1=1.4,theta2=0.3", "--json")
     assert out.returncode == 0, out.stderr

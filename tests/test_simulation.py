@@ -256,6 +256,7 @@ def test_coulomb_friction_sticks_and_slips_and_the_run_converges() -> None:
     assert (~at_rest[release + 1 :]).all()
 
 
+@pytest.mark.slow
 def test_a_sampled_law_is_simulated_at_its_sample_rate() -> None:
     """A law that estimates its velocities every Ts is stepped as the firmware steps it (zero-order hold, plant
     RK4 between samples), not by an adaptive solver restarted at every sample (that took over 15 min for one

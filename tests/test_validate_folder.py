@@ -114,6 +114,7 @@ def _validate_cli(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(cmd, capture_output=True, text=True, check=False)
 
 
+@pytest.mark.slow
 def test_the_command_line_judges_a_folder(user_folder: tuple[Path, Path], tmp_path: Path) -> None:
     _, folder = user_folder
     ok = _validate_cli("--folder", str(folder), "--samples", "2000")

@@ -71,12 +71,13 @@ class BenchModel:
     source: str
     passive: tuple[str, ...] = ()
     links: int | None = None  # planar nlink family
+    lock: tuple[tuple[str, float], ...] = ()  # a URDF's joints held at a position (a gripper)
 
     def spec(self) -> ModelSpec:
         """The model's spec (a file is read and checked here: cheap, and before anything is compiled)."""
         if self.links is not None:
             return nlink(self.links)
-        return load(self.source, passive=list(self.passive) or None)
+        return load(self.source, passive=list(self.passive) or None, lock=dict(self.lock) or None)
 
     def derive(self) -> Model:
         """The closed form, or (estimated over the command line's limit) the recursive model."""

@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from underact.derive.cli import (
-    add_lock_argument,
-)
+from underact.derive.cli import add_lock_argument, parse_lock
 from underact.derive.cliargs import LINK_LIST, LINKS, integer, real
 from underact.derive.errors import UnderactError
 from underact.verify.commands.common import SubParsers
@@ -98,6 +96,7 @@ def run(args: argparse.Namespace) -> int:
         from underact.verify.dynamics_bench import Against, BenchModel, bench_dynamics
 
         models = [BenchModel("pendubot")] + [BenchModel(f"nlink{k}", links=k) for k in args.links]
-        models += [BenchModel(path, tuple(args.passive or ())) for path in args.model]
+        lock = tuple((parse_lock(args.lock) or {}).items())
+        models += [BenchModel(path, tuple(args.passive or ()), lock=lock) for path in args.model]
         return bench_dynamics(models, iters=args.iters, against=Against(args.against))
     raise UnderactError(f"unknown benchmark {args.what!r}")  # argparse's choices keep this unreachable
