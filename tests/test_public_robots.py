@@ -169,7 +169,8 @@ def test_every_command_runs_on_the_unedited_file(name: str, tmp_path: Path) -> N
     found = json.loads(r.stdout)
     assert found["residual"] <= 1e-9, found
     point = found["set_point"]
-    r = run("verify", *opts, "--set-point", point, "--json", cache=cache, timeout=300)
+    # 5 000 states for the uncertainty bounds (100 000 by default: 14 of the UR5's 32 s): the checks asserted are exact
+    r = run("verify", *opts, "--set-point", point, "--json", "--samples", "5000", cache=cache, timeout=300)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr
     checks = {c["name"]: c for c in json.loads(r.stdout)["checks"]}
     for must in ("skew_symmetry", "energy_balance", "regressor", "set_point"):
