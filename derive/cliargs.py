@@ -8,9 +8,11 @@
 from __future__ import annotations
 
 import argparse
+import difflib
 import math
+import re
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import NoReturn
 
 MAX_SAMPLES = 10_000_000  # random states or inputs per check / validation
@@ -66,8 +68,40 @@ def LINK_LIST(text: str) -> list[int]:
 
 
 class Parser(argparse.ArgumentParser):
-    """argparse with underact's error line: ``underact: error: …`` and the command's usage, exit 2."""
+    """argparse with underact's error line: ``underact: error: …`` and the command's usage, exit 2; an unknown
+    flag or command gets the nearest known one suggested (``--pasive``: did you mean --passive?)."""
+
+    def parse_args(  # type: ignore[override]
+        self, args: Sequence[str] | None = None, namespace: argparse.Namespace | None = None
+    ) -> argparse.Namespace:
+        parsed, extras = self.parse_known_args(args, namespace)
+        if extras:
+            hints = []
+            known = self._option_strings(parsed)
+            for item in extras:
+                flag = item.split("=", 1)[0]
+                close = difflib.get_close_matches(flag, known, n=1, cutoff=0.6) if flag.startswith("-") else []
+                if close:
+                    hints.append(f"{flag}: did you mean {close[0]}?")
+            self.error(f"unrecognized arguments: {' '.join(extras)}" + "".join(f"; {h}" for h in hints))
+        return parsed
+
+    def _option_strings(self, parsed: argparse.Namespace) -> list[str]:
+        """This parser's flags and those of the subcommand ``parsed`` names."""
+        flags = [o for a in self._actions for o in a.option_strings]
+        for action in self._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                sub = action.choices.get(getattr(parsed, action.dest, None) or "")
+                if sub is not None:
+                    flags += [o for a in sub._actions for o in a.option_strings]
+        return flags
 
     def error(self, message: str) -> NoReturn:
+        choice = re.match(r"argument (\S+): invalid choice: '([^']*)' \(choose from (.*)\)$", message)
+        if choice:
+            options = re.findall(r"'([^']*)'", choice.group(3))
+            close = difflib.get_close_matches(choice.group(2), options, n=1, cutoff=0.6)
+            if close:
+                message += f"; did you mean {close[0]}?"
         self.print_usage(sys.stderr)
         self.exit(2, f"underact: error: {message} (see: {self.prog} --help)\n")

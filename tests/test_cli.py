@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 from pathlib import Path
 
@@ -272,3 +273,47 @@ def test_a_command_run_in_process_leaves_the_address_space_limit_as_it_was(capsy
     before = resource.getrlimit(resource.RLIMIT_AS)
     assert main(["models"]) == 0
     assert resource.getrlimit(resource.RLIMIT_AS) == before
+
+
+def test_no_help_text_shows_a_doubled_percent_sign() -> None:
+    """argparse %-formats help strings but not descriptions: a description's "95 %%" was printed as it is."""
+    from underact.verify.cli import build_parser
+
+    parser = build_parser()
+    subparsers = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for name, sub in subparsers.choices.items():
+        assert "%%" not in sub.format_help(), name
+    assert "%%" not in parser.format_help()
+
+
+@pytest.mark.parametrize(
+    ("args", "said"),
+    [
+        (["verify", "pendubot", "--pasive", "1"], "--pasive: did you mean --passive?"),
+        (["verify", "pendubot", "--sampels=10"], "--sampels: did you mean --samples?"),
+        (["generat", "pendubot"], "did you mean generate?"),
+        (["derive", "arm3.tmol"], "no such model file"),
+        (["derive", "pendubt"], "did you mean pendubot?"),
+        (["simulate", "paper-pendubt"], "did you mean paper-pendubot?"),
+        (["campaign", "furuta-hybrid-campain"], "did you mean furuta-hybrid-campaign?"),
+        (["campaign", "tests/data/robots/arm3.toml"], "this is a model file, not a scenario"),
+    ],
+)
+def test_a_misspelt_flag_command_model_or_scenario_gets_the_nearest_name(args: list[str], said: str) -> None:
+    r = run(*args)
+    assert r.returncode == 2 and said in r.stderr and "Traceback" not in r.stderr, r.stderr
+
+
+def test_the_scenarios_command_lists_every_built_in_scenario_with_the_command_that_runs_it() -> None:
+    from underact.verify.closedloop.scenario import builtin_scenarios
+
+    r = run("scenarios", "--json")
+    assert r.returncode == 0, r.stderr
+    rows = json.loads(r.stdout)
+    assert [row["name"] for row in rows] == builtin_scenarios()
+    for row in rows:
+        verb = "campaign" if row["kind"] == "campaign" else "simulate"
+        assert row["command"] == f"underact {verb} {row['name']}"
+        assert (row["claims"] > 0) is (row["kind"] == "claims"), row
+    table = run("scenarios")
+    assert table.returncode == 0 and all(name in table.stdout for name in builtin_scenarios())

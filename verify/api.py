@@ -40,6 +40,7 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
     from underact.verify.campaign.run import CampaignResult
+    from underact.verify.closedloop.scenario import ScenarioInfo
     from underact.verify.closedloop.simulate import Trajectory
     from underact.verify.compiled.firmware import FirmwareReport
     from underact.verify.compiled.validate import ValidationReport
@@ -318,6 +319,15 @@ def validate(
     if isinstance(target, (str, Path)):
         return validate_folder(target, model=model, laws=chosen, precision=precision, samples=samples, seed=seed)
     return run(target, precision or "double", samples, seed, laws=chosen)
+
+
+def scenarios() -> list[ScenarioInfo]:
+    """The built-in scenarios (``underact scenarios``): each one's name, kind (a simulation whose claims
+    :func:`simulate`'s command measures, or a campaign for :func:`campaign`), model, controller, description,
+    number of claims and the command that runs it."""
+    from underact.verify.closedloop.scenario import scenario_infos
+
+    return scenario_infos()
 
 
 def campaign(

@@ -6,6 +6,7 @@ knows about it besides its mechanics). :func:`load` turns what a user typed into
 
 from __future__ import annotations
 
+import difflib
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
@@ -34,8 +35,20 @@ FACTORY_OPTIONS: dict[str, tuple[str, ...]] = {"nlink": ("links", "passive")}
 def get(name: str, **options: object) -> ModelSpec:
     """The built-in model ``name``; ``options`` go to its factory (``nlink``: links, passive)."""
     if name not in BUILTINS:
+        if "/" in name or "\\" in name or Path(name).suffix:  # a path, not a name: say so, not "unknown model"
+            raise ModelError(
+                "no such model file",
+                field="model",
+                value=name,
+                hint="a model file is a .toml or .urdf file that exists; a built-in model is one of: "
+                + ", ".join(BUILTINS),
+            )
+        close = difflib.get_close_matches(name, list(BUILTINS), n=1, cutoff=0.6)
         raise ModelError(
-            "unknown built-in model", field="model", value=name, hint=f"choose one of: {', '.join(BUILTINS)}"
+            "unknown built-in model",
+            field="model",
+            value=name,
+            hint=(f"did you mean {close[0]}? " if close else "") + f"choose one of: {', '.join(BUILTINS)}",
         )
     accepted = FACTORY_OPTIONS.get(name, ())
     for key, value in options.items():

@@ -9,9 +9,11 @@ about why (closed-loop linearization, controllability, the behaviour of V, the l
 from __future__ import annotations
 
 import csv
+import difflib
 import json
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
+from enum import Enum
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -59,6 +61,47 @@ def builtin_scenarios() -> list[str]:
     )
 
 
+class ScenarioKind(Enum):
+    """What a scenario file judges."""
+
+    CLAIMS = "claims"  # a simulation and the claims measured on it (``underact simulate``)
+    CAMPAIGN = "campaign"  # a Monte Carlo campaign of the generated C (``underact campaign``)
+
+
+@dataclass(frozen=True)
+class ScenarioInfo:
+    """One built-in scenario as ``underact scenarios`` lists it."""
+
+    name: str
+    kind: ScenarioKind
+    model: str
+    controller: str  # its [controller] table's type ("" when it has none)
+    description: str
+    claims: int  # how many claims it makes
+
+    def command(self) -> str:
+        """The command that runs it."""
+        return f"underact {'simulate' if self.kind is ScenarioKind.CLAIMS else 'campaign'} {self.name}"
+
+
+def scenario_infos() -> list[ScenarioInfo]:
+    """Every built-in scenario, by name: what it runs and how (``underact scenarios``)."""
+    out = []
+    for name in builtin_scenarios():
+        data, _ = load_scenario(name)
+        out.append(
+            ScenarioInfo(
+                name,
+                ScenarioKind.CAMPAIGN if "campaign" in data else ScenarioKind.CLAIMS,
+                str(data.get("model", "")),
+                str((data.get("controller") or {}).get("type", "")),
+                str(data.get("description", "")),
+                len(data.get("claims") or ()),
+            )
+        )
+    return out
+
+
 def load_scenario(name: str) -> tuple[dict[str, Any], str]:
     """A built-in scenario by name or a TOML file by path -> (data, source)."""
     path = Path(name)
@@ -67,17 +110,29 @@ def load_scenario(name: str) -> tuple[dict[str, Any], str]:
         text = read_text(path, "scenario")
     else:
         if name not in builtin_scenarios():
+            close = difflib.get_close_matches(name, builtin_scenarios(), n=1, cutoff=0.6)
             raise ModelError(
                 "unknown scenario",
                 field="scenario",
                 value=name,
-                hint=f"built-in scenarios: {', '.join(builtin_scenarios())}",
+                hint=(f"did you mean {close[0]}? " if close else "")
+                + "`underact scenarios` lists the built-in ones; a scenario file ends in .toml",
             )
         source = f"scenario {name}"
         text = (
             resources.files("underact.verify.closedloop.scenarios").joinpath(f"{name}.toml").read_text(encoding="utf-8")
         )
     data = parse_toml(text, source, "scenario")
+    if "model" not in data and "extends" not in data and ("kind" in data or "joints" in data):
+        raise ModelError(
+            "this is a model file, not a scenario",
+            field="scenario",
+            value=name,
+            source=source,
+            hint="a scenario file names its model (model = \"path/to/model.toml\") and adds a [campaign] or "
+            "[[claims]] (docs/campaigns.md); `underact design MODEL --set-point NAME` writes one for a model file, "
+            "`underact simulate MODEL` simulates the model itself",
+        )
     return _extended(data, source), source
 
 

@@ -12,6 +12,7 @@ from underact.verify.commands import (
     design,
     firmware,
     generate,
+    scenarios,
     simulate,
     tune,
     validate,
@@ -20,6 +21,7 @@ from underact.verify.commands import (
 
 COMMANDS: tuple[ModuleType, ...] = (
     verify,
+    scenarios,
     simulate,
     campaign,
     tune,

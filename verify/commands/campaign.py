@@ -29,7 +29,7 @@ def register(sub: SubParsers) -> None:
             "Run a scenario's [campaign]: every sample perturbs the plant's parameters, the initial state, the sensor "
             "(noise, quantization, filtered velocities) and the timing (sample rate, delay) and runs the generated "
             "controller and plant in C. Samples run on a Dask LocalCluster (one worker per core) or on --scheduler. "
-            "Writes campaign.json (per sample and totals: success rate with a 95 %% Wilson interval), plots and "
+            "Writes campaign.json (per sample and totals: success rate with a 95 % Wilson interval), plots and "
             "report.html."
         ),
     )

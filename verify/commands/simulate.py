@@ -69,6 +69,7 @@ def run(args: argparse.Namespace) -> int:
             )
         run = run_scenario(args.scenario, out)
     else:
+        _refuse_an_unknown_name(args.scenario)
         model = require_closed_form(derive_args(args, args.scenario), "simulate (its plant is the closed form)")
         law = chosen_laws(model, args)[0] if (args.controller or args.set_point) else default_law(model)
         data = model_scenario(model, args.scenario, law, args.offset, args.t_final)
@@ -76,6 +77,24 @@ def run(args: argparse.Namespace) -> int:
     if run.files:
         print("wrote " + ", ".join(run.files))
     return 0 if all(v.converged for v in run.verdicts) else 1
+
+
+def _refuse_an_unknown_name(target: str) -> None:
+    """A name that is neither a built-in model, a built-in scenario nor a file: the nearest of either kind."""
+    import difflib
+
+    from underact.derive.models import BUILTINS, is_model_file
+    from underact.verify.closedloop.scenario import builtin_scenarios
+
+    if target in BUILTINS or is_model_file(target) or Path(target).suffix:
+        return  # a model (or a path: the loader says what is wrong with it)
+    names = [*BUILTINS, *builtin_scenarios()]
+    close = difflib.get_close_matches(target, names, n=1, cutoff=0.6)
+    raise UnderactError(
+        f"{target!r} is neither a built-in model nor a built-in scenario"
+        + (f": did you mean {close[0]}?" if close else "")
+        + " (`underact models` and `underact scenarios` list them; a file ends in .toml or .urdf)"
+    )
 
 
 def _is_scenario(target: str) -> bool:
