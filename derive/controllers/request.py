@@ -72,7 +72,12 @@ def requested_laws(model: Model, request: ControllerRequest) -> list[ControllerL
             values = parse_set_point(request.set_point, model)
             recipe = replace(recipe, point=tuple(values[str(q)] for q in model.coordinates))
     elif request.set_point is not None:
-        raise ModelError("this controller has no set point", field="--set-point", value=request.set_point)
+        raise ModelError(
+            f"controller {name} takes no set point (its design fixes where it balances)",
+            field="--set-point",
+            value=request.set_point,
+            hint="leave --set-point out, or choose a controller that takes one (lqr, avsc, avsc_bl)",
+        )
     if isinstance(recipe, EmitAVSC) and not model.passive:
         raise ModelError(
             "the AVSC needs a passive joint", field="--controller", value=name, hint="this model is fully actuated"
