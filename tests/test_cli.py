@@ -296,12 +296,14 @@ def test_no_help_text_shows_a_doubled_percent_sign() -> None:
         (["derive", "pendubt"], "did you mean pendubot?"),
         (["simulate", "paper-pendubt"], "did you mean paper-pendubot?"),
         (["campaign", "furuta-hybrid-campain"], "did you mean furuta-hybrid-campaign?"),
-        (["campaign", "tests/data/robots/arm3.toml"], "this is a model file, not a scenario"),
+        (["campaign", str(ROOT / "tests" / "data" / "robots" / "arm3.toml")], "this is a model file, not a scenario"),
         (["generate", "acrobot", "--set-point", "theta1=pi"], "controller hybrid takes no set point"),
     ],
 )
-def test_a_misspelt_flag_command_model_or_scenario_gets_the_nearest_name(args: list[str], said: str) -> None:
-    r = run(*args)
+def test_a_misspelt_flag_command_model_or_scenario_gets_the_nearest_name(
+    args: list[str], said: str, tmp_path: Path
+) -> None:
+    r = run(*args, cwd=tmp_path)  # not the repository: a command that wrote would write under tmp_path
     assert r.returncode == 2 and said in r.stderr and "Traceback" not in r.stderr, r.stderr
 
 
