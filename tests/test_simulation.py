@@ -127,6 +127,7 @@ def test_cli_simulate_writes_outputs(tmp_path) -> None:  # type: ignore[no-untyp
     out = tmp_path / "out"
     header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
     assert header[:6] == ["t", "theta1", "theta2", "theta1_dot", "theta2_dot", "u"]
+    assert len(set(header)) == len(header), header  # one column per name
     for name in ("delta1_hat", "sigma3_hat", "z", "xi", "V"):
         assert name in header
     verdicts = json.loads((out / "verdicts.json").read_text())

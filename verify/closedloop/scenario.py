@@ -652,7 +652,7 @@ def write_outputs(
         + (["u"] if tr.u.shape[1] == 1 else [f"u{i + 1}" for i in range(tr.u.shape[1])])
         + run.law.state_names
         + list(tr.outputs)
-        + (["mode"] if "swing_up" in data else [])
+        + (["supervisor_mode"] if "swing_up" in data else [])  # swing-up / balance (a law may have a "mode" state)
         + (["V"] if run.V is not None else [])
     )
     rows = [header]
