@@ -32,6 +32,8 @@ class Case:
     inputs: int
     zero_is_equilibrium: bool = True  # q = 0 is a stabilizable equilibrium (asked for where no set point is named)
     firmware: bool = False  # also through `underact firmware` (one model per structure: suite time)
+    offset: float = 0.02  # simulate's start off the set point [rad or m]; its claim's band is ±offset / 2
+    settles: bool = True  # the LQR brings the passive joints inside that band
 
     @property
     def args(self) -> list[str]:
@@ -52,7 +54,18 @@ CASES = [
     Case(CORPUS / "rotary_pendulum.urdf", "pivot", False, True, 1),  # URDF directly, no set point
     Case(CORPUS / "planar_urdf_arm.urdf", "wrist", False, True, 1),
     # spatial, two inputs, Coulomb, limits
-    Case(ROOT / "tests" / "data" / "robots" / "arm3.toml", None, True, True, 2, firmware=True),
+    # its LQR loses the arm from 0.015 off; from 0.001 off Coulomb friction holds the elbow 0.007 rad away: it
+    # never comes inside ±0.0005 (a band of 0.02 around a start inside it had passed with a settling time of 0 s)
+    Case(
+        ROOT / "tests" / "data" / "robots" / "arm3.toml",
+        None,
+        True,
+        True,
+        2,
+        firmware=True,
+        offset=0.001,
+        settles=False,
+    ),
 ]
 
 
@@ -106,12 +119,14 @@ def test_every_command(case: Case, tmp_path: Path) -> None:
 
     # the LQR at the model's set point, and the general AVSC with a boundary layer
     lqr = ["--controller", "lqr"] if case.lqr else ["--controller", "lqr", "--set-point", _rest_point(model)]
-    # from 0.001 off the set point: arm3's LQR has a small region of attraction (README)
-    r = run("simulate", *case.args, *lqr, "--t-final", "3", "--offset", "0.001", cache=cache)
+    # from case.offset off the set point (arm3's LQR has a small region of attraction, README)
+    r = run("simulate", *case.args, *lqr, "--t-final", "3", "--offset", str(case.offset), cache=cache)
     _clean(r)
     # at the named set point, or (none named) at q = 0 asked for on the command line
-    if case.lqr or case.zero_is_equilibrium:
+    if (case.lqr or case.zero_is_equilibrium) and case.settles:
         assert r.returncode == 0 and "[PASS]" in r.stdout, r.stdout[-2000:] + r.stderr
+    elif case.lqr or case.zero_is_equilibrium:  # held near the set point, outside the band: a finding, no divergence
+        assert r.returncode == 1 and "[FAIL]" in r.stdout and "DIVERGED" not in r.stdout, r.stdout[-2000:] + r.stderr
     else:  # q = 0 is no equilibrium: one clear error saying so
         assert r.returncode != 0 and "LQR needs an equilibrium" in r.stderr, r.stderr
     r = run("simulate", *case.args, "--controller", "avsc_bl", "--t-final", "1", cache=cache)

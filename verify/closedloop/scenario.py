@@ -129,7 +129,7 @@ def load_scenario(name: str) -> tuple[dict[str, Any], str]:
             field="scenario",
             value=name,
             source=source,
-            hint="a scenario file names its model (model = \"path/to/model.toml\") and adds a [campaign] or "
+            hint='a scenario file names its model (model = "path/to/model.toml") and adds a [campaign] or '
             "[[claims]] (docs/campaigns.md); `underact design MODEL --set-point NAME` writes one for a model file, "
             "`underact simulate MODEL` simulates the model itself",
         )
@@ -347,8 +347,11 @@ def model_scenario(
 ) -> dict[str, Any]:
     """The scenario ``underact simulate MODEL`` runs: ``law`` from its set point displaced by ``offset``
     (+ on the first coordinate, − on the others) [rad or m], judged on whether every passive
-    coordinate settles to the set point within ±0.02 by ``t_final``."""
+    coordinate settles to the set point within a band of ±min(0.02, offset / 2) by ``t_final``: the start lies
+    outside the band, so a pass says the law brought the coordinate in (a band of 0.02 around a start 0.01 off
+    passed with a settling time of 0 s)."""
     coords = [str(q) for q in model.coordinates]
+    band = min(0.02, abs(offset) / 2) if offset else 0.02
     point = dict(zip(coords, map(float, law.reference)))
     start = {q: v + (offset if i == 0 else -offset) for i, (q, v) in enumerate(point.items())}
     start.update({str(v): 0.0 for v in model.velocities})
@@ -362,11 +365,11 @@ def model_scenario(
         "set_point": point,
         "claims": [
             {
-                "text": f"{coords[i]} settles to its set point within {t_final:g} s",
+                "text": f"{coords[i]} settles to its set point (±{band:g}) within {t_final:g} s",
                 "kind": "settles",
                 "coordinate": coords[i],
                 "target": point[coords[i]],
-                "band": 0.02,
+                "band": band,
                 "within": t_final,
             }
             for i in model.passive

@@ -36,7 +36,12 @@ def register(sub: SubParsers) -> None:
     p.add_argument("--out", metavar="DIR", help="output folder")
     add_controller_arguments(p)
     p.add_argument(
-        "--offset", type=real(-10, 10), default=0.01, metavar="RAD", help="MODEL: start this far off the set point"
+        "--offset",
+        type=real(-10, 10),
+        default=0.01,
+        metavar="RAD",
+        help="MODEL: start this far off the set point (default 0.01); each passive joint's claim is to settle "
+        "inside ±min(0.02, OFFSET / 2) of it",
     )
     p.add_argument(
         "--t-final",
