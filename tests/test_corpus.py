@@ -125,8 +125,9 @@ def test_every_command(case: Case, tmp_path: Path) -> None:
     # at the named set point, or (none named) at q = 0 asked for on the command line
     if (case.lqr or case.zero_is_equilibrium) and case.settles:
         assert r.returncode == 0 and "[PASS]" in r.stdout, r.stdout[-2000:] + r.stderr
-    elif case.lqr or case.zero_is_equilibrium:  # held near the set point, outside the band: a finding, no divergence
-        assert r.returncode == 1 and "[FAIL]" in r.stdout and "DIVERGED" not in r.stdout, r.stdout[-2000:] + r.stderr
+    elif case.lqr or case.zero_is_equilibrium:  # held near the set point, outside the band: a finding (exit 0: the
+        # run converged; a claim that fails is not a failed command), and no divergence
+        assert r.returncode == 0 and "[FAIL]" in r.stdout and "DIVERGED" not in r.stdout, r.stdout[-2000:] + r.stderr
     else:  # q = 0 is no equilibrium: one clear error saying so
         assert r.returncode != 0 and "LQR needs an equilibrium" in r.stderr, r.stderr
     r = run("simulate", *case.args, "--controller", "avsc_bl", "--t-final", "1", cache=cache)
