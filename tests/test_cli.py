@@ -320,3 +320,17 @@ def test_the_scenarios_command_lists_every_built_in_scenario_with_the_command_th
         assert (row["claims"] > 0) is (row["kind"] == "claims"), row
     table = run("scenarios")
     assert table.returncode == 0 and all(name in table.stdout for name in builtin_scenarios())
+
+
+def test_every_flag_of_every_command_says_what_it_does() -> None:
+    from underact.verify.cli import build_parser
+
+    parser = build_parser()
+    subparsers = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    silent = [
+        (name, action.option_strings[0])
+        for name, sub in subparsers.choices.items()
+        for action in sub._actions
+        if action.option_strings and not action.help
+    ]
+    assert silent == []

@@ -58,8 +58,8 @@ def register(sub: SubParsers) -> None:
     add_lock_argument(p)
     p.add_argument("--near", metavar="Q", help="pipeline: the pose `setpoint --near` starts from (default: zero)")
     p.add_argument("--iters", type=integer(1000, 100_000_000), default=200_000, help="dynamics: calls per measurement")
-    p.add_argument("--min-links", type=LINKS, default=2)
-    p.add_argument("--max-links", type=LINKS, default=10)
+    p.add_argument("--min-links", type=LINKS, default=2, help="derive: the smallest planar chain (default 2)")
+    p.add_argument("--max-links", type=LINKS, default=10, help="derive: the largest planar chain (default 10)")
     p.add_argument(
         "--cap", type=real(0, 86400, open_low=True), default=120.0, help="time cap per sympy.physics.mechanics run [s]"
     )

@@ -61,9 +61,9 @@ def register(sub: SubParsers) -> None:
         type=integer(1, 256),
         help="processes the models and scenarios are spread over (default: one per core)",
     )
-    p.add_argument("--skip-verify", action="store_true")
-    p.add_argument("--skip-codegen", action="store_true")
-    p.add_argument("--skip-simulate", action="store_true")
+    p.add_argument("--skip-verify", action="store_true", help="leave out the property checks")
+    p.add_argument("--skip-codegen", action="store_true", help="leave out generate + validate")
+    p.add_argument("--skip-simulate", action="store_true", help="leave out the scenarios")
     p.set_defaults(func=run)
 
 

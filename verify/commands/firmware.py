@@ -29,16 +29,23 @@ def register(sub: SubParsers) -> None:
     )
     add_model_arguments(p)
     add_controller_arguments(p)
-    p.add_argument("--precision", choices=["float", "double", "both"], default="float")
-    p.add_argument("--board", default="mps2-an386", choices=["mps2-an386"])
+    p.add_argument(
+        "--precision",
+        choices=["float", "double", "both"],
+        default="float",
+        help="the image's arithmetic: float (the M4F's FPU; default), double (software routines) or both",
+    )
+    p.add_argument(
+        "--board", default="mps2-an386", choices=["mps2-an386"], help="the QEMU machine the image runs on (Cortex-M4F)"
+    )
     p.add_argument(
         "--loop-offset",
         type=real(-10, 10),
         metavar="RAD",
         help="start the 2 s closed loop this far from the set point (default 0.05; an AVSC: from rest)",
     )
-    p.add_argument("--out", required=True, metavar="DIR")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--out", required=True, metavar="DIR", help="results folder: the sources, the image and report.json")
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.set_defaults(func=run)
 
 

@@ -41,15 +41,20 @@ def register(sub: SubParsers) -> None:
         metavar="DIR",
         help="judge this generated folder's C (nothing is written into it) instead of generating afresh",
     )
-    p.add_argument("--precision", choices=["double", "float", "both"], default="both")
+    p.add_argument(
+        "--precision",
+        choices=["double", "float", "both"],
+        default="both",
+        help="which build of the C to judge (default both)",
+    )
     p.add_argument(
         "--samples",
         type=SAMPLES,
         help="seeded states per function (default: 100 000 for n ≤ 2, fewer as n³ grows: 6 944 for six joints, "
         "4 373 for seven; at least 2 000)",
     )
-    p.add_argument("--seed", type=SEED, default=0)
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--seed", type=SEED, default=0, help="seed of the sampled inputs (default 0)")
+    p.add_argument("--json", action="store_true", help="print the reports as JSON")
     p.set_defaults(func=run)
 
 

@@ -63,7 +63,7 @@ def register(sub: SubParsers) -> None:
         ),
     )
     p.add_argument("--samples", type=SAMPLES, default=100_000, help="random states used to try to break the bounds")
-    p.add_argument("--seed", type=SEED, default=0)
+    p.add_argument("--seed", type=SEED, default=0, help="seed of the random states the bounds are tried on (default 0)")
     p.add_argument("--only", help="comma-separated check names to run")
     p.set_defaults(func=run)
 
