@@ -189,3 +189,11 @@ def test_both_pinocchio_programs_read_the_one_chain_format(template: str) -> Non
     text = template_environment().get_template(template).render(preamble=Verbatim("// test"))
     assert text.count("bool read_chain(") == 1 and "read_chain(argv[1], model)" in text
     assert "{{" not in text and "{%" not in text
+
+
+def test_the_command_line_offers_exactly_the_baselines_the_benchmark_knows() -> None:
+    """The parser lists them without importing the benchmark (which imports the code generator)."""
+    from underact.verify.commands.bench import AGAINST
+    from underact.verify.dynamics_bench import Against
+
+    assert tuple(a.value for a in Against) == AGAINST

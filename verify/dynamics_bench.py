@@ -320,9 +320,7 @@ def time_peer(model: Model, work: Path, traced: dict[str, TracedKernel], states:
         ("id", "pin_rnea", ["q", "v", "w"], n),
         ("h", "pin_crba", ["q"], n * n),
     ):
-        k = traced[function]
-        sizes = {"sz_arg": k.sz_arg, "sz_res": k.sz_res, "sz_iw": k.sz_iw, "sz_w": k.sz_w}
-        kernels.append({"name": name, "function": function, "args": args, "n_out": n_out, **sizes})
+        kernels.append({"name": name, "function": function, "args": args, "n_out": n_out, **traced[function].sizes()})
     binary, _ = timing_program(model, work, "pin", kernels, f"Pinocchio's traced dynamics of {model.name}")
     command = [str(binary), str(states), str(iters)]
     out = _run(command)

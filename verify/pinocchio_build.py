@@ -134,6 +134,10 @@ class TracedKernel:
     sz_iw: int
     sz_w: int
 
+    def sizes(self) -> dict[str, int]:
+        """Its work sizes as the timing harness takes them (``sz_arg``, ``sz_res``, ``sz_iw``, ``sz_w``)."""
+        return {"sz_arg": self.sz_arg, "sz_res": self.sz_res, "sz_iw": self.sz_iw, "sz_w": self.sz_w}
+
 
 def trace_pinocchio(tracer: Path, chain: Path, out: Path) -> dict[str, TracedKernel]:
     """Run the tracer on ``chain``: writes ``out/pin_bench_kernels.c`` and ``.h``; returns its kernels by

@@ -206,10 +206,11 @@ def times_reciprocal(z: ca.SX, r: ca.SX) -> ca.SX:
     """z · r elementwise (z any shape, r = 1 / d a scalar), kept a multiplication.
 
     CasADi's on-the-fly simplification rewrites z · (1/d) into z / d (``SXElem::binary``: OP_MUL with an OP_INV
-    operand), so a reciprocal formed once as ``1 / d`` becomes a division at every use again (ABA: 19 divisions
-    at n = 8 instead of 8; a division costs 4–20 multiplications, 14 cycles on a Cortex-M4F). Here each product
-    is formed without that rewrite; a zero or unit entry of z still folds. Keep the result through
-    :func:`shared`, which does not re-simplify."""
+    operand), so a reciprocal formed once as ``1 / d`` becomes a division at every use again (an LDLᵀ solve of a
+    dense n × n H: n(n+1)/2 divisions instead of n; a division costs 4–20 multiplications, 14 cycles on a
+    Cortex-M4F). Here each product is formed without that rewrite; a zero or unit entry of z still folds, and so
+    does d · (1/d), the one cancellation z / d would have had. Keep the result through :func:`shared`, which does
+    not re-simplify."""
     if r.is_constant() or not r.is_op(ca.OP_INV):  # a number (folds) or no reciprocal node: nothing to keep
         return z * r
     out = ca.SX(z.shape[0], z.shape[1])
@@ -221,7 +222,7 @@ def times_reciprocal(z: ca.SX, r: ca.SX) -> ca.SX:
             if e.is_one():
                 out[i, j] = r
                 continue
-            if ca.is_equal(e, r.dep(0), 1):  # d · (1/d): the cancellation z / d has (ABA: Ia S = 0 exactly)
+            if ca.is_equal(e, r.dep(0), 1):  # d · (1/d) = 1, as d / d would simplify
                 out[i, j] = 1
                 continue
             with _Unsimplified():
