@@ -316,6 +316,13 @@ def try_to_break(
         rhs = np.broadcast_to(np.asarray(f_rhs(*cols[s0 : s0 + len(state)]), float), (X.shape[0],))
         return np.linalg.norm(W, axis=1) / np.maximum(rhs, 1e-300)
 
+    def ratio_at(x: np.ndarray) -> float:
+        # one state: the same functions on Python floats (NumPy's per-call cost on length-1 arrays is 20× the work)
+        cols = x.tolist()
+        w = math.sqrt(sum(float(r) ** 2 for r in f_rows(*cols)))
+        s0 = len(angles)
+        return w / max(float(f_rhs(*cols[s0 : s0 + len(state)])), 1e-300)
+
     X = draw(samples)
     r = ratio(X)
     starts = np.argsort(r)[::-1][:4]
@@ -334,13 +341,13 @@ def try_to_break(
         base = X[idx]
         z0 = base.copy()
         res = scipy.optimize.minimize(
-            lambda z, base=base: -float(ratio(embed(z, base)[None, :])[0]),
+            lambda z, base=base: -ratio_at(embed(z, base)),
             z0,
             method="Nelder-Mead",
             options={"maxiter": 600, "xatol": 1e-10, "fatol": 1e-12},
         )
         x = embed(res.x, base)
-        val = float(ratio(x[None, :])[0])
+        val = ratio_at(x)
         if val > worst:
             worst, wx = val, x
     names = [str(v) for v in vars_]
