@@ -14,7 +14,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from underact.derive.cache import load_model, write_atomic
-from underact.derive.cliargs import LINKS, real
+from underact.derive.cliargs import LINKS, examples, real
 from underact.derive.errors import ModelError
 from underact.derive.model import Model, RecursiveModel
 from underact.derive.models import BUILTINS, load, summary
@@ -227,11 +227,21 @@ def cmd_setpoint(args: argparse.Namespace) -> int:
 
 def add_commands(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Register ``models`` and ``derive`` on a subcommand parser."""
-    p = sub.add_parser("models", help="list the built-in models", description="List the built-in models.")
+    p = sub.add_parser(
+        "models",
+        epilog=examples("underact models"),
+        help="list the built-in models",
+        description="List the built-in models.",
+    )
     p.set_defaults(func=cmd_models)
 
     p = sub.add_parser(
         "derive",
+        epilog=examples(
+            "underact derive pendubot",
+            "underact derive my_robot.toml --json",
+            "underact derive arm.urdf --passive elbow --latex arm.tex",
+        ),
         help="derive a model's equations of motion",
         description="Derive H, C, G, B, friction and the regressor of a built-in model or a TOML model file.",
     )
@@ -242,6 +252,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-
 
     p = sub.add_parser(
         "setpoint",
+        epilog=examples(
+            "underact setpoint pendubot-vertical",
+            "underact setpoint arm.urdf --passive elbow --near shoulder=pi,elbow=0 --json",
+        ),
         help="the admissible set point (g2(q) = 0) next to a wanted pose",
         description="Solve g2(q) = 0 (gravity on the passive joints) next to a pose: the set point a balance "
         "controller can hold there, its holding torque, and the --set-point text the other commands take.",

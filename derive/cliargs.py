@@ -67,9 +67,24 @@ def LINK_LIST(text: str) -> list[int]:
     return [LINKS(part.strip()) for part in text.split(",")]
 
 
+def examples(*commands: str) -> str:
+    """A command's ``epilog``: the example command lines, one per line, as ``--help`` prints them after the
+    options (:class:`Parser` keeps their lines; argparse would run them together)."""
+    return "examples:\n" + "\n".join(f"  {c}" for c in commands)
+
+
 class Parser(argparse.ArgumentParser):
     """argparse with underact's error line: ``underact: error: …`` and the command's usage, exit 2; an unknown
-    flag or command gets the nearest known one suggested (``--pasive``: did you mean --passive?)."""
+    flag or command gets the nearest known one suggested (``--pasive``: did you mean --passive?); the epilog
+    (:func:`examples`) printed line by line."""
+
+    def format_help(self) -> str:
+        epilog, self.epilog = self.epilog, None
+        try:
+            text = super().format_help()
+        finally:
+            self.epilog = epilog
+        return text + (f"\n{epilog}\n" if epilog else "")
 
     def parse_args(  # type: ignore[override]
         self, args: Sequence[str] | None = None, namespace: argparse.Namespace | None = None

@@ -334,3 +334,21 @@ def test_every_flag_of_every_command_says_what_it_does() -> None:
         if action.option_strings and not action.help
     ]
     assert silent == []
+
+
+def test_every_command_shows_examples_that_parse() -> None:
+    """Each subcommand's --help ends with examples of itself, and each example is a valid command line."""
+    import shlex
+
+    from underact.verify.cli import build_parser
+
+    parser = build_parser()
+    subparsers = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for name, sub in subparsers.choices.items():
+        text = sub.format_help()
+        assert "\nexamples:\n" in text, name
+        lines = [ln.strip() for ln in text.split("\nexamples:\n", 1)[1].splitlines() if ln.strip()]
+        assert lines and all(ln.startswith(f"underact {name}") for ln in lines), (name, lines)
+        for line in lines:
+            args = parser.parse_args(shlex.split(line)[1:])  # a bad example exits 2 here, failing the test
+            assert args.command == name, line

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from underact.derive.cli import add_lock_argument, parse_lock
-from underact.derive.cliargs import LINK_LIST, LINKS, integer, real
+from underact.derive.cliargs import LINK_LIST, LINKS, examples, integer, real
 from underact.derive.errors import UnderactError
 from underact.verify.commands.common import SubParsers
 
@@ -17,6 +17,11 @@ def register(sub: SubParsers) -> None:
     """Add ``underact bench`` and its options to the command line."""
     p = sub.add_parser(
         "bench",
+        epilog=examples(
+            "underact bench dynamics --against pinocchio-casadi",
+            "underact bench pipeline --model arm.urdf --passive elbow",
+            "underact bench derive --max-links 6",
+        ),
         help="run a benchmark and print its figures",
         description="Benchmarks printing figures measured side by side.",
     )

@@ -6,7 +6,7 @@ import argparse
 from typing import TYPE_CHECKING
 
 from underact.derive.cli import table
-from underact.derive.cliargs import SAMPLES, integer
+from underact.derive.cliargs import SAMPLES, examples, integer
 from underact.derive.progress import TerminalProgress
 from underact.verify.commands.common import SubParsers
 from underact.verify.pipeline import (
@@ -27,6 +27,7 @@ def register(sub: SubParsers) -> None:
     """Add ``underact build`` and its options to the command line."""
     p = sub.add_parser(
         "build",
+        epilog=examples("underact build", "underact build --full --workers 2"),
         help="run the main job over every built-in model",
         description=(
             "derive → verify → generate → validate → simulate for every built-in model and every built-in scenario "

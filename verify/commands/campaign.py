@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from underact.derive.cliargs import integer, real
+from underact.derive.cliargs import examples, integer, real
 from underact.derive.errors import CampaignStopped, ModelError
 from underact.verify.campaign.address import CONNECT_TIMEOUT
 from underact.verify.commands.common import SCHEDULER_HELP, SubParsers, scheduler_argument
@@ -24,6 +24,11 @@ def register(sub: SubParsers) -> None:
     """Add ``underact campaign`` and its options to the command line."""
     p = sub.add_parser(
         "campaign",
+        epilog=examples(
+            "underact campaign furuta-hybrid-campaign --samples 200 --out furuta_campaign",
+            "underact campaign my_rig.toml --samples 1000 --scheduler tcp://127.0.0.1:8786",
+            "underact campaign furuta-hybrid-campaign --margins --margin-samples 200",
+        ),
         help="judge a controller over a Monte Carlo campaign of the generated C closed loop (Dask)",
         description=(
             "Run a scenario's [campaign]: every sample perturbs the plant's parameters, the initial state, the sensor "

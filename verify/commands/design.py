@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from underact.derive.cli import add_model_options, derive_args
-from underact.derive.cliargs import integer, real
+from underact.derive.cliargs import examples, integer, real
 from underact.derive.errors import ModelError
 from underact.verify.commands.common import SubParsers
 
@@ -17,6 +17,10 @@ def register(sub: SubParsers) -> None:
     """Add ``underact design`` and its options to the command line."""
     p = sub.add_parser(
         "design",
+        epilog=examples(
+            "underact design my_robot.toml --set-point upright --u-max 0.5 --out my_design",
+            "underact design acrobot.urdf --passive shoulder --set-point shoulder=pi,elbow=0 --rig my_rig.toml",
+        ),
         help="design, tune and accept a controller for a model's set point, and write its C",
         description=(
             "Decide whether the set point can be held (controllability, holding torque), choose the family (the "

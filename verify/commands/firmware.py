@@ -10,7 +10,7 @@ from underact.derive.cli import (
     add_model_arguments,
     derive_args,
 )
-from underact.derive.cliargs import real
+from underact.derive.cliargs import examples, real
 from underact.derive.progress import TerminalProgress
 from underact.verify.commands.common import SubParsers, add_controller_arguments, chosen_laws
 
@@ -19,6 +19,10 @@ def register(sub: SubParsers) -> None:
     """Add ``underact firmware`` and its options to the command line."""
     p = sub.add_parser(
         "firmware",
+        epilog=examples(
+            "underact firmware pendubot-vertical --controller lqr --set-point upright --out pendubot_fw",
+            "underact firmware my_robot.toml --precision both --out my_robot_fw",
+        ),
         help="cross-compile the controller for Cortex-M4F and run it under QEMU",
         description=(
             "Cross-compile the generated controller and dynamics with arm-none-eabi-gcc (Cortex-M4F, hard float), run "

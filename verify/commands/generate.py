@@ -10,6 +10,7 @@ from underact.derive.cli import (
     add_model_options,
     derive_args,
 )
+from underact.derive.cliargs import examples
 from underact.derive.errors import UnderactError
 from underact.derive.models import BUILTINS
 from underact.derive.progress import TerminalProgress
@@ -20,6 +21,11 @@ def register(sub: SubParsers) -> None:
     """Add ``underact generate`` and its options to the command line."""
     p = sub.add_parser(
         "generate",
+        epilog=examples(
+            "underact generate pendubot-vertical --controller lqr --set-point upright --out pendubot_c",
+            "underact generate my_robot.toml --precision float --out my_robot_c",
+            "underact generate --all --out generated",
+        ),
         help="generate C (CasADi kernels + firmware API) for a model",
         description=(
             "Generate C for a model's dynamics and controllers: CasADi kernels, a firmware API (state struct, init, "

@@ -6,6 +6,7 @@ import argparse
 import json
 
 from underact.derive.cli import table
+from underact.derive.cliargs import examples
 from underact.verify.commands.common import SubParsers
 
 
@@ -13,6 +14,7 @@ def register(sub: SubParsers) -> None:
     """Add ``underact scenarios`` to the command line."""
     p = sub.add_parser(
         "scenarios",
+        epilog=examples("underact scenarios", "underact scenarios --json"),
         help="list the built-in scenarios (simulations with claims, and campaigns)",
         description=(
             "List the built-in scenarios: the paper's figures and the swing-up (simulations whose claims "

@@ -9,7 +9,7 @@ from underact.derive.cli import (
     add_model_options,
     derive_args,
 )
-from underact.derive.cliargs import integer, real
+from underact.derive.cliargs import examples, integer, real
 from underact.derive.errors import UnderactError
 from underact.derive.model import require_closed_form
 from underact.verify.closedloop.schema import MAX_T_FINAL
@@ -20,6 +20,11 @@ def register(sub: SubParsers) -> None:
     """Add ``underact simulate`` and its options to the command line."""
     p = sub.add_parser(
         "simulate",
+        epilog=examples(
+            "underact simulate paper-furuta --out furuta_run",
+            "underact simulate pendubot-vertical --controller lqr --set-point upright --offset 0.05 --out pv_run",
+            "underact simulate furuta-hybrid-campaign --sample 17 --out replay_17",
+        ),
         help="run a closed-loop scenario and judge the paper's claims",
         description=(
             "Simulate a scenario (built-in: paper-pendubot, paper-furuta, furuta-swingup-lqr; or a TOML file) to "

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from underact.derive.cliargs import integer
+from underact.derive.cliargs import examples, integer
 from underact.verify.commands.common import SCHEDULER_HELP, SubParsers, report_source, scheduler_argument
 
 
@@ -13,6 +13,10 @@ def register(sub: SubParsers) -> None:
     """Add ``underact tune`` and its options to the command line."""
     p = sub.add_parser(
         "tune",
+        epilog=examples(
+            "underact tune pendubot-vertical-hybrid-campaign --candidates 24 --samples 100 --out pv-tuned.toml",
+            "underact tune pv-tuned.toml",
+        ),
         help="choose a hybrid controller's swing-up and catch settings by campaigns",
         description=(
             "Search a hybrid scenario's swing-up gains (k_energy, kp, kd), energy offset, catch factor and "

@@ -12,7 +12,7 @@ from underact.derive.cli import (
     derive_args,
     table,
 )
-from underact.derive.cliargs import SAMPLES, SEED
+from underact.derive.cliargs import SAMPLES, SEED, examples
 from underact.derive.errors import UnderactError
 from underact.derive.progress import TerminalProgress
 from underact.verify.commands.common import SubParsers, add_controller_arguments, chosen_laws
@@ -25,6 +25,11 @@ def register(sub: SubParsers) -> None:
     """Add ``underact validate`` and its options to the command line."""
     p = sub.add_parser(
         "validate",
+        epilog=examples(
+            "underact validate furuta --precision both",
+            "underact validate --folder pendubot_c",
+            "underact validate my_robot.toml --samples 2000",
+        ),
         help="compile the generated C and compare it with the independent numpy reference",
         description=(
             "Generate, compile with gcc -std=c99 -Wall -Wextra -Werror -pedantic (float: + -Wdouble-promotion "

@@ -11,7 +11,7 @@ from underact.derive.cli import (
     derive_args,
     table,
 )
-from underact.derive.cliargs import SAMPLES, SEED, real
+from underact.derive.cliargs import SAMPLES, SEED, examples, real
 from underact.derive.model import require_closed_form
 from underact.derive.progress import TerminalProgress
 from underact.verify.commands.common import SubParsers
@@ -21,6 +21,11 @@ def register(sub: SubParsers) -> None:
     """Add ``underact verify`` and its options to the command line."""
     p = sub.add_parser(
         "verify",
+        epilog=examples(
+            "underact verify furuta",
+            "underact verify my_robot.toml --set-point upright --json",
+            "underact verify arm.urdf --passive elbow --only skew_symmetry,energy_balance",
+        ),
         help="certify the properties control proofs assume",
         description=(
             "Check symmetry and positive definiteness of H (with certified eigenvalue bounds), skew-symmetry of H' − "
