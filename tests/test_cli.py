@@ -298,6 +298,7 @@ def test_no_help_text_shows_a_doubled_percent_sign() -> None:
         (["campaign", "furuta-hybrid-campain"], "did you mean furuta-hybrid-campaign?"),
         (["campaign", str(ROOT / "tests" / "data" / "robots" / "arm3.toml")], "this is a model file, not a scenario"),
         (["generate", "acrobot", "--set-point", "theta1=pi"], "controller hybrid takes no set point"),
+        (["verify", "pendubot-vertical", "--set-point", "uprite"], "did you mean 'upright'?"),
     ],
 )
 def test_a_misspelt_flag_command_model_or_scenario_gets_the_nearest_name(
@@ -352,3 +353,10 @@ def test_every_command_shows_examples_that_parse() -> None:
         for line in lines:
             args = parser.parse_args(shlex.split(line)[1:])  # a bad example exits 2 here, failing the test
             assert args.command == name, line
+
+
+def test_verify_takes_a_named_set_point_as_every_command_does(tmp_path: Path) -> None:
+    r = run("verify", "pendubot-vertical", "--set-point", "upright", "--only", "set_point", "--json", cache=tmp_path)
+    assert r.returncode == 0, r.stderr
+    (check,) = json.loads(r.stdout)["checks"]
+    assert check["status"] == "pass" and "upright" in check["detail"], check

@@ -7,6 +7,7 @@ profile decides (:meth:`~underact.derive.profile.ModelProfile.controllers`).
 
 from __future__ import annotations
 
+import difflib
 import json
 import math
 import re
@@ -199,11 +200,24 @@ def _table_laws(model: Model, request: ControllerRequest) -> list[ControllerLaw]
 
 
 def parse_set_point(text: str, model: Model, option: str = "--set-point") -> dict[str, float]:
-    """'theta1=0.785398,theta2=pi/2-0.3' -> dict; every coordinate must be given (numbers or number expressions).
+    """'theta1=0.785398,theta2=pi/2-0.3' -> dict; every coordinate must be given (numbers or number expressions);
+    or the name of one of the model's set points ('upright') -> its values.
 
     option: the command-line option the text came from, named in errors."""
     out: dict[str, float] = {}
     names = [str(q) for q in model.coordinates]
+    if "=" not in text:
+        if text.strip() in model.set_points:
+            return {str(q): float(model.set_points[text.strip()][str(q)]) for q in model.coordinates}
+        near = difflib.get_close_matches(text.strip(), list(model.set_points), n=1)
+        named = f"its named set points: {', '.join(model.set_points)}; or " if model.set_points else ""
+        named = (f"did you mean {near[0]!r}? " if near else "") + named
+        raise ModelError(
+            f"neither a named set point of model {model.name} nor name=value pairs",
+            field=option,
+            value=text,
+            hint=f"{named}every coordinate's value, e.g. {','.join(f'{n}=0' for n in names)}",
+        )
     for part in text.split(","):
         if "=" not in part:
             raise ModelError(

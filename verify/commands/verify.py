@@ -43,8 +43,9 @@ def register(sub: SubParsers) -> None:
     )
     p.add_argument(
         "--set-point",
-        metavar="Q=V,…",
-        help="a set point to check, e.g. theta1=0.785398,theta2=0 (default: the model's named set points)",
+        metavar="NAME|Q=V,…",
+        help="a set point to check: one of the model's named set points (upright), or every coordinate's value, "
+        "e.g. theta1=0.785398,theta2=0 (default: the model's named set points)",
     )
     p.add_argument(
         "--k1",
@@ -83,7 +84,8 @@ def run(args: argparse.Namespace) -> int:
     model = derive_args(args)
     ctx = Context(model, k1=args.k1, k2=args.k2, parameter_box=args.param_box, samples=args.samples, seed=args.seed)
     if args.set_point:
-        ctx.set_points = {"given": parse_set_point(args.set_point, model)}
+        name = args.set_point.strip() if args.set_point.strip() in model.set_points else "given"
+        ctx.set_points = {name: parse_set_point(args.set_point, model)}
         ctx.explicit_set_point = True
     if args.coriolis:
         ctx.coriolis = load_coriolis(args.coriolis, require_closed_form(model, "--coriolis"))
