@@ -30,6 +30,8 @@ def parse_passive(text: str | None) -> list[str] | None:
     """``--passive 2,3`` -> ["2", "3"] (nlink: joint numbers; a URDF: joint names)."""
     if text is None:
         return None
+    if text.strip().lower() == "none":  # said explicitly: no passive joint (a fully actuated URDF)
+        return []
     return [x.strip() for x in text.split(",") if x.strip()]
 
 
@@ -156,7 +158,8 @@ def add_model_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--links", type=LINKS, help="nlink: number of links (2…10)")
     p.add_argument(
         "--passive",
-        help="passive joints: nlink: numbers, e.g. 2,3 (default: the last); a URDF file: joint names, e.g. elbow",
+        help="passive joints: nlink: numbers, e.g. 2,3 (default: the last); a URDF file (required): joint names, "
+        "e.g. elbow, or none for a fully actuated arm",
     )
     add_lock_argument(p)
     add_parameter_set_argument(p)

@@ -299,6 +299,11 @@ def test_no_help_text_shows_a_doubled_percent_sign() -> None:
         (["campaign", str(ROOT / "tests" / "data" / "robots" / "arm3.toml")], "this is a model file, not a scenario"),
         (["generate", "acrobot", "--set-point", "theta1=pi"], "controller hybrid takes no set point"),
         (["verify", "pendubot-vertical", "--set-point", "uprite"], "did you mean 'upright'?"),
+        (
+            ["verify", str(ROOT / "tests" / "data" / "corpus" / "rotary_pendulum.urdf")],
+            "--passive: a URDF does not say which joints have no actuator (fix: name them: --passive JOINT[,JOINT…] "
+            "(its moving joints: motor, pivot); --passive none for a fully actuated arm)",
+        ),
     ],
 )
 def test_a_misspelt_flag_command_model_or_scenario_gets_the_nearest_name(

@@ -38,7 +38,11 @@ def _small_models() -> list[str]:
 
 @pytest.mark.parametrize("source", [*BUILTINS, "nlink10", *_small_models()])
 def test_the_built_ins_and_the_corpus_are_far_below_the_limit(source: str) -> None:
-    spec = get("nlink", links=10) if source == "nlink10" else (get(source) if source in BUILTINS else load(source))
+    spec = (
+        get("nlink", links=10)
+        if source == "nlink10"
+        else (get(source) if source in BUILTINS else load(source, passive=[] if source.endswith(".urdf") else None))
+    )
     res = resolve(spec)
     if res.kind != "chain":
         pytest.skip("an energy model's closed form is the user's own")

@@ -37,7 +37,7 @@ CHAINS = {
     "arm3.toml": lambda: load(str(ROOT / "tests" / "data" / "robots" / "arm3.toml")),
     "cart_pendulum.toml": lambda: load(str(CORPUS / "cart_pendulum.toml")),  # a prismatic joint
     "telescope.toml": lambda: load(str(CORPUS / "telescope.toml")),
-    "rotary_pendulum.urdf": lambda: load(str(CORPUS / "rotary_pendulum.urdf")),  # spatial axes
+    "rotary_pendulum.urdf": lambda: load(str(CORPUS / "rotary_pendulum.urdf"), passive=["pivot"]),  # spatial axes
 }
 
 
@@ -243,7 +243,7 @@ def test_the_structural_bounds_enclose_every_sampled_eigenvalue(
 ) -> None:
     from underact.verify.properties.definiteness import structural_bounds
 
-    rec = recursive_model(load(str(ROOT / "tests" / "data" / "robots" / "public" / path), None, None, lock))
+    rec = recursive_model(load(str(ROOT / "tests" / "data" / "robots" / "public" / path), None, [], lock))  # H: no B
     H = _functions(rec)["mass_matrix"]
     bounds = structural_bounds(rec, lambda q: np.array(H(q), float))
     assert (bounds is not None) is certified

@@ -94,6 +94,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("underact: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader went away (`underact derive … | head`): nothing left to say to it
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except (MemoryError, RecursionError) as err:
         if args.debug:
             traceback.print_exc()

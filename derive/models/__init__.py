@@ -103,7 +103,17 @@ def load(
         if source.endswith(".urdf"):
             from underact.derive.urdf_model import load_urdf
 
-            return load_urdf(source, passive=list(passive or ()), lock=lock)
+            spec = load_urdf(source, passive=list(passive or ()), lock=lock)
+            if passive is None:  # a URDF says nothing of which joints have motors: never guess "all of them"
+                joints = ", ".join(j.name for j in spec.joints)
+                raise ModelError(
+                    "a URDF does not say which joints have no actuator",
+                    source=source,
+                    field="--passive",
+                    hint=f"name them: --passive JOINT[,JOINT…] (its moving joints: {joints}); "
+                    "--passive none for a fully actuated arm",
+                )
+            return spec
         if passive is not None:
             raise ModelError(
                 "--passive applies to nlink and URDF files",
