@@ -13,7 +13,7 @@ import numpy as np
 from underact.derive.cache import write_atomic, write_atomic_chunks
 from underact.derive.outdir import results_folder
 from underact.verify.campaign.loop import SampleTrace, errors
-from underact.verify.campaign.run import CampaignResult
+from underact.verify.campaign.run import CampaignResult, percentiles_text
 
 FAILED_ROWS = 200  # failed samples listed in report.html (all are in campaign.json)
 PLOTTED = 20_000  # samples drawn in the success-by-parameter plot at most (an even subset beyond)
@@ -155,7 +155,7 @@ def _html(data: dict[str, Any], images: list[str], result: CampaignResult) -> st
         f"<p>model {esc(data['model'])}, controller {esc(data['controller'])} ({esc(data['design'])}).</p>"
         f"<p><b>success {t['successes']} / {t['samples']} = {100 * t['success_rate']:.1f} %</b> "
         f"(95 % Wilson interval {100 * low:.1f}–{100 * high:.1f} %); diverged {t['diverged']}; "
-        f"settle-time percentiles {esc(json.dumps(t['settle_time_percentiles_s']))}; "
+        f"settle-time percentiles {esc(percentiles_text(t['settle_time_percentiles_s']))}; "
         f"{t['seconds']:.1f} s on {t['workers']} workers ({esc(t['scheduler'])}).</p>"
         f"{imgs}{_margins_html(data)}<h2>failed samples</h2><p>replay one: <code>{esc(data['replay'])}</code></p>"
         '<table border="1"><tr><th>sample</th><th>success</th><th>settle [s]</th><th>peak |u|</th>'

@@ -58,6 +58,14 @@ def wilson(successes: int, total: int, z: float = WILSON_Z) -> tuple[float, floa
     return (max(0.0, centre - half), min(1.0, centre + half))
 
 
+def percentiles_text(percentiles: dict[str, float] | None) -> str:
+    """``totals()["settle_time_percentiles_s"]`` as a reader wants it: 'p5 1.02 s, p50 1.61 s, p95 2.30 s'
+    (milliseconds at most: the sample period), or 'none settled'."""
+    if not percentiles:
+        return "none settled"
+    return ", ".join(f"{k} {v:.3g} s" for k, v in percentiles.items())
+
+
 @dataclass
 class CampaignResult:
     """All samples' outcomes (by index, :class:`Outcomes`: in columns) and the campaign's totals."""

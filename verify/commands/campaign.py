@@ -72,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
     from underact.derive.outdir import results_folder
     from underact.verify.campaign.loop import build_library, c_sample
     from underact.verify.campaign.report import write_report
-    from underact.verify.campaign.run import run_campaign
+    from underact.verify.campaign.run import percentiles_text, run_campaign
     from underact.verify.campaign.spec import campaign_setup, draw
 
     setup = campaign_setup(args.scenario, args.samples)
@@ -109,7 +109,8 @@ def run(args: argparse.Namespace) -> int:
     print(
         f"campaign {setup.name}: {t['successes']}/{t['samples']} succeeded = {100 * t['success_rate']:.1f} % "
         f"(95 % Wilson {100 * low:.1f}–{100 * high:.1f} %), diverged {t['diverged']}, settle-time percentiles "
-        f"{t['settle_time_percentiles_s']}, {t['seconds']:.1f} s on {t['workers']} workers ({t['scheduler']})"
+        f"{percentiles_text(t['settle_time_percentiles_s'])}, {t['seconds']:.1f} s on {t['workers']} workers "
+        f"({t['scheduler']})"
     )
     print(f"worst sample {worst.index}: replay with underact simulate {args.scenario} --sample {worst.index}")
     ran = t["samples"] - result.resumed
