@@ -217,5 +217,6 @@ def test_rig_tables_are_checked(tmp_path: Path) -> None:
 def test_settle_time_percentiles_are_printed_for_a_reader() -> None:
     from underact.verify.campaign.run import percentiles_text
 
-    assert percentiles_text({"p5": 0.0, "p50": 0.10450000000000001, "p95": 0.23505}) == "p5 0 s, p50 0.105 s, p95 0.235 s"
+    said = percentiles_text({"p5": 0.0, "p50": 0.10450000000000001, "p95": 0.23505})
+    assert said == "p5 0 s, p50 0.105 s, p95 0.235 s"
     assert percentiles_text(None) == "none settled"

@@ -70,23 +70,34 @@ def test_every_tutorial_has_commands_and_each_is_a_valid_command_line() -> None:
             parser.parse_args(words[1:])  # exits 2 on a bad command line, failing the test
 
 
+def nav_order() -> list[Path]:
+    """The tutorials in the site's navigation order (mkdocs.yml): a reader follows them in one folder."""
+    text = (ROOT / "mkdocs.yml").read_text()
+    order = re.findall(r"tutorials/([\w-]+)\.md", text)
+    assert sorted(order) == sorted(p.stem for p in TUTORIALS), (order, TUTORIALS)
+    return [DOCS / "tutorials" / f"{stem}.md" for stem in order]
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("page", TUTORIALS, ids=[p.stem for p in TUTORIALS])
-def test_the_tutorial_runs_as_written(page: Path, tmp_path: Path) -> None:
-    if any("underact firmware" in c for c in commands(page)) and (
+def test_the_tutorials_run_as_written_in_one_folder(tmp_path: Path) -> None:
+    pages = nav_order()
+    if any("underact firmware" in c for p in pages for c in commands(p)) and (
         shutil.which("arm-none-eabi-gcc") is None or shutil.which("qemu-system-arm") is None
     ):
-        pytest.skip("the tutorial runs the firmware command: no Cortex-M toolchain or QEMU here")
+        pytest.skip("the tutorials run the firmware command: no Cortex-M toolchain or QEMU here")
     work = tmp_path / "work"
     work.mkdir()
-    (work / "run.sh").write_text(script(page))
     bindir = Path(sys.executable).parent  # the `underact` of this interpreter's install
     env = {"PATH": f"{bindir}:/usr/local/bin:/usr/bin:/bin", "HOME": str(tmp_path), "UNDERACT_CACHE_DIR": str(tmp_path)}
-    r = subprocess.run(["bash", "run.sh"], cwd=work, env=env, capture_output=True, text=True, timeout=900, check=False)
-    assert r.returncode == 0, f"{page.name}: exit {r.returncode}\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}"
-    for b in blocks(page):
-        if b.title:
-            assert (work / b.title).read_text() == b.body, b.title
+    for page in pages:
+        (work / f"{page.stem}.sh").write_text(script(page))
+        r = subprocess.run(
+            ["bash", f"{page.stem}.sh"], cwd=work, env=env, capture_output=True, text=True, timeout=900, check=False
+        )
+        assert r.returncode == 0, f"{page.name}: exit {r.returncode}\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}"
+        for b in blocks(page):
+            if b.title:
+                assert (work / b.title).read_text() == b.body, (page.name, b.title)
 
 
 @pytest.mark.slow
@@ -112,3 +123,19 @@ def test_the_site_builds_strictly(tmp_path: Path) -> None:
         assert f"underact.{name}" in api, name
     errata = (site / "explanation" / "errata" / "index.html").read_text()
     assert "ξ-law" in errata or "erratum" in errata.lower()
+
+
+def test_the_readme_is_a_short_guide_whose_links_resolve() -> None:
+    """README ≤ 200 lines; its Quick start is the two commands CI and a newcomer run; every relative link names a
+    file of the repository; the errata the docstrings cite are there."""
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert len(text.splitlines()) <= 200
+    quick = re.search(r"## Quick start\n\n```\n(.*?)```", text, re.S)
+    assert quick and quick.group(1).splitlines() == [
+        "pip install . && underact build",
+        'pip install ".[test]" && python -m pytest',
+    ]
+    links = re.findall(r"\]\(([^)#]+)(?:#[^)]*)?\)", text)
+    local = [link for link in links if "://" not in link]
+    assert local and all((ROOT / link).exists() for link in local), [x for x in local if not (ROOT / x).exists()]
+    assert all(f"| {k} |" in text for k in range(1, 13)), "the 12 paper errata"
