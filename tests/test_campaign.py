@@ -220,3 +220,66 @@ def test_settle_time_percentiles_are_printed_for_a_reader() -> None:
     said = percentiles_text({"p5": 0.0, "p50": 0.10450000000000001, "p95": 0.23505})
     assert said == "p5 0 s, p50 0.105 s, p95 0.235 s"
     assert percentiles_text(None) == "none settled"
+
+
+TOO_SOON = """extends = "furuta-hybrid-campaign"
+name = "furuta-too-soon"
+
+[campaign]
+samples = 10
+seed = 3
+parameters = { I0 = 0.2, m2 = 0.2, J1 = 0.2 }
+initial_state = { theta2 = [2.94, 3.34] }
+sample_rate_hz = 1000.0
+delay_steps = 1
+success = { band = { theta1 = 0.05, theta2 = 0.05 }, within = 2.5, hold = 1.0 }
+"""
+
+
+@pytest.mark.slow
+def test_the_report_states_its_conditions_and_shows_failed_samples_with_their_mode(tmp_path: Path) -> None:
+    """A hybrid campaign judged too soon (upright within 2.5 s: the swing-up takes about 4): the report states the
+    criterion and the conditions, plots the worst and three more failed samples (q, u, the controller's mode,
+    the hold window), lists every failure readably; a replay plots; a real browser renders the page."""
+    import html.parser
+    import shutil
+    import subprocess
+
+    (tmp_path / "soon.toml").write_text(TOO_SOON)
+    out = tmp_path / "c"
+    r = run("campaign", str(tmp_path / "soon.toml"), "--out", str(out), cache=tmp_path / "cache", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    data = json.loads((out / "campaign.json").read_text())
+    failed = [s for s in data["samples"] if not s["success"]]
+    assert len(failed) >= 4, [s["settle_time"] for s in data["samples"]]  # the premise: most settle after 2.5 s
+    page = (out / "report.html").read_text()
+    for said in ("Success criterion", "holds from some time ≤ 2.5 s on, for 1 s", "Conditions", "I0 ±20 %",
+                 "theta2 ∈ [2.94, 3.34]", "1000 Hz, 1 sample(s) of delay", "furthest from its bands"):  # fmt: skip
+        assert said in page, said
+    assert "None" not in page and "nan" not in page
+    html.parser.HTMLParser().feed(page)  # well-formed enough to parse
+    rows = page.split("<h2>Failed samples</h2>", 1)[1].count("<tr><td>")
+    assert rows == len(failed)
+    worst = data["replay"].replace("--sample K", "")
+    assert worst.startswith("underact simulate")
+    others = [s["index"] for s in failed][:4]
+    pictures = [p.name for p in out.glob("sample_*.png")]
+    assert (out / "worst_sample.png").stat().st_size > 5000 and len(pictures) == 3, pictures
+    k = failed[0]["index"]
+    replay = run("simulate", str(tmp_path / "soon.toml"), "--sample", str(k), "--out", str(tmp_path / "r"),
+                 cache=tmp_path / "cache", cwd=tmp_path)  # fmt: skip
+    assert replay.returncode == 1, replay.stderr  # a failed sample fails again
+    header = (tmp_path / "r" / "trajectory.csv").read_text().splitlines()[0].split(",")
+    assert header.count("mode") == 1 and header[:2] == ["t", "theta1"], header
+    assert (tmp_path / "r" / "sample.png").stat().st_size > 5000 and others
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    if chromium is None:
+        pytest.skip("no Chromium here: the page was checked as text only")
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--window-size=1200,2400"]
+    shot = tmp_path / "shot.png"
+    subprocess.run([chromium, *flags, f"--screenshot={shot}", (out / "report.html").as_uri()],
+                   capture_output=True, timeout=120, check=False)  # fmt: skip
+    assert shot.stat().st_size > 20_000  # a rendered page with its figures, not a blank one
+    dom = subprocess.run([chromium, *flags, "--dump-dom", (out / "report.html").as_uri()],
+                         capture_output=True, text=True, timeout=120, check=False).stdout  # fmt: skip
+    assert "Campaign furuta-too-soon" in dom and "Failed samples" in dom and dom.count("<img") >= 6

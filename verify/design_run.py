@@ -219,10 +219,10 @@ def accept_and_emit(
     (``out/firmware``) and ``out/design.json``."""
     from underact.derive.cache import write_atomic
     from underact.verify import api as ua
-    from underact.verify.campaign.loop import build_library, c_sample
-    from underact.verify.campaign.report import write_report
+    from underact.verify.campaign.loop import build_library
+    from underact.verify.campaign.report import sample_traces, write_report
     from underact.verify.campaign.run import run_campaign
-    from underact.verify.campaign.spec import campaign_setup_data, draw
+    from underact.verify.campaign.spec import campaign_setup_data
     from underact.verify.compiled import toolchain
 
     seed = int(tuned["campaign"].get("seed", 0)) + ACCEPTANCE_SEED_OFFSET
@@ -231,7 +231,6 @@ def accept_and_emit(
     setup = campaign_setup_data(accepted, str(scenario))
     blob = build_library(setup, out / "build")
     result = run_campaign(setup, progress=False, blob=blob)  # the design's own bar counts its samples
-    worst = result.worst()
     report.acceptance = {"seed": seed, **result.totals()}
     say(
         f"acceptance (seed {seed}, {samples} samples): {result.successes}/{len(result.outcomes)} = "
@@ -244,8 +243,7 @@ def accept_and_emit(
         margins = robustness(setup, margin_samples, result.success_rate)
         report.margins = {k: v for k, v in margins.items() if k != "table"}
         say(str(margins["table"]))
-    trace = c_sample(blob, setup.config, draw(setup.config, worst.index))
-    report.files += [str(p) for p in write_report(result, out / "campaign", trace, margins)]
+    report.files += [str(p) for p in write_report(result, out / "campaign", sample_traces(blob, result), margins)]
     _held_out(report, accepted, setup, out, say)
     settings = {k: v for k, v in tuned["controller"].items() if k != "type"}
     # loaded by its name or file (the folder records its origin), at the parameter set the design is for

@@ -135,7 +135,7 @@ def _function(blob: LibraryBlob) -> Any:
         fn = getattr(lib, blob.symbol)
         dp, ip = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int)
         fn.argtypes = [dp, dp, ctypes.c_int, ctypes.c_int, ctypes.c_double, ctypes.c_int, dp, dp, ctypes.c_double]
-        fn.argtypes += [ctypes.c_int, ctypes.c_double, dp, dp, ip, ip, dp]
+        fn.argtypes += [ctypes.c_int, ctypes.c_double, dp, dp, dp, ip, ip, dp]
         fn.restype = ctypes.c_int
         _LOADED[blob.sha256] = (fn, fd)
     return _LOADED[blob.sha256][0]
@@ -144,13 +144,15 @@ def _function(blob: LibraryBlob) -> Any:
 @dataclass
 class SampleTrace:
     """A sample's trajectory at the sample times: t (N,), x (N, 2n), u (N−1, m); diverged: the state left
-    |x| ≤ 1e6; faults: controller steps that returned a fault."""
+    |x| ≤ 1e6; faults: controller steps that returned a fault; c: (N−1, nc) the controller's state after each
+    step (its law's ``state_names``; a hybrid's ``mode`` among them), when asked for (:func:`c_sample`)."""
 
     t: np.ndarray
     x: np.ndarray
     u: np.ndarray
     diverged: bool
     faults: int
+    c: np.ndarray | None = None
 
 
 def _ptr(a: np.ndarray) -> Any:
@@ -166,12 +168,14 @@ def _motor_vector(config: LoopConfig, sample: SampleDraw) -> list[float]:
     return [1.0, R_sample, kt_sample, gear, R, kt, v_max]
 
 
-def c_sample(blob: LibraryBlob, config: LoopConfig, sample: SampleDraw) -> SampleTrace:
-    """Run sample ``sample`` through the compiled loop."""
+def c_sample(blob: LibraryBlob, config: LoopConfig, sample: SampleDraw, states: int = 0) -> SampleTrace:
+    """Run sample ``sample`` through the compiled loop; ``states`` > 0: also record the controller's state, that
+    many entries (the law's ``len(c)``, at least 1: the firmware struct's size)."""
     fn = _function(blob)
     n2 = 2 * config.n
     X = np.zeros((config.steps + 1, n2))
     U = np.zeros((config.steps, config.m))
+    C = np.zeros((config.steps, max(states, 1))) if states > 0 else None
     status = np.zeros(3, dtype=np.intc)
     count = config.plant_parameters or len(config.parameters)
     p = np.ascontiguousarray(sample.parameters[:count], dtype=float)
@@ -182,7 +186,7 @@ def c_sample(blob: LibraryBlob, config: LoopConfig, sample: SampleDraw) -> Sampl
     noise = np.ascontiguousarray(sample.noise, dtype=float)
     rc = fn(
         _ptr(p), _ptr(x0), config.steps, config.substeps, config.Ts, config.delay, _ptr(quant), _ptr(noise),
-        config.filter_a, int(config.use_filter), config.u_max, _ptr(X), _ptr(U),
+        config.filter_a, int(config.use_filter), config.u_max, _ptr(X), _ptr(U), None if C is None else _ptr(C),
         status.ctypes.data_as(ctypes.POINTER(ctypes.c_int)), act.ctypes.data_as(ctypes.POINTER(ctypes.c_int)),
         _ptr(motor),
     )  # fmt: skip
@@ -190,7 +194,8 @@ def c_sample(blob: LibraryBlob, config: LoopConfig, sample: SampleDraw) -> Sampl
         raise BuildError(f"the campaign driver refused its arguments (code {rc})")
     k = int(status[0])
     t = np.arange(k) * config.Ts
-    return SampleTrace(t, X[:k], U[: max(k - 1, 0)], bool(status[2]), int(status[1]))
+    kept = max(k - 1, 0)
+    return SampleTrace(t, X[:k], U[:kept], bool(status[2]), int(status[1]), None if C is None else C[:kept])
 
 
 def python_sample(setup: CampaignSetup, sample: SampleDraw) -> SampleTrace:
@@ -211,7 +216,7 @@ def python_sample(setup: CampaignSetup, sample: SampleDraw) -> SampleTrace:
     xm = np.zeros(2 * n)
     qm_prev = np.zeros(n)
     queue = [np.zeros(m) for _ in range(config.delay)]
-    X, U, faults = [x.copy()], [], 0
+    X, U, faults, states = [x.copy()], [], 0, []
     step = np.asarray(config.quantization)
     divisor = np.where(step > 0, step, 1.0)
     for k in range(config.steps):
@@ -234,6 +239,7 @@ def python_sample(setup: CampaignSetup, sample: SampleDraw) -> SampleTrace:
                 u, faults = np.zeros(m), faults + 1
         else:
             u, faults = np.zeros(m), faults + 1
+        states.append(c.copy())
         if motor is not None:  # the firmware's motor driver: torque → voltage, nominal constants
             u = np.array([motor.voltage(float(u[i]), float(xm[n + a])) for i, a in enumerate(act)])
         queue.append(np.asarray(u, float))
@@ -256,7 +262,8 @@ def python_sample(setup: CampaignSetup, sample: SampleDraw) -> SampleTrace:
         if not np.all(np.abs(x) <= 1e6):
             break
     Xa = np.array(X)
-    return SampleTrace(np.arange(len(X)) * Ts, Xa, np.array(U), not bool(np.all(np.abs(Xa[-1]) <= 1e6)), faults)
+    C = np.array(states) if c.size else None
+    return SampleTrace(np.arange(len(X)) * Ts, Xa, np.array(U), not bool(np.all(np.abs(Xa[-1]) <= 1e6)), faults, C)
 
 
 @dataclass

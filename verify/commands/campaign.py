@@ -71,7 +71,7 @@ def register(sub: SubParsers) -> None:
 def run(args: argparse.Namespace) -> int:
     from underact.derive.outdir import results_folder
     from underact.verify.campaign.loop import build_library, c_sample
-    from underact.verify.campaign.report import write_report
+    from underact.verify.campaign.report import sample_traces, write_report
     from underact.verify.campaign.run import percentiles_text, run_campaign
     from underact.verify.campaign.spec import campaign_setup, draw
 
@@ -101,9 +101,9 @@ def run(args: argparse.Namespace) -> int:
     margins = _robustness(setup, args, result.success_rate) if args.margins else None
     worst_draw = draw(setup.config, worst.index)
     t0 = time.perf_counter()
-    trace = c_sample(blob, setup.config, worst_draw)  # the C loop alone, timed on one sample
+    c_sample(blob, setup.config, worst_draw)  # the C loop alone, timed on one sample
     c_loop = time.perf_counter() - t0
-    files = write_report(result, out, trace, margins)
+    files = write_report(result, out, sample_traces(blob, result), margins)
     t = result.totals()
     low, high = t["success_rate_wilson95"]
     print(

@@ -142,6 +142,6 @@ def replay_sample(scenario: str, index: int, out: Path | None) -> int:
         f"peak |u| {verdict.peak_u:.3g}; diverged {verdict.diverged}; parameters {verdict.parameters}"
     )
     if out is not None:
-        files = write_replay(setup.name, list(setup.config.state_names), trace, out, verdict.as_dict())
+        files = write_replay(setup, trace, out, verdict)
         print("wrote " + ", ".join(map(str, files)))
     return 0 if verdict.success else 1
