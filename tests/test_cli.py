@@ -365,3 +365,27 @@ def test_verify_takes_a_named_set_point_as_every_command_does(tmp_path: Path) ->
     assert r.returncode == 0, r.stderr
     (check,) = json.loads(r.stdout)["checks"]
     assert check["status"] == "pass" and "upright" in check["detail"], check
+
+
+def test_every_command_that_writes_follows_one_out_rule(tmp_path: Path) -> None:
+    """--out, else <command>-<name> in the current folder; the help of each says so (simulate and build write only
+    with --out); generate without --out writes generate-<model> where it is run, never into generated/."""
+    from underact.verify.cli import build_parser
+    from underact.verify.commands.common import default_out
+
+    parser = build_parser()
+    subparsers = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for name, sub in subparsers.choices.items():
+        out = next((a for a in sub._actions if "--out" in a.option_strings), None)
+        if out is None or name == "bench":
+            continue
+        said = out.help or ""
+        assert f"default: ./{name}-<" in said or "none written without it" in said, (name, said)
+        assert not out.required, name
+    assert default_out("design", "user cart/pole") == Path("design-user_cart_pole")
+    r = run("generate", "pendubot-vertical", "--controller", "lqr", "--set-point", "upright", cwd=tmp_path,
+            cache=tmp_path / "cache")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "generate-pendubot-vertical" / "manifest.json").is_file(), sorted(
+        p.name for p in tmp_path.iterdir()
+    )

@@ -42,7 +42,9 @@ def register(sub: SubParsers) -> None:
         action="store_true",
         help="derive again instead of reading the on-disk cache (the entry is refreshed)",
     )
-    p.add_argument("--out", metavar="DIR", help="write each scenario's outputs to DIR/<scenario>")
+    p.add_argument(
+        "--out", metavar="DIR", help="write each scenario's outputs to DIR/<scenario> (none written without it)"
+    )
     p.add_argument(
         "--full",
         action="store_true",

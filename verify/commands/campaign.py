@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 from underact.derive.cliargs import examples, integer, real
 from underact.derive.errors import CampaignStopped, ModelError
 from underact.verify.campaign.address import CONNECT_TIMEOUT
-from underact.verify.commands.common import SCHEDULER_HELP, SubParsers, scheduler_argument
+from underact.verify.commands.common import SCHEDULER_HELP, SubParsers, default_out, out_help, scheduler_argument
 
 if TYPE_CHECKING:
     from underact.derive.controllers.law import ControllerLaw
@@ -40,7 +40,7 @@ def register(sub: SubParsers) -> None:
     )
     p.add_argument("scenario", metavar="SCENARIO", help="built-in scenario name or scenario .toml with a [campaign]")
     p.add_argument("--samples", type=integer(1, 1_000_000), help="override the campaign's number of samples")
-    p.add_argument("--out", metavar="DIR", help="output folder (default campaign-<name>)")
+    p.add_argument("--out", metavar="DIR", help=out_help("campaign-<scenario>"))
     p.add_argument("--scheduler", metavar="ADDRESS", type=scheduler_argument, help=SCHEDULER_HELP)
     p.add_argument(
         "--connect-timeout",
@@ -76,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
     from underact.verify.campaign.spec import campaign_setup, draw
 
     setup = campaign_setup(args.scenario, args.samples)
-    out = results_folder(Path(args.out or f"campaign-{setup.name}"))
+    out = results_folder(Path(args.out) if args.out else default_out("campaign", setup.name))
     blob = build_library(setup, out / "build")
     checkpoint = out / CHECKPOINT
     if args.resume and not checkpoint.exists():

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import re
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from underact.derive.errors import UnderactError
@@ -14,6 +16,20 @@ SubParsers = argparse._SubParsersAction  # type: ignore[type-arg]
 if TYPE_CHECKING:
     from underact.derive.controllers.law import ControllerLaw
     from underact.derive.model import DerivedModel
+
+
+def default_out(command: str, name: str, suffix: str = "") -> Path:
+    """``<command>-<name><suffix>`` in the current folder (the name's characters outside [A-Za-z0-9._-] as _).
+
+    The one rule of every command that writes files (generate, firmware, campaign, design, tune): ``--out``
+    names the folder (or file), else this; ``simulate`` and ``build`` write only when given ``--out``."""
+    return Path(f"{command}-{re.sub(r'[^A-Za-z0-9._-]+', '_', name)}{suffix}")
+
+
+def out_help(pattern: str, kind: str = "output folder") -> str:
+    """The ``--out`` help text of a command that writes, stating the rule: ``pattern`` is its default name
+    (:func:`default_out`), e.g. 'generate-<model>'."""
+    return f"{kind} (default: ./{pattern} in the current folder)"
 
 
 def add_controller_arguments(p: argparse.ArgumentParser) -> None:

@@ -10,7 +10,7 @@ from typing import Any
 from underact.derive.cli import add_model_options, derive_args
 from underact.derive.cliargs import examples, integer, real
 from underact.derive.errors import ModelError
-from underact.verify.commands.common import SubParsers
+from underact.verify.commands.common import SubParsers, default_out, out_help
 
 
 def register(sub: SubParsers) -> None:
@@ -42,7 +42,7 @@ def register(sub: SubParsers) -> None:
     )
     p.add_argument("--u-max", type=real(0, 1e6, open_low=True), help="the actuator's torque limit [N·m or N]")
     p.add_argument("--rig", metavar="RIG.toml", help="a file with the rig's [campaign] table (default: typical)")
-    p.add_argument("--out", metavar="DIR", help="output folder (default design-<model>)")
+    p.add_argument("--out", metavar="DIR", help=out_help("design-<model>"))
     p.add_argument("--candidates", type=integer(1, 1000), default=12, help="tuning candidates (default 12)")
     p.add_argument("--samples", type=integer(10, 100_000), default=100, help="samples per tuning candidate")
     p.add_argument(
@@ -144,7 +144,7 @@ def run(args: argparse.Namespace) -> int:
     from underact.verify.design import design
 
     model = derive_args(args)
-    out = results_folder(Path(args.out or f"design-{model.name}"))
+    out = results_folder(Path(args.out) if args.out else default_out("design", model.name))
     source = _model_source(args, out)
     if source != str(args.model) and source.endswith(".model.toml"):  # the wrapper's model: inertias as parameters
         from underact.verify.api import load

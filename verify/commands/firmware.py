@@ -12,7 +12,7 @@ from underact.derive.cli import (
 )
 from underact.derive.cliargs import examples, real
 from underact.derive.progress import TerminalProgress
-from underact.verify.commands.common import SubParsers, add_controller_arguments, chosen_laws
+from underact.verify.commands.common import SubParsers, add_controller_arguments, chosen_laws, default_out, out_help
 
 
 def register(sub: SubParsers) -> None:
@@ -48,7 +48,11 @@ def register(sub: SubParsers) -> None:
         metavar="RAD",
         help="start the 2 s closed loop this far from the set point (default 0.05; an AVSC: from rest)",
     )
-    p.add_argument("--out", required=True, metavar="DIR", help="results folder: the sources, the image and report.json")
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        help=out_help("firmware-<model>", "results folder: the sources, the image, report.json"),
+    )
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.set_defaults(func=run)
 
@@ -60,7 +64,8 @@ def run(args: argparse.Namespace) -> int:
     model = derive_args(args)
     ok = True
     for precision in ["float", "double"] if args.precision == "both" else [args.precision]:
-        out = Path(args.out) / precision if args.precision == "both" else Path(args.out)
+        base = Path(args.out) if args.out else default_out("firmware", model.name)
+        out = base / precision if args.precision == "both" else base
         laws = chosen_laws(model, args)
         asked = laws[0].name if (args.controller or args.set_point) else None  # None: firmware's default choice
         progress = TerminalProgress(f"firmware {model.name} [{precision}]")

@@ -14,7 +14,7 @@ from underact.derive.cliargs import examples
 from underact.derive.errors import UnderactError
 from underact.derive.models import BUILTINS
 from underact.derive.progress import TerminalProgress
-from underact.verify.commands.common import SubParsers, add_controller_arguments, chosen_laws
+from underact.verify.commands.common import SubParsers, add_controller_arguments, chosen_laws, default_out, out_help
 
 
 def register(sub: SubParsers) -> None:
@@ -35,7 +35,9 @@ def register(sub: SubParsers) -> None:
     )
     p.add_argument("model", nargs="?", help="built-in model name or model file (.toml or .urdf)")
     p.add_argument("--all", action="store_true", help="every built-in model, each into OUT/<model>")
-    p.add_argument("--out", metavar="DIR", help="output folder (default generated/<model>)")
+    p.add_argument(
+        "--out", metavar="DIR", help=out_help("generate-<model>") + "; with --all: DIR/<model> (default generate-all)"
+    )
     p.add_argument(
         "--force",
         action="store_true",
@@ -66,8 +68,10 @@ def run(args: argparse.Namespace) -> int:
         raise UnderactError("give a MODEL or --all")
     for name in names:
         model = derive_args(args, name)
-        base = Path(args.out) if args.out else Path("generated")
-        out = base / c_name(model.name) if (args.all or not args.out) else base
+        if args.all:
+            out = Path(args.out or "generate-all") / c_name(model.name)
+        else:
+            out = Path(args.out) if args.out else default_out("generate", model.name)
         laws = chosen_laws(model, args)
         progress = TerminalProgress(f"generating {model.name}")
         g = generate(
@@ -102,6 +106,6 @@ def regenerate_command(args: argparse.Namespace) -> str:
         parts += ["--controller", shlex.quote(args.controller)]
     if args.set_point is not None:
         parts += ["--set-point", shlex.quote(args.set_point)]
-    if args.out or args.all:
-        parts += ["--out", shlex.quote(args.out or "generated")]
+    if args.out:
+        parts += ["--out", shlex.quote(args.out)]
     return " ".join(parts)

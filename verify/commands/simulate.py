@@ -38,7 +38,9 @@ def register(sub: SubParsers) -> None:
         help="built-in scenario name or scenario .toml; or a model (built-in name, model .toml, .urdf): its "
         "controller run from a small offset off the set point",
     )
-    p.add_argument("--out", metavar="DIR", help="output folder")
+    p.add_argument(
+        "--out", metavar="DIR", help="output folder: trajectory.csv, the plots, verdicts.json (none written without it)"
+    )
     add_controller_arguments(p)
     p.add_argument(
         "--offset",

@@ -6,7 +6,14 @@ import argparse
 from pathlib import Path
 
 from underact.derive.cliargs import examples, integer
-from underact.verify.commands.common import SCHEDULER_HELP, SubParsers, report_source, scheduler_argument
+from underact.verify.commands.common import (
+    SCHEDULER_HELP,
+    SubParsers,
+    default_out,
+    out_help,
+    report_source,
+    scheduler_argument,
+)
 
 
 def register(sub: SubParsers) -> None:
@@ -39,7 +46,9 @@ def register(sub: SubParsers) -> None:
         help="seed of the first stage, the next one for the second (default: the campaign's seed + 1000 and + 2000, "
         "or for a file tune wrote, the seeds after its own)",
     )
-    p.add_argument("--out", metavar="FILE", help="the tuned scenario (default <scenario>-tuned.toml; .json beside)")
+    p.add_argument(
+        "--out", metavar="FILE", help=out_help("tune-<scenario>.toml", "the tuned scenario, its search .json beside")
+    )
     p.add_argument("--scheduler", metavar="ADDRESS", type=scheduler_argument, help=SCHEDULER_HELP)
     p.set_defaults(func=run)
 
@@ -48,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     from underact.verify.campaign.tune import check_outputs, print_report, tune, write_search, write_tuned
 
     stem = Path(args.scenario).stem if args.scenario.endswith(".toml") else args.scenario
-    out = Path(args.out) if args.out else Path(f"{stem}-tuned.toml")
+    out = Path(args.out) if args.out else default_out("tune", stem, ".toml")
     check_outputs(out)  # before minutes of campaigns, not after
     report, tuned = tune(
         args.scenario,
