@@ -278,3 +278,27 @@ def test_a_sampled_law_is_simulated_at_its_sample_rate() -> None:
     loop = ClosedLoop(PlantFunctions(run.model), CompiledLaw(run.law, list(run.law.reference)))
     zoh = simulate_zoh(loop, x0, run.law.initial_state(), 5.0, 1e-3, ZOH_SUBSTEPS * ZOH_REFINE)  # the reported run
     np.testing.assert_allclose(run.trajectory.x[-1], zoh.x[-1], rtol=0, atol=1e-9)
+
+
+def test_plots_are_in_radians_and_metres_like_everything_else(tmp_path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """An angle's plot is in rad (wrapped within ±π of its set point), a prismatic coordinate's in m: no degrees."""
+    import numpy as np
+
+    from underact.verify.closedloop import plots
+    from underact.verify.closedloop.simulate import Trajectory
+
+    seen: dict[str, tuple[str, tuple[float, float]]] = {}
+
+    def keep(fig, path):  # type: ignore[no-untyped-def]
+        ax = fig.axes[0]
+        seen[path.name] = (ax.get_ylabel(), ax.get_ylim())
+        return path
+
+    monkeypatch.setattr(plots, "_save", keep)
+    t = np.linspace(0, 1, 50)
+    x = np.column_stack([0.1 * t, np.pi + 0.2 * np.cos(t), 0 * t, 0 * t])
+    tr = Trajectory(t, x, np.zeros((50, 0)), np.zeros((50, 1)), np.zeros(50), {}, 0.0, 50)
+    plots.write_plots(tr, tmp_path, ["cart", "pendulum"], [0.0, np.pi], [], None, "t", angles=[False, True])
+    assert seen["angle_cart.png"][0] == "cart [m]" and seen["angle_pendulum.png"][0] == "pendulum [rad]"
+    lo, hi = seen["angle_pendulum.png"][1]
+    assert 2.5 < lo < hi < 4.0, (lo, hi)  # radians about π, not degrees about 180

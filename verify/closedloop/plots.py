@@ -1,4 +1,5 @@
-"""PNG figures laid out like the paper's (angles in degrees, estimates, ξ, input, V)."""
+"""PNG figures laid out like the paper's (coordinates in rad or m, as everywhere in underact; estimates, ξ, input,
+V)."""
 
 from __future__ import annotations
 
@@ -43,8 +44,10 @@ def _angle_plot(
     bands: Sequence[ClaimBand],
     title: str,
     out: Path,
+    unit: str = "rad",
 ) -> Path:
-    """Coordinate ``i`` (named ``q``) against time in degrees, with its set point and its claims' bands."""
+    """Coordinate ``i`` (named ``q``) against time in its ``unit`` (rad, or m for a prismatic joint), with its set
+    point and its claims' bands; ``wrapped``: an angle, drawn within ±π of its set point."""
     fig, ax = plt.subplots(figsize=(6, 3.2))
     y = tr.x[:, i]
     if wrapped:
@@ -52,14 +55,14 @@ def _angle_plot(
         turns = int(np.round((d[-1] - np.arctan2(np.sin(d[-1]), np.cos(d[-1]))) / (2 * np.pi)))
         y = target + np.arctan2(np.sin(d), np.cos(d))
         y[1:][np.abs(np.diff(y)) > np.pi] = np.nan  # no line across a wrap
-    ax.plot(tr.t, np.degrees(y), label=f"{q} (wrapped; {turns:+d} turns at the end)" if wrapped else q)
-    ax.axhline(np.degrees(target), ls="--", c="k", lw=0.8, label="set point")
+    ax.plot(tr.t, y, label=f"{q} (wrapped; {turns:+d} turns at the end)" if wrapped else q)
+    ax.axhline(target, ls="--", c="k", lw=0.8, label="set point")
     for b in bands:
         color = "tab:green" if b.passed else "tab:red"
-        lo, hi = np.degrees(b.target - b.band), np.degrees(b.target + b.band)
+        lo, hi = b.target - b.band, b.target + b.band
         ax.axhspan(lo, hi, color=color, alpha=0.15, label=f"{'PASS' if b.passed else 'FAIL'}: {b.text}"[:70])
     ax.set_xlabel("Time (s)")
-    ax.set_ylabel(f"{q} (deg)")
+    ax.set_ylabel(f"{q} [{unit}]")
     ax.set_title(title)
     ax.legend(loc="best", fontsize=7)
     return _save(fig, out / f"angle_{q}.png")
@@ -79,7 +82,7 @@ def write_plots(
 ) -> list[Path]:
     """One PNG per quantity; returns the paths written.
 
-    angles: per coordinate, whether it is an angle: plotted wrapped to within ±180° of its set point (the
+    angles: per coordinate, whether it is an angle: plotted wrapped to within ±π of its set point (the
     revolutions it made are counted in the label). bands: per coordinate, the claims on it, drawn as their band
     around the target with the verdict in the legend.
     """
@@ -88,7 +91,8 @@ def write_plots(
     for i, q in enumerate(coordinates):
         wrapped = angles is not None and angles[i]
         title_i = f"{title}: {q} {labels.get(q, '')}".strip()
-        paths.append(_angle_plot(tr, i, q, set_point[i], wrapped, (bands or {}).get(q, []), title_i, out))
+        unit = "m" if angles is not None and not angles[i] else "rad"
+        paths.append(_angle_plot(tr, i, q, set_point[i], wrapped, (bands or {}).get(q, []), title_i, out, unit))
     if estimates:
         fig, ax = plt.subplots(figsize=(6, 3.2))
         for k, name in enumerate(estimates):
