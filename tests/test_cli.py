@@ -389,3 +389,60 @@ def test_every_command_that_writes_follows_one_out_rule(tmp_path: Path) -> None:
     assert (tmp_path / "generate-pendubot-vertical" / "manifest.json").is_file(), sorted(
         p.name for p in tmp_path.iterdir()
     )
+
+
+def _in_a_terminal(args: list[str], cwd: Path, cache: Path, timeout: float = 600) -> tuple[int, str]:
+    """``underact ARGS`` with its stdout and stderr on a pseudo-terminal (progress bars show only on a terminal):
+    the exit code and everything the terminal received."""
+    import fcntl
+    import os
+    import pty
+    import select
+    import struct
+    import subprocess
+    import sys
+    import termios
+    import time
+
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 40, 120, 0, 0))  # a 120-column terminal
+    env = {**os.environ, "UNDERACT_CACHE_DIR": str(cache)}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "underact.verify.cli", *args], stdout=slave, stderr=slave, cwd=cwd, env=env
+    )
+    os.close(slave)
+    chunks, deadline = [], time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        ready, _, _ = select.select([master], [], [], 1.0)
+        if ready:
+            try:
+                data = os.read(master, 65536)
+            except OSError:  # the child closed the terminal
+                break
+            if not data:
+                break
+            chunks.append(data)
+        elif proc.poll() is not None:
+            break
+    os.close(master)
+    return proc.wait(timeout=60), b"".join(chunks).decode(errors="replace")
+
+
+@pytest.mark.slow
+def test_long_commands_show_progress_on_a_terminal(tmp_path: Path) -> None:
+    """generate and tune draw a progress bar on a terminal (tune's over every candidate's campaign, with an ETA)."""
+    code, seen = _in_a_terminal(["generate", "pendubot-vertical", "--out", "c"], tmp_path, tmp_path / "cache")
+    assert code == 0 and "generating pendubot-vertical" in seen and "%" in seen, seen[-2000:]
+    (tmp_path / "s.toml").write_text(
+        'extends = "furuta-hybrid-campaign"\nname = "short"\n\n[campaign]\nsamples = 4\nseed = 3\n'
+        "parameters = { I0 = 0.2 }\nsample_rate_hz = 1000.0\n"
+        "success = { band = { theta1 = 0.05, theta2 = 0.05 }, within = 6.0, hold = 1.0 }\n"
+    )
+    code, seen = _in_a_terminal(
+        ["tune", "s.toml", "--candidates", "1", "--samples", "4", "--keep", "1", "--validate-samples", "4"],
+        tmp_path,
+        tmp_path / "cache",
+    )
+    assert code == 0, seen[-3000:]
+    bars = [line for line in seen.replace("\r", "\n").splitlines() if line.startswith("tune s:")]
+    assert bars and any("sample" in b and "<" in b for b in bars), seen[-3000:]  # tqdm's "elapsed<remaining"

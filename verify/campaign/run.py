@@ -22,7 +22,7 @@ from contextlib import contextmanager
 from contextvars import ContextVar
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Self
 
 import numpy as np
 
@@ -212,6 +212,50 @@ def counting_samples(tick: Callable[[int], None]) -> Iterator[None]:
         yield
     finally:
         _ON_SAMPLES.reset(token)
+
+
+class SamplesBar:
+    """One progress bar (tqdm, on a terminal's stderr; silent elsewhere) over the samples of many campaigns,
+    ``total`` of them (None: not known yet, set :attr:`total` when it is); ``say`` prints a line above the bar.
+    A context manager: inside, every campaign advances it (:func:`counting_samples`)."""
+
+    def __init__(self, label: str, total: int | None, say: Callable[[str], None] = print) -> None:
+        from tqdm import tqdm
+
+        self._say = say
+        self.enabled = sys.stderr.isatty()
+        self.bar = tqdm(total=total, desc=label, unit="sample", disable=not self.enabled, leave=False)
+        self._counting: Any = None
+
+    @property
+    def total(self) -> int | None:
+        return self.bar.total  # type: ignore[no-any-return]
+
+    @total.setter
+    def total(self, value: int) -> None:
+        self.bar.total = value
+        self.bar.refresh()
+
+    def say(self, text: str) -> None:
+        """``text`` to the listener, above the bar."""
+        if self.enabled:
+            with self.bar.external_write_mode():
+                self._say(text)
+        else:
+            self._say(text)
+
+    def tick(self, samples: int) -> None:
+        """``samples`` more campaign samples done."""
+        self.bar.update(samples)
+
+    def __enter__(self) -> Self:
+        self._counting = counting_samples(self.tick)
+        self._counting.__enter__()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._counting.__exit__(*exc)
+        self.bar.close()
 
 
 def _library(blob: LibraryBlob) -> LibraryBlob:

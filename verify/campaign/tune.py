@@ -315,10 +315,12 @@ def tune(
     scheduler: str | None = None,
     say: Callable[[str], None] = print,
     tuning_seed: int | None = None,
+    on_plan: Callable[[int], None] | None = None,
 ) -> tuple[TuneReport, dict[str, Any]]:
     """Search the hybrid settings of ``scenario`` (see the module docstring); returns the report and the tuned
     scenario's data (the scenario with the winner's ``[controller]`` settings). ``tuning_seed``: the stage-1 seed
-    (stage 2: the next one); default :func:`tuning_seeds`."""
+    (stage 2: the next one); default :func:`tuning_seeds`. ``on_plan(n)``: told, before the first campaign, how
+    many campaign samples the search will run at most (a progress bar's total)."""
     from scipy.stats import qmc
 
     from underact.verify.closedloop.scenario import load_scenario
@@ -333,6 +335,9 @@ def tune(
     points = qmc.LatinHypercube(d=len(knobs), seed=seed).random(candidates)
     pool = [CandidateScore({k.name: current[k.name] for k in knobs}, incumbent=True)]
     pool += [CandidateScore({k.name: k.value(float(u)) for k, u in zip(knobs, row)}) for row in points]
+    n_validate = validate_samples or base.table.samples
+    if on_plan is not None:
+        on_plan(len(pool) * samples + min(keep, len(pool)) * STAGE2_FACTOR * samples + 2 * n_validate)
     client, cluster = dask_client(scheduler)
 
     def trial(settings: Mapping[str, float], n: int, trial_seed: int) -> CampaignResult:
@@ -359,7 +364,6 @@ def tune(
             say(f"  {_settings_text(cand.settings)}: pooled {cand.successes}/{cand.samples} = {cand.rate:.1%}")
         best = max(finalists, key=lambda c: (c.rate, c.incumbent))
         incumbent = pool[0]
-        n_validate = validate_samples or base.table.samples
         say(f"validation on the scenario's own campaign (seed {seed}, {n_validate} samples): winner and incumbent")
         best_result = trial(best.settings, n_validate, seed)
         inc_result = best_result if best is incumbent else trial(incumbent.settings, n_validate, seed)

@@ -54,20 +54,28 @@ def register(sub: SubParsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from underact.verify.campaign.run import SamplesBar
     from underact.verify.campaign.tune import check_outputs, print_report, tune, write_search, write_tuned
 
     stem = Path(args.scenario).stem if args.scenario.endswith(".toml") else args.scenario
     out = Path(args.out) if args.out else default_out("tune", stem, ".toml")
     check_outputs(out)  # before minutes of campaigns, not after
-    report, tuned = tune(
-        args.scenario,
-        args.candidates,
-        args.samples,
-        args.keep,
-        args.validate_samples,
-        args.scheduler,
-        tuning_seed=args.tuning_seed,
-    )
+    with SamplesBar(f"tune {stem}", None) as bar:  # one bar (with its ETA) over every candidate's campaign
+
+        def plan(total: int) -> None:
+            bar.total = total
+
+        report, tuned = tune(
+            args.scenario,
+            args.candidates,
+            args.samples,
+            args.keep,
+            args.validate_samples,
+            args.scheduler,
+            say=bar.say,
+            tuning_seed=args.tuning_seed,
+            on_plan=plan,
+        )
     write_search(report, out.with_suffix(".json"))
     write_tuned(report, tuned, report_source(args.scenario), out)
     print_report(report)
