@@ -446,3 +446,14 @@ def test_long_commands_show_progress_on_a_terminal(tmp_path: Path) -> None:
     assert code == 0, seen[-3000:]
     bars = [line for line in seen.replace("\r", "\n").splitlines() if line.startswith("tune s:")]
     assert bars and any("sample" in b and "<" in b for b in bars), seen[-3000:]  # tqdm's "elapsed<remaining"
+
+
+def test_the_controller_flag_lists_what_its_error_accepts() -> None:
+    from underact.derive.controllers.request import KINDS
+    from underact.verify.cli import build_parser
+
+    parser = build_parser()
+    subparsers = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for name in ("generate", "validate", "firmware", "simulate"):
+        (flag,) = [a for a in subparsers.choices[name]._actions if "--controller" in a.option_strings]
+        assert all(kind in (flag.help or "") for kind in KINDS), (name, flag.help)

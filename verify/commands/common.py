@@ -7,6 +7,7 @@ import re
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from underact.derive.controllers.request import KINDS
 from underact.derive.errors import UnderactError
 from underact.derive.model import Model
 
@@ -37,8 +38,8 @@ def add_controller_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--controller",
         metavar="NAME",
-        help="a controller the model's profile emits (e.g. avsc_bl, lqr_hanging) or any of lqr, avsc, avsc_bl, "
-        "bangbang (default: the profile's)",
+        help="a controller the model's profile emits (e.g. avsc_bl, lqr_hanging) or any of "
+        f"{', '.join(KINDS)} (default: the profile's)",
     )
     p.add_argument(
         "--setting",
