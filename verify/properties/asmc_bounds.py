@@ -7,7 +7,8 @@ Along the law's surface s = c·x̃ the true plant gives ṡ = a_t + b_t u and th
 so α = a_t − a = c_v (H⁻¹G − H_t⁻¹G_t) + q'ᵀ Γ(q) q' (the Coriolis part is a quadratic form in q') and
 β = b_t / b − 1. Over a parameter box Θ (relative ± per parameter) and a state region (each angle error
 |q_i − r_i| ≤ e_max, any velocity), interval arithmetic (outward-rounded, :mod:`.interval`) on cells of the
-angle box, in the mean-value form (f at the cell's centre plus enclosed derivatives times half widths), bounds
+angle box, in the mean-value form (f at the cell's centre plus its derivatives, enclosed by interval automatic
+differentiation, times half widths), bounds
 c_v(H⁻¹G − H_t⁻¹G_t), each Γ_jk and β; hence for every parameter in Θ and state in the
 region
 
@@ -39,7 +40,7 @@ from underact.derive.controllers.law import ASMCSettings, ControllerLaw
 from underact.derive.errors import ModelError
 from underact.derive.model import require_closed_form
 from underact.derive.resolve import exact
-from underact.verify.properties.interval import Interval, enclose
+from underact.verify.properties.interval import Interval, enclose, enclose_gradient
 
 
 @dataclass(frozen=True)
@@ -67,7 +68,7 @@ class _Cells:
 
     cell: Mapping[sp.Symbol, Interval]
     centre: Mapping[sp.Symbol, Interval]
-    on_cell: dict[sp.Basic, Interval]
+    on_cell_gradient: dict[sp.Basic, Any]  # subexpression -> (enclosure, gradient enclosures) on the cells
     on_centre: dict[sp.Basic, Interval]
 
     @staticmethod
@@ -76,14 +77,17 @@ class _Cells:
         return _Cells(cell, centre, {}, {})
 
 
-def _mean_value_abs(f: sp.Expr, grads: list[tuple[sp.Symbol, sp.Expr]], cells: _Cells) -> Any:
+def _mean_value_abs(f: sp.Expr, varying: list[sp.Symbol], cells: _Cells) -> Any:
     """max |f| over each cell of a batch by the mean-value form: |f(m)| + Σ_i max|∂f/∂z_i| · (half width of
     z_i), m the cell's centre (f(m) itself enclosed, so rounding is covered); tighter than enclosing f directly
-    when the cell is small: the overestimation moves into the derivative, times the width."""
+    when the cell is small: the overestimation moves into the derivative, times the width. The derivatives'
+    enclosures over the cell come from interval automatic differentiation of f's tree (:func:`enclose_gradient`),
+    not from symbolic derivatives (which cost more than the rest of the certificate)."""
     total = enclose(f, cells.centre, cells.on_centre).abs_max()
-    for z, df in grads:
-        iv = cells.cell[z]
-        total += enclose(df, cells.cell, cells.on_cell).abs_max() * (iv.hi - iv.lo) / 2
+    for z, df in zip(varying, enclose_gradient(f, cells.cell, varying, cells.on_cell_gradient)):
+        if df is not None:
+            iv = cells.cell[z]
+            total += df.abs_max() * (iv.hi - iv.lo) / 2
     return total
 
 
@@ -99,22 +103,13 @@ Fraction: TypeAlias = tuple[sp.Expr, sp.Expr]
 class _SurfaceTerms:
     """α's gravity part, the Coriolis coefficients Γ_jk and β of one law as fractions, symbolic in q and in the
     deviations δ_p = p − p₀ of the perturbed parameters from their nominal values (module docstring,
-    "Perturbation form"), with their derivatives as they are asked for."""
+    "Perturbation form")."""
 
     law: ControllerLaw
     deviations: dict[sp.Symbol, sp.Symbol]  # perturbed parameter -> its deviation symbol δ_p
     alpha_G: Fraction
     gamma: list[Fraction]
     beta: Fraction
-    derivatives: dict[tuple[int, int, sp.Symbol], sp.Expr]
-
-    def derivative(self, f: Fraction, z: sp.Symbol) -> sp.Expr:
-        """∂(N/D)/∂z = N_z/D − N D_z/D²: differentiating the fraction's parts, not the quotient's tree."""
-        key = (id(f[0]), id(f[1]), z)
-        if key not in self.derivatives:
-            N, D = f
-            self.derivatives[key] = sp.diff(N, z) / D - N * sp.diff(D, z) / D**2
-        return self.derivatives[key]
 
 
 _TERMS: dict[tuple[int, frozenset[str]], _SurfaceTerms] = {}
@@ -174,7 +169,7 @@ def _surface_terms(law: ControllerLaw, perturbed: frozenset[str]) -> _SurfaceTer
     gamma = [(_in_deviations(coef, ds), det_n * det_t) for coef in sp.Poly(coriolis, *qd).coeffs() if coef != 0]
     b_t, b_n = along_surface(adj_t * B), along_surface(adj_n * B)
     beta = (_in_deviations(b_t * det_n - b_n * det_t, ds), b_n * det_t)  # b_t/b − 1 = (b_t d₀ − b d)/(b d)
-    terms = _SurfaceTerms(law, deviations, alpha_G, gamma, beta, {})
+    terms = _SurfaceTerms(law, deviations, alpha_G, gamma, beta)
     if len(_TERMS) > 8:
         _TERMS.clear()
     _TERMS[(id(law), perturbed)] = terms
@@ -226,8 +221,8 @@ def certify_asmc(
     angle_cells = list(itertools.product(*[range(cells if i in used else 1) for i in range(n)]))
     varying = list(terms.deviations.values()) + q
 
-    def with_gradient(f: Fraction) -> tuple[sp.Expr, list[tuple[sp.Symbol, sp.Expr]]]:
-        return f[0] / f[1], [(z, terms.derivative(f, z)) for z in varying if f[0].has(z) or f[1].has(z)]
+    def with_gradient(f: Fraction) -> tuple[sp.Expr, list[sp.Symbol]]:
+        return f[0] / f[1], [z for z in varying if f[0].has(z) or f[1].has(z)]
 
     # every (parameter sub-box, angle cell) pair at once: each symbol's interval is an array over them
     pairs = list(itertools.product(itertools.product(*pieces), angle_cells))

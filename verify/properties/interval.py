@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -163,4 +163,89 @@ def _enclose_node(e: sp.Expr, box: Mapping[sp.Symbol, Interval], memo: dict[sp.B
         return _sin(_enclose(e.args[0], box, memo))
     if e.is_number:
         return Interval.point(float(e))
+    raise ValueError(f"no interval rule for {type(e).__name__}: {e}")
+
+
+Gradient = tuple["Interval | None", ...]
+"""Enclosures of ∂e/∂z for each variable z (None: e does not depend on it, the derivative is exactly 0)."""
+
+
+def enclose_gradient(
+    expr: sp.Expr,
+    box: Mapping[sp.Symbol, Interval],
+    variables: Sequence[sp.Symbol],
+    memo: dict[sp.Basic, tuple[Interval, Gradient]] | None = None,
+) -> Gradient:
+    """Enclosures of ∂expr/∂z over ``box`` for each z of ``variables``, by forward-mode automatic differentiation
+    in interval arithmetic along the expression's own tree (no symbolic derivative is formed): each node carries
+    its enclosure and those of its partial derivatives (the product, power and chain rules, outward-rounded).
+    memo: shared between calls on one box, as :func:`enclose`'s."""
+    index = {z: k for k, z in enumerate(variables)}
+    return _grad(expr, box, index, {} if memo is None else memo)[1]
+
+
+def _add_grads(a: Gradient, b: Gradient) -> Gradient:
+    return tuple(x if y is None else y if x is None else x + y for x, y in zip(a, b))
+
+
+def _scale(g: Gradient, s: Interval) -> Gradient:
+    return tuple(None if x is None else x * s for x in g)
+
+
+def _grad(
+    e: sp.Expr,
+    box: Mapping[sp.Symbol, Interval],
+    index: Mapping[sp.Symbol, int],
+    memo: dict[sp.Basic, tuple[Interval, Gradient]],
+) -> tuple[Interval, Gradient]:
+    zero: Gradient = (None,) * len(index)
+    if e.is_Number:
+        return Interval.point(float(e)), zero
+    if e.is_Symbol:
+        if e not in box:
+            raise KeyError(f"no interval for symbol {e}")
+        k = index.get(e)  # type: ignore[call-overload]
+        unit = zero if k is None else zero[:k] + (Interval(1.0, 1.0),) + zero[k + 1 :]
+        return box[e], unit  # type: ignore[index]
+    known = memo.get(e)
+    if known is None:
+        known = memo[e] = _grad_node(e, box, index, memo, zero)
+    return known
+
+
+def _grad_node(
+    e: sp.Expr,
+    box: Mapping[sp.Symbol, Interval],
+    index: Mapping[sp.Symbol, int],
+    memo: dict[sp.Basic, tuple[Interval, Gradient]],
+    zero: Gradient,
+) -> tuple[Interval, Gradient]:
+    if e.is_Add or e.is_Mul:
+        v, g = _grad(e.args[0], box, index, memo)
+        for a in e.args[1:]:
+            va, ga = _grad(a, box, index, memo)
+            if e.is_Add:
+                v, g = v + va, _add_grads(g, ga)
+            else:  # (v·va)' = v'·va + v·va'
+                v, g = v * va, _add_grads(_scale(g, va), _scale(ga, v))
+        return v, g
+    if e.is_Pow:
+        base, db = _grad(e.base, box, index, memo)
+        if e.exp.is_Integer:
+            k = int(e.exp)
+            return base**k, _scale(db, Interval.point(float(k)) * base ** (k - 1))
+        if e.exp in (sp.S.Half, -sp.S.Half):
+            root = _enclose(sp.sqrt(e.base), box, {})
+            if e.exp == sp.S.Half:  # (√b)' = b'/(2√b)
+                return root, _scale(db, (Interval.point(2.0) * root).reciprocal())
+            inv = root.reciprocal()  # (b^−½)' = −½ b' b^−3/2
+            return inv, _scale(db, Interval.point(-0.5) * inv**3)
+    if isinstance(e, sp.cos):
+        arg, da = _grad(e.args[0], box, index, memo)
+        return _cos(arg), _scale(da, Interval.point(-1.0) * _sin(arg))
+    if isinstance(e, sp.sin):
+        arg, da = _grad(e.args[0], box, index, memo)
+        return _sin(arg), _scale(da, _cos(arg))
+    if e.is_number:
+        return Interval.point(float(e)), zero
     raise ValueError(f"no interval rule for {type(e).__name__}: {e}")
