@@ -101,12 +101,14 @@ def test_vertical_pendubot_set_points(builtin_results) -> None:  # type: ignore[
         derived("pendubot-vertical"),
         set_points={"given": {"theta1": math.pi / 4, "theta2": 0.0}},
         explicit_set_point=True,
+        only=["set_point"],  # the check asserted (the sliding-mode certificate alone takes 15 s)
     )
     assert explicit["set_point"].status == "fail"
     on_curve = results(
         derived("pendubot-vertical"),
         set_points={"given": {"theta1": 0.3, "theta2": math.pi / 2 - 0.3}},
         explicit_set_point=True,
+        only=["set_point"],
     )
     assert on_curve["set_point"].status == "pass"
 
@@ -203,7 +205,13 @@ def test_cli_verify_json_and_exit_codes(tmp_path) -> None:  # type: ignore[no-un
     for c in data["checks"]:
         assert set(c) >= {"name", "status", "method", "detail", "seconds"} and c["status"] in ("pass", "fail", "warn")
     bad = run(
-        "verify", "pendubot-vertical", "--set-point", "theta1=0.785398,theta2=0", "--samples", "5000", cache=tmp_path
+        "verify",
+        "pendubot-vertical",
+        "--set-point",
+        "theta1=0.785398,theta2=0",
+        "--only",
+        "set_point,controllability",
+        cache=tmp_path,
     )
     assert bad.returncode == 1 and "NOT admissible" in bad.stdout
 
