@@ -218,7 +218,7 @@ def test_the_command_designs_an_unedited_public_urdf(tmp_path: Path) -> None:
     out = tmp_path / "design"
     cmd = [sys.executable, "-m", "underact.verify.cli", "design", str(urdf), "--passive", "shoulder",
            "--set-point", "shoulder=pi,elbow=0", "--u-max", "50", "--candidates", "1", "--samples", "10",
-           "--acceptance-samples", "20", "--out", str(out)]  # fmt: skip
+           "--rounds", "1", "--acceptance-samples", "20", "--out", str(out)]  # fmt: skip
     done = subprocess.run(cmd, capture_output=True, text=True, check=False, timeout=1200)
     assert done.returncode == 0, done.stderr
     assert urdf.read_bytes() == before  # the user's file is read, never written
@@ -233,7 +233,7 @@ def test_the_command_designs_an_unedited_public_urdf(tmp_path: Path) -> None:
     (limit,) = report["bearings"]["limits"]
     assert limit["joint"] == "shoulder" and 1.5 < limit["critical_damping"] < 3.5 and limit["pbh_residual"] < 1e-9
     assert any("no linear balance law holds the set point" in n for n in report["notes"]), report["notes"]
-    assert 20 + 2 * 10 <= report["campaign_samples"] <= design_budget(Family.HYBRID, SearchSizes(1, 10, 3, 20))
+    assert 20 + 2 * 10 <= report["campaign_samples"] <= design_budget(Family.HYBRID, SearchSizes(1, 10, 1, 20))
 
 
 @pytest.mark.slow

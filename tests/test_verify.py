@@ -287,3 +287,14 @@ def test_verify_certifies_the_sliding_mode_law_over_its_design_box() -> None:
     assert not certify_asmc(law, {k: 2 * v for k, v in box.items()}, max_cells=BISECTION_CELLS).valid
     for name in TWO_DOF:  # a model without a law to certify, or with friction, is a warning, never a failure
         assert asmc[name]["asmc_bounds"].status in ("pass", "warn")
+
+
+def test_the_sliding_mode_certificate_is_for_the_set_point_given() -> None:
+    """`verify --set-point S` certifies the sliding-mode law balancing at S, not at the design's own point."""
+    r = results(
+        derived("furuta"),
+        set_points={"given": {"theta1": 0.7, "theta2": 0.0}},
+        explicit_set_point=True,
+        only=["asmc_bounds"],
+    )["asmc_bounds"]
+    assert "'theta1': 0.7" in r.detail and r.status == "pass", r.detail

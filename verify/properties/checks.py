@@ -12,7 +12,7 @@ import difflib
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -544,6 +544,9 @@ def check_asmc_bounds(ctx: Context) -> CheckResult:
         "sub-boxes of the parameters"
     )
     design = model.profile.sliding_mode
+    if ctx.explicit_set_point and ctx.set_points:  # `verify --set-point S`: the law balancing at S
+        given = next(iter(ctx.set_points.values()))
+        design = replace(design, set_point=None, point=tuple(float(given[str(q)]) for q in model.coordinates))
     box = dict(design.table.parameter_box) or {str(p): ctx.parameter_box for p in model.parameter_symbols}
     try:  # no one-input law at a set point, joint friction, a box naming no parameter: nothing certified
         law = design.build(model, model.profile)[0]
