@@ -52,6 +52,7 @@ nav:
       - Commands: commands.md
       - Command-line reference: reference/cli.md
       - Python API: reference/api.md
+      - File formats: reference/files.md
       - Checks (underact verify): verify.md
   - Explanation:
       - The paper's errata: explanation/errata.md

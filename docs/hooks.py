@@ -3,7 +3,9 @@
 - ``<!-- underact:cli -->`` becomes every command's ``--help``, rendered from the parser itself;
 - ``<!-- underact:scenarios -->`` becomes the table of built-in scenarios (``underact scenarios``);
 - ``<!-- underact:readme SECTION -->`` becomes that ``## SECTION`` of the README (the paper's errata live there,
-  where the docstrings cite them).
+  where the docstrings cite them);
+- ``<!-- underact:schema MODULE:CLASS -->`` becomes the JSON Schema of that pydantic model or dataclass (the
+  class that reads or writes the file).
 
 The API reference (mkdocstrings) reads the package's source: ``underact`` is ``verify/_top`` with ``derive``,
 ``verify`` and ``codegen_templates`` beside it only once installed, so :func:`on_startup` lays the same tree out
@@ -74,7 +76,19 @@ def _readme_section(title: str) -> str:
     return match.group(1).strip()
 
 
+def _schema(target: str) -> str:
+    import importlib
+    import json
+
+    from pydantic import TypeAdapter
+
+    module, _, name = target.partition(":")
+    cls = getattr(importlib.import_module(module), name)
+    return "```json\n" + json.dumps(TypeAdapter(cls).json_schema(), indent=1, ensure_ascii=False) + "\n```"
+
+
 def on_page_markdown(markdown: str, **_: Any) -> str:
+    markdown = re.sub(r"<!-- underact:schema (\S+) -->", lambda m: _schema(m.group(1)), markdown)
     markdown = markdown.replace("<!-- underact:cli -->", _cli_reference()) if "underact:cli" in markdown else markdown
     if "<!-- underact:scenarios -->" in markdown:
         markdown = markdown.replace("<!-- underact:scenarios -->", _scenarios())

@@ -8,6 +8,7 @@ carry from block to block as they would in the reader's terminal.
 
 from __future__ import annotations
 
+import json
 import re
 import shlex
 import shutil
@@ -98,6 +99,18 @@ def test_the_tutorials_run_as_written_in_one_folder(tmp_path: Path) -> None:
         for b in blocks(page):
             if b.title:
                 assert (work / b.title).read_text() == b.body, (page.name, b.title)
+    # what they wrote has the documented format (docs/reference/files.md renders these classes' schemas)
+    from pydantic import TypeAdapter
+
+    from underact.verify.campaign.loop import SampleOutcome
+    from underact.verify.compiled.firmware import FirmwareReport
+
+    reports = sorted(work.glob("*/report.json"))
+    assert reports, sorted(p.name for p in work.iterdir())
+    for report in reports:
+        TypeAdapter(FirmwareReport).validate_python(json.loads(report.read_text()))
+    samples = json.loads((work / "cart_campaign" / "campaign.json").read_text())["samples"]
+    assert samples and all(TypeAdapter(SampleOutcome).validate_python(x) for x in samples)
 
 
 @pytest.mark.slow
