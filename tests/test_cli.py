@@ -367,6 +367,7 @@ def test_verify_takes_a_named_set_point_as_every_command_does(tmp_path: Path) ->
     assert check["status"] == "pass" and "upright" in check["detail"], check
 
 
+@pytest.mark.slow
 def test_every_command_that_writes_follows_one_out_rule(tmp_path: Path) -> None:
     """--out, else <command>-<name> in the current folder; the help of each says so (simulate and build write only
     with --out); generate without --out writes generate-<model> where it is run, never into generated/."""
