@@ -9,6 +9,7 @@ carry from block to block as they would in the reader's terminal.
 from __future__ import annotations
 
 import json
+import os
 import re
 import shlex
 import shutil
@@ -89,7 +90,8 @@ def test_the_tutorials_run_as_written_in_one_folder(tmp_path: Path) -> None:
     work = tmp_path / "work"
     work.mkdir()
     bindir = Path(sys.executable).parent  # the `underact` of this interpreter's install
-    env = {"PATH": f"{bindir}:/usr/local/bin:/usr/bin:/bin", "HOME": str(tmp_path), "UNDERACT_CACHE_DIR": str(tmp_path)}
+    path = f"{bindir}:{os.environ.get('PATH', '/usr/bin:/bin')}"
+    env = {**os.environ, "PATH": path, "UNDERACT_CACHE_DIR": str(tmp_path)}
     for page in pages:
         (work / f"{page.stem}.sh").write_text(script(page))
         r = subprocess.run(
@@ -126,7 +128,7 @@ def test_the_site_builds_strictly(tmp_path: Path) -> None:
         text=True,
         timeout=600,
         check=False,
-        env={**__import__("os").environ, "NO_MKDOCS_2_WARNING": "1"},
+        env={**os.environ, "NO_MKDOCS_2_WARNING": "1"},
     )
     assert r.returncode == 0, r.stderr[-4000:]
     cli = (site / "reference" / "cli" / "index.html").read_text()
