@@ -42,8 +42,10 @@ def _models(tmp: Path) -> list[DerivedModel]:
     """Built-ins, a newcomer's TOML and URDF files, and a seeded spatial chain with decimal joint rotations."""
     models = [derive_model(load(name)) for name in ("pendubot", "furuta", "acrobot", "cartpole")]
     models.append(derive_model(nlink(3)))
-    for name in ("acrobot.toml", "three_link.toml", "rotary_pendulum.urdf", "planar_urdf_arm.urdf"):
-        models.append(derive_model(load(str(ROOT / "tests/data/corpus" / name))))
+    # a URDF names no actuators: the passive joints the corpus gives them (tests/test_corpus.py)
+    for name, passive in (("acrobot.toml", None), ("three_link.toml", None), ("rotary_pendulum.urdf", ["pivot"]),
+                          ("planar_urdf_arm.urdf", ["wrist"])):  # fmt: skip
+        models.append(derive_model(load(str(ROOT / "tests/data/corpus" / name), passive=passive)))
     path = tmp / "spatial3.urdf"
     path.write_text(random_chain_urdf(SEED + 7, 3, planar=False))
     models.append(derive_model(load_urdf(path, passive=["j1"])))

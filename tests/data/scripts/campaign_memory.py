@@ -41,7 +41,7 @@ def main() -> None:
     result.worst()
     steps = 101
     trace = SampleTrace(np.linspace(0, 10, steps), np.zeros((steps, 2 * c.n)), np.zeros((steps - 1, c.m)), False, 0)
-    write_report(result, out, trace)
+    write_report(result, out, [(result.worst().index, trace)])
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     with (out / "campaign.json").open() as f:
         samples = len(json.load(f)["samples"])
