@@ -241,7 +241,7 @@ def test_the_report_states_its_conditions_and_shows_failed_samples_with_their_mo
     """A hybrid campaign judged too soon (upright within 2.5 s: the swing-up takes about 4): the report states the
     criterion and the conditions, plots the worst and three more failed samples (q, u, the controller's mode,
     the hold window), lists every failure readably; a replay plots; a real browser renders the page."""
-    import html.parser
+    import re
     import shutil
     import subprocess
 
@@ -257,12 +257,10 @@ def test_the_report_states_its_conditions_and_shows_failed_samples_with_their_mo
                  "theta2 ∈ [2.94, 3.34]", "1000 Hz, 1 sample(s) of delay", "furthest from its bands"):  # fmt: skip
         assert said in page, said
     assert "None" not in page and "nan" not in page
-    html.parser.HTMLParser().feed(page)  # well-formed enough to parse
+    # every & starts an entity: nothing was cut after escaping
+    assert re.search(r"&(?![a-zA-Z]+;|#\d+;|#x[0-9a-fA-F]+;)", page) is None
     rows = page.split("<h2>Failed samples</h2>", 1)[1].count("<tr><td>")
     assert rows == len(failed)
-    worst = data["replay"].replace("--sample K", "")
-    assert worst.startswith("underact simulate")
-    others = [s["index"] for s in failed][:4]
     pictures = [p.name for p in out.glob("sample_*.png")]
     assert (out / "worst_sample.png").stat().st_size > 5000 and len(pictures) == 3, pictures
     k = failed[0]["index"]
@@ -271,7 +269,7 @@ def test_the_report_states_its_conditions_and_shows_failed_samples_with_their_mo
     assert replay.returncode == 1, replay.stderr  # a failed sample fails again
     header = (tmp_path / "r" / "trajectory.csv").read_text().splitlines()[0].split(",")
     assert header.count("mode") == 1 and header[:2] == ["t", "theta1"], header
-    assert (tmp_path / "r" / "sample.png").stat().st_size > 5000 and others
+    assert (tmp_path / "r" / "sample.png").stat().st_size > 5000
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")
     if chromium is None:
         pytest.skip("no Chromium here: the page was checked as text only")

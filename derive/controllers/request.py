@@ -189,11 +189,8 @@ def _table_laws(model: Model, request: ControllerRequest) -> list[ControllerLaw]
     label = request.set_point or table.default_set_point(model)
     if label is None:
         raise ModelError(f"controller {family} needs a set point", field="--set-point", hint="name one, or q1=…,q2=…")
-    if label in model.set_points:
-        point = [float(model.set_points[label][str(q)]) for q in model.coordinates]
-    else:
-        values = parse_set_point(label, model)
-        point = [values[str(q)] for q in model.coordinates]
+    values = parse_set_point(label, model)  # a named set point, or every coordinate's value
+    point = [values[str(q)] for q in model.coordinates]
     if table.needs_closed_form:
         model = require_closed_form(model, f"controller {family}")
     return [table.build(model, point, "settings")]  # type: ignore[arg-type]

@@ -63,8 +63,8 @@ def run(args: argparse.Namespace) -> int:
 
     model = derive_args(args)
     ok = True
+    base = Path(args.out) if args.out else default_out("firmware", model.name)
     for precision in ["float", "double"] if args.precision == "both" else [args.precision]:
-        base = Path(args.out) if args.out else default_out("firmware", model.name)
         out = base / precision if args.precision == "both" else base
         laws = chosen_laws(model, args)
         asked = laws[0].name if (args.controller or args.set_point) else None  # None: firmware's default choice
