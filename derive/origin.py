@@ -11,9 +11,12 @@ import hashlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from underact.derive.errors import ModelError
+
+if TYPE_CHECKING:
+    from underact.derive.codegen.manifest import OriginEntry
 
 
 @dataclass(frozen=True)
@@ -54,7 +57,7 @@ class ModelOrigin:
             digest,
         )
 
-    def as_dict(self) -> dict[str, Any]:
+    def as_dict(self) -> OriginEntry:
         """Its JSON form (the manifest's ``origin``)."""
         return {
             "source": self.source,

@@ -26,11 +26,12 @@ import os
 import shutil
 import tempfile
 from pathlib import Path
+from typing import Final
 
 from underact.derive.errors import OutputRefused
 
 MANIFEST = "manifest.json"
-WRITER = "underact generate"
+WRITER: Final = "underact generate"
 # what the generated Makefile / CMakeLists.txt write beside the sources when built in place
 BUILD_PRODUCTS = ("*_library.h", ".precision-*", "*.o", "*.a", "build", "CMakeFiles", "CMakeCache.txt")
 OWNER = ".underact-owner"  # inside a temporary folder: the PID of the process writing it

@@ -5,7 +5,9 @@
 - ``<!-- underact:readme SECTION -->`` becomes that ``## SECTION`` of the README (the paper's errata live there,
   where the docstrings cite them);
 - ``<!-- underact:schema MODULE:CLASS -->`` becomes the JSON Schema of that pydantic model or dataclass (the
-  class that reads or writes the file).
+  class that reads or writes the file);
+- ``<!-- underact:results campaigns -->`` and ``<!-- underact:results dynamics -->`` become the Results pages'
+  tables, rendered from the records ``underact results`` wrote in ``docs/results`` (:mod:`underact.verify.results`).
 
 The API reference (mkdocstrings) reads the package's source: ``underact`` is ``verify/_top`` with ``derive``,
 ``verify`` and ``codegen_templates`` beside it only once installed, so :func:`on_startup` lays the same tree out
@@ -87,7 +89,20 @@ def _schema(target: str) -> str:
     return "```json\n" + json.dumps(TypeAdapter(cls).json_schema(), indent=1, ensure_ascii=False) + "\n```"
 
 
+RESULTS = ROOT / "docs" / "results"
+
+
+def _results(what: str) -> str:
+    from underact.verify import results
+
+    render = {"campaigns": results.campaigns_markdown, "dynamics": results.dynamics_markdown}
+    if what not in render:
+        raise ValueError(f"<!-- underact:results {what} -->: no such results table (campaigns, dynamics)")
+    return render[what](RESULTS)
+
+
 def on_page_markdown(markdown: str, **_: Any) -> str:
+    markdown = re.sub(r"<!-- underact:results (\S+) -->", lambda m: _results(m.group(1)), markdown)
     markdown = re.sub(r"<!-- underact:schema (\S+) -->", lambda m: _schema(m.group(1)), markdown)
     markdown = markdown.replace("<!-- underact:cli -->", _cli_reference()) if "underact:cli" in markdown else markdown
     if "<!-- underact:scenarios -->" in markdown:

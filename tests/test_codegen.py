@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ctypes
 import difflib
+import json
 import math
 import re
 import shlex
@@ -419,3 +420,23 @@ def test_a_law_built_in_code_is_generated_here_and_said_not_reproducible(tmp_pat
 
 def _listing(folder: Path) -> dict[str, bytes]:
     return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+
+
+def test_every_committed_manifest_has_the_documented_format() -> None:
+    """generated/*/manifest.json against :class:`Manifest` (docs/reference/files.md renders its schema); a key the
+    schema does not know, or another writer, is refused."""
+    from pydantic import TypeAdapter, ValidationError
+
+    from underact.derive.codegen.manifest import Manifest
+
+    schema = TypeAdapter(Manifest)
+    manifests = sorted((ROOT / "generated").glob("*/manifest.json"))
+    assert len(manifests) == len(BUILTINS)
+    for path in manifests:
+        data = schema.validate_json(path.read_bytes())
+        assert set(data["files"]) == {p.name for p in path.parent.iterdir()} - {"manifest.json"}, path
+    data = json.loads(manifests[0].read_text())
+    unlisted = {k: v for k, v in data.items() if k != "files"}
+    for bad in ({**data, "extra": 1}, {**data, "written_by": "someone"}, unlisted):
+        with pytest.raises(ValidationError):
+            schema.validate_python(bad)

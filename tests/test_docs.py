@@ -104,13 +104,20 @@ def test_the_tutorials_run_as_written_in_one_folder(tmp_path: Path) -> None:
     # what they wrote has the documented format (docs/reference/files.md renders these classes' schemas)
     from pydantic import TypeAdapter
 
+    from underact.derive.codegen.manifest import Manifest
     from underact.verify.campaign.loop import SampleOutcome
     from underact.verify.compiled.firmware import FirmwareReport
+    from underact.verify.design import DesignFile
 
     reports = sorted(work.glob("*/report.json"))
     assert reports, sorted(p.name for p in work.iterdir())
     for report in reports:
         TypeAdapter(FirmwareReport).validate_python(json.loads(report.read_text()))
+    manifests = sorted(work.glob("**/manifest.json"))
+    assert manifests
+    for manifest in manifests:
+        TypeAdapter(Manifest).validate_json(manifest.read_bytes())
+    TypeAdapter(DesignFile).validate_json((work / "cart_design" / "design.json").read_bytes())
     samples = json.loads((work / "cart_campaign" / "campaign.json").read_text())["samples"]
     assert samples and all(TypeAdapter(SampleOutcome).validate_python(x) for x in samples)
 

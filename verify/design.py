@@ -27,9 +27,11 @@ import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
+from pydantic import ConfigDict, with_config
+from typing_extensions import TypedDict
 
 from underact.derive.errors import ModelError
 from underact.derive.model import DerivedModel, Model
@@ -84,6 +86,43 @@ class Feasibility:
         return None
 
 
+@with_config(ConfigDict(extra="forbid"))
+class FeasibilityEntry(TypedDict):
+    """design.json's ``feasibility``: :class:`Feasibility` and its reason (None: the set point can be held)."""
+
+    controllability_rank: int
+    states: int
+    holding_torque: list[float]
+    u_max: float
+    unstable_modes: int
+    reason: str | None
+
+
+@with_config(ConfigDict(extra="forbid"))
+class DesignFile(TypedDict):
+    """design.json, what ``underact design`` writes: the model and set point [rad or m], feasibility, the family
+    chosen and why, the rig (the campaign table the design was tuned and accepted on), the tuning, acceptance and
+    held-out campaigns' figures with their seeds, the robustness margins (with ``--margins``), the passive bearings'
+    limits, the verdict in words, the files written, notes, and the campaign samples run in all."""
+
+    writer: Literal["underact design"]
+    model: str
+    set_point: dict[str, float]
+    feasibility: FeasibilityEntry
+    family: Literal["dlqr", "hybrid"] | None
+    why: str
+    rig: dict[str, Any]
+    tuning: dict[str, Any] | None
+    acceptance: dict[str, Any] | None
+    held_out: dict[str, Any] | None
+    margins: dict[str, Any] | None
+    bearings: dict[str, Any] | None
+    verdict: str
+    files: list[str]
+    notes: list[str]
+    campaign_samples: int
+
+
 @dataclass
 class DesignReport:
     """What ``design`` did: feasibility, the family and why, the rig, tuning / selection / acceptance figures
@@ -115,7 +154,8 @@ class DesignReport:
             "" if rate >= 0.99 else " — below 99 %"
         )
 
-    def as_dict(self) -> dict[str, Any]:
+    def as_dict(self) -> DesignFile:
+        """design.json (:class:`DesignFile`)."""
         f = self.feasibility
         return {
             "writer": "underact design",

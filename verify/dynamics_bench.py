@@ -431,8 +431,23 @@ class Against(Enum):
 PEER_TARGET = 1.5  # the generated kernel's speed-up over the pinocchio-casadi peer's each of FD, ID and H must reach
 
 
-def bench_dynamics(models: Sequence[BenchModel], iters: int = 200_000, against: Against = Against.PINOCCHIO) -> int:
-    """Print one row per model and the issue's targets as met / not met. Returns 0 (figures, not a test).
+@dataclass(frozen=True)
+class DynamicsBench:
+    """One run of :func:`bench_dynamics`: its rows, what they were timed against, calls per measurement and the
+    Pinocchio and CasADi versions (what ``underact results dynamics`` records)."""
+
+    rows: list[DynamicsRow]
+    against: Against
+    iters: int
+    pinocchio: str
+    casadi: str
+
+
+def bench_dynamics(
+    models: Sequence[BenchModel], iters: int = 200_000, against: Against = Against.PINOCCHIO
+) -> DynamicsBench:
+    """Print one row per model and the issue's targets as met / not met, and return the rows (figures, not a
+    test: nothing here fails on a target).
 
     against: PINOCCHIO_CASADI adds the peer a robotics user would pick instead (Pinocchio's ABA, RNEA and CRBA
     traced in CasADi SX and emitted by CasADi's code generator, compiled like the generated C) as the first
@@ -470,7 +485,7 @@ def bench_dynamics(models: Sequence[BenchModel], iters: int = 200_000, against: 
     )
     _print_pipelines(rows)
     _print_targets(rows)
-    return 0
+    return DynamicsBench(rows, against, iters, version, ca.CasadiMeta.version())
 
 
 def _header(traced: bool) -> str:

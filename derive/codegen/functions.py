@@ -19,6 +19,7 @@ from underact.derive.codegen import recursive
 from underact.derive.codegen.casadi_bridge import shared, to_casadi, to_casadi_matrix
 from underact.derive.codegen.cost import operation_cost
 from underact.derive.codegen.expanded import ExpandedClosedForm, expand_closed_form
+from underact.derive.codegen.manifest import KernelEntry
 from underact.derive.controllers.law import ControllerLaw
 from underact.derive.model import DerivedModel, Model, RecursiveModel
 from underact.derive.resolve import Resolved, exact
@@ -50,10 +51,10 @@ class KernelChoice:
     instructions: dict[str, int]
     cost: dict[str, int] = field(default_factory=dict)
 
-    def as_dict(self) -> dict[str, object]:
+    def as_dict(self) -> KernelEntry:
         return {
             "kernel": self.kernel,
-            "algorithm": self.algorithm.value,
+            "algorithm": "closed form" if self.algorithm is Algorithm.CLOSED_FORM else "recursive",
             "method": self.method,
             "instructions": dict(self.instructions),
             "cost": dict(self.cost),

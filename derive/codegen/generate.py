@@ -32,6 +32,7 @@ from underact.derive.codegen.ctext import Verbatim, check_identifier, comment_te
 from underact.derive.codegen.functions import c_name, controller_function, model_functions
 from underact.derive.codegen.inputs import hoist_input_tests
 from underact.derive.codegen.kernel_docs import document_header, kernel_comment
+from underact.derive.codegen.manifest import Manifest
 from underact.derive.controllers.hybrid import HybridMode
 from underact.derive.controllers.law import ControllerLaw, HybridSettings, StateObserver
 from underact.derive.determinism import BLAS_CORETYPE, DesignNotReproducible, design_kernels
@@ -155,7 +156,7 @@ def _fmt(v: float) -> str:
 class Generated:
     out: Path
     files: list[str]
-    manifest: dict[str, Any]
+    manifest: Manifest
 
 
 def model_parts(model: Model) -> list[str]:
@@ -440,7 +441,7 @@ def _manifest(
     tmp: Path,
     files: list[str],
     origin: str,
-) -> dict[str, Any]:
+) -> Manifest:
     """manifest.json: where the folder came from, its inputs hash, tools, kernels, controllers and file hashes."""
     from underact.derive.version import __version__
 

@@ -12,6 +12,7 @@ import sympy as sp
 from underact.derive.model import Model
 
 if TYPE_CHECKING:
+    from underact.derive.codegen.manifest import RequestEntry
     from underact.derive.controllers.avsc import AVSCOptions, BoundingBasis
 
 
@@ -225,8 +226,8 @@ class ControllerRequest:
         """The settings as the table they extend (a fresh dict)."""
         return dict(self.settings)
 
-    def as_dict(self) -> dict[str, object]:
-        out: dict[str, object] = {"controller": self.controller, "set_point": self.set_point}
+    def as_dict(self) -> RequestEntry:
+        out: RequestEntry = {"controller": self.controller, "set_point": self.set_point}
         if self.settings:
             out["settings"] = self.table
         return out

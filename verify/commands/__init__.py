@@ -12,6 +12,7 @@ from underact.verify.commands import (
     design,
     firmware,
     generate,
+    results,
     scenarios,
     simulate,
     tune,
@@ -31,5 +32,6 @@ COMMANDS: tuple[ModuleType, ...] = (
     firmware,
     build,
     bench,
+    results,
 )
 """In the order ``underact --help`` lists them (after ``models`` and ``derive``)."""

@@ -103,5 +103,6 @@ def run(args: argparse.Namespace) -> int:
         models = [BenchModel("pendubot")] + [BenchModel(f"nlink{k}", links=k) for k in args.links]
         lock = tuple((parse_lock(args.lock) or {}).items())
         models += [BenchModel(path, tuple(args.passive or ()), lock=lock) for path in args.model]
-        return bench_dynamics(models, iters=args.iters, against=Against(args.against))
+        bench_dynamics(models, iters=args.iters, against=Against(args.against))
+        return 0
     raise UnderactError(f"unknown benchmark {args.what!r}")  # argparse's choices keep this unreachable

@@ -52,7 +52,8 @@ def generate_reproducibly(
         manifest = generate_pinned(model, laws, out, precision, force)
         if manifest is not None:
             return manifest
-    return generate(model, out, precision, laws=list(laws) if laws is not None else None, force=force).manifest
+    done = generate(model, out, precision, laws=list(laws) if laws is not None else None, force=force)
+    return dict(done.manifest)
 
 
 def generate_pinned(

@@ -1,0 +1,69 @@
+"""``underact results``: measure the figures the docs site's Results pages render, and write them as records."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from underact.derive.cliargs import LINK_LIST, examples, integer
+from underact.verify.commands.bench import AGAINST
+from underact.verify.commands.common import SCHEDULER_HELP, SubParsers, default_out, out_help, scheduler_argument
+
+
+def register(sub: SubParsers) -> None:
+    """Add ``underact results`` and its options to the command line."""
+    p = sub.add_parser(
+        "results",
+        epilog=examples(
+            "underact results campaigns --out docs/results",
+            "underact results campaigns --only furuta-hybrid-campaign --out docs/results",
+            "underact results dynamics --against pinocchio-casadi --out docs/results",
+        ),
+        help="measure the Results pages' figures (campaigns, dynamics benchmark) and write them as dated records",
+        description=(
+            "campaigns: run every built-in campaign scenario at its own samples and seed (the acceptance seeds, "
+            "which no design or tuning stage ranked on) and write campaigns/<scenario>.json in --out; dynamics: run "
+            "`underact bench dynamics` and write dynamics.json. Each record states when, with which source and on "
+            "what machine it was measured; the docs site renders its Results pages from these files alone. A file "
+            "in the way that is not such a record is never replaced."
+        ),
+    )
+    p.add_argument("what", choices=["campaigns", "dynamics"], help="which figures to measure")
+    p.add_argument("--out", metavar="DIR", help=out_help("results", "folder of records") + "; the docs: docs/results")
+    p.add_argument(
+        "--only", action="append", metavar="SCENARIO", help="campaigns: just this built-in campaign (repeatable)"
+    )
+    p.add_argument(
+        "--samples", type=integer(1, 1_000_000), help="campaigns: override each scenario's samples (a quick look)"
+    )
+    p.add_argument("--scheduler", metavar="ADDRESS", type=scheduler_argument, help=SCHEDULER_HELP)
+    p.add_argument(
+        "--against",
+        choices=AGAINST,
+        default=AGAINST[1],
+        help="dynamics: the baseline (default pinocchio-casadi, with the header-only templates as a second column)",
+    )
+    p.add_argument(
+        "--links", type=LINK_LIST, default=[2, 4, 6, 8, 10], help="dynamics: planar chain sizes (default 2,4,6,8,10)"
+    )
+    p.add_argument("--iters", type=integer(1000, 100_000_000), default=200_000, help="dynamics: calls per measurement")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """:func:`underact.verify.results.run_campaign_records`, or ``bench dynamics`` and
+    :func:`underact.verify.results.dynamics_record`."""
+    from underact.verify.results import DYNAMICS, check_replaceable, dynamics_record, run_campaign_records, write_record
+
+    out = Path(args.out) if args.out else default_out("results", args.what)
+    if args.what == "campaigns":
+        written = run_campaign_records(out, args.only, args.samples, args.scheduler)
+    else:
+        from underact.verify.dynamics_bench import Against, BenchModel, bench_dynamics
+
+        check_replaceable(out / DYNAMICS)  # before minutes of compiling
+        models = [BenchModel("pendubot")] + [BenchModel(f"nlink{k}", links=k) for k in args.links]
+        bench = bench_dynamics(models, iters=args.iters, against=Against(args.against))
+        written = [write_record(out / DYNAMICS, dynamics_record(bench))]
+    print("wrote " + ", ".join(map(str, written)))
+    return 0

@@ -1,0 +1,379 @@
+"""The results pages' data: records that the commands write and the docs site renders, never typed by hand.
+
+``underact results campaigns --out docs/results`` runs every built-in campaign scenario at its own samples
+and seed (the acceptance seeds: no design or tuning stage ranked on them) and writes one
+:class:`CampaignRecord` per scenario, ``campaigns/<scenario>.json``; ``underact results dynamics --out
+docs/results`` runs ``underact bench dynamics`` and writes its rows as a :class:`DynamicsRecord`,
+``dynamics.json``. Each record carries a :class:`Stamp`: when it was measured, with which version and source,
+on what machine. ``docs/hooks.py`` renders the Results pages from these files alone
+(:func:`campaigns_markdown`, :func:`dynamics_markdown`); a file that does not parse as its record stops the
+build.
+
+A record file is written atomically, and only over a file that is itself a record (``writer`` is
+:data:`WRITER`): anything else at that path is refused, never replaced.
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+import os
+import platform
+import subprocess
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Final, Literal, TypeVar
+
+from pydantic import TypeAdapter, ValidationError
+
+from underact.derive.cache import write_atomic
+from underact.derive.errors import ModelError, OutputRefused
+from underact.derive.version import __version__
+
+if TYPE_CHECKING:
+    from underact.verify.campaign.run import CampaignResult
+    from underact.verify.dynamics_bench import DynamicsBench
+
+WRITER: Final = "underact results"
+RECORD_BYTES = 5_000_000  # a record is a few kB; anything larger at that path is not one
+ROOT = Path(__file__).resolve().parent.parent  # the source tree (a git checkout when developing)
+
+R = TypeVar("R")
+
+
+@dataclass(frozen=True)
+class Stamp:
+    """When and where a result was measured: the date (UTC, ISO 8601), underact's version, the source's git
+    commit (``installed`` outside a checkout; ``+changes`` when the checkout had uncommitted changes), Python, the
+    platform, the CPU model and its number of cores."""
+
+    date: str
+    underact: str
+    source: str
+    python: str
+    platform: str
+    cpu: str
+    cores: int
+
+
+def _git(*args: str) -> str | None:
+    try:
+        done = subprocess.run(
+            ["git", "-C", str(ROOT), *args], capture_output=True, text=True, timeout=10, check=True
+        )  # fmt: skip
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return done.stdout.strip()
+
+
+def _cpu() -> str:
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def stamp() -> Stamp:
+    """This run's :class:`Stamp`."""
+    commit = _git("rev-parse", "HEAD") if (ROOT / ".git").exists() else None
+    if commit:
+        dirty = _git("status", "--porcelain", "--untracked-files=no")
+        source = commit + ("+changes" if dirty else "")
+    else:
+        source = "installed"
+    return Stamp(
+        date=datetime.datetime.now(datetime.UTC).replace(microsecond=0).isoformat(),
+        underact=__version__,
+        source=source,
+        python=platform.python_version(),
+        platform=f"{platform.system()} {platform.release()} {platform.machine()}",
+        cpu=_cpu(),
+        cores=os.cpu_count() or 1,
+    )
+
+
+@dataclass(frozen=True)
+class CampaignRecord:
+    """One campaign's figures (``campaigns/<scenario>.json``): the scenario, what it runs and on which rig, the
+    criterion, and its totals. success_rate_wilson95: the 95 % Wilson interval; settle_time_percentiles_s [s]:
+    p5, p50, p95 of the samples that settled (None: none did); peak_u_max [N·m or N]; seconds: the campaign's wall
+    time on ``workers`` Dask workers."""
+
+    writer: Literal["underact results"]
+    stamp: Stamp
+    scenario: str
+    description: str
+    model: str
+    controller: str
+    criterion: str
+    conditions: dict[str, str]
+    samples: int
+    seed: int
+    successes: int
+    success_rate: float
+    success_rate_wilson95: tuple[float, float]
+    diverged: int
+    settle_time_percentiles_s: dict[str, float] | None
+    peak_u_max: float
+    saturation_fraction_mean: float
+    seconds: float
+    workers: int
+
+
+def campaign_record(result: CampaignResult, description: str = "", when: Stamp | None = None) -> CampaignRecord:
+    """The record of a finished campaign."""
+    from underact.verify.campaign.report import conditions, criterion
+
+    t = result.totals()
+    low, high = t["success_rate_wilson95"]
+    return CampaignRecord(
+        writer=WRITER,
+        stamp=when or stamp(),
+        scenario=result.setup.name,
+        description=description,
+        model=result.setup.model.name,
+        controller=result.setup.law.name,
+        criterion=criterion(result),
+        conditions=dict(conditions(result)),
+        samples=t["samples"],
+        seed=result.setup.config.seed,
+        successes=t["successes"],
+        success_rate=t["success_rate"],
+        success_rate_wilson95=(low, high),
+        diverged=t["diverged"],
+        settle_time_percentiles_s=t["settle_time_percentiles_s"],
+        peak_u_max=t["peak_u_max"],
+        saturation_fraction_mean=t["saturation_fraction_mean"],
+        seconds=t["seconds"],
+        workers=t["workers"],
+    )
+
+
+@dataclass(frozen=True)
+class DynamicsRecord:
+    """``underact bench dynamics``'s rows (``dynamics.json``): CPU ns per call of the generated FD, ID and H beside
+    Pinocchio's (traced in CasADi and emitted as C with ``against = "pinocchio-casadi"``, and its header-only
+    templates), measured side by side in one run; ``iters`` calls per measurement."""
+
+    writer: Literal["underact results"]
+    stamp: Stamp
+    against: str
+    iters: int
+    pinocchio: str
+    casadi: str
+    rows: list[dict[str, object]]
+
+
+def dynamics_record(bench: DynamicsBench, when: Stamp | None = None) -> DynamicsRecord:
+    """The record of a finished dynamics benchmark."""
+    return DynamicsRecord(
+        writer=WRITER,
+        stamp=when or stamp(),
+        against=bench.against.value,
+        iters=bench.iters,
+        pinocchio=bench.pinocchio,
+        casadi=bench.casadi,
+        rows=[r.as_dict() for r in bench.rows],
+    )
+
+
+def _ours(path: Path) -> bool:
+    """Whether ``path`` holds a record this module wrote (so it may be replaced)."""
+    try:
+        if path.stat().st_size > RECORD_BYTES:
+            return False
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return isinstance(data, dict) and data.get("writer") == WRITER
+
+
+def check_replaceable(path: Path) -> None:
+    """Refuse ``path`` unless it is absent or a record (a symbolic link is refused too: it points elsewhere)."""
+    if path.is_symlink() or (path.exists() and not (path.is_file() and _ours(path))):
+        raise OutputRefused(
+            f"{path} exists and was not written by {WRITER}: not replaced",
+            hint="give --out a folder of records (docs/results), or move that file away",
+        )
+
+
+def write_record(path: Path, record: CampaignRecord | DynamicsRecord) -> Path:
+    """Write ``record`` as JSON at ``path`` atomically; a file there that is not a record is refused."""
+    check_replaceable(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_atomic(path, (json.dumps(asdict(record), indent=1, ensure_ascii=False) + "\n").encode())
+    return path
+
+
+def read_record(path: Path, kind: type[R]) -> R:
+    """The record in ``path``, checked against ``kind``'s schema (a clear error naming the file otherwise)."""
+    try:
+        if path.stat().st_size > RECORD_BYTES:
+            raise ModelError(f"{path}: {path.stat().st_size} bytes, no record is that large", field="file")
+        return TypeAdapter(kind).validate_json(path.read_bytes())
+    except OSError as err:
+        raise ModelError(f"{path}: {err.strerror}", field="file", hint="run underact results to write it") from err
+    except ValidationError as err:
+        first = err.errors()[0]
+        where = ".".join(str(p) for p in first["loc"]) or "(the file)"
+        raise ModelError(
+            f"{path}: not a {kind.__name__}: {where}: {first['msg']}",
+            field=where,
+            hint="write it with underact results, never by hand",
+        ) from err
+
+
+CAMPAIGNS = "campaigns"  # the folder of campaign records inside --out
+DYNAMICS = "dynamics.json"
+
+
+def campaign_scenarios() -> list[str]:
+    """The built-in scenarios that are campaigns, in ``underact scenarios``' order."""
+    from underact.verify.closedloop.scenario import ScenarioKind, scenario_infos
+
+    return [i.name for i in scenario_infos() if i.kind is ScenarioKind.CAMPAIGN]
+
+
+def run_campaign_records(
+    out: Path,
+    names: Sequence[str] | None = None,
+    samples: int | None = None,
+    scheduler: str | None = None,
+    say: Callable[[str], None] = print,
+) -> list[Path]:
+    """Run each of ``names`` (default: every built-in campaign scenario) at its own seed, and its samples unless
+    ``samples``, on one Dask cluster; write ``out/campaigns/<scenario>.json`` for each as it finishes.
+
+    A name that is not a built-in campaign is an input error before anything runs."""
+    from underact.verify.campaign.loop import build_library
+    from underact.verify.campaign.run import dask_client, run_campaign
+    from underact.verify.campaign.spec import campaign_setup
+    from underact.verify.closedloop.scenario import scenario_infos
+
+    known = campaign_scenarios()
+    chosen = list(names) if names else known
+    for name in chosen:
+        if name not in known:
+            import difflib
+
+            near = difflib.get_close_matches(name, known, n=1)
+            raise ModelError(
+                f"{name!r} is not a built-in campaign scenario",
+                field="--only",
+                hint=(f"did you mean {near[0]!r}? " if near else "") + "the campaigns: " + ", ".join(known),
+            )
+    descriptions = {i.name: i.description for i in scenario_infos()}
+    folder = out / CAMPAIGNS
+    for name in chosen:  # refused before any campaign runs, not after the first hour
+        check_replaceable(folder / f"{name}.json")
+    written: list[Path] = []
+    client, cluster = dask_client(scheduler, True, 30.0)
+    try:
+        for name in chosen:
+            setup = campaign_setup(name, samples)
+            result = run_campaign(setup, blob=build_library(setup), client=client)
+            record = campaign_record(result, descriptions.get(name, ""))
+            written.append(write_record(folder / f"{name}.json", record))
+            low, high = record.success_rate_wilson95
+            say(
+                f"{name}: {record.successes}/{record.samples} = {100 * record.success_rate:.1f} % "
+                f"(95 % Wilson {100 * low:.1f}–{100 * high:.1f}), seed {record.seed}, {record.seconds:.1f} s"
+            )
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return written
+
+
+def _percent(x: float) -> str:
+    return f"{100 * x:.1f} %"
+
+
+def _cell(text: object) -> str:
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def _stamp_line(s: Stamp) -> str:
+    return (
+        f"measured {s.date[:10]} ({s.date}), underact {s.underact}, source `{s.source[:12]}"
+        f"{'+changes' if s.source.endswith('+changes') else ''}`, Python {s.python}, {s.platform}, {s.cpu}, "
+        f"{s.cores} cores"
+    )
+
+
+def campaigns_markdown(folder: Path) -> str:
+    """The Results page's campaign table and each campaign's conditions, from ``folder/campaigns/*.json``."""
+    paths = sorted((folder / CAMPAIGNS).glob("*.json"))
+    if not paths:
+        raise ModelError(
+            f"{folder / CAMPAIGNS} holds no campaign records", field="folder", hint="run underact results campaigns"
+        )
+    records = [read_record(p, CampaignRecord) for p in paths]
+    out = [
+        "| scenario | model | controller | success (95 % Wilson) | settle p5 / p50 / p95 | samples, seed | measured |",
+        "|" + " --- |" * 3 + " --: | --- | --- | --- |",
+    ]
+    for r in records:
+        low, high = r.success_rate_wilson95
+        p = r.settle_time_percentiles_s
+        settle = " / ".join(f"{p[k]:.2f}" for k in ("p5", "p50", "p95")) + " s" if p else "none settled"
+        cells = (
+            f"[`{r.scenario}`](#{r.scenario})",
+            r.model,
+            r.controller,
+            f"**{_percent(r.success_rate)}** ({100 * low:.1f}–{100 * high:.1f})",
+            settle,
+            f"{r.samples}, seed {r.seed}",
+            r.stamp.date[:10],
+        )
+        out.append("| " + " | ".join(cells) + " |")
+    out.append("")
+    for r in records:
+        out += [f"### {r.scenario}", "", _cell(r.description), "", f"- success: {r.criterion}"]
+        out += [f"- {label}: {_cell(text)}" for label, text in r.conditions.items()]
+        out += [
+            f"- {r.successes} of {r.samples} succeeded, {r.diverged} diverged; peak |u| {r.peak_u_max:.3g}, "
+            f"saturated {_percent(r.saturation_fraction_mean)} of the time on average",
+            f"- {r.seconds:.1f} s on {r.workers} Dask workers; {_stamp_line(r.stamp)}",
+            "",
+        ]
+    return "\n".join(out)
+
+
+def dynamics_markdown(folder: Path) -> str:
+    """The Results page's kernel table, from ``folder/dynamics.json``: ns per call and the ratios."""
+    r = read_record(folder / DYNAMICS, DynamicsRecord)
+    traced = r.against == "pinocchio-casadi"
+    titles, align = ["model", "n"], ["---", "--:"]
+    for ours, algorithm in (("FD", "ABA"), ("ID", "RNEA"), ("H", "CRBA")):
+        titles += [f"{ours} ns"] + ([f"{algorithm} → CasADi ns", "×"] if traced else []) + [f"{algorithm} ns", "×"]
+        align += ["--:"] * (5 if traced else 3)
+    titles.append("FD by")
+    align.append("---")
+    out = [
+        f"Pinocchio {r.pinocchio}, CasADi {r.casadi}; {r.iters} calls per measurement; {_stamp_line(r.stamp)}.",
+        "× is the baseline's ns over underact's, both measured in this run.",
+        "",
+        "| " + " | ".join(titles) + " |",
+        "| " + " | ".join(align) + " |",
+    ]
+    for row in r.rows:
+        peer = row.get("traced_ns") if traced else None
+        cells = [_cell(row["model"]), str(row["n"])]
+        for key, ours, header_only in (("fd", "fd_ns", "aba_ns"), ("id", "id_ns", "rnea_ns"), ("h", "h_ns", "crba_ns")):
+            mine = float(row[ours])  # type: ignore[arg-type]
+            cells.append(f"{mine:.1f}")
+            if traced:
+                theirs = float(peer[key]) if isinstance(peer, dict) else float("nan")
+                cells += [f"{theirs:.1f}", f"{theirs / mine:.2f}"]
+            base = float(row[header_only])  # type: ignore[arg-type]
+            cells += [f"{base:.1f}", f"{base / mine:.1f}"]
+        cells.append(_cell(row["fd_method"]))
+        out.append("| " + " | ".join(cells) + " |")
+    return "\n".join(out)
