@@ -56,6 +56,8 @@ nav:
       - Checks (underact verify): verify.md
   - Explanation:
       - The paper's errata: explanation/errata.md
+      - Campaign notes (how the designs were found): campaigns.md
+      - Benchmark notes (how the kernels are chosen): benchmarks.md
   - Results:
-      - Campaigns: campaigns.md
-      - Benchmarks: benchmarks.md
+      - Campaigns: results/campaigns.md
+      - Benchmarks: results/benchmarks.md

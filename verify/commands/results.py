@@ -17,7 +17,7 @@ def register(sub: SubParsers) -> None:
         epilog=examples(
             "underact results campaigns --out docs/results",
             "underact results campaigns --only furuta-hybrid-campaign --out docs/results",
-            "underact results dynamics --against pinocchio-casadi --out docs/results",
+            "underact results dynamics --out docs/results --model arm.urdf --passive elbow",
         ),
         help="measure the Results pages' figures (campaigns, dynamics benchmark) and write them as dated records",
         description=(
@@ -47,7 +47,45 @@ def register(sub: SubParsers) -> None:
         "--links", type=LINK_LIST, default=[2, 4, 6, 8, 10], help="dynamics: planar chain sizes (default 2,4,6,8,10)"
     )
     p.add_argument("--iters", type=integer(1000, 100_000_000), default=200_000, help="dynamics: calls per measurement")
+    p.add_argument(
+        "--model",
+        action=_ModelAction,
+        dest="models",
+        default=[],
+        metavar="FILE",
+        help="dynamics: also a model file (URDF or TOML), after the Pendubot and the planar chains (repeatable)",
+    )
+    p.add_argument(
+        "--passive",
+        action=_PassiveAction,
+        dest="models",
+        metavar="JOINT[,JOINT]",
+        help="dynamics: the passive joints of the --model just before it (a URDF needs them; 'none': fully actuated)",
+    )
     p.set_defaults(func=run)
+
+
+class _ModelAction(argparse.Action):
+    """--model FILE: a new (file, passive joints) entry; its --passive follows it."""
+
+    def __call__(
+        self, parser: argparse.ArgumentParser, ns: argparse.Namespace, value: object, opt: object = None
+    ) -> None:
+        setattr(ns, self.dest, [*getattr(ns, self.dest), (str(value), None)])
+
+
+class _PassiveAction(argparse.Action):
+    """--passive J1,J2: the passive joints of the last --model."""
+
+    def __call__(
+        self, parser: argparse.ArgumentParser, ns: argparse.Namespace, value: object, opt: object = None
+    ) -> None:
+        models = list(getattr(ns, self.dest))
+        if not models or models[-1][1] is not None:
+            parser.error("--passive belongs to the --model FILE just before it")
+        joints = () if str(value) == "none" else tuple(j for j in str(value).split(",") if j)
+        models[-1] = (models[-1][0], joints)
+        setattr(ns, self.dest, models)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -63,6 +101,7 @@ def run(args: argparse.Namespace) -> int:
 
         check_replaceable(out / DYNAMICS)  # before minutes of compiling
         models = [BenchModel("pendubot")] + [BenchModel(f"nlink{k}", links=k) for k in args.links]
+        models += [BenchModel(path, passive or ()) for path, passive in args.models]
         bench = bench_dynamics(models, iters=args.iters, against=Against(args.against))
         written = [write_record(out / DYNAMICS, dynamics_record(bench))]
     print("wrote " + ", ".join(map(str, written)))
