@@ -95,9 +95,13 @@ RESULTS = ROOT / "docs" / "results"
 def _results(what: str) -> str:
     from underact.verify import results
 
-    render = {"campaigns": results.campaigns_markdown, "dynamics": results.dynamics_markdown}
+    render = {
+        "campaigns": results.campaigns_markdown,
+        "dynamics": results.dynamics_markdown,
+        "derive": results.derive_markdown,
+    }
     if what not in render:
-        raise ValueError(f"<!-- underact:results {what} -->: no such results table (campaigns, dynamics)")
+        raise ValueError(f"<!-- underact:results {what} -->: no such results table ({', '.join(render)})")
     return render[what](RESULTS)
 
 

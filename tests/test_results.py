@@ -19,12 +19,15 @@ from underact.verify.campaign.run import wilson
 from underact.verify.campaign.spec import campaign_setup
 from underact.verify.results import (
     CAMPAIGNS,
+    DERIVE,
     DYNAMICS,
     CampaignRecord,
+    DeriveRecord,
     DynamicsRecord,
     campaign_scenarios,
     campaigns_markdown,
     check_replaceable,
+    derive_markdown,
     dynamics_markdown,
     read_record,
     run_campaign_records,
@@ -62,6 +65,7 @@ def test_the_records_were_measured_on_this_history() -> None:
         pytest.skip("not a git checkout")
     commits = {r.stamp.source for r in _records().values()}
     commits.add(read_record(RESULTS / DYNAMICS, DynamicsRecord).stamp.source)
+    commits.add(read_record(RESULTS / DERIVE, DeriveRecord).stamp.source)
     for commit in commits:
         done = subprocess.run(
             ["git", "-C", str(ROOT), "merge-base", "--is-ancestor", commit, "HEAD"], capture_output=True, check=False
@@ -153,3 +157,16 @@ def test_the_readme_kernel_ratios_are_the_record() -> None:
     for key, ours in (("FD", "fd_ns"), ("ID", "id_ns"), ("H", "h_ns")):
         ratios = [float(r["traced_ns"][key.lower()]) / float(r[ours]) for r in record.rows]  # type: ignore[index,arg-type]
         assert f"{key} {min(ratios):.2f}–{max(ratios):.2f}×" in text, (key, min(ratios), max(ratios))
+
+
+def test_the_derivation_page_renders_the_record() -> None:
+    record = read_record(RESULTS / DERIVE, DeriveRecord)
+    assert [r.links for r in record.rows] == list(range(2, 11))
+    lines = [line for line in derive_markdown(RESULTS).splitlines() if line.startswith("| ")][2:]
+    assert len(lines) == len(record.rows)
+    for line, row in zip(lines, record.rows):
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        assert cells[:2] == [str(row.links), f"{row.underact_seconds:.2f}"]
+        for at, theirs in ((6, row.lagrange_seconds), (7, row.kane_seconds)):
+            expected = f"{theirs / row.underact_seconds:.1f}" if theirs is not None else f"> {record.cap / row.underact_seconds:.0f}"
+            assert cells[at] == expected, (line, at)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import multiprocessing as mp
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -56,11 +57,34 @@ def _cold_derive_seconds(links: int) -> float:
     return time.perf_counter() - t0
 
 
-def bench_derive(min_links: int = 2, max_links: int = 10, cap: float = 120.0) -> int:
+@dataclass(frozen=True)
+class DeriveRow:
+    """One planar chain's derivation: underact's seconds and sympy.count_ops of H, C, G; LagrangesMethod's and
+    KanesMethod's seconds (None: over the cap, or skipped after a smaller chain was), and Kane's ops of M and
+    forcing."""
+
+    links: int
+    underact_seconds: float
+    ops: int
+    lagrange_seconds: float | None
+    kane_seconds: float | None
+    kane_ops: int | None
+
+
+@dataclass(frozen=True)
+class DeriveBench:
+    """One run of :func:`bench_derive`: its rows, the sympy version and the cap per mechanics run [s]."""
+
+    rows: list[DeriveRow]
+    sympy: str
+    cap: float
+
+
+def bench_derive(min_links: int = 2, max_links: int = 10, cap: float = 120.0) -> DeriveBench:
     """Planar chains N = min…max: underact's H, C, G against LagrangesMethod and KanesMethod.
 
     Prints seconds and expression sizes (sympy.count_ops) per N, and the speed-up ratios
-    measured in the same run. Mechanics runs are capped at ``cap`` seconds each.
+    measured in the same run, and returns the rows. Mechanics runs are capped at ``cap`` seconds each.
     """
     print(f"derivation benchmark: planar chains, sympy {sp.__version__}, cap {cap:g} s per mechanics run")
     header = (
@@ -71,6 +95,7 @@ def bench_derive(min_links: int = 2, max_links: int = 10, cap: float = 120.0) ->
     print("-" * len(header))
     skip_lagrange = skip_kane = False
     targets: list[str] = []
+    rows: list[DeriveRow] = []
     for links in range(min_links, max_links + 1):
         t0 = time.perf_counter()
         model = derive_model(nlink(links))
@@ -88,6 +113,7 @@ def bench_derive(min_links: int = 2, max_links: int = 10, cap: float = 120.0) ->
         kane, kops = (None, None) if skip_kane else _timed_mechanics(links, "kane", cap)
         skip_lagrange = skip_lagrange or lag is None
         skip_kane = skip_kane or kane is None
+        rows.append(DeriveRow(links, ours, int(ops), lag, kane, int(kops) if kops is not None else None))
 
         def fmt(x: float | None) -> str:
             return f"{x:.2f}" if x is not None else f">{cap:g}"
@@ -103,7 +129,7 @@ def bench_derive(min_links: int = 2, max_links: int = 10, cap: float = 120.0) ->
         print("targets:")
         for line in targets:
             print("  " + line)
-    return 0
+    return DeriveBench(rows, sp.__version__, cap)
 
 
 def bench_verify(samples: int = 100_000) -> int:

@@ -32,6 +32,7 @@ from underact.derive.errors import ModelError, OutputRefused
 from underact.derive.version import __version__
 
 if TYPE_CHECKING:
+    from underact.verify.bench import DeriveBench
     from underact.verify.campaign.run import CampaignResult
     from underact.verify.dynamics_bench import DynamicsBench
 
@@ -182,6 +183,38 @@ def dynamics_record(bench: DynamicsBench, when: Stamp | None = None) -> Dynamics
     )
 
 
+@dataclass(frozen=True)
+class DeriveRowEntry:
+    """One planar chain of N links: underact's seconds to derive H, C, G (and the regressor) and sympy.count_ops
+    of H, C, G; sympy.physics.mechanics' LagrangesMethod and KanesMethod seconds (None: over the cap, or not run
+    after a smaller chain went over it) and the ops of Kane's mass matrix and forcing."""
+
+    links: int
+    underact_seconds: float
+    ops: int
+    lagrange_seconds: float | None
+    kane_seconds: float | None
+    kane_ops: int | None
+
+
+@dataclass(frozen=True)
+class DeriveRecord:
+    """``underact bench derive``'s rows (``derive.json``): derivation time against sympy.physics.mechanics,
+    measured side by side in one run; ``cap`` [s] per mechanics run."""
+
+    writer: Literal["underact results"]
+    stamp: Stamp
+    sympy: str
+    cap: float
+    rows: list[DeriveRowEntry]
+
+
+def derive_record(bench: DeriveBench, when: Stamp | None = None) -> DeriveRecord:
+    """The record of a finished derivation benchmark."""
+    rows = [DeriveRowEntry(**asdict(r)) for r in bench.rows]
+    return DeriveRecord(writer=WRITER, stamp=when or stamp(), sympy=bench.sympy, cap=bench.cap, rows=rows)
+
+
 def _ours(path: Path) -> bool:
     """Whether ``path`` holds a record this module wrote (so it may be replaced)."""
     try:
@@ -202,7 +235,7 @@ def check_replaceable(path: Path) -> None:
         )
 
 
-def write_record(path: Path, record: CampaignRecord | DynamicsRecord) -> Path:
+def write_record(path: Path, record: CampaignRecord | DynamicsRecord | DeriveRecord) -> Path:
     """Write ``record`` as JSON at ``path`` atomically; a file there that is not a record is refused."""
     check_replaceable(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -230,6 +263,7 @@ def read_record(path: Path, kind: type[R]) -> R:
 
 CAMPAIGNS = "campaigns"  # the folder of campaign records inside --out
 DYNAMICS = "dynamics.json"
+DERIVE = "derive.json"
 
 
 def campaign_scenarios() -> list[str]:
@@ -375,5 +409,37 @@ def dynamics_markdown(folder: Path) -> str:
             base = float(row[header_only])  # type: ignore[arg-type]
             cells += [f"{base:.1f}", f"{base / mine:.1f}"]
         cells.append(_cell(row["fd_method"]))
+        out.append("| " + " | ".join(cells) + " |")
+    return "\n".join(out)
+
+
+def derive_markdown(folder: Path) -> str:
+    """The Results page's derivation table, from ``folder/derive.json``: seconds, sizes and the ratios."""
+    r = read_record(folder / DERIVE, DeriveRecord)
+
+    def seconds(x: float | None) -> str:
+        return f"{x:.2f}" if x is not None else f"> {r.cap:g}"
+
+    def ratio(x: float | None, ours: float) -> str:
+        return f"{x / ours:.1f}" if x is not None else f"> {r.cap / ours:.0f}"
+
+    out = [
+        f"sympy {r.sympy}; each mechanics run capped at {r.cap:g} s; {_stamp_line(r.stamp)}.",
+        "× is the mechanics method's seconds over underact's, both measured in this run.",
+        "",
+        "| N | underact s | ops(H, C, G) | LagrangesMethod s | KanesMethod s | ops(M, f) Kane | × Lagrange | × Kane |",
+        "| --: | --: | --: | --: | --: | --: | --: | --: |",
+    ]
+    for row in r.rows:
+        cells = (
+            str(row.links),
+            f"{row.underact_seconds:.2f}",
+            f"{row.ops:,}".replace(",", " "),
+            seconds(row.lagrange_seconds),
+            seconds(row.kane_seconds),
+            f"{row.kane_ops:,}".replace(",", " ") if row.kane_ops is not None else "–",
+            ratio(row.lagrange_seconds, row.underact_seconds),
+            ratio(row.kane_seconds, row.underact_seconds),
+        )
         out.append("| " + " | ".join(cells) + " |")
     return "\n".join(out)

@@ -75,7 +75,8 @@ def run(args: argparse.Namespace) -> int:
     from underact.verify.bench import bench_derive
 
     if args.what == "derive":
-        return bench_derive(max_links=args.max_links, cap=args.cap, min_links=args.min_links)
+        bench_derive(max_links=args.max_links, cap=args.cap, min_links=args.min_links)
+        return 0
     if args.what == "verify":
         from underact.verify.bench import bench_verify
 

@@ -23,12 +23,13 @@ def register(sub: SubParsers) -> None:
         description=(
             "campaigns: run every built-in campaign scenario at its own samples and seed (the acceptance seeds, "
             "which no design or tuning stage ranked on) and write campaigns/<scenario>.json in --out; dynamics: run "
-            "`underact bench dynamics` and write dynamics.json. Each record states when, with which source and on "
+            "`underact bench dynamics` and write dynamics.json; derive: run `underact bench derive` and write "
+            "derive.json. Each record states when, with which source and on "
             "what machine it was measured; the docs site renders its Results pages from these files alone. A file "
             "in the way that is not such a record is never replaced."
         ),
     )
-    p.add_argument("what", choices=["campaigns", "dynamics"], help="which figures to measure")
+    p.add_argument("what", choices=["campaigns", "dynamics", "derive"], help="which figures to measure")
     p.add_argument("--out", metavar="DIR", help=out_help("results", "folder of records") + "; the docs: docs/results")
     p.add_argument(
         "--only", action="append", metavar="SCENARIO", help="campaigns: just this built-in campaign (repeatable)"
@@ -91,11 +92,24 @@ class _PassiveAction(argparse.Action):
 def run(args: argparse.Namespace) -> int:
     """:func:`underact.verify.results.run_campaign_records`, or ``bench dynamics`` and
     :func:`underact.verify.results.dynamics_record`."""
-    from underact.verify.results import DYNAMICS, check_replaceable, dynamics_record, run_campaign_records, write_record
+    from underact.verify.results import (
+        DERIVE,
+        DYNAMICS,
+        check_replaceable,
+        derive_record,
+        dynamics_record,
+        run_campaign_records,
+        write_record,
+    )
 
     out = Path(args.out) if args.out else default_out("results", args.what)
     if args.what == "campaigns":
         written = run_campaign_records(out, args.only, args.samples, args.scheduler)
+    elif args.what == "derive":
+        from underact.verify.bench import bench_derive
+
+        check_replaceable(out / DERIVE)
+        written = [write_record(out / DERIVE, derive_record(bench_derive()))]
     else:
         from underact.verify.dynamics_bench import Against, BenchModel, bench_dynamics
 
