@@ -10,12 +10,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 import sympy as sp
+from pydantic import TypeAdapter
 
 from helpers import ROOT, run
 from underact.derive.errors import ModelError
 from underact.verify.campaign.loop import LibraryBlob, build_library, c_sample, python_sample
 from underact.verify.campaign.run import run_batch, run_campaign, wilson
 from underact.verify.campaign.spec import CampaignSetup, campaign_setup, draw
+from underact.verify.outputs import CampaignFile
 
 SCENARIO = "acrobot-lqr-campaign"
 
@@ -82,6 +84,7 @@ def test_cli_campaign_writes_its_report_and_a_sample_replays(tmp_path: Path) -> 
     r = run("campaign", SCENARIO, "--samples", "8", "--out", str(out), cache=tmp_path / "cache")
     assert r.returncode == 0, r.stderr
     data = json.loads((out / "campaign.json").read_text())
+    TypeAdapter(CampaignFile).validate_python(data)  # the documented format (docs/reference/files.md)
     assert data["totals"]["samples"] == 8 and len(data["samples"]) == 8
     low, high = data["totals"]["success_rate_wilson95"]
     assert 0 <= low <= data["totals"]["success_rate"] <= high <= 1

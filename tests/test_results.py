@@ -168,5 +168,24 @@ def test_the_derivation_page_renders_the_record() -> None:
         cells = [c.strip() for c in line.strip("|").split("|")]
         assert cells[:2] == [str(row.links), f"{row.underact_seconds:.2f}"]
         for at, theirs in ((6, row.lagrange_seconds), (7, row.kane_seconds)):
-            expected = f"{theirs / row.underact_seconds:.1f}" if theirs is not None else f"> {record.cap / row.underact_seconds:.0f}"
+            ours = row.underact_seconds
+            expected = f"{theirs / ours:.1f}" if theirs is not None else f"> {record.cap / ours:.0f}"
             assert cells[at] == expected, (line, at)
+
+
+def test_results_dynamics_refuses_what_it_cannot_measure_before_compiling(tmp_path: Path) -> None:
+    """Options of a --model follow it; a tree (Panda with its fingers free) and a foreign dynamics.json are refused
+    before anything is compiled, with the fix."""
+    panda = ROOT / "tests" / "data" / "robots" / "public" / "panda.urdf"
+    base = [sys.executable, "-m", "underact.verify.cli", "results", "dynamics", "--out", str(tmp_path)]
+    cases = [
+        ([*base, "--passive", "j"], "--passive belongs to the --model FILE just before it"),
+        ([*base, "--model", str(panda), "--passive", "panda_joint4"], "--lock the joints of the others"),
+    ]
+    for cmd, said in cases:
+        done = subprocess.run(cmd, capture_output=True, text=True, check=False, timeout=120)
+        assert done.returncode == 2 and said in done.stderr and "Traceback" not in done.stderr, done.stderr
+    (tmp_path / DYNAMICS).write_text("my notes\n")
+    done = subprocess.run(base, capture_output=True, text=True, check=False, timeout=120)
+    assert done.returncode != 0 and "not written by underact results" in done.stderr, done.stderr
+    assert (tmp_path / DYNAMICS).read_text() == "my notes\n"

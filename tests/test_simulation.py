@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from pydantic import TypeAdapter
 
 from helpers import ROOT, derived
 from underact.derive.controllers import AVSCOptions, Switching, designed_avsc
@@ -21,6 +22,7 @@ from underact.verify.closedloop.simulate import (
     simulate,
     simulate_zoh,
 )
+from underact.verify.outputs import VerdictsFile
 
 
 def _pendubot_loop(eps: float = 0.01):  # type: ignore[no-untyped-def]
@@ -131,6 +133,7 @@ def test_cli_simulate_writes_outputs(tmp_path) -> None:  # type: ignore[no-untyp
     for name in ("delta1_hat", "sigma3_hat", "z", "xi", "V"):
         assert name in header
     verdicts = json.loads((out / "verdicts.json").read_text())
+    TypeAdapter(VerdictsFile).validate_python(verdicts)  # the documented format (docs/reference/files.md)
     assert len(verdicts["claims"]) == 4 and all(c["status"] in ("pass", "fail") for c in verdicts["claims"])
     for png in ("angle_theta1.png", "angle_theta2.png", "estimates.png", "xi.png", "input.png", "lyapunov.png"):
         assert (out / png).stat().st_size > 1000

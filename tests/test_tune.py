@@ -11,6 +11,7 @@ import os
 from pathlib import Path
 
 import pytest
+from pydantic import TypeAdapter
 
 from helpers import run
 from underact.derive.errors import ModelError, OutputRefused
@@ -25,6 +26,7 @@ from underact.verify.campaign.tune import (
     write_tuned,
 )
 from underact.verify.closedloop.scenario import load_scenario
+from underact.verify.outputs import TuneSearchFile
 
 pytestmark = pytest.mark.slow
 
@@ -103,6 +105,7 @@ def test_it_refuses_to_replace_a_file_it_did_not_write(searched: tuple, tmp_path
     assert notes.read_text() == '{"my": "data"}'
     write_search(report, tmp_path / "search.json")
     write_search(report, tmp_path / "search.json")  # its own: replaced
+    TypeAdapter(TuneSearchFile).validate_json((tmp_path / "search.json").read_bytes())  # the documented format
     # the command refuses before it spends minutes on campaigns
     (tmp_path / "fresh.json").write_text("[]")  # a JSON beside a new scenario name that is not a search
     for name, named in (("mine.toml", "mine.toml"), ("fresh.toml", "fresh.json")):

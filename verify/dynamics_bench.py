@@ -34,7 +34,7 @@ from underact.derive.lagrange import model_for
 from underact.derive.model import Model
 from underact.derive.models import load, nlink
 from underact.derive.profile import BenchTargets
-from underact.derive.resolve import Resolved
+from underact.derive.resolve import Resolved, resolve
 from underact.derive.spec import JointType, ModelSpec
 from underact.verify.compiled import toolchain
 from underact.verify.pinocchio_build import (
@@ -174,19 +174,25 @@ def agree(ours: np.ndarray, theirs: np.ndarray, tolerance: float | None = None) 
     return bool(np.max(np.abs(a - b)) <= tol * max(1.0, float(np.max(np.abs(b)))))
 
 
-def chain_text(model: Model) -> str:
-    """The chain file the Pinocchio side reads (its format is in the harness's header comment)."""
-    res = model.source
+def check_chain(res: object, name: str) -> None:
+    """Refuse what the Pinocchio harness cannot read: a model given by its energies, a tree, mimic joints."""
     if not isinstance(res, Resolved) or res.kind != "chain" or res.gravity is None:
         raise UnderactError(
-            f"model {model.name} is given by its energies, not as a chain of links: Pinocchio needs links; "
+            f"model {name} is given by its energies, not as a chain of links: Pinocchio needs links; "
             "benchmark a chain model (a built-in chain, a TOML chain or a URDF)"
         )
     if res.parents != list(range(-1, len(res.joints) - 1)) or res.has_mimic:
         raise UnderactError(
-            f"model {model.name} is a kinematic tree or has mimic joints: the benchmark's Pinocchio harness reads "
+            f"model {name} is a kinematic tree or has mimic joints: the benchmark's Pinocchio harness reads "
             "serial chains; benchmark one branch (--lock the joints of the others and the mimic joints' leaders)"
         )
+
+
+def chain_text(model: Model) -> str:
+    """The chain file the Pinocchio side reads (its format is in the harness's header comment)."""
+    res = model.source
+    check_chain(res, model.name)
+    assert isinstance(res, Resolved) and res.gravity is not None  # check_chain refused the others
     values = model.parameter_values()
     lines = [str(model.n)]
     for j in res.joints:
@@ -452,8 +458,9 @@ def bench_dynamics(
     against: PINOCCHIO_CASADI adds the peer a robotics user would pick instead (Pinocchio's ABA, RNEA and CRBA
     traced in CasADi SX and emitted by CasADi's code generator, compiled like the generated C) as the first
     baseline, with the header-only Pinocchio as the second."""
-    for spec in models:  # a bad file is reported before Pinocchio is compiled
-        spec.spec()
+    for spec in models:  # a bad file, a tree, a model by its energies: reported before anything is compiled
+        chosen = spec.spec()
+        check_chain(resolve(chosen), chosen.name)
     pinocchio = pinocchio_harness()
     tracer = pinocchio_casadi_tracer() if against is Against.PINOCCHIO_CASADI else None
     version = pinocchio_paths().version

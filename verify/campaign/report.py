@@ -6,7 +6,7 @@ import html
 import json
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -16,11 +16,14 @@ from underact.verify.campaign.loop import LibraryBlob, SampleOutcome, SampleTrac
 from underact.verify.campaign.run import CampaignResult, percentiles_text
 from underact.verify.campaign.spec import CampaignSetup, draw
 
+if TYPE_CHECKING:
+    from underact.verify.outputs import CampaignSummary
+
 FAILED_ROWS = 200  # failed samples listed in report.html (all are in campaign.json)
 PLOTTED = 20_000  # samples drawn in the success-by-parameter plot at most (an even subset beyond)
 
 
-def summary(result: CampaignResult) -> dict[str, Any]:
+def summary(result: CampaignResult) -> CampaignSummary:
     """campaign.json without its per-sample list: what the campaign was and its totals."""
     setup = result.setup
     return {
@@ -40,7 +43,7 @@ def as_dict(result: CampaignResult) -> dict[str, Any]:
     return {**summary(result), "samples": [o.as_dict() for o in result.outcomes]}
 
 
-def _json_chunks(head: dict[str, Any], result: CampaignResult) -> Iterator[bytes]:
+def _json_chunks(head: CampaignSummary, result: CampaignResult) -> Iterator[bytes]:
     """campaign.json made sample by sample (bounded memory for 10⁶ samples): the ``head`` keys, then ``samples``,
     one per line."""
     text = json.dumps(head, indent=1)
@@ -187,7 +190,7 @@ def _plots(result: CampaignResult, traces: Sequence[tuple[int, SampleTrace]], ou
     return files
 
 
-def _margins_html(data: dict[str, Any]) -> str:
+def _margins_html(data: CampaignSummary) -> str:
     """The robustness margins' table (empty without them)."""
     margins = data.get("margins")
     if not margins:
@@ -278,7 +281,7 @@ def _params_text(parameters: Mapping[str, float], varied: Sequence[str]) -> str:
     return ", ".join(f"{k} = {parameters[k]:.4g}" for k in varied if k in parameters) or "nominal"
 
 
-def _html(data: dict[str, Any], images: list[str], result: CampaignResult, traces: Sequence[int]) -> str:
+def _html(data: CampaignSummary, images: list[str], result: CampaignResult, traces: Sequence[int]) -> str:
     esc = html.escape
     t = data["totals"]
     low, high = t["success_rate_wilson95"]

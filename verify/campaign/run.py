@@ -35,6 +35,8 @@ from underact.verify.campaign.spec import CampaignSetup, LoopConfig, draw
 if TYPE_CHECKING:
     from distributed import Client, LocalCluster
 
+    from underact.verify.outputs import CampaignTotals
+
 WILSON_Z = 1.959963984540054  # the 95 % two-sided normal quantile
 
 
@@ -94,7 +96,7 @@ class CampaignResult:
         n = len(self.outcomes)
         return self.successes / n if n else 0.0
 
-    def totals(self) -> dict[str, Any]:
+    def totals(self) -> CampaignTotals:
         o = self.outcomes
         done = o.filled
         settle = o.settle[done & ~np.isnan(o.settle)]

@@ -16,6 +16,7 @@ from underact.verify.status import Status
 if TYPE_CHECKING:  # scipy's integrators load only where a simulation runs
     from underact.verify.closedloop.schema import ClaimTable
     from underact.verify.closedloop.simulate import Trajectory
+    from underact.verify.outputs import ClaimEntry
 
 
 class ClaimKind(enum.StrEnum):
@@ -41,7 +42,7 @@ class Verdict:
     converged: bool
     why: str = ""
 
-    def as_dict(self) -> dict[str, Any]:
+    def as_dict(self) -> ClaimEntry:
         return {
             "claim": self.claim,
             "kind": self.kind,

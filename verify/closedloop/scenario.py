@@ -16,7 +16,7 @@ from dataclasses import dataclass, field, replace
 from enum import Enum
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -47,6 +47,9 @@ from underact.verify.closedloop.simulate import (
     simulate_zoh,
 )
 from underact.verify.status import Status
+
+if TYPE_CHECKING:
+    from underact.verify.outputs import VerdictsFile
 
 ZOH_SUBSTEPS = 4
 ZOH_REFINE = 4
@@ -682,11 +685,18 @@ def write_outputs(
             )
     angles = [t is JointType.REVOLUTE for t in run.model.joint_types]
     plots = write_plots(tr, out, coords, set_point, estimates, run.V, run.name, angles=angles, bands=bands)
-    verdicts = {
+    c = run.convergence
+    verdicts: VerdictsFile = {
         "scenario": run.name,
         "choices": run.choices,
-        "converged": run.convergence.converged,
-        "convergence": run.convergence.__dict__,
+        "converged": c.converged,
+        "convergence": {
+            "converged": c.converged,
+            "max_angle_change": c.max_angle_change,
+            "max_state_change": c.max_state_change,
+            "tolerance": c.tolerance,
+            "reference": c.reference,
+        },
         "claims": [v.as_dict() for v in run.verdicts],
         "firmware_rate": run.firmware,
     }

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass, field
 from pathlib import Path
 
+from underact.derive.cli import parse_lock
 from underact.derive.cliargs import LINK_LIST, examples, integer
 from underact.verify.commands.bench import AGAINST
 from underact.verify.commands.common import SCHEDULER_HELP, SubParsers, default_out, out_help, scheduler_argument
@@ -58,35 +60,54 @@ def register(sub: SubParsers) -> None:
     )
     p.add_argument(
         "--passive",
-        action=_PassiveAction,
+        action=_ModelOption,
         dest="models",
         metavar="JOINT[,JOINT]",
         help="dynamics: the passive joints of the --model just before it (a URDF needs them; 'none': fully actuated)",
     )
+    p.add_argument(
+        "--lock",
+        action=_ModelOption,
+        dest="models",
+        metavar="JOINT=VALUE[,…]",
+        help="dynamics: joints of the --model just before it held at a position [rad or m] (a gripper)",
+    )
     p.set_defaults(func=run)
 
 
+@dataclass
+class _ModelEntry:
+    """A --model FILE and the options that follow it."""
+
+    path: str
+    passive: tuple[str, ...] | None = None
+    lock: list[str] = field(default_factory=list)
+
+
 class _ModelAction(argparse.Action):
-    """--model FILE: a new (file, passive joints) entry; its --passive follows it."""
+    """--model FILE: a new entry; its --passive and --lock follow it."""
 
     def __call__(
         self, parser: argparse.ArgumentParser, ns: argparse.Namespace, value: object, opt: object = None
     ) -> None:
-        setattr(ns, self.dest, [*getattr(ns, self.dest), (str(value), None)])
+        setattr(ns, self.dest, [*getattr(ns, self.dest), _ModelEntry(str(value))])
 
 
-class _PassiveAction(argparse.Action):
-    """--passive J1,J2: the passive joints of the last --model."""
+class _ModelOption(argparse.Action):
+    """--passive J1,J2 or --lock J=V: an option of the last --model."""
 
     def __call__(
         self, parser: argparse.ArgumentParser, ns: argparse.Namespace, value: object, opt: object = None
     ) -> None:
-        models = list(getattr(ns, self.dest))
-        if not models or models[-1][1] is not None:
-            parser.error("--passive belongs to the --model FILE just before it")
-        joints = () if str(value) == "none" else tuple(j for j in str(value).split(",") if j)
-        models[-1] = (models[-1][0], joints)
-        setattr(ns, self.dest, models)
+        models: list[_ModelEntry] = getattr(ns, self.dest)
+        if not models:
+            parser.error(f"{opt} belongs to the --model FILE just before it")
+        if opt == "--lock":
+            models[-1].lock.append(str(value))
+        elif models[-1].passive is not None:
+            parser.error(f"--passive given twice for --model {models[-1].path}")
+        else:
+            models[-1].passive = () if str(value) == "none" else tuple(j for j in str(value).split(",") if j)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -115,7 +136,9 @@ def run(args: argparse.Namespace) -> int:
 
         check_replaceable(out / DYNAMICS)  # before minutes of compiling
         models = [BenchModel("pendubot")] + [BenchModel(f"nlink{k}", links=k) for k in args.links]
-        models += [BenchModel(path, passive or ()) for path, passive in args.models]
+        for entry in args.models:
+            lock = tuple((parse_lock(entry.lock) or {}).items())
+            models.append(BenchModel(entry.path, entry.passive or (), lock=lock))
         bench = bench_dynamics(models, iters=args.iters, against=Against(args.against))
         written = [write_record(out / DYNAMICS, dynamics_record(bench))]
     print("wrote " + ", ".join(map(str, written)))
