@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from helpers import derived
-from underact.verify.compiled.firmware import firmware, toolchain_available
+from underact.verify.compiled.firmware import HOST_FLOAT_FACTOR, VECTOR_TOL, firmware, toolchain_available
 
 pytestmark = [
     pytest.mark.slow,
@@ -44,6 +44,13 @@ def test_firmware_image_runs_and_matches_host(
     assert r.max_rel_error <= (1e-4 if precision == "float" else 1e-9)
     assert r.closed_loop.max_angle_difference_rad <= r.closed_loop.tolerance_rad
     assert r.closed_loop.max_velocity_difference <= r.closed_loop.velocity_tolerance  # the whole state
+    if precision == "float":  # the same C in float on the host: its own error, the target's judge
+        host = r.controller_host_float_rel_error
+        assert host is not None and 0 <= host <= VECTOR_TOL["float"], host  # these laws are float-safe
+        assert r.controller_tolerance == max(VECTOR_TOL["float"], HOST_FLOAT_FACTOR * host)
+        assert r.controller_max_rel_error <= r.controller_tolerance
+    else:
+        assert r.controller_host_float_rel_error is None and r.controller_tolerance == VECTOR_TOL["double"]
     if precision == "float":
         assert r.soft_double is False
         for syms in r.nm_undefined.values():

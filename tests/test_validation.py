@@ -193,3 +193,16 @@ def test_fully_actuated_chain_is_allowed_and_said() -> None:
     model = derive_model(ChainModel("arm", [Joint("q1", "revolute", Link(1.0, (0.5, 0, 0)))], ["q1"]))
     assert model.fully_actuated
     assert "fully actuated" in to_text(model)
+
+
+def test_the_firmware_controller_tolerance_follows_the_host_float_build_within_its_limits() -> None:
+    """A float image's controller vectors are judged by the same C's float error on the host (times a factor),
+    never looser than that, and never for a law that is not float-safe."""
+    from underact.verify.compiled.firmware import FLOAT_UNSAFE, HOST_FLOAT_FACTOR, VECTOR_TOL, controller_tolerance
+
+    base = VECTOR_TOL["float"]
+    assert controller_tolerance("double", None) == VECTOR_TOL["double"]
+    assert controller_tolerance("float", None) == base
+    assert controller_tolerance("float", base / 10) == base  # a well-conditioned law: the flat tolerance
+    assert controller_tolerance("float", 5e-4) == HOST_FLOAT_FACTOR * 5e-4  # the law's own float conditioning
+    assert controller_tolerance("float", 2 * FLOAT_UNSAFE) == base  # not float-safe: no allowance at all

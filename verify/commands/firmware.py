@@ -91,6 +91,12 @@ def run(args: argparse.Namespace) -> int:
             f"(tolerance {loop.tolerance_rad:g}), max velocity difference {loop.max_velocity_difference:.3g} "
             f"rad/s (tolerance {loop.velocity_tolerance:g})"
         )
+        host = r.controller_host_float_rel_error
+        print(
+            f"  controller vectors {r.controller_max_rel_error:.3g} (tolerance {r.controller_tolerance:.3g}"
+            + (f": the same C in float on the host is off by {host:.3g}" if host is not None else "")
+            + f"); forward dynamics vectors {r.forward_dynamics_max_rel_error:.3g}"
+        )
         print(f"  passed {r.passed}  (report: {out / 'report.json'})")
         if args.json:
             print(json.dumps(r.as_dict(), indent=2))

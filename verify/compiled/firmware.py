@@ -47,6 +47,12 @@ SOFT_DOUBLE = re.compile(
 LOOP_TOL = {"double": 1e-6, "float": 1e-2}  # [rad or m]
 LOOP_VELOCITY_TOL = {"double": 1e-5, "float": 1e-1}  # [rad/s or m/s]
 VECTOR_TOL = {"double": 1e-9, "float": 1e-4}
+# A float build's controller vectors are judged against the same C built in float on the host: the target must be
+# within this factor of the host's own float error (different FMA contraction and libm round differently, by the
+# same conditioning), or within VECTOR_TOL. A law whose host float build is off by more than FLOAT_UNSAFE (as a
+# fraction of its command) is not float-safe, whatever the target does.
+HOST_FLOAT_FACTOR = 4.0
+FLOAT_UNSAFE = 1e-2
 
 
 @dataclass
@@ -78,7 +84,10 @@ class FirmwareReport:
 
     text/data/bss bytes: controller + dynamics objects; image: the whole test image's sizes;
     max_rel_error: stored vectors against the host double reference; soft_double: a software
-    double routine is linked into a float build (None for double builds).
+    double routine is linked into a float build (None for double builds). The controller vectors' error (relative to
+    the largest command of the vector, at least 1e-3) passes within ``controller_tolerance``: VECTOR_TOL, or for a
+    float build HOST_FLOAT_FACTOR × the error of the same C built in float on the host, when that is larger (the
+    law's own float conditioning, which the target cannot beat) and at most FLOAT_UNSAFE.
     """
 
     model: str
@@ -99,6 +108,10 @@ class FirmwareReport:
     max_rel_error: float
     forward_dynamics_max_rel_error: float
     controller_max_rel_error: float
+    # the same controller C built in float on the host, on the same vectors, against the same double reference
+    # (None: a double build); the controller vectors pass within controller_tolerance
+    controller_host_float_rel_error: float | None
+    controller_tolerance: float
     closed_loop: LoopComparison
     code_bytes: int
     passed: bool
@@ -146,6 +159,9 @@ def firmware(
     # src lies in a results folder of ours (its build products go too); only the kernels the chip runs
     generate(model, src, laws=chosen, force=True, kernels=FIRMWARE_KERNELS)
     vectors = _test_vectors(model, law, precision, seed, dt)
+    host_float = (
+        _host_float_error(model, chosen, law, vectors, dt, out / "host-float") if precision == "float" else None
+    )
     step("reference loop", 1, 4)
     loop = _host_loop(model, law, loop_offset, loop_seconds, dt)
     _write_image_source(src, model, law, board, dt, vectors, loop)
@@ -153,7 +169,7 @@ def firmware(
     build = _cross_compile(src, c_name(model.name), law.name, precision, board)
     step("QEMU", 3, 4)
     vals = _emulate(src, board)
-    report = _report(model, law, precision, board, build, vals, loop, loop_seconds, dt)
+    report = _report(model, law, precision, board, build, vals, loop, loop_seconds, dt, host_float)
     write_atomic(out / "report.json", json.dumps(report.as_dict(), indent=2).encode())
     return report
 
@@ -197,6 +213,35 @@ class _Vectors:
 
 
 VECTORS = 64  # reference vectors per kernel in the image
+
+
+def _command_errors(got: np.ndarray, want: np.ndarray) -> float:
+    """max over vectors of max_i |got_i − want_i| / max(1e-3, max_i |want_i|): the image's own measure."""
+    scale = np.maximum(1e-3, np.max(np.abs(want), axis=1, keepdims=True))
+    return float(np.max(np.abs(got - want) / scale))
+
+
+def _host_float_error(
+    model: Model, laws: list[ControllerLaw], law: ControllerLaw, v: _Vectors, dt: float, folder: Path
+) -> float:
+    """The controller vectors' error of the same C compiled in float on the host (the step function on the state
+    the image's ``ctl_init`` gives, the inputs and gains rounded to float as the image's are)."""
+    from underact.verify.compiled.validate import build, call_batch
+
+    lib = build(model, "float", folder, laws=laws)
+    rows = v.ctl_in.shape[0]
+    f32 = lambda a: np.asarray(a, np.float32).astype(np.float64)  # noqa: E731
+    X = np.hstack(
+        [
+            v.ctl_in,
+            np.tile(f32(law.reference), (rows, 1)),
+            np.tile(f32(law.initial_state()), (rows, 1)).reshape(rows, -1),
+            np.tile(f32(law.gain_vector()), (rows, 1)),
+            np.full((rows, 1), float(f32(dt))),
+        ]
+    )
+    got = call_batch(lib, f"{c_name(model.name)}_{law.name}_step", X)[:, : model.m]
+    return _command_errors(got, v.ctl_out)
 
 
 def _test_vectors(model: Model, law: ControllerLaw, precision: str, seed: int, dt: float) -> _Vectors:
@@ -350,13 +395,17 @@ def _report(
     loop: _HostLoop,
     loop_seconds: float,
     dt: float,
+    host_float: float | None = None,
 ) -> FirmwareReport:
-    """The figures of the run and its verdict: vectors within VECTOR_TOL, the loop within LOOP_TOL, no soft double."""
+    """The figures of the run and its verdict: the dynamics vectors within VECTOR_TOL, the controller's within
+    :func:`controller_tolerance`, the loop within LOOP_TOL, no soft double."""
     objs, sizes = build.objects, build.sizes
     cal_instr = 10000 * 12  # 10 nops + subs + bne per iteration (the loop that -O2 emits)
     instr = float(vals["STEP_TICKS_200"][0]) / 200 * cal_instr / float(vals["CAL_TICKS"][0])
     fd_instr = float(vals["FD_TICKS_200"][0]) / 200 * cal_instr / float(vals["CAL_TICKS"][0])
-    max_rel = max(float(vals["FD_MAX_REL_ERROR"][0]), float(vals["CTL_MAX_REL_ERROR"][0]))
+    fd_rel, ctl_rel = float(vals["FD_MAX_REL_ERROR"][0]), float(vals["CTL_MAX_REL_ERROR"][0])
+    max_rel = max(fd_rel, ctl_rel)
+    ctl_tol = controller_tolerance(precision, host_float)
     loop_diff = float(vals["LOOP_MAX_ANGLE_DIFF"][0])
     velocity_diff = float(vals["LOOP_MAX_VELOCITY_DIFF"][0])
     return FirmwareReport(
@@ -377,8 +426,10 @@ def _report(
         soft_double=build.soft_double,
         nm_undefined=build.undefined,
         max_rel_error=max_rel,
-        forward_dynamics_max_rel_error=float(vals["FD_MAX_REL_ERROR"][0]),
-        controller_max_rel_error=float(vals["CTL_MAX_REL_ERROR"][0]),
+        forward_dynamics_max_rel_error=fd_rel,
+        controller_max_rel_error=ctl_rel,
+        controller_host_float_rel_error=host_float,
+        controller_tolerance=ctl_tol,
         closed_loop=LoopComparison(
             seconds=loop_seconds,
             dt=dt,
@@ -391,9 +442,20 @@ def _report(
         ),
         code_bytes=sum(sizes[o]["text_bytes"] + sizes[o]["data_bytes"] for o in objs),
         passed=bool(
-            max_rel <= VECTOR_TOL[precision]
+            fd_rel <= VECTOR_TOL[precision]
+            and ctl_rel <= ctl_tol
             and loop_diff <= LOOP_TOL[precision]
             and velocity_diff <= LOOP_VELOCITY_TOL[precision]
             and not build.soft_double
         ),
     )
+
+
+def controller_tolerance(precision: str, host_float: float | None) -> float:
+    """What the target's controller vectors are judged against: VECTOR_TOL[precision], or for a float build
+    HOST_FLOAT_FACTOR × ``host_float`` (the same C's error in float on the host) when that is larger. A law whose
+    host float error exceeds FLOAT_UNSAFE is not float-safe: it keeps the flat VECTOR_TOL (and fails it)."""
+    base = VECTOR_TOL[precision]
+    if host_float is None or host_float > FLOAT_UNSAFE:
+        return base
+    return max(base, HOST_FLOAT_FACTOR * host_float)
