@@ -139,3 +139,45 @@ def test_sliding_mode_knobs_follow_how_the_surface_is_given() -> None:
     corners = campaign_setup("pendubot-vertical-asmc-campaign", samples=2)
     knobs, current, tables = default_knobs(corners)
     assert all(k.name.startswith("gains.") for k in knobs) and tables == {}
+
+
+def test_a_candidates_catch_box_is_fitted_to_what_its_r_can_catch() -> None:
+    """Drawn as tune draws them, some Furuta candidates' boxes are too large for their R (the design would refuse
+    them); fitted, every one is caught inside u_max, and no more shrunk than needed (3 % more is refused)."""
+    import numpy as np
+    from scipy.stats import qmc
+
+    from underact.derive.controllers.lqr import dlqr
+    from underact.derive.profile import state_box, state_weights
+    from underact.verify.campaign.tune import default_knobs, fitted_to_catch
+    from underact.verify.closedloop.scenario import hybrid_design
+
+    setup = campaign_setup("furuta-hybrid-campaign", 10)
+    design = hybrid_design(setup.model, setup.data["controller"])
+    knobs, _, _ = default_knobs(setup)
+    point = [float(v) for v in setup.law.reference]
+    Q = state_weights(setup.model, design.q_weights, "q")
+
+    def caught(settings: dict[str, float], grow: float = 1.0) -> bool:
+        box = state_box(setup.model, {k[6:]: grow * v for k, v in settings.items() if k.startswith("catch.")}, "c")
+        R = np.eye(1) * settings["r_weight"]
+        try:
+            dlqr(setup.model, point, design.Ts, design.delay_steps, Q, R, design.u_max, box)
+        except ModelError:
+            return False
+        return True
+
+    rows = qmc.LatinHypercube(d=len(knobs), seed=3).random(24)
+    drawn = [{k.name: k.value(float(u)) for k, u in zip(knobs, row)} for row in rows]
+    refused = [s for s in drawn if not caught(s)]
+    assert refused, "the premise: some drawn boxes are too large for their R"
+    for settings in drawn:
+        fitted = fitted_to_catch(setup, settings)
+        assert caught(fitted), fitted
+        assert {k: v for k, v in fitted.items() if not k.startswith("catch.")} == {
+            k: v for k, v in settings.items() if not k.startswith("catch.")
+        }
+        if settings in refused:
+            assert not caught(fitted, 1.03), fitted  # shrunk to the edge, not beyond
+        else:
+            assert fitted == settings

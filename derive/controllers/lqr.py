@@ -196,15 +196,7 @@ def dlqr(
     n2, m = A.shape[0], B.shape[1]
     integrated = sorted((integral or {}).items())
     Az, Bz = _augmented(A, B, Ts, delay, integrated)
-    Qz = np.diag(
-        np.concatenate(
-            [
-                np.diag(np.eye(n2) if Q is None else np.asarray(Q, float)),
-                np.full(m * delay, 1e-6),
-                [float(weight) for _, weight in integrated],
-            ]
-        )
-    )
+    Qz = _weights(n2, m, delay, Q, integrated)
     R0 = np.eye(m) if R is None else np.asarray(R, float)
     rho = _catch_scale(Az, Bz, Qz, R0, q_eq, catch, u_max) if catch is not None and u_max is not None else 1.0
     K, S = _riccati(Az, Bz, Qz, rho * R0, q_eq)
@@ -272,6 +264,56 @@ def _riccati(
     return np.asarray(K, float), np.asarray(S, float)
 
 
+RHO_CAP = 1e6  # the largest factor on R the catch search tries
+
+
+def _least_catch_peak(
+    Az: np.ndarray, Bz: np.ndarray, Qz: np.ndarray, R0: np.ndarray, q_eq: Sequence[float], catch: Sequence[float]
+) -> float:
+    """max |K_x x̃| over the catch box's corners at the largest R the search tries (R0 × the last power of 4 below
+    RHO_CAP, times 2): the least peak any R the search can reach gives (a larger R asks for less torque)."""
+    n2 = len(catch)
+    corners = np.array(np.meshgrid(*[[-c, c] for c in catch])).reshape(n2, -1)
+    rho = 2.0
+    while rho * 4 <= RHO_CAP:
+        rho *= 4
+    return float(np.max(np.abs(_riccati(Az, Bz, Qz, rho * R0, q_eq)[0][:, :n2] @ corners)))
+
+
+def catchable_scale(
+    model: Model,
+    q_eq: Sequence[float],
+    Ts: float,
+    delay: int,
+    Q: np.ndarray | None,
+    R: np.ndarray | None,
+    u_max: float,
+    catch: Sequence[float],
+    integral: Mapping[int, float] | None = None,
+) -> float:
+    """The largest s for which :func:`dlqr` can catch the box s × ``catch`` inside ``u_max`` (the peak over the
+    corners is linear in the box's scale): u_max / the least peak. Below 1 the box itself is refused."""
+    A, B, _ = linearization(model, q_eq)
+    integrated = sorted((integral or {}).items())
+    Az, Bz = _augmented(A, B, Ts, delay, integrated)
+    Qz = _weights(A.shape[0], B.shape[1], delay, Q, integrated)
+    R0 = np.eye(B.shape[1]) if R is None else np.asarray(R, float)
+    return u_max / _least_catch_peak(Az, Bz, Qz, R0, q_eq, catch)
+
+
+def _weights(n2: int, m: int, delay: int, Q: np.ndarray | None, integrated: Sequence[tuple[int, float]]) -> np.ndarray:
+    """Qz of the augmented model: the state weights, 1e-6 on the delay line, the integrators' weights."""
+    return np.diag(
+        np.concatenate(
+            [
+                np.diag(np.eye(n2) if Q is None else np.asarray(Q, float)),
+                np.full(m * delay, 1e-6),
+                [float(weight) for _, weight in integrated],
+            ]
+        )
+    )
+
+
 def _catch_scale(
     Az: np.ndarray,
     Bz: np.ndarray,
@@ -292,8 +334,7 @@ def _catch_scale(
         return 1.0
     low, high = 1.0, 2.0
     while peak(high) > u_max:
-        low, high = high, high * 4
-        if high > 1e6:
+        if high * 4 > RHO_CAP:
             raise ModelError(
                 f"no R keeps the catch inside the torque limit u_max = {u_max:g}: the least peak |K x̃| "
                 f"over the box is {peak(high):.3g} (R × {high:.3g}; the unstable modes need it)",
@@ -301,6 +342,7 @@ def _catch_scale(
                 value=list(catch),
                 hint="a smaller catch box or a larger u_max",
             )
+        low, high = high, high * 4
     while high / low > 1.01:
         mid = math.sqrt(low * high)
         low, high = (mid, high) if peak(mid) > u_max else (low, mid)

@@ -10,8 +10,9 @@ search does what one would do by hand, on seeds the scenario's own campaign does
    Latin hypercube (scipy.stats.qmc, seeded) over :class:`Knob` ranges around them, chosen
    by the law's family: for a hybrid, gains ×¼…×4 on a log scale, the catch factor ×½…×2,
    the hysteresis 1.2…20, the energy offset up to 10 % of the energy between the start and
-   the set point (never negative), the DLQR's R ×⅒…×10, each entry of the catch box ×½…×2,
-   the stiffer loop's R ×⅒…×10 and the breakaway kick ×¼…×4 (when the design has them); for a
+   the set point (never negative), the DLQR's R ×⅒…×10, each entry of the catch box ×½…×2
+   (the box then shrunk, all entries by one factor, to what the candidate's R can catch inside u_max:
+   :func:`fitted_to_catch`), the stiffer loop's R ×⅒…×10 and the breakaway kick ×¼…×4 (when the design has them); for a
    sliding mode, k_s and ε ×¼…×4, the adaptation gains ×⅒…×10, σ* 0.05…0.95,
    R ×1/100…×100, each Q weight ×⅒…×10 and the pole scale κ 0.1…1;
 2. each candidate runs ``samples`` campaign samples (the scenario's uncertainty, sensor and
@@ -258,6 +259,39 @@ def _hybrid_knobs(setup: CampaignSetup, controller: Mapping[str, Any]) -> tuple[
     return knobs, current, tables
 
 
+CATCH_MARGIN = 0.99  # a fitted box's peak at the largest R is this fraction of u_max: inside the 1 % search
+
+
+def fitted_to_catch(setup: CampaignSetup, settings: Mapping[str, float]) -> dict[str, float]:
+    """A hybrid candidate's settings with its catch box shrunk, all entries by one factor, to what its discrete LQR
+    can catch inside u_max with the candidate's own R (:func:`underact.derive.controllers.lqr.catchable_scale`);
+    unchanged when it already can, or when the candidate searches no catch box. Without this, a box the knobs drew
+    too large for its R is a candidate the design refuses, a campaign slot wasted."""
+    import numpy as np
+
+    from underact.derive.controllers.lqr import catchable_scale
+    from underact.derive.profile import state_box, state_weights
+    from underact.verify.closedloop.scenario import hybrid_design
+
+    names = [k for k in settings if k.startswith("catch.")]
+    controller = setup.data.get("controller")
+    if not names or setup.law.family is not ControllerFamily.HYBRID or not isinstance(controller, Mapping):
+        return dict(settings)
+    design = hybrid_design(setup.model, controller)
+    model = setup.model
+    box = state_box(model, {k.removeprefix("catch."): settings[k] for k in names}, "controller.catch")
+    assert box is not None
+    coords = [str(q) for q in model.coordinates]
+    integral = {coords.index(k): float(v) for k, v in (design.integral or {}).items()}
+    Q = state_weights(model, design.q_weights, "controller.q_weights")
+    R = np.eye(model.m) * settings.get("r_weight", design.r_weight)
+    point = [float(v) for v in setup.law.reference]
+    scale = catchable_scale(model, point, design.Ts, design.delay_steps, Q, R, design.u_max, box, integral)
+    if scale >= 1:
+        return dict(settings)
+    return {k: v * scale * CATCH_MARGIN if k in names else v for k, v in settings.items()}
+
+
 def _energy_span(setup: CampaignSetup) -> float:
     """|V(set point) − V(start)| [J] at the nominal parameters: the scale of the energy offset knob."""
     import sympy as sp
@@ -336,7 +370,9 @@ def tune(
     seed = base.table.seed
     points = qmc.LatinHypercube(d=len(knobs), seed=seed).random(candidates)
     pool = [CandidateScore({k.name: current[k.name] for k in knobs}, incumbent=True)]
-    pool += [CandidateScore({k.name: k.value(float(u)) for k, u in zip(knobs, row)}) for row in points]
+    pool += [
+        CandidateScore(fitted_to_catch(base, {k.name: k.value(float(u)) for k, u in zip(knobs, row)})) for row in points
+    ]
     n_validate = validate_samples or base.table.samples
     if on_plan is not None:
         on_plan(len(pool) * samples + min(keep, len(pool)) * STAGE2_FACTOR * samples + 2 * n_validate)
