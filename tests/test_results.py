@@ -47,15 +47,15 @@ def test_every_built_in_campaign_has_a_record_of_its_own_samples_and_seed() -> N
     records = _records()
     assert sorted(records) == sorted(campaign_scenarios()), "run `underact results campaigns --out docs/results`"
     for name, r in records.items():
-        table = campaign_setup(name).table
-        assert (r.scenario, r.samples, r.seed) == (name, table.samples, table.seed), name
+        table, t = campaign_setup(name).table, r.totals
+        assert (r.scenario, t["samples"], r.seed) == (name, table.samples, table.seed), name
         assert COMMIT.match(r.stamp.source), f"{name}: measured on {r.stamp.source!r}, not on a commit"
-        assert math.isclose(r.success_rate, r.successes / r.samples, rel_tol=0, abs_tol=1e-12), name
-        low, high = wilson(r.successes, r.samples)
-        assert r.success_rate_wilson95 == pytest.approx((low, high), abs=1e-12), name
-        assert 0 <= r.diverged <= r.samples - r.successes, name
-        if r.settle_time_percentiles_s is not None:
-            p = r.settle_time_percentiles_s
+        assert math.isclose(t["success_rate"], t["successes"] / t["samples"], rel_tol=0, abs_tol=1e-12), name
+        low, high = wilson(t["successes"], t["samples"])
+        assert t["success_rate_wilson95"] == pytest.approx([low, high], abs=1e-12), name
+        assert 0 <= t["diverged"] <= t["samples"] - t["successes"], name
+        if t["settle_time_percentiles_s"] is not None:
+            p = t["settle_time_percentiles_s"]
             assert 0 <= p["p5"] <= p["p50"] <= p["p95"], name
 
 
@@ -77,9 +77,10 @@ def test_the_campaigns_page_renders_each_record() -> None:
     text = campaigns_markdown(RESULTS)
     for name, r in _records().items():
         row = next(line for line in text.splitlines() if line.startswith(f"| [`{name}`]"))
-        low, high = r.success_rate_wilson95
-        assert f"**{100 * r.success_rate:.1f} %** ({100 * low:.1f}–{100 * high:.1f})" in row, row
-        assert f"{r.samples}, seed {r.seed}" in row and r.stamp.date[:10] in row, row
+        t = r.totals
+        low, high = t["success_rate_wilson95"]
+        assert f"**{100 * t['success_rate']:.1f} %** ({100 * low:.1f}–{100 * high:.1f})" in row, row
+        assert f"{t['samples']}, seed {r.seed}" in row and r.stamp.date[:10] in row, row
         assert f"### {name}" in text and r.criterion in text
 
 
@@ -112,8 +113,8 @@ def test_the_readme_results_table_is_the_records() -> None:
     for line in rows:
         name = re.search(r"`([a-z0-9.-]+-campaign)`", line)
         assert name is not None and name.group(1) in records, line
-        r = records[name.group(1)]
-        assert f"{100 * r.success_rate:.1f} %" in line, (line, r.success_rate)
+        rate = records[name.group(1)].totals["success_rate"]
+        assert f"{100 * rate:.1f} %" in line, (line, rate)
 
 
 @pytest.mark.slow
@@ -125,7 +126,7 @@ def test_the_command_writes_a_record_and_never_replaces_a_foreign_file(tmp_path:
         done = subprocess.run(cmd, capture_output=True, text=True, check=False, timeout=600)
         assert done.returncode == 0, done.stderr
         r = read_record(out / CAMPAIGNS / "furuta-asmc-campaign.json", CampaignRecord)
-        assert (r.samples, r.seed, r.successes) == (8, 2, round(8 * r.success_rate))
+        assert (r.totals["samples"], r.seed) == (8, 2) and r.totals["successes"] == round(8 * r.totals["success_rate"])
     foreign = out / CAMPAIGNS / "furuta-avsc-campaign.json"
     foreign.write_text('{"mine": true}\n')
     other = [*cmd[:6], "furuta-avsc-campaign", *cmd[7:]]
@@ -143,8 +144,8 @@ def test_bad_requests_and_bad_records_are_named(tmp_path: Path) -> None:
         check_replaceable(link)
     good = json.loads(next((RESULTS / CAMPAIGNS).glob("*.json")).read_text())
     bad = tmp_path / "bad.json"
-    bad.write_text(json.dumps({**good, "samples": "many"}))
-    with pytest.raises(ModelError, match=r"bad\.json: not a CampaignRecord: samples"):
+    bad.write_text(json.dumps({**good, "seed": "many"}))
+    with pytest.raises(ModelError, match=r"bad\.json: not a CampaignRecord: seed"):
         read_record(bad, CampaignRecord)
     with pytest.raises(ModelError, match="holds no campaign records"):
         campaigns_markdown(tmp_path)

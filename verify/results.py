@@ -30,6 +30,8 @@ from pydantic import TypeAdapter, ValidationError
 from underact.derive.cache import write_atomic
 from underact.derive.errors import ModelError, OutputRefused
 from underact.derive.version import __version__
+from underact.verify.bench import DeriveRow
+from underact.verify.outputs import CampaignTotals
 
 if TYPE_CHECKING:
     from underact.verify.bench import DeriveBench
@@ -101,9 +103,8 @@ def stamp() -> Stamp:
 @dataclass(frozen=True)
 class CampaignRecord:
     """One campaign's figures (``campaigns/<scenario>.json``): the scenario, what it runs and on which rig, the
-    criterion, and its totals. success_rate_wilson95: the 95 % Wilson interval; settle_time_percentiles_s [s]:
-    p5, p50, p95 of the samples that settled (None: none did); peak_u_max [N·m or N]; seconds: the campaign's wall
-    time on ``workers`` Dask workers."""
+    criterion, its seed, and its totals as ``campaign.json`` has them (:class:`~underact.verify.outputs.
+    CampaignTotals`: samples, successes, the rate with its 95 % Wilson interval, settle-time percentiles [s], …)."""
 
     writer: Literal["underact results"]
     stamp: Stamp
@@ -113,25 +114,14 @@ class CampaignRecord:
     controller: str
     criterion: str
     conditions: dict[str, str]
-    samples: int
     seed: int
-    successes: int
-    success_rate: float
-    success_rate_wilson95: tuple[float, float]
-    diverged: int
-    settle_time_percentiles_s: dict[str, float] | None
-    peak_u_max: float
-    saturation_fraction_mean: float
-    seconds: float
-    workers: int
+    totals: CampaignTotals
 
 
 def campaign_record(result: CampaignResult, description: str = "", when: Stamp | None = None) -> CampaignRecord:
     """The record of a finished campaign."""
     from underact.verify.campaign.report import conditions, criterion
 
-    t = result.totals()
-    low, high = t["success_rate_wilson95"]
     return CampaignRecord(
         writer=WRITER,
         stamp=when or stamp(),
@@ -141,17 +131,8 @@ def campaign_record(result: CampaignResult, description: str = "", when: Stamp |
         controller=result.setup.law.name,
         criterion=criterion(result),
         conditions=dict(conditions(result)),
-        samples=t["samples"],
         seed=result.setup.config.seed,
-        successes=t["successes"],
-        success_rate=t["success_rate"],
-        success_rate_wilson95=(low, high),
-        diverged=t["diverged"],
-        settle_time_percentiles_s=t["settle_time_percentiles_s"],
-        peak_u_max=t["peak_u_max"],
-        saturation_fraction_mean=t["saturation_fraction_mean"],
-        seconds=t["seconds"],
-        workers=t["workers"],
+        totals=result.totals(),
     )
 
 
@@ -184,35 +165,21 @@ def dynamics_record(bench: DynamicsBench, when: Stamp | None = None) -> Dynamics
 
 
 @dataclass(frozen=True)
-class DeriveRowEntry:
-    """One planar chain of N links: underact's seconds to derive H, C, G (and the regressor) and sympy.count_ops
-    of H, C, G; sympy.physics.mechanics' LagrangesMethod and KanesMethod seconds (None: over the cap, or not run
-    after a smaller chain went over it) and the ops of Kane's mass matrix and forcing."""
-
-    links: int
-    underact_seconds: float
-    ops: int
-    lagrange_seconds: float | None
-    kane_seconds: float | None
-    kane_ops: int | None
-
-
-@dataclass(frozen=True)
 class DeriveRecord:
-    """``underact bench derive``'s rows (``derive.json``): derivation time against sympy.physics.mechanics,
-    measured side by side in one run; ``cap`` [s] per mechanics run."""
+    """``underact bench derive``'s rows (``derive.json``, each a :class:`~underact.verify.bench.DeriveRow`):
+    derivation time against sympy.physics.mechanics, measured side by side in one run; ``cap`` [s] per mechanics
+    run."""
 
     writer: Literal["underact results"]
     stamp: Stamp
     sympy: str
     cap: float
-    rows: list[DeriveRowEntry]
+    rows: list[DeriveRow]
 
 
 def derive_record(bench: DeriveBench, when: Stamp | None = None) -> DeriveRecord:
     """The record of a finished derivation benchmark."""
-    rows = [DeriveRowEntry(**asdict(r)) for r in bench.rows]
-    return DeriveRecord(writer=WRITER, stamp=when or stamp(), sympy=bench.sympy, cap=bench.cap, rows=rows)
+    return DeriveRecord(writer=WRITER, stamp=when or stamp(), sympy=bench.sympy, cap=bench.cap, rows=bench.rows)
 
 
 def _ours(path: Path) -> bool:
@@ -313,10 +280,11 @@ def run_campaign_records(
             result = run_campaign(setup, blob=build_library(setup), client=client)
             record = campaign_record(result, descriptions.get(name, ""))
             written.append(write_record(folder / f"{name}.json", record))
-            low, high = record.success_rate_wilson95
+            t = record.totals
+            low, high = t["success_rate_wilson95"]
             say(
-                f"{name}: {record.successes}/{record.samples} = {100 * record.success_rate:.1f} % "
-                f"(95 % Wilson {100 * low:.1f}–{100 * high:.1f}), seed {record.seed}, {record.seconds:.1f} s"
+                f"{name}: {t['successes']}/{t['samples']} = {100 * t['success_rate']:.1f} % "
+                f"(95 % Wilson {100 * low:.1f}–{100 * high:.1f}), seed {record.seed}, {t['seconds']:.1f} s"
             )
     finally:
         client.close()
@@ -354,27 +322,29 @@ def campaigns_markdown(folder: Path) -> str:
         "|" + " --- |" * 3 + " --: | --- | --- | --- |",
     ]
     for r in records:
-        low, high = r.success_rate_wilson95
-        p = r.settle_time_percentiles_s
+        t = r.totals
+        low, high = t["success_rate_wilson95"]
+        p = t["settle_time_percentiles_s"]
         settle = " / ".join(f"{p[k]:.2f}" for k in ("p5", "p50", "p95")) + " s" if p else "none settled"
         cells = (
             f"[`{r.scenario}`](#{r.scenario})",
             r.model,
             r.controller,
-            f"**{_percent(r.success_rate)}** ({100 * low:.1f}–{100 * high:.1f})",
+            f"**{_percent(t['success_rate'])}** ({100 * low:.1f}–{100 * high:.1f})",
             settle,
-            f"{r.samples}, seed {r.seed}",
+            f"{t['samples']}, seed {r.seed}",
             r.stamp.date[:10],
         )
         out.append("| " + " | ".join(cells) + " |")
     out.append("")
     for r in records:
+        t = r.totals
         out += [f"### {r.scenario}", "", _cell(r.description), "", f"- success: {r.criterion}"]
         out += [f"- {label}: {_cell(text)}" for label, text in r.conditions.items()]
         out += [
-            f"- {r.successes} of {r.samples} succeeded, {r.diverged} diverged; peak |u| {r.peak_u_max:.3g}, "
-            f"saturated {_percent(r.saturation_fraction_mean)} of the time on average",
-            f"- {r.seconds:.1f} s on {r.workers} Dask workers; {_stamp_line(r.stamp)}",
+            f"- {t['successes']} of {t['samples']} succeeded, {t['diverged']} diverged; peak |u| "
+            f"{t['peak_u_max']:.3g}, saturated {_percent(t['saturation_fraction_mean'])} of the time on average",
+            f"- {t['seconds']:.1f} s on {t['workers']} Dask workers; {_stamp_line(r.stamp)}",
             "",
         ]
     return "\n".join(out)
