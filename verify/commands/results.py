@@ -32,7 +32,9 @@ def register(sub: SubParsers) -> None:
         ),
     )
     p.add_argument("what", choices=["campaigns", "dynamics", "derive"], help="which figures to measure")
-    p.add_argument("--out", metavar="DIR", help=out_help("results", "folder of records") + "; the docs: docs/results")
+    p.add_argument(
+        "--out", metavar="DIR", help=out_help("results-<what>", "folder of records") + "; the docs: docs/results"
+    )
     p.add_argument(
         "--only", action="append", metavar="SCENARIO", help="campaigns: just this built-in campaign (repeatable)"
     )
