@@ -21,7 +21,7 @@ import os
 import platform
 import subprocess
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Final, Literal, TypeVar
 
@@ -81,6 +81,10 @@ def _cpu() -> str:
     return platform.processor() or platform.machine()
 
 
+def _now() -> str:
+    return datetime.datetime.now(datetime.UTC).replace(microsecond=0).isoformat()
+
+
 def stamp() -> Stamp:
     """This run's :class:`Stamp`."""
     commit = _git("rev-parse", "HEAD") if (ROOT / ".git").exists() else None
@@ -90,7 +94,7 @@ def stamp() -> Stamp:
     else:
         source = "installed"
     return Stamp(
-        date=datetime.datetime.now(datetime.UTC).replace(microsecond=0).isoformat(),
+        date=_now(),
         underact=__version__,
         source=source,
         python=platform.python_version(),
@@ -273,12 +277,13 @@ def run_campaign_records(
     for name in chosen:  # refused before any campaign runs, not after the first hour
         check_replaceable(folder / f"{name}.json")
     written: list[Path] = []
+    when = stamp()  # the source as the run starts (the records it writes must not make it look changed)
     client, cluster = dask_client(scheduler, True, 30.0)
     try:
         for name in chosen:
             setup = campaign_setup(name, samples)
             result = run_campaign(setup, blob=build_library(setup), client=client)
-            record = campaign_record(result, descriptions.get(name, ""))
+            record = campaign_record(result, descriptions.get(name, ""), replace(when, date=_now()))
             written.append(write_record(folder / f"{name}.json", record))
             t = record.totals
             low, high = t["success_rate_wilson95"]
