@@ -81,7 +81,7 @@ def test_the_campaigns_page_renders_each_record() -> None:
         low, high = t["success_rate_wilson95"]
         assert f"**{100 * t['success_rate']:.1f} %** ({100 * low:.1f}–{100 * high:.1f})" in row, row
         assert f"{t['samples']}, seed {r.seed}" in row and r.stamp.date[:10] in row, row
-        assert f"### {name}" in text and r.criterion in text
+        assert f"### {name}" in text and r.criterion.replace("|", "\\|") in text
 
 
 def test_the_benchmarks_page_renders_the_ratios_of_the_record() -> None:
@@ -149,6 +149,10 @@ def test_bad_requests_and_bad_records_are_named(tmp_path: Path) -> None:
         read_record(bad, CampaignRecord)
     with pytest.raises(ModelError, match="holds no campaign records"):
         campaigns_markdown(tmp_path)
+    (tmp_path / CAMPAIGNS).mkdir()  # a record's text is shown, never interpreted as HTML or table syntax
+    (tmp_path / CAMPAIGNS / "x.json").write_text(json.dumps({**good, "description": "<script>a|b</script>"}))
+    text = campaigns_markdown(tmp_path)
+    assert "&lt;script&gt;a\\|b&lt;/script&gt;" in text and "<script>" not in text
 
 
 def test_the_readme_kernel_ratios_are_the_record() -> None:

@@ -4,9 +4,11 @@
 and seed (the acceptance seeds: no design or tuning stage ranked on them) and writes one
 :class:`CampaignRecord` per scenario, ``campaigns/<scenario>.json``; ``underact results dynamics --out
 docs/results`` runs ``underact bench dynamics`` and writes its rows as a :class:`DynamicsRecord`,
-``dynamics.json``. Each record carries a :class:`Stamp`: when it was measured, with which version and source,
+``dynamics.json``; ``underact results derive`` runs ``underact bench derive`` (:class:`DeriveRecord`,
+``derive.json``). Each record carries a :class:`Stamp`: when it was measured, with which version and source,
 on what machine. ``docs/hooks.py`` renders the Results pages from these files alone
-(:func:`campaigns_markdown`, :func:`dynamics_markdown`); a file that does not parse as its record stops the
+(:func:`campaigns_markdown`, :func:`dynamics_markdown`, :func:`derive_markdown`), escaping the text they hold; a
+file that does not parse as its record stops the
 build.
 
 A record file is written atomically, and only over a file that is itself a record (``writer`` is
@@ -16,6 +18,7 @@ A record file is written atomically, and only over a file that is itself a recor
 from __future__ import annotations
 
 import datetime
+import html
 import json
 import os
 import platform
@@ -303,7 +306,8 @@ def _percent(x: float) -> str:
 
 
 def _cell(text: object) -> str:
-    return str(text).replace("|", "\\|").replace("\n", " ")
+    """A record's text as Markdown shows it literally: HTML escaped, table bars escaped, one line."""
+    return html.escape(str(text), quote=False).replace("|", "\\|").replace("\n", " ")
 
 
 def _stamp_line(s: Stamp) -> str:
@@ -332,9 +336,9 @@ def campaigns_markdown(folder: Path) -> str:
         p = t["settle_time_percentiles_s"]
         settle = " / ".join(f"{p[k]:.2f}" for k in ("p5", "p50", "p95")) + " s" if p else "none settled"
         cells = (
-            f"[`{r.scenario}`](#{r.scenario})",
-            r.model,
-            r.controller,
+            f"[`{_cell(r.scenario)}`](#{_cell(r.scenario)})",
+            _cell(r.model),
+            _cell(r.controller),
             f"**{_percent(t['success_rate'])}** ({100 * low:.1f}–{100 * high:.1f})",
             settle,
             f"{t['samples']}, seed {r.seed}",
@@ -344,8 +348,8 @@ def campaigns_markdown(folder: Path) -> str:
     out.append("")
     for r in records:
         t = r.totals
-        out += [f"### {r.scenario}", "", _cell(r.description), "", f"- success: {r.criterion}"]
-        out += [f"- {label}: {_cell(text)}" for label, text in r.conditions.items()]
+        out += [f"### {_cell(r.scenario)}", "", _cell(r.description), "", f"- success: {_cell(r.criterion)}"]
+        out += [f"- {_cell(label)}: {_cell(text)}" for label, text in r.conditions.items()]
         out += [
             f"- {t['successes']} of {t['samples']} succeeded, {t['diverged']} diverged; peak |u| "
             f"{t['peak_u_max']:.3g}, saturated {_percent(t['saturation_fraction_mean'])} of the time on average",
