@@ -86,8 +86,9 @@ class FirmwareReport:
     max_rel_error: stored vectors against the host double reference; soft_double: a software
     double routine is linked into a float build (None for double builds). The controller vectors' error (relative to
     the largest command of the vector, at least 1e-3) passes within ``controller_tolerance``: VECTOR_TOL, or for a
-    float build HOST_FLOAT_FACTOR × the error of the same C built in float on the host, when that is larger (the
-    law's own float conditioning, which the target cannot beat) and at most FLOAT_UNSAFE.
+    float build HOST_FLOAT_FACTOR × the error of the same C built in float on the host when that is larger (the
+    law's own float conditioning, which the target cannot beat), unless that error exceeds FLOAT_UNSAFE (a law that
+    is not float-safe gets no allowance).
     """
 
     model: str
