@@ -63,6 +63,18 @@ def resolve_target(out: Path) -> Path:
     return out
 
 
+def json_written_by(path: Path, writer: str, limit: int = 50_000_000) -> bool:
+    """Whether ``path`` is a JSON object (of at most ``limit`` bytes) whose ``writer`` is ``writer``: a file a
+    command of ours wrote and may replace (a tune search, a results record)."""
+    try:
+        if path.stat().st_size > limit:
+            return False
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return False
+    return isinstance(data, dict) and data.get("writer") == writer
+
+
 def _previous_output(folder: Path) -> set[str] | None:
     """The files a previous run listed in ``folder/manifest.json``, or None if it is not ours."""
     path = folder / MANIFEST

@@ -194,3 +194,16 @@ def test_results_dynamics_refuses_what_it_cannot_measure_before_compiling(tmp_pa
     done = subprocess.run(base, capture_output=True, text=True, check=False, timeout=120)
     assert done.returncode != 0 and "not written by underact results" in done.stderr, done.stderr
     assert (tmp_path / DYNAMICS).read_text() == "my notes\n"
+
+
+def test_a_bench_model_says_fully_actuated_only_when_told() -> None:
+    """``--passive none`` (an empty tuple) is a fully actuated URDF; no ``--passive`` at all is refused with the fix."""
+    from underact.derive.resolve import resolve
+    from underact.verify.dynamics_bench import BenchModel
+
+    acrobot = str(ROOT / "tests" / "data" / "robots" / "public" / "Acrobot.urdf")
+    res = resolve(BenchModel(acrobot, ()).spec())
+    assert len(res.coordinates) == 2 and len(res.actuated) == 2, res.actuated
+    assert len(resolve(BenchModel(acrobot, ("shoulder",)).spec()).actuated) == 1
+    with pytest.raises(ModelError, match="--passive"):
+        BenchModel(acrobot).spec()

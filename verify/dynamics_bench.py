@@ -69,7 +69,7 @@ class BenchModel:
     """A model to benchmark: a built-in name or a file (URDF or TOML), with passive joints for a URDF."""
 
     source: str
-    passive: tuple[str, ...] = ()
+    passive: tuple[str, ...] | None = None  # a URDF's passive joints; () fully actuated, None: not given
     links: int | None = None  # planar nlink family
     lock: tuple[tuple[str, float], ...] = ()  # a URDF's joints held at a position (a gripper)
 
@@ -77,7 +77,8 @@ class BenchModel:
         """The model's spec (a file is read and checked here: cheap, and before anything is compiled)."""
         if self.links is not None:
             return nlink(self.links)
-        return load(self.source, passive=list(self.passive) or None, lock=dict(self.lock) or None)
+        passive = list(self.passive) if self.passive is not None else None
+        return load(self.source, passive=passive, lock=dict(self.lock) or None)
 
     def derive(self) -> Model:
         """The closed form, or (estimated over the command line's limit) the recursive model."""
@@ -87,6 +88,11 @@ class BenchModel:
     def is_file(self) -> bool:
         """A model file (a URDF or TOML the user brings), not a built-in name."""
         return self.links is None and Path(self.source).suffix.lower() in (".urdf", ".toml")
+
+
+def default_models(links: Sequence[int]) -> list[BenchModel]:
+    """What ``bench dynamics`` always measures: the Pendubot and the planar chains of ``links`` links."""
+    return [BenchModel("pendubot")] + [BenchModel(f"nlink{k}", links=k) for k in links]
 
 
 @dataclass(frozen=True)

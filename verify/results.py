@@ -32,6 +32,7 @@ from pydantic import TypeAdapter, ValidationError
 
 from underact.derive.cache import write_atomic
 from underact.derive.errors import ModelError, OutputRefused
+from underact.derive.outdir import json_written_by
 from underact.derive.version import __version__
 from underact.verify.bench import DeriveRow
 from underact.verify.outputs import CampaignTotals
@@ -189,20 +190,9 @@ def derive_record(bench: DeriveBench, when: Stamp | None = None) -> DeriveRecord
     return DeriveRecord(writer=WRITER, stamp=when or stamp(), sympy=bench.sympy, cap=bench.cap, rows=bench.rows)
 
 
-def _ours(path: Path) -> bool:
-    """Whether ``path`` holds a record this module wrote (so it may be replaced)."""
-    try:
-        if path.stat().st_size > RECORD_BYTES:
-            return False
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return False
-    return isinstance(data, dict) and data.get("writer") == WRITER
-
-
 def check_replaceable(path: Path) -> None:
     """Refuse ``path`` unless it is absent or a record (a symbolic link is refused too: it points elsewhere)."""
-    if path.is_symlink() or (path.exists() and not (path.is_file() and _ours(path))):
+    if path.is_symlink() or (path.exists() and not (path.is_file() and json_written_by(path, WRITER, RECORD_BYTES))):
         raise OutputRefused(
             f"{path} exists and was not written by {WRITER}: not replaced",
             hint="give --out a folder of records (docs/results), or move that file away",

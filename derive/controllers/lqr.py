@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import control
 import numpy as np
@@ -272,12 +272,19 @@ def _least_catch_peak(
 ) -> float:
     """max |K_x x̃| over the catch box's corners at the largest R the search tries (R0 × the last power of 4 below
     RHO_CAP, times 2): the least peak any R the search can reach gives (a larger R asks for less torque)."""
-    n2 = len(catch)
-    corners = np.array(np.meshgrid(*[[-c, c] for c in catch])).reshape(n2, -1)
     rho = 2.0
     while rho * 4 <= RHO_CAP:
         rho *= 4
-    return float(np.max(np.abs(_riccati(Az, Bz, Qz, rho * R0, q_eq)[0][:, :n2] @ corners)))
+    return _catch_peak(Az, Bz, Qz, R0, q_eq, catch)(rho)
+
+
+def _catch_peak(
+    Az: np.ndarray, Bz: np.ndarray, Qz: np.ndarray, R0: np.ndarray, q_eq: Sequence[float], catch: Sequence[float]
+) -> Callable[[float], float]:
+    """ρ -> max |K_x x̃| over the catch box's corners for the DLQR with R = ρ R0."""
+    n2 = len(catch)
+    corners = np.array(np.meshgrid(*[[-c, c] for c in catch])).reshape(n2, -1)
+    return lambda rho: float(np.max(np.abs(_riccati(Az, Bz, Qz, rho * R0, q_eq)[0][:, :n2] @ corners)))
 
 
 def catchable_scale(
@@ -324,11 +331,7 @@ def _catch_scale(
     u_max: float,
 ) -> float:
     """The least ρ ≥ 1 (to 1 %) for which R = ρ R0 keeps max |K_x x̃| over the corners of the catch box ≤ u_max."""
-    n2 = len(catch)
-    corners = np.array(np.meshgrid(*[[-c, c] for c in catch])).reshape(n2, -1)
-
-    def peak(rho: float) -> float:
-        return float(np.max(np.abs(_riccati(Az, Bz, Qz, rho * R0, q_eq)[0][:, :n2] @ corners)))
+    peak = _catch_peak(Az, Bz, Qz, R0, q_eq, catch)
 
     if peak(1.0) <= u_max:
         return 1.0

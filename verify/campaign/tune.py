@@ -453,15 +453,9 @@ def _refuse_foreign_scenario(out: Path) -> None:
 
 
 def _refuse_foreign_search(out: Path) -> None:
-    import json
+    from underact.derive.outdir import json_written_by
 
-    if not out.exists():
-        return
-    try:
-        ours = out.stat().st_size < 50_000_000 and json.loads(out.read_text(encoding="utf-8")).get("writer") == WRITER
-    except (OSError, UnicodeDecodeError, ValueError, AttributeError):
-        ours = False
-    if not ours:
+    if out.exists() and not json_written_by(out, WRITER):
         raise OutputRefused(f"{out} exists and was not written by underact tune", hint="give --out a new name")
 
 

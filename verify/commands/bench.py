@@ -99,11 +99,12 @@ def run(args: argparse.Namespace) -> int:
             extra += ["--lock", item]
         return bench_pipeline([args.model[0], *extra], near=args.near)
     if args.what == "dynamics":
-        from underact.verify.dynamics_bench import Against, BenchModel, bench_dynamics
+        from underact.verify.dynamics_bench import Against, BenchModel, bench_dynamics, default_models
 
-        models = [BenchModel("pendubot")] + [BenchModel(f"nlink{k}", links=k) for k in args.links]
+        models = default_models(args.links)
         lock = tuple((parse_lock(args.lock) or {}).items())
-        models += [BenchModel(path, tuple(args.passive or ()), lock=lock) for path in args.model]
+        passive = tuple(args.passive) if args.passive else None
+        models += [BenchModel(path, passive, lock=lock) for path in args.model]
         bench_dynamics(models, iters=args.iters, against=Against(args.against))
         return 0
     raise UnderactError(f"unknown benchmark {args.what!r}")  # argparse's choices keep this unreachable

@@ -134,13 +134,13 @@ def run(args: argparse.Namespace) -> int:
         check_replaceable(out / DERIVE)
         written = [write_record(out / DERIVE, derive_record(bench_derive()))]
     else:
-        from underact.verify.dynamics_bench import Against, BenchModel, bench_dynamics
+        from underact.verify.dynamics_bench import Against, BenchModel, bench_dynamics, default_models
 
         check_replaceable(out / DYNAMICS)  # before minutes of compiling
-        models = [BenchModel("pendubot")] + [BenchModel(f"nlink{k}", links=k) for k in args.links]
+        models = default_models(args.links)
         for entry in args.models:
             lock = tuple((parse_lock(entry.lock) or {}).items())
-            models.append(BenchModel(entry.path, entry.passive or (), lock=lock))
+            models.append(BenchModel(entry.path, entry.passive, lock=lock))
         bench = bench_dynamics(models, iters=args.iters, against=Against(args.against))
         written = [write_record(out / DYNAMICS, dynamics_record(bench))]
     print("wrote " + ", ".join(map(str, written)))
