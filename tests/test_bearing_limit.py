@@ -17,10 +17,12 @@ ROOT = Path(__file__).resolve().parents[1]
 CORPUS = ROOT / "tests" / "data" / "corpus"
 
 
-def _damped(model: ua.Model, point: list[float], joint: int, c: float) -> tuple[np.ndarray, np.ndarray]:
+def _damped(
+    model: ua.Model, point: list[float], joint: int, c: float, parameter_set: str | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """(A(c), B): the linearization with bearing damping c on ``joint``, built here from H and the input map."""
-    A, B, _ = linearization(model, point)
-    b_p = _passive_column(model, point, joint, None)
+    A, B, _ = linearization(model, point, parameter_set)
+    b_p = _passive_column(model, point, joint, parameter_set)
     return A - c * np.outer(b_p, np.eye(2 * model.n)[model.n + joint]), B
 
 
@@ -88,3 +90,84 @@ def test_the_predicted_limit_cycle_is_what_the_generated_c_does() -> None:
     assert np.mean(finals[0.245] > 0.05) >= 0.5
     failed = finals[0.245][finals[0.245] > 0.05]
     assert tolerance.amplitude / 3 < np.median(failed) < 3 * tolerance.amplitude
+
+
+def _stable_poles(rng: np.random.Generator, count: int) -> list[complex]:
+    """Seeded random left-half-plane poles, a complex pair among them half of the time."""
+    poles: list[complex] = [complex(-math.exp(rng.uniform(math.log(0.3), math.log(60)))) for _ in range(count)]
+    if rng.random() < 0.5:
+        poles[0] = complex(poles[0].real, math.exp(rng.uniform(math.log(0.1), math.log(40))))
+        poles[1] = poles[0].conjugate()
+    return poles
+
+
+@pytest.mark.parametrize(
+    ("source", "parameter_set", "set_point"),
+    [
+        ("acrobot", None, "upright"),
+        ("pendubot-vertical", "table1-j2-small", "upright"),
+        (str(CORPUS / "acrobot.toml"), None, "upright"),
+    ],
+)
+def test_every_linear_law_that_holds_the_free_chain_diverges_with_the_bearing_stuck(
+    source: str, parameter_set: str | None, set_point: str
+) -> None:
+    """The module's statement, on seeded random laws: 40 static state feedbacks (pole placement) and 40
+    observer-based output feedbacks (angles measured, a full-order observer), each holding the frictionless
+    chain, all have a real closed-loop pole above the unstable zero z once the passive joint is held still."""
+    import scipy.signal
+
+    from underact.verify.bearing_limit import locked_linearization
+
+    model = ua.load(source, parameter_set=parameter_set) if parameter_set else ua.load(source)
+    point = model.point(set_point)
+    (p,) = model.passive
+    (limit,) = bearing_limits(model, point, {}, parameter_set)
+    A, B, _ = linearization(model, point, parameter_set)
+    A_L, B_L = locked_linearization(model, point, p, parameter_set)
+    n = model.n
+    rest = [i for i in range(n) if i != p]
+    keep = rest + [n + i for i in rest]
+    C = np.eye(2 * n)[:n]  # the angles
+    rng = np.random.default_rng(26)
+    for _ in range(40):
+        K = scipy.signal.place_poles(A, B, _stable_poles(rng, 2 * n)).gain_matrix
+        assert np.max(np.linalg.eigvals(A - B @ K).real) < 0
+        locked = np.linalg.eigvals(A_L - B_L @ K[:, keep])
+        assert np.max(locked[np.abs(locked.imag) < 1e-9].real) > limit.zero * (1 - 1e-6)
+        L = scipy.signal.place_poles(A.T, C.T, _stable_poles(rng, 2 * n)).gain_matrix.T
+        # plant x, observer x̂' = A x̂ + B u + L (C x − C x̂), u = −K x̂: free, then with joint p held (x = x_L)
+        free = np.block([[A, -B @ K], [L @ C, A - B @ K - L @ C]])
+        assert np.max(np.linalg.eigvals(free).real) < 0
+        E = np.eye(2 * n)[:, keep]  # the held chain's state inside the free one's (q_p offset, q_p' = 0)
+        held = np.block([[A_L, -B_L @ K], [L @ C @ E, A - B @ K - L @ C]])
+        eig = np.linalg.eigvals(held)
+        assert np.max(eig[np.abs(eig.imag) < 1e-9].real) > limit.zero * (1 - 1e-6)
+
+
+@pytest.mark.parametrize(
+    ("source", "parameter_set", "coulomb"),
+    [("acrobot", None, 0.245), ("pendubot-vertical", "table1-j2-small", 0.000173)],
+)
+def test_the_built_in_balance_diverges_with_the_bearing_stuck(
+    source: str, parameter_set: str | None, coulomb: float
+) -> None:
+    """The hybrid's discrete, delayed balance loop with its passive joint held: locked_rate is the large-damping
+    limit of the damped loop (c = 1e7, to 1e-3 /s), and it exceeds the unstable zero, as the statement says."""
+    from underact.derive.controllers.lqr import _augmented
+    from underact.verify.bearing_limit import _gain_matrix, locked_rate
+
+    model = ua.load(source, parameter_set=parameter_set) if parameter_set else ua.load(source)
+    law = ua.controller(model, "hybrid")
+    balance = law.settings.balance
+    (p,) = model.passive
+    (tolerance,) = balance_tolerances(model, law, {p: coulomb}, parameter_set)["balance"]
+    rate = locked_rate(model, balance.q_eq, law.gains, (balance.Ts, balance.delay), p, "", parameter_set)
+    assert tolerance.locked_rate == rate
+    (limit,) = bearing_limits(model, list(balance.q_eq), {}, parameter_set)
+    assert rate > limit.zero
+    A, B = _damped(model, list(balance.q_eq), p, 1e7, parameter_set)
+    Az, Bz = _augmented(A, B, balance.Ts, balance.delay, [])
+    K = _gain_matrix(law.gains, 2 * model.n, 1, balance.delay, "")
+    damped_rate = math.log(np.max(np.abs(np.linalg.eigvals(Az - Bz @ K)))) / balance.Ts
+    assert damped_rate == pytest.approx(rate, abs=1e-3)

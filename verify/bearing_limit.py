@@ -16,6 +16,17 @@ about that speed, an estimate, not a bound).
 
 :func:`damping_tolerance` asks a designed discrete balance law (its gains K_x, K_w on the delay line) the
 same question directly: the smallest bearing damping at which its closed loop is no longer stable.
+
+**Why no linear law settles such a bearing's stiction.** Close the loop with any linear time-invariant law,
+static or dynamic, of order N in all, that holds the frictionless chain: its characteristic polynomial is
+P_c(s) = P_0(s) + c Q(s), Q(s) = e_{n+p}ᵀ adj(sI − A_cl) b_p (b_p enters with rank one). P_0 is monic with
+every root in the left half plane, so P_0(z) > 0 at the real zero z > 0; at c* the mode z is uncontrollable,
+so z is a root of P_{c*} whatever the law: Q(z) = −P_0(z)/c* < 0. Q's leading coefficient is e_{n+p}ᵀ b_p =
+(H⁻¹)_pp > 0, so Q has a real root above z; as c → ∞ (the joint held still: stiction) the closed loop's roots
+tend to Q's. Hence **every linear balance that holds the free chain diverges, at a real rate above z, with the
+passive joint stuck**: no rest state is stable, the chain cannot settle, and Coulomb friction leaves it
+hunting. :func:`locked_rate` measures that rate for the designed discrete law (its sampled, delayed loop
+with the joint held), and ``tests/test_bearing_limit.py`` checks the statement on seeded random laws.
 """
 
 from __future__ import annotations
@@ -76,22 +87,58 @@ class BearingLimit:
         return text
 
 
-def _passive_column(model: Model, point: Sequence[float], p: int, parameter_set: str | None) -> np.ndarray:
-    """b_p = [0; H⁻¹ e_p] (2n,) at ``point``: H from the closed form at the parameter set, or from the traced
-    dynamics' mass matrix for a model without one."""
+def _mass_matrix(model: Model, point: Sequence[float], parameter_set: str | None) -> np.ndarray:
+    """H(q) (n, n) at ``point``: from the closed form at the parameter set, or from the traced dynamics' mass
+    matrix for a model without one."""
     from underact.derive.model import RecursiveModel
 
-    n = model.n
     if isinstance(model, RecursiveModel):
         from underact.derive.traced import TracedDynamics
 
-        H = np.asarray(TracedDynamics(model, parameter_set).mass_matrix(point), float)
-    else:
-        values = model.parameter_values(parameter_set)
-        H = np.array(model.H.xreplace(values).xreplace(dict(zip(model.coordinates, point))).evalf().tolist(), float)
+        return np.asarray(TracedDynamics(model, parameter_set).mass_matrix(point), float)
+    values = model.parameter_values(parameter_set)
+    return np.array(model.H.xreplace(values).xreplace(dict(zip(model.coordinates, point))).evalf().tolist(), float)
+
+
+def _passive_column(model: Model, point: Sequence[float], p: int, parameter_set: str | None) -> np.ndarray:
+    """b_p = [0; H⁻¹ e_p] (2n,) at ``point``: the column through which a torque on joint p enters."""
+    n = model.n
     column = np.zeros(2 * n)
-    column[n:] = np.linalg.solve(H, np.eye(n)[:, p])
+    column[n:] = np.linalg.solve(_mass_matrix(model, point, parameter_set), np.eye(n)[:, p])
     return column
+
+
+def locked_linearization(
+    model: Model, point: Sequence[float], joint: int, parameter_set: str | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """(A_L (2k, 2k), B_L (2k, m)): the linearization at (``point``, 0) of the chain with passive ``joint`` held
+    still (its bearing stuck), k = n − 1, state (q̃_r, q'_r) of the other joints r: from the free chain's
+    H q̃'' + D q̃' + ∂G/∂q q̃ = B_τ u (read off its linearization A = [0 I; −H⁻¹∂G/∂q −H⁻¹D], B = [0; H⁻¹B_τ])
+    by dropping the held joint's row and column."""
+    A, B, _ = linearization(model, list(point), parameter_set)
+    n = model.n
+    H = _mass_matrix(model, point, parameter_set)
+    stiffness, damping, inputs = -H @ A[n:, :n], -H @ A[n:, n:], H @ B[n:]
+    rest = [i for i in range(n) if i != joint]
+    k = len(rest)
+    M = H[np.ix_(rest, rest)]
+    A_L = np.zeros((2 * k, 2 * k))
+    A_L[:k, k:] = np.eye(k)
+    A_L[k:, :k] = -np.linalg.solve(M, stiffness[np.ix_(rest, rest)])
+    A_L[k:, k:] = -np.linalg.solve(M, damping[np.ix_(rest, rest)])
+    B_L = np.vstack([np.zeros((k, B.shape[1])), np.linalg.solve(M, inputs[rest])])
+    return A_L, B_L
+
+
+def _gain_matrix(gains: Mapping[str, float], n2: int, m: int, delay: int, prefix: str) -> np.ndarray:
+    """K (m, 2n + m·delay): ``{prefix}K_i_j`` on x̃ then ``{prefix}Kw_i_j`` on the delay line."""
+    return np.array(
+        [
+            [gains[f"{prefix}K_{i + 1}_{j + 1}"] for j in range(n2)]
+            + [gains[f"{prefix}Kw_{i + 1}_{j + 1}"] for j in range(m * delay)]
+            for i in range(m)
+        ]
+    )
 
 
 def _unstable_zeros(A: np.ndarray, B: np.ndarray, row: int) -> list[float]:
@@ -148,6 +195,7 @@ class DampingTolerance:
     damping: float
     frequency: float
     coulomb: float
+    locked_rate: float | None = None  # [1/s] the loop's divergence with the joint held still (locked_rate)
 
     @property
     def speed(self) -> float:
@@ -165,6 +213,7 @@ class DampingTolerance:
             "coulomb": self.coulomb,
             "limit_cycle_speed": self.speed,
             "limit_cycle_amplitude": self.amplitude,
+            "locked_rate": self.locked_rate,
         }
 
 
@@ -186,13 +235,7 @@ def damping_tolerance(
     Ts, delay = timing
     A, B, _ = linearization(model, list(point), parameter_set)
     n2, m = A.shape[0], B.shape[1]
-    K = np.array(
-        [
-            [gains[f"{prefix}K_{i + 1}_{j + 1}"] for j in range(n2)]
-            + [gains[f"{prefix}Kw_{i + 1}_{j + 1}"] for j in range(m * delay)]
-            for i in range(m)
-        ]
-    )
+    K = _gain_matrix(gains, n2, m, delay, prefix)
     b_p = _passive_column(model, point, joint, parameter_set)
     e = np.eye(n2)[model.n + joint]
     for c in DAMPING_GRID:
@@ -202,6 +245,32 @@ def damping_tolerance(
         if abs(eig[k]) >= 1:
             return float(c), float(abs(np.angle(eig[k])) / Ts)
     return None
+
+
+def locked_rate(
+    model: Model,
+    point: Sequence[float],
+    gains: Mapping[str, float],
+    timing: tuple[float, int],
+    joint: int,
+    prefix: str = "",
+    parameter_set: str | None = None,
+) -> float:
+    """ln ρ / Ts [1/s]: the growth rate of the discrete balance law's closed loop (gains and timing as
+    :func:`damping_tolerance`) with passive ``joint`` held still by its bearing, ρ the loop's spectral radius
+    (the held joint's own velocity reads 0, its angle is a constant offset). Positive: no rest state of the
+    chain is stable, so stiction cannot settle it (module docstring)."""
+    from underact.derive.controllers.lqr import _augmented
+
+    Ts, delay = timing
+    n, m = model.n, len(model.actuated)
+    K = _gain_matrix(gains, 2 * n, m, delay, prefix)
+    rest = [i for i in range(n) if i != joint]
+    columns = rest + [n + i for i in rest] + list(range(2 * n, 2 * n + m * delay))
+    A_L, B_L = locked_linearization(model, point, joint, parameter_set)
+    Az, Bz = _augmented(A_L, B_L, Ts, delay, [])
+    radius = float(np.max(np.abs(np.linalg.eigvals(Az - Bz @ K[:, columns]))))
+    return math.log(radius) / Ts
 
 
 def balance_tolerances(
@@ -227,7 +296,9 @@ def balance_tolerances(
         for p in model.passive:
             hit = damping_tolerance(model, lqr.q_eq, law.gains, (lqr.Ts, lqr.delay), p, prefix, parameter_set)
             if hit is not None:
-                found.append(DampingTolerance(str(model.coordinates[p]), *hit, float((coulomb or {}).get(p, 0.0))))
+                rate = locked_rate(model, lqr.q_eq, law.gains, (lqr.Ts, lqr.delay), p, prefix, parameter_set)
+                f = float((coulomb or {}).get(p, 0.0))
+                found.append(DampingTolerance(str(model.coordinates[p]), *hit, f, rate))
         out[name] = found
     return out
 
@@ -259,6 +330,12 @@ def bearing_findings(
                     f"the {loop} loop holds {t.joint}'s bearing damping up to {t.damping:.3g} only: its Coulomb "
                     f"friction {t.coulomb:.3g} leaves a limit cycle of about ±{t.amplitude:.3g} (describing "
                     f"function, {t.frequency:.3g} rad/s), wider than the success band ±{float(width):g}"
+                    + (
+                        f"; with {t.joint} stuck by the bearing the loop diverges at {t.locked_rate:.3g} /s, so "
+                        "stiction cannot settle it"
+                        if t.locked_rate is not None and t.locked_rate > 0
+                        else ""
+                    )
                 )
     found_dict: dict[str, object] = {
         "limits": [b.as_dict() for b in limits],
