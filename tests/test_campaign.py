@@ -284,3 +284,22 @@ def test_the_report_states_its_conditions_and_shows_failed_samples_with_their_mo
     dom = subprocess.run([chromium, *flags, "--dump-dom", (out / "report.html").as_uri()],
                          capture_output=True, text=True, timeout=120, check=False).stdout  # fmt: skip
     assert "Campaign furuta-too-soon" in dom and "Failed samples" in dom and dom.count("<img") >= 6
+
+
+def test_a_library_is_compiled_once_per_process_for_the_same_sources(
+    setup: CampaignSetup, blob: LibraryBlob, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """build_library again for the same setup (a tune's, design's or margins run's next campaign) reuses this
+    process's compiled bytes — the folder still gets its library — while a law with one gain changed compiles."""
+    from underact.verify.compiled import toolchain
+
+    calls: list[object] = []
+    real = toolchain.compile_c
+    monkeypatch.setattr(toolchain, "compile_c", lambda *a, **k: (calls.append(a), real(*a, **k))[1])
+    again = build_library(setup, tmp_path / "again")
+    assert calls == [] and again == blob
+    assert next((tmp_path / "again").glob("*.so")).read_bytes() == blob.data
+    gains = dict(setup.law.gains)
+    gains["K_1_1"] = gains["K_1_1"] * 1.01
+    other = build_library(replace(setup, law=replace(setup.law, gains=gains)), tmp_path / "other")
+    assert len(calls) == 1 and other.sha256 != blob.sha256

@@ -10,6 +10,7 @@ and ABA to 1e-12 relative on 1000 random states within the file's joint limits.
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import casadi as ca
@@ -17,6 +18,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
+import underact as ua
 from helpers import SEED, public_robot, random_tree_urdf
 from underact.derive import derive_model
 from underact.derive.codegen import recursive
@@ -471,6 +473,48 @@ def test_the_generated_c_of_public_arms_equals_pinocchio(relative: str, passive:
         fd = state.back(pin.aba(pmodel, pdata, qp, vp, state.v(B @ u[k])))
         worst["FD"] = max(worst["FD"], _relative(qdd_c[k], fd))
     assert max(worst.values()) <= RELATIVE, worst
+
+
+@pytest.mark.slow
+def test_the_kinova_arm_builds_in_float_and_its_float_kernels_hold(tmp_path: Path) -> None:
+    """Issue 28's float-safety case: the Kinova Jaco2 (example-robot-data, unedited; its closed form estimated
+    far beyond any limit, so the recursive kernels) generates float C with no constant outside float's range,
+    compiles under the strict flags (-Werror: an out-of-range constant is an error there), and its float H and
+    FD agree with Pinocchio to float accuracy over 200 states within the joint limits."""
+    pin = pytest.importorskip("pinocchio")
+    from underact.derive.model import RecursiveModel
+    from underact.verify.compiled.validate import build, call_batch
+
+    path = public_robot("kinova_description/robots/kinova.urdf")
+    model = ua.load(str(path), passive=["j2s6s200_joint_3"])  # the default closed-form limit: refused, recursive
+    assert isinstance(model, RecursiveModel)
+    L = build(model, "float", tmp_path)
+    pre = identifier(model.name)
+    text = (tmp_path / pre / f"{pre}_dynamics.c").read_text()
+    constants = [abs(float(x)) for x in re.findall(r"(?<![\w.])\d+\.\d*(?:[eE][+-]?\d+)?", text)]
+    assert constants and max(constants) < 3.4e38, max(constants)
+    res = model.source
+    assert isinstance(res, Resolved)
+    count = 200
+    q, qd, _ = _states(res, np.random.default_rng(SEED), count)
+    u = np.random.default_rng(SEED + 1).uniform(-5, 5, (count, model.m))
+    H_c = call_batch(L, f"{pre}_mass_matrix", q).reshape(count, model.n, model.n).transpose(0, 2, 1)
+    qdd_c = call_batch(L, f"{pre}_forward_dynamics", np.hstack([q, qd, u]))
+    pmodel = pin.buildModelFromUrdf(str(path))
+    pdata = pmodel.createData()
+    state = _PinState(pmodel, [str(c) for c in model.coordinates])
+    idx = [j.idx_v for j in state.joints]
+    B = np.array(model.B.tolist(), float)
+    worst = {"H": 0.0, "FD": 0.0}
+    for k in range(count):
+        qp, vp = state.q(q[k]), state.v(qd[k])
+        H = pin.crba(pmodel, pdata, qp)
+        worst["H"] = max(worst["H"], _relative(H_c[k], (np.triu(H) + np.triu(H, 1).T)[np.ix_(idx, idx)]))
+        worst["FD"] = max(
+            worst["FD"], _relative(qdd_c[k], state.back(pin.aba(pmodel, pdata, qp, vp, state.v(B @ u[k]))))
+        )
+    # float, not double (its error is above 1e-9), to float accuracy: 6e-8 per operation, FD through H⁻¹
+    assert 1e-9 < worst["H"] <= 1e-5 and worst["FD"] <= 1e-3, worst
 
 
 @pytest.mark.slow

@@ -86,15 +86,35 @@ def _build_in(setup: CampaignSetup, folder: Path) -> LibraryBlob:
     (src / "campaign.c").write_text(driver)
     lib = folder / f"lib{pre}_campaign.so"
     sources = [dynamics, src / f"{pre}_controllers.c", src / f"{pre}_controller.c", src / "campaign.c"]
-    toolchain.compile_c(
-        sources,
-        lib,
-        [*toolchain.STRICT_C, "-shared", f"-I{src}"],
-        cwd=None,
-        link=["-lm"],
-        what=f"the campaign library of {model.name}",
-    )
-    return LibraryBlob.of(lib.read_bytes(), f"{pre}_campaign_sample")
+    flags = [*toolchain.STRICT_C, "-shared", f"-I{src}"]
+    key = _source_key(sources, [*src.glob("*.h"), *dynamics.parent.glob("*.h")], flags)
+    data = _BUILT.get(key)
+    if data is None:
+        toolchain.compile_c(sources, lib, flags, cwd=None, link=["-lm"], what=f"the campaign library of {model.name}")
+        data = lib.read_bytes()
+        _BUILT[key] = data
+        while len(_BUILT) > _BUILT_KEEP:
+            _BUILT.pop(next(iter(_BUILT)))
+    else:
+        lib.write_bytes(data)  # the folder holds its library either way
+    return LibraryBlob.of(data, f"{pre}_campaign_sample")
+
+
+# This process's compiled campaign libraries, by the SHA-256 of everything the compiler reads (sources, headers,
+# flags): a tune, design or margins run builds the same law and rig for many campaigns, and compiles it once. In
+# memory only, so nothing another user can place is ever loaded from it.
+_BUILT: dict[str, bytes] = {}
+_BUILT_KEEP = 16  # the libraries kept (the oldest is dropped first)
+
+
+def _source_key(sources: list[Path], headers: list[Path], flags: list[str]) -> str:
+    """The SHA-256 of the compiler's inputs: each source's and header's name and bytes, and the flags but the
+    include folder (a per-build temporary name)."""
+    digest = hashlib.sha256()
+    for path in [*sources, *sorted(set(headers))]:
+        digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    digest.update("\0".join(f for f in flags if not f.startswith("-I")).encode())
+    return digest.hexdigest()
 
 
 _LOADED: dict[str, tuple[Any, int | None]] = {}  # digest -> (entry point, the memory file kept open under it)
