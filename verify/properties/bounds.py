@@ -26,7 +26,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import scipy.optimize
 import sympy as sp
 
 from underact.derive.controllers.avsc import error_symbols
@@ -340,6 +339,8 @@ def try_to_break(
     for idx in starts:
         base = X[idx]
         z0 = base.copy()
+        import scipy.optimize  # imported where used: 0.7 s every command would pay
+
         res = scipy.optimize.minimize(
             lambda z, base=base: -ratio_at(embed(z, base)),
             z0,

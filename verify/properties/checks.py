@@ -16,7 +16,6 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
-import scipy.optimize
 import sympy as sp
 
 from underact.derive.controllers.law import ASMCSettings, ControllerLaw
@@ -382,6 +381,8 @@ def check_underactuation(ctx: Context) -> CheckResult:
                 s = np.array([float(np.asarray(f(x)).reshape(-1)[0]) for x in pts[0]])
                 idx = np.nonzero(np.sign(s[:-1]) != np.sign(s[1:]))[0]
                 g = lambda x: float(np.asarray(f(x)).reshape(-1)[0])  # noqa: E731
+                import scipy.optimize  # imported where used: 0.7 s every command would pay
+
                 zeros = np.array([scipy.optimize.brentq(g, pts[0][i], pts[0][i + 1], xtol=1e-12) for i in idx])
                 data["h12_zeros"] = [float(z) for z in zeros]
                 if zeros.size:

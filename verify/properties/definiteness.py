@@ -22,7 +22,6 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.optimize
 import sympy as sp
 
 from underact.derive.model import DerivedModel, Model
@@ -197,6 +196,8 @@ def eigen_bounds(
 def _refine(
     f: Callable[[np.ndarray], np.ndarray], x0: np.ndarray, lo: np.ndarray, hi: np.ndarray, best: float
 ) -> tuple[np.ndarray, float]:
+    import scipy.optimize  # imported where used: 0.7 s every command would pay
+
     res = scipy.optimize.minimize(lambda x: float(f(x[None, :])[0]), x0, method="L-BFGS-B", bounds=list(zip(lo, hi)))
     if res.fun <= best:
         return res.x, float(res.fun)
