@@ -16,7 +16,8 @@ import pytest
 from helpers import ROOT
 from underact.derive.errors import ModelError, OutputRefused
 from underact.verify.campaign.run import wilson
-from underact.verify.campaign.spec import campaign_setup
+from underact.verify.closedloop.scenario import load_scenario
+from underact.verify.closedloop.schema import validate_scenario
 from underact.verify.results import (
     CAMPAIGNS,
     DERIVE,
@@ -47,7 +48,8 @@ def test_every_built_in_campaign_has_a_record_of_its_own_samples_and_seed() -> N
     records = _records()
     assert sorted(records) == sorted(campaign_scenarios()), "run `underact results campaigns --out docs/results`"
     for name, r in records.items():
-        table, t = campaign_setup(name).table, r.totals
+        table, t = validate_scenario(*load_scenario(name)).campaign, r.totals  # the file's own numbers
+        assert table is not None, name
         assert (r.scenario, t["samples"], r.seed) == (name, table.samples, table.seed), name
         assert COMMIT.match(r.stamp.source), f"{name}: measured on {r.stamp.source!r}, not on a commit"
         assert math.isclose(t["success_rate"], t["successes"] / t["samples"], rel_tol=0, abs_tol=1e-12), name
