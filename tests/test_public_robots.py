@@ -155,11 +155,9 @@ def test_the_generated_kernels_equal_pinocchio_on_the_unedited_file(name: str) -
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["panda", "iiwa14", "ur5", "acrobot"])
+@pytest.mark.parametrize("name", ["panda", "iiwa14", "ur5", "ur10", "acrobot"])
 def test_every_command_runs_on_the_unedited_file(name: str, tmp_path: Path) -> None:
-    """derive, verify, setpoint, generate (LQR at the set point found), validate, firmware --precision float.
-    The UR10 is left out here (the UR5's tree and joints with other numbers: the same paths, 2 more minutes);
-    its kernels and compiled C are checked against Pinocchio above and in test_urdf_trees."""
+    """derive, verify, setpoint, generate (LQR at the set point found), validate, firmware --precision float."""
     robot = ROBOTS[name]
     opts = robot.cli_options()
     cache = tmp_path / "cache"
