@@ -155,19 +155,20 @@ def test_the_built_in_balance_diverges_with_the_bearing_stuck(
     """The hybrid's discrete, delayed balance loop with its passive joint held: locked_rate is the large-damping
     limit of the damped loop (c = 1e7, to 1e-3 /s), and it exceeds the unstable zero, as the statement says."""
     from underact.derive.controllers.lqr import _augmented
-    from underact.verify.bearing_limit import _gain_matrix, locked_rate
+    from underact.verify.bearing_limit import BalanceLoop, locked_rate
 
     model = ua.load(source, parameter_set=parameter_set) if parameter_set else ua.load(source)
     law = ua.controller(model, "hybrid")
     balance = law.settings.balance
     (p,) = model.passive
     (tolerance,) = balance_tolerances(model, law, {p: coulomb}, parameter_set)["balance"]
-    rate = locked_rate(model, balance.q_eq, law.gains, (balance.Ts, balance.delay), p, "", parameter_set)
+    loop = BalanceLoop(balance.q_eq, law.gains, balance.Ts, balance.delay)
+    rate = locked_rate(model, loop, p, parameter_set)
     assert tolerance.locked_rate == rate
     (limit,) = bearing_limits(model, list(balance.q_eq), {}, parameter_set)
     assert rate > limit.zero
     A, B = _damped(model, list(balance.q_eq), p, 1e7, parameter_set)
     Az, Bz = _augmented(A, B, balance.Ts, balance.delay, [])
-    K = _gain_matrix(law.gains, 2 * model.n, 1, balance.delay, "")
+    K = loop.gain_matrix(model.n, 1)
     damped_rate = math.log(np.max(np.abs(np.linalg.eigvals(Az - Bz @ K)))) / balance.Ts
     assert damped_rate == pytest.approx(rate, abs=1e-3)

@@ -14,8 +14,8 @@ the bearing acts, in describing-function terms, like damping 4f/(π v) on an osc
 so it passes through c* at v* = 4f/(π c*): near that speed a linear balance loses its hold (a limit cycle of
 about that speed, an estimate, not a bound).
 
-:func:`damping_tolerance` asks a designed discrete balance law (its gains K_x, K_w on the delay line) the
-same question directly: the smallest bearing damping at which its closed loop is no longer stable.
+:func:`damping_tolerance` asks a designed discrete balance law (:class:`BalanceLoop`: its gains K_x, K_w on the
+delay line) the same question directly: the smallest bearing damping at which its closed loop is no longer stable.
 
 **Why no linear law settles such a bearing's stiction.** Close the loop with any linear time-invariant law,
 static or dynamic, of order N in all, that holds the frictionless chain: its characteristic polynomial is
@@ -217,60 +217,58 @@ class DampingTolerance:
         }
 
 
+@dataclass(frozen=True)
+class BalanceLoop:
+    """A designed discrete balance law at (``point``, 0): its ``gains`` (``{prefix}K_i_j`` on x̃ (m, 2n),
+    ``{prefix}Kw_i_j`` on its delay line), sampled every ``Ts`` [s] with ``delay`` samples of input delay."""
+
+    point: Sequence[float]
+    gains: Mapping[str, float]
+    Ts: float
+    delay: int
+    prefix: str = ""
+
+    def gain_matrix(self, n: int, m: int) -> np.ndarray:
+        """K (m, 2n + m·delay) of a chain of n joints and m inputs."""
+        return _gain_matrix(self.gains, 2 * n, m, self.delay, self.prefix)
+
+
 def damping_tolerance(
-    model: Model,
-    point: Sequence[float],
-    gains: Mapping[str, float],
-    timing: tuple[float, int],
-    joint: int,
-    prefix: str = "",
-    parameter_set: str | None = None,
+    model: Model, loop: BalanceLoop, joint: int, parameter_set: str | None = None
 ) -> tuple[float, float] | None:
     """(damping, frequency): the smallest bearing damping on ``joint`` [N·m·s/rad or N·s/m] over
-    :data:`DAMPING_GRID` at which the discrete balance law with ``gains`` (``{prefix}K_i_j`` on x̃ (m, 2n),
-    ``{prefix}Kw_i_j`` on its delay line; timing: (Ts [s], delay [samples])) no longer keeps the closed loop
-    stable (spectral radius ≥ 1), and its crossing mode's frequency [rad/s]; None: stable over the whole grid."""
+    :data:`DAMPING_GRID` at which ``loop`` no longer keeps the closed loop stable (spectral radius ≥ 1), and
+    its crossing mode's frequency [rad/s]; None: stable over the whole grid."""
     from underact.derive.controllers.lqr import _augmented
 
-    Ts, delay = timing
-    A, B, _ = linearization(model, list(point), parameter_set)
-    n2, m = A.shape[0], B.shape[1]
-    K = _gain_matrix(gains, n2, m, delay, prefix)
-    b_p = _passive_column(model, point, joint, parameter_set)
+    A, B, _ = linearization(model, list(loop.point), parameter_set)
+    n2 = A.shape[0]
+    K = loop.gain_matrix(model.n, B.shape[1])
+    b_p = _passive_column(model, loop.point, joint, parameter_set)
     e = np.eye(n2)[model.n + joint]
     for c in DAMPING_GRID:
-        Az, Bz = _augmented(A - c * np.outer(b_p, e), B, Ts, delay, [])
+        Az, Bz = _augmented(A - c * np.outer(b_p, e), B, loop.Ts, loop.delay, [])
         eig = np.linalg.eigvals(Az - Bz @ K)
         k = int(np.argmax(np.abs(eig)))
         if abs(eig[k]) >= 1:
-            return float(c), float(abs(np.angle(eig[k])) / Ts)
+            return float(c), float(abs(np.angle(eig[k])) / loop.Ts)
     return None
 
 
-def locked_rate(
-    model: Model,
-    point: Sequence[float],
-    gains: Mapping[str, float],
-    timing: tuple[float, int],
-    joint: int,
-    prefix: str = "",
-    parameter_set: str | None = None,
-) -> float:
-    """ln ρ / Ts [1/s]: the growth rate of the discrete balance law's closed loop (gains and timing as
-    :func:`damping_tolerance`) with passive ``joint`` held still by its bearing, ρ the loop's spectral radius
-    (the held joint's own velocity reads 0, its angle is a constant offset). Positive: no rest state of the
-    chain is stable, so stiction cannot settle it (module docstring)."""
+def locked_rate(model: Model, loop: BalanceLoop, joint: int, parameter_set: str | None = None) -> float:
+    """ln ρ / Ts [1/s]: the growth rate of ``loop``'s closed loop with passive ``joint`` held still by its
+    bearing, ρ the loop's spectral radius (the held joint's own velocity reads 0, its angle is a constant
+    offset). Positive: no rest state of the chain is stable, so stiction cannot settle it (module docstring)."""
     from underact.derive.controllers.lqr import _augmented
 
-    Ts, delay = timing
     n, m = model.n, len(model.actuated)
-    K = _gain_matrix(gains, 2 * n, m, delay, prefix)
+    K = loop.gain_matrix(n, m)
     rest = [i for i in range(n) if i != joint]
-    columns = rest + [n + i for i in rest] + list(range(2 * n, 2 * n + m * delay))
-    A_L, B_L = locked_linearization(model, point, joint, parameter_set)
-    Az, Bz = _augmented(A_L, B_L, Ts, delay, [])
+    columns = rest + [n + i for i in rest] + list(range(2 * n, 2 * n + m * loop.delay))
+    A_L, B_L = locked_linearization(model, loop.point, joint, parameter_set)
+    Az, Bz = _augmented(A_L, B_L, loop.Ts, loop.delay, [])
     radius = float(np.max(np.abs(np.linalg.eigvals(Az - Bz @ K[:, columns]))))
-    return math.log(radius) / Ts
+    return math.log(radius) / loop.Ts
 
 
 def balance_tolerances(
@@ -294,9 +292,10 @@ def balance_tolerances(
             continue
         found = []
         for p in model.passive:
-            hit = damping_tolerance(model, lqr.q_eq, law.gains, (lqr.Ts, lqr.delay), p, prefix, parameter_set)
+            loop = BalanceLoop(lqr.q_eq, law.gains, lqr.Ts, lqr.delay, prefix)
+            hit = damping_tolerance(model, loop, p, parameter_set)
             if hit is not None:
-                rate = locked_rate(model, lqr.q_eq, law.gains, (lqr.Ts, lqr.delay), p, prefix, parameter_set)
+                rate = locked_rate(model, loop, p, parameter_set)
                 f = float((coulomb or {}).get(p, 0.0))
                 found.append(DampingTolerance(str(model.coordinates[p]), *hit, f, rate))
         out[name] = found
