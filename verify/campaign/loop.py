@@ -1,9 +1,9 @@
 """One campaign sample, run two ways: the generated C (what campaigns use) and numpy (the reference).
 
-The C side is built once per campaign (:func:`build_library`): the nominal controller's
-firmware API, the plant's RK4 kernel with the parameters as an input, and the driver
-``codegen_templates/harness/campaign.c.jinja``, compiled into one shared library whose
-bytes travel to the workers (:class:`LibraryBlob`). :func:`python_sample` is the same
+The C side is built once per campaign (:func:`build_library`; compiled once per process for
+the same sources): the nominal controller's firmware API, the plant's RK4 kernel with the
+parameters as an input, and the driver ``codegen_templates/harness/campaign.c.jinja``, compiled
+into one shared library whose bytes travel to the workers (:class:`LibraryBlob`). :func:`python_sample` is the same
 loop written with the numpy plant and the numeric law, so that one sample can be checked
 against it. :func:`outcome` judges a trajectory against the campaign's success rule.
 """
