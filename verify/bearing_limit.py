@@ -130,17 +130,6 @@ def locked_linearization(
     return A_L, B_L
 
 
-def _gain_matrix(gains: Mapping[str, float], n2: int, m: int, delay: int, prefix: str) -> np.ndarray:
-    """K (m, 2n + m·delay): ``{prefix}K_i_j`` on x̃ then ``{prefix}Kw_i_j`` on the delay line."""
-    return np.array(
-        [
-            [gains[f"{prefix}K_{i + 1}_{j + 1}"] for j in range(n2)]
-            + [gains[f"{prefix}Kw_{i + 1}_{j + 1}"] for j in range(m * delay)]
-            for i in range(m)
-        ]
-    )
-
-
 def _unstable_zeros(A: np.ndarray, B: np.ndarray, row: int) -> list[float]:
     """Real unstable zeros [1/s] of the inputs to state ``row``: common zeros of every input's channel (the
     invariant zeros of each SISO (A, B_j, e_row) from the Rosenbrock pencil), real parts > 0."""
@@ -229,8 +218,15 @@ class BalanceLoop:
     prefix: str = ""
 
     def gain_matrix(self, n: int, m: int) -> np.ndarray:
-        """K (m, 2n + m·delay) of a chain of n joints and m inputs."""
-        return _gain_matrix(self.gains, 2 * n, m, self.delay, self.prefix)
+        """K (m, 2n + m·delay) of a chain of n joints and m inputs: ``K_i_j`` on x̃, then ``Kw_i_j``."""
+        g, pre = self.gains, self.prefix
+        return np.array(
+            [
+                [g[f"{pre}K_{i + 1}_{j + 1}"] for j in range(2 * n)]
+                + [g[f"{pre}Kw_{i + 1}_{j + 1}"] for j in range(m * self.delay)]
+                for i in range(m)
+            ]
+        )
 
 
 def damping_tolerance(
