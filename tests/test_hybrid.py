@@ -176,6 +176,49 @@ def test_the_tight_loop_takes_over_inside_its_level_and_is_latched() -> None:
     assert abs(step(2 * rho_t, HybridMode.BALANCE_TIGHT)[0]) > abs(step(2 * rho_t, HybridMode.BALANCE)[0])
 
 
+@pytest.mark.parametrize("links", [2, 3])
+def test_the_dither_is_a_square_wave_on_the_balance_commands_and_its_phase_counts_samples(links: int) -> None:
+    """While balancing, u = the undithered law's + dither·d_a for phases 0…P/2 − 1 and − dither·d_a for P/2…P − 1,
+    with d_a = sgn((H⁻¹)_pa) at the set point, so every actuated joint's wave pushes the passive joint the same way;
+    the phase steps 0, 1, …, P − 1, 0 in every mode; swinging and braking get no dither. The reference agrees on
+    every phase and mode; an odd or too short period is refused."""
+    model = derived("acrobot") if links == 2 else derive_model(nlink(3, passive=[2]))
+    up = UPRIGHT["acrobot"] if links == 2 else [0.0, 0.0, 0.0]
+    period, amplitude = 6, 0.3
+    plain = hybrid(model, up, 1e-3, 50.0, 1)
+    law = hybrid(model, up, 1e-3, 50.0, 1, swing=SwingUpGains(dither=amplitude, dither_period=period))
+    assert law.state_names == [*plain.state_names, "dither_phase"] and law.c0["dither_phase"] == 0.0
+    n, m, p = model.n, model.m, model.passive[0]
+    H_inv = np.linalg.inv(np.asarray(reference_for(model).mass_matrix(np.array([up]))).reshape(n, n))
+    d = np.sign(H_inv[p, model.actuated])
+    assert np.all(d * H_inv[p, model.actuated] > 0)  # the waves add up on the passive joint
+    r = np.array(up)
+    dithered, undithered = CompiledLaw(law, r), CompiledLaw(plain, r)
+    rng = np.random.default_rng(SEED)
+    near = np.concatenate([r + rng.normal(0, 1e-3, n), rng.normal(0, 1e-3, n)])
+    far = np.concatenate([r + 2.0, np.full(n, 0.5)])
+    w = list(rng.normal(0, 0.01, len(plain.c) - 1))
+    for phase in range(period):
+        for mode, x in ((HybridMode.BALANCE, near), (HybridMode.SWING, far)):
+            c = np.array([float(mode), *w, float(phase)])
+            du = dithered.torque(x, c) - undithered.torque(x, c[:-1])
+            sign = (1.0 if phase < period // 2 else -1.0) if mode is HybridMode.BALANCE else 0.0
+            np.testing.assert_allclose(du, sign * amplitude * d, rtol=1e-12, atol=1e-12)
+            nxt = c + 1e-3 * dithered.state_rate(x, c)
+            assert nxt[-1] == pytest.approx((phase + 1) % period, abs=1e-9)
+    x, rr, c = _inputs(model, law, rng)
+    c[:, -1] = rng.integers(0, period, x.shape[0])
+    gains = dict(zip(law.gain_names, law.gain_vector()))
+    u_ref, c_ref = law_reference(law, reference_for(model)).step(x, rr, c, gains, 1e-3)
+    for k in range(x.shape[0]):
+        np.testing.assert_allclose(u_ref[k], dithered.torque(x[k], c[k]), rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(c_ref[k], c[k] + 1e-3 * dithered.state_rate(x[k], c[k]), rtol=1e-9, atol=1e-9)
+    assert m == links - 1
+    for bad in (5, 2):
+        with pytest.raises(ModelError, match="even number of samples"):
+            hybrid(model, up, 1e-3, 50.0, 1, swing=SwingUpGains(dither=amplitude, dither_period=bad))
+
+
 def test_the_catch_level_keeps_the_lqr_inside_the_torque_limit() -> None:
     """ρ_sat = u_max²/(K S⁻¹ Kᵀ): |K x̃| ≤ u_max on the whole ellipsoid, with equality at its extreme point."""
     model = derived("furuta")

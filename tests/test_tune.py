@@ -181,3 +181,22 @@ def test_a_candidates_catch_box_is_fitted_to_what_its_r_can_catch() -> None:
             assert not caught(fitted, 1.03), fitted  # shrunk to the edge, not beyond
         else:
             assert fitted == settings
+
+
+def test_a_dithering_design_is_searched_on_its_amplitude_and_on_even_periods() -> None:
+    """The vertical Pendubot's design dithers: its knobs hold the amplitude ×½…×2 and the period ×½…×2, every
+    drawn period an even number of samples within that range (the law refuses an odd one)."""
+    from underact.verify.campaign.tune import default_knobs
+
+    setup = campaign_setup("pendubot-vertical-typical-rig-campaign", samples=2)
+    knobs, current, _ = default_knobs(setup)
+    by_name = {k.name: k for k in knobs}
+    amplitude, period = current["gains.dither"], current["gains.dither_period"]
+    assert amplitude > 0 and period >= 4 and period % 2 == 0
+    assert by_name["gains.dither"].low == amplitude / 2 and by_name["gains.dither"].high == 2 * amplitude
+    knob = by_name["gains.dither_period"]
+    drawn = [knob.value(u / 100) for u in range(101)]
+    assert all(v % 2 == 0 and period / 2 - 1 <= v <= 2 * period for v in drawn)
+    assert min(drawn) < period < max(drawn)
+    furuta = campaign_setup("furuta-hybrid-campaign", samples=2)  # no dither: no dither knobs
+    assert not any("dither" in k.name for k in default_knobs(furuta)[0])

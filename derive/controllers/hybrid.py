@@ -43,6 +43,18 @@ discrete LQR on the same delay line and integrators takes over while balancing o
 ρ_tight (its own saturation-free level, so that it starts inside the torque limit), latched until V_t >
 hysteresis · ρ_tight: mode BALANCE_TIGHT. It is a sub-mode of balancing (it needs the soft loop's catch or
 release condition too), so leaving its level returns to BALANCE, and leaving the soft level ends in BRAKE.
+
+**Dither** (``dither`` > 0). A passive joint whose bearing sticks defeats every linear balance when the chain
+has an unstable zero (verify.bearing_limit: with the joint stuck, any LTI law that holds the free chain
+diverges, so the loop hunts in a stick–slip cycle). While balancing, a square wave ±dither · d_a of period
+``dither_period`` samples is added to each actuated command (d_a = sgn((H⁻¹)_pa) at q_up: the waves add up on
+the passive joint). It keeps the bearing sliding: with the passive joint's acceleration A_p = Σ_a |(H⁻¹)_pa|
+(dither − f_a) (f_a the actuated joint's own Coulomb friction), its velocity swings by v_d = A_p P Ts / 4
+(P the period), and the bearing's Coulomb friction f_p acts on the slow motion v, averaged over the wave, like
+the viscous damping f_p / v_d (the mean of sgn(v + a triangle wave of amplitude v_d) is v / v_d for |v| < v_d),
+which the balance holds when it is below the loop's damping tolerance. The position ripple is A P² Ts² / 32. The law is
+then periodic, not time-invariant, so the bearing argument does not bind it; the phase state ``dither_phase``
+counts samples in every mode.
 """
 
 from __future__ import annotations
@@ -141,12 +153,21 @@ def hybrid(
     tight_law = (tight.cost, tight.u) if tight is not None else None
     levels = (w_max, rc, rr, e_drop, rt, rtr)
     u_brake = [-kb * qd[a] for a in actuated]
-    balancing, mode_next, u = _modes(mode, (cost, energy), qd, levels, (list(balance.u), u_brake, u_swing), tight_law)
+    u_balance = list(balance.u)
+    dither = _dither(model, q_up, (actuated, p), Ts, swing) if swing.dither > 0 else None
+    if dither is not None:
+        u_balance = [ub + d for ub, d in zip(u_balance, dither.torques)]
+        tight_law = (tight_law[0], [ub + d for ub, d in zip(tight_law[1], dither.torques)]) if tight_law else None
+    balancing, mode_next, u = _modes(mode, (cost, energy), qd, levels, (u_balance, u_brake, u_swing), tight_law)
     dc = _rates(balance, mode, mode_next, balancing, u, Ts, u_max, delay)
+    if dither is not None:
+        dc.append((dither.phase_next - dither.phase) / exact(Ts))
     gains = {**balance.gains, **_swing_gains(swing), "rho_catch": rho_catch, "rho_release": rho_release}
     gains.update(tight.gains(hysteresis) if tight is not None else {})
     extra_k = [*tight.renamed.values(), rt, rtr] if tight is not None else []
     extra_k += list(kick) if kick is not None else []
+    extra_k += list(dither.gains) if dither is not None else []
+    extra_c = [dither.phase] if dither is not None else []
     upright, tight_settings = tuple(float(v) for v in q_up), tight.settings if tight is not None else None
     return ControllerLaw(
         name="hybrid",
@@ -154,14 +175,15 @@ def hybrid(
         model=model,
         x=list(balance.x),
         r=list(balance.r),
-        c=[mode, *balance.c],
+        c=[mode, *balance.c, *extra_c],
         k=[*balance.k, kE, kp, kd, kb, w_max, rc, rr, e_drop, e_ref, *extra_k],
         u=sp.Matrix(u),
         dc=sp.Matrix(dc),
         gains=gains,
-        c0={"mode": float(HybridMode.SWING), **balance.c0},
+        c0={"mode": float(HybridMode.SWING), **balance.c0, **({"dither_phase": 0.0} if dither else {})},
         u_max=u_max,
         outputs={"mode": mode_next, "cost_to_go": cost, "energy": energy},
+        state_ranges={"dither_phase": (0.0, swing.dither_period)} if dither is not None else {},
         description=(
             f"hybrid: energy/PFL swing-up, catch at x̃ᵀSx̃ < {rho_catch:.4g} (release > {rho_release:.4g}), "
             f"discrete LQR balance at q = {list(q_up)} (Ts = {Ts:g} s, delay {delay}), brake above "
@@ -305,10 +327,51 @@ def _modes(
 
 
 def _swing_gains(swing: SwingUpGains) -> dict[str, float]:
-    """The swing-up's and the brake's gains by the names the law's C carries."""
+    """The swing-up's, the brake's and the dither's gains by the names the law's C carries."""
     names: tuple[str, ...] = ("k_energy", "kp", "kd", "k_brake", "speed_limit", "brake_energy", "energy_target")
     names += ("kick", "kick_speed") if swing.kick > 0 else ()
+    names += ("dither", "dither_period") if swing.dither > 0 else ()
     return {name: getattr(swing, name) for name in names}
+
+
+@dataclass(frozen=True)
+class _Dither:
+    """The balance's dither: its phase state (samples since the period began), the phase after this sample,
+    its gains (amplitude, period) and the torques (m,) it adds."""
+
+    phase: sp.Symbol
+    phase_next: sp.Expr
+    gains: tuple[sp.Symbol, sp.Symbol]
+    torques: list[sp.Expr]
+
+
+def dither_directions(model: DerivedModel, q_up: Sequence[float], actuated: Sequence[int], p: int) -> list[int]:
+    """sgn((H⁻¹)_pa) at q_up for each actuated joint a (+1 at 0): the directions whose square waves all push the
+    passive joint p the same way (its acceleration from torques τ_a is Σ_a (H⁻¹)_pa τ_a)."""
+    from underact.derive.numeric import mass_matrix_at
+
+    H_inv = np.linalg.inv(mass_matrix_at(model, q_up))
+    return [1 if H_inv[p, a] >= 0 else -1 for a in actuated]
+
+
+def _dither(
+    model: DerivedModel, q_up: Sequence[float], joints: tuple[list[int], int], Ts: float, swing: SwingUpGains
+) -> _Dither:
+    """The square wave ±dither · d_a on each actuated command while balancing, d = :func:`dither_directions`:
+    + in the first half of each period of ``dither_period`` samples, − in the second; the phase counts samples
+    0, 1, …, period − 1 (exact in float too)."""
+    period = swing.dither_period
+    if not (period >= 4 and period % 2 == 0 and period * Ts < 1e3):
+        raise ModelError(
+            "the dither's period must be an even number of samples, at least 4",
+            field="controller.gains.dither_period", value=period, hint="dither_period = 20 (50 Hz at 1 kHz)",
+        )  # fmt: skip
+    phase = sp.Symbol("dither_phase")
+    a_d, n_d = sp.symbols("dither dither_period")
+    square = sp.Piecewise((1, phase < n_d / 2 - sp.Rational(1, 2)), (-1, True))
+    phase_next = sp.Piecewise((0, phase > n_d - sp.Rational(3, 2)), (phase + 1, True))
+    signs = dither_directions(model, q_up, *joints)
+    return _Dither(phase, phase_next, (a_d, n_d), [s * a_d * square for s in signs])
 
 
 def _swing_up(

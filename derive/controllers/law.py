@@ -112,7 +112,9 @@ class EnergyShaping(str, enum.Enum):
 class SwingUpGains:
     """k_energy [N·m·s/(rad·J)]: the energy term's gain; kp [1/s²], kd [1/s]: the PFL
     posture loop of the actuated joint; k_brake [N·m·s/rad]: the brake; speed_limit ω_max [rad/s];
-    kick, kick_speed: the breakaway kick that starts a passive joint held by stiction (kick = 0: none)."""
+    kick, kick_speed: the breakaway kick that starts a passive joint held by stiction (kick = 0: none);
+    dither [N·m or N], dither_period [samples, even]: the square wave added to the balance commands that keeps a
+    passive joint's bearing sliding (dither = 0: none; derive.controllers.hybrid)."""
 
     k_energy: float = 5.0
     kp: float = 50.0
@@ -124,6 +126,8 @@ class SwingUpGains:
     energy: EnergyShaping = EnergyShaping.TOTAL
     kick: float = 0.0  # [rad/s² or m/s²]: the breakaway kick's actuated acceleration, |q_p'| < kick_speed (0: none)
     kick_speed: float = 0.0  # [rad/s or m/s]: the passive speed under which the kick acts
+    dither: float = 0.0  # [N·m or N]: the balance's square-wave amplitude on each actuated command (0: none)
+    dither_period: float = 0.0  # [samples]: its period, an even number ≥ 4 of controller samples
 
 
 @dataclass(frozen=True)
@@ -270,6 +274,9 @@ class ControllerLaw:
     # controller states a comparison of two implementations starts from instead of c0 (a state away from the
     # law's kinks, e.g. the AVSC's ξ = z^((2n+1)/2n) off its root at 0, so the step's every term is exercised)
     exercised_c0: dict[str, float] = field(default_factory=dict)
+    # controller states that live in a known interval [lo, hi) (a counter's phase): a comparison of two
+    # implementations samples them uniformly there, so that every branch on them is exercised
+    state_ranges: dict[str, tuple[float, float]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if not self.reference:

@@ -12,7 +12,8 @@ search does what one would do by hand, on seeds the scenario's own campaign does
    the hysteresis 1.2…20, the energy offset up to 10 % of the energy between the start and
    the set point (never negative), the DLQR's R ×⅒…×10, each entry of the catch box ×½…×2
    (the box then shrunk, all entries by one factor, to what the candidate's R can catch inside u_max:
-   :func:`fitted_to_catch`), the stiffer loop's R ×⅒…×10 and the breakaway kick ×¼…×4 (when the design has them); for a
+   :func:`fitted_to_catch`), the stiffer loop's R ×⅒…×10, the breakaway kick ×¼…×4, the dither's amplitude ×½…×2
+   and its period ×½…×2 in even samples (when the design has them); for a
    sliding mode, k_s and ε ×¼…×4, the adaptation gains ×⅒…×10, σ* 0.05…0.95,
    R ×1/100…×100, each Q weight ×⅒…×10 and the pole scale κ 0.1…1;
 2. each candidate runs ``samples`` campaign samples (the scenario's uncertainty, sensor and
@@ -62,6 +63,7 @@ class Knob:
     low: float
     high: float
     log: bool = True
+    step: float | None = None  # the setting is a multiple of this (a dither period: an even number of samples)
 
     @property
     def name(self) -> str:
@@ -70,8 +72,12 @@ class Knob:
     def value(self, unit: float) -> float:
         """The setting at ``unit`` ∈ [0, 1] of the range."""
         if self.log:
-            return float(math.exp(math.log(self.low) + unit * (math.log(self.high) - math.log(self.low))))
-        return float(self.low + unit * (self.high - self.low))
+            value = math.exp(math.log(self.low) + unit * (math.log(self.high) - math.log(self.low)))
+        else:
+            value = self.low + unit * (self.high - self.low)
+        if self.step is not None:
+            value = min(max(self.step * round(value / self.step), self.low), self.high)
+        return float(value)
 
 
 @dataclass
@@ -250,6 +256,11 @@ def _hybrid_knobs(setup: CampaignSetup, controller: Mapping[str, Any]) -> tuple[
     if design.swing.kick > 0:  # the breakaway kick's strength
         knobs.append(Knob(("gains", "kick"), design.swing.kick / 4, design.swing.kick * 4))
         current["gains.kick"] = design.swing.kick
+    if design.swing.dither > 0:  # the balance's dither: amplitude ×½…×2, period ×½…×2 in even samples (≥ 4)
+        period = design.swing.dither_period
+        knobs.append(Knob(("gains", "dither"), design.swing.dither / 2, design.swing.dither * 2))
+        knobs.append(Knob(("gains", "dither_period"), max(4.0, 2 * round(period / 4)), 2 * period, step=2.0))
+        current |= {"gains.dither": design.swing.dither, "gains.dither_period": period}
     tables: Tables = {}
     if design.catch:  # the box the catch is designed for (R is raised until it is caught inside u_max)
         tables["catch"] = {k: float(v) for k, v in design.catch.items()}

@@ -590,6 +590,8 @@ def _controller_report(
     r = np.tile(np.array(law.reference, float), (N, 1))
     nc = len(law.c)
     cin = np.abs(rng.normal(0, 1, (N, nc))) if nc else np.zeros((N, 0))
+    for name, (lo, hi) in law.state_ranges.items():  # a counter: every value it takes
+        cin[:, law.state_names.index(name)] = rng.integers(math.ceil(lo), math.ceil(hi), N)
     k = np.tile(law.gain_vector(), (N, 1))
     dt = np.full((N, 1), 1e-3)
     if precision == "float":

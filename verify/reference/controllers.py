@@ -252,7 +252,9 @@ class HybridReference:
     V = x̃ᵀ S x̃; BALANCE if V < ρ_catch or (was BALANCE and V < ρ_release); else BRAKE if max|q'| > ω_max, or
     BALANCE was just left, or (was BRAKE and (max|q'| > ω_max/2 or Ẽ > −E_brake)); else SWING.
     SWING: u = τ_PFL(v) (− k_E Ẽ q_a' for the total energy; v += −kick sgn(G_p h_pa) (1 − |q_p'| / kick_speed)⁺
-    when the law has a kick); BALANCE: the discrete LQR; BRAKE: −k_b q_a'.
+    when the law has a kick); BALANCE: the discrete LQR (+ dither · sgn((H⁻¹)_pa at the upright) while the phase
+    counter, the law's last own state, is under dither_period / 2, − after, when the law has a dither); BRAKE:
+    −k_b q_a'.
     The delay line records the saturated command of every mode; the integrators run in BALANCE and are reset
     (ζ − dt·ζ/Ts) otherwise.
     """
@@ -284,7 +286,8 @@ class HybridReference:
         n = r.shape[1]
         q, qd = x[:, :n], x[:, n:]
         a, p = self.actuated, self.passive
-        mode, w = c[:, 0], c[:, 1:]
+        dithered = "dither" in k
+        mode, w = c[:, 0], c[:, 1 : c.shape[1] - 1] if dithered else c[:, 1:]
         e = _wrapped_error(x, r, self.joint_types)
         S = np.asarray(self.settings.balance.cost_to_go, float)
         V = np.einsum("ni,ij,nj->n", e, S, e)
@@ -325,13 +328,23 @@ class HybridReference:
         u_balance = self.balance.command(x, r, w, k)
         if self.tight is not None:
             u_balance = np.where(tight_on[:, None], self.tight.command(x, r, w, k), u_balance)
+        if dithered:
+            phase = c[:, -1]
+            H_up = np.asarray(self.dynamics.mass_matrix(np.asarray(self.settings.upright, float)[None])).reshape(n, n)
+            directions = np.where(np.linalg.inv(H_up)[p, a] >= 0, 1.0, -1.0)  # (m,)
+            wave = np.where(phase < k["dither_period"] / 2 - 0.5, 1.0, -1.0)  # (N,)
+            u_balance = u_balance + k["dither"] * wave[:, None] * directions[None, :]
         u_brake = -k["k_brake"] * qd[:, a]
         u = np.where(balancing[:, None], u_balance, np.where(braking[:, None], u_brake, tau))
         applied = _clip(u, self.u_max)
         mode_next = np.where(tight_on, 3.0, np.where(balancing, 1.0, np.where(braking, 2.0, 0.0)))[:, None]
         _, zeta = self.balance.split(w)
         zeta_next = np.where(balancing[:, None], self.balance.integrated(x, r, w, dt), zeta - dt / self.Ts * zeta)
-        return applied, np.hstack([mode_next, self.balance.shifted(applied, w), zeta_next])
+        own_next = [mode_next, self.balance.shifted(applied, w), zeta_next]
+        if dithered:
+            phase = c[:, -1:]
+            own_next.append(np.where(phase > k["dither_period"] - 1.5, 0.0, phase + 1.0))
+        return applied, np.hstack(own_next)
 
 
 @dataclass
