@@ -66,11 +66,11 @@ PROFILE = ModelProfile(
 # differences), |u| <= 2 N·m. Chosen by `underact tune` (three rounds, tuning seeds 1002 and 2002 of the
 # pendubot-vertical-hybrid-campaign, parameter set table1-j2-small) and judged on seeds 2, 3, 4 (README).
 # Its balance dithers (derive.controllers.hybrid: a square wave that keeps the elbow's bearing sliding, so that the
-# stick-slip cycle no linear balance escapes does not start): 0.3 N·m at 50 Hz (a period of 20 samples), the
-# amplitude at which the wave's elbow velocity swing v_d makes the bearing's averaged damping f_p / v_d a fifth of
-# the loop's damping tolerance, with the shoulder motor's Coulomb friction 20 mN·m taken off it (verify.design's
-# dither rule); chosen on the typical rig's tuning seed 3021 (200 samples; 0.194 N·m, a third, gave 83.5 %),
-# judged on seed 21 and on twice the friction (seed 22).
+# stick-slip cycle no linear balance escapes does not start): 0.4 N·m with a period of 30 samples (33 Hz). Chosen
+# on the typical rig's tuning seeds (200 samples each): a grid of 0.3/0.4/0.5 N·m × 20/30/40 samples at the rig's
+# shoulder Coulomb friction (seed 3021) and at twice it (seed 3022); every point but 0.3 N·m/20 at twice the
+# friction (105/200) reached 98.5-99.5 %, and 0.4/30 is the grid's centre, all of whose neighbours did. Judged on
+# seed 21 (the typical rig) and seed 23 (twice the friction; seed 22 was spent on an earlier 0.3 N·m/20 trial).
 HYBRID_VERTICAL = HybridDesign(
     u_max=2.0,
     q_weights=(10.0, 10.0, 1.0, 1.0),
