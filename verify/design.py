@@ -8,6 +8,9 @@
    law reaches the set point from rest without saturating), the DLQR, with a Kalman observer of the encoder
    angles, is the design; otherwise the hybrid controller (energy swing-up from rest, latched catch, the same
    DLQR balance) — which needs one passive joint (any number of actuated ones).
+   A hybrid whose passive joint has an unstable zero its bearing's friction can reach (no linear balance settles
+   it: :mod:`underact.verify.bearing_limit`) starts with a balance dither sized for the rig's friction
+   (:func:`with_dither`, :mod:`underact.verify.dither`), which the search then tunes with the rest.
 3. **Tune on the rig** (``underact tune``'s search, on its tuning seeds): the rig is ``--rig RIG.toml`` (a
    ``[campaign]`` table) or the typical rig (:func:`typical_rig`).
 4. **Accept on fresh seeds**: the winner's campaign of ``acceptance_samples`` on a seed neither tuning nor
@@ -376,6 +379,29 @@ def fitted_catch(model: DerivedModel, data: dict[str, Any]) -> dict[str, Any]:
     )
 
 
+def with_dither(model: DerivedModel, data: dict[str, Any], say: Callable[[str], None]) -> dict[str, Any]:
+    """The hybrid scenario ``data`` with the balance dither its rig's bearing needs (:mod:`underact.verify.dither`)
+    in its gains, when the passive joint has an unstable zero a bearing can reach and the rig has bearing friction;
+    unchanged otherwise, or when the dither would need more than its share of u_max (``say`` hears why)."""
+    from underact.verify.closedloop.scenario import build_controller
+    from underact.verify.dither import balance_dither
+
+    controller = data["controller"]
+    coords = [str(q) for q in model.coordinates]
+    point = [float(data["set_point"][c]) for c in coords]
+    friction = data["campaign"].get("plant", {}).get("friction", {})
+    coulomb = {i: float(friction[c].get("coulomb", 0.0)) for i, c in enumerate(coords) if c in friction}
+    law = build_controller(model, controller, point)
+    choice = balance_dither(model, law, coulomb, float(controller["u_max"]))
+    if choice is None:
+        return data
+    say(choice.sentence)
+    if not choice.feasible:
+        return data
+    out = {**data, "controller": {**controller, "gains": {**controller.get("gains", {}), **choice.gains}}}
+    return out
+
+
 def _wrapped(d: float, joint: JointType) -> float:
     return math.atan2(math.sin(d), math.cos(d)) if joint is JointType.REVOLUTE else d
 
@@ -647,7 +673,11 @@ def _design_run(
         assert isinstance(model, DerivedModel)
         shapings = {s: scaled_swing(scales, limit, s) for s in ("passive", "total")}
         variants = {
-            s: fitted_catch(model, scenario_data(model, model_source, family, point, rest, limit, table, w))
+            s: with_dither(
+                model,
+                fitted_catch(model, scenario_data(model, model_source, family, point, rest, limit, table, w)),
+                say,
+            )
             for s, w in shapings.items()
         }
         if own_hybrid(model):

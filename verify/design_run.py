@@ -228,6 +228,11 @@ def accept_and_emit(
         model, model.point(tuned["set_point"]), law, tuned["campaign"], tuned.get("parameter_set")
     )
     report.notes += bearing_notes
+    if "dither" in law.gains:
+        report.notes.append(
+            f"the balance dithers {law.gains['dither']:.3g} with a period of {law.gains['dither_period']:g} samples "
+            "(a square wave that keeps the passive bearing sliding: derive.controllers.hybrid)"
+        )
     ua.generate(model, [law], out / "c")
     check = ua.validate(out / "c", samples=2000)
     report.notes.append(f"generated C in {out / 'c'}: validation {'passed' if check.passed else 'FAILED'}")
