@@ -68,10 +68,11 @@ def test_the_urdf_acrobot_has_the_same_limit_as_its_model_file() -> None:
 
 @pytest.mark.slow
 def test_the_predicted_limit_cycle_is_what_the_generated_c_does() -> None:
-    """The built-in acrobot's hybrid in its campaign with the typical rig's bearing on the shoulder (0.245 N·m):
-    the describing function says its balance holds bearing damping to ~1 N·m·s/rad only, so it ends in a limit
-    cycle of about ±0.13 rad, wider than the 0.05 rad band. Measured on 16 samples: most fail, their final shoulder
-    errors within a factor 3 of the estimate; without the bearing friction the same samples end in the band."""
+    """The built-in acrobot's hybrid without its dither, in its campaign with the typical rig's bearing on the
+    shoulder (0.245 N·m): the describing function says its balance holds bearing damping to ~1 N·m·s/rad only, so
+    it ends in a limit cycle of about ±0.13 rad, wider than the 0.05 rad band. Measured on 16 samples: most fail,
+    their final shoulder errors within a factor 3 of the estimate; without the bearing friction the same samples
+    end in the band. With the design's dither (the law is then periodic, not LTI) every one ends in it too."""
     from underact.verify.campaign.run import run_campaign
     from underact.verify.campaign.spec import campaign_setup_data
     from underact.verify.closedloop.scenario import load_scenario
@@ -81,15 +82,19 @@ def test_the_predicted_limit_cycle_is_what_the_generated_c_does() -> None:
     (tolerance,) = balance_tolerances(model, law, {0: 0.245})["balance"]
     assert tolerance.amplitude is not None and tolerance.amplitude > 0.05
     data, source = load_scenario("acrobot-hybrid-campaign")
+    assert law.gains["dither"] > 0
     finals = {}
-    for f in (0.0, 0.245):
-        table = {**data, "campaign": {**data["campaign"], "plant": {"friction": {"theta1": {"coulomb": f}}}}}
+    for f, dither in ((0.0, 0.0), (0.245, 0.0), (0.245, law.gains["dither"])):
+        controller = {**data["controller"], "gains": {"dither": dither}}
+        plant = {"friction": {"theta1": {"coulomb": f}}}
+        table = {**data, "controller": controller, "campaign": {**data["campaign"], "plant": plant}}
         result = run_campaign(campaign_setup_data(table, source, samples=16, seed=7001), progress=False)
-        finals[f] = np.array([abs(o.final_error[0]) for o in result.outcomes])
-    assert np.median(finals[0.0]) < 0.05
-    assert np.mean(finals[0.245] > 0.05) >= 0.5
-    failed = finals[0.245][finals[0.245] > 0.05]
-    assert tolerance.amplitude / 3 < np.median(failed) < 3 * tolerance.amplitude
+        finals[f, dither] = np.array([abs(o.final_error[0]) for o in result.outcomes])
+    linear = finals[0.245, 0.0]
+    assert np.median(finals[0.0, 0.0]) < 0.05
+    assert np.mean(linear > 0.05) >= 0.5
+    assert tolerance.amplitude / 3 < np.median(linear[linear > 0.05]) < 3 * tolerance.amplitude
+    assert np.max(finals[0.245, law.gains["dither"]]) < 0.05  # measured: at most 0.018 rad, the wave's own ripple
 
 
 def _stable_poles(rng: np.random.Generator, count: int) -> list[complex]:
