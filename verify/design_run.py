@@ -231,7 +231,8 @@ def accept_and_emit(
     if "dither" in law.gains:
         report.notes.append(
             f"the balance dithers {law.gains['dither']:.3g} with a period of {law.gains['dither_period']:g} samples "
-            "(a square wave that keeps the passive bearing sliding: derive.controllers.hybrid)"
+            "(a square wave that keeps the passive bearing sliding: derive.controllers.hybrid); the limit cycle "
+            "estimated above is the loop's without it"
         )
     ua.generate(model, [law], out / "c")
     check = ua.validate(out / "c", samples=2000)
