@@ -14,6 +14,7 @@ from underact.verify.dither import (
     DITHER_FRICTION_MARGIN,
     DITHER_MIN_PERIOD,
     DITHER_SAFETY,
+    RIPPLE_FRACTION,
     balance_dither,
 )
 
@@ -42,22 +43,51 @@ def _wave(model: ua.Model, law: object, amplitude: float, period: int) -> tuple[
     return ratios[0], ratios[1]
 
 
-def test_the_rule_picks_the_shortest_period_whose_wave_meets_both_criteria_within_the_budget() -> None:
+def _ripple(model: ua.Model, point: list[float], amplitude: float, period: int, f_a: float) -> float:  # type: ignore[valid-type]
+    """The largest joint's ripple Σ_a |(H⁻¹)_ja| (a − f_a) (P Ts)² / 32 over a 0.05 rad band."""
+    H_inv = np.linalg.inv(mass_matrix_at(model, point))
+    spread = np.abs(H_inv[:, model.actuated]).sum(axis=1)
+    return float(np.max(spread * (amplitude - f_a) * (period * 1e-3) ** 2 / 32 / 0.05))
+
+
+BAND = {0: 0.05, 1: 0.05}
+
+
+def test_the_rule_meets_both_criteria_with_the_longest_period_whose_ripple_is_small_within_the_budget() -> None:
     model, law = _vertical()
-    choice = balance_dither(model, law, PV_RIG, 2.0)
+    choice = balance_dither(model, law, PV_RIG, 2.0, BAND)
     assert choice is not None and choice.feasible and choice.joint == "theta2"
     assert choice.period >= DITHER_MIN_PERIOD and choice.period % 2 == 0
     assert choice.amplitude <= DITHER_BUDGET * 2.0
     bearing, shoulder = _wave(model, law, choice.amplitude, choice.period)
     assert bearing <= 1 / DITHER_SAFETY * (1 + 1e-2) and shoulder <= 1 / ACTUATED_SAFETY * (1 + 1e-2)
     assert max(bearing * DITHER_SAFETY, shoulder * ACTUATED_SAFETY) == pytest.approx(1.0, rel=1e-2)  # just enough
-    shorter = choice.period - 2  # the next shorter period needs more than the budget for the same criteria
-    needed = max(b * s for b, s in zip(_wave(model, law, DITHER_BUDGET * 2.0, shorter), (DITHER_SAFETY, 2.0)))
-    assert needed > 1.0
+    f_a = DITHER_FRICTION_MARGIN * PV_RIG[0]
+    point = [np.pi / 2, 0.0]
+    assert _ripple(model, point, choice.amplitude, choice.period, f_a) <= RIPPLE_FRACTION * (1 + 1e-2)
+    assert choice.ripple == pytest.approx(_ripple(model, point, choice.amplitude, choice.period, f_a), rel=1e-2)
+    # two samples longer: the amplitude the criteria need there ripples more than the bound
+    longer = choice.period + 2
+    need = (choice.amplitude - f_a) * choice.period / longer + f_a
+    assert _ripple(model, point, need, longer, f_a) > RIPPLE_FRACTION
     # the speed and damping it reports are the passive joint's at the rig's own friction
     assert choice.damping == pytest.approx(PV_RIG[1] / choice.speed, rel=1e-12)
     assert choice.damping < choice.tolerance / DITHER_SAFETY
     assert "dithers" in choice.sentence and "theta2" in choice.sentence
+
+
+def test_where_no_period_is_smooth_enough_the_rule_takes_the_least_ripple_within_the_budget() -> None:
+    """The acrobot's shoulder bearing (0.245 N·m) needs a wave whose ripple no period within half of u_max keeps
+    under a quarter of the band: the rule takes the shortest period the budget allows."""
+    model = ua.load("acrobot")
+    law = ua.controller(model, "hybrid")
+    rig = {0: 0.245, 1: 0.5}
+    choice = balance_dither(model, law, rig, 50.0, BAND)
+    assert choice is not None and choice.feasible
+    assert choice.ripple > RIPPLE_FRACTION and choice.amplitude <= DITHER_BUDGET * 50.0
+    f_a = DITHER_FRICTION_MARGIN * rig[1]
+    shorter = choice.period - 2
+    assert (choice.amplitude - f_a) * choice.period / shorter + f_a > DITHER_BUDGET * 50.0
 
 
 def test_no_dither_where_the_bearing_cannot_defeat_the_balance_and_a_clear_no_where_it_would_cost_too_much() -> None:
@@ -66,8 +96,8 @@ def test_no_dither_where_the_bearing_cannot_defeat_the_balance_and_a_clear_no_wh
     model, law = _vertical()
     assert balance_dither(model, law, {0: 0.02}, 2.0) is None  # no bearing friction
     assert balance_dither(model, ua.controller(model, "lqr"), PV_RIG, 2.0) is None  # not a hybrid
-    weak = balance_dither(model, law, PV_RIG, 0.1)  # a quarter of 0.1 N·m cannot keep the bearing sliding
-    assert weak is not None and not weak.feasible and weak.amplitude > DITHER_BUDGET * 0.1
+    weak = balance_dither(model, law, PV_RIG, 0.02)  # half of 0.02 N·m cannot keep the bearing sliding
+    assert weak is not None and not weak.feasible and weak.amplitude > DITHER_BUDGET * 0.02
     assert "does not dither" in weak.sentence
 
 

@@ -392,7 +392,9 @@ def with_dither(model: DerivedModel, data: dict[str, Any], say: Callable[[str], 
     friction = data["campaign"].get("plant", {}).get("friction", {})
     coulomb = {i: float(friction[c].get("coulomb", 0.0)) for i, c in enumerate(coords) if c in friction}
     law = build_controller(model, controller, point)
-    choice = balance_dither(model, law, coulomb, float(controller["u_max"]))
+    judged = data["campaign"].get("success", {}).get("band", {})
+    band = {i: float(judged[c]) for i, c in enumerate(coords) if c in judged}
+    choice = balance_dither(model, law, coulomb, float(controller["u_max"]), band)
     if choice is None:
         return data
     say(choice.sentence)

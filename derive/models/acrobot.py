@@ -13,14 +13,14 @@ from underact.derive.spec import ChainModel, Joint, Origin, Parameter
 # Spong's swing-up through the elbow (total energy, PFL gains of Drake's acrobot example) with a latched catch on
 # the discrete LQR's cost-to-go at 1 kHz, one sample of delay, velocities from 50 Hz-filtered differences.
 # Chosen by campaigns on seed 1 (±20 % masses and inertias, 8192-count encoders); judged on seed 2 (README).
-# Its balance dithers 12.4 N·m with a period of 142 samples (7 Hz): what verify.dither's rule asks for the typical
+# Its balance dithers 24.9 N·m with a period of 68 samples (15 Hz): what verify.dither's rule asks for the typical
 # rig's shoulder bearing (0.245 N·m) and elbow motor (0.5 N·m), not tuned (on the rig's tuning seed 3021, 100
-# samples: 39 % against 0 % without it); judged on the rig's seed 21 (README).
+# samples: 77 % against 0 % without it); judged on the rig's seed 21 (README).
 HYBRID = HybridDesign(
     u_max=50.0,
     q_weights=(10.0, 10.0, 1.0, 1.0),
     swing=SwingUpGains(
-        k_energy=5.0, kp=50.0, kd=5.0, k_brake=2.0, speed_limit=30.0, brake_energy=2.0, dither=12.4, dither_period=142
+        k_energy=5.0, kp=50.0, kd=5.0, k_brake=2.0, speed_limit=30.0, brake_energy=2.0, dither=24.9, dither_period=68
     ),
     catch_factor=0.7,
     hysteresis=10.0,
