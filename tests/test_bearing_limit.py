@@ -94,7 +94,7 @@ def test_the_predicted_limit_cycle_is_what_the_generated_c_does() -> None:
     assert np.median(finals[0.0, 0.0]) < 0.05
     assert np.mean(linear > 0.05) >= 0.5
     assert tolerance.amplitude / 3 < np.median(linear[linear > 0.05]) < 3 * tolerance.amplitude
-    assert np.max(finals[0.245, law.gains["dither"]]) < 0.05  # measured: at most 0.018 rad, the wave's own ripple
+    assert np.max(finals[0.245, law.gains["dither"]]) < 0.05  # measured: 0.007–0.012 rad, the wave's own ripple
 
 
 def _stable_poles(rng: np.random.Generator, count: int) -> list[complex]:
