@@ -26,6 +26,7 @@ module's campaign) run on disjoint seeds; :class:`DesignReport` names each.
 from __future__ import annotations
 
 import enum
+import functools
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -379,6 +380,10 @@ def fitted_catch(model: DerivedModel, data: dict[str, Any]) -> dict[str, Any]:
     )
 
 
+def _labelled(say: Callable[[str], None], label: str, text: str) -> None:
+    say(label + text)
+
+
 def with_dither(model: DerivedModel, data: dict[str, Any], say: Callable[[str], None]) -> dict[str, Any]:
     """The hybrid scenario ``data`` with the balance dither its rig's bearing needs (:mod:`underact.verify.dither`)
     in its gains, when the passive joint has an unstable zero a bearing can reach and the rig has bearing friction;
@@ -674,14 +679,10 @@ def _design_run(
 
         assert isinstance(model, DerivedModel)
         shapings = {s: scaled_swing(scales, limit, s) for s in ("passive", "total")}
-        variants = {
-            s: with_dither(
-                model,
-                fitted_catch(model, scenario_data(model, model_source, family, point, rest, limit, table, w)),
-                say,
-            )
-            for s, w in shapings.items()
-        }
+        variants: dict[str, dict[str, Any]] = {}
+        for s, w in shapings.items():
+            data = fitted_catch(model, scenario_data(model, model_source, family, point, rest, limit, table, w))
+            variants[s] = with_dither(model, data, functools.partial(_labelled, say, f"{s} shaping: "))
         if own_hybrid(model):
             variants["profile"] = scenario_data(model, model_source, family, point, rest, limit, table)
         data = choose_shaping(report, variants, out, sizes.samples, say)

@@ -52,9 +52,9 @@ the passive joint). It keeps the bearing sliding: with the passive joint's accel
 (dither − f_a) (f_a the actuated joint's own Coulomb friction), its velocity swings by v_d = A_p P Ts / 4
 (P the period), and the bearing's Coulomb friction f_p acts on the slow motion v, averaged over the wave, like
 the viscous damping f_p / v_d (the mean of sgn(v + a triangle wave of amplitude v_d) is v / v_d for |v| < v_d),
-which the balance holds when it is below the loop's damping tolerance. The position ripple is A P² Ts² / 32. The law is
-then periodic, not time-invariant, so the bearing argument does not bind it; the phase state ``dither_phase``
-counts samples in every mode.
+which the balance holds when it is below the loop's damping tolerance. The position ripple is A P² Ts² / 32.
+The law is then periodic, not time-invariant, so the bearing argument does not bind it; the phase state
+``dither_phase`` counts samples in every mode.
 """
 
 from __future__ import annotations
@@ -154,7 +154,7 @@ def hybrid(
     levels = (w_max, rc, rr, e_drop, rt, rtr)
     u_brake = [-kb * qd[a] for a in actuated]
     u_balance = list(balance.u)
-    dither = _dither(model, q_up, (actuated, p), Ts, swing) if swing.dither > 0 else None
+    dither = _dither(model, q_up, (actuated, p), swing) if swing.dither > 0 else None
     if dither is not None:
         u_balance = [ub + d for ub, d in zip(u_balance, dither.torques)]
         tight_law = (tight_law[0], [ub + d for ub, d in zip(tight_law[1], dither.torques)]) if tight_law else None
@@ -354,14 +354,12 @@ def dither_directions(model: DerivedModel, q_up: Sequence[float], actuated: Sequ
     return [1 if H_inv[p, a] >= 0 else -1 for a in actuated]
 
 
-def _dither(
-    model: DerivedModel, q_up: Sequence[float], joints: tuple[list[int], int], Ts: float, swing: SwingUpGains
-) -> _Dither:
+def _dither(model: DerivedModel, q_up: Sequence[float], joints: tuple[list[int], int], swing: SwingUpGains) -> _Dither:
     """The square wave ±dither · d_a on each actuated command while balancing, d = :func:`dither_directions`:
     + in the first half of each period of ``dither_period`` samples, − in the second; the phase counts samples
     0, 1, …, period − 1 (exact in float too)."""
     period = swing.dither_period
-    if not (period >= 4 and period % 2 == 0 and period * Ts < 1e3):
+    if not (period >= 4 and period % 2 == 0):
         raise ModelError(
             "the dither's period must be an even number of samples, at least 4",
             field="controller.gains.dither_period", value=period, hint="dither_period = 20 (50 Hz at 1 kHz)",

@@ -286,7 +286,7 @@ class HybridReference:
         n = r.shape[1]
         q, qd = x[:, :n], x[:, n:]
         a, p = self.actuated, self.passive
-        dithered = "dither" in k
+        dithered = self.settings.swing.dither > 0  # the law then carries the phase counter as its last own state
         mode, w = c[:, 0], c[:, 1 : c.shape[1] - 1] if dithered else c[:, 1:]
         e = _wrapped_error(x, r, self.joint_types)
         S = np.asarray(self.settings.balance.cost_to_go, float)
