@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 
 import underact as ua
+from underact.derive.controllers.law import ControllerLaw
+from underact.derive.model import Model
 from underact.derive.numeric import mass_matrix_at
 from underact.verify.bearing_limit import BalanceLoop, damping_tolerance
 from underact.verify.dither import (
@@ -21,19 +23,19 @@ from underact.verify.dither import (
 PV_RIG = {0: 0.02, 1: 0.000173}  # the vertical Pendubot's typical rig: shoulder motor, elbow bearing [N·m]
 
 
-def _vertical() -> tuple[ua.Model, ua.controller]:  # type: ignore[valid-type]
+def _vertical() -> tuple[Model, ControllerLaw]:
     model = ua.load("pendubot-vertical", parameter_set="table1-j2-small")
     return model, ua.controller(model, "hybrid")
 
 
-def _wave(model: ua.Model, law: object, amplitude: float, period: int) -> tuple[float, float]:  # type: ignore[valid-type]
+def _wave(model: Model, law: ControllerLaw, amplitude: float, period: int) -> tuple[float, float]:
     """(the passive joint's averaged bearing damping, the shoulder's) over their loop tolerances, for a wave of
     ``amplitude`` and ``period`` against twice the rig's actuated friction, computed here from the rule's
     statement: v = |(H⁻¹)_j,a| (a − f_a) P Ts / 4, damping f / v."""
     point = [np.pi / 2, 0.0]
     H_inv = np.linalg.inv(mass_matrix_at(model, point))
     f_a = DITHER_FRICTION_MARGIN * PV_RIG[0]
-    loop = BalanceLoop(point, law.gains, 1e-3, 1)  # type: ignore[attr-defined]
+    loop = BalanceLoop(point, law.gains, 1e-3, 1)
     ratios = []
     for joint, f in ((1, PV_RIG[1]), (0, f_a)):
         tolerance = damping_tolerance(model, loop, joint)
@@ -43,7 +45,7 @@ def _wave(model: ua.Model, law: object, amplitude: float, period: int) -> tuple[
     return ratios[0], ratios[1]
 
 
-def _ripple(model: ua.Model, point: list[float], amplitude: float, period: int, f_a: float) -> float:  # type: ignore[valid-type]
+def _ripple(model: Model, point: list[float], amplitude: float, period: int, f_a: float) -> float:
     """The largest joint's ripple Σ_a |(H⁻¹)_ja| (a − f_a) (P Ts)² / 32 over a 0.05 rad band."""
     H_inv = np.linalg.inv(mass_matrix_at(model, point))
     spread = np.abs(H_inv[:, model.actuated]).sum(axis=1)

@@ -40,7 +40,7 @@ import numpy as np
 from underact.derive.controllers.law import ControllerLaw, HybridSettings
 from underact.derive.model import Model
 from underact.derive.numeric import mass_matrix_at
-from underact.verify.bearing_limit import BalanceLoop, balance_tolerances, bearing_limits, damping_tolerance
+from underact.verify.bearing_limit import BalanceLoop, bearing_limits, damping_tolerance
 
 DITHER_SAFETY = 5.0  # the bearing's averaged damping f_p / v_d at most c_tol / this
 ACTUATED_SAFETY = 2.0  # the actuated joints' averaged damping f_a / v_a at most their c_tol,a / this
@@ -113,30 +113,32 @@ def balance_dither(
     (module docstring); None where none is needed: a hybrid law whose passive joint has no unstable zero
     a bearing damping can reach, no bearing friction, or a balance loop stable at every bearing damping."""
     settings = law.settings
-    if not isinstance(settings, HybridSettings) or len(model.passive) != 1:
-        return None
+    if not isinstance(settings, HybridSettings) or len(model.passive) != 1 or settings.balance.integral:
+        return None  # (a loop with integrators: its tolerance is not this question's, as in balance_tolerances)
     p = model.passive[0]
     f_p = float(coulomb.get(p, 0.0))
     point = list(settings.balance.q_eq)
-    critical = [b for b in bearing_limits(model, point, coulomb, parameter_set) if b.damping is not None]
-    tolerance = next(iter(balance_tolerances(model, law, coulomb, parameter_set).get("balance", [])), None)
-    if f_p <= 0 or not critical or tolerance is None:
+    if f_p <= 0 or not any(b.damping is not None for b in bearing_limits(model, point, coulomb, parameter_set)):
         return None
+    Ts = settings.balance.Ts
+    loop = BalanceLoop(point, law.gains, Ts, settings.balance.delay)
+    held = damping_tolerance(model, loop, p, parameter_set)
+    if held is None:
+        return None
+    tolerance, crossing = held
     H_inv = np.linalg.inv(mass_matrix_at(model, point, parameter_set))
     reach = float(sum(abs(H_inv[p, a]) for a in model.actuated))  # [rad/s² per N·m] on the passive joint
     f_a = DITHER_FRICTION_MARGIN * max((float(coulomb.get(a, 0.0)) for a in model.actuated), default=0.0)
-    speed = DITHER_SAFETY * f_p / tolerance.damping
-    Ts = settings.balance.Ts
+    speed = DITHER_SAFETY * f_p / tolerance
     # the wave's (a − f_a)·P [N·m·samples] each criterion needs: the passive joint's, then each actuated joint's
     needed = 4 * speed / (reach * Ts)
-    loop = BalanceLoop(point, law.gains, Ts, settings.balance.delay)
     for a in model.actuated:
         own = damping_tolerance(model, loop, a, parameter_set)
         if own is not None and f_a > 0:
             needed = max(needed, 4 * ACTUATED_SAFETY * f_a / own[0] / (abs(H_inv[a, a]) * Ts))
     longest = DITHER_MAX_PERIOD
-    if tolerance.frequency > 0:
-        longest = min(longest, int(2 * math.pi / (DITHER_SEPARATION * tolerance.frequency * Ts)))
+    if crossing > 0:
+        longest = min(longest, int(2 * math.pi / (DITHER_SEPARATION * crossing * Ts)))
     longest -= longest % 2
     name = str(model.coordinates[p])
     periods = list(range(DITHER_MIN_PERIOD, max(longest, DITHER_MIN_PERIOD) + 1, 2))
@@ -152,6 +154,4 @@ def balance_dither(
     amplitude = f_a + needed / period
     feasible = bool(within)
     v_d = float(reach * (amplitude - f_a / DITHER_FRICTION_MARGIN) * period * Ts / 4)  # at the rig's own friction
-    return DitherChoice(
-        name, float(f"{amplitude:.3g}"), period, v_d, f_p / v_d, tolerance.damping, feasible, ripple(period)
-    )
+    return DitherChoice(name, float(f"{amplitude:.3g}"), period, v_d, f_p / v_d, tolerance, feasible, ripple(period))
