@@ -249,7 +249,7 @@ def run_campaign_records(
 
     A name that is not a built-in campaign is an input error before anything runs."""
     from underact.verify.campaign.loop import build_library
-    from underact.verify.campaign.run import dask_client, run_campaign
+    from underact.verify.campaign.run import campaign_client, run_campaign
     from underact.verify.campaign.spec import campaign_setup
     from underact.verify.closedloop.scenario import scenario_infos
 
@@ -271,8 +271,7 @@ def run_campaign_records(
         check_replaceable(folder / f"{name}.json")
     written: list[Path] = []
     when = stamp()  # the source as the run starts (the records it writes must not make it look changed)
-    client, cluster = dask_client(scheduler, True, 30.0)
-    try:
+    with campaign_client(scheduler, True, 30.0) as client:
         for name in chosen:
             setup = campaign_setup(name, samples)
             result = run_campaign(setup, blob=build_library(setup), client=client)
@@ -284,10 +283,6 @@ def run_campaign_records(
                 f"{name}: {t['successes']}/{t['samples']} = {100 * t['success_rate']:.1f} % "
                 f"(95 % Wilson {100 * low:.1f}–{100 * high:.1f}), seed {record.seed}, {t['seconds']:.1f} s"
             )
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
     return written
 
 

@@ -16,6 +16,7 @@ import copy
 import enum
 import math
 from collections.abc import Callable, Mapping
+from contextlib import ExitStack
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -248,7 +249,7 @@ def robustness(
 
     from tqdm import tqdm
 
-    from underact.verify.campaign.run import dask_client
+    from underact.verify.campaign.run import campaign_client
 
     if rig_rate < TARGET:
         text = (
@@ -257,10 +258,8 @@ def robustness(
         )
         return {"method": text, "target": TARGET, "samples": samples, "quantities": [], "table": text}
     quantities = rig_quantities(setup)
-    own = client is None
-    cluster = None
-    if client is None:
-        client, cluster = dask_client(scheduler)
+    clients = ExitStack()
+    client = client if client is not None else clients.enter_context(campaign_client(scheduler))
     bar = tqdm(
         total=len(quantities) * (BISECTIONS + 1), desc="margins", unit="campaign", disable=not sys.stderr.isatty()
     )
@@ -273,8 +272,5 @@ def robustness(
         found = design_margins(setup, samples, client, quantities, progress=step)
     finally:
         bar.close()
-        if own:
-            client.close()
-        if cluster is not None:
-            cluster.close()
+        clients.close()
     return {**margins_data(found, samples), "table": margins_table(found, samples)}

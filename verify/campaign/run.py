@@ -9,6 +9,7 @@ disk as it arrives, and a stopped campaign resumes from it.
 
 from __future__ import annotations
 
+import atexit
 import errno
 import math
 import os
@@ -202,6 +203,55 @@ def dask_client(
     return Client(cluster), cluster
 
 
+_LOCAL: dict[bool, tuple[Client, LocalCluster]] = {}  # the process's own LocalClusters, by ``processes``
+
+
+def local_client(processes: bool = True) -> Client:
+    """A client of this process's own LocalCluster (:func:`dask_client` without a scheduler), started on first use
+    and kept for the process's later campaigns: each would otherwise pay for starting its worker processes and
+    their imports again (about 4 s on 2 cores, more than 100 samples of most campaigns). A cluster that has
+    stopped is replaced; both are closed when the process exits."""
+    held = _LOCAL.get(processes)
+    if held is not None and held[0].status == "running" and held[1].status.name == "running":
+        return held[0]
+    if held is not None:
+        _close_local(processes)
+    if not _LOCAL:
+        atexit.register(close_local_clusters)
+    client, cluster = dask_client(None, processes)
+    assert cluster is not None
+    _LOCAL[processes] = (client, cluster)
+    return client
+
+
+def _close_local(processes: bool) -> None:
+    client, cluster = _LOCAL.pop(processes)
+    _quietly(client.close)
+    _quietly(cluster.close)
+
+
+def close_local_clusters() -> None:
+    """Close the LocalClusters :func:`local_client` keeps (at exit, or to free their worker processes now)."""
+    for processes in list(_LOCAL):
+        _close_local(processes)
+
+
+@contextmanager
+def campaign_client(
+    scheduler: str | None = None, processes: bool = True, connect_timeout: float = CONNECT_TIMEOUT
+) -> Iterator[Client]:
+    """A client for a run of campaigns: of ``scheduler`` (closed after the block), or of the process's own
+    LocalCluster (:func:`local_client`, kept)."""
+    if not scheduler:
+        yield local_client(processes)
+        return
+    client, _ = dask_client(scheduler, processes, connect_timeout)
+    try:
+        yield client
+    finally:
+        _quietly(client.close)
+
+
 _ON_SAMPLES: ContextVar[Callable[[int], None] | None] = ContextVar("underact_campaign_samples", default=None)
 
 
@@ -302,15 +352,15 @@ def run_campaign(
     resumed = outcomes.finished
     todo = [int(k) for k in np.flatnonzero(~outcomes.filled)]
     t0 = time.perf_counter()
-    own = client is None
-    cluster = None
+    own = client is None and bool(scheduler)  # a client of ``scheduler`` is closed after; the local one is kept
     workers = 0
     show = sys.stderr.isatty() if progress is None else progress
     from tqdm import tqdm
 
     bar = tqdm(total=total, initial=outcomes.finished, desc=f"campaign {setup.name}", unit="sample", disable=not show)
+    local = not scheduler and client is None
     if todo and client is None:
-        client, cluster = dask_client(scheduler, processes, connect_timeout)
+        client = local_client(processes) if not scheduler else dask_client(scheduler, processes, connect_timeout)[0]
     try:
         if todo:
             assert client is not None
@@ -341,11 +391,8 @@ def run_campaign(
             store.close()
         if own and client is not None:
             _quietly(client.close)
-        if cluster is not None:
-            _quietly(cluster.close)
-    return CampaignResult(
-        setup, outcomes, time.perf_counter() - t0, workers, scheduler or ("LocalCluster" if own else "client"), resumed
-    )
+    where = scheduler or ("LocalCluster" if local else "client")
+    return CampaignResult(setup, outcomes, time.perf_counter() - t0, workers, where, resumed)
 
 
 def _quietly(close: Callable[[], object]) -> None:

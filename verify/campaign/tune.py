@@ -34,6 +34,7 @@ import math
 import re
 import time
 from collections.abc import Callable, Mapping, Sequence
+from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Final
@@ -41,7 +42,7 @@ from typing import TYPE_CHECKING, Any, Final
 from underact.derive.controllers.law import ControllerFamily
 from underact.derive.controllers.tables import ASMCTable
 from underact.derive.errors import ModelError, OutputRefused
-from underact.verify.campaign.run import CampaignResult, dask_client, run_campaign, wilson
+from underact.verify.campaign.run import CampaignResult, campaign_client, run_campaign, wilson
 from underact.verify.campaign.spec import CampaignSetup, campaign_setup_data
 
 if TYPE_CHECKING:
@@ -387,7 +388,8 @@ def tune(
     n_validate = validate_samples or base.table.samples
     if on_plan is not None:
         on_plan(len(pool) * samples + min(keep, len(pool)) * STAGE2_FACTOR * samples + 2 * n_validate)
-    client, cluster = dask_client(scheduler)
+    clients = ExitStack()  # the client is closed (a scheduler's) or kept (the local cluster) after the search
+    client = clients.enter_context(campaign_client(scheduler))
 
     def trial(settings: Mapping[str, float], n: int, trial_seed: int) -> CampaignResult:
         return _evaluate(_candidate_data(data, settings, knobs, tables), source, n, trial_seed, client)[1]
@@ -417,9 +419,7 @@ def tune(
         best_result = trial(best.settings, n_validate, seed)
         inc_result = best_result if best is incumbent else trial(incumbent.settings, n_validate, seed)
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        clients.close()
     tuned = _candidate_data(data, best.settings, knobs, tables)
     report = TuneReport(
         base.name,
