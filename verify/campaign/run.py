@@ -10,6 +10,7 @@ disk as it arrives, and a stopped campaign resumes from it.
 from __future__ import annotations
 
 import atexit
+import concurrent.futures
 import errno
 import math
 import os
@@ -169,9 +170,10 @@ def dask_client(
     scheduler: str | None = None, processes: bool = True, connect_timeout: float = CONNECT_TIMEOUT
 ) -> tuple[Client, LocalCluster | None]:
     """A client of ``scheduler`` (its handshake bounded by ``connect_timeout`` [s]), or of a new LocalCluster on
-    127.0.0.1 (its dashboard too): one single-threaded worker process per core, or (``processes`` False: what a
-    script without a ``__main__`` guard needs, since worker processes re-import the main module) one worker
-    thread per core, the C loop releasing the GIL in its ctypes calls."""
+    127.0.0.1 (its dashboard too): one single-threaded worker process per core, each importing this module as it
+    starts (so that the first samples do not wait for it), or (``processes`` False: what a script without a
+    ``__main__`` guard needs, since worker processes re-import the main module) one worker thread per core, the C
+    loop releasing the GIL in its ctypes calls."""
     import dask
     from distributed import Client, LocalCluster
 
@@ -198,6 +200,7 @@ def dask_client(
             dashboard_address="127.0.0.1:0",
             local_directory=scratch,
             **where,
+            **({"preload": [__name__]} if processes else {}),
         )
     weakref.finalize(cluster, shutil.rmtree, scratch, ignore_errors=True)
     return Client(cluster), cluster
@@ -206,20 +209,41 @@ def dask_client(
 _LOCAL: dict[bool, tuple[Client, LocalCluster]] = {}  # the process's own LocalClusters, by ``processes``
 
 
+_STARTING: dict[bool, concurrent.futures.Future[tuple[Client, LocalCluster | None]]] = {}
+
+
+def start_local_cluster(processes: bool = True) -> None:
+    """Start this process's LocalCluster (:func:`local_client`) in the background, so that its workers start and
+    import while the caller derives the model and compiles the campaign's C; the next :func:`local_client` waits
+    for it. Does nothing when one is running or starting."""
+    if processes in _LOCAL or processes in _STARTING:
+        return
+    pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="underact-cluster")
+    _STARTING[processes] = pool.submit(dask_client, None, processes)
+    pool.shutdown(wait=False)
+
+
 def local_client(processes: bool = True) -> Client:
     """A client of this process's own LocalCluster (:func:`dask_client` without a scheduler), started on first use
-    and kept for the process's later campaigns: each would otherwise pay for starting its worker processes and
-    their imports again (about 4 s on 2 cores, more than 100 samples of most campaigns). A cluster that has
-    stopped is replaced; both are closed when the process exits."""
+    (or by :func:`start_local_cluster`) and kept for the process's later campaigns: each would otherwise pay for
+    starting its worker processes and their imports again (about 4 s on 2 cores, more than 100 samples of most
+    campaigns). A cluster that has stopped is replaced; both are closed when the process exits."""
+    starting = _STARTING.pop(processes, None)
+    if starting is not None:
+        _keep(processes, *starting.result())
     held = _LOCAL.get(processes)
     if held is not None and held[0].status == "running" and held[1].status.name == "running":
         return held[0]
     if held is not None:
         _close_local(processes)
-    if not _LOCAL:
-        atexit.register(close_local_clusters)
-    client, cluster = dask_client(None, processes)
+    return _keep(processes, *dask_client(None, processes))
+
+
+def _keep(processes: bool, client: Client, cluster: LocalCluster | None) -> Client:
     assert cluster is not None
+    if not _LOCAL and not _STARTING:
+        atexit.unregister(close_local_clusters)  # registered once
+        atexit.register(close_local_clusters)
     _LOCAL[processes] = (client, cluster)
     return client
 

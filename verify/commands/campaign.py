@@ -72,10 +72,12 @@ def run(args: argparse.Namespace) -> int:
     from underact.derive.outdir import results_folder
     from underact.verify.campaign.loop import build_library, c_sample
     from underact.verify.campaign.report import sample_traces, write_report
-    from underact.verify.campaign.run import percentiles_text, run_campaign
+    from underact.verify.campaign.run import percentiles_text, run_campaign, start_local_cluster
     from underact.verify.campaign.spec import campaign_setup, draw
 
     setup = campaign_setup(args.scenario, args.samples)
+    if not args.scheduler:
+        start_local_cluster()  # its workers start while the campaign's C compiles
     out = results_folder(Path(args.out) if args.out else default_out("campaign", setup.name))
     blob = build_library(setup, out / "build")
     checkpoint = out / CHECKPOINT

@@ -154,6 +154,9 @@ def run(args: argparse.Namespace) -> int:
 
     # a named set point, or the coordinates' values (a URDF names none): shoulder=3.14159,elbow=0
     set_point = parse_set_point(args.set_point, model) if "=" in args.set_point else args.set_point
+    from underact.verify.campaign.run import start_local_cluster
+
+    start_local_cluster()  # its workers start while the design derives and compiles
     report = design(
         model,
         set_point,

@@ -60,6 +60,10 @@ def run(args: argparse.Namespace) -> int:
     stem = Path(args.scenario).stem if args.scenario.endswith(".toml") else args.scenario
     out = Path(args.out) if args.out else default_out("tune", stem, ".toml")
     check_outputs(out)  # before minutes of campaigns, not after
+    if not args.scheduler:
+        from underact.verify.campaign.run import start_local_cluster
+
+        start_local_cluster()  # its workers start while the scenario is derived and compiled
     with SamplesBar(f"tune {stem}", None) as bar:  # one bar (with its ETA) over every candidate's campaign
 
         def plan(total: int) -> None:
