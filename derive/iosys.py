@@ -7,15 +7,21 @@ signature ``f(t, x, u, params)``.
 
 from __future__ import annotations
 
-import control
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from underact.derive.model import DerivedModel
 from underact.derive.numeric import PlantFunctions
 
+if TYPE_CHECKING:
+    import control
+
 
 def model_iosys(model: DerivedModel, parameter_set: str | None = None) -> control.NonlinearIOSystem:
     """``model`` as a NonlinearIOSystem at the named parameter set."""
+    import control
+
     plant = PlantFunctions(model, parameter_set)
 
     def updfcn(t: float, x: np.ndarray, u: np.ndarray, params: dict) -> np.ndarray:

@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
-import control
 import numpy as np
 import sympy as sp
 
@@ -76,6 +75,8 @@ def observer_design(
     (an encoder of step Δ: Δ/√12). ``control.dlqe`` solves the Riccati equation for the predicted covariance P;
     the gain that corrects the prediction with the present measurement is M = P Cᵀ (C P Cᵀ + R)⁻¹ (2n, n).
     """
+    import control
+
     for name, value in (("measurement_noise", measurement_noise), ("process_torque", process_torque), ("Ts", Ts)):
         if not (value > 0 and math.isfinite(value)):
             raise ModelError("an observer needs a value > 0", field=f"controller.observer.{name}", value=value)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 
-import control
 import numpy as np
 import sympy as sp
 
@@ -28,6 +27,8 @@ def lqr_gain(
     model: Model, q_eq: Sequence[float], Q: np.ndarray | None = None, R: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """(K, u_eq): python-control's ``lqr`` on the linearization at (q_eq, 0)."""
+    import control
+
     A, B, u_eq = linearization(model, q_eq)
     n2 = A.shape[0]
     Q = np.eye(n2) if Q is None else np.asarray(Q, float)
@@ -225,6 +226,8 @@ def _augmented(
 ) -> tuple[np.ndarray, np.ndarray]:
     """The ZOH discretization of (A, B) at Ts with its delay line of ``delay`` commands and the integrators of
     the ``integrated`` coordinates: z = (x̃, w_1 … w_d, ζ)."""
+    import control
+
     n2, m = A.shape[0], B.shape[1]
     sysd = control.c2d(control.ss(A, B, np.eye(n2), np.zeros((n2, m))), Ts, method="zoh")
     Ad, Bd = np.asarray(sysd.A), np.asarray(sysd.B)
@@ -252,6 +255,8 @@ def _riccati(
     Az: np.ndarray, Bz: np.ndarray, Qz: np.ndarray, R: np.ndarray, q_eq: Sequence[float]
 ) -> tuple[np.ndarray, np.ndarray]:
     """python-control's discrete LQR: the gain K and the cost-to-go S (ModelError if the pair is not stabilizable)."""
+    import control
+
     try:
         K, S, _ = control.dlqr(Az, Bz, Qz, R)
     except Exception as err:  # python-control raises several types for a non-stabilizable pair

@@ -18,7 +18,6 @@ import threading
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-import control
 import numpy as np
 import sympy as sp
 
@@ -101,6 +100,8 @@ def admissible_set(model: Model, timeout: float = 5.0) -> str:
 def linearize(model: Model, point: Mapping[str, float]) -> Linearization:
     n = model.n
     A, B, _ = linearization(model, [point[str(q)] for q in model.coordinates])
+    import control
+
     Wc = np.asarray(control.ctrb(A, B))
     s = np.linalg.svd(Wc, compute_uv=False)
     tol = max(Wc.shape) * np.finfo(float).eps * (s[0] if s.size else 1.0) * 1e3
