@@ -468,7 +468,13 @@ def loop_step(model: Model, dt: float) -> Callable[[np.ndarray, np.ndarray], np.
     fast = LOOP_REFERENCES.get(model.profile.closed_loop_reference)
     if fast is not None:
         return fast(model, dt)
-    R = ReferenceDynamics(reference_for(model))
+    ref = reference_for(model)
+    if isinstance(ref, ChainReference):  # one state at a time: the same Newton–Euler in floats, not arrays
+        from underact.verify.reference.scalar_chain import ScalarChain
+
+        chain = ScalarChain(ref)
+        return lambda x, u: chain.rk4_step(np.asarray(x, float), np.asarray(u, float), dt)
+    R = ReferenceDynamics(ref)
     return lambda x, u: R.rk4_step(x, np.asarray(u, float), dt)
 
 
