@@ -23,7 +23,7 @@ from helpers import ROOT
 from underact.derive.errors import BuildError, CampaignStopped, UnderactError
 from underact.verify.campaign.checkpoint import Checkpoint, fingerprint
 from underact.verify.campaign.loop import LibraryBlob, build_library, c_sample
-from underact.verify.campaign.run import dask_client, run_batch, run_campaign
+from underact.verify.campaign.run import CampaignResult, dask_client, run_batch, run_campaign
 from underact.verify.campaign.spec import CampaignSetup, campaign_setup, draw
 from underact.verify.compiled import toolchain
 
@@ -407,3 +407,31 @@ def test_the_python_api_checkpoints_and_resumes(tmp_path: Path) -> None:
     first = ua.campaign(SCENARIO, samples=4, checkpoint=path)
     again = ua.campaign(SCENARIO, samples=4, checkpoint=path, resume=True)  # nothing left to run
     assert [asdict(o) for o in again.outcomes] == [asdict(o) for o in first.outcomes] and again.workers == 0
+
+
+def test_the_local_cluster_is_kept_for_the_next_campaign_and_replaced_once_closed(
+    setup: CampaignSetup, blob: LibraryBlob
+) -> None:
+    """Campaigns of one process share its LocalCluster (started in the background by start_local_cluster, its
+    workers already holding the campaign module); the samples are the same bit for bit; a closed cluster is
+    replaced by a new one, not reused."""
+    from underact.verify.campaign.run import close_local_clusters, local_client, start_local_cluster
+
+    close_local_clusters()
+    start_local_cluster()
+    first = run_campaign(setup, blob=blob)
+    client = local_client()
+    address = client.scheduler.address
+    assert all(client.run(lambda: "underact.verify.campaign.run" in sys.modules).values())
+    second = run_campaign(setup, blob=blob)
+    assert local_client().scheduler.address == address and first.scheduler == "LocalCluster"
+    assert _samples(first) == _samples(second)
+    close_local_clusters()
+    assert client.status != "running"
+    third = run_campaign(setup, blob=blob)
+    assert local_client().scheduler.address != address
+    assert _samples(third) == _samples(first)
+
+
+def _samples(result: CampaignResult) -> list[dict[str, object]]:
+    return [result.outcomes.outcome(k).as_dict() for k in range(result.outcomes.total)]
