@@ -409,28 +409,33 @@ def test_the_python_api_checkpoints_and_resumes(tmp_path: Path) -> None:
     assert [asdict(o) for o in again.outcomes] == [asdict(o) for o in first.outcomes] and again.workers == 0
 
 
-def test_the_local_cluster_is_kept_for_the_next_campaign_and_replaced_once_closed(
+def test_campaigns_in_a_keeping_block_share_one_local_cluster_closed_as_it_ends(
     setup: CampaignSetup, blob: LibraryBlob
 ) -> None:
-    """Campaigns of one process share its LocalCluster (started in the background by start_local_cluster, its
-    workers already holding the campaign module); the samples are the same bit for bit; a closed cluster is
-    replaced by a new one, not reused."""
-    from underact.verify.campaign.run import close_local_clusters, local_client, start_local_cluster
+    """Inside keeping_local_cluster the campaigns share one LocalCluster (started in the background by
+    start_local_cluster, its workers already holding the campaign module), bit for bit; a closed one is
+    replaced; the block's end closes it, and outside a block no cluster outlives its campaign."""
+    from underact.verify.campaign import run
+    from underact.verify.campaign.keep import keeping_local_cluster
 
-    close_local_clusters()
-    start_local_cluster()
-    first = run_campaign(setup, blob=blob)
-    client = local_client()
-    address = client.scheduler.address
-    assert all(client.run(lambda: "underact.verify.campaign.run" in sys.modules).values())
-    second = run_campaign(setup, blob=blob)
-    assert local_client().scheduler.address == address and first.scheduler == "LocalCluster"
-    assert _samples(first) == _samples(second)
-    close_local_clusters()
-    assert client.status != "running"
-    third = run_campaign(setup, blob=blob)
-    assert local_client().scheduler.address != address
-    assert _samples(third) == _samples(first)
+    with keeping_local_cluster():
+        run.start_local_cluster()
+        first = run_campaign(setup, blob=blob)
+        client = run.local_client()
+        address = client.scheduler.address
+        assert all(client.run(lambda: "underact.verify.campaign.run" in sys.modules).values())
+        with keeping_local_cluster():  # nested: the same cluster, still open after the inner block
+            second = run_campaign(setup, blob=blob)
+        assert run.local_client().scheduler.address == address and first.scheduler == "LocalCluster"
+        assert _samples(first) == _samples(second)
+        run.close_local_clusters()
+        assert client.status != "running"
+        third = run_campaign(setup, blob=blob)
+        kept = run.local_client()
+        assert kept.scheduler.address != address and _samples(third) == _samples(first)
+    assert kept.status != "running" and not run._LOCAL
+    fourth = run_campaign(setup, blob=blob)
+    assert not run._LOCAL and _samples(fourth) == _samples(first)
 
 
 def _samples(result: CampaignResult) -> list[dict[str, object]]:

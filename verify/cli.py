@@ -84,8 +84,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     previous = limit_memory()
     if not args.debug:
         quiet_dask()
+    from underact.verify.campaign.keep import keeping_local_cluster
+
     try:
-        return int(args.func(args))
+        with keeping_local_cluster():  # a command's campaigns share one LocalCluster, closed as it ends
+            return int(args.func(args))
     except UnderactError as err:
         if args.debug:
             traceback.print_exc()

@@ -40,6 +40,7 @@ from typing_extensions import TypedDict
 from underact.derive.errors import ModelError
 from underact.derive.model import DerivedModel, Model
 from underact.derive.spec import JointType
+from underact.verify.campaign.keep import keeping_local_cluster
 
 ENCODER_COUNTS = 8192  # the typical rig's encoders [counts per turn]
 LINEAR_ENCODER_STEP = 1e-5  # [m] the typical rig's linear encoders
@@ -549,6 +550,7 @@ def scenario_data(
     }
 
 
+@keeping_local_cluster()
 def design(
     model: Model,
     set_point: str | Mapping[str, float],

@@ -30,6 +30,7 @@ import numpy as np
 
 from underact.derive.errors import CampaignStopped, UnderactError
 from underact.verify.campaign.address import CONNECT_TIMEOUT, scheduler_address
+from underact.verify.campaign.keep import keeping
 from underact.verify.campaign.loop import LibraryBlob, SampleOutcome, build_library, c_sample, outcome
 from underact.verify.campaign.outcomes import Outcomes
 from underact.verify.campaign.spec import CampaignSetup, LoopConfig, draw
@@ -206,17 +207,15 @@ def dask_client(
     return Client(cluster), cluster
 
 
-_LOCAL: dict[bool, tuple[Client, LocalCluster]] = {}  # the process's own LocalClusters, by ``processes``
-
-
+_LOCAL: dict[bool, tuple[Client, LocalCluster]] = {}  # the kept LocalClusters, by ``processes``
 _STARTING: dict[bool, concurrent.futures.Future[tuple[Client, LocalCluster | None]]] = {}
 
 
 def start_local_cluster(processes: bool = True) -> None:
-    """Start this process's LocalCluster (:func:`local_client`) in the background, so that its workers start and
-    import while the caller derives the model and compiles the campaign's C; the next :func:`local_client` waits
-    for it. Does nothing when one is running or starting."""
-    if processes in _LOCAL or processes in _STARTING:
+    """Inside :func:`keeping_local_cluster`: start its LocalCluster in the background, so that its workers start
+    and import while the caller derives the model and compiles the campaign's C (the next :func:`local_client`
+    waits for it). Does nothing outside the block, or when one is running or starting."""
+    if not keeping() or processes in _LOCAL or processes in _STARTING:
         return
     pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="underact-cluster")
     _STARTING[processes] = pool.submit(dask_client, None, processes)
@@ -224,10 +223,8 @@ def start_local_cluster(processes: bool = True) -> None:
 
 
 def local_client(processes: bool = True) -> Client:
-    """A client of this process's own LocalCluster (:func:`dask_client` without a scheduler), started on first use
-    (or by :func:`start_local_cluster`) and kept for the process's later campaigns: each would otherwise pay for
-    starting its worker processes and their imports again (about 4 s on 2 cores, more than 100 samples of most
-    campaigns). A cluster that has stopped is replaced; both are closed when the process exits."""
+    """A client of the LocalCluster kept inside :func:`keeping_local_cluster` (:func:`dask_client` without a
+    scheduler), started on first use or by :func:`start_local_cluster`; one that has stopped is replaced."""
     starting = _STARTING.pop(processes, None)
     if starting is not None:
         _keep(processes, *starting.result())
@@ -241,8 +238,8 @@ def local_client(processes: bool = True) -> Client:
 
 def _keep(processes: bool, client: Client, cluster: LocalCluster | None) -> Client:
     assert cluster is not None
-    if not _LOCAL and not _STARTING:
-        atexit.unregister(close_local_clusters)  # registered once
+    if not _LOCAL:
+        atexit.unregister(close_local_clusters)  # registered once: a process that ends inside the block
         atexit.register(close_local_clusters)
     _LOCAL[processes] = (client, cluster)
     return client
@@ -255,7 +252,9 @@ def _close_local(processes: bool) -> None:
 
 
 def close_local_clusters() -> None:
-    """Close the LocalClusters :func:`local_client` keeps (at exit, or to free their worker processes now)."""
+    """Close the kept LocalClusters, and any still starting."""
+    for processes in list(_STARTING):
+        _keep(processes, *_STARTING.pop(processes).result())
     for processes in list(_LOCAL):
         _close_local(processes)
 
@@ -264,16 +263,18 @@ def close_local_clusters() -> None:
 def campaign_client(
     scheduler: str | None = None, processes: bool = True, connect_timeout: float = CONNECT_TIMEOUT
 ) -> Iterator[Client]:
-    """A client for a run of campaigns: of ``scheduler`` (closed after the block), or of the process's own
-    LocalCluster (:func:`local_client`, kept)."""
-    if not scheduler:
+    """A client for a run of campaigns: of ``scheduler``, or of the kept LocalCluster inside
+    :func:`keeping_local_cluster`, or of a LocalCluster of its own; closed after the block unless kept."""
+    if not scheduler and keeping():
         yield local_client(processes)
         return
-    client, _ = dask_client(scheduler, processes, connect_timeout)
+    client, cluster = dask_client(scheduler, processes, connect_timeout)
     try:
         yield client
     finally:
         _quietly(client.close)
+        if cluster is not None:
+            _quietly(cluster.close)
 
 
 _ON_SAMPLES: ContextVar[Callable[[int], None] | None] = ContextVar("underact_campaign_samples", default=None)
@@ -376,15 +377,19 @@ def run_campaign(
     resumed = outcomes.finished
     todo = [int(k) for k in np.flatnonzero(~outcomes.filled)]
     t0 = time.perf_counter()
-    own = client is None and bool(scheduler)  # a client of ``scheduler`` is closed after; the local one is kept
+    own = client is None and (bool(scheduler) or not keeping())  # closed after, unless the kept local one
     workers = 0
     show = sys.stderr.isatty() if progress is None else progress
     from tqdm import tqdm
 
     bar = tqdm(total=total, initial=outcomes.finished, desc=f"campaign {setup.name}", unit="sample", disable=not show)
     local = not scheduler and client is None
+    cluster = None
     if todo and client is None:
-        client = local_client(processes) if not scheduler else dask_client(scheduler, processes, connect_timeout)[0]
+        if own:
+            client, cluster = dask_client(scheduler, processes, connect_timeout)
+        else:
+            client = local_client(processes)
     try:
         if todo:
             assert client is not None
@@ -415,6 +420,8 @@ def run_campaign(
             store.close()
         if own and client is not None:
             _quietly(client.close)
+        if cluster is not None:
+            _quietly(cluster.close)
     where = scheduler or ("LocalCluster" if local else "client")
     return CampaignResult(setup, outcomes, time.perf_counter() - t0, workers, where, resumed)
 

@@ -42,6 +42,7 @@ from typing import TYPE_CHECKING, Any, Final
 from underact.derive.controllers.law import ControllerFamily
 from underact.derive.controllers.tables import ASMCTable
 from underact.derive.errors import ModelError, OutputRefused
+from underact.verify.campaign.keep import keeping_local_cluster
 from underact.verify.campaign.run import CampaignResult, campaign_client, run_campaign, wilson
 from underact.verify.campaign.spec import CampaignSetup, campaign_setup_data
 
@@ -354,6 +355,7 @@ def _evaluate(
     return setup, run_campaign(setup, client=client, progress=False)
 
 
+@keeping_local_cluster()
 def tune(
     scenario: str,
     candidates: int = 16,
