@@ -212,9 +212,10 @@ _STARTING: dict[bool, concurrent.futures.Future[tuple[Client, LocalCluster | Non
 
 
 def start_local_cluster(processes: bool = True) -> None:
-    """Inside :func:`keeping_local_cluster`: start its LocalCluster in the background, so that its workers start
-    and import while the caller derives the model and compiles the campaign's C (the next :func:`local_client`
-    waits for it). Does nothing outside the block, or when one is running or starting."""
+    """Inside :func:`~underact.verify.campaign.keep.keeping_local_cluster`: start its LocalCluster in the
+    background, so that its workers start and import while the caller derives the model and compiles the
+    campaign's C (the next :func:`local_client` waits for it). Does nothing outside the block, or when one is
+    running or starting."""
     if not keeping() or processes in _LOCAL or processes in _STARTING:
         return
     pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="underact-cluster")
@@ -223,8 +224,9 @@ def start_local_cluster(processes: bool = True) -> None:
 
 
 def local_client(processes: bool = True) -> Client:
-    """A client of the LocalCluster kept inside :func:`keeping_local_cluster` (:func:`dask_client` without a
-    scheduler), started on first use or by :func:`start_local_cluster`; one that has stopped is replaced."""
+    """A client of the LocalCluster kept inside :func:`~underact.verify.campaign.keep.keeping_local_cluster`
+    (:func:`dask_client` without a scheduler), started on first use or by :func:`start_local_cluster`; one that
+    has stopped is replaced."""
     starting = _STARTING.pop(processes, None)
     if starting is not None:
         _keep(processes, *starting.result())
@@ -264,7 +266,8 @@ def campaign_client(
     scheduler: str | None = None, processes: bool = True, connect_timeout: float = CONNECT_TIMEOUT
 ) -> Iterator[Client]:
     """A client for a run of campaigns: of ``scheduler``, or of the kept LocalCluster inside
-    :func:`keeping_local_cluster`, or of a LocalCluster of its own; closed after the block unless kept."""
+    :func:`~underact.verify.campaign.keep.keeping_local_cluster`, or of a LocalCluster of its own; closed after
+    the block unless kept."""
     if not scheduler and keeping():
         yield local_client(processes)
         return
