@@ -20,7 +20,7 @@ import tempfile
 import time
 import weakref
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from contextvars import ContextVar
 from dataclasses import dataclass
 from pathlib import Path
@@ -240,9 +240,6 @@ def local_client(processes: bool = True) -> Client:
 
 def _keep(processes: bool, client: Client, cluster: LocalCluster | None) -> Client:
     assert cluster is not None
-    if not _LOCAL:
-        atexit.unregister(close_local_clusters)  # registered once: a process that ends inside the block
-        atexit.register(close_local_clusters)
     _LOCAL[processes] = (client, cluster)
     return client
 
@@ -259,6 +256,9 @@ def close_local_clusters() -> None:
         _keep(processes, *_STARTING.pop(processes).result())
     for processes in list(_LOCAL):
         _close_local(processes)
+
+
+atexit.register(close_local_clusters)  # a process that ends inside the block (nothing to do otherwise)
 
 
 @contextmanager
@@ -380,19 +380,15 @@ def run_campaign(
     resumed = outcomes.finished
     todo = [int(k) for k in np.flatnonzero(~outcomes.filled)]
     t0 = time.perf_counter()
-    own = client is None and (bool(scheduler) or not keeping())  # closed after, unless the kept local one
     workers = 0
     show = sys.stderr.isatty() if progress is None else progress
     from tqdm import tqdm
 
     bar = tqdm(total=total, initial=outcomes.finished, desc=f"campaign {setup.name}", unit="sample", disable=not show)
     local = not scheduler and client is None
-    cluster = None
+    clients = ExitStack()  # a client made here is closed after, unless it is the kept local one
     if todo and client is None:
-        if own:
-            client, cluster = dask_client(scheduler, processes, connect_timeout)
-        else:
-            client = local_client(processes)
+        client = clients.enter_context(campaign_client(scheduler, processes, connect_timeout))
     try:
         if todo:
             assert client is not None
@@ -421,10 +417,7 @@ def run_campaign(
         bar.close()
         if store is not None:
             store.close()
-        if own and client is not None:
-            _quietly(client.close)
-        if cluster is not None:
-            _quietly(cluster.close)
+        clients.close()
     where = scheduler or ("LocalCluster" if local else "client")
     return CampaignResult(setup, outcomes, time.perf_counter() - t0, workers, where, resumed)
 
